@@ -1,0 +1,1 @@
+"""Benchmarks, integrators, suites, the runner, the results store and the CLI."""

@@ -1,0 +1,241 @@
+"""The ``mskbench`` command line.
+
+    mskbench run [--suite quick] [--out DIR] [--problem NAME ...]
+    mskbench simulate --problem NAME --method NAME --step H [--form F] [--scenario S]
+                      [--excitation E] [--out DIR]
+    mskbench report [--out DIR] [--run RUN]
+    mskbench list
+
+Bad input (unknown names, a non-positive step, an excitation outside [0, 1], an
+unwritable --out) is rejected before any work starts, with exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import tempfile
+import time
+from dataclasses import replace
+
+DEFAULT_OUT = "mskbench-results"
+
+
+class UsageError(Exception):
+    """Bad command-line input; printed without a traceback, exit code 2."""
+
+
+def _prepare_out(path: str) -> str:
+    try:
+        os.makedirs(path, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path, prefix=".mskbench-write-test-"):
+            pass
+    except OSError as exc:
+        raise UsageError(f"--out {path!r}: cannot write there ({exc.strerror or exc}). "
+                         f"Choose a directory you can write to.") from None
+    return path
+
+
+def _choice(arg: str, value: str, valid) -> str:
+    if value not in valid:
+        raise UsageError(f"{arg} {value!r} is not known; valid: {', '.join(valid)}")
+    return value
+
+
+def _positive(arg: str, text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise UsageError(f"{arg} must be a number, got {text!r}") from None
+    if not math.isfinite(v) or v <= 0:
+        raise UsageError(f"{arg} must be a finite number > 0, got {text!r}")
+    return v
+
+
+def _unit_interval(arg: str, text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise UsageError(f"{arg} must be a number in [0, 1], got {text!r}") from None
+    if not (0.0 <= v <= 1.0):
+        raise UsageError(f"{arg} must lie in [0, 1] (normalised neural drive), got {text!r}")
+    return v
+
+
+def _run_cases(cases, out: str, suite: str, report: bool = True, log=print) -> str:
+    from formulations import cached_form
+
+    from reports import write_report
+
+    from .environment import git_commit, machine_info, package_versions
+    from .runner import RunContext, execute_case
+    from .store import ResultsStore
+
+    store = ResultsStore(os.path.join(out, "results.sqlite"))
+    run_id = store.begin_run(suite, git_commit=git_commit(), machine=machine_info(),
+                             versions=package_versions())
+    log(f"run {run_id}: {len(cases)} cases of suite {suite!r} -> {out}")
+    ctx = RunContext()
+    wall = time.perf_counter()
+    for i, case in enumerate(cases, 1):
+        cached_form(case.problem, case.form)  # build outside the timed loop
+        rows = execute_case(case, ctx)
+        store.add_case(run_id, rows)
+        mine = [r for r in rows if r.case_id == case.case_id]
+        status = mine[0].status if mine else "failed"
+        rms = next((r.value for r in mine if r.metric == "rms_error_deg" and r.value is not None), None)
+        log(f"[{i}/{len(cases)}] {case.case_id}: {status}"
+            + (f", rms error {rms:.3g} deg" if rms is not None else "")
+            + (f" ({mine[0].message.splitlines()[0]})" if status != "ok" and mine else ""))
+    store.finish_run(run_id)
+    log(f"finished in {time.perf_counter() - wall:.1f} s wall time")
+    if report:
+        path = write_report(store, run_id, os.path.join(out, "report.html"))
+        log(f"report: {path}")
+    store.close()
+    return run_id
+
+
+def cmd_run(args) -> int:
+    from formulations.problems import PROBLEMS
+
+    from .suites import SUITES, get_suite
+
+    _choice("--suite", args.suite, SUITES)
+    for p in args.problem or []:
+        _choice("--problem", p, PROBLEMS)
+    out = _prepare_out(args.out)
+    cases = get_suite(args.suite)
+    if args.problem:
+        cases = [c for c in cases if c.problem in args.problem]
+    _run_cases(cases, out, args.suite)
+    return 0
+
+
+def cmd_simulate(args) -> int:
+    from formulations.problems import PROBLEMS, get_problem
+    from formulations.scenario import ExcitationSchedule
+
+    from .integrators import INTEGRATORS
+    from .runner import Case
+
+    _choice("--problem", args.problem, PROBLEMS)
+    _choice("--method", args.method, INTEGRATORS)
+    form = args.form or INTEGRATORS[args.method].form_kind
+    _choice("--form", form, ("explicit", "implicit"))
+    if form != INTEGRATORS[args.method].form_kind:
+        fitting = [n for n, c in INTEGRATORS.items() if c.form_kind == form]
+        raise UsageError(f"--method {args.method!r} integrates the "
+                         f"{INTEGRATORS[args.method].form_kind} form, not --form {form!r}; "
+                         f"methods for the {form} form: {', '.join(fitting)}")
+    step = _positive("--step", args.step)
+    problem = get_problem(args.problem)
+    if args.scenario is not None:
+        _choice("--scenario", args.scenario, problem.scenarios)
+    excitation = None if args.excitation is None else _unit_interval("--excitation", args.excitation)
+    scenario = problem.scenario(args.scenario)
+    if step > scenario.duration:
+        raise UsageError(f"--step {args.step} s is longer than scenario {scenario.name!r} "
+                         f"({scenario.duration} s)")
+    out = _prepare_out(args.out)
+    case = Case(problem=args.problem, form=form, method=args.method, step=step,
+                scenario=scenario.name)
+    if excitation is not None:
+        # A constant-excitation variant of the scenario, registered under its own name.
+        name = f"{scenario.name}_const{excitation:g}"
+        const = replace(scenario, name=name, excitation=ExcitationSchedule(
+            times=(0.0,), values=((excitation,) * problem.n_muscles,)))
+        problem.scenarios.setdefault(name, lambda p, s=const: s)
+        case = replace(case, scenario=name)
+    _run_cases([case], out, "adhoc")
+    return 0
+
+
+def cmd_report(args) -> int:
+    from reports import write_report
+
+    from .store import ResultsStore
+
+    path = os.path.join(args.out, "results.sqlite")
+    if not os.path.isfile(path):
+        raise UsageError(f"--out {args.out!r}: no results.sqlite there; run `mskbench run --out "
+                         f"{args.out}` first")
+    with ResultsStore(path) as store:
+        run = args.run or store.latest_run()
+        if run is None:
+            raise UsageError(f"{path}: the store holds no runs yet")
+        try:
+            store.run_info(run)
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+        print(write_report(store, run, os.path.join(args.out, "report.html")))
+    return 0
+
+
+def cmd_list(args) -> int:
+    from formulations.forms import FORMS
+    from formulations.muscles import MUSCLE_MODELS
+    from formulations.problems import PROBLEMS, get_problem
+
+    from .integrators import INTEGRATORS
+    from .suites import SUITES
+
+    print("problems:")
+    for name in PROBLEMS:
+        p = get_problem(name)
+        print(f"  {name:16s} {p.n_dof} dof, {p.n_muscles} muscles, {p.n_states} states; "
+              f"scenarios: {', '.join(p.scenarios)}\n  {'':16s} {p.description}")
+    print("forms:")
+    for name in FORMS:
+        print(f"  {name}")
+    print("methods:")
+    for name, cls in INTEGRATORS.items():
+        print(f"  {name:16s} order {cls.order}, {cls.form_kind} form: {cls.description}")
+    print("muscle models:")
+    for name, desc in MUSCLE_MODELS.items():
+        print(f"  {name:16s} {desc}")
+    print("suites:")
+    for name, make in SUITES.items():
+        print(f"  {name:16s} {len(make())} cases")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="mskbench", description=__doc__.split("\n\n")[0])
+    sub = ap.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="run a suite, append to DIR/results.sqlite, write DIR/report.html")
+    r.add_argument("--suite", default="quick")
+    r.add_argument("--out", default=DEFAULT_OUT)
+    r.add_argument("--problem", action="append", help="only these problems (repeatable)")
+    r.set_defaults(func=cmd_run)
+    s = sub.add_parser("simulate", help="one fixed-step simulation against the reference")
+    s.add_argument("--problem", required=True)
+    s.add_argument("--method", required=True)
+    s.add_argument("--step", required=True, help="fixed step, s")
+    s.add_argument("--form", help="explicit or implicit (default: the method's form)")
+    s.add_argument("--scenario")
+    s.add_argument("--excitation", help="constant excitation for every muscle, in [0, 1]")
+    s.add_argument("--out", default=DEFAULT_OUT)
+    s.set_defaults(func=cmd_simulate)
+    rep = sub.add_parser("report", help="(re)write DIR/report.html for a run")
+    rep.add_argument("--out", default=DEFAULT_OUT)
+    rep.add_argument("--run", help="run id (default: the latest)")
+    rep.set_defaults(func=cmd_report)
+    lst = sub.add_parser("list", help="print problems, forms, methods, muscle models and suites")
+    lst.set_defaults(func=cmd_list)
+    return ap
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except UsageError as exc:
+        print(f"mskbench {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

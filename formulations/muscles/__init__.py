@@ -1,0 +1,25 @@
+"""Muscle models: one module per model family, each a frozen parameter set plus
+CasADi-differentiable functions (see :mod:`formulations.muscles.base` for the contract).
+
+- :mod:`~formulations.muscles.degroote2016` — De Groote et al. 2016, published curves.
+- :mod:`~formulations.muscles.opensim_dgf2016` — the same family with OpenSim 4.6's constants.
+- :mod:`~formulations.muscles.spagele` — Spägele's model as in Stelzer & von Stryk (paper 002).
+"""
+
+from .base import MuscleModel, check_finite_fields
+from .degroote2016 import DEGROOTE2016_CURVES, DeGrooteCurves, DeGrooteMuscle
+from .opensim_dgf2016 import OPENSIM_DGF2016_CURVES, opensim_muscle, opensim_tendon_stiffness
+from .spagele import SpageleMuscle
+
+#: Muscle model families by name: what a problem definition can use.
+MUSCLE_MODELS = {
+    "degroote2016": "De Groote et al. 2016 Hill-type MTU, published curves (compliant or rigid tendon)",
+    "opensim_dgf2016": "De Groote 2016 family with OpenSim 4.6 DeGrooteFregly2016Muscle constants",
+    "spagele": "Spägele 1998 muscle of Stelzer & von Stryk (rigid tendon, calcium dynamics)",
+}
+
+__all__ = [
+    "MuscleModel", "check_finite_fields", "DeGrooteCurves", "DeGrooteMuscle",
+    "DEGROOTE2016_CURVES", "OPENSIM_DGF2016_CURVES", "opensim_muscle",
+    "opensim_tendon_stiffness", "SpageleMuscle", "MUSCLE_MODELS",
+]

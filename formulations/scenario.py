@@ -1,0 +1,80 @@
+"""A scenario: an initial state and an excitation schedule over a time span."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class ExcitationSchedule:
+    """Piecewise-linear excitations, held constant after the last breakpoint.
+
+    Attributes
+    ----------
+    times : tuple of float, s
+        Strictly increasing breakpoints, the first at 0.
+    values : tuple of tuples of float
+        ``values[k][i]`` is muscle i's excitation at ``times[k]``, in [0, 1].
+    """
+
+    times: tuple[float, ...]
+    values: tuple[tuple[float, ...], ...]
+
+    def __post_init__(self):
+        t = np.asarray(self.times, float)
+        if t.ndim != 1 or t.size < 1 or not np.all(np.isfinite(t)) or t[0] != 0.0 or np.any(np.diff(t) <= 0):
+            raise ValueError(f"excitation times must be finite, start at 0 and increase strictly; "
+                             f"got {self.times!r}")
+        v = np.asarray(self.values, float)
+        if v.ndim != 2 or v.shape[0] != t.size:
+            raise ValueError(f"excitation values must have one row per breakpoint ({t.size}); got "
+                             f"shape {v.shape}")
+        if not np.all(np.isfinite(v)) or np.any(v < 0) or np.any(v > 1):
+            bad = v[~(np.isfinite(v) & (v >= 0) & (v <= 1))]
+            raise ValueError(f"excitation values must lie in [0, 1]; found {bad.tolist()}. "
+                             f"Excitations are normalised neural drive: clip or rescale them.")
+
+    @property
+    def n_controls(self) -> int:
+        return len(self.values[0])
+
+    def __call__(self, t: float) -> np.ndarray:
+        """Excitations at time t (s), shape (n_controls,)."""
+        tt = np.asarray(self.times)
+        v = np.asarray(self.values)
+        return np.array([np.interp(t, tt, v[:, i]) for i in range(v.shape[1])])
+
+    def breakpoints(self, t_end: float) -> list[float]:
+        """Times in (0, t_end) where the schedule has a kink (integrators should stop there)."""
+        return [t for t in self.times if 0 < t < t_end]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """An initial state, an excitation schedule and a duration.
+
+    Attributes
+    ----------
+    name, description : str
+    duration : float, s
+    initial_state : tuple of float
+        In the problem's state layout (see :mod:`formulations.problems.base`).
+    excitation : ExcitationSchedule
+    """
+
+    name: str
+    description: str
+    duration: float
+    initial_state: tuple[float, ...]
+    excitation: ExcitationSchedule
+
+    def __post_init__(self):
+        if not (isinstance(self.duration, (int, float)) and math.isfinite(self.duration)
+                and self.duration > 0):
+            raise ValueError(f"scenario {self.name!r}: duration must be a finite number > 0 s, "
+                             f"got {self.duration!r}")
+        if not all(math.isfinite(v) for v in self.initial_state):
+            raise ValueError(f"scenario {self.name!r}: initial_state has non-finite entries")
