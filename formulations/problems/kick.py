@@ -24,7 +24,8 @@ Conventions (the paper leaves them unstated; chosen here)
   (d tau / d q2 > 0 everywhere); they are restoring when read as a knee *extension*
   moment, which is how we apply them (tau_knee = -elastic(q2)). The knee's damping
   term is applied as printed (dissipative on q2). With this reading the passive leg
-  hangs at q = (0.03, 0.02) rad, stable (see tests).
+  hangs at q = (0.041, 0.129) rad (2.3 deg hip, 7.4 deg knee
+  flexion), stable, its slowest mode a 0.5 Hz hip swing damped in about 4 s (see tests).
 """
 
 from __future__ import annotations

@@ -21,6 +21,15 @@ scaling): iliacus 1.000 (7.0 deg), vastus lateralis 1.869 (5.0 deg), rectus femo
 2.719 (5.0 deg), semimembranosus 4.488 (15.0 deg), biceps femoris short head 0.514
 (23.0 deg). F_max is Spägele's; v_max = 10 l_opt/s (paper 001).
 
+One more condition: over the problem's coordinate box the fibers must stay within
+0.5-1.5 l_opt in a rigid-tendon pass (otherwise the unit goes slack or the fiber
+collapses inside the box). Where the ratio would violate it, l_opt is lengthened to the
+smallest value that satisfies it,
+l_opt = max((1.1 l0 - L_min) / (cos(alpha_opt) - 0.5), (L_max - 1.1 l0) / (1.5 - cos(alpha_opt))),
+and l_s follows from the optimum condition. This changes muscle 1 (l_opt 0.142 -> 0.144 m)
+and muscle 4 (hamstrings: 0.098 -> 0.248 m, since Spägele's box spans 0.18 m of
+hamstring length).
+
 Scenarios use a baseline excitation of 0.05 (resting tone) so the explicit form's
 activation guard (a f_act >= 0.01) stays inactive and both forms solve the same model.
 """
@@ -28,6 +37,8 @@ activation guard (a f_act >= 0.01) stays inactive and both forms solve the same 
 from __future__ import annotations
 
 import math
+
+import numpy as np
 
 from ..muscles.degroote2016 import DeGrooteMuscle
 from . import kick
@@ -45,17 +56,27 @@ GAIT2392_TENDON_RATIO = {
 TONE = 0.05
 
 
-def compliant_muscle(spagele_muscle) -> DeGrooteMuscle:
+def path_length_range(path, bounds=kick.COORDINATE_BOUNDS, n: int = 31) -> tuple[float, float]:
+    """Min and max of a path's length over a grid of the coordinate box, m."""
+    grid = np.meshgrid(*[np.linspace(lo, hi, n) for lo, hi in bounds])
+    lengths = [float(path.length(q)) for q in zip(*[g.ravel() for g in grid])]
+    return min(lengths), max(lengths)
+
+
+def compliant_muscle(spagele_muscle, path) -> DeGrooteMuscle:
     ratio, alpha = GAIT2392_TENDON_RATIO[spagele_muscle.name]
     optimum = 1.1 * spagele_muscle.rest_length
-    l_opt = optimum / (math.cos(alpha) + ratio)
+    l_min, l_max = path_length_range(path)
+    c = math.cos(alpha)
+    l_opt = max(optimum / (c + ratio), (optimum - l_min) / (c - 0.5), (l_max - optimum) / (1.5 - c))
     return DeGrooteMuscle(name=spagele_muscle.name,
                           max_isometric_force=spagele_muscle.max_isometric_force,
-                          optimal_fiber_length=l_opt, tendon_slack_length=ratio * l_opt,
+                          optimal_fiber_length=l_opt,
+                          tendon_slack_length=optimum - l_opt * math.cos(alpha),
                           pennation_angle_at_optimal=alpha, max_contraction_velocity=10.0)
 
 
-MUSCLES = tuple(compliant_muscle(m) for m in kick.MUSCLES)
+MUSCLES = tuple(compliant_muscle(m, p) for m, p in zip(kick.MUSCLES, kick.PATHS))
 
 
 def _kick_ramp(problem: Problem):

@@ -1,0 +1,138 @@
+"""De Groote 2016 curves and muscle-tendon unit: values, inverses, pennation, validation.
+
+Independent values are computed here with numpy straight from paper 001's equations
+and its supplement (not through the module under test).
+"""
+
+import math
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from formulations.muscles import DEGROOTE2016_CURVES as C
+from formulations.muscles import DeGrooteMuscle
+
+
+def np_active(l):
+    b = [(0.815, 1.055, 0.162, 0.063), (0.433, 0.717, -0.030, 0.200), (0.100, 1.000, 0.354, 0.0)]
+    return sum(b1 * np.exp(-0.5 * (l - b2) ** 2 / (b3 + b4 * l) ** 2) for b1, b2, b3, b4 in b)
+
+
+def np_fv(v):
+    return -0.318 * np.log(-8.149 * v - 0.374 + np.sqrt((-8.149 * v - 0.374) ** 2 + 1)) + 0.886
+
+
+def np_tendon(l, kT=35.0):
+    shift = 0.2 * (np.exp(35 * 0.005) - np.exp(kT * 0.005))
+    return 0.2 * np.exp(kT * (l - 0.995)) - 0.25 + shift
+
+
+def num(f, x):
+    return np.array([float(f(float(v))) for v in np.atleast_1d(x)])
+
+
+def test_curves_match_paper_formulas():
+    l = np.linspace(0.3, 1.8, 151)
+    np.testing.assert_allclose(num(C.active_force_length, l), np_active(l), rtol=0, atol=1e-14)
+    np.testing.assert_allclose(num(C.passive_force_length, l),
+                               (np.exp(4 * (l - 1) / 0.6) - 1) / (np.exp(4) - 1), atol=1e-14)
+    v = np.linspace(-1, 1, 101)
+    np.testing.assert_allclose(num(C.force_velocity, v), np_fv(v), atol=1e-14)
+    lt = np.linspace(0.98, 1.06, 81)
+    np.testing.assert_allclose(num(C.tendon_force_length, lt), np_tendon(lt), atol=1e-13)
+
+
+def test_landmarks():
+    # Rounded published constants: f_act(1) and f_v(0) are 1 to within the rounding.
+    assert abs(float(C.active_force_length(1.0)) - 1) < 5e-3
+    assert abs(float(C.force_velocity(0.0)) - 1) < 5e-3
+    assert float(C.passive_force_length(1.0)) == pytest.approx(0.0, abs=1e-15)
+    # Tendon: slightly negative at slack length (supplement), 1 at about 4.7 % strain.
+    assert float(C.tendon_force_length(1.0)) == pytest.approx(0.2 * math.exp(0.175) - 0.25)
+    assert 0.95 < float(C.tendon_force_length(1.047)) < 1.05
+
+
+@pytest.mark.parametrize("kT", [20.0, 35.0, 50.0])
+def test_tendon_shift_keeps_slack_force(kT):
+    assert float(C.tendon_force_length(1.0, kT)) == pytest.approx(float(C.tendon_force_length(1.0, 35.0)),
+                                                                  abs=1e-15)
+    lt = np.linspace(0.99, 1.05, 13)
+    np.testing.assert_allclose(num(lambda x: C.tendon_force_length(x, kT), lt), np_tendon(lt, kT),
+                               atol=1e-13)
+
+
+def test_inverses():
+    v = np.linspace(-1.5, 1.5, 61)
+    back = num(C.force_velocity_inverse, num(C.force_velocity, v))
+    np.testing.assert_allclose(back, v, atol=1e-12)
+    f = np.linspace(0.0, 2.0, 41)
+    lt = num(C.tendon_length_from_force, f)
+    np.testing.assert_allclose(num(C.tendon_force_length, lt), f, atol=1e-12)
+
+
+def test_activation_dynamics_paper_eqs_1_2():
+    for e, a in [(1.0, 0.0), (0.0, 1.0), (0.5, 0.2), (0.2, 0.5), (0.3, 0.3)]:
+        f = 0.5 * np.tanh(0.1 * (e - a))
+        expect = (1 / (0.015 * (0.5 + 1.5 * a)) * (f + 0.5)
+                  + (0.5 + 1.5 * a) / 0.060 * (-f + 0.5)) * (e - a)
+        assert float(C.activation_derivative(e, a)) == pytest.approx(expect, rel=1e-14, abs=1e-14)
+    # Activation is faster than deactivation (tau_a < tau_d).
+    assert float(C.activation_derivative(1.0, 0.5)) > -float(C.activation_derivative(0.0, 0.5))
+
+
+def test_pennation_relations_eqs_5_to_7():
+    m = DeGrooteMuscle("m", 1000.0, 0.1, 0.2, pennation_angle_at_optimal=0.3)
+    lM, L = 1.1, 0.31
+    cos_a, lT = m._fiber_geometry(lM, L)
+    alpha = math.acos(float(cos_a))
+    # eq. 6: constant fiber height; eq. 5: path = tendon + fiber along the tendon.
+    assert lM * 0.1 * math.sin(alpha) == pytest.approx(0.1 * math.sin(0.3), rel=1e-14)
+    assert float(lT) * 0.2 + lM * 0.1 * math.cos(alpha) == pytest.approx(L, rel=1e-14)
+    # eq. 7: in equilibrium, tendon force = fiber force cos(alpha).
+    a = 0.6
+    _, lMeq = m.equilibrium_states(a, L)
+    c, t = m._fiber_geometry(lMeq, L)
+    assert float(C.tendon_force_length(t)) == pytest.approx(float(c * m.fiber_force_norm(a, lMeq, 0.0)),
+                                                            abs=1e-12)
+
+
+def test_rigid_tendon_force():
+    m = DeGrooteMuscle("m", 1000.0, 0.1, 0.2, pennation_angle_at_optimal=0.2, rigid_tendon=True)
+    assert m.state_names == ("activation",)
+    L, v, a = 0.3, -0.05, 0.7
+    lM = math.hypot(L - 0.2, 0.1 * math.sin(0.2))
+    cos_a = (L - 0.2) / lM
+    vM = v * cos_a / 1.0  # v_max = 10 l_opt/s = 1 m/s
+    expect = 1000 * cos_a * (a * np_active(lM / 0.1) * np_fv(vM)
+                             + (np.exp(4 * (lM / 0.1 - 1) / 0.6) - 1) / (np.exp(4) - 1))
+    assert float(m.force([a], L, v)) == pytest.approx(expect, rel=1e-13)
+
+
+def test_explicit_guard_is_reported():
+    m = DeGrooteMuscle("m", 1000.0, 0.1, 0.2)
+    _, lM = m.equilibrium_states(0.5, 0.31)
+    assert float(m.explicit_guard_active([0.5, lM], 0.31)) == 0
+    assert float(m.explicit_guard_active([0.001, lM], 0.31)) == 1
+
+
+@pytest.mark.parametrize("field,value", [("max_isometric_force", float("nan")),
+                                         ("optimal_fiber_length", -0.1),
+                                         ("tendon_slack_length", float("inf")),
+                                         ("pennation_angle_at_optimal", 2.0)])
+def test_bad_parameters_rejected_with_their_name(field, value):
+    kwargs = dict(name="bad", max_isometric_force=1000.0, optimal_fiber_length=0.1,
+                  tendon_slack_length=0.2)
+    kwargs[field] = value
+    with pytest.raises(ValueError, match=field):
+        DeGrooteMuscle(**kwargs)
+
+
+def test_curves_are_casadi_differentiable():
+    x = ca.SX.sym("x")
+    for f in (C.active_force_length, C.passive_force_length, C.force_velocity, C.tendon_force_length):
+        d = ca.Function("d", [x], [ca.jacobian(f(x), x)])
+        h = 1e-6
+        for v in (0.8, 1.0, 1.02):
+            fd = (float(f(v + h)) - float(f(v - h))) / (2 * h)
+            assert float(d(v)) == pytest.approx(fd, rel=1e-6, abs=1e-8)
