@@ -26,9 +26,22 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse.linalg as spla
+from scipy import sparse
 
 #: States beyond this magnitude count as diverged (no state of these problems comes close).
 DIVERGENCE_LIMIT = 1e6
+
+
+#: Below this size a dense LU (LAPACK) beats scipy's sparse LU on these problems:
+#: measured for kick_compliant (14 states), 6 us dense vs 28 us sparse per solve.
+DENSE_SOLVE_MAX = 60
+
+
+def solve_linear(J: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Solve J dx = b: dense LU for small systems, sparse LU above ``DENSE_SOLVE_MAX``."""
+    if J.shape[0] <= DENSE_SOLVE_MAX:
+        return np.linalg.solve(J, b)
+    return spla.splu(sparse.csc_matrix(J)).solve(b)
 
 
 class FormMismatchError(ValueError):
@@ -99,14 +112,13 @@ class NewtonImplicitIntegrator(FixedStepIntegrator):
     def step(self, t, x, h, excitation):
         u = self._u(t, h, excitation)
         x1 = x.copy()
-        jac = self.form.jacobians
+        system = self.form.newton_system
         for it in range(1, self.max_newton_iterations + 1):
             xe, xde, cx, cxd = self._stage(x, x1, h)
-            f, dfdx, dfdxd, _ = jac(xe, xde, u)
-            J = (cx * dfdx.sparse() + cxd * dfdxd.sparse()).tocsc()
+            f, J = system(xe, xde, u, cx, cxd)
             try:
-                dx = spla.splu(J).solve(-np.asarray(f).reshape(-1))
-            except RuntimeError:  # singular Jacobian
+                dx = solve_linear(J, -f)
+            except (np.linalg.LinAlgError, RuntimeError):  # singular iteration matrix
                 return x1, {"newton_iterations": it, "converged": False}
             x1 = x1 + dx
             if not np.all(np.isfinite(x1)):

@@ -20,6 +20,7 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
+from .numeric import NumericFunction
 from .problems.base import Problem, _as_list
 
 
@@ -45,8 +46,17 @@ class ExplicitForm:
     guard: ca.Function
     kind = "explicit"
 
+    def __post_init__(self):
+        object.__setattr__(self, "_rhs_numeric", NumericFunction(self.rhs))
+        object.__setattr__(self, "_jac_numeric", NumericFunction(self.jacobian))
+
     def state_derivative(self, x, u) -> np.ndarray:
-        return np.asarray(self.rhs(x, u)).reshape(-1)
+        """F(x, u) as a 1-D array (fast numeric path)."""
+        return self._rhs_numeric(x, u)
+
+    def state_jacobian(self, x, u) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(F, dF/dx, dF/du) as dense arrays (fast numeric path)."""
+        return tuple(self._jac_numeric(x, u))
 
 
 @dataclass(frozen=True, eq=False)
@@ -60,6 +70,9 @@ class ImplicitForm:
         (x, xdot, u) -> f[n_x].
     jacobians : casadi.Function
         (x, xdot, u) -> (f, df/dx, df/dxdot, df/du), the Jacobians sparse.
+    newton : casadi.Function
+        (x, xdot, u, c_x, c_xdot) -> (f, c_x df/dx + c_xdot df/dxdot): the residual and
+        the iteration matrix of any one-stage implicit method, in one call.
     sparsity : dict of str -> casadi.Sparsity
         Patterns of ``df_dx``, ``df_dxdot``, ``df_du``.
     """
@@ -67,8 +80,16 @@ class ImplicitForm:
     problem: Problem
     residual: ca.Function
     jacobians: ca.Function
+    newton: ca.Function
     sparsity: dict
     kind = "implicit"
+
+    def __post_init__(self):
+        object.__setattr__(self, "_newton_numeric", NumericFunction(self.newton))
+
+    def newton_system(self, x, xdot, u, c_x, c_xdot) -> tuple[np.ndarray, np.ndarray]:
+        """(f, c_x df/dx + c_xdot df/dxdot) as a 1-D array and a dense matrix."""
+        return tuple(self._newton_numeric(x, xdot, u, c_x, c_xdot))
 
 
 def _symbols(problem: Problem):
@@ -112,7 +133,11 @@ def build_implicit(problem: Problem) -> ImplicitForm:
     jacobians = ca.Function(f"{problem.name}_implicit_jac", [x, xdot, u],
                             [f, J["df_dx"], J["df_dxdot"], J["df_du"]],
                             ["x", "xdot", "u"], ["f", "df_dx", "df_dxdot", "df_du"])
-    return ImplicitForm(problem=problem, residual=residual, jacobians=jacobians,
+    cx, cxd = ca.SX.sym("c_x"), ca.SX.sym("c_xdot")
+    newton = ca.Function(f"{problem.name}_implicit_newton", [x, xdot, u, cx, cxd],
+                         [f, cx * J["df_dx"] + cxd * J["df_dxdot"]],
+                         ["x", "xdot", "u", "c_x", "c_xdot"], ["f", "iteration_matrix"])
+    return ImplicitForm(problem=problem, residual=residual, jacobians=jacobians, newton=newton,
                         sparsity={k: v.sparsity() for k, v in J.items()})
 
 

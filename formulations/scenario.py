@@ -37,15 +37,23 @@ class ExcitationSchedule:
             raise ValueError(f"excitation values must lie in [0, 1]; found {bad.tolist()}. "
                              f"Excitations are normalised neural drive: clip or rescale them.")
 
+        object.__setattr__(self, "_t", t)
+        object.__setattr__(self, "_v", v)
+
     @property
     def n_controls(self) -> int:
         return len(self.values[0])
 
     def __call__(self, t: float) -> np.ndarray:
         """Excitations at time t (s), shape (n_controls,)."""
-        tt = np.asarray(self.times)
-        v = np.asarray(self.values)
-        return np.array([np.interp(t, tt, v[:, i]) for i in range(v.shape[1])])
+        tt, v = self._t, self._v
+        if t <= tt[0]:
+            return v[0].copy()
+        if t >= tt[-1]:
+            return v[-1].copy()
+        k = int(np.searchsorted(tt, t, side="right")) - 1
+        w = (t - tt[k]) / (tt[k + 1] - tt[k])
+        return v[k] + w * (v[k + 1] - v[k])
 
     def breakpoints(self, t_end: float) -> list[float]:
         """Times in (0, t_end) where the schedule has a kink (integrators should stop there)."""

@@ -96,15 +96,14 @@ def stiff_reference(form, scenario: Scenario, *, rtol: float = 1e-10, atol: floa
         if not (np.isfinite(tol) and tol > 0):
             raise ValueError(f"{name} must be a finite number > 0, got {tol!r}")
     schedule = scenario.excitation
-    rhs, jac = form.rhs, form.jacobian
     x0 = np.asarray(scenario.initial_state, float)
     edges = [0.0, *schedule.breakpoints(scenario.duration), scenario.duration]
 
     def f(t, x):
-        return np.asarray(rhs(x, schedule(t))).reshape(-1)
+        return form.state_derivative(x, schedule(t))
 
     def J(t, x):
-        return jac(x, schedule(t))[1].sparse()
+        return form.state_jacobian(x, schedule(t))[1]
 
     ts, xs, pieces = [np.array([0.0])], [x0[None, :]], []
     n_steps = n_rhs = n_jac = 0

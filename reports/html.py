@@ -57,27 +57,29 @@ def _fmt(v) -> str:
 
 
 def case_table(df: pd.DataFrame) -> pd.DataFrame:
-    """One row per case with its status, step and metrics as columns."""
-    if df.empty:
-        return pd.DataFrame()
-    df = df.copy()
-    df["step_s"] = [json.loads(p).get("step_s") for p in df["params"]]
-    keys = ["case_id", "problem", "form", "method", "step_s"]
-    status = df.groupby("case_id")["status"].first()
-    message = df.groupby("case_id")["message"].first()
-    wide = df.pivot_table(index=keys, columns="metric", values="value", aggfunc="first",
-                          dropna=False).reset_index()
-    wide["status"] = wide["case_id"].map(status)
-    wide["message"] = wide["case_id"].map(message)
-    order = {c: i for i, c in enumerate(dict.fromkeys(df["case_id"]))}
-    return wide.sort_values("case_id", key=lambda s: s.map(order)).reset_index(drop=True)
+    """One row per case (in run order) with its status, message, step and metrics."""
+    records = {}
+    for r in df.itertuples(index=False):
+        rec = records.get(r.case_id)
+        if rec is None:
+            params = json.loads(r.params) if r.params else {}
+            rec = records[r.case_id] = {"case_id": r.case_id, "problem": r.problem, "form": r.form,
+                                        "method": r.method, "step_s": params.get("step_s"),
+                                        "status": r.status, "message": r.message}
+        rec[r.metric] = r.value
+    table = pd.DataFrame(list(records.values()))
+    for c in _TABLE_METRICS:
+        if c not in table and len(table):
+            table[c] = np.nan
+    return table
 
 
 def _error_figure(table: pd.DataFrame, problem: str) -> str | None:
     sub = table[(table["problem"] == problem) & table["step_s"].notna()]
+    sub = sub.astype({"step_s": float, "rms_error_deg": float, "cpu_s_per_step": float})
     if sub.empty or "rms_error_deg" not in sub:
         return None
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), layout="constrained")
     for (form, method), g in sub.groupby(["form", "method"]):
         g = g.sort_values("step_s")
         label = f"{method} ({form})"

@@ -1,0 +1,102 @@
+"""The mskbench command line: the quick suite end to end, list, report, and bad input
+rejected before any work starts."""
+
+import os
+import sqlite3
+import subprocess
+import sys
+import time
+
+import pytest
+
+from bench.cli import main
+
+
+def mskbench(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "bench.cli", *args], capture_output=True,
+                          text=True, cwd=cwd, timeout=900)
+
+
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("quick")
+    start = time.perf_counter()
+    proc = mskbench("run", "--suite", "quick", "--out", str(out))
+    wall = time.perf_counter() - start
+    assert proc.returncode == 0, proc.stderr
+    print(f"quick suite wall time: {wall:.1f} s")
+    return out, proc.stdout
+
+
+def test_quick_suite_writes_store_and_report(quick_run):
+    out, stdout = quick_run
+    con = sqlite3.connect(out / "results.sqlite")
+    runs = con.execute("SELECT suite, finished_at, machine, versions FROM runs").fetchall()
+    assert len(runs) == 1 and runs[0][0] == "quick" and runs[0][1] is not None
+    rows = con.execute("SELECT problem, form, method, metric, value, status FROM results").fetchall()
+    con.close()
+    # kick and kick_compliant, both forms, at least one fixed-step simulation vs the reference.
+    for problem in ("kick", "kick_compliant"):
+        for form in ("explicit", "implicit"):
+            errs = [r for r in rows if r[0] == problem and r[1] == form and r[3] == "rms_error_deg"
+                    and r[4] is not None]
+            assert errs, (problem, form)
+    statuses = {r[5] for r in rows}
+    assert statuses <= {"ok", "unstable", "failed", "timeout", "not_converged"}
+    html = (out / "report.html").read_text()
+    assert "<img" in html and "data:image/png;base64," in html and "<table>" in html
+    assert "http://" not in html and "https://" not in html  # self-contained
+
+
+def test_report_command_rewrites_report(quick_run):
+    out, _ = quick_run
+    os.remove(out / "report.html")
+    proc = mskbench("report", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    assert (out / "report.html").exists()
+
+
+def test_list_names_every_registry():
+    proc = mskbench("list")
+    assert proc.returncode == 0
+    for word in ("kick_compliant", "single_mtu", "explicit", "implicit", "backward_euler", "rk4",
+                 "degroote2016", "opensim_dgf2016", "spagele", "quick"):
+        assert word in proc.stdout
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["run", "--suite", "nightlyy"], "--suite 'nightlyy' is not known; valid: quick"),
+    (["run", "--problem", "kik"], "--problem 'kik' is not known; valid: kick, kick_compliant"),
+    (["simulate", "--problem", "kick", "--method", "rk4", "--step", "0"], "--step must be"),
+    (["simulate", "--problem", "kick", "--method", "rk4", "--step", "-0.001"], "--step must be"),
+    (["simulate", "--problem", "kick", "--method", "rk4", "--step", "nan"], "--step must be"),
+    (["simulate", "--problem", "kick", "--method", "rk4", "--step", "1e-3", "--excitation", "1.5"],
+     "--excitation must lie in [0, 1]"),
+    (["simulate", "--problem", "kick", "--method", "rk4", "--step", "1e-3", "--form", "implicit"],
+     "methods for the implicit form: backward_euler"),
+    (["simulate", "--problem", "kick", "--method", "rk5", "--step", "1e-3"], "valid: explicit_euler"),
+])
+def test_bad_input_rejected_before_work(args, needle, tmp_path, capsys):
+    out = tmp_path / "never"
+    code = main([*args, "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and needle in err
+    assert not out.exists()  # nothing was started
+
+
+def test_unwritable_out_rejected(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a directory")
+    code = main(["run", "--out", str(blocker / "sub")])
+    assert code == 2 and "--out" in capsys.readouterr().err
+
+
+def test_simulate_records_one_case(tmp_path):
+    proc = mskbench("simulate", "--problem", "single_mtu", "--method", "backward_euler",
+                    "--step", "0.002", "--excitation", "0.2", "--out", str(tmp_path))
+    assert proc.returncode == 0, proc.stderr
+    con = sqlite3.connect(tmp_path / "results.sqlite")
+    (suite,), = con.execute("SELECT suite FROM runs").fetchall()
+    metrics = {r[0] for r in con.execute("SELECT metric FROM results WHERE method='backward_euler'")}
+    con.close()
+    assert suite == "adhoc" and {"rms_error_deg", "cpu_s", "newton_iterations"} <= metrics

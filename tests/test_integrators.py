@@ -1,0 +1,100 @@
+"""Fixed-step integrators: observed order against the stiff reference, the step
+contract (form refusal, bad steps) and failures recorded as statuses."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from bench.integrators import (INTEGRATORS, BackwardEuler, FormMismatchError, get_integrator,
+                               simulate)
+from bench.runner import angle_errors_deg
+from formulations import cached_form, get_problem
+from formulations.scenario import ExcitationSchedule
+from reference import stiff_reference
+
+# Steps per method for the order test on kick_compliant: in the asymptotic range and stable.
+ORDER_STEPS = {"explicit_euler": (4e-4, 2e-4, 1e-4), "backward_euler": (4e-3, 2e-3, 1e-3),
+               "rk4": (1e-3, 5e-4, 2.5e-4)}
+ORDER_BAND = 0.15  # observed order within +-15 % of the declared one
+
+
+@pytest.fixture(scope="module")
+def smooth_case():
+    """kick_compliant under constant excitation for 0.2 s: smooth, so orders are clean.
+    (kick itself has the kinked force-velocity curve of paper 002 eq. 4 at v = 0, which
+    lowers RK4's observed order to about 3.3.)"""
+    p = get_problem("kick_compliant")
+    sc = replace(p.scenario(), name="const", duration=0.2,
+                 excitation=ExcitationSchedule((0.0,), ((0.3,) * p.n_muscles,)))
+    ref = stiff_reference(cached_form(p.name, "explicit"), sc, rtol=1e-12, atol=1e-12)
+    assert ref.success
+    return p, sc, ref
+
+
+@pytest.mark.parametrize("method", list(INTEGRATORS))
+def test_observed_order_matches_declared(method, smooth_case):
+    p, sc, ref = smooth_case
+    cls = INTEGRATORS[method]
+    steps = ORDER_STEPS[method]
+    errors = []
+    for h in steps:
+        res = simulate(cached_form(p.name, cls.form_kind), method, sc, h)
+        assert res.status == "ok", res.message
+        errors.append(angle_errors_deg(p, res, ref)[0])
+    slope = np.polyfit(np.log(steps), np.log(errors), 1)[0]
+    print(f"{method}: errors {errors} deg, observed order {slope:.3f} (declared {cls.order})")
+    assert abs(slope - cls.order) <= ORDER_BAND * cls.order
+
+
+def test_every_integrator_declares_order_and_form():
+    for name, cls in INTEGRATORS.items():
+        assert cls.name == name and cls.order >= 1 and cls.form_kind in ("explicit", "implicit")
+
+
+def test_wrong_form_refused_with_what_would_work():
+    with pytest.raises(FormMismatchError, match="needs the explicit form.*backward_euler"):
+        get_integrator("rk4", cached_form("kick", "implicit"))
+    with pytest.raises(FormMismatchError, match="explicit_euler, rk4"):
+        get_integrator("backward_euler", cached_form("kick", "explicit"))
+
+
+@pytest.mark.parametrize("step", [0.0, -1e-3, float("nan"), float("inf"), "0.001"])
+def test_bad_step_rejected(step):
+    p = get_problem("single_mtu")
+    with pytest.raises(ValueError, match="step"):
+        simulate(cached_form(p.name, "explicit"), "rk4", p.scenario(), step)
+
+
+def test_unknown_method_rejected():
+    with pytest.raises(ValueError, match="valid methods: explicit_euler, rk4, backward_euler"):
+        get_integrator("rk45", cached_form("kick", "explicit"))
+
+
+def test_divergence_is_a_status_not_a_crash():
+    p = get_problem("kick_compliant")
+    res = simulate(cached_form(p.name, "explicit"), "explicit_euler", p.scenario(), 1e-2)
+    assert res.status == "unstable" and "diverged" in res.message
+    assert np.all(np.isfinite(res.x))  # what is kept is the part before divergence
+    # The implicit method is stable at the same step.
+    assert simulate(cached_form(p.name, "implicit"), "backward_euler", p.scenario(), 1e-2).status == "ok"
+
+
+def test_newton_failure_is_not_converged(monkeypatch):
+    monkeypatch.setattr(BackwardEuler, "max_newton_iterations", 1)
+    p = get_problem("kick")
+    res = simulate(cached_form(p.name, "implicit"), "backward_euler", p.scenario(), 1e-2)
+    assert res.status == "not_converged" and "Newton" in res.message
+
+
+def test_time_limit_gives_timeout():
+    p = get_problem("kick")
+    res = simulate(cached_form(p.name, "implicit"), "backward_euler", p.scenario(), 1e-5,
+                   time_limit=0.05)
+    assert res.status == "timeout" and res.n_steps < 50000
+
+
+def test_newton_iterations_counted():
+    p = get_problem("kick_compliant")
+    res = simulate(cached_form(p.name, "implicit"), "backward_euler", p.scenario(), 1e-3)
+    assert res.status == "ok" and res.n_steps <= res.newton_iterations <= 20 * res.n_steps
