@@ -4,14 +4,17 @@ The step contract every :class:`FixedStepIntegrator` follows:
 
 1. The integrator is constructed with the form it needs (``form_kind`` is
    ``"explicit"`` or ``"implicit"``); handing it another form raises
-   :class:`FormMismatchError` at once, naming the forms that would work.
-2. ``step(t, x, h, excitation)`` advances the state from t to t + h (s) with a fixed
+   :class:`FormMismatchError` at once, naming the integrators that would work.
+2. ``start(t0, x0, excitation)`` is called once before the first step and returns an
+   ``info`` dict. Methods that carry more than x (the Rosenbrock methods carry xdot) do
+   their consistent initialisation here.
+3. ``step(t, x, h, excitation)`` advances the state from t to t + h (s) with a fixed
    step h and returns ``(x_next, info)``; ``excitation`` is a callable t -> u.
-   ``info`` holds counters (e.g. ``newton_iterations``).
-3. A step never raises on numerical failure: a Newton iteration that does not converge
-   sets ``info["converged"] = False``; a diverging solution shows as non-finite or huge
+   ``info`` holds counters (``newton_iterations``, ``linear_solves``).
+4. Neither raises on numerical failure: a Newton iteration that does not converge sets
+   ``info["converged"] = False``; a diverging solution shows as non-finite or huge
    states. :func:`simulate` turns both into a result status.
-4. ``order`` is the declared order of accuracy (class data).
+5. ``order`` is the declared order of accuracy (class data); the tests measure it.
 
 :func:`simulate` drives an integrator over a scenario and returns a
 :class:`SimulationResult` whose ``status`` is one of ``ok``, ``unstable``,
@@ -65,6 +68,9 @@ class FixedStepIntegrator:
                 f"Build the {self.form_kind} form, or use an integrator for the {kind} form: "
                 f"{', '.join(fitting) or 'none'}.")
         self.form = form
+
+    def start(self, t0: float, x0: np.ndarray, excitation) -> dict:
+        return {}
 
     def step(self, t: float, x: np.ndarray, h: float, excitation) -> tuple[np.ndarray, dict]:
         raise NotImplementedError
@@ -130,7 +136,7 @@ class NewtonImplicitIntegrator(FixedStepIntegrator):
 
 class BackwardEuler(NewtonImplicitIntegrator):
     name, order = "backward_euler", 1
-    description = "f(x+, (x+ - x)/h, u(t+h)) = 0 by Newton (paper 000 eq. 14 family)"
+    description = "f(x+, (x+ - x)/h, u(t+h)) = 0 by Newton; L-stable"
 
     def _u(self, t, h, excitation):
         return excitation(t + h)
@@ -139,9 +145,178 @@ class BackwardEuler(NewtonImplicitIntegrator):
         return x1, (x1 - x0) / h, 1.0, 1.0 / h
 
 
+class ImplicitMidpoint(NewtonImplicitIntegrator):
+    name, order = "implicit_midpoint", 2
+    description = ("f((x+ + x)/2, (x+ - x)/h, (u + u+)/2) = 0 by Newton (paper 000 eqs. 14-15); "
+                   "A- but not L-stable")
+
+    def _u(self, t, h, excitation):
+        return 0.5 * (excitation(t) + excitation(t + h))
+
+    def _stage(self, x0, x1, h):
+        return 0.5 * (x0 + x1), (x1 - x0) / h, 0.5, 1.0 / h
+
+
+def consistent_state_derivative(form, x, u, xdot_guess=None, *, tol: float = 1e-12,
+                                max_iterations: int = 50) -> tuple[np.ndarray, dict]:
+    """Solve f(x, xdot, u) = 0 for xdot: the consistent initialisation of paper 000.
+
+    Newton on xdot with the exact df/dxdot, with step halving on the residual norm; if
+    that fails (df/dxdot singular or no descent), Levenberg-Marquardt (scipy ``root``,
+    method 'lm') from the same guess. Returns (xdot, info) with ``converged``,
+    ``iterations``, ``residual`` (max |f|) and ``method``.
+    """
+    xdot = np.zeros(form.n_states) if xdot_guess is None else np.array(xdot_guess, float)
+
+    def res(v):
+        return form.newton_system(x, v, u, 0.0, 1.0)
+
+    f, B = res(xdot)
+    norm = np.max(np.abs(f))
+    for it in range(1, max_iterations + 1):
+        if norm < tol:
+            return xdot, {"converged": True, "iterations": it - 1, "residual": norm,
+                          "method": "newton"}
+        try:
+            d = solve_linear(B, -f)
+        except np.linalg.LinAlgError:
+            break
+        lam = 1.0
+        while lam > 1e-6:
+            trial = xdot + lam * d
+            ft, Bt = res(trial)
+            nt = np.max(np.abs(ft))
+            if np.isfinite(nt) and nt < norm:
+                xdot, f, B, norm = trial, ft, Bt, nt
+                break
+            lam *= 0.5
+        else:
+            break
+    from scipy.optimize import root
+
+    sol = root(lambda v: res(v)[0], xdot, jac=lambda v: res(v)[1], method="lm",
+               options={"xtol": 1e-14, "ftol": 1e-14})
+    norm = float(np.max(np.abs(res(sol.x)[0])))
+    return sol.x, {"converged": norm < max(tol, 1e-9), "iterations": int(sol.nfev),
+                   "residual": norm, "method": "levenberg-marquardt"}
+
+
+class RosenbrockDAE(FixedStepIntegrator):
+    """Rosenbrock methods on the implicit form, embedded as an index-1 DAE.
+
+    The implicit form f(x, xdot, u(t)) = 0 is written as M Y' = F(t, Y) with
+    Y = (x, z), z = xdot, M = diag(I, 0), F = (z, f(x, z, u(t))), and a Rosenbrock
+    method is applied in the transformed form of Hairer & Wanner (IV.7, VI.4):
+
+        (M / (h gamma) - J) U_i = F(t + alpha_i h, Y + sum_j a_ij U_j)
+                                  + M sum_j (c_ij / h) U_j + gamma_i h F_t,
+        Y+ = Y + sum_i m_i U_i,
+
+    with J = dF/dY = [[0, I], [df/dx, df/dxdot]] at the step's start. Eliminating the
+    x-rows leaves one linear system per stage with the matrix
+    h gamma df/dx + df/dxdot (factored once per step): the same solvability condition
+    as backward Euler and the midpoint rule (paper 000 section 3.1). ``h F_t`` uses the
+    excitation's increment over the step, df/du (u(t + h) - u(t)), as paper 000 eq. 16.
+    The method carries z = xdot from step to step; :meth:`start` makes it consistent.
+    """
+
+    form_kind = "implicit"
+    gamma: float = 1.0
+    a: tuple = ()        # a[i][j], j < i
+    c: tuple = ()        # c[i][j], j < i
+    m: tuple = (1.0,)
+    alpha: tuple = (0.0,)
+    gamma_t: tuple = (1.0,)
+
+    def start(self, t0, x0, excitation):
+        ex = getattr(self.form, "explicit_guess", None)
+        z, info = consistent_state_derivative(self.form, x0, excitation(t0), ex)
+        self._z = z
+        self._x_last = np.array(x0, float)
+        return {"consistent_init_" + k: v for k, v in info.items()}
+
+    def step(self, t, x, h, excitation):
+        if not np.array_equal(x, self._x_last):  # restarted from another state
+            self._z, _ = consistent_state_derivative(self.form, x, excitation(t), self._z)
+        n = x.size
+        z = self._z
+        u0, u1 = excitation(t), excitation(t + h)
+        f0, A, B, Fu = self.form.residual_jacobians(x, z, u0)
+        hg = h * self.gamma
+        G = hg * A + B
+        try:
+            lu = _factor(G)
+        except np.linalg.LinAlgError:
+            return x, {"linear_solves": 0, "converged": False}
+        ht = Fu @ (u1 - u0)  # h * F_t (z-rows only)
+        Ux, Uz = [], []
+        for i in range(len(self.m)):
+            if i == 0:
+                Rx, Rz = z.copy(), f0.copy()
+            else:
+                xi = x + sum(self.a[i][j] * Ux[j] for j in range(i))
+                zi = z + sum(self.a[i][j] * Uz[j] for j in range(i))
+                ui = excitation(t + self.alpha[i] * h)
+                Rx = zi + sum(self.c[i][j] / h * Ux[j] for j in range(i))
+                Rz = self.form.residual_jacobians(xi, zi, ui)[0]
+            Rz = Rz + self.gamma_t[i] * ht
+            uz = _solve(lu, -(Rz + hg * (A @ Rx)))
+            Ux.append(hg * (Rx + uz))
+            Uz.append(uz)
+        x_new = x + sum(mi * ux for mi, ux in zip(self.m, Ux))
+        self._z = z + sum(mi * uz for mi, uz in zip(self.m, Uz))
+        self._x_last = x_new
+        return x_new, {"linear_solves": len(self.m)}
+
+
+class Rosenbrock1(RosenbrockDAE):
+    name, order = "rosenbrock1", 1
+    description = ("first-order Rosenbrock of paper 000 eq. 16 / Appendix A: one linear solve "
+                   "per step, exact Jacobians; L-stable")
+
+
+_G2 = 1.0 + 1.0 / math.sqrt(2.0)
+
+
+class ROS2(RosenbrockDAE):
+    """ROS2 of Verwer, Spee, Blom & Hundsdorfer (1999), gamma = 1 + 1/sqrt(2), L-stable:
+    (I - gamma h J) k1 = F(t, y) + gamma h F_t,
+    (I - gamma h J) k2 = F(t + h, y + h k1) - 2 k1 - gamma h F_t,  y+ = y + h (3 k1 + k2) / 2,
+    here in transformed form (U_i = gamma h k_i)."""
+
+    name, order = "ros2", 2
+    description = "2-stage 2nd-order L-stable Rosenbrock (Verwer et al. 1999) on the DAE embedding"
+    gamma = _G2
+    a = ((), (1.0 / _G2,))
+    c = ((), (-2.0 / _G2,))
+    m = (1.5 / _G2, 0.5 / _G2)
+    alpha = (0.0, 1.0)
+    gamma_t = (_G2, -_G2)
+
+
+def _factor(G):
+    if G.shape[0] <= DENSE_SOLVE_MAX:
+        import scipy.linalg as sla
+
+        lu = sla.lu_factor(G, check_finite=False)
+        if not np.all(np.isfinite(lu[0])) or np.any(np.diag(lu[0]) == 0):
+            raise np.linalg.LinAlgError("singular iteration matrix")
+        return ("dense", lu)
+    return ("sparse", spla.splu(sparse.csc_matrix(G)))
+
+
+def _solve(lu, b):
+    kind, f = lu
+    if kind == "dense":
+        import scipy.linalg as sla
+
+        return sla.lu_solve(f, b, check_finite=False)
+    return f.solve(b)
+
+
 #: Integrators by name.
 INTEGRATORS: dict[str, type[FixedStepIntegrator]] = {
-    cls.name: cls for cls in (ExplicitEuler, RK4, BackwardEuler)
+    cls.name: cls for cls in (ExplicitEuler, RK4, BackwardEuler, ImplicitMidpoint, Rosenbrock1, ROS2)
 }
 
 
@@ -206,7 +381,13 @@ def simulate(form, method: str, scenario, step: float, *, time_limit: float | No
     xs[0] = x
     status, message, newton = "ok", "ok", 0
     start = time.process_time()
+    extra = integrator.start(0.0, x, scenario.excitation)
     k = 0
+    if extra.get("consistent_init_converged") is False:
+        status = "not_converged"
+        message = (f"consistent initialisation failed: max |f(x0, xdot0, u0)| = "
+                   f"{extra.get('consistent_init_residual'):.3g}")
+        n = 0
     for k in range(1, n + 1):
         x, info = integrator.step((k - 1) * h, x, h, scenario.excitation)
         newton += info.get("newton_iterations", 0)
@@ -216,7 +397,9 @@ def simulate(form, method: str, scenario, step: float, *, time_limit: float | No
             break
         if info.get("converged") is False:
             status = "not_converged"
-            message = f"Newton did not converge at t = {k * h:.6g} s (step {k})"
+            message = (f"Newton did not converge at t = {k * h:.6g} s (step {k})"
+                       if "newton_iterations" in info else
+                       f"singular iteration matrix at t = {k * h:.6g} s (step {k})")
             k -= 1
             break
         xs[k] = x
@@ -226,4 +409,4 @@ def simulate(form, method: str, scenario, step: float, *, time_limit: float | No
     cpu = time.process_time() - start
     return SimulationResult(method=method, step=h, t=np.arange(k + 1) * h, x=xs[:k + 1],
                             status=status, message=message, cpu_s=cpu, n_steps=k,
-                            newton_iterations=newton)
+                            newton_iterations=newton, extra=extra)

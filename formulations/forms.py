@@ -10,6 +10,10 @@
 
 Both are built from the same :class:`~formulations.problems.base.Problem`; nothing is
 re-typed. The MuJoCo form is built elsewhere from the same definition.
+
+Users' own models enter through :func:`explicit_from_expressions` and
+:func:`implicit_from_expressions`, which take plain CasADi expressions and return the
+same form objects, so references, integrators and sweeps work on them unchanged.
 """
 
 from __future__ import annotations
@@ -30,7 +34,10 @@ class ExplicitForm:
 
     Attributes
     ----------
-    problem : Problem
+    name : str
+    n_states, n_controls : int
+    angle_indices : tuple of int
+        States that are joint angles (rad): errors and certification are measured on them.
     rhs : casadi.Function
         (x[n_x], u[n_u]) -> xdot[n_x].
     jacobian : casadi.Function
@@ -38,12 +45,18 @@ class ExplicitForm:
     guard : casadi.Function
         (x) -> number of muscles whose explicit-form guard is active (0 where the
         explicit form equals the implicit one).
+    problem : Problem or None
+        The problem it was built from (None for user expressions).
     """
 
-    problem: Problem
+    name: str
+    n_states: int
+    n_controls: int
+    angle_indices: tuple
     rhs: ca.Function
     jacobian: ca.Function
     guard: ca.Function
+    problem: Problem | None = None
     kind = "explicit"
 
     def __post_init__(self):
@@ -65,7 +78,9 @@ class ImplicitForm:
 
     Attributes
     ----------
-    problem : Problem
+    name : str
+    n_states, n_controls : int
+    angle_indices : tuple of int
     residual : casadi.Function
         (x, xdot, u) -> f[n_x].
     jacobians : casadi.Function
@@ -75,26 +90,106 @@ class ImplicitForm:
         the iteration matrix of any one-stage implicit method, in one call.
     sparsity : dict of str -> casadi.Sparsity
         Patterns of ``df_dx``, ``df_dxdot``, ``df_du``.
+    problem : Problem or None
     """
 
-    problem: Problem
+    name: str
+    n_states: int
+    n_controls: int
+    angle_indices: tuple
     residual: ca.Function
     jacobians: ca.Function
     newton: ca.Function
     sparsity: dict
+    problem: Problem | None = None
     kind = "implicit"
 
     def __post_init__(self):
         object.__setattr__(self, "_newton_numeric", NumericFunction(self.newton))
 
+        object.__setattr__(self, "_jac_numeric", NumericFunction(self.jacobians))
+
     def newton_system(self, x, xdot, u, c_x, c_xdot) -> tuple[np.ndarray, np.ndarray]:
         """(f, c_x df/dx + c_xdot df/dxdot) as a 1-D array and a dense matrix."""
         return tuple(self._newton_numeric(x, xdot, u, c_x, c_xdot))
+
+    def residual_jacobians(self, x, xdot, u):
+        """(f, df/dx, df/dxdot, df/du) as dense arrays (fast numeric path)."""
+        return tuple(self._jac_numeric(x, xdot, u))
 
 
 def _symbols(problem: Problem):
     return (ca.SX.sym("x", problem.n_states), ca.SX.sym("xdot", problem.n_states),
             ca.SX.sym("u", problem.n_muscles))
+
+
+def _explicit(name, x, u, xdot, guard, angle_indices, problem=None) -> ExplicitForm:
+    rhs = ca.Function(f"{name}_explicit", [x, u], [xdot], ["x", "u"], ["xdot"])
+    jac = ca.Function(f"{name}_explicit_jac", [x, u],
+                      [xdot, ca.jacobian(xdot, x), ca.jacobian(xdot, u)],
+                      ["x", "u"], ["xdot", "dF_dx", "dF_du"])
+    guard_f = ca.Function(f"{name}_explicit_guard", [x], [guard], ["x"], ["n_guarded"])
+    return ExplicitForm(name=name, n_states=x.numel(), n_controls=u.numel(),
+                        angle_indices=tuple(angle_indices), rhs=rhs, jacobian=jac, guard=guard_f,
+                        problem=problem)
+
+
+def _implicit(name, x, xdot, u, f, angle_indices, problem=None) -> ImplicitForm:
+    J = {"df_dx": ca.jacobian(f, x), "df_dxdot": ca.jacobian(f, xdot), "df_du": ca.jacobian(f, u)}
+    residual = ca.Function(f"{name}_implicit", [x, xdot, u], [f], ["x", "xdot", "u"], ["f"])
+    jacobians = ca.Function(f"{name}_implicit_jac", [x, xdot, u],
+                            [f, J["df_dx"], J["df_dxdot"], J["df_du"]],
+                            ["x", "xdot", "u"], ["f", "df_dx", "df_dxdot", "df_du"])
+    cx, cxd = ca.SX.sym("c_x"), ca.SX.sym("c_xdot")
+    newton = ca.Function(f"{name}_implicit_newton", [x, xdot, u, cx, cxd],
+                         [f, cx * J["df_dx"] + cxd * J["df_dxdot"]],
+                         ["x", "xdot", "u", "c_x", "c_xdot"], ["f", "iteration_matrix"])
+    return ImplicitForm(name=name, n_states=x.numel(), n_controls=u.numel(),
+                        angle_indices=tuple(angle_indices), residual=residual, jacobians=jacobians,
+                        newton=newton, sparsity={k: v.sparsity() for k, v in J.items()},
+                        problem=problem)
+
+
+def _check_symbols(arg, sym, n=None):
+    if not isinstance(sym, (ca.SX, ca.MX)) or not sym.is_valid_input() or sym.size2() != 1:
+        raise ValueError(f"{arg} must be a CasADi column vector of symbols (ca.SX.sym or "
+                         f"ca.MX.sym), got {type(sym).__name__} {getattr(sym, 'shape', '')}")
+
+
+def explicit_from_expressions(x, u, xdot, *, name: str = "user",
+                              angle_indices=None) -> ExplicitForm:
+    """An explicit form xdot = F(x, u) from CasADi expressions (a user's own model).
+
+    Parameters
+    ----------
+    x, u : casadi SX/MX column symbols, shapes (n_x, 1), (n_u, 1)
+    xdot : expression of x and u, shape (n_x, 1)
+    name : str
+    angle_indices : sequence of int, optional
+        States that are angles in rad (default: all states).
+    """
+    _check_symbols("x", x)
+    _check_symbols("u", u)
+    if xdot.shape != x.shape:
+        raise ValueError(f"xdot must have the shape of x {x.shape}, got {xdot.shape}")
+    idx = range(x.numel()) if angle_indices is None else angle_indices
+    return _explicit(name, x, u, xdot, 0, idx)
+
+
+def implicit_from_expressions(x, xdot, u, residual, *, name: str = "user",
+                              angle_indices=None) -> ImplicitForm:
+    """An implicit form f(x, xdot, u) = 0 from CasADi expressions (a user's own model).
+
+    ``residual`` must have as many rows as x, and df/dxdot + c df/dx must be invertible
+    (index 0 or 1) for the implicit methods to apply.
+    """
+    for arg, sym in (("x", x), ("xdot", xdot), ("u", u)):
+        _check_symbols(arg, sym)
+    if xdot.shape != x.shape or residual.shape != x.shape:
+        raise ValueError(f"xdot and residual must have the shape of x {x.shape}; got "
+                         f"{xdot.shape} and {residual.shape}")
+    idx = range(x.numel()) if angle_indices is None else angle_indices
+    return _implicit(name, x, xdot, u, residual, idx)
 
 
 def build_explicit(problem: Problem) -> ExplicitForm:
@@ -108,13 +203,8 @@ def build_explicit(problem: Problem) -> ExplicitForm:
         parts.append(ca.vertcat(*a.muscle.state_derivative(_as_list(s), u[i], L, v)))
         guard = getattr(a.muscle, "explicit_guard_active", None)
         guards.append(guard(_as_list(s), L) if guard is not None else 0)
-    xdot = ca.vertcat(*parts)
-    rhs = ca.Function(f"{problem.name}_explicit", [x, u], [xdot], ["x", "u"], ["xdot"])
-    jac = ca.Function(f"{problem.name}_explicit_jac", [x, u],
-                      [xdot, ca.jacobian(xdot, x), ca.jacobian(xdot, u)],
-                      ["x", "u"], ["xdot", "dF_dx", "dF_du"])
-    guard_f = ca.Function(f"{problem.name}_explicit_guard", [x], [sum(guards)], ["x"], ["n_guarded"])
-    return ExplicitForm(problem=problem, rhs=rhs, jacobian=jac, guard=guard_f)
+    return _explicit(problem.name, x, u, ca.vertcat(*parts), sum(guards), range(problem.n_dof),
+                     problem)
 
 
 def build_implicit(problem: Problem) -> ImplicitForm:
@@ -127,18 +217,7 @@ def build_implicit(problem: Problem) -> ImplicitForm:
              problem.skeleton.mass_matrix(q) @ qdd + problem.skeleton.bias(q, qd) - tau]
     for i, (a, s, sd, L, v) in enumerate(zip(problem.actuators, ms, msdot, lengths, velocities)):
         parts.append(ca.vertcat(*a.muscle.residual(_as_list(s), _as_list(sd), u[i], L, v)))
-    f = ca.vertcat(*parts)
-    J = {"df_dx": ca.jacobian(f, x), "df_dxdot": ca.jacobian(f, xdot), "df_du": ca.jacobian(f, u)}
-    residual = ca.Function(f"{problem.name}_implicit", [x, xdot, u], [f], ["x", "xdot", "u"], ["f"])
-    jacobians = ca.Function(f"{problem.name}_implicit_jac", [x, xdot, u],
-                            [f, J["df_dx"], J["df_dxdot"], J["df_du"]],
-                            ["x", "xdot", "u"], ["f", "df_dx", "df_dxdot", "df_du"])
-    cx, cxd = ca.SX.sym("c_x"), ca.SX.sym("c_xdot")
-    newton = ca.Function(f"{problem.name}_implicit_newton", [x, xdot, u, cx, cxd],
-                         [f, cx * J["df_dx"] + cxd * J["df_dxdot"]],
-                         ["x", "xdot", "u", "c_x", "c_xdot"], ["f", "iteration_matrix"])
-    return ImplicitForm(problem=problem, residual=residual, jacobians=jacobians, newton=newton,
-                        sparsity={k: v.sparsity() for k, v in J.items()})
+    return _implicit(problem.name, x, xdot, u, ca.vertcat(*parts), range(problem.n_dof), problem)
 
 
 #: Forms by name; the MuJoCo form joins with the MuJoCo issue.

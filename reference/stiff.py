@@ -126,7 +126,7 @@ def stiff_reference(form, scenario: Scenario, *, rtol: float = 1e-10, atol: floa
     cpu = time.process_time() - start
     t_all, x_all = np.concatenate(ts), np.concatenate(xs)
     guarded = int(sum(float(form.guard(xi)) > 0 for xi in x_all))
-    return ReferenceSolution(problem=form.problem.name, scenario=scenario.name, t=t_all, x=x_all,
+    return ReferenceSolution(problem=form.name, scenario=scenario.name, t=t_all, x=x_all,
                              method=method, rtol=rtol, atol=atol, success=success,
                              message=message, cpu_s=cpu, n_steps=n_steps, n_rhs=n_rhs,
                              n_jac=n_jac, guarded_points=guarded, _pieces=pieces)
