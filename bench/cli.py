@@ -1,7 +1,7 @@
 """The ``mskbench`` command line.
 
     mskbench run [--suite quick] [--out DIR] [--problem NAME ...]
-    mskbench simulate --problem NAME --method NAME --step H [--form F] [--scenario S]
+    mskbench simulate --problem NAME --method NAME --step H[,H...] [--form F] [--scenario S]
                       [--excitation E] [--out DIR]
     mskbench report [--out DIR] [--run RUN]
     mskbench list
@@ -64,31 +64,40 @@ def _unit_interval(arg: str, text: str) -> float:
     return v
 
 
-def _run_cases(cases, out: str, suite: str, report: bool = True, log=print) -> str:
+def _run_sweeps(sweeps, out: str, suite: str, report: bool = True, log=print) -> str:
     from formulations import cached_form
+    from reference import ReferenceCache
 
     from reports import write_report
 
     from .environment import git_commit, machine_info, package_versions
-    from .runner import RunContext, execute_case
+    from .runner import RunContext, execute_case, sweep_summary
     from .store import ResultsStore
 
     store = ResultsStore(os.path.join(out, "results.sqlite"))
     run_id = store.begin_run(suite, git_commit=git_commit(), machine=machine_info(),
                              versions=package_versions())
-    log(f"run {run_id}: {len(cases)} cases of suite {suite!r} -> {out}")
-    ctx = RunContext()
+    n_cases = sum(len(s.steps) for s in sweeps)
+    log(f"run {run_id}: {len(sweeps)} sweeps, {n_cases} cases of suite {suite!r} -> {out}")
+    ctx = RunContext(cache=ReferenceCache(os.path.join(out, "references")))
     wall = time.perf_counter()
-    for i, case in enumerate(cases, 1):
-        cached_form(case.problem, case.form)  # build outside the timed loop
-        rows = execute_case(case, ctx)
-        store.add_case(run_id, rows)
-        mine = [r for r in rows if r.case_id == case.case_id]
-        status = mine[0].status if mine else "failed"
-        rms = next((r.value for r in mine if r.metric == "rms_error_deg" and r.value is not None), None)
-        log(f"[{i}/{len(cases)}] {case.case_id}: {status}"
-            + (f", rms error {rms:.3g} deg" if rms is not None else "")
-            + (f" ({mine[0].message.splitlines()[0]})" if status != "ok" and mine else ""))
+    i = 0
+    for sweep in sweeps:
+        cached_form(sweep.problem, sweep.form)  # build outside the timed loops
+        outcomes = []
+        for case in sweep.cases():
+            i += 1
+            rows, outcome = execute_case(case, ctx)
+            store.add_case(run_id, rows)
+            outcomes.append(outcome)
+            rms = outcome.get("rms")
+            mine = [r for r in rows if r.case_id == case.case_id]
+            msg = mine[0].message.splitlines()[0] if mine and outcome["status"] != "ok" else ""
+            log(f"[{i}/{n_cases}] {case.case_id}: {outcome['status']}"
+                + ("" if outcome["stable"] or outcome["status"] != "ok" else " (not stable)")
+                + (f", rms error {rms:.3g} deg" if rms is not None else "")
+                + (f" ({msg})" if msg else ""))
+        store.add_case(run_id, sweep_summary(sweep, outcomes))
     store.finish_run(run_id)
     log(f"finished in {time.perf_counter() - wall:.1f} s wall time")
     if report:
@@ -107,10 +116,10 @@ def cmd_run(args) -> int:
     for p in args.problem or []:
         _choice("--problem", p, PROBLEMS)
     out = _prepare_out(args.out)
-    cases = get_suite(args.suite)
+    sweeps = get_suite(args.suite)
     if args.problem:
-        cases = [c for c in cases if c.problem in args.problem]
-    _run_cases(cases, out, args.suite)
+        sweeps = [s for s in sweeps if s.problem in args.problem]
+    _run_sweeps(sweeps, out, args.suite)
     return 0
 
 
@@ -119,7 +128,7 @@ def cmd_simulate(args) -> int:
     from formulations.scenario import ExcitationSchedule
 
     from .integrators import INTEGRATORS
-    from .runner import Case
+    from .runner import Sweep
 
     _choice("--problem", args.problem, PROBLEMS)
     _choice("--method", args.method, INTEGRATORS)
@@ -130,26 +139,26 @@ def cmd_simulate(args) -> int:
         raise UsageError(f"--method {args.method!r} integrates the "
                          f"{INTEGRATORS[args.method].form_kind} form, not --form {form!r}; "
                          f"methods for the {form} form: {', '.join(fitting)}")
-    step = _positive("--step", args.step)
+    steps = [_positive("--step", v) for v in args.step.split(",") if v.strip()]
+    if not steps:
+        raise UsageError("--step needs at least one step in s (e.g. 0.001 or 0.001,0.002)")
     problem = get_problem(args.problem)
     if args.scenario is not None:
         _choice("--scenario", args.scenario, problem.scenarios)
     excitation = None if args.excitation is None else _unit_interval("--excitation", args.excitation)
     scenario = problem.scenario(args.scenario)
-    if step > scenario.duration:
-        raise UsageError(f"--step {args.step} s is longer than scenario {scenario.name!r} "
+    if max(steps) > scenario.duration:
+        raise UsageError(f"--step {max(steps)} s is longer than scenario {scenario.name!r} "
                          f"({scenario.duration} s)")
     out = _prepare_out(args.out)
-    case = Case(problem=args.problem, form=form, method=args.method, step=step,
-                scenario=scenario.name)
+    name = scenario.name
     if excitation is not None:
         # A constant-excitation variant of the scenario, registered under its own name.
         name = f"{scenario.name}_const{excitation:g}"
         const = replace(scenario, name=name, excitation=ExcitationSchedule(
             times=(0.0,), values=((excitation,) * problem.n_muscles,)))
         problem.scenarios.setdefault(name, lambda p, s=const: s)
-        case = replace(case, scenario=name)
-    _run_cases([case], out, "adhoc")
+    _run_sweeps([Sweep(args.problem, form, args.method, tuple(steps), name)], out, "adhoc")
     return 0
 
 
@@ -198,7 +207,8 @@ def cmd_list(args) -> int:
         print(f"  {name:16s} {desc}")
     print("suites:")
     for name, make in SUITES.items():
-        print(f"  {name:16s} {len(make())} cases")
+        sweeps = make()
+        print(f"  {name:16s} {len(sweeps)} sweeps, {sum(len(s.steps) for s in sweeps)} cases")
     return 0
 
 
@@ -213,7 +223,7 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("simulate", help="one fixed-step simulation against the reference")
     s.add_argument("--problem", required=True)
     s.add_argument("--method", required=True)
-    s.add_argument("--step", required=True, help="fixed step, s")
+    s.add_argument("--step", required=True, help="fixed step(s), s; comma-separated for a sweep")
     s.add_argument("--form", help="explicit or implicit (default: the method's form)")
     s.add_argument("--scenario")
     s.add_argument("--excitation", help="constant excitation for every muscle, in [0, 1]")

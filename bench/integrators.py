@@ -163,14 +163,17 @@ def consistent_state_derivative(form, x, u, xdot_guess=None, *, tol: float = 1e-
 
     Newton on xdot with the exact df/dxdot, with step halving on the residual norm; if
     that fails (df/dxdot singular or no descent), Levenberg-Marquardt (scipy ``root``,
-    method 'lm') from the same guess. Returns (xdot, info) with ``converged``,
-    ``iterations``, ``residual`` (max |f|) and ``method``.
+    method 'lm') from the same guess. Converged means max |f| <= tol (1 + max |f(x, 0, u)|),
+    a tolerance relative to the residual's own scale. Returns (xdot, info) with
+    ``converged``, ``iterations``, ``residual`` (max |f|) and ``method``.
     """
     xdot = np.zeros(form.n_states) if xdot_guess is None else np.array(xdot_guess, float)
 
     def res(v):
         return form.newton_system(x, v, u, 0.0, 1.0)
 
+    scale = 1.0 + float(np.max(np.abs(res(np.zeros(form.n_states))[0])))
+    tol = tol * scale
     f, B = res(xdot)
     norm = np.max(np.abs(f))
     for it in range(1, max_iterations + 1):
@@ -197,7 +200,7 @@ def consistent_state_derivative(form, x, u, xdot_guess=None, *, tol: float = 1e-
     sol = root(lambda v: res(v)[0], xdot, jac=lambda v: res(v)[1], method="lm",
                options={"xtol": 1e-14, "ftol": 1e-14})
     norm = float(np.max(np.abs(res(sol.x)[0])))
-    return sol.x, {"converged": norm < max(tol, 1e-9), "iterations": int(sol.nfev),
+    return sol.x, {"converged": norm < max(tol, 1e-9 * scale), "iterations": int(sol.nfev),
                    "residual": norm, "method": "levenberg-marquardt"}
 
 

@@ -1,127 +1,285 @@
-"""Run cases, turn every outcome into result rows, commit each case as it finishes.
+"""Run sweeps of cases, turn every outcome into result rows, commit each case as it finishes.
 
-A :class:`Case` is data (problem, form, method, parameters). :func:`execute_case`
-never raises for a numerical outcome: divergence, Newton failure, a failed
+A :class:`Case` is one fixed-step simulation (problem, form, method, step); a
+:class:`Sweep` is the same (problem, form, method) over a list of steps, followed by a
+summary case (``max_stable_step_s``, the step needed for 0.1 deg RMS). Nothing here
+raises for a numerical outcome: divergence, Newton failure, an uncertified or failed
 reference and even an unexpected exception become rows with a status and a message.
+
+Definitions (also in the README)
+--------------------------------
+- Errors are joint-angle errors against the run's certified reference, over the whole
+  scenario, at the method's own output times t_k = k h. Where h divides the reference
+  grid step (or is a multiple of it) only the coinciding points are used (the stored
+  values are exact there); otherwise the reference is interpolated (cubic Hermite).
+- ``stable`` = 1 when the run stayed bounded (no divergence) *and* its largest angle
+  error stayed below :data:`ERROR_CEILING_DEG`; a run that stays bounded but wanders off
+  the solution by more than that is not a usable simulation.
+- ``max_stable_step_s`` = the largest swept step such that it and every smaller swept
+  step are stable.
+- ``step_for_0p1deg_s`` = the step at which RMS error reaches :data:`TARGET_RMS_DEG`,
+  interpolated log-log between the two bracketing stable steps.
+- ``cpu_s_per_step`` = median over repeats of process time per step (the full run, then
+  up to ``timing_steps`` steps per extra repeat); ``realtime_factor`` = h / that.
 """
 
 from __future__ import annotations
 
 import math
+import statistics
 import time
 import traceback
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from formulations import cached_form, get_problem
-from reference import stiff_reference
+from reference import ReferenceCache, ReferenceSettings, certified_reference
 
-from .integrators import INTEGRATORS, simulate
+from .integrators import INTEGRATORS, check_step, simulate
 from .store import ResultRow
 
 #: Method name of the reference "case" recorded with every run that needs one.
-REFERENCE_METHOD = "radau_reference"
+REFERENCE_METHOD = "certified_reference"
+#: Largest angle error (deg) a bounded run may have and still count as stable.
+ERROR_CEILING_DEG = 10.0
+#: RMS error (deg) whose step size every sweep reports.
+TARGET_RMS_DEG = 0.1
 
 
 @dataclass(frozen=True)
 class Case:
-    """One unit of work: integrate ``problem`` in ``form`` with ``method`` at ``step``."""
+    """One fixed-step simulation: ``problem`` in ``form`` with ``method`` at ``step`` (s)."""
 
     problem: str
     form: str
     method: str
     step: float
     scenario: str | None = None
-    time_limit: float | None = 120.0
+    time_limit: float | None = 600.0
+    repeats: int = 1
+    timing_steps: int = 2000
 
     @property
     def case_id(self) -> str:
-        return f"{self.problem}/{self.form}/{self.method}/h={self.step:g}"
+        return f"{self.problem}/{self.scenario_name}/{self.form}/{self.method}/h={self.step:g}"
 
     @property
     def params(self) -> dict:
-        return {"step_s": self.step, "scenario": self.scenario_name}
+        return {"step_s": self.step, "scenario": self.scenario_name, "repeats": self.repeats}
 
     @property
     def scenario_name(self) -> str:
         return self.scenario or next(iter(get_problem(self.problem).scenarios))
 
 
+@dataclass(frozen=True)
+class Sweep:
+    """A (problem, form, method) over a set of fixed steps."""
+
+    problem: str
+    form: str
+    method: str
+    steps: tuple
+    scenario: str | None = None
+    repeats: int = 1
+    time_limit: float | None = 600.0
+
+    def __post_init__(self):
+        if len(self.steps) == 0:
+            raise ValueError(f"sweep {self.problem}/{self.form}/{self.method}: the step list is "
+                             f"empty; give at least one step in s")
+        for h in self.steps:
+            check_step(h)
+        cls = INTEGRATORS.get(self.method)
+        if cls is None:
+            raise ValueError(f"unknown method {self.method!r}; valid methods: {', '.join(INTEGRATORS)}")
+        if cls.form_kind != self.form:
+            fitting = [n for n, c in INTEGRATORS.items() if c.form_kind == self.form]
+            raise ValueError(f"method {self.method!r} integrates the {cls.form_kind} form, not the "
+                             f"{self.form} form; methods for the {self.form} form: {', '.join(fitting)}")
+        duration = get_problem(self.problem).scenario(self.scenario).duration
+        too_long = [h for h in self.steps if h > duration]
+        if too_long:
+            raise ValueError(f"sweep {self.problem}/{self.method}: steps {too_long} s are longer "
+                             f"than the scenario ({duration} s)")
+
+    def cases(self) -> list[Case]:
+        return [Case(self.problem, self.form, self.method, float(h), self.scenario,
+                     self.time_limit, self.repeats) for h in sorted(self.steps)]
+
+    @property
+    def summary_id(self) -> str:
+        sc = self.scenario or next(iter(get_problem(self.problem).scenarios))
+        return f"{self.problem}/{sc}/{self.form}/{self.method}/summary"
+
+
 @dataclass
 class RunContext:
-    """What cases of one run share: references per (problem, scenario)."""
+    """What cases of one run share: certified references (in memory and on disk)."""
 
+    cache: ReferenceCache | None = None
+    settings: ReferenceSettings = field(default_factory=ReferenceSettings)
     references: dict = field(default_factory=dict)
 
 
 def _reference_rows(problem: str, scenario: str, ref) -> list[ResultRow]:
     status = "ok" if ref.success else "failed"
-    base = dict(case_id=f"{problem}/explicit/{REFERENCE_METHOD}/{scenario}", problem=problem,
-                form="explicit", method=REFERENCE_METHOD,
-                params={"scenario": scenario, "rtol": ref.rtol, "atol": ref.atol,
-                        "solver": ref.method}, status=status, message=ref.message)
-    return [ResultRow(metric="cpu_s", value=ref.cpu_s, unit="s", **base),
-            ResultRow(metric="n_steps", value=ref.n_steps, unit="1", **base),
-            ResultRow(metric="guarded_points", value=ref.guarded_points, unit="1", **base)]
+    base = dict(case_id=f"{problem}/{scenario}/reference", problem=problem, form="explicit+implicit",
+                method=REFERENCE_METHOD,
+                params={"scenario": scenario, "primary": ref.primary, "secondary": ref.secondary,
+                        "rtol": ref.settings.rtol, "atol": ref.settings.atol,
+                        "grid_step_s": ref.settings.grid_step,
+                        "tolerance_deg": math.degrees(ref.settings.tolerance_rad),
+                        "from_cache": ref.from_cache, "key": ref.key[:16]},
+                status=status, message=ref.message)
+    rows = [ResultRow(metric="ref_agreement_deg",
+                      value=ref.agreement_deg if math.isfinite(ref.agreement_deg) else None,
+                      unit="deg", **base),
+            ResultRow(metric="certified", value=float(ref.certified), unit="1", **base)]
+    for solver, cpu in ref.cpu_s.items():
+        rows.append(ResultRow(metric=f"cpu_s_{solver}", value=cpu, unit="s", **base))
+    return rows
 
 
 def reference_for(problem: str, scenario: str, ctx: RunContext) -> tuple[object, list[ResultRow]]:
-    """The run's reference for (problem, scenario), computing it (and its rows) the first time."""
+    """The run's certified reference for (problem, scenario); rows the first time."""
     key = (problem, scenario)
     if key in ctx.references:
         return ctx.references[key], []
     p = get_problem(problem)
-    ref = stiff_reference(cached_form(problem, "explicit"), p.scenario(scenario))
+    ref = certified_reference(p.scenario(scenario), explicit=cached_form(problem, "explicit"),
+                              implicit=cached_form(problem, "implicit"), settings=ctx.settings,
+                              cache=ctx.cache)
     ctx.references[key] = ref
     return ref, _reference_rows(problem, scenario, ref)
 
 
-def angle_errors_deg(problem, result, ref) -> tuple[float, float]:
-    """RMS and max |error| of the joint angles over the result's grid, deg."""
-    n = problem.n_dof
-    err = np.degrees(result.x[:, :n] - ref(result.t)[:, :n])
+def angle_errors_deg(result, ref) -> tuple[float, float]:
+    """RMS and max |error| of the joint angles of ``result`` against ``ref``, deg.
+
+    With a certified reference, only output times on its grid are used when there are
+    at least two (exact stored values); otherwise the reference is interpolated.
+    """
+    t, x = result.t, result.x
+    settings = getattr(ref, "settings", None)
+    if settings is not None:
+        ratio = t / settings.grid_step
+        on = np.abs(ratio - np.round(ratio)) < 1e-6
+        if on.sum() >= 2:
+            t, x = t[on], x[on]
+    err = ref.angles_deg_error(t, x)
     return float(np.sqrt(np.mean(err ** 2))), float(np.max(np.abs(err)))
 
 
-def execute_case(case: Case, ctx: RunContext) -> list[ResultRow]:
-    """Run one case; returns its rows (the reference's rows first if computed here)."""
+def _timing_repeats(case: Case, form, scenario, first) -> float:
+    """Median cpu per step over the full run and ``repeats - 1`` shorter timing runs."""
+    samples = [first.cpu_s / first.n_steps] if first.n_steps else []
+    if case.repeats > 1 and first.status == "ok":
+        short = replace(scenario, duration=min(scenario.duration, case.timing_steps * case.step))
+        for _ in range(case.repeats - 1):
+            r = simulate(form, case.method, short, case.step)
+            if r.n_steps:
+                samples.append(r.cpu_s / r.n_steps)
+    return statistics.median(samples) if samples else math.nan
+
+
+def execute_case(case: Case, ctx: RunContext) -> tuple[list[ResultRow], dict]:
+    """Run one case; returns its rows (the reference's first if computed here) and a
+    summary dict (status, step, rms, max error, stable) for the sweep summary."""
     start = time.process_time()
     rows: list[ResultRow] = []
     base = dict(case_id=case.case_id, problem=case.problem, form=case.form, method=case.method,
                 params=case.params)
+    outcome = {"step": case.step, "status": "failed", "stable": False, "rms": None}
     try:
         problem = get_problem(case.problem)
         scenario = problem.scenario(case.scenario_name)
         ref, ref_rows = reference_for(case.problem, case.scenario_name, ctx)
         rows += ref_rows
-        res = simulate(cached_form(case.problem, case.form), case.method, scenario, case.step,
-                       time_limit=case.time_limit)
+        form = cached_form(case.problem, case.form)
+        res = simulate(form, case.method, scenario, case.step, time_limit=case.time_limit)
         status, msg = res.status, res.message
-        common = dict(base, status=status, message=msg)
-        rows.append(ResultRow(metric="stable", value=float(status not in ("unstable",)), unit="1", **common))
+        params = dict(case.params, reference_certified=bool(ref.certified))
+        if not ref.certified:
+            msg = f"{msg}; reference {ref.message}"
+        common = dict(base, params=params, status=status, message=msg)
+        rms = mx = None
+        if status == "ok" and ref.success:
+            rms, mx = angle_errors_deg(res, ref)
+            rows.append(ResultRow(metric="rms_error_deg", value=rms, unit="deg", **common))
+            rows.append(ResultRow(metric="max_abs_error_deg", value=mx, unit="deg", **common))
+        stable = status == "ok" and mx is not None and mx <= ERROR_CEILING_DEG
+        if status == "ok" and mx is not None and not stable:
+            common["message"] = (f"bounded but max error {mx:.3g} deg exceeds the "
+                                 f"{ERROR_CEILING_DEG:g} deg ceiling")
+            for r in rows:
+                if r.case_id == case.case_id:
+                    r.message = common["message"]
+        rows.append(ResultRow(metric="stable", value=float(stable), unit="1", **common))
         rows.append(ResultRow(metric="cpu_s", value=res.cpu_s, unit="s", **common))
         rows.append(ResultRow(metric="n_steps", value=res.n_steps, unit="1", **common))
-        if res.n_steps:
-            rows.append(ResultRow(metric="cpu_s_per_step", value=res.cpu_s / res.n_steps, unit="s",
+        per_step = _timing_repeats(case, form, scenario, res)
+        if math.isfinite(per_step):
+            rows.append(ResultRow(metric="cpu_s_per_step", value=per_step, unit="s", **common))
+            rows.append(ResultRow(metric="realtime_factor", value=case.step / per_step, unit="1",
                                   **common))
-        if INTEGRATORS[case.method].form_kind == "implicit":
+        if INTEGRATORS[case.method].form_kind == "implicit" and res.newton_iterations:
             rows.append(ResultRow(metric="newton_iterations", value=res.newton_iterations, unit="1",
                                   **common))
-        if status == "ok":
-            simulated = res.t[-1]
-            rows.append(ResultRow(metric="realtime_factor",
-                                  value=simulated / res.cpu_s if res.cpu_s > 0 else math.inf,
-                                  unit="1", **common))
-            if ref.success:
-                rms, mx = angle_errors_deg(problem, res, ref)
-                rows.append(ResultRow(metric="rms_error_deg", value=rms, unit="deg", **common))
-                rows.append(ResultRow(metric="max_abs_error_deg", value=mx, unit="deg", **common))
-            else:
-                rows.append(ResultRow(metric="rms_error_deg", value=None, unit="deg",
-                                      **dict(common, message=f"no reference: {ref.message}")))
+        outcome = {"step": case.step, "status": status, "stable": stable, "rms": rms,
+                   "per_step": per_step}
     except Exception as exc:  # a bug or bad input inside one case must not end the run
-        tb = traceback.format_exc(limit=3)
+        tb = traceback.format_exc(limit=4)
         rows.append(ResultRow(metric="cpu_s", value=time.process_time() - start, unit="s",
                               status="failed", message=f"{type(exc).__name__}: {exc}\n{tb}", **base))
+    return rows, outcome
+
+
+def sweep_summary(sweep: Sweep, outcomes: list[dict]) -> list[ResultRow]:
+    """``max_stable_step_s`` and ``step_for_0p1deg_s`` of a finished sweep."""
+    outcomes = sorted(outcomes, key=lambda o: o["step"])
+    base = dict(case_id=sweep.summary_id, problem=sweep.problem, form=sweep.form,
+                method=sweep.method, params={"steps_s": [o["step"] for o in outcomes],
+                                             "error_ceiling_deg": ERROR_CEILING_DEG,
+                                             "target_rms_deg": TARGET_RMS_DEG})
+    rows = []
+    stable_prefix = []
+    for o in outcomes:
+        if not o["stable"]:
+            break
+        stable_prefix.append(o)
+    if stable_prefix:
+        h = stable_prefix[-1]["step"]
+        more = " (largest swept step)" if len(stable_prefix) == len(outcomes) else ""
+        rows.append(ResultRow(metric="max_stable_step_s", value=h, unit="s", status="ok",
+                              message=f"largest stable swept step{more}", **base))
+        pst = stable_prefix[-1].get("per_step")
+        if pst and math.isfinite(pst):
+            rows.append(ResultRow(metric="realtime_factor_at_max_stable", value=h / pst, unit="1",
+                                  status="ok", message="", **base))
+    else:
+        rows.append(ResultRow(metric="max_stable_step_s", value=None, unit="s", status="unstable",
+                              message="no swept step was stable", **base))
+    pts = [(o["step"], o["rms"]) for o in stable_prefix if o["rms"] is not None and o["rms"] > 0]
+    target, value, msg = TARGET_RMS_DEG, None, ""
+    below = [p for p in pts if p[1] <= target]
+    above = [p for p in pts if p[1] > target]
+    if not pts:
+        msg = "no stable step with an error"
+    elif not below:
+        msg = f"RMS error above {target} deg at every stable step (smallest {pts[0][0]:g} s)"
+    elif not above:
+        value = below[-1][0]
+        msg = f"RMS error below {target} deg at every stable step: at least this step"
+    else:
+        (h0, e0), (h1, e1) = below[-1], min(above, key=lambda p: p[0])
+        if h1 > h0:
+            slope = (math.log(e1) - math.log(e0)) / (math.log(h1) - math.log(h0))
+            value = math.exp(math.log(h0) + (math.log(target) - math.log(e0)) / slope) if slope > 0 else h0
+            msg = f"interpolated between {h0:g} s and {h1:g} s"
+        else:
+            value, msg = h0, "error not monotonic in step; largest step below target"
+    rows.append(ResultRow(metric="step_for_0p1deg_s", value=value, unit="s",
+                          status="ok" if value is not None else "not_converged", message=msg, **base))
     return rows

@@ -1,7 +1,13 @@
-"""Suites: named lists of cases, kept as data.
+"""Suites: named lists of step-size sweeps, kept as data.
 
-- ``quick``: every built-in problem, both forms, fixed-step methods at two steps
-  against the stiff reference. Needs no external data; a few tens of seconds.
+- ``quick``: every built-in problem in both forms, every method, a small sweep. Needs no
+  external data; well under a minute on 2 cores. Runs ``stiff_arm`` on its short
+  scenario.
+- ``nightly``: the full log-spaced grid (1-2-5 steps) with repeated timings, ``stiff_arm``
+  on paper 000's 4 s test. Tens of minutes.
+
+Steps are 1-2-5 multiples of powers of ten so that each divides (or is a multiple of) the
+reference grid step of 1 ms and errors are measured at exact reference values.
 """
 
 from __future__ import annotations
@@ -9,27 +15,52 @@ from __future__ import annotations
 from formulations.problems import PROBLEMS
 
 from .integrators import INTEGRATORS
-from .runner import Case
-
-QUICK_STEPS = (1e-3, 1e-4)  # s
+from .runner import Sweep
 
 
-def quick() -> list[Case]:
-    cases = []
-    for problem in PROBLEMS:
-        for method, cls in INTEGRATORS.items():
-            for step in QUICK_STEPS:
-                cases.append(Case(problem=problem, form=cls.form_kind, method=method, step=step))
-    return cases
+def steps_125(lo: float, hi: float) -> tuple[float, ...]:
+    """1-2-5 steps from ``lo`` to ``hi`` (inclusive), s."""
+    import math
+
+    out = []
+    for e in range(math.floor(math.log10(lo)) - 1, math.ceil(math.log10(hi)) + 1):
+        for m in (1, 2, 5):
+            h = float(f"{m}e{e}")
+            if lo * (1 - 1e-9) <= h <= hi * (1 + 1e-9):
+                out.append(h)
+    return tuple(out)
+
+
+def _all_methods(problem: str, steps, scenario=None, repeats=1, time_limit=600.0):
+    return [Sweep(problem, cls.form_kind, name, tuple(steps), scenario, repeats, time_limit)
+            for name, cls in INTEGRATORS.items()]
+
+
+def quick() -> list[Sweep]:
+    sweeps = []
+    for problem in ("kick", "kick_compliant", "single_mtu"):
+        sweeps += _all_methods(problem, (1e-4, 1e-3, 1e-2))
+    sweeps += _all_methods("stiff_arm", (1e-5, 1e-4, 1e-3, 1e-2), scenario="ramp_short",
+                           time_limit=60.0)
+    return sweeps
+
+
+def nightly() -> list[Sweep]:
+    sweeps = []
+    for problem in ("kick", "kick_compliant", "single_mtu"):
+        sweeps += _all_methods(problem, steps_125(1e-5, 2e-2), repeats=3)
+    sweeps += _all_methods("stiff_arm", steps_125(1e-6, 2e-2), repeats=3, time_limit=1200.0)
+    return [s for s in sweeps if s.problem in PROBLEMS]
 
 
 #: Suites by name.
 SUITES = {
     "quick": quick,
+    "nightly": nightly,
 }
 
 
-def get_suite(name: str) -> list[Case]:
+def get_suite(name: str) -> list[Sweep]:
     if name not in SUITES:
         raise ValueError(f"unknown suite {name!r}; valid suites: {', '.join(SUITES)}")
     return SUITES[name]()

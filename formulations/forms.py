@@ -61,7 +61,7 @@ class ExplicitForm:
 
     def __post_init__(self):
         object.__setattr__(self, "_rhs_numeric", NumericFunction(self.rhs))
-        object.__setattr__(self, "_jac_numeric", NumericFunction(self.jacobian))
+        object.__setattr__(self, "_jac_numeric", NumericFunction(self.jacobian, (1, 2)))
 
     def state_derivative(self, x, u) -> np.ndarray:
         """F(x, u) as a 1-D array (fast numeric path)."""
@@ -105,9 +105,9 @@ class ImplicitForm:
     kind = "implicit"
 
     def __post_init__(self):
-        object.__setattr__(self, "_newton_numeric", NumericFunction(self.newton))
+        object.__setattr__(self, "_newton_numeric", NumericFunction(self.newton, (1,)))
 
-        object.__setattr__(self, "_jac_numeric", NumericFunction(self.jacobians))
+        object.__setattr__(self, "_jac_numeric", NumericFunction(self.jacobians, (1, 2, 3)))
 
     def newton_system(self, x, xdot, u, c_x, c_xdot) -> tuple[np.ndarray, np.ndarray]:
         """(f, c_x df/dx + c_xdot df/dxdot) as a 1-D array and a dense matrix."""
@@ -118,9 +118,9 @@ class ImplicitForm:
         return tuple(self._jac_numeric(x, xdot, u))
 
 
-def _symbols(problem: Problem):
-    return (ca.SX.sym("x", problem.n_states), ca.SX.sym("xdot", problem.n_states),
-            ca.SX.sym("u", problem.n_muscles))
+def _symbols(problem: Problem, sym=ca.SX):
+    return (sym.sym("x", problem.n_states), sym.sym("xdot", problem.n_states),
+            sym.sym("u", problem.n_muscles))
 
 
 def _explicit(name, x, u, xdot, guard, angle_indices, problem=None) -> ExplicitForm:
@@ -193,7 +193,9 @@ def implicit_from_expressions(x, xdot, u, residual, *, name: str = "user",
 
 
 def build_explicit(problem: Problem) -> ExplicitForm:
-    x, _, u = _symbols(problem)
+    # Muscles whose explicit form embeds a rootfinder (fiber damping) need MX symbols.
+    needs_mx = any(getattr(a.muscle, "fiber_damping", 0) for a in problem.actuators)
+    x, _, u = _symbols(problem, ca.MX if needs_mx else ca.SX)
     q, qd, ms = problem.split(x)
     lengths, velocities, _ = problem.path_kinematics(q, qd)
     tau = problem.joint_torque(x)

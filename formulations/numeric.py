@@ -15,12 +15,12 @@ import numpy as np
 class NumericFunction:
     """Evaluate a CasADi Function on float arrays; outputs come back as numpy arrays.
 
-    Column-vector outputs are returned as 1-D arrays, matrix outputs as dense 2-D arrays
-    (sparse outputs are scattered into zeros by their sparsity pattern). The arrays are
-    fresh copies, safe to keep.
+    Outputs listed in ``matrix_outputs`` come back as dense 2-D arrays (sparse ones are
+    scattered into zeros by their sparsity pattern, so a 1x1 Jacobian is still 2-D); the
+    others as 1-D arrays. The arrays are fresh copies, safe to keep.
     """
 
-    def __init__(self, function):
+    def __init__(self, function, matrix_outputs=()):
         self.function = function
         self._buf, self._eval = function.buffer()
         self._args = [np.zeros(function.nnz_in(i)) for i in range(function.n_in())]
@@ -33,11 +33,15 @@ class NumericFunction:
         for i in range(function.n_out()):
             sp = function.sparsity_out(i)
             shape = (sp.size1(), sp.size2())
-            if shape[1] == 1 and sp.is_dense():
+            if i not in matrix_outputs:
+                if shape[1] != 1 or not sp.is_dense():
+                    raise ValueError(f"NumericFunction: output {i} of {function.name()} is not a "
+                                     f"dense column; list it in matrix_outputs")
                 self._out.append(("vector", None))
             else:
                 rows, cols = sp.get_triplet()
-                self._out.append(("matrix", (shape, np.asarray(rows), np.asarray(cols))))
+                self._out.append(("matrix", (shape, np.asarray(rows, dtype=int),
+                                             np.asarray(cols, dtype=int))))
         for i in range(function.n_in()):
             if not function.sparsity_in(i).is_dense():
                 raise ValueError(f"NumericFunction: input {i} of {function.name()} is sparse; "

@@ -1,7 +1,8 @@
-"""Planar open-chain skeletons (hinge joints) and their equations of motion.
+"""Planar open-chain skeletons (hinge joints, serial or tree) and their equations of motion.
 
 A :class:`PlanarChain` is data: segments (mass, inertia about the proximal joint,
-centre-of-mass distance, length), joint names and signs, gravity. Its equations of
+centre-of-mass distance, length), joint names and signs, gravity, and optionally each
+segment's parent and where on the parent its joint sits. Its equations of
 motion ``M(q) qdd + b(q, qd) = tau`` are derived once, symbolically, from the
 Lagrangian with CasADi (no hand-typed mass matrix), so every form built from a
 problem shares them.
@@ -11,8 +12,12 @@ Conventions
 - The plane is (x, y) with gravity along -y.
 - Absolute segment angle theta_k = sum_{j<=k} sign_j q_j, measured counterclockwise
   from the downward vertical: at q = 0 every segment hangs straight down.
-- Segment k's proximal joint sits at the distal end of segment k-1 (the first at the
-  origin); its centre of mass lies ``com_distance`` along the segment.
+- By default segment k's proximal joint sits at the distal end of segment k-1 (the
+  first at the origin). ``parents[k]`` (-1 = ground) and ``joint_locations[k]`` (a point
+  (along, across) in the parent's frame, or in the ground frame for parent -1) make a
+  tree. A segment's centre of mass lies ``com_distance`` along its axis.
+- A point (along, across) of segment k is p_joint + along e(theta) + across n(theta) with
+  e = (sin theta, -cos theta) along the segment and n = (cos theta, sin theta).
 - ``sign_j = -1`` makes a positive coordinate rotate the segment clockwise relative to
   its parent (e.g. knee flexion when hip flexion is counterclockwise).
 """
@@ -72,8 +77,18 @@ class PlanarChain:
     joint_names: tuple[str, ...]
     joint_signs: tuple[float, ...]
     gravity: float = 9.81
+    parents: tuple[int, ...] | None = None
+    joint_locations: tuple | None = None
 
     def __post_init__(self):
+        n = len(self.segments)
+        if self.parents is not None:
+            if len(self.parents) != n or any(not (-1 <= p < k) for k, p in enumerate(self.parents)):
+                raise ValueError(f"PlanarChain: parents must list, per segment, -1 (ground) or an "
+                                 f"earlier segment's index; got {self.parents!r}")
+        if self.joint_locations is not None and len(self.joint_locations) != n:
+            raise ValueError(f"PlanarChain: joint_locations needs one entry per segment "
+                             f"(None or (along, across)); got {len(self.joint_locations)}")
         n = len(self.segments)
         if n == 0 or len(self.joint_names) != n or len(self.joint_signs) != n:
             raise ValueError(f"PlanarChain: need one joint name and sign per segment; got "
@@ -89,29 +104,56 @@ class PlanarChain:
     def n_dof(self) -> int:
         return len(self.segments)
 
+    def parent(self, k: int) -> int:
+        return k - 1 if self.parents is None else self.parents[k]
+
     def absolute_angles(self, q):
         """Absolute segment angles theta_k from the downward vertical, rad."""
-        angles, theta = [], 0
+        angles = []
         for k in range(self.n_dof):
-            theta = theta + self.joint_signs[k] * q[k]
-            angles.append(theta)
+            p = self.parent(k)
+            base = 0 if p < 0 else angles[p]
+            angles.append(base + self.joint_signs[k] * q[k])
         return angles
 
+    def joint_positions(self, q, angles=None):
+        """Proximal joint position of every segment, m."""
+        angles = self.absolute_angles(q) if angles is None else angles
+        out = []
+        for k, seg in enumerate(self.segments):
+            p = self.parent(k)
+            loc = None if self.joint_locations is None else self.joint_locations[k]
+            if p < 0:
+                out.append((0, 0) if loc is None else (loc[0], loc[1]))
+            else:
+                along, across = (self.segments[p].length, 0.0) if loc is None else loc
+                out.append(self._on(out[p], angles[p], along, across))
+        return out
+
+    @staticmethod
+    def _on(origin, theta, along, across):
+        ex, ey = ca.sin(theta), -ca.cos(theta)
+        return (origin[0] + along * ex - across * ey, origin[1] + along * ey + across * ex)
+
+    def point(self, q, segment: int, along: float, across: float = 0.0):
+        """Ground-frame position (x, y) of a point fixed on ``segment``, m."""
+        angles = self.absolute_angles(q)
+        return self._on(self.joint_positions(q, angles)[segment], angles[segment], along, across)
+
     def points(self, q):
-        """Joint positions (proximal, then the chain's tip) and centre-of-mass positions, m.
+        """Joint positions (proximal, then each segment's distal end) and centres of mass, m.
 
         Returns
         -------
-        joints : list of (x, y), length n_dof + 1
+        joints : list of (x, y): the proximal joints, then the last segment's distal end
         coms : list of (x, y), length n_dof
         """
-        joints, coms = [(0, 0)], []
-        for seg, th in zip(self.segments, self.absolute_angles(q)):
-            x0, y0 = joints[-1]
-            ex, ey = ca.sin(th), -ca.cos(th)
-            coms.append((x0 + seg.com_distance * ex, y0 + seg.com_distance * ey))
-            joints.append((x0 + seg.length * ex, y0 + seg.length * ey))
-        return joints, coms
+        angles = self.absolute_angles(q)
+        prox = self.joint_positions(q, angles)
+        coms = [self._on(prox[k], angles[k], seg.com_distance, 0.0)
+                for k, seg in enumerate(self.segments)]
+        tip = self._on(prox[-1], angles[-1], self.segments[-1].length, 0.0)
+        return list(prox) + [tip], coms
 
     @cached_property
     def _functions(self):

@@ -194,8 +194,10 @@ def _sundials(form, scenario, settings, grid, plugin):
     """Integrate with SUNDIALS through casadi.integrator, segment by segment so the
     piecewise-linear excitation is exact (u(t) = u_a + slope (t - t_a) inside a segment)."""
     n, m = form.n_states, form.n_controls
-    x, z, t = ca.SX.sym("x", n), ca.SX.sym("z", n), ca.SX.sym("t")
-    p = ca.SX.sym("p", 2 * m + 1)
+    fn = form.residual if plugin == "idas" else form.rhs
+    sym = ca.SX if fn.is_a("SXFunction") else ca.MX  # MX where the model embeds a rootfinder
+    x, z, t = sym.sym("x", n), sym.sym("z", n), sym.sym("t")
+    p = sym.sym("p", 2 * m + 1)
     u = p[:m] + p[m:2 * m] * (t - p[2 * m])
     opts = {"abstol": settings.atol, "reltol": settings.rtol, "max_num_steps": 10 ** 7}
     if plugin == "idas":

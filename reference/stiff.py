@@ -57,7 +57,13 @@ class ReferenceSolution:
     n_rhs: int
     n_jac: int
     guarded_points: int = 0
+    angle_indices: tuple = ()
     _pieces: list = field(default_factory=list, repr=False)
+
+    def angles_deg_error(self, t, x) -> np.ndarray:
+        """Angle errors (deg) of states ``x`` (n_t, n_x) at times ``t``."""
+        idx = list(self.angle_indices)
+        return np.degrees(np.asarray(x)[:, idx] - self(t)[:, idx])
 
     def __call__(self, t) -> np.ndarray:
         """States at times ``t`` (s) from the dense output, shape (len(t), n_x)."""
@@ -129,4 +135,5 @@ def stiff_reference(form, scenario: Scenario, *, rtol: float = 1e-10, atol: floa
     return ReferenceSolution(problem=form.name, scenario=scenario.name, t=t_all, x=x_all,
                              method=method, rtol=rtol, atol=atol, success=success,
                              message=message, cpu_s=cpu, n_steps=n_steps, n_rhs=n_rhs,
-                             n_jac=n_jac, guarded_points=guarded, _pieces=pieces)
+                             n_jac=n_jac, guarded_points=guarded,
+                             angle_indices=tuple(form.angle_indices), _pieces=pieces)

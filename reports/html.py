@@ -1,9 +1,11 @@
 """The HTML report of one run: one self-contained file, figures inline as PNG.
 
-Sections: summary (what ran, how many cases per status, failures with their
-messages), accuracy and cost per problem (a figure of RMS angle error against step
-and a figure of CPU time per step), the full results table, machine and versions.
-Every string that comes from the store is HTML-escaped.
+Sections, in order: summary (what ran, cases per status, the cases that are not ok with
+their messages); references (certification of every reference used); step-size
+stability (per problem: RMS error against step size, paper 000 Fig. 5b style, and a
+work-precision diagram, CPU time per simulated second against error); the table of
+max stable step, step for 0.1 deg RMS and real-time factor per method and form; the full
+results table; machine and versions. Every string from the store is HTML-escaped.
 """
 
 from __future__ import annotations
@@ -24,17 +26,17 @@ import pandas as pd  # noqa: E402
 from bench.store import ResultsStore  # noqa: E402
 
 _CSS = """
-body{font-family:system-ui,sans-serif;margin:2em;max-width:80em;color:#222}
+body{font-family:system-ui,sans-serif;margin:2em;max-width:90em;color:#222}
 table{border-collapse:collapse;font-size:0.85em;margin:1em 0}
 th,td{border:1px solid #ccc;padding:0.25em 0.5em;text-align:right}
 th{background:#f0f0f0} td.l,th.l{text-align:left}
 .ok{color:#176b1b}.unstable,.failed,.timeout,.not_converged{color:#a40000;font-weight:bold}
 figure{margin:1em 0} figcaption{font-size:0.85em;color:#555}
-pre{background:#f7f7f7;padding:0.5em;white-space:pre-wrap}
 """
 
 _TABLE_METRICS = ("stable", "rms_error_deg", "max_abs_error_deg", "cpu_s", "cpu_s_per_step",
                   "realtime_factor", "newton_iterations", "n_steps")
+REFERENCE_METHOD = "certified_reference"
 
 
 def _e(x) -> str:
@@ -43,21 +45,27 @@ def _e(x) -> str:
 
 def _png(fig) -> str:
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    fig.savefig(buf, format="png", dpi=100)
     plt.close(fig)
     return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
 
 
 def _fmt(v) -> str:
-    if v is None or (isinstance(v, float) and not np.isfinite(v)):
+    if v is None or isinstance(v, str):
+        return _e(v)
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        return _e(v)
+    if not np.isfinite(f):
         return ""
-    if isinstance(v, (int, np.integer)) or float(v).is_integer() and abs(v) < 1e6:
-        return f"{int(v)}"
-    return f"{v:.4g}"
+    if f.is_integer() and abs(f) < 1e6:
+        return f"{int(f)}"
+    return f"{f:.4g}"
 
 
 def case_table(df: pd.DataFrame) -> pd.DataFrame:
-    """One row per case (in run order) with its status, message, step and metrics."""
+    """One row per case (in run order) with its status, message, parameters and metrics."""
     records = {}
     for r in df.itertuples(index=False):
         rec = records.get(r.case_id)
@@ -65,50 +73,68 @@ def case_table(df: pd.DataFrame) -> pd.DataFrame:
             params = json.loads(r.params) if r.params else {}
             rec = records[r.case_id] = {"case_id": r.case_id, "problem": r.problem, "form": r.form,
                                         "method": r.method, "step_s": params.get("step_s"),
+                                        "scenario": params.get("scenario"), "params": params,
                                         "status": r.status, "message": r.message}
         rec[r.metric] = r.value
     table = pd.DataFrame(list(records.values()))
     for c in _TABLE_METRICS:
-        if c not in table and len(table):
+        if len(table) and c not in table:
             table[c] = np.nan
     return table
 
 
-def _error_figure(table: pd.DataFrame, problem: str) -> str | None:
-    sub = table[(table["problem"] == problem) & table["step_s"].notna()]
-    sub = sub.astype({"step_s": float, "rms_error_deg": float, "cpu_s_per_step": float})
-    if sub.empty or "rms_error_deg" not in sub:
+def _sweep_rows(table):
+    if not len(table):
+        return table
+    return table[table["step_s"].notna() & (table["method"] != REFERENCE_METHOD)].copy()
+
+
+def _stability_figure(sims: pd.DataFrame, problem: str) -> str | None:
+    sub = sims[sims["problem"] == problem]
+    if sub.empty:
         return None
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), layout="constrained")
-    for (form, method), g in sub.groupby(["form", "method"]):
+    sub = sub.astype({"step_s": float, "rms_error_deg": float, "cpu_s_per_step": float,
+                      "stable": float})
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), layout="constrained")
+    top = np.nanmax(sub["rms_error_deg"]) if sub["rms_error_deg"].notna().any() else 1.0
+    for (form, method), g in sub.groupby(["form", "method"], sort=False):
         g = g.sort_values("step_s")
         label = f"{method} ({form})"
-        ok = g["rms_error_deg"].notna() & (g["rms_error_deg"] > 0)
-        line = axes[0].loglog(g["step_s"][ok], g["rms_error_deg"][ok], "o-", label=label)
-        bad = g[g["status"] != "ok"]
+        ok = (g["stable"] == 1) & g["rms_error_deg"].notna() & (g["rms_error_deg"] > 0)
+        line = axes[0].loglog(g["step_s"][ok], g["rms_error_deg"][ok], "o-", label=label)[0]
+        bad = g[g["stable"] != 1]
         if len(bad):
-            axes[0].loglog(bad["step_s"], np.full(len(bad), np.nanmax(sub["rms_error_deg"]) * 3
-                                                  if sub["rms_error_deg"].notna().any() else 1.0),
-                           "x", color=line[0].get_color(), markersize=9)
-        if "cpu_s_per_step" in g:
-            axes[1].loglog(g["step_s"], g["cpu_s_per_step"] * 1e6, "o-", label=label)
+            axes[0].loglog(bad["step_s"], np.full(len(bad), top * 5), "x", color=line.get_color(),
+                           markersize=8)
+        cost = g["cpu_s_per_step"] / g["step_s"]  # CPU s per simulated s
+        axes[1].loglog(g["rms_error_deg"][ok], cost[ok], "o-", color=line.get_color(), label=label)
+    axes[0].axhline(0.1, color="0.5", lw=0.8, ls="--")
     axes[0].set(xlabel="step h (s)", ylabel="RMS joint-angle error (deg)",
-                title=f"{problem}: accuracy (x = not ok)")
-    axes[1].set(xlabel="step h (s)", ylabel="CPU per step (µs)", title=f"{problem}: cost")
+                title=f"{problem}: error vs step (x: not stable)")
+    axes[1].axvline(0.1, color="0.5", lw=0.8, ls="--")
+    axes[1].axhline(1.0, color="0.7", lw=0.8)
+    axes[1].set(xlabel="RMS joint-angle error (deg)", ylabel="CPU s per simulated s",
+                title=f"{problem}: work-precision (below 1: faster than real time)")
     for ax in axes:
         ax.grid(True, which="both", alpha=0.3)
-    axes[0].legend(fontsize=7)
+    axes[0].legend(fontsize=7, loc="lower right")
     return _png(fig)
+
+
+def _table_html(headers, rows) -> str:
+    head = "".join(f"<th class='l'>{_e(h)}</th>" if i < 3 else f"<th>{_e(h)}</th>"
+                   for i, h in enumerate(headers))
+    body = "".join("<tr>" + "".join(c for c in r) + "</tr>" for r in rows)
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
 
 
 def render_report(store: ResultsStore, run_id: str) -> str:
     """The report of ``run_id`` as an HTML string."""
     info = store.run_info(run_id)
-    df = store.results(run_id)
-    table = case_table(df)
+    table = case_table(store.results(run_id))
     parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
              f"<title>mskbench report {_e(run_id)}</title><style>{_CSS}</style></head><body>",
-             f"<h1>mskbench report</h1>"]
+             "<h1>mskbench report</h1>"]
     # -- summary ---------------------------------------------------------------------
     counts = table["status"].value_counts().to_dict() if len(table) else {}
     finished = info["finished_at"] or "not finished (interrupted run: every finished case is shown)"
@@ -120,41 +146,78 @@ def render_report(store: ResultsStore, run_id: str) -> str:
                  f"<tr><th class='l'>commit</th><td class='l'>{_e(info['git_commit'])}</td></tr>"
                  f"<tr><th class='l'>cases</th><td class='l'>{len(table)}: "
                  + ", ".join(f"<span class='{_e(k)}'>{_e(k)} {v}</span>" for k, v in sorted(counts.items()))
-                 + "</td></tr></table>")
+                 + "</td></tr></table>"
+                 "<p>Sections: <a href='#references'>references</a>, "
+                 "<a href='#stability'>step-size stability</a>, "
+                 "<a href='#max-stable'>max stable step</a>, <a href='#results'>all results</a>, "
+                 "<a href='#environment'>machine</a>.</p>")
     bad = table[table["status"] != "ok"] if len(table) else table
     if len(bad):
-        parts.append("<h3>Cases not ok</h3><ul>" + "".join(
-            f"<li><a href='#results'>{_e(r.case_id)}</a>: <span class='{_e(r.status)}'>"
-            f"{_e(r.status)}</span> — {_e(str(r.message).splitlines()[0] if r.message else '')}</li>"
+        parts.append(f"<h3>Cases not ok ({len(bad)})</h3><ul>" + "".join(
+            f"<li>{_e(r.case_id)}: <span class='{_e(r.status)}'>{_e(r.status)}</span> — "
+            f"{_e(str(r.message).splitlines()[0] if r.message else '')}</li>"
             for r in bad.itertuples()) + "</ul>")
     parts.append("<p>How to read this: each case integrates one problem's scenario in one form "
-                 "with one fixed-step method. Errors are joint-angle errors against a stiff "
-                 "reference (scipy Radau with the exact Jacobian, rtol = atol = 1e-10) on the "
-                 "method's own output grid; CPU times are process time of the stepping loop "
-                 "in this run (single measurements, noisy).</p>")
-    # -- per problem figures ---------------------------------------------------------
-    parts.append("<h2 id='accuracy'>Accuracy and cost</h2>")
-    for problem in dict.fromkeys(table["problem"]) if len(table) else []:
-        src = _error_figure(table, problem)
-        if src:
-            parts.append(f"<figure><img alt='accuracy and cost for {_e(problem)}' src='{src}'>"
-                         f"<figcaption>{_e(problem)}: RMS joint-angle error and CPU time per step "
-                         f"against step size.</figcaption></figure>")
-    # -- table -----------------------------------------------------------------------
-    parts.append("<h2 id='results'>Results</h2>")
-    if len(table):
-        cols = [c for c in _TABLE_METRICS if c in table.columns]
-        head = "".join(f"<th class='l'>{h}</th>" for h in ("case", "problem", "form", "method")) + \
-            "<th>step (s)</th><th class='l'>status</th>" + "".join(f"<th>{_e(c)}</th>" for c in cols)
+                 "with one fixed-step method. Errors are joint-angle errors over the whole "
+                 "scenario against a certified reference (two stiff solvers agreeing). A step "
+                 "is <em>stable</em> when the run stays bounded and its largest angle error "
+                 "stays below the error ceiling; the max stable step is the largest swept step "
+                 "with it and every smaller one stable. CPU times are process times measured in "
+                 "this run (medians of the repeats the suite asks for).</p>")
+    # -- references ------------------------------------------------------------------
+    refs = table[table["method"] == REFERENCE_METHOD] if len(table) else table
+    if len(refs):
         rows = []
-        for r in table.itertuples(index=False):
+        for r in refs.itertuples(index=False):
             d = r._asdict()
-            rows.append("<tr>" + "".join(f"<td class='l'>{_e(d[k])}</td>" for k in
-                                         ("case_id", "problem", "form", "method"))
-                        + f"<td>{_fmt(d['step_s'])}</td><td class='l {_e(d['status'])}' "
-                          f"title='{_e(d['message'])}'>{_e(d['status'])}</td>"
-                        + "".join(f"<td>{_fmt(d[c])}</td>" for c in cols) + "</tr>")
-        parts.append(f"<table><thead><tr>{head}</tr></thead><tbody>{''.join(rows)}</tbody></table>")
+            p = d["params"]
+            rows.append([f"<td class='l'>{_e(d['problem'])}</td>",
+                         f"<td class='l'>{_e(p.get('scenario'))}</td>",
+                         f"<td class='l'>{_e(p.get('primary'))} / {_e(p.get('secondary'))}</td>",
+                         f"<td class='{'ok' if d.get('certified') == 1 else 'failed'}'>"
+                         f"{'yes' if d.get('certified') == 1 else 'NO'}</td>",
+                         f"<td>{_fmt(d.get('ref_agreement_deg'))}</td>",
+                         f"<td>{_fmt(p.get('tolerance_deg'))}</td>",
+                         f"<td>{'cached' if p.get('from_cache') else 'computed'}</td>"])
+        parts.append("<h2 id='references'>References</h2>" + _table_html(
+            ["problem", "scenario", "solvers", "certified", "agreement (deg)", "tolerance (deg)",
+             "source"], rows))
+    # -- stability figures -----------------------------------------------------------
+    sims = _sweep_rows(table)
+    parts.append("<h2 id='stability'>Step-size stability and work-precision</h2>")
+    for problem in dict.fromkeys(sims["problem"]) if len(sims) else []:
+        src = _stability_figure(sims, problem)
+        if src:
+            parts.append(f"<figure><img alt='step-size stability of {_e(problem)}' src='{src}'>"
+                         f"<figcaption>{_e(problem)}: left, RMS joint-angle error against step "
+                         f"(dashed: 0.1 deg); right, CPU time per simulated second against error."
+                         f"</figcaption></figure>")
+    # -- max stable step -------------------------------------------------------------
+    summ = table[table["case_id"].str.endswith("/summary")] if len(table) else table
+    if len(summ):
+        rows = []
+        for r in summ.itertuples(index=False):
+            d = r._asdict()
+            rows.append([f"<td class='l'>{_e(d['problem'])}</td>", f"<td class='l'>{_e(d['form'])}</td>",
+                         f"<td class='l'>{_e(d['method'])}</td>",
+                         f"<td>{_fmt(d.get('max_stable_step_s'))}</td>",
+                         f"<td>{_fmt(d.get('step_for_0p1deg_s'))}</td>",
+                         f"<td>{_fmt(d.get('realtime_factor_at_max_stable'))}</td>"])
+        parts.append("<h2 id='max-stable'>Max stable step per method and form</h2>" + _table_html(
+            ["problem", "form", "method", "max stable step (s)", "step for 0.1 deg RMS (s)",
+             "real-time factor at max stable step"], rows))
+    # -- all results -----------------------------------------------------------------
+    parts.append("<h2 id='results'>All results</h2>")
+    if len(sims):
+        cols = [c for c in _TABLE_METRICS if c in sims.columns]
+        rows = []
+        for r in sims.itertuples(index=False):
+            d = r._asdict()
+            rows.append([f"<td class='l'>{_e(d['problem'])}</td>", f"<td class='l'>{_e(d['form'])}</td>",
+                         f"<td class='l'>{_e(d['method'])}</td>", f"<td>{_fmt(d['step_s'])}</td>",
+                         f"<td class='l {_e(d['status'])}' title='{_e(d['message'])}'>"
+                         f"{_e(d['status'])}</td>"] + [f"<td>{_fmt(d[c])}</td>" for c in cols])
+        parts.append(_table_html(["problem", "form", "method", "step (s)", "status", *cols], rows))
     else:
         parts.append("<p>No results recorded.</p>")
     # -- environment -----------------------------------------------------------------
@@ -166,7 +229,7 @@ def render_report(store: ResultsStore, run_id: str) -> str:
 
 
 def write_report(store: ResultsStore, run_id: str, path: str | os.PathLike) -> str:
-    """Write the report of ``run_id`` to ``path``; returns the path."""
+    """Write the report of ``run_id`` to ``path`` (atomically); returns the path."""
     text = render_report(store, run_id)
     tmp = os.fspath(path) + ".tmp"
     with open(tmp, "w", encoding="utf-8") as fh:

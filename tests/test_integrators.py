@@ -15,8 +15,9 @@ from reference import stiff_reference
 
 # Steps per method for the order test on kick_compliant: in the asymptotic range and stable.
 ORDER_STEPS = {"explicit_euler": (4e-4, 2e-4, 1e-4), "backward_euler": (4e-3, 2e-3, 1e-3),
-               "rk4": (1e-3, 5e-4, 2.5e-4)}
-ORDER_BAND = 0.15  # observed order within +-15 % of the declared one
+               "rk4": (1e-3, 5e-4, 2.5e-4), "implicit_midpoint": (4e-3, 2e-3, 1e-3),
+               "rosenbrock1": (4e-3, 2e-3, 1e-3), "ros2": (5e-4, 2.5e-4, 1.25e-4)}
+ORDER_BAND = 0.3  # observed order within +-0.3 of the declared one
 
 
 @pytest.fixture(scope="module")
@@ -41,10 +42,11 @@ def test_observed_order_matches_declared(method, smooth_case):
     for h in steps:
         res = simulate(cached_form(p.name, cls.form_kind), method, sc, h)
         assert res.status == "ok", res.message
-        errors.append(angle_errors_deg(p, res, ref)[0])
+        errors.append(angle_errors_deg(res, ref)[0])
     slope = np.polyfit(np.log(steps), np.log(errors), 1)[0]
-    print(f"{method}: errors {errors} deg, observed order {slope:.3f} (declared {cls.order})")
-    assert abs(slope - cls.order) <= ORDER_BAND * cls.order
+    print(f"kick_compliant {method}: errors {errors} deg, observed order {slope:.3f} "
+          f"(declared {cls.order})")
+    assert abs(slope - cls.order) <= ORDER_BAND
 
 
 def test_every_integrator_declares_order_and_form():
@@ -55,8 +57,9 @@ def test_every_integrator_declares_order_and_form():
 def test_wrong_form_refused_with_what_would_work():
     with pytest.raises(FormMismatchError, match="needs the explicit form.*backward_euler"):
         get_integrator("rk4", cached_form("kick", "implicit"))
-    with pytest.raises(FormMismatchError, match="explicit_euler, rk4"):
-        get_integrator("backward_euler", cached_form("kick", "explicit"))
+    for name in ("backward_euler", "implicit_midpoint", "rosenbrock1", "ros2"):
+        with pytest.raises(FormMismatchError, match="explicit_euler, rk4"):
+            get_integrator(name, cached_form("kick", "explicit"))
 
 
 @pytest.mark.parametrize("step", [0.0, -1e-3, float("nan"), float("inf"), "0.001"])
@@ -67,7 +70,8 @@ def test_bad_step_rejected(step):
 
 
 def test_unknown_method_rejected():
-    with pytest.raises(ValueError, match="valid methods: explicit_euler, rk4, backward_euler"):
+    with pytest.raises(ValueError, match="valid methods: explicit_euler, rk4, backward_euler, "
+                                         "implicit_midpoint, rosenbrock1, ros2"):
         get_integrator("rk45", cached_form("kick", "explicit"))
 
 

@@ -182,6 +182,13 @@ class DeGrooteMuscle:
         Explicit form only: the normalised fiber velocity is limited to
         +-``velocity_clip`` by clipping the force-velocity multiplier before inversion
         (the sinh inverse overflows otherwise).
+    fiber_damping : float
+        beta, normalised fiber damping: the fiber force gains F_max beta v/v_max (OpenSim's
+        ``fiber_damping`` property). With beta > 0 the force equilibrium has a unique fiber
+        velocity at any activation, zero included, so the explicit form needs no guard: it
+        solves a f_act f_v(v) + beta v = F_T / cos(alpha) - f_pas by Newton's method
+        (a CasADi rootfinder; the Jacobians follow by implicit differentiation) and stays
+        equal to the implicit form everywhere.
 
     States are ``("activation", "fiber_length_norm")`` for a compliant tendon
     (formulations 2/4 of paper 001, the state choice of paper 000) and
@@ -199,12 +206,13 @@ class DeGrooteMuscle:
     curves: DeGrooteCurves = field(default=DEGROOTE2016_CURVES)
     activation_guard: float = 0.01
     velocity_clip: float = 2.0
+    fiber_damping: float = 0.0
 
     def __post_init__(self):
         check_finite_fields(self, positive=("max_isometric_force", "optimal_fiber_length",
                                             "tendon_slack_length", "max_contraction_velocity",
                                             "activation_guard", "velocity_clip"),
-                            nonnegative=("pennation_angle_at_optimal",))
+                            nonnegative=("pennation_angle_at_optimal", "fiber_damping"))
         if self.tendon_stiffness is not None and not (math.isfinite(self.tendon_stiffness)
                                                       and self.tendon_stiffness > 0):
             raise ValueError(f"DeGrooteMuscle({self.name!r}): parameter 'tendon_stiffness' "
@@ -252,10 +260,22 @@ class DeGrooteMuscle:
         return ("activation",) if self.rigid_tendon else ("activation", "fiber_length_norm")
 
     def fiber_force_norm(self, activation, fiber_length_norm, fiber_velocity_norm):
-        """Normalised fiber force a f_act f_v + f_pas (eq. 4 over F_max)."""
+        """Normalised fiber force a f_act f_v + f_pas (+ beta v) (eq. 4 over F_max)."""
         c = self.curves
-        return (activation * c.active_force_length(fiber_length_norm)
-                * c.force_velocity(fiber_velocity_norm) + c.passive_force_length(fiber_length_norm))
+        f = (activation * c.active_force_length(fiber_length_norm)
+             * c.force_velocity(fiber_velocity_norm) + c.passive_force_length(fiber_length_norm))
+        if self.fiber_damping:
+            f = f + self.fiber_damping * fiber_velocity_norm
+        return f
+
+    @cached_property
+    def _damped_velocity_solver(self):
+        """Rootfinder for v in P f_v(v) + beta v = g (P = a f_act >= 0), monotone in v."""
+        v, P, g = ca.MX.sym("v"), ca.MX.sym("P"), ca.MX.sym("g")
+        res = ca.Function("damped_fv", [v, ca.vertcat(P, g)],
+                          [P * self.curves.force_velocity(v) + self.fiber_damping * v - g])
+        return ca.rootfinder(f"{self.name}_fiber_velocity", "newton", res,
+                             {"abstol": 1e-13, "max_iter": 60, "error_on_fail": False})
 
     def tendon_force_norm(self, fiber_length_norm, length):
         """Normalised tendon force at a fiber length and path length (eqs. 3, 5, 6)."""
@@ -278,6 +298,14 @@ class DeGrooteMuscle:
         c = self.curves
         cos_alpha, lT = self._fiber_geometry(fiber_length_norm, length)
         FT = c.tendon_force_length(lT, self.kT)
+        if self.fiber_damping:
+            P = activation * c.active_force_length(fiber_length_norm)
+            g = FT / cos_alpha - c.passive_force_length(fiber_length_norm)
+            # Start from the undamped inverse where the drive dominates, else from g / beta.
+            fv = ca.fmin(ca.fmax(g / ca.fmax(P, 1e-3), c.force_velocity(-1.5)), c.force_velocity(1.5))
+            guess = ca.if_else(P > 10 * self.fiber_damping, c.force_velocity_inverse(fv),
+                               g / (self.fiber_damping + P))
+            return self._damped_velocity_solver(guess, ca.vertcat(P, g))
         drive = ca.fmax(activation * c.active_force_length(fiber_length_norm), self.activation_guard)
         fv = (FT / cos_alpha - c.passive_force_length(fiber_length_norm)) / drive
         lo = c.force_velocity(-self.velocity_clip)
@@ -304,7 +332,7 @@ class DeGrooteMuscle:
 
     def explicit_guard_active(self, states, length):
         """1 where the explicit form's activation floor or velocity clip changes the result."""
-        if self.rigid_tendon:
+        if self.rigid_tendon or self.fiber_damping:
             return 0.0
         c = self.curves
         a, lM = states[0], states[1]

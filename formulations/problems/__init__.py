@@ -3,6 +3,7 @@
 - :mod:`~formulations.problems.kick` — paper 002's 2-DOF 5-muscle kicking leg.
 - :mod:`~formulations.problems.kick_compliant` — the same leg with compliant De Groote muscles.
 - :mod:`~formulations.problems.single_mtu` — one De Groote muscle-tendon unit on a hinge.
+- :mod:`~formulations.problems.stiff_arm` — a planar arm-shoulder chain as stiff as paper 000's.
 
 Add a problem by writing a module with a ``build() -> Problem`` function and listing it
 in :data:`PROBLEMS`.
@@ -12,7 +13,7 @@ from __future__ import annotations
 
 from functools import lru_cache
 
-from . import kick, kick_compliant, single_mtu
+from . import kick, kick_compliant, single_mtu, stiff_arm
 from .base import Actuator, MusclePath, Problem
 
 #: Built-in problems by name.
@@ -20,6 +21,7 @@ PROBLEMS = {
     "kick": kick.build,
     "kick_compliant": kick_compliant.build,
     "single_mtu": single_mtu.build,
+    "stiff_arm": stiff_arm.build,
 }
 
 

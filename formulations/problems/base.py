@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Callable, Sequence
 
 import casadi as ca
@@ -128,15 +129,28 @@ class Problem:
         n = self.n_dof
         return x[:n], x[n:2 * n], [x[s] for s in self.muscle_state_slices()]
 
-    def path_kinematics(self, q, qd):
-        """Path lengths (m), velocities (m/s) and moment-arm matrix R (n_dof x n_muscles, m)."""
+    @cached_property
+    def _kinematics(self) -> ca.Function:
+        """SX Function (q, qd) -> (lengths, velocities, R, passive torque), built once."""
+        q, qd = ca.SX.sym("q", self.n_dof), ca.SX.sym("qd", self.n_dof)
         lengths, velocities, arms = [], [], []
         for a in self.actuators:
             L = a.path.length(q)
             lengths.append(L)
             velocities.append(ca.jtimes(L, q, qd))
             arms.append(a.path.arms(q, self.n_dof))
-        return lengths, velocities, ca.horzcat(*arms)
+        tau_p = (ca.vertcat(*self.passive_torque(q, qd)) if self.passive_torque is not None
+                 else ca.SX.zeros(self.n_dof))
+        return ca.Function(f"{self.name}_kinematics", [q, qd],
+                           [ca.vertcat(*lengths), ca.vertcat(*velocities), ca.horzcat(*arms), tau_p],
+                           ["q", "qd"], ["lengths", "velocities", "moment_arms", "passive_torque"])
+
+    def path_kinematics(self, q, qd):
+        """Path lengths (m), velocities (m/s) and moment-arm matrix R (n_dof x n_muscles, m).
+
+        Works on SX or MX arguments (the expressions are built once, on SX symbols)."""
+        L, V, R, _ = self._kinematics(q, qd)
+        return [L[i] for i in range(self.n_muscles)], [V[i] for i in range(self.n_muscles)], R
 
     def joint_torque(self, x):
         """Total generalised force from muscles and passive elements, N m (n_dof,)."""
@@ -144,10 +158,7 @@ class Problem:
         lengths, velocities, R = self.path_kinematics(q, qd)
         forces = ca.vertcat(*[a.muscle.force(_as_list(s), L, v)
                               for a, s, L, v in zip(self.actuators, ms, lengths, velocities)])
-        tau = R @ forces
-        if self.passive_torque is not None:
-            tau = tau + ca.vertcat(*self.passive_torque(q, qd))
-        return tau
+        return R @ forces + self._kinematics(q, qd)[3]
 
     # -- states ---------------------------------------------------------------------
     def initial_state(self, coordinates: Sequence[float], velocities: Sequence[float] | None = None,
@@ -179,8 +190,8 @@ class Problem:
 
     @property
     def _length_function(self):
-        q = ca.SX.sym("q", self.n_dof)
-        return ca.Function("lengths", [q], [ca.vertcat(*[a.path.length(q) for a in self.actuators])])
+        k = self._kinematics
+        return lambda q: k(q, np.zeros(self.n_dof))[0]
 
     def scenario(self, name: str | None = None) -> Scenario:
         """A built-in scenario by name (the default one if ``name`` is None)."""

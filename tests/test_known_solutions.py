@@ -1,0 +1,99 @@
+"""Integrators on problems with known solutions: observed order on a driven damped
+oscillator (closed form), and the stability claims of paper 000 on the stiff linear test
+equation. Both problems are user-defined CasADi expressions, so this also exercises the
+user-model API."""
+
+import math
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from bench.integrators import INTEGRATORS, simulate
+from formulations.forms import explicit_from_expressions, implicit_from_expressions
+from formulations.scenario import ExcitationSchedule, Scenario
+
+OMEGA, ZETA, T = 2 * math.pi, 0.1, 2.0  # rad/s, damping ratio, s
+C = 1.0 / T                             # forcing u(t) = C t, in [0, 1] over the scenario
+
+
+def oscillator_forms():
+    """x'' + 2 zeta omega x' + omega^2 x = omega^2 u(t)."""
+    x, xd, u = ca.SX.sym("x", 2), ca.SX.sym("xd", 2), ca.SX.sym("u", 1)
+    rhs = ca.vertcat(x[1], -2 * ZETA * OMEGA * x[1] - OMEGA ** 2 * x[0] + OMEGA ** 2 * u)
+    return (explicit_from_expressions(x, u, rhs, name="oscillator", angle_indices=[0]),
+            implicit_from_expressions(x, xd, u, xd - rhs, name="oscillator", angle_indices=[0]))
+
+
+def exact(t, x0=1.0, v0=0.0):
+    """Closed form: particular solution C (t - 2 zeta / omega) plus the homogeneous part."""
+    wd = OMEGA * math.sqrt(1 - ZETA ** 2)
+    xp0, vp = -2 * ZETA * C / OMEGA, C
+    A = x0 - xp0
+    B = (v0 - vp + ZETA * OMEGA * A) / wd
+    return C * (t - 2 * ZETA / OMEGA) + np.exp(-ZETA * OMEGA * t) * (A * np.cos(wd * t) + B * np.sin(wd * t))
+
+
+SCENARIO = Scenario("ramp_forcing", "", T, (1.0, 0.0), ExcitationSchedule((0.0, T), ((0.0,), (1.0,))))
+STEPS = {1: (0.004, 0.002, 0.001), 2: (0.02, 0.01, 0.005), 4: (0.04, 0.02, 0.01)}
+
+
+@pytest.mark.parametrize("method", list(INTEGRATORS))
+def test_observed_order_on_closed_form_solution(method):
+    ex, im = oscillator_forms()
+    cls = INTEGRATORS[method]
+    form = ex if cls.form_kind == "explicit" else im
+    steps = STEPS[cls.order]
+    errors = []
+    for h in steps:
+        res = simulate(form, method, SCENARIO, h)
+        assert res.status == "ok", res.message
+        errors.append(float(np.sqrt(np.mean((res.x[:, 0] - exact(res.t)) ** 2))))
+    slope = np.polyfit(np.log(steps), np.log(errors), 1)[0]
+    print(f"oscillator {method}: RMS errors {errors}, observed order {slope:.3f} (declared {cls.order})")
+    assert abs(slope - cls.order) <= 0.3
+
+
+def test_rosenbrock1_behaves_like_backward_euler():
+    _, im = oscillator_forms()
+    for h in STEPS[1]:
+        a = simulate(im, "rosenbrock1", SCENARIO, h)
+        b = simulate(im, "backward_euler", SCENARIO, h)
+        ea = np.sqrt(np.mean((a.x[:, 0] - exact(a.t)) ** 2))
+        eb = np.sqrt(np.mean((b.x[:, 0] - exact(b.t)) ** 2))
+        assert 0.5 < ea / eb < 2.0  # same first-order error constant, within a factor 2
+
+
+LAMBDA = -1e6  # 1/s: the stiff linear test equation x' = lambda x
+
+
+def dahlquist_forms():
+    x, xd, u = ca.SX.sym("x", 1), ca.SX.sym("xd", 1), ca.SX.sym("u", 1)
+    return (explicit_from_expressions(x, u, LAMBDA * x, name="dahlquist"),
+            implicit_from_expressions(x, xd, u, xd - LAMBDA * x, name="dahlquist"))
+
+
+STIFF = Scenario("decay", "", 10.0, (1.0,), ExcitationSchedule((0.0,), ((0.0,),)))
+
+
+@pytest.mark.parametrize("method", ["backward_euler", "rosenbrock1", "ros2"])
+def test_l_stable_methods_damp_a_huge_step(method):
+    _, im = dahlquist_forms()
+    res = simulate(im, method, STIFF, 1.0)  # h lambda = -1e6
+    assert res.status == "ok" and np.all(np.abs(res.x[1:, 0]) < 1e-5), res.x[:3, 0]
+
+
+def test_implicit_midpoint_is_a_but_not_l_stable():
+    _, im = dahlquist_forms()
+    res = simulate(im, "implicit_midpoint", STIFF, 1.0)
+    amp = np.abs(res.x[:, 0])
+    assert res.status == "ok" and np.all(amp <= 1.0 + 1e-12)  # bounded (A-stable)
+    assert np.all(amp > 0.99)                                 # but not damped (R(-inf) = -1)
+    assert np.all(np.sign(res.x[1:, 0]) != np.sign(res.x[:-1, 0]))  # sign flips every step
+
+
+@pytest.mark.parametrize("method", ["explicit_euler", "rk4"])
+def test_explicit_methods_diverge_on_the_stiff_equation(method):
+    ex, _ = dahlquist_forms()
+    res = simulate(ex, method, STIFF, 1e-3)
+    assert res.status == "unstable"
