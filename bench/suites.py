@@ -3,8 +3,10 @@
 - ``quick``: every built-in problem in both forms, every method, a small sweep. Needs no
   external data; well under a minute on 2 cores. Runs ``stiff_arm`` on its short
   scenario.
-- ``nightly``: the full log-spaced grid (1-2-5 steps) with repeated timings, ``stiff_arm``
-  on paper 000's 4 s test. Tens of minutes.
+- ``nightly``: the full log-spaced grid (1-2-5 steps, 10 us to 20 ms) with timings
+  repeated 3 times; ``stiff_arm`` on paper 000's 4 s test, explicit methods from 1 us
+  (RK4 from 2 us: 1 us would take over 25 min) to 1 ms, implicit methods from 10 us to
+  20 ms plus paper 000's 3 ms and 6 ms. About 40 minutes on 2 cores.
 
 Steps are 1-2-5 multiples of powers of ten so that each divides (or is a multiple of) the
 reference grid step of 1 ms and errors are measured at exact reference values.
@@ -45,11 +47,17 @@ def quick() -> list[Sweep]:
     return sweeps
 
 
+STIFF_ARM_EXPLICIT_STEPS = {"explicit_euler": steps_125(1e-6, 1e-3), "rk4": steps_125(2e-6, 1e-3)}
+STIFF_ARM_IMPLICIT_STEPS = tuple(sorted(steps_125(1e-5, 2e-2) + (3e-3, 6e-3)))
+
+
 def nightly() -> list[Sweep]:
     sweeps = []
     for problem in ("kick", "kick_compliant", "single_mtu"):
         sweeps += _all_methods(problem, steps_125(1e-5, 2e-2), repeats=3)
-    sweeps += _all_methods("stiff_arm", steps_125(1e-6, 2e-2), repeats=3, time_limit=1200.0)
+    for name, cls in INTEGRATORS.items():
+        steps = STIFF_ARM_EXPLICIT_STEPS.get(name, STIFF_ARM_IMPLICIT_STEPS)
+        sweeps.append(Sweep("stiff_arm", cls.form_kind, name, steps, "ramp", 3, 1500.0))
     return [s for s in sweeps if s.problem in PROBLEMS]
 
 

@@ -35,16 +35,24 @@ def test_quick_suite_writes_store_and_report(quick_run):
     assert len(runs) == 1 and runs[0][0] == "quick" and runs[0][1] is not None
     rows = con.execute("SELECT problem, form, method, metric, value, status FROM results").fetchall()
     con.close()
-    # kick and kick_compliant, both forms, at least one fixed-step simulation vs the reference.
-    for problem in ("kick", "kick_compliant"):
-        for form in ("explicit", "implicit"):
-            errs = [r for r in rows if r[0] == problem and r[1] == form and r[3] == "rms_error_deg"
-                    and r[4] is not None]
-            assert errs, (problem, form)
+    # Every sweep problem in both forms has fixed-step simulations against the reference,
+    # and every (problem, form, method) a summary with its max stable step.
+    for problem, form in (("kick", "explicit"), ("kick", "implicit"), ("kick_compliant", "explicit"),
+                          ("kick_compliant", "implicit"), ("stiff_arm", "implicit")):
+        errs = [r for r in rows if r[0] == problem and r[1] == form and r[3] == "rms_error_deg"
+                and r[4] is not None]
+        assert errs, (problem, form)
+    # stiff_arm is too stiff for the quick sweep's explicit steps: recorded as unstable.
+    explicit_arm = [r for r in rows if r[0] == "stiff_arm" and r[1] == "explicit" and r[3] == "stable"]
+    assert explicit_arm and all(r[4] == 0.0 and r[5] == "unstable" for r in explicit_arm)
+    summaries = {(r[0], r[1], r[2]) for r in rows if r[3] == "max_stable_step_s"}
+    assert len(summaries) == 4 * 6
+    assert any(r[3] == "ref_agreement_deg" and r[4] is not None for r in rows)
     statuses = {r[5] for r in rows}
     assert statuses <= {"ok", "unstable", "failed", "timeout", "not_converged"}
     html = (out / "report.html").read_text()
     assert "<img" in html and "data:image/png;base64," in html and "<table>" in html
+    assert "work-precision" in html and "Max stable step" in html and "References" in html
     assert "http://" not in html and "https://" not in html  # self-contained
 
 
@@ -59,8 +67,9 @@ def test_report_command_rewrites_report(quick_run):
 def test_list_names_every_registry():
     proc = mskbench("list")
     assert proc.returncode == 0
-    for word in ("kick_compliant", "single_mtu", "explicit", "implicit", "backward_euler", "rk4",
-                 "degroote2016", "opensim_dgf2016", "spagele", "quick"):
+    for word in ("kick_compliant", "single_mtu", "stiff_arm", "explicit", "implicit",
+                 "backward_euler", "rk4", "implicit_midpoint", "rosenbrock1", "ros2",
+                 "degroote2016", "opensim_dgf2016", "spagele", "quick", "nightly"):
         assert word in proc.stdout
 
 
@@ -75,6 +84,10 @@ def test_list_names_every_registry():
     (["simulate", "--problem", "kick", "--method", "rk4", "--step", "1e-3", "--form", "implicit"],
      "methods for the implicit form: backward_euler"),
     (["simulate", "--problem", "kick", "--method", "rk5", "--step", "1e-3"], "valid: explicit_euler"),
+    (["simulate", "--problem", "kick", "--method", "rk4", "--step", "2.0"], "longer than scenario"),
+    (["simulate", "--problem", "kick", "--method", "rk4", "--step", ","], "at least one step"),
+    (["simulate", "--problem", "kick", "--method", "rosenbrock1", "--step", "1e-3", "--form",
+      "explicit"], "methods for the explicit form: explicit_euler, rk4"),
 ])
 def test_bad_input_rejected_before_work(args, needle, tmp_path, capsys):
     out = tmp_path / "never"
@@ -93,10 +106,11 @@ def test_unwritable_out_rejected(tmp_path, capsys):
 
 def test_simulate_records_one_case(tmp_path):
     proc = mskbench("simulate", "--problem", "single_mtu", "--method", "backward_euler",
-                    "--step", "0.002", "--excitation", "0.2", "--out", str(tmp_path))
+                    "--step", "0.002,0.005", "--excitation", "0.2", "--out", str(tmp_path))
     assert proc.returncode == 0, proc.stderr
     con = sqlite3.connect(tmp_path / "results.sqlite")
     (suite,), = con.execute("SELECT suite FROM runs").fetchall()
     metrics = {r[0] for r in con.execute("SELECT metric FROM results WHERE method='backward_euler'")}
     con.close()
-    assert suite == "adhoc" and {"rms_error_deg", "cpu_s", "newton_iterations"} <= metrics
+    assert suite == "adhoc" and {"rms_error_deg", "cpu_s", "newton_iterations",
+                                 "max_stable_step_s"} <= metrics
