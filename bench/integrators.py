@@ -35,8 +35,9 @@ from scipy import sparse
 DIVERGENCE_LIMIT = 1e6
 
 
-#: Below this size a dense LU (LAPACK) beats scipy's sparse LU on these problems:
-#: measured for kick_compliant (14 states), 6 us dense vs 28 us sparse per solve.
+#: Below this size a dense LU (LAPACK) beats scipy's sparse LU (SuperLU) on these problems:
+#: bench/micro.py measured one solve with the iteration matrix at 5.5-6.6 us dense vs
+#: 22-44 us sparse (medians; 9 to 18 states, the sparse factorisation's set-up dominates).
 DENSE_SOLVE_MAX = 60
 
 
