@@ -4,6 +4,7 @@
     mskbench simulate --problem NAME --method NAME --step H[,H...] [--form F] [--scenario S]
                       [--excitation E] [--out DIR]
     mskbench report [--out DIR] [--run RUN]
+    mskbench validate --mjcf PATH [--budget DEG] [--out DIR]
     mskbench list
 
 Bad input (unknown names, a non-positive step, an excitation outside [0, 1], an
@@ -83,7 +84,7 @@ def _run_sweeps(sweeps, out: str, suite: str, report: bool = True, log=print) ->
     wall = time.perf_counter()
     i = 0
     for sweep in sweeps:
-        cached_form(sweep.problem, sweep.form)  # build outside the timed loops
+        cached_form(sweep.problem, sweep.form, sweep.variant)  # build outside the timed loops
         outcomes = []
         for case in sweep.cases():
             i += 1
@@ -112,13 +113,19 @@ def cmd_run(args) -> int:
 
     from .suites import SUITES, get_suite
 
+    from .integrators import INTEGRATORS
+
     _choice("--suite", args.suite, SUITES)
     for p in args.problem or []:
         _choice("--problem", p, PROBLEMS)
+    for m in args.method or []:
+        _choice("--method", m, INTEGRATORS)
     out = _prepare_out(args.out)
     sweeps = get_suite(args.suite)
     if args.problem:
         sweeps = [s for s in sweeps if s.problem in args.problem]
+    if args.method:
+        sweeps = [s for s in sweeps if s.method in args.method]
     _run_sweeps(sweeps, out, args.suite)
     return 0
 
@@ -133,7 +140,12 @@ def cmd_simulate(args) -> int:
     _choice("--problem", args.problem, PROBLEMS)
     _choice("--method", args.method, INTEGRATORS)
     form = args.form or INTEGRATORS[args.method].form_kind
-    _choice("--form", form, ("explicit", "implicit"))
+    _choice("--form", form, ("explicit", "implicit", "mujoco"))
+    variant = None
+    if form == "mujoco":
+        from formulations.mujoco_form import VARIANTS
+
+        variant = _choice("--variant", args.variant or "matched", VARIANTS)
     if form != INTEGRATORS[args.method].form_kind:
         fitting = [n for n, c in INTEGRATORS.items() if c.form_kind == form]
         raise UsageError(f"--method {args.method!r} integrates the "
@@ -158,7 +170,36 @@ def cmd_simulate(args) -> int:
         const = replace(scenario, name=name, excitation=ExcitationSchedule(
             times=(0.0,), values=((excitation,) * problem.n_muscles,)))
         problem.scenarios.setdefault(name, lambda p, s=const: s)
-    _run_sweeps([Sweep(args.problem, form, args.method, tuple(steps), name)], out, "adhoc")
+    _run_sweeps([Sweep(args.problem, form, args.method, tuple(steps), name, variant=variant)], out,
+                "adhoc")
+    return 0
+
+
+def cmd_validate(args) -> int:
+    from .environment import git_commit, machine_info, package_versions
+    from .store import ResultsStore
+    from .validate_mjcf import MJCFError, validate_mjcf, validation_html
+
+    if not args.mjcf:
+        raise UsageError("validate needs --mjcf PATH (an MJCF model); --osim comes with the "
+                         "OpenSim validation")
+    try:
+        budget = _positive("--budget", args.budget)
+        out = _prepare_out(args.out)
+        from .validate_mjcf import load_user_mjcf
+        load_user_mjcf(args.mjcf)  # bad files fail here, before any work
+    except MJCFError as exc:
+        raise UsageError(str(exc)) from None
+    result = validate_mjcf(args.mjcf, budget_deg=budget)
+    with ResultsStore(os.path.join(out, "results.sqlite")) as store:
+        run = store.begin_run("validate", git_commit=git_commit(), machine=machine_info(),
+                              versions=package_versions())
+        store.add_case(run, result["rows"])
+        store.finish_run(run)
+    path = os.path.join(out, f"validate-{result['model']}.html")
+    with open(path, "w", encoding="utf-8") as fh:
+        fh.write(validation_html(result))
+    print(f"report: {path}")
     return 0
 
 
@@ -219,12 +260,14 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--suite", default="quick")
     r.add_argument("--out", default=DEFAULT_OUT)
     r.add_argument("--problem", action="append", help="only these problems (repeatable)")
+    r.add_argument("--method", action="append", help="only these methods (repeatable)")
     r.set_defaults(func=cmd_run)
     s = sub.add_parser("simulate", help="one fixed-step simulation against the reference")
     s.add_argument("--problem", required=True)
     s.add_argument("--method", required=True)
     s.add_argument("--step", required=True, help="fixed step(s), s; comma-separated for a sweep")
-    s.add_argument("--form", help="explicit or implicit (default: the method's form)")
+    s.add_argument("--form", help="explicit, implicit or mujoco (default: the method's form)")
+    s.add_argument("--variant", help="mujoco form only: matched (default) or native")
     s.add_argument("--scenario")
     s.add_argument("--excitation", help="constant excitation for every muscle, in [0, 1]")
     s.add_argument("--out", default=DEFAULT_OUT)
@@ -233,6 +276,11 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--out", default=DEFAULT_OUT)
     rep.add_argument("--run", help="run id (default: the latest)")
     rep.set_defaults(func=cmd_report)
+    v = sub.add_parser("validate", help="validate a user's MuJoCo model (--mjcf)")
+    v.add_argument("--mjcf", help="path of an MJCF model")
+    v.add_argument("--budget", default="1.0", help="error budget, deg RMS (default 1)")
+    v.add_argument("--out", default=DEFAULT_OUT)
+    v.set_defaults(func=cmd_validate)
     lst = sub.add_parser("list", help="print problems, forms, methods, muscle models and suites")
     lst.set_defaults(func=cmd_list)
     return ap

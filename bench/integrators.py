@@ -318,9 +318,74 @@ def _solve(lu, b):
     return f.solve(b)
 
 
+class MuJoCoIntegrator(FixedStepIntegrator):
+    """One of MuJoCo's own integrators stepping a MuJoCo form (``mj_step``).
+
+    The excitation is held at u(t) over each step (MuJoCo's ``ctrl`` is constant within
+    ``mj_step``). Divergence is read from MuJoCo's ``mjWARN_BADQACC`` warning (MuJoCo then
+    resets the state silently rather than producing NaNs); the step then returns NaNs so
+    :func:`simulate` records ``unstable``.
+    """
+
+    form_kind = "mujoco"
+    mj_integrator: str = ""
+
+    def start(self, t0, x0, excitation):
+        import mujoco
+
+        f = self.form
+        f.install()
+        f.model.opt.integrator = getattr(mujoco.mjtIntegrator, self.mj_integrator)
+        mujoco.mj_resetData(f.model, f.data)
+        f.set_state(np.asarray(x0, float))
+        f.data.time = t0
+        W = mujoco.mjtWarning
+        self._warn = [int(w) for w in (W.mjWARN_BADQACC, W.mjWARN_BADQPOS, W.mjWARN_BADQVEL)]
+        self._x_last = np.array(x0, float)
+        return {}
+
+    def step(self, t, x, h, excitation):
+        import mujoco
+
+        f = self.form
+        if not np.array_equal(x, self._x_last):
+            f.set_state(x)
+        f.model.opt.timestep = h
+        f.set_excitation(excitation(t))
+        before = [f.data.warning[w].number for w in self._warn]
+        f._cache.clear()
+        mujoco.mj_step(f.model, f.data)
+        if [f.data.warning[w].number for w in self._warn] != before:
+            return np.full(f.n_states, np.nan), {"mujoco_warning": "bad qacc/qpos/qvel"}
+        self._x_last = f.state(self._x_last)
+        return self._x_last.copy(), {}
+
+
+def _mujoco_method(name, mj, order, text):
+    return type(f"MuJoCo_{mj}", (MuJoCoIntegrator,),
+                {"name": name, "order": order, "mj_integrator": mj, "description": text})
+
+
+MUJOCO_INTEGRATORS = (
+    _mujoco_method("mujoco_euler", "mjINT_EULER", 1, "MuJoCo semi-implicit Euler"),
+    _mujoco_method("mujoco_implicitfast", "mjINT_IMPLICITFAST", 1,
+                   "MuJoCo implicitfast (implicit in joint damping and actuator forces only)"),
+    _mujoco_method("mujoco_implicit", "mjINT_IMPLICIT", 1, "MuJoCo implicit (also Coriolis terms)"),
+    _mujoco_method("mujoco_rk4", "mjINT_RK4", 4, "MuJoCo RK4 (actuator states by Euler)"),
+)
+try:  # 'discrete' exists in newer MuJoCo releases only
+    import mujoco as _mj
+
+    if hasattr(_mj.mjtIntegrator, "mjINT_DISCRETE"):
+        MUJOCO_INTEGRATORS += (_mujoco_method("mujoco_discrete", "mjINT_DISCRETE", 1,
+                                              "MuJoCo discrete-time integrator"),)
+except ImportError:  # pragma: no cover - mujoco is a dependency
+    pass
+
 #: Integrators by name.
 INTEGRATORS: dict[str, type[FixedStepIntegrator]] = {
-    cls.name: cls for cls in (ExplicitEuler, RK4, BackwardEuler, ImplicitMidpoint, Rosenbrock1, ROS2)
+    cls.name: cls for cls in (ExplicitEuler, RK4, BackwardEuler, ImplicitMidpoint, Rosenbrock1, ROS2,
+                              *MUJOCO_INTEGRATORS)
 }
 
 

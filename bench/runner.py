@@ -59,14 +59,22 @@ class Case:
     time_limit: float | None = 600.0
     repeats: int = 1
     timing_steps: int = 2000
+    variant: str | None = None
+
+    @property
+    def form_label(self) -> str:
+        return self.form if self.variant is None else f"{self.form}-{self.variant}"
 
     @property
     def case_id(self) -> str:
-        return f"{self.problem}/{self.scenario_name}/{self.form}/{self.method}/h={self.step:g}"
+        return f"{self.problem}/{self.scenario_name}/{self.form_label}/{self.method}/h={self.step:g}"
 
     @property
     def params(self) -> dict:
-        return {"step_s": self.step, "scenario": self.scenario_name, "repeats": self.repeats}
+        p = {"step_s": self.step, "scenario": self.scenario_name, "repeats": self.repeats}
+        if self.variant is not None:
+            p["variant"] = self.variant
+        return p
 
     @property
     def scenario_name(self) -> str:
@@ -84,8 +92,17 @@ class Sweep:
     scenario: str | None = None
     repeats: int = 1
     time_limit: float | None = 600.0
+    variant: str | None = None
 
     def __post_init__(self):
+        if self.form == "mujoco":
+            from formulations.mujoco_form import VARIANTS
+
+            if self.variant not in VARIANTS:
+                raise ValueError(f"sweep {self.problem}/{self.method}: the mujoco form needs a "
+                                 f"variant, one of {', '.join(VARIANTS)}; got {self.variant!r}")
+        elif self.variant is not None:
+            raise ValueError(f"form {self.form!r} has no variants")
         if len(self.steps) == 0:
             raise ValueError(f"sweep {self.problem}/{self.form}/{self.method}: the step list is "
                              f"empty; give at least one step in s")
@@ -106,12 +123,13 @@ class Sweep:
 
     def cases(self) -> list[Case]:
         return [Case(self.problem, self.form, self.method, float(h), self.scenario,
-                     self.time_limit, self.repeats) for h in sorted(self.steps)]
+                     self.time_limit, self.repeats, variant=self.variant) for h in sorted(self.steps)]
 
     @property
     def summary_id(self) -> str:
         sc = self.scenario or next(iter(get_problem(self.problem).scenarios))
-        return f"{self.problem}/{sc}/{self.form}/{self.method}/summary"
+        label = self.form if self.variant is None else f"{self.form}-{self.variant}"
+        return f"{self.problem}/{sc}/{label}/{self.method}/summary"
 
 
 @dataclass
@@ -197,7 +215,7 @@ def execute_case(case: Case, ctx: RunContext) -> tuple[list[ResultRow], dict]:
         scenario = problem.scenario(case.scenario_name)
         ref, ref_rows = reference_for(case.problem, case.scenario_name, ctx)
         rows += ref_rows
-        form = cached_form(case.problem, case.form)
+        form = cached_form(case.problem, case.form, case.variant)
         res = simulate(form, case.method, scenario, case.step, time_limit=case.time_limit)
         status, msg = res.status, res.message
         params = dict(case.params, reference_certified=bool(ref.certified))
@@ -239,10 +257,12 @@ def execute_case(case: Case, ctx: RunContext) -> tuple[list[ResultRow], dict]:
 def sweep_summary(sweep: Sweep, outcomes: list[dict]) -> list[ResultRow]:
     """``max_stable_step_s`` and ``step_for_0p1deg_s`` of a finished sweep."""
     outcomes = sorted(outcomes, key=lambda o: o["step"])
+    params = {"steps_s": [o["step"] for o in outcomes], "error_ceiling_deg": ERROR_CEILING_DEG,
+              "target_rms_deg": TARGET_RMS_DEG}
+    if sweep.variant is not None:
+        params["variant"] = sweep.variant
     base = dict(case_id=sweep.summary_id, problem=sweep.problem, form=sweep.form,
-                method=sweep.method, params={"steps_s": [o["step"] for o in outcomes],
-                                             "error_ceiling_deg": ERROR_CEILING_DEG,
-                                             "target_rms_deg": TARGET_RMS_DEG})
+                method=sweep.method, params=params)
     rows = []
     stable_prefix = []
     for o in outcomes:

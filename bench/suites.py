@@ -33,9 +33,19 @@ def steps_125(lo: float, hi: float) -> tuple[float, ...]:
     return tuple(out)
 
 
-def _all_methods(problem: str, steps, scenario=None, repeats=1, time_limit=600.0):
-    return [Sweep(problem, cls.form_kind, name, tuple(steps), scenario, repeats, time_limit)
-            for name, cls in INTEGRATORS.items()]
+def _all_methods(problem: str, steps, scenario=None, repeats=1, time_limit=600.0, mujoco_steps=None):
+    """Every method on its form; MuJoCo methods in both variants (``mujoco_steps`` or ``steps``)."""
+    from formulations.mujoco_form import VARIANTS
+
+    out = []
+    for name, cls in INTEGRATORS.items():
+        if cls.form_kind == "mujoco":
+            for v in VARIANTS:
+                out.append(Sweep(problem, "mujoco", name, tuple(mujoco_steps or steps), scenario,
+                                 repeats, time_limit, variant=v))
+        else:
+            out.append(Sweep(problem, cls.form_kind, name, tuple(steps), scenario, repeats, time_limit))
+    return out
 
 
 def quick() -> list[Sweep]:
@@ -48,6 +58,7 @@ def quick() -> list[Sweep]:
 
 
 STIFF_ARM_EXPLICIT_STEPS = {"explicit_euler": steps_125(1e-6, 1e-3), "rk4": steps_125(2e-6, 1e-3)}
+STIFF_ARM_MUJOCO_STEPS = (2e-6, 5e-6, 1e-5, 1e-4, 1e-3)
 STIFF_ARM_IMPLICIT_STEPS = tuple(sorted(steps_125(1e-5, 2e-2) + (3e-3, 6e-3)))
 
 
@@ -55,9 +66,12 @@ def nightly() -> list[Sweep]:
     sweeps = []
     for problem in ("kick", "kick_compliant", "single_mtu"):
         sweeps += _all_methods(problem, steps_125(1e-5, 2e-2), repeats=3)
-    for name, cls in INTEGRATORS.items():
-        steps = STIFF_ARM_EXPLICIT_STEPS.get(name, STIFF_ARM_IMPLICIT_STEPS)
-        sweeps.append(Sweep("stiff_arm", cls.form_kind, name, steps, "ramp", 3, 1500.0))
+    for sw in _all_methods("stiff_arm", STIFF_ARM_IMPLICIT_STEPS, "ramp", 3, 1500.0,
+                           mujoco_steps=STIFF_ARM_MUJOCO_STEPS):
+        if sw.method in STIFF_ARM_EXPLICIT_STEPS:
+            sw = Sweep(sw.problem, sw.form, sw.method, STIFF_ARM_EXPLICIT_STEPS[sw.method],
+                       sw.scenario, sw.repeats, sw.time_limit)
+        sweeps.append(sw)
     return [s for s in sweeps if s.problem in PROBLEMS]
 
 

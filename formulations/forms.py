@@ -222,23 +222,35 @@ def build_implicit(problem: Problem) -> ImplicitForm:
     return _implicit(problem.name, x, xdot, u, ca.vertcat(*parts), range(problem.n_dof), problem)
 
 
-#: Forms by name; the MuJoCo form joins with the MuJoCo issue.
+def _build_mujoco(problem: Problem, variant: str = "matched"):
+    from .mujoco_form import build_mujoco
+
+    return build_mujoco(problem, variant)
+
+
+#: Forms by name. ``mujoco`` has variants ``matched`` (default) and ``native``
+#: (formulations.mujoco_form).
 FORMS = {
     "explicit": build_explicit,
     "implicit": build_implicit,
+    "mujoco": _build_mujoco,
 }
 
 
-def build_form(problem: Problem, form: str):
-    """Build ``form`` ('explicit' or 'implicit') of ``problem``."""
+def build_form(problem: Problem, form: str, variant: str | None = None):
+    """Build ``form`` ('explicit', 'implicit' or 'mujoco' [variant]) of ``problem``."""
     if form not in FORMS:
         raise ValueError(f"unknown form {form!r}; valid forms: {', '.join(FORMS)}")
+    if variant is not None:
+        if form != "mujoco":
+            raise ValueError(f"form {form!r} has no variants (only 'mujoco' has: matched, native)")
+        return FORMS[form](problem, variant)
     return FORMS[form](problem)
 
 
 @lru_cache(maxsize=None)
-def cached_form(problem_name: str, form: str):
+def cached_form(problem_name: str, form: str, variant: str | None = None):
     """The form of a built-in problem, built once per process."""
     from .problems import get_problem
 
-    return build_form(get_problem(problem_name), form)
+    return build_form(get_problem(problem_name), form, variant)

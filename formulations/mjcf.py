@@ -27,8 +27,10 @@ def _f(v: float) -> str:
 
 
 def skeleton_mjcf(chain: PlanarChain, name: str = "model", timestep: float = 1e-3,
-                  integrator: str = "Euler", extra: str = "") -> str:
-    """MJCF text of ``chain``; ``extra`` is inserted inside ``<mujoco>`` (actuators, ...)."""
+                  integrator: str = "Euler", extra: str = "", sites: dict | None = None) -> str:
+    """MJCF text of ``chain``; ``extra`` is inserted inside ``<mujoco>`` (tendons,
+    actuators); ``sites`` maps a segment index (-1: world) to MJCF ``<site>`` elements."""
+    sites = sites or {}
     children: dict[int, list[int]] = {}
     for k in range(chain.n_dof):
         children.setdefault(chain.parent(k), []).append(k)
@@ -49,12 +51,16 @@ def skeleton_mjcf(chain: PlanarChain, name: str = "model", timestep: float = 1e-
                  f"{indent}  <inertial pos='0 {_f(-seg.com_distance)} 0' mass='{_f(seg.mass)}' "
                  f"diaginertia='{_f(i_com)} {_f(i_com)} {_f(i_com)}'/>",
                  f"{indent}  <site name={quoteattr(seg.name + '_origin')} pos='0 0 0' size='0.005'/>"]
+        if k in sites:
+            lines.append(f"{indent}  {sites[k]}")
         for c in children.get(k, []):
             lines.append(body(c, indent + "  "))
         lines.append(f"{indent}</body>")
         return "\n".join(lines)
 
     bodies = "\n".join(body(k, "    ") for k in children.get(-1, []))
+    if -1 in sites:
+        bodies = f"    {sites[-1]}\n" + bodies
     return (f"<mujoco model={quoteattr(name)}>\n"
             f"  <compiler angle='radian' inertiafromgeom='false'/>\n"
             f"  <option timestep='{_f(timestep)}' gravity='0 {_f(-chain.gravity)} 0' "

@@ -71,7 +71,8 @@ def case_table(df: pd.DataFrame) -> pd.DataFrame:
         rec = records.get(r.case_id)
         if rec is None:
             params = json.loads(r.params) if r.params else {}
-            rec = records[r.case_id] = {"case_id": r.case_id, "problem": r.problem, "form": r.form,
+            form = r.form if "variant" not in params else f"{r.form}-{params['variant']}"
+            rec = records[r.case_id] = {"case_id": r.case_id, "problem": r.problem, "form": form,
                                         "method": r.method, "step_s": params.get("step_s"),
                                         "scenario": params.get("scenario"), "params": params,
                                         "status": r.status, "message": r.message}

@@ -36,10 +36,15 @@ class MusclePath:
         Signed moment arm about each coordinate, m: a positive arm means tension drives
         the coordinate positive. ``None`` uses the virtual-work identity r = -dl/dq
         (paper 000 eq. 9).
+    points : tuple of (segment, along, across), optional
+        For a straight-line path: its attachment points, ``segment`` -1 meaning the ground
+        (then (along, across) are world x, y). The MuJoCo form turns these into a spatial
+        tendon through sites, which represents the path exactly.
     """
 
     length: Callable
     moment_arms: Callable | None = None
+    points: tuple | None = None
 
     def arms(self, q, n_dof: int):
         if self.moment_arms is None:

@@ -157,7 +157,7 @@ def _path(name):
     def length(q):
         (x1, y1), (x2, y2) = _ground_or_segment(q, a), _ground_or_segment(q, b)
         return ca.sqrt((x1 - x2) ** 2 + (y1 - y2) ** 2)
-    return MusclePath(length)
+    return MusclePath(length, points=(a, b))
 
 
 PATHS = {name: _path(name) for name in _ATTACH}
