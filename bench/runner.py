@@ -14,7 +14,9 @@ Definitions (also in the README)
   values are exact there); otherwise the reference is interpolated (cubic Hermite).
 - ``stable`` = 1 when the run stayed bounded (no divergence) *and* its largest angle
   error stayed below :data:`ERROR_CEILING_DEG`; a run that stays bounded but wanders off
-  the solution by more than that is not a usable simulation.
+  the solution by more than that is not a usable simulation. For the native MuJoCo
+  variant (another muscle model, whose distance to the reference is model-form error)
+  stable means bounded.
 - ``max_stable_step_s`` = the largest swept step such that it and every smaller swept
   step are stable.
 - ``step_for_0p1deg_s`` = the step at which RMS error reaches :data:`TARGET_RMS_DEG`,
@@ -227,8 +229,11 @@ def execute_case(case: Case, ctx: RunContext) -> tuple[list[ResultRow], dict]:
             rms, mx = angle_errors_deg(res, ref)
             rows.append(ResultRow(metric="rms_error_deg", value=rms, unit="deg", **common))
             rows.append(ResultRow(metric="max_abs_error_deg", value=mx, unit="deg", **common))
-        stable = status == "ok" and mx is not None and mx <= ERROR_CEILING_DEG
-        if status == "ok" and mx is not None and not stable:
+        # The native MuJoCo variant is a different model (its error is model-form error), so
+        # for it stable means bounded; the error ceiling applies to integrator error only.
+        ceiling = math.inf if case.variant == "native" else ERROR_CEILING_DEG
+        stable = status == "ok" and mx is not None and mx <= ceiling
+        if status == "ok" and mx is not None and not stable:  # bounded, off the solution
             common["message"] = (f"bounded but max error {mx:.3g} deg exceeds the "
                                  f"{ERROR_CEILING_DEG:g} deg ceiling")
             for r in rows:

@@ -150,7 +150,8 @@ def render_report(store: ResultsStore, run_id: str) -> str:
                  + "</td></tr></table>"
                  "<p>Sections: <a href='#references'>references</a>, "
                  "<a href='#stability'>step-size stability</a>, "
-                 "<a href='#max-stable'>max stable step</a>, <a href='#results'>all results</a>, "
+                 "<a href='#max-stable'>max stable step</a>, <a href='#mujoco'>MuJoCo</a>, "
+                 "<a href='#results'>all results</a>, "
                  "<a href='#environment'>machine</a>.</p>")
     bad = table[table["status"] != "ok"] if len(table) else table
     if len(bad):
@@ -207,6 +208,29 @@ def render_report(store: ResultsStore, run_id: str) -> str:
         parts.append("<h2 id='max-stable'>Max stable step per method and form</h2>" + _table_html(
             ["problem", "form", "method", "max stable step (s)", "step for 0.1 deg RMS (s)",
              "real-time factor at max stable step"], rows))
+    # -- MuJoCo model-form gap -------------------------------------------------------
+    mj = sims[sims["form"].astype(str).str.startswith("mujoco")] if len(sims) else sims
+    if len(mj):
+        rows = []
+        for (problem, method), g in mj.groupby(["problem", "method"], sort=False):
+            cells = [f"<td class='l'>{_e(problem)}</td>", f"<td class='l'>{_e(method)}</td>"]
+            for variant in ("mujoco-matched", "mujoco-native"):
+                v = g[(g["form"] == variant) & (g["stable"] == 1)].sort_values("step_s")
+                if len(v):
+                    r0 = v.iloc[0]
+                    cells += [f"<td>{_fmt(r0['step_s'])}</td>", f"<td>{_fmt(r0['rms_error_deg'])}</td>",
+                              f"<td>{_fmt(r0['cpu_s_per_step'] * 1e6 if r0['cpu_s_per_step'] == r0['cpu_s_per_step'] else None)}</td>"]
+                else:
+                    cells += ["<td>none stable</td>", "<td></td>", "<td></td>"]
+            rows.append(cells)
+        parts.append("<h2 id='mujoco'>MuJoCo: integrator error (matched) and model-form error "
+                     "(native)</h2><p>At each variant's smallest stable step: the matched variant "
+                     "(our muscles through MuJoCo callbacks) measures MuJoCo's integrator alone; "
+                     "the native variant (MuJoCo's rigid-tendon muscles) adds the model-form error "
+                     "of a MuJoCo muscle.</p>" + _table_html(
+                         ["problem", "integrator", "matched: step (s)", "matched: RMS (deg)",
+                          "matched: us/step", "native: step (s)", "native: RMS (deg)",
+                          "native: us/step"], rows))
     # -- all results -----------------------------------------------------------------
     parts.append("<h2 id='results'>All results</h2>")
     if len(sims):
