@@ -93,3 +93,40 @@ def test_step(benchmark, name, method):
         vars(integ).update(carried)
         return integ.step(0.0, x, 1e-3, sc.excitation)
     benchmark(one_step)
+
+
+@pytest.mark.parametrize("kind", ["skeleton_only", "matched", "native"])
+@pytest.mark.parametrize("name", list(PROBLEMS))
+def test_mujoco_step(benchmark, name, kind):
+    """One mj_step (Euler, 1 ms): the skeleton alone, with our muscles through callbacks
+    (matched) and with MuJoCo's muscles (native). matched - skeleton_only is the cost of
+    the callbacks and of evaluating our model in them."""
+    import mujoco
+
+    from formulations.mjcf import skeleton_mjcf
+    from formulations.mujoco_form import MuJoCoForm
+
+    p, sc, x, _, _ = _point(name)
+    if kind == "skeleton_only":
+        MuJoCoForm.uninstall()
+        model = mujoco.MjModel.from_xml_string(skeleton_mjcf(p.skeleton, name))
+        data = mujoco.MjData(model)
+        data.qpos[:], data.qvel[:] = x[:p.n_dof], x[p.n_dof:2 * p.n_dof]
+        benchmark(mujoco.mj_step, model, data)
+        return
+    f = cached_form(name, "mujoco", kind)
+    f.install()
+    f.set_state(x)
+    f.set_excitation(sc.excitation(0.0))
+    start = f.callback_calls
+    mujoco.mj_step(f.model, f.data)
+    calls = f.callback_calls - start
+    f.set_state(x)
+
+    def step():
+        f._cache.clear()
+        f.set_state(x)
+        mujoco.mj_step(f.model, f.data)
+    benchmark.extra_info["callbacks_per_step"] = calls
+    benchmark(step)
+    MuJoCoForm.uninstall()
