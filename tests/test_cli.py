@@ -34,6 +34,8 @@ def test_quick_suite_writes_store_and_report(quick_run):
     runs = con.execute("SELECT suite, finished_at, machine, versions FROM runs").fetchall()
     assert len(runs) == 1 and runs[0][0] == "quick" and runs[0][1] is not None
     rows = con.execute("SELECT problem, form, method, metric, value, status FROM results").fetchall()
+    summary_ids = {r[0] for r in con.execute(
+        "SELECT case_id FROM results WHERE metric = 'max_stable_step_s'")}
     con.close()
     # Every sweep problem in both forms has fixed-step simulations against the reference,
     # and every (problem, form, method) a summary with its max stable step.
@@ -45,8 +47,9 @@ def test_quick_suite_writes_store_and_report(quick_run):
     # stiff_arm is too stiff for the quick sweep's explicit steps: recorded as unstable.
     explicit_arm = [r for r in rows if r[0] == "stiff_arm" and r[1] == "explicit" and r[3] == "stable"]
     assert explicit_arm and all(r[4] == 0.0 and r[5] == "unstable" for r in explicit_arm)
-    summaries = {(r[0], r[1], r[2]) for r in rows if r[3] == "max_stable_step_s"}
-    assert len(summaries) == 4 * 6
+    from bench.suites import get_suite
+    assert len(summary_ids) == len(get_suite("quick"))  # one summary per sweep
+    assert {r[1] for r in rows} >= {"explicit", "implicit", "mujoco"}
     assert any(r[3] == "ref_agreement_deg" and r[4] is not None for r in rows)
     statuses = {r[5] for r in rows}
     assert statuses <= {"ok", "unstable", "failed", "timeout", "not_converged"}

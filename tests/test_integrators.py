@@ -33,8 +33,10 @@ def smooth_case():
     return p, sc, ref
 
 
-@pytest.mark.parametrize("method", list(INTEGRATORS))
+@pytest.mark.parametrize("method", [n for n, c in INTEGRATORS.items() if c.form_kind != "mujoco"])
 def test_observed_order_matches_declared(method, smooth_case):
+    # MuJoCo's integrators are measured on a MuJoCo oscillator (test_known_solutions) and,
+    # with actuator states, in test_mujoco_form (first order: MuJoCo steps them by Euler).
     p, sc, ref = smooth_case
     cls = INTEGRATORS[method]
     steps = ORDER_STEPS[method]
@@ -51,7 +53,7 @@ def test_observed_order_matches_declared(method, smooth_case):
 
 def test_every_integrator_declares_order_and_form():
     for name, cls in INTEGRATORS.items():
-        assert cls.name == name and cls.order >= 1 and cls.form_kind in ("explicit", "implicit")
+        assert cls.name == name and cls.order >= 1 and cls.form_kind in ("explicit", "implicit", "mujoco")
 
 
 def test_wrong_form_refused_with_what_would_work():

@@ -38,7 +38,7 @@ SCENARIO = Scenario("ramp_forcing", "", T, (1.0, 0.0), ExcitationSchedule((0.0, 
 STEPS = {1: (0.004, 0.002, 0.001), 2: (0.02, 0.01, 0.005), 4: (0.04, 0.02, 0.01)}
 
 
-@pytest.mark.parametrize("method", list(INTEGRATORS))
+@pytest.mark.parametrize("method", [n for n, c in INTEGRATORS.items() if c.form_kind != "mujoco"])
 def test_observed_order_on_closed_form_solution(method):
     ex, im = oscillator_forms()
     cls = INTEGRATORS[method]
@@ -97,3 +97,40 @@ def test_explicit_methods_diverge_on_the_stiff_equation(method):
     ex, _ = dahlquist_forms()
     res = simulate(ex, method, STIFF, 1e-3)
     assert res.status == "unstable"
+
+
+def mujoco_oscillator(tmp_path):
+    """The same oscillator in MuJoCo: unit inertia, joint spring omega^2, damper
+    2 zeta omega, a motor with gear omega^2, no gravity, no actuator state."""
+    from bench.validate_mjcf import load_user_mjcf
+
+    f = tmp_path / "oscillator.xml"
+    f.write_text(f"<mujoco><option gravity='0 0 0'/><worldbody><body><joint name='j' type='hinge' "
+                 f"stiffness='{OMEGA ** 2!r}' damping='{2 * ZETA * OMEGA!r}'/><inertial pos='0 0 0' "
+                 f"mass='1' diaginertia='1 1 1'/></body></worldbody><actuator><motor joint='j' "
+                 f"gear='{OMEGA ** 2!r}' ctrllimited='true' ctrlrange='0 1'/></actuator></mujoco>")
+    return load_user_mjcf(str(f))
+
+
+def exact_constant(t, u=0.5, x0=1.0):
+    wd = OMEGA * math.sqrt(1 - ZETA ** 2)
+    A = x0 - u
+    return u + np.exp(-ZETA * OMEGA * t) * (A * np.cos(wd * t) + ZETA * OMEGA * A / wd * np.sin(wd * t))
+
+
+@pytest.mark.parametrize("method", [n for n, c in INTEGRATORS.items() if c.form_kind == "mujoco"])
+def test_mujoco_observed_order_on_closed_form_solution(method, tmp_path):
+    """Constant excitation (MuJoCo holds ctrl over a step, so a ramp would cost an order)."""
+    form = mujoco_oscillator(tmp_path)
+    cls = INTEGRATORS[method]
+    sc = Scenario("constant", "", T, (1.0, 0.0), ExcitationSchedule((0.0,), ((0.5,),)))
+    steps = STEPS[cls.order]
+    errors = []
+    for h in steps:
+        res = simulate(form, method, sc, h)
+        assert res.status == "ok", res.message
+        errors.append(float(np.sqrt(np.mean((res.x[:, 0] - exact_constant(res.t)) ** 2))))
+    slope = np.polyfit(np.log(steps), np.log(errors), 1)[0]
+    print(f"MuJoCo oscillator {method}: RMS errors {errors}, observed order {slope:.3f} "
+          f"(declared {cls.order})")
+    assert abs(slope - cls.order) <= 0.3
