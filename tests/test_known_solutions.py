@@ -38,20 +38,25 @@ SCENARIO = Scenario("ramp_forcing", "", T, (1.0, 0.0), ExcitationSchedule((0.0, 
 STEPS = {1: (0.004, 0.002, 0.001), 2: (0.02, 0.01, 0.005), 4: (0.04, 0.02, 0.01)}
 
 
-@pytest.mark.parametrize("method", [n for n, c in INTEGRATORS.items() if c.form_kind != "mujoco"])
-def test_observed_order_on_closed_form_solution(method):
-    ex, im = oscillator_forms()
+def assert_observed_order(form, method, scenario, solution, label):
+    """Regress log RMS error on log step; the slope must be within 0.3 of the declared order."""
     cls = INTEGRATORS[method]
-    form = ex if cls.form_kind == "explicit" else im
     steps = STEPS[cls.order]
     errors = []
     for h in steps:
-        res = simulate(form, method, SCENARIO, h)
+        res = simulate(form, method, scenario, h)
         assert res.status == "ok", res.message
-        errors.append(float(np.sqrt(np.mean((res.x[:, 0] - exact(res.t)) ** 2))))
+        errors.append(float(np.sqrt(np.mean((res.x[:, 0] - solution(res.t)) ** 2))))
     slope = np.polyfit(np.log(steps), np.log(errors), 1)[0]
-    print(f"oscillator {method}: RMS errors {errors}, observed order {slope:.3f} (declared {cls.order})")
+    print(f"{label} {method}: RMS errors {errors}, observed order {slope:.3f} (declared {cls.order})")
     assert abs(slope - cls.order) <= 0.3
+
+
+@pytest.mark.parametrize("method", [n for n, c in INTEGRATORS.items() if c.form_kind != "mujoco"])
+def test_observed_order_on_closed_form_solution(method):
+    ex, im = oscillator_forms()
+    form = ex if INTEGRATORS[method].form_kind == "explicit" else im
+    assert_observed_order(form, method, SCENARIO, exact, "oscillator")
 
 
 def test_rosenbrock1_behaves_like_backward_euler():
@@ -121,16 +126,5 @@ def exact_constant(t, u=0.5, x0=1.0):
 @pytest.mark.parametrize("method", [n for n, c in INTEGRATORS.items() if c.form_kind == "mujoco"])
 def test_mujoco_observed_order_on_closed_form_solution(method, tmp_path):
     """Constant excitation (MuJoCo holds ctrl over a step, so a ramp would cost an order)."""
-    form = mujoco_oscillator(tmp_path)
-    cls = INTEGRATORS[method]
     sc = Scenario("constant", "", T, (1.0, 0.0), ExcitationSchedule((0.0,), ((0.5,),)))
-    steps = STEPS[cls.order]
-    errors = []
-    for h in steps:
-        res = simulate(form, method, sc, h)
-        assert res.status == "ok", res.message
-        errors.append(float(np.sqrt(np.mean((res.x[:, 0] - exact_constant(res.t)) ** 2))))
-    slope = np.polyfit(np.log(steps), np.log(errors), 1)[0]
-    print(f"MuJoCo oscillator {method}: RMS errors {errors}, observed order {slope:.3f} "
-          f"(declared {cls.order})")
-    assert abs(slope - cls.order) <= 0.3
+    assert_observed_order(mujoco_oscillator(tmp_path), method, sc, exact_constant, "MuJoCo oscillator")
