@@ -65,7 +65,11 @@ def _unit_interval(arg: str, text: str) -> float:
     return v
 
 
-def _run_sweeps(sweeps, out: str, suite: str, report: bool = True, log=print) -> str:
+def _log(*args):
+    print(*args, flush=True)  # progress must reach a redirected log as it happens
+
+
+def _run_sweeps(sweeps, out: str, suite: str, report: bool = True, log=_log) -> str:
     from formulations import cached_form
     from reference import ReferenceCache
 
