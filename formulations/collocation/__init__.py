@@ -1,0 +1,15 @@
+"""Direct collocation: optimal control problems, transcription schemes, IPOPT solves.
+
+- :mod:`.problem` — :class:`OptimalControlProblem`, the problem as data.
+- :mod:`.schemes` — the registry :data:`SCHEMES` (trapezoidal, backward_euler, midpoint,
+  hermite_simpson, lgr3) as linear maps on a mesh.
+- :mod:`.transcribe` — :func:`transcribe` (NLP and free-vector layout) and :func:`solve`
+  (IPOPT with exact sparse derivatives; a :class:`CollocationResult` with multipliers).
+"""
+
+from .problem import OptimalControlProblem
+from .schemes import SCHEMES, get_scheme
+from .transcribe import CollocationResult, InitialGuess, solve, transcribe
+
+__all__ = ["OptimalControlProblem", "SCHEMES", "get_scheme", "CollocationResult",
+           "InitialGuess", "solve", "transcribe"]

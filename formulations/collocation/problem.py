@@ -1,0 +1,158 @@
+"""An optimal control problem as data: dynamics, cost, bounds, path constraints, time data.
+
+The problem is written once, independent of how it is transcribed. Everything symbolic is
+a CasADi ``Function`` of one time point; the transcription (:mod:`.transcribe`) maps it
+over the collocation points of a mesh.
+
+Signatures (column vectors; ``p`` is the problem's known time-varying data at that
+point, e.g. inverse-dynamics torques and muscle-tendon lengths, ``n_data`` rows):
+
+- explicit dynamics: ``dynamics(x, u, p) -> xdot`` (``n_states``)
+- implicit dynamics: ``dynamics(x, xdot, u, p) -> f`` (``n_states`` residuals, f = 0)
+- ``integrand(x, u, p) -> L`` (scalar); the cost is the integral of L over the time
+  window plus ``terminal_cost(x_final, t_final)`` if given
+- ``path(x, u, p) -> g`` with ``path_lower <= g <= path_upper`` at every collocation point
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import casadi as ca
+import numpy as np
+
+FORMS = ("explicit", "implicit")
+
+
+def _bounds(name: str, value, n: int, default: float) -> np.ndarray:
+    if value is None:
+        return np.full(n, default, dtype=float)
+    arr = np.asarray(value, dtype=float).reshape(-1)
+    if arr.size == 1 and n != 1:
+        arr = np.full(n, float(arr[0]))
+    if arr.size != n:
+        raise ValueError(f"OptimalControlProblem: {name!r} has {arr.size} entries, expected {n}")
+    if np.isnan(arr).any():
+        raise ValueError(f"OptimalControlProblem: {name!r} contains NaN")
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class OptimalControlProblem:
+    """One optimal control problem, transcription-independent.
+
+    Attributes
+    ----------
+    name : str
+    form : {"explicit", "implicit"}
+        How ``dynamics`` is written (see the module docstring for the signatures).
+    state_names, control_names : tuple of str
+    dynamics, integrand : casadi.Function
+    t0, tf : float
+        Time window, s. With ``free_final_time`` the final time is a variable and ``tf``
+        is only its initial guess.
+    state_lower, state_upper, control_lower, control_upper : arrays (n_states,), (n_controls,)
+    initial_lower, initial_upper, final_lower, final_upper : arrays (n_states,) or None
+        Extra bounds on the first and last state (default: the state bounds). Equal lower
+        and upper values fix a boundary state.
+    path : casadi.Function or None
+    path_lower, path_upper : arrays (n_path,)
+    data : callable or None
+        ``data(t)`` with t of shape (k,) returns the known time-varying inputs, shape
+        (n_data, k). ``None`` when the problem has none (``n_data`` = 0).
+    n_data : int
+    free_final_time : tuple (lower, upper) or None
+    terminal_cost : casadi.Function or None
+        ``terminal_cost(x_final, t_final) -> scalar``.
+    """
+
+    name: str
+    form: str
+    state_names: tuple
+    control_names: tuple
+    dynamics: ca.Function
+    integrand: ca.Function
+    t0: float
+    tf: float
+    state_lower: np.ndarray = None
+    state_upper: np.ndarray = None
+    control_lower: np.ndarray = None
+    control_upper: np.ndarray = None
+    initial_lower: np.ndarray | None = None
+    initial_upper: np.ndarray | None = None
+    final_lower: np.ndarray | None = None
+    final_upper: np.ndarray | None = None
+    path: ca.Function | None = None
+    path_lower: np.ndarray | None = None
+    path_upper: np.ndarray | None = None
+    data: Callable | None = None
+    n_data: int = 0
+    free_final_time: tuple | None = None
+    terminal_cost: ca.Function | None = None
+    metadata: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        if self.form not in FORMS:
+            raise ValueError(f"OptimalControlProblem {self.name!r}: form must be one of {FORMS}, "
+                             f"got {self.form!r}")
+        nx, nu = self.n_states, self.n_controls
+        set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen dataclass)
+        set_("state_lower", _bounds("state_lower", self.state_lower, nx, -np.inf))
+        set_("state_upper", _bounds("state_upper", self.state_upper, nx, np.inf))
+        set_("control_lower", _bounds("control_lower", self.control_lower, nu, -np.inf))
+        set_("control_upper", _bounds("control_upper", self.control_upper, nu, np.inf))
+        for k, base in (("initial_lower", self.state_lower), ("initial_upper", self.state_upper),
+                        ("final_lower", self.state_lower), ("final_upper", self.state_upper)):
+            v = getattr(self, k)
+            set_(k, base.copy() if v is None else _bounds(k, v, nx, 0.0))
+        n_in = 3 if self.form == "explicit" else 4
+        if self.dynamics.n_in() != n_in:
+            raise ValueError(f"OptimalControlProblem {self.name!r}: {self.form} dynamics must "
+                             f"take {n_in} inputs, got {self.dynamics.n_in()}")
+        if self.path is not None:
+            ng = self.path.size1_out(0)
+            set_("path_lower", _bounds("path_lower", self.path_lower, ng, 0.0))
+            set_("path_upper", _bounds("path_upper", self.path_upper, ng, 0.0))
+        if not self.tf > self.t0:
+            raise ValueError(f"OptimalControlProblem {self.name!r}: tf ({self.tf}) must be after "
+                             f"t0 ({self.t0})")
+        if self.free_final_time is not None and self.data is not None:
+            raise ValueError(f"OptimalControlProblem {self.name!r}: time-varying data with a free "
+                             f"final time is not supported; fix the time window or drop the data")
+        for lo, hi, what in ((self.state_lower, self.state_upper, "state"),
+                             (self.control_lower, self.control_upper, "control"),
+                             (self.initial_lower, self.initial_upper, "initial state"),
+                             (self.final_lower, self.final_upper, "final state")):
+            names = self.state_names if what != "control" else self.control_names
+            bad = [names[i] for i in np.flatnonzero(lo > hi)]
+            if bad:
+                raise ValueError(f"OptimalControlProblem {self.name!r}: {what} lower bounds exceed "
+                                 f"upper bounds for {bad}")
+
+    @property
+    def n_states(self) -> int:
+        return len(self.state_names)
+
+    @property
+    def n_controls(self) -> int:
+        return len(self.control_names)
+
+    @property
+    def n_path(self) -> int:
+        return 0 if self.path is None else self.path.size1_out(0)
+
+    def data_at(self, t) -> np.ndarray:
+        """Known data at times ``t``, shape (n_data, len(t))."""
+        t = np.asarray(t, dtype=float).reshape(-1)
+        if self.data is None:
+            return np.zeros((0, t.size))
+        lo, hi = min(self.t0, self.tf), max(self.t0, self.tf)
+        if t.min() < lo - 1e-9 or t.max() > hi + 1e-9:
+            raise ValueError(f"OptimalControlProblem {self.name!r}: data asked for outside "
+                             f"[{lo}, {hi}] s")
+        out = np.asarray(self.data(t), dtype=float)
+        if out.shape != (self.n_data, t.size):
+            raise ValueError(f"OptimalControlProblem {self.name!r}: data(t) returned shape "
+                             f"{out.shape}, expected {(self.n_data, t.size)}")
+        return out

@@ -1,0 +1,373 @@
+"""Transcribe an :class:`~.problem.OptimalControlProblem` with a scheme and solve it with IPOPT.
+
+Layout of the free vector ``w`` (what the multipliers and initial guesses refer to)::
+
+    w = [ vec(X)   n_states   x n_xnodes   state nodes, node by node (column-major)
+          vec(U)   n_controls x n_unodes   control nodes, node by node
+          vec(XD)  n_states   x n_eval     implicit form only: state derivatives at the
+                                           collocation points
+          t_f      1                       free final time only ]
+
+and of the constraint vector ``g``::
+
+    g = [ vec(defects)   n_states x n_def    X @ A - h XD @ B = 0 (explicit form: XD is
+                                             the dynamics evaluated at the points)
+          vec(residual)  n_states x n_eval   implicit form only: f(x, xd, u, p) = 0
+          vec(path)      n_path   x n_eval   path_lower <= g <= path_upper ]
+
+(:mod:`.schemes` defines the node sets and A, B, Ex, Eu for each scheme). The returned
+:class:`CollocationResult` keeps IPOPT's multipliers split the same way
+(``multipliers["defects"]``, ``["residual"]``, ``["path"]``, ``["states"]`` for the
+bound multipliers of X). The derivatives IPOPT uses are exact: CasADi's sparse
+Jacobian of g and Hessian of the Lagrangian (``hessian_approximation = exact``); the
+symbolic graph is expanded to scalar form (``expand``) before differentiation.
+
+IPOPT settings default to paper 001's: ``tol`` 1e-6, ``max_iter`` 2000, MUMPS as the
+linear solver (the one shipped with CasADi's wheels); the solver used is recorded.
+An IPOPT failure is a result (``status`` "not_converged", IPOPT's return status in
+``return_status``), never an exception.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from .problem import OptimalControlProblem
+from .schemes import SchemeMatrices, get_scheme
+
+#: IPOPT options used unless overridden (paper 001: tolerance 1e-6, at most 2000 iterations).
+DEFAULT_IPOPT = {"tol": 1e-6, "max_iter": 2000, "linear_solver": "mumps",
+                 "print_level": 0, "hessian_approximation": "exact"}
+_OK_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+_TIMEOUT_STATUSES = ("Maximum_CpuTime_Exceeded", "Maximum_WallTime_Exceeded")
+
+
+@dataclass(frozen=True)
+class InitialGuess:
+    """Trajectories to start from, linearly interpolated onto the nodes.
+
+    ``t`` (k,) s; ``x`` (n_states, k); ``u`` (n_controls, k). A single column (k = 1)
+    is a constant guess. ``tf`` is the final-time guess for free-time problems.
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    tf: float | None = None
+
+    @classmethod
+    def constant(cls, x, u, tf=None) -> "InitialGuess":
+        return cls(np.zeros(1), np.asarray(x, float).reshape(-1, 1),
+                   np.asarray(u, float).reshape(-1, 1), tf)
+
+    def _interp(self, values, t_new):
+        values = np.asarray(values, dtype=float)
+        if values.shape[1] == 1:
+            return np.repeat(values, len(t_new), axis=1)
+        return np.vstack([np.interp(t_new, self.t, row) for row in values])
+
+    def states_at(self, t):
+        return self._interp(self.x, t)
+
+    def controls_at(self, t):
+        return self._interp(self.u, t)
+
+
+@dataclass
+class CollocationResult:
+    """One collocation solve: outcome, sizes, trajectories and multipliers.
+
+    Arrays: ``X`` (n_states, n_xnodes) at times ``tx``; ``U`` (n_controls, n_unodes) at
+    ``tu``; ``XD`` (n_states, n_eval) at ``teval``. ``cpu_s`` is process time of the
+    IPOPT solve (function evaluations, derivatives and linear algebra; building the NLP
+    is ``build_s``).
+    """
+
+    problem: str
+    scheme: str
+    n_intervals: int
+    status: str
+    success: bool
+    return_status: str
+    message: str
+    iterations: int
+    objective: float
+    cpu_s: float
+    wall_s: float
+    build_s: float
+    linear_solver: str
+    n_variables: int
+    n_constraints: int
+    nnz_jacobian: int
+    nnz_hessian: int
+    h: float
+    tf: float
+    tx: np.ndarray
+    X: np.ndarray
+    tu: np.ndarray
+    U: np.ndarray
+    teval: np.ndarray
+    XD: np.ndarray
+    w: np.ndarray
+    lam_g: np.ndarray
+    lam_x: np.ndarray
+    multipliers: dict = field(default_factory=dict)
+    timing: dict = field(default_factory=dict)
+
+    def controls_at(self, t) -> np.ndarray:
+        """Controls at times ``t`` (linear interpolation between control nodes)."""
+        t = np.asarray(t, dtype=float)
+        return np.vstack([np.interp(t, self.tu, row) for row in self.U])
+
+    def states_at(self, t) -> np.ndarray:
+        t = np.asarray(t, dtype=float)
+        return np.vstack([np.interp(t, self.tx, row) for row in self.X])
+
+    def as_guess(self) -> InitialGuess:
+        """This solution as an initial guess (e.g. for a finer mesh)."""
+        t = np.union1d(self.tx, self.tu)
+        return InitialGuess(t, self.states_at(t), self.controls_at(t), self.tf)
+
+
+@dataclass(frozen=True, eq=False)
+class Transcription:
+    """A problem transcribed on one mesh: the NLP and everything needed to read it."""
+
+    problem: OptimalControlProblem
+    scheme: str
+    n_intervals: int
+    mats: SchemeMatrices
+    nlp: dict
+    lbw: np.ndarray
+    ubw: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+    slices: dict
+    shapes: dict
+
+    def unpack(self, vec: np.ndarray, which: str = "w") -> dict:
+        """Split a vector laid out like ``w`` (or ``g`` with ``which="g"``) into named blocks."""
+        out = {}
+        for name, sl in self.slices[which].items():
+            shape = self.shapes[which][name]
+            out[name] = np.asarray(vec[sl]).reshape(shape, order="F")
+        return out
+
+
+def _data_matrix(problem: OptimalControlProblem, h, m: SchemeMatrices) -> ca.DM:
+    """The known data at the collocation points (n_data x n_eval)."""
+    if problem.n_data == 0:
+        n_p = problem.dynamics.size1_in(problem.dynamics.n_in() - 1)
+        return ca.DM.zeros(n_p, m.n_eval)
+    return ca.DM(problem.data_at(problem.t0 + h * m.teval))
+
+
+def transcribe(problem: OptimalControlProblem, scheme: str = "lgr3",
+               n_intervals: int = 100) -> Transcription:
+    """Build the NLP of ``problem`` on ``n_intervals`` equal intervals with ``scheme``."""
+    if not isinstance(n_intervals, (int, np.integer)) or n_intervals < 1:
+        raise ValueError(f"n_intervals must be a positive integer, got {n_intervals!r}")
+    sch = get_scheme(scheme)
+    m = sch.matrices(int(n_intervals))
+    N = int(n_intervals)
+    nx, nu, npth = problem.n_states, problem.n_controls, problem.n_path
+    implicit = problem.form == "implicit"
+    free_time = problem.free_final_time is not None
+
+    X = ca.MX.sym("X", nx, m.n_xnodes)
+    U = ca.MX.sym("U", nu, m.n_unodes)
+    parts = [ca.vec(X), ca.vec(U)]
+    XD = None
+    if implicit:
+        XD = ca.MX.sym("XD", nx, m.n_eval)
+        parts.append(ca.vec(XD))
+    TF = ca.MX.sym("tf") if free_time else None
+    if free_time:
+        parts.append(TF)
+    w = ca.vertcat(*parts)
+    h = (TF - problem.t0) / N if free_time else (problem.tf - problem.t0) / N
+
+    XE = ca.mtimes(X, m.Ex)
+    UE = ca.mtimes(U, m.Eu)
+    P = _data_matrix(problem, h, m)
+
+    g_parts, lbg, ubg = [], [], []
+    if implicit:
+        residual = problem.dynamics.map(m.n_eval)(XE, XD, UE, P)
+        xd_eval = XD
+    else:
+        xd_eval = problem.dynamics.map(m.n_eval)(XE, UE, P)
+        residual = None
+    defects = ca.mtimes(X, m.A) - h * ca.mtimes(xd_eval, m.B)
+    g_parts.append(ca.vec(defects)); lbg.append(np.zeros(nx * m.n_def)); ubg.append(np.zeros(nx * m.n_def))
+    if implicit:
+        g_parts.append(ca.vec(residual)); lbg.append(np.zeros(nx * m.n_eval)); ubg.append(np.zeros(nx * m.n_eval))
+    if npth:
+        path = problem.path.map(m.n_eval)(XE, UE, P)
+        g_parts.append(ca.vec(path))
+        lbg.append(np.tile(problem.path_lower, m.n_eval))
+        ubg.append(np.tile(problem.path_upper, m.n_eval))
+    L = problem.integrand.map(m.n_eval)(XE, UE, P)
+    J = h * ca.mtimes(L, ca.DM(m.w))
+    if problem.terminal_cost is not None:
+        J = J + problem.terminal_cost(X[:, -1], TF if free_time else problem.tf)
+
+    lx = np.tile(problem.state_lower, (m.n_xnodes, 1)).T.copy()
+    ux = np.tile(problem.state_upper, (m.n_xnodes, 1)).T.copy()
+    lx[:, 0] = np.maximum(lx[:, 0], problem.initial_lower)
+    ux[:, 0] = np.minimum(ux[:, 0], problem.initial_upper)
+    lx[:, -1] = np.maximum(lx[:, -1], problem.final_lower)
+    ux[:, -1] = np.minimum(ux[:, -1], problem.final_upper)
+    lbw = [lx.ravel(order="F"), np.tile(problem.control_lower, m.n_unodes)]
+    ubw = [ux.ravel(order="F"), np.tile(problem.control_upper, m.n_unodes)]
+    if implicit:
+        lbw.append(np.full(nx * m.n_eval, -np.inf)); ubw.append(np.full(nx * m.n_eval, np.inf))
+    if free_time:
+        lbw.append([problem.free_final_time[0]]); ubw.append([problem.free_final_time[1]])
+
+    slices_w, shapes_w, k = {}, {}, 0
+    for name, shape in (("X", (nx, m.n_xnodes)), ("U", (nu, m.n_unodes)),
+                        ("XD", (nx, m.n_eval) if implicit else None),
+                        ("tf", (1,) if free_time else None)):
+        if shape is None:
+            continue
+        size = int(np.prod(shape))
+        slices_w[name], shapes_w[name], k = slice(k, k + size), shape, k + size
+    slices_g, shapes_g, k = {}, {}, 0
+    for name, shape in (("defects", (nx, m.n_def)), ("residual", (nx, m.n_eval) if implicit else None),
+                        ("path", (npth, m.n_eval) if npth else None)):
+        if shape is None:
+            continue
+        size = int(np.prod(shape))
+        slices_g[name], shapes_g[name], k = slice(k, k + size), shape, k + size
+    return Transcription(problem, scheme, N, m, {"x": w, "f": J, "g": ca.vertcat(*g_parts)},
+                         np.concatenate(lbw), np.concatenate(ubw), np.concatenate(lbg),
+                         np.concatenate(ubg), {"w": slices_w, "g": slices_g},
+                         {"w": shapes_w, "g": shapes_g})
+
+
+def _initial_vector(tr: Transcription, guess: InitialGuess) -> np.ndarray:
+    p, m = tr.problem, tr.mats
+    tf = guess.tf if (p.free_final_time is not None and guess.tf is not None) else p.tf
+    h = (tf - p.t0) / tr.n_intervals
+    x = guess.states_at(p.t0 + h * m.tx)
+    u = guess.controls_at(p.t0 + h * m.tu)
+    if x.shape[0] != p.n_states or u.shape[0] != p.n_controls:
+        raise ValueError(f"initial guess for {p.name!r}: {x.shape[0]} states and {u.shape[0]} "
+                         f"controls, expected {p.n_states} and {p.n_controls}")
+    parts = [x.ravel(order="F"), u.ravel(order="F")]
+    if p.form == "implicit":
+        te = p.t0 + h * m.teval
+        if m.n_xnodes > 1:
+            dx = np.vstack([np.gradient(row, p.t0 + h * m.tx) for row in x])
+            xd = np.vstack([np.interp(te, p.t0 + h * m.tx, row) for row in dx])
+        else:
+            xd = np.zeros((p.n_states, m.n_eval))
+        parts.append(xd.ravel(order="F"))
+    if p.free_final_time is not None:
+        parts.append([tf])
+    w0 = np.concatenate(parts)
+    return np.clip(w0, tr.lbw, tr.ubw)
+
+
+def _middle(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Middle of the bounds; the finite bound where one is infinite; 0 where both are."""
+    out = np.zeros_like(lo)
+    both = np.isfinite(lo) & np.isfinite(hi)
+    out[both] = 0.5 * (lo[both] + hi[both])
+    only_lo, only_hi = np.isfinite(lo) & ~both, np.isfinite(hi) & ~both
+    out[only_lo], out[only_hi] = lo[only_lo], hi[only_hi]
+    return out
+
+
+def _nnz(solver, name: str, index: int) -> int:
+    try:
+        return int(solver.get_function(name).sparsity_out(index).nnz())
+    except Exception:  # pragma: no cover - older CasADi without the derivative functions
+        return -1
+
+
+def solve(problem: OptimalControlProblem, scheme: str = "lgr3", n_intervals: int = 100,
+          guess: InitialGuess | None = None, ipopt: dict | None = None,
+          time_limit: float | None = None) -> CollocationResult:
+    """Transcribe ``problem`` and solve it with IPOPT; always returns a result.
+
+    Parameters
+    ----------
+    problem : OptimalControlProblem
+    scheme : str
+        A name from :data:`~.schemes.SCHEMES`.
+    n_intervals : int
+        Number of equal mesh intervals.
+    guess : InitialGuess, optional
+        Defaults to the middle of the bounds (zero where unbounded).
+    ipopt : dict, optional
+        IPOPT options overriding :data:`DEFAULT_IPOPT`.
+    time_limit : float, optional
+        Wall-clock limit for IPOPT, s; reaching it gives status "timeout".
+    """
+    t_build = time.perf_counter()
+    tr = transcribe(problem, scheme, n_intervals)
+    if guess is None:
+        guess = InitialGuess.constant(_middle(problem.state_lower, problem.state_upper),
+                                      _middle(problem.control_lower, problem.control_upper))
+    opts = dict(DEFAULT_IPOPT, **(ipopt or {}))
+    if time_limit is not None:
+        opts["max_wall_time"] = float(time_limit)
+    solver = ca.nlpsol(f"{problem.name}_{scheme}", "ipopt", tr.nlp,
+                       {"ipopt": opts, "print_time": False, "expand": True})
+    w0 = _initial_vector(tr, guess)
+    build_s = time.perf_counter() - t_build
+    cpu0, wall0 = time.process_time(), time.perf_counter()
+    try:
+        sol = solver(x0=w0, lbx=tr.lbw, ubx=tr.ubw, lbg=tr.lbg, ubg=tr.ubg)
+        error = None
+    except Exception as exc:  # IPOPT raising (e.g. invalid numbers at the start) is a result
+        sol, error = None, f"{type(exc).__name__}: {exc}"
+    cpu_s, wall_s = time.process_time() - cpu0, time.perf_counter() - wall0
+    stats = solver.stats()
+    ret = str(stats.get("return_status", "unknown"))
+    iters = int(stats.get("iter_count", -1))
+    if error is not None:
+        status, message = "failed", error
+    elif ret in _OK_STATUSES:
+        status, message = "ok", ret
+    elif ret in _TIMEOUT_STATUSES:
+        status, message = "timeout", f"IPOPT stopped: {ret}"
+    else:
+        status, message = "not_converged", f"IPOPT stopped: {ret}"
+    if sol is not None:
+        wv = np.asarray(sol["x"]).ravel()
+        lam_g = np.asarray(sol["lam_g"]).ravel()
+        lam_x = np.asarray(sol["lam_x"]).ravel()
+        f = float(sol["f"])
+    else:
+        wv, lam_g, lam_x, f = w0, np.full(tr.lbg.size, np.nan), np.full(w0.size, np.nan), math.nan
+    parts = tr.unpack(wv)
+    m = tr.mats
+    tf = float(parts["tf"][0]) if "tf" in parts else problem.tf
+    h = (tf - problem.t0) / tr.n_intervals
+    if "XD" in parts:
+        XD = parts["XD"]
+    else:
+        XE = parts["X"] @ np.asarray(ca.densify(m.Ex))
+        UE = parts["U"] @ np.asarray(ca.densify(m.Eu))
+        P = _data_matrix(problem, h, m)
+        XD = np.asarray(problem.dynamics.map(m.n_eval)(XE, UE, P))
+    mult = tr.unpack(lam_g, "g")
+    mult["states"] = tr.unpack(lam_x)["X"]
+    return CollocationResult(
+        problem=problem.name, scheme=scheme, n_intervals=tr.n_intervals, status=status,
+        success=status == "ok", return_status=ret, message=message, iterations=iters,
+        objective=f, cpu_s=cpu_s, wall_s=wall_s, build_s=build_s,
+        linear_solver=str(opts.get("linear_solver")), n_variables=int(tr.lbw.size),
+        n_constraints=int(tr.lbg.size), nnz_jacobian=_nnz(solver, "nlp_jac_g", 1),
+        nnz_hessian=_nnz(solver, "nlp_hess_l", 0), h=h, tf=tf,
+        tx=problem.t0 + h * m.tx, X=parts["X"], tu=problem.t0 + h * m.tu, U=parts["U"],
+        teval=problem.t0 + h * m.teval, XD=XD, w=wv, lam_g=lam_g, lam_x=lam_x, multipliers=mult,
+        timing={k: float(v) for k, v in stats.items() if k.startswith("t_proc_") or k.startswith("t_wall_")})
