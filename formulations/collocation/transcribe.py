@@ -31,6 +31,7 @@ An IPOPT failure is a result (``status`` "not_converged", IPOPT's return status 
 from __future__ import annotations
 
 import math
+import re
 import time
 from dataclasses import dataclass, field
 
@@ -319,8 +320,10 @@ def solve(problem: OptimalControlProblem, scheme: str = "lgr3", n_intervals: int
     opts = dict(DEFAULT_IPOPT, **(ipopt or {}))
     if time_limit is not None:
         opts["max_wall_time"] = float(time_limit)
-    solver = ca.nlpsol(f"{problem.name}_{scheme}", "ipopt", tr.nlp,
-                       {"ipopt": opts, "print_time": False, "expand": True})
+    label = "nlp_" + "_".join(filter(None, re.split(r"[^A-Za-z0-9]+", f"{problem.name}_{scheme}")))
+    solver = ca.nlpsol(label, "ipopt", tr.nlp,
+                       {"ipopt": opts, "print_time": False, "expand": True,
+                        "show_eval_warnings": False})
     w0 = _initial_vector(tr, guess)
     build_s = time.perf_counter() - t_build
     cpu0, wall0 = time.process_time(), time.perf_counter()
