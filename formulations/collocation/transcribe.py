@@ -20,7 +20,7 @@ and of the constraint vector ``g``::
 (``multipliers["defects"]``, ``["residual"]``, ``["path"]``, ``["states"]`` for the
 bound multipliers of X). The derivatives IPOPT uses are exact: CasADi's sparse
 Jacobian of g and Hessian of the Lagrangian (``hessian_approximation = exact``); the
-symbolic graph is expanded to scalar form (``expand``) before differentiation.
+per-point functions are expanded to scalar form and mapped over the points.
 
 IPOPT settings default to paper 001's: ``tol`` 1e-6, ``max_iter`` 2000, MUMPS as the
 linear solver (the one shipped with CasADi's wheels); the solver used is recorded.
@@ -168,6 +168,11 @@ def _data_matrix(problem: OptimalControlProblem, h, m: SchemeMatrices) -> ca.DM:
     return ca.DM(problem.data_at(problem.t0 + h * m.teval))
 
 
+def _expanded(f: ca.Function) -> ca.Function:
+    """``f`` as an SX Function (CasADi's ``expand``) so it can be called on SX arguments."""
+    return f if f.is_a("SXFunction") else f.expand()
+
+
 def transcribe(problem: OptimalControlProblem, scheme: str = "lgr3",
                n_intervals: int = 100) -> Transcription:
     """Build the NLP of ``problem`` on ``n_intervals`` equal intervals with ``scheme``."""
@@ -180,14 +185,19 @@ def transcribe(problem: OptimalControlProblem, scheme: str = "lgr3",
     implicit = problem.form == "implicit"
     free_time = problem.free_final_time is not None
 
-    X = ca.MX.sym("X", nx, m.n_xnodes)
-    U = ca.MX.sym("U", nu, m.n_unodes)
+    # The per-point Functions are expanded to scalar (SX) form once and mapped over the
+    # points inside an MX graph: CasADi then differentiates one point and maps the
+    # derivative. (Expanding the whole NLP to SX evaluates marginally faster but takes
+    # 15x longer to build: 4.3 s vs 0.28 s for gait10dof18musc on 100 LGR intervals.)
+    Sym = ca.MX
+    X = Sym.sym("X", nx, m.n_xnodes)
+    U = Sym.sym("U", nu, m.n_unodes)
     parts = [ca.vec(X), ca.vec(U)]
     XD = None
     if implicit:
-        XD = ca.MX.sym("XD", nx, m.n_eval)
+        XD = Sym.sym("XD", nx, m.n_eval)
         parts.append(ca.vec(XD))
-    TF = ca.MX.sym("tf") if free_time else None
+    TF = Sym.sym("tf") if free_time else None
     if free_time:
         parts.append(TF)
     w = ca.vertcat(*parts)
@@ -199,21 +209,21 @@ def transcribe(problem: OptimalControlProblem, scheme: str = "lgr3",
 
     g_parts, lbg, ubg = [], [], []
     if implicit:
-        residual = problem.dynamics.map(m.n_eval)(XE, XD, UE, P)
+        residual = _expanded(problem.dynamics).map(m.n_eval)(XE, XD, UE, P)
         xd_eval = XD
     else:
-        xd_eval = problem.dynamics.map(m.n_eval)(XE, UE, P)
+        xd_eval = _expanded(problem.dynamics).map(m.n_eval)(XE, UE, P)
         residual = None
     defects = ca.mtimes(X, m.A) - h * ca.mtimes(xd_eval, m.B)
     g_parts.append(ca.vec(defects)); lbg.append(np.zeros(nx * m.n_def)); ubg.append(np.zeros(nx * m.n_def))
     if implicit:
         g_parts.append(ca.vec(residual)); lbg.append(np.zeros(nx * m.n_eval)); ubg.append(np.zeros(nx * m.n_eval))
     if npth:
-        path = problem.path.map(m.n_eval)(XE, UE, P)
+        path = _expanded(problem.path).map(m.n_eval)(XE, UE, P)
         g_parts.append(ca.vec(path))
         lbg.append(np.tile(problem.path_lower, m.n_eval))
         ubg.append(np.tile(problem.path_upper, m.n_eval))
-    L = problem.integrand.map(m.n_eval)(XE, UE, P)
+    L = _expanded(problem.integrand).map(m.n_eval)(XE, UE, P)
     J = h * ca.mtimes(L, ca.DM(m.w))
     if problem.terminal_cost is not None:
         J = J + problem.terminal_cost(X[:, -1], TF if free_time else problem.tf)
@@ -293,6 +303,59 @@ def _nnz(solver, name: str, index: int) -> int:
         return -1
 
 
+class CollocationSolver:
+    """A problem transcribed once, solvable many times (other starts, bounds, initial states).
+
+    Parameters
+    ----------
+    problem, scheme, n_intervals, ipopt, time_limit
+        As :func:`solve`.
+
+    ``lbw``/``ubw`` (the bounds of ``w``) may be changed between solves, e.g. to fix the
+    initial state (:meth:`fix_initial_state`).
+    """
+
+    def __init__(self, problem: OptimalControlProblem, scheme: str = "lgr3", n_intervals: int = 100,
+                 ipopt: dict | None = None, time_limit: float | None = None):
+        t_build = time.perf_counter()
+        self.problem = problem
+        self.transcription = tr = transcribe(problem, scheme, n_intervals)
+        self.options = dict(DEFAULT_IPOPT, **(ipopt or {}))
+        if time_limit is not None:
+            self.options["max_wall_time"] = float(time_limit)
+        label = "nlp_" + "_".join(filter(None, re.split(r"[^A-Za-z0-9]+", f"{problem.name}_{scheme}")))
+        self._solver = ca.nlpsol(label, "ipopt", tr.nlp,
+                                 {"ipopt": self.options, "print_time": False,
+                                  "show_eval_warnings": False})
+        self.lbw, self.ubw = tr.lbw.copy(), tr.ubw.copy()
+        self.build_s = time.perf_counter() - t_build
+
+    def fix_initial_state(self, x0) -> None:
+        """Fix the first state node to ``x0`` (n_states,) for the next solves."""
+        sl = self.transcription.slices["w"]["X"]
+        idx = np.arange(sl.start, sl.start + self.problem.n_states)
+        x0 = np.asarray(x0, float).reshape(-1)
+        if x0.size != idx.size:
+            raise ValueError(f"fix_initial_state: x0 has {x0.size} entries, expected {idx.size}")
+        self.lbw[idx] = x0
+        self.ubw[idx] = x0
+
+    def solve(self, guess: InitialGuess | None = None) -> CollocationResult:
+        problem, tr, solver = self.problem, self.transcription, self._solver
+        if guess is None:
+            guess = InitialGuess.constant(_middle(problem.state_lower, problem.state_upper),
+                                          _middle(problem.control_lower, problem.control_upper))
+        w0 = np.clip(_initial_vector(tr, guess), self.lbw, self.ubw)
+        cpu0, wall0 = time.process_time(), time.perf_counter()
+        try:
+            sol = solver(x0=w0, lbx=self.lbw, ubx=self.ubw, lbg=tr.lbg, ubg=tr.ubg)
+            error = None
+        except Exception as exc:  # IPOPT raising (e.g. invalid numbers at the start) is a result
+            sol, error = None, f"{type(exc).__name__}: {exc}"
+        cpu_s, wall_s = time.process_time() - cpu0, time.perf_counter() - wall0
+        return _result(self, sol, error, w0, cpu_s, wall_s)
+
+
 def solve(problem: OptimalControlProblem, scheme: str = "lgr3", n_intervals: int = 100,
           guess: InitialGuess | None = None, ipopt: dict | None = None,
           time_limit: float | None = None) -> CollocationResult:
@@ -312,27 +375,13 @@ def solve(problem: OptimalControlProblem, scheme: str = "lgr3", n_intervals: int
     time_limit : float, optional
         Wall-clock limit for IPOPT, s; reaching it gives status "timeout".
     """
-    t_build = time.perf_counter()
-    tr = transcribe(problem, scheme, n_intervals)
-    if guess is None:
-        guess = InitialGuess.constant(_middle(problem.state_lower, problem.state_upper),
-                                      _middle(problem.control_lower, problem.control_upper))
-    opts = dict(DEFAULT_IPOPT, **(ipopt or {}))
-    if time_limit is not None:
-        opts["max_wall_time"] = float(time_limit)
-    label = "nlp_" + "_".join(filter(None, re.split(r"[^A-Za-z0-9]+", f"{problem.name}_{scheme}")))
-    solver = ca.nlpsol(label, "ipopt", tr.nlp,
-                       {"ipopt": opts, "print_time": False, "expand": True,
-                        "show_eval_warnings": False})
-    w0 = _initial_vector(tr, guess)
-    build_s = time.perf_counter() - t_build
-    cpu0, wall0 = time.process_time(), time.perf_counter()
-    try:
-        sol = solver(x0=w0, lbx=tr.lbw, ubx=tr.ubw, lbg=tr.lbg, ubg=tr.ubg)
-        error = None
-    except Exception as exc:  # IPOPT raising (e.g. invalid numbers at the start) is a result
-        sol, error = None, f"{type(exc).__name__}: {exc}"
-    cpu_s, wall_s = time.process_time() - cpu0, time.perf_counter() - wall0
+    return CollocationSolver(problem, scheme, n_intervals, ipopt, time_limit).solve(guess)
+
+
+def _result(cs: CollocationSolver, sol, error, w0, cpu_s, wall_s) -> CollocationResult:
+    problem, tr, solver, opts = cs.problem, cs.transcription, cs._solver, cs.options
+    build_s = cs.build_s
+    scheme = tr.scheme
     stats = solver.stats()
     ret = str(stats.get("return_status", "unknown"))
     iters = int(stats.get("iter_count", -1))

@@ -193,13 +193,18 @@ def heel_strikes(grf_path: str | os.PathLike, column: str, threshold: float = 20
     return np.array([t[i] + (threshold - f[i]) / (f[i + 1] - f[i]) * (t[i + 1] - t[i]) for i in up])
 
 
-def cycle_window(strikes: np.ndarray, sample_step: float, extra_samples: int = 5) -> tuple:
-    """(cycle, window): the first full cycle between strikes and it padded by ``extra_samples``."""
+def cycle_window(strikes: np.ndarray, sample_times, extra_samples: int = 5) -> tuple:
+    """(cycle, window) on the sample grid: the cycle runs between the samples nearest the
+    first two strikes; the window adds ``extra_samples`` samples at each end (paper 001)."""
     if len(strikes) < 2:
         raise ValueError(f"need two heel strikes for a gait cycle, found {len(strikes)}")
-    cycle = (float(strikes[0]), float(strikes[1]))
-    pad = extra_samples * sample_step
-    return cycle, (cycle[0] - pad, cycle[1] + pad)
+    t = np.asarray(sample_times, float)
+    i0, i1 = (int(np.argmin(np.abs(t - s))) for s in strikes[:2])
+    j0, j1 = i0 - extra_samples, i1 + extra_samples
+    if j0 < 0 or j1 >= t.size:
+        raise ValueError(f"the cycle {t[i0]:g}-{t[i1]:g} s plus {extra_samples} samples at each "
+                         f"end does not fit in the trial ({t[0]:g}-{t[-1]:g} s)")
+    return (float(t[i0]), float(t[i1])), (float(t[j0]), float(t[j1]))
 
 
 def rms(a, b=0.0) -> float:

@@ -7,6 +7,8 @@ De Groote, Kinney, Rao & Fregly (2016), Ann. Biomed. Eng. 44:2922 (``../shared/p
   or 0 for formulations 3-4 as in Tables 3-4); normalised tendon force in [0, 3]; normalised
   fiber length in [0.4, 1.6]; u_F in [-50, 50]; u_v in [-1, 1]; initial and final states
   free within these bounds;
+- formulations 2 and 4 (fiber length as state) bound the tendon force computed from it to
+  [0, 3] by a path constraint, so all four solve the same problem (see the code comment);
 - eq. 11 as a path constraint, T_ID,k = sum_m d_mk F_T,m + e_Tk T_max, T_max = 150 N m,
   imposed divided by T_max (same feasible set, O(1) scaling);
 - activation dynamics eqs. 1-2 (:meth:`DeGrooteCurves.activation_derivative`);
@@ -162,6 +164,14 @@ def redundancy_problem(data: RedundancyData, formulation: int, activation_lower:
         uv = u[M + K:]
         sdot = ms.vmax / ms.l0 * uv
         path.append(a * fact * c.force_velocity(uv) + fpas - FT / cos_a)
+    n_hill = M if formulation in (3, 4) else 0
+    if fiber_state:
+        # The tendon force is not a variable here; bound it by a path constraint as the
+        # tendon-force formulations bound their state (paper 001: normalised forces in
+        # [0, 3]). Without it the published passive curve (negative below l_opt) and the
+        # tendon curve (negative when slack) let the muscles push, and formulations 2 and 4
+        # would solve a different problem from 1 and 3.
+        path.append(FT)
     dyn = ca.Function("redundancy_dynamics", [x, u, p], [ca.vertcat(adot, sdot)])
     L = ca.Function("effort", [x, u, p], [ca.sumsqr(e) + RESERVE_WEIGHT * ca.sumsqr(eT)])
     g = ca.Function("path", [x, u, p], [ca.vertcat(*path)])
@@ -178,11 +188,14 @@ def redundancy_problem(data: RedundancyData, formulation: int, activation_lower:
         control_names += tuple(f"{m}.fiber_velocity_norm" for m in data.muscles)
         u_lo += [-1.0] * M; u_hi += [1.0] * M
     t0, tf = window if window is not None else data.window
+    path_lo = [0.0] * K + [0.0] * n_hill + ([0.0] * M if fiber_state else [])
+    path_hi = [0.0] * K + [0.0] * n_hill + ([3.0] * M if fiber_state else [])
     return OptimalControlProblem(
         name=f"{data.name}/f{formulation}", form="explicit", state_names=state_names,
         control_names=control_names, dynamics=dyn, integrand=L, t0=float(t0), tf=float(tf),
         state_lower=[activation_lower] * M + [s_lo] * M, state_upper=[1.0] * M + [s_hi] * M,
-        control_lower=u_lo, control_upper=u_hi, path=g, data=data.interpolant(), n_data=n_p,
+        control_lower=u_lo, control_upper=u_hi, path=g, path_lower=path_lo, path_upper=path_hi,
+        data=data.interpolant(), n_data=n_p,
         metadata={"formulation": formulation, "activation_lower": activation_lower,
                   "n_muscles": M, "n_coordinates": K, "tendon_stiffness": ms.kT,
                   "tau_activation": c.tau_activation, "tau_deactivation": c.tau_deactivation})
