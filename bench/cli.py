@@ -69,21 +69,28 @@ def _log(*args):
     print(*args, flush=True)  # progress must reach a redirected log as it happens
 
 
-def _run_sweeps(sweeps, out: str, suite: str, report: bool = True, log=_log) -> str:
+def _run_sweeps(sweeps, out: str, suite: str, report: bool = True, log=_log,
+                data_dir: str | None = None) -> str:
+    """Run a suite's items (step-size sweeps and redundancy studies) into DIR/results.sqlite."""
     from formulations import cached_form
     from reference import ReferenceCache
 
     from reports import write_report
 
     from .environment import git_commit, machine_info, package_versions
+    from .redundancy import RedundancyStudy, run_study
     from .runner import RunContext, execute_case, sweep_summary
     from .store import ResultsStore
 
     store = ResultsStore(os.path.join(out, "results.sqlite"))
     run_id = store.begin_run(suite, git_commit=git_commit(), machine=machine_info(),
                              versions=package_versions())
+    studies = [s for s in sweeps if isinstance(s, RedundancyStudy)]
+    sweeps = [s for s in sweeps if not isinstance(s, RedundancyStudy)]
     n_cases = sum(len(s.steps) for s in sweeps)
-    log(f"run {run_id}: {len(sweeps)} sweeps, {n_cases} cases of suite {suite!r} -> {out}")
+    log(f"run {run_id}: {len(sweeps)} sweeps, {n_cases} cases"
+        + (f", {len(studies)} redundancy studies" if studies else "")
+        + f" of suite {suite!r} -> {out}")
     ctx = RunContext(cache=ReferenceCache(os.path.join(out, "references")))
     wall = time.perf_counter()
     i = 0
@@ -103,6 +110,11 @@ def _run_sweeps(sweeps, out: str, suite: str, report: bool = True, log=_log) -> 
                 + (f", rms error {rms:.3g} deg" if rms is not None else "")
                 + (f" ({msg})" if msg else ""))
         store.add_case(run_id, sweep_summary(sweep, outcomes))
+    for study in studies:
+        log(f"redundancy study {study.problem}: {len(study.configs)} configs x "
+            f"{len(study.starts)} starts x meshes {study.meshes}")
+        for rows, series in run_study(study, data_dir, os.path.join(out, "redundancy_inputs"), log):
+            store.add_case(run_id, rows, series)
     store.finish_run(run_id)
     log(f"finished in {time.perf_counter() - wall:.1f} s wall time")
     if report:
@@ -119,9 +131,11 @@ def cmd_run(args) -> int:
 
     from .integrators import INTEGRATORS
 
+    from formulations.redundancy import REDUNDANCY_PROBLEMS
+
     _choice("--suite", args.suite, SUITES)
     for p in args.problem or []:
-        _choice("--problem", p, PROBLEMS)
+        _choice("--problem", p, {**PROBLEMS, **REDUNDANCY_PROBLEMS})
     for m in args.method or []:
         _choice("--method", m, INTEGRATORS)
     out = _prepare_out(args.out)
@@ -129,8 +143,11 @@ def cmd_run(args) -> int:
     if args.problem:
         sweeps = [s for s in sweeps if s.problem in args.problem]
     if args.method:
-        sweeps = [s for s in sweeps if s.method in args.method]
-    _run_sweeps(sweeps, out, args.suite)
+        sweeps = [s for s in sweeps if getattr(s, "method", None) in args.method]
+    if args.data is not None and not os.path.isdir(args.data):
+        raise UsageError(f"--data {args.data!r} is not a directory; give the directory that holds "
+                         f"opensim-models/ (or set MSKBENCH_DATA)")
+    _run_sweeps(sweeps, out, args.suite, data_dir=args.data)
     return 0
 
 
@@ -241,6 +258,13 @@ def cmd_list(args) -> int:
         p = get_problem(name)
         print(f"  {name:16s} {p.n_dof} dof, {p.n_muscles} muscles, {p.n_states} states; "
               f"scenarios: {', '.join(p.scenarios)}\n  {'':16s} {p.description}")
+    from formulations.collocation import SCHEMES
+    from formulations.redundancy import REDUNDANCY_PROBLEMS
+
+    print("redundancy problems (paper 001):")
+    for name, trial in REDUNDANCY_PROBLEMS.items():
+        print(f"  {name:28s} {trial.description if trial else 'synthesised from kick_compliant; no data needed'}")
+    print("transcriptions:", ", ".join(SCHEMES))
     print("forms:")
     for name in FORMS:
         print(f"  {name}")
@@ -252,8 +276,11 @@ def cmd_list(args) -> int:
         print(f"  {name:16s} {desc}")
     print("suites:")
     for name, make in SUITES.items():
-        sweeps = make()
-        print(f"  {name:16s} {len(sweeps)} sweeps, {sum(len(s.steps) for s in sweeps)} cases")
+        items = make()
+        sweeps = [s for s in items if hasattr(s, "steps")]
+        studies = [s for s in items if not hasattr(s, "steps")]
+        print(f"  {name:16s} {len(sweeps)} sweeps, {sum(len(s.steps) for s in sweeps)} cases; "
+              f"{len(studies)} redundancy studies, {sum(s.n_cases for s in studies)} cases")
     return 0
 
 
@@ -265,6 +292,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", default=DEFAULT_OUT)
     r.add_argument("--problem", action="append", help="only these problems (repeatable)")
     r.add_argument("--method", action="append", help="only these methods (repeatable)")
+    r.add_argument("--data", help="directory with opensim-models/ for the OpenSim redundancy "
+                                  "problems (default: $MSKBENCH_DATA; without it they are skipped)")
     r.set_defaults(func=cmd_run)
     s = sub.add_parser("simulate", help="one fixed-step simulation against the reference")
     s.add_argument("--problem", required=True)

@@ -8,8 +8,10 @@ Schema (version :data:`SCHEMA_VERSION`; columns may be added, never removed)::
     results(run_id TEXT, case_id TEXT, problem TEXT, form TEXT, method TEXT,
             params TEXT /*JSON*/, metric TEXT, value REAL, unit TEXT, status TEXT,
             message TEXT)
+    series(run_id TEXT, case_id TEXT, name TEXT, data TEXT /*JSON*/)   -- since v2
 
-``status`` is one of :data:`STATUSES`. A run whose ``finished_at`` is NULL was
+``series`` holds a case's trajectories (e.g. optimal excitations) as JSON arrays, written
+in the same transaction as its rows. ``status`` is one of :data:`STATUSES`. A run whose ``finished_at`` is NULL was
 interrupted; every case it finished is still there, because each case's rows are
 committed in one transaction as the case finishes.
 
@@ -29,8 +31,8 @@ from datetime import datetime, timezone
 
 import pandas as pd
 
-SCHEMA_VERSION = 1
-STATUSES = ("ok", "unstable", "failed", "timeout", "not_converged")
+SCHEMA_VERSION = 2
+STATUSES = ("ok", "unstable", "failed", "timeout", "not_converged", "skipped")
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT);
@@ -41,6 +43,8 @@ CREATE TABLE IF NOT EXISTS results (
     run_id TEXT, case_id TEXT, problem TEXT, form TEXT, method TEXT, params TEXT,
     metric TEXT, value REAL, unit TEXT, status TEXT, message TEXT);
 CREATE INDEX IF NOT EXISTS results_run ON results(run_id);
+CREATE TABLE IF NOT EXISTS series (
+    run_id TEXT, case_id TEXT, name TEXT, data TEXT);
 """
 
 
@@ -106,9 +110,15 @@ class ResultsStore:
         self._con.commit()
         return run_id
 
-    def add_case(self, run_id: str, rows: list[ResultRow]) -> None:
-        """Write one finished case's rows in one transaction."""
+    def add_case(self, run_id: str, rows: list[ResultRow], series: dict | None = None) -> None:
+        """Write one finished case's rows (and its ``series``: {(case_id, name): data}) in
+        one transaction."""
         with self._con:
+            if series:
+                self._con.executemany(
+                    "INSERT INTO series VALUES (?, ?, ?, ?)",
+                    [(run_id, cid, name, json.dumps(_jsonable(data)))
+                     for (cid, name), data in series.items()])
             self._con.executemany(
                 "INSERT INTO results VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 [(run_id, r.case_id, r.problem, r.form, r.method, json.dumps(r.params, sort_keys=True),
@@ -125,6 +135,15 @@ class ResultsStore:
     def results(self, run_id: str) -> pd.DataFrame:
         return pd.read_sql_query("SELECT * FROM results WHERE run_id=? ORDER BY rowid", self._con,
                                  params=(run_id,))
+
+    def series(self, run_id: str, case_id: str | None = None) -> dict:
+        """{(case_id, name): data} of a run (one case's with ``case_id``)."""
+        q = "SELECT case_id, name, data FROM series WHERE run_id=?"
+        args = (run_id,)
+        if case_id is not None:
+            q += " AND case_id=?"
+            args = (run_id, case_id)
+        return {(c, n): json.loads(d) for c, n, d in self._con.execute(q, args)}
 
     def latest_run(self, suite: str | None = None) -> str | None:
         q = "SELECT run_id FROM runs" + (" WHERE suite=?" if suite else "") + \
@@ -144,10 +163,27 @@ class ResultsStore:
         return info
 
 
+def _jsonable(data):
+    import numpy as np
+
+    if isinstance(data, dict):
+        return {k: _jsonable(v) for k, v in data.items()}
+    if isinstance(data, (list, tuple)):
+        return [_jsonable(v) for v in data]
+    if isinstance(data, np.ndarray):
+        return _jsonable(data.tolist())
+    if isinstance(data, (float, np.floating)):
+        return float(data) if np.isfinite(data) else None
+    if isinstance(data, np.integer):
+        return int(data)
+    return data
+
+
 def _migrate(con: sqlite3.Connection, found: int) -> None:
     """Bring an older store up to :data:`SCHEMA_VERSION`, one version at a time."""
-    # Version 1 is the first; later versions add their step here, e.g.
-    # if found < 2: con.execute("ALTER TABLE results ADD COLUMN ..."); found = 2
+    if found < 2:  # v2 added the series table (created by _SCHEMA) and the 'skipped' status
+        con.execute("CREATE TABLE IF NOT EXISTS series (run_id TEXT, case_id TEXT, name TEXT, data TEXT)")
+        found = 2
     if found != SCHEMA_VERSION:
         con.execute("UPDATE meta SET value=? WHERE key='schema_version'", (str(SCHEMA_VERSION),))
         con.commit()

@@ -8,6 +8,11 @@
   (RK4 from 2 us: 1 us would take over 25 min) to 1 ms, implicit methods from 10 us to
   20 ms plus paper 000's 3 ms and 6 ms. About 40 minutes on 2 cores.
 
+Both suites end with muscle redundancy studies (paper 001): ``quick`` on
+``kick_redundancy`` (50 and 100 intervals), ``nightly`` on ``kick_redundancy`` and the
+OpenSim gait models (100 and 200 intervals; these need ``--data``/``MSKBENCH_DATA`` and
+are recorded as skipped without it).
+
 Steps are 1-2-5 multiples of powers of ten so that each divides (or is a multiple of) the
 reference grid step of 1 ms and errors are measured at exact reference values.
 """
@@ -17,6 +22,7 @@ from __future__ import annotations
 from formulations.problems import PROBLEMS
 
 from .integrators import INTEGRATORS
+from .redundancy import RedundancyStudy, paper_configs
 from .runner import Sweep
 
 
@@ -54,6 +60,8 @@ def quick() -> list[Sweep]:
         sweeps += _all_methods(problem, (1e-4, 1e-3, 1e-2))
     sweeps += _all_methods("stiff_arm", (1e-5, 1e-4, 1e-3, 1e-2), scenario="ramp_short",
                            time_limit=60.0)
+    sweeps.append(RedundancyStudy("kick_redundancy", paper_configs(), n_intervals=50, repeats=1,
+                                  time_limit=120.0))
     return sweeps
 
 
@@ -72,7 +80,14 @@ def nightly() -> list[Sweep]:
             sw = Sweep(sw.problem, sw.form, sw.method, STIFF_ARM_EXPLICIT_STEPS[sw.method],
                        sw.scenario, sw.repeats, sw.time_limit)
         sweeps.append(sw)
-    return [s for s in sweeps if s.problem in PROBLEMS]
+    sweeps = [s for s in sweeps if s.problem in PROBLEMS]
+    # Paper 001 (Tables 1-4, Fig. 4): 100 and 200 LGR intervals, both starts, both bounds,
+    # formulation 3 over the other transcriptions. The OpenSim problems need --data.
+    sweeps.append(RedundancyStudy("kick_redundancy", paper_configs(), n_intervals=100))
+    sweeps.append(RedundancyStudy("gait10dof18musc_redundancy", paper_configs(), n_intervals=100))
+    sweeps.append(RedundancyStudy("gait2392_redundancy", paper_configs(transcriptions=()),
+                                  n_intervals=100, repeats=1, time_limit=3600.0))
+    return sweeps
 
 
 #: Suites by name.

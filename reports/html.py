@@ -29,6 +29,8 @@ _CSS = """
 body{font-family:system-ui,sans-serif;margin:2em;max-width:90em;color:#222}
 table{border-collapse:collapse;font-size:0.85em;margin:1em 0}
 th,td{border:1px solid #ccc;padding:0.25em 0.5em;text-align:right}
+tr.paper td,tr.paper th{background:#eee;color:#555}
+.skipped{color:#8a5a00}
 th{background:#f0f0f0} td.l,th.l{text-align:left}
 .ok{color:#176b1b}.unstable,.failed,.timeout,.not_converged{color:#a40000;font-weight:bold}
 figure{margin:1em 0} figcaption{font-size:0.85em;color:#555}
@@ -231,6 +233,10 @@ def render_report(store: ResultsStore, run_id: str) -> str:
                          ["problem", "integrator", "matched: step (s)", "matched: RMS (deg)",
                           "matched: us/step", "native: step (s)", "native: RMS (deg)",
                           "native: us/step"], rows))
+    # -- muscle redundancy (paper 001) -------------------------------------------------
+    from .redundancy import redundancy_section
+
+    parts.append(redundancy_section(store, run_id, table, _png))
     # -- all results -----------------------------------------------------------------
     parts.append("<h2 id='results'>All results</h2>")
     if len(sims):
