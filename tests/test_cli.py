@@ -48,15 +48,39 @@ def test_quick_suite_writes_store_and_report(quick_run):
     explicit_arm = [r for r in rows if r[0] == "stiff_arm" and r[1] == "explicit" and r[3] == "stable"]
     assert explicit_arm and all(r[4] == 0.0 and r[5] == "unstable" for r in explicit_arm)
     from bench.suites import get_suite
-    assert len(summary_ids) == len(get_suite("quick"))  # one summary per sweep
+    sweeps = [s for s in get_suite("quick") if hasattr(s, "steps")]
+    assert len(summary_ids) == len(sweeps)  # one summary per sweep
     assert {r[1] for r in rows} >= {"explicit", "implicit", "mujoco"}
     assert any(r[3] == "ref_agreement_deg" and r[4] is not None for r in rows)
     statuses = {r[5] for r in rows}
-    assert statuses <= {"ok", "unstable", "failed", "timeout", "not_converged"}
+    assert statuses <= {"ok", "unstable", "failed", "timeout", "not_converged"}, statuses
     html = (out / "report.html").read_text()
     assert "<img" in html and "data:image/png;base64," in html and "<table>" in html
     assert "work-precision" in html and "Max stable step" in html and "References" in html
     assert "http://" not in html and "https://" not in html  # self-contained
+
+
+def test_quick_suite_solves_kick_redundancy(quick_run):
+    out, stdout = quick_run
+    con = sqlite3.connect(out / "results.sqlite")
+    rows = con.execute("SELECT case_id, metric, value, status FROM results WHERE problem = "
+                       "'kick_redundancy'").fetchall()
+    n_series = con.execute("SELECT COUNT(*) FROM series").fetchone()[0]
+    con.close()
+    conv = {c: v for c, m, v, s in rows if m == "converged"}
+    # Formulations 3 and 4 converge from both starts, on both meshes, both bounds.
+    for f in ("f3", "f4"):
+        for amin in ("0.01", "0"):
+            for start in ("hot", "arbitrary"):
+                for n in (50, 100):
+                    assert conv[f"kick_redundancy/{f}/amin={amin}/lgr3/N={n}/{start}"] == 1.0
+    objectives = [v for c, m, v, s in rows if m == "objective" and "amin=0.01/lgr3/N=50/hot" in c
+                  and conv.get(c) == 1.0]
+    assert len(objectives) == 4 and max(objectives) - min(objectives) < 1e-3 * max(objectives)
+    assert any(m == "mesh_accuracy" and v is not None for c, m, v, s in rows)
+    assert n_series > 0
+    html = (out / "report.html").read_text()
+    assert "Muscle redundancy problem (paper 001)" in html and "optimal excitations" in html
 
 
 def test_report_command_rewrites_report(quick_run):
