@@ -100,3 +100,8 @@ def test_bad_input():
                               ocp.integrand, 0, 1, state_lower=[1, 0], state_upper=[0, 1])
     with pytest.raises(ValueError, match="initial guess.*expected 2"):
         solve(ocp, "lgr3", 4, guess=InitialGuess.constant([0.0], [0.0]))
+
+
+def test_time_limit_is_a_timeout_result():
+    res = solve(_lq("implicit"), "lgr3", 400, time_limit=1e-6)
+    assert res.status == "timeout" and "WallTime" in res.return_status, res.return_status

@@ -104,3 +104,16 @@ def test_simple_model_formulation3_from_arbitrary_start(g10):
     assert res.success, res.return_status
     assert 0.28 < res.objective < 0.38
     assert np.max(np.abs(reserve_torques(g10, res))) < 1.0
+
+
+def test_malformed_model_is_named(tmp_path):
+    bad = tmp_path / "broken.osim"
+    bad.write_text("<OpenSimDocument><Model name='x'><BodySet><objects><Body name=")
+    with pytest.raises(ValueError, match="broken.osim could not be loaded by OpenSim"):
+        opensim_redundancy_data("x", bad, G10 / "subject01_walk_IK.mot", G10 / "subject01_walk_grf.xml",
+                                ["knee_angle_r"], ["vasti_r"], (0.6, 1.0), (0.7, 0.9))
+    bad_ik = tmp_path / "broken.mot"
+    bad_ik.write_text("time\tknee_angle_r\n0 1\n")
+    with pytest.raises(ValueError, match="broken.mot.*endheader"):
+        opensim_redundancy_data("x", G10 / "subject01_2015.osim", bad_ik, G10 / "subject01_walk_grf.xml",
+                                ["knee_angle_r"], ["vasti_r"], (0.6, 1.0), (0.7, 0.9))

@@ -26,8 +26,12 @@ import os
 import sys
 
 
+ERROR_PREFIX = "MSKBENCH-ERROR: "
+
+
 def fail(message: str) -> None:
-    sys.stderr.write(message + "\n")
+    """Report bad input on one marked stderr line and exit with status 2."""
+    sys.stderr.write(ERROR_PREFIX + " ".join(message.split()) + "\n")
     sys.exit(2)
 
 
@@ -37,8 +41,11 @@ def main() -> int:
     req = json.load(sys.stdin)
     out_dir = req["out_dir"]
     os.makedirs(out_dir, exist_ok=True)
-    model = osim.Model(req["model"])
-    model.initSystem()
+    try:
+        model = osim.Model(req["model"])
+        model.initSystem()
+    except Exception as exc:  # OpenSim's message says what in the file is wrong
+        fail(f"model {req['model']} could not be loaded by OpenSim: {str(exc).strip()[:500]}")
     coord_set = model.getCoordinateSet()
     all_coords = [coord_set.get(i).getName() for i in range(coord_set.getSize())]
     missing = [c for c in req["coordinates"] if c not in all_coords]
@@ -51,7 +58,10 @@ def main() -> int:
         fail(f"muscles {missing} are not in model {req['model']}; its muscles: {all_muscles}")
 
     # External loads with an absolute data file (the .xml names it relative to itself).
-    loads = osim.ExternalLoads(req["grf_xml"], True)
+    try:
+        loads = osim.ExternalLoads(req["grf_xml"], True)
+    except Exception as exc:
+        fail(f"GRF external loads {req['grf_xml']} could not be read by OpenSim: {str(exc).strip()[:500]}")
     datafile = loads.getDataFileName().strip()
     if not os.path.isabs(datafile):
         datafile = os.path.join(os.path.dirname(os.path.abspath(req["grf_xml"])), datafile)

@@ -49,8 +49,10 @@ def run_opensim_worker(request: dict, python: str | None = None, timeout: float 
                               text=True, timeout=timeout)
     except subprocess.TimeoutExpired as exc:
         raise RuntimeError(f"OpenSim inverse-dynamics worker timed out after {timeout:g} s") from exc
-    if proc.returncode == 2:
-        raise ValueError(proc.stderr.strip().splitlines()[-1])
+    marked = [line.split("MSKBENCH-ERROR: ", 1)[1] for line in proc.stderr.splitlines()
+              if "MSKBENCH-ERROR: " in line]
+    if proc.returncode == 2 and marked:
+        raise ValueError(marked[-1])
     if proc.returncode != 0:
         hint = ""
         if "No module named 'opensim'" in proc.stderr:
