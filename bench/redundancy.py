@@ -52,10 +52,12 @@ class RedundancyConfig:
     formulation: int
     activation_lower: float = 0.01
     scheme: str = "lgr3"
+    tendon_force_lower: float = 0.0
 
     @property
     def label(self) -> str:
-        return f"f{self.formulation}/amin={self.activation_lower:g}/{self.scheme}"
+        extra = f"/Fmin={self.tendon_force_lower:g}" if self.tendon_force_lower else ""
+        return f"f{self.formulation}/amin={self.activation_lower:g}{extra}/{self.scheme}"
 
 
 @dataclass(frozen=True)
@@ -85,7 +87,8 @@ class RedundancyStudy:
 
 def _params(study, cfg, n, start, **extra) -> dict:
     return dict({"formulation": cfg.formulation, "activation_lower": cfg.activation_lower,
-                 "scheme": cfg.scheme, "n_intervals": n, "start": start}, **extra)
+                 "scheme": cfg.scheme, "n_intervals": n, "start": start,
+                 "tendon_force_lower": cfg.tendon_force_lower}, **extra)
 
 
 def _solve_rows(study, cfg, n, start, res, data, cpu_samples, cycle_t) -> tuple[list, dict]:
@@ -157,7 +160,8 @@ def run_study(study: RedundancyStudy, data_dir: str | None = None, cache_dir: st
         excit = {}
         for n in study.meshes:
             try:
-                ocp = redundancy_problem(data, cfg.formulation, cfg.activation_lower)
+                ocp = redundancy_problem(data, cfg.formulation, cfg.activation_lower,
+                                         tendon_force_lower=cfg.tendon_force_lower)
                 solver = CollocationSolver(ocp, cfg.scheme, n, time_limit=study.time_limit)
             except Exception as exc:
                 for start in study.starts:
@@ -165,7 +169,7 @@ def run_study(study: RedundancyStudy, data_dir: str | None = None, cache_dir: st
                 continue
             for start in study.starts:
                 try:
-                    key = (cfg.formulation, cfg.activation_lower, start)
+                    key = (cfg.formulation, cfg.activation_lower, cfg.tendon_force_lower, start)
                     if key not in guesses:
                         guesses[key] = (hot_start_guess(data, ocp) if start == "hot"
                                         else arbitrary_guess(ocp))
@@ -210,11 +214,15 @@ def _summary_rows(study, cfg, excit) -> list:
     return rows
 
 
-def paper_configs(schemes=("lgr3",), transcriptions=("trapezoidal", "midpoint", "hermite_simpson")):
+def paper_configs(schemes=("lgr3",), transcriptions=("trapezoidal", "midpoint", "hermite_simpson"),
+                  sensitivity: bool = False):
     """Tables 1-4 configs (formulations 1-4 at a >= 0.01, 3-4 at a >= 0) and formulation 3
-    over the other transcriptions."""
+    over the other transcriptions; with ``sensitivity`` also formulations 3-4 with the
+    tendon force allowed down to -0.1 (see :func:`redundancy_problem`)."""
     cfgs = [RedundancyConfig(f, 0.01, s) for s in schemes for f in (1, 2, 3, 4)]
     cfgs += [RedundancyConfig(f, 0.0, s) for s in schemes for f in (3, 4)]
     cfgs += [RedundancyConfig(3, 0.01, s) for s in transcriptions]
+    if sensitivity:
+        cfgs += [RedundancyConfig(f, 0.01, "lgr3", -0.1) for f in (3, 4)]
     return tuple(cfgs)
 

@@ -84,8 +84,9 @@ def nightly() -> list[Sweep]:
     # Paper 001 (Tables 1-4, Fig. 4): 100 and 200 LGR intervals, both starts, both bounds,
     # formulation 3 over the other transcriptions. The OpenSim problems need --data.
     sweeps.append(RedundancyStudy("kick_redundancy", paper_configs(), n_intervals=100))
-    sweeps.append(RedundancyStudy("gait10dof18musc_redundancy", paper_configs(), n_intervals=100))
-    sweeps.append(RedundancyStudy("gait2392_redundancy", paper_configs(transcriptions=()),
+    sweeps.append(RedundancyStudy("gait10dof18musc_redundancy", paper_configs(sensitivity=True),
+                                  n_intervals=100))
+    sweeps.append(RedundancyStudy("gait2392_redundancy", paper_configs(transcriptions=(), sensitivity=True),
                                   n_intervals=100, repeats=1, time_limit=3600.0))
     return sweeps
 

@@ -46,6 +46,11 @@ DIFFERENCES = (
     "GPOPS-II + ADiGator, IPOPT, 2016 laptop); CPU time is the IPOPT solve only.",
     "The objective is eq. 8 integrated over the solve window (the paper does not say whether "
     "its optimal values include the padding samples).",
+    "gait2392 (complex model): in this scaled subject01.osim the gluteus maximus fibers work at "
+    "0.42-0.82 optimal length during the trial, where the published passive curve is negative. "
+    "With the tendon force bounded at 0 the optimiser must excite them (about 0.6) only to hold "
+    "a non-negative tendon force; the sensitivity table (nightly suite) shows how much of the "
+    "gap to the paper's optimal value that explains.",
 )
 
 
@@ -73,6 +78,7 @@ def redundancy_table(table: pd.DataFrame) -> pd.DataFrame:
         return sub
     for key in ("formulation", "activation_lower", "scheme", "n_intervals", "start"):
         sub[key] = [p.get(key) for p in sub["params"]]
+    sub["tendon_force_lower"] = [p.get("tendon_force_lower", 0.0) for p in sub["params"]]
     sub["kind"] = ["summary" if "/summary/" in c else "solve" for c in sub["case_id"]]
     return sub
 
@@ -147,6 +153,33 @@ def _transcription_table(sub: pd.DataFrame, problem: str, n: int) -> str:
             + "</tbody></table>")
 
 
+def _sensitivity_table(sub: pd.DataFrame, problem: str, n: int) -> str:
+    """Objective with the tendon force bounded at 0 (paper) and at a negative value."""
+    bounds = sorted(set(sub["tendon_force_lower"]), reverse=True)
+    if len(bounds) < 2:
+        return ""
+    rows = []
+    for f in (3, 4):
+        for start in ("hot", "arbitrary"):
+            cells = []
+            for b in bounds:
+                s = sub[(sub["formulation"] == f) & (sub["activation_lower"] == 0.01)
+                        & (sub["scheme"] == "lgr3") & (sub["start"] == start) & (sub["kind"] == "solve")
+                        & (sub["n_intervals"] == n) & (sub["tendon_force_lower"] == b)]
+                ok = _value(s, "converged") == 1
+                cells.append(_num(_value(s, "objective")) if ok else "—")
+            rows.append(f"<tr><td class='l'>f{f}</td><td class='l'>{start}</td>"
+                        + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
+    head = ["formulation", "start", *[f"objective, F_T >= {b:g}" for b in bounds]]
+    return (f"<h3>{_e(problem)}: sensitivity to the tendon-force lower bound (activation >= 0.01)</h3>"
+            "<p>The published passive force-length curve is negative below optimal fiber length. "
+            "With the normalised tendon force bounded at 0 (paper 001's bounds), a muscle whose "
+            "fiber works far below optimal length must be excited just to keep its tendon force "
+            "non-negative; with a small negative bound it may go slack instead.</p><table><thead><tr>"
+            + "".join(f"<th>{_e(h)}</th>" for h in head) + "</tr></thead><tbody>" + "".join(rows)
+            + "</tbody></table>")
+
+
 def excitation_figure(series: dict, sub: pd.DataFrame, problem: str, amin: float, scheme: str,
                       n: int, png) -> str | None:
     """Paper 001 Fig. 4: optimal excitations of every muscle for all formulations (hot start)."""
@@ -203,12 +236,14 @@ def redundancy_section(store, run_id: str, table: pd.DataFrame, png) -> str:
         reasons = sorted(set(skipped["message"]))
         parts.append("<p class='skipped'>Skipped: " + "; ".join(_e(r) for r in reasons) + "</p>")
     for problem in dict.fromkeys(sub["problem"]):
-        p = sub[sub["problem"] == problem]
+        p_all = sub[sub["problem"] == problem]
+        p = p_all[p_all["tendon_force_lower"] == 0.0]
         n = int(min(p["n_intervals"].dropna())) if p["n_intervals"].notna().any() else 100
         for amin in (0.01, 0.0):
             if ((p["activation_lower"] == amin) & (p["scheme"] == "lgr3")).any():
                 parts.append(_paper_table(p, problem, amin, "lgr3", n))
         parts.append(_transcription_table(p, problem, n))
+        parts.append(_sensitivity_table(p_all, problem, n))
         src = excitation_figure(series, p, problem, 0.01, "lgr3", n, png)
         if src:
             parts.append(f"<figure><img alt='optimal excitations of {_e(problem)}' src='{src}'>"

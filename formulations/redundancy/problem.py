@@ -100,7 +100,8 @@ def _split_data(p, K: int, M: int):
 
 def redundancy_problem(data: RedundancyData, formulation: int, activation_lower: float = 0.01,
                        curves: DeGrooteCurves = DEGROOTE2016_CURVES, tendon_stiffness: float | None = None,
-                       window: tuple | None = None) -> OptimalControlProblem:
+                       window: tuple | None = None, tendon_force_lower: float = 0.0,
+                       ) -> OptimalControlProblem:
     """The OCP of paper 001 for ``data`` in one of the four formulations.
 
     Parameters
@@ -116,6 +117,12 @@ def redundancy_problem(data: RedundancyData, formulation: int, activation_lower:
         kT (35 published; 1000 in the static-dynamic limit check).
     window : (t0, tf), optional
         Defaults to ``data.window``.
+    tendon_force_lower : float
+        Lower bound of the normalised tendon force (paper 001: 0). The published passive
+        curve is negative below optimal fiber length, so with this bound at 0 a muscle
+        whose fiber works far below l_opt must be activated just to keep its tendon force
+        non-negative; a slightly negative bound (e.g. -0.1) lets it go slack instead. The
+        report quantifies the effect on the gait models.
     """
     if formulation not in FORMULATIONS:
         raise ValueError(f"formulation must be one of {FORMULATIONS} (paper 001), got {formulation!r}")
@@ -175,7 +182,9 @@ def redundancy_problem(data: RedundancyData, formulation: int, activation_lower:
     dyn = ca.Function("redundancy_dynamics", [x, u, p], [ca.vertcat(adot, sdot)])
     L = ca.Function("effort", [x, u, p], [ca.sumsqr(e) + RESERVE_WEIGHT * ca.sumsqr(eT)])
     g = ca.Function("path", [x, u, p], [ca.vertcat(*path)])
-    s_lo, s_hi = ((0.4, 1.6) if fiber_state else (0.0, 3.0))
+    if not -1.0 <= tendon_force_lower <= 0.0:
+        raise ValueError(f"tendon_force_lower must be in [-1, 0], got {tendon_force_lower!r}")
+    s_lo, s_hi = ((0.4, 1.6) if fiber_state else (tendon_force_lower, 3.0))
     state_names = tuple(f"{m}.activation" for m in data.muscles) + tuple(
         f"{m}.{'fiber_length_norm' if fiber_state else 'tendon_force_norm'}" for m in data.muscles)
     control_names = (tuple(f"{m}.excitation" for m in data.muscles)
@@ -188,7 +197,7 @@ def redundancy_problem(data: RedundancyData, formulation: int, activation_lower:
         control_names += tuple(f"{m}.fiber_velocity_norm" for m in data.muscles)
         u_lo += [-1.0] * M; u_hi += [1.0] * M
     t0, tf = window if window is not None else data.window
-    path_lo = [0.0] * K + [0.0] * n_hill + ([0.0] * M if fiber_state else [])
+    path_lo = [0.0] * K + [0.0] * n_hill + ([tendon_force_lower] * M if fiber_state else [])
     path_hi = [0.0] * K + [0.0] * n_hill + ([3.0] * M if fiber_state else [])
     return OptimalControlProblem(
         name=f"{data.name}/f{formulation}", form="explicit", state_names=state_names,
@@ -198,7 +207,8 @@ def redundancy_problem(data: RedundancyData, formulation: int, activation_lower:
         data=data.interpolant(), n_data=n_p,
         metadata={"formulation": formulation, "activation_lower": activation_lower,
                   "n_muscles": M, "n_coordinates": K, "tendon_stiffness": ms.kT,
-                  "tau_activation": c.tau_activation, "tau_deactivation": c.tau_deactivation})
+                  "tau_activation": c.tau_activation, "tau_deactivation": c.tau_deactivation,
+                  "tendon_force_lower": tendon_force_lower})
 
 
 # -- static optimisation and the starts --------------------------------------------------------
