@@ -107,3 +107,21 @@ def test_data_file_round_trip(kick_data, tmp_path):
         RedundancyData.load(tmp_path / "bad.npz")
     with pytest.raises(FileNotFoundError, match="missing.npz"):
         RedundancyData.load(tmp_path / "missing.npz")
+
+
+def test_study_without_data_records_skipped_cases(monkeypatch, tmp_path):
+    from bench.redundancy import RedundancyConfig, RedundancyStudy, run_study
+    from bench.store import ResultsStore
+    from reports.html import render_report
+
+    monkeypatch.delenv("MSKBENCH_DATA", raising=False)
+    study = RedundancyStudy("gait10dof18musc_redundancy", (RedundancyConfig(3), RedundancyConfig(4)))
+    batches = list(run_study(study, None, None, log=lambda *a: None))
+    rows = [r for rows, _ in batches for r in rows]
+    assert len(rows) == 2 * 2 * 2 and all(r.status == "skipped" for r in rows)
+    assert "--data DIR or set MSKBENCH_DATA" in rows[0].message
+    with ResultsStore(tmp_path / "r.sqlite") as store:
+        run = store.begin_run("t", git_commit=None, machine={}, versions={})
+        store.add_case(run, rows)
+        html = render_report(store, run)
+    assert "Skipped: skipped: gait10dof18musc_redundancy needs the OpenSim models" in html

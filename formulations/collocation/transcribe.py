@@ -316,7 +316,7 @@ class CollocationSolver:
     """
 
     def __init__(self, problem: OptimalControlProblem, scheme: str = "lgr3", n_intervals: int = 100,
-                 ipopt: dict | None = None, time_limit: float | None = None):
+                 ipopt: dict | None = None, time_limit: float | None = None, expand: bool = False):
         t_build = time.perf_counter()
         self.problem = problem
         self.transcription = tr = transcribe(problem, scheme, n_intervals)
@@ -325,7 +325,7 @@ class CollocationSolver:
             self.options["max_wall_time"] = float(time_limit)
         label = "nlp_" + "_".join(filter(None, re.split(r"[^A-Za-z0-9]+", f"{problem.name}_{scheme}")))
         self._solver = ca.nlpsol(label, "ipopt", tr.nlp,
-                                 {"ipopt": self.options, "print_time": False,
+                                 {"ipopt": self.options, "print_time": False, "expand": expand,
                                   "show_eval_warnings": False})
         self.lbw, self.ubw = tr.lbw.copy(), tr.ubw.copy()
         self.build_s = time.perf_counter() - t_build
