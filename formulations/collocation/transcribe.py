@@ -120,6 +120,18 @@ class CollocationResult:
     multipliers: dict = field(default_factory=dict)
     timing: dict = field(default_factory=dict)
 
+    def costate(self) -> tuple[np.ndarray, np.ndarray]:
+        """Costate estimate from the defect multipliers: (t (k,), lambda (n_states, k)); see
+        :mod:`.costate` for how each scheme's is derived."""
+        from .costate import costate_estimate
+
+        return costate_estimate(self)
+
+    def initial_state_sensitivity(self) -> np.ndarray:
+        """dJ/dx(t0) of the discrete problem when the initial state is fixed by its bounds:
+        minus IPOPT's bound multipliers of the first state node, (n_states,)."""
+        return -np.asarray(self.multipliers["states"])[:, 0]
+
     def controls_at(self, t) -> np.ndarray:
         """Controls at times ``t`` (linear interpolation between control nodes)."""
         t = np.asarray(t, dtype=float)
