@@ -78,18 +78,19 @@ def _run_sweeps(sweeps, out: str, suite: str, report: bool = True, log=_log,
     from reports import write_report
 
     from .environment import git_commit, machine_info, package_versions
-    from .redundancy import RedundancyStudy, run_study
     from .runner import RunContext, execute_case, sweep_summary
     from .store import ResultsStore
 
     store = ResultsStore(os.path.join(out, "results.sqlite"))
     run_id = store.begin_run(suite, git_commit=git_commit(), machine=machine_info(),
                              versions=package_versions())
-    studies = [s for s in sweeps if isinstance(s, RedundancyStudy)]
-    sweeps = [s for s in sweeps if not isinstance(s, RedundancyStudy)]
+    # Suite items are step-size sweeps or studies (anything with ``run``: optimal-control
+    # studies that yield their own result rows case by case).
+    studies = [s for s in sweeps if hasattr(s, "run")]
+    sweeps = [s for s in sweeps if not hasattr(s, "run")]
     n_cases = sum(len(s.steps) for s in sweeps)
     log(f"run {run_id}: {len(sweeps)} sweeps, {n_cases} cases"
-        + (f", {len(studies)} redundancy studies" if studies else "")
+        + (f", {len(studies)} studies" if studies else "")
         + f" of suite {suite!r} -> {out}")
     ctx = RunContext(cache=ReferenceCache(os.path.join(out, "references")))
     wall = time.perf_counter()
@@ -111,9 +112,8 @@ def _run_sweeps(sweeps, out: str, suite: str, report: bool = True, log=_log,
                 + (f" ({msg})" if msg else ""))
         store.add_case(run_id, sweep_summary(sweep, outcomes))
     for study in studies:
-        log(f"redundancy study {study.problem}: {len(study.configs)} configs x "
-            f"{len(study.starts)} starts x meshes {study.meshes}")
-        for rows, series in run_study(study, data_dir, os.path.join(out, "redundancy_inputs"), log):
+        log(study.title)
+        for rows, series in study.run(data_dir, os.path.join(out, "redundancy_inputs"), log):
             store.add_case(run_id, rows, series)
     store.finish_run(run_id)
     log(f"finished in {time.perf_counter() - wall:.1f} s wall time")
@@ -277,10 +277,10 @@ def cmd_list(args) -> int:
     print("suites:")
     for name, make in SUITES.items():
         items = make()
-        sweeps = [s for s in items if hasattr(s, "steps")]
-        studies = [s for s in items if not hasattr(s, "steps")]
+        sweeps = [s for s in items if not hasattr(s, "run")]
+        studies = [s for s in items if hasattr(s, "run")]
         print(f"  {name:16s} {len(sweeps)} sweeps, {sum(len(s.steps) for s in sweeps)} cases; "
-              f"{len(studies)} redundancy studies, {sum(s.n_cases for s in studies)} cases")
+              f"{len(studies)} studies, {sum(s.n_cases for s in studies)} cases")
     return 0
 
 

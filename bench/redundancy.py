@@ -69,6 +69,9 @@ class RedundancyStudy:
     starts: tuple = ("hot", "arbitrary")
     repeats: int = 3
     time_limit: float = 1800.0
+    #: Expand the whole NLP to scalar form (faster evaluations, slower build; see
+    #: :class:`~formulations.collocation.CollocationSolver`).
+    expand: bool = False
 
     @property
     def meshes(self) -> tuple:
@@ -84,6 +87,15 @@ class RedundancyStudy:
     def summary_id(self, cfg: RedundancyConfig, start: str) -> str:
         return f"{self.problem}/{cfg.label}/summary/{start}"
 
+    @property
+    def title(self) -> str:
+        return (f"redundancy study {self.problem}: {len(self.configs)} configs x "
+                f"{len(self.starts)} starts x meshes {self.meshes}")
+
+    def run(self, data_dir=None, cache_dir=None, log=print):
+        """The study's cases as (rows, series) batches (see :func:`run_study`)."""
+        return run_study(self, data_dir, cache_dir, log)
+
 
 def _params(study, cfg, n, start, **extra) -> dict:
     return dict({"formulation": cfg.formulation, "activation_lower": cfg.activation_lower,
@@ -94,7 +106,7 @@ def _params(study, cfg, n, start, **extra) -> dict:
 def _solve_rows(study, cfg, n, start, res, data, cpu_samples, cycle_t) -> tuple[list, dict]:
     cid = study.case_id(cfg, n, start)
     params = _params(study, cfg, n, start, return_status=res.return_status,
-                     linear_solver=res.linear_solver, repeats=len(cpu_samples))
+                     linear_solver=res.linear_solver, repeats=len(cpu_samples), expand=study.expand)
     base = dict(case_id=cid, problem=study.problem, form=FORM, method=cfg.scheme, params=params,
                 status=res.status, message=res.message)
     reserves = reserve_torques(data, res)
@@ -162,7 +174,8 @@ def run_study(study: RedundancyStudy, data_dir: str | None = None, cache_dir: st
             try:
                 ocp = redundancy_problem(data, cfg.formulation, cfg.activation_lower,
                                          tendon_force_lower=cfg.tendon_force_lower)
-                solver = CollocationSolver(ocp, cfg.scheme, n, time_limit=study.time_limit)
+                solver = CollocationSolver(ocp, cfg.scheme, n, time_limit=study.time_limit,
+                                           expand=study.expand)
             except Exception as exc:
                 for start in study.starts:
                     yield _failed_rows(study, cfg, n, start, exc), {}

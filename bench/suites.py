@@ -83,9 +83,12 @@ def nightly() -> list[Sweep]:
     sweeps = [s for s in sweeps if s.problem in PROBLEMS]
     # Paper 001 (Tables 1-4, Fig. 4): 100 and 200 LGR intervals, both starts, both bounds,
     # formulation 3 over the other transcriptions. The OpenSim problems need --data.
-    sweeps.append(RedundancyStudy("kick_redundancy", paper_configs(), n_intervals=100))
+    # Small models: expanding the NLP to scalar form halves the solve time for a few
+    # seconds of build (gait10dof18musc: build 4.1 s vs 0.28 s, solve 0.66 s vs 1.12 s);
+    # gait2392's build would take 26 s for no gain (its time is in the linear solver).
+    sweeps.append(RedundancyStudy("kick_redundancy", paper_configs(), n_intervals=100, expand=True))
     sweeps.append(RedundancyStudy("gait10dof18musc_redundancy", paper_configs(sensitivity=True),
-                                  n_intervals=100))
+                                  n_intervals=100, expand=True))
     sweeps.append(RedundancyStudy("gait2392_redundancy", paper_configs(transcriptions=(), sensitivity=True),
                                   n_intervals=100, repeats=1, time_limit=3600.0))
     return sweeps
