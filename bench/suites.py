@@ -22,6 +22,7 @@ from __future__ import annotations
 from formulations.problems import PROBLEMS
 
 from .integrators import INTEGRATORS
+from .optimality import CostateStudy, KickStudy, LimitStudy, PostOptimalityStudy
 from .redundancy import RedundancyStudy, paper_configs
 from .runner import Sweep
 
@@ -62,6 +63,10 @@ def quick() -> list[Sweep]:
                            time_limit=60.0)
     sweeps.append(RedundancyStudy("kick_redundancy", paper_configs(), n_intervals=50, repeats=1,
                                   time_limit=120.0))
+    sweeps.append(CostateStudy(meshes=(5, 10, 20)))
+    sweeps.append(PostOptimalityStudy("kick_redundancy", n_intervals=50))
+    sweeps.append(LimitStudy("kick_redundancy", n_intervals=50))
+    sweeps.append(KickStudy(grid_points=(10, 60), repeats=1))
     return sweeps
 
 
@@ -89,6 +94,10 @@ def nightly() -> list[Sweep]:
     sweeps.append(RedundancyStudy("kick_redundancy", paper_configs(), n_intervals=100, expand=True))
     sweeps.append(RedundancyStudy("gait10dof18musc_redundancy", paper_configs(sensitivity=True),
                                   n_intervals=100, expand=True))
+    sweeps.append(CostateStudy(meshes=(5, 10, 20, 40, 80)))
+    sweeps.append(PostOptimalityStudy("gait10dof18musc_redundancy", n_intervals=100))
+    sweeps.append(LimitStudy("gait10dof18musc_redundancy", n_intervals=100))
+    sweeps.append(KickStudy(grid_points=(10, 20, 40, 60, 100), repeats=3))
     sweeps.append(RedundancyStudy("gait2392_redundancy", paper_configs(transcriptions=(), sensitivity=True),
                                   n_intervals=100, repeats=1, time_limit=3600.0))
     return sweeps

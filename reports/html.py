@@ -237,6 +237,9 @@ def render_report(store: ResultsStore, run_id: str) -> str:
     from .redundancy import redundancy_section
 
     parts.append(redundancy_section(store, run_id, table, _png))
+    from .optimality import optimality_section
+
+    parts.append(optimality_section(store, run_id, table, _png))
     # -- all results -----------------------------------------------------------------
     parts.append("<h2 id='results'>All results</h2>")
     if len(sims):

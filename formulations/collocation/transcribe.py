@@ -104,6 +104,7 @@ class CollocationResult:
     linear_solver: str
     n_variables: int
     n_constraints: int
+    n_free_variables: int
     nnz_jacobian: int
     nnz_hessian: int
     h: float
@@ -430,6 +431,7 @@ def _result(cs: CollocationSolver, sol, error, w0, cpu_s, wall_s) -> Collocation
         success=status == "ok", return_status=ret, message=message, iterations=iters,
         objective=f, cpu_s=cpu_s, wall_s=wall_s, build_s=build_s,
         linear_solver=str(opts.get("linear_solver")), n_variables=int(tr.lbw.size),
+        n_free_variables=int(np.sum(cs.lbw < cs.ubw)),
         n_constraints=int(tr.lbg.size), nnz_jacobian=_nnz(solver, "nlp_jac_g", 1),
         nnz_hessian=_nnz(solver, "nlp_hess_l", 0), h=h, tf=tf,
         tx=problem.t0 + h * m.tx, X=parts["X"], tu=problem.t0 + h * m.tu, U=parts["U"],

@@ -1,0 +1,207 @@
+"""Report sections: costate checks (LQ, paper 001 Table 5, static-dynamic limit) and the
+time-optimal kick of paper 002 (Fig. 7 sizes and times, Figs. 8-9 trajectories)."""
+
+from __future__ import annotations
+
+import html
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+#: Paper 001 Table 5 (simple model, activations bounded at 0): muscle -> (lambda_a(t0),
+#: Delta J / Delta a) for formulations 3 and 4. (*: GM's f4 value is marked in the paper.)
+PAPER_TABLE5 = {
+    3: {"hamstrings_r": (-0.0059, -0.0058), "bifemsh_r": (-0.0014, -0.0013), "glut_max_r": (0.0021, 0.0021),
+        "iliopsoas_r": (-0.0027, -0.0027), "rect_fem_r": (0.0026, 0.0030), "vasti_r": (0.0069, 0.0075),
+        "gastroc_r": (-0.0030, -0.0030), "soleus_r": (0.0049, 0.0048), "tib_ant_r": (-0.0052, -0.0051)},
+    4: {"hamstrings_r": (-0.0059, -0.0058), "bifemsh_r": (-0.0014, -0.0015), "glut_max_r": (0.0021, 0.0022),
+        "iliopsoas_r": (-0.0027, -0.0025), "rect_fem_r": (0.0026, 0.0031), "vasti_r": (0.0069, 0.0076),
+        "gastroc_r": (-0.0030, -0.0030), "soleus_r": (0.0049, 0.0050), "tib_ant_r": (-0.0052, -0.0051)},
+}
+#: Paper 001: RMS activation difference static vs dynamic (formulation 3, a >= 0, 100 intervals).
+PAPER_LIMIT = {"original": 0.0223, "limit": 0.0027}
+#: Paper 002 Fig. 7 (1.7 GHz Athlon XP). For 60 grid points the printed rows look swapped:
+#: 9 defects x 59 intervals = 531 constraints and 14 x 60 - 12 + 1 = 829 variables.
+PAPER_FIG7 = {10: {"constraints": 81, "variables": 129, "cpu_s": 1.2},
+              60: {"constraints": 829, "variables": 531, "cpu_s": 6.3}}
+
+
+def _e(x) -> str:
+    return html.escape("" if x is None else str(x))
+
+
+def _num(v, fmt="{:.4g}") -> str:
+    if v is None or (isinstance(v, float) and not np.isfinite(v)):
+        return "—"
+    return fmt.format(float(v))
+
+
+def _table(head, rows) -> str:
+    return ("<table><thead><tr>" + "".join(f"<th>{_e(h)}</th>" for h in head) + "</tr></thead><tbody>"
+            + "".join("<tr>" + "".join(f"<td class='l'>{c}</td>" if i < 2 else f"<td>{c}</td>"
+                                       for i, c in enumerate(r)) + "</tr>" for r in rows)
+            + "</tbody></table>")
+
+
+def _get(df, metric):
+    if df.empty or metric not in df:
+        return None
+    v = df[metric].iloc[0]
+    return None if v is None or (isinstance(v, float) and np.isnan(v)) else v
+
+
+def _lq_section(t: pd.DataFrame) -> str:
+    sub = t[t["problem"] == "lq_costate"]
+    if sub.empty:
+        return ""
+    rows = []
+    for cid in sub["case_id"]:
+        if not cid.endswith("/summary"):
+            continue
+        form, scheme = cid.split("/")[1:3]
+        s = sub[sub["case_id"] == cid]
+        meshes = sorted({p["n_intervals"] for p in sub["params"] if "n_intervals" in p
+                         and p.get("scheme") == scheme and p.get("form_of_dynamics") == form})
+        last = sub[sub["case_id"] == f"lq_costate/{form}/{scheme}/N={meshes[-1]}"] if meshes else sub.iloc[:0]
+        rows.append([_e(scheme), _e(form), _num(_get(s, "costate_observed_order"), "{:.2f}"),
+                     _num(_get(last, "costate_max_error"), "{:.2e}"),
+                     _num(_get(last, "sensitivity_error"), "{:.2e}"), _e(meshes[-1] if meshes else "")])
+    return ("<h3>Costates against the Riccati solution (LQ problem)</h3><p>min &int; x&sup2; + "
+            "u&sup2;, x' = u, x(0) = 1 on [0, 1]: &lambda;(t) = 2 sinh(1 - t)/cosh 1. Costates from "
+            "the defect multipliers (see formulations/collocation/costate.py); the observed order "
+            "is the slope of log max error against log mesh size.</p>"
+            + _table(["transcription", "dynamics", "observed order", "max costate error (finest)",
+                      "|dJ/dx0 - 2 tanh 1| (finest)", "finest N"], rows))
+
+
+def _table5_section(t: pd.DataFrame) -> str:
+    sub = t[t["case_id"].str.contains("/table5/")]
+    if sub.empty:
+        return ""
+    parts = ["<h3>Post-optimality (paper 001 Table 5)</h3><p>Re-solve over the cycle with the "
+             "initial state fixed to the optimal one; &lambda;<sub>a</sub>(t0) from the LGR "
+             "multipliers at the first collocation point (t0 itself) against &Delta;J/&Delta;a "
+             "for a perturbation of each muscle's initial activation (central differences where "
+             "both perturbed initial activations lie inside the bounds). The discrete "
+             "sensitivity is minus IPOPT's multiplier of the fixed initial activation: the exact "
+             "dJ/da0 of the NLP, which small-delta differences reproduce.</p>"]
+    skipped = sub[sub["status"] == "skipped"]
+    if len(skipped):
+        parts.append("<p class='skipped'>" + _e(skipped["message"].iloc[0]) + "</p>")
+    for problem in dict.fromkeys(sub["problem"]):
+        for f in (3, 4):
+            rows = []
+            s = sub[(sub["problem"] == problem) & sub["case_id"].str.contains(f"/table5/f{f}/")
+                    & sub["params"].map(lambda p: "muscle" in p)]
+            for r in s.itertuples(index=False):
+                d = r._asdict()
+                m = d["params"]["muscle"]
+                paper = PAPER_TABLE5.get(f, {}).get(m) if problem.startswith("gait10dof18musc") else None
+                rows.append([_e(m), _e(d["params"].get("difference", "")),
+                             _num(d.get("costate"), "{:+.4f}"), _num(d.get("fd_sensitivity"), "{:+.4f}"),
+                             _num(d.get("costate_fd_rel_diff"), "{:.2f}"),
+                             _num(d.get("discrete_sensitivity"), "{:+.4f}"),
+                             _num(d.get("fd_sensitivity_small_delta"), "{:+.4f}"),
+                             _num(d.get("initial_activation"), "{:.4f}"),
+                             _num(d.get("min_activation_first_50ms"), "{:.2e}"),
+                             _num(paper[0], "{:+.4f}") if paper else "—",
+                             _num(paper[1], "{:+.4f}") if paper else "—"])
+            if rows:
+                parts.append(f"<h4>{_e(problem)}, formulation {f}</h4>" + _table(
+                    ["muscle", "difference", "λa(t0)", "ΔJ/Δa", "rel. diff", "discrete dJ/da0",
+                     "ΔJ/Δa small δ", "a(t0)", "min a, first 50 ms", "paper λa(t0)",
+                     "paper ΔJ/Δa"], rows))
+    return "".join(parts)
+
+
+def _limit_section(t: pd.DataFrame) -> str:
+    sub = t[t["case_id"].str.contains("/limit/")]
+    if sub.empty:
+        return ""
+    rows = []
+    for r in sub.itertuples(index=False):
+        d = r._asdict()
+        label = d["case_id"].rsplit("/", 1)[-1]
+        p = d["params"]
+        paper = PAPER_LIMIT.get(label) if d["problem"].startswith("gait10dof18musc") else None
+        rows.append([_e(d["problem"]), _e(label),
+                     _e(f"{p.get('tau_activation', '')}/{p.get('tau_deactivation', '')} s, kT {p.get('tendon_stiffness', '')}"),
+                     _e(d["status"]), _num(d.get("rms_static_dynamic")), _num(paper)])
+    return ("<h3>Static-dynamic limit (paper 001)</h3><p>RMS difference of the activations between "
+            "the dynamic solution (formulation 3, activations bounded at 0) and static "
+            "optimisation (rigid tendons, activations as variables), over the cycle.</p>"
+            + _table(["problem", "parameters", "tau_a/tau_d, kT", "status", "RMS static vs dynamic",
+                      "paper"], rows))
+
+
+def _kick_section(t: pd.DataFrame, series: dict, png) -> str:
+    sub = t[t["problem"] == "kick_time_optimal"]
+    if sub.empty:
+        return ""
+    rows = []
+    for r in sub.itertuples(index=False):
+        d = r._asdict()
+        p = d["params"]
+        g = p.get("grid_points")
+        paper = PAPER_FIG7.get(g) if p.get("form_of_dynamics") == "explicit" else None
+        rows.append([_e(p.get("form_of_dynamics")), _e(p.get("scheme")), _e(g), _e(d["status"]),
+                     _num(d.get("tf_s"), "{:.4f}"), _num(d.get("n_free_variables"), "{:.0f}"),
+                     _num(d.get("n_constraints"), "{:.0f}"), _num(d.get("nnz_jacobian"), "{:.0f}"),
+                     _num(d.get("iterations"), "{:.0f}"), _num(d.get("cpu_s"), "{:.3f}"),
+                     _e(f"{paper['variables']} / {paper['constraints']} / {paper['cpu_s']} s") if paper else "—"])
+    parts = ["<h3>Time-optimal kick (paper 002)</h3><p>J = t<sub>f</sub>, boundary conditions "
+             "eqs. 18-19, box constraints eq. 20, from a plain linear-interpolation start. "
+             "Variables exclude those fixed by the boundary conditions (as paper 002 counts "
+             "them). Paper's Fig. 7 column: variables / constraints / CPU on a 1.7 GHz Athlon XP "
+             "(its 60-point rows appear swapped: 9 x 59 defects = 531 constraints).</p>",
+             _table(["dynamics", "transcription", "grid points", "status", "t_f (s)", "variables",
+                     "constraints", "Jacobian nnz", "iterations", "CPU (s)", "paper Fig. 7"], rows)]
+    # Figs. 8-9: the finest converged explicit lgr3 (or any) solution.
+    best = None
+    for r in sub.itertuples(index=False):
+        d = r._asdict()
+        if d["status"] != "ok" or (d["case_id"], "states") not in series:
+            continue
+        key = (d["params"].get("scheme") == "lgr3", d["params"].get("grid_points", 0))
+        if best is None or key > best[0]:
+            best = (key, d["case_id"])
+    if best is not None and png is not None:
+        cid = best[1]
+        tx = np.asarray(series[(cid, "time")])
+        X = np.asarray(series[(cid, "states")])
+        tu = np.asarray(series[(cid, "control_time")])
+        U = np.asarray(series[(cid, "excitation")])
+        fig, ax = plt.subplots(1, 3, figsize=(13, 3.4), layout="constrained")
+        ax[0].plot(tx, np.degrees(X[0]), "k-")
+        ax[0].set(xlabel="t (s)", ylabel="hip angle (deg)", title="hip (paper 002 Fig. 8 left)")
+        ax[1].plot(tx, np.degrees(X[1]), "k-")
+        ax[1].set(xlabel="t (s)", ylabel="knee angle (deg)", title="knee (Fig. 8 right)")
+        for i in range(U.shape[0]):
+            ax[2].plot(tu, U[i], label=f"muscle {i + 1}")
+        ax[2].set(xlabel="t (s)", ylabel="excitation", title="controls (Fig. 9)")
+        ax[2].legend(fontsize=7)
+        for a in ax:
+            a.grid(alpha=0.3)
+        parts.append(f"<figure><img alt='time-optimal kick' src='{png(fig)}'><figcaption>"
+                     f"{_e(cid)}</figcaption></figure>")
+    return "".join(parts)
+
+
+def optimality_section(store, run_id: str, table: pd.DataFrame, png) -> str:
+    if not len(table) or "case_id" not in table:
+        return ""
+    t = table.copy()
+    body = _lq_section(t) + _table5_section(t) + _limit_section(t)
+    kick = _kick_section(t, store.series(run_id) if (t["problem"] == "kick_time_optimal").any() else {}, png)
+    if not body and not kick:
+        return ""
+    out = ""
+    if body:
+        out += "<h2 id='optimality'>Optimality verification</h2>" + body
+    if kick:
+        out += "<h2 id='kick'>Time-optimal kick (paper 002)</h2>" + kick
+    return out
