@@ -95,7 +95,10 @@ def nightly() -> list[Sweep]:
     sweeps.append(RedundancyStudy("gait10dof18musc_redundancy", paper_configs(sensitivity=True),
                                   n_intervals=100, expand=True))
     sweeps.append(CostateStudy(meshes=(5, 10, 20, 40, 80)))
-    sweeps.append(PostOptimalityStudy("gait10dof18musc_redundancy", n_intervals=100))
+    # 400 uniform intervals stand in for GPOPS-II's mesh refinement: at 100 the costate at t0
+    # misses the initial boundary layer (hamstrings: -0.01067 vs dJ/da -0.01051; at 400 both
+    # -0.01084).
+    sweeps.append(PostOptimalityStudy("gait10dof18musc_redundancy", n_intervals=400))
     sweeps.append(LimitStudy("gait10dof18musc_redundancy", n_intervals=100))
     sweeps.append(KickStudy(grid_points=(10, 20, 40, 60, 100), repeats=3))
     sweeps.append(RedundancyStudy("gait2392_redundancy", paper_configs(transcriptions=(), sensitivity=True),
