@@ -22,6 +22,7 @@ from __future__ import annotations
 from formulations.problems import PROBLEMS
 
 from .integrators import INTEGRATORS
+from .moco import ActivationCheckStudy, MocoComparisonStudy, MocoPeerTestStudy
 from .optimality import CostateStudy, KickStudy, LimitStudy, PostOptimalityStudy
 from .redundancy import RedundancyStudy, paper_configs
 from .runner import Sweep
@@ -67,6 +68,7 @@ def quick() -> list[Sweep]:
     sweeps.append(PostOptimalityStudy("kick_redundancy", n_intervals=50))
     sweeps.append(LimitStudy("kick_redundancy", n_intervals=50))
     sweeps.append(KickStudy(grid_points=(10, 60), repeats=1))
+    sweeps.append(ActivationCheckStudy())  # needs opensim; recorded as skipped without it
     return sweeps
 
 
@@ -101,8 +103,11 @@ def nightly() -> list[Sweep]:
     sweeps.append(PostOptimalityStudy("gait10dof18musc_redundancy", n_intervals=400))
     sweeps.append(LimitStudy("gait10dof18musc_redundancy", n_intervals=100))
     sweeps.append(KickStudy(grid_points=(10, 20, 40, 60, 100), repeats=3))
+    sweeps.append(ActivationCheckStudy())
+    sweeps.append(MocoComparisonStudy())
+    sweeps.append(MocoPeerTestStudy())
     sweeps.append(RedundancyStudy("gait2392_redundancy", paper_configs(transcriptions=(), sensitivity=True),
-                                  n_intervals=100, repeats=1, time_limit=3600.0))
+                                  n_intervals=100, repeats=1, time_limit=900.0))
     return sweeps
 
 

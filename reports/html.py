@@ -240,6 +240,9 @@ def render_report(store: ResultsStore, run_id: str) -> str:
     from .optimality import optimality_section
 
     parts.append(optimality_section(store, run_id, table, _png))
+    from .optimality import moco_section
+
+    parts.append(moco_section(store, run_id, table, _png))
     # -- all results -----------------------------------------------------------------
     parts.append("<h2 id='results'>All results</h2>")
     if len(sims):

@@ -205,3 +205,53 @@ def optimality_section(store, run_id: str, table: pd.DataFrame, png) -> str:
     if kick:
         out += "<h2 id='kick'>Time-optimal kick (paper 002)</h2>" + kick
     return out
+
+
+def moco_section(store, run_id: str, table: pd.DataFrame, png) -> str:
+    """OpenSim activation cross-check and Moco side by side."""
+    if not len(table) or "case_id" not in table:
+        return ""
+    parts = []
+    act = table[table["problem"] == "opensim_activation_check"]
+    if len(act):
+        rows = []
+        for r in act.itertuples(index=False):
+            d = r._asdict()
+            if d["case_id"].endswith("/summary"):
+                continue
+            rows.append([_e(d["params"].get("tau_activation")), _e(d["params"].get("tau_deactivation")),
+                         _num(d.get("opensim_activation_derivative")), _num(d.get("expected_activation_derivative")),
+                         _num(d.get("rel_diff"), "{:.2e}")])
+        summ = act[act["case_id"].str.endswith("/summary")]
+        msg = summ["message"].iloc[0] if len(summ) else ""
+        parts.append("<h3>OpenSim activation dynamics cross-check</h3><p>Two DeGrooteFregly2016Muscles "
+                     "with different time constants evaluated in one OpenSim process (a = 0.2, e = 1) "
+                     "against eqs. 1-2.</p>" + (_table(["tau_a (s)", "tau_d (s)", "OpenSim da/dt (1/s)",
+                                                         "eqs. 1-2 (1/s)", "rel. diff"], rows) if rows else "")
+                     + f"<p class='finding'>{_e(msg)}</p>")
+    moco = table[table["case_id"].str.contains("/moco/") | (table["problem"] == "moco_test_inverse_18musc")]
+    if len(moco):
+        rows = []
+        for r in moco.itertuples(index=False):
+            d = r._asdict()
+            rows.append([_e(d["problem"]), _e(d["case_id"].rsplit("/", 1)[-1]), _e(d["status"]),
+                         _num(d.get("objective")), _num(d.get("iterations"), "{:.0f}"),
+                         _num(d.get("wall_s"), "{:.2f}"),
+                         _num(d.get("rms_excitation_diff_vs_ours") if d.get("rms_excitation_diff_vs_ours") is not None
+                              else d.get("rms_excitation_diff_vs_stored") if d.get("rms_excitation_diff_vs_stored") is not None
+                              else d.get("rms_controls_vs_stored")),
+                         _num(d.get("objective_rel_diff_vs_ours") if d.get("objective_rel_diff_vs_ours") is not None
+                              else d.get("objective_rel_diff_vs_stored"), "{:.2e}"),
+                         _num(d.get("speedup_ours_vs_moco"), "{:.0f}"),
+                         _e(d["params"].get("differences", "") if isinstance(d["params"], dict) else "")])
+        parts.append("<h3>OpenSim Moco side by side</h3><p>MocoInverse (OpenSim 4.6, MocoCasADiSolver, "
+                     "Hermite-Simpson, finite-difference derivatives) and our solver on the same problem "
+                     "(gait10dof18musc, OpenSim's DeGrooteFregly2016 curves on both sides), and Moco's "
+                     "own testMocoInverse reproduced here (Moco accepts an RMS below 1e-2 against its "
+                     "stored solution). RMS column: excitations vs ours (Moco rows) or vs Moco's stored "
+                     "solution (testMocoInverse rows).</p>" + _table(
+                         ["problem", "solver", "status", "objective", "iterations", "wall (s)", "RMS diff",
+                          "objective rel. diff", "speed-up (ours)", "remaining differences"], rows))
+    if not parts:
+        return ""
+    return "<h2 id='moco'>OpenSim and Moco cross-checks</h2>" + "".join(parts)

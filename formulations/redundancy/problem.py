@@ -101,7 +101,10 @@ def _split_data(p, K: int, M: int):
 def redundancy_problem(data: RedundancyData, formulation: int, activation_lower: float = 0.01,
                        curves: DeGrooteCurves = DEGROOTE2016_CURVES, tendon_stiffness: float | None = None,
                        window: tuple | None = None, tendon_force_lower: float = 0.0,
-                       ) -> OptimalControlProblem:
+                       reserve_torque=RESERVE_TORQUE, reserve_weight: float = RESERVE_WEIGHT,
+                       ignore_passive_fiber_force: bool = False, fiber_damping: float = 0.0,
+                       tendon_force_rate_weight: float = 0.0,
+                       excitation_lower: float = 0.0) -> OptimalControlProblem:
     """The OCP of paper 001 for ``data`` in one of the four formulations.
 
     Parameters
@@ -123,6 +126,20 @@ def redundancy_problem(data: RedundancyData, formulation: int, activation_lower:
         whose fiber works far below l_opt must be activated just to keep its tendon force
         non-negative; a slightly negative bound (e.g. -0.1) lets it go slack instead. The
         report quantifies the effect on the gait models.
+    reserve_torque : float or array (K,)
+        T_max per coordinate, N m (paper: 150); 0 removes a coordinate's reserve.
+    reserve_weight : float
+        w of eq. 8 (paper: 1000).
+    ignore_passive_fiber_force : bool
+        Drop f_pas (as OpenSim's ModOpIgnorePassiveFiberForcesDGF), for side-by-side runs.
+    fiber_damping : float
+        Normalised fiber damping beta added to the fiber force (OpenSim's fiber_damping);
+        formulations 3 and 4 only.
+    tendon_force_rate_weight : float
+        Formulation 3 only: adds this weight times sum (dF~_T/dt)^2 to the integrand (Moco's
+        penalty on implicit auxiliary derivatives); 0 as in the paper.
+    excitation_lower : float
+        Lower excitation bound (paper: 0; OpenSim muscles carry a min_control, often 0.01).
     """
     if formulation not in FORMULATIONS:
         raise ValueError(f"formulation must be one of {FORMULATIONS} (paper 001), got {formulation!r}")
@@ -133,6 +150,11 @@ def redundancy_problem(data: RedundancyData, formulation: int, activation_lower:
                          f"> 0 (paper 001 uses 0.01)")
     ms = MuscleSet.from_data(data, curves, tendon_stiffness)
     K, M = data.n_coordinates, data.n_muscles
+    tmax = np.broadcast_to(np.asarray(reserve_torque, float), (K,)).copy()
+    if np.any(tmax < 0) or not np.all(np.isfinite(tmax)):
+        raise ValueError(f"reserve_torque must be >= 0 N m per coordinate, got {reserve_torque!r}")
+    if fiber_damping and formulation in (1, 2):
+        raise ValueError("fiber_damping is supported by the implicit formulations 3 and 4 only")
     n_p = K + 2 * M + K * M
     fiber_state = formulation in (2, 4)
     implicit = formulation in (3, 4)
@@ -151,8 +173,9 @@ def redundancy_problem(data: RedundancyData, formulation: int, activation_lower:
     else:
         FT = s
         lTn, lMn, cos_a, along = ms.from_tendon_force(FT, lMT)
-    fact, fpas = c.active_force_length(lMn), c.passive_force_length(lMn)
-    path = [(T - ca.mtimes(d.T, ms.F0 * FT) - RESERVE_TORQUE * eT) / RESERVE_TORQUE]
+    fact = c.active_force_length(lMn)
+    fpas = 0 * lMn if ignore_passive_fiber_force else c.passive_force_length(lMn)
+    path = [(T - ca.mtimes(d.T, ms.F0 * FT) - tmax * eT) / RESERVE_TORQUE]
     if formulation == 1:
         fv = (FT / cos_a - fpas) / (a * fact)
         vM = c.force_velocity_inverse(fv) * ms.vmax
@@ -166,11 +189,12 @@ def redundancy_problem(data: RedundancyData, formulation: int, activation_lower:
         sdot = FORCE_RATE_SCALE * uF
         vT = sdot * ms.ls / ms.tendon_stiffness_norm(FT)
         vM = (vMT - vT) * cos_a
-        path.append(a * fact * c.force_velocity(vM / ms.vmax) + fpas - FT / cos_a)
+        vn = vM / ms.vmax
+        path.append(a * fact * c.force_velocity(vn) + fpas + fiber_damping * vn - FT / cos_a)
     else:
         uv = u[M + K:]
         sdot = ms.vmax / ms.l0 * uv
-        path.append(a * fact * c.force_velocity(uv) + fpas - FT / cos_a)
+        path.append(a * fact * c.force_velocity(uv) + fpas + fiber_damping * uv - FT / cos_a)
     n_hill = M if formulation in (3, 4) else 0
     if fiber_state:
         # The tendon force is not a variable here; bound it by a path constraint as the
@@ -180,7 +204,10 @@ def redundancy_problem(data: RedundancyData, formulation: int, activation_lower:
         # would solve a different problem from 1 and 3.
         path.append(FT)
     dyn = ca.Function("redundancy_dynamics", [x, u, p], [ca.vertcat(adot, sdot)])
-    L = ca.Function("effort", [x, u, p], [ca.sumsqr(e) + RESERVE_WEIGHT * ca.sumsqr(eT)])
+    effort = ca.sumsqr(e) + reserve_weight * ca.sumsqr(eT)
+    if tendon_force_rate_weight and formulation == 3:
+        effort = effort + tendon_force_rate_weight * ca.sumsqr(sdot)
+    L = ca.Function("effort", [x, u, p], [effort])
     g = ca.Function("path", [x, u, p], [ca.vertcat(*path)])
     if not -1.0 <= tendon_force_lower <= 0.0:
         raise ValueError(f"tendon_force_lower must be in [-1, 0], got {tendon_force_lower!r}")
@@ -189,7 +216,8 @@ def redundancy_problem(data: RedundancyData, formulation: int, activation_lower:
         f"{m}.{'fiber_length_norm' if fiber_state else 'tendon_force_norm'}" for m in data.muscles)
     control_names = (tuple(f"{m}.excitation" for m in data.muscles)
                      + tuple(f"{k}.reserve" for k in data.coordinates))
-    u_lo, u_hi = [0.0] * M + [-1.0] * K, [1.0] * M + [1.0] * K
+    u_lo = [float(excitation_lower)] * M + [-1.0 if t > 0 else 0.0 for t in tmax]
+    u_hi = [1.0] * M + [1.0 if t > 0 else 0.0 for t in tmax]
     if formulation == 3:
         control_names += tuple(f"{m}.tendon_force_rate" for m in data.muscles)
         u_lo += [-50.0] * M; u_hi += [50.0] * M
@@ -208,7 +236,8 @@ def redundancy_problem(data: RedundancyData, formulation: int, activation_lower:
         metadata={"formulation": formulation, "activation_lower": activation_lower,
                   "n_muscles": M, "n_coordinates": K, "tendon_stiffness": ms.kT,
                   "tau_activation": c.tau_activation, "tau_deactivation": c.tau_deactivation,
-                  "tendon_force_lower": tendon_force_lower})
+                  "tendon_force_lower": tendon_force_lower, "reserve_torque": tmax.tolist(),
+                  "reserve_weight": reserve_weight})
 
 
 # -- static optimisation and the starts --------------------------------------------------------
@@ -344,10 +373,11 @@ def hot_start_guess(data: RedundancyData, problem: OptimalControlProblem, n_samp
     return InitialGuess(t, x, np.vstack(u))
 
 
-def reserve_torques(data: RedundancyData, result) -> np.ndarray:
+def reserve_torques(data: RedundancyData, result, reserve_torque=RESERVE_TORQUE) -> np.ndarray:
     """Reserve torques e_T T_max at the control nodes, N m (K, n)."""
     M, K = data.n_muscles, data.n_coordinates
-    return RESERVE_TORQUE * result.U[M:M + K]
+    tmax = np.broadcast_to(np.asarray(reserve_torque, float), (K,))
+    return tmax[:, None] * result.U[M:M + K]
 
 
 def excitations(data: RedundancyData, result, t) -> np.ndarray:

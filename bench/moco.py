@@ -1,0 +1,318 @@
+"""OpenSim Moco side by side with our collocation solves, as studies yielding result rows.
+
+- :class:`ActivationCheckStudy` — the OpenSim activation-dynamics cross-check (finding
+  ``activation_defect_detected``).
+- :class:`MocoComparisonStudy` — MocoInverse and our solver on the same problem:
+  ``gait10dof18musc_redundancy``'s model (left-leg muscles removed), muscles (OpenSim's
+  DeGrooteFregly2016 with the properties ModOpReplaceMusclesWithDeGrooteFregly2016 gives
+  them; ours with :data:`OPENSIM_DGF2016_CURVES` and the same time constants, fiber
+  damping and control bounds), reserves (150 N m, weight 1000 at the right hip, knee,
+  ankle), window, cost (sum of squared excitations), tendon dynamics (implicit, Moco's
+  auxiliary-derivative penalty off: our formulation 3 leaves u_F unpenalised), scheme
+  (Hermite-Simpson) and mesh. Remaining differences, stated in the report: Moco enforces
+  every degree of freedom's dynamics with the kinematics splined in the solve, the other
+  coordinates driven by cost-free actuators (no muscle spans them), while we impose
+  OpenSim's inverse-dynamics torques at the three right-leg coordinates; Moco differentiates
+  by finite differences, we by CasADi.
+- :class:`MocoPeerTestStudy` — Moco's own ``testMocoInverse`` setup (18-muscle armless
+  Rajagopal model, 0.45-1.0 s, 0.025 s mesh, tolerances 1e-4) run here against Moco's
+  stored solution, and our redundancy solve on the same model and data against it.
+
+Without opensim in the environment every case is recorded as ``skipped`` with the fix.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import statistics
+import traceback
+from dataclasses import dataclass
+
+import numpy as np
+
+from formulations.collocation import CollocationSolver
+from formulations.muscles.opensim_dgf2016 import OPENSIM_DGF2016_CURVES
+from formulations.redundancy import DataUnavailable, arbitrary_guess, load_redundancy_data, redundancy_problem
+from formulations.redundancy.data import rms
+from formulations.redundancy.moco import (OpenSimUnavailable, activation_cross_check, run_moco_inverse,
+                                          solution_controls)
+from formulations.redundancy.problems import GAIT10DOF18MUSC, data_directory
+
+from .store import ResultRow
+
+
+def _row(case_id, problem, form, method, params, metric, value, unit="1", status="ok", message=""):
+    v = None if value is None or not math.isfinite(float(value)) else float(value)
+    return ResultRow(case_id=case_id, problem=problem, form=form, method=method, params=params,
+                     metric=metric, value=v, unit=unit, status=status, message=message)
+
+
+@dataclass(frozen=True)
+class ActivationCheckStudy:
+    time_constants: tuple = ((0.015, 0.060), (0.100, 0.060))
+    problem: str = "opensim_activation_check"
+    n_cases = 3
+
+    @property
+    def title(self) -> str:
+        return "OpenSim DeGrooteFregly2016Muscle activation dynamics vs eqs. 1-2 (one process)"
+
+    def run(self, data_dir=None, cache_dir=None, log=print):
+        try:
+            out = activation_cross_check(self.time_constants)
+        except OpenSimUnavailable as exc:
+            yield [_row(f"{self.problem}/summary", self.problem, "opensim", "activation_check", {},
+                        "activation_defect_detected", None, status="skipped", message=f"skipped: {exc}")], {}
+            return
+        except Exception as exc:
+            yield [_row(f"{self.problem}/summary", self.problem, "opensim", "activation_check", {},
+                        "activation_defect_detected", None, status="failed",
+                        message=f"{type(exc).__name__}: {exc}")], {}
+            return
+        for m in out["muscles"]:
+            cid = f"{self.problem}/tau_a={m['tau_activation']:g}/tau_d={m['tau_deactivation']:g}"
+            p = {"tau_activation": m["tau_activation"], "tau_deactivation": m["tau_deactivation"],
+                 "activation": out["activation"], "excitation": out["excitation"]}
+            yield [_row(cid, self.problem, "opensim", "activation_check", p, "opensim_activation_derivative",
+                        m["opensim"], "1/s"),
+                   _row(cid, self.problem, "opensim", "activation_check", p, "expected_activation_derivative",
+                        m["expected"], "1/s"),
+                   _row(cid, self.problem, "opensim", "activation_check", p, "rel_diff", m["rel_diff"])], {}
+        msg = ("FINDING: OpenSim 4.6 DeGrooteFregly2016Muscle gives every muscle in a process the "
+               "first evaluated muscle's activation/deactivation time constants "
+               + ", ".join(f"(tau_a {m['tau_activation']:g} s: {m['opensim']:.4f} vs eqs. 1-2 "
+                           f"{m['expected']:.4f} 1/s)" for m in out["muscles"])
+               + "; worked around in the Moco runs by requiring one pair of time constants for all muscles"
+               if out["defect_detected"] else "OpenSim's activation derivatives match eqs. 1-2")
+        log(f"  {msg}")
+        yield [_row(f"{self.problem}/summary", self.problem, "opensim", "activation_check",
+                    {"time_constants": [list(t) for t in self.time_constants]},
+                    "activation_defect_detected", float(out["defect_detected"]), message=msg)], {}
+
+
+def _common_rms(t_a, E_a, t_b, E_b, t0, t1) -> float:
+    t = np.linspace(t0, t1, 201)
+    A = np.vstack([np.interp(t, t_a, row) for row in E_a])
+    B = np.vstack([np.interp(t, t_b, row) for row in E_b])
+    return rms(A, B)
+
+
+@dataclass(frozen=True)
+class MocoComparisonStudy:
+    problem: str = GAIT10DOF18MUSC.name
+    n_intervals: int = 50
+    scheme: str = "hermite_simpson"
+    repeats: int = 3
+    tolerance: float = 1e-4
+    n_cases = 2
+
+    @property
+    def title(self) -> str:
+        return f"MocoInverse vs ours on {self.problem} ({self.scheme}, {self.n_intervals} intervals)"
+
+    def run(self, data_dir=None, cache_dir=None, log=print):
+        base = {"scheme": self.scheme, "n_intervals": self.n_intervals, "formulation": 3}
+        try:
+            data = load_redundancy_data(self.problem, data_dir, cache_dir)
+        except DataUnavailable as exc:
+            yield [_row(f"{self.problem}/moco/{k}", self.problem, f, m, base, "objective", None,
+                        status="skipped", message=f"skipped: {exc}")
+                   for k, f, m in (("moco", "moco", "MocoInverse"), ("ours", "collocation", self.scheme))], {}
+            return
+        paths = GAIT10DOF18MUSC.paths(data_directory(data_dir))
+        free = ["pelvis_tilt", "pelvis_tx", "pelvis_ty", "hip_flexion_l", "knee_angle_l", "ankle_angle_l",
+                "lumbar_extension"]
+        reserves = {c: 150.0 for c in data.coordinates}
+        reserves.update({c: 1000.0 for c in free})
+        weights = {f"mskbench_reserve_{c}": 1000.0 for c in data.coordinates}
+        weights.update({f"mskbench_reserve_{c}": 0.0 for c in free})
+        req = {"model": paths["model"], "coordinates": paths["ik"], "external_loads": paths["grf_xml"],
+               "t0": data.window[0], "t1": data.window[1],
+               "mesh_interval": (data.window[1] - data.window[0]) / self.n_intervals,
+               "keep_muscles": list(data.muscles), "reserves": reserves, "control_weights": weights,
+               "tendon_dynamics": "implicit", "aux_derivatives": False, "tolerance": self.tolerance}
+        moco_id, ours_id = f"{self.problem}/moco/MocoInverse", f"{self.problem}/moco/ours"
+        try:
+            moco = run_moco_inverse(req)
+        except OpenSimUnavailable as exc:
+            yield [_row(moco_id, self.problem, "moco", "MocoInverse", base, "objective", None,
+                        status="skipped", message=f"skipped: {exc}")], {}
+            return
+        except Exception as exc:
+            yield [_row(moco_id, self.problem, "moco", "MocoInverse", base, "objective", None, status="failed",
+                        message=f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}")], {}
+            return
+        props = next(iter(moco["muscles"].values()))
+        curves = dataclasses.replace(OPENSIM_DGF2016_CURVES, tau_activation=props["tau_activation"],
+                                     tau_deactivation=props["tau_deactivation"])
+        kT = math.log(6.0) / props["tendon_strain_at_one_norm_force"]
+        ocp = redundancy_problem(data, 3, props["min_control"], curves=curves, tendon_stiffness=kT,
+                                 fiber_damping=props["fiber_damping"], excitation_lower=props["min_control"],
+                                 ignore_passive_fiber_force=props["ignore_passive_fiber_force"])
+        solver = CollocationSolver(ocp, self.scheme, self.n_intervals, expand=True,
+                                   ipopt={"tol": self.tolerance})
+        guess = arbitrary_guess(ocp)
+        ours = solver.solve(guess)
+        walls = [ours.wall_s] + [solver.solve(guess).wall_s for _ in range(self.repeats - 1)]
+        cpus = [ours.cpu_s]
+        M = data.n_muscles
+        moco_E = np.vstack([moco["columns"][f"/forceset/{m}"] for m in data.muscles])
+        d_exc = _common_rms(ours.tu, ours.U[:M], moco["time"], moco_E, *data.window)
+        rel = abs(ours.objective - moco["objective"]) / abs(moco["objective"])
+        speedup = moco["wall_s"] / statistics.median(walls)
+        p_moco = dict(base, settings=moco["settings"], muscle_properties=props,
+                      differences="Moco: all DOFs' dynamics with splined kinematics, other DOFs by "
+                                  "cost-free actuators, finite-difference derivatives; ours: OpenSim "
+                                  "ID torques at the right hip, knee, ankle, exact derivatives")
+        log(f"  MocoInverse: objective {moco['objective']:.5f}, {moco['iterations']} iterations, "
+            f"{moco['wall_s']:.1f} s; ours: {ours.objective:.5f}, {ours.iterations} iterations, "
+            f"{statistics.median(walls):.2f} s wall; objective rel. diff {rel:.2e}, excitation RMS "
+            f"diff {d_exc:.4f}, speed-up {speedup:.0f}x")
+        st = "ok" if moco["success"] else "not_converged"
+        yield [_row(moco_id, self.problem, "moco", "MocoInverse", p_moco, m, v, u, status=st,
+                    message=moco["status"])
+               for m, v, u in (("converged", float(moco["success"]), "1"), ("objective", moco["objective"], "1"),
+                               ("iterations", moco["iterations"], "1"), ("wall_s", moco["wall_s"], "s"),
+                               ("cpu_s", moco["cpu_s"], "s"),
+                               ("solver_duration_s", moco["solver_duration_s"], "s"),
+                               ("rms_excitation_diff_vs_ours", d_exc, "1"),
+                               ("objective_rel_diff_vs_ours", rel, "1"),
+                               ("speedup_ours_vs_moco", speedup, "1"))], \
+            {(moco_id, "time"): moco["time"], (moco_id, "excitation"): moco_E,
+             (moco_id, "muscles"): list(data.muscles)}
+        st = ours.status
+        yield [_row(ours_id, self.problem, "collocation", self.scheme, dict(base, side_by_side="moco"), m, v, u,
+                    status=st, message=ours.return_status)
+               for m, v, u in (("converged", float(ours.success), "1"), ("objective", ours.objective, "1"),
+                               ("iterations", ours.iterations, "1"), ("wall_s", statistics.median(walls), "s"),
+                               ("cpu_s", statistics.median(cpus), "s"), ("build_s", solver.build_s, "s"))], \
+            {(ours_id, "time"): ours.tu, (ours_id, "excitation"): ours.U[:M],
+             (ours_id, "muscles"): list(data.muscles)}
+
+
+@dataclass(frozen=True)
+class MocoPeerTestStudy:
+    """Moco's testMocoInverse (opensim-core OpenSim/Moco/Test) reproduced here."""
+
+    problem: str = "moco_test_inverse_18musc"
+    folder: str = "opensim-core-moco-tests"
+    t0: float = 0.45
+    t1: float = 1.0
+    mesh_interval: float = 0.025
+    tolerance: float = 1e-4
+    n_cases = 2
+
+    @property
+    def title(self) -> str:
+        return "Moco's testMocoInverse (18-muscle armless model): Moco here and ours vs its stored solution"
+
+    def _paths(self, data_dir):
+        import os
+
+        base = os.path.join(data_dir, self.folder)
+        return {"model": os.path.join(base, "subject_walk_armless_18musc.osim"),
+                "coordinates": os.path.join(base, "subject_walk_armless_coordinates.mot"),
+                "external_loads": os.path.join(base, "subject_walk_armless_external_loads.xml"),
+                "std": os.path.join(base, "std_testMocoInverse_subject_18musc_solution.sto")}
+
+    def run(self, data_dir=None, cache_dir=None, log=print):
+        import os
+
+        data_dir = data_directory(data_dir)
+        moco_id, ours_id = f"{self.problem}/MocoInverse", f"{self.problem}/ours"
+        params = {"t0": self.t0, "t1": self.t1, "mesh_interval": self.mesh_interval, "tolerance": self.tolerance}
+        paths = self._paths(data_dir) if data_dir else None
+        if paths is None or not all(os.path.isfile(p) for p in paths.values()):
+            msg = ("skipped: needs --data DIR (or MSKBENCH_DATA) with opensim-core-moco-tests/ "
+                   "(Moco's testMocoInverse files)")
+            yield [_row(moco_id, self.problem, "moco", "MocoInverse", params, "rms_controls_vs_stored", None,
+                        status="skipped", message=msg)], {}
+            return
+        t_std, std = solution_controls(paths["std"])
+        muscles = [k.split("/")[2] for k in std if k.startswith("/forceset/") and k.count("/") == 2
+                   and not k.split("/")[2].startswith(("reserve_", "torque_"))]
+        req = {"model": paths["model"], "coordinates": paths["coordinates"],
+               "external_loads": paths["external_loads"], "t0": self.t0, "t1": self.t1,
+               "mesh_interval": self.mesh_interval, "weld_joints": ["subtalar_r", "subtalar_l", "mtp_r", "mtp_l"],
+               "ignore_passive": True, "tendon_dynamics": "implicit", "tolerance": self.tolerance}
+        try:
+            moco = run_moco_inverse(req)
+        except OpenSimUnavailable as exc:
+            yield [_row(moco_id, self.problem, "moco", "MocoInverse", params, "rms_controls_vs_stored", None,
+                        status="skipped", message=f"skipped: {exc}")], {}
+            return
+        except Exception as exc:
+            yield [_row(moco_id, self.problem, "moco", "MocoInverse", params, "rms_controls_vs_stored", None,
+                        status="failed", message=f"{type(exc).__name__}: {exc}")], {}
+            return
+        names = [c for c in moco["controls"] if c in std]
+        A = np.vstack([np.interp(t_std, moco["time"], moco["columns"][c]) for c in names])
+        B = np.vstack([std[c] for c in names])
+        d = rms(A, B)
+        log(f"  testMocoInverse here: objective {moco['objective']:.4f} ({moco['iterations']} iterations, "
+            f"{moco['wall_s']:.1f} s); RMS of controls vs stored solution {d:.2e} (Moco accepts < 1e-2)")
+        yield [_row(moco_id, self.problem, "moco", "MocoInverse", dict(params, settings=moco["settings"]), m, v,
+                    u, status="ok" if moco["success"] else "not_converged", message=moco["status"])
+               for m, v, u in (("rms_controls_vs_stored", d, "1"), ("objective", moco["objective"], "1"),
+                               ("iterations", moco["iterations"], "1"), ("wall_s", moco["wall_s"], "s"))], {}
+        # Our solve on the same model and data.
+        try:
+            yield self._ours(paths, moco, std, t_std, muscles, cache_dir, ours_id, params, log)
+        except Exception as exc:
+            yield [_row(ours_id, self.problem, "collocation", "hermite_simpson", params, "converged", None,
+                        status="failed", message=f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}")], {}
+
+    def _ours(self, paths, moco, std, t_std, muscles, cache_dir, cid, params, log):
+        from formulations.redundancy.opensim_inputs import opensim_redundancy_data
+
+        coords = [f"{c}_{s}" for s in ("r", "l") for c in ("hip_flexion", "hip_adduction", "hip_rotation",
+                                                           "knee_angle", "ankle_angle")]
+        data = opensim_redundancy_data(self.problem, paths["model"], paths["coordinates"],
+                                       paths["external_loads"], coords, muscles, (self.t0, self.t1),
+                                       (self.t0, self.t1), cache_dir=cache_dir)
+        # The model's own reserves (weight 1, as every control in Moco's effort goal): hip
+        # flexion 35 N m, adduction 100, rotation 35; none at knee and ankle.
+        reserve = np.array([{"hip_flexion": 35.0, "hip_adduction": 100.0, "hip_rotation": 35.0}.get(
+            c.rsplit("_", 1)[0], 0.0) for c in coords])
+        props = moco["muscles"][muscles[0]]
+        curves = dataclasses.replace(OPENSIM_DGF2016_CURVES, tau_activation=props["tau_activation"],
+                                     tau_deactivation=props["tau_deactivation"])
+        kT = math.log(6.0) / props["tendon_strain_at_one_norm_force"]
+        w_aux = moco["settings"]["implicit_auxiliary_derivatives_weight"] \
+            if moco["settings"]["minimize_implicit_auxiliary_derivatives"] else 0.0
+        ocp = redundancy_problem(data, 3, props["min_control"], curves=curves, tendon_stiffness=kT,
+                                 fiber_damping=props["fiber_damping"], excitation_lower=props["min_control"],
+                                 ignore_passive_fiber_force=True, reserve_torque=reserve, reserve_weight=1.0,
+                                 tendon_force_rate_weight=w_aux)
+        n = int(round((self.t1 - self.t0) / self.mesh_interval))
+        res = CollocationSolver(ocp, "hermite_simpson", n, expand=True, ipopt={"tol": self.tolerance}).solve(
+            arbitrary_guess(ocp))
+        # Moco's stored objective restricted to the terms our problem has: muscle excitations,
+        # the hip reserves, and (weight w_aux) the tendon-force derivatives; its pelvis and
+        # lumbar actuators are fixed by the kinematics and not part of our problem.
+        leg = [k for k in std if k.startswith("/forceset/reserve_hip")]
+        aux = [k for k in std if "implicitderiv" in k]
+        same_terms = float(np.trapezoid(sum(std[f"/forceset/{m}"] ** 2 for m in muscles)
+                                        + sum(std[k] ** 2 for k in leg), t_std)
+                           + w_aux * np.trapezoid(sum(std[k] ** 2 for k in aux), t_std))
+        rigid = [m for m, pr in moco["muscles"].items() if pr.get("ignore_tendon_compliance")]
+        M = data.n_muscles
+        E = np.vstack([np.interp(t_std, res.tu, row) for row in res.U[:M]])
+        S = np.vstack([std[f"/forceset/{m}"] for m in muscles])
+        d = rms(E, S)
+        log(f"  ours on testMocoInverse's data: {res.return_status}, objective {res.objective:.4f} "
+            f"(Moco's stored solution, same terms: {same_terms:.4f}), {res.iterations} iterations, "
+            f"{res.wall_s:.2f} s; RMS of excitations vs Moco's stored solution {d:.4f}")
+        p = dict(params, reserve_torque=reserve.tolist(), tendon_force_rate_weight=w_aux,
+                 rigid_tendon_in_moco=rigid,
+                 differences="ours: OpenSim ID torques at hip (3 DOF), knee, ankle of both legs; pelvis "
+                             "and lumbar actuators (fixed by the kinematics) not in our cost; every "
+                             f"tendon compliant in ours, rigid in Moco for {rigid}")
+        return [_row(cid, self.problem, "collocation", "hermite_simpson", p, m, v, u, status=res.status,
+                     message=res.return_status)
+                for m, v, u in (("rms_excitation_diff_vs_stored", d, "1"), ("objective", res.objective, "1"),
+                                ("moco_stored_objective_same_terms", same_terms, "1"),
+                                ("objective_rel_diff_vs_stored", abs(res.objective - same_terms) / same_terms, "1"),
+                                ("iterations", res.iterations, "1"), ("wall_s", res.wall_s, "s"))], \
+            {(cid, "time"): t_std, (cid, "excitation"): E, (cid, "muscles"): muscles}
