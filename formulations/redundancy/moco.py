@@ -32,11 +32,14 @@ class OpenSimUnavailable(RuntimeError):
     """The opensim package is not importable by the worker's interpreter."""
 
 
-def run_worker(request: dict, python: str | None = None, timeout: float = 1800.0) -> dict:
+def run_worker(request: dict, python: str | None = None, timeout: float = 1800.0,
+               cwd: str | None = None) -> dict:
+    """Run ``moco_worker.py`` on ``request`` in ``cwd`` (Moco drops a
+    ``delete_this_to_stop_optimization_*.txt`` file in its working directory)."""
     exe = python or sys.executable
     try:
         proc = subprocess.run([exe, str(WORKER)], input=json.dumps(request), capture_output=True,
-                              text=True, timeout=timeout)
+                              text=True, timeout=timeout, cwd=cwd)
     except subprocess.TimeoutExpired as exc:
         raise RuntimeError(f"Moco worker timed out after {timeout:g} s") from exc
     if "No module named 'opensim'" in proc.stderr:
@@ -58,8 +61,9 @@ def activation_cross_check(time_constants=((0.015, 0.060), (0.100, 0.060)), acti
     Returns ``{"muscles": [{"tau_activation", "tau_deactivation", "opensim", "expected",
     "rel_diff"}], "defect_detected": bool}``.
     """
-    reply = run_worker({"mode": "activation_check", "time_constants": [list(t) for t in time_constants],
-                        "activation": activation, "excitation": excitation}, python, timeout=300)
+    with tempfile.TemporaryDirectory(prefix="mskbench-osim-") as tmp:
+        reply = run_worker({"mode": "activation_check", "time_constants": [list(t) for t in time_constants],
+                            "activation": activation, "excitation": excitation}, python, timeout=300, cwd=tmp)
     rows = []
     for m in reply["muscles"]:
         curves = dataclasses.replace(DEGROOTE2016_CURVES, tau_activation=m["tau_activation"],
@@ -94,9 +98,10 @@ def run_moco_inverse(request: dict, python: str | None = None, timeout: float = 
     """Run MocoInverse (see ``moco_worker.py`` for the request); adds ``time`` and
     ``controls`` ({name: array}) read from the solution file."""
     with tempfile.TemporaryDirectory(prefix="mskbench-moco-") as tmp:
-        req = dict(request, out_dir=tmp,
+        req = dict(request, out_dir=tmp, model=os.path.abspath(request["model"]),
+                   coordinates=os.path.abspath(request["coordinates"]),
                    external_loads=absolute_external_loads(request["external_loads"], tmp))
-        reply = run_worker(dict(req, mode="inverse"), python, timeout)
+        reply = run_worker(dict(req, mode="inverse"), python, timeout, cwd=tmp)
         labels, table, header = read_opensim_table(reply["solution"])
     reply["time"] = table[:, labels.index("time")]
     reply["columns"] = {lab: table[:, i] for i, lab in enumerate(labels) if lab != "time"}
