@@ -104,7 +104,10 @@ class MocoComparisonStudy:
     n_intervals: int = 50
     scheme: str = "hermite_simpson"
     repeats: int = 3
-    tolerance: float = 1e-4
+    #: IPOPT tolerance on both sides (paper 001's 1e-6). At Moco's usual 1e-4 neither side
+    #: is converged to 1 % in the objective: ours stops at 0.3705 instead of 0.3621, and
+    #: two MocoInverse runs here ended at 0.3636 and 0.4105.
+    tolerance: float = 1e-6
     n_cases = 2
 
     @property
