@@ -89,3 +89,19 @@ def test_moco_reproduces_its_own_test_and_ours_is_close(tmp_path):
     # Measured 0.027: the remaining differences are listed in the study's params.
     assert ours.value < 0.06
     assert rows[("ours", "objective_rel_diff_vs_stored")].value < 0.1
+
+
+def test_missing_opensim_is_a_clear_error(tmp_path):
+    import shutil
+
+    from formulations.redundancy.moco import OpenSimUnavailable, activation_cross_check
+
+    # An interpreter without the opensim package (the system Python, or a bare venv).
+    bare = shutil.which("python3", path="/usr/bin:/bin")
+    if bare is None:
+        import subprocess
+        import sys
+        subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(tmp_path / "v")], check=True)
+        bare = str(tmp_path / "v" / "bin" / "python")
+    with pytest.raises(OpenSimUnavailable, match=r"pip install 'mskbench\[opensim\]'"):
+        activation_cross_check(python=bare)
