@@ -278,7 +278,12 @@ class LimitStudy:
                 ocp = redundancy_problem(data, self.formulation, self.activation_lower, curves=curves,
                                          tendon_stiffness=kT)
                 res = CollocationSolver(ocp, self.scheme, self.n_intervals).solve(arbitrary_guess(ocp))
-                a_static, _, st = static_optimization(data, tc, curves, activation_lower=self.activation_lower)
+                # The static problem matches the dynamic one as closely as possible (paper
+                # 001), including its tendon-force bound F~_T >= 0: without it the published
+                # passive curve lets short fibers push in the static solution only
+                # (gait10dof18musc: 0.0337 -> 0.0265 without, 0.0232 -> 0.0010 with).
+                a_static, _, st = static_optimization(data, tc, curves, activation_lower=self.activation_lower,
+                                                      tendon_force_lower=ocp.metadata["tendon_force_lower"])
                 a_dyn = res.states_at(tc)[:data.n_muscles]
                 d = rms(a_static, a_dyn)
                 status = "ok" if res.success else "not_converged"

@@ -39,8 +39,8 @@ def test_static_dynamic_limit_brings_solutions_together():
             if r.metric == "rms_static_dynamic"}
     assert rows["original"].status == rows["limit"].status == "ok"
     # Paper 001: 0.0223 -> 0.0027 on gait10dof18musc; measured here on kick_redundancy
-    # 0.0137 -> 0.0069 (30 intervals).
-    assert rows["limit"].value < 0.7 * rows["original"].value
+    # 0.0106 -> 0.0010 (30 intervals; static optimisation with the tendon-force bound).
+    assert rows["limit"].value < 0.3 * rows["original"].value
 
 
 def test_time_optimal_kick_sizes_match_paper_002():

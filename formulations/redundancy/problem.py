@@ -253,12 +253,14 @@ def rigid_tendon_fibers(data: RedundancyData, t, ms: MuscleSet):
 
 
 def static_optimization(data: RedundancyData, t, curves=DEGROOTE2016_CURVES, activation_lower=0.0,
-                        with_velocity: bool = True):
+                        with_velocity: bool = True, tendon_force_lower: float | None = None):
     """Static optimisation with rigid tendons at times ``t`` (paper 001's limit check).
 
     At every time: min sum a^2 + w sum e_T^2 subject to eq. 11 with tendon forces linear
     in activation, F~_T = (a f_act f_v + f_pas) cos(alpha), rigid tendon at l_s, and
-    ``activation_lower`` <= a <= 1, -1 <= e_T <= 1. One QP per time point, solved
+    ``activation_lower`` <= a <= 1, -1 <= e_T <= 1, and with ``tendon_force_lower``
+    also F~_T >= that bound (the dynamic problem's tendon-force bound; the published
+    passive curve would otherwise let short fibers push). One QP per time point, solved
     together with IPOPT (all are convex and separable).
 
     Returns
@@ -284,12 +286,17 @@ def static_optimization(data: RedundancyData, t, curves=DEGROOTE2016_CURVES, act
     for j in range(n):
         g.append((T[:, j] - ca.mtimes(d[:, :, j].T, FT[:, j]) - RESERVE_TORQUE * E[:, j]) / RESERVE_TORQUE)
     J = ca.sumsqr(A) + RESERVE_WEIGHT * ca.sumsqr(E)
+    lbg, ubg = [0.0] * (K * n), [0.0] * (K * n)
+    if tendon_force_lower is not None:
+        g.append(ca.vec(FT / ms.F0[:, None]))
+        lbg += [float(tendon_force_lower)] * (M * n)
+        ubg += [np.inf] * (M * n)
     solver = ca.nlpsol("static_opt", "ipopt", {"x": ca.vertcat(ca.vec(A), ca.vec(E)), "f": J,
                                                "g": ca.vertcat(*g)},
                        {"ipopt": {"print_level": 0, "tol": 1e-10}, "print_time": False})
     sol = solver(x0=np.full(M * n + K * n, 0.1),
                  lbx=np.r_[np.full(M * n, activation_lower), np.full(K * n, -1.0)],
-                 ubx=np.r_[np.ones(M * n), np.ones(K * n)], lbg=0, ubg=0)
+                 ubx=np.r_[np.ones(M * n), np.ones(K * n)], lbg=lbg, ubg=ubg)
     w = np.asarray(sol["x"]).ravel()
     return (w[:M * n].reshape(M, n, order="F"), w[M * n:].reshape(K, n, order="F"),
             solver.stats()["return_status"])
