@@ -95,13 +95,21 @@ def _run_sweeps(sweeps, out: str, suite: str, report: bool = True, log=_log,
     ctx = RunContext(cache=ReferenceCache(os.path.join(out, "references")))
     wall = time.perf_counter()
     i = 0
+    from .versioning import study_version, sweep_version
+
+    def stamp(rows, version):
+        for r in rows:
+            r.version = version
+        return rows
+
     for sweep in sweeps:
         cached_form(sweep.problem, sweep.form, sweep.variant)  # build outside the timed loops
+        version = sweep_version(sweep)
         outcomes = []
         for case in sweep.cases():
             i += 1
             rows, outcome = execute_case(case, ctx)
-            store.add_case(run_id, rows)
+            store.add_case(run_id, stamp(rows, version))
             outcomes.append(outcome)
             rms = outcome.get("rms")
             mine = [r for r in rows if r.case_id == case.case_id]
@@ -110,11 +118,12 @@ def _run_sweeps(sweeps, out: str, suite: str, report: bool = True, log=_log,
                 + ("" if outcome["stable"] or outcome["status"] != "ok" else " (not stable)")
                 + (f", rms error {rms:.3g} deg" if rms is not None else "")
                 + (f" ({msg})" if msg else ""))
-        store.add_case(run_id, sweep_summary(sweep, outcomes))
+        store.add_case(run_id, stamp(sweep_summary(sweep, outcomes), version))
     for study in studies:
         log(study.title)
+        version = study_version(study)
         for rows, series in study.run(data_dir, os.path.join(out, "redundancy_inputs"), log):
-            store.add_case(run_id, rows, series)
+            store.add_case(run_id, stamp(rows, version), series)
     store.finish_run(run_id)
     log(f"finished in {time.perf_counter() - wall:.1f} s wall time")
     if report:
@@ -147,7 +156,33 @@ def cmd_run(args) -> int:
     if args.data is not None and not os.path.isdir(args.data):
         raise UsageError(f"--data {args.data!r} is not a directory; give the directory that holds "
                          f"opensim-models/ (or set MSKBENCH_DATA)")
-    _run_sweeps(sweeps, out, args.suite, data_dir=args.data)
+    baseline = None
+    if args.compare_to and args.compare_to != "latest":
+        from .store import ResultsStore
+
+        path = os.path.join(out, "results.sqlite")
+        with ResultsStore(path) as store:
+            try:
+                store.run_info(args.compare_to)
+            except ValueError as exc:
+                raise UsageError(f"--compare-to: {exc}") from None
+        baseline = args.compare_to
+    run_id = _run_sweeps(sweeps, out, args.suite, data_dir=args.data)
+    if args.compare_to:
+        from reports import write_report
+
+        from .compare import compare_runs, format_comparison
+        from .store import ResultsStore
+
+        with ResultsStore(os.path.join(out, "results.sqlite")) as store:
+            try:
+                cmp = compare_runs(store, baseline, run_id)
+            except ValueError as exc:
+                print(f"mskbench run: comparison not possible: {exc}", file=sys.stderr)
+                return 2
+            print(format_comparison(cmp))
+            write_report(store, run_id, os.path.join(out, "report.html"), comparison=cmp)
+        return 1 if cmp.has_regression else 0
     return 0
 
 
@@ -245,6 +280,27 @@ def cmd_report(args) -> int:
     return 0
 
 
+def cmd_compare(args) -> int:
+    from reports import write_report
+
+    from .compare import compare_runs, format_comparison
+    from .store import ResultsStore
+
+    path = os.path.join(args.out, "results.sqlite")
+    if not os.path.isfile(path):
+        raise UsageError(f"--out {args.out!r}: no results.sqlite there; run `mskbench run --out "
+                         f"{args.out}` first")
+    threshold = _positive("--threshold", args.threshold)
+    with ResultsStore(path) as store:
+        try:
+            cmp = compare_runs(store, args.baseline, args.candidate, threshold=threshold)
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+        print(format_comparison(cmp))
+        write_report(store, cmp.candidate, os.path.join(args.out, "report.html"), comparison=cmp)
+    return 1 if cmp.has_regression else 0
+
+
 def cmd_list(args) -> int:
     from formulations.forms import FORMS
     from formulations.muscles import MUSCLE_MODELS
@@ -292,6 +348,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", default=DEFAULT_OUT)
     r.add_argument("--problem", action="append", help="only these problems (repeatable)")
     r.add_argument("--method", action="append", help="only these methods (repeatable)")
+    r.add_argument("--compare-to", dest="compare_to",
+                   help="after the run, compare with RUN or 'latest' (the previous run of the suite "
+                        "on this machine); exit 1 on a regression")
     r.add_argument("--data", help="directory with opensim-models/ for the OpenSim redundancy "
                                   "problems (default: $MSKBENCH_DATA; without it they are skipped)")
     r.set_defaults(func=cmd_run)
@@ -305,6 +364,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--excitation", help="constant excitation for every muscle, in [0, 1]")
     s.add_argument("--out", default=DEFAULT_OUT)
     s.set_defaults(func=cmd_simulate)
+    c = sub.add_parser("compare", help="compare two runs; exit 1 on a regression")
+    c.add_argument("--out", default=DEFAULT_OUT)
+    c.add_argument("--baseline", help="run id (default: the previous run of the candidate's suite "
+                                      "on this machine)")
+    c.add_argument("--candidate", help="run id (default: the latest run)")
+    c.add_argument("--threshold", default="1.25", help="timing ratio counted as a regression (default 1.25)")
+    c.set_defaults(func=cmd_compare)
     rep = sub.add_parser("report", help="(re)write DIR/report.html for a run")
     rep.add_argument("--out", default=DEFAULT_OUT)
     rep.add_argument("--run", help="run id (default: the latest)")

@@ -9,7 +9,7 @@ from importlib import metadata
 from pathlib import Path
 
 PACKAGES = ("mskbench", "casadi", "mujoco", "numpy", "scipy", "pandas", "matplotlib",
-            "pytest-benchmark")
+            "pytest-benchmark", "opensim")
 
 
 def machine_info() -> dict:
@@ -39,7 +39,29 @@ def package_versions() -> dict:
             out[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
             out[name] = None
+    out["ipopt"] = ipopt_version()
     return out
+
+
+def ipopt_version() -> str | None:
+    """The IPOPT version CasADi's plugin carries (from its banner on a trivial solve)."""
+    try:
+        import io
+        import re
+        import contextlib
+
+        import casadi as ca
+
+        x = ca.SX.sym("x")
+        buf = io.StringIO()
+        solver = ca.nlpsol("v", "ipopt", {"x": x, "f": x * x},
+                           {"ipopt": {"print_level": 5, "max_iter": 0, "sb": "no"}, "print_time": False})
+        with contextlib.redirect_stdout(buf):
+            solver(x0=1.0)
+        m = re.search(r"Ipopt version ([0-9.]+)", buf.getvalue())
+        return m.group(1) if m else None
+    except Exception:  # pragma: no cover - a missing plugin is recorded as unknown
+        return None
 
 
 def git_commit() -> str | None:

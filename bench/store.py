@@ -9,6 +9,7 @@ Schema (version :data:`SCHEMA_VERSION`; columns may be added, never removed)::
             params TEXT /*JSON*/, metric TEXT, value REAL, unit TEXT, status TEXT,
             message TEXT)
     series(run_id TEXT, case_id TEXT, name TEXT, data TEXT /*JSON*/)   -- since v2
+    results.version TEXT: the case's version hash (bench/versioning.py)  -- since v3
 
 ``series`` holds a case's trajectories (e.g. optimal excitations) as JSON arrays, written
 in the same transaction as its rows. ``status`` is one of :data:`STATUSES`. A run whose ``finished_at`` is NULL was
@@ -31,7 +32,7 @@ from datetime import datetime, timezone
 
 import pandas as pd
 
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 STATUSES = ("ok", "unstable", "failed", "timeout", "not_converged", "skipped")
 
 _SCHEMA = """
@@ -41,7 +42,7 @@ CREATE TABLE IF NOT EXISTS runs (
     git_commit TEXT, machine TEXT, versions TEXT, schema_version INTEGER);
 CREATE TABLE IF NOT EXISTS results (
     run_id TEXT, case_id TEXT, problem TEXT, form TEXT, method TEXT, params TEXT,
-    metric TEXT, value REAL, unit TEXT, status TEXT, message TEXT);
+    metric TEXT, value REAL, unit TEXT, status TEXT, message TEXT, version TEXT);
 CREATE INDEX IF NOT EXISTS results_run ON results(run_id);
 CREATE TABLE IF NOT EXISTS series (
     run_id TEXT, case_id TEXT, name TEXT, data TEXT);
@@ -62,6 +63,7 @@ class ResultRow:
     unit: str
     status: str
     message: str = ""
+    version: str = ""
 
     def __post_init__(self):
         if self.status not in STATUSES:
@@ -120,10 +122,11 @@ class ResultsStore:
                     [(run_id, cid, name, json.dumps(_jsonable(data)))
                      for (cid, name), data in series.items()])
             self._con.executemany(
-                "INSERT INTO results VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                "INSERT INTO results (run_id, case_id, problem, form, method, params, metric, value, "
+                "unit, status, message, version) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 [(run_id, r.case_id, r.problem, r.form, r.method, json.dumps(r.params, sort_keys=True),
-                  r.metric, None if r.value is None else float(r.value), r.unit, r.status, r.message)
-                 for r in rows])
+                  r.metric, None if r.value is None else float(r.value), r.unit, r.status, r.message,
+                  r.version) for r in rows])
 
     def finish_run(self, run_id: str) -> None:
         with self._con:
@@ -184,6 +187,11 @@ def _migrate(con: sqlite3.Connection, found: int) -> None:
     if found < 2:  # v2 added the series table (created by _SCHEMA) and the 'skipped' status
         con.execute("CREATE TABLE IF NOT EXISTS series (run_id TEXT, case_id TEXT, name TEXT, data TEXT)")
         found = 2
+    if found < 3:  # v3 added the per-case version hash
+        cols = [r[1] for r in con.execute("PRAGMA table_info(results)")]
+        if "version" not in cols:
+            con.execute("ALTER TABLE results ADD COLUMN version TEXT")
+        found = 3
     if found != SCHEMA_VERSION:
         con.execute("UPDATE meta SET value=? WHERE key='schema_version'", (str(SCHEMA_VERSION),))
         con.commit()

@@ -131,7 +131,25 @@ def _table_html(headers, rows) -> str:
     return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
 
 
-def render_report(store: ResultsStore, run_id: str) -> str:
+def _comparison_section(cmp) -> str:
+    if cmp is None:
+        return ""
+    t = cmp.table[cmp.table["verdict"].isin(["regression", "improved", "changed", "incomparable",
+                                              "new", "missing"])]
+    counts = ", ".join(f"{k}: {v}" for k, v in cmp.counts().items())
+    head = (f"<h2 id='comparison'>Comparison with run {_e(cmp.baseline)}</h2><p>"
+            f"{'<strong class=failed>REGRESSION</strong>' if cmp.has_regression else 'No regression'}"
+            f" — {_e(counts)}. Rules: bench/compare.py.</p>")
+    rows = []
+    for r in t.itertuples(index=False):
+        rows.append([f"<td class='l {_e(r.verdict)}'>{_e(r.verdict)}</td>", f"<td class='l'>{_e(r.case_id)}</td>",
+                     f"<td class='l'>{_e(r.metric)}</td>", f"<td>{_fmt(r.baseline)}</td>",
+                     f"<td>{_fmt(r.candidate)}</td>", f"<td class='l'>{_e(r.note)}</td>"])
+    return head + (_table_html(["verdict", "case", "metric", "baseline", "candidate", "note"], rows)
+                   if rows else "")
+
+
+def render_report(store: ResultsStore, run_id: str, comparison=None) -> str:
     """The report of ``run_id`` as an HTML string."""
     info = store.run_info(run_id)
     table = case_table(store.results(run_id))
@@ -161,6 +179,7 @@ def render_report(store: ResultsStore, run_id: str) -> str:
             f"<li>{_e(r.case_id)}: <span class='{_e(r.status)}'>{_e(r.status)}</span> — "
             f"{_e(str(r.message).splitlines()[0] if r.message else '')}</li>"
             for r in bad.itertuples()) + "</ul>")
+    parts.append(_comparison_section(comparison))
     parts.append("<p>How to read this: each case integrates one problem's scenario in one form "
                  "with one fixed-step method. Errors are joint-angle errors over the whole "
                  "scenario against a certified reference (two stiff solvers agreeing). A step "
@@ -265,9 +284,10 @@ def render_report(store: ResultsStore, run_id: str) -> str:
     return "\n".join(parts)
 
 
-def write_report(store: ResultsStore, run_id: str, path: str | os.PathLike) -> str:
-    """Write the report of ``run_id`` to ``path`` (atomically); returns the path."""
-    text = render_report(store, run_id)
+def write_report(store: ResultsStore, run_id: str, path: str | os.PathLike, comparison=None) -> str:
+    """Write the report of ``run_id`` to ``path`` (atomically); returns the path. With a
+    :class:`~bench.compare.Comparison` the report includes it after the summary."""
+    text = render_report(store, run_id, comparison)
     tmp = os.fspath(path) + ".tmp"
     with open(tmp, "w", encoding="utf-8") as fh:
         fh.write(text)

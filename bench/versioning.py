@@ -1,0 +1,69 @@
+"""Per-case version hashes (as asv does): a case's definition plus the source of the code
+that computes it. Comparisons only pair results with the same version, so an edited case,
+integrator, problem or solver never compares with stale history.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import inspect
+import json
+import sys
+from functools import lru_cache
+
+
+@lru_cache(maxsize=None)
+def module_source_hash(module_name: str) -> str:
+    """SHA-256 of a module's source (empty for modules without source)."""
+    mod = sys.modules.get(module_name)
+    if mod is None:
+        __import__(module_name)
+        mod = sys.modules[module_name]
+    try:
+        src = inspect.getsource(mod)
+    except (OSError, TypeError):
+        src = ""
+    return hashlib.sha256(src.encode()).hexdigest()
+
+
+#: Modules every case depends on.
+COMMON = ("bench.runner", "bench.store", "formulations.forms", "formulations.skeleton",
+          "formulations.muscles.degroote2016", "formulations.muscles.spagele", "formulations.problems.base",
+          "formulations.scenario", "reference.certified")
+COLLOCATION = ("formulations.collocation.problem", "formulations.collocation.schemes",
+               "formulations.collocation.transcribe", "formulations.collocation.costate",
+               "formulations.redundancy.problem", "formulations.redundancy.data")
+
+
+def version_hash(definition, modules=()) -> str:
+    """16 hex digits identifying a case: ``definition`` (a repr-able object) and the source
+    of ``modules`` (module names) and of :data:`COMMON`."""
+    h = hashlib.sha256(json.dumps(repr(definition)).encode())
+    for name in sorted(set(COMMON) | set(modules)):
+        h.update(name.encode())
+        h.update(module_source_hash(name).encode())
+    return h.hexdigest()[:16]
+
+
+def sweep_version(sweep) -> str:
+    """Version of every case of a step-size sweep: the sweep, its problem's module, its
+    integrator's class source, and the form builders."""
+    from formulations.problems import PROBLEMS
+
+    from .integrators import INTEGRATORS
+
+    problem_module = PROBLEMS[sweep.problem].__module__
+    cls = INTEGRATORS[sweep.method]
+    extra = [problem_module, cls.__module__]
+    if sweep.form == "mujoco":
+        extra += ["formulations.mujoco_form", "formulations.mjcf"]
+    try:
+        cls_src = inspect.getsource(cls)
+    except (OSError, TypeError):
+        cls_src = ""
+    return version_hash((sweep, hashlib.sha256(cls_src.encode()).hexdigest()), extra)
+
+
+def study_version(study) -> str:
+    """Version of a study's cases: its definition, its own module and the collocation code."""
+    return version_hash(study, (type(study).__module__,) + COLLOCATION)

@@ -1,0 +1,140 @@
+"""Run comparison: regressions injected into a real run are caught; an unchanged rerun passes."""
+
+import json
+import os
+import sqlite3
+import subprocess
+import sys
+
+import pytest
+
+from bench.compare import compare_runs
+from bench.store import ResultRow, ResultsStore
+
+
+def mskbench(*args):
+    return subprocess.run([sys.executable, "-m", "bench.cli", *args], capture_output=True, text=True,
+                          timeout=600)
+
+
+@pytest.fixture(scope="module")
+def two_runs(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cmp")
+    for _ in range(2):
+        proc = mskbench("simulate", "--problem", "kick_compliant", "--method", "backward_euler",
+                        "--step", "0.001,0.002,0.005", "--out", str(out))
+        assert proc.returncode == 0, proc.stderr
+    return out
+
+
+def test_unchanged_rerun_passes(two_runs):
+    # Threshold 2: the two runs are single timing measurements on a shared machine.
+    proc = mskbench("compare", "--out", str(two_runs), "--threshold", "2")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "no regression" in proc.stdout
+
+
+def _inject(out, edit):
+    """A third run: the latest run's rows copied with ``edit(row)`` applied."""
+    with ResultsStore(os.path.join(out, "results.sqlite")) as store:
+        latest = store.latest_run()
+        info = store.run_info(latest)
+        df = store.results(latest)
+        run = store.begin_run(info["suite"], git_commit=info["git_commit"], machine=info["machine"],
+                              versions=info["versions"])
+        rows = []
+        for r in df.itertuples(index=False):
+            row = ResultRow(case_id=r.case_id, problem=r.problem, form=r.form, method=r.method,
+                            params=json.loads(r.params), metric=r.metric,
+                            value=None if r.value != r.value else r.value, unit=r.unit, status=r.status,
+                            message=r.message, version=r.version)
+            rows.append(edit(row) or row)
+        store.add_case(run, rows)
+        store.finish_run(run)
+        return latest, run
+
+
+@pytest.mark.parametrize("what", ["slower", "diverges", "objective"])
+def test_injected_regression_is_caught(two_runs, tmp_path, what):
+    import shutil
+
+    out = tmp_path / "store"
+    shutil.copytree(two_runs, out)
+
+    def edit(row):
+        if what == "slower" and row.metric == "cpu_s_per_step" and row.case_id.endswith("h=0.002"):
+            row.value *= 2.0
+        if what == "diverges" and row.case_id.endswith("h=0.005"):
+            row.status = "unstable"
+            if row.metric == "stable":
+                row.value = 0.0
+        if what == "objective" and row.metric == "rms_error_deg" and row.case_id.endswith("h=0.001"):
+            row.value *= 1.5
+        return row
+
+    base, cand = _inject(str(out), edit)
+    proc = mskbench("compare", "--out", str(out), "--baseline", base, "--candidate", cand)
+    assert proc.returncode == 1, proc.stdout
+    assert "REGRESSION" in proc.stdout
+    with ResultsStore(out / "results.sqlite") as store:
+        cmp = compare_runs(store, base, cand)
+    reg = cmp.regressions
+    expected = {"slower": "cpu_s_per_step", "diverges": "status", "objective": "rms_error_deg"}[what]
+    assert expected in set(reg["metric"]), reg
+    html = (out / "report.html").read_text()
+    assert "Comparison with run" in html and "REGRESSION" in html
+
+
+def test_changed_objective_and_edited_case(tmp_path):
+    path = tmp_path / "r.sqlite"
+    with ResultsStore(path) as store:
+        runs = []
+        for objective, version in ((0.3235, "v1"), (0.3300, "v1"), (0.3300, "v2")):
+            run = store.begin_run("s", git_commit=None, machine={"hostname": "h"}, versions={})
+            store.add_case(run, [ResultRow("p/f3", "p", "collocation", "lgr3", {}, "objective", objective,
+                                           "1", "ok", version=version)])
+            runs.append(run)
+        cmp = compare_runs(store, runs[0], runs[1])
+        assert cmp.has_regression and cmp.regressions["metric"].tolist() == ["objective"]
+        cmp = compare_runs(store, runs[1], runs[2])  # edited case: never compared with stale history
+        assert not cmp.has_regression and cmp.table["verdict"].tolist() == ["incomparable"]
+
+
+def test_bad_baselines_are_clear_errors(tmp_path):
+    path = tmp_path / "r.sqlite"
+    with ResultsStore(path) as store:
+        a = store.begin_run("quick", git_commit=None, machine={"hostname": "h1"}, versions={})
+        b = store.begin_run("nightly", git_commit=None, machine={"hostname": "h1"}, versions={})
+        c = store.begin_run("quick", git_commit=None, machine={"hostname": "h2"}, versions={})
+        with pytest.raises(ValueError, match="no run 'nope'"):
+            compare_runs(store, "nope", a)
+        with pytest.raises(ValueError, match="ran different suites"):
+            compare_runs(store, a, b)
+        with pytest.raises(ValueError, match="different machines"):
+            compare_runs(store, a, c)
+        with pytest.raises(ValueError, match="no earlier run of suite 'quick' on this machine"):
+            compare_runs(store, None, c)
+
+
+def test_version_one_store_is_migrated(tmp_path):
+    path = tmp_path / "old.sqlite"
+    con = sqlite3.connect(path)
+    con.executescript("""
+        CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT);
+        INSERT INTO meta VALUES ('schema_version', '1');
+        CREATE TABLE runs (run_id TEXT PRIMARY KEY, suite TEXT, started_at TEXT, finished_at TEXT,
+                           git_commit TEXT, machine TEXT, versions TEXT, schema_version INTEGER);
+        CREATE TABLE results (run_id TEXT, case_id TEXT, problem TEXT, form TEXT, method TEXT,
+                              params TEXT, metric TEXT, value REAL, unit TEXT, status TEXT, message TEXT);
+        INSERT INTO runs VALUES ('r1', 'quick', '2026-01-01', '2026-01-01', NULL, '{}', '{}', 1);
+        INSERT INTO results VALUES ('r1', 'c', 'p', 'f', 'm', '{}', 'cpu_s', 1.0, 's', 'ok', '');
+    """)
+    con.commit()
+    con.close()
+    with ResultsStore(path) as store:
+        df = store.results("r1")
+        assert "version" in df.columns and df["value"].tolist() == [1.0]
+        run = store.begin_run("quick", git_commit=None, machine={}, versions={})
+        store.add_case(run, [ResultRow("c", "p", "f", "m", {}, "cpu_s", 2.0, "s", "ok", version="x")],
+                       {("c", "t"): [1, 2]})
+        assert store.series(run) == {("c", "t"): [1, 2]}
