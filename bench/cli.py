@@ -301,6 +301,23 @@ def cmd_compare(args) -> int:
     return 1 if cmp.has_regression else 0
 
 
+def cmd_ingest(args) -> int:
+    from reports import write_report
+
+    from .ingest import ingest_benchmarks
+    from .store import ResultsStore
+
+    out = _prepare_out(args.out)
+    with ResultsStore(os.path.join(out, "results.sqlite")) as store:
+        try:
+            run = ingest_benchmarks(args.benchmark_json, store)
+        except (ValueError, FileNotFoundError) as exc:
+            raise UsageError(str(exc)) from None
+        print(f"ingested {args.benchmark_json} as run {run} (suite 'micro')")
+        write_report(store, run, os.path.join(out, "report.html"))
+    return 0
+
+
 def cmd_list(args) -> int:
     from formulations.forms import FORMS
     from formulations.muscles import MUSCLE_MODELS
@@ -371,6 +388,10 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--candidate", help="run id (default: the latest run)")
     c.add_argument("--threshold", default="1.25", help="timing ratio counted as a regression (default 1.25)")
     c.set_defaults(func=cmd_compare)
+    ing = sub.add_parser("ingest", help="store pytest-benchmark JSON as a run of suite 'micro'")
+    ing.add_argument("--benchmark-json", dest="benchmark_json", required=True)
+    ing.add_argument("--out", default=DEFAULT_OUT)
+    ing.set_defaults(func=cmd_ingest)
     rep = sub.add_parser("report", help="(re)write DIR/report.html for a run")
     rep.add_argument("--out", default=DEFAULT_OUT)
     rep.add_argument("--run", help="run id (default: the latest)")

@@ -149,6 +149,7 @@ def compare_runs(store, baseline: str | None = None, candidate: str | None = Non
     cstat = C.groupby("case_id")["status"].first().to_dict()
     bver = B.groupby("case_id")["version"].first().to_dict() if "version" in B else {}
     cver = C.groupby("case_id")["version"].first().to_dict() if "version" in C else {}
+    micro = set(C.loc[C["form"] == "micro", "case_id"])
     bval = {(r.case_id, r.metric): (None if pd.isna(r.value) else float(r.value)) for r in B.itertuples()}
     cval = {(r.case_id, r.metric): (None if pd.isna(r.value) else float(r.value)) for r in C.itertuples()}
     for case in dict.fromkeys(list(cstat) + list(bstat)):
@@ -170,7 +171,8 @@ def compare_runs(store, baseline: str | None = None, candidate: str | None = Non
         metrics = dict.fromkeys([m for (c, m) in cval if c == case] + [m for (c, m) in bval if c == case])
         for m in metrics:
             b, c = bval.get((case, m)), cval.get((case, m))
-            verdict, ratio, note = _verdict(m, b, c, threshold, rtol, min_time_s)
+            # Micro-benchmarks are per-call medians over many rounds: no floor applies.
+            verdict, ratio, note = _verdict(m, b, c, threshold, rtol, 0.0 if case in micro else min_time_s)
             rows.append((case, m, b, c, ratio, verdict, note))
     table = pd.DataFrame(rows, columns=["case_id", "metric", "baseline", "candidate", "ratio", "verdict", "note"])
     return Comparison(baseline, candidate, table)

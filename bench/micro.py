@@ -10,7 +10,14 @@ Per built-in problem:
   generate it (not the explicit stiff_arm, whose rootfinder has no C generator);
 - ``linear_solve_{dense,sparse}``: one solve with the backward-Euler iteration matrix,
   LAPACK LU vs scipy's sparse LU (SuperLU);
-- ``step_<method>``: one step of each integrator at h = 1 ms from the scenario's start.
+- ``step_<method>``: one step of each integrator at h = 1 ms from the scenario's start;
+- ``nlp_evaluation``: one evaluation of an NLP's constraints, constraint Jacobian and
+  Lagrangian Hessian, per optimal control problem (paper 001's redundancy problem on
+  kick_redundancy, formulation 3, 50 LGR intervals; paper 002's time-optimal kick, 60 grid
+  points, trapezoidal).
+
+``mskbench ingest --benchmark-json out.json`` stores the medians as ``cpu_s`` rows (suite
+``micro``) so that ``mskbench compare`` and the report cover them.
 """
 
 from __future__ import annotations
@@ -130,3 +137,41 @@ def test_mujoco_step(benchmark, name, kind):
     benchmark.extra_info["callbacks_per_step"] = calls
     benchmark(step)
     MuJoCoForm.uninstall()
+
+
+def _nlp(name):
+    from formulations.collocation import CollocationSolver
+
+    if name == "kick_redundancy":
+        from formulations.redundancy import arbitrary_guess, load_redundancy_data, redundancy_problem
+
+        data = load_redundancy_data(name)
+        ocp = redundancy_problem(data, 3, 0.01)
+        solver = CollocationSolver(ocp, "lgr3", 50)
+        guess = arbitrary_guess(ocp)
+    else:
+        from formulations.problems.kick_time_optimal import build, linear_guess
+
+        ocp = build("explicit")
+        solver = CollocationSolver(ocp, "trapezoidal", 59)
+        guess = linear_guess(ocp)
+    from formulations.collocation.transcribe import _initial_vector
+
+    w0 = _initial_vector(solver.transcription, guess)
+    nlp = solver._solver
+    fns = [nlp.get_function(n) for n in ("nlp_g", "nlp_jac_g", "nlp_hess_l")]
+    return fns, w0, solver.transcription.lbg.size
+
+
+@pytest.mark.parametrize("name", ["kick_redundancy", "kick_time_optimal"])
+def test_nlp_evaluation(benchmark, name):
+    fns, w0, ng = _nlp(name)
+    g, jac, hess = fns
+    lam = np.ones(ng)
+
+    def run():
+        g(w0, [])
+        jac(w0, [])
+        hess(w0, [], 1.0, lam)
+
+    benchmark(run)

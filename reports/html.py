@@ -252,6 +252,15 @@ def render_report(store: ResultsStore, run_id: str, comparison=None) -> str:
                          ["problem", "integrator", "matched: step (s)", "matched: RMS (deg)",
                           "matched: us/step", "native: step (s)", "native: RMS (deg)",
                           "native: us/step"], rows))
+    # -- micro-benchmarks (pytest-benchmark, ingested) ---------------------------------
+    if len(table) and "form" in table and (table["form"] == "micro").any():
+        micro = table[table["form"] == "micro"].sort_values("case_id")
+        rows = [[f"<td class='l'>{_e(r.case_id)}</td>", f"<td class='l'>{_e(r.problem)}</td>",
+                 f"<td class='l'>{_e(r.method)}</td>", f"<td>{_fmt(1e6 * r.cpu_s)}</td>",
+                 f"<td>{_fmt(1e6 * r.cpu_s_iqr) if r.cpu_s_iqr == r.cpu_s_iqr else ''}</td>",
+                 f"<td>{_fmt(r.rounds)}</td>"] for r in micro.itertuples(index=False)]
+        parts.append("<h2 id='micro'>Micro-benchmarks (pytest-benchmark)</h2>" + _table_html(
+            ["benchmark", "problem", "function", "median (us)", "IQR (us)", "rounds"], rows))
     # -- muscle redundancy (paper 001) -------------------------------------------------
     from .redundancy import redundancy_section
 

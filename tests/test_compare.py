@@ -138,3 +138,27 @@ def test_version_one_store_is_migrated(tmp_path):
         store.add_case(run, [ResultRow("c", "p", "f", "m", {}, "cpu_s", 2.0, "s", "ok", version="x")],
                        {("c", "t"): [1, 2]})
         assert store.series(run) == {("c", "t"): [1, 2]}
+
+
+def test_pytest_benchmark_json_is_ingested_and_compared(tmp_path):
+    js = tmp_path / "micro.json"
+    proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "bench/micro.py", "--benchmark-only",
+                           "-k", "explicit_rhs and not compiled and (kick or single)",
+                           f"--benchmark-json={js}", "-p", "no:cacheprovider"],
+                          capture_output=True, text=True, timeout=600,
+                          cwd=os.path.dirname(os.path.dirname(__file__)))
+    assert proc.returncode == 0, proc.stdout[-2000:]
+    out = tmp_path / "store"
+    for _ in range(2):
+        p = mskbench("ingest", "--benchmark-json", str(js), "--out", str(out))
+        assert p.returncode == 0, p.stderr
+    with ResultsStore(out / "results.sqlite") as store:
+        df = store.results(store.latest_run())
+        cpu = df[df["metric"] == "cpu_s"]
+        assert len(cpu) == 3 and (cpu["value"] > 0).all() and set(cpu["form"]) == {"micro"}
+        assert compare_runs(store).table["verdict"].eq("same").all()  # the same file twice
+    assert "Micro-benchmarks" in (out / "report.html").read_text()
+    bad = tmp_path / "bad.json"
+    bad.write_text("{}")
+    p = mskbench("ingest", "--benchmark-json", str(bad), "--out", str(out))
+    assert p.returncode == 2 and "no 'benchmarks' list" in p.stderr
