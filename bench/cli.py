@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import json
 import os
 import sys
 import tempfile
@@ -69,61 +70,135 @@ def _log(*args):
     print(*args, flush=True)  # progress must reach a redirected log as it happens
 
 
+def _outcome_from_rows(rows) -> dict:
+    """A stored case's outcome for its sweep summary (when resuming a run)."""
+    get = {r["metric"]: r["value"] for r in rows}
+    status = rows[0]["status"] if rows else "failed"
+    return {"step": json.loads(rows[0]["params"]).get("step_s") if rows else None, "status": status,
+            "stable": bool(get.get("stable")), "rms": get.get("rms_error_deg"),
+            "per_step": get.get("cpu_s_per_step")}
+
+
 def _run_sweeps(sweeps, out: str, suite: str, report: bool = True, log=_log,
-                data_dir: str | None = None) -> str:
-    """Run a suite's items (step-size sweeps and redundancy studies) into DIR/results.sqlite."""
+                data_dir: str | None = None, workers: int | None = None, scheduler: str | None = None,
+                resume: str | None = None, timeout: float | None = None) -> str:
+    """Run a suite's items (step-size sweeps and studies) into DIR/results.sqlite.
+
+    Units (one fixed-step case, or one whole study) run in worker processes (``workers``,
+    default one per core; 0 = in this process) or on a Dask scheduler; each unit's rows are
+    committed as it comes back. ``resume`` continues an interrupted run, skipping the cases
+    it already holds. ``timeout`` (s) overrides every unit's time limit.
+    """
     from formulations import cached_form
     from reference import ReferenceCache
 
     from reports import write_report
 
     from .environment import git_commit, machine_info, package_versions
-    from .runner import RunContext, execute_case, sweep_summary
+    from .executor import Unit, run_units, unit_failure_rows
+    from .runner import RunContext, reference_for, sweep_summary
     from .store import ResultsStore
+    from .versioning import study_version, sweep_version
 
     store = ResultsStore(os.path.join(out, "results.sqlite"))
-    run_id = store.begin_run(suite, git_commit=git_commit(), machine=machine_info(),
-                             versions=package_versions())
-    # Suite items are step-size sweeps or studies (anything with ``run``: optimal-control
-    # studies that yield their own result rows case by case).
+    existing = {}
+    if resume:
+        info = store.run_info(resume)
+        if info["suite"] != suite:
+            store.close()
+            raise UsageError(f"--resume {resume}: that run is of suite {info['suite']!r}, not {suite!r}")
+        df = store.results(resume)
+        for cid, g in df.groupby("case_id"):
+            existing[cid] = g.to_dict("records")
+        run_id = resume
+    else:
+        run_id = store.begin_run(suite, git_commit=git_commit(), machine=machine_info(),
+                                 versions=package_versions())
     studies = [s for s in sweeps if hasattr(s, "run")]
     sweeps = [s for s in sweeps if not hasattr(s, "run")]
-    n_cases = sum(len(s.steps) for s in sweeps)
-    log(f"run {run_id}: {len(sweeps)} sweeps, {n_cases} cases"
-        + (f", {len(studies)} studies" if studies else "")
-        + f" of suite {suite!r} -> {out}")
-    ctx = RunContext(cache=ReferenceCache(os.path.join(out, "references")))
-    wall = time.perf_counter()
-    i = 0
-    from .versioning import study_version, sweep_version
+    refs_dir = os.path.join(out, "references")
+    cache_dir = os.path.join(out, "redundancy_inputs")
 
     def stamp(rows, version):
         for r in rows:
             r.version = version
         return rows
 
-    for sweep in sweeps:
-        cached_form(sweep.problem, sweep.form, sweep.variant)  # build outside the timed loops
-        version = sweep_version(sweep)
-        outcomes = []
-        for case in sweep.cases():
-            i += 1
-            rows, outcome = execute_case(case, ctx)
-            store.add_case(run_id, stamp(rows, version))
-            outcomes.append(outcome)
-            rms = outcome.get("rms")
-            mine = [r for r in rows if r.case_id == case.case_id]
-            msg = mine[0].message.splitlines()[0] if mine and outcome["status"] != "ok" else ""
-            log(f"[{i}/{n_cases}] {case.case_id}: {outcome['status']}"
-                + ("" if outcome["stable"] or outcome["status"] != "ok" else " (not stable)")
-                + (f", rms error {rms:.3g} deg" if rms is not None else "")
-                + (f" ({msg})" if msg else ""))
-        store.add_case(run_id, stamp(sweep_summary(sweep, outcomes), version))
+    # Certified references first, here: the workers then read them from the disk cache.
+    ctx = RunContext(cache=ReferenceCache(refs_dir))
+    versions = {}
+    for k, sweep in enumerate(sweeps):
+        versions[k] = sweep_version(sweep)
+        sc = sweep.scenario or next(iter(__import__("formulations").get_problem(sweep.problem).scenarios))
+        try:
+            _, ref_rows = reference_for(sweep.problem, sc, ctx)
+        except Exception as exc:  # recorded by the cases themselves
+            ref_rows = []
+            log(f"reference {sweep.problem}/{sc}: {type(exc).__name__}: {exc}")
+        ref_rows = [r for r in ref_rows if r.case_id not in existing]
+        if ref_rows:
+            store.add_case(run_id, stamp(ref_rows, versions[k]))
+            existing.update({r.case_id: [] for r in ref_rows})
+    units, outcomes, expected = [], {}, {}
+    for k, sweep in enumerate(sweeps):
+        cases = sweep.cases()
+        expected[k] = len(cases)
+        outcomes[k] = []
+        for case in cases:
+            if case.case_id in existing and existing[case.case_id]:
+                outcomes[k].append(_outcome_from_rows(existing[case.case_id]))
+                continue
+            limit = timeout or ((case.time_limit or 600.0) * 2 + 120.0)
+            units.append(Unit(len(units), "case", case, case.case_id, limit, sweep=k))
     for study in studies:
-        log(study.title)
-        version = study_version(study)
-        for rows, series in study.run(data_dir, os.path.join(out, "redundancy_inputs"), log):
-            store.add_case(run_id, stamp(rows, version), series)
+        units.append(Unit(len(units), "study", study, study.title, timeout))
+    n_total = len(units)
+    log(f"run {run_id}: {len(sweeps)} sweeps, {sum(expected.values())} cases"
+        + (f", {len(studies)} studies" if studies else "")
+        + f" of suite {suite!r} -> {out}"
+        + (f" (resuming: {sum(len(v) for v in outcomes.values())} cases already done)" if resume else ""))
+    wall = time.perf_counter()
+
+    def summary_if_complete(k):
+        if len(outcomes[k]) == expected[k] and sweeps[k].summary_id not in existing:
+            store.add_case(run_id, stamp(sweep_summary(sweeps[k], outcomes[k]), versions[k]))
+            existing[sweeps[k].summary_id] = []
+
+    for k in list(outcomes):
+        summary_if_complete(k)
+    done = 0
+    for res in run_units(units, workers=workers, scheduler=scheduler, refs_dir=refs_dir,
+                         data_dir=data_dir, cache_dir=cache_dir):
+        done += 1
+        u = res.unit
+        version = versions[u.sweep] if u.kind == "case" else study_version(u.payload)
+        if res.status != "ok":
+            batches = [(unit_failure_rows(res), {})]
+            outcome = {"step": getattr(u.payload, "step", None), "status": res.status, "stable": False,
+                       "rms": None}
+        else:
+            batches, outcome = res.batches, res.outcome
+        for rows, series in batches:
+            rows = [r for r in rows if not (r.case_id in existing and r.method == "certified_reference")]
+            rows = [r for r in rows if r.case_id not in existing or r.case_id == getattr(u.payload, "case_id", None)]
+            if rows or series:
+                store.add_case(run_id, stamp(rows, version), series)
+        if u.kind == "case":
+            outcomes[u.sweep].append(outcome)
+            summary_if_complete(u.sweep)
+            rms = outcome.get("rms")
+            mine = [r for r in batches[0][0] if r.case_id == u.label] if batches else []
+            msg = mine[0].message.splitlines()[0] if mine and outcome["status"] != "ok" and mine[0].message else ""
+            log(f"[{done}/{n_total}] {u.label}: {outcome['status']}"
+                + ("" if outcome.get("stable") or outcome["status"] != "ok" else " (not stable)")
+                + (f", rms error {rms:.3g} deg" if rms is not None else "")
+                + (f" ({msg})" if msg else "")
+                + f" [{res.elapsed:.1f} s; {time.perf_counter() - wall:.0f} s elapsed]")
+        else:
+            n = sum(len(rows) for rows, _ in batches)
+            log(f"[{done}/{n_total}] {u.label}: {res.status}, {n} rows"
+                + (f" ({res.message.splitlines()[0]})" if res.message else "")
+                + f" [{res.elapsed:.1f} s; {time.perf_counter() - wall:.0f} s elapsed]")
     store.finish_run(run_id)
     log(f"finished in {time.perf_counter() - wall:.1f} s wall time")
     if report:
@@ -167,7 +242,34 @@ def cmd_run(args) -> int:
             except ValueError as exc:
                 raise UsageError(f"--compare-to: {exc}") from None
         baseline = args.compare_to
-    run_id = _run_sweeps(sweeps, out, args.suite, data_dir=args.data)
+    if args.scheduler:
+        from .executor import check_scheduler
+
+        try:
+            check_scheduler(args.scheduler).close()
+        except (ValueError, RuntimeError) as exc:
+            raise UsageError(str(exc)) from None
+    if args.resume:
+        from .store import ResultsStore
+
+        with ResultsStore(os.path.join(out, "results.sqlite")) as store:
+            try:
+                store.run_info(args.resume)
+            except ValueError as exc:
+                raise UsageError(f"--resume: {exc}") from None
+    timeout = _positive("--timeout", args.timeout) if args.timeout else None
+    workers = None
+    if args.workers is not None:
+        try:
+            workers = int(args.workers)
+        except ValueError:
+            raise UsageError(f"--workers must be a whole number (0 = run in this process), got "
+                             f"{args.workers!r}") from None
+        if workers < 0:
+            raise UsageError(f"--workers must be >= 0, got {workers}")
+    run_id = _run_sweeps(sweeps, out, args.suite, data_dir=args.data, workers=workers,
+                         scheduler=args.scheduler, resume=args.resume, timeout=timeout,
+                         log=(lambda *a: None) if args.quiet else _log)
     if args.compare_to:
         from reports import write_report
 
@@ -227,7 +329,7 @@ def cmd_simulate(args) -> int:
             times=(0.0,), values=((excitation,) * problem.n_muscles,)))
         problem.scenarios.setdefault(name, lambda p, s=const: s)
     _run_sweeps([Sweep(args.problem, form, args.method, tuple(steps), name, variant=variant)], out,
-                "adhoc")
+                "adhoc", workers=0)  # one short sweep: no worker start-up
     return 0
 
 
@@ -365,6 +467,11 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", default=DEFAULT_OUT)
     r.add_argument("--problem", action="append", help="only these problems (repeatable)")
     r.add_argument("--method", action="append", help="only these methods (repeatable)")
+    r.add_argument("--workers", help="worker processes (default: one per core; 0: run in this process)")
+    r.add_argument("--scheduler", help="run on a Dask distributed scheduler, tcp://HOST:PORT")
+    r.add_argument("--timeout", help="time limit per unit (case or study), s (default: the suite's)")
+    r.add_argument("--resume", help="finish the interrupted run RUN (skips the cases it holds)")
+    r.add_argument("--quiet", action="store_true", help="no progress output (for cron)")
     r.add_argument("--compare-to", dest="compare_to",
                    help="after the run, compare with RUN or 'latest' (the previous run of the suite "
                         "on this machine); exit 1 on a regression")

@@ -1,0 +1,121 @@
+"""Running units in worker processes and on a Dask cluster: timeouts, crashes, resume."""
+
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+
+import pytest
+
+from bench.executor import Unit, run_units
+from bench.runner import Case
+
+
+def mskbench(*args, **kw):
+    return subprocess.run([sys.executable, "-m", "bench.cli", *args], capture_output=True, text=True,
+                          timeout=900, **kw)
+
+
+@dataclass(frozen=True)
+class CrashStudy:
+    """A study whose worker dies (as a crash in compiled code would take it down)."""
+
+    problem: str = "crash"
+
+    def run(self, data_dir=None, cache_dir=None, log=print):
+        os.abort()
+        yield [], {}
+
+
+def test_crashing_worker_is_failed_and_the_rest_runs(tmp_path):
+    units = [Unit(0, "study", CrashStudy(), "crash", None),
+             Unit(1, "case", Case("kick", "explicit", "rk4", 0.01), "kick rk4", 120.0)]
+    results = {r.unit.index: r for r in run_units(units, workers=2, refs_dir=str(tmp_path))}
+    assert results[0].status == "failed" and "worker process died" in results[0].message
+    assert results[1].status == "ok" and results[1].outcome["status"] == "ok"
+
+
+def test_runaway_case_is_killed_as_timeout(tmp_path):
+    out = tmp_path / "out"
+    # Nightly RK4 on kick_compliant at 10 us (50 000 steps, 3 timing repeats) takes several
+    # seconds; a 1 s limit kills it while the larger steps finish.
+    proc = mskbench("run", "--suite", "nightly", "--problem", "kick_compliant", "--method", "rk4",
+                    "--timeout", "1", "--out", str(out), "--workers", "2")
+    assert proc.returncode == 0, proc.stderr
+    con = sqlite3.connect(out / "results.sqlite")
+    rows = con.execute("SELECT case_id, status, message FROM results WHERE status = 'timeout'").fetchall()
+    con.close()
+    assert rows and all("killed after 1 s" in m for _, _, m in rows), rows
+    assert any(c.endswith("h=1e-05") for c, _, _ in rows)
+    con = sqlite3.connect(out / "results.sqlite")
+    ok = con.execute("SELECT COUNT(*) FROM results WHERE metric = 'stable' AND value = 1").fetchone()[0]
+    con.close()
+    assert ok >= 3  # the run went on
+
+
+def test_killed_run_resumes(tmp_path):
+    out = tmp_path / "out"
+    args = ["run", "--suite", "quick", "--problem", "kick_compliant", "--out", str(out), "--workers", "1"]
+    p = subprocess.Popen([sys.executable, "-m", "bench.cli", *args], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.time() + 300
+    db = out / "results.sqlite"
+    while time.time() < deadline:  # wait until some cases are committed
+        time.sleep(1)
+        if db.exists():
+            try:
+                n = sqlite3.connect(db).execute(
+                    "SELECT COUNT(DISTINCT case_id) FROM results WHERE case_id LIKE '%h=%'").fetchone()[0]
+            except sqlite3.OperationalError:
+                n = 0
+            if n >= 8:
+                break
+    os.killpg(p.pid, signal.SIGKILL)
+    p.wait()
+    con = sqlite3.connect(db)
+    run, finished = con.execute("SELECT run_id, finished_at FROM runs").fetchone()
+    before = con.execute("SELECT COUNT(DISTINCT case_id) FROM results").fetchone()[0]
+    con.close()
+    assert finished is None and before >= 8  # readable, every committed case there
+    proc = mskbench(*args, "--resume", run)
+    assert proc.returncode == 0, proc.stderr
+    assert "resuming" in proc.stdout
+    con = sqlite3.connect(db)
+    finished = con.execute("SELECT finished_at FROM runs WHERE run_id = ?", (run,)).fetchone()[0]
+    dup = con.execute("SELECT case_id, metric, COUNT(*) FROM results GROUP BY case_id, metric "
+                      "HAVING COUNT(*) > 1").fetchall()
+    from bench.suites import get_suite
+    sweeps = [s for s in get_suite("quick") if getattr(s, "problem", None) == "kick_compliant" and hasattr(s, "steps")]
+    summaries = con.execute("SELECT COUNT(DISTINCT case_id) FROM results WHERE case_id LIKE '%/summary'").fetchone()[0]
+    con.close()
+    assert finished is not None and not dup
+    assert summaries == len(sweeps)
+
+
+def test_unanswering_scheduler_fails_fast(tmp_path):
+    start = time.time()
+    proc = mskbench("run", "--suite", "quick", "--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path))
+    assert proc.returncode == 2 and "tcp://127.0.0.1:9" in proc.stderr and "no Dask scheduler" in proc.stderr
+    assert time.time() - start < 60
+
+
+def test_quick_suite_on_a_local_dask_cluster(tmp_path):
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster:
+        proc = mskbench("run", "--suite", "quick", "--scheduler", cluster.scheduler_address,
+                        "--out", str(tmp_path), "--quiet")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert proc.stdout.strip() == ""  # --quiet
+    con = sqlite3.connect(tmp_path / "results.sqlite")
+    statuses = dict(con.execute("SELECT status, COUNT(*) FROM results GROUP BY status").fetchall())
+    workers = {p for (p,) in con.execute("SELECT DISTINCT json_extract(params, '$.worker') FROM results "
+                                         "WHERE case_id LIKE '%h=%'")}
+    finished = con.execute("SELECT finished_at FROM runs").fetchone()[0]
+    con.close()
+    assert finished is not None and statuses.get("ok", 0) > 500 and "failed" not in statuses, statuses
+    assert workers and None not in workers
