@@ -150,6 +150,18 @@ def compare_runs(store, baseline: str | None = None, candidate: str | None = Non
     bver = B.groupby("case_id")["version"].first().to_dict() if "version" in B else {}
     cver = C.groupby("case_id")["version"].first().to_dict() if "version" in C else {}
     micro = set(C.loc[C["form"] == "micro", "case_id"])
+
+    def workers(df):
+        out = {}
+        for cid, params in zip(df["case_id"], df["params"]):
+            if cid not in out:
+                try:
+                    out[cid] = json.loads(params or "{}").get("worker")
+                except ValueError:
+                    out[cid] = None
+        return out
+
+    bwork, cwork = workers(B), workers(C)
     bval = {(r.case_id, r.metric): (None if pd.isna(r.value) else float(r.value)) for r in B.itertuples()}
     cval = {(r.case_id, r.metric): (None if pd.isna(r.value) else float(r.value)) for r in C.itertuples()}
     for case in dict.fromkeys(list(cstat) + list(bstat)):
@@ -162,6 +174,11 @@ def compare_runs(store, baseline: str | None = None, candidate: str | None = Non
         if bver.get(case) != cver.get(case):
             rows.append((case, "*", None, None, None, "incomparable",
                          f"version {bver.get(case)} -> {cver.get(case)}"))
+            continue
+        if bwork.get(case) and cwork.get(case) and bwork[case].split("|")[1:] != cwork[case].split("|")[1:] \
+                or (bwork.get(case) or "").split("|")[0] != (cwork.get(case) or "").split("|")[0]:
+            rows.append((case, "*", None, None, None, "incomparable",
+                         f"worker {bwork.get(case)} -> {cwork.get(case)}: timings never mix machines"))
             continue
         bs, cs = bstat[case], cstat[case]
         if bs == "ok" and cs in BAD_STATUSES:

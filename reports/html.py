@@ -131,6 +131,44 @@ def _table_html(headers, rows) -> str:
     return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
 
 
+def _history_section(store, run_id: str, n_runs: int = 10) -> str:
+    """Headline metrics of the last ``n_runs`` runs of this run's suite (this machine)."""
+    info = store.run_info(run_id)
+    runs = store.runs()
+    runs = runs[(runs["suite"] == info["suite"]) & (runs["started_at"] <= info["started_at"])]
+    runs = [r for r in runs["run_id"]
+            if store.run_info(r)["machine"].get("hostname") == info["machine"].get("hostname")][-n_runs:]
+    if len(runs) < 2:
+        return ""
+    ok, bad, per_step, rtf = [], [], [], []
+    for r in runs:
+        df = store.results(r)
+        st = df.groupby("case_id")["status"].first()
+        ok.append(int((st == "ok").sum()))
+        bad.append(int(st.isin(["unstable", "not_converged", "failed", "timeout"]).sum()))
+        ps = df.loc[df["metric"] == "cpu_s_per_step", "value"].dropna()
+        per_step.append(float(ps.median()) if len(ps) else np.nan)
+        rt = df.loc[df["metric"] == "realtime_factor_at_max_stable", "value"].dropna()
+        rtf.append(float(rt.median()) if len(rt) else np.nan)
+    x = np.arange(len(runs))
+    fig, ax = plt.subplots(1, 3, figsize=(13, 3.2), layout="constrained")
+    ax[0].plot(x, ok, "o-", label="ok")
+    ax[0].plot(x, bad, "s-", label="not ok")
+    ax[0].set(title="cases per run", xlabel="run (oldest to this)")
+    ax[0].legend(fontsize=7)
+    ax[1].semilogy(x, np.array(per_step) * 1e6, "o-")
+    ax[1].set(title="median CPU per step (us)", xlabel="run")
+    ax[2].semilogy(x, rtf, "o-")
+    ax[2].set(title="median real-time factor at max stable step", xlabel="run")
+    for a in ax:
+        a.grid(alpha=0.3)
+        a.set_xticks(x)
+    labels = "".join(f"<li>{i}: {_e(r)}</li>" for i, r in enumerate(runs))
+    return (f"<h2 id='history'>History (last {len(runs)} runs of suite {_e(info['suite'])} on this "
+            f"machine)</h2><figure><img alt='history of headline metrics' src='{_png(fig)}'></figure>"
+            f"<ul>{labels}</ul>")
+
+
 def _comparison_section(cmp) -> str:
     if cmp is None:
         return ""
@@ -285,6 +323,7 @@ def render_report(store: ResultsStore, run_id: str, comparison=None) -> str:
         parts.append(_table_html(["problem", "form", "method", "step (s)", "status", *cols], rows))
     else:
         parts.append("<p>No results recorded.</p>")
+    parts.append(_history_section(store, run_id))
     # -- environment -----------------------------------------------------------------
     parts.append("<h2 id='environment'>Machine and versions</h2><table>" + "".join(
         f"<tr><th class='l'>{_e(k)}</th><td class='l'>{_e(v)}</td></tr>"
