@@ -329,7 +329,15 @@ def render_report(store: ResultsStore, run_id: str, comparison=None) -> str:
         f"<tr><th class='l'>{_e(k)}</th><td class='l'>{_e(v)}</td></tr>"
         for k, v in {**info["machine"], **info["versions"]}.items()) + "</table>")
     parts.append("</body></html>")
-    return "\n".join(parts)
+    text = "\n".join(parts)
+    # Links down to every section, right after the title.
+    import re
+
+    toc = re.findall(r"<h2 id='([^']+)'>(.*?)</h2>", text)
+    if toc and "</h1>" in text:
+        nav = "<nav><p>" + " · ".join(f"<a href='#{i}'>{re.sub('<[^>]+>', '', t)}</a>" for i, t in toc) + "</p></nav>"
+        text = text.replace("</h1>", "</h1>" + nav, 1)
+    return text
 
 
 def write_report(store: ResultsStore, run_id: str, path: str | os.PathLike, comparison=None) -> str:
