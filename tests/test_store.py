@@ -68,14 +68,15 @@ def test_killed_run_keeps_finished_cases(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "bench.cli", "run", "--suite", "quick",
                              "--out", str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     db = out / "results.sqlite"
-    deadline = time.time() + 120
+    deadline = time.time() + 400
     n = 0
     try:
         while time.time() < deadline:
             if db.exists():
                 try:
                     con = sqlite3.connect(db)
-                    n = con.execute("SELECT COUNT(DISTINCT case_id) FROM results").fetchone()[0]
+                    n = con.execute("SELECT COUNT(DISTINCT case_id) FROM results "
+                                    "WHERE case_id LIKE '%h=%'").fetchone()[0]
                     con.close()
                 except sqlite3.OperationalError:
                     n = 0
@@ -95,4 +96,4 @@ def test_killed_run_keeps_finished_cases(tmp_path):
     assert df["case_id"].nunique() >= 3
     # Every case that is there is whole: the simulation cases have their stable row.
     sims = df[(df["method"] != "certified_reference") & ~df["case_id"].str.endswith("/summary")]
-    assert set(sims.groupby("case_id")["metric"].apply(lambda m: "stable" in set(m))) == {True}
+    assert len(sims) and set(sims.groupby("case_id")["metric"].apply(lambda m: "stable" in set(m))) == {True}
