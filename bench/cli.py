@@ -420,6 +420,29 @@ def cmd_ingest(args) -> int:
     return 0
 
 
+def cmd_export(args) -> int:
+    from .export import FORMATS, export_run
+    from .store import ResultsStore
+
+    _choice("--format", args.format, FORMATS)
+    path = os.path.join(args.out, "results.sqlite")
+    if not os.path.isfile(path):
+        raise UsageError(f"--out {args.out!r}: no results.sqlite there; run `mskbench run --out "
+                         f"{args.out}` first")
+    with ResultsStore(path) as store:
+        run = args.run or store.latest_run()
+        if run is None:
+            raise UsageError(f"{path}: the store holds no runs yet")
+        try:
+            store.run_info(run)
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+        dest = args.dest or os.path.join(args.out, "export", run)
+        written = export_run(store, run, _prepare_out(dest), args.format)
+    print(f"wrote {len(written)} files to {dest}")
+    return 0
+
+
 def cmd_list(args) -> int:
     from formulations.forms import FORMS
     from formulations.muscles import MUSCLE_MODELS
@@ -499,6 +522,12 @@ def build_parser() -> argparse.ArgumentParser:
     ing.add_argument("--benchmark-json", dest="benchmark_json", required=True)
     ing.add_argument("--out", default=DEFAULT_OUT)
     ing.set_defaults(func=cmd_ingest)
+    ex = sub.add_parser("export", help="a run's tables (csv, latex, json), figures (pdf, svg) and versions")
+    ex.add_argument("--out", default=DEFAULT_OUT, help="results directory")
+    ex.add_argument("--run", help="run id (default: the latest)")
+    ex.add_argument("--format", default="csv", help="csv, latex or json")
+    ex.add_argument("--dest", help="where to write (default: DIR/export/RUN)")
+    ex.set_defaults(func=cmd_export)
     rep = sub.add_parser("report", help="(re)write DIR/report.html for a run")
     rep.add_argument("--out", default=DEFAULT_OUT)
     rep.add_argument("--run", help="run id (default: the latest)")

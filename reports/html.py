@@ -45,7 +45,13 @@ def _e(x) -> str:
     return html.escape("" if x is None else str(x))
 
 
+#: When a list, every report figure is also appended here (``mskbench export`` saves them).
+FIGURE_SINK: list | None = None
+
+
 def _png(fig) -> str:
+    if FIGURE_SINK is not None:
+        FIGURE_SINK.append(fig)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=100)
     plt.close(fig)

@@ -141,3 +141,34 @@ def test_simulate_records_one_case(tmp_path):
     con.close()
     assert suite == "adhoc" and {"rms_error_deg", "cpu_s", "newton_iterations",
                                  "max_stable_step_s"} <= metrics
+
+
+@pytest.mark.parametrize("fmt,ext", [("csv", "csv"), ("latex", "tex"), ("json", "json")])
+def test_export_writes_tables_and_figures(quick_run, tmp_path, fmt, ext):
+    out, _ = quick_run
+    dest = tmp_path / fmt
+    proc = mskbench("export", "--out", str(out), "--format", fmt, "--dest", str(dest))
+    assert proc.returncode == 0, proc.stderr
+    for table in ("step_size_stability", "max_stable_step", "collocation", "table5", "kick_nlp"):
+        path = dest / f"{table}.{ext}"
+        assert path.exists() and path.stat().st_size > 100, table
+    if fmt == "latex":
+        tex = (dest / "collocation.tex").read_text()
+        assert "\\toprule" in tex and "\\bottomrule" in tex and "kick\\_redundancy" in tex
+        assert "CPU (s)" in tex
+    if fmt == "json":
+        import json
+        rows = json.loads((dest / "kick_nlp.json").read_text())
+        assert rows and {"tf_s", "n_constraints"} <= set(rows[0])
+    pdfs, svgs = sorted(dest.glob("figure*.pdf")), sorted(dest.glob("figure*.svg"))
+    assert len(pdfs) >= 4 and len(pdfs) == len(svgs)
+    assert all(p.read_bytes().startswith(b"%PDF") for p in pdfs)
+    assert all(b"<svg" in s.read_bytes()[:2000] for s in svgs)
+    versions = (dest / "versions.txt").read_text()
+    assert "git commit" in versions and "version.casadi" in versions and "machine.cpu" in versions
+
+
+def test_export_rejects_unknown_format(quick_run):
+    out, _ = quick_run
+    proc = mskbench("export", "--out", str(out), "--format", "xls")
+    assert proc.returncode == 2 and "valid: csv, latex, json" in proc.stderr
