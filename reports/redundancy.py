@@ -76,7 +76,7 @@ def redundancy_table(table: pd.DataFrame) -> pd.DataFrame:
     # The redundancy studies' cases (``<problem>/f<k>/amin=...``); other collocation rows
     # (Table 5 re-solves, the Moco side-by-side solve) have their own sections.
     sub = table[(table["form"] == "collocation")
-                & table["case_id"].str.contains(r"/f\d/amin=", regex=True)].copy()
+                & table["case_id"].str.contains(r"^[^/]+/f\d/amin=", regex=True)].copy()
     if sub.empty:
         return sub
     for key in ("formulation", "activation_lower", "scheme", "n_intervals", "start"):
