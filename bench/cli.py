@@ -81,7 +81,7 @@ def _outcome_from_rows(rows) -> dict:
 
 def _run_sweeps(sweeps, out: str, suite: str, report: bool = True, log=_log,
                 data_dir: str | None = None, workers: int | None = None, scheduler: str | None = None,
-                resume: str | None = None, timeout: float | None = None) -> str:
+                resume: str | None = None, timeout: float | None = None, quiet: bool = False) -> str:
     """Run a suite's items (step-size sweeps and studies) into DIR/results.sqlite.
 
     Units (one fixed-step case, or one whole study) run in worker processes (``workers``,
@@ -168,7 +168,7 @@ def _run_sweeps(sweeps, out: str, suite: str, report: bool = True, log=_log,
         summary_if_complete(k)
     done = 0
     for res in run_units(units, workers=workers, scheduler=scheduler, refs_dir=refs_dir,
-                         data_dir=data_dir, cache_dir=cache_dir):
+                         data_dir=data_dir, cache_dir=cache_dir, quiet=quiet):
         done += 1
         u = res.unit
         version = versions[u.sweep] if u.kind == "case" else study_version(u.payload)
@@ -269,7 +269,7 @@ def cmd_run(args) -> int:
             raise UsageError(f"--workers must be >= 0, got {workers}")
     run_id = _run_sweeps(sweeps, out, args.suite, data_dir=args.data, workers=workers,
                          scheduler=args.scheduler, resume=args.resume, timeout=timeout,
-                         log=(lambda *a: None) if args.quiet else _log)
+                         log=(lambda *a: None) if args.quiet else _log, quiet=args.quiet)
     if args.compare_to:
         from reports import write_report
 

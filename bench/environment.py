@@ -56,8 +56,18 @@ def ipopt_version() -> str | None:
         buf = io.StringIO()
         solver = ca.nlpsol("v", "ipopt", {"x": x, "f": x * x},
                            {"ipopt": {"print_level": 5, "max_iter": 0, "sb": "no"}, "print_time": False})
-        with contextlib.redirect_stdout(buf):
-            solver(x0=1.0)
+        # CasADi routes IPOPT's log through Python; its one-time banner goes to the C stdout,
+        # which is muted here so that quiet runs stay quiet.
+        saved = os.dup(1)
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(devnull, 1)
+            with contextlib.redirect_stdout(buf):
+                solver(x0=1.0)
+        finally:
+            os.dup2(saved, 1)
+            os.close(saved)
+            os.close(devnull)
         m = re.search(r"Ipopt version ([0-9.]+)", buf.getvalue())
         return m.group(1) if m else None
     except Exception:  # pragma: no cover - a missing plugin is recorded as unknown

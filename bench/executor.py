@@ -98,8 +98,18 @@ def _context(refs_dir):
     return _CONTEXTS[refs_dir]
 
 
-def _worker_main(conn, refs_dir, data_dir, cache_dir):  # pragma: no cover - runs in a child
+def _silence_fds():
+    """Send this process's C-level stdout/stderr (solver banners, MuJoCo warnings) to /dev/null."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, 1)
+    os.dup2(devnull, 2)
+    os.close(devnull)
+
+
+def _worker_main(conn, refs_dir, data_dir, cache_dir, quiet=False):  # pragma: no cover - runs in a child
     os.environ.setdefault("OMP_NUM_THREADS", "1")
+    if quiet:
+        _silence_fds()
     import bench.runner  # noqa: F401  (imports before the first unit: not part of its time)
     import formulations.collocation  # noqa: F401
 
@@ -142,7 +152,8 @@ def _failed_result(unit: Unit, status: str, message: str, elapsed: float) -> Uni
 
 
 def run_units(units, *, workers: int | None = None, scheduler: str | None = None,
-              refs_dir: str | None = None, data_dir: str | None = None, cache_dir: str | None = None):
+              refs_dir: str | None = None, data_dir: str | None = None, cache_dir: str | None = None,
+              quiet: bool = False):
     """Yield a :class:`UnitResult` per unit as each finishes (order of completion)."""
     units = list(units)
     if scheduler:
@@ -155,7 +166,7 @@ def run_units(units, *, workers: int | None = None, scheduler: str | None = None
             yield execute_unit(u, refs_dir, data_dir, cache_dir)
         return
     ctx = mp.get_context("spawn")
-    args = (refs_dir, data_dir, cache_dir)
+    args = (refs_dir, data_dir, cache_dir, quiet)
     pool = [_Worker(ctx, args) for _ in range(min(workers, len(units)) or 1)]
     queue = list(units)
     try:
