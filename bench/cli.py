@@ -361,23 +361,32 @@ def cmd_validate(args) -> int:
     return 0
 
 
-def cmd_report(args) -> int:
-    from reports import write_report
-
+def _open_run(args):
+    """The store at ``--out`` and the run ``--run`` (default: the latest), checked."""
     from .store import ResultsStore
 
     path = os.path.join(args.out, "results.sqlite")
     if not os.path.isfile(path):
         raise UsageError(f"--out {args.out!r}: no results.sqlite there; run `mskbench run --out "
                          f"{args.out}` first")
-    with ResultsStore(path) as store:
-        run = args.run or store.latest_run()
-        if run is None:
-            raise UsageError(f"{path}: the store holds no runs yet")
-        try:
-            store.run_info(run)
-        except ValueError as exc:
-            raise UsageError(str(exc)) from None
+    store = ResultsStore(path)
+    run = args.run or store.latest_run()
+    if run is None:
+        store.close()
+        raise UsageError(f"{path}: the store holds no runs yet")
+    try:
+        store.run_info(run)
+    except ValueError as exc:
+        store.close()
+        raise UsageError(str(exc)) from None
+    return store, run
+
+
+def cmd_report(args) -> int:
+    from reports import write_report
+
+    store, run = _open_run(args)
+    with store:
         print(write_report(store, run, os.path.join(args.out, "report.html")))
     return 0
 
@@ -422,21 +431,10 @@ def cmd_ingest(args) -> int:
 
 def cmd_export(args) -> int:
     from .export import FORMATS, export_run
-    from .store import ResultsStore
 
     _choice("--format", args.format, FORMATS)
-    path = os.path.join(args.out, "results.sqlite")
-    if not os.path.isfile(path):
-        raise UsageError(f"--out {args.out!r}: no results.sqlite there; run `mskbench run --out "
-                         f"{args.out}` first")
-    with ResultsStore(path) as store:
-        run = args.run or store.latest_run()
-        if run is None:
-            raise UsageError(f"{path}: the store holds no runs yet")
-        try:
-            store.run_info(run)
-        except ValueError as exc:
-            raise UsageError(str(exc)) from None
+    store, run = _open_run(args)
+    with store:
         dest = args.dest or os.path.join(args.out, "export", run)
         written = export_run(store, run, _prepare_out(dest), args.format)
     print(f"wrote {len(written)} files to {dest}")

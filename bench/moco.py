@@ -98,6 +98,28 @@ def _common_rms(t_a, E_a, t_b, E_b, t0, t1) -> float:
     return rms(A, B)
 
 
+def _solve_moco(req, case_id, problem, params, metric):
+    """(reply, None) from MocoInverse, or (None, rows) recording why it did not run."""
+    try:
+        return run_moco_inverse(req), None
+    except OpenSimUnavailable as exc:
+        return None, [_row(case_id, problem, "moco", "MocoInverse", params, metric, None,
+                           status="skipped", message=f"skipped: {exc}")]
+    except Exception as exc:
+        return None, [_row(case_id, problem, "moco", "MocoInverse", params, metric, None, status="failed",
+                           message=f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}")]
+
+
+def _matched_problem(data, props: dict, **kw):
+    """Our formulation 3 with the muscle properties OpenSim's DGF replacement produced."""
+    curves = dataclasses.replace(OPENSIM_DGF2016_CURVES, tau_activation=props["tau_activation"],
+                                 tau_deactivation=props["tau_deactivation"])
+    kT = math.log(6.0) / props["tendon_strain_at_one_norm_force"]
+    return redundancy_problem(data, 3, props["min_control"], curves=curves, tendon_stiffness=kT,
+                              fiber_damping=props["fiber_damping"], excitation_lower=props["min_control"],
+                              **kw)
+
+
 @dataclass(frozen=True)
 class MocoComparisonStudy:
     problem: str = GAIT10DOF18MUSC.name
@@ -136,23 +158,12 @@ class MocoComparisonStudy:
                "keep_muscles": list(data.muscles), "reserves": reserves, "control_weights": weights,
                "tendon_dynamics": "implicit", "aux_derivatives": False, "tolerance": self.tolerance}
         moco_id, ours_id = f"{self.problem}/moco/MocoInverse", f"{self.problem}/moco/ours"
-        try:
-            moco = run_moco_inverse(req)
-        except OpenSimUnavailable as exc:
-            yield [_row(moco_id, self.problem, "moco", "MocoInverse", base, "objective", None,
-                        status="skipped", message=f"skipped: {exc}")], {}
-            return
-        except Exception as exc:
-            yield [_row(moco_id, self.problem, "moco", "MocoInverse", base, "objective", None, status="failed",
-                        message=f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}")], {}
+        moco, rows = _solve_moco(req, moco_id, self.problem, base, "objective")
+        if rows:
+            yield rows, {}
             return
         props = next(iter(moco["muscles"].values()))
-        curves = dataclasses.replace(OPENSIM_DGF2016_CURVES, tau_activation=props["tau_activation"],
-                                     tau_deactivation=props["tau_deactivation"])
-        kT = math.log(6.0) / props["tendon_strain_at_one_norm_force"]
-        ocp = redundancy_problem(data, 3, props["min_control"], curves=curves, tendon_stiffness=kT,
-                                 fiber_damping=props["fiber_damping"], excitation_lower=props["min_control"],
-                                 ignore_passive_fiber_force=props["ignore_passive_fiber_force"])
+        ocp = _matched_problem(data, props, ignore_passive_fiber_force=props["ignore_passive_fiber_force"])
         solver = CollocationSolver(ocp, self.scheme, self.n_intervals, expand=True,
                                    ipopt={"tol": self.tolerance})
         guess = arbitrary_guess(ocp)
@@ -239,15 +250,9 @@ class MocoPeerTestStudy:
                "external_loads": paths["external_loads"], "t0": self.t0, "t1": self.t1,
                "mesh_interval": self.mesh_interval, "weld_joints": ["subtalar_r", "subtalar_l", "mtp_r", "mtp_l"],
                "ignore_passive": True, "tendon_dynamics": "implicit", "tolerance": self.tolerance}
-        try:
-            moco = run_moco_inverse(req)
-        except OpenSimUnavailable as exc:
-            yield [_row(moco_id, self.problem, "moco", "MocoInverse", params, "rms_controls_vs_stored", None,
-                        status="skipped", message=f"skipped: {exc}")], {}
-            return
-        except Exception as exc:
-            yield [_row(moco_id, self.problem, "moco", "MocoInverse", params, "rms_controls_vs_stored", None,
-                        status="failed", message=f"{type(exc).__name__}: {exc}")], {}
+        moco, rows = _solve_moco(req, moco_id, self.problem, params, "rms_controls_vs_stored")
+        if rows:
+            yield rows, {}
             return
         names = [c for c in moco["controls"] if c in std]
         A = np.vstack([np.interp(t_std, moco["time"], moco["columns"][c]) for c in names])
@@ -279,15 +284,10 @@ class MocoPeerTestStudy:
         reserve = np.array([{"hip_flexion": 35.0, "hip_adduction": 100.0, "hip_rotation": 35.0}.get(
             c.rsplit("_", 1)[0], 0.0) for c in coords])
         props = moco["muscles"][muscles[0]]
-        curves = dataclasses.replace(OPENSIM_DGF2016_CURVES, tau_activation=props["tau_activation"],
-                                     tau_deactivation=props["tau_deactivation"])
-        kT = math.log(6.0) / props["tendon_strain_at_one_norm_force"]
         w_aux = moco["settings"]["implicit_auxiliary_derivatives_weight"] \
             if moco["settings"]["minimize_implicit_auxiliary_derivatives"] else 0.0
-        ocp = redundancy_problem(data, 3, props["min_control"], curves=curves, tendon_stiffness=kT,
-                                 fiber_damping=props["fiber_damping"], excitation_lower=props["min_control"],
-                                 ignore_passive_fiber_force=True, reserve_torque=reserve, reserve_weight=1.0,
-                                 tendon_force_rate_weight=w_aux)
+        ocp = _matched_problem(data, props, ignore_passive_fiber_force=True, reserve_torque=reserve,
+                               reserve_weight=1.0, tendon_force_rate_weight=w_aux)
         n = int(round((self.t1 - self.t0) / self.mesh_interval))
         res = CollocationSolver(ocp, "hermite_simpson", n, expand=True, ipopt={"tol": self.tolerance}).solve(
             arbitrary_guess(ocp))

@@ -22,13 +22,10 @@ def _double_integrator(form: str) -> OptimalControlProblem:
 
 
 def _lq(form: str, T: float = 1.0) -> OptimalControlProblem:
-    """min int_0^T x^2 + u^2, x' = u, x(0) = 1, x(T) free: x* = cosh(T - t)/cosh(T), J* = tanh(T)."""
-    x, u, p, xd = ca.MX.sym("x"), ca.MX.sym("u"), ca.MX.sym("p", 0), ca.MX.sym("xd")
-    dyn = (ca.Function("f", [x, u, p], [u]) if form == "explicit"
-           else ca.Function("f", [x, xd, u, p], [xd - u]))
-    return OptimalControlProblem("lq", form, ("x",), ("u",), dyn,
-                                 ca.Function("L", [x, u, p], [x ** 2 + u ** 2]), 0.0, T,
-                                 initial_lower=[1.0], initial_upper=[1.0])
+    """min int_0^T x^2 + u^2, x' = u, x(0) = 1 (the same problem the costate study runs)."""
+    from bench.optimality import lq_problem
+
+    return lq_problem(form, T)
 
 
 @pytest.mark.parametrize("form", ["explicit", "implicit"])
