@@ -5,6 +5,9 @@
                       [--excitation E] [--out DIR]
     mskbench report [--out DIR] [--run RUN]
     mskbench validate --mjcf PATH [--budget DEG] [--out DIR]
+    mskbench validate --osim MODEL --ik IK.mot --grf GRF.xml --coordinates C [C ...]
+                      [--muscles M ...] [--window T0 T1] [--intervals N] [--checks G,G]
+    mskbench export [--out DIR] [--run RUN] [--format csv|latex|json] [--dest DIR]
     mskbench list
 
 Bad input (unknown names, a non-positive step, an excitation outside [0, 1], an
@@ -53,6 +56,16 @@ def _positive(arg: str, text: str) -> float:
         raise UsageError(f"{arg} must be a number, got {text!r}") from None
     if not math.isfinite(v) or v <= 0:
         raise UsageError(f"{arg} must be a finite number > 0, got {text!r}")
+    return v
+
+
+def _positive_int(arg: str, text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise UsageError(f"{arg} must be a whole number, got {text!r}") from None
+    if v <= 0:
+        raise UsageError(f"{arg} must be > 0, got {text!r}")
     return v
 
 
@@ -334,13 +347,26 @@ def cmd_simulate(args) -> int:
 
 
 def cmd_validate(args) -> int:
+    if bool(args.mjcf) == bool(args.osim):
+        raise UsageError("validate needs exactly one of --mjcf PATH (a MuJoCo model) or --osim PATH "
+                         "(an OpenSim model, with --ik, --grf and --coordinates)")
+    return _validate_osim(args) if args.osim else _validate_mjcf(args)
+
+
+def _store_validation(out, rows):
     from .environment import git_commit, machine_info, package_versions
     from .store import ResultsStore
+
+    with ResultsStore(os.path.join(out, "results.sqlite")) as store:
+        run = store.begin_run("validate", git_commit=git_commit(), machine=machine_info(),
+                              versions=package_versions())
+        store.add_case(run, rows)
+        store.finish_run(run)
+
+
+def _validate_mjcf(args) -> int:
     from .validate_mjcf import MJCFError, validate_mjcf, validation_html
 
-    if not args.mjcf:
-        raise UsageError("validate needs --mjcf PATH (an MJCF model); --osim comes with the "
-                         "OpenSim validation")
     try:
         budget = _positive("--budget", args.budget)
         out = _prepare_out(args.out)
@@ -349,16 +375,52 @@ def cmd_validate(args) -> int:
     except MJCFError as exc:
         raise UsageError(str(exc)) from None
     result = validate_mjcf(args.mjcf, budget_deg=budget)
-    with ResultsStore(os.path.join(out, "results.sqlite")) as store:
-        run = store.begin_run("validate", git_commit=git_commit(), machine=machine_info(),
-                              versions=package_versions())
-        store.add_case(run, result["rows"])
-        store.finish_run(run)
+    _store_validation(out, result["rows"])
     path = os.path.join(out, f"validate-{result['model']}.html")
     with open(path, "w", encoding="utf-8") as fh:
         fh.write(validation_html(result))
     print(f"report: {path}")
     return 0
+
+
+def _validate_osim(args) -> int:
+    """Exit 0 when every check passes, 1 when one fails (the failing checks are printed)."""
+    from .validate_osim import GROUPS, as_json, validate_osim, validation_html
+
+    missing = [f"--{k}" for k in ("ik", "grf", "coordinates") if not getattr(args, k)]
+    if missing:
+        raise UsageError(f"--osim needs {', '.join(missing)}: the IK .mot of the trial, its GRF "
+                         f".xml external loads and the coordinates to validate")
+    window = None
+    if args.window:
+        try:
+            window = tuple(float(v) for v in args.window)
+        except ValueError:
+            raise UsageError(f"--window expects two times in s (T0 T1), got {args.window}") from None
+        if not window[0] < window[1]:
+            raise UsageError(f"--window {window[0]:g} {window[1]:g}: T0 must be before T1")
+    groups = tuple(g.strip() for g in args.checks.split(",")) if args.checks else GROUPS
+    bad = [g for g in groups if g not in GROUPS]
+    if bad:
+        raise UsageError(f"--checks {args.checks!r}: unknown {bad}; choose from {', '.join(GROUPS)}")
+    intervals = _positive_int("--intervals", args.intervals)
+    costate_n = _positive_int("--costate-muscles", args.costate_muscles)
+    out = _prepare_out(args.out)
+    try:
+        result = validate_osim(args.osim, args.ik, args.grf, args.coordinates, args.muscles, window,
+                               n_intervals=intervals, groups=groups, costate_muscles=costate_n,
+                               time_limit=_positive("--time-limit", args.time_limit))
+    except (ValueError, FileNotFoundError) as exc:
+        raise UsageError(str(exc)) from None
+    _store_validation(out, result["rows"])
+    base = os.path.join(out, f"validate-{result['name']}")
+    with open(base + ".html", "w", encoding="utf-8") as fh:
+        fh.write(validation_html(result))
+    with open(base + ".json", "w", encoding="utf-8") as fh:
+        json.dump(as_json(result), fh, indent=1, default=str)
+    print("\n".join(result["headline"]))
+    print(f"report: {base}.html (and .json)")
+    return 0 if result["passed"] else 1
 
 
 def _open_run(args):
@@ -530,9 +592,22 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--out", default=DEFAULT_OUT)
     rep.add_argument("--run", help="run id (default: the latest)")
     rep.set_defaults(func=cmd_report)
-    v = sub.add_parser("validate", help="validate a user's MuJoCo model (--mjcf)")
+    v = sub.add_parser("validate", help="validate a user's MuJoCo (--mjcf) or OpenSim (--osim) model")
     v.add_argument("--mjcf", help="path of an MJCF model")
-    v.add_argument("--budget", default="1.0", help="error budget, deg RMS (default 1)")
+    v.add_argument("--budget", default="1.0", help="--mjcf: error budget, deg RMS (default 1)")
+    v.add_argument("--osim", help="path of an OpenSim .osim model (exit 1 if a check fails)")
+    v.add_argument("--ik", help="--osim: IK coordinates of the trial (.mot)")
+    v.add_argument("--grf", help="--osim: external loads of the trial (GRF .xml)")
+    v.add_argument("--coordinates", nargs="+", help="--osim: coordinates to validate")
+    v.add_argument("--muscles", nargs="+", help="--osim: muscles (default: all spanning the coordinates)")
+    v.add_argument("--window", nargs=2, metavar=("T0", "T1"), help="--osim: time window, s (default: the trial)")
+    v.add_argument("--intervals", default="100", help="--osim: mesh intervals N (mesh accuracy: N vs 2N)")
+    v.add_argument("--checks", help="--osim: comma-separated subset of span,moment_arms,curves,"
+                   "fibers,redundancy,costate (default: all)")
+    v.add_argument("--costate-muscles", dest="costate_muscles", default="3",
+                   help="--osim: muscles in the costate check (default 3)")
+    v.add_argument("--time-limit", dest="time_limit", default="600",
+                   help="--osim: wall-time limit per solve, s (default 600)")
     v.add_argument("--out", default=DEFAULT_OUT)
     v.set_defaults(func=cmd_validate)
     lst = sub.add_parser("list", help="print problems, forms, methods, muscle models and suites")

@@ -124,7 +124,8 @@ class PostOptimalityStudy:
     delta: float = 1e-3
     #: A second, small perturbation: central differences with it recover the NLP's own
     #: sensitivity (the bound multiplier), separating discretisation from nonsmoothness.
-    small_delta: float = 1e-5
+    #: None: not computed.
+    small_delta: float | None = 1e-5
     muscles: tuple | None = None  # None: every muscle
     tol: float = 1e-10
 
@@ -152,9 +153,10 @@ class PostOptimalityStudy:
                    for f in self.formulations], {}
             return
         for f in self.formulations:
-            yield from self._one(data, f, log)
+            yield from self.rows_for(data, f, log)
 
-    def _one(self, data, f, log):
+    def rows_for(self, data, f, log=print):
+        """Rows (and empty series) of formulation ``f`` on ``data``, one muscle at a time."""
         base_id = f"{self.problem}/table5/f{f}/amin={self.activation_lower:g}/{self.scheme}"
         params = {"formulation": f, "activation_lower": self.activation_lower, "scheme": self.scheme,
                   "n_intervals": self.n_intervals, "delta": self.delta}
@@ -202,7 +204,7 @@ class PostOptimalityStudy:
             for name in muscles:
                 m = data.muscles.index(name)
                 J = perturbed(m, self.delta)
-                Js = perturbed(m, self.small_delta)
+                Js = perturbed(m, self.small_delta) if self.small_delta else {}
                 fd_small = ((Js[1] - Js[-1]) / (2 * self.small_delta)) if len(Js) == 2 else None
                 cid = f"{base_id}/{name}"
                 p = dict(params, muscle=name, t0=t0)
@@ -223,7 +225,7 @@ class PostOptimalityStudy:
                        _row(cid, self.problem, self.scheme, p, "discrete_sensitivity", discrete[m],
                             status=st),
                        _row(cid, self.problem, self.scheme, p, "fd_sensitivity_small_delta", fd_small,
-                            status=st, message=f"central, delta {self.small_delta:g}"),
+                            status=st, message=f"central, delta {self.small_delta:g}" if self.small_delta else "not computed"),
                        _row(cid, self.problem, self.scheme, p, "initial_activation", x0[m], status=st),
                        # The activation bound active right after t0 makes the costate jump
                        # (a state constraint) and the value function kink.

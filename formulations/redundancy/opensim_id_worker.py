@@ -16,6 +16,18 @@ does what paper 001's Fig. 3 does with OpenSim's standard workflow:
    spline-derivative speeds;
 3. each muscle's parameters (F_max, l_opt, l_s, alpha_opt, v_max).
 
+With ``"muscles": null`` the muscles are those of the model whose moment arm about a
+chosen coordinate exceeds ``span_tol`` (m, default 1e-3) at some sample. With a
+``"checks"`` entry ``{"fd_samples": n, "fd_step": h}`` (model validation) it also writes
+
+4. ``moment_arm_check``: at ``n`` evenly spread samples, OpenSim's ``computeMomentArm``
+   beside the central difference -(L(q + h) - L(q - h)) / (2 h) of the muscle-tendon
+   length (the virtual-work identity r = -dL/dq; h in rad, or m for translations);
+5. ``curve_checks``: each muscle's own curves (Millard2012EquilibriumMuscle: the curve
+   objects with their analytic first and second derivatives; DeGrooteFregly2016Muscle:
+   its ``calc*`` functions, derivatives by differences) checked by
+   ``formulations/muscles/curve_checks.py`` over the ranges the solver needs.
+
 Writes ``out_dir/inputs.json``. Bad input (missing coordinates or muscles) exits with
 status 2 and a one-line message on stderr naming the items.
 """
@@ -53,7 +65,8 @@ def main() -> int:
         fail(f"coordinates {missing} are not in model {req['model']}; its coordinates: {all_coords}")
     muscle_set = model.getMuscles()
     all_muscles = [muscle_set.get(i).getName() for i in range(muscle_set.getSize())]
-    missing = [m for m in req["muscles"] if m not in all_muscles]
+    requested = req.get("muscles")
+    missing = [m for m in (requested or []) if m not in all_muscles]
     if missing:
         fail(f"muscles {missing} are not in model {req['model']}; its muscles: {all_muscles}")
 
@@ -101,10 +114,11 @@ def main() -> int:
     times = [raw.getStateVector(i).getTime() for i in range(raw.getSize())]
     times = [t for t in times if req["t0"] - 1e-9 <= t <= req["t1"] + 1e-9]
     state = model.initSystem()
-    muscles = [muscle_set.get(m) for m in req["muscles"]]
+    names = list(requested) if requested else all_muscles
+    muscles = [muscle_set.get(m) for m in names]
     coords = [coord_set.get(c) for c in req["coordinates"]]
-    length, speed, arm = [], [], []
-    for t in times:
+
+    def set_state(t):
         state.setTime(t)
         for i in range(coord_set.getSize()):
             c = coord_set.get(i)
@@ -115,9 +129,25 @@ def main() -> int:
                 c.setSpeedValue(state, sp.calcDerivative(osim.StdVectorInt([0]), osim.Vector(1, t)))
         model.assemble(state)
         model.realizeVelocity(state)
+
+    length, speed, arm = [], [], []
+    for t in times:
+        set_state(t)
         length.append([m.getLength(state) for m in muscles])
         speed.append([m.getLengtheningSpeed(state) for m in muscles])
         arm.append([[m.computeMomentArm(state, c) for c in coords] for m in muscles])
+    if not requested:  # the muscles that span a chosen coordinate
+        span_tol = float(req.get("span_tol", 1e-3))
+        keep = [j for j in range(len(names))
+                if max(abs(a[j][k]) for a in arm for k in range(len(coords))) > span_tol]
+        if not keep:
+            fail(f"no muscle of model {req['model']} has a moment arm above {span_tol:g} m about "
+                 f"the coordinates {req['coordinates']}; name muscles with --muscles")
+        names = [names[j] for j in keep]
+        muscles = [muscles[j] for j in keep]
+        length = [[row[j] for j in keep] for row in length]
+        speed = [[row[j] for j in keep] for row in speed]
+        arm = [[row[j] for j in keep] for row in arm]
 
     # 3. Parameters.
     params = {
@@ -131,13 +161,83 @@ def main() -> int:
     reply = {"time": times, "mtu_length": length, "mtu_velocity": speed, "moment_arm": arm,
              "parameters": params, "id_file": os.path.join(out_dir, "id.sto"),
              "opensim_version": osim.GetVersion() if hasattr(osim, "GetVersion") else "",
-             "all_coordinates": all_coords}
+             "all_coordinates": all_coords, "muscles": names}
+    if req.get("checks"):
+        checks = req["checks"]
+        reply["moment_arm_check"] = moment_arm_check(osim, model, state, set_state, times, coords,
+                                                     muscles, arm, int(checks.get("fd_samples", 11)),
+                                                     float(checks.get("fd_step", 1e-4)))
+        reply["curve_checks"] = {m.getName(): curve_checks(osim, m) for m in muscles}
     bad = [k for k in ("mtu_length", "mtu_velocity") if any(not math.isfinite(v) for row in reply[k] for v in row)]
     if bad:
         fail(f"non-finite {bad} from model {req['model']}")
     with open(os.path.join(out_dir, "inputs.json"), "w") as fh:
         json.dump(reply, fh)
     return 0
+
+
+def moment_arm_check(osim, model, state, set_state, times, coords, muscles, arm, n, h):
+    """OpenSim moment arms beside central differences of muscle-tendon length."""
+    idx = sorted({round(i * (len(times) - 1) / max(n - 1, 1)) for i in range(n)})
+    out = {"time": [], "opensim": [], "finite_difference": [], "step": []}
+    for i in idx:
+        set_state(times[i])
+        fd = [[0.0] * len(coords) for _ in muscles]
+        steps = []
+        for k, c in enumerate(coords):
+            step = h if c.getMotionType() == osim.Coordinate.Rotational else h / 10.0
+            steps.append(step)
+            q = c.getValue(state)
+            lengths = []
+            for sign in (1.0, -1.0):
+                c.setValue(state, q + sign * step, True)
+                model.realizePosition(state)
+                lengths.append([m.getLength(state) for m in muscles])
+            c.setValue(state, q, True)
+            for j in range(len(muscles)):
+                fd[j][k] = -(lengths[0][j] - lengths[1][j]) / (2.0 * step)
+        out["time"].append(times[i])
+        out["opensim"].append(arm[i])
+        out["finite_difference"].append(fd)
+        out["step"].append(steps)
+    return out
+
+
+def curve_checks(osim, muscle):
+    """Each curve of ``muscle`` checked over the range the solver needs (see module doc)."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    sys.path.insert(0, os.path.join(here, os.pardir, "muscles"))
+    from curve_checks import check_curve  # stdlib + numpy only
+
+    cls = muscle.getConcreteClassName()
+    millard = osim.Millard2012EquilibriumMuscle.safeDownCast(muscle)
+    if millard is not None:
+        strain = millard.getTendonForceLengthCurve().getStrainAtOneNormForce()
+        curves = {"active_force_length": (millard.getActiveForceLengthCurve(), 0.4, 1.6, False),
+                  "passive_force_length": (millard.getFiberForceLengthCurve(), 0.4, 1.6, True),
+                  "force_velocity": (millard.getForceVelocityCurve(), -1.0, 1.0, True),
+                  "tendon_force_length": (millard.getTendonForceLengthCurve(), 1.0 - 0.5 * strain,
+                                          1.0 + 3.0 * strain, True)}
+        results = []
+        for name, (c, lo, hi, mono) in curves.items():
+            results.append(check_curve(name, c.calcValue, lo, hi,
+                                       d1=lambda x, c=c: c.calcDerivative(x, 1),
+                                       d2=lambda x, c=c: c.calcDerivative(x, 2), monotone=mono))
+        return {"class": cls, "source": "OpenSim curve objects, analytic derivatives",
+                "curves": results}
+    dgf = osim.DeGrooteFregly2016Muscle.safeDownCast(muscle)
+    if dgf is not None:
+        strain = dgf.get_tendon_strain_at_one_norm_force()
+        curves = {"active_force_length": (dgf.calcActiveForceLengthMultiplier, 0.4, 1.6, False),
+                  "passive_force_length": (dgf.calcPassiveForceMultiplier, 0.4, 1.6, True),
+                  "force_velocity": (dgf.calcForceVelocityMultiplier, -1.0, 1.0, True),
+                  "tendon_force_length": (dgf.calcTendonForceMultiplier, 1.0 - 0.5 * strain,
+                                          1.0 + 3.0 * strain, True)}
+        return {"class": cls, "source": "OpenSim calc* functions, derivatives by differences",
+                "curves": [check_curve(name, f, lo, hi, monotone=mono)
+                           for name, (f, lo, hi, mono) in curves.items()]}
+    return {"class": cls, "source": f"{cls}: curves not exposed through the OpenSim API",
+            "curves": []}
 
 
 if __name__ == "__main__":

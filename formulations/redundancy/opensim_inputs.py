@@ -64,6 +64,81 @@ def run_opensim_worker(request: dict, python: str | None = None, timeout: float 
         return json.load(fh)
 
 
+def _data_from_reply(name, reply, coordinates, window, cycle, lowpass_hz, model, ik, grf_xml):
+    """The :class:`RedundancyData` of a worker reply (read while its files still exist)."""
+    id_labels, id_table, _ = read_opensim_table(reply["id_file"])
+    t = np.asarray(reply["time"], float)
+    t_id = id_table[:, id_labels.index("time")]
+    torque = []
+    for c in coordinates:
+        col = f"{c}_moment" if f"{c}_moment" in id_labels else f"{c}_force"
+        if col not in id_labels:
+            raise ValueError(f"inverse dynamics output has no column for coordinate {c!r}")
+        torque.append(np.interp(t, t_id, id_table[:, id_labels.index(col)]))
+    params = {k: np.asarray(v, float) for k, v in reply["parameters"].items() if k != "muscle_class"}
+    return RedundancyData(
+        name=name, time=t, coordinates=tuple(coordinates), muscles=tuple(reply["muscles"]),
+        joint_torque=np.array(torque), mtu_length=np.asarray(reply["mtu_length"]).T,
+        mtu_velocity=np.asarray(reply["mtu_velocity"]).T,
+        moment_arm=np.asarray(reply["moment_arm"]).transpose(1, 2, 0), parameters=params,
+        cycle=tuple(map(float, cycle)), window=tuple(map(float, window)),
+        source={"model": os.path.basename(model), "ik": os.path.basename(ik),
+                "grf": os.path.basename(grf_xml), "lowpass_hz": lowpass_hz,
+                "opensim_version": reply.get("opensim_version", ""),
+                "muscle_class": reply["parameters"].get("muscle_class", []),
+                "tool": "InverseDynamicsTool + muscle getLength/getLengtheningSpeed/computeMomentArm"})
+
+
+def check_request(model, ik, grf_xml, coordinates, muscles, window) -> dict:
+    """The worker request for these inputs, after checking them (errors name the item)."""
+    model = _check_file("model", model, (".osim",))
+    ik = _check_file("ik", ik, (".mot", ".sto"))
+    grf_xml = _check_file("grf_xml", grf_xml, (".xml",))
+    coordinates = list(coordinates)
+    muscles = None if muscles is None else list(muscles)
+    if not coordinates or muscles == []:
+        raise ValueError("coordinates (and muscles, when given) must name at least one item")
+    try:
+        labels, table, _ = read_opensim_table(ik)
+    except Exception as exc:
+        raise ValueError(f"ik: {ik!r} could not be read as an OpenSim table: {exc}") from None
+    if "time" not in labels:
+        raise ValueError(f"ik: {ik!r} has no 'time' column")
+    t_ik = table[:, labels.index("time")]
+    missing = [c for c in coordinates if c not in labels]
+    if missing:
+        raise ValueError(f"ik: coordinates {missing} are not columns of {ik!r}")
+    t0, t1 = map(float, window)
+    if not (t_ik[0] - 1e-9 <= t0 < t1 <= t_ik[-1] + 1e-9):
+        raise ValueError(f"window ({t0:g}, {t1:g}) s lies outside the trial {ik!r} "
+                         f"({t_ik[0]:g}-{t_ik[-1]:g} s); choose a window inside it")
+    return {"model": model, "ik": ik, "grf_xml": grf_xml, "coordinates": coordinates,
+            "muscles": muscles, "t0": t0, "t1": t1}
+
+
+def opensim_validation_inputs(name, model, ik, grf_xml, coordinates, muscles, window, cycle,
+                              lowpass_hz: float = 6.0, fd_samples: int = 11, fd_step: float = 1e-4,
+                              python: str | None = None) -> tuple[RedundancyData, dict]:
+    """Redundancy inputs plus the worker's model checks (moment arms by differences, curve
+    checks); ``muscles=None`` takes every muscle spanning a chosen coordinate. Not cached."""
+    request = check_request(model, ik, grf_xml, coordinates, muscles, window)
+    request.update(lowpass_hz=float(lowpass_hz), checks={"fd_samples": int(fd_samples),
+                                                         "fd_step": float(fd_step)})
+    with tempfile.TemporaryDirectory(prefix="mskbench-osim-") as tmp:
+        request["out_dir"] = tmp
+        reply = run_opensim_worker(request, python=python)
+        if len(reply["time"]) < 2:
+            raise ValueError(f"window ({request['t0']:g}, {request['t1']:g}) s holds fewer than two "
+                             f"samples of {request['ik']!r}; choose a longer window")
+        samples = (reply["time"][0], reply["time"][-1])  # the window on the IK grid
+        data = _data_from_reply(name, reply, request["coordinates"], samples, cycle, lowpass_hz,
+                                request["model"], request["ik"], request["grf_xml"])
+    checks = {k: reply[k] for k in ("moment_arm_check", "curve_checks")}
+    checks["muscle_class"] = reply["parameters"].get("muscle_class", [])
+    checks["opensim_version"] = reply.get("opensim_version", "")
+    return data, checks
+
+
 def opensim_redundancy_data(name: str, model, ik, grf_xml, coordinates, muscles, window, cycle,
                             lowpass_hz: float = 6.0, cache_dir=None, python: str | None = None,
                             ) -> RedundancyData:
@@ -85,25 +160,12 @@ def opensim_redundancy_data(name: str, model, ik, grf_xml, coordinates, muscles,
     cache_dir : path, optional
         Where the ``.npz`` of the result is kept between runs.
     """
-    model = _check_file("model", model, (".osim",))
-    ik = _check_file("ik", ik, (".mot", ".sto"))
-    grf_xml = _check_file("grf_xml", grf_xml, (".xml",))
-    coordinates, muscles = list(coordinates), list(muscles)
-    if not coordinates or not muscles:
-        raise ValueError("coordinates and muscles must both name at least one item")
-    labels, table, _ = read_opensim_table(ik)
-    if "time" not in labels:
-        raise ValueError(f"ik: {ik!r} has no 'time' column")
-    t_ik = table[:, labels.index("time")]
-    missing = [c for c in coordinates if c not in labels]
-    if missing:
-        raise ValueError(f"ik: coordinates {missing} are not columns of {ik!r}")
-    t0, t1 = map(float, window)
-    if not (t_ik[0] - 1e-9 <= t0 < t1 <= t_ik[-1] + 1e-9):
-        raise ValueError(f"window ({t0:g}, {t1:g}) s lies outside the trial {ik!r} "
-                         f"({t_ik[0]:g}-{t_ik[-1]:g} s); choose a window inside it")
-    request = {"model": model, "ik": ik, "grf_xml": grf_xml, "coordinates": coordinates,
-               "muscles": muscles, "t0": t0, "t1": t1, "lowpass_hz": float(lowpass_hz)}
+    if muscles is None or not list(muscles):
+        raise ValueError("muscles must name at least one muscle")
+    request = check_request(model, ik, grf_xml, coordinates, muscles, window)
+    request["lowpass_hz"] = float(lowpass_hz)
+    model, ik, grf_xml = request["model"], request["ik"], request["grf_xml"]
+
     key_src = json.dumps({"version": PIPELINE_VERSION, "request": {k: v for k, v in request.items()
                                                                    if k not in ("model", "ik", "grf_xml")},
                           "files": [_sha(model), _sha(ik), _sha(grf_xml)], "name": name,
@@ -115,27 +177,7 @@ def opensim_redundancy_data(name: str, model, ik, grf_xml, coordinates, muscles,
     with tempfile.TemporaryDirectory(prefix="mskbench-osim-") as tmp:
         request["out_dir"] = tmp
         reply = run_opensim_worker(request, python=python)
-        id_labels, id_table, _ = read_opensim_table(reply["id_file"])
-    t = np.asarray(reply["time"], float)
-    t_id = id_table[:, id_labels.index("time")]
-    torque = []
-    for c in coordinates:
-        col = f"{c}_moment" if f"{c}_moment" in id_labels else f"{c}_force"
-        if col not in id_labels:
-            raise ValueError(f"inverse dynamics output has no column for coordinate {c!r}")
-        torque.append(np.interp(t, t_id, id_table[:, id_labels.index(col)]))
-    params = {k: np.asarray(v, float) for k, v in reply["parameters"].items() if k != "muscle_class"}
-    data = RedundancyData(
-        name=name, time=t, coordinates=tuple(coordinates), muscles=tuple(muscles),
-        joint_torque=np.array(torque), mtu_length=np.asarray(reply["mtu_length"]).T,
-        mtu_velocity=np.asarray(reply["mtu_velocity"]).T,
-        moment_arm=np.asarray(reply["moment_arm"]).transpose(1, 2, 0), parameters=params,
-        cycle=tuple(map(float, cycle)), window=(t0, t1),
-        source={"model": os.path.basename(model), "ik": os.path.basename(ik),
-                "grf": os.path.basename(grf_xml), "lowpass_hz": lowpass_hz,
-                "opensim_version": reply.get("opensim_version", ""),
-                "muscle_class": reply["parameters"].get("muscle_class", []),
-                "tool": "InverseDynamicsTool + muscle getLength/getLengtheningSpeed/computeMomentArm"})
+        data = _data_from_reply(name, reply, coordinates, window, cycle, lowpass_hz, model, ik, grf_xml)
     if cached is not None:
         cached.parent.mkdir(parents=True, exist_ok=True)
         data.save(cached)
