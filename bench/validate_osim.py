@@ -116,9 +116,12 @@ def _fmt(v, digits=3):
 
 
 # -- cheap checks on the OpenSim data -----------------------------------------------------------
-def span_checks(data, span_m) -> list[Check]:
+def span_checks(data, span_m, idle=()) -> list[Check]:
+    """``idle``: muscles without any moment arm (left out of ``data`` and the later checks)."""
     r = np.abs(data.moment_arm)  # (M, K, n)
-    out = []
+    out = [Check("span", "muscle spans a chosen coordinate", m, 0.0, f"> {span_m:g}", "m", False,
+                 f"no moment arm about any chosen coordinate ({', '.join(data.coordinates)}): its "
+                 f"path does not cross them; left out of the other checks") for m in idle]
     for j, m in enumerate(data.muscles):
         peak = float(r[j].max())
         k = int(np.argmax(r[j].max(axis=1)))
@@ -359,6 +362,13 @@ def costate_checks(data, muscles, n_intervals, scheme, log) -> list[Check]:
     return out
 
 
+def _reason(c: Check) -> str:
+    """One failing check as a line: subject, what, value against threshold, why."""
+    value = "" if c.value is None or c.group in ("span", "fibers", "curves") else \
+        f" = {_fmt(c.value)} (threshold {c.threshold})"
+    return f"{c.subject}: {c.check}{value}: {c.detail}"
+
+
 # -- the battery ----------------------------------------------------------------------------------
 def default_window(ik: str) -> tuple:
     labels, table, _ = read_opensim_table(ik)
@@ -415,7 +425,7 @@ def validate_osim(model, ik, grf_xml, coordinates, muscles=None, window=None, *,
                                 f"{type(exc).__name__}: {exc}; {traceback.format_exc(limit=3)}"))
             return None
         return value
-    for group, fn, args in (("span", span_checks, (data, _t("span_m"))),
+    for group, fn, args in (("span", span_checks, (data, _t("span_m"), osim_checks["idle_muscles"])),
                             ("moment_arms", moment_arm_checks, (data, osim_checks["moment_arm_check"],
                                                                 _t("moment_arm_m"))),
                             ("curves", curve_check_rows, (data, osim_checks["curve_checks"])),
@@ -456,7 +466,8 @@ def validate_osim(model, ik, grf_xml, coordinates, muscles=None, window=None, *,
     passed = all(c.passed for c in checks)
     failed = [c for c in checks if not c.passed]
     head = [f"mskbench validate: {os.path.basename(os.fspath(model))} with "
-            f"{os.path.basename(os.fspath(ik))}, {data.n_muscles} muscles, "
+            f"{os.path.basename(os.fspath(ik))}, {data.n_muscles} muscles"
+            f"{f' (+{len(idle)} without moment arms)' if (idle := osim_checks['idle_muscles']) else ''}, "
             f"{data.n_coordinates} coordinates, window {window[0]:g}-{window[1]:g} s: "
             f"{'PASS' if passed else 'FAIL'} ({len(checks) - len(failed)}/{len(checks)} checks pass)"]
     for g in GROUPS:
@@ -464,7 +475,7 @@ def validate_osim(model, ik, grf_xml, coordinates, muscles=None, window=None, *,
         if cs:
             head.append(f"  {g}: {sum(c.passed for c in cs)}/{len(cs)} pass" +
                         ("" if all(c.passed for c in cs) else
-                         " — failing: " + "; ".join(f"{c.subject}: {c.detail}" for c in cs if not c.passed)[:600]))
+                         " — failing: " + "; ".join(_reason(c) for c in cs if not c.passed)[:900]))
     rows = [ResultRow(case_id=f"validate/{name}/{c.group}/{c.subject}/{c.check}", problem=name,
                       form="opensim", method=c.group, params={"threshold": c.threshold, "unit": c.unit,
                                                                "passed": c.passed, "detail": c.detail},

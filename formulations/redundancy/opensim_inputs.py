@@ -131,9 +131,28 @@ def opensim_validation_inputs(name, model, ik, grf_xml, coordinates, muscles, wi
             raise ValueError(f"window ({request['t0']:g}, {request['t1']:g}) s holds fewer than two "
                              f"samples of {request['ik']!r}; choose a longer window")
         samples = (reply["time"][0], reply["time"][-1])  # the window on the IK grid
+        # Muscles without any moment arm about the coordinates cannot be in the problem
+        # (RedundancyData refuses them); they are reported, and the rest go on.
+        arm = np.abs(np.asarray(reply["moment_arm"], float))  # (n, M, K)
+        idle = [j for j in range(arm.shape[1]) if arm[:, j].max() < 1e-6]
+        idle_names = [reply["muscles"][j] for j in idle]
+        if len(idle) == arm.shape[1]:
+            raise ValueError(f"muscles {idle_names} span none of the coordinates "
+                             f"{request['coordinates']}; choose muscles that cross them")
+        if idle:
+            keep = [j for j in range(arm.shape[1]) if j not in idle]
+            for key in ("mtu_length", "mtu_velocity", "moment_arm"):
+                reply[key] = [[row[j] for j in keep] for row in reply[key]]
+            reply["parameters"] = {k: [v[j] for j in keep] for k, v in reply["parameters"].items()}
+            reply["muscles"] = [reply["muscles"][j] for j in keep]
         data = _data_from_reply(name, reply, request["coordinates"], samples, cycle, lowpass_hz,
                                 request["model"], request["ik"], request["grf_xml"])
     checks = {k: reply[k] for k in ("moment_arm_check", "curve_checks")}
+    checks["idle_muscles"] = idle_names
+    if idle:  # keep the moment-arm comparison aligned with the muscles of ``data``
+        mc = checks["moment_arm_check"]
+        for key in ("opensim", "finite_difference"):
+            mc[key] = [[row[j] for j in keep] for row in mc[key]]
     checks["muscle_class"] = reply["parameters"].get("muscle_class", [])
     checks["opensim_version"] = reply.get("opensim_version", "")
     return data, checks

@@ -1,0 +1,219 @@
+"""``mskbench validate --osim`` on the shared gait models, a deliberately broken copy and bad input.
+
+The OpenSim models and trials are read from ``../shared/data/opensim-models`` (skipped
+where they or the opensim package are missing). The full battery on gait10dof18musc
+takes about a minute; the others run the checks they are about.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import xml.etree.ElementTree as ET
+
+import pytest
+
+from bench.cli import main
+
+SHARED = os.path.join(os.path.dirname(__file__), os.pardir, os.pardir, "shared", "data",
+                      "opensim-models")
+G10 = os.path.join(SHARED, "gait10dof18musc")
+G2392 = os.path.join(SHARED, "gait2392")
+SAGITTAL = ["hip_flexion_r", "knee_angle_r", "ankle_angle_r"]
+WINDOW = ["0.5333", "1.9334"]  # the right-heel-strike cycle plus five IK samples at each end
+
+pytestmark = [
+    pytest.mark.skipif(not os.path.isdir(SHARED), reason="../shared/data/opensim-models not present"),
+    pytest.mark.skipif(shutil.which("python") is None, reason="no python on PATH"),
+]
+
+
+def _opensim_available() -> bool:
+    import importlib.util
+    return importlib.util.find_spec("opensim") is not None
+
+
+needs_opensim = pytest.mark.skipif(not _opensim_available(), reason="opensim not installed")
+
+
+def g10_args(model=None, *extra):
+    return ["validate", "--osim", model or os.path.join(G10, "subject01_2015.osim"),
+            "--ik", os.path.join(G10, "subject01_walk_IK.mot"),
+            "--grf", os.path.join(G10, "subject01_walk_grf.xml"),
+            "--coordinates", *SAGITTAL, "--window", *WINDOW, *extra]
+
+
+def g2392_args(*extra, coordinates=None):
+    return ["validate", "--osim", os.path.join(G2392, "subject01.osim"),
+            "--ik", os.path.join(G2392, "subject01_walk1_ik.mot"),
+            "--grf", os.path.join(G2392, "subject01_walk1_grf.xml"),
+            "--coordinates", *(coordinates or ["hip_flexion_r", "hip_adduction_r", "hip_rotation_r",
+                                               "knee_angle_r", "ankle_angle_r"]),
+            "--window", *WINDOW, *extra]
+
+
+def report(out, name):
+    with open(os.path.join(out, f"validate-{name}.json")) as fh:
+        return json.load(fh)
+
+
+def failing(rep, group=None):
+    return {(c["group"], c["subject"]): c["detail"] for c in rep["checks"]
+            if not c["passed"] and (group is None or c["group"] == group)}
+
+
+@needs_opensim
+def test_gait10dof18musc_passes_the_whole_battery(tmp_path, capsys):
+    out = str(tmp_path / "v")
+    rc = main(g10_args(None, "--out", out))
+    text = capsys.readouterr().out
+    rep = report(out, "subject01_2015")
+    assert rc == 0, failing(rep)
+    assert "PASS" in text.splitlines()[-8] or "PASS" in text
+    groups = {c["group"] for c in rep["checks"]}
+    assert groups == {"span", "moment_arms", "curves", "fibers", "redundancy", "costate"}
+    assert rep["muscles"] == ["hamstrings_r", "bifemsh_r", "glut_max_r", "iliopsoas_r", "rect_fem_r",
+                              "vasti_r", "gastroc_r", "soleus_r", "tib_ant_r"]  # spanning muscles
+    by = {(c["group"], c["check"], c["subject"]): c for c in rep["checks"]}
+    # OpenSim's moment arms equal -dL/dq to far better than the threshold.
+    assert max(c["value"] for c in rep["checks"] if c["group"] == "moment_arms") < 1e-8
+    # Paper 001's numbers on this model: f3 and f4 agree; reserves well below 10 % of ID.
+    assert by[("redundancy", "formulations 3 and 4 reach the same optimum", "f3 vs f4")]["value"] < 1e-3
+    assert all(c["value"] < 0.02 for c in rep["checks"] if c["check"].startswith("peak reserve"))
+    assert len([c for c in rep["checks"] if c["group"] == "costate"]) == 3
+    html = open(os.path.join(out, "validate-subject01_2015.html")).read()
+    assert "Best Practices" in html and "Zajac" in html  # every threshold with its source
+
+
+@needs_opensim
+def test_gait2392_fails_the_fiber_check_on_the_gluteus_maximus_and_semimembranosus(tmp_path):
+    out = str(tmp_path / "v")
+    rc = main(g2392_args("--checks", "span,moment_arms,curves,fibers", "--out", out))
+    rep = report(out, "subject01")
+    assert rc == 1
+    assert len(rep["muscles"]) == 43
+    bad = failing(rep)
+    assert set(bad) == {("fibers", m) for m in ("semimem_r", "glut_max1_r", "glut_max2_r", "glut_max3_r")}
+    assert all("too short" in why for why in bad.values())
+
+
+#: gait2392's sagittal-plane muscles of the right leg without the four whose fibers fail
+#: (above). With fewer (12: one vastus, no adductors) the knee reserve reached 10.0 % of the
+#: peak knee torque and the hot and arbitrary starts differed by 1.1e-3: validation fails.
+GAIT2392_SAGITTAL = ["semiten_r", "bifemlh_r", "bifemsh_r", "add_mag1_r", "add_mag2_r", "add_mag3_r",
+                     "glut_med3_r", "iliacus_r", "psoas_r", "rect_fem_r", "sar_r", "tfl_r", "vas_med_r",
+                     "vas_int_r", "vas_lat_r", "med_gas_r", "lat_gas_r", "soleus_r", "tib_post_r",
+                     "tib_ant_r", "per_long_r", "ext_dig_r"]
+
+
+@needs_opensim
+def test_gait2392_sagittal_muscles_pass_the_battery(tmp_path):
+    """22 muscles, 3 coordinates; the costate check (tested on gait10dof18musc) is left to
+    the nightly use for time: this run takes about 2 minutes."""
+    out = str(tmp_path / "v")
+    rc = main(g2392_args("--muscles", *GAIT2392_SAGITTAL, "--checks",
+                         "span,moment_arms,curves,fibers,redundancy", "--out", out, coordinates=SAGITTAL))
+    rep = report(out, "subject01")
+    assert rc == 0, failing(rep)
+    assert sum(c["group"] == "redundancy" for c in rep["checks"]) == 14
+
+
+def broken_copy(tmp_path) -> str:
+    """gait10dof18musc with soleus_r's insertion moved onto the tibia (its path no longer
+    crosses the ankle) and tib_ant_r's tendon slack length halved."""
+    tree = ET.parse(os.path.join(G10, "subject01_2015.osim"))
+    for el in tree.getroot().iter("Millard2012EquilibriumMuscle"):
+        if el.get("name") == "soleus_r":
+            for pp in el.iter("PathPoint"):
+                if pp.findtext("body") == "calcn_r":
+                    pp.find("body").text = "tibia_r"
+                    pp.find("location").text = " -0.00237246 -0.38 0.00701851"
+        if el.get("name") == "tib_ant_r":
+            ls = el.find("tendon_slack_length")
+            ls.text = repr(float(ls.text) / 2)
+    path = tmp_path / "broken.osim"
+    tree.write(path)
+    return str(path)
+
+
+@needs_opensim
+def test_broken_copy_fails_naming_the_reasons(tmp_path, capsys):
+    out = str(tmp_path / "v")
+    muscles = ["hamstrings_r", "bifemsh_r", "glut_max_r", "iliopsoas_r", "rect_fem_r", "vasti_r",
+               "gastroc_r", "soleus_r", "tib_ant_r"]
+    rc = main(g10_args(broken_copy(tmp_path), "--muscles", *muscles, "--checks",
+                       "span,moment_arms,curves,fibers", "--out", out))
+    text = capsys.readouterr().out
+    rep = report(out, "broken")
+    assert rc == 1
+    bad = failing(rep)
+    assert set(bad) == {("span", "soleus_r"), ("fibers", "tib_ant_r")}
+    assert "does not cross" in bad[("span", "soleus_r")]
+    assert "over-stretched" in bad[("fibers", "tib_ant_r")]
+    assert "soleus_r" in text and "tib_ant_r" in text and "FAIL" in text
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda a: a.__setitem__(a.index("--osim") + 1, "/nonexistent/model.osim"), "model: file"),
+    (lambda a: a.__setitem__(a.index("--ik") + 1, "/nonexistent/trial.mot"), "ik: file"),
+    (lambda a: a.__setitem__(a.index("--grf") + 1, "/nonexistent/grf.xml"), "grf_xml: file"),
+    (lambda a: a.__setitem__(a.index("--window") + 1, "9"), "T0 must be before T1"),
+    (lambda a: (a.__setitem__(a.index("--window") + 1, "3"), a.__setitem__(a.index("--window") + 2, "4")),
+     "outside the trial"),
+    (lambda a: a.__setitem__(a.index("--coordinates") + 1, "wrist_flexion_r"),
+     "coordinates ['wrist_flexion_r'] are not columns"),
+    (lambda a: a.extend(["--checks", "span,bogus"]), "unknown ['bogus']"),
+    (lambda a: a.extend(["--intervals", "0"]), "--intervals must be > 0"),
+])
+def test_bad_input_is_a_clear_error(tmp_path, capsys, change, message):
+    args = g10_args(None, "--out", str(tmp_path / "v"))
+    change(args)
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert message in err, err
+
+
+@needs_opensim
+def test_muscle_not_in_model_and_unreadable_model(tmp_path, capsys):
+    args = g10_args(None, "--muscles", "soleus_r", "deltoid_r", "--checks", "span", "--out",
+                    str(tmp_path / "v"))
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "muscles ['deltoid_r'] are not in model" in err and "soleus_r" in err
+    bad = tmp_path / "bad.osim"
+    bad.write_text("<OpenSimDocument><Model name='x'><unclosed></OpenSimDocument>")
+    assert main(g10_args(str(bad), "--checks", "span", "--out", str(tmp_path / "v"))) == 2
+    err = capsys.readouterr().err
+    assert "could not be loaded by OpenSim" in err and "bad.osim" in err
+
+
+def test_validate_needs_exactly_one_model_kind(capsys):
+    assert main(["validate"]) == 2
+    assert "exactly one of --mjcf" in capsys.readouterr().err
+    assert main(["validate", "--osim", "m.osim"]) == 2
+    assert "--osim needs --ik, --grf, --coordinates" in capsys.readouterr().err
+
+
+@needs_opensim
+def test_worker_curve_checks_for_other_muscle_classes():
+    """DeGrooteFregly2016Muscle's curves through its calc* functions pass; a Thelen2003Muscle's
+    are not exposed by the API and are reported as not checked (in the worker's process)."""
+    import subprocess
+    import sys
+
+    here = os.path.join(os.path.dirname(__file__), os.pardir, "formulations", "redundancy")
+    code = (
+        "import json, sys, opensim as osim\n"
+        f"sys.path.insert(0, {os.path.abspath(here)!r})\n"
+        "import opensim_id_worker as w\n"
+        "m = osim.DeGrooteFregly2016Muscle(); m.setName('p'); m.set_optimal_fiber_length(0.1)\n"
+        "m.set_tendon_slack_length(0.2); m.set_max_isometric_force(1000); m.finalizeFromProperties()\n"
+        "t = osim.Thelen2003Muscle(); t.setName('t')\n"
+        "print(json.dumps([w.curve_checks(osim, m), w.curve_checks(osim, t)]))\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    dgf, thelen = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert dgf["class"] == "DeGrooteFregly2016Muscle" and len(dgf["curves"]) == 4
+    assert all(c["ok"] for c in dgf["curves"])
+    assert thelen["curves"] == [] and "not exposed" in thelen["source"]
