@@ -181,6 +181,22 @@ def test_muscle_not_in_model_and_unreadable_model(tmp_path, capsys):
     assert main(args) == 2
     err = capsys.readouterr().err
     assert "muscles ['deltoid_r'] are not in model" in err and "soleus_r" in err
+    # A column of the trial that is not a coordinate of the model.
+    lines = open(os.path.join(G10, "subject01_walk_IK.mot")).read().splitlines()
+    head = next(i for i, line in enumerate(lines) if line.startswith("time"))
+    lines[head] += "\twrist_flex_r"
+    lines[head + 1:] = [line + "\t0" for line in lines[head + 1:] if line.strip()]
+    ik = tmp_path / "ik_extra.mot"
+    text = "\n".join(lines) + "\n"
+    n_col = len(lines[head].split("\t"))
+    ik.write_text("\n".join(f"nColumns={n_col}" if line.startswith("nColumns=") else line
+                            for line in text.splitlines()) + "\n")
+    args = g10_args(None, "--checks", "span", "--out", str(tmp_path / "v"))
+    args[args.index("--ik") + 1] = str(ik)
+    args[args.index("--coordinates") + 1:args.index("--coordinates") + 2] = ["hip_flexion_r", "wrist_flex_r"]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "coordinates ['wrist_flex_r'] are not in model" in err, err
     bad = tmp_path / "bad.osim"
     bad.write_text("<OpenSimDocument><Model name='x'><unclosed></OpenSimDocument>")
     assert main(g10_args(str(bad), "--checks", "span", "--out", str(tmp_path / "v"))) == 2
