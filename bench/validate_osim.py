@@ -510,7 +510,8 @@ def validation_html(result: dict) -> str:
              "<h2>Thresholds and their sources</h2><table><tr><th>threshold</th><th>value</th>"
              "<th>source</th></tr>"]
     for k, (v, unit, src) in result["thresholds"].items():
-        parts.append(f"<tr><td>{e(k)}</td><td>{e(str(v))} {e(unit)}</td><td>{e(src)}</td></tr>")
+        parts.append(f"<tr><td>{e(k)}</td><td>{e(str(v))} {e(unit if unit != '1' else '')}</td>"
+                     f"<td>{e(src)}</td></tr>")
     parts.append("</table>")
     for g in GROUPS:
         cs = [c for c in result["checks"] if c.group == g]
@@ -521,7 +522,7 @@ def validation_html(result: dict) -> str:
                      "<th>check</th><th>value</th><th>threshold</th><th>verdict</th><th>detail</th></tr>")
         for c in sorted(cs, key=lambda c: c.passed):
             parts.append(f"<tr><td>{e(c.subject)}</td><td>{e(c.check)}</td><td>{_fmt(c.value)} "
-                         f"{e(c.unit)}</td><td>{e(c.threshold)}</td><td class='{'pass' if c.passed else 'fail'}'>"
+                         f"{e(c.unit if c.unit != '1' else '')}</td><td>{e(c.threshold)}</td><td class='{'pass' if c.passed else 'fail'}'>"
                          f"{'pass' if c.passed else 'FAIL'}</td><td>{e(c.detail[:400])}</td></tr>")
         parts.append("</table>")
     parts.append("</body></html>")
