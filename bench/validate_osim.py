@@ -364,7 +364,8 @@ def costate_checks(data, muscles, n_intervals, scheme, log) -> list[Check]:
 
 def _reason(c: Check) -> str:
     """One failing check as a line: subject, what, value against threshold, why."""
-    value = "" if c.value is None or c.group in ("span", "fibers", "curves") else \
+    value = "" if c.value is None or c.group in ("span", "fibers", "curves") or \
+        c.threshold == "converged" else \
         f" = {_fmt(c.value)} (threshold {c.threshold})"
     return f"{c.subject}: {c.check}{value}: {c.detail}"
 
