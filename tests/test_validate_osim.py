@@ -109,10 +109,11 @@ GAIT2392_SAGITTAL = ["semiten_r", "bifemlh_r", "bifemsh_r", "add_mag1_r", "add_m
 
 @needs_opensim
 def test_gait2392_sagittal_muscles_pass_the_battery(tmp_path):
-    """22 muscles, 3 coordinates, 50/100 intervals (about 70 s; at the default 100/200 it
-    passes too, in about 160 s); the costate check is tested on gait10dof18musc."""
+    """22 muscles, 3 coordinates, the default 100/200 intervals (about 160 s; at 50/100 the
+    mesh accuracy, 0.0096, sits just under its 0.01 threshold, which is meant for 100/200);
+    the costate check is tested on gait10dof18musc."""
     out = str(tmp_path / "v")
-    rc = main(g2392_args("--muscles", *GAIT2392_SAGITTAL, "--intervals", "50", "--checks",
+    rc = main(g2392_args("--muscles", *GAIT2392_SAGITTAL, "--checks",
                          "span,moment_arms,curves,fibers,redundancy", "--out", out, coordinates=SAGITTAL))
     rep = report(out, "subject01")
     assert rc == 0, failing(rep)
