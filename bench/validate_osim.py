@@ -408,7 +408,11 @@ def validate_osim(model, ik, grf_xml, coordinates, muscles=None, window=None, *,
     inside = t_ik[(t_ik >= window[0] - 1e-9) & (t_ik <= window[1] + 1e-9)]
     # Report over the window less five samples at each end (free end states), as the
     # built-in problems do; short windows use it whole.
-    cycle = (float(inside[5]), float(inside[-6])) if inside.size > 20 else tuple(map(float, window))
+    if inside.size < 2:
+        raise ValueError(f"window ({window[0]:g}, {window[1]:g}) s holds fewer than two samples of "
+                         f"ik {ik!r}; choose a longer window")
+    cycle = (float(inside[5]), float(inside[-6])) if inside.size > 20 else \
+        (float(inside[0]), float(inside[-1]))
     name = os.path.splitext(os.path.basename(os.fspath(model)))[0]
     log(f"validate {model}: OpenSim inverse dynamics and muscle kinematics")
     data, osim_checks = opensim_validation_inputs(name, model, ik, grf_xml, coordinates, muscles,

@@ -162,6 +162,8 @@ def test_broken_copy_fails_naming_the_reasons(tmp_path, capsys):
     (lambda a: a.__setitem__(a.index("--window") + 1, "9"), "T0 must be before T1"),
     (lambda a: (a.__setitem__(a.index("--window") + 1, "3"), a.__setitem__(a.index("--window") + 2, "4")),
      "outside the trial"),
+    (lambda a: (a.__setitem__(a.index("--window") + 1, "1.0"), a.__setitem__(a.index("--window") + 2, "1.005")),
+     "fewer than two samples"),
     (lambda a: a.__setitem__(a.index("--coordinates") + 1, "wrist_flexion_r"),
      "coordinates ['wrist_flexion_r'] are not columns"),
     (lambda a: a.extend(["--checks", "span,bogus"]), "unknown ['bogus']"),
