@@ -79,6 +79,22 @@ def _unit_interval(arg: str, text: str) -> float:
     return v
 
 
+def _backend(args) -> str:
+    """--backend, checked (default: compiled where a C compiler runs, else vm)."""
+    from .methods import BACKENDS, check_backend, default_backend
+
+    if getattr(args, "backend", None) is None:
+        try:
+            return default_backend()
+        except ValueError as exc:
+            raise UsageError(f"MSKBENCH_BACKEND: {exc}") from None
+    _choice("--backend", args.backend, BACKENDS)
+    try:
+        return check_backend(args.backend)
+    except ValueError as exc:
+        raise UsageError(f"--backend: {exc}") from None
+
+
 def _log(*args):
     print(*args, flush=True)  # progress must reach a redirected log as it happens
 
@@ -94,8 +110,14 @@ def _outcome_from_rows(rows) -> dict:
 
 def _run_sweeps(sweeps, out: str, suite: str, report: bool = True, log=_log,
                 data_dir: str | None = None, workers: int | None = None, scheduler: str | None = None,
-                resume: str | None = None, timeout: float | None = None, quiet: bool = False) -> str:
+                resume: str | None = None, timeout: float | None = None, quiet: bool = False,
+                backend: str | None = None) -> str:
     """Run a suite's items (step-size sweeps and studies) into DIR/results.sqlite.
+
+    ``backend`` (``compiled`` or ``vm``; default :func:`bench.methods.default_backend`)
+    is set on every sweep; with ``compiled`` each (problem, form)'s kernels are compiled
+    (or found in the cache) here first, recorded in a ``.../kernels`` case, so the workers
+    only load them.
 
     Units (one fixed-step case, or one whole study) run in worker processes (``workers``,
     default one per core; 0 = in this process) or on a Dask scheduler; each unit's rows are
@@ -109,7 +131,8 @@ def _run_sweeps(sweeps, out: str, suite: str, report: bool = True, log=_log,
 
     from .environment import git_commit, machine_info, package_versions
     from .executor import Unit, run_units, unit_failure_rows
-    from .runner import RunContext, reference_for, sweep_summary
+    from .methods import default_backend
+    from .runner import RunContext, kernel_rows, kernels_case_id, reference_for, sweep_summary
     from .store import ResultsStore
     from .versioning import study_version, sweep_version
 
@@ -128,7 +151,8 @@ def _run_sweeps(sweeps, out: str, suite: str, report: bool = True, log=_log,
         run_id = store.begin_run(suite, git_commit=git_commit(), machine=machine_info(),
                                  versions=package_versions())
     studies = [s for s in sweeps if hasattr(s, "run")]
-    sweeps = [s for s in sweeps if not hasattr(s, "run")]
+    backend = backend or default_backend()
+    sweeps = [replace(s, backend=backend) for s in sweeps if not hasattr(s, "run")]
     refs_dir = os.path.join(out, "references")
     cache_dir = os.path.join(out, "redundancy_inputs")
 
@@ -152,6 +176,18 @@ def _run_sweeps(sweeps, out: str, suite: str, report: bool = True, log=_log,
         if ref_rows:
             store.add_case(run_id, stamp(ref_rows, versions[k]))
             existing.update({r.case_id: [] for r in ref_rows})
+    if backend == "compiled":  # compile time here, apart from every case's run time
+        for k, sweep in enumerate(sweeps):
+            label = sweep.form if sweep.variant is None else f"{sweep.form}-{sweep.variant}"
+            cid = kernels_case_id(sweep.problem, label)
+            if cid in existing:
+                continue
+            start = time.perf_counter()
+            rows = kernel_rows(sweep.problem, sweep.form, sweep.variant)
+            store.add_case(run_id, stamp(rows, versions[k]))
+            existing[cid] = []
+            log(f"kernels {sweep.problem}/{label}: {rows[0].message} "
+                f"[{time.perf_counter() - start:.1f} s]")
     units, outcomes, expected = [], {}, {}
     for k, sweep in enumerate(sweeps):
         cases = sweep.cases()
@@ -226,15 +262,16 @@ def cmd_run(args) -> int:
 
     from .suites import SUITES, get_suite
 
-    from .integrators import INTEGRATORS
+    from .methods import METHODS
 
     from formulations.redundancy import REDUNDANCY_PROBLEMS
 
     _choice("--suite", args.suite, SUITES)
+    backend = _backend(args)
     for p in args.problem or []:
         _choice("--problem", p, {**PROBLEMS, **REDUNDANCY_PROBLEMS})
     for m in args.method or []:
-        _choice("--method", m, INTEGRATORS)
+        _choice("--method", m, METHODS)
     out = _prepare_out(args.out)
     sweeps = get_suite(args.suite)
     if args.problem:
@@ -282,7 +319,8 @@ def cmd_run(args) -> int:
             raise UsageError(f"--workers must be >= 0, got {workers}")
     run_id = _run_sweeps(sweeps, out, args.suite, data_dir=args.data, workers=workers,
                          scheduler=args.scheduler, resume=args.resume, timeout=timeout,
-                         log=(lambda *a: None) if args.quiet else _log, quiet=args.quiet)
+                         log=(lambda *a: None) if args.quiet else _log, quiet=args.quiet,
+                         backend=backend)
     if args.compare_to:
         from reports import write_report
 
@@ -305,22 +343,23 @@ def cmd_simulate(args) -> int:
     from formulations.problems import PROBLEMS, get_problem
     from formulations.scenario import ExcitationSchedule
 
-    from .integrators import INTEGRATORS
+    from .methods import METHODS
     from .runner import Sweep
 
     _choice("--problem", args.problem, PROBLEMS)
-    _choice("--method", args.method, INTEGRATORS)
-    form = args.form or INTEGRATORS[args.method].form_kind
+    _choice("--method", args.method, METHODS)
+    backend = _backend(args)
+    form = args.form or METHODS[args.method].form_kind
     _choice("--form", form, ("explicit", "implicit", "mujoco"))
     variant = None
     if form == "mujoco":
         from formulations.mujoco_form import VARIANTS
 
         variant = _choice("--variant", args.variant or "matched", VARIANTS)
-    if form != INTEGRATORS[args.method].form_kind:
-        fitting = [n for n, c in INTEGRATORS.items() if c.form_kind == form]
+    if form != METHODS[args.method].form_kind:
+        fitting = [n for n, c in METHODS.items() if c.form_kind == form]
         raise UsageError(f"--method {args.method!r} integrates the "
-                         f"{INTEGRATORS[args.method].form_kind} form, not --form {form!r}; "
+                         f"{METHODS[args.method].form_kind} form, not --form {form!r}; "
                          f"methods for the {form} form: {', '.join(fitting)}")
     steps = [_positive("--step", v) for v in args.step.split(",") if v.strip()]
     if not steps:
@@ -342,7 +381,7 @@ def cmd_simulate(args) -> int:
             times=(0.0,), values=((excitation,) * problem.n_muscles,)))
         problem.scenarios.setdefault(name, lambda p, s=const: s)
     _run_sweeps([Sweep(args.problem, form, args.method, tuple(steps), name, variant=variant)], out,
-                "adhoc", workers=0)  # one short sweep: no worker start-up
+                "adhoc", workers=0, backend=backend)  # one short sweep: no worker start-up
     return 0
 
 
@@ -508,7 +547,7 @@ def cmd_list(args) -> int:
     from formulations.muscles import MUSCLE_MODELS
     from formulations.problems import PROBLEMS, get_problem
 
-    from .integrators import INTEGRATORS
+    from .methods import METHODS
     from .suites import SUITES
 
     print("problems:")
@@ -526,8 +565,11 @@ def cmd_list(args) -> int:
     print("forms:")
     for name in FORMS:
         print(f"  {name}")
+    from .methods import BACKENDS, default_backend
+
+    print(f"backends: {', '.join(BACKENDS)} (default here: {default_backend()})")
     print("methods:")
-    for name, cls in INTEGRATORS.items():
+    for name, cls in METHODS.items():
         print(f"  {name:16s} order {cls.order}, {cls.form_kind} form: {cls.description}")
     print("muscle models:")
     for name, desc in MUSCLE_MODELS.items():
@@ -555,6 +597,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--timeout", help="time limit per unit (case or study), s (default: the suite's)")
     r.add_argument("--resume", help="finish the interrupted run RUN (skips the cases it holds)")
     r.add_argument("--quiet", action="store_true", help="no progress output (for cron)")
+    r.add_argument("--backend", help="compiled (C kernels and step loops; the default where a C "
+                                     "compiler runs) or vm (CasADi's VM, Python loops)")
     r.add_argument("--compare-to", dest="compare_to",
                    help="after the run, compare with RUN or 'latest' (the previous run of the suite "
                         "on this machine); exit 1 on a regression")
@@ -569,6 +613,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--variant", help="mujoco form only: matched (default) or native")
     s.add_argument("--scenario")
     s.add_argument("--excitation", help="constant excitation for every muscle, in [0, 1]")
+    s.add_argument("--backend", help="compiled (default where a C compiler runs) or vm")
     s.add_argument("--out", default=DEFAULT_OUT)
     s.set_defaults(func=cmd_simulate)
     c = sub.add_parser("compare", help="compare two runs; exit 1 on a regression")

@@ -27,7 +27,7 @@ import pytest
 import scipy.sparse.linalg as spla
 from scipy import sparse
 
-from bench.integrators import INTEGRATORS, get_integrator
+from bench.methods import METHODS, get_integrator
 from formulations import PROBLEMS, cached_form, get_problem
 from formulations.numeric import NumericFunction, compile_function
 
@@ -88,11 +88,11 @@ def test_linear_solve_sparse(benchmark, name):
     benchmark(lambda: spla.splu(Js).solve(f))
 
 
-@pytest.mark.parametrize("method", list(INTEGRATORS))
+@pytest.mark.parametrize("method", list(METHODS))
 @pytest.mark.parametrize("name", list(PROBLEMS))
 def test_step(benchmark, name, method):
     _, sc, x, _, _ = _point(name)
-    integ = get_integrator(method, cached_form(name, INTEGRATORS[method].form_kind))
+    integ = get_integrator(method, cached_form(name, METHODS[method].form_kind))
     integ.start(0.0, x, sc.excitation)
     carried = dict(vars(integ))  # Rosenbrock methods carry xdot: restore it before each step
 

@@ -22,7 +22,14 @@ Definitions (also in the README)
 - ``step_for_0p1deg_s`` = the step at which RMS error reaches :data:`TARGET_RMS_DEG`,
   interpolated log-log between the two bracketing stable steps.
 - ``cpu_s_per_step`` = median over repeats of process time per step (the full run, then
-  up to ``timing_steps`` steps per extra repeat); ``realtime_factor`` = h / that.
+  up to ``timing_steps`` steps per extra repeat); ``realtime_factor`` = h / that. The
+  stepping loop alone: initialisation and kernel compilation are not in it.
+- ``kernel_s_per_step`` = the kernels a step called (model evaluations, LU
+  factorisations, solves, ``mj_step``), each costed alone (:mod:`bench.methods.overhead`);
+  ``harness_overhead`` = cpu_s_per_step / kernel_s_per_step - 1.
+- Every case records the ``backend`` it ran on (``compiled`` or ``vm``) in its params;
+  each (problem, form) run on the compiled backend has a ``.../kernels`` case with the
+  compile time of its kernels, apart from any run time.
 """
 
 from __future__ import annotations
@@ -38,7 +45,7 @@ import numpy as np
 from formulations import cached_form, get_problem
 from reference import ReferenceCache, ReferenceSettings, certified_reference
 
-from .integrators import INTEGRATORS, check_step, simulate
+from .methods import METHODS, check_step, overhead, simulate
 from .store import ResultRow
 
 #: Method name of the reference "case" recorded with every run that needs one.
@@ -62,6 +69,7 @@ class Case:
     repeats: int = 1
     timing_steps: int = 2000
     variant: str | None = None
+    backend: str | None = None
 
     @property
     def form_label(self) -> str:
@@ -76,6 +84,8 @@ class Case:
         p = {"step_s": self.step, "scenario": self.scenario_name, "repeats": self.repeats}
         if self.variant is not None:
             p["variant"] = self.variant
+        if self.backend is not None:
+            p["backend"] = self.backend
         return p
 
     @property
@@ -95,8 +105,13 @@ class Sweep:
     repeats: int = 1
     time_limit: float | None = 600.0
     variant: str | None = None
+    backend: str | None = None
 
     def __post_init__(self):
+        if self.backend is not None:
+            from .methods import check_backend
+
+            check_backend(self.backend)
         if self.form == "mujoco":
             from formulations.mujoco_form import VARIANTS
 
@@ -110,11 +125,11 @@ class Sweep:
                              f"empty; give at least one step in s")
         for h in self.steps:
             check_step(h)
-        cls = INTEGRATORS.get(self.method)
+        cls = METHODS.get(self.method)
         if cls is None:
-            raise ValueError(f"unknown method {self.method!r}; valid methods: {', '.join(INTEGRATORS)}")
+            raise ValueError(f"unknown method {self.method!r}; valid methods: {', '.join(METHODS)}")
         if cls.form_kind != self.form:
-            fitting = [n for n, c in INTEGRATORS.items() if c.form_kind == self.form]
+            fitting = [n for n, c in METHODS.items() if c.form_kind == self.form]
             raise ValueError(f"method {self.method!r} integrates the {cls.form_kind} form, not the "
                              f"{self.form} form; methods for the {self.form} form: {', '.join(fitting)}")
         duration = get_problem(self.problem).scenario(self.scenario).duration
@@ -125,7 +140,8 @@ class Sweep:
 
     def cases(self) -> list[Case]:
         return [Case(self.problem, self.form, self.method, float(h), self.scenario,
-                     self.time_limit, self.repeats, variant=self.variant) for h in sorted(self.steps)]
+                     self.time_limit, self.repeats, variant=self.variant, backend=self.backend)
+                for h in sorted(self.steps)]
 
     @property
     def summary_id(self) -> str:
@@ -198,10 +214,45 @@ def _timing_repeats(case: Case, form, scenario, first) -> float:
     if case.repeats > 1 and first.status == "ok":
         short = replace(scenario, duration=min(scenario.duration, case.timing_steps * case.step))
         for _ in range(case.repeats - 1):
-            r = simulate(form, case.method, short, case.step)
+            r = simulate(form, case.method, short, case.step, backend=first.backend)
             if r.n_steps:
                 samples.append(r.cpu_s / r.n_steps)
     return statistics.median(samples) if samples else math.nan
+
+
+def kernels_case_id(problem: str, form_label: str) -> str:
+    return f"{problem}/{form_label}/kernels"
+
+
+def kernel_rows(problem: str, form: str, variant: str | None = None) -> list[ResultRow]:
+    """Compile (or find in the cache) the kernels of one (problem, form) for the compiled
+    backend: rows of its ``.../kernels`` case (``compile_s``, ``generate_s``,
+    ``from_cache`` and, for the explicit and implicit forms, each kernel's cost per call
+    measured alone). A form that cannot be compiled is recorded ``skipped`` with the
+    reason; its cases then run on the VM and say so."""
+    from formulations.kernels import KernelUnavailable, form_kernels
+
+    label = form if variant is None else f"{form}-{variant}"
+    params = {"backend": "compiled", **({"variant": variant} if variant else {})}
+    base = dict(case_id=kernels_case_id(problem, label), problem=problem, form=form,
+                method="compiled_kernels")
+    try:
+        f = cached_form(problem, form, variant)
+        kl = f.kernels() if form == "mujoco" else form_kernels(f)
+    except KernelUnavailable as exc:
+        return [ResultRow(metric="compile_s", value=None, unit="s", status="skipped",
+                          message=f"its cases ran on the VM: {exc}", params=params, **base)]
+    params = dict(params, library=kl.library.path.name)
+    msg = "from the kernel cache" if kl.from_cache else "compiled"
+    rows = [ResultRow(metric=m, value=v, unit=u, status="ok", message=msg, params=params, **base)
+            for m, v, u in (("compile_s", kl.compile_s, "s"), ("generate_s", kl.generate_s, "s"),
+                            ("from_cache", float(kl.from_cache), "1"))]
+    if form != "mujoco":
+        scenario = get_problem(problem).scenario()
+        for kind, cost in overhead.kernel_costs(f, scenario, "compiled").items():
+            rows.append(ResultRow(metric=f"kernel_s_{kind}", value=cost, unit="s", status="ok",
+                                  message="one call, measured alone", params=params, **base))
+    return rows
 
 
 def execute_case(case: Case, ctx: RunContext) -> tuple[list[ResultRow], dict]:
@@ -218,9 +269,15 @@ def execute_case(case: Case, ctx: RunContext) -> tuple[list[ResultRow], dict]:
         ref, ref_rows = reference_for(case.problem, case.scenario_name, ctx)
         rows += ref_rows
         form = cached_form(case.problem, case.form, case.variant)
-        res = simulate(form, case.method, scenario, case.step, time_limit=case.time_limit)
+        res = simulate(form, case.method, scenario, case.step, time_limit=case.time_limit,
+                       backend=case.backend)
         status, msg = res.status, res.message
-        params = dict(case.params, reference_certified=bool(ref.certified))
+        params = dict(case.params, reference_certified=bool(ref.certified), backend=res.backend)
+        if res.extra.get("backend_note"):
+            params["backend_note"] = res.extra["backend_note"]
+        if res.n_steps:
+            params["kernel_calls_per_step"] = {k: v / res.n_steps
+                                               for k, v in res.counters.as_dict().items() if v}
         if not ref.certified:
             msg = f"{msg}; reference {ref.message}"
         common = dict(base, params=params, status=status, message=msg)
@@ -247,7 +304,15 @@ def execute_case(case: Case, ctx: RunContext) -> tuple[list[ResultRow], dict]:
             rows.append(ResultRow(metric="cpu_s_per_step", value=per_step, unit="s", **common))
             rows.append(ResultRow(metric="realtime_factor", value=case.step / per_step, unit="1",
                                   **common))
-        if INTEGRATORS[case.method].form_kind == "implicit" and res.newton_iterations:
+            costs = overhead.kernel_costs(form, scenario, res.backend, METHODS[case.method](form),
+                                          case.step)
+            ks = overhead.kernel_seconds_per_step(res.counters, res.n_steps, costs)
+            if math.isfinite(ks) and ks > 0:
+                rows.append(ResultRow(metric="kernel_s_per_step", value=ks, unit="s", **common))
+                rows.append(ResultRow(metric="harness_overhead",
+                                      value=overhead.harness_overhead(per_step, ks), unit="1",
+                                      **common))
+        if METHODS[case.method].form_kind == "implicit" and res.newton_iterations:
             rows.append(ResultRow(metric="newton_iterations", value=res.newton_iterations, unit="1",
                                   **common))
         outcome = {"step": case.step, "status": status, "stable": stable, "rms": rms,

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from formulations.problems import PROBLEMS
 
-from .integrators import INTEGRATORS
+from .methods import METHODS
 from .moco import ActivationCheckStudy, MocoComparisonStudy, MocoPeerTestStudy
 from .optimality import CostateStudy, KickStudy, LimitStudy, PostOptimalityStudy
 from .redundancy import RedundancyStudy, paper_configs
@@ -46,7 +46,7 @@ def _all_methods(problem: str, steps, scenario=None, repeats=1, time_limit=600.0
     from formulations.mujoco_form import VARIANTS
 
     out = []
-    for name, cls in INTEGRATORS.items():
+    for name, cls in METHODS.items():
         if cls.form_kind == "mujoco":
             for v in VARIANTS:
                 out.append(Sweep(problem, "mujoco", name, tuple(mujoco_steps or steps), scenario,

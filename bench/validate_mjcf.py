@@ -29,7 +29,7 @@ import numpy as np
 
 from formulations.scenario import ExcitationSchedule, Scenario
 
-from .integrators import INTEGRATORS, simulate
+from .methods import METHODS, simulate
 from .store import ResultRow
 
 #: MuJoCo actuator dynamics/gain/bias types the validator handles (not 'user').
@@ -38,6 +38,16 @@ _GAIN = {"fixed", "affine", "muscle"}
 _BIAS = {"none", "affine", "muscle"}
 REFERENCE_STEP = 1e-5
 STEPS = (2e-5, 5e-5, 1e-4, 2e-4, 5e-4, 1e-3, 2e-3, 5e-3, 1e-2, 2e-2)
+
+
+class _NoKernels:
+    """Stands in for a KernelLibrary where a form has nothing to compile."""
+
+    compile_s = 0.0
+    from_cache = True
+
+
+_NO_KERNELS = _NoKernels()
 
 
 class MJCFError(ValueError):
@@ -65,11 +75,31 @@ class UserMJCFForm:
     def n_controls(self):
         return self.model.nu
 
-    def install(self):
+    @property
+    def act_slots(self) -> tuple:
+        m = self.model
+        return tuple(range(m.nq + m.nv, m.nq + m.nv + m.na))
+
+    @property
+    def excitation_actuators(self) -> tuple:
+        return tuple(range(self.model.nu))
+
+    def install(self, backend: str = "vm"):
+        """A user's model has no callbacks of ours: clear MuJoCo's (either backend)."""
         import mujoco
 
         mujoco.set_mjcb_act_dyn(None)
         mujoco.set_mjcb_passive(None)
+
+    def inner_failures(self) -> int:
+        return 0
+
+    def inner_failures_address(self) -> int:
+        return 0
+
+    def kernels(self):
+        """Nothing to compile: the model is MuJoCo's alone (the C step loop still applies)."""
+        return _NO_KERNELS
 
     def state(self, template=None):
         d = self.data
@@ -158,7 +188,7 @@ class _GridReference:
 
 
 def mujoco_methods() -> list[str]:
-    return [n for n, c in INTEGRATORS.items() if c.form_kind == "mujoco"]
+    return [n for n, c in METHODS.items() if c.form_kind == "mujoco"]
 
 
 def validate_mjcf(path: str, *, budget_deg: float = 1.0, convergence_tol_deg: float = 0.01,

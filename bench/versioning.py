@@ -45,23 +45,47 @@ def version_hash(definition, modules=()) -> str:
     return h.hexdigest()[:16]
 
 
+def method_source_hash(cls, backend: str | None) -> str:
+    """SHA-256 of what a method's results depend on: its own class and its family's
+    classes (the MRO within bench.methods, not the whole module, so adding a method leaves
+    the others' versions alone), the step contract and simulation driver, and on the
+    compiled backend the C step loops and kernel code generation."""
+    h = hashlib.sha256()
+    for klass in cls.__mro__:
+        if klass.__module__.startswith("bench.methods"):
+            try:
+                h.update(inspect.getsource(klass).encode())
+            except (OSError, TypeError):
+                pass
+    for name in ("bench.methods.base", "bench.methods.simulate", "bench.methods.newton"):
+        h.update(module_source_hash(name).encode())
+    if backend == "compiled":
+        from pathlib import Path
+
+        here = Path(__file__).resolve().parent
+        for path in (here / "methods" / "driver.c", here / "methods" / "mujoco_loop.c",
+                     here.parent / "formulations" / "msk_kernel.h",
+                     here.parent / "formulations" / "mujoco_callbacks.c"):
+            h.update(path.read_bytes())
+        for name in ("bench.methods.compiled", "formulations.kernels", "formulations.ccompile"):
+            h.update(module_source_hash(name).encode())
+    return h.hexdigest()
+
+
 def sweep_version(sweep) -> str:
-    """Version of every case of a step-size sweep: the sweep, its problem's module, its
-    integrator's class source, and the form builders."""
+    """Version of every case of a step-size sweep: the sweep (backend included), its
+    problem's module, its method's own source (:func:`method_source_hash`) and the form
+    builders."""
     from formulations.problems import PROBLEMS
 
-    from .integrators import INTEGRATORS
+    from .methods import METHODS
 
     problem_module = PROBLEMS[sweep.problem].__module__
-    cls = INTEGRATORS[sweep.method]
-    extra = [problem_module, cls.__module__]
+    cls = METHODS[sweep.method]
+    extra = [problem_module]
     if sweep.form == "mujoco":
         extra += ["formulations.mujoco_form", "formulations.mjcf"]
-    try:
-        cls_src = inspect.getsource(cls)
-    except (OSError, TypeError):
-        cls_src = ""
-    return version_hash((sweep, hashlib.sha256(cls_src.encode()).hexdigest()), extra)
+    return version_hash((sweep, method_source_hash(cls, getattr(sweep, "backend", None))), extra)
 
 
 def study_version(study) -> str:

@@ -40,6 +40,10 @@ class ExplicitForm:
         States that are joint angles (rad): errors and certification are measured on them.
     rhs : casadi.Function
         (x[n_x], u[n_u]) -> xdot[n_x].
+    checked_rhs : casadi.Function
+        (x, u) -> (xdot, n_unconverged): the same xdot and the number of inner solves
+        (muscles' fiber-velocity iterations) that did not converge at (x, u); the step
+        loops call this one and record ``not_converged`` when it is not 0.
     jacobian : casadi.Function
         (x, u) -> (xdot, dF/dx [n_x, n_x] sparse, dF/du [n_x, n_u] sparse).
     guard : casadi.Function
@@ -54,6 +58,7 @@ class ExplicitForm:
     n_controls: int
     angle_indices: tuple
     rhs: ca.Function
+    checked_rhs: ca.Function
     jacobian: ca.Function
     guard: ca.Function
     problem: Problem | None = None
@@ -61,11 +66,17 @@ class ExplicitForm:
 
     def __post_init__(self):
         object.__setattr__(self, "_rhs_numeric", NumericFunction(self.rhs))
+        object.__setattr__(self, "_checked_numeric", NumericFunction(self.checked_rhs))
         object.__setattr__(self, "_jac_numeric", NumericFunction(self.jacobian, (1, 2)))
 
     def state_derivative(self, x, u) -> np.ndarray:
         """F(x, u) as a 1-D array (fast numeric path)."""
         return self._rhs_numeric(x, u)
+
+    def state_derivative_checked(self, x, u) -> tuple[np.ndarray, int]:
+        """(F(x, u), number of inner solves that did not converge)."""
+        xdot, bad = self._checked_numeric(x, u)
+        return xdot, int(bad[0])
 
     def state_jacobian(self, x, u) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(F, dF/dx, dF/du) as dense arrays (fast numeric path)."""
@@ -106,8 +117,12 @@ class ImplicitForm:
 
     def __post_init__(self):
         object.__setattr__(self, "_newton_numeric", NumericFunction(self.newton, (1,)))
-
         object.__setattr__(self, "_jac_numeric", NumericFunction(self.jacobians, (1, 2, 3)))
+        object.__setattr__(self, "_res_numeric", NumericFunction(self.residual))
+
+    def residual_value(self, x, xdot, u) -> np.ndarray:
+        """f(x, xdot, u) as a 1-D array (fast numeric path)."""
+        return self._res_numeric(x, xdot, u)
 
     def newton_system(self, x, xdot, u, c_x, c_xdot) -> tuple[np.ndarray, np.ndarray]:
         """(f, c_x df/dx + c_xdot df/dxdot) as a 1-D array and a dense matrix."""
@@ -123,15 +138,17 @@ def _symbols(problem: Problem, sym=ca.SX):
             sym.sym("u", problem.n_muscles))
 
 
-def _explicit(name, x, u, xdot, guard, angle_indices, problem=None) -> ExplicitForm:
+def _explicit(name, x, u, xdot, guard, angle_indices, problem=None, unconverged=0) -> ExplicitForm:
     rhs = ca.Function(f"{name}_explicit", [x, u], [xdot], ["x", "u"], ["xdot"])
+    checked = ca.Function(f"{name}_explicit_checked", [x, u], [xdot, unconverged], ["x", "u"],
+                          ["xdot", "n_unconverged"])
     jac = ca.Function(f"{name}_explicit_jac", [x, u],
                       [xdot, ca.jacobian(xdot, x), ca.jacobian(xdot, u)],
                       ["x", "u"], ["xdot", "dF_dx", "dF_du"])
     guard_f = ca.Function(f"{name}_explicit_guard", [x], [guard], ["x"], ["n_guarded"])
     return ExplicitForm(name=name, n_states=x.numel(), n_controls=u.numel(),
-                        angle_indices=tuple(angle_indices), rhs=rhs, jacobian=jac, guard=guard_f,
-                        problem=problem)
+                        angle_indices=tuple(angle_indices), rhs=rhs, checked_rhs=checked,
+                        jacobian=jac, guard=guard_f, problem=problem)
 
 
 def _implicit(name, x, xdot, u, f, angle_indices, problem=None) -> ImplicitForm:
@@ -193,20 +210,24 @@ def implicit_from_expressions(x, xdot, u, residual, *, name: str = "user",
 
 
 def build_explicit(problem: Problem) -> ExplicitForm:
-    # Muscles whose explicit form embeds a rootfinder (fiber damping) need MX symbols.
-    needs_mx = any(getattr(a.muscle, "fiber_damping", 0) for a in problem.actuators)
-    x, _, u = _symbols(problem, ca.MX if needs_mx else ca.SX)
+    x, _, u = _symbols(problem)
     q, qd, ms = problem.split(x)
     lengths, velocities, _ = problem.path_kinematics(q, qd)
     tau = problem.joint_torque(x)
     qdd = ca.solve(problem.skeleton.mass_matrix(q), tau - problem.skeleton.bias(q, qd))
-    parts, guards = [qd, qdd], []
+    parts, guards, unconverged = [qd, qdd], [], []
     for i, (a, s, L, v) in enumerate(zip(problem.actuators, ms, lengths, velocities)):
-        parts.append(ca.vertcat(*a.muscle.state_derivative(_as_list(s), u[i], L, v)))
+        checked = getattr(a.muscle, "state_derivative_checked", None)
+        if checked is not None:
+            d, bad = checked(_as_list(s), u[i], L, v)
+            unconverged.append(bad)
+        else:
+            d = a.muscle.state_derivative(_as_list(s), u[i], L, v)
+        parts.append(ca.vertcat(*d))
         guard = getattr(a.muscle, "explicit_guard_active", None)
         guards.append(guard(_as_list(s), L) if guard is not None else 0)
     return _explicit(problem.name, x, u, ca.vertcat(*parts), sum(guards), range(problem.n_dof),
-                     problem)
+                     problem, unconverged=sum(unconverged))
 
 
 def build_implicit(problem: Problem) -> ImplicitForm:
@@ -222,10 +243,10 @@ def build_implicit(problem: Problem) -> ImplicitForm:
     return _implicit(problem.name, x, xdot, u, ca.vertcat(*parts), range(problem.n_dof), problem)
 
 
-def _build_mujoco(problem: Problem, variant: str = "matched"):
+def _build_mujoco(problem: Problem, variant: str = "matched", explicit: ExplicitForm | None = None):
     from .mujoco_form import build_mujoco
 
-    return build_mujoco(problem, variant)
+    return build_mujoco(problem, variant, explicit=explicit)
 
 
 #: Forms by name. ``mujoco`` has variants ``matched`` (default) and ``native``
@@ -250,7 +271,12 @@ def build_form(problem: Problem, form: str, variant: str | None = None):
 
 @lru_cache(maxsize=None)
 def cached_form(problem_name: str, form: str, variant: str | None = None):
-    """The form of a built-in problem, built once per process."""
+    """The form of a built-in problem, built once per process (the MuJoCo form mirrors
+    the cached explicit form)."""
     from .problems import get_problem
 
-    return build_form(get_problem(problem_name), form, variant)
+    problem = get_problem(problem_name)
+    if form == "mujoco":
+        return _build_mujoco(problem, variant or "matched",
+                             explicit=cached_form(problem_name, "explicit"))
+    return build_form(problem, form, variant)

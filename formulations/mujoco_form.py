@@ -26,28 +26,67 @@ problem through ``mjcb_passive`` (MuJoCo has no element for them).
 
 The state vector is [qpos, qvel, act]: for ``matched`` that is the problem's own layout;
 for ``native`` the acts are the MuJoCo activations and the problem's other muscle states
-(fiber lengths) are reported at their initial values. MuJoCo callbacks are
-global to the process: :meth:`MuJoCoForm.install` sets them for one model at a time (the
-MuJoCo integrators call it when they start). Facts this form lives with (measured here,
-``../shared/README.md``): every MuJoCo integrator advances actuator states by explicit
-Euler, the implicit integrators add no implicit damping for these user forces, and on
-divergence MuJoCo raises ``mjWARN_BADQACC`` and resets the state, so instability is read
-from ``data.warning``.
+(fiber lengths) are reported at their initial values.
+
+Both variants evaluate one CasADi function, ``forces``, in MuJoCo's callbacks:
+``matched`` (x, u) -> (generalised forces of muscles and passive elements, muscle-state
+derivatives, n_unconverged), taken from the explicit form the MuJoCo form mirrors (passed
+in, so a user's problem gets its own dynamics); ``native`` (q, qd) -> passive joint
+torques. On the ``vm`` backend the callbacks are Python functions evaluating it in
+CasADi's VM; on the ``compiled`` backend they are C (``mujoco_callbacks.c``) calling the
+function's generated code (:mod:`formulations.kernels`), so no Python runs inside
+``mj_step``. MuJoCo callbacks are global to the process: :meth:`MuJoCoForm.install` sets
+them for one model at a time (the simulation driver calls it before a run). Facts this
+form lives with (measured here, ``../shared/README.md``): every MuJoCo integrator advances
+actuator states by explicit Euler, the implicit integrators add no implicit damping for
+these user forces, and on divergence MuJoCo raises ``mjWARN_BADQACC`` and resets the
+state, so instability is read from ``data.warning``.
 """
 
 from __future__ import annotations
 
+import ctypes
+import functools
 from dataclasses import dataclass, field
 
 import casadi as ca
 import mujoco
 import numpy as np
 
+from .kernels import MskKernel
 from .mjcf import _f, skeleton_mjcf
 from .numeric import NumericFunction
 from .problems.base import Problem
 
 VARIANTS = ("matched", "native")
+
+
+class MskCallbackContext(ctypes.Structure):
+    """``msk_cb_context`` of mujoco_callbacks.c."""
+
+    _fields_ = [("forces", MskKernel), ("matched", ctypes.c_int), ("n_dof", ctypes.c_int),
+                ("n_inputs", ctypes.c_int), ("n_controls", ctypes.c_int),
+                ("n_muscle_states", ctypes.c_int), ("excite", ctypes.c_void_p),
+                ("in_", ctypes.c_void_p), ("u", ctypes.c_void_p), ("tau", ctypes.c_void_p),
+                ("xdot", ctypes.c_void_p), ("last", ctypes.c_void_p), ("valid", ctypes.c_int)]
+
+
+@functools.lru_cache(maxsize=None)
+def callbacks_library():
+    """The compiled MuJoCo callbacks (mujoco_callbacks.c, built once), as a ctypes library."""
+    from bench.methods.compiled import mujoco_build_args
+
+    from . import ccompile
+    from .kernels import C_SOURCES
+
+    sources = {name: (C_SOURCES / name).read_text()
+               for name in ("mujoco_callbacks.c", "msk_kernel.h")}
+    built = ccompile.build_library("msk-mujoco-callbacks", sources, **mujoco_build_args())
+    lib = ctypes.CDLL(str(built.path))
+    lib.msk_cb_install.argtypes = [ctypes.c_void_p]
+    lib.msk_cb_install.restype = None
+    lib.msk_cb_uninstall.restype = None
+    return lib
 
 
 @dataclass(eq=False)
@@ -63,58 +102,111 @@ class MuJoCoForm:
     n_controls: int
     angle_indices: tuple
     excitation_actuators: tuple
+    forces: ca.Function
     act_slots: tuple = ()          # where each MuJoCo act sits in the problem's state vector
     path_fit: dict = field(default_factory=dict)
     kind = "mujoco"
-    _rhs: object = field(default=None, repr=False)
-    _tau: object = field(default=None, repr=False)
-    _cache: dict = field(default_factory=dict, repr=False)
     callback_calls: int = 0
+    _numeric: object = field(default=None, repr=False)
+    _stamp: tuple = field(default=None, repr=False)
+    _values: tuple = field(default=None, repr=False)
+    _failures: int = 0
+    _installed: str = ""
+    _kernels: object = field(default=None, repr=False)
+    _ctx: object = field(default=None, repr=False)
 
     # -- state ---------------------------------------------------------------------------
     def state(self, template=None) -> np.ndarray:
         """The problem-layout state (``template`` supplies states MuJoCo does not have)."""
         d = self.data
-        n = self.model.nq
+        nq, nv = self.model.nq, self.model.nv
         x = np.array(template, float) if template is not None else np.zeros(self.n_states)
-        x[:n], x[n:2 * n] = d.qpos, d.qvel
+        x[:nq], x[nq:nq + nv] = d.qpos, d.qvel
         x[list(self.act_slots)] = d.act
         return x
 
     def set_state(self, x) -> None:
-        n = self.model.nq
-        self.data.qpos[:] = x[:n]
-        self.data.qvel[:] = x[n:2 * n]
+        nq, nv = self.model.nq, self.model.nv
+        self.data.qpos[:] = x[:nq]
+        self.data.qvel[:] = x[nq:nq + nv]
         self.data.act[:] = np.asarray(x)[list(self.act_slots)]
 
     def set_excitation(self, u) -> None:
         self.data.ctrl[list(self.excitation_actuators)] = u
 
-    # -- callbacks -----------------------------------------------------------------------
-    def _x_u(self, d):
-        x = np.concatenate([d.qpos, d.qvel, d.act])
-        u = d.ctrl[list(self.excitation_actuators)]
-        return x, u
+    # -- callbacks (vm backend) -----------------------------------------------------------
+    def _evaluate(self, d):
+        if self.variant == "matched":
+            args = (np.concatenate([d.qpos, d.qvel, d.act]), d.ctrl[list(self.excitation_actuators)])
+        else:
+            args = (np.concatenate([d.qpos, d.qvel]),)
+        stamp = tuple(a.tobytes() for a in args)
+        if stamp != self._stamp:
+            out = self._numeric(*args)
+            self._values = tuple(out) if isinstance(out, list) else (out,)
+            self._stamp = stamp
+            if self.variant == "matched" and self._values[2][0] != 0:
+                self._failures += 1
+        return self._values
 
     def _act_dyn(self, m, d, i):
         self.callback_calls += 1
-        if i == 0 or "xdot" not in self._cache:
-            x, u = self._x_u(d)
-            self._cache["xdot"] = self._rhs(x, u)
-        return float(self._cache["xdot"][2 * self.model.nq + i])
+        return float(self._evaluate(d)[1][i])
 
     def _passive(self, m, d):
         self.callback_calls += 1
-        if self.variant == "native":
-            d.qfrc_passive[:] += self._tau(np.concatenate([d.qpos, d.qvel]))
-            return
-        x, _ = self._x_u(d)
-        d.qfrc_passive[:] += self._tau(x)
+        d.qfrc_passive[:] += self._evaluate(d)[0]
 
-    def install(self) -> None:
-        """Install this form's callbacks (global to MuJoCo in this process)."""
-        mujoco.set_mjcb_act_dyn(self._act_dyn if self.variant == "matched" else None)
-        mujoco.set_mjcb_passive(self._passive)
+    # -- compiled callbacks ---------------------------------------------------------------
+    def kernels(self):
+        """The compiled ``forces`` kernel (generated, compiled or from the cache, loaded)."""
+        if self._kernels is None:
+            from .kernels import compile_functions
+
+            self._kernels = compile_functions(f"{self.name}_mujoco_{self.variant}",
+                                              {"forces": self.forces})
+        return self._kernels
+
+    def _context(self):
+        if self._ctx is None:
+            k = self.kernels()["forces"]
+            n_in = self.forces.nnz_in(0)
+            bufs = {name: np.zeros(max(size, 1)) for name, size in (
+                ("in_", n_in), ("u", self.n_controls), ("tau", self.model.nv),
+                ("xdot", self.model.na), ("last", n_in + self.n_controls))}
+            excite = np.ascontiguousarray(self.excitation_actuators, dtype=np.intc)
+            ctx = MskCallbackContext(k.struct, int(self.variant == "matched"), self.model.nv, n_in,
+                                     self.n_controls, self.model.na, excite.ctypes.data,
+                                     *[bufs[n].ctypes.data for n in ("in_", "u", "tau", "xdot", "last")], 0)
+            self._ctx = (ctx, bufs, excite)
+        return self._ctx[0]
+
+    def inner_failures(self) -> int:
+        """Inner solves (fiber velocity) reported unconverged by the installed callbacks."""
+        if self._installed == "compiled":
+            return ctypes.c_int.in_dll(callbacks_library(), "msk_cb_failures").value
+        return self._failures
+
+    def inner_failures_address(self) -> int:
+        """Address of the compiled callbacks' failure counter (0 unless compiled is installed)."""
+        if self._installed != "compiled":
+            return 0
+        return ctypes.addressof(ctypes.c_int.in_dll(callbacks_library(), "msk_cb_failures"))
+
+    def install(self, backend: str = "vm") -> None:
+        """Install this form's callbacks (global to MuJoCo in this process): Python
+        functions on the VM (``backend="vm"``) or the compiled C ones."""
+        if backend == "compiled":
+            mujoco.set_mjcb_act_dyn(None)
+            mujoco.set_mjcb_passive(None)
+            callbacks_library().msk_cb_install(ctypes.addressof(self._context()))
+        else:
+            if self._numeric is None:
+                self._numeric = NumericFunction(self.forces)
+            self._stamp = None
+            mujoco.set_mjcb_act_dyn(self._act_dyn if self.variant == "matched" else None)
+            mujoco.set_mjcb_passive(self._passive)
+        self._installed = backend
 
     @staticmethod
     def uninstall() -> None:
@@ -212,12 +304,23 @@ def _is_linear(J, problem):
     return True
 
 
-def build_mujoco(problem: Problem, variant: str = "matched") -> MuJoCoForm:
-    """The MuJoCo form of ``problem`` (variant ``matched`` or ``native``)."""
+def build_mujoco(problem: Problem, variant: str = "matched", *, explicit=None) -> MuJoCoForm:
+    """The MuJoCo form of ``problem`` (variant ``matched`` or ``native``).
+
+    ``explicit`` is the explicit form the matched variant mirrors (its muscle-state
+    derivatives); default: built from ``problem``.
+    """
     if variant not in VARIANTS:
         raise ValueError(f"unknown MuJoCo variant {variant!r}; valid variants: {', '.join(VARIANTS)}")
-    from .forms import cached_form
+    if explicit is None and variant == "matched":
+        from .forms import build_explicit
 
+        explicit = build_explicit(problem)
+    if explicit is not None and (getattr(explicit, "kind", None) != "explicit"
+                                 or explicit.n_states != problem.n_states):
+        raise ValueError(f"explicit= must be the explicit form of problem {problem.name!r} "
+                         f"({problem.n_states} states), got {getattr(explicit, 'kind', type(explicit).__name__)} "
+                         f"form with {getattr(explicit, 'n_states', '?')} states")
     joint0 = problem.coordinate_names[0]
     acts, excite, slots, k = [], [], [], 0
     tendons, sites_by_body, fits = [], {}, {}
@@ -262,16 +365,18 @@ def build_mujoco(problem: Problem, variant: str = "matched") -> MuJoCoForm:
     MuJoCoForm.uninstall()  # callbacks are global and run during compilation
     model = mujoco.MjModel.from_xml_string(xml)
     data = mujoco.MjData(model)
-    x = ca.SX.sym("x", problem.n_states)
+    n = problem.n_dof
     if variant == "matched":
-        tau = ca.Function(f"{problem.name}_generalised_forces", [x], [problem.joint_torque(x)])
-        rhs = cached_form(problem.name, "explicit").state_derivative
+        x, u = ca.SX.sym("x", problem.n_states), ca.SX.sym("u", problem.n_muscles)
+        xdot, bad = explicit.checked_rhs(x, u)
+        forces = ca.Function(f"{problem.name}_mujoco_matched_forces", [x, u],
+                             [problem.joint_torque(x), xdot[2 * n:], bad],
+                             ["x", "u"], ["tau", "muscle_state_derivatives", "n_unconverged"])
     else:
-        qq = ca.SX.sym("qq", 2 * problem.n_dof)
-        passive = problem._kinematics(qq[:problem.n_dof], qq[problem.n_dof:])[3]
-        tau = ca.Function(f"{problem.name}_passive_forces", [qq], [passive])
-        rhs = None
+        qq = ca.SX.sym("qq", 2 * n)
+        passive = problem._kinematics(qq[:n], qq[n:])[3]
+        forces = ca.Function(f"{problem.name}_mujoco_native_forces", [qq], [passive], ["qq"], ["tau"])
     return MuJoCoForm(name=problem.name, variant=variant, problem=problem, model=model, data=data,
                       n_states=problem.n_states, n_controls=problem.n_muscles,
                       angle_indices=tuple(range(problem.n_dof)), excitation_actuators=tuple(excite),
-                      act_slots=tuple(slots), path_fit=fits, _rhs=rhs, _tau=NumericFunction(tau))
+                      forces=forces, act_slots=tuple(slots), path_fit=fits)

@@ -50,6 +50,7 @@ from dataclasses import asdict, dataclass, field
 import casadi as ca
 import numpy as np
 
+from formulations.consistent import consistent_state_derivative
 from formulations.scenario import Scenario
 
 from .stiff import stiff_reference
@@ -211,8 +212,6 @@ def _sundials(form, scenario, settings, grid, plugin):
     xa = np.asarray(scenario.initial_state, float)
     row = 1
     start = time.process_time()
-    from bench.integrators import consistent_state_derivative
-
     for t0, t1 in _segments(scenario):
         ua, ub = sched(t0), sched(t1)
         params = np.concatenate([ua, (ub - ua) / (t1 - t0), [t0]])
@@ -251,8 +250,6 @@ class _NewtonExplicit:
         self.guard = lambda x: 0.0
 
     def state_derivative(self, x, u):
-        from bench.integrators import consistent_state_derivative
-
         xd, info = consistent_state_derivative(self.implicit, x, u, self._last)
         if not info["converged"]:
             raise RuntimeError(f"cannot solve f(x, xdot, u) = 0 for xdot (residual {info['residual']:.3g})")

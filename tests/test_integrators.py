@@ -6,7 +6,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from bench.integrators import (INTEGRATORS, BackwardEuler, FormMismatchError, get_integrator,
+from bench.methods import (METHODS, BackwardEuler, FormMismatchError, get_integrator,
                                simulate)
 from bench.runner import angle_errors_deg
 from formulations import cached_form, get_problem
@@ -33,12 +33,12 @@ def smooth_case():
     return p, sc, ref
 
 
-@pytest.mark.parametrize("method", [n for n, c in INTEGRATORS.items() if c.form_kind != "mujoco"])
+@pytest.mark.parametrize("method", [n for n, c in METHODS.items() if c.form_kind != "mujoco"])
 def test_observed_order_matches_declared(method, smooth_case):
     # MuJoCo's integrators are measured on a MuJoCo oscillator (test_known_solutions) and,
     # with actuator states, in test_mujoco_form (first order: MuJoCo steps them by Euler).
     p, sc, ref = smooth_case
-    cls = INTEGRATORS[method]
+    cls = METHODS[method]
     steps = ORDER_STEPS[method]
     errors = []
     for h in steps:
@@ -52,7 +52,7 @@ def test_observed_order_matches_declared(method, smooth_case):
 
 
 def test_every_integrator_declares_order_and_form():
-    for name, cls in INTEGRATORS.items():
+    for name, cls in METHODS.items():
         assert cls.name == name and cls.order >= 1 and cls.form_kind in ("explicit", "implicit", "mujoco")
 
 

@@ -9,7 +9,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from bench.integrators import INTEGRATORS, simulate
+from bench.methods import METHODS, simulate
 from formulations.forms import explicit_from_expressions, implicit_from_expressions
 from formulations.scenario import ExcitationSchedule, Scenario
 
@@ -40,7 +40,7 @@ STEPS = {1: (0.004, 0.002, 0.001), 2: (0.02, 0.01, 0.005), 4: (0.04, 0.02, 0.01)
 
 def assert_observed_order(form, method, scenario, solution, label):
     """Regress log RMS error on log step; the slope must be within 0.3 of the declared order."""
-    cls = INTEGRATORS[method]
+    cls = METHODS[method]
     steps = STEPS[cls.order]
     errors = []
     for h in steps:
@@ -52,10 +52,10 @@ def assert_observed_order(form, method, scenario, solution, label):
     assert abs(slope - cls.order) <= 0.3
 
 
-@pytest.mark.parametrize("method", [n for n, c in INTEGRATORS.items() if c.form_kind != "mujoco"])
+@pytest.mark.parametrize("method", [n for n, c in METHODS.items() if c.form_kind != "mujoco"])
 def test_observed_order_on_closed_form_solution(method):
     ex, im = oscillator_forms()
-    form = ex if INTEGRATORS[method].form_kind == "explicit" else im
+    form = ex if METHODS[method].form_kind == "explicit" else im
     assert_observed_order(form, method, SCENARIO, exact, "oscillator")
 
 
@@ -123,7 +123,7 @@ def exact_constant(t, u=0.5, x0=1.0):
     return u + np.exp(-ZETA * OMEGA * t) * (A * np.cos(wd * t) + ZETA * OMEGA * A / wd * np.sin(wd * t))
 
 
-@pytest.mark.parametrize("method", [n for n, c in INTEGRATORS.items() if c.form_kind == "mujoco"])
+@pytest.mark.parametrize("method", [n for n, c in METHODS.items() if c.form_kind == "mujoco"])
 def test_mujoco_observed_order_on_closed_form_solution(method, tmp_path):
     """Constant excitation (MuJoCo holds ctrl over a step, so a ramp would cost an order)."""
     sc = Scenario("constant", "", T, (1.0, 0.0), ExcitationSchedule((0.0,), ((0.5,),)))

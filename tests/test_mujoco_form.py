@@ -6,13 +6,13 @@ import mujoco
 import numpy as np
 import pytest
 
-from bench.integrators import INTEGRATORS, simulate
+from bench.methods import METHODS, simulate
 from bench.runner import angle_errors_deg
 from formulations import cached_form, get_problem
 from formulations.mujoco_form import muscle_mapping
 from reference import certified_reference
 
-MUJOCO_METHODS = [n for n, c in INTEGRATORS.items() if c.form_kind == "mujoco"]
+MUJOCO_METHODS = [n for n, c in METHODS.items() if c.form_kind == "mujoco"]
 
 
 @pytest.fixture(scope="module")

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from bench.integrators import RK4
+from bench.methods import RK4
 from formulations.problems.kick import SKELETON, SHANK, THIGH
 from formulations.skeleton import PlanarChain, Segment
 

@@ -41,12 +41,12 @@ def test_steps_125():
 
 
 def test_suites_cover_every_problem_form_and_method():
-    from bench.integrators import INTEGRATORS
+    from bench.methods import METHODS
     from formulations import PROBLEMS
     for name in SUITES:
         sweeps = get_suite(name)
         for p in PROBLEMS:
-            assert {s.method for s in sweeps if s.problem == p} == set(INTEGRATORS), (name, p)
+            assert {s.method for s in sweeps if s.problem == p} == set(METHODS), (name, p)
     assert ERROR_CEILING_DEG > 0
 
 

@@ -186,8 +186,9 @@ class DeGrooteMuscle:
         beta, normalised fiber damping: the fiber force gains F_max beta v/v_max (OpenSim's
         ``fiber_damping`` property). With beta > 0 the force equilibrium has a unique fiber
         velocity at any activation, zero included, so the explicit form needs no guard: it
-        solves a f_act f_v(v) + beta v = F_T / cos(alpha) - f_pas by Newton's method
-        (a CasADi rootfinder; the Jacobians follow by implicit differentiation) and stays
+        solves a f_act f_v(v) + beta v = F_T / cos(alpha) - f_pas by a monotone Newton
+        iteration written as plain expressions (:meth:`damped_fiber_velocity`; it generates
+        C and its Jacobians are exact derivatives of the converged iteration) and stays
         equal to the implicit form everywhere.
 
     States are ``("activation", "fiber_length_norm")`` for a compliant tendon
@@ -268,14 +269,48 @@ class DeGrooteMuscle:
             f = f + self.fiber_damping * fiber_velocity_norm
         return f
 
-    @cached_property
-    def _damped_velocity_solver(self):
-        """Rootfinder for v in P f_v(v) + beta v = g (P = a f_act >= 0), monotone in v."""
-        v, P, g = ca.MX.sym("v"), ca.MX.sym("P"), ca.MX.sym("g")
-        res = ca.Function("damped_fv", [v, ca.vertcat(P, g)],
-                          [P * self.curves.force_velocity(v) + self.fiber_damping * v - g])
-        return ca.rootfinder(f"{self.name}_fiber_velocity", "newton", res,
-                             {"abstol": 1e-13, "max_iter": 60, "error_on_fail": False})
+    #: Newton iterations of :meth:`damped_fiber_velocity` (6 reach |r| < 1e-14 from the
+    #: bounding start on 400 000 random (P, g) including P = 0; 8 leave a margin).
+    damped_newton_iterations = 8
+    #: Residual (normalised force) above which the damped solve counts as unconverged.
+    damped_residual_tolerance = 1e-10
+
+    def damped_fiber_velocity(self, drive, target):
+        """Normalised fiber velocity v with P f_v(v) + beta v = g, and its residual.
+
+        ``drive`` is P = a f_act (floored at 0: a negative activation, which only an
+        overshooting explicit step produces, acts as zero), ``target`` is
+        g = F_T / cos(alpha) - f_pas. With s = asinh(d2 v + d3) the curve is
+        f_v = d1 s + d4 and the equation becomes
+
+            phi(s) = a s + b sinh(s) = c,   a = P |d1|, b = beta / |d2|,
+            c = P d4 - g - beta d3 / d2,
+
+        phi odd, increasing and convex for s > 0. The start
+        s0 = sign(c) min(|c| / a, asinh(|c| / b)) (the undamped solution, or the pure-damping
+        one, whichever is nearer zero) lies beyond the root, so Newton's iterates move
+        monotonically towards it without overshoot: no bracketing or line search is needed.
+        Returns (v, |r|) with r = P f_v(v) + beta v - g (evaluated as c - phi(s)) after
+        :attr:`damped_newton_iterations` iterations.
+        """
+        c = self.curves
+        P = ca.fmax(drive, 0.0)
+        a = P * abs(c.d1)
+        b = self.fiber_damping / abs(c.d2)
+        rhs = P * c.d4 - target - self.fiber_damping * c.d3 / c.d2
+        mag = ca.fabs(rhs)
+        # The floor keeps the unused branch's derivative finite at P = 0 (where |c| / a
+        # would be infinite and its derivative times the floor's zero slope NaN); below it
+        # |c| / a exceeds asinh(|c| / b) by far, so the start is unchanged.
+        s = ca.sign(rhs) * ca.fmin(mag / ca.fmax(a, 1e-12), ca.asinh(mag / b))
+        for _ in range(self.damped_newton_iterations):
+            e = ca.exp(s)
+            s = s - (a * s + b * 0.5 * (e - 1.0 / e) - rhs) / (a + b * 0.5 * (e + 1.0 / e))
+        sinh_s = ca.sinh(s)
+        # The residual in s equals r(v) in exact arithmetic; in v it would suffer the
+        # cancellation of log(y + sqrt(y^2 + 1)) at fast shortening.
+        residual = ca.fabs(rhs - (a * s + b * sinh_s))
+        return (sinh_s - c.d3) / c.d2, residual
 
     def tendon_force_norm(self, fiber_length_norm, length):
         """Normalised tendon force at a fiber length and path length (eqs. 3, 5, 6)."""
@@ -293,31 +328,37 @@ class DeGrooteMuscle:
 
         Inverts eq. 4 with eq. 7: f_v = (F_T / cos(alpha) - f_pas) / (a f_act). The product
         a f_act is floored at ``activation_guard`` and f_v clipped to the curve's values at
-        +-``velocity_clip`` (see class docstring).
+        +-``velocity_clip`` (see class docstring). With fiber damping the damped
+        equilibrium is solved instead (:meth:`damped_fiber_velocity`).
         """
+        return self._fiber_velocity_explicit(activation, fiber_length_norm, length)[0]
+
+    def _fiber_velocity_explicit(self, activation, fiber_length_norm, length):
+        """(v, number of unconverged solves: 0 or 1) of :meth:`fiber_velocity_explicit`."""
         c = self.curves
         cos_alpha, lT = self._fiber_geometry(fiber_length_norm, length)
         FT = c.tendon_force_length(lT, self.kT)
         if self.fiber_damping:
             P = activation * c.active_force_length(fiber_length_norm)
             g = FT / cos_alpha - c.passive_force_length(fiber_length_norm)
-            # Start from the undamped inverse where the drive dominates, else from g / beta.
-            fv = ca.fmin(ca.fmax(g / ca.fmax(P, 1e-3), c.force_velocity(-1.5)), c.force_velocity(1.5))
-            guess = ca.if_else(P > 10 * self.fiber_damping, c.force_velocity_inverse(fv),
-                               g / (self.fiber_damping + P))
-            return self._damped_velocity_solver(guess, ca.vertcat(P, g))
+            v, residual = self.damped_fiber_velocity(P, g)
+            return v, residual > self.damped_residual_tolerance
         drive = ca.fmax(activation * c.active_force_length(fiber_length_norm), self.activation_guard)
         fv = (FT / cos_alpha - c.passive_force_length(fiber_length_norm)) / drive
         lo = c.force_velocity(-self.velocity_clip)
         hi = c.force_velocity(self.velocity_clip)
-        return c.force_velocity_inverse(ca.fmin(ca.fmax(fv, lo), hi))
+        return c.force_velocity_inverse(ca.fmin(ca.fmax(fv, lo), hi)), 0
 
     def state_derivative(self, states, excitation, length, velocity):
+        return self.state_derivative_checked(states, excitation, length, velocity)[0]
+
+    def state_derivative_checked(self, states, excitation, length, velocity):
+        """(:meth:`state_derivative`, number of inner solves that did not converge)."""
         adot = self.curves.activation_derivative(excitation, states[0])
         if self.rigid_tendon:
-            return [adot]
-        v = self.fiber_velocity_explicit(states[0], states[1], length)
-        return [adot, v * self.max_contraction_velocity]
+            return [adot], 0
+        v, unconverged = self._fiber_velocity_explicit(states[0], states[1], length)
+        return [adot, v * self.max_contraction_velocity], unconverged
 
     def residual(self, states, state_derivatives, excitation, length, velocity):
         r_act = state_derivatives[0] - self.curves.activation_derivative(excitation, states[0])
@@ -332,10 +373,12 @@ class DeGrooteMuscle:
 
     def explicit_guard_active(self, states, length):
         """1 where the explicit form's activation floor or velocity clip changes the result."""
-        if self.rigid_tendon or self.fiber_damping:
+        if self.rigid_tendon:
             return 0.0
         c = self.curves
         a, lM = states[0], states[1]
+        if self.fiber_damping:  # only a negative drive, floored at zero, changes the result
+            return a * c.active_force_length(lM) < 0
         cos_alpha, lT = self._fiber_geometry(lM, length)
         prod = a * c.active_force_length(lM)
         fv = (c.tendon_force_length(lT, self.kT) / cos_alpha - c.passive_force_length(lM)) / ca.fmax(

@@ -1,0 +1,173 @@
+"""The step contract every fixed-step method follows, and the types it returns.
+
+A method is a class with class data (its tableau, ``order``, stability properties) and
+one method of its own, ``_step_impl``. What a method must provide (the contract; scipy's
+``_ivp/base.py`` is the model):
+
+1. ``name``, ``order`` (declared order of accuracy; the tests measure it), ``form_kind``
+   (``"explicit"``, ``"implicit"`` or ``"mujoco"``: the form it integrates),
+   ``l_stable`` and ``a_stable`` (stability properties the tests check), ``description``.
+   Constructing it with another kind of form raises :class:`FormMismatchError` at once,
+   naming the methods that would work.
+2. ``init(t0, x0, excitation) -> (solver_state, StepResult)``: called once before the
+   first step. Methods that carry more than x build their solver state here (the
+   Rosenbrock methods: a consistent xdot; the DIRK methods: the Newton predictor). A
+   failed initialisation is a ``StepResult`` with status ``not_converged``, not an
+   exception.
+3. ``_step_impl(t, x, h, excitation, solver_state, counters) -> (x_next, solver_state,
+   status)``: advance from t to t + h with a fixed step h; ``excitation`` is the
+   scenario's :class:`~formulations.scenario.ExcitationSchedule`; ``counters`` is a
+   :class:`StepCounters` the method increments for every kernel call it makes. Status is
+   one of :data:`STEP_STATUSES`; the method does not raise on numerical failure.
+4. The public ``step(...)`` (do not override) does the bookkeeping: it calls
+   ``_step_impl``, then declares the step ``unstable`` if x_next is not finite or beyond
+   :data:`DIVERGENCE_LIMIT`, and returns a :class:`StepResult`. Solver state goes in and
+   out explicitly: a restart from another state is a new ``init``, never a hidden check.
+
+The compiled backend (:mod:`bench.methods.compiled`) runs the same families from the same
+class data in C, with the same operations, so the two backends agree to rounding.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+
+#: States beyond this magnitude count as diverged (no state of these problems comes close).
+DIVERGENCE_LIMIT = 1e6
+
+#: Outcomes of one step. ``inner_not_converged``: an inner solve of the model itself (the
+#: explicit form's fiber-velocity iteration) did not converge.
+STEP_STATUSES = ("ok", "unstable", "newton_not_converged", "singular", "inner_not_converged")
+
+
+class FormMismatchError(ValueError):
+    """A method was handed a form it cannot integrate."""
+
+
+@dataclass
+class StepCounters:
+    """Kernel calls made by a method (per step, or summed over a run).
+
+    The order of the fields is the order of the compiled driver's counter array.
+
+    Attributes
+    ----------
+    rhs : int
+        Explicit-form evaluations F(x, u).
+    newton : int
+        Evaluations of (f, c_x df/dx + c_xdot df/dxdot) (one per Newton iteration).
+    jacobians : int
+        Evaluations of (f, df/dx, df/dxdot, df/du).
+    residual : int
+        Evaluations of f alone.
+    factorizations : int
+        LU factorisations of an iteration matrix.
+    linear_solves : int
+        Solves with a factorised matrix.
+    newton_iterations : int
+    mj_steps : int
+        MuJoCo ``mj_step`` calls.
+    """
+
+    rhs: int = 0
+    newton: int = 0
+    jacobians: int = 0
+    residual: int = 0
+    factorizations: int = 0
+    linear_solves: int = 0
+    newton_iterations: int = 0
+    mj_steps: int = 0
+
+    #: Counters that are kernel calls with a cost of their own (see bench.methods.overhead).
+    KERNELS = ("rhs", "newton", "jacobians", "residual", "factorizations", "linear_solves",
+               "mj_steps")
+
+    def add(self, other: "StepCounters") -> None:
+        for f in fields(self):
+            setattr(self, f.name, getattr(self, f.name) + getattr(other, f.name))
+
+    def as_dict(self) -> dict:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    @classmethod
+    def from_array(cls, values) -> "StepCounters":
+        names = [f.name for f in fields(cls)]
+        return cls(**{n: int(v) for n, v in zip(names, values)})
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """What one step (or an initialisation) did.
+
+    Attributes
+    ----------
+    status : str
+        One of :data:`STEP_STATUSES`.
+    message : str
+    counters : StepCounters
+    info : dict
+        Method-specific details (e.g. how the consistent initialisation went).
+    """
+
+    status: str = "ok"
+    message: str = ""
+    counters: StepCounters = field(default_factory=StepCounters)
+    info: dict = field(default_factory=dict)
+
+    @property
+    def success(self) -> bool:
+        return self.status == "ok"
+
+
+def diverged(x: np.ndarray) -> bool:
+    """True if x is not finite or beyond :data:`DIVERGENCE_LIMIT`."""
+    return not np.all(np.isfinite(x)) or float(np.max(np.abs(x))) > DIVERGENCE_LIMIT
+
+
+class FixedStepMethod:
+    """Base class of every method; see the module docstring for the contract."""
+
+    name: str = ""
+    order: int = 0
+    form_kind: str = ""
+    family: str = ""
+    description: str = ""
+    l_stable: bool = False
+    a_stable: bool = False
+
+    def __init__(self, form):
+        kind = getattr(form, "kind", None)
+        if kind != self.form_kind:
+            from . import METHODS
+
+            fitting = sorted(n for n, c in METHODS.items() if c.form_kind == kind)
+            raise FormMismatchError(
+                f"integrator {self.name!r} needs the {self.form_kind} form, got the {kind} form. "
+                f"Build the {self.form_kind} form, or use an integrator for the {kind} form: "
+                f"{', '.join(fitting) or 'none'}.")
+        self.form = form
+
+    def init(self, t0: float, x0: np.ndarray, excitation):
+        """Solver state before the first step (default: none)."""
+        return None, StepResult()
+
+    def _step_impl(self, t, x, h, excitation, state, counters):
+        raise NotImplementedError
+
+    def step(self, t: float, x: np.ndarray, h: float, excitation, state):
+        """Advance one step; returns (x_next, state, StepResult). Do not override."""
+        counters = StepCounters()
+        x_next, state, status = self._step_impl(t, x, h, excitation, state, counters)
+        if status != "unstable" and diverged(x_next):
+            status = "unstable"
+        return x_next, state, StepResult(status=status, counters=counters)
+
+
+def check_step(step) -> float:
+    """A fixed step in s, or ValueError naming the argument."""
+    if isinstance(step, bool) or not isinstance(step, (int, float)) or not math.isfinite(step) or step <= 0:
+        raise ValueError(f"step must be a finite number of seconds > 0, got {step!r}")
+    return float(step)

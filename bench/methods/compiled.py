@@ -1,0 +1,296 @@
+"""The compiled backend: the step loops in C (``driver.c``, ``mujoco_loop.c``) over a form's
+compiled kernels (:mod:`formulations.kernels`).
+
+A run is prepared once (kernels generated and compiled or found in the cache, driver
+library loaded, the method's tableau and the excitation schedule handed to C) and then
+advanced in blocks of steps: :func:`run_blocks` returns to Python only between blocks
+(about every 20 ms of CPU time), where it checks the time limit. Within a block no
+Python runs. The linear algebra is LAPACK's dgetrf/dgetrs taken from
+``scipy.linalg.cython_lapack`` (the routines scipy's ``lu_factor``/``lu_solve`` use).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from formulations import ccompile
+from formulations.kernels import C_SOURCES as FORMULATION_SOURCES
+from formulations.kernels import MskKernel, form_kernels
+
+from .base import DIVERGENCE_LIMIT, StepCounters
+
+HERE = Path(__file__).resolve().parent
+#: Driver return codes (driver.c) -> step statuses (base.STEP_STATUSES).
+STATUS_CODES = {0: "ok", 1: "unstable", 2: "newton_not_converged", 3: "singular",
+                4: "inner_not_converged"}
+FAMILY_CODES = {"erk": 1, "dirk": 2, "rosenbrock": 3}
+KERNEL_SLOTS = ("rhs", "newton", "jacobians", "residual")
+#: CPU time a block should take before control returns to Python (time limit checks).
+BLOCK_CPU_S = 0.02
+
+
+class MskSparsity(ctypes.Structure):
+    _fields_ = [("nrow", ctypes.c_int), ("ncol", ctypes.c_int), ("colind", ctypes.c_void_p),
+                ("row", ctypes.c_void_p), ("dense", ctypes.c_void_p)]
+
+
+class MskSchedule(ctypes.Structure):
+    _fields_ = [("n_breaks", ctypes.c_int), ("m", ctypes.c_int), ("times", ctypes.c_void_p),
+                ("values", ctypes.c_void_p)]
+
+
+class MskProblem(ctypes.Structure):
+    _fields_ = [("n", ctypes.c_int), ("m", ctypes.c_int), ("kernels", MskKernel * 4),
+                ("G", MskSparsity), ("A", MskSparsity), ("B", MskSparsity), ("C", MskSparsity),
+                ("schedule", MskSchedule), ("dgetrf", ctypes.c_void_p), ("dgetrs", ctypes.c_void_p),
+                ("divergence_limit", ctypes.c_double), ("work", ctypes.c_void_p),
+                ("ipiv", ctypes.c_void_p)]
+
+
+class MskMethod(ctypes.Structure):
+    _fields_ = [("family", ctypes.c_int), ("stages", ctypes.c_int), ("a", ctypes.c_void_p),
+                ("b", ctypes.c_void_p), ("c", ctypes.c_void_p), ("cr", ctypes.c_void_p),
+                ("gamma_i", ctypes.c_void_p), ("gamma", ctypes.c_double),
+                ("interpolate_controls", ctypes.c_int), ("max_newton", ctypes.c_int),
+                ("newton_tol", ctypes.c_double)]
+
+
+class MskMjProblem(ctypes.Structure):
+    _fields_ = [("n_states", ctypes.c_int), ("n_controls", ctypes.c_int), ("na", ctypes.c_int),
+                ("act_slots", ctypes.c_void_p), ("excite", ctypes.c_void_p),
+                ("schedule", MskSchedule), ("inner_failures", ctypes.c_void_p),
+                ("divergence_limit", ctypes.c_double), ("u", ctypes.c_void_p)]
+
+
+def _capsule_pointer(module, name: str) -> int:
+    capsule = module.__pyx_capi__[name]
+    get_name = ctypes.pythonapi.PyCapsule_GetName
+    get_name.restype, get_name.argtypes = ctypes.c_char_p, [ctypes.py_object]
+    get_ptr = ctypes.pythonapi.PyCapsule_GetPointer
+    get_ptr.restype, get_ptr.argtypes = ctypes.c_void_p, [ctypes.py_object, ctypes.c_char_p]
+    return get_ptr(capsule, get_name(capsule))
+
+
+@functools.lru_cache(maxsize=None)
+def lapack() -> tuple[int, int]:
+    """Addresses of LAPACK's dgetrf and dgetrs as scipy provides them."""
+    import scipy.linalg.cython_lapack as cl
+
+    return _capsule_pointer(cl, "dgetrf"), _capsule_pointer(cl, "dgetrs")
+
+
+def _sources(*names, base=HERE) -> dict:
+    out = {n: (base / n).read_text() for n in names}
+    out["msk_kernel.h"] = (FORMULATION_SOURCES / "msk_kernel.h").read_text()
+    return out
+
+
+@functools.lru_cache(maxsize=None)
+def driver_library():
+    """(ctypes library, BuiltLibrary) of driver.c, compiled once per machine and cache."""
+    built = ccompile.build_library("msk-driver", _sources("driver.c"),
+                                   include_dirs=[str(FORMULATION_SOURCES)])
+    lib = ctypes.CDLL(str(built.path))
+    lib.msk_run.restype = ctypes.c_int
+    lib.msk_run.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, ctypes.c_long,
+                            ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p,
+                            ctypes.c_void_p, ctypes.POINTER(ctypes.c_long)]
+    lib.msk_work_size.restype = ctypes.c_long
+    lib.msk_work_size.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_int]
+    lib.msk_time_kernel.restype = ctypes.c_double
+    lib.msk_time_kernel.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p,
+                                    ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_long]
+    return lib, built
+
+
+def mujoco_build_args() -> dict:
+    """Include and link arguments for C code that uses MuJoCo's API (the wheel's own)."""
+    import mujoco
+
+    root = Path(mujoco.__file__).resolve().parent
+    libs = sorted(root.glob("libmujoco.so*"))
+    if not libs:
+        raise ccompile.CompilerUnavailable(f"no libmujoco.so in {root}: cannot link MuJoCo C code")
+    return dict(include_dirs=[str(root / "include"), str(FORMULATION_SOURCES)],
+                libraries=[f":{libs[0].name}"], library_dirs=[str(root)],
+                extra_key=[f"mujoco {mujoco.__version__}"])
+
+
+@functools.lru_cache(maxsize=None)
+def mujoco_loop_library():
+    """(ctypes library, BuiltLibrary) of mujoco_loop.c (linked against MuJoCo)."""
+    built = ccompile.build_library("msk-mujoco-loop", _sources("mujoco_loop.c"), **mujoco_build_args())
+    lib = ctypes.CDLL(str(built.path))
+    lib.msk_mj_run.restype = ctypes.c_int
+    lib.msk_mj_run.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double,
+                               ctypes.c_long, ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p,
+                               ctypes.c_void_p, ctypes.POINTER(ctypes.c_long)]
+    lib.msk_mj_time_step.restype = ctypes.c_double
+    lib.msk_mj_time_step.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, ctypes.c_long]
+    return lib, built
+
+
+def schedule_struct(excitation, keep: list) -> MskSchedule:
+    times = np.ascontiguousarray(excitation._t, dtype=float)
+    values = np.ascontiguousarray(excitation._v, dtype=float)
+    keep += [times, values]
+    return MskSchedule(times.size, values.shape[1], times.ctypes.data, values.ctypes.data)
+
+
+def _sparsity(kernel, output: int, keep: list) -> MskSparsity:
+    nrow, ncol, colind, row = kernel.sparsity_out[output]
+    colind, row = np.ascontiguousarray(colind), np.ascontiguousarray(row)
+    cols = np.repeat(np.arange(ncol, dtype=np.int64), np.diff(colind))
+    dense = np.ascontiguousarray(cols * nrow + row, dtype=np.int64)
+    keep += [colind, row, dense]
+    return MskSparsity(nrow, ncol, colind.ctypes.data, row.ctypes.data, dense.ctypes.data)
+
+
+def method_struct(method, keep: list) -> MskMethod:
+    """The C descriptor of a method's class data (its tableau)."""
+    fam = method.family
+    s = method.n_stages
+    A = np.zeros((s, s))
+    CR = np.zeros((s, s))
+    if fam == "rosenbrock":
+        for i in range(s):
+            for j, v in enumerate(method.a[i] if i < len(method.a) else ()):
+                A[i, j] = v
+            for j, v in enumerate(method.c[i] if i < len(method.c) else ()):
+                CR[i, j] = v
+        b, c, gi, gamma = method.m, method.alpha, method.gamma_t, method.gamma
+    else:
+        for i in range(s):
+            for j, v in enumerate(method.A[i]):
+                A[i, j] = v
+        b, c, gi, gamma = method.B, method.C, (0.0,) * s, 0.0
+    arrays = [np.ascontiguousarray(v, dtype=float) for v in (A.ravel(), b, c, CR.ravel(), gi)]
+    keep += arrays
+    settings = getattr(method, "newton_settings", None)
+    return MskMethod(FAMILY_CODES[fam], s, *[a.ctypes.data for a in arrays], float(gamma),
+                     int(getattr(method, "interpolate_controls", False)),
+                     settings.max_iterations if settings else 0, settings.tol if settings else 0.0)
+
+
+@dataclass(eq=False)
+class CompiledProblem:
+    """A form's kernels, a schedule and workspace, ready for ``msk_run``."""
+
+    struct: MskProblem
+    kernels: object
+    keep: list = field(default_factory=list)
+
+
+def problem_struct(form, excitation, stages: int) -> CompiledProblem:
+    """Build the C problem of ``form`` (compiling its kernels if needed)."""
+    lib, _ = driver_library()
+    kl = form_kernels(form)
+    keep: list = []
+    st = MskProblem()
+    st.n, st.m = form.n_states, form.n_controls
+    for slot, kind in enumerate(KERNEL_SLOTS):
+        if kind in kl.kernels:
+            st.kernels[slot] = kl[kind].struct
+    if form.kind == "implicit":
+        st.G = _sparsity(kl["newton"], 1, keep)
+        st.A, st.B, st.C = (_sparsity(kl["jacobians"], i, keep) for i in (1, 2, 3))
+    st.schedule = schedule_struct(excitation, keep)
+    st.dgetrf, st.dgetrs = lapack()
+    st.divergence_limit = DIVERGENCE_LIMIT
+    work = np.zeros(lib.msk_work_size(st.n, st.m, max(stages, 1)))
+    ipiv = np.zeros(max(st.n, 1), dtype=np.intc)
+    keep += [work, ipiv]
+    st.work, st.ipiv = work.ctypes.data, ipiv.ctypes.data
+    return CompiledProblem(st, kl, keep)
+
+
+def run_blocks(advance, n: int, xs: np.ndarray, start: float, time_limit: float | None):
+    """Call ``advance(k0, n_block, out)`` (-> (code, done)) until n steps, a failure or the
+    time limit. Returns (code, steps done, timed_out)."""
+    k, block = 0, 16
+    while k < n:
+        nb = min(block, n - k)
+        t0 = time.process_time()
+        code, done = advance(k, nb, xs[k + 1:k + 1 + nb])
+        spent = time.process_time() - t0
+        k += done
+        if code != 0:
+            return code, k, False
+        if time_limit is not None and time.process_time() - start > time_limit:
+            return 0, k, k < n
+        per = spent / max(done, 1)
+        block = int(min(max(BLOCK_CPU_S / max(per, 1e-9), 16), 1 << 20))
+    return 0, k, False
+
+
+def simulate_compiled(form, method, scenario, h, n, x, state, time_limit, start):
+    """Run ``method`` (initialised, solver ``state``) on ``form`` in C; see run_blocks.
+    Returns (xs rows 1..done filled, code, done, timed_out, StepCounters)."""
+    lib, _ = driver_library()
+    cp = problem_struct(form, scenario.excitation, method.n_stages)
+    ms = method_struct(method, cp.keep)
+    xs = np.empty((n + 1, form.n_states))
+    xs[0] = x
+    xcur = np.array(x, float)
+    carry = np.array(state if state is not None else np.zeros(form.n_states), float)
+    counters = np.zeros(7, dtype=np.int64)
+    done = ctypes.c_long()
+
+    def advance(k0, nb, out):
+        code = lib.msk_run(ctypes.byref(cp.struct), ctypes.byref(ms), h, k0, nb, xcur.ctypes.data,
+                           carry.ctypes.data, out.ctypes.data, counters.ctypes.data,
+                           ctypes.byref(done))
+        return code, done.value
+
+    code, k, timed_out = run_blocks(advance, n, xs, start, time_limit)
+    return xs, code, k, timed_out, StepCounters.from_array(counters)
+
+
+def simulate_mujoco_compiled(form, scenario, h, n, x, time_limit, start):
+    """MuJoCo's own integrator (set on form.model) stepped in C with compiled callbacks."""
+    lib, _ = mujoco_loop_library()
+    keep: list = []
+    P = MskMjProblem()
+    P.n_states, P.n_controls = form.n_states, form.n_controls
+    slots = np.ascontiguousarray(form.act_slots, dtype=np.intc)
+    excite = np.ascontiguousarray(form.excitation_actuators, dtype=np.intc)
+    u = np.zeros(max(form.n_controls, 1))
+    keep += [slots, excite, u]
+    P.na, P.act_slots, P.excite, P.u = slots.size, slots.ctypes.data, excite.ctypes.data, u.ctypes.data
+    P.schedule = schedule_struct(scenario.excitation, keep)
+    P.inner_failures = form.inner_failures_address() or None
+    P.divergence_limit = DIVERGENCE_LIMIT
+    xs = np.empty((n + 1, form.n_states))
+    xs[0] = x
+    xcur = np.array(x, float)
+    counters = np.zeros(1, dtype=np.int64)
+    done = ctypes.c_long()
+
+    def advance(k0, nb, out):
+        code = lib.msk_mj_run(form.model._address, form.data._address, ctypes.byref(P), h, k0, nb,
+                              xcur.ctypes.data, out.ctypes.data, counters.ctypes.data,
+                              ctypes.byref(done))
+        return code, done.value
+
+    code, k, timed_out = run_blocks(advance, n, xs, start, time_limit)
+    return xs, code, k, timed_out, StepCounters(mj_steps=int(counters[0]))
+
+
+def backend_library_info() -> dict:
+    """Paths and compile times of the backend's own libraries (for records)."""
+    out = {}
+    for name, fn in (("driver", driver_library), ("mujoco_loop", mujoco_loop_library)):
+        try:
+            _, built = fn()
+            out[name] = {"path": str(built.path), "compile_s": built.compile_s,
+                         "from_cache": built.from_cache}
+        except ccompile.CompilerUnavailable as exc:
+            out[name] = {"error": str(exc)}
+    return out
+

@@ -1,0 +1,95 @@
+"""Diagonally implicit Runge-Kutta methods on the implicit form f(x, xdot, u) = 0.
+
+A method is its Butcher tableau (``A`` lower triangular, ``B``, ``C``; diffrax's
+``kvaerno3.py`` shows a tableau as data). Stage i's derivative K_i solves
+
+    f(X_i, K_i, u_i) = 0,   X_i = x + h sum_{j<=i} a_ij K_j,
+
+by Newton's method (:func:`~bench.methods.newton.newton_stage`, iteration matrix
+h a_ii df/dx + df/dxdot: paper 000's solvability condition), and x+ = x + h sum_i b_i K_i.
+The stage controls are u_i = (1 - c_i) u(t) + c_i u(t + h) (``interpolate_controls``, as
+paper 000 eq. 14 averages u_n and u_n+1) or u(t + c_i h).
+
+Solver state: the last stage derivative, the Newton predictor of the next step's first
+stage (zero before the first step). Stage i > 1 starts from K_{i-1}.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .base import FixedStepMethod
+from .newton import NewtonSettings, newton_stage
+
+
+class DIRK(FixedStepMethod):
+    """Tableau-driven DIRK with a full Newton iteration per stage (see module docstring)."""
+
+    form_kind = "implicit"
+    family = "dirk"
+    A: tuple = ((1.0,),)
+    B: tuple = (1.0,)
+    C: tuple = (1.0,)
+    interpolate_controls: bool = True
+    newton_settings = NewtonSettings()
+
+    @property
+    def n_stages(self) -> int:
+        return len(self.B)
+
+    def init(self, t0, x0, excitation):
+        from .base import StepResult
+
+        return np.zeros(self.form.n_states), StepResult()
+
+    def _stage_control(self, excitation, t, h, u0, u1, c):
+        if self.interpolate_controls:
+            return (1.0 - c) * u0 + c * u1
+        return excitation(t + c * h)
+
+    def _step_impl(self, t, x, h, excitation, state, counters):
+        s = self.n_stages
+        u0, u1 = excitation(t), excitation(t + h)
+        K = []
+        for i in range(s):
+            acc = np.zeros_like(x)
+            for j in range(i):
+                if self.A[i][j] != 0.0:
+                    acc = acc + self.A[i][j] * K[j]
+            base = x + h * acc
+            aii = self.A[i][i]
+            ui = self._stage_control(excitation, t, h, u0, u1, self.C[i])
+            guess = state if i == 0 else K[i - 1]
+            Ki, status = newton_stage(self.form, base, guess, ui, h * aii,
+                                      h * aii if aii != 0.0 else h, self.newton_settings, counters)
+            if status == "unstable":
+                return np.full_like(x, np.nan), state, status
+            if status != "ok":
+                return x, state, status
+            K.append(Ki)
+        acc = np.zeros_like(x)
+        for i in range(s):
+            if self.B[i] != 0.0:
+                acc = acc + self.B[i] * K[i]
+        return x + h * acc, K[-1], "ok"
+
+
+class BackwardEuler(DIRK):
+    """Backward Euler: f(x+, (x+ - x)/h, u(t + h)) = 0 (tableau a = b = c = 1)."""
+
+    name, order = "backward_euler", 1
+    description = "f(x+, (x+ - x)/h, u(t+h)) = 0 by Newton; L-stable"
+    l_stable = a_stable = True
+
+
+class ImplicitMidpoint(DIRK):
+    """Implicit midpoint rule, paper 000 eqs. 14-15: f((x+ + x)/2, (x+ - x)/h, (u + u+)/2) = 0
+    (the 1-stage Gauss method, a = c = 1/2, b = 1, with interpolated controls)."""
+
+    name, order = "implicit_midpoint", 2
+    description = ("f((x+ + x)/2, (x+ - x)/h, (u + u+)/2) = 0 by Newton (paper 000 eqs. 14-15); "
+                   "A- but not L-stable")
+    A = ((0.5,),)
+    B = (1.0,)
+    C = (0.5,)
+    a_stable = True

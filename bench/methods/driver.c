@@ -1,0 +1,385 @@
+/* Step loops of the compiled backend (bench/methods/compiled.py).
+ *
+ * One function, msk_run, advances a simulation by a block of fixed steps without
+ * returning to Python. It implements the three method families of bench/methods as
+ * tableau-driven code, with exactly the operations of their Python (VM) implementations:
+ *
+ *   family 1, explicit Runge-Kutta (explicit.py):  X_i = x + h sum_j a_ij k_j,
+ *       k_i = F(X_i, u(t + c_i h)),  x+ = x + h sum_i b_i k_i;
+ *   family 2, DIRK with Newton on the implicit form (dirk.py): for each stage the
+ *       stage derivative K_i solves f(X_i, K_i, u_i) = 0, X_i = x + h sum_j a_ij K_j,
+ *       by Newton with the iteration matrix h a_ii df/dx + df/dxdot; x+ = x + h sum b_i K_i;
+ *   family 3, Rosenbrock on the index-1 DAE embedding (rosenbrock.py), one LU of
+ *       h gamma df/dx + df/dxdot per step.
+ *
+ * The model's functions are CasADi-generated kernels (formulations/kernels.py) called
+ * through msk_kernel; dense LU is LAPACK's dgetrf/dgetrs, the very routines scipy's
+ * lu_factor/lu_solve call (function pointers from scipy.linalg.cython_lapack), so the two
+ * backends agree to rounding. Outcomes are return codes, never aborts:
+ *   0 ok, 1 unstable (non-finite or |x| > limit), 2 Newton did not converge,
+ *   3 singular iteration matrix, 4 an inner solve of the rhs (fiber velocity) did not converge.
+ * Counters (per kernel kind) accumulate into counters[]: see COUNTER_* below and
+ * bench/methods/base.py's StepCounters, which has the same order.
+ */
+#include <math.h>
+#include <string.h>
+#include <time.h>
+
+#include "msk_kernel.h"
+
+typedef void (*dgetrf_fn)(int* m, int* n, double* a, int* lda, int* ipiv, int* info);
+typedef void (*dgetrs_fn)(char* trans, int* n, int* nrhs, double* a, int* lda, int* ipiv,
+                          double* b, int* ldb, int* info);
+
+enum { KERNEL_RHS, KERNEL_NEWTON, KERNEL_JACOBIANS, KERNEL_RESIDUAL, N_KERNELS };
+enum { COUNTER_RHS, COUNTER_NEWTON, COUNTER_JACOBIANS, COUNTER_RESIDUAL, COUNTER_FACTOR,
+       COUNTER_SOLVE, COUNTER_NEWTON_ITERATIONS, N_COUNTERS };
+enum { ST_OK = 0, ST_UNSTABLE = 1, ST_NEWTON = 2, ST_SINGULAR = 3, ST_INNER = 4 };
+enum { FAMILY_ERK = 1, FAMILY_DIRK = 2, FAMILY_ROSENBROCK = 3 };
+
+typedef struct {  /* CasADi's compressed-column pattern of a matrix output */
+    int nrow, ncol;
+    const msk_int* colind;  /* ncol + 1 */
+    const msk_int* row;     /* nnz */
+    const msk_int* dense;   /* nnz: position of each non-zero in the column-major dense matrix */
+} msk_sparsity;
+
+typedef struct {
+    int n, m;
+    msk_kernel kernels[N_KERNELS];
+    msk_sparsity G, A, B, C;   /* newton's iteration matrix; jacobians' df/dx, df/dxdot, df/du */
+    msk_schedule schedule;
+    dgetrf_fn dgetrf;
+    dgetrs_fn dgetrs;
+    double divergence_limit;
+    double* work;              /* msk_work_size(n, m, stages) doubles */
+    int* ipiv;                 /* n */
+} msk_problem;
+
+typedef struct {
+    int family, stages;
+    const double* a;        /* stages x stages, row-major */
+    const double* b;        /* weights (Rosenbrock: m_i) */
+    const double* c;        /* nodes (Rosenbrock: alpha_i) */
+    const double* cr;       /* Rosenbrock c_ij, row-major */
+    const double* gamma_i;  /* Rosenbrock gamma_i */
+    double gamma;
+    int interpolate_controls;  /* DIRK: u_i = (1 - c_i) u(t) + c_i u(t + h) */
+    int max_newton;
+    double newton_tol;
+} msk_method;
+
+/* Doubles of workspace msk_run and msk_time_kernel need: the largest of
+ * ERK s n + n + m, DIRK s n + 4 n + 2 n^2 + 3 m, Rosenbrock 2 s n + 7 n + 3 n^2 + n m + 4 m,
+ * timing 2 n + 4 n^2 + n m; plus the new state (n). */
+long msk_work_size(int n, int m, int stages) {
+    return (long)(2 * stages + 10) * n + 4L * n * n + (long)n * m + 6L * m;
+}
+
+static int finite_and_bounded(const double* x, int n, double limit) {
+    for (int i = 0; i < n; i++)
+        if (!isfinite(x[i]) || fabs(x[i]) > limit) return 0;
+    return 1;
+}
+
+static void scatter(const msk_sparsity* s, const double* nz, double alpha, double* dense) {
+    const msk_int nnz = s->colind[s->ncol];
+    for (msk_int k = 0; k < nnz; k++) dense[s->dense[k]] += alpha * nz[k];
+}
+
+static void sparse_matvec(const msk_sparsity* s, const double* nz, const double* v, double* out) {
+    for (int i = 0; i < s->nrow; i++) out[i] = 0.0;
+    for (int j = 0; j < s->ncol; j++)
+        for (msk_int k = s->colind[j]; k < s->colind[j + 1]; k++)
+            out[s->row[k]] += nz[k] * v[j];
+}
+
+/* LU of the dense column-major G in place; 0 if singular: a zero or non-finite pivot (as
+ * newton.lu_factor in Python; non-finite entries elsewhere reach the solution, and the step
+ * is then unstable). */
+static int factor(const msk_problem* P, double* G, long long* counters) {
+    int n = P->n, info = 0;
+    counters[COUNTER_FACTOR]++;
+    P->dgetrf(&n, &n, G, &n, P->ipiv, &info);
+    if (info != 0) return 0;
+    for (int i = 0; i < n; i++)
+        if (!isfinite(G[i * n + i])) return 0;
+    return 1;
+}
+
+static void solve(const msk_problem* P, double* LU, double* b, long long* counters) {
+    int n = P->n, one = 1, info = 0;
+    char trans = 'N';
+    counters[COUNTER_SOLVE]++;
+    P->dgetrs(&trans, &n, &one, LU, &n, P->ipiv, b, &n, &info);
+}
+
+/* -- family 1: explicit Runge-Kutta --------------------------------------------------- */
+static int erk_step(const msk_problem* P, const msk_method* M, double t, double h,
+                    const double* x, double* xn, double* w, long long* counters) {
+    int n = P->n, s = M->stages, inner_failed = 0;
+    double* k = w;            /* s x n */
+    double* X = k + s * n;    /* n */
+    double* u = X + n;        /* m */
+    double bad = 0.0;
+    for (int i = 0; i < s; i++) {
+        for (int e = 0; e < n; e++) {
+            double acc = 0.0;
+            for (int j = 0; j < i; j++)
+                if (M->a[i * s + j] != 0.0) acc += M->a[i * s + j] * k[j * n + e];
+            X[e] = x[e] + h * acc;
+        }
+        msk_excitation(&P->schedule, t + M->c[i] * h, u);
+        const double* in[2] = {X, u};
+        double* out[2] = {k + i * n, &bad};
+        msk_call(&P->kernels[KERNEL_RHS], in, 2, out, 2);
+        counters[COUNTER_RHS]++;
+        if (bad != 0.0) inner_failed = 1;
+    }
+    for (int e = 0; e < n; e++) {
+        double acc = 0.0;
+        for (int i = 0; i < s; i++)
+            if (M->b[i] != 0.0) acc += M->b[i] * k[i * n + e];
+        xn[e] = x[e] + h * acc;
+    }
+    if (!finite_and_bounded(xn, n, P->divergence_limit)) return ST_UNSTABLE;
+    return inner_failed ? ST_INNER : ST_OK;
+}
+
+/* -- family 2: DIRK with Newton --------------------------------------------------------- */
+static int dirk_step(const msk_problem* P, const msk_method* M, double t, double h,
+                     const double* x, double* xn, double* carry, double* w, long long* counters) {
+    int n = P->n, m = P->m, s = M->stages;
+    double* K = w;                /* s x n stage derivatives */
+    double* base = K + s * n;     /* n */
+    double* X = base + n;         /* n */
+    double* f = X + n;            /* n */
+    double* dK = f + n;           /* n */
+    double* G = dK + n;           /* n x n */
+    double* Gnz = G + n * n;      /* nnz(G) <= n x n */
+    double* u0 = Gnz + n * n;     /* m */
+    double* u1 = u0 + m;
+    double* ui = u1 + m;
+    msk_excitation(&P->schedule, t, u0);
+    msk_excitation(&P->schedule, t + h, u1);
+    for (int i = 0; i < s; i++) {
+        double aii = M->a[i * s + i], ci = M->c[i];
+        for (int e = 0; e < n; e++) {
+            double acc = 0.0;
+            for (int j = 0; j < i; j++)
+                if (M->a[i * s + j] != 0.0) acc += M->a[i * s + j] * K[j * n + e];
+            base[e] = x[e] + h * acc;
+        }
+        if (M->interpolate_controls)
+            for (int q = 0; q < m; q++) ui[q] = (1.0 - ci) * u0[q] + ci * u1[q];
+        else
+            msk_excitation(&P->schedule, t + ci * h, ui);
+        double* Ki = K + i * n;
+        const double* guess = i == 0 ? carry : K + (i - 1) * n;
+        memcpy(Ki, guess, sizeof(double) * n);
+        double cx = h * aii, cxd = 1.0, scale = aii != 0.0 ? h * aii : h;
+        int converged = 0;
+        for (int it = 1; it <= M->max_newton; it++) {
+            for (int e = 0; e < n; e++) X[e] = base[e] + cx * Ki[e];
+            const double* in[5] = {X, Ki, ui, &cx, &cxd};
+            double* out[2] = {f, Gnz};
+            msk_call(&P->kernels[KERNEL_NEWTON], in, 5, out, 2);
+            counters[COUNTER_NEWTON]++;
+            counters[COUNTER_NEWTON_ITERATIONS]++;
+            memset(G, 0, sizeof(double) * n * n);
+            scatter(&P->G, Gnz, 1.0, G);
+            if (!factor(P, G, counters)) return ST_SINGULAR;
+            for (int e = 0; e < n; e++) dK[e] = -f[e];
+            solve(P, G, dK, counters);
+            double delta = 0.0;
+            for (int e = 0; e < n; e++) {
+                Ki[e] += dK[e];
+                double xe = base[e] + cx * Ki[e];
+                double d = fabs(scale * dK[e]) / (1.0 + fabs(xe));
+                if (d > delta) delta = d;
+            }
+            if (!finite_and_bounded(Ki, n, INFINITY)) {
+                for (int e = 0; e < n; e++) xn[e] = NAN;
+                return ST_UNSTABLE;
+            }
+            if (delta < M->newton_tol) {
+                converged = 1;
+                break;
+            }
+        }
+        if (!converged) return ST_NEWTON;
+    }
+    for (int e = 0; e < n; e++) {
+        double acc = 0.0;
+        for (int i = 0; i < s; i++)
+            if (M->b[i] != 0.0) acc += M->b[i] * K[i * n + e];
+        xn[e] = x[e] + h * acc;
+    }
+    memcpy(carry, K + (s - 1) * n, sizeof(double) * n);
+    if (!finite_and_bounded(xn, n, P->divergence_limit)) return ST_UNSTABLE;
+    return ST_OK;
+}
+
+/* -- family 3: Rosenbrock on the DAE embedding ---------------------------------------- */
+static int rosenbrock_step(const msk_problem* P, const msk_method* M, double t, double h,
+                           const double* x, double* xn, double* z, double* w, long long* counters) {
+    int n = P->n, m = P->m, s = M->stages;
+    double* Ux = w;             /* s x n */
+    double* Uz = Ux + s * n;    /* s x n */
+    double* f0 = Uz + s * n;
+    double* Rx = f0 + n;
+    double* Rz = Rx + n;
+    double* xi = Rz + n;
+    double* zi = xi + n;
+    double* ht = zi + n;
+    double* tmp = ht + n;
+    double* G = tmp + n;               /* n x n */
+    double* nz = G + n * n;            /* A, B, C non-zeros: at most n*n + n*n + n*m */
+    double* Anz = nz;
+    double* Bnz = Anz + P->A.colind[P->A.ncol];
+    double* Cnz = Bnz + P->B.colind[P->B.ncol];
+    double* u0 = Cnz + P->C.colind[P->C.ncol];
+    double* u1 = u0 + m;
+    double* ui = u1 + m;
+    double* du = ui + m;
+    msk_excitation(&P->schedule, t, u0);
+    msk_excitation(&P->schedule, t + h, u1);
+    {
+        const double* in[3] = {x, z, u0};
+        double* out[4] = {f0, Anz, Bnz, Cnz};
+        msk_call(&P->kernels[KERNEL_JACOBIANS], in, 3, out, 4);
+        counters[COUNTER_JACOBIANS]++;
+    }
+    double hg = h * M->gamma;
+    memset(G, 0, sizeof(double) * n * n);
+    scatter(&P->A, Anz, hg, G);
+    scatter(&P->B, Bnz, 1.0, G);
+    if (!factor(P, G, counters)) return ST_SINGULAR;
+    for (int q = 0; q < m; q++) du[q] = u1[q] - u0[q];
+    sparse_matvec(&P->C, Cnz, du, ht);
+    for (int i = 0; i < s; i++) {
+        if (i == 0) {
+            memcpy(Rx, z, sizeof(double) * n);
+            memcpy(Rz, f0, sizeof(double) * n);
+        } else {
+            for (int e = 0; e < n; e++) {
+                double ax = 0.0, az = 0.0, cx = 0.0;
+                for (int j = 0; j < i; j++) {
+                    ax += M->a[i * s + j] * Ux[j * n + e];
+                    az += M->a[i * s + j] * Uz[j * n + e];
+                    cx += M->cr[i * s + j] / h * Ux[j * n + e];
+                }
+                xi[e] = x[e] + ax;
+                zi[e] = z[e] + az;
+                Rx[e] = zi[e] + cx;
+            }
+            msk_excitation(&P->schedule, t + M->c[i] * h, ui);
+            const double* in[3] = {xi, zi, ui};
+            double* out[1] = {Rz};
+            msk_call(&P->kernels[KERNEL_RESIDUAL], in, 3, out, 1);
+            counters[COUNTER_RESIDUAL]++;
+        }
+        for (int e = 0; e < n; e++) Rz[e] = Rz[e] + M->gamma_i[i] * ht[e];
+        sparse_matvec(&P->A, Anz, Rx, tmp);
+        double* uz = Uz + i * n;
+        for (int e = 0; e < n; e++) uz[e] = -(Rz[e] + hg * tmp[e]);
+        solve(P, G, uz, counters);
+        for (int e = 0; e < n; e++) Ux[i * n + e] = hg * (Rx[e] + uz[e]);
+    }
+    for (int e = 0; e < n; e++) {
+        double ax = 0.0, az = 0.0;
+        for (int i = 0; i < s; i++) {
+            ax += M->b[i] * Ux[i * n + e];
+            az += M->b[i] * Uz[i * n + e];
+        }
+        xn[e] = x[e] + ax;
+        z[e] = z[e] + az;
+    }
+    if (!finite_and_bounded(xn, n, P->divergence_limit)) return ST_UNSTABLE;
+    return ST_OK;
+}
+
+/* Advance from step k0 (t = k0 h) by up to n_steps steps of size h.
+ * x (n) is the state at k0 and is left at the last good state; carry (n) is the method's
+ * solver state (Rosenbrock: xdot; DIRK: the last stage derivative). Each good step's state
+ * is written to x_out (row-major, n per step). Returns a status code; *done = good steps. */
+int msk_run(const msk_problem* P, const msk_method* M, double h, long k0, long n_steps,
+            double* x, double* carry, double* x_out, long long* counters, long* done) {
+    int n = P->n, status = ST_OK;
+    double* xn = P->work;
+    double* w = xn + n;
+    *done = 0;
+    for (long j = 0; j < n_steps; j++) {
+        long k = k0 + j + 1;
+        double t = (double)(k - 1) * h;
+        if (M->family == FAMILY_ERK)
+            status = erk_step(P, M, t, h, x, xn, w, counters);
+        else if (M->family == FAMILY_DIRK)
+            status = dirk_step(P, M, t, h, x, xn, carry, w, counters);
+        else
+            status = rosenbrock_step(P, M, t, h, x, xn, carry, w, counters);
+        if (status != ST_OK) return status;
+        memcpy(x, xn, sizeof(double) * n);
+        memcpy(x_out + j * n, xn, sizeof(double) * n);
+        *done = j + 1;
+    }
+    return ST_OK;
+}
+
+static double cpu_now(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+
+/* CPU seconds per call of one kernel kind, measured alone over `reps` calls at the point
+ * (x, xdot, u, c_x, c_xdot): kind is a COUNTER_* code (rhs, newton, jacobians, residual,
+ * factor = copy + dgetrf of the iteration matrix there, solve = copy + dgetrs). */
+double msk_time_kernel(const msk_problem* P, int kind, const double* x, const double* xdot,
+                       const double* u, double cx, double cxd, long reps) {
+    int n = P->n;
+    double* f = P->work;
+    double* G = f + n;
+    double* Gnz = G + n * n;
+    double* out4 = Gnz + n * n;  /* room for f and the three Jacobians' non-zeros */
+    double bad = 0.0;
+    long long scratch[N_COUNTERS] = {0};
+    const double* in3[3] = {x, xdot, u};
+    const double* in5[5] = {x, xdot, u, &cx, &cxd};
+    double* o2[2] = {f, Gnz};
+    double* LU = out4;
+    double* b = LU + n * n;
+    if (kind == COUNTER_FACTOR || kind == COUNTER_SOLVE) {
+        msk_call(&P->kernels[KERNEL_NEWTON], in5, 5, o2, 2);
+        memset(G, 0, sizeof(double) * n * n);
+        scatter(&P->G, Gnz, 1.0, G);
+        memcpy(LU, G, sizeof(double) * n * n);
+        if (!factor(P, LU, scratch)) return NAN;
+    }
+    double start = cpu_now();
+    for (long r = 0; r < reps; r++) {
+        if (kind == COUNTER_RHS) {
+            const double* in[2] = {x, u};
+            double* out[2] = {f, &bad};
+            msk_call(&P->kernels[KERNEL_RHS], in, 2, out, 2);
+        } else if (kind == COUNTER_NEWTON) {
+            msk_call(&P->kernels[KERNEL_NEWTON], in5, 5, o2, 2);
+        } else if (kind == COUNTER_JACOBIANS) {
+            double* Anz = out4;
+            double* Bnz = Anz + P->A.colind[P->A.ncol];
+            double* Cnz = Bnz + P->B.colind[P->B.ncol];
+            double* out[4] = {f, Anz, Bnz, Cnz};
+            msk_call(&P->kernels[KERNEL_JACOBIANS], in3, 3, out, 4);
+        } else if (kind == COUNTER_RESIDUAL) {
+            double* out[1] = {f};
+            msk_call(&P->kernels[KERNEL_RESIDUAL], in3, 3, out, 1);
+        } else if (kind == COUNTER_FACTOR) {
+            memcpy(LU, G, sizeof(double) * n * n);
+            factor(P, LU, scratch);
+        } else if (kind == COUNTER_SOLVE) {
+            memcpy(b, f, sizeof(double) * n);
+            solve(P, LU, b, scratch);
+        }
+    }
+    return (cpu_now() - start) / (double)reps;
+}

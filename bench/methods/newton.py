@@ -1,0 +1,69 @@
+"""The Newton iteration and dense linear algebra shared by the implicit methods (VM backend).
+
+LU factorisation and solves are scipy's ``lu_factor``/``lu_solve`` (LAPACK getrf/getrs):
+the same routines the compiled driver calls through ``scipy.linalg.cython_lapack``, so
+both backends factorise identically. On these problems dense LU is 4-7 times faster than
+scipy's sparse LU (``bench/micro.py``, 9 to 18 states).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+
+class SingularMatrix(np.linalg.LinAlgError):
+    """An iteration matrix with a zero pivot or non-finite factors."""
+
+
+def lu_factor(G: np.ndarray):
+    """LU factors of G; :class:`SingularMatrix` on a zero or non-finite pivot (non-finite
+    entries elsewhere reach the solution, and the step is then unstable)."""
+    lu, piv = sla.lu_factor(G, check_finite=False)
+    d = np.diag(lu)
+    if not np.all(np.isfinite(d)) or np.any(d == 0):
+        raise SingularMatrix("singular iteration matrix")
+    return lu, piv
+
+
+def lu_solve(factors, b: np.ndarray) -> np.ndarray:
+    return sla.lu_solve(factors, b, check_finite=False)
+
+
+@dataclass(frozen=True)
+class NewtonSettings:
+    """Newton's stopping rule: max |scale dK| / (1 + |X|) < ``tol`` within ``max_iterations``."""
+
+    tol: float = 1e-10
+    max_iterations: int = 20
+
+
+def newton_stage(form, base, K0, u, cx, scale, settings: NewtonSettings, counters):
+    """Solve f(base + cx K, K, u) = 0 for the stage derivative K by Newton's method.
+
+    The iteration matrix is cx df/dx + df/dxdot, refactorised every iteration (full
+    Newton, as paper 000 eq. 15); the increment test is on the stage value,
+    max |scale dK| / (1 + |X|). Returns (K, status) with status ``ok``,
+    ``newton_not_converged``, ``singular`` or ``unstable`` (non-finite iterate).
+    """
+    K = np.array(K0, float)
+    for _ in range(settings.max_iterations):
+        X = base + cx * K
+        f, G = form.newton_system(X, K, u, cx, 1.0)
+        counters.newton += 1
+        counters.newton_iterations += 1
+        counters.factorizations += 1
+        try:
+            factors = lu_factor(G)
+        except (SingularMatrix, ValueError):
+            return K, "singular"
+        dK = lu_solve(factors, -f)
+        counters.linear_solves += 1
+        K = K + dK
+        if not np.all(np.isfinite(K)):
+            return K, "unstable"
+        if np.max(np.abs(scale * dK) / (1.0 + np.abs(base + cx * K))) < settings.tol:
+            return K, "ok"
+    return K, "newton_not_converged"

@@ -1,0 +1,118 @@
+"""Rosenbrock methods on the implicit form, embedded as an index-1 DAE.
+
+The implicit form f(x, xdot, u(t)) = 0 is written as M Y' = F(t, Y) with Y = (x, z),
+z = xdot, M = diag(I, 0), F = (z, f(x, z, u(t))), and a Rosenbrock method is applied in
+the transformed form of Hairer & Wanner (IV.7, VI.4):
+
+    (M / (h gamma) - J) U_i = F(t + alpha_i h, Y + sum_j a_ij U_j)
+                              + M sum_j (c_ij / h) U_j + gamma_i h F_t,
+    Y+ = Y + sum_i m_i U_i,
+
+with J = dF/dY = [[0, I], [df/dx, df/dxdot]] at the step's start. Eliminating the
+x-rows leaves one linear system per stage with the matrix h gamma df/dx + df/dxdot
+(factored once per step): the same solvability condition as backward Euler and the
+midpoint rule (paper 000 section 3.1). ``h F_t`` uses the excitation's increment over
+the step, df/du (u(t + h) - u(t)), as paper 000 eq. 16.
+
+Solver state: z = xdot, carried from step to step; :meth:`RosenbrockDAE.init` makes it
+consistent (f(x0, z0, u0) = 0, :func:`formulations.consistent.consistent_state_derivative`).
+A method is its coefficients (``gamma``, ``a``, ``c``, ``m``, ``alpha``, ``gamma_t``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from formulations.consistent import consistent_state_derivative
+
+from .base import FixedStepMethod, StepResult
+from .newton import SingularMatrix, lu_factor, lu_solve
+
+
+class RosenbrockDAE(FixedStepMethod):
+    """Rosenbrock methods on the DAE embedding (see module docstring)."""
+
+    form_kind = "implicit"
+    family = "rosenbrock"
+    gamma: float = 1.0
+    a: tuple = ((),)     # a[i][j], j < i
+    c: tuple = ((),)     # c[i][j], j < i
+    m: tuple = (1.0,)
+    alpha: tuple = (0.0,)
+    gamma_t: tuple = (1.0,)
+
+    @property
+    def n_stages(self) -> int:
+        return len(self.m)
+
+    def init(self, t0, x0, excitation):
+        guess = getattr(self.form, "explicit_guess", None)
+        z, info = consistent_state_derivative(self.form, np.asarray(x0, float), excitation(t0), guess)
+        status = "ok" if info["converged"] else "newton_not_converged"
+        msg = "" if info["converged"] else (f"consistent initialisation failed: max |f(x0, xdot0, u0)| "
+                                            f"= {info['residual']:.3g}")
+        return z, StepResult(status=status, message=msg,
+                             info={"consistent_init_" + k: v for k, v in info.items()})
+
+    def _step_impl(self, t, x, h, excitation, z, counters):
+        u0, u1 = excitation(t), excitation(t + h)
+        f0, A, B, Fu = self.form.residual_jacobians(x, z, u0)
+        counters.jacobians += 1
+        hg = h * self.gamma
+        G = hg * A + B
+        counters.factorizations += 1
+        try:
+            factors = lu_factor(G)
+        except (SingularMatrix, ValueError):
+            return x, z, "singular"
+        ht = Fu @ (u1 - u0)  # h * F_t (z-rows only)
+        Ux, Uz = [], []
+        for i in range(self.n_stages):
+            if i == 0:
+                Rx, Rz = z.copy(), f0.copy()
+            else:
+                xi = x + sum(self.a[i][j] * Ux[j] for j in range(i))
+                zi = z + sum(self.a[i][j] * Uz[j] for j in range(i))
+                ui = excitation(t + self.alpha[i] * h)
+                Rx = zi + sum(self.c[i][j] / h * Ux[j] for j in range(i))
+                Rz = self.form.residual_value(xi, zi, ui)
+                counters.residual += 1
+            Rz = Rz + self.gamma_t[i] * ht
+            uz = lu_solve(factors, -(Rz + hg * (A @ Rx)))
+            counters.linear_solves += 1
+            Ux.append(hg * (Rx + uz))
+            Uz.append(uz)
+        x_new = x + sum(mi * ux for mi, ux in zip(self.m, Ux))
+        z_new = z + sum(mi * uz for mi, uz in zip(self.m, Uz))
+        return x_new, z_new, "ok"
+
+
+class Rosenbrock1(RosenbrockDAE):
+    """Paper 000 eq. 16 / Appendix A: one linear solve per step with exact Jacobians."""
+
+    name, order = "rosenbrock1", 1
+    description = ("first-order Rosenbrock of paper 000 eq. 16 / Appendix A: one linear solve "
+                   "per step, exact Jacobians; L-stable")
+    l_stable = a_stable = True
+
+
+_G2 = 1.0 + 1.0 / math.sqrt(2.0)
+
+
+class ROS2(RosenbrockDAE):
+    """ROS2 of Verwer, Spee, Blom & Hundsdorfer (1999), gamma = 1 + 1/sqrt(2), L-stable:
+    (I - gamma h J) k1 = F(t, y) + gamma h F_t,
+    (I - gamma h J) k2 = F(t + h, y + h k1) - 2 k1 - gamma h F_t,  y+ = y + h (3 k1 + k2) / 2,
+    here in transformed form (U_i = gamma h k_i)."""
+
+    name, order = "ros2", 2
+    description = "2-stage 2nd-order L-stable Rosenbrock (Verwer et al. 1999) on the DAE embedding"
+    l_stable = a_stable = True
+    gamma = _G2
+    a = ((), (1.0 / _G2,))
+    c = ((), (-2.0 / _G2,))
+    m = (1.5 / _G2, 0.5 / _G2)
+    alpha = (0.0, 1.0)
+    gamma_t = (_G2, -_G2)

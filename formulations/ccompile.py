@@ -1,0 +1,183 @@
+"""Build C sources into shared libraries once, and keep them in an on-disk cache.
+
+Used for a form's CasADi-generated kernels (:mod:`formulations.kernels`), the compiled
+step loops (:mod:`bench.methods.compiled`) and the MuJoCo callbacks. A library is stored
+as ``CACHE/<label>-<key16>.so``; the key is a SHA-256 of
+
+- the C sources themselves (a form's generated code holds every equation and parameter
+  of the model, so a changed model never reuses a stale library),
+- the compiler's identity (``cc --version`` and ``cc -dumpmachine``) and the flags,
+- the package versions the code was generated with (casadi; mujoco for code that
+  includes its headers) and :data:`CACHE_FORMAT`.
+
+A second build with the same key compiles nothing. Compilation takes a file lock, so two
+worker processes asking for the same library build it once; the library is written under
+a temporary name and renamed, so a killed build never leaves a half-written file.
+
+The cache directory is ``$MSKBENCH_CACHE/kernels`` if ``MSKBENCH_CACHE`` is set, else
+``$XDG_CACHE_HOME/mskbench/kernels`` (default ``~/.cache/mskbench/kernels``).
+"""
+
+from __future__ import annotations
+
+import fcntl
+import functools
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import time
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+
+#: Bumped when the layout or meaning of cached libraries changes.
+CACHE_FORMAT = 1
+#: Flags for every library. ``-ffp-contract=off`` keeps the compiled arithmetic the same
+#: as the interpreted one (no fused multiply-add), so backends agree to rounding.
+DEFAULT_FLAGS = ("-O2", "-ffp-contract=off", "-fPIC", "-shared")
+
+
+class CompilerUnavailable(RuntimeError):
+    """No working C compiler: the compiled backend cannot be used."""
+
+
+def cache_directory() -> Path:
+    """Where compiled libraries are kept (see module docstring)."""
+    root = os.environ.get("MSKBENCH_CACHE")
+    if root:
+        return Path(root) / "kernels"
+    xdg = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(xdg) / "mskbench" / "kernels"
+
+
+def compiler_command() -> str | None:
+    """The C compiler to use: ``$CC`` if set, else ``cc``; None if neither is on the PATH."""
+    cc = os.environ.get("CC", "cc")
+    return shutil.which(cc)
+
+
+@functools.lru_cache(maxsize=None)
+def compiler_identity(cc: str) -> str:
+    """``cc --version`` (first line) and ``cc -dumpmachine``: part of every cache key."""
+    try:
+        ver = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30)
+        mach = subprocess.run([cc, "-dumpmachine"], capture_output=True, text=True, timeout=30)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        raise CompilerUnavailable(f"C compiler {cc!r} does not run: {exc}") from None
+    if ver.returncode != 0:
+        raise CompilerUnavailable(f"C compiler {cc!r} does not run: {ver.stderr.strip()[:200]}")
+    return f"{ver.stdout.splitlines()[0] if ver.stdout else cc} | {mach.stdout.strip()}"
+
+
+def compiler_available() -> bool:
+    """True if a C compiler runs here (the compiled backend is then the default)."""
+    cc = compiler_command()
+    if cc is None:
+        return False
+    try:
+        compiler_identity(cc)
+    except CompilerUnavailable:
+        return False
+    return True
+
+
+def _version(name: str) -> str | None:
+    try:
+        return metadata.version(name)
+    except metadata.PackageNotFoundError:
+        return None
+
+
+@dataclass(frozen=True)
+class BuiltLibrary:
+    """A compiled shared library and how it was obtained.
+
+    Attributes
+    ----------
+    path : Path
+    key : str
+        The cache key (SHA-256 hex).
+    compile_s : float
+        Wall time spent generating nothing and compiling here, s (0 when from the cache).
+    from_cache : bool
+    """
+
+    path: Path
+    key: str
+    compile_s: float
+    from_cache: bool
+
+
+def build_library(label: str, sources: dict[str, str], *, include_dirs=(), libraries=(),
+                  library_dirs=(), extra_key=(), flags=DEFAULT_FLAGS,
+                  directory: str | os.PathLike | None = None) -> BuiltLibrary:
+    """Compile ``sources`` (file name -> C text) into one shared library, or reuse it.
+
+    Parameters
+    ----------
+    label : str
+        Readable part of the file name (a model's name).
+    sources : dict of str -> str
+        The C translation units.
+    include_dirs, libraries, library_dirs : sequences of str
+        ``-I``, ``-l`` (given as full ``-l:name`` or plain names) and ``-L`` (with rpath).
+    extra_key : sequence of str
+        More items that must change the key (versions of code the sources depend on).
+    flags : sequence of str
+    directory : path, optional
+        Cache directory (default :func:`cache_directory`).
+
+    Raises
+    ------
+    CompilerUnavailable
+        No C compiler, or it failed; the message carries the compiler's output.
+    """
+    cc = compiler_command()
+    if cc is None:
+        raise CompilerUnavailable("no C compiler found (set CC or install cc); use the 'vm' backend")
+    h = hashlib.sha256()
+    for item in (f"format {CACHE_FORMAT}", compiler_identity(cc), " ".join(flags),
+                 f"casadi {_version('casadi')}", *extra_key, *[f"-I{d}" for d in include_dirs],
+                 *[f"-l{x}" for x in libraries]):
+        h.update(item.encode())
+        h.update(b"\0")
+    for name in sorted(sources):
+        h.update(name.encode())
+        h.update(b"\0")
+        h.update(sources[name].encode())
+        h.update(b"\0")
+    key = h.hexdigest()
+    root = Path(directory) if directory is not None else cache_directory()
+    root.mkdir(parents=True, exist_ok=True)
+    safe = "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in label)[:60]
+    target = root / f"{safe}-{key[:16]}.so"
+    if target.exists():
+        return BuiltLibrary(target, key, 0.0, True)
+    lock = root / f".{safe}-{key[:16]}.lock"
+    with open(lock, "w") as lf:
+        fcntl.flock(lf, fcntl.LOCK_EX)
+        try:
+            if target.exists():  # built by another process while we waited
+                return BuiltLibrary(target, key, 0.0, True)
+            start = time.perf_counter()
+            with tempfile.TemporaryDirectory(dir=root, prefix=f".build-{safe}-") as tmp:
+                files = []
+                for name, text in sources.items():
+                    p = Path(tmp) / name
+                    p.write_text(text)
+                    files.append(str(p))
+                out = Path(tmp) / "lib.so"
+                cmd = [cc, *flags, *files, "-o", str(out), *[f"-I{d}" for d in include_dirs]]
+                for d in library_dirs:
+                    cmd += [f"-L{d}", f"-Wl,-rpath,{d}"]
+                cmd += [f"-l{x}" for x in libraries] + ["-lm"]
+                proc = subprocess.run(cmd, capture_output=True, text=True)
+                if proc.returncode != 0:
+                    raise CompilerUnavailable(f"compiling {label} failed ({' '.join(cmd[:3])} ...): "
+                                              f"{proc.stderr.strip()[-1500:]}")
+                os.replace(out, target)
+            return BuiltLibrary(target, key, time.perf_counter() - start, False)
+        finally:
+            fcntl.flock(lf, fcntl.LOCK_UN)

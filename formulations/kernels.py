@@ -1,0 +1,181 @@
+"""A form's functions as compiled C: the kernels of the compiled backend.
+
+:func:`form_kernels` generates C for a form's functions with CasADi's code generator,
+compiles them once into a shared library (:mod:`formulations.ccompile`: cached on disk,
+keyed by the generated code, compiler, flags and versions) and loads it. Which functions
+are kernels depends on the form:
+
+==========  ==========================================================================
+form        kernels (CasADi Function -> kind)
+==========  ==========================================================================
+explicit    ``rhs``: ``checked_rhs`` (x, u) -> (xdot, n_unconverged)
+implicit    ``newton``: (x, xdot, u, c_x, c_xdot) -> (f, c_x df/dx + c_xdot df/dxdot);
+            ``jacobians``: (x, xdot, u) -> (f, df/dx, df/dxdot, df/du);
+            ``residual``: (x, xdot, u) -> f
+mujoco      ``forces`` (built by :mod:`formulations.mujoco_form`)
+==========  ==========================================================================
+
+Each :class:`Kernel` carries the C entry point (for the step loops and MuJoCo callbacks,
+which call it through :c:type:`msk_kernel` in ``msk_kernel.h``), its work arrays, the
+sparsity of its matrix outputs, and the same code as a ``casadi.external`` Function for
+calls from Python. A Function CasADi cannot generate C for (e.g. one embedding CasADi's
+'newton' rootfinder) raises :class:`KernelUnavailable`; callers fall back to the VM.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import threading
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from . import ccompile
+
+#: Where msk_kernel.h and the C sources of this package live.
+C_SOURCES = Path(__file__).resolve().parent
+
+
+class KernelUnavailable(RuntimeError):
+    """A form's functions cannot be compiled (no compiler, or no C generator for them)."""
+
+
+class MskKernel(ctypes.Structure):
+    """``msk_kernel`` of msk_kernel.h."""
+
+    _fields_ = [("fn", ctypes.c_void_p), ("arg", ctypes.c_void_p), ("res", ctypes.c_void_p),
+                ("iw", ctypes.c_void_p), ("w", ctypes.c_void_p)]
+
+
+@dataclass(eq=False)
+class Kernel:
+    """One compiled function.
+
+    Attributes
+    ----------
+    kind : str
+    function : casadi.Function
+        The compiled code loaded back through ``casadi.external``.
+    address : int
+        The C entry point.
+    sparsity_out : list of (nrow, ncol, colind int64 array, row int64 array)
+    struct : MskKernel
+        Entry point plus work arrays, ready to hand to C.
+    """
+
+    kind: str
+    function: ca.Function
+    address: int
+    sparsity_out: list
+    struct: MskKernel
+    _keep: list = field(default_factory=list, repr=False)
+
+    def nnz_out(self, i: int) -> int:
+        return int(self.sparsity_out[i][2][-1])
+
+
+@dataclass(eq=False)
+class KernelLibrary:
+    """The compiled kernels of one form (see module docstring)."""
+
+    label: str
+    library: ccompile.BuiltLibrary
+    kernels: dict
+    generate_s: float
+
+    @property
+    def compile_s(self) -> float:
+        return self.library.compile_s
+
+    @property
+    def from_cache(self) -> bool:
+        return self.library.from_cache
+
+    def __getitem__(self, kind: str) -> Kernel:
+        return self.kernels[kind]
+
+
+def _c_name(fn: ca.Function) -> str:
+    return fn.name()
+
+
+def _load_kernel(lib: ctypes.CDLL, path: Path, kind: str, fn: ca.Function) -> Kernel:
+    name = _c_name(fn)
+    entry = getattr(lib, name)
+    work = getattr(lib, f"{name}_work")
+    work.restype = ctypes.c_int
+    sizes = [ctypes.c_longlong() for _ in range(4)]
+    work(*[ctypes.byref(s) for s in sizes])
+    sz_arg, sz_res, sz_iw, sz_w = (max(int(s.value), 1) for s in sizes)
+    arg = (ctypes.c_void_p * sz_arg)()
+    res = (ctypes.c_void_p * sz_res)()
+    iw = np.zeros(sz_iw, dtype=np.int64)
+    w = np.zeros(sz_w)
+    struct = MskKernel(ctypes.cast(entry, ctypes.c_void_p).value, ctypes.addressof(arg),
+                       ctypes.addressof(res), iw.ctypes.data, w.ctypes.data)
+    sparsity = []
+    for i in range(fn.n_out()):
+        sp = fn.sparsity_out(i)
+        colind, row = sp.get_ccs()
+        sparsity.append((sp.size1(), sp.size2(), np.asarray(colind, dtype=np.int64),
+                         np.asarray(row, dtype=np.int64)))
+    external = ca.external(name, str(path))
+    return Kernel(kind=kind, function=external, address=struct.fn, sparsity_out=sparsity,
+                  struct=struct, _keep=[arg, res, iw, w])
+
+
+_LOCK = threading.Lock()
+_LOADED: dict = {}
+
+
+def compile_functions(label: str, functions: dict, *, directory=None) -> KernelLibrary:
+    """Generate, compile (or find in the cache) and load ``functions`` (kind -> Function).
+
+    Raises :class:`KernelUnavailable` when there is no compiler or CasADi cannot generate
+    C for one of the functions; the message says which and why.
+    """
+    import time
+
+    start = time.perf_counter()
+    cg = ca.CodeGenerator(f"{label}_kernels.c", {"with_header": False})
+    try:
+        for fn in functions.values():
+            cg.add(fn)
+        code = cg.dump()
+    except RuntimeError as exc:
+        raise KernelUnavailable(f"CasADi cannot generate C for {label}'s functions: "
+                                f"{str(exc).splitlines()[-1][:300]}") from None
+    generate_s = time.perf_counter() - start
+    try:
+        built = ccompile.build_library(f"{label}-kernels", {f"{label}_kernels.c": code},
+                                       directory=directory)
+    except ccompile.CompilerUnavailable as exc:
+        raise KernelUnavailable(str(exc)) from None
+    with _LOCK:
+        lib = _LOADED.get(built.path)
+        if lib is None:
+            lib = _LOADED[built.path] = ctypes.CDLL(str(built.path))
+    kernels = {kind: _load_kernel(lib, built.path, kind, fn) for kind, fn in functions.items()}
+    return KernelLibrary(label=label, library=built, kernels=kernels, generate_s=generate_s)
+
+
+def form_functions(form) -> dict:
+    """The functions of ``form`` that the compiled step loops call (kind -> Function)."""
+    if form.kind == "explicit":
+        return {"rhs": form.checked_rhs}
+    if form.kind == "implicit":
+        return {"newton": form.newton, "jacobians": form.jacobians, "residual": form.residual}
+    raise ValueError(f"form kind {form.kind!r} has no generic kernels; the MuJoCo form builds "
+                     f"its own (formulations.mujoco_form)")
+
+
+def form_kernels(form, *, directory=None) -> KernelLibrary:
+    """The compiled kernels of an explicit or implicit form, built once per process."""
+    cached = getattr(form, "_kernels", None)
+    if cached is not None and (directory is None or cached.library.path.parent == Path(directory)):
+        return cached
+    lib = compile_functions(f"{form.name}_{form.kind}", form_functions(form), directory=directory)
+    object.__setattr__(form, "_kernels", lib)
+    return lib
