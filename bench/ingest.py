@@ -1,7 +1,8 @@
 """Ingest pytest-benchmark JSON (``--benchmark-json``) into the results store.
 
 Each benchmark becomes a case of a run of suite ``micro`` (form ``micro``): metrics
-``cpu_s`` (the median time per call, s), ``cpu_s_iqr`` and ``rounds``; its version hash
+``cpu_s`` (the median time per call, s; divided by ``extra_info["calls_per_round"]`` for
+benchmarks whose round is a C loop of that many calls), ``cpu_s_iqr`` and ``rounds``; its version hash
 is the benchmark's name and the source of the benchmark module, so comparisons pair only
 unchanged benchmarks. The run records this machine, the package versions and the commit,
 like every other run, so one report and one comparison cover both kinds of result.
@@ -47,9 +48,14 @@ def ingest_benchmarks(path: str, store: ResultsStore, suite: str = "micro") -> s
         version = hashlib.sha256(f"{name}|{source}".encode()).hexdigest()[:16]
         base = dict(case_id=f"micro/{name}", problem=problem, form="micro",
                     method=b.get("name", "").split("[")[0], params=params, status="ok", version=version)
-        rows = [ResultRow(metric="cpu_s", value=stats.get("median"), unit="s",
+        # Benchmarks that loop in C record how many calls one round makes.
+        per_round = (b.get("extra_info") or {}).get("calls_per_round") or 1
+        if isinstance(per_round, bool) or not isinstance(per_round, (int, float)) or per_round <= 0:
+            per_round = 1
+        scale = lambda v: None if v is None else v / per_round  # noqa: E731
+        rows = [ResultRow(metric="cpu_s", value=scale(stats.get("median")), unit="s",
                           message="median time per call (pytest-benchmark)", **base),
-                ResultRow(metric="cpu_s_iqr", value=stats.get("iqr"), unit="s", **base),
+                ResultRow(metric="cpu_s_iqr", value=scale(stats.get("iqr")), unit="s", **base),
                 ResultRow(metric="rounds", value=stats.get("rounds"), unit="1", **base)]
         store.add_case(run_id, rows)
     store.finish_run(run_id)

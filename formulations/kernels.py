@@ -147,6 +147,12 @@ def compile_functions(label: str, functions: dict, *, directory=None) -> KernelL
     except RuntimeError as exc:
         raise KernelUnavailable(f"CasADi cannot generate C for {label}'s functions: "
                                 f"{str(exc).splitlines()[-1][:300]}") from None
+    # For a part without a C generator (e.g. CasADi's 'newton' rootfinder) CasADi writes an
+    # #error line instead of failing: report that before the compiler does.
+    errors = [line.strip().removeprefix("#error").strip() for line in code.splitlines()
+              if line.lstrip().startswith("#error")]
+    if errors:
+        raise KernelUnavailable(f"CasADi cannot generate C for {label}'s functions: {errors[0]}")
     generate_s = time.perf_counter() - start
     try:
         built = ccompile.build_library(f"{label}-kernels", {f"{label}_kernels.c": code},

@@ -136,3 +136,73 @@ def test_curves_are_casadi_differentiable():
         for v in (0.8, 1.0, 1.02):
             fd = (float(f(v + h)) - float(f(v - h))) / (2 * h)
             assert float(d(v)) == pytest.approx(fd, rel=1e-6, abs=1e-8)
+
+
+def _casadi_newton_velocity(m):
+    """The fiber-velocity solve the explicit form used before (CasADi's 'newton'
+    rootfinder on P f_v(v) + beta v = g from the undamped inverse), kept as an oracle."""
+    v, P, g = ca.MX.sym("v"), ca.MX.sym("P"), ca.MX.sym("g")
+    res = ca.Function("r", [v, ca.vertcat(P, g)], [P * m.curves.force_velocity(v) + m.fiber_damping * v - g])
+    rf = ca.rootfinder("rf", "newton", res, {"abstol": 1e-13, "max_iter": 60, "error_on_fail": False})
+    c = m.curves
+
+    def solve(Pv, gv):
+        fv = min(max(gv / max(Pv, 1e-3), float(c.force_velocity(-1.5))), float(c.force_velocity(1.5)))
+        guess = float(c.force_velocity_inverse(fv)) if Pv > 10 * m.fiber_damping else gv / (m.fiber_damping + Pv)
+        return float(rf(guess, [Pv, gv]))
+    return solve
+
+
+def test_damped_fiber_velocity_matches_casadi_newton():
+    """The monotone Newton iteration (C-generatable, with a convergence flag) against the
+    rootfinder it replaced, over drives P in [0, 1] (zero included) and targets g from
+    slack to well beyond isometric; both solve the same equation, ours to |r| < 1e-12."""
+    m = DeGrooteMuscle("m", 1000.0, 0.1, 0.2, fiber_damping=0.01)
+    P, g = ca.SX.sym("P"), ca.SX.sym("g")
+    ours = ca.Function("ours", [P, g], list(m.damped_fiber_velocity(P, g)))
+    oracle = _casadi_newton_velocity(m)
+    rng = np.random.default_rng(7)
+    Ps = np.concatenate([[0.0, 0.0, 1e-9], rng.uniform(0, 1, 300) ** rng.choice([1, 4], 300)])
+    gs = np.concatenate([[0.5, -0.05, 1.0], rng.uniform(-0.05, 1.8, 300)])
+    for Pv, gv in zip(Ps, gs):
+        v, r = (float(z) for z in ours(Pv, gv))
+        assert r < 1e-12, (Pv, gv, r)
+        vo = oracle(Pv, gv)
+        assert abs(v - vo) <= 1e-9 * max(1.0, abs(vo)), (Pv, gv, v, vo)
+        fv_residual = Pv * float(m.curves.force_velocity(v)) + m.fiber_damping * v - gv
+        assert abs(fv_residual) < 1e-9 * max(1.0, abs(gv))
+
+
+def test_damped_explicit_form_equals_implicit_and_flags_failure():
+    """With fiber damping the explicit rhs solves the implicit residual (to 1e-10), its
+    Jacobian is the implicit-function-theorem one, and an iteration cut short is flagged."""
+    from dataclasses import replace
+
+    from formulations import get_problem
+    from formulations.forms import build_explicit, build_implicit
+
+    p = get_problem("stiff_arm")
+    ex, im = build_explicit(p), build_implicit(p)
+    rng = np.random.default_rng(11)
+    from conftest import random_state
+
+    for _ in range(20):
+        x = random_state(p, rng)
+        u = rng.uniform(0, 1, p.n_muscles)
+        xd, bad = ex.state_derivative_checked(x, u)
+        assert bad == 0
+        f, A, B, _ = im.residual_jacobians(x, xd, u)
+        assert np.max(np.abs(f)) < 1e-9
+        _, Fx, _ = ex.state_jacobian(x, u)
+        np.testing.assert_allclose(Fx, -np.linalg.solve(B, A), rtol=1e-8, atol=1e-8 * np.max(np.abs(Fx)))
+    cut = replace(p, actuators=tuple(replace(a, muscle=_CutShort(**{f: getattr(a.muscle, f) for f in
+                                                                   ("name", "max_isometric_force",
+                                                                    "optimal_fiber_length", "tendon_slack_length",
+                                                                    "pennation_angle_at_optimal", "fiber_damping")}))
+                                     for a in p.actuators))
+    x = random_state(p, rng)
+    assert build_explicit(cut).state_derivative_checked(x, np.full(p.n_muscles, 0.5))[1] > 0
+
+
+class _CutShort(DeGrooteMuscle):
+    damped_newton_iterations = 0

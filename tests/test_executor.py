@@ -41,9 +41,10 @@ def test_crashing_worker_is_failed_and_the_rest_runs(tmp_path):
 def test_runaway_case_is_killed_as_timeout(tmp_path):
     out = tmp_path / "out"
     # Nightly RK4 on kick_compliant at 10 us (50 000 steps, 3 timing repeats) takes several
-    # seconds; a 1 s limit kills it while the larger steps finish.
+    # seconds on the VM backend (0.2 s compiled); a 1 s limit kills it while the larger steps
+    # finish.
     proc = mskbench("run", "--suite", "nightly", "--problem", "kick_compliant", "--method", "rk4",
-                    "--timeout", "1", "--out", str(out), "--workers", "2")
+                    "--timeout", "1", "--out", str(out), "--workers", "2", "--backend", "vm")
     assert proc.returncode == 0, proc.stderr
     con = sqlite3.connect(out / "results.sqlite")
     rows = con.execute("SELECT case_id, status, message FROM results WHERE status = 'timeout'").fetchall()
@@ -58,7 +59,9 @@ def test_runaway_case_is_killed_as_timeout(tmp_path):
 
 def test_killed_run_resumes(tmp_path):
     out = tmp_path / "out"
-    args = ["run", "--suite", "quick", "--problem", "kick_compliant", "--out", str(out), "--workers", "1"]
+    # The VM backend: slow enough (about 30 s) to be killed midway.
+    args = ["run", "--suite", "quick", "--problem", "kick_compliant", "--out", str(out), "--workers", "1",
+            "--backend", "vm"]
     p = subprocess.Popen([sys.executable, "-m", "bench.cli", *args], stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True, start_new_session=True)
     deadline = time.time() + 300

@@ -51,9 +51,12 @@ def test_observed_order_matches_declared(method, smooth_case):
     assert abs(slope - cls.order) <= ORDER_BAND
 
 
-def test_every_integrator_declares_order_and_form():
+def test_every_integrator_declares_order_form_and_stability():
     for name, cls in METHODS.items():
         assert cls.name == name and cls.order >= 1 and cls.form_kind in ("explicit", "implicit", "mujoco")
+        assert cls.family in ("erk", "dirk", "rosenbrock", "mujoco") and cls.description
+        assert not (cls.l_stable and not cls.a_stable)  # L-stability implies A-stability
+    assert {n for n, c in METHODS.items() if c.l_stable} == {"backward_euler", "rosenbrock1", "ros2"}
 
 
 def test_wrong_form_refused_with_what_would_work():
@@ -87,7 +90,9 @@ def test_divergence_is_a_status_not_a_crash():
 
 
 def test_newton_failure_is_not_converged(monkeypatch):
-    monkeypatch.setattr(BackwardEuler, "max_newton_iterations", 1)
+    from bench.methods.newton import NewtonSettings
+
+    monkeypatch.setattr(BackwardEuler, "newton_settings", NewtonSettings(max_iterations=1))
     p = get_problem("kick")
     res = simulate(cached_form(p.name, "implicit"), "backward_euler", p.scenario(), 1e-2)
     assert res.status == "not_converged" and "Newton" in res.message

@@ -81,23 +81,27 @@ def dahlquist_forms():
 STIFF = Scenario("decay", "", 10.0, (1.0,), ExcitationSchedule((0.0,), ((0.0,),)))
 
 
-@pytest.mark.parametrize("method", ["backward_euler", "rosenbrock1", "ros2"])
+@pytest.mark.parametrize("method", [n for n, c in METHODS.items()
+                                    if c.l_stable and c.form_kind == "implicit"])
 def test_l_stable_methods_damp_a_huge_step(method):
     _, im = dahlquist_forms()
     res = simulate(im, method, STIFF, 1.0)  # h lambda = -1e6
     assert res.status == "ok" and np.all(np.abs(res.x[1:, 0]) < 1e-5), res.x[:3, 0]
 
 
-def test_implicit_midpoint_is_a_but_not_l_stable():
+@pytest.mark.parametrize("method", [n for n, c in METHODS.items()
+                                    if c.a_stable and not c.l_stable and c.form_kind == "implicit"])
+def test_a_but_not_l_stable_methods_keep_the_amplitude(method):
+    """The implicit midpoint rule (R(-inf) = -1): bounded but undamped, sign flipping."""
     _, im = dahlquist_forms()
-    res = simulate(im, "implicit_midpoint", STIFF, 1.0)
+    res = simulate(im, method, STIFF, 1.0)
     amp = np.abs(res.x[:, 0])
     assert res.status == "ok" and np.all(amp <= 1.0 + 1e-12)  # bounded (A-stable)
     assert np.all(amp > 0.99)                                 # but not damped (R(-inf) = -1)
     assert np.all(np.sign(res.x[1:, 0]) != np.sign(res.x[:-1, 0]))  # sign flips every step
 
 
-@pytest.mark.parametrize("method", ["explicit_euler", "rk4"])
+@pytest.mark.parametrize("method", [n for n, c in METHODS.items() if c.form_kind == "explicit"])
 def test_explicit_methods_diverge_on_the_stiff_equation(method):
     ex, _ = dahlquist_forms()
     res = simulate(ex, method, STIFF, 1e-3)

@@ -90,3 +90,27 @@ def test_unknown_variant_rejected():
     from formulations.mujoco_form import build_mujoco
     with pytest.raises(ValueError, match="valid variants: matched, native"):
         build_mujoco(get_problem("kick"), "exact")
+
+
+def test_matched_form_mirrors_the_explicit_form_it_is_given():
+    """A user's problem under a registered name gets its own dynamics, not the registered
+    problem's (the MuJoCo form is built from the explicit form it is handed)."""
+    from dataclasses import replace
+
+    from formulations.forms import build_explicit
+    from formulations.mujoco_form import build_mujoco
+
+    p = get_problem("single_mtu")
+    m = p.actuators[0].muscle
+    mine = replace(p, actuators=(replace(p.actuators[0], muscle=replace(m, max_isometric_force=3 * m.max_isometric_force)),))
+    ex = build_explicit(mine)
+    f = build_mujoco(mine, "matched", explicit=ex)
+    x, u = np.array(p.scenario().initial_state), np.array([0.8])
+    x[2] = 0.6  # active, so the force depends on F_max
+    tau, msdot, bad = (np.asarray(v).ravel() for v in f.forces(x, u))
+    np.testing.assert_allclose(tau, np.asarray(mine.joint_torque(x)).ravel(), rtol=1e-12)
+    np.testing.assert_allclose(msdot, ex.state_derivative(x, u)[2:], rtol=1e-12)
+    registered = cached_form("single_mtu", "mujoco", "matched").forces(x, u)[0]
+    assert not np.allclose(tau, np.asarray(registered).ravel())
+    with pytest.raises(ValueError, match="explicit= must be the explicit form of problem 'single_mtu'"):
+        build_mujoco(mine, "matched", explicit=cached_form("kick", "explicit"))

@@ -59,8 +59,10 @@ def test_energy_is_conserved_without_forces():
     x = np.array([1.0, 0.5, -0.3, 0.0, 2.0, -1.0])
     E0 = sum(float(e) for e in chain.energy(x[:3], x[3:]))
     rk4 = RK4(form)
+    state, _ = rk4.init(0.0, x, lambda t: np.zeros(0))
     for k in range(2000):
-        x, _ = rk4.step(k * 1e-4, x, 1e-4, lambda t: np.zeros(0))
+        x, state, res = rk4.step(k * 1e-4, x, 1e-4, lambda t: np.zeros(0), state)
+        assert res.success
     E1 = sum(float(e) for e in chain.energy(x[:3], x[3:]))
     assert abs(E1 - E0) < 1e-8 * max(1.0, abs(E0))
 

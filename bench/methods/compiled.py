@@ -213,7 +213,7 @@ def problem_struct(form, excitation, stages: int) -> CompiledProblem:
 def run_blocks(advance, n: int, xs: np.ndarray, start: float, time_limit: float | None):
     """Call ``advance(k0, n_block, out)`` (-> (code, done)) until n steps, a failure or the
     time limit. Returns (code, steps done, timed_out)."""
-    k, block = 0, 16
+    k, block = 0, 64
     while k < n:
         nb = min(block, n - k)
         t0 = time.process_time()
@@ -225,61 +225,64 @@ def run_blocks(advance, n: int, xs: np.ndarray, start: float, time_limit: float 
         if time_limit is not None and time.process_time() - start > time_limit:
             return 0, k, k < n
         per = spent / max(done, 1)
-        block = int(min(max(BLOCK_CPU_S / max(per, 1e-9), 16), 1 << 20))
+        block = int(min(max(BLOCK_CPU_S / max(per, 1e-9), 64), 1 << 20))
     return 0, k, False
 
 
-def simulate_compiled(form, method, scenario, h, n, x, state, time_limit, start):
-    """Run ``method`` (initialised, solver ``state``) on ``form`` in C; see run_blocks.
-    Returns (xs rows 1..done filled, code, done, timed_out, StepCounters)."""
-    lib, _ = driver_library()
-    cp = problem_struct(form, scenario.excitation, method.n_stages)
-    ms = method_struct(method, cp.keep)
-    xs = np.empty((n + 1, form.n_states))
-    xs[0] = x
-    xcur = np.array(x, float)
-    carry = np.array(state if state is not None else np.zeros(form.n_states), float)
-    counters = np.zeros(7, dtype=np.int64)
-    done = ctypes.c_long()
+class CompiledRun:
+    """A method on a form, prepared for the C step loop (everything allocated up front, so
+    the timed loop is only C calls): :meth:`run` advances n steps from x0."""
 
-    def advance(k0, nb, out):
-        code = lib.msk_run(ctypes.byref(cp.struct), ctypes.byref(ms), h, k0, nb, xcur.ctypes.data,
-                           carry.ctypes.data, out.ctypes.data, counters.ctypes.data,
-                           ctypes.byref(done))
-        return code, done.value
+    def __init__(self, form, method, scenario, state):
+        self.form, self.n_states = form, form.n_states
+        self.keep: list = []
+        self.counters = np.zeros(7, dtype=np.int64)
+        self.done = ctypes.c_long()
+        if form.kind == "mujoco":
+            self.lib, _ = mujoco_loop_library()
+            P = MskMjProblem()
+            P.n_states, P.n_controls = form.n_states, form.n_controls
+            slots = np.ascontiguousarray(form.act_slots, dtype=np.intc)
+            excite = np.ascontiguousarray(form.excitation_actuators, dtype=np.intc)
+            u = np.zeros(max(form.n_controls, 1))
+            self.keep += [slots, excite, u]
+            P.na, P.act_slots, P.excite, P.u = slots.size, slots.ctypes.data, excite.ctypes.data, u.ctypes.data
+            P.schedule = schedule_struct(scenario.excitation, self.keep)
+            P.inner_failures = form.inner_failures_address() or None
+            P.divergence_limit = DIVERGENCE_LIMIT
+            self.problem = P
+        else:
+            self.lib, _ = driver_library()
+            self.cp = problem_struct(form, scenario.excitation, method.n_stages)
+            self.method = method_struct(method, self.cp.keep)
+            self.carry = np.array(state if state is not None else np.zeros(form.n_states), float)
 
-    code, k, timed_out = run_blocks(advance, n, xs, start, time_limit)
-    return xs, code, k, timed_out, StepCounters.from_array(counters)
+    def run(self, h, n, x0, time_limit, start):
+        """(xs with rows 1..done filled, code, done, timed_out, StepCounters)."""
+        xs = np.empty((n + 1, self.n_states))
+        xs[0] = x0
+        xcur = np.array(x0, float)
+        lib, counters, done = self.lib, self.counters, self.done
+        if self.form.kind == "mujoco":
+            m, d, P = self.form.model._address, self.form.data._address, ctypes.byref(self.problem)
 
+            def advance(k0, nb, out):
+                code = lib.msk_mj_run(m, d, P, h, k0, nb, xcur.ctypes.data, out.ctypes.data,
+                                      counters.ctypes.data, ctypes.byref(done))
+                return code, done.value
+        else:
+            P, M, carry = ctypes.byref(self.cp.struct), ctypes.byref(self.method), self.carry
 
-def simulate_mujoco_compiled(form, scenario, h, n, x, time_limit, start):
-    """MuJoCo's own integrator (set on form.model) stepped in C with compiled callbacks."""
-    lib, _ = mujoco_loop_library()
-    keep: list = []
-    P = MskMjProblem()
-    P.n_states, P.n_controls = form.n_states, form.n_controls
-    slots = np.ascontiguousarray(form.act_slots, dtype=np.intc)
-    excite = np.ascontiguousarray(form.excitation_actuators, dtype=np.intc)
-    u = np.zeros(max(form.n_controls, 1))
-    keep += [slots, excite, u]
-    P.na, P.act_slots, P.excite, P.u = slots.size, slots.ctypes.data, excite.ctypes.data, u.ctypes.data
-    P.schedule = schedule_struct(scenario.excitation, keep)
-    P.inner_failures = form.inner_failures_address() or None
-    P.divergence_limit = DIVERGENCE_LIMIT
-    xs = np.empty((n + 1, form.n_states))
-    xs[0] = x
-    xcur = np.array(x, float)
-    counters = np.zeros(1, dtype=np.int64)
-    done = ctypes.c_long()
-
-    def advance(k0, nb, out):
-        code = lib.msk_mj_run(form.model._address, form.data._address, ctypes.byref(P), h, k0, nb,
-                              xcur.ctypes.data, out.ctypes.data, counters.ctypes.data,
-                              ctypes.byref(done))
-        return code, done.value
-
-    code, k, timed_out = run_blocks(advance, n, xs, start, time_limit)
-    return xs, code, k, timed_out, StepCounters(mj_steps=int(counters[0]))
+            def advance(k0, nb, out):
+                code = lib.msk_run(P, M, h, k0, nb, xcur.ctypes.data, carry.ctypes.data,
+                                   out.ctypes.data, counters.ctypes.data, ctypes.byref(done))
+                return code, done.value
+        code, k, timed_out = run_blocks(advance, n, xs, start, time_limit)
+        if self.form.kind == "mujoco":
+            result = StepCounters(mj_steps=int(counters[0]))
+        else:
+            result = StepCounters.from_array(counters)
+        return xs, code, k, timed_out, result
 
 
 def backend_library_info() -> dict:

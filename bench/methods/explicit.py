@@ -27,8 +27,15 @@ class ExplicitRungeKutta(FixedStepMethod):
     def n_stages(self) -> int:
         return len(self.B)
 
+    def _rhs(self):
+        """F with its inner-solve flag (forms that only have state_derivative: flag 0)."""
+        checked = getattr(self.form, "state_derivative_checked", None)
+        if checked is not None:
+            return checked
+        return lambda x, u: (self.form.state_derivative(x, u), 0)
+
     def _step_impl(self, t, x, h, excitation, state, counters):
-        F = self.form.state_derivative_checked
+        F = self._rhs()
         k, inner_failed = [], False
         for i in range(self.n_stages):
             acc = np.zeros_like(x)

@@ -169,21 +169,19 @@ def simulate(form, method: str, scenario, step: float, *, time_limit: float | No
         form.install(backend)
     state, init = integrator.init(0.0, x0, scenario.excitation)
     extra.update(init.info)
+    run = None
+    if backend == "compiled" and init.status == "ok":
+        from . import compiled
+
+        run = compiled.CompiledRun(form, integrator, scenario, state)
     start = time.process_time()
     setup_cpu = start - setup_start
     if init.status != "ok":
         xs, code, k, timed_out, counters = np.array([x0]), init.status, 0, False, StepCounters()
         status, message = "not_converged", init.message
     else:
-        if backend == "compiled":
-            from . import compiled
-
-            if form.kind == "mujoco":
-                xs, code, k, timed_out, counters = compiled.simulate_mujoco_compiled(
-                    form, scenario, h, n, x0, time_limit, start)
-            else:
-                xs, code, k, timed_out, counters = compiled.simulate_compiled(
-                    form, integrator, scenario, h, n, x0, state, time_limit, start)
+        if run is not None:
+            xs, code, k, timed_out, counters = run.run(h, n, x0, time_limit, start)
             code = compiled.STATUS_CODES[code]
         else:
             xs, code, k, timed_out, counters = _vm_loop(integrator, scenario.excitation, h, n, x0,
