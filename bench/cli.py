@@ -661,6 +661,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    # Single-threaded BLAS before numpy/scipy load it: the systems here are small, and idle
+    # BLAS threads spinning between calls would count in the process CPU times we report.
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)

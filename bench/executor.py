@@ -108,6 +108,7 @@ def _silence_fds():
 
 def _worker_main(conn, refs_dir, data_dir, cache_dir, quiet=False):  # pragma: no cover - runs in a child
     os.environ.setdefault("OMP_NUM_THREADS", "1")
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     if quiet:
         _silence_fds()
     import bench.runner  # noqa: F401  (imports before the first unit: not part of its time)

@@ -208,16 +208,23 @@ def angle_errors_deg(result, ref) -> tuple[float, float]:
     return float(np.sqrt(np.mean(err ** 2))), float(np.max(np.abs(err)))
 
 
-def _timing_repeats(case: Case, form, scenario, first) -> float:
-    """Median cpu per step over the full run and ``repeats - 1`` shorter timing runs."""
-    samples = [first.cpu_s / first.n_steps] if first.n_steps else []
+def _timing_repeats(case: Case, form, scenario, first) -> tuple[float, dict]:
+    """Median CPU per step over the full run and ``repeats - 1`` shorter timing runs, and
+    the per-kind median of the kernel costs sampled alone after each of those runs (so
+    both sides of ``harness_overhead`` come from the same stretch of time)."""
+    method = METHODS[case.method](form)
+    samples, kernels = [], []
+    if first.n_steps:
+        samples.append(first.cpu_s / first.n_steps)
+        kernels.append(overhead.sample_kernel_costs(form, scenario, first.backend, method))
     if case.repeats > 1 and first.status == "ok":
         short = replace(scenario, duration=min(scenario.duration, case.timing_steps * case.step))
         for _ in range(case.repeats - 1):
             r = simulate(form, case.method, short, case.step, backend=first.backend)
             if r.n_steps:
                 samples.append(r.cpu_s / r.n_steps)
-    return statistics.median(samples) if samples else math.nan
+                kernels.append(overhead.sample_kernel_costs(form, scenario, first.backend, method))
+    return (statistics.median(samples) if samples else math.nan), overhead.median_costs(kernels)
 
 
 def kernels_case_id(problem: str, form_label: str) -> str:
@@ -299,13 +306,11 @@ def execute_case(case: Case, ctx: RunContext) -> tuple[list[ResultRow], dict]:
         rows.append(ResultRow(metric="stable", value=float(stable), unit="1", **common))
         rows.append(ResultRow(metric="cpu_s", value=res.cpu_s, unit="s", **common))
         rows.append(ResultRow(metric="n_steps", value=res.n_steps, unit="1", **common))
-        per_step = _timing_repeats(case, form, scenario, res)
+        per_step, costs = _timing_repeats(case, form, scenario, res)
         if math.isfinite(per_step):
             rows.append(ResultRow(metric="cpu_s_per_step", value=per_step, unit="s", **common))
             rows.append(ResultRow(metric="realtime_factor", value=case.step / per_step, unit="1",
                                   **common))
-            costs = overhead.kernel_costs(form, scenario, res.backend, METHODS[case.method](form),
-                                          case.step)
             ks = overhead.kernel_seconds_per_step(res.counters, res.n_steps, costs)
             if math.isfinite(ks) and ks > 0:
                 rows.append(ResultRow(metric="kernel_s_per_step", value=ks, unit="s", **common))

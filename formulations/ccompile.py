@@ -20,6 +20,7 @@ The cache directory is ``$MSKBENCH_CACHE/kernels`` if ``MSKBENCH_CACHE`` is set,
 
 from __future__ import annotations
 
+import ctypes
 import fcntl
 import functools
 import hashlib
@@ -181,3 +182,13 @@ def build_library(label: str, sources: dict[str, str], *, include_dirs=(), libra
             return BuiltLibrary(target, key, time.perf_counter() - start, False)
         finally:
             fcntl.flock(lf, fcntl.LOCK_UN)
+
+
+def load_library(built: BuiltLibrary, signatures: dict) -> ctypes.CDLL:
+    """Load a built library and declare its C functions: ``signatures`` maps a function
+    name to (restype, argtypes)."""
+    lib = ctypes.CDLL(str(built.path))
+    for name, (restype, argtypes) in signatures.items():
+        fn = getattr(lib, name)
+        fn.restype, fn.argtypes = restype, argtypes
+    return lib

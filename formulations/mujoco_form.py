@@ -82,11 +82,8 @@ def callbacks_library():
     sources = {name: (C_SOURCES / name).read_text()
                for name in ("mujoco_callbacks.c", "msk_kernel.h")}
     built = ccompile.build_library("msk-mujoco-callbacks", sources, **mujoco_build_args())
-    lib = ctypes.CDLL(str(built.path))
-    lib.msk_cb_install.argtypes = [ctypes.c_void_p]
-    lib.msk_cb_install.restype = None
-    lib.msk_cb_uninstall.restype = None
-    return lib
+    return ccompile.load_library(built, {"msk_cb_install": (None, [ctypes.c_void_p]),
+                                         "msk_cb_uninstall": (None, [])})
 
 
 @dataclass(eq=False)

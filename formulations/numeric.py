@@ -5,6 +5,7 @@ conversion per call, more than evaluating a small musculoskeletal model. Integra
 call the model thousands of times, so they go through :class:`NumericFunction`, which
 uses CasADi's buffer API (preallocated input and output arrays, no conversion):
 about 3 microseconds per call for ``kick_compliant``'s right-hand side instead of 37.
+Compiled C versions of a form's functions are :mod:`formulations.kernels`.
 """
 
 from __future__ import annotations
@@ -61,33 +62,3 @@ class NumericFunction:
                 m[rows, cols] = r
                 out.append(m)
         return out[0] if len(out) == 1 else out
-
-
-def compile_function(function, directory, *, flags=("-O2",)):
-    """Generate C code for a CasADi Function, compile it with the system C compiler and
-    load it back (``casadi.external``). Returns the compiled Function.
-
-    Not every Function can be generated (CasADi's 'newton' rootfinder cannot): a
-    ``RuntimeError`` says so. Used by the micro-benchmarks to measure where compiled
-    code pays; the forms themselves evaluate in CasADi's virtual machine.
-    """
-    import os
-    import subprocess
-
-    import casadi as ca
-
-    os.makedirs(directory, exist_ok=True)
-    name = function.name()
-    c_file = os.path.join(directory, f"{name}.c")
-    so_file = os.path.join(directory, f"{name}.so")
-    cwd = os.getcwd()
-    try:
-        os.chdir(directory)
-        function.generate(f"{name}.c", {"with_header": False})
-    finally:
-        os.chdir(cwd)
-    proc = subprocess.run(["cc", *flags, "-fPIC", "-shared", c_file, "-o", so_file, "-lm"],
-                          capture_output=True, text=True)
-    if proc.returncode != 0:
-        raise RuntimeError(f"compiling {c_file} failed: {proc.stderr[-800:]}")
-    return ca.external(name, so_file)

@@ -91,22 +91,26 @@ def _sources(*names, base=HERE) -> dict:
     return out
 
 
+_P, _I, _L, _D = ctypes.c_void_p, ctypes.c_int, ctypes.c_long, ctypes.c_double
+_DONE = ctypes.POINTER(ctypes.c_long)
+#: The C functions of driver.c and mujoco_loop.c: name -> (restype, argtypes).
+DRIVER_SIGNATURES = {
+    "msk_run": (_I, [_P, _P, _D, _L, _L, _P, _P, _P, _P, _DONE]),
+    "msk_work_size": (_L, [_I, _I, _I]),
+    "msk_time_kernel": (_D, [_P, _I, _P, _P, _P, _D, _D, _L]),
+}
+MUJOCO_LOOP_SIGNATURES = {
+    "msk_mj_run": (_I, [_P, _P, _P, _D, _L, _L, _P, _P, _P, _DONE]),
+    "msk_mj_time_step": (_D, [_P, _P, _D, _L]),
+}
+
+
 @functools.lru_cache(maxsize=None)
 def driver_library():
     """(ctypes library, BuiltLibrary) of driver.c, compiled once per machine and cache."""
     built = ccompile.build_library("msk-driver", _sources("driver.c"),
                                    include_dirs=[str(FORMULATION_SOURCES)])
-    lib = ctypes.CDLL(str(built.path))
-    lib.msk_run.restype = ctypes.c_int
-    lib.msk_run.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, ctypes.c_long,
-                            ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p,
-                            ctypes.c_void_p, ctypes.POINTER(ctypes.c_long)]
-    lib.msk_work_size.restype = ctypes.c_long
-    lib.msk_work_size.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_int]
-    lib.msk_time_kernel.restype = ctypes.c_double
-    lib.msk_time_kernel.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p,
-                                    ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_long]
-    return lib, built
+    return ccompile.load_library(built, DRIVER_SIGNATURES), built
 
 
 def mujoco_build_args() -> dict:
@@ -126,14 +130,7 @@ def mujoco_build_args() -> dict:
 def mujoco_loop_library():
     """(ctypes library, BuiltLibrary) of mujoco_loop.c (linked against MuJoCo)."""
     built = ccompile.build_library("msk-mujoco-loop", _sources("mujoco_loop.c"), **mujoco_build_args())
-    lib = ctypes.CDLL(str(built.path))
-    lib.msk_mj_run.restype = ctypes.c_int
-    lib.msk_mj_run.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double,
-                               ctypes.c_long, ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p,
-                               ctypes.c_void_p, ctypes.POINTER(ctypes.c_long)]
-    lib.msk_mj_time_step.restype = ctypes.c_double
-    lib.msk_mj_time_step.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, ctypes.c_long]
-    return lib, built
+    return ccompile.load_library(built, MUJOCO_LOOP_SIGNATURES), built
 
 
 def schedule_struct(excitation, keep: list) -> MskSchedule:

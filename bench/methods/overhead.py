@@ -14,7 +14,11 @@ For a run, ``kernel_s_per_step`` = sum over kinds of (calls x cost) / steps, and
     harness_overhead = cpu_s_per_step / kernel_s_per_step - 1,
 
 the share of a step's time spent outside the kernels (0.5: the step costs 1.5x its
-kernels). Costs are the median of 5 repeats, each long enough (>= 2 ms) for the clock.
+kernels). These machines have slow spells lasting from milliseconds to seconds, so a case
+samples its kernels alone *between* its own timing repeats (:func:`sample_kernel_costs`,
+about :data:`SAMPLE_S` per kernel kind) and uses the medians of both: the two sides of
+the ratio come from the same stretch of time. :func:`kernel_costs` (median of
+:data:`REPEATS` samples, cached per process) is the figure for tables of kernel costs.
 """
 
 from __future__ import annotations
@@ -26,26 +30,36 @@ import numpy as np
 
 from .base import StepCounters
 
-REPEATS = 5
-MIN_REPEAT_S = 2e-3
+REPEATS = 9
+#: CPU time of one sample of one kernel kind, s.
+SAMPLE_S = 2e-3
 #: driver.c's COUNTER_* codes for msk_time_kernel.
 _C_KINDS = {"rhs": 0, "newton": 1, "jacobians": 2, "residual": 3, "factorizations": 4,
             "linear_solves": 5}
 #: The step MuJoCo's kernel is timed at (small, so the state stays near x0), s.
 MJ_TIMING_STEP = 1e-6
 
-_CACHE: dict = {}
+_TIMERS: dict = {}
+_COSTS: dict = {}
 
 
-def _median_per_call(fn) -> float:
-    """Median over REPEATS of the CPU time per call of fn(reps) -> total seconds."""
-    reps = 1
-    while True:
-        t = fn(reps)
-        if t >= MIN_REPEAT_S or reps >= 1 << 22:
-            break
-        reps *= 4 if t < MIN_REPEAT_S / 8 else 2
-    return statistics.median([fn(reps) / reps for _ in range(REPEATS)])
+class _Timer:
+    """fn(reps) -> total CPU s, with the number of calls per sample calibrated once."""
+
+    def __init__(self, fn):
+        self.fn, self.reps = fn, None
+
+    def sample(self) -> float:
+        """CPU seconds per call over one sample of about SAMPLE_S."""
+        if self.reps is None:
+            reps = 1
+            while True:
+                t = self.fn(reps)
+                if t >= SAMPLE_S or reps >= 1 << 22:
+                    break
+                reps *= 4 if t < SAMPLE_S / 8 else 2
+            self.reps = reps
+        return self.fn(self.reps) / self.reps
 
 
 def _py_timer(call):
@@ -68,26 +82,45 @@ def _point(form, scenario):
     return x, xdot, u
 
 
-def kernel_costs(form, scenario, backend: str, method=None, h: float = 1e-3) -> dict:
-    """CPU seconds per call of each kernel ``form`` offers on ``backend`` (kind -> s).
+def _timers(form, scenario, backend: str, method=None, h: float = 1e-3) -> dict:
+    """kind -> _Timer for every kernel ``form`` offers on ``backend`` (cached per process).
 
     For the MuJoCo form ``method`` (a MuJoCo method instance) chooses the integrator whose
-    ``mj_step`` is timed. Cached per (form, scenario, backend, integrator) in the process.
-    """
-    key = (id(form), scenario.name, backend, getattr(method, "mj_integrator", None), h)
-    if key in _CACHE:
-        return _CACHE[key]
-    if form.kind == "mujoco":
-        costs = {"mj_steps": _mujoco_step_cost(form, scenario, backend, method)}
-    elif backend == "compiled":
-        costs = _compiled_costs(form, scenario, h)
-    else:
-        costs = _vm_costs(form, scenario, h)
-    _CACHE[key] = costs
-    return costs
+    ``mj_step`` is timed. ``h`` is the c_x of the iteration matrix timed (its value does
+    not change the cost)."""
+    key = (id(form), scenario.name, backend, getattr(method, "mj_integrator", None))
+    if key not in _TIMERS:
+        if form.kind == "mujoco":
+            fns = {"mj_steps": _mujoco_step_timer(form, scenario, backend, method)}
+        elif backend == "compiled":
+            fns = _compiled_timers(form, scenario, h)
+        else:
+            fns = _vm_timers(form, scenario, h)
+        _TIMERS[key] = (form, {k: _Timer(f) for k, f in fns.items()})  # form kept alive: id stays unique
+    return _TIMERS[key][1]
 
 
-def _compiled_costs(form, scenario, h):
+def sample_kernel_costs(form, scenario, backend: str, method=None) -> dict:
+    """One short sample of each kernel's CPU seconds per call (kind -> s)."""
+    return {kind: t.sample() for kind, t in _timers(form, scenario, backend, method).items()}
+
+
+def kernel_costs(form, scenario, backend: str, method=None) -> dict:
+    """Median over :data:`REPEATS` samples of each kernel's CPU seconds per call (cached)."""
+    timers = _timers(form, scenario, backend, method)
+    key = (id(form), scenario.name, backend, getattr(method, "mj_integrator", None))
+    if key not in _COSTS:
+        _COSTS[key] = {kind: statistics.median(t.sample() for _ in range(REPEATS))
+                       for kind, t in timers.items()}
+    return _COSTS[key]
+
+
+def median_costs(samples: list) -> dict:
+    """Per-kind medians of a list of :func:`sample_kernel_costs` results."""
+    return {kind: statistics.median(s[kind] for s in samples) for kind in samples[0]} if samples else {}
+
+
+def _compiled_timers(form, scenario, h):
     import ctypes
 
     from . import compiled
@@ -97,43 +130,43 @@ def _compiled_costs(form, scenario, h):
     x, xdot, u = _point(form, scenario)
     kinds = ["rhs"] if form.kind == "explicit" else ["newton", "jacobians", "residual",
                                                       "factorizations", "linear_solves"]
-    out = {}
-    for kind in kinds:
-        def run(reps, code=_C_KINDS[kind]):
+
+    def timer(code):
+        def run(reps):
             return reps * lib.msk_time_kernel(ctypes.byref(cp.struct), code, x.ctypes.data,
                                               xdot.ctypes.data, u.ctypes.data, h, 1.0, reps)
-        out[kind] = _median_per_call(run)
-    return out
+        run.keep = (cp, x, xdot, u)
+        return run
+    return {kind: timer(_C_KINDS[kind]) for kind in kinds}
 
 
-def _vm_costs(form, scenario, h):
+def _vm_timers(form, scenario, h):
     x, xdot, u = _point(form, scenario)
     if form.kind == "explicit":
-        return {"rhs": _median_per_call(_py_timer(lambda: form.state_derivative_checked(x, u)))}
+        return {"rhs": _py_timer(lambda: form.state_derivative_checked(x, u))}
     from .newton import lu_factor, lu_solve
 
     f, G = form.newton_system(x, xdot, u, h, 1.0)
     factors = lu_factor(G)
     return {
-        "newton": _median_per_call(_py_timer(lambda: form.newton_system(x, xdot, u, h, 1.0))),
-        "jacobians": _median_per_call(_py_timer(lambda: form.residual_jacobians(x, xdot, u))),
-        "residual": _median_per_call(_py_timer(lambda: form.residual_value(x, xdot, u))),
-        "factorizations": _median_per_call(_py_timer(lambda: lu_factor(G))),
-        "linear_solves": _median_per_call(_py_timer(lambda: lu_solve(factors, f))),
+        "newton": _py_timer(lambda: form.newton_system(x, xdot, u, h, 1.0)),
+        "jacobians": _py_timer(lambda: form.residual_jacobians(x, xdot, u)),
+        "residual": _py_timer(lambda: form.residual_value(x, xdot, u)),
+        "factorizations": _py_timer(lambda: lu_factor(G)),
+        "linear_solves": _py_timer(lambda: lu_solve(factors, f)),
     }
 
 
-def _mujoco_step_cost(form, scenario, backend, method):
+def _mujoco_step_timer(form, scenario, backend, method):
     import mujoco
 
     x0, _, u = _point(form, scenario)
-    form.install(backend)
-    if method is not None:
-        form.model.opt.integrator = getattr(mujoco.mjtIntegrator, method.mj_integrator)
-    mujoco.mj_resetData(form.model, form.data)
-    saved = form.model.opt.timestep
+    integrator = getattr(mujoco.mjtIntegrator, method.mj_integrator) if method is not None else None
 
-    def reset():
+    def prepare():
+        form.install(backend)
+        if integrator is not None:
+            form.model.opt.integrator = integrator
         form.set_state(x0)
         form.set_excitation(u)
 
@@ -143,22 +176,24 @@ def _mujoco_step_cost(form, scenario, backend, method):
         lib, _ = compiled.mujoco_loop_library()
 
         def run(reps):
-            reset()
-            return reps * lib.msk_mj_time_step(form.model._address, form.data._address,
-                                               MJ_TIMING_STEP, reps)
+            saved = form.model.opt.timestep
+            prepare()
+            t = reps * lib.msk_mj_time_step(form.model._address, form.data._address,
+                                            MJ_TIMING_STEP, reps)
+            form.model.opt.timestep = saved
+            return t
     else:
-        form.model.opt.timestep = MJ_TIMING_STEP
-
         def run(reps):
-            reset()
+            saved = form.model.opt.timestep
+            prepare()
+            form.model.opt.timestep = MJ_TIMING_STEP
             t0 = time.process_time()
             for _ in range(reps):
                 mujoco.mj_step(form.model, form.data)
-            return time.process_time() - t0
-    try:
-        return _median_per_call(run)
-    finally:
-        form.model.opt.timestep = saved
+            t = time.process_time() - t0
+            form.model.opt.timestep = saved
+            return t
+    return run
 
 
 def kernel_seconds_per_step(counters: StepCounters, n_steps: int, costs: dict) -> float:
