@@ -22,8 +22,9 @@ Definitions (also in the README)
 - ``step_for_0p1deg_s`` = the step at which RMS error reaches :data:`TARGET_RMS_DEG`,
   interpolated log-log between the two bracketing stable steps.
 - ``cpu_s_per_step`` = median over repeats of process time per step (the full run, then
-  up to ``timing_steps`` steps per extra repeat); ``realtime_factor`` = h / that. The
-  stepping loop alone: initialisation and kernel compilation are not in it.
+  up to ``timing_steps`` steps per extra repeat; at least 3 repeats for a run shorter
+  than :data:`SHORT_RUN_CPU_S`); ``realtime_factor`` = h / that. The stepping loop
+  alone: initialisation and kernel compilation are not in it.
 - ``kernel_s_per_step`` = the kernels a step called (model evaluations, LU
   factorisations, solves, ``mj_step``), each costed alone (:mod:`bench.methods.overhead`);
   ``harness_overhead`` = cpu_s_per_step / kernel_s_per_step - 1.
@@ -54,6 +55,8 @@ REFERENCE_METHOD = "certified_reference"
 ERROR_CEILING_DEG = 10.0
 #: RMS error (deg) whose step size every sweep reports.
 TARGET_RMS_DEG = 0.1
+#: Runs shorter than this (CPU s) are timed at least three times (see _timing_repeats).
+SHORT_RUN_CPU_S = 0.01
 
 
 @dataclass(frozen=True)
@@ -217,9 +220,12 @@ def _timing_repeats(case: Case, form, scenario, first) -> tuple[float, dict]:
     if first.n_steps:
         samples.append(first.cpu_s / first.n_steps)
         kernels.append(overhead.sample_kernel_costs(form, scenario, first.backend, method))
-    if case.repeats > 1 and first.status == "ok":
+    # A run shorter than SHORT_RUN_CPU_S is timed at least 3 times: its first, cold run
+    # (caches, the first calls into a library) would otherwise be its timing.
+    repeats = max(case.repeats, 3) if first.cpu_s < SHORT_RUN_CPU_S else case.repeats
+    if repeats > 1 and first.status == "ok":
         short = replace(scenario, duration=min(scenario.duration, case.timing_steps * case.step))
-        for _ in range(case.repeats - 1):
+        for _ in range(repeats - 1):
             r = simulate(form, case.method, short, case.step, backend=first.backend)
             if r.n_steps:
                 samples.append(r.cpu_s / r.n_steps)

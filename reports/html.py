@@ -130,11 +130,11 @@ def _cost_section(table: pd.DataFrame, sims: pd.DataFrame) -> str:
              "<em>kernel us/step</em> costs those calls, each measured alone; "
              "<em>harness overhead</em> = CPU per step / kernel cost per step - 1: the share "
              "of a step spent outside its kernels as measured alone (0.5: the step costs 1.5x "
-             "its kernels). Medians over the swept steps.</p>"]
+             "its kernels). Medians over the swept steps that ran to the end.</p>"]
     if len(sims) and "harness_overhead" in sims:
         rows = []
         for (problem, form, method), g in sims.groupby(["problem", "form", "method"], sort=False):
-            g = g[g["harness_overhead"].notna()]
+            g = g[g["harness_overhead"].notna() & (g["status"] == "ok")]
             if not len(g):
                 continue
             backend = ", ".join(sorted({p.get("backend", "?") for p in g["params"]}))

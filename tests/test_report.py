@@ -24,3 +24,23 @@ def test_interrupted_run_is_labelled(tmp_path):
         run = s.begin_run("quick", git_commit=None, machine={}, versions={})
         html = render_report(s, run)
     assert "interrupted run" in html and "No results recorded" in html
+
+
+def test_backend_and_harness_overhead_are_shown_and_a_mixed_run_says_so(tmp_path):
+    def case(run, s, h, backend, note=None):
+        params = {"step_s": h, "backend": backend, **({"backend_note": note} if note else {})}
+        base = (f"kick/kick_ramp/implicit/rosenbrock1/h={h:g}", "kick", "implicit", "rosenbrock1", params)
+        s.add_case(run, [ResultRow(*base, metric, value, "1", "ok")
+                         for metric, value in (("stable", 1.0), ("cpu_s_per_step", 2e-6),
+                                               ("kernel_s_per_step", 1.6e-6), ("harness_overhead", 0.25))])
+
+    with ResultsStore(tmp_path / "r.sqlite") as s:
+        run = s.begin_run("quick", git_commit=None, machine={}, versions={})
+        case(run, s, 1e-3, "compiled")
+        case(run, s, 1e-2, "compiled")
+        one = render_report(s, run)
+        case(run, s, 2e-2, "vm", note="compiled backend unavailable, ran on the VM: no C compiler")
+        mixed = render_report(s, run)
+    assert "compiled 2" in one and "mixes backends" not in one
+    assert "id='cost'" in one and "harness overhead" in one and ">0.25<" in one
+    assert "mixes backends" in mixed and "no C compiler" in mixed
