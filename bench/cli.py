@@ -124,7 +124,6 @@ def _run_sweeps(sweeps, out: str, suite: str, report: bool = True, log=_log,
     committed as it comes back. ``resume`` continues an interrupted run, skipping the cases
     it already holds. ``timeout`` (s) overrides every unit's time limit.
     """
-    from formulations import cached_form
     from reference import ReferenceCache
 
     from reports import write_report

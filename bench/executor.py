@@ -65,9 +65,8 @@ def execute_unit(unit: Unit, refs_dir: str | None, data_dir: str | None, cache_d
     res = UnitResult(unit, worker=_worker_name())
     try:
         if unit.kind == "case":
-            from reference import ReferenceCache
 
-            from .runner import RunContext, execute_case
+            from .runner import execute_case
 
             ctx = _context(refs_dir)
             rows, outcome = execute_case(unit.payload, ctx)

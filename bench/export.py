@@ -13,7 +13,6 @@ Tables (each written only when the run has rows for it):
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import re

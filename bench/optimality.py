@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from formulations.collocation import SCHEMES, CollocationSolver, InitialGuess, OptimalControlProblem
+from formulations.collocation import SCHEMES, CollocationSolver, OptimalControlProblem
 from formulations.muscles.degroote2016 import DEGROOTE2016_CURVES
 from formulations.redundancy import DataUnavailable, arbitrary_guess, load_redundancy_data, redundancy_problem
 from formulations.redundancy.data import rms

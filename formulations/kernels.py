@@ -8,7 +8,8 @@ are kernels depends on the form:
 ==========  ==========================================================================
 form        kernels (CasADi Function -> kind)
 ==========  ==========================================================================
-explicit    ``rhs``: ``checked_rhs`` (x, u) -> (xdot, n_unconverged)
+explicit    ``rhs``: ``checked_rhs`` (x, u) -> (xdot, n_unconverged);
+            ``guard``: (x) -> muscles whose explicit-form guard is active
 implicit    ``newton``: (x, xdot, u, c_x, c_xdot) -> (f, c_x df/dx + c_xdot df/dxdot);
             ``jacobians``: (x, xdot, u) -> (f, df/dx, df/dxdot, df/du);
             ``residual``: (x, xdot, u) -> f
@@ -170,7 +171,7 @@ def compile_functions(label: str, functions: dict, *, directory=None) -> KernelL
 def form_functions(form) -> dict:
     """The functions of ``form`` that the compiled step loops call (kind -> Function)."""
     if form.kind == "explicit":
-        return {"rhs": form.checked_rhs}
+        return {"rhs": form.checked_rhs, "guard": form.guard}
     if form.kind == "implicit":
         return {"newton": form.newton, "jacobians": form.jacobians, "residual": form.residual}
     raise ValueError(f"form kind {form.kind!r} has no generic kernels; the MuJoCo form builds "

@@ -2,7 +2,6 @@
 solver is caught, the disk cache reuses what is the same and never what was edited, and
 users' own CasADi models are accepted."""
 
-import json
 import subprocess
 import sys
 from dataclasses import replace

@@ -8,7 +8,6 @@ import sys
 import time
 from dataclasses import dataclass
 
-import pytest
 
 from bench.executor import Unit, run_units
 from bench.runner import Case

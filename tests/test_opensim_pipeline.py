@@ -1,6 +1,5 @@
 """The OpenSim inverse-dynamics pipeline (subprocess) and paper 001's simple model."""
 
-import os
 import xml.etree.ElementTree as ET
 
 import numpy as np

@@ -1,7 +1,6 @@
 """The HTML report in a real headless browser (Debian's Chromium through Playwright)."""
 
 import os
-import shutil
 
 import pytest
 

@@ -58,7 +58,6 @@ import math
 from functools import lru_cache
 
 import casadi as ca
-import numpy as np
 
 from ..muscles.degroote2016 import DeGrooteMuscle
 from ..scenario import ExcitationSchedule, Scenario
