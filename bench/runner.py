@@ -213,12 +213,14 @@ def angle_errors_deg(result, ref) -> tuple[float, float]:
 
 def _timing_repeats(case: Case, form, scenario, first) -> tuple[float, dict]:
     """Median CPU per step over the full run and ``repeats - 1`` shorter timing runs, and
-    the per-kind median of the kernel costs sampled alone after each of those runs (so
-    both sides of ``harness_overhead`` come from the same stretch of time)."""
+    (for a run that completed) the per-kind median of the kernel costs sampled alone after
+    each of those runs, so both sides of ``harness_overhead`` come from the same stretch
+    of time."""
     method = METHODS[case.method](form)
     samples, kernels = [], []
     if first.n_steps:
         samples.append(first.cpu_s / first.n_steps)
+    if first.status == "ok":  # a run that stopped early times little but its start-up
         kernels.append(overhead.sample_kernel_costs(form, scenario, first.backend, method))
     # A run shorter than SHORT_RUN_CPU_S is timed at least 3 times: its first, cold run
     # (caches, the first calls into a library) would otherwise be its timing.
@@ -317,7 +319,7 @@ def execute_case(case: Case, ctx: RunContext) -> tuple[list[ResultRow], dict]:
             rows.append(ResultRow(metric="cpu_s_per_step", value=per_step, unit="s", **common))
             rows.append(ResultRow(metric="realtime_factor", value=case.step / per_step, unit="1",
                                   **common))
-            ks = overhead.kernel_seconds_per_step(res.counters, res.n_steps, costs)
+            ks = overhead.kernel_seconds_per_step(res.counters, res.n_steps, costs) if costs else math.nan
             if math.isfinite(ks) and ks > 0:
                 rows.append(ResultRow(metric="kernel_s_per_step", value=ks, unit="s", **common))
                 rows.append(ResultRow(metric="harness_overhead",

@@ -170,6 +170,11 @@ def compile_functions(label: str, functions: dict, *, directory=None) -> KernelL
 
 def form_functions(form) -> dict:
     """The functions of ``form`` that the compiled step loops call (kind -> Function)."""
+    needed = {"explicit": ("checked_rhs", "guard"), "implicit": ("newton", "jacobians", "residual")}
+    missing = [a for a in needed.get(form.kind, ()) if not isinstance(getattr(form, a, None), ca.Function)]
+    if missing:
+        raise KernelUnavailable(f"form {getattr(form, 'name', type(form).__name__)!r} has no CasADi "
+                                f"{', '.join(missing)} to compile (build it with formulations.forms)")
     if form.kind == "explicit":
         return {"rhs": form.checked_rhs, "guard": form.guard}
     if form.kind == "implicit":
@@ -183,6 +188,7 @@ def form_kernels(form, *, directory=None) -> KernelLibrary:
     cached = getattr(form, "_kernels", None)
     if cached is not None and (directory is None or cached.library.path.parent == Path(directory)):
         return cached
-    lib = compile_functions(f"{form.name}_{form.kind}", form_functions(form), directory=directory)
+    functions = form_functions(form)
+    lib = compile_functions(f"{form.name}_{form.kind}", functions, directory=directory)
     object.__setattr__(form, "_kernels", lib)
     return lib

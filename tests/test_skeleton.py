@@ -58,6 +58,13 @@ def test_energy_is_conserved_without_forces():
     form = _FreeChainForm(chain)
     x = np.array([1.0, 0.5, -0.3, 0.0, 2.0, -1.0])
     E0 = sum(float(e) for e in chain.energy(x[:3], x[3:]))
+    from bench.methods import simulate
+    from formulations.scenario import ExcitationSchedule, Scenario
+
+    # A form of our own without CasADi functions: the compiled backend falls back to the VM.
+    sc = Scenario("free", "", 0.01, tuple(x), ExcitationSchedule((0.0,), ((0.0,),)))
+    res = simulate(form, "rk4", sc, 1e-3, backend="compiled")
+    assert res.status == "ok" and res.backend == "vm" and "no CasADi" in res.extra["backend_note"]
     rk4 = RK4(form)
     state, _ = rk4.init(0.0, x, lambda t: np.zeros(0))
     for k in range(2000):

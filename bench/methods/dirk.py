@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import FixedStepMethod
+from .base import FixedStepMethod, StepResult
 from .newton import NewtonSettings, newton_stage
 
 
@@ -38,9 +38,7 @@ class DIRK(FixedStepMethod):
         return len(self.B)
 
     def init(self, t0, x0, excitation):
-        from .base import StepResult
-
-        return np.zeros(self.form.n_states), StepResult()
+        return np.zeros(len(x0)), StepResult()
 
     def _stage_control(self, excitation, t, h, u0, u1, c):
         if self.interpolate_controls:

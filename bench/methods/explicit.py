@@ -27,15 +27,14 @@ class ExplicitRungeKutta(FixedStepMethod):
     def n_stages(self) -> int:
         return len(self.B)
 
-    def _rhs(self):
-        """F with its inner-solve flag (forms that only have state_derivative: flag 0)."""
-        checked = getattr(self.form, "state_derivative_checked", None)
-        if checked is not None:
-            return checked
-        return lambda x, u: (self.form.state_derivative(x, u), 0)
+    def __init__(self, form):
+        super().__init__(form)
+        # F with its inner-solve flag (a form that only has state_derivative: flag 0).
+        checked = getattr(form, "state_derivative_checked", None)
+        self._rhs = checked if checked is not None else (lambda x, u: (form.state_derivative(x, u), 0))
 
     def _step_impl(self, t, x, h, excitation, state, counters):
-        F = self._rhs()
+        F = self._rhs
         k, inner_failed = [], False
         for i in range(self.n_stages):
             acc = np.zeros_like(x)
