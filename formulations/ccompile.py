@@ -192,3 +192,18 @@ def load_library(built: BuiltLibrary, signatures: dict) -> ctypes.CDLL:
         fn = getattr(lib, name)
         fn.restype, fn.argtypes = restype, argtypes
     return lib
+
+
+def mujoco_build_args(*include_dirs) -> dict:
+    """``build_library`` arguments for C code that uses MuJoCo's API: the installed mujoco
+    wheel's own headers and ``libmujoco`` (so the library shares MuJoCo's globals, its
+    ``mjcb_*`` callbacks among them, with the Python bindings), and its version in the key."""
+    import mujoco
+
+    root = Path(mujoco.__file__).resolve().parent
+    libs = sorted(root.glob("libmujoco.so*"))
+    if not libs:
+        raise CompilerUnavailable(f"no libmujoco.so in {root}: cannot link C code against MuJoCo")
+    return dict(include_dirs=[str(root / "include"), *map(str, include_dirs)],
+                libraries=[f":{libs[0].name}"], library_dirs=[str(root)],
+                extra_key=[f"mujoco {mujoco.__version__}"])

@@ -74,14 +74,13 @@ class MskCallbackContext(ctypes.Structure):
 @functools.lru_cache(maxsize=None)
 def callbacks_library():
     """The compiled MuJoCo callbacks (mujoco_callbacks.c, built once), as a ctypes library."""
-    from bench.methods.compiled import mujoco_build_args
-
     from . import ccompile
     from .kernels import C_SOURCES
 
     sources = {name: (C_SOURCES / name).read_text()
                for name in ("mujoco_callbacks.c", "msk_kernel.h")}
-    built = ccompile.build_library("msk-mujoco-callbacks", sources, **mujoco_build_args())
+    built = ccompile.build_library("msk-mujoco-callbacks", sources,
+                                   **ccompile.mujoco_build_args(C_SOURCES))
     return ccompile.load_library(built, {"msk_cb_install": (None, [ctypes.c_void_p]),
                                          "msk_cb_uninstall": (None, [])})
 

@@ -113,23 +113,11 @@ def driver_library():
     return ccompile.load_library(built, DRIVER_SIGNATURES), built
 
 
-def mujoco_build_args() -> dict:
-    """Include and link arguments for C code that uses MuJoCo's API (the wheel's own)."""
-    import mujoco
-
-    root = Path(mujoco.__file__).resolve().parent
-    libs = sorted(root.glob("libmujoco.so*"))
-    if not libs:
-        raise ccompile.CompilerUnavailable(f"no libmujoco.so in {root}: cannot link MuJoCo C code")
-    return dict(include_dirs=[str(root / "include"), str(FORMULATION_SOURCES)],
-                libraries=[f":{libs[0].name}"], library_dirs=[str(root)],
-                extra_key=[f"mujoco {mujoco.__version__}"])
-
-
 @functools.lru_cache(maxsize=None)
 def mujoco_loop_library():
     """(ctypes library, BuiltLibrary) of mujoco_loop.c (linked against MuJoCo)."""
-    built = ccompile.build_library("msk-mujoco-loop", _sources("mujoco_loop.c"), **mujoco_build_args())
+    built = ccompile.build_library("msk-mujoco-loop", _sources("mujoco_loop.c"),
+                                   **ccompile.mujoco_build_args(FORMULATION_SOURCES))
     return ccompile.load_library(built, MUJOCO_LOOP_SIGNATURES), built
 
 
