@@ -12,7 +12,11 @@ explicit    ``rhs``: ``checked_rhs`` (x, u) -> (xdot, n_unconverged);
             ``guard``: (x) -> muscles whose explicit-form guard is active
 implicit    ``newton``: (x, xdot, u, c_x, c_xdot) -> (f, c_x df/dx + c_xdot df/dxdot);
             ``jacobians``: (x, xdot, u) -> (f, df/dx, df/dxdot, df/du);
-            ``residual``: (x, xdot, u) -> f
+            ``residual``: (x, xdot, u) -> f;
+            ``linsol``: (G, b) -> G \\ b by CasADi's sparse QR, in the iteration matrix's
+            pattern: generated so that the library carries CasADi's QR factorisation and
+            solve as C functions (``<unit>_qr``, ``<unit>_qr_solve``), which the compiled
+            step loops call separately (factorise once, solve per stage)
 mujoco      ``forces`` (built by :mod:`formulations.mujoco_form`)
 ==========  ==========================================================================
 
@@ -85,6 +89,21 @@ class KernelLibrary:
     library: ccompile.BuiltLibrary
     kernels: dict
     generate_s: float
+    unit: str = ""
+    handle: object = None
+
+    def sparsity(self, what: str):
+        """``iteration_matrix``: the pattern of c_x df/dx + c_xdot df/dxdot."""
+        if what != "iteration_matrix":
+            raise ValueError(f"unknown pattern {what!r}")
+        return self.kernels["newton"].function.sparsity_out(1)
+
+    def qr_entry_points(self) -> tuple[int, int]:
+        """Addresses of CasADi's generated sparse QR factorisation and solve in this library."""
+        if "linsol" not in self.kernels:
+            raise KernelUnavailable(f"{self.label}: no sparse QR in this library (explicit form)")
+        return tuple(ctypes.cast(getattr(self.handle, f"{self.unit}_{name}"), ctypes.c_void_p).value
+                     for name in ("qr", "qr_solve"))
 
     @property
     def compile_s(self) -> float:
@@ -140,7 +159,8 @@ def compile_functions(label: str, functions: dict, *, directory=None) -> KernelL
     import time
 
     start = time.perf_counter()
-    cg = ca.CodeGenerator(f"{label}_kernels.c", {"with_header": False})
+    unit = f"{label}_kernels"
+    cg = ca.CodeGenerator(f"{unit}.c", {"with_header": False})
     try:
         for fn in functions.values():
             cg.add(fn)
@@ -156,7 +176,7 @@ def compile_functions(label: str, functions: dict, *, directory=None) -> KernelL
         raise KernelUnavailable(f"CasADi cannot generate C for {label}'s functions: {errors[0]}")
     generate_s = time.perf_counter() - start
     try:
-        built = ccompile.build_library(f"{label}-kernels", {f"{label}_kernels.c": code},
+        built = ccompile.build_library(f"{label}-kernels", {f"{unit}.c": code},
                                        directory=directory)
     except ccompile.CompilerUnavailable as exc:
         raise KernelUnavailable(str(exc)) from None
@@ -165,7 +185,8 @@ def compile_functions(label: str, functions: dict, *, directory=None) -> KernelL
         if lib is None:
             lib = _LOADED[built.path] = ctypes.CDLL(str(built.path))
     kernels = {kind: _load_kernel(lib, built.path, kind, fn) for kind, fn in functions.items()}
-    return KernelLibrary(label=label, library=built, kernels=kernels, generate_s=generate_s)
+    return KernelLibrary(label=label, library=built, kernels=kernels, generate_s=generate_s,
+                         unit=unit, handle=lib)
 
 
 def form_functions(form) -> dict:
@@ -178,7 +199,11 @@ def form_functions(form) -> dict:
     if form.kind == "explicit":
         return {"rhs": form.checked_rhs, "guard": form.guard}
     if form.kind == "implicit":
-        return {"newton": form.newton, "jacobians": form.jacobians, "residual": form.residual}
+        sp = form.newton.sparsity_out(1)
+        G, b = ca.MX.sym("G", sp), ca.MX.sym("b", sp.size1())
+        linsol = ca.Function(f"{form.newton.name()}_linsol", [G, b], [ca.solve(G, b, "qr")])
+        return {"newton": form.newton, "jacobians": form.jacobians, "residual": form.residual,
+                "linsol": linsol}
     raise ValueError(f"form kind {form.kind!r} has no generic kernels; the MuJoCo form builds "
                      f"its own (formulations.mujoco_form)")
 

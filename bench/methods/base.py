@@ -137,6 +137,8 @@ class FixedStepMethod:
     description: str = ""
     l_stable: bool = False
     a_stable: bool = False
+    #: ``dense`` or ``sparse`` (implicit methods; set by :func:`~bench.methods.simulate`).
+    linear_solver: str = "dense"
 
     def __init__(self, form):
         kind = getattr(form, "kind", None)

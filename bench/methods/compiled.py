@@ -45,12 +45,21 @@ class MskSchedule(ctypes.Structure):
                 ("values", ctypes.c_void_p)]
 
 
+class MskLinsol(ctypes.Structure):
+    _fields_ = [("kind", ctypes.c_int), ("lu", ctypes.c_void_p), ("qr", ctypes.c_void_p),
+                ("qr_solve", ctypes.c_void_p), ("sp_G", ctypes.c_void_p), ("sp_v", ctypes.c_void_p),
+                ("sp_r", ctypes.c_void_p), ("prinv", ctypes.c_void_p), ("pc", ctypes.c_void_p),
+                ("v", ctypes.c_void_p), ("r", ctypes.c_void_p), ("beta", ctypes.c_void_p),
+                ("w", ctypes.c_void_p)]
+
+
 class MskProblem(ctypes.Structure):
     _fields_ = [("n", ctypes.c_int), ("m", ctypes.c_int), ("kernels", MskKernel * 4),
                 ("G", MskSparsity), ("A", MskSparsity), ("B", MskSparsity), ("C", MskSparsity),
+                ("A_to_G", ctypes.c_void_p), ("B_to_G", ctypes.c_void_p),
                 ("schedule", MskSchedule), ("dgetrf", ctypes.c_void_p), ("dgetrs", ctypes.c_void_p),
-                ("divergence_limit", ctypes.c_double), ("work", ctypes.c_void_p),
-                ("ipiv", ctypes.c_void_p)]
+                ("linsol", MskLinsol), ("divergence_limit", ctypes.c_double),
+                ("work", ctypes.c_void_p), ("ipiv", ctypes.c_void_p)]
 
 
 class MskMethod(ctypes.Structure):
@@ -96,7 +105,7 @@ _DONE = ctypes.POINTER(ctypes.c_long)
 #: The C functions of driver.c and mujoco_loop.c: name -> (restype, argtypes).
 DRIVER_SIGNATURES = {
     "msk_run": (_I, [_P, _P, _D, _L, _L, _P, _P, _P, _P, _DONE]),
-    "msk_work_size": (_L, [_I, _I, _I]),
+    "msk_work_size": (_L, [_I, _I, _I, _L]),
     "msk_time_kernel": (_D, [_P, _I, _P, _P, _P, _D, _D, _L]),
 }
 MUJOCO_LOOP_SIGNATURES = {
@@ -169,11 +178,48 @@ class CompiledProblem:
 
     struct: MskProblem
     kernels: object
+    linear_solver: str
     keep: list = field(default_factory=list)
 
 
-def problem_struct(form, excitation, stages: int) -> CompiledProblem:
-    """Build the C problem of ``form`` (compiling its kernels if needed)."""
+def _array(values, keep, dtype=np.int64) -> int:
+    a = np.ascontiguousarray(values, dtype=dtype)
+    keep.append(a)
+    return a.ctypes.data
+
+
+def _positions(kernel, output, g_kernel, keep) -> int:
+    """For each non-zero of ``kernel``'s output, its position among the iteration matrix's."""
+    _, _, gc, gr = g_kernel.sparsity_out[1]
+    where = {(int(r), int(c)): k for c in range(len(gc) - 1) for k, r in
+             zip(range(gc[c], gc[c + 1]), gr[gc[c]:gc[c + 1]])}
+    _, _, ac, ar = kernel.sparsity_out[output]
+    pos = [where[(int(r), c)] for c in range(len(ac) - 1) for r in ar[ac[c]:ac[c + 1]]]
+    return _array(pos, keep)
+
+
+def _linsol(kl, n: int, linear_solver: str, keep: list) -> MskLinsol:
+    """Storage and entry points of the chosen linear solver (see driver.c's msk_linsol)."""
+    L = MskLinsol()
+    if linear_solver == "dense":
+        L.kind, L.lu = 0, _array(np.zeros(max(n * n, 1)), keep, float)
+        return L
+    sp = kl.sparsity("iteration_matrix")
+    sp_v, sp_r, prinv, pc = sp.qr_sparse()
+    L.kind = 1
+    L.qr, L.qr_solve = kl.qr_entry_points()
+    L.sp_G, L.sp_v, L.sp_r = (_array(p.compress(), keep) for p in (sp, sp_v, sp_r))
+    L.prinv, L.pc = _array(prinv, keep), _array(pc, keep)
+    L.v = _array(np.zeros(max(sp_v.nnz(), 1)), keep, float)
+    L.r = _array(np.zeros(max(sp_r.nnz(), 1)), keep, float)
+    L.beta = _array(np.zeros(max(sp.size2(), 1)), keep, float)
+    L.w = _array(np.zeros(max(sp_v.size1(), 1)), keep, float)
+    return L
+
+
+def problem_struct(form, excitation, stages: int, linear_solver: str = "dense") -> CompiledProblem:
+    """Build the C problem of ``form`` (compiling its kernels if needed) with the linear
+    solver ``dense`` (LAPACK LU) or ``sparse`` (CasADi's sparse QR)."""
     lib, _ = driver_library()
     kl = form_kernels(form)
     keep: list = []
@@ -182,17 +228,22 @@ def problem_struct(form, excitation, stages: int) -> CompiledProblem:
     for slot, kind in enumerate(KERNEL_SLOTS):
         if kind in kl.kernels:
             st.kernels[slot] = kl[kind].struct
+    nnz = 0
     if form.kind == "implicit":
         st.G = _sparsity(kl["newton"], 1, keep)
         st.A, st.B, st.C = (_sparsity(kl["jacobians"], i, keep) for i in (1, 2, 3))
+        st.A_to_G = _positions(kl["jacobians"], 1, kl["newton"], keep)
+        st.B_to_G = _positions(kl["jacobians"], 2, kl["newton"], keep)
+        nnz = kl["newton"].nnz_out(1) + sum(kl["jacobians"].nnz_out(i) for i in (1, 2, 3))
+        st.linsol = _linsol(kl, st.n, linear_solver, keep)
     st.schedule = schedule_struct(excitation, keep)
     st.dgetrf, st.dgetrs = lapack()
     st.divergence_limit = DIVERGENCE_LIMIT
-    work = np.zeros(lib.msk_work_size(st.n, st.m, max(stages, 1)))
+    work = np.zeros(lib.msk_work_size(st.n, st.m, max(stages, 1), nnz))
     ipiv = np.zeros(max(st.n, 1), dtype=np.intc)
     keep += [work, ipiv]
     st.work, st.ipiv = work.ctypes.data, ipiv.ctypes.data
-    return CompiledProblem(st, kl, keep)
+    return CompiledProblem(st, kl, linear_solver, keep)
 
 
 def run_blocks(advance, n: int, xs: np.ndarray, start: float, time_limit: float | None):
@@ -218,7 +269,7 @@ class CompiledRun:
     """A method on a form, prepared for the C step loop (everything allocated up front, so
     the timed loop is only C calls): :meth:`run` advances n steps from x0."""
 
-    def __init__(self, form, method, scenario, state):
+    def __init__(self, form, method, scenario, state, linear_solver: str = "dense"):
         self.form, self.n_states = form, form.n_states
         self.keep: list = []
         self.counters = np.zeros(7, dtype=np.int64)
@@ -238,7 +289,7 @@ class CompiledRun:
             self.problem = P
         else:
             self.lib, _ = driver_library()
-            self.cp = problem_struct(form, scenario.excitation, method.n_stages)
+            self.cp = problem_struct(form, scenario.excitation, method.n_stages, linear_solver)
             self.method = method_struct(method, self.cp.keep)
             self.carry = np.array(state if state is not None else np.zeros(form.n_states), float)
 

@@ -59,7 +59,8 @@ class DIRK(FixedStepMethod):
             ui = self._stage_control(excitation, t, h, u0, u1, self.C[i])
             guess = state if i == 0 else K[i - 1]
             Ki, status = newton_stage(self.form, base, guess, ui, h * aii,
-                                      h * aii if aii != 0.0 else h, self.newton_settings, counters)
+                                      h * aii if aii != 0.0 else h, self.newton_settings, counters,
+                                      self.linear_solver)
             if status == "unstable":
                 return np.full_like(x, np.nan), state, status
             if status != "ok":

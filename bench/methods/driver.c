@@ -13,9 +13,12 @@
  *       h gamma df/dx + df/dxdot per step.
  *
  * The model's functions are CasADi-generated kernels (formulations/kernels.py) called
- * through msk_kernel; dense LU is LAPACK's dgetrf/dgetrs, the very routines scipy's
- * lu_factor/lu_solve call (function pointers from scipy.linalg.cython_lapack), so the two
- * backends agree to rounding. Outcomes are return codes, never aborts:
+ * through msk_kernel. Iteration matrices are assembled as non-zeros in their own pattern
+ * and factorised by one of two linear solvers (msk_linsol): dense LU, LAPACK's
+ * dgetrf/dgetrs, the very routines scipy's lu_factor/lu_solve call (function pointers from
+ * scipy.linalg.cython_lapack); or sparse QR, CasADi's Householder QR with a fill-reducing
+ * column order, whose code CasADi generates into the form's kernel library (its symbolic
+ * analysis, Sparsity.qr_sparse, is passed in). Outcomes are return codes, never aborts:
  *   0 ok, 1 unstable (non-finite or |x| > limit), 2 Newton did not converge,
  *   3 singular iteration matrix, 4 an inner solve of the rhs (fiber velocity) did not converge.
  * Counters (per kernel kind) accumulate into counters[]: see COUNTER_* below and
@@ -44,13 +47,35 @@ typedef struct {  /* CasADi's compressed-column pattern of a matrix output */
     const msk_int* dense;   /* nnz: position of each non-zero in the column-major dense matrix */
 } msk_sparsity;
 
+typedef void (*qr_fn)(const msk_int* sp_a, const double* nz_a, double* x, const msk_int* sp_v,
+                      double* nz_v, const msk_int* sp_r, double* nz_r, double* beta,
+                      const msk_int* prinv, const msk_int* pc);
+typedef void (*qr_solve_fn)(double* x, msk_int nrhs, msk_int tr, const msk_int* sp_v,
+                            const double* v, const msk_int* sp_r, const double* r,
+                            const double* beta, const msk_int* prinv, const msk_int* pc,
+                            double* w);
+
+enum { LINSOL_DENSE = 0, LINSOL_SPARSE = 1 };
+
+typedef struct {
+    int kind;                   /* LINSOL_DENSE or LINSOL_SPARSE */
+    double* lu;                 /* dense: n x n factors */
+    qr_fn qr;                   /* sparse: CasADi's generated QR ... */
+    qr_solve_fn qr_solve;
+    const msk_int *sp_G, *sp_v, *sp_r, *prinv, *pc;  /* compressed patterns, analysis */
+    double *v, *r, *beta, *w;   /* Householder vectors, R, betas, work (extended rows) */
+} msk_linsol;
+
 typedef struct {
     int n, m;
     msk_kernel kernels[N_KERNELS];
     msk_sparsity G, A, B, C;   /* newton's iteration matrix; jacobians' df/dx, df/dxdot, df/du */
+    const msk_int* A_to_G;     /* position of each non-zero of A (of B) among G's */
+    const msk_int* B_to_G;
     msk_schedule schedule;
     dgetrf_fn dgetrf;
     dgetrs_fn dgetrs;
+    msk_linsol linsol;
     double divergence_limit;
     double* work;              /* msk_work_size(n, m, stages) doubles */
     int* ipiv;                 /* n */
@@ -69,11 +94,11 @@ typedef struct {
     double newton_tol;
 } msk_method;
 
-/* Doubles of workspace msk_run and msk_time_kernel need: the largest of
- * ERK s n + n + m, DIRK s n + 4 n + 2 n^2 + 3 m, Rosenbrock 2 s n + 7 n + 3 n^2 + n m + 4 m,
- * timing 2 n + 4 n^2 + n m; plus the new state (n). */
-long msk_work_size(int n, int m, int stages) {
-    return (long)(2 * stages + 10) * n + 4L * n * n + (long)n * m + 6L * m;
+/* Doubles of workspace msk_run and msk_time_kernel need, with nnz = nnz(G) + nnz(A) +
+ * nnz(B) + nnz(C) <= 3 n^2 + n m: the largest of ERK s n + n + m, DIRK s n + 4 n + nnz + 3 m,
+ * Rosenbrock 2 s n + 7 n + nnz + 4 m, timing 2 n + nnz; plus the new state (n). */
+long msk_work_size(int n, int m, int stages, long nnz) {
+    return (long)(2 * stages + 10) * n + nnz + 6L * m;
 }
 
 static int finite_and_bounded(const double* x, int n, double limit) {
@@ -94,24 +119,42 @@ static void sparse_matvec(const msk_sparsity* s, const double* nz, const double*
             out[s->row[k]] += nz[k] * v[j];
 }
 
-/* LU of the dense column-major G in place; 0 if singular: a zero or non-finite pivot (as
- * newton.lu_factor in Python; non-finite entries elsewhere reach the solution, and the step
- * is then unstable). */
-static int factor(const msk_problem* P, double* G, long long* counters) {
+/* Factorise the iteration matrix given by its non-zeros Gnz (pattern P->G); 0 if singular:
+ * a zero or non-finite pivot (LU) or diagonal of R (QR), as newton.lu_factor in Python
+ * (non-finite entries elsewhere reach the solution, and the step is then unstable). */
+static int linsol_factor(const msk_problem* P, const double* Gnz, long long* counters) {
+    const msk_linsol* L = &P->linsol;
     int n = P->n, info = 0;
     counters[COUNTER_FACTOR]++;
-    P->dgetrf(&n, &n, G, &n, P->ipiv, &info);
+    if (L->kind == LINSOL_SPARSE) {
+        const msk_int* r_colind = L->sp_r + 2;
+        L->qr(L->sp_G, Gnz, L->w, L->sp_v, L->v, L->sp_r, L->r, L->beta, L->prinv, L->pc);
+        for (int c = 0; c < n; c++) {
+            double d = L->r[r_colind[c + 1] - 1];
+            if (d == 0.0 || !isfinite(d)) return 0;
+        }
+        return 1;
+    }
+    memset(L->lu, 0, sizeof(double) * n * n);
+    scatter(&P->G, Gnz, 1.0, L->lu);
+    P->dgetrf(&n, &n, L->lu, &n, P->ipiv, &info);
     if (info != 0) return 0;
     for (int i = 0; i < n; i++)
-        if (!isfinite(G[i * n + i])) return 0;
+        if (!isfinite(L->lu[i * n + i])) return 0;
     return 1;
 }
 
-static void solve(const msk_problem* P, double* LU, double* b, long long* counters) {
+/* b <- G^-1 b with the last factorisation. */
+static void linsol_solve(const msk_problem* P, double* b, long long* counters) {
+    const msk_linsol* L = &P->linsol;
+    counters[COUNTER_SOLVE]++;
+    if (L->kind == LINSOL_SPARSE) {
+        L->qr_solve(b, 1, 0, L->sp_v, L->v, L->sp_r, L->r, L->beta, L->prinv, L->pc, L->w);
+        return;
+    }
     int n = P->n, one = 1, info = 0;
     char trans = 'N';
-    counters[COUNTER_SOLVE]++;
-    P->dgetrs(&trans, &n, &one, LU, &n, P->ipiv, b, &n, &info);
+    P->dgetrs(&trans, &n, &one, L->lu, &n, P->ipiv, b, &n, &info);
 }
 
 /* -- family 1: explicit Runge-Kutta --------------------------------------------------- */
@@ -155,9 +198,8 @@ static int dirk_step(const msk_problem* P, const msk_method* M, double t, double
     double* X = base + n;         /* n */
     double* f = X + n;            /* n */
     double* dK = f + n;           /* n */
-    double* G = dK + n;           /* n x n */
-    double* Gnz = G + n * n;      /* nnz(G) <= n x n */
-    double* u0 = Gnz + n * n;     /* m */
+    double* Gnz = dK + n;         /* nnz(G) */
+    double* u0 = Gnz + P->G.colind[P->G.ncol];  /* m */
     double* u1 = u0 + m;
     double* ui = u1 + m;
     msk_excitation(&P->schedule, t, u0);
@@ -186,11 +228,9 @@ static int dirk_step(const msk_problem* P, const msk_method* M, double t, double
             msk_call(&P->kernels[KERNEL_NEWTON], in, 5, out, 2);
             counters[COUNTER_NEWTON]++;
             counters[COUNTER_NEWTON_ITERATIONS]++;
-            memset(G, 0, sizeof(double) * n * n);
-            scatter(&P->G, Gnz, 1.0, G);
-            if (!factor(P, G, counters)) return ST_SINGULAR;
+            if (!linsol_factor(P, Gnz, counters)) return ST_SINGULAR;
             for (int e = 0; e < n; e++) dK[e] = -f[e];
-            solve(P, G, dK, counters);
+            linsol_solve(P, dK, counters);
             double delta = 0.0;
             for (int e = 0; e < n; e++) {
                 Ki[e] += dK[e];
@@ -233,9 +273,8 @@ static int rosenbrock_step(const msk_problem* P, const msk_method* M, double t, 
     double* zi = xi + n;
     double* ht = zi + n;
     double* tmp = ht + n;
-    double* G = tmp + n;               /* n x n */
-    double* nz = G + n * n;            /* A, B, C non-zeros: at most n*n + n*n + n*m */
-    double* Anz = nz;
+    double* Gnz = tmp + n;             /* G, A, B, C non-zeros */
+    double* Anz = Gnz + P->G.colind[P->G.ncol];
     double* Bnz = Anz + P->A.colind[P->A.ncol];
     double* Cnz = Bnz + P->B.colind[P->B.ncol];
     double* u0 = Cnz + P->C.colind[P->C.ncol];
@@ -251,10 +290,14 @@ static int rosenbrock_step(const msk_problem* P, const msk_method* M, double t, 
         counters[COUNTER_JACOBIANS]++;
     }
     double hg = h * M->gamma;
-    memset(G, 0, sizeof(double) * n * n);
-    scatter(&P->A, Anz, hg, G);
-    scatter(&P->B, Bnz, 1.0, G);
-    if (!factor(P, G, counters)) return ST_SINGULAR;
+    {   /* G = hg df/dx + df/dxdot, in G's pattern */
+        msk_int nG = P->G.colind[P->G.ncol], nA = P->A.colind[P->A.ncol];
+        msk_int nB = P->B.colind[P->B.ncol];
+        for (msk_int k = 0; k < nG; k++) Gnz[k] = 0.0;
+        for (msk_int k = 0; k < nA; k++) Gnz[P->A_to_G[k]] += hg * Anz[k];
+        for (msk_int k = 0; k < nB; k++) Gnz[P->B_to_G[k]] += Bnz[k];
+    }
+    if (!linsol_factor(P, Gnz, counters)) return ST_SINGULAR;
     for (int q = 0; q < m; q++) du[q] = u1[q] - u0[q];
     sparse_matvec(&P->C, Cnz, du, ht);
     for (int i = 0; i < s; i++) {
@@ -283,7 +326,7 @@ static int rosenbrock_step(const msk_problem* P, const msk_method* M, double t, 
         sparse_matvec(&P->A, Anz, Rx, tmp);
         double* uz = Uz + i * n;
         for (int e = 0; e < n; e++) uz[e] = -(Rz[e] + hg * tmp[e]);
-        solve(P, G, uz, counters);
+        linsol_solve(P, uz, counters);
         for (int e = 0; e < n; e++) Ux[i * n + e] = hg * (Rx[e] + uz[e]);
     }
     for (int e = 0; e < n; e++) {
@@ -334,27 +377,22 @@ static double cpu_now(void) {
 
 /* CPU seconds per call of one kernel kind, measured alone over `reps` calls at the point
  * (x, xdot, u, c_x, c_xdot): kind is a COUNTER_* code (rhs, newton, jacobians, residual,
- * factor = copy + dgetrf of the iteration matrix there, solve = copy + dgetrs). */
+ * factor = linsol_factor of the iteration matrix there, solve = copy + linsol_solve). */
 double msk_time_kernel(const msk_problem* P, int kind, const double* x, const double* xdot,
                        const double* u, double cx, double cxd, long reps) {
     int n = P->n;
     double* f = P->work;
-    double* G = f + n;
-    double* Gnz = G + n * n;
-    double* out4 = Gnz + n * n;  /* room for f and the three Jacobians' non-zeros */
+    double* b = f + n;
+    double* Gnz = b + n;
+    double* out4 = Gnz + (P->G.colind ? P->G.colind[P->G.ncol] : 0);  /* the Jacobians' non-zeros */
     double bad = 0.0;
     long long scratch[N_COUNTERS] = {0};
     const double* in3[3] = {x, xdot, u};
     const double* in5[5] = {x, xdot, u, &cx, &cxd};
     double* o2[2] = {f, Gnz};
-    double* LU = out4;
-    double* b = LU + n * n;
     if (kind == COUNTER_FACTOR || kind == COUNTER_SOLVE) {
         msk_call(&P->kernels[KERNEL_NEWTON], in5, 5, o2, 2);
-        memset(G, 0, sizeof(double) * n * n);
-        scatter(&P->G, Gnz, 1.0, G);
-        memcpy(LU, G, sizeof(double) * n * n);
-        if (!factor(P, LU, scratch)) return NAN;
+        if (!linsol_factor(P, Gnz, scratch)) return NAN;
     }
     double start = cpu_now();
     for (long r = 0; r < reps; r++) {
@@ -374,11 +412,10 @@ double msk_time_kernel(const msk_problem* P, int kind, const double* x, const do
             double* out[1] = {f};
             msk_call(&P->kernels[KERNEL_RESIDUAL], in3, 3, out, 1);
         } else if (kind == COUNTER_FACTOR) {
-            memcpy(LU, G, sizeof(double) * n * n);
-            factor(P, LU, scratch);
+            linsol_factor(P, Gnz, scratch);
         } else if (kind == COUNTER_SOLVE) {
             memcpy(b, f, sizeof(double) * n);
-            solve(P, LU, b, scratch);
+            linsol_solve(P, b, scratch);
         }
     }
     return (cpu_now() - start) / (double)reps;

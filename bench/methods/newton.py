@@ -1,9 +1,14 @@
-"""The Newton iteration and dense linear algebra shared by the implicit methods (VM backend).
+"""The Newton iteration and the linear algebra shared by the implicit methods (VM backend).
 
-LU factorisation and solves are scipy's ``lu_factor``/``lu_solve`` (LAPACK getrf/getrs):
-the same routines the compiled driver calls through ``scipy.linalg.cython_lapack``, so
-both backends factorise identically. On these problems dense LU is 4-7 times faster than
-scipy's sparse LU (``bench/micro.py``, 9 to 18 states).
+Linear solvers (``linear_solver``):
+
+- ``dense``: scipy's ``lu_factor``/``lu_solve`` (LAPACK getrf/getrs), the same routines
+  the compiled driver calls through ``scipy.linalg.cython_lapack``, so both backends
+  factorise identically;
+- ``sparse``: scipy's SuperLU (``splu``) here; CasADi's sparse QR in the compiled driver.
+
+``auto`` chooses by size, dense up to :data:`DENSE_MAX_STATES` states (the crossover the
+scaling study measures).
 """
 
 from __future__ import annotations
@@ -12,6 +17,20 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
+
+
+LINEAR_SOLVERS = ("auto", "dense", "sparse")
+#: Largest system for which ``auto`` picks the dense LU (see the scaling study).
+DENSE_MAX_STATES = 60
+
+
+def resolve_linear_solver(linear_solver: str | None, n: int) -> str:
+    """``dense`` or ``sparse`` for a system of n states (``auto``/None: by size)."""
+    if linear_solver in (None, "auto"):
+        return "dense" if n <= DENSE_MAX_STATES else "sparse"
+    if linear_solver not in LINEAR_SOLVERS:
+        raise ValueError(f"unknown linear solver {linear_solver!r}; valid: {', '.join(LINEAR_SOLVERS)}")
+    return linear_solver
 
 
 class SingularMatrix(np.linalg.LinAlgError):
@@ -29,7 +48,26 @@ def lu_factor(G: np.ndarray):
 
 
 def lu_solve(factors, b: np.ndarray) -> np.ndarray:
-    return sla.lu_solve(factors, b, check_finite=False)
+    if isinstance(factors, tuple):
+        return sla.lu_solve(factors, b, check_finite=False)
+    return factors.solve(b)
+
+
+def factorize(G: np.ndarray, linear_solver: str = "dense"):
+    """Factors of G for :func:`lu_solve`: dense LU, or SuperLU for ``sparse``."""
+    if linear_solver == "dense":
+        return lu_factor(G)
+    import scipy.sparse.linalg as spla
+    from scipy import sparse
+
+    try:
+        lu = spla.splu(sparse.csc_matrix(G))
+    except RuntimeError as exc:  # "Factor is exactly singular"
+        raise SingularMatrix(str(exc)) from None
+    d = lu.U.diagonal()
+    if not np.all(np.isfinite(d)) or np.any(d == 0):
+        raise SingularMatrix("singular iteration matrix")
+    return lu
 
 
 @dataclass(frozen=True)
@@ -40,7 +78,8 @@ class NewtonSettings:
     max_iterations: int = 20
 
 
-def newton_stage(form, base, K0, u, cx, scale, settings: NewtonSettings, counters):
+def newton_stage(form, base, K0, u, cx, scale, settings: NewtonSettings, counters,
+                 linear_solver: str = "dense"):
     """Solve f(base + cx K, K, u) = 0 for the stage derivative K by Newton's method.
 
     The iteration matrix is cx df/dx + df/dxdot, refactorised every iteration (full
@@ -56,7 +95,7 @@ def newton_stage(form, base, K0, u, cx, scale, settings: NewtonSettings, counter
         counters.newton_iterations += 1
         counters.factorizations += 1
         try:
-            factors = lu_factor(G)
+            factors = factorize(G, linear_solver)
         except (SingularMatrix, ValueError):
             return K, "singular"
         dK = lu_solve(factors, -f)

@@ -28,7 +28,7 @@ import numpy as np
 from formulations.consistent import consistent_state_derivative
 
 from .base import FixedStepMethod, StepResult
-from .newton import SingularMatrix, lu_factor, lu_solve
+from .newton import SingularMatrix, factorize, lu_solve
 
 
 class RosenbrockDAE(FixedStepMethod):
@@ -64,7 +64,7 @@ class RosenbrockDAE(FixedStepMethod):
         G = hg * A + B
         counters.factorizations += 1
         try:
-            factors = lu_factor(G)
+            factors = factorize(G, self.linear_solver)
         except (SingularMatrix, ValueError):
             return x, z, "singular"
         ht = Fu @ (u1 - u0)  # h * F_t (z-rows only)

@@ -77,6 +77,8 @@ class SimulationResult:
     newton_iterations : int
     backend : str
         ``compiled`` or ``vm`` (what actually ran).
+    linear_solver : str
+        ``dense`` or ``sparse`` (implicit methods; "" for the others).
     counters : StepCounters
         Kernel calls over the run.
     setup_cpu_s : float
@@ -97,6 +99,7 @@ class SimulationResult:
     n_steps: int
     newton_iterations: int = 0
     backend: str = "vm"
+    linear_solver: str = ""
     counters: StepCounters = field(default_factory=StepCounters)
     setup_cpu_s: float = 0.0
     extra: dict = field(default_factory=dict)
@@ -145,20 +148,26 @@ def _prepare_compiled(form, integrator, extra):
 
 
 def simulate(form, method: str, scenario, step: float, *, time_limit: float | None = None,
-             backend: str | None = None) -> SimulationResult:
+             backend: str | None = None, linear_solver: str | None = None) -> SimulationResult:
     """Integrate ``scenario`` with ``method`` at a fixed ``step`` (s).
 
     The output grid is t_k = k h for k = 0 .. floor(duration / h). ``time_limit`` (s of
     process time in the stepping loop) stops the run with status ``timeout``. ``backend``
-    is ``compiled``, ``vm`` or None (:func:`default_backend`).
+    is ``compiled``, ``vm`` or None (:func:`default_backend`); ``linear_solver`` (implicit
+    methods) ``dense``, ``sparse`` or ``auto``/None (by size,
+    :func:`~bench.methods.newton.resolve_linear_solver`).
     """
     from . import get_integrator
+    from .newton import resolve_linear_solver
 
     h = check_step(step)
     if h > scenario.duration:
         raise ValueError(f"step {h} s is longer than the scenario ({scenario.duration} s)")
     backend = default_backend() if backend is None else check_backend(backend)
     integrator = get_integrator(method, form)
+    solver = ""
+    if integrator.form_kind == "implicit":
+        solver = integrator.linear_solver = resolve_linear_solver(linear_solver, form.n_states)
     n = int(math.floor(scenario.duration / h + 1e-9))
     x0 = np.asarray(scenario.initial_state, float)
     extra: dict = {}
@@ -173,7 +182,7 @@ def simulate(form, method: str, scenario, step: float, *, time_limit: float | No
     if backend == "compiled" and init.status == "ok":
         from . import compiled
 
-        run = compiled.CompiledRun(form, integrator, scenario, state)
+        run = compiled.CompiledRun(form, integrator, scenario, state, solver or "dense")
     start = time.process_time()
     setup_cpu = start - setup_start
     if init.status != "ok":
@@ -197,4 +206,5 @@ def simulate(form, method: str, scenario, step: float, *, time_limit: float | No
     return SimulationResult(method=method, step=h, t=np.arange(k + 1) * h, x=xs[:k + 1],
                             status=status, message=message, cpu_s=cpu, n_steps=k,
                             newton_iterations=counters.newton_iterations, backend=backend,
-                            counters=counters, setup_cpu_s=setup_cpu, extra=extra)
+                            linear_solver=solver, counters=counters, setup_cpu_s=setup_cpu,
+                            extra=extra)

@@ -1,0 +1,371 @@
+"""Rigid-body trees in 3D: the skeleton of an MJCF model, as CasADi expressions.
+
+A :class:`RigidBodyTree` is a tree of bodies, each attached to its parent by a fixed
+offset and zero or more joints (``hinge``, ``slide``, ``ball``, ``free``), with MuJoCo's
+conventions (so that its dynamics equal MuJoCo's ``qM`` and ``qfrc_bias``):
+
+- a body's frame is its parent's frame times its fixed offset (``pos``, ``quat``), then
+  each of its joints in order: a hinge rotates by q - q_ref about its axis through its
+  anchor (both given in the frame reached so far), a slide translates by q - q_ref along
+  its axis, a ball rotates by its (normalised) quaternion about its anchor, a free joint
+  (a body's only joint) sets the frame to (q[0:3], q[3:7]);
+- generalised velocities: a hinge's or slide's rate; a ball's angular velocity in the
+  body frame; a free joint's linear velocity (world frame), then its angular velocity
+  (body frame). So ``nq`` (positions) exceeds ``nv`` (velocities) by one per ball or free
+  joint;
+- armature adds to the diagonal of the mass matrix; gravity is an acceleration of the
+  world.
+
+Dynamics are the recursive Newton-Euler algorithm (Featherstone, *Rigid Body Dynamics
+Algorithms*, 2008, ch. 5) in spatial vectors expressed in world coordinates about the
+world origin: motion [omega; v_O] (v_O: the velocity of the body-fixed point at the
+origin), force [n_O; f]. The axis of dof d moves with the velocity the body has before
+d's joint, so its rate is that velocity crossed with the axis (for ball and free
+rotations all three use the velocity before the rotation: exact, as a twist crossed with
+itself vanishes). :meth:`inverse_dynamics` is O(n) expressions; :meth:`mass_matrix` is
+its exact Jacobian in qdd; :meth:`bias` is it at qdd = 0 (Coriolis, centrifugal, gravity).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+JOINT_KINDS = {"hinge": (1, 1), "slide": (1, 1), "ball": (4, 3), "free": (7, 6)}  # (nq, nv)
+
+
+@dataclass(frozen=True)
+class Joint:
+    """One joint of a body.
+
+    Attributes
+    ----------
+    name : str
+    kind : {"hinge", "slide", "ball", "free"}
+    axis : (3,) float
+        Hinge or slide axis in the frame reached so far (unit).
+    pos : (3,) float
+        Anchor in the body frame, m.
+    ref : float
+        Position of a hinge or slide at which it applies no motion (MuJoCo's qpos0), rad or m.
+    armature, damping, stiffness, springref : float
+        Per-dof armature (kg m^2 or kg), damping (N m s/rad), stiffness (N m/rad) and its
+        reference position.
+    range : (lo, hi) or None
+        Position limits (hinge, slide), rad or m.
+    """
+
+    name: str
+    kind: str
+    axis: tuple = (0.0, 0.0, 1.0)
+    pos: tuple = (0.0, 0.0, 0.0)
+    ref: float = 0.0
+    armature: float = 0.0
+    damping: float = 0.0
+    stiffness: float = 0.0
+    springref: float = 0.0
+    range: tuple | None = None
+
+    def __post_init__(self):
+        if self.kind not in JOINT_KINDS:
+            raise ValueError(f"joint {self.name!r}: kind {self.kind!r} is not one of "
+                             f"{', '.join(JOINT_KINDS)}")
+
+    @property
+    def nq(self) -> int:
+        return JOINT_KINDS[self.kind][0]
+
+    @property
+    def nv(self) -> int:
+        return JOINT_KINDS[self.kind][1]
+
+
+@dataclass(frozen=True)
+class Body:
+    """One body: its parent (-1: the world), fixed offset, inertia and joints.
+
+    Attributes
+    ----------
+    name : str
+    parent : int
+    pos : (3,) float, m;  quat : (4,) float (w, x, y, z)
+        Offset from the parent's frame.
+    mass : float, kg
+    ipos : (3,) float, m;  iquat : (4,) float
+        Centre of mass and principal axes of inertia in the body frame.
+    inertia : (3,) float, kg m^2
+        Principal moments of inertia about the centre of mass.
+    joints : tuple of Joint
+    """
+
+    name: str
+    parent: int
+    pos: tuple
+    quat: tuple
+    mass: float
+    ipos: tuple
+    iquat: tuple
+    inertia: tuple
+    joints: tuple = ()
+
+
+def quat_to_matrix(q):
+    """Rotation matrix of a quaternion (w, x, y, z), normalised first (CasADi or numbers)."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    n = w * w + x * x + y * y + z * z
+    s = 2.0 / n
+    return ca.vertcat(
+        ca.horzcat(1 - s * (y * y + z * z), s * (x * y - w * z), s * (x * z + w * y)),
+        ca.horzcat(s * (x * y + w * z), 1 - s * (x * x + z * z), s * (y * z - w * x)),
+        ca.horzcat(s * (x * z - w * y), s * (y * z + w * x), 1 - s * (x * x + y * y)))
+
+
+def axis_angle_matrix(axis, angle):
+    """Rodrigues' rotation about a (constant, unit) axis by an angle (expression)."""
+    a = np.asarray(axis, float)
+    a = a / np.linalg.norm(a)
+    K = ca.DM([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+    return ca.DM.eye(3) + ca.sin(angle) * K + (1 - ca.cos(angle)) * (K @ K)
+
+
+def _cross_motion(v, m):
+    """[w; v] x_m [w2; v2] = [w x w2; w x v2 + v x w2]."""
+    w, vo = v[:3], v[3:]
+    return ca.vertcat(ca.cross(w, m[:3]), ca.cross(w, m[3:]) + ca.cross(vo, m[:3]))
+
+
+def _cross_force(v, f):
+    """[w; v] x_f [n; f] = [w x n + v x f; w x f]."""
+    w, vo = v[:3], v[3:]
+    return ca.vertcat(ca.cross(w, f[:3]) + ca.cross(vo, f[3:]), ca.cross(w, f[3:]))
+
+
+@dataclass(frozen=True)
+class RigidBodyTree:
+    """A tree of bodies and joints (see module docstring). Bodies are ordered parents first.
+
+    Attributes
+    ----------
+    bodies : tuple of Body
+    gravity : (3,) float, m/s^2
+    name : str
+    """
+
+    bodies: tuple
+    gravity: tuple = (0.0, 0.0, -9.81)
+    name: str = "tree"
+    _layout: dict = field(default=None, compare=False, repr=False)
+
+    def __post_init__(self):
+        for i, b in enumerate(self.bodies):
+            if not -1 <= b.parent < i:
+                raise ValueError(f"body {b.name!r}: parent {b.parent} must come before it "
+                                 f"(bodies ordered parents first)")
+            if any(j.kind == "free" for j in b.joints) and len(b.joints) != 1:
+                raise ValueError(f"body {b.name!r}: a free joint must be the body's only joint")
+        qadr, vadr, q, v = [], [], 0, 0
+        for b in self.bodies:
+            for j in b.joints:
+                qadr.append(q)
+                vadr.append(v)
+                q += j.nq
+                v += j.nv
+        object.__setattr__(self, "_layout", {"qadr": qadr, "vadr": vadr, "nq": q, "nv": v})
+
+    # -- layout ---------------------------------------------------------------------------
+    @property
+    def joints(self) -> tuple:
+        return tuple(j for b in self.bodies for j in b.joints)
+
+    @property
+    def nq(self) -> int:
+        return self._layout["nq"]
+
+    @property
+    def nv(self) -> int:
+        return self._layout["nv"]
+
+    @property
+    def n_dof(self) -> int:
+        return self.nv
+
+    @property
+    def joint_names(self) -> tuple:
+        return tuple(j.name for j in self.joints)
+
+    def reference_positions(self) -> np.ndarray:
+        """q of the reference configuration (hinge/slide refs, unit quaternions), (nq,)."""
+        q = []
+        for j in self.joints:
+            if j.kind in ("hinge", "slide"):
+                q.append(j.ref)
+            elif j.kind == "ball":
+                q += [1.0, 0.0, 0.0, 0.0]
+            else:
+                q += [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
+        return np.asarray(q, float)
+
+    # -- kinematics -----------------------------------------------------------------------
+    def _forward(self, q, qd, qdd):
+        """Frames, motion axes and their rates; velocities and accelerations of every body."""
+        nb = len(self.bodies)
+        R, p = [None] * nb, [None] * nb
+        V, A = [None] * nb, [None] * nb
+        axes = [None] * self.nv  # (body, motion axis) per dof
+        g = ca.DM(self.gravity)
+        k = 0  # joint counter
+        for i, b in enumerate(self.bodies):
+            if b.parent < 0:
+                Rp, pp = ca.DM.eye(3), ca.DM.zeros(3)
+                Vp, Ap = ca.DM.zeros(6), ca.vertcat(ca.DM.zeros(3), -g)
+            else:
+                Rp, pp, Vp, Ap = R[b.parent], p[b.parent], V[b.parent], A[b.parent]
+            Rb = Rp @ quat_to_matrix(b.quat)
+            pb = pp + Rp @ ca.DM(b.pos)
+            Vb, Ab = Vp, Ap
+            for j in b.joints:
+                qa, va = self._layout["qadr"][k], self._layout["vadr"][k]
+                k += 1
+                if j.kind == "free":
+                    pb = q[qa:qa + 3]
+                    Rb = quat_to_matrix(q[qa + 3:qa + 7])
+                    lin = [ca.vertcat(ca.DM.zeros(3), ca.DM(np.eye(3)[c])) for c in range(3)]
+                    for c in range(3):  # translations: fixed world axes, no axis rate
+                        axes[va + c] = lin[c]
+                        Vb = Vb + lin[c] * qd[va + c]
+                        Ab = Ab + lin[c] * qdd[va + c]
+                    rot = [ca.vertcat(Rb[:, c], ca.cross(pb, Rb[:, c])) for c in range(3)]
+                    Vpre = Vb
+                    for c in range(3):
+                        axes[va + 3 + c] = rot[c]
+                        Ab = Ab + rot[c] * qdd[va + 3 + c] + _cross_motion(Vpre, rot[c]) * qd[va + 3 + c]
+                        Vb = Vb + rot[c] * qd[va + 3 + c]
+                    continue
+                anchor = pb + Rb @ ca.DM(j.pos)
+                if j.kind == "slide":
+                    a = Rb @ ca.DM(j.axis)
+                    pb = pb + a * (q[qa] - j.ref)
+                    s = ca.vertcat(ca.DM.zeros(3), a)
+                    Ab = Ab + s * qdd[va] + _cross_motion(Vb, s) * qd[va]
+                    Vb = Vb + s * qd[va]
+                    axes[va] = s
+                elif j.kind == "hinge":
+                    a = Rb @ ca.DM(j.axis)
+                    Rb = Rb @ axis_angle_matrix(j.axis, q[qa] - j.ref)
+                    pb = anchor - Rb @ ca.DM(j.pos)
+                    s = ca.vertcat(a, ca.cross(anchor, a))
+                    Ab = Ab + s * qdd[va] + _cross_motion(Vb, s) * qd[va]
+                    Vb = Vb + s * qd[va]
+                    axes[va] = s
+                else:  # ball: rotation axes are the body axes after the rotation
+                    Rb = Rb @ quat_to_matrix(q[qa:qa + 4])
+                    pb = anchor - Rb @ ca.DM(j.pos)
+                    rot = [ca.vertcat(Rb[:, c], ca.cross(anchor, Rb[:, c])) for c in range(3)]
+                    Vpre = Vb
+                    for c in range(3):
+                        axes[va + c] = rot[c]
+                        Ab = Ab + rot[c] * qdd[va + c] + _cross_motion(Vpre, rot[c]) * qd[va + c]
+                        Vb = Vb + rot[c] * qd[va + c]
+            R[i], p[i], V[i], A[i] = Rb, pb, Vb, Ab
+        return R, p, V, A, axes
+
+    def frames(self, q):
+        """World rotation matrices and origins of every body at q (expressions)."""
+        z = ca.SX.zeros(self.nv) if isinstance(q, ca.SX) else np.zeros(self.nv)
+        R, p, _, _, _ = self._forward(q, z, z)
+        return R, p
+
+    # -- dynamics -------------------------------------------------------------------------
+    def inverse_dynamics(self, q, qd, qdd):
+        """Generalised forces M(q) qdd + b(q, qd) (armature included), shape (nv,)."""
+        R, p, V, A, axes = self._forward(q, qd, qdd)
+        nb = len(self.bodies)
+        F = [None] * nb
+        for i, b in enumerate(self.bodies):
+            Ri = R[i] @ quat_to_matrix(b.iquat)
+            c = p[i] + R[i] @ ca.DM(b.ipos)
+            Ic = Ri @ ca.diag(ca.DM(b.inertia)) @ Ri.T
+            w, vo = V[i][:3], V[i][3:]
+            al, ao = A[i][:3], A[i][3:]
+            vc = vo + ca.cross(w, c)
+            # momentum and I A about the origin
+            h = ca.vertcat(Ic @ w + b.mass * ca.cross(c, vc), b.mass * vc)
+            lin = b.mass * (ao + ca.cross(al, c))
+            IA = ca.vertcat(Ic @ al + ca.cross(c, lin), lin)
+            F[i] = IA + _cross_force(V[i], h)
+        for i in range(nb - 1, -1, -1):
+            par = self.bodies[i].parent
+            if par >= 0:
+                F[par] = F[par] + F[i]
+        tau = []
+        k = 0
+        for i, b in enumerate(self.bodies):
+            for j in b.joints:
+                va = self._layout["vadr"][k]
+                k += 1
+                for d in range(j.nv):
+                    tau.append(ca.dot(axes[va + d], F[i]) + j.armature * qdd[va + d])
+        return ca.vertcat(*tau) if tau else ca.SX.zeros(0)
+
+    def mass_matrix(self, q):
+        """M(q) (nv x nv): the exact Jacobian of :meth:`inverse_dynamics` in qdd."""
+        sym = ca.SX if not isinstance(q, ca.MX) else ca.MX
+        qdd = sym.sym("qdd", self.nv)
+        tau = self.inverse_dynamics(q, sym.zeros(self.nv), qdd)
+        return ca.substitute(ca.jacobian(tau, qdd), qdd, sym.zeros(self.nv))
+
+    def bias(self, q, qd):
+        """b(q, qd) = inverse_dynamics(q, qd, 0): Coriolis, centrifugal and gravity forces."""
+        zero = ca.SX.zeros(self.nv) if not isinstance(q, ca.MX) else ca.MX.zeros(self.nv)
+        return self.inverse_dynamics(q, qd, zero)
+
+    def passive_joint_forces(self, q, qd):
+        """Joint springs and dampers: -stiffness (q - springref) - damping qd (hinge, slide;
+        ball/free dampers act on each velocity), shape (nv,)."""
+        out, k = [], 0
+        for j in self.joints:
+            qa, va = self._layout["qadr"][k], self._layout["vadr"][k]
+            k += 1
+            for d in range(j.nv):
+                f = -j.damping * qd[va + d]
+                if j.kind in ("hinge", "slide") and j.stiffness:
+                    f = f - j.stiffness * (q[qa] - j.springref)
+                out.append(f)
+        return ca.vertcat(*out) if out else ca.SX.zeros(0)
+
+
+def tree_from_mujoco(model, name: str = "mjcf") -> RigidBodyTree:
+    """The :class:`RigidBodyTree` of a compiled ``mujoco.MjModel`` (its body 0, the world,
+    becomes parent -1)."""
+    import mujoco
+
+    kinds = {int(mujoco.mjtJoint.mjJNT_HINGE): "hinge", int(mujoco.mjtJoint.mjJNT_SLIDE): "slide",
+             int(mujoco.mjtJoint.mjJNT_BALL): "ball", int(mujoco.mjtJoint.mjJNT_FREE): "free"}
+    bodies = []
+    for b in range(1, model.nbody):
+        joints = []
+        for j in range(model.body_jntadr[b], model.body_jntadr[b] + model.body_jntnum[b]):
+            kind = kinds[int(model.jnt_type[j])]
+            qa, da = model.jnt_qposadr[j], model.jnt_dofadr[j]
+            nm = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) or f"joint{j}"
+            scalar = kind in ("hinge", "slide")
+            joints.append(Joint(
+                name=nm, kind=kind, axis=tuple(float(v) for v in model.jnt_axis[j]),
+                pos=tuple(float(v) for v in model.jnt_pos[j]),
+                ref=float(model.qpos0[qa]) if scalar else 0.0,
+                armature=float(model.dof_armature[da]), damping=float(model.dof_damping[da]),
+                stiffness=float(model.jnt_stiffness[j]),
+                springref=float(model.qpos_spring[qa]) if scalar else 0.0,
+                range=(tuple(float(v) for v in model.jnt_range[j])
+                       if scalar and model.jnt_limited[j] else None)))
+        bodies.append(Body(
+            name=mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b) or f"body{b}",
+            parent=int(model.body_parentid[b]) - 1,
+            pos=tuple(float(v) for v in model.body_pos[b]), quat=tuple(float(v) for v in model.body_quat[b]),
+            mass=float(model.body_mass[b]), ipos=tuple(float(v) for v in model.body_ipos[b]),
+            iquat=tuple(float(v) for v in model.body_iquat[b]),
+            inertia=tuple(float(v) for v in model.body_inertia[b]), joints=tuple(joints)))
+    return RigidBodyTree(tuple(bodies), gravity=tuple(float(v) for v in model.opt.gravity), name=name)
