@@ -79,7 +79,7 @@ def test_implicit_newton_system(benchmark, name):
     benchmark(cached_form(name, "implicit").newton_system, x, xd, u, 1e-3, 1.0)
 
 
-KERNEL_KINDS = ("rhs", "newton", "jacobians", "residual", "factorizations", "linear_solves")
+KERNEL_KINDS = ("rhs", "jacobians", "residual", "factorizations", "linear_solves")
 
 
 @pytest.mark.parametrize("kind", KERNEL_KINDS)

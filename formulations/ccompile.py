@@ -38,6 +38,16 @@ CACHE_FORMAT = 1
 #: Flags for every library. ``-ffp-contract=off`` keeps the compiled arithmetic the same
 #: as the interpreted one (no fused multiply-add), so backends agree to rounding.
 DEFAULT_FLAGS = ("-O2", "-ffp-contract=off", "-fPIC", "-shared")
+#: For generated code above LARGE_CODE_BYTES: gcc's -O2 grows much faster than linearly with
+#: the size of one straight-line function (myohand's implicit Jacobians, 7 MB of C: -O1 33 s,
+#: -O2 several minutes, measured here), while -O1 code ran 2.3x faster than -O0 there.
+LARGE_CODE_FLAGS = ("-O1", "-ffp-contract=off", "-fPIC", "-shared")
+LARGE_CODE_BYTES = 1_500_000
+
+
+def flags_for(code_bytes: int) -> tuple:
+    """Compiler flags for generated code of this size (see LARGE_CODE_FLAGS)."""
+    return LARGE_CODE_FLAGS if code_bytes > LARGE_CODE_BYTES else DEFAULT_FLAGS
 
 
 class CompilerUnavailable(RuntimeError):

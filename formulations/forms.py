@@ -236,8 +236,12 @@ def build_implicit(problem: Problem) -> ImplicitForm:
     qdot, qdd, msdot = problem.split(xdot)
     lengths, velocities, _ = problem.path_kinematics(q, qd)
     tau = problem.joint_torque(x)
-    parts = [qdot - qd,
-             problem.skeleton.mass_matrix(q) @ qdd + problem.skeleton.bias(q, qd) - tau]
+    # A skeleton with recursive inverse dynamics (3D trees) gives M qdd + b in O(n) without
+    # forming M (paper 000's point: the implicit form needs no mass matrix at all).
+    ID = getattr(problem.skeleton, "inverse_dynamics", None)
+    dyn = ID(q, qd, qdd) if ID is not None else (problem.skeleton.mass_matrix(q) @ qdd
+                                                 + problem.skeleton.bias(q, qd))
+    parts = [qdot - qd, dyn - tau]
     for i, (a, s, sd, L, v) in enumerate(zip(problem.actuators, ms, msdot, lengths, velocities)):
         parts.append(ca.vertcat(*a.muscle.residual(_as_list(s), _as_list(sd), u[i], L, v)))
     return _implicit(problem.name, x, xdot, u, ca.vertcat(*parts), range(problem.n_dof), problem)

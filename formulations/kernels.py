@@ -10,8 +10,8 @@ form        kernels (CasADi Function -> kind)
 ==========  ==========================================================================
 explicit    ``rhs``: ``checked_rhs`` (x, u) -> (xdot, n_unconverged);
             ``guard``: (x) -> muscles whose explicit-form guard is active
-implicit    ``newton``: (x, xdot, u, c_x, c_xdot) -> (f, c_x df/dx + c_xdot df/dxdot);
-            ``jacobians``: (x, xdot, u) -> (f, df/dx, df/dxdot, df/du);
+implicit    ``jacobians``: (x, xdot, u) -> (f, df/dx, df/dxdot, df/du) (the step loops
+            assemble iteration matrices c_x df/dx + df/dxdot from it);
             ``residual``: (x, xdot, u) -> f;
             ``linsol``: (G, b) -> G \\ b by CasADi's sparse QR, in the iteration matrix's
             pattern: generated so that the library carries CasADi's QR factorisation and
@@ -91,12 +91,10 @@ class KernelLibrary:
     generate_s: float
     unit: str = ""
     handle: object = None
-
-    def sparsity(self, what: str):
-        """``iteration_matrix``: the pattern of c_x df/dx + c_xdot df/dxdot."""
-        if what != "iteration_matrix":
-            raise ValueError(f"unknown pattern {what!r}")
-        return self.kernels["newton"].function.sparsity_out(1)
+    #: Implicit forms: the pattern of c_x df/dx + c_xdot df/dxdot (None for explicit forms).
+    iteration_pattern: object = None
+    flags: tuple = ()
+    code_bytes: int = 0
 
     def qr_entry_points(self) -> tuple[int, int]:
         """Addresses of CasADi's generated sparse QR factorisation and solve in this library."""
@@ -175,9 +173,10 @@ def compile_functions(label: str, functions: dict, *, directory=None) -> KernelL
     if errors:
         raise KernelUnavailable(f"CasADi cannot generate C for {label}'s functions: {errors[0]}")
     generate_s = time.perf_counter() - start
+    flags = ccompile.flags_for(len(code))
     try:
         built = ccompile.build_library(f"{label}-kernels", {f"{unit}.c": code},
-                                       directory=directory)
+                                       directory=directory, flags=flags)
     except ccompile.CompilerUnavailable as exc:
         raise KernelUnavailable(str(exc)) from None
     with _LOCK:
@@ -186,7 +185,7 @@ def compile_functions(label: str, functions: dict, *, directory=None) -> KernelL
             lib = _LOADED[built.path] = ctypes.CDLL(str(built.path))
     kernels = {kind: _load_kernel(lib, built.path, kind, fn) for kind, fn in functions.items()}
     return KernelLibrary(label=label, library=built, kernels=kernels, generate_s=generate_s,
-                         unit=unit, handle=lib)
+                         unit=unit, handle=lib, flags=flags, code_bytes=len(code))
 
 
 def form_functions(form) -> dict:
@@ -202,8 +201,7 @@ def form_functions(form) -> dict:
         sp = form.newton.sparsity_out(1)
         G, b = ca.MX.sym("G", sp), ca.MX.sym("b", sp.size1())
         linsol = ca.Function(f"{form.newton.name()}_linsol", [G, b], [ca.solve(G, b, "qr")])
-        return {"newton": form.newton, "jacobians": form.jacobians, "residual": form.residual,
-                "linsol": linsol}
+        return {"jacobians": form.jacobians, "residual": form.residual, "linsol": linsol}
     raise ValueError(f"form kind {form.kind!r} has no generic kernels; the MuJoCo form builds "
                      f"its own (formulations.mujoco_form)")
 
@@ -215,5 +213,7 @@ def form_kernels(form, *, directory=None) -> KernelLibrary:
         return cached
     functions = form_functions(form)
     lib = compile_functions(f"{form.name}_{form.kind}", functions, directory=directory)
+    if form.kind == "implicit":
+        lib.iteration_pattern = form.newton.sparsity_out(1)
     object.__setattr__(form, "_kernels", lib)
     return lib

@@ -57,10 +57,9 @@ class StepCounters:
     ----------
     rhs : int
         Explicit-form evaluations F(x, u).
-    newton : int
-        Evaluations of (f, c_x df/dx + c_xdot df/dxdot) (one per Newton iteration).
     jacobians : int
-        Evaluations of (f, df/dx, df/dxdot, df/du).
+        Evaluations of (f, df/dx, df/dxdot, df/du) (Rosenbrock: one per step; DIRK: one
+        per Newton iteration).
     residual : int
         Evaluations of f alone.
     factorizations : int
@@ -73,7 +72,6 @@ class StepCounters:
     """
 
     rhs: int = 0
-    newton: int = 0
     jacobians: int = 0
     residual: int = 0
     factorizations: int = 0
@@ -82,8 +80,7 @@ class StepCounters:
     mj_steps: int = 0
 
     #: Counters that are kernel calls with a cost of their own (see bench.methods.overhead).
-    KERNELS = ("rhs", "newton", "jacobians", "residual", "factorizations", "linear_solves",
-               "mj_steps")
+    KERNELS = ("rhs", "jacobians", "residual", "factorizations", "linear_solves", "mj_steps")
 
     def add(self, other: "StepCounters") -> None:
         for f in fields(self):

@@ -30,7 +30,7 @@ HERE = Path(__file__).resolve().parent
 STATUS_CODES = {0: "ok", 1: "unstable", 2: "newton_not_converged", 3: "singular",
                 4: "inner_not_converged"}
 FAMILY_CODES = {"erk": 1, "dirk": 2, "rosenbrock": 3}
-KERNEL_SLOTS = ("rhs", "newton", "jacobians", "residual")
+KERNEL_SLOTS = ("rhs", "jacobians", "residual")
 #: CPU time a block should take before control returns to Python (time limit checks).
 BLOCK_CPU_S = 0.02
 
@@ -54,7 +54,7 @@ class MskLinsol(ctypes.Structure):
 
 
 class MskProblem(ctypes.Structure):
-    _fields_ = [("n", ctypes.c_int), ("m", ctypes.c_int), ("kernels", MskKernel * 4),
+    _fields_ = [("n", ctypes.c_int), ("m", ctypes.c_int), ("kernels", MskKernel * 3),
                 ("G", MskSparsity), ("A", MskSparsity), ("B", MskSparsity), ("C", MskSparsity),
                 ("A_to_G", ctypes.c_void_p), ("B_to_G", ctypes.c_void_p),
                 ("schedule", MskSchedule), ("dgetrf", ctypes.c_void_p), ("dgetrs", ctypes.c_void_p),
@@ -139,7 +139,17 @@ def schedule_struct(excitation, keep: list) -> MskSchedule:
 
 def _sparsity(kernel, output: int, keep: list) -> MskSparsity:
     nrow, ncol, colind, row = kernel.sparsity_out[output]
-    colind, row = np.ascontiguousarray(colind), np.ascontiguousarray(row)
+    return _ccs(nrow, ncol, colind, row, keep)
+
+
+def _pattern(sp, keep: list) -> MskSparsity:
+    colind, row = sp.get_ccs()
+    return _ccs(sp.size1(), sp.size2(), colind, row, keep)
+
+
+def _ccs(nrow, ncol, colind, row, keep: list) -> MskSparsity:
+    colind = np.ascontiguousarray(colind, dtype=np.int64)
+    row = np.ascontiguousarray(row, dtype=np.int64)
     cols = np.repeat(np.arange(ncol, dtype=np.int64), np.diff(colind))
     dense = np.ascontiguousarray(cols * nrow + row, dtype=np.int64)
     keep += [colind, row, dense]
@@ -188,9 +198,9 @@ def _array(values, keep, dtype=np.int64) -> int:
     return a.ctypes.data
 
 
-def _positions(kernel, output, g_kernel, keep) -> int:
-    """For each non-zero of ``kernel``'s output, its position among the iteration matrix's."""
-    _, _, gc, gr = g_kernel.sparsity_out[1]
+def _positions(kernel, output, pattern, keep) -> int:
+    """For each non-zero of ``kernel``'s output, its position among ``pattern``'s."""
+    gc, gr = pattern.get_ccs()
     where = {(int(r), int(c)): k for c in range(len(gc) - 1) for k, r in
              zip(range(gc[c], gc[c + 1]), gr[gc[c]:gc[c + 1]])}
     _, _, ac, ar = kernel.sparsity_out[output]
@@ -204,7 +214,7 @@ def _linsol(kl, n: int, linear_solver: str, keep: list) -> MskLinsol:
     if linear_solver == "dense":
         L.kind, L.lu = 0, _array(np.zeros(max(n * n, 1)), keep, float)
         return L
-    sp = kl.sparsity("iteration_matrix")
+    sp = kl.iteration_pattern
     sp_v, sp_r, prinv, pc = sp.qr_sparse()
     L.kind = 1
     L.qr, L.qr_solve = kl.qr_entry_points()
@@ -230,11 +240,12 @@ def problem_struct(form, excitation, stages: int, linear_solver: str = "dense") 
             st.kernels[slot] = kl[kind].struct
     nnz = 0
     if form.kind == "implicit":
-        st.G = _sparsity(kl["newton"], 1, keep)
+        G = kl.iteration_pattern
+        st.G = _pattern(G, keep)
         st.A, st.B, st.C = (_sparsity(kl["jacobians"], i, keep) for i in (1, 2, 3))
-        st.A_to_G = _positions(kl["jacobians"], 1, kl["newton"], keep)
-        st.B_to_G = _positions(kl["jacobians"], 2, kl["newton"], keep)
-        nnz = kl["newton"].nnz_out(1) + sum(kl["jacobians"].nnz_out(i) for i in (1, 2, 3))
+        st.A_to_G = _positions(kl["jacobians"], 1, G, keep)
+        st.B_to_G = _positions(kl["jacobians"], 2, G, keep)
+        nnz = G.nnz() + sum(kl["jacobians"].nnz_out(i) for i in (1, 2, 3))
         st.linsol = _linsol(kl, st.n, linear_solver, keep)
     st.schedule = schedule_struct(excitation, keep)
     st.dgetrf, st.dgetrs = lapack()
@@ -272,7 +283,7 @@ class CompiledRun:
     def __init__(self, form, method, scenario, state, linear_solver: str = "dense"):
         self.form, self.n_states = form, form.n_states
         self.keep: list = []
-        self.counters = np.zeros(7, dtype=np.int64)
+        self.counters = np.zeros(6, dtype=np.int64)
         self.done = ctypes.c_long()
         if form.kind == "mujoco":
             self.lib, _ = mujoco_loop_library()

@@ -8,7 +8,8 @@
  *       k_i = F(X_i, u(t + c_i h)),  x+ = x + h sum_i b_i k_i;
  *   family 2, DIRK with Newton on the implicit form (dirk.py): for each stage the
  *       stage derivative K_i solves f(X_i, K_i, u_i) = 0, X_i = x + h sum_j a_ij K_j,
- *       by Newton with the iteration matrix h a_ii df/dx + df/dxdot; x+ = x + h sum b_i K_i;
+ *       by Newton with the iteration matrix h a_ii df/dx + df/dxdot (from the jacobians
+ *       kernel, assembled here); x+ = x + h sum b_i K_i;
  *   family 3, Rosenbrock on the index-1 DAE embedding (rosenbrock.py), one LU of
  *       h gamma df/dx + df/dxdot per step.
  *
@@ -34,9 +35,9 @@ typedef void (*dgetrf_fn)(int* m, int* n, double* a, int* lda, int* ipiv, int* i
 typedef void (*dgetrs_fn)(char* trans, int* n, int* nrhs, double* a, int* lda, int* ipiv,
                           double* b, int* ldb, int* info);
 
-enum { KERNEL_RHS, KERNEL_NEWTON, KERNEL_JACOBIANS, KERNEL_RESIDUAL, N_KERNELS };
-enum { COUNTER_RHS, COUNTER_NEWTON, COUNTER_JACOBIANS, COUNTER_RESIDUAL, COUNTER_FACTOR,
-       COUNTER_SOLVE, COUNTER_NEWTON_ITERATIONS, N_COUNTERS };
+enum { KERNEL_RHS, KERNEL_JACOBIANS, KERNEL_RESIDUAL, N_KERNELS };
+enum { COUNTER_RHS, COUNTER_JACOBIANS, COUNTER_RESIDUAL, COUNTER_FACTOR, COUNTER_SOLVE,
+       COUNTER_NEWTON_ITERATIONS, N_COUNTERS };
 enum { ST_OK = 0, ST_UNSTABLE = 1, ST_NEWTON = 2, ST_SINGULAR = 3, ST_INNER = 4 };
 enum { FAMILY_ERK = 1, FAMILY_DIRK = 2, FAMILY_ROSENBROCK = 3 };
 
@@ -69,7 +70,8 @@ typedef struct {
 typedef struct {
     int n, m;
     msk_kernel kernels[N_KERNELS];
-    msk_sparsity G, A, B, C;   /* newton's iteration matrix; jacobians' df/dx, df/dxdot, df/du */
+    msk_sparsity G, A, B, C;   /* iteration matrix (union of A's and B's patterns); jacobians'
+                                  df/dx, df/dxdot, df/du */
     const msk_int* A_to_G;     /* position of each non-zero of A (of B) among G's */
     const msk_int* B_to_G;
     msk_schedule schedule;
@@ -157,6 +159,15 @@ static void linsol_solve(const msk_problem* P, double* b, long long* counters) {
     P->dgetrs(&trans, &n, &one, L->lu, &n, P->ipiv, b, &n, &info);
 }
 
+/* G = c_x df/dx + df/dxdot in G's pattern (the operations of c_x * A + B in numpy). */
+static void iteration_matrix(const msk_problem* P, double cx, const double* Anz, const double* Bnz,
+                             double* Gnz) {
+    msk_int nG = P->G.colind[P->G.ncol], nA = P->A.colind[P->A.ncol], nB = P->B.colind[P->B.ncol];
+    for (msk_int k = 0; k < nG; k++) Gnz[k] = 0.0;
+    for (msk_int k = 0; k < nA; k++) Gnz[P->A_to_G[k]] += cx * Anz[k];
+    for (msk_int k = 0; k < nB; k++) Gnz[P->B_to_G[k]] += Bnz[k];
+}
+
 /* -- family 1: explicit Runge-Kutta --------------------------------------------------- */
 static int erk_step(const msk_problem* P, const msk_method* M, double t, double h,
                     const double* x, double* xn, double* w, long long* counters) {
@@ -199,7 +210,10 @@ static int dirk_step(const msk_problem* P, const msk_method* M, double t, double
     double* f = X + n;            /* n */
     double* dK = f + n;           /* n */
     double* Gnz = dK + n;         /* nnz(G) */
-    double* u0 = Gnz + P->G.colind[P->G.ncol];  /* m */
+    double* Anz = Gnz + P->G.colind[P->G.ncol];
+    double* Bnz = Anz + P->A.colind[P->A.ncol];
+    double* Cnz = Bnz + P->B.colind[P->B.ncol];
+    double* u0 = Cnz + P->C.colind[P->C.ncol];  /* m */
     double* u1 = u0 + m;
     double* ui = u1 + m;
     msk_excitation(&P->schedule, t, u0);
@@ -219,15 +233,16 @@ static int dirk_step(const msk_problem* P, const msk_method* M, double t, double
         double* Ki = K + i * n;
         const double* guess = i == 0 ? carry : K + (i - 1) * n;
         memcpy(Ki, guess, sizeof(double) * n);
-        double cx = h * aii, cxd = 1.0, scale = aii != 0.0 ? h * aii : h;
+        double cx = h * aii, scale = aii != 0.0 ? h * aii : h;
         int converged = 0;
         for (int it = 1; it <= M->max_newton; it++) {
             for (int e = 0; e < n; e++) X[e] = base[e] + cx * Ki[e];
-            const double* in[5] = {X, Ki, ui, &cx, &cxd};
-            double* out[2] = {f, Gnz};
-            msk_call(&P->kernels[KERNEL_NEWTON], in, 5, out, 2);
-            counters[COUNTER_NEWTON]++;
+            const double* in[3] = {X, Ki, ui};
+            double* out[4] = {f, Anz, Bnz, Cnz};
+            msk_call(&P->kernels[KERNEL_JACOBIANS], in, 3, out, 4);
+            counters[COUNTER_JACOBIANS]++;
             counters[COUNTER_NEWTON_ITERATIONS]++;
+            iteration_matrix(P, cx, Anz, Bnz, Gnz);
             if (!linsol_factor(P, Gnz, counters)) return ST_SINGULAR;
             for (int e = 0; e < n; e++) dK[e] = -f[e];
             linsol_solve(P, dK, counters);
@@ -290,13 +305,7 @@ static int rosenbrock_step(const msk_problem* P, const msk_method* M, double t, 
         counters[COUNTER_JACOBIANS]++;
     }
     double hg = h * M->gamma;
-    {   /* G = hg df/dx + df/dxdot, in G's pattern */
-        msk_int nG = P->G.colind[P->G.ncol], nA = P->A.colind[P->A.ncol];
-        msk_int nB = P->B.colind[P->B.ncol];
-        for (msk_int k = 0; k < nG; k++) Gnz[k] = 0.0;
-        for (msk_int k = 0; k < nA; k++) Gnz[P->A_to_G[k]] += hg * Anz[k];
-        for (msk_int k = 0; k < nB; k++) Gnz[P->B_to_G[k]] += Bnz[k];
-    }
+    iteration_matrix(P, hg, Anz, Bnz, Gnz);
     if (!linsol_factor(P, Gnz, counters)) return ST_SINGULAR;
     for (int q = 0; q < m; q++) du[q] = u1[q] - u0[q];
     sparse_matvec(&P->C, Cnz, du, ht);
@@ -376,8 +385,9 @@ static double cpu_now(void) {
 }
 
 /* CPU seconds per call of one kernel kind, measured alone over `reps` calls at the point
- * (x, xdot, u, c_x, c_xdot): kind is a COUNTER_* code (rhs, newton, jacobians, residual,
- * factor = linsol_factor of the iteration matrix there, solve = copy + linsol_solve). */
+ * (x, xdot, u) and iteration matrix c_x df/dx + df/dxdot: kind is a COUNTER_* code (rhs,
+ * jacobians, residual, factor = linsol_factor of the iteration matrix there, solve = copy
+ * + linsol_solve). c_xdot is not used (always 1). */
 double msk_time_kernel(const msk_problem* P, int kind, const double* x, const double* xdot,
                        const double* u, double cx, double cxd, long reps) {
     int n = P->n;
@@ -388,10 +398,14 @@ double msk_time_kernel(const msk_problem* P, int kind, const double* x, const do
     double bad = 0.0;
     long long scratch[N_COUNTERS] = {0};
     const double* in3[3] = {x, xdot, u};
-    const double* in5[5] = {x, xdot, u, &cx, &cxd};
-    double* o2[2] = {f, Gnz};
+    double* Anz = out4;
+    double* Bnz = Anz + (P->A.colind ? P->A.colind[P->A.ncol] : 0);
+    double* Cnz = Bnz + (P->B.colind ? P->B.colind[P->B.ncol] : 0);
+    double* o4[4] = {f, Anz, Bnz, Cnz};
+    (void)cxd;
     if (kind == COUNTER_FACTOR || kind == COUNTER_SOLVE) {
-        msk_call(&P->kernels[KERNEL_NEWTON], in5, 5, o2, 2);
+        msk_call(&P->kernels[KERNEL_JACOBIANS], in3, 3, o4, 4);
+        iteration_matrix(P, cx, Anz, Bnz, Gnz);
         if (!linsol_factor(P, Gnz, scratch)) return NAN;
     }
     double start = cpu_now();
@@ -400,14 +414,8 @@ double msk_time_kernel(const msk_problem* P, int kind, const double* x, const do
             const double* in[2] = {x, u};
             double* out[2] = {f, &bad};
             msk_call(&P->kernels[KERNEL_RHS], in, 2, out, 2);
-        } else if (kind == COUNTER_NEWTON) {
-            msk_call(&P->kernels[KERNEL_NEWTON], in5, 5, o2, 2);
         } else if (kind == COUNTER_JACOBIANS) {
-            double* Anz = out4;
-            double* Bnz = Anz + P->A.colind[P->A.ncol];
-            double* Cnz = Bnz + P->B.colind[P->B.ncol];
-            double* out[4] = {f, Anz, Bnz, Cnz};
-            msk_call(&P->kernels[KERNEL_JACOBIANS], in3, 3, out, 4);
+            msk_call(&P->kernels[KERNEL_JACOBIANS], in3, 3, o4, 4);
         } else if (kind == COUNTER_RESIDUAL) {
             double* out[1] = {f};
             msk_call(&P->kernels[KERNEL_RESIDUAL], in3, 3, out, 1);

@@ -82,16 +82,17 @@ def newton_stage(form, base, K0, u, cx, scale, settings: NewtonSettings, counter
                  linear_solver: str = "dense"):
     """Solve f(base + cx K, K, u) = 0 for the stage derivative K by Newton's method.
 
-    The iteration matrix is cx df/dx + df/dxdot, refactorised every iteration (full
-    Newton, as paper 000 eq. 15); the increment test is on the stage value,
+    The iteration matrix is cx df/dx + df/dxdot (from the form's Jacobians), refactorised
+    every iteration (full Newton, as paper 000 eq. 15); the increment test is on the stage value,
     max |scale dK| / (1 + |X|). Returns (K, status) with status ``ok``,
     ``newton_not_converged``, ``singular`` or ``unstable`` (non-finite iterate).
     """
     K = np.array(K0, float)
     for _ in range(settings.max_iterations):
         X = base + cx * K
-        f, G = form.newton_system(X, K, u, cx, 1.0)
-        counters.newton += 1
+        f, A, B, _ = form.residual_jacobians(X, K, u)
+        G = cx * A + B
+        counters.jacobians += 1
         counters.newton_iterations += 1
         counters.factorizations += 1
         try:

@@ -34,8 +34,7 @@ REPEATS = 9
 #: CPU time of one sample of one kernel kind, s.
 SAMPLE_S = 2e-3
 #: driver.c's COUNTER_* codes for msk_time_kernel.
-_C_KINDS = {"rhs": 0, "newton": 1, "jacobians": 2, "residual": 3, "factorizations": 4,
-            "linear_solves": 5}
+_C_KINDS = {"rhs": 0, "jacobians": 1, "residual": 2, "factorizations": 3, "linear_solves": 4}
 #: The step MuJoCo's kernel is timed at (small, so the state stays near x0), s.
 MJ_TIMING_STEP = 1e-6
 
@@ -128,8 +127,8 @@ def _compiled_timers(form, scenario, h):
     lib, _ = compiled.driver_library()
     cp = compiled.problem_struct(form, scenario.excitation, 1)
     x, xdot, u = _point(form, scenario)
-    kinds = ["rhs"] if form.kind == "explicit" else ["newton", "jacobians", "residual",
-                                                      "factorizations", "linear_solves"]
+    kinds = ["rhs"] if form.kind == "explicit" else ["jacobians", "residual", "factorizations",
+                                                      "linear_solves"]
 
     def timer(code):
         def run(reps):
@@ -146,10 +145,10 @@ def _vm_timers(form, scenario, h):
         return {"rhs": _py_timer(lambda: form.state_derivative_checked(x, u))}
     from .newton import lu_factor, lu_solve
 
-    f, G = form.newton_system(x, xdot, u, h, 1.0)
+    f, A, B, _ = form.residual_jacobians(x, xdot, u)
+    G = h * A + B
     factors = lu_factor(G)
     return {
-        "newton": _py_timer(lambda: form.newton_system(x, xdot, u, h, 1.0)),
         "jacobians": _py_timer(lambda: form.residual_jacobians(x, xdot, u)),
         "residual": _py_timer(lambda: form.residual_value(x, xdot, u)),
         "factorizations": _py_timer(lambda: lu_factor(G)),

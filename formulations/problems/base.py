@@ -146,8 +146,10 @@ class Problem:
             arms.append(a.path.arms(q, self.n_dof))
         tau_p = (ca.vertcat(*self.passive_torque(q, qd)) if self.passive_torque is not None
                  else ca.SX.zeros(self.n_dof))
-        return ca.Function(f"{self.name}_kinematics", [q, qd],
-                           [ca.vertcat(*lengths), ca.vertcat(*velocities), ca.horzcat(*arms), tau_p],
+        # Common subexpressions (shared scaled coordinates and their powers in polynomial
+        # paths, for one) are merged once here, for every form built on these expressions.
+        out = ca.cse([ca.vertcat(*lengths), ca.vertcat(*velocities), ca.horzcat(*arms), tau_p])
+        return ca.Function(f"{self.name}_kinematics", [q, qd], out,
                            ["q", "qd"], ["lengths", "velocities", "moment_arms", "passive_torque"])
 
     def path_kinematics(self, q, qd):

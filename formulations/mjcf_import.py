@@ -1,0 +1,552 @@
+"""Any MJCF musculoskeletal model as a mskbench problem.
+
+:func:`import_mjcf` turns a MuJoCo model (hinge and slide joints; a free base is welded;
+``<muscle>`` actuators on tendons) into a :class:`ImportedProblem`, from which the
+explicit, implicit and MuJoCo forms are built like any built-in problem's:
+
+1. **Model preparation** (``mujoco.MjSpec``): free joints are welded where the file puts
+   the body (``weld_free_joints``), keyframes dropped, and contact disabled: contact is
+   out of scope for the forms, and every form of an imported model runs without it.
+2. **Skeleton**: the kinematic tree with MuJoCo's conventions
+   (:mod:`formulations.skeleton3d`), joint couplings (``mjEQ_JOINT``) eliminated into
+   independent coordinates (:mod:`formulations.coupled`), joint damping, stiffness and
+   armature as MuJoCo has them. Joint limits, which MuJoCo enforces as soft constraints,
+   become smooth limit torques on the independent coordinates (stiffness M_jj / T^2 and
+   damping 2 M_jj / T beyond the range, T = ``limit_time_constant``, MuJoCo's default
+   solref time constant; M_jj the coordinate's inertia in the reference posture).
+3. **Muscle paths**: MuJoCo's tendons (with wrapping) are the ground truth; the forms use
+   smooth surrogates, polynomials of total degree ``path_degree`` in the independent
+   coordinates each tendon spans (|dL/dq| > 0.1 mm anywhere), fitted by least squares to
+   MuJoCo's lengths and moment arms (``ten_J``, mapped through the couplings) at random
+   postures within the joint ranges. Their errors on held-out random postures are in
+   :attr:`ImportedProblem.path_fits` (per muscle, mm).
+4. **Muscles**: each MuJoCo muscle becomes a De Groote 2016 muscle
+   (:func:`map_muscle`; what does and does not map is listed there), with a rigid or a
+   compliant tendon (``tendon``).
+
+The fitted surrogates are cached on disk (``MSKBENCH_CACHE``, as the kernels), keyed by
+the compiled model itself (MuJoCo's binary model, which holds every included file and
+mesh) and the options: a second import fits nothing.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+import os
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from .coupled import CoupledTree, Coupling
+from .muscles.degroote2016 import DEGROOTE2016_CURVES, DeGrooteMuscle
+from .problems.base import Actuator, MusclePath, Problem
+from .skeleton3d import tree_from_mujoco
+
+IMPORT_FORMAT = 1
+
+
+class MJCFImportError(ValueError):
+    """An MJCF model cannot be imported; the message names the file, the element and the fix."""
+
+
+@dataclass(frozen=True)
+class ImportOptions:
+    """How an MJCF model is imported (see module docstring).
+
+    Attributes
+    ----------
+    tendon : {"compliant", "rigid"}
+    weld_free_joints : bool
+        Weld free (floating) bases where the file places them; otherwise they are refused.
+    path_degree : int
+        Highest total degree of the path polynomials (each muscle's is chosen by
+        validation error, :func:`fit_paths`).
+    fit_postures, test_postures : int
+        Random postures for fitting (0: 40 per polynomial term of the widest muscle, at
+        least 600) and for the held-out errors.
+    fiber_damping : float
+        Normalised fiber damping of the compliant muscles (as ``stiff_arm``: the explicit
+        form then needs no activation guard and equals the implicit one).
+    limit_time_constant : float
+        T of the joint-limit torques, s.
+    seed : int
+    """
+
+    tendon: str = "compliant"
+    weld_free_joints: bool = True
+    path_degree: int = 6
+    fit_postures: int = 0
+    test_postures: int = 300
+    fiber_damping: float = 0.01
+    limit_time_constant: float = 0.02
+    seed: int = 0
+
+    def __post_init__(self):
+        if self.tendon not in ("compliant", "rigid"):
+            raise ValueError(f"ImportOptions.tendon must be 'compliant' or 'rigid', got {self.tendon!r}")
+        if not (isinstance(self.path_degree, int) and 1 <= self.path_degree <= 6):
+            raise ValueError(f"ImportOptions.path_degree must be an integer in 1..6, got {self.path_degree!r}")
+        for name in ("test_postures", "fit_postures"):
+            v = getattr(self, name)
+            if not (isinstance(v, int) and v >= 0):
+                raise ValueError(f"ImportOptions.{name} must be a whole number >= 0, got {v!r}")
+        if not self.limit_time_constant > 0 or not self.fiber_damping >= 0:
+            raise ValueError("ImportOptions.limit_time_constant must be > 0 and fiber_damping >= 0")
+
+
+@dataclass(frozen=True)
+class PathFit:
+    """A muscle's path surrogate and its held-out errors.
+
+    Attributes
+    ----------
+    muscle : str
+    coordinates : tuple of int
+        Independent coordinates the tendon spans.
+    exponents : tuple of tuple of int
+        Monomials, one exponent per spanned coordinate.
+    coefficients : tuple of float
+        In scaled coordinates z = (q - centre) / half_width.
+    centre, half_width : tuple of float
+    rms_length_mm, max_length_mm, rms_moment_arm_mm, max_moment_arm_mm : float
+        Errors on held-out postures against MuJoCo's lengths and moment arms.
+    """
+
+    muscle: str
+    coordinates: tuple
+    exponents: tuple
+    coefficients: tuple
+    centre: tuple
+    half_width: tuple
+    rms_length_mm: float
+    max_length_mm: float
+    rms_moment_arm_mm: float
+    max_moment_arm_mm: float
+
+    def length(self, q):
+        """The surrogate length of the path (m) at independent coordinates q (expressions)."""
+        z = [(q[c] - m) / w for c, m, w in zip(self.coordinates, self.centre, self.half_width)]
+        total = 0
+        for e, coef in zip(self.exponents, self.coefficients):
+            term = coef
+            for zi, k in zip(z, e):
+                if k:
+                    term = term * zi ** k
+            total = total + term
+        return total
+
+
+@dataclass(frozen=True)
+class ImportedProblem(Problem):
+    """A :class:`Problem` from an MJCF model, with where it came from and how well it fits.
+
+    Attributes (beyond Problem's)
+    ----------
+    source : str
+        The MJCF file.
+    options : ImportOptions
+    model_key : str
+        SHA-256 of the prepared compiled model (MuJoCo's binary format).
+    path_fits : tuple of PathFit
+    muscle_notes : tuple of str
+        What of MuJoCo's muscle model does not map onto the De Groote muscles.
+    preparation : tuple of str
+        What was changed in the model (welded joints, contact disabled, couplings).
+    tendon_ids : tuple of int
+        MuJoCo tendon of each muscle (the matched MuJoCo variant uses its exact length).
+    actuator_ids : tuple of int
+        MuJoCo actuator of each muscle.
+    qpos_index, qvel_index : tuple of int
+        Where each independent coordinate sits in MuJoCo's qpos and qvel.
+    """
+
+    source: str = ""
+    options: ImportOptions = field(default_factory=ImportOptions)
+    model_key: str = ""
+    path_fits: tuple = ()
+    muscle_notes: tuple = ()
+    preparation: tuple = ()
+    tendon_ids: tuple = ()
+    actuator_ids: tuple = ()
+    qpos_index: tuple = ()
+    qvel_index: tuple = ()
+    coupled: CoupledTree | None = None
+
+    def mujoco_model(self):
+        """The prepared MuJoCo model (welded, contact off), compiled anew."""
+        return prepare_model(self.source, self.options)[1]
+
+
+# -- model preparation -------------------------------------------------------------------
+def prepare_model(path: str, options: ImportOptions):
+    """(MjSpec, compiled MjModel, notes) of ``path`` prepared as the module docstring says."""
+    import mujoco
+
+    if not os.path.isfile(path):
+        raise MJCFImportError(f"MJCF file {path!r} does not exist; give the path of an MJCF (.xml) model")
+    try:
+        spec = mujoco.MjSpec.from_file(path)
+    except ValueError as exc:
+        raise MJCFImportError(f"MJCF file {path!r}: MuJoCo could not read it: {exc}") from None
+    notes = []
+    free = [j for j in spec.joints if j.type == mujoco.mjtJoint.mjJNT_FREE]
+    balls = [j.name for j in spec.joints if j.type == mujoco.mjtJoint.mjJNT_BALL]
+    if balls:
+        raise MJCFImportError(f"MJCF file {path!r}: ball joints {balls} are not supported by the "
+                              f"forms (their positions are quaternions); replace each by three hinges")
+    if free and not options.weld_free_joints:
+        raise MJCFImportError(f"MJCF file {path!r}: free joint {free[0].name!r}: the forms need a fixed "
+                              f"base; import with weld_free_joints=True (--weld-free-joints)")
+    for j in free:
+        notes.append(f"free joint {j.name!r} welded at the pose the file gives its body")
+        spec.delete(j)
+    for k in list(spec.keys):
+        spec.delete(k)
+    spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    notes.append("contact disabled (out of scope for the forms; every form runs without it)")
+    try:
+        model = spec.compile()
+    except ValueError as exc:
+        raise MJCFImportError(f"MJCF file {path!r}: MuJoCo could not compile it: {exc}") from None
+    return spec, model, notes
+
+
+def model_key(model, options: ImportOptions) -> str:
+    import mujoco
+
+    size = mujoco.mj_sizeModel(model)
+    buf = np.zeros(size, dtype=np.uint8)
+    mujoco.mj_saveModel(model, None, buf)
+    h = hashlib.sha256(buf.tobytes())
+    h.update(json.dumps(asdict(options), sort_keys=True).encode())
+    h.update(f"format {IMPORT_FORMAT} mujoco {mujoco.__version__}".encode())
+    return h.hexdigest()
+
+
+def read_couplings(model) -> tuple:
+    """The active mjEQ_JOINT equalities as :class:`Coupling` (others refused)."""
+    import mujoco
+
+    name = lambda j: mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j)  # noqa: E731
+    out = []
+    for e in range(model.neq):
+        kind = mujoco.mjtEq(model.eq_type[e])
+        if not model.eq_active0[e]:
+            continue
+        if kind != mujoco.mjtEq.mjEQ_JOINT:
+            raise MJCFImportError(f"equality {e} is {kind.name}; only joint couplings (mjEQ_JOINT) "
+                                  f"can be eliminated into independent coordinates")
+        j2 = model.eq_obj2id[e]
+        out.append(Coupling(name(model.eq_obj1id[e]), name(j2) if j2 >= 0 else None,
+                            tuple(float(c) for c in model.eq_data[e, :5])))
+    return tuple(out)
+
+
+# -- muscles ------------------------------------------------------------------------------
+#: Shortest tendon slack length, as a fraction of the muscle's shortest path length.
+MIN_SLACK_FRACTION = 0.05
+
+MUSCLE_NOTES = (
+    "MuJoCo's piecewise-quadratic active force-length curve (lmin, lmax) is replaced by De "
+    "Groote's three Gaussian-like terms (their width is fixed, not set by lmin/lmax)",
+    "MuJoCo's force-velocity curve (vmax, fvmax) by De Groote's asinh curve: vmax maps "
+    "(v_max in optimal lengths per second); fvmax does not (De Groote's eccentric plateau is 1.79)",
+    "MuJoCo's passive force (fpmax, reached at (1 + lmax)/2) by De Groote's exponential passive "
+    "curve, zero at the optimal length: fpmax does not map",
+    "activation: MuJoCo's first-order dynamics with tau_act, tau_deact (and tausmooth) by De "
+    "Groote's eqs. 1-2 with the same two time constants; tausmooth does not map",
+    "force: MuJoCo's F0 (force, or scale / acc0) maps to F_max; the optimal fiber length is "
+    "MuJoCo's L0 = (lengthrange1 - lengthrange0) / (range1 - range0) and the tendon slack length "
+    "lengthrange0 - range0 L0, so the rigid-tendon fiber length equals MuJoCo's normalised length",
+    "compliant tendons (tendon='compliant') add De Groote's tendon curve (kT = 35) and fiber "
+    "damping; MuJoCo's tendons are rigid, and MuJoCo muscles have no pennation (none is added)",
+    "where that slack length would be below 5 % of the shortest path length (MuJoCo's length "
+    "range too wide for its range), the tendon is that short and the optimal fiber length puts "
+    "MuJoCo's mid-range at the same normalised length (0.9); such muscles are listed as remapped",
+)
+
+
+def muscle_mapping(model, actuator: int) -> dict:
+    """MuJoCo's parameters of muscle ``actuator`` and what :func:`map_muscle` makes of them."""
+    m = map_muscle(model, actuator, ImportOptions(tendon="rigid"))
+    g = model.actuator_gainprm[actuator]
+    lr0, lr1 = (float(v) for v in model.actuator_lengthrange[actuator])
+    return {"muscle": m.name, "F_max_N": m.max_isometric_force, "l_opt_m": m.optimal_fiber_length,
+            "l_slack_m": m.tendon_slack_length, "v_max": m.max_contraction_velocity,
+            "tau_act_s": m.curves.tau_activation, "tau_deact_s": m.curves.tau_deactivation,
+            "remapped": bool(abs(m.optimal_fiber_length - (lr1 - lr0) / (g[1] - g[0])) > 1e-12),
+            "mujoco": {"range": [float(g[0]), float(g[1])], "lengthrange": [lr0, lr1],
+                       "lmin": float(g[4]), "lmax": float(g[5]), "fpmax": float(g[7]),
+                       "fvmax": float(g[8])}}
+
+
+def map_muscle(model, actuator: int, options: ImportOptions) -> DeGrooteMuscle:
+    """The De Groote muscle of MuJoCo muscle ``actuator`` (see :data:`MUSCLE_NOTES`)."""
+    import mujoco
+
+    g = model.actuator_gainprm[actuator]
+    name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, actuator) or f"muscle{actuator}"
+    r0, r1 = float(g[0]), float(g[1])
+    F0 = float(g[2]) if g[2] > 0 else float(g[3]) / float(model.actuator_acc0[actuator])
+    lr0, lr1 = (float(v) for v in model.actuator_lengthrange[actuator])
+    if not (r1 > r0 and lr1 > lr0 and F0 > 0):
+        raise MJCFImportError(f"muscle {name!r}: range {r0, r1}, lengthrange {lr0, lr1}, force {F0}: "
+                              f"expected range1 > range0, lengthrange1 > lengthrange0 and a positive force")
+    L0 = (lr1 - lr0) / (r1 - r0)
+    slack = lr0 - r0 * L0
+    if slack < MIN_SLACK_FRACTION * lr0:
+        # MuJoCo's normalisation leaves no tendon (the length range is too wide for its
+        # range): keep a short tendon and put MuJoCo's mid-range at the same normalised
+        # fiber length (0.9 with the default range 0.75-1.05).
+        slack = MIN_SLACK_FRACTION * lr0
+        L0 = (0.5 * (lr0 + lr1) - slack) / (0.5 * (r0 + r1))
+    dyn = model.actuator_dynprm[actuator]
+    curves = replace(DEGROOTE2016_CURVES, name=f"degroote2016 (tau {dyn[0]:g}, {dyn[1]:g} s)",
+                     tau_activation=float(dyn[0]), tau_deactivation=float(dyn[1]))
+    return DeGrooteMuscle(name=name, max_isometric_force=F0, optimal_fiber_length=L0,
+                          tendon_slack_length=slack, max_contraction_velocity=float(g[6]),
+                          rigid_tendon=options.tendon == "rigid", curves=curves,
+                          fiber_damping=0.0 if options.tendon == "rigid" else options.fiber_damping)
+
+
+# -- path surrogates ----------------------------------------------------------------------
+def _monomials(k: int, degree: int) -> tuple:
+    return tuple(e for d in range(degree + 1) for e in itertools.product(range(d + 1), repeat=k)
+                 if sum(e) == d)
+
+
+class _Sampler:
+    """MuJoCo tendon lengths and reduced moment arms at independent coordinates."""
+
+    def __init__(self, model, coupled: CoupledTree):
+        import mujoco
+
+        self.m, self.d = model, mujoco.MjData(model)
+        self.coupled = coupled
+        q = ca.SX.sym("q", coupled.n_dof)
+        phi = coupled.full_positions(q)
+        self.phi = ca.Function("phi", [q], [phi, ca.jacobian(phi, q)])
+        tree_names = coupled.tree.joint_names
+        jid = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n) for n in tree_names]
+        self.qadr = np.array([model.jnt_qposadr[j] for j in jid])
+        self.vadr = np.array([model.jnt_dofadr[j] for j in jid])
+
+    def __call__(self, q):
+        import mujoco
+
+        phi, J = (np.asarray(v) for v in self.phi(q))
+        self.d.qpos[:] = self.m.qpos0
+        self.d.qpos[self.qadr] = phi.ravel()
+        mujoco.mj_kinematics(self.m, self.d)
+        mujoco.mj_comPos(self.m, self.d)
+        mujoco.mj_tendon(self.m, self.d)
+        dense = np.zeros((self.m.ntendon, self.m.nv))
+        mujoco.mju_sparse2dense(dense, self.d.ten_J, self.m.ten_J_rownnz, self.m.ten_J_rowadr,
+                                self.m.ten_J_colind)
+        # dL/dq_r = ten_J[:, dofs of the tree joints] @ dphi/dq_r
+        return self.d.ten_length.copy(), dense[:, self.vadr] @ J
+
+
+#: Most polynomial terms a path surrogate may have (degree is lowered until it fits).
+MAX_TERMS = 210
+
+
+def _design(data, t, span, exps, centre, half):
+    """Rows of lengths and of moment arms (dL/dq_c of each spanned c) for tendon t;
+    ``data`` is (Q [n, n_dof], L [n, ntendon], R [n, ntendon, n_dof])."""
+    Q, L, R = data
+    sp = list(span)
+    E = np.array(exps, int).reshape(len(exps), len(span))
+    Z = (Q[:, sp] - centre[sp]) / half[sp]                       # (n, k)
+    AL = np.prod(Z[:, None, :] ** E[None, :, :], axis=2)          # (n, terms)
+    blocks, yR = [], []
+    for ci, c in enumerate(span):
+        Ed = E.copy()
+        Ed[:, ci] = np.maximum(Ed[:, ci] - 1, 0)
+        blocks.append(E[:, ci] * np.prod(Z[:, None, :] ** Ed[None, :, :], axis=2) / half[c])
+        yR.append(R[:, t, c])
+    AR = np.vstack(blocks) if blocks else np.zeros((0, len(exps)))
+    return AL, L[:, t], AR, (np.concatenate(yR) if yR else np.zeros(0))
+
+
+def fit_paths(model, coupled: CoupledTree, tendons, names, options: ImportOptions) -> tuple:
+    """A :class:`PathFit` per muscle (``tendons``: MuJoCo tendon ids, ``names``: muscles).
+
+    The degree is, per muscle, the lowest of 1 .. ``path_degree`` (at most :data:`MAX_TERMS`
+    terms) whose moment-arm error on a validation set, drawn apart from the fitting
+    postures, is within 10 % of the best degree's; the recorded errors are on a third,
+    held-out set.
+    """
+    rng = np.random.default_rng(options.seed)
+    bounds = np.array([j.range if j.range is not None else (-math.pi, math.pi)
+                       for j in coupled.independent_joints], float)
+    sample = _Sampler(model, coupled)
+
+    def postures(n):
+        return bounds[:, 0] + rng.uniform(0, 1, (n, len(bounds))) * (bounds[:, 1] - bounds[:, 0])
+
+    probe = [sample(q) for q in postures(200)]
+    spans = [np.where(np.max(np.abs(np.array([p[1][t] for p in probe])), axis=0) > 1e-4)[0]
+             for t in tendons]
+    widest = max((min(len(_monomials(len(s), options.path_degree)), MAX_TERMS) for s in spans), default=1)
+    n_fit = options.fit_postures or max(600, 40 * widest)
+    def data(n):
+        Q = postures(n)
+        out = [sample(q) for q in Q]
+        return Q, np.array([o[0] for o in out]), np.array([o[1] for o in out])
+
+    train, valid, test = data(n_fit), data(max(100, options.test_postures // 2)), data(options.test_postures)
+    centre = bounds.mean(axis=1)
+    half = np.maximum((bounds[:, 1] - bounds[:, 0]) / 2, 1e-6)
+    fits = []
+    for t, name, span in zip(tendons, names, spans):
+        span = tuple(int(c) for c in span)
+        tried = []
+        for degree in range(1, options.path_degree + 1):
+            exps = _monomials(len(span), degree)
+            if len(exps) > MAX_TERMS and tried:
+                break
+            AL, yL, AR, yR = _design(train, t, span, exps, centre, half)
+            A, y = (np.vstack([AL, AR]), np.concatenate([yL, yR])) if len(AR) else (AL, yL)
+            coef = np.linalg.lstsq(A, y, rcond=None)[0]
+            VL, vL, VR, vR = _design(valid, t, span, exps, centre, half)
+            err = np.sqrt(np.mean((VR @ coef - vR) ** 2)) if len(VR) else np.sqrt(np.mean((VL @ coef - vL) ** 2))
+            tried.append((err, exps, coef))
+        # the lowest degree within 10 % of the best validation error: fewer terms for about
+        # the same accuracy (every term costs in each evaluation and its derivatives)
+        floor = min(e for e, _, _ in tried)
+        _, exps, coef = next(t for t in tried if t[0] <= 1.1 * floor + 1e-12)
+        TL, tL, TR, tR = _design(test, t, span, exps, centre, half)
+        eL = TL @ coef - tL
+        eR = (TR @ coef - tR) if len(TR) else np.zeros(0)
+        # the surrogate's moment arms about coordinates the tendon does not span are zero
+        others = [c for c in range(coupled.n_dof) if c not in span]
+        if others:
+            eR = np.concatenate([eR, test[2][:, t, others].ravel()])
+        eR = eR if eR.size else np.zeros(1)
+        fits.append(PathFit(name, span, tuple(tuple(int(k) for k in e) for e in exps),
+                            tuple(float(c) for c in coef),
+                            tuple(float(centre[c]) for c in span), tuple(float(half[c]) for c in span),
+                            float(1e3 * np.sqrt(np.mean(eL ** 2))), float(1e3 * np.max(np.abs(eL))),
+                            float(1e3 * np.sqrt(np.mean(eR ** 2))), float(1e3 * np.max(np.abs(eR)))))
+    return tuple(fits)
+
+
+def _fits_cache_path(key: str) -> Path:
+    from .ccompile import cache_directory
+
+    return cache_directory().parent / "imports" / f"{key[:24]}.json"
+
+
+def _load_fits(key: str):
+    p = _fits_cache_path(key)
+    try:
+        doc = json.loads(p.read_text())
+    except (OSError, ValueError):
+        return None
+    if doc.get("key") != key:
+        return None
+    return tuple(PathFit(**{k: tuple(map(tuple, v)) if k == "exponents" else
+                            (tuple(v) if isinstance(v, list) else v) for k, v in f.items()})
+                 for f in doc["fits"])
+
+
+def _store_fits(key: str, fits) -> None:
+    p = _fits_cache_path(key)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    tmp = p.with_suffix(".tmp")
+    tmp.write_text(json.dumps({"key": key, "fits": [asdict(f) for f in fits]}))
+    os.replace(tmp, p)
+
+
+# -- the problem --------------------------------------------------------------------------
+def _limit_torques(coupled: CoupledTree, T: float):
+    """Smooth joint-limit torques on the independent coordinates (module docstring)."""
+    q0 = np.array([j.ref for j in coupled.independent_joints])
+    q = ca.SX.sym("q", coupled.n_dof)
+    M0 = np.asarray(ca.Function("M", [q], [coupled.mass_matrix(q)])(q0))
+    eps = 1e-3  # rad or m: width of the smooth onset
+
+    def torque(qq, qd):
+        out = []
+        for i, j in enumerate(coupled.independent_joints):
+            if j.range is None:
+                out.append(0)
+                continue
+            lo, hi = j.range
+            k, c = M0[i, i] / T ** 2, 2 * M0[i, i] / T
+            below, above = lo - qq[i], qq[i] - hi
+            sp = lambda x: eps * ca.log1p(ca.exp(x / eps))  # noqa: E731
+            sg = lambda x: 1 / (1 + ca.exp(-x / eps))  # noqa: E731
+            out.append(k * (sp(below) - sp(above)) - c * (sg(below) + sg(above)) * qd[i])
+        return out
+    return torque
+
+
+def import_mjcf(path: str, options: ImportOptions | None = None, *, name: str | None = None,
+                cache: bool = True) -> ImportedProblem:
+    """Import an MJCF model (see module docstring). ``name`` defaults to the file's stem."""
+    import mujoco
+
+    options = options or ImportOptions()
+    path = os.path.abspath(os.fspath(path))
+    spec, model, notes = prepare_model(path, options)
+    name = name or _identifier(Path(path).stem)
+    muscles, tendons = [], []
+    for a in range(model.nu):
+        if mujoco.mjtDyn(model.actuator_dyntype[a]) != mujoco.mjtDyn.mjDYN_MUSCLE:
+            continue
+        if mujoco.mjtTrn(model.actuator_trntype[a]) != mujoco.mjtTrn.mjTRN_TENDON:
+            an = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a)
+            raise MJCFImportError(f"MJCF file {path!r}: muscle {an!r} acts on a "
+                                  f"{mujoco.mjtTrn(model.actuator_trntype[a]).name}; the import "
+                                  f"needs muscles on tendons (<muscle tendon=...>)")
+        muscles.append(a)
+        tendons.append(int(model.actuator_trnid[a, 0]))
+    if not muscles:
+        raise MJCFImportError(f"MJCF file {path!r} has no <muscle> actuators on tendons; a "
+                              f"musculoskeletal problem needs at least one")
+    couplings = read_couplings(model)
+    coupled = CoupledTree(tree_from_mujoco(model, name), couplings)
+    if couplings:
+        notes.append(f"{len(couplings)} joint couplings eliminated: {coupled.n_dof} independent "
+                     f"coordinates of {coupled.tree.nv}")
+    key = model_key(model, options)
+    mus = [map_muscle(model, a, options) for a in muscles]
+    fits = _load_fits(key) if cache else None
+    if fits is None:
+        fits = fit_paths(model, coupled, tendons, [m.name for m in mus], options)
+        if cache:
+            _store_fits(key, fits)
+    limits = _limit_torques(coupled, options.limit_time_constant)
+
+    def passive(q, qd):
+        damp = coupled.passive_joint_forces(q, qd)
+        lim = limits(q, qd)
+        return [damp[i] + lim[i] for i in range(coupled.n_dof)]
+
+    jid = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n) for n in coupled.joint_names]
+    bounds = tuple(j.range if j.range is not None else (-math.pi, math.pi)
+                   for j in coupled.independent_joints)
+    problem = ImportedProblem(
+        name=name,
+        description=(f"{Path(path).name}: {coupled.n_dof} coordinates, {len(mus)} muscles "
+                     f"({options.tendon} tendons), imported from MJCF"),
+        skeleton=coupled,
+        actuators=tuple(Actuator(m, MusclePath(f.length)) for m, f in zip(mus, fits)),
+        passive_torque=passive, coordinate_bounds=bounds, scenarios={},
+        source=path, options=options, model_key=key, path_fits=fits, muscle_notes=MUSCLE_NOTES,
+        preparation=tuple(notes), tendon_ids=tuple(tendons), actuator_ids=tuple(muscles),
+        qpos_index=tuple(int(model.jnt_qposadr[j]) for j in jid),
+        qvel_index=tuple(int(model.jnt_dofadr[j]) for j in jid), coupled=coupled)
+    return problem
+
+
+def _identifier(stem: str) -> str:
+    s = "".join(ch if ch.isalnum() else "_" for ch in stem)
+    return s if s and not s[0].isdigit() else f"m_{s}"
