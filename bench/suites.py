@@ -62,6 +62,7 @@ def quick() -> list[Sweep]:
         sweeps += _all_methods(problem, (1e-4, 1e-3, 1e-2))
     sweeps += _all_methods("stiff_arm", (1e-5, 1e-4, 1e-3, 1e-2), scenario="ramp_short",
                            time_limit=60.0)
+    sweeps += _all_methods("chain_n4_m2", (1e-4, 1e-3, 1e-2), scenario="ramp_short", time_limit=60.0)
     sweeps.append(RedundancyStudy("kick_redundancy", paper_configs(), n_intervals=50, repeats=1,
                                   time_limit=120.0))
     sweeps.append(CostateStudy(meshes=(5, 10, 20)))
@@ -79,7 +80,7 @@ STIFF_ARM_IMPLICIT_STEPS = tuple(sorted(steps_125(1e-5, 2e-2) + (3e-3, 6e-3)))
 
 def nightly() -> list[Sweep]:
     sweeps = []
-    for problem in ("kick", "kick_compliant", "single_mtu"):
+    for problem in ("kick", "kick_compliant", "single_mtu", "chain_n4_m2"):
         sweeps += _all_methods(problem, steps_125(1e-5, 2e-2), repeats=3)
     for sw in _all_methods("stiff_arm", STIFF_ARM_IMPLICIT_STEPS, "ramp", 3, 1500.0,
                            mujoco_steps=STIFF_ARM_MUJOCO_STEPS):

@@ -248,6 +248,10 @@ def build_implicit(problem: Problem) -> ImplicitForm:
 
 
 def _build_mujoco(problem: Problem, variant: str = "matched", explicit: ExplicitForm | None = None):
+    if getattr(problem, "tendon_ids", None):  # an imported MJCF model: its own MuJoCo model
+        from .mujoco_mjcf import build_mjcf_mujoco
+
+        return build_mjcf_mujoco(problem, variant)
     from .mujoco_form import build_mujoco
 
     return build_mujoco(problem, variant, explicit=explicit)

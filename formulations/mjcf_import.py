@@ -465,6 +465,17 @@ def _store_fits(key: str, fits) -> None:
 
 
 # -- the problem --------------------------------------------------------------------------
+def _softplus(x, eps):
+    """eps log(1 + exp(x / eps)), without overflow (its derivative stays finite too)."""
+    y = x / eps
+    return eps * (ca.fmax(y, 0) + ca.log1p(ca.exp(-ca.fabs(y))))
+
+
+def _sigmoid(x, eps):
+    """1 / (1 + exp(-x / eps)) as (1 + tanh(x / 2 eps)) / 2, without overflow."""
+    return 0.5 * (1 + ca.tanh(x / (2 * eps)))
+
+
 def _limit_torques(coupled: CoupledTree, T: float):
     """Smooth joint-limit torques on the independent coordinates (module docstring)."""
     q0 = np.array([j.ref for j in coupled.independent_joints])
@@ -481,9 +492,8 @@ def _limit_torques(coupled: CoupledTree, T: float):
             lo, hi = j.range
             k, c = M0[i, i] / T ** 2, 2 * M0[i, i] / T
             below, above = lo - qq[i], qq[i] - hi
-            sp = lambda x: eps * ca.log1p(ca.exp(x / eps))  # noqa: E731
-            sg = lambda x: 1 / (1 + ca.exp(-x / eps))  # noqa: E731
-            out.append(k * (sp(below) - sp(above)) - c * (sg(below) + sg(above)) * qd[i])
+            out.append(k * (_softplus(below, eps) - _softplus(above, eps))
+                       - c * (_sigmoid(below, eps) + _sigmoid(above, eps)) * qd[i])
         return out
     return torque
 

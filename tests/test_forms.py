@@ -22,12 +22,15 @@ def test_explicit_zeroes_implicit_residual(name, rng):
             continue  # explicit guard active: the two forms differ there by design
         xd = ex.state_derivative(x, u)
         r = np.asarray(im.residual(x, xd, u)).ravel()
-        worst = max(worst, float(np.max(np.abs(r))))
+        # relative to the size of each row's own terms (|df/dxdot| |xdot|): far from
+        # equilibrium (fast fibers, large accelerations) those terms reach 1e2-1e4
+        _, _, B, _ = im.residual_jacobians(x, xd, u)
+        worst = max(worst, float(np.max(np.abs(r) / (1.0 + np.abs(B) @ np.abs(xd)))))
         used += 1
         if used == N_POINTS:
             break
     assert used == N_POINTS, f"only {used} unguarded points found"
-    print(f"{name}: worst |f(x, F(x,u), u)| = {worst:.3g} over {used} points")
+    print(f"{name}: worst |f(x, F(x,u), u)| / (1 + |df/dxdot| |F|) = {worst:.3g} over {used} points")
     assert worst < 1e-10
 
 
@@ -45,6 +48,14 @@ def _rel_err(J, Jfd):
     return float(np.max(np.abs(J - Jfd) / (1.0 + np.abs(Jfd))))
 
 
+def _fd_err(J, fun, x0, steps=(1e-3, 1e-4, 1e-5)):
+    """Error of J against Richardson-extrapolated central differences, (4 D(h/2) - D(h)) / 3
+    (truncation O(h^4): steep tendon and passive curves leave central differences alone at
+    1e-6), at the best of a few steps."""
+    return min(_rel_err(J, (4 * _central_fd(fun, x0, h=h / 2) - _central_fd(fun, x0, h=h)) / 3)
+               for h in steps)
+
+
 @pytest.mark.parametrize("name", list(PROBLEMS))
 def test_implicit_jacobians_match_finite_differences(name, rng):
     p = get_problem(name)
@@ -55,10 +66,10 @@ def test_implicit_jacobians_match_finite_differences(name, rng):
         u = rng.uniform(0.05, 0.95, p.n_muscles)
         xd = ex.state_derivative(x, u) + rng.normal(0, 0.1, p.n_states)
         _, dfdx, dfdxd, dfdu = (np.asarray(v.full()) for v in im.jacobians(x, xd, u))
-        for J, fd in ((dfdx, _central_fd(lambda v: im.residual(v, xd, u), x)),
-                      (dfdxd, _central_fd(lambda v: im.residual(x, v, u), xd)),
-                      (dfdu, _central_fd(lambda v: im.residual(x, xd, v), u))):
-            worst = max(worst, _rel_err(J, fd))
+        for J, fun, at in ((dfdx, lambda v: im.residual(v, xd, u), x),
+                           (dfdxd, lambda v: im.residual(x, v, u), xd),
+                           (dfdu, lambda v: im.residual(x, xd, v), u)):
+            worst = max(worst, _fd_err(J, fun, at))
     print(f"{name}: implicit Jacobians, worst |J - J_fd| / (1 + |J_fd|) = {worst:.3g}")
     assert worst < 1e-6
 
@@ -74,8 +85,8 @@ def test_explicit_jacobians_match_finite_differences(name, rng):
             continue
         u = rng.uniform(0.05, 0.95, p.n_muscles)
         _, dFdx, dFdu = (np.asarray(v.full()) for v in ex.jacobian(x, u))
-        worst = max(worst, _rel_err(dFdx, _central_fd(lambda v: ex.rhs(v, u), x, h=1e-7)),
-                    _rel_err(dFdu, _central_fd(lambda v: ex.rhs(x, v), u, h=1e-7)))
+        worst = max(worst, _fd_err(dFdx, lambda v: ex.rhs(v, u), x),
+                    _fd_err(dFdu, lambda v: ex.rhs(x, v), u))
     print(f"{name}: explicit Jacobians, worst rel error = {worst:.3g}")
     assert worst < 1e-5
 

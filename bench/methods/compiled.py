@@ -72,6 +72,8 @@ class MskMethod(ctypes.Structure):
 
 class MskMjProblem(ctypes.Structure):
     _fields_ = [("n_states", ctypes.c_int), ("n_controls", ctypes.c_int), ("na", ctypes.c_int),
+                ("n_q", ctypes.c_int), ("n_v", ctypes.c_int), ("qidx", ctypes.c_void_p),
+                ("vidx", ctypes.c_void_p),
                 ("act_slots", ctypes.c_void_p), ("excite", ctypes.c_void_p),
                 ("schedule", MskSchedule), ("inner_failures", ctypes.c_void_p),
                 ("divergence_limit", ctypes.c_double), ("u", ctypes.c_void_p)]
@@ -294,6 +296,10 @@ class CompiledRun:
             u = np.zeros(max(form.n_controls, 1))
             self.keep += [slots, excite, u]
             P.na, P.act_slots, P.excite, P.u = slots.size, slots.ctypes.data, excite.ctypes.data, u.ctypes.data
+            qidx = np.ascontiguousarray(getattr(form, "qpos_index", range(form.model.nq)), dtype=np.intc)
+            vidx = np.ascontiguousarray(getattr(form, "qvel_index", range(form.model.nv)), dtype=np.intc)
+            self.keep += [qidx, vidx]
+            P.n_q, P.n_v, P.qidx, P.vidx = qidx.size, vidx.size, qidx.ctypes.data, vidx.ctypes.data
             P.schedule = schedule_struct(scenario.excitation, self.keep)
             P.inner_failures = form.inner_failures_address() or None
             P.divergence_limit = DIVERGENCE_LIMIT

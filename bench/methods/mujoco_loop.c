@@ -2,8 +2,10 @@
  *
  * Per step, as MuJoCoIntegrator does in Python: hold the excitation u(t) in ctrl over the
  * step, call mj_step, read divergence from MuJoCo's warnings (it resets the state rather
- * than producing NaNs), and copy [qpos, qvel, act] into the problem's state layout (states
- * MuJoCo does not have keep their previous values). Return codes as in driver.c:
+ * than producing NaNs), and copy the state's coordinates and rates (qpos and qvel at the
+ * addresses qidx, vidx: every joint for a built-in problem, the independent coordinates
+ * of an imported one) and act into the problem's state layout (states MuJoCo does not
+ * have keep their previous values). Return codes as in driver.c:
  * 0 ok, 1 unstable, 4 an inner solve in our muscle callbacks did not converge.
  */
 #include <math.h>
@@ -15,7 +17,9 @@
 #include "msk_kernel.h"
 
 typedef struct {
-    int n_states, n_controls, na;
+    int n_states, n_controls, na, n_q, n_v;
+    const int* qidx;         /* n_q: qpos address of each position in the state */
+    const int* vidx;         /* n_v: qvel address of each velocity (they follow the positions) */
     const int* act_slots;    /* na: where each MuJoCo act sits in the state vector */
     const int* excite;       /* n_controls: the actuator whose ctrl carries each excitation */
     msk_schedule schedule;
@@ -31,7 +35,7 @@ static int warnings(const mjData* d) {
 
 int msk_mj_run(mjModel* m, mjData* d, const msk_mj_problem* P, double h, long k0, long n_steps,
                double* x, double* x_out, long long* counters, long* done) {
-    int nq = m->nq, nv = m->nv, n = P->n_states;
+    int nq = P->n_q, nv = P->n_v, n = P->n_states;
     *done = 0;
     m->opt.timestep = h;
     for (long j = 0; j < n_steps; j++) {
@@ -44,8 +48,8 @@ int msk_mj_run(mjModel* m, mjData* d, const msk_mj_problem* P, double h, long k0
         mj_step(m, d);
         counters[0]++;
         if (warnings(d) != before) return 1;
-        for (int i = 0; i < nq; i++) x[i] = d->qpos[i];
-        for (int i = 0; i < nv; i++) x[nq + i] = d->qvel[i];
+        for (int i = 0; i < nq; i++) x[i] = d->qpos[P->qidx[i]];
+        for (int i = 0; i < nv; i++) x[nq + i] = d->qvel[P->vidx[i]];
         for (int i = 0; i < P->na; i++) x[P->act_slots[i]] = d->act[i];
         for (int i = 0; i < n; i++)
             if (!isfinite(x[i]) || fabs(x[i]) > P->divergence_limit) return 1;

@@ -120,9 +120,12 @@ class DeGrooteCurves:
                 / (math.exp(self.kPE) - offset))
 
     def force_velocity(self, fiber_velocity_norm):
-        """Force-velocity multiplier at normalised fiber velocity (v / v_max, lengthening > 0)."""
+        """Force-velocity multiplier at normalised fiber velocity (v / v_max, lengthening > 0).
+
+        The supplement's d1 ln(y + sqrt(y^2 + 1)) + d4 is d1 asinh(y) + d4; asinh avoids the
+        cancellation of the logarithm's argument for large negative y (fast shortening)."""
         y = self.d2 * fiber_velocity_norm + self.d3
-        return self.d1 * ca.log(y + ca.sqrt(y * y + 1.0)) + self.d4
+        return self.d1 * ca.asinh(y) + self.d4
 
     def force_velocity_inverse(self, force_velocity_multiplier):
         """Normalised fiber velocity at which :meth:`force_velocity` equals the argument."""
