@@ -8,6 +8,7 @@
     mskbench validate --osim MODEL --ik IK.mot --grf GRF.xml --coordinates C [C ...]
                       [--muscles M ...] [--window T0 T1] [--intervals N] [--checks G,G]
     mskbench export [--out DIR] [--run RUN] [--format csv|latex|json] [--dest DIR]
+    mskbench import PATH [--name NAME] [--tendon compliant|rigid] [--no-weld]
     mskbench list
 
 Bad input (unknown names, a non-positive step, an excitation outside [0, 1], an
@@ -131,10 +132,15 @@ def _run_sweeps(sweeps, out: str, suite: str, report: bool = True, log=_log,
     from .environment import git_commit, machine_info, package_versions
     from .executor import Unit, run_units, unit_failure_rows
     from .methods import default_backend
-    from .runner import RunContext, kernel_rows, kernels_case_id, reference_for, sweep_summary
+    from formulations.problems import default_scenario
+
+    from .runner import (RunContext, kernel_rows, kernels_case_id, native_reference_for, reference_for,
+                         sweep_summary)
     from .store import ResultsStore
     from .versioning import study_version, sweep_version
 
+    if data_dir:  # workers (forked or spawned) inherit it: MyoSuite models are found by name
+        os.environ["MSKBENCH_DATA"] = os.path.abspath(data_dir)
     store = ResultsStore(os.path.join(out, "results.sqlite"))
     existing = {}
     if resume:
@@ -160,17 +166,26 @@ def _run_sweeps(sweeps, out: str, suite: str, report: bool = True, log=_log,
             r.version = version
         return rows
 
+    # Problems loaded here first (imports fitted and cached): one whose data are missing, or
+    # that cannot be imported, has its sweeps recorded as skipped or failed, not run.
+    sweeps = _available_sweeps(sweeps, store, run_id, existing, log)
     # Certified references first, here: the workers then read them from the disk cache.
     ctx = RunContext(cache=ReferenceCache(refs_dir))
     versions = {}
     for k, sweep in enumerate(sweeps):
         versions[k] = sweep_version(sweep)
-        sc = sweep.scenario or next(iter(__import__("formulations").get_problem(sweep.problem).scenarios))
+        sc = sweep.scenario or default_scenario(sweep.problem)
         try:
             _, ref_rows = reference_for(sweep.problem, sc, ctx)
         except Exception as exc:  # recorded by the cases themselves
             ref_rows = []
             log(f"reference {sweep.problem}/{sc}: {type(exc).__name__}: {exc}")
+        if sweep.variant == "native":
+            try:
+                _, native_rows = native_reference_for(sweep.problem, sc, ctx, backend)
+                ref_rows = ref_rows + native_rows
+            except Exception as exc:  # recorded by the cases themselves
+                log(f"native reference {sweep.problem}/{sc}: {type(exc).__name__}: {exc}")
         ref_rows = [r for r in ref_rows if r.case_id not in existing]
         if ref_rows:
             store.add_case(run_id, stamp(ref_rows, versions[k]))
@@ -256,10 +271,45 @@ def _run_sweeps(sweeps, out: str, suite: str, report: bool = True, log=_log,
     return run_id
 
 
-def cmd_run(args) -> int:
-    from formulations.problems import PROBLEMS
+def _available_sweeps(sweeps, store, run_id, existing, log) -> list:
+    """``sweeps`` whose problems load; the others' cases are stored as skipped or failed."""
+    from formulations import get_problem
+    from formulations.redundancy import DataUnavailable
 
-    from .suites import SUITES, get_suite
+    from .runner import unavailable_rows
+    from .versioning import version_hash
+
+    status = {}
+    for name in dict.fromkeys(s.problem for s in sweeps):
+        start = time.perf_counter()
+        try:
+            get_problem(name)
+            status[name] = None
+        except DataUnavailable as exc:
+            status[name] = ("skipped", f"skipped: {exc}")
+        except Exception as exc:  # a model that cannot be imported is a result, not a crash
+            status[name] = ("failed", f"{type(exc).__name__}: {exc}")
+        elapsed = time.perf_counter() - start
+        if status[name]:
+            log(f"problem {name}: {status[name][1]}")
+        elif elapsed > 1.0:
+            log(f"problem {name}: loaded [{elapsed:.1f} s]")
+    keep = []
+    for sweep in sweeps:
+        if status[sweep.problem] is None:
+            keep.append(sweep)
+            continue
+        rows = [r for r in unavailable_rows(sweep, *status[sweep.problem]) if r.case_id not in existing]
+        for r in rows:  # nothing to compare: the definition alone (the model is not loaded)
+            r.version = version_hash((sweep, "unavailable"))
+        if rows:
+            store.add_case(run_id, rows)
+        existing.update({r.case_id: [] for r in rows})
+    return keep
+
+
+def cmd_run(args) -> int:
+    from .suites import SUITES, get_suite, problem_sweeps
 
     from .methods import METHODS
 
@@ -267,19 +317,22 @@ def cmd_run(args) -> int:
 
     _choice("--suite", args.suite, SUITES)
     backend = _backend(args)
-    for p in args.problem or []:
-        _choice("--problem", p, {**PROBLEMS, **REDUNDANCY_PROBLEMS})
+    if args.data is not None and not os.path.isdir(args.data):
+        raise UsageError(f"--data {args.data!r} is not a directory; give the directory that holds "
+                         f"opensim-models/ and myo_sim/ (or set MSKBENCH_DATA)")
+    problems = [p if p in REDUNDANCY_PROBLEMS else _problem_arg(p, args.data) for p in args.problem or []]
     for m in args.method or []:
         _choice("--method", m, METHODS)
     out = _prepare_out(args.out)
     sweeps = get_suite(args.suite)
-    if args.problem:
-        sweeps = [s for s in sweeps if s.problem in args.problem]
+    if problems:
+        sweeps = [s for s in sweeps if s.problem in problems]
+        held = {s.problem for s in sweeps}
+        for p in problems:  # a problem the suite does not hold: every method, the suite's grid
+            if p not in held and p not in REDUNDANCY_PROBLEMS:
+                sweeps += problem_sweeps(args.suite, p)
     if args.method:
         sweeps = [s for s in sweeps if getattr(s, "method", None) in args.method]
-    if args.data is not None and not os.path.isdir(args.data):
-        raise UsageError(f"--data {args.data!r} is not a directory; give the directory that holds "
-                         f"opensim-models/ (or set MSKBENCH_DATA)")
     baseline = None
     if args.compare_to and args.compare_to != "latest":
         from .store import ResultsStore
@@ -338,14 +391,74 @@ def cmd_run(args) -> int:
     return 0
 
 
+def _problem_arg(value: str, data: str | None = None) -> str:
+    """--problem: a problem's name, or an MJCF file (imported and registered by its stem)."""
+    from formulations.problems import get_problem, is_problem, problem_names
+
+    if value.endswith(".xml") or os.sep in value:
+        return _import_model(value, None, "compliant", True).name
+    if data is not None:
+        os.environ["MSKBENCH_DATA"] = os.path.abspath(data)
+    try:
+        known = is_problem(value)
+    except ValueError as exc:  # a damaged registry
+        raise UsageError(str(exc)) from None
+    if not known:
+        raise UsageError(f"--problem {value!r} is not known; valid: {', '.join(problem_names())}, "
+                         f"chain_n<N>_m<M>, or the path of an MJCF model")
+    try:
+        get_problem(value)
+    except Exception as exc:  # data not available, or a registered model that no longer imports
+        raise UsageError(f"--problem {value}: {exc}") from None
+    return value
+
+
+def _import_model(path: str, name: str | None, tendon: str, weld: bool, log=_log):
+    from formulations.mjcf_import import ImportOptions, MJCFImportError
+    from formulations.problems.imported import register_mjcf
+    from formulations.scenarios import ScenarioError
+
+    _choice("--tendon", tendon, ("compliant", "rigid"))
+    start = time.perf_counter()
+    log(f"importing {path} (path surrogates fitted once, then cached) ...")
+    try:
+        problem = register_mjcf(path, name, ImportOptions(tendon=tendon, weld_free_joints=weld))
+    except (MJCFImportError, ScenarioError) as exc:
+        raise UsageError(str(exc)) from None
+    log(f"imported {problem.name!r} in {time.perf_counter() - start:.1f} s: {problem.description}")
+    return problem
+
+
+def cmd_import(args) -> int:
+    import numpy as np
+
+    problem = _import_model(args.path, args.name, args.tendon, not args.no_weld)
+    fits = problem.path_fits
+    ma = np.array([f.rms_moment_arm_mm for f in fits])
+    ln = np.array([f.rms_length_mm for f in fits])
+    print(f"  {problem.n_dof} coordinates, {problem.n_muscles} muscles, {problem.n_states} states")
+    for note in problem.preparation:
+        print(f"  preparation: {note}")
+    print(f"  path surrogates vs MuJoCo's tendons on {problem.options.test_postures} held-out postures: "
+          f"moment-arm RMS median {np.median(ma):.3g} mm, worst {ma.max():.3g} mm "
+          f"({fits[int(ma.argmax())].muscle}); length RMS median {np.median(ln):.3g} mm, worst {ln.max():.3g} mm")
+    for note in problem.muscle_notes:
+        print(f"  muscle mapping: {note}")
+    sc = problem.scenario("ramp")
+    print(f"  scenarios: {', '.join(problem.scenarios)}; {sc.description}")
+    print(f"registered as {problem.name!r}: e.g. mskbench simulate --problem {problem.name} "
+          f"--method rosenbrock1 --step 0.001 --scenario ramp_short")
+    return 0
+
+
 def cmd_simulate(args) -> int:
-    from formulations.problems import PROBLEMS, get_problem
+    from formulations.problems import get_problem
     from formulations.scenario import ExcitationSchedule
 
     from .methods import METHODS
     from .runner import Sweep
 
-    _choice("--problem", args.problem, PROBLEMS)
+    args.problem = _problem_arg(args.problem, args.data)
     _choice("--method", args.method, METHODS)
     backend = _backend(args)
     form = args.form or METHODS[args.method].form_kind
@@ -557,6 +670,25 @@ def cmd_list(args) -> int:
     from formulations.collocation import SCHEMES
     from formulations.redundancy import REDUNDANCY_PROBLEMS
 
+    print("  chain_n<N>_m<M>[_rigid] the chain family of any size (N segments, M muscles per joint)")
+    from formulations.problems.imported import MYOSUITE, registry
+    from formulations.redundancy.problems import DATA_ENV
+
+    data = os.environ.get(DATA_ENV)
+    print(f"MyoSuite models (need --data or {DATA_ENV} with myo_sim/; {'set: ' + data if data else 'not set'}):")
+    for name, rel in MYOSUITE.items():
+        print(f"  {name:16s} myo_sim/{rel}")
+    try:
+        models = registry()
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    print("imported models (mskbench import PATH):" + ("" if models else " none yet"))
+    for name, entry in models.items():
+        sm = entry.get("summary", {})
+        print(f"  {name:16s} {sm.get('n_dof')} dof, {sm.get('n_muscles')} muscles, {sm.get('n_states')} states, "
+              f"{sm.get('tendon')} tendons; paths: moment-arm RMS median {sm.get('moment_arm_rms_mm_median', 0):.3g} "
+              f"mm, worst {sm.get('moment_arm_rms_mm_worst', 0):.3g} mm\n  {'':16s} {entry.get('source')} "
+              f"(imported {entry.get('imported')})")
     print("redundancy problems (paper 001):")
     for name, trial in REDUNDANCY_PROBLEMS.items():
         print(f"  {name:28s} {trial.description if trial else 'synthesised from kick_compliant; no data needed'}")
@@ -589,7 +721,9 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("run", help="run a suite, append to DIR/results.sqlite, write DIR/report.html")
     r.add_argument("--suite", default="quick")
     r.add_argument("--out", default=DEFAULT_OUT)
-    r.add_argument("--problem", action="append", help="only these problems (repeatable)")
+    r.add_argument("--problem", action="append",
+                   help="only these problems (repeatable); one the suite does not hold (an imported "
+                        "model, a chain size, an MJCF file) runs every method on the suite's grid")
     r.add_argument("--method", action="append", help="only these methods (repeatable)")
     r.add_argument("--workers", help="worker processes (default: one per core; 0: run in this process)")
     r.add_argument("--scheduler", help="run on a Dask distributed scheduler, tcp://HOST:PORT")
@@ -601,11 +735,21 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--compare-to", dest="compare_to",
                    help="after the run, compare with RUN or 'latest' (the previous run of the suite "
                         "on this machine); exit 1 on a regression")
-    r.add_argument("--data", help="directory with opensim-models/ for the OpenSim redundancy "
-                                  "problems (default: $MSKBENCH_DATA; without it they are skipped)")
+    r.add_argument("--data", help="directory with opensim-models/ (OpenSim redundancy problems) and "
+                                  "myo_sim/ (MyoSuite models) (default: $MSKBENCH_DATA; without it "
+                                  "they are skipped)")
     r.set_defaults(func=cmd_run)
+    im = sub.add_parser("import", help="import an MJCF model as a problem (fits its path surrogates, "
+                                       "finds its scenarios, registers it by name)")
+    im.add_argument("path", help="the MJCF (.xml) file")
+    im.add_argument("--name", help="problem name (default: the file's stem)")
+    im.add_argument("--tendon", default="compliant", help="compliant (default) or rigid tendons")
+    im.add_argument("--no-weld", dest="no_weld", action="store_true",
+                    help="refuse a free (floating) base instead of welding it where the file puts it")
+    im.set_defaults(func=cmd_import)
     s = sub.add_parser("simulate", help="one fixed-step simulation against the reference")
-    s.add_argument("--problem", required=True)
+    s.add_argument("--problem", required=True, help="a problem's name (mskbench list) or an MJCF file")
+    s.add_argument("--data", help="directory with myo_sim/ for the MyoSuite models (default: $MSKBENCH_DATA)")
     s.add_argument("--method", required=True)
     s.add_argument("--step", required=True, help="fixed step(s), s; comma-separated for a sweep")
     s.add_argument("--form", help="explicit, implicit or mujoco (default: the method's form)")

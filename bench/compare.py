@@ -9,7 +9,8 @@ Rules (each case x metric of the candidate against the baseline):
 - pass/fail flags (``stable``, ``converged``, ``certified``): 1 -> 0 is a regression;
 - accuracy metrics (errors, mesh accuracy, robustness, costate errors, ...): lower is
   better; a rise beyond ``rtol`` (default 1e-3, plus 1e-12 absolute) is a regression;
-- stability steps (``max_stable_step_s``, ``step_for_0p1deg_s``): a fall is a regression;
+- stability steps (``max_stable_step_s``, ``step_for_0p1deg_s``, ``step_for_1deg_s``): a
+  fall is a regression;
 - results that must not move (``objective``, ``tf_s``): a change beyond 1e-6 relative is a
   regression (``changed``);
 - timings: the candidate/baseline ratio against ``threshold`` (default 1.25): above it a
@@ -28,7 +29,7 @@ from dataclasses import dataclass
 import pandas as pd
 
 FLAGS = {"stable", "converged", "certified"}
-STEPS = {"max_stable_step_s", "step_for_0p1deg_s"}
+STEPS = {"max_stable_step_s", "step_for_0p1deg_s", "step_for_1deg_s"}
 MUST_NOT_MOVE = {"objective", "tf_s"}
 TIME_HIGHER_BETTER = {"realtime_factor", "realtime_factor_at_max_stable", "speedup_ours_vs_moco"}
 TIME_TOTALS = {"cpu_s", "wall_s", "build_s", "cpu_s_function_evals", "solver_duration_s"}
@@ -41,7 +42,8 @@ VERDICTS = ("regression", "improved", "changed", "incomparable", "new", "missing
 
 
 def is_timing(metric: str) -> bool:
-    return metric in TIME_TOTALS or metric in TIME_HIGHER_BETTER or metric.startswith("cpu_s")
+    return (metric in TIME_TOTALS or metric in TIME_HIGHER_BETTER or metric.startswith("cpu_s")
+            or metric.startswith("cpu_per_sim_s"))
 
 
 @dataclass(frozen=True)

@@ -26,7 +26,9 @@ FORMATS = ("csv", "latex", "json")
 UNITS = {"step_s": ("step", "s"), "rms_error_deg": ("RMS error", "deg"),
          "max_abs_error_deg": ("max error", "deg"), "cpu_s_per_step": ("CPU per step", "s"),
          "realtime_factor": ("real-time factor", "1"), "max_stable_step_s": ("max stable step", "s"),
-         "step_for_0p1deg_s": ("step for 0.1 deg", "s"),
+         "step_for_0p1deg_s": ("step for 0.1 deg", "s"), "step_for_1deg_s": ("step for 1 deg", "s"),
+         "cpu_per_sim_s_at_1deg": ("CPU per simulated s at 1 deg", "s/s"),
+         "cpu_per_sim_s_at_0p1deg": ("CPU per simulated s at 0.1 deg", "s/s"),
          "realtime_factor_at_max_stable": ("real-time factor at max stable", "1"),
          "objective": ("objective", "1"), "cpu_s": ("CPU", "s"), "max_reserve_Nm": ("max reserve", "N m"),
          "mesh_accuracy": ("mesh accuracy", "1"), "robustness": ("robustness", "1"),
@@ -52,7 +54,9 @@ def run_tables(store, run_id: str) -> dict[str, pd.DataFrame]:
     if len(summ) and "max_stable_step_s" in summ:
         summ = summ[summ["max_stable_step_s"].notna() | summ["status"].eq("unstable")]
         out["max_stable_step"] = summ[[c for c in ("problem", "form", "method", "max_stable_step_s",
-                                                   "step_for_0p1deg_s", "realtime_factor_at_max_stable")
+                                                   "step_for_0p1deg_s", "step_for_1deg_s",
+                                                   "cpu_per_sim_s_at_1deg", "cpu_per_sim_s_at_0p1deg",
+                                                   "realtime_factor_at_max_stable")
                                        if c in summ]]
     red = redundancy_table(t)
     if len(red):

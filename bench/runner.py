@@ -19,8 +19,13 @@ Definitions (also in the README)
   stable means bounded.
 - ``max_stable_step_s`` = the largest swept step such that it and every smaller swept
   step are stable.
-- ``step_for_0p1deg_s`` = the step at which RMS error reaches :data:`TARGET_RMS_DEG`,
-  interpolated log-log between the two bracketing stable steps.
+- ``step_for_0p1deg_s`` (``step_for_1deg_s``) = the step at which RMS error reaches
+  0.1 deg (1 deg), interpolated log-log between the two bracketing stable steps;
+  ``cpu_per_sim_s_at_0p1deg`` (``..._1deg``) = CPU seconds per simulated second there
+  (cpu_s_per_step interpolated log-log alike, over the step): below 0.1 is ten times
+  faster than real time. For the native MuJoCo variant these use its *integration* error
+  (``rms_integration_error_deg``, against the native model's own converged solution,
+  :mod:`bench.native_reference`), so every form is compared at the same integration error.
 - ``cpu_s_per_step`` = median over repeats of process time per step (the full run, then
   up to ``timing_steps`` steps per extra repeat; at least 3 repeats for a run shorter
   than :data:`SHORT_RUN_CPU_S`); ``realtime_factor`` = h / that. The stepping loop
@@ -44,6 +49,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from formulations import cached_form, get_problem
+from formulations.problems import default_scenario, scenario_duration
 from reference import ReferenceCache, ReferenceSettings, certified_reference
 
 from .methods import METHODS, check_step, overhead, simulate
@@ -55,6 +61,8 @@ REFERENCE_METHOD = "certified_reference"
 ERROR_CEILING_DEG = 10.0
 #: RMS error (deg) whose step size every sweep reports.
 TARGET_RMS_DEG = 0.1
+#: RMS errors (deg) every sweep summary reports the step and CPU per simulated second at.
+TARGETS = ((TARGET_RMS_DEG, "0p1deg"), (1.0, "1deg"))
 #: Runs shorter than this (CPU s) are timed at least three times (see _timing_repeats).
 SHORT_RUN_CPU_S = 0.01
 
@@ -93,7 +101,7 @@ class Case:
 
     @property
     def scenario_name(self) -> str:
-        return self.scenario or next(iter(get_problem(self.problem).scenarios))
+        return self.scenario or default_scenario(self.problem)
 
 
 @dataclass(frozen=True)
@@ -135,7 +143,7 @@ class Sweep:
             fitting = [n for n, c in METHODS.items() if c.form_kind == self.form]
             raise ValueError(f"method {self.method!r} integrates the {cls.form_kind} form, not the "
                              f"{self.form} form; methods for the {self.form} form: {', '.join(fitting)}")
-        duration = get_problem(self.problem).scenario(self.scenario).duration
+        duration = scenario_duration(self.problem, self.scenario)
         too_long = [h for h in self.steps if h > duration]
         if too_long:
             raise ValueError(f"sweep {self.problem}/{self.method}: steps {too_long} s are longer "
@@ -148,7 +156,7 @@ class Sweep:
 
     @property
     def summary_id(self) -> str:
-        sc = self.scenario or next(iter(get_problem(self.problem).scenarios))
+        sc = self.scenario or default_scenario(self.problem)
         label = self.form if self.variant is None else f"{self.form}-{self.variant}"
         return f"{self.problem}/{sc}/{label}/{self.method}/summary"
 
@@ -194,6 +202,26 @@ def reference_for(problem: str, scenario: str, ctx: RunContext) -> tuple[object,
     return ref, _reference_rows(problem, scenario, ref)
 
 
+def native_reference_for(problem: str, scenario: str, ctx: RunContext, backend=None):
+    """The native MuJoCo variant's own converged solution (:mod:`bench.native_reference`);
+    rows the first time."""
+    from .native_reference import NATIVE_REFERENCE_METHOD, native_reference
+
+    key = ("native", problem, scenario)
+    if key in ctx.references:
+        return ctx.references[key], []
+    ref = native_reference(problem, scenario, ctx.settings, ctx.cache, backend=backend)
+    ctx.references[key] = ref
+    rows = _reference_rows(problem, scenario, ref)
+    for r in rows:
+        r.case_id = f"{problem}/{scenario}/native_reference"
+        r.form, r.method = "mujoco-native", NATIVE_REFERENCE_METHOD
+        r.params = dict(r.params, tolerance_deg=math.degrees(ref.settings.tolerance_rad))
+        r.params.pop("rtol", None)
+        r.params.pop("atol", None)
+    return ref, rows
+
+
 def angle_errors_deg(result, ref) -> tuple[float, float]:
     """RMS and max |error| of the joint angles of ``result`` against ``ref``, deg.
 
@@ -221,17 +249,20 @@ def _timing_repeats(case: Case, form, scenario, first) -> tuple[float, dict]:
     if first.n_steps:
         samples.append(first.cpu_s / first.n_steps)
     if first.status == "ok":  # a run that stopped early times little but its start-up
-        kernels.append(overhead.sample_kernel_costs(form, scenario, first.backend, method))
+        kernels.append(overhead.sample_kernel_costs(form, scenario, first.backend, method,
+                                                      first.linear_solver or None))
     # A run shorter than SHORT_RUN_CPU_S is timed at least 3 times: its first, cold run
     # (caches, the first calls into a library) would otherwise be its timing.
     repeats = max(case.repeats, 3) if first.cpu_s < SHORT_RUN_CPU_S else case.repeats
     if repeats > 1 and first.status == "ok":
         short = replace(scenario, duration=min(scenario.duration, case.timing_steps * case.step))
         for _ in range(repeats - 1):
-            r = simulate(form, case.method, short, case.step, backend=first.backend)
+            r = simulate(form, case.method, short, case.step, backend=first.backend,
+                         output_step=first.t[1] - first.t[0] if first.t.size > 1 else None)
             if r.n_steps:
                 samples.append(r.cpu_s / r.n_steps)
-                kernels.append(overhead.sample_kernel_costs(form, scenario, first.backend, method))
+                kernels.append(overhead.sample_kernel_costs(form, scenario, first.backend, method,
+                                                            first.linear_solver or None))
     return (statistics.median(samples) if samples else math.nan), overhead.median_costs(kernels)
 
 
@@ -257,6 +288,9 @@ def kernel_rows(problem: str, form: str, variant: str | None = None) -> list[Res
     except KernelUnavailable as exc:
         return [ResultRow(metric="compile_s", value=None, unit="s", status="skipped",
                           message=f"its cases ran on the VM: {exc}", params=params, **base)]
+    if kl.library is None:
+        return [ResultRow(metric="compile_s", value=0.0, unit="s", status="ok",
+                          message="nothing to compile (MuJoCo's own model)", params=params, **base)]
     params = dict(params, library=kl.library.path.name)
     msg = "from the kernel cache" if kl.from_cache else "compiled"
     rows = [ResultRow(metric=m, value=v, unit=u, status="ok", message=msg, params=params, **base)
@@ -285,7 +319,7 @@ def execute_case(case: Case, ctx: RunContext) -> tuple[list[ResultRow], dict]:
         rows += ref_rows
         form = cached_form(case.problem, case.form, case.variant)
         res = simulate(form, case.method, scenario, case.step, time_limit=case.time_limit,
-                       backend=case.backend)
+                       backend=case.backend, output_step=ctx.settings.grid_step)
         status, msg = res.status, res.message
         params = dict(case.params, reference_certified=bool(ref.certified), backend=res.backend)
         if res.extra.get("backend_note"):
@@ -301,6 +335,16 @@ def execute_case(case: Case, ctx: RunContext) -> tuple[list[ResultRow], dict]:
             rms, mx = angle_errors_deg(res, ref)
             rows.append(ResultRow(metric="rms_error_deg", value=rms, unit="deg", **common))
             rows.append(ResultRow(metric="max_abs_error_deg", value=mx, unit="deg", **common))
+        summary_rms = rms
+        if case.variant == "native":  # integration error: against the native model's own solution
+            native, native_rows = native_reference_for(case.problem, case.scenario_name, ctx, case.backend)
+            rows += native_rows
+            summary_rms = None
+            if status == "ok" and native.success:
+                irms, imx = angle_errors_deg(res, native)
+                summary_rms = irms
+                rows.append(ResultRow(metric="rms_integration_error_deg", value=irms, unit="deg", **common))
+                rows.append(ResultRow(metric="max_integration_error_deg", value=imx, unit="deg", **common))
         # The native MuJoCo variant is a different model (its error is model-form error), so
         # for it stable means bounded; the error ceiling applies to integrator error only.
         ceiling = math.inf if case.variant == "native" else ERROR_CEILING_DEG
@@ -328,7 +372,7 @@ def execute_case(case: Case, ctx: RunContext) -> tuple[list[ResultRow], dict]:
         if METHODS[case.method].form_kind == "implicit" and res.newton_iterations:
             rows.append(ResultRow(metric="newton_iterations", value=res.newton_iterations, unit="1",
                                   **common))
-        outcome = {"step": case.step, "status": status, "stable": stable, "rms": rms,
+        outcome = {"step": case.step, "status": status, "stable": stable, "rms": summary_rms,
                    "per_step": per_step}
     except Exception as exc:  # a bug or bad input inside one case must not end the run
         tb = traceback.format_exc(limit=4)
@@ -337,8 +381,67 @@ def execute_case(case: Case, ctx: RunContext) -> tuple[list[ResultRow], dict]:
     return rows, outcome
 
 
+def unavailable_rows(sweep: Sweep, status: str, reason: str) -> list[ResultRow]:
+    """Rows of a sweep whose problem cannot be loaded: one per case and its summary.
+
+    ``status`` is ``skipped`` (external data not available) or ``failed`` (the model
+    could not be imported); ``reason`` says why and what to do.
+    """
+    rows = [ResultRow(case_id=c.case_id, problem=c.problem, form=c.form, method=c.method,
+                      params=c.params, metric="stable", value=None, unit="1", status=status,
+                      message=reason) for c in sweep.cases()]
+    params = {"steps_s": list(sweep.steps)}
+    if sweep.variant is not None:
+        params["variant"] = sweep.variant
+    rows.append(ResultRow(case_id=sweep.summary_id, problem=sweep.problem, form=sweep.form,
+                          method=sweep.method, params=params, metric="max_stable_step_s",
+                          value=None, unit="s", status=status, message=reason))
+    return rows
+
+
+def _interp(h, h0, v0, h1, v1):
+    """log-log interpolation at h between (h0, v0) and (h1, v1)."""
+    if not (v0 and v1 and v0 > 0 and v1 > 0) or h1 == h0:
+        return v0
+    w = (math.log(h) - math.log(h0)) / (math.log(h1) - math.log(h0))
+    return math.exp((1 - w) * math.log(v0) + w * math.log(v1))
+
+
+def _target_rows(stable_prefix, target, metric, base) -> list[ResultRow]:
+    """The step at RMS error ``target`` (deg) and the CPU per simulated second there."""
+    pts = [(o["step"], o["rms"], o.get("per_step")) for o in stable_prefix
+           if o["rms"] is not None and o["rms"] > 0]
+    value = cost = None
+    below = [p for p in pts if p[1] <= target]
+    above = [p for p in pts if p[1] > target]
+    if not pts:
+        msg = "no stable step with an error"
+    elif not below:
+        msg = f"RMS error above {target:g} deg at every stable step (smallest {pts[0][0]:g} s)"
+    elif not above:
+        value, cost = below[-1][0], below[-1][2]
+        msg = f"RMS error below {target:g} deg at every stable step: at least this step"
+    else:
+        (h0, e0, c0), (h1, e1, c1) = below[-1], min(above, key=lambda p: p[0])
+        if h1 > h0:
+            slope = (math.log(e1) - math.log(e0)) / (math.log(h1) - math.log(h0))
+            value = math.exp(math.log(h0) + (math.log(target) - math.log(e0)) / slope) if slope > 0 else h0
+            cost = _interp(value, h0, c0, h1, c1)
+            msg = f"interpolated between {h0:g} s and {h1:g} s"
+        else:
+            value, cost, msg = h0, c0, "error not monotonic in step; largest step below target"
+    rows = [ResultRow(metric=f"step_for_{metric}_s", value=value, unit="s",
+                      status="ok" if value is not None else "not_converged", message=msg, **base)]
+    if value is not None and cost is not None and math.isfinite(cost):
+        # CPU seconds per simulated second at that accuracy (< 1: faster than real time)
+        rows.append(ResultRow(metric=f"cpu_per_sim_s_at_{metric}", value=cost / value, unit="s/s",
+                              status="ok", message=msg, **base))
+    return rows
+
+
 def sweep_summary(sweep: Sweep, outcomes: list[dict]) -> list[ResultRow]:
-    """``max_stable_step_s`` and ``step_for_0p1deg_s`` of a finished sweep."""
+    """``max_stable_step_s``, and for each of :data:`TARGETS` the step reaching it and the
+    CPU time per simulated second there, of a finished sweep."""
     outcomes = sorted(outcomes, key=lambda o: o["step"])
     params = {"steps_s": [o["step"] for o in outcomes], "error_ceiling_deg": ERROR_CEILING_DEG,
               "target_rms_deg": TARGET_RMS_DEG}
@@ -364,25 +467,6 @@ def sweep_summary(sweep: Sweep, outcomes: list[dict]) -> list[ResultRow]:
     else:
         rows.append(ResultRow(metric="max_stable_step_s", value=None, unit="s", status="unstable",
                               message="no swept step was stable", **base))
-    pts = [(o["step"], o["rms"]) for o in stable_prefix if o["rms"] is not None and o["rms"] > 0]
-    target, value, msg = TARGET_RMS_DEG, None, ""
-    below = [p for p in pts if p[1] <= target]
-    above = [p for p in pts if p[1] > target]
-    if not pts:
-        msg = "no stable step with an error"
-    elif not below:
-        msg = f"RMS error above {target} deg at every stable step (smallest {pts[0][0]:g} s)"
-    elif not above:
-        value = below[-1][0]
-        msg = f"RMS error below {target} deg at every stable step: at least this step"
-    else:
-        (h0, e0), (h1, e1) = below[-1], min(above, key=lambda p: p[0])
-        if h1 > h0:
-            slope = (math.log(e1) - math.log(e0)) / (math.log(h1) - math.log(h0))
-            value = math.exp(math.log(h0) + (math.log(target) - math.log(e0)) / slope) if slope > 0 else h0
-            msg = f"interpolated between {h0:g} s and {h1:g} s"
-        else:
-            value, msg = h0, "error not monotonic in step; largest step below target"
-    rows.append(ResultRow(metric="step_for_0p1deg_s", value=value, unit="s",
-                          status="ok" if value is not None else "not_converged", message=msg, **base))
+    for target, metric in TARGETS:
+        rows += _target_rows(stable_prefix, target, metric, base)
     return rows

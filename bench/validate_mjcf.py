@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from formulations.kernels import NO_KERNELS as _NO_KERNELS
 from formulations.scenario import ExcitationSchedule, Scenario
 
 from .methods import METHODS, simulate
@@ -38,16 +39,6 @@ _GAIN = {"fixed", "affine", "muscle"}
 _BIAS = {"none", "affine", "muscle"}
 REFERENCE_STEP = 1e-5
 STEPS = (2e-5, 5e-5, 1e-4, 2e-4, 5e-4, 1e-3, 2e-3, 5e-3, 1e-2, 2e-2)
-
-
-class _NoKernels:
-    """Stands in for a KernelLibrary where a form has nothing to compile."""
-
-    compile_s = 0.0
-    from_cache = True
-
-
-_NO_KERNELS = _NoKernels()
 
 
 class MJCFError(ValueError):

@@ -30,6 +30,9 @@ def module_source_hash(module_name: str) -> str:
 COMMON = ("bench.runner", "bench.store", "formulations.forms", "formulations.skeleton",
           "formulations.muscles.degroote2016", "formulations.muscles.spagele", "formulations.problems.base",
           "formulations.scenario", "reference.certified")
+IMPORT = ("formulations.mjcf_import", "formulations.skeleton3d", "formulations.coupled",
+          "formulations.scenarios", "formulations.equilibrium", "formulations.problems.chain",
+          "formulations.problems.imported")
 COLLOCATION = ("formulations.collocation.problem", "formulations.collocation.schemes",
                "formulations.collocation.transcribe", "formulations.collocation.costate",
                "formulations.redundancy.problem", "formulations.redundancy.data")
@@ -76,16 +79,24 @@ def sweep_version(sweep) -> str:
     """Version of every case of a step-size sweep: the sweep (backend included), its
     problem's module, its method's own source (:func:`method_source_hash`) and the form
     builders."""
-    from formulations.problems import PROBLEMS
+    from formulations.problems import PROBLEMS, get_problem, is_imported
 
     from .methods import METHODS
 
-    problem_module = PROBLEMS[sweep.problem].__module__
     cls = METHODS[sweep.method]
-    extra = [problem_module]
-    if sweep.form == "mujoco":
-        extra += ["formulations.mujoco_form", "formulations.mjcf"]
-    return version_hash((sweep, method_source_hash(cls, getattr(sweep, "backend", None))), extra)
+    definition = (sweep, method_source_hash(cls, getattr(sweep, "backend", None)))
+    if is_imported(sweep.problem):
+        # An imported model: the import code and the compiled model itself (its key hashes
+        # MuJoCo's binary model with every included file, and the import options).
+        extra = list(IMPORT)
+        definition += (get_problem(sweep.problem).model_key,)
+        if sweep.form == "mujoco":
+            extra += ["formulations.mujoco_mjcf"]
+    else:
+        extra = [PROBLEMS[sweep.problem].__module__]
+        if sweep.form == "mujoco":
+            extra += ["formulations.mujoco_form", "formulations.mjcf"]
+    return version_hash(definition, extra)
 
 
 def study_version(study) -> str:

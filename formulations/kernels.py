@@ -217,3 +217,16 @@ def form_kernels(form, *, directory=None) -> KernelLibrary:
         lib.iteration_pattern = form.newton.sparsity_out(1)
     object.__setattr__(form, "_kernels", lib)
     return lib
+
+
+class NoKernels:
+    """Stands in for a :class:`KernelLibrary` where a form has nothing to compile (a MuJoCo
+    model on its own muscles)."""
+
+    compile_s = 0.0
+    generate_s = 0.0
+    from_cache = True
+    library = None
+
+
+NO_KERNELS = NoKernels()

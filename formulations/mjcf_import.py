@@ -47,7 +47,7 @@ from .muscles.degroote2016 import DEGROOTE2016_CURVES, DeGrooteMuscle
 from .problems.base import Actuator, MusclePath, Problem
 from .skeleton3d import tree_from_mujoco
 
-IMPORT_FORMAT = 1
+IMPORT_FORMAT = 2
 
 
 class MJCFImportError(ValueError):
@@ -115,6 +115,8 @@ class PathFit:
     centre, half_width : tuple of float
     rms_length_mm, max_length_mm, rms_moment_arm_mm, max_moment_arm_mm : float
         Errors on held-out postures against MuJoCo's lengths and moment arms.
+    min_length_m, max_length_m : float
+        MuJoCo's shortest and longest length of the tendon over every sampled posture.
     """
 
     muscle: str
@@ -127,6 +129,8 @@ class PathFit:
     max_length_mm: float
     rms_moment_arm_mm: float
     max_moment_arm_mm: float
+    min_length_m: float = math.nan
+    max_length_m: float = math.nan
 
     def length(self, q):
         """The surrogate length of the path (m) at independent coordinates q (expressions)."""
@@ -268,32 +272,56 @@ MUSCLE_NOTES = (
     "where that slack length would be below 5 % of the shortest path length (MuJoCo's length "
     "range too wide for its range), the tendon is that short and the optimal fiber length puts "
     "MuJoCo's mid-range at the same normalised length (0.9); such muscles are listed as remapped",
+    "where MuJoCo's length range (lengthrange, computed by MuJoCo at compile time or given in "
+    "the file) does not cover the tendon's lengths sampled over the joint ranges (by more than "
+    "2 % of its width), it is widened to cover them before the mapping above: a fiber must "
+    "stay longer than zero at every posture the forms may reach; listed as remapped",
 )
 
 
-def muscle_mapping(model, actuator: int) -> dict:
+def muscle_mapping(model, actuator: int, sampled=None) -> dict:
     """MuJoCo's parameters of muscle ``actuator`` and what :func:`map_muscle` makes of them."""
-    m = map_muscle(model, actuator, ImportOptions(tendon="rigid"))
+    m = map_muscle(model, actuator, ImportOptions(tendon="rigid"), sampled)
     g = model.actuator_gainprm[actuator]
     lr0, lr1 = (float(v) for v in model.actuator_lengthrange[actuator])
     return {"muscle": m.name, "F_max_N": m.max_isometric_force, "l_opt_m": m.optimal_fiber_length,
             "l_slack_m": m.tendon_slack_length, "v_max": m.max_contraction_velocity,
             "tau_act_s": m.curves.tau_activation, "tau_deact_s": m.curves.tau_deactivation,
             "remapped": bool(abs(m.optimal_fiber_length - (lr1 - lr0) / (g[1] - g[0])) > 1e-12),
+            "length_range_widened": length_range(model, actuator, sampled)[2],
+            "sampled_length_range": list(sampled) if sampled is not None else None,
             "mujoco": {"range": [float(g[0]), float(g[1])], "lengthrange": [lr0, lr1],
                        "lmin": float(g[4]), "lmax": float(g[5]), "fpmax": float(g[7]),
                        "fvmax": float(g[8])}}
 
 
-def map_muscle(model, actuator: int, options: ImportOptions) -> DeGrooteMuscle:
-    """The De Groote muscle of MuJoCo muscle ``actuator`` (see :data:`MUSCLE_NOTES`)."""
+def length_range(model, actuator: int, sampled=None) -> tuple[float, float, bool]:
+    """(lr0, lr1, widened): MuJoCo's length range of ``actuator``, widened to cover the
+    ``sampled`` (min, max) tendon lengths over the joint ranges where they reach more than
+    :data:`RANGE_TOLERANCE` of its width beyond it."""
+    lr0, lr1 = (float(v) for v in model.actuator_lengthrange[actuator])
+    if sampled is None or not all(math.isfinite(v) for v in sampled):
+        return lr0, lr1, False
+    tol = RANGE_TOLERANCE * (lr1 - lr0)
+    if sampled[0] < lr0 - tol or sampled[1] > lr1 + tol:
+        return min(lr0, float(sampled[0])), max(lr1, float(sampled[1])), True
+    return lr0, lr1, False
+
+
+#: Share of the length range by which the sampled lengths may exceed it before it is widened.
+RANGE_TOLERANCE = 0.02
+
+
+def map_muscle(model, actuator: int, options: ImportOptions, sampled=None) -> DeGrooteMuscle:
+    """The De Groote muscle of MuJoCo muscle ``actuator`` (see :data:`MUSCLE_NOTES`);
+    ``sampled``: MuJoCo's (shortest, longest) length of its tendon over the joint ranges."""
     import mujoco
 
     g = model.actuator_gainprm[actuator]
     name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, actuator) or f"muscle{actuator}"
     r0, r1 = float(g[0]), float(g[1])
     F0 = float(g[2]) if g[2] > 0 else float(g[3]) / float(model.actuator_acc0[actuator])
-    lr0, lr1 = (float(v) for v in model.actuator_lengthrange[actuator])
+    lr0, lr1, _ = length_range(model, actuator, sampled)
     if not (r1 > r0 and lr1 > lr0 and F0 > 0):
         raise MJCFImportError(f"muscle {name!r}: range {r0, r1}, lengthrange {lr0, lr1}, force {F0}: "
                               f"expected range1 > range0, lengthrange1 > lengthrange0 and a positive force")
@@ -429,11 +457,13 @@ def fit_paths(model, coupled: CoupledTree, tendons, names, options: ImportOption
         if others:
             eR = np.concatenate([eR, test[2][:, t, others].ravel()])
         eR = eR if eR.size else np.zeros(1)
+        lengths = np.concatenate([train[1][:, t], valid[1][:, t], test[1][:, t]])
         fits.append(PathFit(name, span, tuple(tuple(int(k) for k in e) for e in exps),
                             tuple(float(c) for c in coef),
                             tuple(float(centre[c]) for c in span), tuple(float(half[c]) for c in span),
                             float(1e3 * np.sqrt(np.mean(eL ** 2))), float(1e3 * np.max(np.abs(eL))),
-                            float(1e3 * np.sqrt(np.mean(eR ** 2))), float(1e3 * np.max(np.abs(eR)))))
+                            float(1e3 * np.sqrt(np.mean(eR ** 2))), float(1e3 * np.max(np.abs(eR))),
+                            float(lengths.min()), float(lengths.max())))
     return tuple(fits)
 
 
@@ -527,12 +557,13 @@ def import_mjcf(path: str, options: ImportOptions | None = None, *, name: str | 
         notes.append(f"{len(couplings)} joint couplings eliminated: {coupled.n_dof} independent "
                      f"coordinates of {coupled.tree.nv}")
     key = model_key(model, options)
-    mus = [map_muscle(model, a, options) for a in muscles]
+    names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a) or f"muscle{a}" for a in muscles]
     fits = _load_fits(key) if cache else None
     if fits is None:
-        fits = fit_paths(model, coupled, tendons, [m.name for m in mus], options)
+        fits = fit_paths(model, coupled, tendons, names, options)
         if cache:
             _store_fits(key, fits)
+    mus = [map_muscle(model, a, options, (f.min_length_m, f.max_length_m)) for a, f in zip(muscles, fits)]
     limits = _limit_torques(coupled, options.limit_time_constant)
 
     def passive(q, qd):

@@ -153,9 +153,9 @@ class MJCFMuJoCoForm:
 
     def kernels(self):
         if self.variant != "matched":
-            from bench.validate_mjcf import _NO_KERNELS
+            from .kernels import NO_KERNELS
 
-            return _NO_KERNELS
+            return NO_KERNELS
         if self._kernels is None:
             from .kernels import compile_functions
 

@@ -6,14 +6,29 @@ Every imported model (and the ``chain`` family) gets
   ramp to a level e by 0.2 s, hold until 2.0 s, switch off (in 1 ms), continue to 4.0 s;
 - ``ramp_short``: the same shape in 1 s (ramp by 0.1 s, hold to 0.5 s), for quick runs.
 
-Paper 000 gives no level. We take the largest e of :data:`LEVELS` whose static
-equilibrium f(x, 0, e) = 0, reached by pseudo-transient continuation from the passive one
-(:func:`formulations.equilibrium.static_equilibrium`, i.e. where the held posture
-settles), has every coordinate within its range with a margin of :data:`MARGIN` of the
-range: co-contraction then moves joints towards that posture without driving them
-into their limits. The passive equilibrium itself may rest on limits (a hand under
-gravity). The level and the two equilibria's positions in their ranges are in the
-scenario's description; a model whose passive equilibrium cannot be found raises
+Paper 000 gives no level. The level is chosen, in this order:
+
+1. **uniform**: the largest e of :data:`LEVELS`, at least :data:`MIN_UNIFORM_LEVEL`, whose
+   static equilibrium f(x, 0, e) = 0, reached by pseudo-transient continuation from the
+   passive one (:func:`formulations.equilibrium.static_equilibrium`, i.e. where the held
+   posture settles), has every coordinate within its range with a margin of
+   :data:`MARGIN` (a coordinate that rests on a limit, as a hand under gravity, may stay
+   there): co-contraction then moves joints towards that posture without driving them
+   into their limits;
+2. **a per-muscle pattern** (:func:`posture_pattern`, static optimisation) when no
+   uniform level that large does: the excitations nearest :data:`PATTERN_BASE` holding a
+   posture between rest and mid-range, if the system settles there from rest (measured:
+   ``chain_n4_m2`` and ``myolegs`` take this; the uniform levels allowed only 0.02 and
+   0.01);
+3. **uniform, touching limits softly**: the largest e whose held joints go at most
+   :data:`SOFT_LIMIT` of their range beyond a limit (measured: ``myohand`` and
+   ``myoarm``, where every uniform level from 0.05 drives fingers into their limits as
+   flexors outweigh extensors, and the patterns' postures are not where the fingers
+   settle from rest: the held equilibria found are not reached);
+4. otherwise the smallest level, said so.
+
+What was chosen and where the equilibria lie in the ranges is in the scenario's
+description; a model whose passive equilibrium cannot be found raises
 :class:`ScenarioError` naming the residual.
 """
 
@@ -26,6 +41,19 @@ import numpy as np
 from .scenario import ExcitationSchedule, Scenario
 
 LEVELS = (0.5, 0.3, 0.2, 0.1, 0.05, 0.02, 0.01)
+#: Beyond a limit by at most this share of the range, a held joint touches it softly (the
+#: limit torques are smooth springs; the last resort of :func:`with_default_scenarios`).
+SOFT_LIMIT = 0.05
+#: Uniform levels below this do not move a model enough: the per-muscle pattern is used.
+MIN_UNIFORM_LEVEL = 0.1
+#: lambda of the pattern's target posture q_rest + lambda (q_mid - q_rest), tried in order.
+PATTERN_STEPS = (0.5, 0.25, 0.1)
+#: The co-contraction the pattern's excitations stay close to.
+PATTERN_BASE = 0.1
+#: Weight of the excitations' distance to PATTERN_BASE against the posture's to its target.
+PATTERN_WEIGHT = 0.01
+#: The default scenarios' durations, s (known before a model is loaded: suites check steps).
+DURATIONS = {"ramp": 4.0, "ramp_short": 1.0}
 MARGIN = 0.02
 
 
@@ -55,17 +83,89 @@ def passive_equilibrium(problem, implicit):
     return x, info
 
 
-def choose_level(problem, implicit, x_rest) -> tuple[float, np.ndarray | None]:
-    """The largest level of :data:`LEVELS` whose held posture stays in range (see module
-    docstring); (level, its equilibrium) or (smallest level, None) if none does."""
+def _muscle_state_bounds(problem):
+    """Bounds of the muscle states in the pattern's NLP (activation in [0, 1], normalised
+    fiber length where the fiber-tendon equilibrium is defined)."""
+    lo, hi = [], []
+    for a in problem.actuators:
+        for name in a.muscle.state_names:
+            if name == "activation":
+                lo.append(0.0), hi.append(1.0)
+            elif name == "fiber_length_norm":
+                w = getattr(a.muscle, "fiber_width", 0.0) / a.muscle.optimal_fiber_length
+                lo.append(max(1.001 * w, 0.05)), hi.append(3.0)
+            else:
+                lo.append(-np.inf), hi.append(np.inf)
+    return np.array(lo), np.array(hi)
+
+
+def posture_pattern(problem, implicit, x_rest, base: float = PATTERN_BASE):
+    """Per-muscle excitations holding a posture between rest and mid-range (see module
+    docstring): (excitations, held state, lambda) or None if no lambda of
+    :data:`PATTERN_STEPS` gives one whose held posture stays in range.
+
+    For the target q* = q_rest + lambda (q_mid - q_rest), IPOPT finds the posture q (within
+    the ranges' inner 1 - 2 MARGIN), the excitations e in [0, 1] and the muscle states s
+    minimising  sum ((q - q*) / range)^2 + PATTERN_WEIGHT sum (e - base)^2  subject to
+    static equilibrium f((q, 0, s), 0, e) = 0 (a joint no muscle spans goes where the
+    others and gravity leave it). The posture the system then settles to from rest under
+    e (:func:`~formulations.equilibrium.static_equilibrium`) must keep every coordinate in
+    range, as for a uniform level.
+    """
+    import casadi as ca
+
+    from .equilibrium import static_equilibrium
+
+    nq, nm, nx = problem.n_dof, problem.n_muscles, problem.n_states
+    lo = np.array([b[0] for b in problem.coordinate_bounds])
+    hi = np.array([b[1] for b in problem.coordinate_bounds])
+    width = hi - lo
+    q_rest = np.asarray(x_rest[:nq], float)
+    rest = _range_use(problem, x_rest)
+    q, s, e = ca.SX.sym("q", nq), ca.SX.sym("s", nx - 2 * nq), ca.SX.sym("e", nm)
+    target = ca.SX.sym("target", nq)
+    x = ca.vertcat(q, ca.DM.zeros(nq), s)
+    g = implicit.residual(x, ca.DM.zeros(nx), e)[nq:]  # the first rows, qd - dq/dt, vanish
+    f = ca.sumsqr((q - target) / width) + PATTERN_WEIGHT * ca.sumsqr(e - base)
+    solver = ca.nlpsol("pattern", "ipopt", {"x": ca.vertcat(q, s, e), "p": target, "f": f, "g": g},
+                       {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "show_eval_warnings": False,
+                        "ipopt.max_iter": 500})
+    inner_lo, inner_hi = lo + MARGIN * width, hi - MARGIN * width
+    s_lo, s_hi = _muscle_state_bounds(problem)
+    for lam in PATTERN_STEPS:
+        q_star = np.clip(q_rest + lam * (0.5 * (lo + hi) - q_rest), inner_lo, inner_hi)
+        guess = problem.initial_state(q_star, activation=base)
+        w0 = np.concatenate([q_star, guess[2 * nq:], np.full(nm, base)])
+        sol = solver(x0=w0, p=q_star, lbx=np.concatenate([inner_lo, s_lo, np.zeros(nm)]),
+                     ubx=np.concatenate([inner_hi, s_hi, np.ones(nm)]), lbg=0, ubg=0)
+        if not solver.stats()["success"]:
+            continue
+        ex = np.clip(np.asarray(sol["x"]).ravel()[nx - nq:], 0.0, 1.0)
+        held, info = static_equilibrium(implicit, x_rest, ex)
+        if info["converged"] and _in_range(rest, _range_use(problem, held)):
+            return ex, held, lam
+    return None
+
+
+def choose_level(problem, implicit, x_rest, soft: bool = False) -> tuple[float, np.ndarray | None]:
+    """The largest level of :data:`LEVELS` whose held posture stays in range (``soft``: at
+    most :data:`SOFT_LIMIT` of the range beyond a limit; see module docstring); (level,
+    its equilibrium) or (smallest level, None) if none does."""
     from .equilibrium import static_equilibrium
 
     rest = _range_use(problem, x_rest)
     for level in LEVELS:
         x, info = static_equilibrium(implicit, x_rest, np.full(problem.n_muscles, level))
-        if info["converged"] and _in_range(rest, _range_use(problem, x)):
+        held = _range_use(problem, x)
+        if info["converged"] and (_touches_softly(rest, held) if soft else _in_range(rest, held)):
             return level, x
     return LEVELS[-1], None
+
+
+def _touches_softly(rest, held) -> bool:
+    """No coordinate held more than SOFT_LIMIT of its range beyond a limit (or than it rested)."""
+    beyond = lambda u: np.maximum(0, np.maximum(-u, u - 1))  # noqa: E731
+    return bool(np.all(beyond(held) <= np.maximum(beyond(rest), SOFT_LIMIT) + 1e-9))
 
 
 def _in_range(rest, held) -> bool:
@@ -77,21 +177,27 @@ def _in_range(rest, held) -> bool:
     return bool(np.all(inside | (rested_out & (out(held) <= out(rest) + 1e-9))))
 
 
-def paper000_scenarios(problem, x_rest, level, *, note=""):
-    """``ramp`` and ``ramp_short`` builders for ``problem.scenarios``."""
+def paper000_scenarios(problem, x_rest, levels, *, note=""):
+    """``ramp`` and ``ramp_short`` builders for ``problem.scenarios``; ``levels``: one
+    level for every muscle, or one per muscle."""
     n = problem.n_muscles
+    e = tuple(float(v) for v in np.broadcast_to(np.asarray(levels, float), (n,)))
     x0 = tuple(float(v) for v in x_rest)
+    uniform = len(set(e)) == 1
+    what = (f"all excitations ramp to {e[0]:g}" if uniform else
+            f"each muscle's excitation ramps to its own level (pattern, {min(e):.3g} to {max(e):.3g})")
 
     def make(name, ramp_end, hold_end, duration):
         def build(p):
             sched = ExcitationSchedule(times=(0.0, ramp_end, hold_end, hold_end + 1e-3, duration),
-                                       values=((0.0,) * n, (level,) * n, (level,) * n, (0.0,) * n, (0.0,) * n))
+                                       values=((0.0,) * n, e, e, (0.0,) * n, (0.0,) * n))
             return Scenario(name=name, duration=duration, initial_state=x0, excitation=sched,
-                            description=(f"paper 000's test: from the passive equilibrium, all "
-                                         f"excitations ramp to {level:g} by {ramp_end} s, hold to "
-                                         f"{hold_end} s, switch off; {duration} s. {note}").strip())
+                            description=(f"paper 000's test: from the passive equilibrium, {what} "
+                                         f"by {ramp_end} s, hold to {hold_end} s, switch off; "
+                                         f"{duration} s. {note}").strip())
         return build
-    return {"ramp": make("ramp", 0.2, 2.0, 4.0), "ramp_short": make("ramp_short", 0.1, 0.5, 1.0)}
+    return {"ramp": make("ramp", 0.2, 2.0, DURATIONS["ramp"]),
+            "ramp_short": make("ramp_short", 0.1, 0.5, DURATIONS["ramp_short"])}
 
 
 def with_default_scenarios(problem):
@@ -102,12 +208,35 @@ def with_default_scenarios(problem):
     x_rest, info = passive_equilibrium(problem, implicit)
     level, x_hold = choose_level(problem, implicit, x_rest)
     rest = _range_use(problem, x_rest)
-    note = (f"Level {level:g}: the largest of {list(LEVELS)} whose held posture keeps every "
-            f"coordinate in range" + ("" if x_hold is not None else " (none did: the smallest)")
-            + f"; at rest coordinates use {rest.min():.2f} to {rest.max():.2f} of their ranges"
-            + (f", held {_range_use(problem, x_hold).min():.2f} to {_range_use(problem, x_hold).max():.2f}"
-               if x_hold is not None else "") + ".")
-    scenarios = paper000_scenarios(problem, x_rest, level, note=note)
+    span = f"at rest coordinates use {rest.min():.2f} to {rest.max():.2f} of their ranges"
+    levels, note = level, ""
+    if x_hold is None or level < MIN_UNIFORM_LEVEL:
+        found = posture_pattern(problem, implicit, x_rest)
+        if found is not None:
+            levels, x_hold, lam = found
+            note = (f"No uniform level of {list(LEVELS)} at or above {MIN_UNIFORM_LEVEL:g} keeps "
+                    f"every coordinate in range (the largest that does: "
+                    f"{level if x_hold is not None else 'none'}), so each muscle has its own level: "
+                    f"excitations near {PATTERN_BASE:g} holding a posture near the one {lam:g} of "
+                    f"the way from rest to mid-range (static optimisation, IPOPT)")
+        else:  # neither: the largest uniform level whose held joints touch limits softly
+            soft, x_soft = choose_level(problem, implicit, x_rest, soft=True)
+            if x_soft is not None and (x_hold is None or soft > level):
+                strict = level if x_hold is not None else "none"
+                levels, x_hold = soft, x_soft
+                note = (f"Level {soft:g}: no level of {list(LEVELS)} at or above "
+                        f"{MIN_UNIFORM_LEVEL:g} holds every coordinate inside its range (largest: "
+                        f"{strict}), "
+                        f"nor does a per-muscle pattern hold a stable posture there; {soft:g} is "
+                        f"the largest whose held joints go at most {SOFT_LIMIT:g} of their range "
+                        f"beyond a limit (touching it softly: the limit torques are smooth)")
+    if not note:
+        note = (f"Level {level:g}: the largest of {list(LEVELS)} whose held posture keeps every "
+                f"coordinate in range" + ("" if x_hold is not None else " (none did, nor a per-muscle "
+                                          "pattern: the smallest)"))
+    note += f"; {span}" + (f", held {_range_use(problem, x_hold).min():.2f} to "
+                           f"{_range_use(problem, x_hold).max():.2f}" if x_hold is not None else "") + "."
+    scenarios = paper000_scenarios(problem, x_rest, levels, note=note)
     problem.scenarios.clear()
     problem.scenarios.update(scenarios)
     object.__setattr__(problem, "_implicit_cache", implicit)

@@ -41,6 +41,7 @@ _TABLE_METRICS = ("stable", "rms_error_deg", "max_abs_error_deg", "cpu_s", "cpu_
                   "n_steps")
 KERNELS_METHOD = "compiled_kernels"
 REFERENCE_METHOD = "certified_reference"
+NATIVE_REFERENCE_METHOD = "native_reference"
 
 
 def _e(x) -> str:
@@ -190,13 +191,18 @@ def _stability_figure(sims: pd.DataFrame, problem: str) -> str | None:
             axes[0].loglog(bad["step_s"], np.full(len(bad), top * 5), "x", color=line.get_color(),
                            markersize=8)
         cost = g["cpu_s_per_step"] / g["step_s"]  # CPU s per simulated s
-        axes[1].loglog(g["rms_error_deg"][ok], cost[ok], "o-", color=line.get_color(), label=label)
+        err = g["rms_error_deg"]
+        if form == "mujoco-native" and "rms_integration_error_deg" in g:  # at the same integration error
+            err = g["rms_integration_error_deg"].astype(float)
+        okw = (g["stable"] == 1) & err.notna() & (err > 0)
+        axes[1].loglog(err[okw], cost[okw], "o-", color=line.get_color(), label=label)
     axes[0].axhline(0.1, color="0.5", lw=0.8, ls="--")
     axes[0].set(xlabel="step h (s)", ylabel="RMS joint-angle error (deg)",
                 title=f"{problem}: error vs step (x: not stable)")
     axes[1].axvline(0.1, color="0.5", lw=0.8, ls="--")
     axes[1].axhline(1.0, color="0.7", lw=0.8)
-    axes[1].set(xlabel="RMS joint-angle error (deg)", ylabel="CPU s per simulated s",
+    axes[1].set(xlabel="RMS joint-angle error (deg; MuJoCo native: integration error)",
+                ylabel="CPU s per simulated s",
                 title=f"{problem}: work-precision (below 1: faster than real time)")
     for ax in axes:
         ax.grid(True, which="both", alpha=0.3)
@@ -308,13 +314,14 @@ def render_report(store: ResultsStore, run_id: str, comparison=None) -> str:
                  "on the backend the summary names; the cost section says how much of them is "
                  "the kernels' own time.</p>")
     # -- references ------------------------------------------------------------------
-    refs = table[table["method"] == REFERENCE_METHOD] if len(table) else table
+    refs = table[table["method"].isin((REFERENCE_METHOD, NATIVE_REFERENCE_METHOD))] if len(table) else table
     if len(refs):
         rows = []
         for r in refs.itertuples(index=False):
             d = r._asdict()
             p = d["params"]
-            rows.append([f"<td class='l'>{_e(d['problem'])}</td>",
+            rows.append([f"<td class='l'>{_e(d['problem'])}" + (" (MuJoCo native model)" if d["method"] ==
+                                                                NATIVE_REFERENCE_METHOD else "") + "</td>",
                          f"<td class='l'>{_e(p.get('scenario'))}</td>",
                          f"<td class='l'>{_e(p.get('primary'))} / {_e(p.get('secondary'))}</td>",
                          f"<td class='{'ok' if d.get('certified') == 1 else 'failed'}'>"
@@ -322,7 +329,10 @@ def render_report(store: ResultsStore, run_id: str, comparison=None) -> str:
                          f"<td>{_fmt(d.get('ref_agreement_deg'))}</td>",
                          f"<td>{_fmt(p.get('tolerance_deg'))}</td>",
                          f"<td>{'cached' if p.get('from_cache') else 'computed'}</td>"])
-        parts.append("<h2 id='references'>References</h2>" + _table_html(
+        parts.append("<h2 id='references'>References</h2><p>Our forms' certified references "
+                     "(two stiff solvers agreeing), and for the native MuJoCo variant its own "
+                     "converged solution (RK4 at a small step agreeing with twice that step), "
+                     "against which its integration error is measured.</p>" + _table_html(
             ["problem", "scenario", "solvers", "certified", "agreement (deg)", "tolerance (deg)",
              "source"], rows))
     # -- stability figures -----------------------------------------------------------
@@ -347,12 +357,19 @@ def render_report(store: ResultsStore, run_id: str, comparison=None) -> str:
                          f"<td class='l'>{_e(d['method'])}</td>",
                          f"<td>{_fmt(d.get('max_stable_step_s'))}</td>",
                          f"<td>{_fmt(d.get('step_for_0p1deg_s'))}</td>",
+                         f"<td>{_fmt(d.get('step_for_1deg_s'))}</td>",
+                         f"<td>{_fmt(d.get('cpu_per_sim_s_at_1deg'))}</td>",
                          f"<td>{_fmt(d.get('realtime_factor_at_max_stable'))}</td>",
                          f"<td>{_fmt(1e6 * per) if per is not None and per == per else ''}</td>",
                          f"<td>{_fmt(at.get('harness_overhead'))}</td>",
                          f"<td class='l'>{_e(at.get('params', {}).get('backend', ''))}</td>"])
-        parts.append("<h2 id='max-stable'>Max stable step per method and form</h2>" + _table_html(
+        parts.append("<h2 id='max-stable'>Max stable step per method and form</h2><p>Steps for "
+                     "0.1 and 1 deg RMS error interpolated log-log between swept steps; CPU s per "
+                     "simulated s there (below 1: faster than real time). For the native MuJoCo "
+                     "variant both use its integration error (against its own converged "
+                     "solution), the others their error against the certified reference.</p>" + _table_html(
             ["problem", "form", "method", "max stable step (s)", "step for 0.1 deg RMS (s)",
+             "step for 1 deg RMS (s)", "CPU s per simulated s at 1 deg",
              "real-time factor at max stable step", "CPU us/step there", "harness overhead there",
              "backend"], rows))
     # -- MuJoCo model-form gap -------------------------------------------------------
@@ -379,6 +396,9 @@ def render_report(store: ResultsStore, run_id: str, comparison=None) -> str:
                           "matched: us/step", "native: step (s)", "native: RMS (deg)",
                           "native: us/step"], rows))
     parts.append(_cost_section(table, sims))
+    from .scaling import scaling_section
+
+    parts.append(scaling_section(table, sims, _png, _fmt, _e, _table_html))
     # -- micro-benchmarks (pytest-benchmark, ingested) ---------------------------------
     if len(table) and "form" in table and (table["form"] == "micro").any():
         micro = table[table["form"] == "micro"].sort_values("case_id")

@@ -33,6 +33,8 @@ FAMILY_CODES = {"erk": 1, "dirk": 2, "rosenbrock": 3}
 KERNEL_SLOTS = ("rhs", "jacobians", "residual")
 #: CPU time a block should take before control returns to Python (time limit checks).
 BLOCK_CPU_S = 0.02
+#: Rows of the block buffer when only every stride-th state is kept.
+MAX_BUFFER_ROWS = 4096
 
 
 class MskSparsity(ctypes.Structure):
@@ -259,14 +261,25 @@ def problem_struct(form, excitation, stages: int, linear_solver: str = "dense") 
     return CompiledProblem(st, kl, linear_solver, keep)
 
 
-def run_blocks(advance, n: int, xs: np.ndarray, start: float, time_limit: float | None):
+def run_blocks(advance, n: int, xs: np.ndarray, start: float, time_limit: float | None,
+               stride: int = 1):
     """Call ``advance(k0, n_block, out)`` (-> (code, done)) until n steps, a failure or the
-    time limit. Returns (code, steps done, timed_out)."""
+    time limit. ``xs`` receives the states after steps stride, 2 stride, ... (row j is
+    after step j stride). Returns (code, steps done, timed_out)."""
     k, block = 0, 64
+    buf = None if stride == 1 else np.empty((min(n, MAX_BUFFER_ROWS), xs.shape[1]))
     while k < n:
         nb = min(block, n - k)
         t0 = time.process_time()
-        code, done = advance(k, nb, xs[k + 1:k + 1 + nb])
+        if buf is None:
+            code, done = advance(k, nb, xs[k + 1:k + 1 + nb])
+        else:
+            nb = min(nb, buf.shape[0])
+            code, done = advance(k, nb, buf[:nb])
+            first = -(-(k + 1) // stride) * stride  # first multiple of stride after step k
+            if first <= k + done:
+                idx = np.arange(first, k + done + 1, stride)
+                xs[idx // stride] = buf[idx - k - 1]
         spent = time.process_time() - t0
         k += done
         if code != 0:
@@ -310,9 +323,10 @@ class CompiledRun:
             self.method = method_struct(method, self.cp.keep)
             self.carry = np.array(state if state is not None else np.zeros(form.n_states), float)
 
-    def run(self, h, n, x0, time_limit, start):
-        """(xs with rows 1..done filled, code, done, timed_out, StepCounters)."""
-        xs = np.empty((n + 1, self.n_states))
+    def run(self, h, n, x0, time_limit, start, stride: int = 1):
+        """(xs with rows 1..done // stride filled (row j: after step j stride), code, done,
+        timed_out, StepCounters)."""
+        xs = np.empty((n // stride + 1, self.n_states))
         xs[0] = x0
         xcur = np.array(x0, float)
         lib, counters, done = self.lib, self.counters, self.done
@@ -330,7 +344,7 @@ class CompiledRun:
                 code = lib.msk_run(P, M, h, k0, nb, xcur.ctypes.data, carry.ctypes.data,
                                    out.ctypes.data, counters.ctypes.data, ctypes.byref(done))
                 return code, done.value
-        code, k, timed_out = run_blocks(advance, n, xs, start, time_limit)
+        code, k, timed_out = run_blocks(advance, n, xs, start, time_limit, stride)
         if self.form.kind == "mujoco":
             result = StepCounters(mj_steps=int(counters[0]))
         else:

@@ -81,35 +81,41 @@ def _point(form, scenario):
     return x, xdot, u
 
 
-def _timers(form, scenario, backend: str, method=None, h: float = 1e-3) -> dict:
+def _timers(form, scenario, backend: str, method=None, h: float = 1e-3,
+            linear_solver: str | None = None) -> dict:
     """kind -> _Timer for every kernel ``form`` offers on ``backend`` (cached per process).
 
     For the MuJoCo form ``method`` (a MuJoCo method instance) chooses the integrator whose
     ``mj_step`` is timed. ``h`` is the c_x of the iteration matrix timed (its value does
-    not change the cost)."""
-    key = (id(form), scenario.name, backend, getattr(method, "mj_integrator", None))
+    not change the cost). ``linear_solver`` (implicit forms: ``dense``, ``sparse``, or
+    None for what ``auto`` picks) is the one whose factorisations and solves are timed."""
+    from .newton import resolve_linear_solver
+
+    solver = resolve_linear_solver(linear_solver, form.n_states)
+    key = (id(form), scenario.name, backend, getattr(method, "mj_integrator", None), solver)
     if key not in _TIMERS:
         if form.kind == "mujoco":
             fns = {"mj_steps": _mujoco_step_timer(form, scenario, backend, method)}
         elif backend == "compiled":
-            fns = _compiled_timers(form, scenario, h)
+            fns = _compiled_timers(form, scenario, h, solver)
         else:
-            fns = _vm_timers(form, scenario, h)
+            fns = _vm_timers(form, scenario, h, solver)
         _TIMERS[key] = (form, {k: _Timer(f) for k, f in fns.items()})  # form kept alive: id stays unique
     return _TIMERS[key][1]
 
 
-def sample_kernel_costs(form, scenario, backend: str, method=None) -> dict:
+def sample_kernel_costs(form, scenario, backend: str, method=None, linear_solver=None) -> dict:
     """One short sample of each kernel's CPU seconds per call (kind -> s)."""
-    return {kind: t.sample() for kind, t in _timers(form, scenario, backend, method).items()}
+    return {kind: t.sample() for kind, t in
+            _timers(form, scenario, backend, method, linear_solver=linear_solver).items()}
 
 
-def kernel_costs(form, scenario, backend: str, method=None) -> dict:
-    """Median over :data:`REPEATS` samples of each kernel's CPU seconds per call (cached)."""
-    timers = _timers(form, scenario, backend, method)
-    key = (id(form), scenario.name, backend, getattr(method, "mj_integrator", None))
+def kernel_costs(form, scenario, backend: str, method=None, linear_solver=None, repeats=REPEATS) -> dict:
+    """Median over ``repeats`` samples of each kernel's CPU seconds per call (cached)."""
+    timers = _timers(form, scenario, backend, method, linear_solver=linear_solver)
+    key = (id(form), scenario.name, backend, getattr(method, "mj_integrator", None), linear_solver, repeats)
     if key not in _COSTS:
-        _COSTS[key] = {kind: statistics.median(t.sample() for _ in range(REPEATS))
+        _COSTS[key] = {kind: statistics.median(t.sample() for _ in range(repeats))
                        for kind, t in timers.items()}
     return _COSTS[key]
 
@@ -119,13 +125,13 @@ def median_costs(samples: list) -> dict:
     return {kind: statistics.median(s[kind] for s in samples) for kind in samples[0]} if samples else {}
 
 
-def _compiled_timers(form, scenario, h):
+def _compiled_timers(form, scenario, h, linear_solver="dense"):
     import ctypes
 
     from . import compiled
 
     lib, _ = compiled.driver_library()
-    cp = compiled.problem_struct(form, scenario.excitation, 1)
+    cp = compiled.problem_struct(form, scenario.excitation, 1, linear_solver)
     x, xdot, u = _point(form, scenario)
     kinds = ["rhs"] if form.kind == "explicit" else ["jacobians", "residual", "factorizations",
                                                       "linear_solves"]
@@ -139,19 +145,19 @@ def _compiled_timers(form, scenario, h):
     return {kind: timer(_C_KINDS[kind]) for kind in kinds}
 
 
-def _vm_timers(form, scenario, h):
+def _vm_timers(form, scenario, h, linear_solver="dense"):
     x, xdot, u = _point(form, scenario)
     if form.kind == "explicit":
         return {"rhs": _py_timer(lambda: form.state_derivative_checked(x, u))}
-    from .newton import lu_factor, lu_solve
+    from .newton import factorize, lu_solve
 
     f, A, B, _ = form.residual_jacobians(x, xdot, u)
     G = h * A + B
-    factors = lu_factor(G)
+    factors = factorize(G, linear_solver)
     return {
         "jacobians": _py_timer(lambda: form.residual_jacobians(x, xdot, u)),
         "residual": _py_timer(lambda: form.residual_value(x, xdot, u)),
-        "factorizations": _py_timer(lambda: lu_factor(G)),
+        "factorizations": _py_timer(lambda: factorize(G, linear_solver)),
         "linear_solves": _py_timer(lambda: lu_solve(factors, f)),
     }
 

@@ -105,8 +105,8 @@ class SimulationResult:
     extra: dict = field(default_factory=dict)
 
 
-def _vm_loop(integrator, excitation, h, n, x, state, time_limit, start):
-    xs = np.empty((n + 1, x.size))
+def _vm_loop(integrator, excitation, h, n, x, state, time_limit, start, stride=1):
+    xs = np.empty((n // stride + 1, x.size))
     xs[0] = x
     counters = StepCounters()
     k, code, timed_out = 0, "ok", False
@@ -117,7 +117,9 @@ def _vm_loop(integrator, excitation, h, n, x, state, time_limit, start):
             code = res.status
             k -= 1
             break
-        xs[k] = x = x_new
+        x = x_new
+        if k % stride == 0:
+            xs[k // stride] = x
         if time_limit is not None and time.process_time() - start > time_limit:
             timed_out = k < n
             break
@@ -147,11 +149,22 @@ def _prepare_compiled(form, integrator, extra):
     return True
 
 
+def output_stride(step: float, output_step: float | None) -> int:
+    """Steps between kept states: output_step / step when that is a whole number > 1, else 1."""
+    if not output_step or output_step <= step:
+        return 1
+    r = output_step / step
+    return int(round(r)) if abs(r - round(r)) < 1e-9 * r else 1
+
+
 def simulate(form, method: str, scenario, step: float, *, time_limit: float | None = None,
-             backend: str | None = None, linear_solver: str | None = None) -> SimulationResult:
+             backend: str | None = None, linear_solver: str | None = None,
+             output_step: float | None = None) -> SimulationResult:
     """Integrate ``scenario`` with ``method`` at a fixed ``step`` (s).
 
-    The output grid is t_k = k h for k = 0 .. floor(duration / h). ``time_limit`` (s of
+    The output grid is t_k = k h for k = 0 .. floor(duration / h); with ``output_step``
+    a whole multiple r of h, only every r-th state is kept (t_j = j r h: long runs of
+    large models need not hold every step in memory). ``time_limit`` (s of
     process time in the stepping loop) stops the run with status ``timeout``. ``backend``
     is ``compiled``, ``vm`` or None (:func:`default_backend`); ``linear_solver`` (implicit
     methods) ``dense``, ``sparse`` or ``auto``/None (by size,
@@ -169,6 +182,7 @@ def simulate(form, method: str, scenario, step: float, *, time_limit: float | No
     if integrator.form_kind == "implicit":
         solver = integrator.linear_solver = resolve_linear_solver(linear_solver, form.n_states)
     n = int(math.floor(scenario.duration / h + 1e-9))
+    stride = output_stride(h, output_step)
     x0 = np.asarray(scenario.initial_state, float)
     extra: dict = {}
     setup_start = time.process_time()
@@ -190,11 +204,11 @@ def simulate(form, method: str, scenario, step: float, *, time_limit: float | No
         status, message = "not_converged", init.message
     else:
         if run is not None:
-            xs, code, k, timed_out, counters = run.run(h, n, x0, time_limit, start)
+            xs, code, k, timed_out, counters = run.run(h, n, x0, time_limit, start, stride)
             code = compiled.STATUS_CODES[code]
         else:
             xs, code, k, timed_out, counters = _vm_loop(integrator, scenario.excitation, h, n, x0,
-                                                        state, time_limit, start)
+                                                        state, time_limit, start, stride)
         if code != "ok":
             status, template = _OUTCOMES[code]
             message = template.format(t=(k + 1) * h, k=k + 1)
@@ -203,7 +217,8 @@ def simulate(form, method: str, scenario, step: float, *, time_limit: float | No
         else:
             status, message = "ok", "ok"
     cpu = time.process_time() - start
-    return SimulationResult(method=method, step=h, t=np.arange(k + 1) * h, x=xs[:k + 1],
+    kept = k // stride + 1
+    return SimulationResult(method=method, step=h, t=np.arange(kept) * (h * stride), x=xs[:kept],
                             status=status, message=message, cpu_s=cpu, n_steps=k,
                             newton_iterations=counters.newton_iterations, backend=backend,
                             linear_solver=solver, counters=counters, setup_cpu_s=setup_cpu,

@@ -1,0 +1,114 @@
+"""The native MuJoCo variant's own converged solution, for its integration error.
+
+The native variant is another model (MuJoCo's muscles, exact tendons), so its distance to
+the certified reference of our forms (``rms_error_deg``) is model-form error plus
+integration error. To put it beside our forms *at the same integration error* (the
+scaling study, the targets of the full-size models) each native case is also measured
+against the native model's own converged solution: MuJoCo's RK4 at the
+largest of :data:`STEPS` whose run agrees with a run at twice the step to
+:data:`TOLERANCE_RAD` over the grid (then *certified*; the fine run's error is at most
+about that difference at the first order MuJoCo shows here, far below the 0.1 deg a
+sweep resolves).
+
+The result is a :class:`~reference.certified.CertifiedReference` on the usual 1 ms grid,
+cached beside the certified references (keyed by the compiled model, the scenario and
+MuJoCo's version), and recorded as a ``.../native_reference`` case.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import time
+
+import numpy as np
+
+from reference.certified import CertifiedReference, ReferenceSettings
+
+#: Method name of the native reference "case".
+NATIVE_REFERENCE_METHOD = "native_reference"
+#: RK4 steps tried, largest first, s.
+STEPS = (1e-5, 5e-6, 2e-6, 1e-6)
+#: Certification threshold of |q_h - q_2h|, rad: 1e-3 deg, a hundredth of the 0.1 deg the
+#: sweeps resolve. MuJoCo's RK4 converges slowly on its own models (measured on
+#: ``chain_n4_m2``, constant excitation: |q_h - q_2h| 9.97e-6, 7.27e-6, 5.64e-6 rad at
+#: h = 20, 10, 5 us, order about 0.4: its constraint solver enforcing the joint limits is
+#: not smooth), so a tighter threshold would cost far more steps for no use.
+TOLERANCE_RAD = math.radians(1e-3)
+
+
+def _key(form, scenario, grid_step) -> str:
+    import mujoco
+
+    size = mujoco.mj_sizeModel(form.model)
+    buf = np.zeros(size, dtype=np.uint8)
+    mujoco.mj_saveModel(form.model, None, buf)
+    h = hashlib.sha256(buf.tobytes())
+    h.update(json.dumps({"duration": scenario.duration, "x0": [float(v) for v in scenario.initial_state],
+                         "times": list(scenario.excitation.times),
+                         "values": [list(v) for v in scenario.excitation.values],
+                         "steps": STEPS, "grid": grid_step, "tol": TOLERANCE_RAD,
+                         "mujoco": mujoco.__version__}, sort_keys=True).encode())
+    return h.hexdigest()
+
+
+def native_reference(problem: str, scenario_name: str, settings: ReferenceSettings | None = None,
+                     cache=None, backend: str | None = None, time_limit: float = 3600.0):
+    """The native variant's converged solution of ``scenario_name`` (see module docstring)."""
+    from formulations import cached_form, get_problem
+
+    from .methods import simulate
+
+    settings = settings or ReferenceSettings()
+    form = cached_form(problem, "mujoco", "native")
+    scenario = get_problem(problem).scenario(scenario_name)
+    key = _key(form, scenario, settings.grid_step)
+    if cache is not None:
+        ref = cache.load(key)
+        if ref is not None:
+            return ref
+    cpu, runs, message, done = {}, None, "", {}
+
+    def run(h):
+        if h not in done:
+            t0 = time.process_time()
+            done[h] = simulate(form, "mujoco_rk4", scenario, h, backend=backend,
+                               output_step=settings.grid_step, time_limit=time_limit)
+            cpu[f"rk4_{h:g}"] = time.process_time() - t0
+        return done[h]
+
+    idx = list(form.angle_indices)
+    for h in STEPS:  # the largest step whose run agrees with the run at twice it
+        fine = run(h)
+        if fine.status != "ok":
+            message = f"RK4 at {h:g} s: {fine.status} ({fine.message})"
+            continue
+        coarse = run(2 * h)
+        runs = (h, fine, coarse)
+        if (coarse.status == "ok" and coarse.t.size == fine.t.size
+                and np.max(np.abs(fine.x[:, idx] - coarse.x[:, idx])) <= TOLERANCE_RAD):
+            break
+    if runs is None:
+        t = np.array([0.0])
+        x = np.asarray(scenario.initial_state, float)[None, :]
+        ref = CertifiedReference(problem, scenario_name, t, x, np.zeros_like(x), tuple(idx), False,
+                                 math.inf, "mujoco_rk4", "mujoco_rk4", cpu, settings,
+                                 f"no native reference: {message}", key, success=False)
+    else:
+        h, fine, coarse = runs
+        ok = coarse.status == "ok" and coarse.t.size == fine.t.size
+        agree = float(np.max(np.abs(fine.x[:, idx] - coarse.x[:, idx]))) if ok else math.inf
+        certified = ok and agree <= TOLERANCE_RAD
+        xdot = np.gradient(fine.x, fine.t, axis=0)
+        ref = CertifiedReference(
+            problem, scenario_name, fine.t, fine.x, xdot, tuple(idx), certified, agree,
+            f"mujoco_rk4 h={h:g}", f"mujoco_rk4 h={2 * h:g}", cpu,
+            ReferenceSettings(grid_step=settings.grid_step, tolerance_rad=TOLERANCE_RAD),
+            (f"certified: native RK4 at {h:g} s and {2 * h:g} s agree to {math.degrees(agree):.3g} deg"
+             if certified else f"NOT certified: native RK4 at {h:g} s and {2 * h:g} s "
+             + (f"differ by {math.degrees(agree):.3g} deg" if ok else f"(coarse run {coarse.status})")),
+            key)
+    if cache is not None:
+        cache.store(ref)
+    return ref
