@@ -276,8 +276,10 @@ def _available_sweeps(sweeps, store, run_id, existing, log) -> list:
     from formulations import get_problem
     from formulations.redundancy import DataUnavailable
 
-    from .runner import unavailable_rows
-    from .versioning import version_hash
+    from formulations.problems import is_imported
+
+    from .runner import import_rows, unavailable_rows
+    from .versioning import IMPORT, version_hash
 
     status = {}
     for name in dict.fromkeys(s.problem for s in sweeps):
@@ -285,6 +287,12 @@ def _available_sweeps(sweeps, store, run_id, existing, log) -> list:
         try:
             get_problem(name)
             status[name] = None
+            if is_imported(name) and f"{name}/import" not in existing:
+                rows = import_rows(name, time.perf_counter() - start)
+                for r in rows:
+                    r.version = version_hash((name, get_problem(name).model_key), IMPORT)
+                store.add_case(run_id, rows)
+                existing[f"{name}/import"] = []
         except DataUnavailable as exc:
             status[name] = ("skipped", f"skipped: {exc}")
         except Exception as exc:  # a model that cannot be imported is a result, not a crash
@@ -326,7 +334,8 @@ def cmd_run(args) -> int:
     out = _prepare_out(args.out)
     sweeps = get_suite(args.suite)
     if problems:
-        sweeps = [s for s in sweeps if s.problem in problems]
+        sweeps = [s for s in sweeps if getattr(s, "problem", None) in problems
+                  or set(getattr(s, "problems", ())) & set(problems)]
         held = {s.problem for s in sweeps}
         for p in problems:  # a problem the suite does not hold: every method, the suite's grid
             if p not in held and p not in REDUNDANCY_PROBLEMS:

@@ -7,7 +7,7 @@ scaling study, the targets of the full-size models) each native case is also mea
 against the native model's own converged solution: MuJoCo's RK4 at the
 largest of :data:`STEPS` whose run agrees with a run at twice the step to
 :data:`TOLERANCE_RAD` over the grid (then *certified*; the fine run's error is at most
-about that difference at the first order MuJoCo shows here, far below the 0.1 deg a
+about that difference at the first order MuJoCo shows here, a tenth of the 0.1 deg a
 sweep resolves).
 
 The result is a :class:`~reference.certified.CertifiedReference` on the usual 1 ms grid,
@@ -30,20 +30,26 @@ from reference.certified import CertifiedReference, ReferenceSettings
 NATIVE_REFERENCE_METHOD = "native_reference"
 #: RK4 steps tried, largest first, s.
 STEPS = (1e-5, 5e-6, 2e-6, 1e-6)
-#: Certification threshold of |q_h - q_2h|, rad: 1e-3 deg, a hundredth of the 0.1 deg the
+#: Certification threshold of |q_h - q_2h|, rad: 0.01 deg, a tenth of the 0.1 deg the
 #: sweeps resolve. MuJoCo's RK4 converges slowly on its own models (measured on
 #: ``chain_n4_m2``, constant excitation: |q_h - q_2h| 9.97e-6, 7.27e-6, 5.64e-6 rad at
 #: h = 20, 10, 5 us, order about 0.4: its constraint solver enforcing the joint limits is
-#: not smooth), so a tighter threshold would cost far more steps for no use.
-TOLERANCE_RAD = math.radians(1e-3)
+#: not smooth), so a tighter threshold costs far more steps: at 1e-3 deg ``chain_n8_m4``
+#: needed 1 us (69 s of CPU for a 1 s scenario) where 0.01 deg takes 10 us (5 s).
+TOLERANCE_RAD = math.radians(1e-2)
 
 
 def _key(form, scenario, grid_step) -> str:
     import mujoco
 
-    size = mujoco.mj_sizeModel(form.model)
-    buf = np.zeros(size, dtype=np.uint8)
-    mujoco.mj_saveModel(form.model, None, buf)
+    opt = form.model.opt  # the methods set the integrator and step: not part of the model
+    saved = (opt.integrator, opt.timestep)
+    opt.integrator, opt.timestep = 0, 0.002
+    try:
+        buf = np.zeros(mujoco.mj_sizeModel(form.model), dtype=np.uint8)
+        mujoco.mj_saveModel(form.model, None, buf)
+    finally:
+        opt.integrator, opt.timestep = saved
     h = hashlib.sha256(buf.tobytes())
     h.update(json.dumps({"duration": scenario.duration, "x0": [float(v) for v in scenario.initial_state],
                          "times": list(scenario.excitation.times),

@@ -322,6 +322,8 @@ def execute_case(case: Case, ctx: RunContext) -> tuple[list[ResultRow], dict]:
                        backend=case.backend, output_step=ctx.settings.grid_step)
         status, msg = res.status, res.message
         params = dict(case.params, reference_certified=bool(ref.certified), backend=res.backend)
+        if res.linear_solver:
+            params["linear_solver"] = res.linear_solver
         if res.extra.get("backend_note"):
             params["backend_note"] = res.extra["backend_note"]
         if res.n_steps:
@@ -379,6 +381,45 @@ def execute_case(case: Case, ctx: RunContext) -> tuple[list[ResultRow], dict]:
         rows.append(ResultRow(metric="cpu_s", value=time.process_time() - start, unit="s",
                               status="failed", message=f"{type(exc).__name__}: {exc}\n{tb}", **base))
     return rows, outcome
+
+
+IMPORT_METHOD = "mjcf_import"
+
+
+def import_rows(name: str, load_s: float | None = None) -> list[ResultRow]:
+    """What the import of an imported problem made of it: sizes, preparation, muscle
+    mapping, the path surrogates' held-out errors per muscle and the default scenarios
+    (case ``<problem>/import``; the report's imported-models section reads it)."""
+    import mujoco
+
+    from formulations.mjcf_import import muscle_mapping
+
+    p = get_problem(name)
+    model = p.mujoco_model()
+    mapping = [muscle_mapping(model, a, (f.min_length_m, f.max_length_m))
+               for a, f in zip(p.actuator_ids, p.path_fits)]
+    fits = [{"muscle": f.muscle, "coordinates": len(f.coordinates), "terms": len(f.exponents),
+             "rms_length_mm": f.rms_length_mm, "max_length_mm": f.max_length_mm,
+             "rms_moment_arm_mm": f.rms_moment_arm_mm, "max_moment_arm_mm": f.max_moment_arm_mm}
+            for f in p.path_fits]
+    params = {"source": p.source, "options": {k: getattr(p.options, k) for k in
+                                               ("tendon", "weld_free_joints", "path_degree", "test_postures")},
+              "preparation": list(p.preparation), "muscle_notes": list(p.muscle_notes),
+              "remapped": [m["muscle"] for m in mapping if m["remapped"]],
+              "scenarios": {k: p.scenario(k).description for k in p.scenarios},
+              "fits": fits, "mujoco": mujoco.__version__}
+    base = dict(case_id=f"{name}/import", problem=name, form="mjcf", method=IMPORT_METHOD, params=params,
+                status="ok", message=p.description)
+    ma = np.array([f.rms_moment_arm_mm for f in p.path_fits])
+    ln = np.array([f.rms_length_mm for f in p.path_fits])
+    values = [("n_states", p.n_states, "1"), ("n_dof", p.n_dof, "1"), ("n_muscles", p.n_muscles, "1"),
+              ("moment_arm_rms_mm_median", float(np.median(ma)), "mm"),
+              ("moment_arm_rms_mm_worst", float(ma.max()), "mm"),
+              ("length_rms_mm_median", float(np.median(ln)), "mm"), ("length_rms_mm_worst", float(ln.max()), "mm"),
+              ("n_remapped", float(len(params["remapped"])), "1")]
+    if load_s is not None:
+        values.append(("load_s", load_s, "s"))
+    return [ResultRow(metric=m, value=float(v), unit=u, **base) for m, v, u in values]
 
 
 def unavailable_rows(sweep: Sweep, status: str, reason: str) -> list[ResultRow]:

@@ -19,6 +19,8 @@ reference grid step of 1 ms and errors are measured at exact reference values.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 from formulations.problems import PROBLEMS
 
 from .methods import METHODS
@@ -26,6 +28,7 @@ from .moco import ActivationCheckStudy, MocoComparisonStudy, MocoPeerTestStudy
 from .optimality import CostateStudy, KickStudy, LimitStudy, PostOptimalityStudy
 from .redundancy import RedundancyStudy, paper_configs
 from .runner import Sweep
+from .scaling import ScalingStudy
 
 
 def steps_125(lo: float, hi: float) -> tuple[float, ...]:
@@ -56,13 +59,51 @@ def _all_methods(problem: str, steps, scenario=None, repeats=1, time_limit=600.0
     return out
 
 
+#: The scaling study's built-in family (no data needed) and MyoSuite's models (need --data).
+SCALING_CHAINS = ("chain_n4_m2", "chain_n8_m4", "chain_n16_m4", "chain_n32_m4")
+QUICK_CHAINS = SCALING_CHAINS[:2]
+MYOSUITE_MODELS = ("myoelbow", "myohand", "myoarm", "myolegs")
+#: Imported models on paper 000's 4 s test: implicit steps up to 0.1 s (the 1 deg step of
+#: the full-size models lies beyond 20 ms) plus the paper's 3 and 6 ms; explicit and
+#: MuJoCo steps from 10 us (measured: explicit Euler is stable at 0.1 ms on myohand).
+IMPORTED_IMPLICIT_STEPS = tuple(sorted(steps_125(1e-4, 1e-1) + (3e-3, 6e-3)))
+IMPORTED_EXPLICIT_STEPS = steps_125(1e-5, 2e-3)
+IMPORTED_MUJOCO_STEPS = steps_125(1e-5, 2e-2)
+
+
+def _imported_sweeps(problem: str, scenario: str = "ramp", repeats: int = 3, time_limit: float = 900.0):
+    """Every method on an imported model, each form on its own grid."""
+    out = []
+    for sw in _all_methods(problem, IMPORTED_IMPLICIT_STEPS, scenario, repeats, time_limit,
+                           mujoco_steps=IMPORTED_MUJOCO_STEPS):
+        if sw.form == "explicit":
+            sw = replace(sw, steps=IMPORTED_EXPLICIT_STEPS)
+        out.append(sw)
+    return out
+
+
+def problem_sweeps(suite: str, problem: str) -> list[Sweep]:
+    """Every method on ``problem`` at the grid ``suite`` uses for problems like it (for
+    ``mskbench run --problem`` with a problem the suite does not hold)."""
+    from formulations.problems import is_imported
+
+    if suite == "quick":
+        return _all_methods(problem, (1e-4, 1e-3, 1e-2), scenario="ramp_short" if is_imported(problem) else None,
+                            time_limit=120.0)
+    if is_imported(problem):
+        return _imported_sweeps(problem)
+    return _all_methods(problem, steps_125(1e-5, 2e-2), repeats=3)
+
+
 def quick() -> list[Sweep]:
     sweeps = []
     for problem in ("kick", "kick_compliant", "single_mtu"):
         sweeps += _all_methods(problem, (1e-4, 1e-3, 1e-2))
     sweeps += _all_methods("stiff_arm", (1e-5, 1e-4, 1e-3, 1e-2), scenario="ramp_short",
                            time_limit=60.0)
-    sweeps += _all_methods("chain_n4_m2", (1e-4, 1e-3, 1e-2), scenario="ramp_short", time_limit=60.0)
+    for chain in QUICK_CHAINS:
+        sweeps += _all_methods(chain, (1e-4, 1e-3, 1e-2), scenario="ramp_short", time_limit=60.0)
+    sweeps.append(ScalingStudy(QUICK_CHAINS, scenario="ramp_short", repeats=3))
     sweeps.append(RedundancyStudy("kick_redundancy", paper_configs(), n_intervals=50, repeats=1,
                                   time_limit=120.0))
     sweeps.append(CostateStudy(meshes=(5, 10, 20)))
@@ -80,15 +121,21 @@ STIFF_ARM_IMPLICIT_STEPS = tuple(sorted(steps_125(1e-5, 2e-2) + (3e-3, 6e-3)))
 
 def nightly() -> list[Sweep]:
     sweeps = []
-    for problem in ("kick", "kick_compliant", "single_mtu", "chain_n4_m2"):
+    for problem in ("kick", "kick_compliant", "single_mtu"):
         sweeps += _all_methods(problem, steps_125(1e-5, 2e-2), repeats=3)
+    # The scaling study (and paper 000's test on myoarm): the chain family and MyoSuite's
+    # models on paper 000's 4 s test; the MyoSuite models need --data (else: skipped).
+    for problem in SCALING_CHAINS + MYOSUITE_MODELS:
+        sweeps += _imported_sweeps(problem)
+    sweeps.append(ScalingStudy(SCALING_CHAINS + MYOSUITE_MODELS, scenario="ramp"))
     for sw in _all_methods("stiff_arm", STIFF_ARM_IMPLICIT_STEPS, "ramp", 3, 1500.0,
                            mujoco_steps=STIFF_ARM_MUJOCO_STEPS):
         if sw.method in STIFF_ARM_EXPLICIT_STEPS:
             sw = Sweep(sw.problem, sw.form, sw.method, STIFF_ARM_EXPLICIT_STEPS[sw.method],
                        sw.scenario, sw.repeats, sw.time_limit)
         sweeps.append(sw)
-    sweeps = [s for s in sweeps if s.problem in PROBLEMS]
+    sweeps = [s for s in sweeps if hasattr(s, "run") or s.problem in PROBLEMS
+              or s.problem in SCALING_CHAINS + MYOSUITE_MODELS]
     # Paper 001 (Tables 1-4, Fig. 4): 100 and 200 LGR intervals, both starts, both bounds,
     # formulation 3 over the other transcriptions. The OpenSim problems need --data.
     # Small models: expanding the NLP to scalar form halves the solve time for a few

@@ -147,7 +147,6 @@ class MJCFMuJoCoForm:
         return float(-self._evaluate(d)[0][k]) if k >= 0 else 0.0
 
     def _passive(self, m, d):
-        n = self.problem.n_dof
         tau = self._numeric[1](d.qpos[list(self.qpos_index)], d.qvel[list(self.qvel_index)])
         d.qfrc_passive[list(self.qvel_index)] += tau
 
@@ -166,7 +165,7 @@ class MJCFMuJoCoForm:
     def _context(self):
         if self._ctx is None:
             kl = self.kernels()
-            p, m = self.problem, self.model
+            p = self.problem
             ns, nm, n = len(self.state_actuators), p.n_muscles, p.n_dof
             keep = {k: np.ascontiguousarray(v, dtype=np.intc) for k, v in (
                 ("tendon", p.tendon_ids), ("state_act", self.state_actuators),

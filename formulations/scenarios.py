@@ -34,8 +34,6 @@ description; a model whose passive equilibrium cannot be found raises
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 
 from .scenario import ExcitationSchedule, Scenario
@@ -128,7 +126,8 @@ def posture_pattern(problem, implicit, x_rest, base: float = PATTERN_BASE):
     g = implicit.residual(x, ca.DM.zeros(nx), e)[nq:]  # the first rows, qd - dq/dt, vanish
     f = ca.sumsqr((q - target) / width) + PATTERN_WEIGHT * ca.sumsqr(e - base)
     solver = ca.nlpsol("pattern", "ipopt", {"x": ca.vertcat(q, s, e), "p": target, "f": f, "g": g},
-                       {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "show_eval_warnings": False,
+                       {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+                        "show_eval_warnings": False,
                         "ipopt.max_iter": 500})
     inner_lo, inner_hi = lo + MARGIN * width, hi - MARGIN * width
     s_lo, s_hi = _muscle_state_bounds(problem)

@@ -28,7 +28,6 @@ its exact Jacobian in qdd; :meth:`bias` is it at qdd = 0 (Coriolis, centrifugal,
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import casadi as ca

@@ -399,6 +399,12 @@ def render_report(store: ResultsStore, run_id: str, comparison=None) -> str:
     from .scaling import scaling_section
 
     parts.append(scaling_section(table, sims, _png, _fmt, _e, _table_html))
+    from .paper000 import paper000_section
+
+    parts.append(paper000_section(table, _fmt, _e, _table_html))
+    from .imported import imported_section
+
+    parts.append(imported_section(table, _fmt, _e, _table_html))
     # -- micro-benchmarks (pytest-benchmark, ingested) ---------------------------------
     if len(table) and "form" in table and (table["form"] == "micro").any():
         micro = table[table["form"] == "micro"].sort_values("case_id")

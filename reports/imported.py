@@ -1,0 +1,64 @@
+"""The report's imported-models section: what each MJCF import made of its model."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+IMPORT_METHOD = "mjcf_import"
+
+
+def imported_section(table: pd.DataFrame, fmt, esc, table_html) -> str:
+    """HTML of the imported-models section ('' when the run imported no model)."""
+    if not len(table) or not (table["method"] == IMPORT_METHOD).any():
+        return ""
+    imports = table[table["method"] == IMPORT_METHOD]
+    parts = ["<h2 id='imported'>Imported models</h2><p>Each model was imported from MJCF "
+             "(<code>formulations.mjcf_import</code>): the skeleton from MuJoCo's kinematic "
+             "tree, joint couplings eliminated, MuJoCo's muscles mapped onto De Groote "
+             "muscles, and smooth polynomial surrogates of MuJoCo's tendon paths fitted to "
+             "MuJoCo's lengths and moment arms. <strong>Contact is disabled in every form of "
+             "these models</strong> (out of scope for the forms), the native MuJoCo variant "
+             "included, and a free base is welded where the file places it. Surrogate errors "
+             "are against MuJoCo's own tendons (with wrapping) on held-out random postures "
+             "within the joint ranges; the matched MuJoCo variant uses MuJoCo's exact tendons "
+             "with our muscles.</p>"]
+    rows = []
+    for r in imports.itertuples(index=False):
+        d = r._asdict()
+        rows.append([f"<td class='l'>{esc(d['problem'])}</td>",
+                     *[f"<td>{fmt(d.get(k))}</td>" for k in ("n_dof", "n_muscles", "n_states")],
+                     *[f"<td>{fmt(d.get(k))}</td>" for k in ("moment_arm_rms_mm_median", "moment_arm_rms_mm_worst",
+                                                             "length_rms_mm_median", "length_rms_mm_worst",
+                                                             "n_remapped", "load_s")]])
+    parts.append(table_html(["model", "coordinates", "muscles", "states", "moment arm RMS median (mm)",
+                             "moment arm RMS worst (mm)", "length RMS median (mm)", "length RMS worst (mm)",
+                             "muscles remapped", "load (s)"], rows))
+    for r in imports.itertuples(index=False):
+        d = r._asdict()
+        p = d["params"]
+        fits = pd.DataFrame(p.get("fits", []))
+        parts.append(f"<h3>{esc(d['problem'])}</h3><p>{esc(d['message'])}. Source: "
+                     f"<code>{esc(p.get('source'))}</code> (options {esc(p.get('options'))}, MuJoCo "
+                     f"{esc(p.get('mujoco'))}).</p><ul>"
+                     + "".join(f"<li>{esc(n)}</li>" for n in p.get("preparation", []))
+                     + "".join(f"<li>scenario <code>{esc(k)}</code>: {esc(v)}</li>"
+                               for k, v in p.get("scenarios", {}).items()) + "</ul>")
+        if p.get("remapped"):
+            parts.append(f"<p>Muscles remapped (see the mapping notes): {esc(', '.join(p['remapped']))}.</p>")
+        if len(fits):
+            worst = fits.sort_values("rms_moment_arm_mm", ascending=False)
+            body = [[f"<td class='l'>{esc(f.muscle)}</td>", f"<td>{fmt(f.coordinates)}</td>",
+                     f"<td>{fmt(f.terms)}</td>", f"<td>{fmt(f.rms_length_mm)}</td>",
+                     f"<td>{fmt(f.max_length_mm)}</td>", f"<td>{fmt(f.rms_moment_arm_mm)}</td>",
+                     f"<td>{fmt(f.max_moment_arm_mm)}</td>"] for f in worst.itertuples(index=False)]
+            parts.append(f"<details><summary>Path surrogate errors of all {len(fits)} muscles, worst "
+                         f"first (median moment-arm RMS {fmt(float(np.median(fits['rms_moment_arm_mm'])))} "
+                         f"mm)</summary>" + table_html(["muscle", "coordinates", "terms", "length RMS (mm)",
+                                                       "length max (mm)", "moment arm RMS (mm)",
+                                                       "moment arm max (mm)"], body) + "</details>")
+    notes = imports.iloc[0]["params"].get("muscle_notes", [])
+    if notes:
+        parts.append("<p>How MuJoCo's muscles map onto the De Groote muscles, and what does not "
+                     "map:</p><ul>" + "".join(f"<li>{esc(n)}</li>" for n in notes) + "</ul>")
+    return "".join(parts)
