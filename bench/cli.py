@@ -336,12 +336,17 @@ def cmd_run(args) -> int:
     if problems:
         sweeps = [s for s in sweeps if getattr(s, "problem", None) in problems
                   or set(getattr(s, "problems", ())) & set(problems)]
-        held = {s.problem for s in sweeps}
+        # a study over several problems (the scaling study) keeps the selected ones
+        sweeps = [replace(s, problems=tuple(p for p in s.problems if p in problems))
+                  if hasattr(s, "problems") else s for s in sweeps]
+        held = {getattr(s, "problem", None) for s in sweeps}
         for p in problems:  # a problem the suite does not hold: every method, the suite's grid
             if p not in held and p not in REDUNDANCY_PROBLEMS:
                 sweeps += problem_sweeps(args.suite, p)
     if args.method:
-        sweeps = [s for s in sweeps if getattr(s, "method", None) in args.method]
+        # the scaling study's structure and kernel costs are what every method's cost is read against
+        sweeps = [s for s in sweeps if getattr(s, "method", None) in args.method
+                  or getattr(s, "with_every_method", False)]
     baseline = None
     if args.compare_to and args.compare_to != "latest":
         from .store import ResultsStore

@@ -37,6 +37,8 @@ class ScalingStudy:
     problems: tuple
     scenario: str = "ramp_short"
     repeats: int = 5
+    #: ``mskbench run --method`` keeps it: every method's cost per step is read against it.
+    with_every_method = True
 
     @property
     def n_cases(self) -> int:

@@ -205,7 +205,7 @@ def prepare_model(path: str, options: ImportOptions):
                               f"forms (their positions are quaternions); replace each by three hinges")
     if free and not options.weld_free_joints:
         raise MJCFImportError(f"MJCF file {path!r}: free joint {free[0].name!r}: the forms need a fixed "
-                              f"base; import with weld_free_joints=True (--weld-free-joints)")
+                              f"base; import with weld_free_joints=True (the default; drop --no-weld)")
     for j in free:
         notes.append(f"free joint {j.name!r} welded at the pose the file gives its body")
         spec.delete(j)

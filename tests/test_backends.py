@@ -44,12 +44,66 @@ def test_compiled_and_vm_trajectories_agree(name, scenario, method, variant):
     sc = get_problem(name).scenario(scenario)
     sc = replace(sc, duration=min(sc.duration, MAX_STEPS * h))
     form = cached_form(name, kind, variant)
-    vm = simulate(form, method, sc, h, backend="vm")
-    comp = simulate(form, method, sc, h, backend="compiled")
+    solver = "dense" if kind == "implicit" else None  # the same algorithm on both sides
+    vm = simulate(form, method, sc, h, backend="vm", linear_solver=solver)
+    comp = simulate(form, method, sc, h, backend="compiled", linear_solver=solver)
     assert vm.backend == "vm" and comp.backend == "compiled", comp.extra.get("backend_note")
     assert (comp.status, comp.n_steps) == (vm.status, vm.n_steps) == ("ok", vm.x.shape[0] - 1)
     assert _relative_difference(vm.x, comp.x) < AGREEMENT
     assert comp.counters == vm.counters  # the same kernel calls: the same algorithm
+
+
+@pytest.mark.parametrize("name", ["kick_compliant", "chain_n4_m2"])
+@pytest.mark.parametrize("method", ["backward_euler", "rosenbrock1"])
+def test_sparse_and_dense_solvers_agree_on_both_backends(name, method):
+    """Sparse QR (compiled) and SuperLU (VM) give the dense LU's trajectory; the solver
+    that ran is recorded."""
+    sc = get_problem(name).scenario()
+    sc = replace(sc, duration=min(sc.duration, 0.3))
+    form = cached_form(name, "implicit")
+    runs = {(bk, ls): simulate(form, method, sc, 1e-3, backend=bk, linear_solver=ls)
+            for bk in ("vm", "compiled") for ls in ("dense", "sparse")}
+    dense = runs["compiled", "dense"]
+    for (bk, ls), r in runs.items():
+        assert (r.status, r.backend, r.linear_solver) == ("ok", bk, ls)
+        assert _relative_difference(dense.x, r.x) < AGREEMENT, (bk, ls)
+        assert r.counters == dense.counters
+
+
+def test_auto_linear_solver_is_measured_once_and_kept(monkeypatch):
+    """``auto`` times both solvers on the form, keeps the faster beside the kernel library,
+    and every later call (another worker, another run) reads that choice; a damaged
+    choice file is measured again."""
+    import json
+    import os
+
+    from bench.methods import newton
+
+    p = get_problem("chain_n4_m2")
+    form, sc = cached_form(p.name, "implicit"), p.scenario()
+    path = newton.measured_linear_solver(form, sc, "compiled")["stored"]
+    os.remove(path)  # measured afresh below
+    monkeypatch.setattr(newton, "_CHOICES", {})
+    got = newton.measured_linear_solver(form, sc, "compiled")
+    assert got["choice"] == min(("dense", "sparse"), key=lambda k: got[f"{k}_s"])
+    assert got["stored"] == path and path.endswith(".linsol.json")
+    stored = json.loads(open(path).read())
+    assert stored["choice"] == got["choice"] and stored["n_states"] == form.n_states
+    try:
+        # Another process: the stored choice is read, not measured (a planted choice is obeyed).
+        other = "dense" if got["choice"] == "sparse" else "sparse"
+        with open(path, "w") as fh:
+            json.dump(dict(stored, choice=other), fh)
+        monkeypatch.setattr(newton, "_CHOICES", {})
+        assert simulate(form, "rosenbrock1", replace(sc, duration=0.05), 1e-3).linear_solver == other
+        # A damaged file: measured again and rewritten whole.
+        with open(path, "w") as fh:
+            fh.write("{not json")
+        monkeypatch.setattr(newton, "_CHOICES", {})
+        assert newton.measured_linear_solver(form, sc, "compiled")["choice"] in ("dense", "sparse")
+        assert json.loads(open(path).read())["choice"] in ("dense", "sparse")
+    finally:
+        os.remove(path)  # the next caller measures again rather than obey the planted choice
 
 
 def test_divergence_is_recorded_alike():

@@ -83,6 +83,64 @@ def test_quick_suite_solves_kick_redundancy(quick_run):
     assert "Muscle redundancy problem (paper 001)" in html and "optimal excitations" in html
 
 
+def test_quick_suite_imports_and_scales_the_chain_family(quick_run):
+    """The imported chains: an import case (sizes, surrogate errors), the scaling study's
+    structure and kernel rows, the measured linear-solver choice, the native variant's
+    integration error against its own converged solution, the steps at 1 and 0.1 deg, and
+    the report's sections on them."""
+    out, _ = quick_run
+    con = sqlite3.connect(out / "results.sqlite")
+    rows = con.execute("SELECT problem, form, method, metric, value, status, params FROM results "
+                       "WHERE problem LIKE 'chain_%'").fetchall()
+    con.close()
+    by = {}
+    for problem, form, method, metric, value, status, params in rows:
+        by.setdefault((problem, method, metric), []).append((value, status, form, params))
+    for chain, states in (("chain_n4_m2", 20), ("chain_n8_m4", 72)):
+        assert by[chain, "mjcf_import", "n_states"][0][0] == states
+        assert by[chain, "scaling", "n_states"][0][0] == states
+        assert 0 < by[chain, "mjcf_import", "moment_arm_rms_mm_worst"][0][0] < 0.01
+        for kind in ("factor_dense", "factor_sparse", "solve_dense", "jacobians", "rhs"):
+            assert by[chain, "scaling", f"kernel_s_{kind}"][0][0] > 0
+        dense, sparse = (by[chain, "compiled_kernels", f"linear_solver_{k}_s"][0] for k in ("dense", "sparse"))
+        chosen = '"dense"' if dense[0] < sparse[0] else '"sparse"'
+        assert f'"linear_solver": {chosen}' in dense[3]
+        assert by[chain, "native_reference", "certified"][0][0] == 1.0
+        assert any(v is not None and v >= 0 for v, *_ in by[chain, "mujoco_rk4", "rms_integration_error_deg"])
+        assert any(v is not None and v > 0 for v, *_ in by[chain, "rosenbrock1", "cpu_per_sim_s_at_1deg"])
+    html = (out / "report.html").read_text()
+    assert "Scaling with model size" in html and "Imported models" in html and "Path surrogate errors" in html
+
+
+def test_run_problem_without_its_data_is_refused(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k != "MSKBENCH_DATA"}
+    proc = subprocess.run([sys.executable, "-m", "bench.cli", "run", "--suite", "quick", "--problem", "myoelbow",
+                           "--out", str(tmp_path / "o")], capture_output=True, text=True, env=env, timeout=120)
+    assert proc.returncode == 2 and "--problem myoelbow" in proc.stderr and "--data" in proc.stderr
+    assert not (tmp_path / "o" / "results.sqlite").exists()
+
+
+def test_unavailable_models_in_a_suite_are_skipped_not_run(tmp_path, monkeypatch):
+    """A suite holding MyoSuite's models, run without --data: their sweeps are stored as
+    skipped, with the reason and the fix; the others run."""
+    from bench.cli import _available_sweeps
+    from bench.store import ResultsStore
+    from bench.suites import _imported_sweeps
+
+    monkeypatch.delenv("MSKBENCH_DATA", raising=False)
+    sweeps = _imported_sweeps("myoelbow")[:2] + _imported_sweeps("chain_n4_m2")[:1]
+    store = ResultsStore(tmp_path / "results.sqlite")
+    run_id = store.begin_run("test", git_commit=None, machine={}, versions={})
+    kept = _available_sweeps(sweeps, store, run_id, {}, lambda msg: None)
+    assert [s.problem for s in kept] == ["chain_n4_m2"]
+    df = store.results(run_id)
+    skipped = df[df["problem"] == "myoelbow"]
+    assert len(skipped) == sum(len(s.cases()) + 1 for s in sweeps[:2])
+    assert set(skipped["status"]) == {"skipped"} and skipped["message"].str.contains("pass --data").all()
+    assert (df["case_id"] == "chain_n4_m2/import").any()
+    store.close()
+
+
 def test_report_command_rewrites_report(quick_run):
     out, _ = quick_run
     os.remove(out / "report.html")

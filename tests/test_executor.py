@@ -109,8 +109,9 @@ def test_quick_suite_on_a_local_dask_cluster(tmp_path):
 
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                       dashboard_address=None) as cluster:
-        proc = mskbench("run", "--suite", "quick", "--scheduler", cluster.scheduler_address,
-                        "--out", str(tmp_path), "--quiet")
+        # two problems of the quick suite, one with a study (the whole suite runs in test_cli)
+        proc = mskbench("run", "--suite", "quick", "--problem", "kick", "--problem", "chain_n4_m2",
+                        "--scheduler", cluster.scheduler_address, "--out", str(tmp_path), "--quiet")
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert proc.stdout.strip() == ""  # --quiet
     con = sqlite3.connect(tmp_path / "results.sqlite")
@@ -118,6 +119,8 @@ def test_quick_suite_on_a_local_dask_cluster(tmp_path):
     workers = {p for (p,) in con.execute("SELECT DISTINCT json_extract(params, '$.worker') FROM results "
                                          "WHERE case_id LIKE '%h=%'")}
     finished = con.execute("SELECT finished_at FROM runs").fetchone()[0]
+    studies = {m for (m,) in con.execute("SELECT DISTINCT method FROM results WHERE method = 'scaling'")}
     con.close()
     assert finished is not None and statuses.get("ok", 0) > 500 and "failed" not in statuses, statuses
+    assert studies == {"scaling"}  # a study ran on the cluster too
     assert workers and None not in workers

@@ -95,6 +95,7 @@ def test_killed_run_keeps_finished_cases(tmp_path):
         df = s.results(runs["run_id"][0])
     assert df["case_id"].nunique() >= 3
     # Every case that is there is whole: the simulation cases have their stable row.
-    sims = df[~df["method"].isin(["certified_reference", "compiled_kernels"])
+    sims = df[~df["method"].isin(["certified_reference", "compiled_kernels", "native_reference",
+                                  "mjcf_import"])
               & ~df["case_id"].str.endswith("/summary")]
     assert len(sims) and set(sims.groupby("case_id")["metric"].apply(lambda m: "stable" in set(m))) == {True}

@@ -46,7 +46,7 @@ def test_suites_cover_every_problem_form_and_method():
     for name in SUITES:
         sweeps = get_suite(name)
         for p in PROBLEMS:
-            assert {s.method for s in sweeps if s.problem == p} == set(METHODS), (name, p)
+            assert {s.method for s in sweeps if getattr(s, "problem", None) == p} == set(METHODS), (name, p)
     assert ERROR_CEILING_DEG > 0
 
 

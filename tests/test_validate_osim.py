@@ -107,6 +107,7 @@ GAIT2392_SAGITTAL = ["semiten_r", "bifemlh_r", "bifemsh_r", "add_mag1_r", "add_m
                      "tib_ant_r", "per_long_r", "ext_dig_r"]
 
 
+@pytest.mark.nightly  # 160-180 s: the nightly test job's (pytest -m nightly), not CI's
 @needs_opensim
 def test_gait2392_sagittal_muscles_pass_the_battery(tmp_path):
     """22 muscles, 3 coordinates, the default 100/200 intervals (about 160 s; at 50/100 the

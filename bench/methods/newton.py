@@ -7,12 +7,23 @@ Linear solvers (``linear_solver``):
   factorise identically;
 - ``sparse``: scipy's SuperLU (``splu``) here; CasADi's sparse QR in the compiled driver.
 
-``auto`` chooses by size, dense up to :data:`DENSE_MAX_STATES` states (the crossover the
-scaling study measures).
+``auto`` is a measured choice, not a rule of size: the scaling study found no size at which
+one solver starts to win (sparse QR is faster on the chain family from 20 states and on
+myolegs at 188, dense LU on myohand at 124, whose QR factors fill 5.6 times G's
+non-zeros). So for each implicit form, ``auto`` times one factorisation plus one solve of
+the iteration matrix at the scenario's initial state with both solvers
+(:func:`measured_linear_solver`, medians of :data:`CHOICE_REPEATS` samples) and takes the
+faster. On the compiled backend the choice and its timings are stored beside the form's
+kernel library (``<library>.linsol.json``), so every worker and every later run on this
+machine uses the same solver for the same kernels; on the VM it is measured once per
+process. Without a form (:func:`resolve_linear_solver` called with a size only) ``auto``
+falls back to dense up to :data:`DENSE_MAX_STATES` states.
 """
 
 from __future__ import annotations
 
+import json
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,17 +31,73 @@ import scipy.linalg as sla
 
 
 LINEAR_SOLVERS = ("auto", "dense", "sparse")
-#: Largest system for which ``auto`` picks the dense LU (see the scaling study).
+#: ``auto`` without a form to measure: dense LU up to this many states. Every run of the
+#: suite passes a form, so this fallback only serves callers that know a size alone.
 DENSE_MAX_STATES = 60
+#: Samples per solver behind a measured ``auto`` choice.
+CHOICE_REPEATS = 5
+
+_CHOICES: dict = {}
 
 
-def resolve_linear_solver(linear_solver: str | None, n: int) -> str:
-    """``dense`` or ``sparse`` for a system of n states (``auto``/None: by size)."""
+def resolve_linear_solver(linear_solver: str | None, n_or_form, scenario=None, backend: str = "compiled") -> str:
+    """``dense`` or ``sparse``. ``auto``/None: measured on the implicit form ``n_or_form``
+    at ``scenario``'s initial state (:func:`measured_linear_solver`), or by size when
+    given a number of states."""
     if linear_solver in (None, "auto"):
-        return "dense" if n <= DENSE_MAX_STATES else "sparse"
+        if isinstance(n_or_form, (int, np.integer)) or scenario is None:
+            n = n_or_form if isinstance(n_or_form, (int, np.integer)) else n_or_form.n_states
+            return "dense" if n <= DENSE_MAX_STATES else "sparse"
+        return measured_linear_solver(n_or_form, scenario, backend)["choice"]
     if linear_solver not in LINEAR_SOLVERS:
         raise ValueError(f"unknown linear solver {linear_solver!r}; valid: {', '.join(LINEAR_SOLVERS)}")
     return linear_solver
+
+
+def measured_linear_solver(form, scenario, backend: str = "compiled") -> dict:
+    """The faster of dense LU and sparse QR on ``form``'s iteration matrix.
+
+    Returns ``{"choice", "dense_s", "sparse_s", "stored"}``: the CPU seconds of one
+    factorisation plus one solve with each (median of :data:`CHOICE_REPEATS` samples) and
+    where the choice is kept (the JSON beside the kernel library, or None on the VM)."""
+    from . import overhead
+
+    path = None
+    if backend == "compiled":
+        from formulations.kernels import KernelUnavailable, form_kernels
+
+        try:
+            path = f"{form_kernels(form).library.path}.linsol.json"
+        except KernelUnavailable:
+            backend = "vm"
+    key = path or (id(form), backend)
+    if key in _CHOICES:
+        return _CHOICES[key]
+    if path and os.path.exists(path):
+        try:
+            with open(path) as fh:
+                got = json.load(fh)
+            if got.get("choice") in ("dense", "sparse"):
+                _CHOICES[key] = dict(got, stored=path)
+                return _CHOICES[key]
+        except (OSError, ValueError):
+            pass  # unreadable: measure again and rewrite it
+    cost = {}
+    for solver in ("dense", "sparse"):
+        c = overhead.kernel_costs(form, scenario, backend, linear_solver=solver, repeats=CHOICE_REPEATS)
+        cost[solver] = c["factorizations"] + c["linear_solves"]
+    got = {"choice": min(cost, key=cost.get), "dense_s": cost["dense"], "sparse_s": cost["sparse"],
+           "n_states": int(form.n_states), "scenario": scenario.name}
+    if path:
+        tmp = f"{path}.{os.getpid()}.tmp"
+        try:
+            with open(tmp, "w") as fh:
+                json.dump(got, fh)
+            os.replace(tmp, path)  # atomic: two workers measuring at once both leave a whole file
+        except OSError:
+            path = None
+    _CHOICES[key] = dict(got, stored=path)
+    return _CHOICES[key]
 
 
 class SingularMatrix(np.linalg.LinAlgError):

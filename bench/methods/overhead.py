@@ -91,7 +91,8 @@ def _timers(form, scenario, backend: str, method=None, h: float = 1e-3,
     None for what ``auto`` picks) is the one whose factorisations and solves are timed."""
     from .newton import resolve_linear_solver
 
-    solver = resolve_linear_solver(linear_solver, form.n_states)
+    solver = (resolve_linear_solver(linear_solver, form, scenario, backend)
+              if form.kind == "implicit" else "dense")
     key = (id(form), scenario.name, backend, getattr(method, "mj_integrator", None), solver)
     if key not in _TIMERS:
         if form.kind == "mujoco":

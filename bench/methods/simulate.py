@@ -167,8 +167,8 @@ def simulate(form, method: str, scenario, step: float, *, time_limit: float | No
     large models need not hold every step in memory). ``time_limit`` (s of
     process time in the stepping loop) stops the run with status ``timeout``. ``backend``
     is ``compiled``, ``vm`` or None (:func:`default_backend`); ``linear_solver`` (implicit
-    methods) ``dense``, ``sparse`` or ``auto``/None (by size,
-    :func:`~bench.methods.newton.resolve_linear_solver`).
+    methods) ``dense``, ``sparse`` or ``auto``/None (the faster of the two on this form, measured
+    once: :func:`~bench.methods.newton.measured_linear_solver`).
     """
     from . import get_integrator
     from .newton import resolve_linear_solver
@@ -180,7 +180,7 @@ def simulate(form, method: str, scenario, step: float, *, time_limit: float | No
     integrator = get_integrator(method, form)
     solver = ""
     if integrator.form_kind == "implicit":
-        solver = integrator.linear_solver = resolve_linear_solver(linear_solver, form.n_states)
+        solver = integrator.linear_solver = resolve_linear_solver(linear_solver, form, scenario, backend)
     n = int(math.floor(scenario.duration / h + 1e-9))
     stride = output_stride(h, output_step)
     x0 = np.asarray(scenario.initial_state, float)

@@ -1,0 +1,140 @@
+"""MJCF import: bad files refused with the file and the fix named, path surrogates that
+match MuJoCo's tendons on postures of our own choosing, the registry and its CLI."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import casadi as ca
+import mujoco
+import numpy as np
+import pytest
+
+from formulations.mjcf_import import ImportOptions, MJCFImportError, import_mjcf
+from formulations.problems.chain import chain_mjcf
+
+SHARED = Path(__file__).resolve().parents[2] / "shared"
+
+MUSCLE = ("<tendon><spatial name='t'><site site='o'/><site site='i'/></spatial></tendon>"
+          "<actuator><muscle name='m' tendon='t' force='100'/></actuator>")
+
+
+def _arm(joint="type='hinge' axis='0 1 0' range='-60 60'", actuator=MUSCLE, free_base=False):
+    base = "<freejoint name='base'/>" if free_base else ""
+    return (f"<mujoco><worldbody><body name='a'>{base}<inertial pos='0 0 -0.1' mass='1' "
+            f"diaginertia='0.01 0.01 0.001'/><site name='o' pos='0.02 0 -0.05'/>"
+            f"<body name='b' pos='0 0 -0.3'><joint name='j' {joint}/>"
+            f"<inertial pos='0 0 -0.1' mass='1' diaginertia='0.01 0.01 0.001'/>"
+            f"<site name='i' pos='0.02 0 -0.1'/></body></body></worldbody>{actuator}</mujoco>")
+
+
+BAD = {
+    "missing": (None, "does not exist"),
+    "not_xml": ("<mujoco><worldbody>", "could not read it"),
+    "ball": (_arm("type='ball'"), "ball joints"),
+    "no_muscles": (_arm(actuator="<actuator><motor joint='j'/></actuator>"), "no <muscle> actuators"),
+    "muscle_on_joint": (_arm(actuator="<actuator><muscle name='mj' joint='j'/></actuator>"),
+                        "needs muscles on tendons"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD))
+def test_bad_models_refused_naming_the_file(case, tmp_path):
+    text, expected = BAD[case]
+    path = tmp_path / f"{case}.xml"
+    if text is not None:
+        path.write_text(text)
+    with pytest.raises(MJCFImportError, match=expected) as err:
+        import_mjcf(str(path), cache=False)
+    assert str(path) in str(err.value)
+
+
+def test_free_base_welded_or_refused(tmp_path):
+    path = tmp_path / "floating.xml"
+    path.write_text(_arm(free_base=True))
+    with pytest.raises(MJCFImportError, match="free joint 'base'"):
+        import_mjcf(str(path), ImportOptions(weld_free_joints=False), cache=False)
+    p = import_mjcf(str(path), ImportOptions(test_postures=50), cache=False)
+    assert p.n_dof == 1 and any("weld" in n for n in p.preparation), p.preparation
+
+
+def _surrogate_errors(p, n=200, seed=12345):
+    """Max |length| and |moment arm| errors (mm) of p's surrogates against MuJoCo's tendons
+    at n random postures drawn here (a seed the fit never used)."""
+    model = p.mujoco_model()
+    data = mujoco.MjData(model)
+    q = ca.SX.sym("q", p.n_dof)
+    lengths = ca.vertcat(*[f.length(q) for f in p.path_fits])
+    fn = ca.Function("paths", [q], [lengths, ca.jacobian(lengths, q)])
+    lo, hi = np.array(p.coordinate_bounds).T
+    rng = np.random.default_rng(seed)
+    worst_len = worst_ma = 0.0
+    for _ in range(n):
+        qq = rng.uniform(lo, hi)
+        data.qpos[list(p.qpos_index)] = qq
+        mujoco.mj_forward(model, data)
+        L, J = (np.asarray(v) for v in fn(qq))
+        ten = np.asarray(p.tendon_ids)
+        worst_len = max(worst_len, 1e3 * np.abs(L.ravel() - data.ten_length[ten]).max())
+        dense = np.zeros((model.ntendon, model.nv))  # MuJoCo 4 keeps ten_J sparse
+        mujoco.mju_sparse2dense(dense, data.ten_J, model.ten_J_rownnz, model.ten_J_rowadr, model.ten_J_colind)
+        ten_J = dense[np.ix_(ten, list(p.qvel_index))]
+        worst_ma = max(worst_ma, 1e3 * np.abs(J - ten_J).max())
+    return worst_len, worst_ma
+
+
+def test_chain_surrogates_match_mujoco_tendons():
+    from formulations import get_problem
+
+    p = get_problem("chain_n4_m2")
+    worst_len, worst_ma = _surrogate_errors(p)
+    print(f"chain_n4_m2: worst length error {worst_len:.3g} mm, moment arm {worst_ma:.3g} mm")
+    assert worst_len < 0.01 and worst_ma < 0.01
+    recorded = max(f.max_moment_arm_mm for f in p.path_fits)  # the fit's own held-out figure
+    assert 0 < recorded < 0.01
+
+
+def test_myoelbow_surrogates_match_wrapping_tendons():
+    """MyoSuite's elbow: tendons wrap over cylinders; the fit's recorded held-out errors
+    hold on postures drawn here."""
+    path = SHARED / "data" / "myo_sim" / "elbow" / "myoelbow_2dof6muscles.xml"
+    if not path.exists():
+        pytest.skip(f"no {path}")
+    p = import_mjcf(str(path), name="myoelbow")
+    worst_len, worst_ma = _surrogate_errors(p, n=100)
+    recorded_ma = max(f.max_moment_arm_mm for f in p.path_fits)
+    recorded_len = max(f.max_length_mm for f in p.path_fits)
+    print(f"myoelbow: worst length {worst_len:.3g} mm (fit's held-out {recorded_len:.3g}), "
+          f"moment arm {worst_ma:.3g} mm (fit's {recorded_ma:.3g})")
+    assert worst_ma < 2.0 and worst_len < 0.5  # elbow moment arms are 10-50 mm (measured: 1.33, 0.10)
+    assert worst_ma < 3 * recorded_ma + 0.05  # the recorded figure is what a user meets
+
+
+def _cli(*args, env):
+    return subprocess.run([sys.executable, "-m", "bench.cli", *args], capture_output=True, text=True,
+                          env=env, timeout=600)
+
+
+def test_import_cli_registers_lists_and_refuses(tmp_path):
+    env = dict(os.environ, MSKBENCH_CACHE=str(tmp_path / "cache"))
+    model = tmp_path / "my_chain.xml"
+    model.write_text(chain_mjcf(2, 1))
+    bad = _cli("import", str(tmp_path / "nope.xml"), env=env)
+    assert bad.returncode == 2 and "nope.xml" in bad.stderr and "does not exist" in bad.stderr
+    clash = _cli("import", str(model), "--name", "kick", env=env)
+    assert clash.returncode == 2 and "taken by a built-in problem" in clash.stderr
+    ok = _cli("import", str(model), "--name", "twolink", env=env)
+    assert ok.returncode == 0, ok.stderr
+    assert "registered as 'twolink'" in ok.stdout and "moment-arm RMS" in ok.stdout
+    entry = json.loads((tmp_path / "cache" / "imports" / "registry.json").read_text())["models"]["twolink"]
+    assert entry["source"] == str(model) and entry["summary"]["n_muscles"] == 1
+    listed = _cli("list", env=env)
+    assert listed.returncode == 0 and "twolink" in listed.stdout
+    sim = _cli("simulate", "--problem", "twolink", "--method", "rosenbrock1", "--step", "0.01",
+               "--scenario", "ramp_short", env=env)
+    assert sim.returncode == 0 and "ok" in sim.stdout, sim.stderr
+    model.unlink()  # the registered file is gone: a clear message, exit 2
+    gone = _cli("simulate", "--problem", "twolink", "--method", "rosenbrock1", "--step", "0.01", env=env)
+    assert gone.returncode == 2 and "is gone" in gone.stderr and "mskbench import" in gone.stderr
