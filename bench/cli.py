@@ -347,6 +347,8 @@ def cmd_run(args) -> int:
         # the scaling study's structure and kernel costs are what every method's cost is read against
         sweeps = [s for s in sweeps if getattr(s, "method", None) in args.method
                   or getattr(s, "with_every_method", False)]
+    if args.scenario:
+        sweeps = _on_scenario(sweeps, args.scenario)
     baseline = None
     if args.compare_to and args.compare_to != "latest":
         from .store import ResultsStore
@@ -403,6 +405,37 @@ def cmd_run(args) -> int:
             write_report(store, run_id, os.path.join(out, "report.html"), comparison=cmp)
         return 1 if cmp.has_regression else 0
     return 0
+
+
+def _on_scenario(sweeps, scenario: str) -> list:
+    """--scenario: the selected sweeps (and the scaling study) on another scenario of their
+    problems; every selected problem must have it."""
+    from formulations import get_problem
+
+    if not sweeps:
+        return sweeps
+    names = {getattr(s, "problem", None) for s in sweeps} | {p for s in sweeps for p in getattr(s, "problems", ())}
+    lacking = {}
+    for name in sorted(n for n in names if n):
+        try:
+            have = tuple(get_problem(name).scenarios)
+        except Exception:  # a problem that cannot load: its sweeps are recorded as such later
+            continue
+        if scenario not in have:
+            lacking[name] = have
+    if lacking:
+        detail = "; ".join(f"{n} has {', '.join(h)}" for n, h in lacking.items())
+        raise UsageError(f"--scenario {scenario!r} is not a scenario of every selected problem ({detail}); "
+                         f"select problems that share it with --problem")
+    out = []
+    for s in sweeps:
+        if hasattr(s, "steps") or hasattr(s, "problems"):
+            s = replace(s, scenario=scenario)
+        elif hasattr(s, "run"):
+            raise UsageError(f"--scenario applies to step-size sweeps and the scaling study, not to "
+                             f"{s.title!r}; narrow the run with --problem or --method")
+        out.append(s)
+    return out
 
 
 def _problem_arg(value: str, data: str | None = None) -> str:
@@ -739,6 +772,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="only these problems (repeatable); one the suite does not hold (an imported "
                         "model, a chain size, an MJCF file) runs every method on the suite's grid")
     r.add_argument("--method", action="append", help="only these methods (repeatable)")
+    r.add_argument("--scenario", help="run the selected sweeps on this scenario of their problems instead "
+                                      "(e.g. ramp_short, the 1 s version of paper 000's test)")
     r.add_argument("--workers", help="worker processes (default: one per core; 0: run in this process)")
     r.add_argument("--scheduler", help="run on a Dask distributed scheduler, tcp://HOST:PORT")
     r.add_argument("--timeout", help="time limit per unit (case or study), s (default: the suite's)")

@@ -37,6 +37,12 @@ STEPS = (1e-5, 5e-6, 2e-6, 1e-6)
 #: not smooth), so a tighter threshold costs far more steps: at 1e-3 deg ``chain_n8_m4``
 #: needed 1 us (69 s of CPU for a 1 s scenario) where 0.01 deg takes 10 us (5 s).
 TOLERANCE_RAD = math.radians(1e-2)
+#: CPU seconds one native reference may spend on its RK4 runs. Each run's cost is foretold
+#: from the last (cost ~ 1/h); a run that would overrun the budget is not started, and the
+#: finest pair run so far becomes the reference, *not certified*, saying so (MyoSuite's
+#: arm at 10 us steps takes about 400 s per simulated 4 s: refining to 1 us would take over
+#: an hour in the run's main process).
+BUDGET_S = 900.0
 
 
 def _key(form, scenario, grid_step) -> str:
@@ -60,8 +66,10 @@ def _key(form, scenario, grid_step) -> str:
 
 
 def native_reference(problem: str, scenario_name: str, settings: ReferenceSettings | None = None,
-                     cache=None, backend: str | None = None, time_limit: float = 3600.0):
-    """The native variant's converged solution of ``scenario_name`` (see module docstring)."""
+                     cache=None, backend: str | None = None, time_limit: float = 3600.0,
+                     budget_s: float = BUDGET_S):
+    """The native variant's converged solution of ``scenario_name`` (see module docstring);
+    its RK4 runs stop at ``budget_s`` CPU seconds (:data:`BUDGET_S`)."""
     from formulations import cached_form, get_problem
 
     from .methods import simulate
@@ -75,6 +83,19 @@ def native_reference(problem: str, scenario_name: str, settings: ReferenceSettin
         if ref is not None:
             return ref
     cpu, runs, message, done = {}, None, "", {}
+    over_budget = ""
+
+    def affordable(*steps) -> bool:
+        nonlocal over_budget
+        if not cpu:
+            return True
+        h_last, c_last = min((float(k[4:]), v) for k, v in cpu.items())
+        need = sum(c_last * h_last / h for h in steps if h not in done)
+        if sum(cpu.values()) + need > budget_s:
+            over_budget = (f"; refining stopped: RK4 at {min(steps):g} s would take about {need:.0f} s "
+                           f"more CPU, beyond the {budget_s:g} s budget")
+            return False
+        return True
 
     def run(h):
         if h not in done:
@@ -86,6 +107,8 @@ def native_reference(problem: str, scenario_name: str, settings: ReferenceSettin
 
     idx = list(form.angle_indices)
     for h in STEPS:  # the largest step whose run agrees with the run at twice it
+        if not affordable(h, 2 * h):
+            break
         fine = run(h)
         if fine.status != "ok":
             message = f"RK4 at {h:g} s: {fine.status} ({fine.message})"
@@ -100,7 +123,7 @@ def native_reference(problem: str, scenario_name: str, settings: ReferenceSettin
         x = np.asarray(scenario.initial_state, float)[None, :]
         ref = CertifiedReference(problem, scenario_name, t, x, np.zeros_like(x), tuple(idx), False,
                                  math.inf, "mujoco_rk4", "mujoco_rk4", cpu, settings,
-                                 f"no native reference: {message}", key, success=False)
+                                 f"no native reference: {message}{over_budget}", key, success=False)
     else:
         h, fine, coarse = runs
         ok = coarse.status == "ok" and coarse.t.size == fine.t.size
@@ -113,7 +136,8 @@ def native_reference(problem: str, scenario_name: str, settings: ReferenceSettin
             ReferenceSettings(grid_step=settings.grid_step, tolerance_rad=TOLERANCE_RAD),
             (f"certified: native RK4 at {h:g} s and {2 * h:g} s agree to {math.degrees(agree):.3g} deg"
              if certified else f"NOT certified: native RK4 at {h:g} s and {2 * h:g} s "
-             + (f"differ by {math.degrees(agree):.3g} deg" if ok else f"(coarse run {coarse.status})")),
+             + (f"differ by {math.degrees(agree):.3g} deg" if ok else f"(coarse run {coarse.status})")
+             + over_budget),
             key)
     if cache is not None:
         cache.store(ref)

@@ -1,12 +1,19 @@
 """Suites: named lists of step-size sweeps, kept as data.
 
-- ``quick``: every built-in problem in both forms, every method, a small sweep. Needs no
-  external data; well under a minute on 2 cores. Runs ``stiff_arm`` on its short
-  scenario.
+- ``quick``: every built-in problem in both forms, every method, a small sweep, and the
+  scaling study on two chain sizes (``chain_n4_m2``, ``chain_n8_m4``). Needs no external
+  data; about 2 minutes on 2 cores (75 s of cases after about 45 s of certified and
+  native references and kernel compilation in the main process). Runs ``stiff_arm`` and
+  the chains on their short scenarios.
 - ``nightly``: the full log-spaced grid (1-2-5 steps, 10 us to 20 ms) with timings
   repeated 3 times; ``stiff_arm`` on paper 000's 4 s test, explicit methods from 1 us
   (RK4 from 2 us: 1 us would take over 25 min) to 1 ms, implicit methods from 10 us to
-  20 ms plus paper 000's 3 ms and 6 ms. About 40 minutes on 2 cores.
+  20 ms plus paper 000's 3 ms and 6 ms. The imported models (four chain sizes and
+  MyoSuite's myoelbow, myohand, myoarm and myolegs, which need ``--data``) on paper 000's
+  4 s test: implicit methods from 0.1 ms to 0.1 s, explicit from 10 us to 2 ms, MuJoCo
+  from 10 us to 20 ms; then the scaling study over all of them. The built-in part takes
+  about 40 minutes on 2 cores; the MyoSuite models add hours (each MuJoCo sweep from
+  10 us steps 755 000 times per repeat): run them by ``--problem`` where time is short.
 
 Both suites end with muscle redundancy studies (paper 001): ``quick`` on
 ``kick_redundancy`` (50 and 100 intervals), ``nightly`` on ``kick_redundancy`` and the

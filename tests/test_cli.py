@@ -161,6 +161,8 @@ def test_list_names_every_registry():
 @pytest.mark.parametrize("args,needle", [
     (["run", "--suite", "nightlyy"], "--suite 'nightlyy' is not known; valid: quick"),
     (["run", "--problem", "kik"], "--problem 'kik' is not known; valid: kick, kick_compliant"),
+    (["run", "--problem", "kick", "--scenario", "ramp_short"], "kick has kick_ramp"),
+    (["run", "--problem", "kick_redundancy", "--scenario", "ramp"], "--scenario applies to step-size sweeps"),
     (["simulate", "--problem", "kick", "--method", "rk4", "--step", "0"], "--step must be"),
     (["simulate", "--problem", "kick", "--method", "rk4", "--step", "-0.001"], "--step must be"),
     (["simulate", "--problem", "kick", "--method", "rk4", "--step", "nan"], "--step must be"),
