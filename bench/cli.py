@@ -331,7 +331,6 @@ def cmd_run(args) -> int:
     problems = [p if p in REDUNDANCY_PROBLEMS else _problem_arg(p, args.data) for p in args.problem or []]
     for m in args.method or []:
         _choice("--method", m, METHODS)
-    out = _prepare_out(args.out)
     sweeps = get_suite(args.suite)
     if problems:
         sweeps = [s for s in sweeps if getattr(s, "problem", None) in problems
@@ -349,6 +348,7 @@ def cmd_run(args) -> int:
                   or getattr(s, "with_every_method", False)]
     if args.scenario:
         sweeps = _on_scenario(sweeps, args.scenario)
+    out = _prepare_out(args.out)
     baseline = None
     if args.compare_to and args.compare_to != "latest":
         from .store import ResultsStore
