@@ -48,12 +48,13 @@ def paper000_rows(table: pd.DataFrame, problem: str) -> dict | None:
         return None
     at3 = _one(table, problem, "implicit", "rosenbrock1", "/h=0.003")
     at6 = _one(table, problem, "implicit", "rosenbrock1", "/h=0.006")
-    explicit = {m: _one(table, problem, "explicit", m, "/summary").get("max_stable_step_s")
-                for m in ("explicit_euler", "rk4")}
+    summaries = {m: _one(table, problem, "explicit", m, "/summary") for m in ("explicit_euler", "rk4")}
+    explicit = {m: d.get("max_stable_step_s") for m, d in summaries.items()}
     scal = table[(table["method"] == "scaling") & (table["problem"] == problem) & (table["status"] == "ok")]
     out = {"states": None, "rms_3ms": at3.get("rms_error_deg"), "stable_3ms": at3.get("stable"),
            "stable_6ms": at6.get("stable"), "max_stable": ros.get("max_stable_step_s"),
-           "explicit": explicit, "cost_3ms": at3.get("cpu_s_per_step"),
+           "explicit": explicit, "explicit_ran": {(m, bool(d)) for m, d in summaries.items()},
+           "cost_3ms": at3.get("cpu_s_per_step"),
            "cpu_per_sim_1deg": ros.get("cpu_per_sim_s_at_1deg"), "step_1deg": ros.get("step_for_1deg_s"),
            "split": None}
     best_explicit = max((v for v in explicit.values() if v is not None and v == v), default=None)
@@ -92,7 +93,9 @@ def paper000_section(table: pd.DataFrame, fmt, esc, table_html) -> str:
               lambda d: f"{fmt(d['rms_3ms'])} deg"),
              ("Rosenbrock-1 stability", PAPER["rosenbrock1_stable"], stab),
              ("explicit method's stable step", "ODE23 (variable step) averaged ~2 us",
-              lambda d: "; ".join(f"{m}: {fmt(v)} s" for m, v in d["explicit"].items())),
+              lambda d: "; ".join(f"{m}: {fmt(v)} s" if v else f"{m}: none stable"
+                                  for m, v in d["explicit"].items() if (m, True) in d["explicit_ran"])
+              or "not run"),
              ("implicit / explicit max stable step (aim >= 1000)", f"3 ms / 2 us = {3e-3 / 2e-6:.0f}",
               lambda d: fmt(d["ratio"])),
              ("Rosenbrock-1 cost per step", f"2.7 ms: {PAPER['cost_split']}",
