@@ -115,6 +115,9 @@ def load_user_mjcf(path: str) -> UserMJCFForm:
     mujoco.set_mjcb_act_dyn(None)
     mujoco.set_mjcb_passive(None)
     try:
+        from formulations.mjcf_import import clear_callbacks
+
+        clear_callbacks()  # compiling muscles simulates: no form's callback may run there
         model = mujoco.MjModel.from_xml_path(path)
     except ValueError as exc:
         raise MJCFError(f"--mjcf {path!r}: MuJoCo could not load it: {exc}") from None

@@ -214,10 +214,28 @@ def prepare_model(path: str, options: ImportOptions):
     spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
     notes.append("contact disabled (out of scope for the forms; every form runs without it)")
     try:
-        model = spec.compile()
+        model = compile_spec(spec)
     except ValueError as exc:
         raise MJCFImportError(f"MJCF file {path!r}: MuJoCo could not compile it: {exc}") from None
     return spec, model, notes
+
+
+def compile_spec(spec):
+    """``spec.compile()`` with MuJoCo's global callbacks cleared first: compiling a model
+    with muscles simulates it to find their length ranges, and a callback left installed
+    by an earlier form (whose data may be gone) would run there. Every form installs its
+    own callbacks again before it steps."""
+    clear_callbacks()
+    return spec.compile()
+
+
+def clear_callbacks() -> None:
+    """Unset MuJoCo's global callbacks (see :func:`compile_spec`)."""
+    import mujoco
+
+    for setter in (mujoco.set_mjcb_passive, mujoco.set_mjcb_act_dyn, mujoco.set_mjcb_act_bias,
+                   mujoco.set_mjcb_act_gain, mujoco.set_mjcb_control):
+        setter(None)
 
 
 def model_key(model, options: ImportOptions) -> str:

@@ -29,6 +29,7 @@ import numpy as np
 
 from .kernels import MskKernel
 from .numeric import NumericFunction
+from .mjcf_import import compile_spec
 
 
 class MskTendonCallbackContext(ctypes.Structure):
@@ -255,7 +256,7 @@ def build_mjcf_mujoco(problem, variant: str = "matched") -> MJCFMuJoCoForm:
                 a.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
                 a.ctrlrange = [0.0, 1.0]
                 state_names.append(a.name)
-        model = spec.compile()
+        model = compile_spec(spec)
         ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in state_names]
         first = [sl.start for sl in slices]
         force_of = np.full(model.nu, -1)

@@ -138,3 +138,28 @@ def test_import_cli_registers_lists_and_refuses(tmp_path):
     model.unlink()  # the registered file is gone: a clear message, exit 2
     gone = _cli("simulate", "--problem", "twolink", "--method", "rosenbrock1", "--step", "0.01", env=env)
     assert gone.returncode == 2 and "is gone" in gone.stderr and "mskbench import" in gone.stderr
+
+
+def test_compiling_a_model_runs_no_callback_left_installed():
+    """MuJoCo simulates a model with muscles while compiling it (their length ranges); a
+    callback a form left installed must not run there: with our C callbacks and a form
+    whose data were gone it crashed the test process."""
+    from formulations.mjcf_import import compile_spec
+    from formulations.problems.chain import chain_mjcf
+
+    calls = []
+    mujoco.set_mjcb_passive(lambda m, d: calls.append(1))
+    try:
+        spec = mujoco.MjSpec.from_string(chain_mjcf(2, 1))
+        model = compile_spec(spec)
+    finally:
+        mujoco.set_mjcb_passive(None)
+    assert model.nu == 1 and not calls
+    # The check can fail: a plain compile does run it (MuJoCo cannot even hand it the
+    # model under construction and reports a Python error).
+    mujoco.set_mjcb_passive(lambda m, d: calls.append(1))
+    try:
+        with pytest.raises(ValueError, match="Python exception"):
+            mujoco.MjSpec.from_string(chain_mjcf(2, 1)).compile()
+    finally:
+        mujoco.set_mjcb_passive(None)
