@@ -23,6 +23,7 @@ falls back to dense up to :data:`DENSE_MAX_STATES` states.
 from __future__ import annotations
 
 import json
+import math
 import os
 from dataclasses import dataclass
 
@@ -84,10 +85,19 @@ def measured_linear_solver(form, scenario, backend: str = "compiled") -> dict:
             pass  # unreadable: measure again and rewrite it
     cost = {}
     for solver in ("dense", "sparse"):
-        c = overhead.kernel_costs(form, scenario, backend, linear_solver=solver, repeats=CHOICE_REPEATS)
+        try:
+            c = overhead.kernel_costs(form, scenario, backend, linear_solver=solver, repeats=CHOICE_REPEATS)
+        except (AttributeError, KeyError, RuntimeError) as exc:  # a library without the sparse QR
+            if solver == "dense":
+                raise
+            cost[solver], note = math.inf, f"sparse QR unavailable: {exc}"
+            continue
         cost[solver] = c["factorizations"] + c["linear_solves"]
-    got = {"choice": min(cost, key=cost.get), "dense_s": cost["dense"], "sparse_s": cost["sparse"],
+    got = {"choice": min(cost, key=cost.get), "dense_s": cost["dense"],
+           "sparse_s": cost["sparse"] if math.isfinite(cost["sparse"]) else None,
            "n_states": int(form.n_states), "scenario": scenario.name}
+    if not math.isfinite(cost["sparse"]):
+        got["note"] = note
     if path:
         tmp = f"{path}.{os.getpid()}.tmp"
         try:
