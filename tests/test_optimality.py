@@ -76,6 +76,7 @@ def test_opensim_activation_defect_is_detected():
     assert not alone["defect_detected"]
 
 
+@pytest.mark.nightly  # about 65 s: the nightly suite runs the same comparison (MocoPeerTestStudy)
 @needs_opensim_data
 def test_moco_reproduces_its_own_test_and_ours_is_close(tmp_path):
     from bench.moco import MocoPeerTestStudy
