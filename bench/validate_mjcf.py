@@ -112,12 +112,10 @@ def load_user_mjcf(path: str) -> UserMJCFForm:
 
     if not os.path.isfile(path):
         raise MJCFError(f"--mjcf {path!r}: no such file. Give the path of an MJCF (.xml) model.")
-    mujoco.set_mjcb_act_dyn(None)
-    mujoco.set_mjcb_passive(None)
-    try:
-        from formulations.mjcf_import import clear_callbacks
+    from formulations.mjcf_import import clear_callbacks
 
-        clear_callbacks()  # compiling muscles simulates: no form's callback may run there
+    clear_callbacks()  # compiling muscles simulates: no form's callback may run there
+    try:
         model = mujoco.MjModel.from_xml_path(path)
     except ValueError as exc:
         raise MJCFError(f"--mjcf {path!r}: MuJoCo could not load it: {exc}") from None
