@@ -124,7 +124,7 @@ def _outcome_from_rows(rows) -> dict:
 TIMEOUT_GRACE_S = 10.0
 
 
-def _references_in_parallel(sweeps, ctx, refs_dir: str, workers, backend, log, quiet: bool = False) -> None:
+def _references_in_parallel(sweeps, ctx, refs_dir: str, workers, backend, console, output=None) -> None:
     """Compute the references the sweeps need that are not in ``ctx``'s disk cache (the
     certified ones, and the native MuJoCo variant's own), ``workers`` at a time (spawned
     processes, as the run's workers), into that cache. A reference that fails here is
@@ -162,19 +162,21 @@ def _references_in_parallel(sweeps, ctx, refs_dir: str, workers, backend, log, q
         return
     start = time.perf_counter()
     with ProcessPoolExecutor(n, mp_context=mp.get_context("spawn"), initializer=init_process,
-                             initargs=(quiet,)) as pool:
+                             initargs=(output,)) as pool:
         futures = [(job, pool.submit(warm_reference, *job, refs_dir, backend)) for job in missing]
-        for (kind, problem, sc), fut in futures:
+        for k, ((kind, problem, sc), fut) in enumerate(futures):
+            console.progress(k, len(futures), f"references: {problem}/{sc}")
             try:
                 fut.result()
             except Exception as exc:  # noqa: BLE001 - recomputed and recorded below
-                log(f"{kind} reference {problem}/{sc}: {type(exc).__name__}: {exc} (computed again in order)")
-    log(f"references: {len(missing)} computed {n} at a time [{time.perf_counter() - start:.1f} s]")
+                console.line(f"{kind} reference {problem}/{sc}: {type(exc).__name__}: {exc} (computed again "
+                             f"in order)")
+    console.line(f"references: {len(missing)} computed {n} at a time [{time.perf_counter() - start:.1f} s]")
 
 
-def _run_sweeps(sweeps, out: str, suite: str, report: bool = True, log=_log,
+def _run_sweeps(sweeps, out: str, suite: str, report: bool = True, console: str = "auto",
                 data_dir: str | None = None, workers: int | None = None, scheduler: str | None = None,
-                resume: str | None = None, timeout: float | None = None, quiet: bool = False,
+                resume: str | None = None, timeout: float | None = None,
                 selection: dict | None = None,
                 backend: str | None = None) -> str:
     """Run a suite's items (step-size sweeps and studies) into DIR/results.sqlite.
@@ -188,20 +190,14 @@ def _run_sweeps(sweeps, out: str, suite: str, report: bool = True, log=_log,
     default one per core; 0 = in this process) or on a Dask scheduler; each unit's rows are
     committed as it comes back. ``resume`` continues an interrupted run, skipping the cases
     it already holds. ``timeout`` (s) overrides every unit's time limit.
+
+    ``console`` is ``auto``, ``verbose`` or ``quiet`` (:mod:`bench.console`): except
+    verbose, the C libraries' output of this process and of the workers goes to
+    DIR/logs/<run id>.log (quiet: nowhere).
     """
-    from reference import ReferenceCache
-
-    from reports import write_report
-
+    from .console import Console, capture_fds
     from .environment import git_commit, machine_info, package_versions
-    from .executor import Unit, run_units, unit_failure_rows
-    from .methods import default_backend
-    from formulations.problems import default_scenario
-
-    from .runner import (RunContext, kernel_rows, kernels_case_id, native_reference_for, reference_for,
-                         sweep_summary)
     from .store import ResultsStore
-    from .versioning import study_version, sweep_version
 
     if data_dir:  # workers (forked or spawned) inherit it: MyoSuite models are found by name
         os.environ["MSKBENCH_DATA"] = os.path.abspath(data_dir)
@@ -219,26 +215,58 @@ def _run_sweeps(sweeps, out: str, suite: str, report: bool = True, log=_log,
     else:
         run_id = store.begin_run(suite, git_commit=git_commit(), machine=machine_info(),
                                  versions=package_versions(), selection=selection)
+    log_path = {"verbose": None, "quiet": os.devnull}.get(console, os.path.join(out, "logs", f"{run_id}.log"))
+    mode = console
+    try:
+        with capture_fds(log_path) as term:
+            console = Console(term, mode)
+            _run_captured(sweeps, out, suite, report, console, store, run_id, existing, data_dir, workers,
+                          scheduler, resume, timeout, backend, log_path)
+    finally:
+        store.close()
+    return run_id
+
+
+def _run_captured(sweeps, out, suite, report, console, store, run_id, existing, data_dir, workers, scheduler,
+                  resume, timeout, backend, log_path):
+    """The body of :func:`_run_sweeps`, with the console set up and the C output captured."""
+    from reference import ReferenceCache
+
+    from reports import write_report
+
+    from .executor import Unit, run_units, study_kind, unit_failure_rows
+    from .methods import default_backend
+    from formulations.problems import default_scenario
+
+    from .runner import (RunContext, kernel_rows, kernels_case_id, native_reference_for, reference_for,
+                         sweep_summary)
+    from .versioning import study_version, sweep_version
+
+    log = console.line
+    worker_output = log_path  # workers append their C output to the same log
+    log(f"run {run_id} of suite {suite!r} -> {out}"
+        + (f"; C-library output to {log_path}" if log_path and log_path != os.devnull else ""))
     studies = [s for s in sweeps if hasattr(s, "run")]
     backend = backend or default_backend()
     sweeps = [replace(s, backend=backend) for s in sweeps if not hasattr(s, "run")]
     refs_dir = os.path.join(out, "references")
     cache_dir = os.path.join(out, "redundancy_inputs")
 
-    def stamp(rows, version):
+    def stamp(rows, version, kind="case"):
         for r in rows:
             r.version = version
+            r.kind = r.kind or kind
         return rows
 
     # Problems loaded here first (imports fitted and cached): one whose data are missing, or
     # that cannot be imported, has its sweeps recorded as skipped or failed, not run.
-    sweeps = _available_sweeps(sweeps, store, run_id, existing, log)
+    sweeps = _available_sweeps(sweeps, store, run_id, existing, log, console.detail)
     # Certified references first, here: the workers then read them from the disk cache.
     # Those not on disk yet are computed side by side first (each is two solvers on one
     # core), then read below like any cached one.
     ctx = RunContext(cache=ReferenceCache(refs_dir))
     if workers != 0 and not scheduler:
-        _references_in_parallel(sweeps, ctx, refs_dir, workers, backend, log, quiet)
+        _references_in_parallel(sweeps, ctx, refs_dir, workers, backend, console, worker_output)
     versions = {}
     for k, sweep in enumerate(sweeps):
         versions[k] = sweep_version(sweep)
@@ -259,17 +287,25 @@ def _run_sweeps(sweeps, out: str, suite: str, report: bool = True, log=_log,
             store.add_case(run_id, stamp(ref_rows, versions[k]))
             existing.update({r.case_id: [] for r in ref_rows})
     if backend == "compiled":  # compile time here, apart from every case's run time
+        start, sources = time.perf_counter(), {}
         for k, sweep in enumerate(sweeps):
             label = sweep.form if sweep.variant is None else f"{sweep.form}-{sweep.variant}"
             cid = kernels_case_id(sweep.problem, label)
             if cid in existing:
                 continue
-            start = time.perf_counter()
+            console.progress(k, len(sweeps), f"kernels {sweep.problem}/{label}")
+            t0 = time.perf_counter()
             rows = kernel_rows(sweep.problem, sweep.form, sweep.variant)
             store.add_case(run_id, stamp(rows, versions[k]))
             existing[cid] = []
-            log(f"kernels {sweep.problem}/{label}: {rows[0].message} "
-                f"[{time.perf_counter() - start:.1f} s]")
+            source = "skipped" if rows[0].status == "skipped" else rows[0].message
+            sources[source] = sources.get(source, 0) + 1
+            console.detail(f"kernels {sweep.problem}/{label}: {rows[0].message} [{time.perf_counter() - t0:.1f} s]")
+            if rows[0].status == "skipped":
+                log(f"kernels {sweep.problem}/{label}: {rows[0].message}")
+        if sources:
+            log(f"kernels of {sum(sources.values())} (problem, form) pairs: "
+                + ", ".join(f"{v} {k}" for k, v in sources.items()) + f" [{time.perf_counter() - start:.1f} s]")
     units, outcomes, expected = [], {}, {}
     for k, sweep in enumerate(sweeps):
         cases = sweep.cases()
@@ -291,9 +327,8 @@ def _run_sweeps(sweeps, out: str, suite: str, report: bool = True, log=_log,
     for study in studies:
         units.append(Unit(len(units), "study", study, study.title, timeout))
     n_total = len(units)
-    log(f"run {run_id}: {len(sweeps)} sweeps, {sum(expected.values())} cases"
+    log(f"{len(sweeps)} sweeps, {sum(expected.values())} cases"
         + (f", {len(studies)} studies" if studies else "")
-        + f" of suite {suite!r} -> {out}"
         + (f" (resuming: {sum(len(v) for v in outcomes.values())} cases already done)" if resume else ""))
     wall = time.perf_counter()
 
@@ -306,7 +341,7 @@ def _run_sweeps(sweeps, out: str, suite: str, report: bool = True, log=_log,
         summary_if_complete(k)
     done = 0
     for res in run_units(units, workers=workers, scheduler=scheduler, refs_dir=refs_dir,
-                         data_dir=data_dir, cache_dir=cache_dir, quiet=quiet):
+                         data_dir=data_dir, cache_dir=cache_dir, output=worker_output):
         done += 1
         u = res.unit
         version = versions[u.sweep] if u.kind == "case" else study_version(u.payload)
@@ -320,33 +355,60 @@ def _run_sweeps(sweeps, out: str, suite: str, report: bool = True, log=_log,
             rows = [r for r in rows if not (r.case_id in existing and r.method == "certified_reference")]
             rows = [r for r in rows if r.case_id not in existing or r.case_id == getattr(u.payload, "case_id", None)]
             if rows or series:
-                store.add_case(run_id, stamp(rows, version), series)
+                store.add_case(run_id, stamp(rows, version, "case" if u.kind == "case" else study_kind(u.payload)),
+                               series)
         if u.kind == "case":
             outcomes[u.sweep].append(outcome)
             summary_if_complete(u.sweep)
             rms = outcome.get("rms")
             mine = [r for r in batches[0][0] if r.case_id == u.label] if batches else []
             msg = mine[0].message.splitlines()[0] if mine and outcome["status"] != "ok" and mine[0].message else ""
-            log(f"[{done}/{n_total}] {u.label}: {outcome['status']}"
-                + ("" if outcome.get("stable") or outcome["status"] != "ok" else " (not stable)")
-                + (f", rms error {rms:.3g} deg" if rms is not None else "")
-                + (f" ({msg})" if msg else "")
-                + f" [{res.elapsed:.1f} s; {time.perf_counter() - wall:.0f} s elapsed]")
+            console.detail(f"[{done}/{n_total}] {u.label}: {outcome['status']}"
+                           + ("" if outcome.get("stable") or outcome["status"] != "ok" else " (not stable)")
+                           + (f", rms error {rms:.3g} deg" if rms is not None else "")
+                           + (f" ({msg})" if msg else "")
+                           + f" [{res.elapsed:.1f} s; {time.perf_counter() - wall:.0f} s elapsed]")
+            if len(outcomes[u.sweep]) == expected[u.sweep]:
+                console.unit_done(f"[{done}/{n_total}] {_sweep_line(sweeps[u.sweep], outcomes[u.sweep])} "
+                                  f"[{time.perf_counter() - wall:.0f} s elapsed]")
         else:
             n = sum(len(rows) for rows, _ in batches)
-            log(f"[{done}/{n_total}] {u.label}: {res.status}, {n} rows"
-                + (f" ({res.message.splitlines()[0]})" if res.message else "")
-                + f" [{res.elapsed:.1f} s; {time.perf_counter() - wall:.0f} s elapsed]")
+            line = (f"[{done}/{n_total}] {u.label}: {res.status}, {n} rows"
+                    + (f" ({res.message.splitlines()[0]})" if res.message else "")
+                    + f" [{res.elapsed:.1f} s; {time.perf_counter() - wall:.0f} s elapsed]")
+            console.detail(line)
+            if not console.verbose:
+                console.unit_done(line)
+        console.progress(done, n_total, u.label)
     store.finish_run(run_id)
-    log(f"finished in {time.perf_counter() - wall:.1f} s wall time")
+    console.close()
+    table = store.results(run_id)
+    cases = table[table["kind"] == "case"].groupby("case_id")["status"].first()
+    log(f"finished in {time.perf_counter() - wall:.1f} s wall time: {len(cases)} fixed-step cases ("
+        + ", ".join(f"{k} {v}" for k, v in sorted(cases.value_counts().to_dict().items()))
+        + (f"), {len(studies)} studies" if studies else ")"))
     if report:
         path = write_report(store, run_id, os.path.join(out, "report.html"))
         log(f"report: {path}")
-    store.close()
-    return run_id
 
 
-def _available_sweeps(sweeps, store, run_id, existing, log) -> list:
+def _sweep_line(sweep, outcomes) -> str:
+    """One line for a finished sweep: its max stable step and errors."""
+    prefix = []
+    for o in sorted(outcomes, key=lambda o: o["step"]):
+        if not o.get("stable"):
+            break
+        prefix.append(o)
+    label = sweep.summary_id.removesuffix("/summary")
+    if not prefix:
+        return f"{label}: no swept step stable"
+    best = prefix[-1]
+    more = "" if len(prefix) < len(outcomes) else " (largest swept)"
+    rms = f", rms error {best['rms']:.3g} deg there" if best.get("rms") is not None else ""
+    return f"{label}: max stable step {best['step']:g} s{more}{rms}"
+
+
+def _available_sweeps(sweeps, store, run_id, existing, log, detail=None) -> list:
     """``sweeps`` whose problems load; the others' cases are stored as skipped or failed."""
     from formulations import get_problem
     from formulations.redundancy import DataUnavailable
@@ -375,8 +437,8 @@ def _available_sweeps(sweeps, store, run_id, existing, log) -> list:
         elapsed = time.perf_counter() - start
         if status[name]:
             log(f"problem {name}: {status[name][1]}")
-        elif elapsed > 1.0:
-            log(f"problem {name}: loaded [{elapsed:.1f} s]")
+        elif elapsed > 1.0 and detail:
+            detail(f"problem {name}: loaded [{elapsed:.1f} s]")
     keep = []
     for sweep in sweeps:
         if status[sweep.problem] is None:
@@ -423,6 +485,14 @@ def cmd_run(args) -> int:
                   or getattr(s, "with_every_method", False)]
     if args.scenario:
         sweeps = _on_scenario(sweeps, args.scenario)
+    if not sweeps:
+        from formulations.problems import PROBLEMS
+
+        raise UsageError(f"the selection holds nothing to run: suite {args.suite!r}"
+                         + (f" with --problem {', '.join(args.problem)}" if args.problem else "")
+                         + (f" and --method {', '.join(args.method)}" if args.method else "")
+                         + f". Problems: {', '.join(list(PROBLEMS) + list(REDUNDANCY_PROBLEMS))} (and "
+                         f"imported ones, `mskbench list`); methods: {', '.join(METHODS)}")
     # Everything is checked before --out is created: a rejected command leaves nothing behind.
     out = args.out
     _check_out_store(out)
@@ -475,15 +545,22 @@ def cmd_run(args) -> int:
     out = _prepare_out(args.out)
     run_id = _run_sweeps(sweeps, out, args.suite, data_dir=args.data, workers=workers,
                          scheduler=args.scheduler, resume=args.resume, timeout=timeout,
-                         log=(lambda *a: None) if args.quiet else _log, quiet=args.quiet,
+                         console="quiet" if args.quiet else "verbose" if args.verbose else "auto",
                          backend=backend, selection=selection)
-    if args.compare_to:
-        from reports import write_report
+    from .compare import compare_runs, failed_by_error, format_comparison
+    from .store import ResultsStore
 
-        from .compare import compare_runs, format_comparison
-        from .store import ResultsStore
+    code = 0
+    with ResultsStore(os.path.join(out, "results.sqlite"), readonly=True) as store:
+        failed = failed_by_error(store.results(run_id))
+        if len(failed):  # an error is not a result: the run fails
+            print(f"{len(failed)} case(s) failed by an error (exit 1; messages in the report):", file=sys.stderr)
+            for r in list(failed.itertuples())[:5]:
+                print(f"  {r.case_id}: {str(r.message).splitlines()[0] if r.message else ''}", file=sys.stderr)
+            code = 1
+        if args.compare_to:
+            from reports import write_report
 
-        with ResultsStore(os.path.join(out, "results.sqlite"), readonly=True) as store:
             try:
                 cmp = compare_runs(store, baseline, run_id)
             except ValueError as exc:
@@ -491,8 +568,8 @@ def cmd_run(args) -> int:
                 return 2
             print(format_comparison(cmp))
             write_report(store, run_id, os.path.join(out, "report.html"), comparison=cmp)
-        return 1 if cmp.has_regression else 0
-    return 0
+            code = code or (1 if cmp.has_regression else 0)
+    return code
 
 
 def _on_scenario(sweeps, scenario: str) -> list:
@@ -639,8 +716,19 @@ def cmd_simulate(args) -> int:
         const = replace(scenario, name=name, excitation=ExcitationSchedule(
             times=(0.0,), values=((excitation,) * problem.n_muscles,)))
         problem.scenarios.setdefault(name, lambda p, s=const: s)
-    _run_sweeps([Sweep(args.problem, form, args.method, tuple(steps), name, variant=variant)], out,
-                "adhoc", workers=0, backend=backend)  # one short sweep: no worker start-up
+    run_id = _run_sweeps([Sweep(args.problem, form, args.method, tuple(steps), name, variant=variant)], out,
+                         "adhoc", workers=0, backend=backend)  # one short sweep: no worker start-up
+    from .store import ResultsStore
+
+    with ResultsStore(os.path.join(out, "results.sqlite"), readonly=True) as store:
+        df = store.results(run_id)
+    for cid, g in df[df["kind"] == "case"].groupby("case_id", sort=False):
+        v = dict(zip(g["metric"], g["value"]))
+        status, msg = g["status"].iloc[0], str(g["message"].iloc[0] or "").splitlines()
+        print(f"{cid}: {status}" + (f", rms error {v['rms_error_deg']:.3g} deg" if v.get("rms_error_deg") == v.get(
+            "rms_error_deg") and v.get("rms_error_deg") is not None else "")
+              + (f", {1e6 * v['cpu_s_per_step']:.3g} us/step" if v.get("cpu_s_per_step") else "")
+              + (f" ({msg[0]})" if status != "ok" and msg else ""))
     return 0
 
 
@@ -798,9 +886,17 @@ def cmd_compare(args) -> int:
         raise UsageError(f"--out {args.out!r}: no results.sqlite there; run `mskbench run --out "
                          f"{args.out}` first")
     threshold = _positive("--threshold", args.threshold)
+    if threshold <= 1.0:
+        raise UsageError(f"--threshold must be a ratio > 1 (e.g. 1.5), got {args.threshold!r}")
+    try:
+        alpha = float(args.alpha)
+    except ValueError:
+        alpha = math.nan
+    if not 0.0 < alpha < 1.0:
+        raise UsageError(f"--alpha must be a significance level in (0, 1) (e.g. 0.05), got {args.alpha!r}")
     with ResultsStore(path, readonly=True) as store:
         try:
-            cmp = compare_runs(store, args.baseline, args.candidate, threshold=threshold)
+            cmp = compare_runs(store, args.baseline, args.candidate, threshold=threshold, alpha=alpha)
         except ValueError as exc:
             raise UsageError(str(exc)) from None
         print(format_comparison(cmp))
@@ -919,7 +1015,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--scheduler", help="run on a Dask distributed scheduler, tcp://HOST:PORT")
     r.add_argument("--timeout", help="time limit per unit (case or study), s (default: the suite's)")
     r.add_argument("--resume", help="finish the interrupted run RUN (skips the cases it holds)")
-    r.add_argument("--quiet", action="store_true", help="no progress output (for cron)")
+    r.add_argument("--quiet", action="store_true", help="no progress output")
+    r.add_argument("--verbose", action="store_true", help="a line per case, and the C libraries' output "
+                   "(by default in OUT/logs/<run>.log)")
     r.add_argument("--backend", help="compiled (C kernels and step loops; the default where a C "
                                      "compiler runs) or vm (CasADi's VM, Python loops)")
     r.add_argument("--compare-to", dest="compare_to",
@@ -954,7 +1052,9 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--baseline", help="run id (default: the previous run of the candidate's suite "
                                       "on this machine)")
     c.add_argument("--candidate", help="run id (default: the latest run)")
-    c.add_argument("--threshold", default="1.25", help="timing ratio counted as a regression (default 1.25)")
+    c.add_argument("--threshold", default="1.5", help="timing ratio counted as a regression when the samples "
+                   "differ too (default 1.5; raised to each timing's noise floor from history)")
+    c.add_argument("--alpha", default="0.05", help="significance level of the samples' rank test (default 0.05)")
     c.set_defaults(func=cmd_compare)
     ing = sub.add_parser("ingest", help="store pytest-benchmark JSON as a run of suite 'micro'")
     ing.add_argument("--benchmark-json", dest="benchmark_json", required=True)

@@ -27,6 +27,7 @@ import traceback
 from dataclasses import dataclass, field
 from multiprocessing.connection import wait
 
+from .console import mark
 from .store import ResultRow
 
 
@@ -99,12 +100,12 @@ def _context(refs_dir):
     return _CONTEXTS[refs_dir]
 
 
-def _silence_fds():
-    """Send this process's C-level stdout/stderr (solver banners, MuJoCo warnings) to /dev/null."""
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    os.dup2(devnull, 1)
-    os.dup2(devnull, 2)
-    os.close(devnull)
+def _redirect_fds(path: str) -> None:
+    """Append this process's C-level stdout/stderr (solver banners, MuJoCo warnings) to ``path``."""
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
+    os.dup2(fd, 1)
+    os.dup2(fd, 2)
+    os.close(fd)
 
 
 def _mujoco_warning(message: str) -> None:
@@ -122,18 +123,19 @@ def route_mujoco_warnings() -> None:
     mujoco.set_mju_user_warning(_mujoco_warning)
 
 
-def init_process(quiet: bool = False) -> None:
+def init_process(output: str | None = None) -> None:
     """What every worker process does first: one BLAS thread (the workers are the
-    parallelism), with ``quiet`` no C-level output, and MuJoCo's warnings routed."""
+    parallelism), its C-level stdout and stderr appended to the file ``output`` (the run's
+    log, or os.devnull; None: left alone), and MuJoCo's warnings routed."""
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-    if quiet:
-        _silence_fds()
+    if output:
+        _redirect_fds(output)
     route_mujoco_warnings()
 
 
-def _worker_main(conn, refs_dir, data_dir, cache_dir, quiet=False):  # pragma: no cover - runs in a child
-    init_process(quiet)
+def _worker_main(conn, refs_dir, data_dir, cache_dir, output=None):  # pragma: no cover - runs in a child
+    init_process(output)
     import bench.runner  # noqa: F401  (imports before the first unit: not part of its time)
     import formulations.collocation  # noqa: F401
 
@@ -145,6 +147,8 @@ def _worker_main(conn, refs_dir, data_dir, cache_dir, quiet=False):  # pragma: n
             return
         if unit is None:
             return
+        if output:
+            mark(unit.label)  # the unit's C output follows this line in the log
         conn.send(execute_unit(unit, refs_dir, data_dir, cache_dir))
 
 
@@ -177,8 +181,9 @@ def _failed_result(unit: Unit, status: str, message: str, elapsed: float) -> Uni
 
 def run_units(units, *, workers: int | None = None, scheduler: str | None = None,
               refs_dir: str | None = None, data_dir: str | None = None, cache_dir: str | None = None,
-              quiet: bool = False):
-    """Yield a :class:`UnitResult` per unit as each finishes (order of completion)."""
+              output: str | None = None):
+    """Yield a :class:`UnitResult` per unit as each finishes (order of completion);
+    ``output``: the file the workers' C output is appended to (:func:`init_process`)."""
     units = list(units)
     if scheduler:
         yield from _run_dask(units, scheduler, refs_dir, data_dir, cache_dir)
@@ -187,10 +192,12 @@ def run_units(units, *, workers: int | None = None, scheduler: str | None = None
         workers = os.cpu_count() or 1
     if workers <= 0:
         for u in units:
+            if output:
+                mark(u.label)
             yield execute_unit(u, refs_dir, data_dir, cache_dir)
         return
     ctx = mp.get_context("spawn")
-    args = (refs_dir, data_dir, cache_dir, quiet)
+    args = (refs_dir, data_dir, cache_dir, output)
     pool = [_Worker(ctx, args) for _ in range(min(workers, len(units)) or 1)]
     queue = list(units)
     try:
@@ -290,6 +297,11 @@ def _run_dask(units, address, refs_dir, data_dir, cache_dir):
         client.close()
 
 
+def study_kind(study) -> str:
+    """The row kind of a study's rows: ``study:<its kind>`` (``study:other`` if it names none)."""
+    return f"study:{getattr(study, 'kind', 'other')}"
+
+
 def unit_failure_rows(res: UnitResult) -> list[ResultRow]:
     """Rows for a unit that timed out or whose worker died (its own rows never came back)."""
     u = res.unit
@@ -297,8 +309,9 @@ def unit_failure_rows(res: UnitResult) -> list[ResultRow]:
         c = u.payload
         return [ResultRow(case_id=c.case_id, problem=c.problem, form=c.form, method=c.method,
                           params=dict(c.params, worker=res.worker), metric="cpu_s", value=res.elapsed,
-                          unit="s", status=res.status, message=res.message)]
+                          unit="s", status=res.status, message=res.message, kind="case")]
     s = u.payload
     return [ResultRow(case_id=f"{getattr(s, 'problem', 'study')}/{type(s).__name__}", problem=getattr(s, "problem", ""),
                       form="study", method=type(s).__name__, params={"worker": res.worker}, metric="wall_s",
-                      value=res.elapsed, unit="s", status=res.status, message=res.message)]
+                      value=res.elapsed, unit="s", status=res.status, message=res.message,
+                      kind=study_kind(s))]

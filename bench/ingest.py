@@ -84,14 +84,19 @@ def ingest_benchmarks(path: str, store: ResultsStore, suite: str = "micro", doc:
         problem = str(params.get("name", ""))
         version = hashlib.sha256(f"{name}|{source}".encode()).hexdigest()[:16]
         base = dict(case_id=f"micro/{name}", problem=problem, form="micro",
-                    method=str(b.get("name") or name).split("[")[0], params=params, status="ok", version=version)
+                    method=str(b.get("name") or name).split("[")[0], params=params, status="ok", version=version,
+                    kind="micro")
         # Benchmarks that loop in C record how many calls one round makes.
         per_round = (b.get("extra_info") or {}).get("calls_per_round") or 1
         if isinstance(per_round, bool) or not isinstance(per_round, (int, float)) or per_round <= 0:
             per_round = 1
         scale = lambda v: None if v is None else v / per_round  # noqa: E731
+        # the rounds' own times, where pytest-benchmark kept them (--benchmark-save-data)
+        data = stats.get("data")
+        samples = ([scale(v) for v in data] if isinstance(data, list) and data
+                   and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in data) else None)
         cases.append([ResultRow(metric="cpu_s", value=scale(stats.get("median")), unit="s",
-                                message="median time per call (pytest-benchmark)", **base),
+                                message="median time per call (pytest-benchmark)", samples=samples, **base),
                       ResultRow(metric="cpu_s_iqr", value=scale(stats.get("iqr")), unit="s", **base),
                       ResultRow(metric="rounds", value=stats.get("rounds"), unit="1", **base)])
     run_id = store.begin_run(suite, git_commit=git_commit(), machine=machine_info(), versions=versions)

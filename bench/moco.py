@@ -50,6 +50,7 @@ def _row(case_id, problem, form, method, params, metric, value, unit="1", status
 
 @dataclass(frozen=True)
 class ActivationCheckStudy:
+    kind = "activation_check"  # its rows are of kind study:activation_check
     time_constants: tuple = ((0.015, 0.060), (0.100, 0.060))
     problem: str = "opensim_activation_check"
     n_cases = 3
@@ -122,6 +123,7 @@ def _matched_problem(data, props: dict, **kw):
 
 @dataclass(frozen=True)
 class MocoComparisonStudy:
+    kind = "moco"  # its rows are of kind study:moco
     problem: str = GAIT10DOF18MUSC.name
     n_intervals: int = 50
     scheme: str = "hermite_simpson"
@@ -209,6 +211,7 @@ class MocoComparisonStudy:
 class MocoPeerTestStudy:
     """Moco's testMocoInverse (opensim-core OpenSim/Moco/Test) reproduced here."""
 
+    kind = "moco_peer_test"  # its rows are of kind study:moco_peer_test
     problem: str = "moco_test_inverse_18musc"
     folder: str = "opensim-core-moco-tests"
     t0: float = 0.45

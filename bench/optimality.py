@@ -8,7 +8,9 @@
   initial state fixed to the optimal one, perturb each muscle's initial activation by
   ``delta`` and compare the costate lambda_a(t0) with Delta J / Delta a; rows
   ``costate``, ``fd_sensitivity``, ``costate_fd_rel_diff`` (and ``discrete_sensitivity``,
-  the bound multiplier, which is dJ/da0 of the discrete NLP) per muscle.
+  the bound multiplier, which is dJ/da0 of the discrete NLP) per muscle, and a
+  ``verdict`` per muscle (:func:`costate_verdict`: 1 pass, -1 fail, 0 inconclusive, with
+  the reason in its message).
 - :class:`LimitStudy` — paper 001's second check: RMS activation difference between the
   dynamic solution and static optimisation, with the original and the limit parameters
   (time constants 5 ms, kT = 1000).
@@ -67,6 +69,7 @@ def lq_costate(t, T: float = 1.0):
 
 @dataclass(frozen=True)
 class CostateStudy:
+    kind = "costate"  # its rows are of kind study:costate
     schemes: tuple = tuple(SCHEMES)
     forms: tuple = ("explicit", "implicit")
     meshes: tuple = (5, 10, 20, 40)
@@ -114,8 +117,63 @@ class CostateStudy:
 
 
 # -- paper 001 Table 5 -------------------------------------------------------------------------
+#: The costate check's tolerances (:func:`costate_verdict`): relative agreement asked of
+#: the costate with dJ/da0 and of the two finite differences (delta and small_delta); an
+#: activation within BOUND_TOL of its lower bound in the first BOUND_WINDOW_S after t0 is
+#: an active bound.
+COSTATE_RTOL = 0.10
+FD_RTOL = 0.10
+BOUND_TOL = 1e-3
+BOUND_WINDOW_S = 0.05
+
+
+def _rel(a, b) -> float:
+    return abs(a - b) / max(abs(a), abs(b), 1e-12)
+
+
+def costate_verdict(costate, fd, fd_small, min_early, lower, difference,
+                    costate_fine=None, discrete_fine=None) -> tuple[int, str]:
+    """Whether the NLP-multiplier costate lambda_a(t0) estimates dJ/da0 (paper 001 Table 5):
+    (1 pass | -1 fail | 0 inconclusive, the reason).
+
+    The comparison means something only where dJ/da0 exists and is measured, so it is
+    inconclusive when an activation bound is active right after t0 (the costate jumps
+    there, the value function has a kink; also when the difference had to be one-sided),
+    or when the central differences at delta and at small_delta disagree by more than
+    FD_RTOL (the value function is not smooth at the scale of delta: finite differences
+    not converged in delta). Otherwise it passes when costate and difference agree within
+    COSTATE_RTOL. A larger disagreement fails only when it persists on a mesh twice as
+    fine (there the costate against the NLP's exact sensitivity ``discrete_fine``, which
+    the small-delta difference recovers where the value function is smooth); if it
+    vanishes there, the mesh was too coarse: inconclusive."""
+    if fd is None or costate is None:
+        return 0, "no finite difference: the perturbed solves failed"
+    if difference != "central":
+        return 0, f"bound active: one-sided difference ({difference})"
+    if min_early is not None and min_early <= lower + BOUND_TOL:
+        return 0, (f"bound active: activation {min_early:.3g} within {BOUND_TOL:g} of its lower bound "
+                   f"{lower:g} in the first {1e3 * BOUND_WINDOW_S:g} ms (the costate jumps there)")
+    if fd_small is None:
+        return 0, "finite differences not checked in delta (no small_delta)"
+    if _rel(fd, fd_small) > FD_RTOL or fd * fd_small < 0:
+        return 0, (f"finite differences not converged in delta: {fd:+.3g} vs {fd_small:+.3g} at the smaller "
+                   f"delta ({100 * _rel(fd, fd_small):.0f} % apart; the value function is not smooth here)")
+    rel = _rel(costate, fd)
+    if rel <= COSTATE_RTOL:
+        return 1, f"costate and dJ/da0 agree within {100 * rel:.1f} % (tolerance {100 * COSTATE_RTOL:g} %)"
+    if costate_fine is None or discrete_fine is None:
+        return 0, f"costate and dJ/da0 differ by {100 * rel:.0f} %; mesh not checked (the finer solve failed)"
+    fine = _rel(costate_fine, discrete_fine)
+    if fine <= COSTATE_RTOL:
+        return 0, (f"mesh too coarse: costate and dJ/da0 differ by {100 * rel:.0f} %, on a mesh twice as fine "
+                   f"by {100 * fine:.1f} %")
+    return -1, (f"costate {costate:+.3g} and dJ/da0 {fd:+.3g} differ by {100 * rel:.0f} % (tolerance "
+                f"{100 * COSTATE_RTOL:g} %), and by {100 * fine:.0f} % on a mesh twice as fine")
+
+
 @dataclass(frozen=True)
 class PostOptimalityStudy:
+    kind = "post_optimality"  # its rows are of kind study:post_optimality
     problem: str = "gait10dof18musc_redundancy"
     formulations: tuple = (3, 4)
     activation_lower: float = 0.0
@@ -179,7 +237,13 @@ class PostOptimalityStudy:
                             status="not_converged", message=f"cycle re-solve: {ref.return_status}")], {}
                 return
             t_lam, lam = ref.costate()
-            early = ref.tx <= ref.tx[0] + 0.05
+            early = ref.tx <= ref.tx[0] + BOUND_WINDOW_S
+            # the same re-solve on a mesh twice as fine: is the costate converged in the mesh?
+            fine = CollocationSolver(cyc, self.scheme, 2 * self.n_intervals, ipopt={"tol": self.tol})
+            fine.fix_initial_state(x0)
+            fine_res = fine.solve(ref.as_guess())
+            lam_fine = fine_res.costate()[1][:data.n_muscles, 0] if fine_res.success else None
+            disc_fine = fine_res.initial_state_sensitivity()[:data.n_muscles] if fine_res.success else None
             a_min_early = ref.X[:data.n_muscles][:, early].min(axis=1)
             lam_a0 = lam[:data.n_muscles, 0]  # lgr3's first collocation point is t0 itself
             discrete = ref.initial_state_sensitivity()[:data.n_muscles]
@@ -217,6 +281,9 @@ class PostOptimalityStudy:
                 p["difference"] = how
                 rel = (abs(lam_a0[m] - fd) / max(abs(fd), 1e-12)) if fd is not None else None
                 st = "ok" if fd is not None else "not_converged"
+                verdict, reason = costate_verdict(lam_a0[m], fd, fd_small, a_min_early[m], lo[m], how,
+                                                  None if lam_fine is None else lam_fine[m],
+                                                  None if disc_fine is None else disc_fine[m])
                 log(f"  Table 5 f{f} {name}: lambda_a(t0) {lam_a0[m]:+.5f}, dJ/da {fd if fd is None else f'{fd:+.5f}'} "
                     f"({how}), discrete {discrete[m]:+.5f}")
                 yield [_row(cid, self.problem, self.scheme, p, "costate", lam_a0[m], status=st),
@@ -230,7 +297,12 @@ class PostOptimalityStudy:
                        # The activation bound active right after t0 makes the costate jump
                        # (a state constraint) and the value function kink.
                        _row(cid, self.problem, self.scheme, p, "min_activation_first_50ms",
-                            a_min_early[m], status=st)], {}
+                            a_min_early[m], status=st),
+                       _row(cid, self.problem, self.scheme, p, "costate_fine_mesh",
+                            None if lam_fine is None else lam_fine[m], status=st,
+                            message=f"{2 * self.n_intervals} intervals"),
+                       _row(cid, self.problem, self.scheme, p, "verdict", verdict, status=st,
+                            message=reason)], {}
             yield [_row(base_id, self.problem, self.scheme, params, "objective", ref.objective),
                    _row(base_id, self.problem, self.scheme, params, "cpu_s", ref.cpu_s, "s")], {}
         except Exception as exc:
@@ -245,6 +317,7 @@ LIMIT_TENDON_STIFFNESS = 1000.0
 
 @dataclass(frozen=True)
 class LimitStudy:
+    kind = "limit"  # its rows are of kind study:limit
     problem: str = "gait10dof18musc_redundancy"
     formulation: int = 3
     activation_lower: float = 0.0
@@ -303,6 +376,7 @@ class LimitStudy:
 # -- paper 002 time-optimal kick ---------------------------------------------------------------
 @dataclass(frozen=True)
 class KickStudy:
+    kind = "time_optimal"  # its rows are of kind study:time_optimal
     forms: tuple = ("explicit", "implicit")
     schemes: tuple = tuple(SCHEMES)
     grid_points: tuple = (10, 20, 40, 60)
@@ -347,6 +421,9 @@ class KickStudy:
                                                 ("n_constraints", res.n_constraints, "1"),
                                                 ("nnz_jacobian", res.nnz_jacobian, "1"),
                                                 ("nnz_hessian", res.nnz_hessian, "1"))]
+                        for r in rows:  # the solves' own times: what bench.compare tests
+                            if r.metric == "cpu_s":
+                                r.samples = cpu
                         log(f"  {cid}: {st}, t_f {res.tf:.4f} s, {res.iterations} iterations, "
                             f"cpu {statistics.median(cpu):.3f} s")
                         yield rows, {(cid, "time"): res.tx, (cid, "states"): res.X[:4],

@@ -62,6 +62,7 @@ class RedundancyConfig:
 
 @dataclass(frozen=True)
 class RedundancyStudy:
+    kind = "redundancy"  # its rows are of kind study:redundancy
     problem: str
     configs: tuple
     n_intervals: int = 100
@@ -120,7 +121,8 @@ def _solve_rows(study, cfg, n, start, res, data, cpu_samples, cycle_t) -> tuple[
               ("rms_reserve_Nm", rms(reserves), "N m"),
               ("n_variables", res.n_variables, "1"), ("n_constraints", res.n_constraints, "1"),
               ("nnz_jacobian", res.nnz_jacobian, "1"), ("nnz_hessian", res.nnz_hessian, "1")]
-    rows = [ResultRow(metric=m, value=v if v is None or math.isfinite(v) else None, unit=u, **base)
+    rows = [ResultRow(metric=m, value=v if v is None or math.isfinite(v) else None, unit=u,
+                      samples=list(cpu_samples) if m == "cpu_s" else None, **base)
             for m, v, u in values]
     M = data.n_muscles
     series = {(cid, "time"): cycle_t,

@@ -26,9 +26,10 @@ Definitions (also in the README)
   faster than real time. For the native MuJoCo variant these use its *integration* error
   (``rms_integration_error_deg``, against the native model's own converged solution,
   :mod:`bench.native_reference`), so every form is compared at the same integration error.
-- ``cpu_s_per_step`` = median over repeats of process time per step (the full run, then
-  up to ``timing_steps`` steps per extra repeat; at least 3 repeats for a run shorter
-  than :data:`SHORT_RUN_CPU_S`); ``realtime_factor`` = h / that. The stepping loop
+- ``cpu_s_per_step`` = median of at least :data:`MIN_SAMPLES` samples of process time
+  per step, each lasting at least :data:`SAMPLE_CPU_S` (the full run, if that long, then
+  runs of up to ``timing_steps`` steps, repeated within a sample while shorter); the raw
+  samples are stored with it; ``realtime_factor`` = h / that. The stepping loop
   alone: initialisation and kernel compilation are not in it.
 - ``kernel_s_per_step`` = the kernels a step called (model evaluations, LU
   factorisations, solves, ``mj_step``), each costed alone (:mod:`bench.methods.overhead`);
@@ -67,8 +68,10 @@ ERROR_CEILING_DEG = 10.0
 TARGET_RMS_DEG = 0.1
 #: RMS errors (deg) every sweep summary reports the step and CPU per simulated second at.
 TARGETS = ((TARGET_RMS_DEG, "0p1deg"), (1.0, "1deg"))
-#: Runs shorter than this (CPU s) are timed at least three times (see _timing_repeats).
-SHORT_RUN_CPU_S = 0.01
+#: Shortest timing sample, CPU s, and fewest samples per case (see _timing_repeats);
+#: asv's defaults are 10 ms and 2-10 samples.
+SAMPLE_CPU_S = 0.02
+MIN_SAMPLES = 3
 
 
 @dataclass(frozen=True)
@@ -183,7 +186,7 @@ def _reference_rows(problem: str, scenario: str, ref) -> list[ResultRow]:
                         "grid_step_s": ref.settings.grid_step,
                         "tolerance_deg": math.degrees(ref.settings.tolerance_rad),
                         "from_cache": ref.from_cache, "key": ref.key[:16]},
-                status=status, message=ref.message)
+                status=status, message=ref.message, kind="reference")
     rows = [ResultRow(metric="ref_agreement_deg",
                       value=ref.agreement_deg if math.isfinite(ref.agreement_deg) else None,
                       unit="deg", **base),
@@ -231,7 +234,7 @@ def native_reference_for(problem: str, scenario: str, ctx: RunContext, backend=N
     rows = _reference_rows(problem, scenario, ref)
     for r in rows:
         r.case_id = f"{problem}/{scenario}/native_reference"
-        r.form, r.method = "mujoco-native", NATIVE_REFERENCE_METHOD
+        r.form, r.method, r.kind = "mujoco-native", NATIVE_REFERENCE_METHOD, "native_reference"
         r.params = dict(r.params, tolerance_deg=math.degrees(ref.settings.tolerance_rad))
         r.params.pop("rtol", None)
         r.params.pop("atol", None)
@@ -255,31 +258,42 @@ def angle_errors_deg(result, ref) -> tuple[float, float]:
     return float(np.sqrt(np.mean(err ** 2))), float(np.max(np.abs(err)))
 
 
-def _timing_repeats(case: Case, form, scenario, first) -> tuple[float, dict]:
-    """Median CPU per step over the full run and ``repeats - 1`` shorter timing runs, and
-    (for a run that completed) the per-kind median of the kernel costs sampled alone after
-    each of those runs, so both sides of ``harness_overhead`` come from the same stretch
-    of time."""
+def _timing_repeats(case: Case, form, scenario, first) -> tuple[list, dict]:
+    """CPU per step, as raw samples (:func:`bench.compare` tests them), and (for a run that
+    completed) the per-kind median of the kernel costs sampled alone after each sample, so
+    both sides of ``harness_overhead`` come from the same stretch of time.
+
+    As asv times a benchmark: every sample lasts at least :data:`SAMPLE_CPU_S` (a short
+    run is repeated within one sample until it does), and a case has at least
+    :data:`MIN_SAMPLES` of them (or its suite's ``repeats``, if more). The full run is the
+    first sample when it lasts that long; otherwise it is a warm-up (its caches and first
+    calls into a library would be its timing). The others run the scenario's first
+    ``timing_steps`` steps."""
     method = METHODS[case.method](form)
     samples, kernels = [], []
-    if first.n_steps:
+    if first.status != "ok":  # a run that stopped early times little but its start-up
+        return ([first.cpu_s / first.n_steps] if first.n_steps else []), {}
+    if first.n_steps and first.cpu_s >= SAMPLE_CPU_S:
         samples.append(first.cpu_s / first.n_steps)
-    if first.status == "ok":  # a run that stopped early times little but its start-up
         kernels.append(overhead.sample_kernel_costs(form, scenario, first.backend, method,
-                                                      first.linear_solver or None))
-    # A run shorter than SHORT_RUN_CPU_S is timed at least 3 times: its first, cold run
-    # (caches, the first calls into a library) would otherwise be its timing.
-    repeats = max(case.repeats, 3) if first.cpu_s < SHORT_RUN_CPU_S else case.repeats
-    if repeats > 1 and first.status == "ok":
-        short = replace(scenario, duration=min(scenario.duration, case.timing_steps * case.step))
-        for _ in range(repeats - 1):
-            r = simulate(form, case.method, short, case.step, backend=first.backend,
-                         output_step=first.t[1] - first.t[0] if first.t.size > 1 else None)
-            if r.n_steps:
-                samples.append(r.cpu_s / r.n_steps)
-                kernels.append(overhead.sample_kernel_costs(form, scenario, first.backend, method,
-                                                            first.linear_solver or None))
-    return (statistics.median(samples) if samples else math.nan), overhead.median_costs(kernels)
+                                                    first.linear_solver or None))
+    short = replace(scenario, duration=min(scenario.duration, case.timing_steps * case.step))
+    per_run = (first.cpu_s / first.n_steps if first.n_steps else 0.0) * max(1, round(short.duration / case.step))
+    number = max(1, math.ceil(SAMPLE_CPU_S / per_run)) if per_run > 0 else 1
+    output_step = first.t[1] - first.t[0] if first.t.size > 1 else None
+    while len(samples) < max(case.repeats, MIN_SAMPLES):
+        cpu = steps = 0
+        for _ in range(number):
+            r = simulate(form, case.method, short, case.step, backend=first.backend, output_step=output_step)
+            cpu, steps = cpu + r.cpu_s, steps + r.n_steps
+            if r.status != "ok":
+                break
+        if not steps:
+            break
+        samples.append(cpu / steps)
+        kernels.append(overhead.sample_kernel_costs(form, scenario, first.backend, method,
+                                                    first.linear_solver or None))
+    return samples, overhead.median_costs(kernels)
 
 
 def kernels_case_id(problem: str, form_label: str) -> str:
@@ -297,7 +311,7 @@ def kernel_rows(problem: str, form: str, variant: str | None = None) -> list[Res
     label = form if variant is None else f"{form}-{variant}"
     params = {"backend": "compiled", **({"variant": variant} if variant else {})}
     base = dict(case_id=kernels_case_id(problem, label), problem=problem, form=form,
-                method="compiled_kernels")
+                method="compiled_kernels", kind="kernels")
     try:
         f = cached_form(problem, form, variant)
         kl = f.kernels() if form == "mujoco" else form_kernels(f)
@@ -334,7 +348,7 @@ def execute_case(case: Case, ctx: RunContext) -> tuple[list[ResultRow], dict]:
     start = time.process_time()
     rows: list[ResultRow] = []
     base = dict(case_id=case.case_id, problem=case.problem, form=case.form, method=case.method,
-                params=case.params)
+                params=case.params, kind="case")
     outcome = {"step": case.step, "status": "failed", "stable": False, "rms": None}
     try:
         problem = get_problem(case.problem)
@@ -384,9 +398,11 @@ def execute_case(case: Case, ctx: RunContext) -> tuple[list[ResultRow], dict]:
         rows.append(ResultRow(metric="stable", value=float(stable), unit="1", **common))
         rows.append(ResultRow(metric="cpu_s", value=res.cpu_s, unit="s", **common))
         rows.append(ResultRow(metric="n_steps", value=res.n_steps, unit="1", **common))
-        per_step, costs = _timing_repeats(case, form, scenario, res)
+        samples, costs = _timing_repeats(case, form, scenario, res)
+        per_step = statistics.median(samples) if samples else math.nan
         if math.isfinite(per_step):
-            rows.append(ResultRow(metric="cpu_s_per_step", value=per_step, unit="s", **common))
+            rows.append(ResultRow(metric="cpu_s_per_step", value=per_step, unit="s", samples=samples,
+                                  **common))
             rows.append(ResultRow(metric="realtime_factor", value=case.step / per_step, unit="1",
                                   **common))
             ks = overhead.kernel_seconds_per_step(res.counters, res.n_steps, costs) if costs else math.nan
@@ -438,7 +454,7 @@ def import_rows(name: str) -> list[ResultRow]:
               "scenarios": {k: p.scenario(k).description for k in p.scenarios},
               "fits": fits, "discontinuous": jumps, "mujoco": mujoco.__version__}
     base = dict(case_id=f"{name}/import", problem=name, form="mjcf", method=IMPORT_METHOD, params=params,
-                status="ok", message=p.description)
+                status="ok", message=p.description, kind="import")
     ma = np.array([f.rms_moment_arm_mm for f in p.path_fits])
     ln = np.array([f.rms_length_mm for f in p.path_fits])
     values = [("n_states", p.n_states, "1"), ("n_dof", p.n_dof, "1"), ("n_muscles", p.n_muscles, "1"),
@@ -460,13 +476,13 @@ def unavailable_rows(sweep: Sweep, status: str, reason: str) -> list[ResultRow]:
     """
     rows = [ResultRow(case_id=c.case_id, problem=c.problem, form=c.form, method=c.method,
                       params=c.params, metric="stable", value=None, unit="1", status=status,
-                      message=reason) for c in sweep.cases()]
+                      message=reason, kind="case") for c in sweep.cases()]
     params = {"steps_s": list(sweep.steps)}
     if sweep.variant is not None:
         params["variant"] = sweep.variant
     rows.append(ResultRow(case_id=sweep.summary_id, problem=sweep.problem, form=sweep.form,
                           method=sweep.method, params=params, metric="max_stable_step_s",
-                          value=None, unit="s", status=status, message=reason))
+                          value=None, unit="s", status=status, message=reason, kind="summary"))
     return rows
 
 
@@ -519,7 +535,7 @@ def sweep_summary(sweep: Sweep, outcomes: list[dict]) -> list[ResultRow]:
     if sweep.variant is not None:
         params["variant"] = sweep.variant
     base = dict(case_id=sweep.summary_id, problem=sweep.problem, form=sweep.form,
-                method=sweep.method, params=params)
+                method=sweep.method, params=params, kind="summary")
     rows = []
     stable_prefix = []
     # a step that timed out says nothing about stability: judged on the others, saying so

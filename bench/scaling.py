@@ -35,6 +35,7 @@ SOLVERS = ("dense", "sparse", "schur")
 class ScalingStudy:
     """Structure and kernel costs of ``problems`` (see module docstring)."""
 
+    kind = "scaling"  # its rows are of kind study:scaling
     problems: tuple
     scenario: str = "ramp_short"
     repeats: int = 5

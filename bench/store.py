@@ -12,6 +12,10 @@ Schema (version :data:`SCHEMA_VERSION`; columns may be added, never removed)::
     results.version TEXT: the case's version hash (bench/versioning.py)  -- since v3
     runs.selection: what the run was asked for (suite, --problem, --method, --scenario,
                     backend), which ``--resume`` must repeat  -- since v4
+    results.samples TEXT: a timing's raw samples (JSON array; ``value`` is their median),
+                    which :mod:`bench.compare` tests  -- since v5
+    results.kind TEXT: what the row belongs to, one of :data:`KINDS` (the report's
+                    sections are built from it)  -- since v5
 
 ``series`` holds a case's trajectories (e.g. optimal excitations) as JSON arrays, written
 in the same transaction as its rows. ``status`` is one of :data:`STATUSES`. A run whose ``finished_at`` is NULL was
@@ -54,13 +58,17 @@ from datetime import datetime, timezone
 
 import pandas as pd
 
-SCHEMA_VERSION = 4
+SCHEMA_VERSION = 5
 #: The first 16 bytes of every SQLite 3 database file.
 SQLITE_HEADER = b"SQLite format 3\x00"
 #: SQLite's busy timeout per statement, s, and how long a write retries after it, s.
 BUSY_TIMEOUT_S = 10.0
 LOCK_WAIT_S = 600.0
 STATUSES = ("ok", "unstable", "failed", "timeout", "not_converged", "skipped")
+#: Row kinds: a fixed-step sweep's case and its summary, the references, the compiled
+#: kernels, an imported model's import, a pytest-benchmark micro-benchmark, and each
+#: study's own kind (``study:<name>``, e.g. ``study:redundancy``).
+KINDS = ("case", "summary", "reference", "native_reference", "kernels", "import", "micro")
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT);
@@ -69,7 +77,8 @@ CREATE TABLE IF NOT EXISTS runs (
     git_commit TEXT, machine TEXT, versions TEXT, schema_version INTEGER, selection TEXT);
 CREATE TABLE IF NOT EXISTS results (
     run_id TEXT, case_id TEXT, problem TEXT, form TEXT, method TEXT, params TEXT,
-    metric TEXT, value REAL, unit TEXT, status TEXT, message TEXT, version TEXT);
+    metric TEXT, value REAL, unit TEXT, status TEXT, message TEXT, version TEXT,
+    samples TEXT, kind TEXT);
 CREATE INDEX IF NOT EXISTS results_run ON results(run_id);
 CREATE TABLE IF NOT EXISTS series (
     run_id TEXT, case_id TEXT, name TEXT, data TEXT);
@@ -91,10 +100,16 @@ class ResultRow:
     status: str
     message: str = ""
     version: str = ""
+    #: a timing's raw samples (``value`` is their median); None for other metrics
+    samples: list | None = None
+    #: one of :data:`KINDS` or ``study:<name>``; "" until the run sets it
+    kind: str = ""
 
     def __post_init__(self):
         if self.status not in STATUSES:
             raise ValueError(f"status must be one of {STATUSES}, got {self.status!r}")
+        if self.kind and self.kind not in KINDS and not self.kind.startswith("study:"):
+            raise ValueError(f"kind must be one of {KINDS} or 'study:<name>', got {self.kind!r}")
 
 
 class StoreError(ValueError):
@@ -279,7 +294,8 @@ class ResultsStore:
                        for (cid, name), data in (series or {}).items()]
         result_rows = [(run_id, r.case_id, r.problem, r.form, r.method, json.dumps(r.params, sort_keys=True),
                         r.metric, None if r.value is None else float(r.value), r.unit, r.status, r.message,
-                        r.version) for r in rows]
+                        r.version, None if r.samples is None else json.dumps(_jsonable(list(r.samples))),
+                        r.kind or None) for r in rows]
 
         def write():
             with self._con:
@@ -287,7 +303,8 @@ class ResultsStore:
                     self._con.executemany("INSERT INTO series VALUES (?, ?, ?, ?)", series_rows)
                 self._con.executemany(
                     "INSERT INTO results (run_id, case_id, problem, form, method, params, metric, value, "
-                    "unit, status, message, version) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)", result_rows)
+                    "unit, status, message, version, samples, kind) "
+                    "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)", result_rows)
         self._write(write)
         self._checkpoint()
 
@@ -305,7 +322,7 @@ class ResultsStore:
         self._checkpoint()
 
     def runs(self) -> pd.DataFrame:
-        return pd.read_sql_query("SELECT * FROM runs ORDER BY started_at", self._con)
+        return pd.read_sql_query("SELECT * FROM runs ORDER BY started_at, rowid", self._con)
 
     def results(self, run_id: str) -> pd.DataFrame:
         return pd.read_sql_query("SELECT * FROM results WHERE run_id=? ORDER BY rowid", self._con,
@@ -355,6 +372,19 @@ def _jsonable(data):
     return data
 
 
+#: How :func:`_migrate` names the kind of a row written before v5 (first match wins).
+_INFERRED_KINDS = (
+    ("reference", "method = 'certified_reference'"),
+    ("native_reference", "method = 'native_reference'"),
+    ("kernels", "method = 'compiled_kernels'"),
+    ("import", "method = 'mjcf_import'"),
+    ("micro", "form = 'micro'"),
+    ("summary", "case_id LIKE '%/summary' AND params LIKE '%steps_s%'"),
+    ("case", "params LIKE '%\"step_s\"%' AND form IN ('explicit', 'implicit', 'mujoco')"),
+    ("study:other", "1"),
+)
+
+
 def _migrate(con: sqlite3.Connection, found: int) -> None:
     """Bring an older store up to :data:`SCHEMA_VERSION`, one version at a time, and record
     the new version in ``meta``."""
@@ -372,6 +402,14 @@ def _migrate(con: sqlite3.Connection, found: int) -> None:
         if "selection" not in cols:
             con.execute("ALTER TABLE runs ADD COLUMN selection TEXT")
         found = 4
+    if found < 5:  # v5 added timing samples and row kinds (inferred here for older rows)
+        cols = [r[1] for r in con.execute("PRAGMA table_info(results)")]
+        for col in ("samples", "kind"):
+            if col not in cols:
+                con.execute(f"ALTER TABLE results ADD COLUMN {col} TEXT")
+        for kind, where in _INFERRED_KINDS:
+            con.execute(f"UPDATE results SET kind=? WHERE kind IS NULL AND ({where})", (kind,))
+        found = 5
     if start != SCHEMA_VERSION:
         con.execute("UPDATE meta SET value=? WHERE key='schema_version'", (str(SCHEMA_VERSION),))
     con.commit()

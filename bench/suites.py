@@ -114,7 +114,10 @@ def quick() -> list[Sweep]:
     sweeps.append(RedundancyStudy("kick_redundancy", paper_configs(), n_intervals=50, repeats=1,
                                   time_limit=120.0))
     sweeps.append(CostateStudy(meshes=(5, 10, 20)))
-    sweeps.append(PostOptimalityStudy("kick_redundancy", n_intervals=50))
+    # Table 5's check where it means something: at 50 intervals every muscle's verdict is
+    # inconclusive (a mesh too coarse or finite differences not converged in delta); at
+    # 100, three of five pass (measured), so the quick suite's verdict can catch a change.
+    sweeps.append(PostOptimalityStudy("kick_redundancy", formulations=(3,), n_intervals=100))
     sweeps.append(LimitStudy("kick_redundancy", n_intervals=50))
     sweeps.append(KickStudy(grid_points=(10, 60), repeats=1))
     sweeps.append(ActivationCheckStudy())  # needs opensim; recorded as skipped without it

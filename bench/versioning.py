@@ -1,6 +1,16 @@
 """Per-case version hashes (as asv does): a case's definition plus the source of the code
 that computes it. Comparisons only pair results with the same version, so an edited case,
-integrator, problem or solver never compares with stale history.
+integrator, problem or solver never compares with stale history, while adding a method,
+problem or study leaves every other case's version (and so its history) alone:
+
+- a fixed-step sweep hashes its method's own classes (:func:`method_source_hash`), its
+  problem's module (one per built-in problem) and the shared code every sweep runs
+  (:data:`COMMON`, the step contract, the compiled drivers);
+- a study hashes its class and the functions and classes of its module that the class
+  refers to, transitively (:func:`code_hash`), plus the collocation code;
+- a method or study class with a ``version`` attribute (a string) uses it instead of its
+  own source, as asv's ``version`` does: set it to keep history across an edit that does
+  not change results (a comment, a rename), or to start it afresh.
 """
 
 from __future__ import annotations
@@ -26,8 +36,8 @@ def module_source_hash(module_name: str) -> str:
     return hashlib.sha256(src.encode()).hexdigest()
 
 
-#: Modules every case depends on.
-COMMON = ("bench.runner", "bench.store", "formulations.forms", "formulations.skeleton",
+#: Modules every case depends on (the store is not one: it records, it computes nothing).
+COMMON = ("bench.runner", "formulations.forms", "formulations.skeleton",
           "formulations.muscles.degroote2016", "formulations.muscles.spagele", "formulations.problems.base",
           "formulations.scenario", "reference.certified")
 IMPORT = ("formulations.mjcf_import", "formulations.skeleton3d", "formulations.coupled",
@@ -36,6 +46,35 @@ IMPORT = ("formulations.mjcf_import", "formulations.skeleton3d", "formulations.c
 COLLOCATION = ("formulations.collocation.problem", "formulations.collocation.schemes",
                "formulations.collocation.transcribe", "formulations.collocation.costate",
                "formulations.redundancy.problem", "formulations.redundancy.data")
+
+
+def code_hash(obj) -> str:
+    """SHA-256 of ``obj``'s source (a class or function) and, transitively, of the
+    module-level functions and classes of its module that it names; ``obj.version``
+    instead, where set (asv's override)."""
+    import re
+
+    override = getattr(obj, "version", None)
+    if isinstance(override, str):
+        return hashlib.sha256(f"version={override}".encode()).hexdigest()
+    mod = sys.modules.get(obj.__module__)
+    h = hashlib.sha256()
+    seen, todo = set(), [obj]
+    while todo:
+        item = todo.pop()
+        if id(item) in seen:
+            continue
+        seen.add(id(item))
+        try:
+            src = inspect.getsource(item)
+        except (OSError, TypeError):
+            continue
+        h.update(src.encode())
+        for name in sorted(set(re.findall(r"[A-Za-z_][A-Za-z0-9_]*", src))):
+            ref = getattr(mod, name, None)
+            if (inspect.isfunction(ref) or inspect.isclass(ref)) and getattr(ref, "__module__", None) == obj.__module__:
+                todo.append(ref)
+    return h.hexdigest()
 
 
 def version_hash(definition, modules=()) -> str:
@@ -54,8 +93,10 @@ def method_source_hash(cls, backend: str | None) -> str:
     the others' versions alone), the step contract and simulation driver, and on the
     compiled backend the C step loops and kernel code generation."""
     h = hashlib.sha256()
-    for klass in cls.__mro__:
-        if klass.__module__.startswith("bench.methods"):
+    if isinstance(getattr(cls, "version", None), str):  # asv's override
+        h.update(f"version={cls.version}".encode())
+    for klass in () if isinstance(getattr(cls, "version", None), str) else cls.__mro__:
+        if klass is cls or klass.__module__.startswith("bench.methods"):
             try:
                 h.update(inspect.getsource(klass).encode())
             except (OSError, TypeError):
@@ -100,5 +141,6 @@ def sweep_version(sweep) -> str:
 
 
 def study_version(study) -> str:
-    """Version of a study's cases: its definition, its own module and the collocation code."""
-    return version_hash(study, (type(study).__module__,) + COLLOCATION)
+    """Version of a study's cases: its definition, its class and the code of its module it
+    uses (:func:`code_hash`), and the collocation code."""
+    return version_hash((study, code_hash(type(study))), COLLOCATION)

@@ -28,8 +28,7 @@ def two_runs(tmp_path_factory):
 
 
 def test_unchanged_rerun_passes(two_runs):
-    # Threshold 2: the two runs are single timing measurements on a shared machine.
-    proc = mskbench("compare", "--out", str(two_runs), "--threshold", "2")
+    proc = mskbench("compare", "--out", str(two_runs))  # the default settings
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "no regression" in proc.stdout
 
@@ -47,7 +46,8 @@ def _inject(out, edit):
             row = ResultRow(case_id=r.case_id, problem=r.problem, form=r.form, method=r.method,
                             params=json.loads(r.params), metric=r.metric,
                             value=None if r.value != r.value else r.value, unit=r.unit, status=r.status,
-                            message=r.message, version=r.version)
+                            message=r.message, version=r.version, kind=r.kind if isinstance(r.kind, str) else "",
+                            samples=json.loads(r.samples) if isinstance(r.samples, str) else None)
             rows.append(edit(row) or row)
         store.add_case(run, rows)
         store.finish_run(run)
@@ -64,6 +64,7 @@ def test_injected_regression_is_caught(two_runs, tmp_path, what):
     def edit(row):
         if what == "slower" and row.metric == "cpu_s_per_step" and row.case_id.endswith("h=0.002"):
             row.value *= 2.0
+            row.samples = [2.0 * v for v in row.samples]
         if what == "diverges" and row.case_id.endswith("h=0.005"):
             row.status = "unstable"
             if row.metric == "stable":
@@ -83,6 +84,78 @@ def test_injected_regression_is_caught(two_runs, tmp_path, what):
     assert expected in set(reg["metric"]), reg
     html = (out / "report.html").read_text()
     assert "Comparison with run" in html and "REGRESSION" in html
+
+
+def _sweep_run(out, slow=False):
+    """One real run of a small sweep (in this process, on the vm backend); ``slow``: with
+    every RK4 step done twice (the same results at twice the cost, the same code version)."""
+    from bench.cli import _run_sweeps
+    from bench.methods.explicit import RK4
+    from bench.runner import Sweep
+
+    original = RK4._step_impl
+
+    def twice(self, *args):
+        original(self, *args)
+        return original(self, *args)
+
+    RK4._step_impl = twice if slow else original
+    try:
+        return _run_sweeps([Sweep("kick", "explicit", "rk4", (1e-3, 2e-3))], str(out), "slowdown",
+                           report=False, console="quiet", workers=0, backend="vm")
+    finally:
+        RK4._step_impl = original
+
+
+def test_real_slowdown_of_one_method_is_caught_and_a_rerun_is_not(tmp_path):
+    runs = [_sweep_run(tmp_path), _sweep_run(tmp_path), _sweep_run(tmp_path, slow=True)]
+    with ResultsStore(tmp_path / "results.sqlite", readonly=True) as store:
+        same = compare_runs(store, runs[0], runs[1])
+        slow = compare_runs(store, runs[1], runs[2])
+    assert not same.has_regression, same.table[same.table["verdict"] == "regression"]
+    reg = slow.regressions
+    assert set(reg["metric"]) == {"cpu_s_per_step"} and len(reg) == 2, slow.table
+    assert (reg["ratio"] > 1.5).all() and (reg["p_value"] <= 0.05).all()
+    # accuracy is unchanged: the slow steps compute the same thing
+    acc = slow.table[slow.table["metric"] == "rms_error_deg"]
+    assert (acc["verdict"] == "same").all()
+
+
+def test_single_timings_wait_for_a_noise_floor(tmp_path):
+    """A timing measured once per run is informational until history gives it a noise
+    floor; then a change beyond it is flagged, one within it is not."""
+    path = tmp_path / "r.sqlite"
+    with ResultsStore(path) as store:
+        runs = []
+        for wall in (1.0, 1.2, 0.9, 1.1, 1.3, 2.5):
+            run = store.begin_run("s", git_commit=None, machine={"hostname": "h"}, versions={})
+            store.add_case(run, [ResultRow("p/f3", "p", "collocation", "lgr3", {}, "wall_s", wall, "s", "ok",
+                                           version="v1", kind="study:redundancy")])
+            runs.append(run)
+        first = compare_runs(store, runs[0], runs[1])
+        assert first.table["verdict"].tolist() == ["info"] and "noise floor" in first.table["note"].iloc[0]
+        within = compare_runs(store, runs[3], runs[4])  # 1.3 / 1.1 within the floor 1.2 / 0.9
+        assert within.table["verdict"].tolist() == ["same"]
+        beyond = compare_runs(store, runs[4], runs[5])  # 2.5 / 1.3 = 1.9 > floor 1.44
+        assert beyond.has_regression and "noise floor" in beyond.regressions["note"].iloc[0]
+
+
+def test_rank_test_needs_separated_samples(tmp_path):
+    """Ratio beyond the factor but overlapping samples: not a regression (the p-value says
+    why); separated samples: a regression with its p-value."""
+    path = tmp_path / "r.sqlite"
+    with ResultsStore(path) as store:
+        runs = []
+        for samples in ([1.0, 1.1, 1.2], [1.05, 3.0, 4.0], [2.9, 3.1, 3.3]):
+            run = store.begin_run("s", git_commit=None, machine={"hostname": "h"}, versions={})
+            store.add_case(run, [ResultRow("p/e/rk4/h=0.001", "p", "explicit", "rk4", {}, "cpu_s_per_step",
+                                           sorted(samples)[1], "s", "ok", version="v", kind="case",
+                                           samples=samples)])
+            runs.append(run)
+        overlap = compare_runs(store, runs[0], runs[1], history=False)
+        assert not overlap.has_regression and "overlap" in overlap.table["note"].iloc[0]
+        apart = compare_runs(store, runs[0], runs[2], history=False)
+        assert apart.has_regression and apart.regressions["p_value"].iloc[0] == pytest.approx(0.05)
 
 
 def test_changed_objective_and_edited_case(tmp_path):

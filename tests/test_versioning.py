@@ -1,0 +1,91 @@
+"""Per-case versions hash what a case runs: adding code elsewhere leaves them alone, editing
+what they run changes them, and an explicit ``version`` overrides the source."""
+
+import importlib
+import sys
+import textwrap
+
+from bench.versioning import code_hash, method_source_hash, study_version, sweep_version
+
+STUDIES = '''
+from dataclasses import dataclass
+
+
+def helper(x):
+    return x + 1
+
+
+@dataclass(frozen=True)
+class StudyA:
+    n: int = 3
+
+    def run(self):
+        return helper(self.n)
+'''
+
+
+def _load(tmp_path, monkeypatch, source, name="mskbench_tmp_studies"):
+    (tmp_path / f"{name}.py").write_text(textwrap.dedent(source))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    sys.modules.pop(name, None)
+    importlib.invalidate_caches()
+    return importlib.import_module(name)
+
+
+def test_adding_a_study_to_its_module_leaves_the_others_alone(tmp_path, monkeypatch):
+    before = code_hash(_load(tmp_path, monkeypatch, STUDIES).StudyA)
+    added = STUDIES + '''
+
+def other_helper(x):
+    return 2 * x
+
+
+@dataclass(frozen=True)
+class StudyB:
+    def run(self):
+        return other_helper(1)
+'''
+    mod = _load(tmp_path, monkeypatch, added)
+    assert code_hash(mod.StudyA) == before
+    # editing the helper StudyA calls is editing StudyA
+    edited = _load(tmp_path, monkeypatch, STUDIES.replace("x + 1", "x + 2"))
+    assert code_hash(edited.StudyA) != before
+    # an explicit version overrides the source (asv's ``version``)
+    pinned = _load(tmp_path, monkeypatch, STUDIES.replace("    n: int = 3", '    version = "1"\n    n: int = 3'))
+    repinned = _load(tmp_path, monkeypatch, STUDIES.replace("    n: int = 3", '    version = "1"\n    n: int = 4')
+                     .replace("x + 1", "x + 5"))
+    assert code_hash(pinned.StudyA) == code_hash(repinned.StudyA)
+
+
+def test_adding_a_method_leaves_every_other_sweep_version_alone(monkeypatch):
+    from bench import methods
+    from bench.methods.explicit import RK4
+    from bench.suites import quick
+
+    sweeps = [s for s in quick() if not hasattr(s, "run")]
+    before = {s: sweep_version(s) for s in sweeps}
+
+    class RK4Twice(RK4):
+        """A new method of the RK4 family."""
+
+    monkeypatch.setitem(methods.METHODS, "rk4_twice", RK4Twice)
+    assert {s: sweep_version(s) for s in sweeps} == before
+    assert method_source_hash(RK4Twice, "compiled") != method_source_hash(RK4, "compiled")
+
+    class Pinned(RK4):
+        version = "7"
+
+    class PinnedEdited(RK4):
+        version = "7"
+
+        def extra(self):
+            return 1
+
+    assert method_source_hash(Pinned, None) == method_source_hash(PinnedEdited, None)
+
+
+def test_study_versions_depend_on_their_definition():
+    from bench.optimality import CostateStudy, KickStudy
+
+    assert study_version(CostateStudy(meshes=(5, 10))) != study_version(CostateStudy(meshes=(5, 20)))
+    assert study_version(KickStudy(grid_points=(10,))) != study_version(CostateStudy())
