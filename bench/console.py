@@ -95,8 +95,8 @@ class Console:
         try:
             cols = os.get_terminal_size(self.stream.fileno()).columns
         except (OSError, ValueError, AttributeError):
-            cols = 100
-        text = text[:max(20, cols - 1)]
+            cols = 0
+        text = text[:(cols if cols > 20 else 100) - 1]
         self._clear()
         self._write(text)
         self._live, self._width = True, len(text)

@@ -78,6 +78,18 @@ def _lq_section(t: pd.DataFrame) -> str:
                       "|dJ/dx0 - 2 tanh 1| (finest)", "finest N"], rows))
 
 
+VERDICT_NAMES = {1: "pass", 0: "inconclusive", -1: "fail"}
+
+
+def verdict_cell(value, reason) -> str:
+    """A check's verdict (1 pass, 0 inconclusive, -1 fail) with its reason."""
+    if value is None or value != value:
+        return ""
+    name = VERDICT_NAMES.get(int(value), "?")
+    cls = {"pass": "ok", "fail": "failed", "inconclusive": "skipped"}.get(name, "")
+    return f"<span class='{cls}'><strong>{name}</strong></span>: {_e(reason or '')}"
+
+
 def _table5_section(t: pd.DataFrame) -> str:
     sub = t[t["case_id"].str.contains("/table5/")]
     if sub.empty:
@@ -88,7 +100,14 @@ def _table5_section(t: pd.DataFrame) -> str:
              "for a perturbation of each muscle's initial activation (central differences where "
              "both perturbed initial activations lie inside the bounds). The discrete "
              "sensitivity is minus IPOPT's multiplier of the fixed initial activation: the exact "
-             "dJ/da0 of the NLP, which small-delta differences reproduce.</p>"]
+             "dJ/da0 of the NLP, which small-delta differences reproduce.</p><p><strong>Verdict</strong> "
+             "(bench/optimality.py, <code>costate_verdict</code>): <em>inconclusive</em> where the "
+             "comparison cannot mean anything — an activation bound active within 50 ms of t0 (the "
+             "costate jumps, the value function kinks), central differences at the two deltas more "
+             "than 10 % apart (finite differences not converged in delta), or a disagreement that "
+             "vanishes on a mesh twice as fine (mesh too coarse); otherwise <em>pass</em> when "
+             "&lambda;<sub>a</sub>(t0) and &Delta;J/&Delta;a agree within 10 %, <em>fail</em> when "
+             "they do not, on this mesh and on the finer one.</p>"]
     skipped = sub[sub["status"] == "skipped"]
     if len(skipped):
         parts.append("<p class='skipped'>" + _e(skipped["message"].iloc[0]) + "</p>")
@@ -109,12 +128,13 @@ def _table5_section(t: pd.DataFrame) -> str:
                              _num(d.get("initial_activation"), "{:.4f}"),
                              _num(d.get("min_activation_first_50ms"), "{:.2e}"),
                              _num(paper[0], "{:+.4f}") if paper else "—",
-                             _num(paper[1], "{:+.4f}") if paper else "—"])
+                             _num(paper[1], "{:+.4f}") if paper else "—",
+                             verdict_cell(d.get("verdict"), d.get("verdict_reason"))])
             if rows:
                 parts.append(f"<h4>{_e(problem)}, formulation {f}</h4>" + _table(
                     ["muscle", "difference", "λa(t0)", "ΔJ/Δa", "rel. diff", "discrete dJ/da0",
                      "ΔJ/Δa small δ", "a(t0)", "min a, first 50 ms", "paper λa(t0)",
-                     "paper ΔJ/Δa"], rows))
+                     "paper ΔJ/Δa", "verdict"], rows))
     return "".join(parts)
 
 

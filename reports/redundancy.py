@@ -82,7 +82,7 @@ def redundancy_table(table: pd.DataFrame) -> pd.DataFrame:
     for key in ("formulation", "activation_lower", "scheme", "n_intervals", "start"):
         sub[key] = [p.get(key) for p in sub["params"]]
     sub["tendon_force_lower"] = [p.get("tendon_force_lower", 0.0) for p in sub["params"]]
-    sub["kind"] = ["summary" if "/summary/" in c else "solve" for c in sub["case_id"]]
+    sub["role"] = ["summary" if "/summary/" in c else "solve" for c in sub["case_id"]]
     return sub
 
 
@@ -110,7 +110,7 @@ def _paper_table(sub: pd.DataFrame, problem: str, amin: float, scheme: str, n: i
                 sel = sub[(sub["formulation"] == f) & (sub["activation_lower"] == amin)
                           & (sub["scheme"] == scheme) & (sub["start"] == start)]
                 kind = "summary" if metric in ("mesh_accuracy", "robustness") else "solve"
-                cell = sel[(sel["kind"] == kind) & (sel["n_intervals"] == n)]
+                cell = sel[(sel["role"] == kind) & (sel["n_intervals"] == n)]
                 v = _value(cell, metric)
                 if metric == "converged":
                     v = "—" if cell.empty else ("skipped" if cell["status"].iloc[0] == "skipped"
@@ -142,8 +142,8 @@ def _transcription_table(sub: pd.DataFrame, problem: str, n: int) -> str:
     for scheme in schemes:
         for start in ("hot", "arbitrary"):
             s = sel[(sel["scheme"] == scheme) & (sel["start"] == start)]
-            solve = s[(s["kind"] == "solve") & (s["n_intervals"] == n)]
-            summ = s[(s["kind"] == "summary")]
+            solve = s[(s["role"] == "solve") & (s["n_intervals"] == n)]
+            summ = s[(s["role"] == "summary")]
             rows.append("<tr>" + "".join(f"<td class='l'>{_e(c)}</td>" for c in (scheme, start)) + "".join(
                 f"<td>{_num(v)}</td>" for v in (
                     _value(solve, "converged"), _value(solve, "objective"), _value(solve, "iterations"),
@@ -167,7 +167,7 @@ def _sensitivity_table(sub: pd.DataFrame, problem: str, n: int) -> str:
             cells = []
             for b in bounds:
                 s = sub[(sub["formulation"] == f) & (sub["activation_lower"] == 0.01)
-                        & (sub["scheme"] == "lgr3") & (sub["start"] == start) & (sub["kind"] == "solve")
+                        & (sub["scheme"] == "lgr3") & (sub["start"] == start) & (sub["role"] == "solve")
                         & (sub["n_intervals"] == n) & (sub["tendon_force_lower"] == b)]
                 ok = _value(s, "converged") == 1
                 cells.append(_num(_value(s, "objective")) if ok else "—")
@@ -189,7 +189,7 @@ def excitation_figure(series: dict, sub: pd.DataFrame, problem: str, amin: float
     curves = []
     for f in (1, 2, 3, 4):
         sel = sub[(sub["formulation"] == f) & (sub["activation_lower"] == amin) & (sub["scheme"] == scheme)
-                  & (sub["start"] == "hot") & (sub["n_intervals"] == n) & (sub["kind"] == "solve")]
+                  & (sub["start"] == "hot") & (sub["n_intervals"] == n) & (sub["role"] == "solve")]
         if sel.empty or _value(sel, "converged") != 1:
             continue
         cid = sel["case_id"].iloc[0]

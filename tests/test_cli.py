@@ -263,3 +263,74 @@ def test_export_rejects_unknown_format(quick_run):
     out, _ = quick_run
     proc = mskbench("export", "--out", str(out), "--format", "xls")
     assert proc.returncode == 2 and "valid: csv, latex, json" in proc.stderr
+
+
+def _on_a_terminal(args, cols=120):
+    """Run mskbench on a pseudo-terminal ``cols`` wide; what it printed there."""
+    import fcntl
+    import pty
+    import struct
+    import termios
+
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 40, cols, 0, 0))
+    proc = subprocess.Popen([sys.executable, "-m", "bench.cli", *args], stdout=slave, stderr=slave,
+                            stdin=subprocess.DEVNULL)
+    os.close(slave)
+    chunks = []
+    while True:
+        try:
+            data = os.read(master, 65536)
+        except OSError:  # the child closed the terminal
+            break
+        if not data:
+            break
+        chunks.append(data)
+    proc.wait(timeout=600)
+    os.close(master)
+    return proc.returncode, b"".join(chunks).decode(errors="replace")
+
+
+def test_console_is_quiet_on_a_terminal_and_off_one(tmp_path):
+    """A progress line on a terminal, a line per sweep off one; MuJoCo's divergence warnings
+    (its matched MuJoCo Euler steps of 1 and 10 ms diverge) go to the run's log, never to the console."""
+    args = ["run", "--suite", "quick", "--problem", "kick_compliant", "--method", "mujoco_euler", "--method", "rk4"]
+    code, text = _on_a_terminal(args + ["--out", str(tmp_path / "tty")])
+    assert code == 0, text
+    lines = text.replace("\r\n", "\n").split("\n")
+    assert len(lines) < 15, lines
+    assert "MuJoCo warning" not in text and "Nan, Inf" not in text
+    assert "\r[" in text  # the progress line, rewritten in place
+    (log,) = (tmp_path / "tty" / "logs").iterdir()
+    assert "Nan, Inf or huge value" in log.read_text()  # captured, under the case's name
+    off = mskbench(*args, "--out", str(tmp_path / "pipe"))
+    assert off.returncode == 0, off.stderr
+    assert "MuJoCo warning" not in off.stdout + off.stderr and "Nan, Inf" not in off.stdout + off.stderr
+    sweep_lines = [ln for ln in off.stdout.splitlines() if "max stable step" in ln or "no swept step" in ln]
+    assert len(sweep_lines) == 3, off.stdout  # rk4, and mujoco_euler in both variants
+    assert not any("/h=" in ln for ln in off.stdout.splitlines())  # no line per case
+
+
+def test_run_exits_nonzero_when_a_case_fails_by_an_error(tmp_path, monkeypatch):
+    """An exception inside a case is an error (exit 1, named); unstable steps are results."""
+    from bench import runner
+
+    def broken(*a, **k):
+        raise RuntimeError("injected bug")
+
+    monkeypatch.setattr(runner, "simulate", broken)
+    code = main(["run", "--suite", "quick", "--problem", "single_mtu", "--method", "rk4", "--workers", "0",
+                 "--quiet", "--out", str(tmp_path)])
+    assert code == 1
+    con = sqlite3.connect(tmp_path / "results.sqlite")
+    msgs = {m for (m,) in con.execute("SELECT message FROM results WHERE status='failed' AND kind='case'")}
+    con.close()
+    assert msgs and all("injected bug" in m for m in msgs)
+
+
+def test_empty_selection_is_a_usage_error(tmp_path, capsys):
+    code = main(["run", "--suite", "quick", "--problem", "kick_redundancy", "--method", "rk4",
+                 "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert code == 2 and "holds nothing to run" in err and "kick_compliant" in err and "rosenbrock1" in err
+    assert not (tmp_path / "o").exists()
