@@ -49,6 +49,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import sqlite3
 import time
 import uuid
@@ -292,6 +293,8 @@ class ResultsStore:
         one transaction, then fold the write-ahead log into the file."""
         series_rows = [(run_id, cid, name, json.dumps(_jsonable(data)))
                        for (cid, name), data in (series or {}).items()]
+        for r in rows:
+            r.kind = r.kind or infer_kind(r.method, r.form, r.case_id, r.params)
         result_rows = [(run_id, r.case_id, r.problem, r.form, r.method, json.dumps(r.params, sort_keys=True),
                         r.metric, None if r.value is None else float(r.value), r.unit, r.status, r.message,
                         r.version, None if r.samples is None else json.dumps(_jsonable(list(r.samples))),
@@ -356,6 +359,14 @@ class ResultsStore:
         return info
 
 
+def _params(text) -> dict:
+    try:
+        p = json.loads(text or "{}")
+    except ValueError:
+        return {}
+    return p if isinstance(p, dict) else {}
+
+
 def _jsonable(data):
     import numpy as np
 
@@ -372,17 +383,25 @@ def _jsonable(data):
     return data
 
 
-#: How :func:`_migrate` names the kind of a row written before v5 (first match wins).
-_INFERRED_KINDS = (
-    ("reference", "method = 'certified_reference'"),
-    ("native_reference", "method = 'native_reference'"),
-    ("kernels", "method = 'compiled_kernels'"),
-    ("import", "method = 'mjcf_import'"),
-    ("micro", "form = 'micro'"),
-    ("summary", "case_id LIKE '%/summary' AND params LIKE '%steps_s%'"),
-    ("case", "params LIKE '%\"step_s\"%' AND form IN ('explicit', 'implicit', 'mujoco')"),
-    ("study:other", "1"),
-)
+def infer_kind(method: str, form: str, case_id: str, params: dict) -> str:
+    """The kind of a row written without one (before v5, or by code that names none)."""
+    named = {"certified_reference": "reference", "native_reference": "native_reference",
+             "compiled_kernels": "kernels", "mjcf_import": "import"}
+    if method in named:
+        return named[method]
+    if form == "micro":
+        return "micro"
+    if case_id.endswith("/summary") and "steps_s" in params:
+        return "summary"
+    if "step_s" in params and form in ("explicit", "implicit", "mujoco"):
+        return "case"
+    # studies of the suites before v5, by their case ids
+    for pattern, kind in ((r"^[^/]+/f\d/amin=", "redundancy"), (r"/table5/", "post_optimality"),
+                          (r"/limit/", "limit"), (r"^lq_costate/", "costate"), (r"^kick_time_optimal/", "time_optimal"),
+                          (r"^scaling/", "scaling"), (r"/moco/", "moco")):
+        if re.search(pattern, case_id):
+            return f"study:{kind}"
+    return "study:other"
 
 
 def _migrate(con: sqlite3.Connection, found: int) -> None:
@@ -407,8 +426,9 @@ def _migrate(con: sqlite3.Connection, found: int) -> None:
         for col in ("samples", "kind"):
             if col not in cols:
                 con.execute(f"ALTER TABLE results ADD COLUMN {col} TEXT")
-        for kind, where in _INFERRED_KINDS:
-            con.execute(f"UPDATE results SET kind=? WHERE kind IS NULL AND ({where})", (kind,))
+        rows = con.execute("SELECT rowid, method, form, case_id, params FROM results WHERE kind IS NULL").fetchall()
+        con.executemany("UPDATE results SET kind=? WHERE rowid=?",
+                        [(infer_kind(m or "", f or "", c or "", _params(p)), rid) for rid, m, f, c, p in rows])
         found = 5
     if start != SCHEMA_VERSION:
         con.execute("UPDATE meta SET value=? WHERE key='schema_version'", (str(SCHEMA_VERSION),))

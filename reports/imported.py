@@ -10,9 +10,9 @@ IMPORT_METHOD = "mjcf_import"
 
 def imported_section(table: pd.DataFrame, fmt, esc, table_html) -> str:
     """HTML of the imported-models section ('' when the run imported no model)."""
-    if not len(table) or not (table["method"] == IMPORT_METHOD).any():
+    if not len(table) or not (table["kind"] == "import").any():
         return ""
-    imports = table[table["method"] == IMPORT_METHOD]
+    imports = table[table["kind"] == "import"]
     parts = ["<h2 id='imported'>Imported models</h2><p>Each model was imported from MJCF "
              "(<code>formulations.mjcf_import</code>): the skeleton from MuJoCo's kinematic "
              "tree, joint couplings eliminated, MuJoCo's muscles mapped onto De Groote "

@@ -91,7 +91,7 @@ def verdict_cell(value, reason) -> str:
 
 
 def _table5_section(t: pd.DataFrame) -> str:
-    sub = t[t["case_id"].str.contains("/table5/")]
+    sub = t[t["kind"] == "study:post_optimality"] if "kind" in t else t.iloc[0:0]
     if sub.empty:
         return ""
     parts = ["<h3>Post-optimality (paper 001 Table 5)</h3><p>Re-solve over the cycle with the "
@@ -139,7 +139,7 @@ def _table5_section(t: pd.DataFrame) -> str:
 
 
 def _limit_section(t: pd.DataFrame) -> str:
-    sub = t[t["case_id"].str.contains("/limit/")]
+    sub = t[t["kind"] == "study:limit"] if "kind" in t else t.iloc[0:0]
     if sub.empty:
         return ""
     rows = []

@@ -73,10 +73,10 @@ def redundancy_table(table: pd.DataFrame) -> pd.DataFrame:
     """The collocation rows of a case table with their parameters as columns."""
     if not len(table) or "form" not in table:
         return pd.DataFrame()
-    # The redundancy studies' cases (``<problem>/f<k>/amin=...``); other collocation rows
-    # (Table 5 re-solves, the Moco side-by-side solve) have their own sections.
-    sub = table[(table["form"] == "collocation")
-                & table["case_id"].str.contains(r"^[^/]+/f\d/amin=", regex=True)].copy()
+    # The redundancy studies' solves and summaries (their inputs row has no formulation);
+    # other collocation rows (Table 5 re-solves, the Moco side-by-side solve) are of other kinds.
+    sub = table[(table["kind"] == "study:redundancy") & (table["form"] == "collocation")
+                & table["params"].map(lambda p: "formulation" in p)].copy()
     if sub.empty:
         return sub
     for key in ("formulation", "activation_lower", "scheme", "n_intervals", "start"):

@@ -152,7 +152,7 @@ def scaling_section(table: pd.DataFrame, sims: pd.DataFrame, png, fmt, esc, tabl
                              "nnz G", "QR fill", "rhs (us)", "residual (us)", "Jacobians (us)",
                              "dense LU f+s (us)", "sparse QR f+s (us)", "block elim. f+s (us)", "fastest"],
                             rows))
-    summaries = table[table["case_id"].str.endswith("/summary")]
+    summaries = table[table["kind"] == "summary"]
     ms = method_scaling(sims, summaries, sizes)
     if len(ms):
         rows = []

@@ -13,17 +13,22 @@ def test_user_strings_are_escaped_and_failures_listed(tmp_path):
                                    "diverged & <gone>")])
         s.add_case(run, [ResultRow("ok-case", "kick", "explicit", "rk4", {"step_s": 0.001},
                                    "rms_error_deg", 0.01, "deg", "ok")])
+        s.add_case(run, [ResultRow("bug-case", "kick", "explicit", "rk4", {"step_s": 0.002},
+                                   "cpu_s", 0.0, "s", "failed", "RuntimeError: <broken>")])
         html = render_report(s, run)
     assert "<script>" not in html and "&lt;script&gt;" in html
     assert "diverged &amp; &lt;gone&gt;" in html
-    assert "Cases not ok" in html and "unstable" in html
+    verdict = html[html.index("id='verdict'"):html.index("</ul>", html.index("id='verdict'"))]
+    # the error is the verdict's; the unstable step is an expected result, counted, not listed
+    assert "FAIL" in verdict and "1 case(s) failed by an error" in verdict and "bug-case" in verdict
+    assert "RuntimeError: &lt;broken&gt;" in verdict and "1 unstable" in verdict and "alert" not in verdict
 
 
 def test_interrupted_run_is_labelled(tmp_path):
     with ResultsStore(tmp_path / "r.sqlite") as s:
         run = s.begin_run("quick", git_commit=None, machine={}, versions={})
         html = render_report(s, run)
-    assert "interrupted run" in html and "No results recorded" in html
+    assert "interrupted run" in html and "No fixed-step results recorded" in html
 
 
 def test_backend_and_harness_overhead_are_shown_and_a_mixed_run_says_so(tmp_path):
