@@ -50,7 +50,7 @@ def run_tables(store, run_id: str) -> dict[str, pd.DataFrame]:
         out["step_size_stability"] = sims[[c for c in ("problem", "scenario", "form", "method", "step_s",
                                                        "status", "stable", "rms_error_deg", "max_abs_error_deg",
                                                        "cpu_s_per_step", "realtime_factor") if c in sims]]
-    summ = t[t["case_id"].str.endswith("/summary") & ("max_stable_step_s" in t)]
+    summ = t[(t["kind"] == "summary") & ("max_stable_step_s" in t)]
     if len(summ) and "max_stable_step_s" in summ:
         summ = summ[summ["max_stable_step_s"].notna() | summ["status"].eq("unstable")]
         out["max_stable_step"] = summ[[c for c in ("problem", "form", "method", "max_stable_step_s",
@@ -60,8 +60,8 @@ def run_tables(store, run_id: str) -> dict[str, pd.DataFrame]:
                                        if c in summ]]
     red = redundancy_table(t)
     if len(red):
-        solves = red[red["kind"] == "solve"].copy()
-        summaries = red[red["kind"] == "summary"]
+        solves = red[red["role"] == "solve"].copy()
+        summaries = red[red["role"] == "summary"]
         key = ["problem", "formulation", "activation_lower", "tendon_force_lower", "scheme", "start"]
         for m in ("mesh_accuracy", "robustness"):
             if m in summaries:
@@ -70,7 +70,7 @@ def run_tables(store, run_id: str) -> dict[str, pd.DataFrame]:
         cols = key + ["n_intervals", "status", "converged", "objective", "iterations", "cpu_s",
                       "max_reserve_Nm", "mesh_accuracy", "robustness"]
         out["collocation"] = solves[[c for c in cols if c in solves]]
-    t5 = t[t["case_id"].str.contains("/table5/") & t["params"].map(lambda p: "muscle" in p)]
+    t5 = t[(t["kind"] == "study:post_optimality") & t["params"].map(lambda p: "muscle" in p)]
     if len(t5):
         t5 = t5.assign(muscle=[p["muscle"] for p in t5["params"]],
                        formulation=[p["formulation"] for p in t5["params"]])

@@ -28,7 +28,8 @@ Definitions (also in the README)
   :mod:`bench.native_reference`), so every form is compared at the same integration error.
 - ``cpu_s_per_step`` = median of at least :data:`MIN_SAMPLES` samples of process time
   per step, each lasting at least :data:`SAMPLE_CPU_S` (the full run, if that long, then
-  runs of up to ``timing_steps`` steps, repeated within a sample while shorter); the raw
+  the scenario's first steps, as many as last that long, repeated within a sample while
+  the scenario is shorter); the raw
   samples are stored with it; ``realtime_factor`` = h / that. The stepping loop
   alone: initialisation and kernel compilation are not in it.
 - ``kernel_s_per_step`` = the kernels a step called (model evaluations, LU
@@ -267,8 +268,8 @@ def _timing_repeats(case: Case, form, scenario, first) -> tuple[list, dict]:
     run is repeated within one sample until it does), and a case has at least
     :data:`MIN_SAMPLES` of them (or its suite's ``repeats``, if more). The full run is the
     first sample when it lasts that long; otherwise it is a warm-up (its caches and first
-    calls into a library would be its timing). The others run the scenario's first
-    ``timing_steps`` steps."""
+    calls into a library would be its timing). The others run the scenario's first steps
+    (as many as last that long, at most ``timing_steps``)."""
     method = METHODS[case.method](form)
     samples, kernels = [], []
     if first.status != "ok":  # a run that stopped early times little but its start-up
@@ -277,8 +278,12 @@ def _timing_repeats(case: Case, form, scenario, first) -> tuple[list, dict]:
         samples.append(first.cpu_s / first.n_steps)
         kernels.append(overhead.sample_kernel_costs(form, scenario, first.backend, method,
                                                     first.linear_solver or None))
-    short = replace(scenario, duration=min(scenario.duration, case.timing_steps * case.step))
-    per_run = (first.cpu_s / first.n_steps if first.n_steps else 0.0) * max(1, round(short.duration / case.step))
+    # A sample runs the scenario's first steps, as many as last SAMPLE_CPU_S at the full
+    # run's cost per step (at most timing_steps), repeated while shorter than that.
+    per_step = first.cpu_s / first.n_steps if first.n_steps else 0.0
+    n_short = case.timing_steps if per_step <= 0 else min(case.timing_steps, math.ceil(SAMPLE_CPU_S / per_step))
+    short = replace(scenario, duration=min(scenario.duration, max(1, n_short) * case.step))
+    per_run = per_step * max(1, round(short.duration / case.step))
     number = max(1, math.ceil(SAMPLE_CPU_S / per_run)) if per_run > 0 else 1
     output_step = first.t[1] - first.t[0] if first.t.size > 1 else None
     while len(samples) < max(case.repeats, MIN_SAMPLES):

@@ -81,14 +81,16 @@ def method_scaling(sims: pd.DataFrame, summaries: pd.DataFrame, sizes: pd.DataFr
 
 
 def _figure(ms: pd.DataFrame, sizes: pd.DataFrame, png) -> str:
+    from .style import series_style
+
     fig, ax = plt.subplots(2, 2, figsize=(12, 8.5), layout="constrained")
     for (form, method), g in (ms.groupby(["form", "method"], sort=False) if len(ms) else ()):
         g = g.sort_values("n_states")
         label = f"{method} ({form})"
-        line = ax[0, 0].loglog(g["n_states"], g["cpu_s_per_step"] * 1e6, "o-", label=label)[0]
-        c = line.get_color()
-        ax[0, 1].loglog(g["n_states"], g["max_stable_step_s"].astype(float), "o-", color=c, label=label)
-        ax[1, 1].loglog(g["n_states"], g["cpu_per_sim_s_at_1deg"].astype(float), "o-", color=c, label=label)
+        style = series_style(method, form)  # the reports' one encoding (reports/style.py)
+        ax[0, 0].loglog(g["n_states"], g["cpu_s_per_step"] * 1e6, label=label, **style)
+        ax[0, 1].loglog(g["n_states"], g["max_stable_step_s"].astype(float), label=label, **style)
+        ax[1, 1].loglog(g["n_states"], g["cpu_per_sim_s_at_1deg"].astype(float), label=label, **style)
     n = sizes["n_states"].astype(float)
     for col, label in (("kernel_s_rhs", "explicit rhs"), ("kernel_s_residual", "residual"),
                        ("kernel_s_jacobians", "residual Jacobians"), ("dense_s", "dense LU factor+solve"),
