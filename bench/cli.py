@@ -324,8 +324,10 @@ def _run_captured(sweeps, out, suite, report, console, store, run_id, existing, 
             else:
                 limit = (case.time_limit or 600.0) * 2 + 120.0
             units.append(Unit(len(units), "case", case, case.case_id, limit, sweep=k))
-    for study in studies:
-        units.append(Unit(len(units), "study", study, study.title, timeout))
+    # Studies first: each is one long unit (a minute in the quick suite), and started first
+    # they run beside the many short cases instead of after them (the run ends sooner).
+    units = [Unit(i, "study", study, study.title, timeout) for i, study in enumerate(studies)] + [
+        replace(u, index=len(studies) + u.index) for u in units]
     n_total = len(units)
     log(f"{len(sweeps)} sweeps, {sum(expected.values())} cases"
         + (f", {len(studies)} studies" if studies else "")

@@ -59,8 +59,9 @@ FIGURE_SINK: list | None = None
 
 
 def _png(fig) -> str:
-    if FIGURE_SINK is not None:
+    if FIGURE_SINK is not None:  # collected for export (saved as vector files there)
         FIGURE_SINK.append(fig)
+        return ""
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=100)
     plt.close(fig)
