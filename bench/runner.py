@@ -482,7 +482,7 @@ def unavailable_rows(sweep: Sweep, status: str, reason: str) -> list[ResultRow]:
     rows = [ResultRow(case_id=c.case_id, problem=c.problem, form=c.form, method=c.method,
                       params=c.params, metric="stable", value=None, unit="1", status=status,
                       message=reason, kind="case") for c in sweep.cases()]
-    params = {"steps_s": list(sweep.steps)}
+    params = {"steps_s": list(sweep.steps), "scenario": sweep.scenario or default_scenario(sweep.problem)}
     if sweep.variant is not None:
         params["variant"] = sweep.variant
     rows.append(ResultRow(case_id=sweep.summary_id, problem=sweep.problem, form=sweep.form,
@@ -535,7 +535,8 @@ def sweep_summary(sweep: Sweep, outcomes: list[dict]) -> list[ResultRow]:
     """``max_stable_step_s``, and for each of :data:`TARGETS` the step reaching it and the
     CPU time per simulated second there, of a finished sweep."""
     outcomes = sorted(outcomes, key=lambda o: o["step"])
-    params = {"steps_s": [o["step"] for o in outcomes], "error_ceiling_deg": ERROR_CEILING_DEG,
+    params = {"steps_s": [o["step"] for o in outcomes], "scenario": sweep.scenario or default_scenario(sweep.problem),
+              "error_ceiling_deg": ERROR_CEILING_DEG,
               "target_rms_deg": TARGET_RMS_DEG}
     if sweep.variant is not None:
         params["variant"] = sweep.variant

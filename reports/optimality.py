@@ -249,7 +249,7 @@ def moco_section(store, run_id: str, table: pd.DataFrame, png) -> str:
                      "against eqs. 1-2.</p>" + (_table(["tau_a (s)", "tau_d (s)", "OpenSim da/dt (1/s)",
                                                          "eqs. 1-2 (1/s)", "rel. diff"], rows) if rows else "")
                      + f"<p class='finding'>{_e(msg)}</p>")
-    moco = table[table["case_id"].str.contains("/moco/") | (table["problem"] == "moco_test_inverse_18musc")]
+    moco = table[table["kind"].isin(["study:moco", "study:moco_peer_test"])]
     if len(moco):
         rows = []
         for r in moco.itertuples(index=False):

@@ -12,6 +12,7 @@ model, imported from MyoSuite).
 from __future__ import annotations
 
 
+import numpy as np
 import pandas as pd
 
 #: Paper 000's figures (section 3.2, Table 2 and the text around them).
@@ -35,20 +36,27 @@ WHY = {
 }
 
 
-def _one(table: pd.DataFrame, problem: str, form: str, method: str, suffix: str) -> dict:
+def _one(table: pd.DataFrame, problem: str, form: str, method: str, which: str | float) -> dict:
+    """The sweep summary (``which`` "summary") or the case at step ``which`` (s) of a
+    (problem, form, method) on paper 000's scenario."""
     sel = table[(table["problem"] == problem) & (table["form"] == form) & (table["method"] == method)
-                & table["case_id"].str.startswith(f"{problem}/{SCENARIO}/") & table["case_id"].str.endswith(suffix)]
+                & (table["kind"] == ("summary" if which == "summary" else "case"))
+                # summaries before the scenario was in their params: their case id names it
+                & pd.Series([p.get("scenario", SCENARIO if f"/{SCENARIO}/" in c else None) == SCENARIO
+                             for p, c in zip(table["params"], table["case_id"])], index=table.index, dtype=bool)]
+    if which != "summary":
+        sel = sel[np.isclose(sel["step_s"].astype(float), float(which), rtol=1e-9)]
     return sel.iloc[0].to_dict() if len(sel) else {}
 
 
 def paper000_rows(table: pd.DataFrame, problem: str) -> dict | None:
     """Our figures of paper 000's test on ``problem`` (None if the run does not hold it)."""
-    ros = _one(table, problem, "implicit", "rosenbrock1", "/summary")
+    ros = _one(table, problem, "implicit", "rosenbrock1", "summary")
     if not ros:
         return None
-    at3 = _one(table, problem, "implicit", "rosenbrock1", "/h=0.003")
-    at6 = _one(table, problem, "implicit", "rosenbrock1", "/h=0.006")
-    summaries = {m: _one(table, problem, "explicit", m, "/summary") for m in ("explicit_euler", "rk4")}
+    at3 = _one(table, problem, "implicit", "rosenbrock1", 0.003)
+    at6 = _one(table, problem, "implicit", "rosenbrock1", 0.006)
+    summaries = {m: _one(table, problem, "explicit", m, "summary") for m in ("explicit_euler", "rk4")}
     explicit = {m: d.get("max_stable_step_s") for m, d in summaries.items()}
     scal = table[(table["method"] == "scaling") & (table["problem"] == problem) & (table["status"] == "ok")]
     out = {"states": None, "rms_3ms": at3.get("rms_error_deg"), "stable_3ms": at3.get("stable"),

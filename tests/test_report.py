@@ -49,3 +49,25 @@ def test_backend_and_harness_overhead_are_shown_and_a_mixed_run_says_so(tmp_path
     assert "compiled 2" in one and "mixes backends" not in one
     assert "id='cost'" in one and "harness overhead" in one and ">0.25<" in one
     assert "mixes backends" in mixed and "no C compiler" in mixed
+
+
+def test_paper000_section_reads_its_own_scenario_by_row_kind():
+    """The paper 000 rows come from the sweep summary and cases of its 4 s scenario, found by
+    row kind and scenario, not by case-id suffixes; the quick suite's short scenario is not it."""
+    import pandas as pd
+
+    from reports.paper000 import paper000_rows
+
+    def rec(kind, scenario, step=None, **metrics):
+        params = {"scenario": scenario, **({"step_s": step} if step else {})}
+        return dict(case_id=f"stiff_arm/{scenario}/implicit/rosenbrock1/{'summary' if step is None else step}",
+                    problem="stiff_arm", form="implicit", method="rosenbrock1", kind=kind, params=params,
+                    step_s=step, status="ok", **metrics)
+
+    table = pd.DataFrame([rec("summary", "ramp_short", max_stable_step_s=0.01),
+                          rec("summary", "ramp", max_stable_step_s=0.02),
+                          rec("case", "ramp_short", 0.003, rms_error_deg=9.0, stable=1.0),
+                          rec("case", "ramp", 0.003, rms_error_deg=0.5, stable=1.0)])
+    rows = paper000_rows(table, "stiff_arm")
+    assert rows["max_stable"] == 0.02 and rows["rms_3ms"] == 0.5
+    assert paper000_rows(table[table["params"].map(lambda p: p["scenario"] == "ramp_short")], "stiff_arm") is None
