@@ -199,8 +199,11 @@ def _stability_figure(sims: pd.DataFrame, problem: str) -> str | None:
     sub = sub.astype({"step_s": float, "rms_error_deg": float, "cpu_s_per_step": float,
                       "stable": float})
     forms = list(dict.fromkeys(sub["form"]))
-    fig, axes = plt.subplots(len(forms), 2, figsize=(11, 2.9 * len(forms) + 0.4), layout="constrained",
-                             squeeze=False, sharex="col", sharey="col")
+    height = 2.9 * len(forms) + 0.6
+    # a fixed layout: matplotlib's constrained layout doubled the cost of these figures
+    fig, axes = plt.subplots(len(forms), 2, figsize=(11, height), squeeze=False, sharex="col", sharey="col")
+    fig.subplots_adjust(left=0.09, right=0.985, bottom=0.5 / height, top=1 - 0.35 / height, hspace=0.12,
+                        wspace=0.2)
     top = np.nanmax(sub["rms_error_deg"]) if sub["rms_error_deg"].notna().any() else 1.0
     for row, form in zip(axes, forms):
         for method, g in sub[sub["form"] == form].groupby("method", sort=False):

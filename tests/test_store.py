@@ -65,8 +65,10 @@ def test_newer_schema_refused(tmp_path):
 
 def test_killed_run_keeps_finished_cases(tmp_path):
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "bench.cli", "run", "--suite", "quick",
-                             "--out", str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    # two problems' sweeps (no studies): cases finish from the start
+    proc = subprocess.Popen([sys.executable, "-m", "bench.cli", "run", "--suite", "quick", "--problem", "kick",
+                             "--problem", "kick_compliant", "--out", str(out)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     db = out / "results.sqlite"
     deadline = time.time() + 400
     n = 0
@@ -95,7 +97,5 @@ def test_killed_run_keeps_finished_cases(tmp_path):
         df = s.results(runs["run_id"][0])
     assert df["case_id"].nunique() >= 3
     # Every case that is there is whole: the simulation cases have their stable row.
-    sims = df[~df["method"].isin(["certified_reference", "compiled_kernels", "native_reference",
-                                  "mjcf_import"])
-              & ~df["case_id"].str.endswith("/summary")]
+    sims = df[df["kind"] == "case"]
     assert len(sims) and set(sims.groupby("case_id")["metric"].apply(lambda m: "stable" in set(m))) == {True}
