@@ -335,9 +335,13 @@ def _run_captured(sweeps, out, suite, report, console, store, run_id, existing, 
     wall = time.perf_counter()
 
     def summary_if_complete(k):
+        """Store sweep ``k``'s summary once its cases are done; its max-stable-step row."""
         if len(outcomes[k]) == expected[k] and sweeps[k].summary_id not in existing:
-            store.add_case(run_id, stamp(sweep_summary(sweeps[k], outcomes[k]), versions[k]))
+            rows = sweep_summary(sweeps[k], outcomes[k])
+            store.add_case(run_id, stamp(rows, versions[k]))
             existing[sweeps[k].summary_id] = []
+            return rows[0]
+        return None
 
     for k in list(outcomes):
         summary_if_complete(k)
@@ -361,7 +365,7 @@ def _run_captured(sweeps, out, suite, report, console, store, run_id, existing, 
                                series)
         if u.kind == "case":
             outcomes[u.sweep].append(outcome)
-            summary_if_complete(u.sweep)
+            summary = summary_if_complete(u.sweep)
             rms = outcome.get("rms")
             mine = [r for r in batches[0][0] if r.case_id == u.label] if batches else []
             msg = mine[0].message.splitlines()[0] if mine and outcome["status"] != "ok" and mine[0].message else ""
@@ -370,9 +374,12 @@ def _run_captured(sweeps, out, suite, report, console, store, run_id, existing, 
                            + (f", rms error {rms:.3g} deg" if rms is not None else "")
                            + (f" ({msg})" if msg else "")
                            + f" [{res.elapsed:.1f} s; {time.perf_counter() - wall:.0f} s elapsed]")
-            if len(outcomes[u.sweep]) == expected[u.sweep]:
-                console.unit_done(f"[{done}/{n_total}] {_sweep_line(sweeps[u.sweep], outcomes[u.sweep])} "
-                                  f"[{time.perf_counter() - wall:.0f} s elapsed]")
+            if summary is not None:  # the sweep's line: its summary, as stored
+                h = summary.value
+                console.unit_done(f"[{done}/{n_total}] {sweeps[u.sweep].summary_id.removesuffix('/summary')}: "
+                                  + (f"max stable step {h:g} s ({summary.message})" if h is not None
+                                     else summary.message)
+                                  + f" [{time.perf_counter() - wall:.0f} s elapsed]")
         else:
             n = sum(len(rows) for rows, _ in batches)
             line = (f"[{done}/{n_total}] {u.label}: {res.status}, {n} rows"
@@ -392,22 +399,6 @@ def _run_captured(sweeps, out, suite, report, console, store, run_id, existing, 
     if report:
         path = write_report(store, run_id, os.path.join(out, "report.html"))
         log(f"report: {path}")
-
-
-def _sweep_line(sweep, outcomes) -> str:
-    """One line for a finished sweep: its max stable step and errors."""
-    prefix = []
-    for o in sorted(outcomes, key=lambda o: o["step"]):
-        if not o.get("stable"):
-            break
-        prefix.append(o)
-    label = sweep.summary_id.removesuffix("/summary")
-    if not prefix:
-        return f"{label}: no swept step stable"
-    best = prefix[-1]
-    more = "" if len(prefix) < len(outcomes) else " (largest swept)"
-    rms = f", rms error {best['rms']:.3g} deg there" if best.get("rms") is not None else ""
-    return f"{label}: max stable step {best['step']:g} s{more}{rms}"
 
 
 def _available_sweeps(sweeps, store, run_id, existing, log, detail=None) -> list:
