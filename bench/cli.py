@@ -458,10 +458,13 @@ def cmd_run(args) -> int:
     if args.data is not None and not os.path.isdir(args.data):
         raise UsageError(f"--data {args.data!r} is not a directory; give the directory that holds "
                          f"opensim-models/ and myo_sim/ (or set MSKBENCH_DATA)")
-    problems = [p if p in REDUNDANCY_PROBLEMS else _problem_arg(p, args.data) for p in args.problem or []]
+    sweeps = get_suite(args.suite)
+    # Problems only studies solve (the time-optimal kick, the costate checks) select them too.
+    study_problems = set(REDUNDANCY_PROBLEMS) | {s.problem for s in sweeps if hasattr(s, "run")
+                                                 and isinstance(getattr(s, "problem", None), str)}
+    problems = [p if p in study_problems else _problem_arg(p, args.data) for p in args.problem or []]
     for m in args.method or []:
         _choice("--method", m, METHODS)
-    sweeps = get_suite(args.suite)
     if problems:
         sweeps = [s for s in sweeps if getattr(s, "problem", None) in problems
                   or set(getattr(s, "problems", ())) & set(problems)]
@@ -470,7 +473,7 @@ def cmd_run(args) -> int:
                   if hasattr(s, "problems") else s for s in sweeps]
         held = {getattr(s, "problem", None) for s in sweeps}
         for p in problems:  # a problem the suite does not hold: every method, the suite's grid
-            if p not in held and p not in REDUNDANCY_PROBLEMS:
+            if p not in held and p not in study_problems:
                 sweeps += problem_sweeps(args.suite, p)
     if args.method:
         # the scaling study's structure and kernel costs are what every method's cost is read against

@@ -54,16 +54,18 @@ FLAGS = {"stable", "converged", "certified"}
 STEPS = {"max_stable_step_s", "step_for_0p1deg_s", "step_for_1deg_s"}
 MUST_NOT_MOVE = {"objective", "tf_s"}
 TIME_HIGHER_BETTER = {"speedup_ours_vs_moco"}
-TIME_TOTALS = {"cpu_s", "wall_s", "build_s", "cpu_s_function_evals", "solver_duration_s"}
+TIME_TOTALS = {"cpu_s", "wall_s", "cpu_s_function_evals", "solver_duration_s"}
 #: Timings computed from another stored timing: informational (the source is judged).
 DERIVED_TIMINGS = {"realtime_factor", "realtime_factor_at_max_stable", "cpu_per_sim_s_at_0p1deg",
-                   "cpu_per_sim_s_at_1deg", "kernel_s_per_step"}
-#: Build and compile times depend on caches (a kernel found on disk compiles nothing).
-BUILD_TIMES = {"compile_s", "generate_s"}
+                   "cpu_per_sim_s_at_1deg", "kernel_s_per_step", "cpu_s_per_iteration"}
+#: Build and compile times depend on caches (a kernel or compiled NLP found on disk
+#: compiles nothing; an NLP's build_s holds its compile).
+BUILD_TIMES = {"compile_s", "generate_s", "build_s"}
 ACCURACY = {"rms_error_deg", "max_abs_error_deg", "ref_agreement_deg", "mesh_accuracy", "robustness",
             "costate_max_error", "sensitivity_error", "objective_error", "costate_fd_rel_diff",
             "rms_static_dynamic", "rms_excitation_diff_vs_ours", "rms_excitation_diff_vs_stored",
             "rms_controls_vs_stored", "objective_rel_diff_vs_ours", "objective_rel_diff_vs_stored", "rel_diff",
+            "objective_rel_diff",
             "rms_integration_error_deg", "max_integration_error_deg"}
 VERDICT_METRICS = {"verdict"}
 BAD_STATUSES = {"unstable", "not_converged", "failed", "timeout"}

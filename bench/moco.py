@@ -121,22 +121,69 @@ def _matched_problem(data, props: dict, **kw):
                               **kw)
 
 
+def _median(values):
+    vals = [v for v in values if v is not None and math.isfinite(v)]
+    return statistics.median(vals) if vals else math.nan
+
+
+def _side_rows(cid, problem, form, method, params, runs, extra=()):
+    """A side's rows over its repeated runs: converged only when every run converged; the
+    medians of objective, iterations and wall time (the wall samples stored)."""
+    ok = all(r["success"] for r in runs)
+    status = "ok" if ok else "not_converged"
+    message = "; ".join(sorted({str(r["status"]) for r in runs}))
+    rows = [_row(cid, problem, form, method, params, m, v, u, status=status, message=message)
+            for m, v, u in (("converged", float(ok), "1"), ("runs_converged", sum(r["success"] for r in runs), "1"),
+                            ("objective", _median([r["objective"] for r in runs]), "1"),
+                            ("objective_spread", (max(r["objective"] for r in runs) - min(r["objective"] for r in runs))
+                             / abs(_median([r["objective"] for r in runs])), "1"),
+                            ("iterations", _median([r["iterations"] for r in runs]), "1"),
+                            ("wall_s", _median([r["wall_s"] for r in runs]), "s")) + tuple(extra)]
+    rows[5].samples = [r["wall_s"] for r in runs]
+    return rows, ok
+
+
+def _speed_rows(cid, problem, params, moco_runs, ours_runs, moco_ok, ours_ok, objective_rel):
+    """The speed ratio where both sides converged; otherwise a row saying which did not."""
+    if moco_ok and ours_ok:
+        ratio = _median([r["wall_s"] for r in moco_runs]) / _median([r["wall_s"] for r in ours_runs])
+        return [_row(cid, problem, "moco", "MocoInverse", params, "speedup_ours_vs_moco", ratio,
+                     message=f"objective within {100 * objective_rel:.2f} %")]
+    who = " and ".join(n for n, ok in (("MocoInverse", moco_ok), ("ours", ours_ok)) if not ok)
+    return [_row(cid, problem, "moco", "MocoInverse", params, "speedup_ours_vs_moco", None, status="not_converged",
+                 message=f"no speed ratio: {who} did not converge at this tolerance")]
+
+
 @dataclass(frozen=True)
 class MocoComparisonStudy:
+    """MocoInverse and ours on one problem on which both converge, at the same tolerances.
+
+    Per tolerance in ``tolerances`` (IPOPT's ``tol`` and ``constr_viol_tol`` on both
+    sides: Moco's convergence and constraint tolerances are those two), each side runs
+    ``repeats`` times; rows give the medians, and a speed ratio only where every run of
+    both sides converged (case ``<problem>/moco/tol=<tol>/...``).
+    """
+
     kind = "moco"  # its rows are of kind study:moco
     problem: str = GAIT10DOF18MUSC.name
-    n_intervals: int = 50
+    #: Solve window, s, clipped to the data (gait10dof18musc's start 0.533 s): the issue-16
+    #: problem on which Moco converges with its default settings (about 12 s, 42 iterations).
+    window: tuple = (0.5, 1.0)
+    n_intervals: int = 25
     scheme: str = "hermite_simpson"
     repeats: int = 3
-    #: IPOPT tolerance on both sides (paper 001's 1e-6). At Moco's usual 1e-4 neither side
-    #: is converged to 1 % in the objective: ours stops at 0.3705 instead of 0.3621, and
-    #: two MocoInverse runs here ended at 0.3636 and 0.4105.
-    tolerance: float = 1e-6
-    n_cases = 2
+    #: MocoInverse's defaults (1e-3) and the tighter 1e-4. At 1e-6 Moco stopped at its
+    #: 3000-iteration cap after 910 s on the full cycle (50 intervals): not a speed.
+    tolerances: tuple = (1e-3, 1e-4)
+
+    @property
+    def n_cases(self) -> int:
+        return 2 * len(self.tolerances)
 
     @property
     def title(self) -> str:
-        return f"MocoInverse vs ours on {self.problem} ({self.scheme}, {self.n_intervals} intervals)"
+        return (f"MocoInverse vs ours on {self.problem} ({self.scheme}, {self.n_intervals} intervals, "
+                f"tolerances {', '.join(f'{t:g}' for t in self.tolerances)}, {self.repeats} runs a side)")
 
     def run(self, data_dir=None, cache_dir=None, log=print):
         base = {"scheme": self.scheme, "n_intervals": self.n_intervals, "formulation": 3}
@@ -145,8 +192,11 @@ class MocoComparisonStudy:
         except DataUnavailable as exc:
             yield [_row(f"{self.problem}/moco/{k}", self.problem, f, m, base, "objective", None,
                         status="skipped", message=f"skipped: {exc}")
-                   for k, f, m in (("moco", "moco", "MocoInverse"), ("ours", "collocation", self.scheme))], {}
+                   for k, f, m in (("MocoInverse", "moco", "MocoInverse"), ("ours", "collocation", self.scheme))], {}
             return
+        t0 = max(self.window[0], float(data.time[0]))
+        t1 = min(self.window[1], float(data.time[-1]))
+        base = dict(base, window=[t0, t1])
         paths = GAIT10DOF18MUSC.paths(data_directory(data_dir))
         free = ["pelvis_tilt", "pelvis_tx", "pelvis_ty", "hip_flexion_l", "knee_angle_l", "ankle_angle_l",
                 "lumbar_extension"]
@@ -154,57 +204,61 @@ class MocoComparisonStudy:
         reserves.update({c: 1000.0 for c in free})
         weights = {f"mskbench_reserve_{c}": 1000.0 for c in data.coordinates}
         weights.update({f"mskbench_reserve_{c}": 0.0 for c in free})
-        req = {"model": paths["model"], "coordinates": paths["ik"], "external_loads": paths["grf_xml"],
-               "t0": data.window[0], "t1": data.window[1],
-               "mesh_interval": (data.window[1] - data.window[0]) / self.n_intervals,
-               "keep_muscles": list(data.muscles), "reserves": reserves, "control_weights": weights,
-               "tendon_dynamics": "implicit", "aux_derivatives": False, "tolerance": self.tolerance}
-        moco_id, ours_id = f"{self.problem}/moco/MocoInverse", f"{self.problem}/moco/ours"
-        moco, rows = _solve_moco(req, moco_id, self.problem, base, "objective")
-        if rows:
-            yield rows, {}
-            return
-        props = next(iter(moco["muscles"].values()))
-        ocp = _matched_problem(data, props, ignore_passive_fiber_force=props["ignore_passive_fiber_force"])
-        solver = CollocationSolver(ocp, self.scheme, self.n_intervals, expand=True,
-                                   ipopt={"tol": self.tolerance})
-        guess = arbitrary_guess(ocp)
-        ours = solver.solve(guess)
-        walls = [ours.wall_s] + [solver.solve(guess).wall_s for _ in range(self.repeats - 1)]
-        cpus = [ours.cpu_s]
         M = data.n_muscles
-        moco_E = np.vstack([moco["columns"][f"/forceset/{m}"] for m in data.muscles])
-        d_exc = _common_rms(ours.tu, ours.U[:M], moco["time"], moco_E, *data.window)
-        rel = abs(ours.objective - moco["objective"]) / abs(moco["objective"])
-        speedup = moco["wall_s"] / statistics.median(walls)
-        p_moco = dict(base, settings=moco["settings"], muscle_properties=props,
-                      differences="Moco: all DOFs' dynamics with splined kinematics, other DOFs by "
-                                  "cost-free actuators, finite-difference derivatives; ours: OpenSim "
-                                  "ID torques at the right hip, knee, ankle, exact derivatives")
-        log(f"  MocoInverse: objective {moco['objective']:.5f}, {moco['iterations']} iterations, "
-            f"{moco['wall_s']:.1f} s; ours: {ours.objective:.5f}, {ours.iterations} iterations, "
-            f"{statistics.median(walls):.2f} s wall; objective rel. diff {rel:.2e}, excitation RMS "
-            f"diff {d_exc:.4f}, speed-up {speedup:.0f}x")
-        st = "ok" if moco["success"] else "not_converged"
-        yield [_row(moco_id, self.problem, "moco", "MocoInverse", p_moco, m, v, u, status=st,
-                    message=moco["status"])
-               for m, v, u in (("converged", float(moco["success"]), "1"), ("objective", moco["objective"], "1"),
-                               ("iterations", moco["iterations"], "1"), ("wall_s", moco["wall_s"], "s"),
-                               ("cpu_s", moco["cpu_s"], "s"),
-                               ("solver_duration_s", moco["solver_duration_s"], "s"),
-                               ("rms_excitation_diff_vs_ours", d_exc, "1"),
-                               ("objective_rel_diff_vs_ours", rel, "1"),
-                               ("speedup_ours_vs_moco", speedup, "1"))], \
-            {(moco_id, "time"): moco["time"], (moco_id, "excitation"): moco_E,
-             (moco_id, "muscles"): list(data.muscles)}
-        st = ours.status
-        yield [_row(ours_id, self.problem, "collocation", self.scheme, dict(base, side_by_side="moco"), m, v, u,
-                    status=st, message=ours.return_status)
-               for m, v, u in (("converged", float(ours.success), "1"), ("objective", ours.objective, "1"),
-                               ("iterations", ours.iterations, "1"), ("wall_s", statistics.median(walls), "s"),
-                               ("cpu_s", statistics.median(cpus), "s"), ("build_s", solver.build_s, "s"))], \
-            {(ours_id, "time"): ours.tu, (ours_id, "excitation"): ours.U[:M],
-             (ours_id, "muscles"): list(data.muscles)}
+        for tol in self.tolerances:
+            params = dict(base, tolerance=tol)
+            moco_id, ours_id = f"{self.problem}/moco/tol={tol:g}/MocoInverse", f"{self.problem}/moco/tol={tol:g}/ours"
+            req = {"model": paths["model"], "coordinates": paths["ik"], "external_loads": paths["grf_xml"],
+                   "t0": t0, "t1": t1, "mesh_interval": (t1 - t0) / self.n_intervals,
+                   "keep_muscles": list(data.muscles), "reserves": reserves, "control_weights": weights,
+                   "tendon_dynamics": "implicit", "aux_derivatives": False, "tolerance": tol}
+            moco_runs = []
+            for _ in range(self.repeats):
+                moco, rows = _solve_moco(req, moco_id, self.problem, params, "objective")
+                if rows:
+                    yield rows, {}
+                    return
+                moco_runs.append(moco)
+            props = next(iter(moco_runs[0]["muscles"].values()))
+            ocp = _matched_problem(data, props, ignore_passive_fiber_force=props["ignore_passive_fiber_force"],
+                                   window=(t0, t1))
+            try:
+                solver = CollocationSolver(ocp, self.scheme, self.n_intervals, compile="expand",
+                                           ipopt={"tol": tol, "constr_viol_tol": tol})
+                guess = arbitrary_guess(ocp)
+                results = [solver.solve(guess) for _ in range(self.repeats)]
+            except Exception as exc:
+                yield [_row(ours_id, self.problem, "collocation", self.scheme, params, "converged", None,
+                            status="failed", message=f"{type(exc).__name__}: {exc}")], {}
+                continue
+            ours = results[0]
+            ours_runs = [{"success": r.success, "status": r.return_status, "objective": r.objective,
+                          "iterations": r.iterations, "wall_s": r.wall_s} for r in results]
+            moco_E = np.vstack([moco_runs[0]["columns"][f"/forceset/{m}"] for m in data.muscles])
+            d_exc = _common_rms(ours.tu, ours.U[:M], moco_runs[0]["time"], moco_E, t0, t1)
+            obj_moco = _median([r["objective"] for r in moco_runs])
+            obj_ours = _median([r["objective"] for r in ours_runs])
+            rel = abs(obj_ours - obj_moco) / abs(obj_moco)
+            p_moco = dict(params, settings=moco_runs[0]["settings"], muscle_properties=props,
+                          differences="Moco: all DOFs' dynamics with splined kinematics, other DOFs by "
+                                      "cost-free actuators, finite-difference derivatives; ours: OpenSim "
+                                      "ID torques at the right hip, knee, ankle, exact derivatives")
+            moco_rows, moco_ok = _side_rows(moco_id, self.problem, "moco", "MocoInverse", p_moco, moco_runs, (
+                ("cpu_s", _median([r["cpu_s"] for r in moco_runs]), "s"),
+                ("solver_duration_s", _median([r["solver_duration_s"] for r in moco_runs]), "s"),
+                ("rms_excitation_diff_vs_ours", d_exc, "1"), ("objective_rel_diff_vs_ours", rel, "1")))
+            ours_rows, ours_ok = _side_rows(ours_id, self.problem, "collocation", self.scheme,
+                                            dict(params, side_by_side="moco", compile=solver.compile), ours_runs,
+                                            (("build_s", solver.build_s, "s"),))
+            speed = _speed_rows(moco_id, self.problem, p_moco, moco_runs, ours_runs, moco_ok, ours_ok, rel)
+            log(f"  tol {tol:g}: MocoInverse {obj_moco:.5f} ({sum(r['success'] for r in moco_runs)}/{self.repeats} "
+                f"converged, median {moco_rows[5].value:.2f} s); ours {obj_ours:.5f} "
+                f"({sum(r['success'] for r in ours_runs)}/{self.repeats}, {ours_rows[5].value:.3f} s); objective "
+                f"rel. diff {rel:.2e}, excitation RMS diff {d_exc:.4f}; speed ratio {speed[0].value}")
+            yield moco_rows + speed, {(moco_id, "time"): moco_runs[0]["time"], (moco_id, "excitation"): moco_E,
+                                      (moco_id, "muscles"): list(data.muscles)}
+            yield ours_rows, {(ours_id, "time"): ours.tu, (ours_id, "excitation"): ours.U[:M],
+                              (ours_id, "muscles"): list(data.muscles)}
 
 
 @dataclass(frozen=True)
@@ -218,6 +272,8 @@ class MocoPeerTestStudy:
     t1: float = 1.0
     mesh_interval: float = 0.025
     tolerance: float = 1e-4
+    #: Runs a side (medians; a speed ratio only where every run of both sides converged).
+    repeats: int = 3
     n_cases = 2
 
     @property
@@ -253,26 +309,37 @@ class MocoPeerTestStudy:
                "external_loads": paths["external_loads"], "t0": self.t0, "t1": self.t1,
                "mesh_interval": self.mesh_interval, "weld_joints": ["subtalar_r", "subtalar_l", "mtp_r", "mtp_l"],
                "ignore_passive": True, "tendon_dynamics": "implicit", "tolerance": self.tolerance}
-        moco, rows = _solve_moco(req, moco_id, self.problem, params, "rms_controls_vs_stored")
-        if rows:
-            yield rows, {}
-            return
+        moco_runs = []
+        for _ in range(self.repeats):
+            moco, rows = _solve_moco(req, moco_id, self.problem, params, "rms_controls_vs_stored")
+            if rows:
+                yield rows, {}
+                return
+            moco_runs.append(moco)
+        moco = moco_runs[0]
         names = [c for c in moco["controls"] if c in std]
         A = np.vstack([np.interp(t_std, moco["time"], moco["columns"][c]) for c in names])
         B = np.vstack([std[c] for c in names])
         d = rms(A, B)
-        log(f"  testMocoInverse here: objective {moco['objective']:.4f} ({moco['iterations']} iterations, "
-            f"{moco['wall_s']:.1f} s); RMS of controls vs stored solution {d:.2e} (Moco accepts < 1e-2)")
-        yield [_row(moco_id, self.problem, "moco", "MocoInverse", dict(params, settings=moco["settings"]), m, v,
-                    u, status="ok" if moco["success"] else "not_converged", message=moco["status"])
-               for m, v, u in (("rms_controls_vs_stored", d, "1"), ("objective", moco["objective"], "1"),
-                               ("iterations", moco["iterations"], "1"), ("wall_s", moco["wall_s"], "s"))], {}
+        moco_rows, moco_ok = _side_rows(moco_id, self.problem, "moco", "MocoInverse",
+                                        dict(params, settings=moco["settings"]), moco_runs,
+                                        (("rms_controls_vs_stored", d, "1"),))
+        log(f"  testMocoInverse here: objective {moco_rows[2].value:.4f} ({moco_rows[4].value:.0f} iterations, "
+            f"median {moco_rows[5].value:.1f} s over {self.repeats}); RMS of controls vs stored solution "
+            f"{d:.2e} (Moco accepts < 1e-2)")
         # Our solve on the same model and data.
         try:
-            yield self._ours(paths, moco, std, t_std, muscles, cache_dir, ours_id, params, log)
+            ours_rows, ours_runs, ours_ok, series = self._ours(paths, moco, std, t_std, muscles, cache_dir, ours_id,
+                                                               params, log)
         except Exception as exc:
+            yield moco_rows, {}
             yield [_row(ours_id, self.problem, "collocation", "hermite_simpson", params, "converged", None,
                         status="failed", message=f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}")], {}
+            return
+        rel = next(r.value for r in ours_rows if r.metric == "objective_rel_diff_vs_stored")
+        yield moco_rows + _speed_rows(moco_id, self.problem, params, moco_runs, ours_runs, moco_ok, ours_ok,
+                                      rel if rel is not None else math.nan), {}
+        yield ours_rows, series
 
     def _ours(self, paths, moco, std, t_std, muscles, cache_dir, cid, params, log):
         from formulations.redundancy.opensim_inputs import opensim_redundancy_data
@@ -292,8 +359,13 @@ class MocoPeerTestStudy:
         ocp = _matched_problem(data, props, ignore_passive_fiber_force=True, reserve_torque=reserve,
                                reserve_weight=1.0, tendon_force_rate_weight=w_aux)
         n = int(round((self.t1 - self.t0) / self.mesh_interval))
-        res = CollocationSolver(ocp, "hermite_simpson", n, expand=True, ipopt={"tol": self.tolerance}).solve(
-            arbitrary_guess(ocp))
+        solver = CollocationSolver(ocp, "hermite_simpson", n, compile="expand",
+                                   ipopt={"tol": self.tolerance, "constr_viol_tol": self.tolerance})
+        guess = arbitrary_guess(ocp)
+        results = [solver.solve(guess) for _ in range(self.repeats)]
+        res = results[0]
+        runs = [{"success": r.success, "status": r.return_status, "objective": r.objective,
+                 "iterations": r.iterations, "wall_s": r.wall_s} for r in results]
         # Moco's stored objective restricted to the terms our problem has: muscle excitations,
         # the hip reserves, and (weight w_aux) the tendon-force derivatives; its pelvis and
         # lumbar actuators are fixed by the kinematics and not part of our problem.
@@ -315,10 +387,8 @@ class MocoPeerTestStudy:
                  differences="ours: OpenSim ID torques at hip (3 DOF), knee, ankle of both legs; pelvis "
                              "and lumbar actuators (fixed by the kinematics) not in our cost; every "
                              f"tendon compliant in ours, rigid in Moco for {rigid}")
-        return [_row(cid, self.problem, "collocation", "hermite_simpson", p, m, v, u, status=res.status,
-                     message=res.return_status)
-                for m, v, u in (("rms_excitation_diff_vs_stored", d, "1"), ("objective", res.objective, "1"),
-                                ("moco_stored_objective_same_terms", same_terms, "1"),
-                                ("objective_rel_diff_vs_stored", abs(res.objective - same_terms) / same_terms, "1"),
-                                ("iterations", res.iterations, "1"), ("wall_s", res.wall_s, "s"))], \
+        rows, ok = _side_rows(cid, self.problem, "collocation", "hermite_simpson", p, runs, (
+            ("rms_excitation_diff_vs_stored", d, "1"), ("moco_stored_objective_same_terms", same_terms, "1"),
+            ("objective_rel_diff_vs_stored", abs(res.objective - same_terms) / same_terms, "1")))
+        return rows, runs, ok, \
             {(cid, "time"): t_std, (cid, "excitation"): E, (cid, "muscles"): muscles}

@@ -381,7 +381,10 @@ class KickStudy:
     schemes: tuple = tuple(SCHEMES)
     grid_points: tuple = (10, 20, 40, 60)
     repeats: int = 3
-    expand: bool = True
+    #: How the NLP's functions are evaluated (:data:`~formulations.collocation.solvers.COMPILE_MODES`):
+    #: ``expand`` builds in 0.2-3 s; ``jit`` solves 1.5-4x faster (kick, 60 points) after a
+    #: compile of 4-9 s per NLP that the library cache makes once per NLP and machine.
+    compile: str = "expand"
     problem: str = "kick_time_optimal"
 
     @property
@@ -402,9 +405,9 @@ class KickStudy:
                 for g in self.grid_points:
                     cid = f"{self.problem}/{form}/{scheme}/G={g}"
                     params = {"form_of_dynamics": form, "scheme": scheme, "grid_points": g,
-                              "n_intervals": g - 1, "start": "linear", "expand": self.expand}
+                              "n_intervals": g - 1, "start": "linear", "compile": self.compile}
                     try:
-                        solver = CollocationSolver(ocp, scheme, g - 1, expand=self.expand)
+                        solver = CollocationSolver(ocp, scheme, g - 1, compile=self.compile)
                         guess = linear_guess(ocp)
                         res = solver.solve(guess)
                         cpu = [res.cpu_s] + [solver.solve(guess).cpu_s for _ in range(self.repeats - 1)
@@ -416,6 +419,7 @@ class KickStudy:
                                                 ("iterations", res.iterations, "1"),
                                                 ("cpu_s", statistics.median(cpu), "s"),
                                                 ("build_s", solver.build_s, "s"),
+                                                ("compile_s", solver.compile_s, "s"),
                                                 ("n_variables", res.n_variables, "1"),
                                                 ("n_free_variables", res.n_free_variables, "1"),
                                                 ("n_constraints", res.n_constraints, "1"),

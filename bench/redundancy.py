@@ -70,9 +70,9 @@ class RedundancyStudy:
     starts: tuple = ("hot", "arbitrary")
     repeats: int = 3
     time_limit: float = 1800.0
-    #: Expand the whole NLP to scalar form (faster evaluations, slower build; see
-    #: :class:`~formulations.collocation.CollocationSolver`).
-    expand: bool = False
+    #: How the NLP's functions are evaluated (``auto``, ``none``, ``expand``, ``jit``; see
+    #: :mod:`formulations.collocation.solvers`).
+    compile: str = "auto"
 
     @property
     def meshes(self) -> tuple:
@@ -107,7 +107,7 @@ def _params(study, cfg, n, start, **extra) -> dict:
 def _solve_rows(study, cfg, n, start, res, data, cpu_samples, cycle_t) -> tuple[list, dict]:
     cid = study.case_id(cfg, n, start)
     params = _params(study, cfg, n, start, return_status=res.return_status,
-                     linear_solver=res.linear_solver, repeats=len(cpu_samples), expand=study.expand)
+                     linear_solver=res.linear_solver, repeats=len(cpu_samples), compile=res.compile)
     base = dict(case_id=cid, problem=study.problem, form=FORM, method=cfg.scheme, params=params,
                 status=res.status, message=res.message)
     reserves = reserve_torques(data, res)
@@ -115,7 +115,7 @@ def _solve_rows(study, cfg, n, start, res, data, cpu_samples, cycle_t) -> tuple[
     evals = sum(v for k, v in t.items() if k.startswith("t_proc_nlp_"))
     values = [("converged", float(res.success), "1"), ("objective", res.objective, "1"),
               ("iterations", res.iterations, "1"), ("cpu_s", statistics.median(cpu_samples), "s"),
-              ("wall_s", res.wall_s, "s"), ("build_s", res.build_s, "s"),
+              ("wall_s", res.wall_s, "s"), ("build_s", res.build_s, "s"), ("compile_s", res.compile_s, "s"),
               ("cpu_s_function_evals", evals, "s"),
               ("max_reserve_Nm", float(np.max(np.abs(reserves))), "N m"),
               ("rms_reserve_Nm", rms(reserves), "N m"),
@@ -177,7 +177,7 @@ def run_study(study: RedundancyStudy, data_dir: str | None = None, cache_dir: st
                 ocp = redundancy_problem(data, cfg.formulation, cfg.activation_lower,
                                          tendon_force_lower=cfg.tendon_force_lower)
                 solver = CollocationSolver(ocp, cfg.scheme, n, time_limit=study.time_limit,
-                                           expand=study.expand)
+                                           compile=study.compile)
             except Exception as exc:
                 for start in study.starts:
                     yield _failed_rows(study, cfg, n, start, exc), {}

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+from formulations.collocation import SCHEMES
 from formulations.problems import PROBLEMS
 
 from .methods import METHODS
@@ -36,6 +37,7 @@ from .optimality import CostateStudy, KickStudy, LimitStudy, PostOptimalityStudy
 from .redundancy import RedundancyStudy, paper_configs
 from .runner import Sweep
 from .scaling import ScalingStudy
+from .solvers import SolverStudy
 
 
 def steps_125(lo: float, hi: float) -> tuple[float, ...]:
@@ -120,6 +122,9 @@ def quick() -> list[Sweep]:
     sweeps.append(PostOptimalityStudy("kick_redundancy", formulations=(3,), n_intervals=100))
     sweeps.append(LimitStudy("kick_redundancy", n_intervals=50))
     sweeps.append(KickStudy(grid_points=(10, 60), repeats=1))
+    # The solver axis on small NLPs (FATROP's generic mode only on the explicit one, 281
+    # variables: 1.7 s there, 32 s on the implicit one's 461).
+    sweeps.append(SolverStudy("kick_time_optimal", sizes=(20,)))
     sweeps.append(ActivationCheckStudy())  # needs opensim; recorded as skipped without it
     return sweeps
 
@@ -148,19 +153,28 @@ def nightly() -> list[Sweep]:
               or s.problem in SCALING_CHAINS + MYOSUITE_MODELS]
     # Paper 001 (Tables 1-4, Fig. 4): 100 and 200 LGR intervals, both starts, both bounds,
     # formulation 3 over the other transcriptions. The OpenSim problems need --data.
-    # Small models: expanding the NLP to scalar form halves the solve time for a few
-    # seconds of build (gait10dof18musc: build 4.1 s vs 0.28 s, solve 0.66 s vs 1.12 s);
-    # gait2392's build would take 26 s for no gain (its time is in the linear solver).
-    sweeps.append(RedundancyStudy("kick_redundancy", paper_configs(), n_intervals=100, expand=True))
+    # Evaluation modes measured on gait10dof18musc (formulation 3, arbitrary start, median
+    # solve CPU): 2.83 s in the MX VM, 1.54 s expanded, 0.96 s compiled (compile 7.8 s
+    # once, then cached); the kick's small NLPs build fastest expanded.
+    sweeps.append(RedundancyStudy("kick_redundancy", paper_configs(), n_intervals=100, compile="expand"))
     sweeps.append(RedundancyStudy("gait10dof18musc_redundancy", paper_configs(sensitivity=True),
-                                  n_intervals=100, expand=True))
+                                  n_intervals=100, compile="jit"))
     sweeps.append(CostateStudy(meshes=(5, 10, 20, 40, 80)))
     # 400 uniform intervals stand in for GPOPS-II's mesh refinement: at 100 the costate at t0
     # misses the initial boundary layer (hamstrings: -0.01067 vs dJ/da -0.01051; at 400 both
     # -0.01084).
     sweeps.append(PostOptimalityStudy("gait10dof18musc_redundancy", n_intervals=400))
     sweeps.append(LimitStudy("gait10dof18musc_redundancy", n_intervals=100))
-    sweeps.append(KickStudy(grid_points=(10, 20, 40, 60, 100), repeats=3))
+    sweeps.append(KickStudy(grid_points=(10, 20, 40, 60, 100), repeats=3, compile="jit"))
+    # The solver axis (issue 16): every solver and evaluation mode on the kick's NLPs at 60
+    # points, and on the redundancy NLPs of the gait models (SPRAL took 600 s for 54
+    # iterations on gait2392, so only MUMPS there).
+    sweeps.append(SolverStudy("kick_time_optimal", schemes=tuple(SCHEMES), sizes=(60,),
+                              compiles=("none", "expand", "jit"), generic_max_variables=900))
+    sweeps.append(SolverStudy("gait10dof18musc_redundancy", schemes=("lgr3",), sizes=(100,),
+                              solvers=("ipopt", "ipopt-spral"), compiles=("expand", "jit")))
+    sweeps.append(SolverStudy("gait2392_redundancy", schemes=("lgr3",), sizes=(100,), solvers=("ipopt",),
+                              compiles=("none", "jit"), repeats=1, time_limit=900.0))
     sweeps.append(ActivationCheckStudy())
     sweeps.append(MocoComparisonStudy())
     sweeps.append(MocoPeerTestStudy())

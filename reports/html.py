@@ -8,7 +8,7 @@ section per kind of result the run holds, each built by its own function from th
 store's row kinds (bench/store.py ``KINDS``): comparison, summary, references,
 step-size stability (per problem and form: error against step, paper 000 Fig. 5b style,
 and work-precision), max stable steps, MuJoCo, cost, scaling, paper 000, imported
-models, micro-benchmarks, redundancy, optimality, Moco, all results, history, machine.
+models, micro-benchmarks, redundancy, optimality, collocation solvers, Moco, all results, history, machine.
 The navigation lists the sections present. Figures share one encoding
 (:mod:`reports.style`). Every string from the store is HTML-escaped.
 """
@@ -607,6 +607,7 @@ def render_report(store: ResultsStore, run_id: str, comparison=None) -> str:
     from .paper000 import paper000_section
     from .redundancy import redundancy_section
     from .scaling import scaling_section
+    from .solvers import solver_section
 
     info = store.run_info(run_id)
     table = case_table(store.results(run_id))
@@ -627,6 +628,7 @@ def render_report(store: ResultsStore, run_id: str, comparison=None) -> str:
         _micro_section(table),
         redundancy_section(store, run_id, table, _png),
         optimality_section(store, run_id, table, _png),
+        solver_section(table),
         moco_section(store, run_id, table, _png),
         _results_section(sims),
         _history_section(store, run_id),

@@ -160,6 +160,8 @@ def _limit_section(t: pd.DataFrame) -> str:
 
 def _kick_section(t: pd.DataFrame, series: dict, png) -> str:
     sub = t[t["problem"] == "kick_time_optimal"]
+    if "kind" in sub:  # the solver study solves the same problem: its own section
+        sub = sub[sub["kind"] != "study:solvers"]
     if sub.empty:
         return ""
     rows = []
@@ -254,24 +256,38 @@ def moco_section(store, run_id: str, table: pd.DataFrame, png) -> str:
         rows = []
         for r in moco.itertuples(index=False):
             d = r._asdict()
-            rows.append([_e(d["problem"]), _e(d["case_id"].rsplit("/", 1)[-1]), _e(d["status"]),
+            p = d["params"] if isinstance(d["params"], dict) else {}
+            rms_diff = next((d.get(k) for k in ("rms_excitation_diff_vs_ours", "rms_excitation_diff_vs_stored",
+                                                "rms_controls_vs_stored") if d.get(k) is not None), None)
+            rel = next((d.get(k) for k in ("objective_rel_diff_vs_ours", "objective_rel_diff_vs_stored")
+                        if d.get(k) is not None), None)
+            side = d["case_id"].rsplit("/", 1)[-1]
+            ratio = d.get("speedup_ours_vs_moco")
+            if side != "MocoInverse":
+                speed = ""
+            elif ratio is not None and np.isfinite(ratio):
+                speed = _num(ratio, "{:.1f}") + "x"
+            else:
+                speed = "— (no ratio: a side did not converge)"
+            runs = d.get("runs_converged")
+            rows.append([_e(d["problem"]), _e(side), _e(p.get("tolerance", "")), _e(d["status"]),
+                         _num(runs, "{:.0f}") if runs is not None else "—",
                          _num(d.get("objective")), _num(d.get("iterations"), "{:.0f}"),
-                         _num(d.get("wall_s"), "{:.2f}"),
-                         _num(d.get("rms_excitation_diff_vs_ours") if d.get("rms_excitation_diff_vs_ours") is not None
-                              else d.get("rms_excitation_diff_vs_stored") if d.get("rms_excitation_diff_vs_stored") is not None
-                              else d.get("rms_controls_vs_stored")),
-                         _num(d.get("objective_rel_diff_vs_ours") if d.get("objective_rel_diff_vs_ours") is not None
-                              else d.get("objective_rel_diff_vs_stored"), "{:.2e}"),
-                         _num(d.get("speedup_ours_vs_moco"), "{:.0f}"),
-                         _e(d["params"].get("differences", "") if isinstance(d["params"], dict) else "")])
+                         _num(d.get("wall_s"), "{:.2f}"), _num(rms_diff), _num(rel, "{:.2e}"), _e(speed),
+                         _e(p.get("differences", ""))])
         parts.append("<h3>OpenSim Moco side by side</h3><p>MocoInverse (OpenSim 4.6, MocoCasADiSolver, "
-                     "Hermite-Simpson, finite-difference derivatives) and our solver on the same problem "
-                     "(gait10dof18musc, OpenSim's DeGrooteFregly2016 curves on both sides), and Moco's "
-                     "own testMocoInverse reproduced here (Moco accepts an RMS below 1e-2 against its "
-                     "stored solution). RMS column: excitations vs ours (Moco rows) or vs Moco's stored "
-                     "solution (testMocoInverse rows).</p>" + _table(
-                         ["problem", "solver", "status", "objective", "iterations", "wall (s)", "RMS diff",
-                          "objective rel. diff", "speed-up (ours)", "remaining differences"], rows))
+                     "Hermite-Simpson, finite-difference derivatives, its parallel evaluation on every "
+                     "core) and our solver (one thread) on the same problems, both at the same IPOPT "
+                     "convergence and constraint tolerance, each side run several times (medians; "
+                     "runs converged counted). A speed ratio (median wall time of Moco over ours) is "
+                     "given only where every run of both sides converged. Problems: gait10dof18musc over "
+                     "the window in the parameters (OpenSim's DeGrooteFregly2016 curves on both sides) "
+                     "and Moco's own testMocoInverse reproduced here (Moco accepts an RMS below 1e-2 "
+                     "against its stored solution). RMS column: excitations vs ours (Moco rows) or vs "
+                     "Moco's stored solution (testMocoInverse rows).</p>" + _table(
+                         ["problem", "side", "tolerance", "status", "runs converged", "objective", "iterations",
+                          "wall (s)", "RMS diff", "objective rel. diff", "speed-up (ours)", "remaining differences"],
+                         rows))
     if not parts:
         return ""
     return "<h2 id='moco'>OpenSim and Moco cross-checks</h2>" + "".join(parts)

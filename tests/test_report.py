@@ -71,3 +71,43 @@ def test_paper000_section_reads_its_own_scenario_by_row_kind():
     rows = paper000_rows(table, "stiff_arm")
     assert rows["max_stable"] == 0.02 and rows["rms_3ms"] == 0.5
     assert paper000_rows(table[table["params"].map(lambda p: p["scenario"] == "ramp_short")], "stiff_arm") is None
+
+
+def test_solver_section_sets_the_solvers_side_by_side(tmp_path):
+    """Real rows of a small SolverStudy: one table per NLP, each solver and mode a row, the
+    fastest converged one in bold; the time-optimal kick's own table does not take them."""
+    from bench.executor import study_kind
+    from bench.solvers import SolverStudy
+
+    study = SolverStudy(forms=("explicit",), sizes=(10,), solvers=("ipopt", "fatrop"), compiles=("expand",),
+                        repeats=1)
+    with ResultsStore(tmp_path / "r.sqlite") as s:
+        run = s.begin_run("quick", git_commit=None, machine={}, versions={})
+        for rows, _ in study.run(log=lambda *a: None):
+            for r in rows:
+                r.kind = study_kind(study)
+            s.add_case(run, rows)
+        html = render_report(s, run)
+    sec = html[html.index("id='solvers'"):]
+    assert "kick_time_optimal/explicit/trapezoidal/G=10" in sec
+    assert sec.count("<tr style='font-weight:bold'>") == 1
+    assert "<td class='l'>ipopt</td>" in sec and "<td class='l'>fatrop</td>" in sec
+    assert "id='kick'" not in html  # no KickStudy rows: no time-optimal kick section
+
+
+def test_moco_table_gives_a_speed_ratio_only_where_both_sides_converged(tmp_path):
+    with ResultsStore(tmp_path / "r.sqlite") as s:
+        run = s.begin_run("nightly", git_commit=None, machine={}, versions={})
+        for tol, moco_ok in ((1e-3, True), (1e-4, False)):
+            cid = f"g/moco/tol={tol:g}/MocoInverse"
+            st = "ok" if moco_ok else "not_converged"
+            rows = [ResultRow(cid, "g", "moco", "MocoInverse", {"tolerance": tol}, m, v, "1", st, "x",
+                              kind="study:moco")
+                    for m, v in (("converged", float(moco_ok)), ("runs_converged", 3.0 if moco_ok else 1.0),
+                                 ("objective", 0.062), ("wall_s", 60.0))]
+            rows.append(ResultRow(cid, "g", "moco", "MocoInverse", {"tolerance": tol}, "speedup_ours_vs_moco",
+                                  600.0 if moco_ok else None, "1", st, "", kind="study:moco"))
+            s.add_case(run, rows)
+        html = render_report(s, run)
+    sec = html[html.index("id='moco'"):]
+    assert "600.0x" in sec and sec.count("no ratio: a side did not converge") == 1

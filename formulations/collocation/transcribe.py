@@ -1,4 +1,4 @@
-"""Transcribe an :class:`~.problem.OptimalControlProblem` with a scheme and solve it with IPOPT.
+"""Transcribe an :class:`~.problem.OptimalControlProblem` with a scheme and solve it (IPOPT by default).
 
 Layout of the free vector ``w`` (what the multipliers and initial guesses refer to)::
 
@@ -24,8 +24,9 @@ per-point functions are expanded to scalar form and mapped over the points.
 
 IPOPT settings default to paper 001's: ``tol`` 1e-6, ``max_iter`` 2000, MUMPS as the
 linear solver (the one shipped with CasADi's wheels); the solver used is recorded.
-An IPOPT failure is a result (``status`` "not_converged", IPOPT's return status in
-``return_status``), never an exception.
+Other solvers and compiled NLP functions are chosen with ``solver=`` and ``compile=``
+(:mod:`.solvers`). A solver failure is a result (``status`` "not_converged", the
+solver's return status in ``return_status``), never an exception.
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ import numpy as np
 
 from .problem import OptimalControlProblem
 from .schemes import SchemeMatrices, get_scheme
+from .solvers import DEFAULT_SOLVER, compiled_nlpsol, plugin_options, require_solver, resolve_compile
 
 #: IPOPT options used unless overridden (paper 001: tolerance 1e-6, at most 2000 iterations).
 DEFAULT_IPOPT = {"tol": 1e-6, "max_iter": 2000, "linear_solver": "mumps",
@@ -120,6 +122,12 @@ class CollocationResult:
     lam_x: np.ndarray
     multipliers: dict = field(default_factory=dict)
     timing: dict = field(default_factory=dict)
+    #: The NLP solver (a name from :data:`~.solvers.NLP_SOLVERS`) and how the NLP's
+    #: functions were evaluated (``none``, ``expand`` or ``jit``).
+    solver: str = DEFAULT_SOLVER
+    compile: str = "none"
+    #: Of ``build_s``: C generation and compilation of a ``jit`` NLP, s (0 from the cache).
+    compile_s: float = 0.0
 
     def costate(self) -> tuple[np.ndarray, np.ndarray]:
         """Costate estimate from the defect multipliers: (t (k,), lambda (n_states, k)); see
@@ -329,17 +337,26 @@ class CollocationSolver:
     """
 
     def __init__(self, problem: OptimalControlProblem, scheme: str = "lgr3", n_intervals: int = 100,
-                 ipopt: dict | None = None, time_limit: float | None = None, expand: bool = False):
+                 ipopt: dict | None = None, time_limit: float | None = None, expand: bool = False,
+                 solver: str = DEFAULT_SOLVER, compile: str = "auto"):
         t_build = time.perf_counter()
+        self.solver_choice = choice = require_solver(solver)
         self.problem = problem
         self.transcription = tr = transcribe(problem, scheme, n_intervals)
         self.options = dict(DEFAULT_IPOPT, **(ipopt or {}))
         if time_limit is not None:
             self.options["max_wall_time"] = float(time_limit)
+        # ``expand=True`` is the older spelling of compile="expand".
+        self.compile = resolve_compile("expand" if expand and compile == "auto" else compile, tr.lbw.size)
         label = "nlp_" + "_".join(filter(None, re.split(r"[^A-Za-z0-9]+", f"{problem.name}_{scheme}")))
-        self._solver = ca.nlpsol(label, "ipopt", tr.nlp,
-                                 {"ipopt": self.options, "print_time": False, "expand": expand,
-                                  "show_eval_warnings": False})
+        opts = dict(plugin_options(choice, self.options, None), show_eval_warnings=False)
+        self.compile_s = 0.0
+        if self.compile == "jit":
+            built = compiled_nlpsol(label, choice.plugin, tr.nlp, opts)
+            self._solver, self.compile_s = built.solver, built.generate_s + built.compile_s
+        else:
+            self._solver = ca.nlpsol(label, choice.plugin, tr.nlp,
+                                     dict(opts, print_time=False, expand=self.compile == "expand"))
         self.lbw, self.ubw = tr.lbw.copy(), tr.ubw.copy()
         self.build_s = time.perf_counter() - t_build
 
@@ -371,8 +388,9 @@ class CollocationSolver:
 
 def solve(problem: OptimalControlProblem, scheme: str = "lgr3", n_intervals: int = 100,
           guess: InitialGuess | None = None, ipopt: dict | None = None,
-          time_limit: float | None = None) -> CollocationResult:
-    """Transcribe ``problem`` and solve it with IPOPT; always returns a result.
+          time_limit: float | None = None, solver: str = DEFAULT_SOLVER,
+          compile: str = "auto") -> CollocationResult:
+    """Transcribe ``problem`` and solve it (IPOPT by default); always returns a result.
 
     Parameters
     ----------
@@ -387,25 +405,35 @@ def solve(problem: OptimalControlProblem, scheme: str = "lgr3", n_intervals: int
         IPOPT options overriding :data:`DEFAULT_IPOPT`.
     time_limit : float, optional
         Wall-clock limit for IPOPT, s; reaching it gives status "timeout".
+    solver : str
+        A name from :data:`~.solvers.NLP_SOLVERS`; an unknown name is a ValueError naming
+        the valid ones, one missing from this CasADi build a
+        :class:`~.solvers.SolverUnavailable`.
+    compile : str
+        How the NLP's functions are evaluated: one of :data:`~.solvers.COMPILE_MODES`.
     """
-    return CollocationSolver(problem, scheme, n_intervals, ipopt, time_limit).solve(guess)
+    return CollocationSolver(problem, scheme, n_intervals, ipopt, time_limit, solver=solver,
+                             compile=compile).solve(guess)
 
 
 def _result(cs: CollocationSolver, sol, error, w0, cpu_s, wall_s) -> CollocationResult:
-    problem, tr, solver, opts = cs.problem, cs.transcription, cs._solver, cs.options
+    problem, tr, solver = cs.problem, cs.transcription, cs._solver
+    opts = dict(cs.options, **cs.solver_choice.options)
     build_s = cs.build_s
     scheme = tr.scheme
     stats = solver.stats()
     ret = str(stats.get("return_status", "unknown"))
+    if not cs.solver_choice.is_ipopt and "unified_return_status" in stats:
+        ret = f"{ret} ({stats['unified_return_status']})"
     iters = int(stats.get("iter_count", -1))
     if error is not None:
         status, message = "failed", error
-    elif ret in _OK_STATUSES:
+    elif ret in _OK_STATUSES or (not cs.solver_choice.is_ipopt and stats.get("success")):
         status, message = "ok", ret
     elif ret in _TIMEOUT_STATUSES:
-        status, message = "timeout", f"IPOPT stopped: {ret}"
+        status, message = "timeout", f"{cs.solver_choice.name} stopped: {ret}"
     else:
-        status, message = "not_converged", f"IPOPT stopped: {ret}"
+        status, message = "not_converged", f"{cs.solver_choice.name} stopped: {ret}"
     if sol is not None:
         wv = np.asarray(sol["x"]).ravel()
         lam_g = np.asarray(sol["lam_g"]).ravel()
@@ -430,7 +458,8 @@ def _result(cs: CollocationSolver, sol, error, w0, cpu_s, wall_s) -> Collocation
         problem=problem.name, scheme=scheme, n_intervals=tr.n_intervals, status=status,
         success=status == "ok", return_status=ret, message=message, iterations=iters,
         objective=f, cpu_s=cpu_s, wall_s=wall_s, build_s=build_s,
-        linear_solver=str(opts.get("linear_solver")), n_variables=int(tr.lbw.size),
+        linear_solver=str(opts.get("linear_solver")) if cs.solver_choice.is_ipopt else "",
+        n_variables=int(tr.lbw.size), solver=cs.solver_choice.name, compile=cs.compile, compile_s=cs.compile_s,
         n_free_variables=int(np.sum(cs.lbw < cs.ubw)),
         n_constraints=int(tr.lbg.size), nnz_jacobian=_nnz(solver, "nlp_jac_g", 1),
         nnz_hessian=_nnz(solver, "nlp_hess_l", 0), h=h, tf=tf,

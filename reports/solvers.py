@@ -1,0 +1,68 @@
+"""Report section: the NLP solver comparison (:mod:`bench.solvers`), one table per NLP."""
+
+from __future__ import annotations
+
+import html
+
+import numpy as np
+import pandas as pd
+
+
+def _e(x) -> str:
+    return html.escape("" if x is None else str(x))
+
+
+def _num(v, fmt="{:.4g}") -> str:
+    if v is None or (isinstance(v, float) and not np.isfinite(v)):
+        return "—"
+    return fmt.format(float(v))
+
+
+def _nlp_table(sub: pd.DataFrame) -> str:
+    ok = sub[(sub["status"] == "ok") & sub["cpu_s"].notna()] if "cpu_s" in sub else sub.iloc[0:0]
+    fastest = ok.loc[ok["cpu_s"].idxmin()] if len(ok) else None
+    rows = []
+    for r in sub.itertuples(index=False):
+        d = r._asdict()
+        p = d["params"]
+        best = fastest is not None and d["case_id"] == fastest["case_id"]
+        cells = [_e(p.get("solver")), _e(p.get("compile")), _e(d["status"]),
+                 _num(d.get("iterations"), "{:.0f}"), _num(d.get("cpu_s"), "{:.3f}"),
+                 _num(None if d.get("cpu_s_per_iteration") is None else 1e3 * d["cpu_s_per_iteration"], "{:.2f}"),
+                 _num(d.get("cpu_s_function_evals"), "{:.3f}"), _num(d.get("build_s"), "{:.2f}"),
+                 _num(d.get("compile_s"), "{:.2f}"), _num(d.get("objective"), "{:.6g}"),
+                 _num(d.get("objective_rel_diff"), "{:.1e}"),
+                 _e(d["message"] if d["status"] != "ok" else "")]
+        style = " style='font-weight:bold'" if best else ""
+        rows.append("<tr" + style + ">" + "".join(
+            f"<td class='l'>{c}</td>" if i < 3 or i == len(cells) - 1 else f"<td>{c}</td>"
+            for i, c in enumerate(cells)) + "</tr>")
+    head = ["solver", "evaluation", "status", "iterations", "CPU (s)", "CPU / iteration (ms)",
+            "of which evaluations (s)", "build (s)", "compile (s)", "objective", "rel. diff vs IPOPT-MUMPS",
+            "message"]
+    nlp = sub["params"].iloc[0].get("nlp", sub["case_id"].iloc[0].rsplit("/", 2)[0])
+    size = sub["params"].iloc[0].get("n_variables")
+    return (f"<h3>{_e(nlp)}</h3><p class='m'>{_e(size)} variables; fastest converged solve in bold</p>"
+            "<table><thead><tr>" + "".join(f"<th>{_e(h)}</th>" for h in head) + "</tr></thead><tbody>"
+            + "".join(rows) + "</tbody></table>")
+
+
+def solver_section(table: pd.DataFrame) -> str:
+    """The same NLPs under every solver and evaluation mode; empty without such rows."""
+    if not len(table) or "kind" not in table:
+        return ""
+    t = table[table["kind"] == "study:solvers"]
+    if t.empty:
+        return ""
+    groups = {}
+    for i, p in zip(t.index, t["params"]):
+        groups.setdefault(p.get("nlp", t.at[i, "problem"]), []).append(i)
+    parts = ["<h2 id='solvers'>Collocation solvers</h2><p>The same NLPs solved by each NLP solver "
+             "(IPOPT with MUMPS or SPRAL, FATROP, MadNLP where CasADi has it) with the NLP's functions "
+             "evaluated in CasADi's virtual machine (<code>none</code>), expanded to scalar form "
+             "(<code>expand</code>) or compiled to C (<code>jit</code>; compile time apart, 0 from the "
+             "cache). CPU is the median over repeats of one solve's process time. FATROP runs in its "
+             "generic mode (our transcriptions are not stage-ordered) and only on small NLPs.</p>"]
+    for _, idx in groups.items():
+        parts.append(_nlp_table(t.loc[idx]))
+    return "".join(parts)
