@@ -54,7 +54,14 @@ def test_quick_suite_writes_store_and_report(quick_run):
     assert {r[1] for r in rows} >= {"explicit", "implicit", "mujoco"}
     assert any(r[3] == "ref_agreement_deg" and r[4] is not None for r in rows)
     statuses = {r[5] for r in rows}
-    assert statuses <= {"ok", "unstable", "failed", "timeout", "not_converged"}, statuses
+    assert statuses <= {"ok", "unstable", "failed", "timeout", "not_converged", "skipped"}, statuses
+    # The only skips a built-in quick run may record: an NLP solver the CasADi build lacks,
+    # or a generic-mode solver on an NLP over its size limit.
+    from formulations.collocation.solvers import available_solvers
+    con = sqlite3.connect(out / "results.sqlite")
+    skipped = con.execute("SELECT method, message FROM results WHERE status = 'skipped'").fetchall()
+    con.close()
+    assert all(m not in available_solvers() or "generic_max_variables" in msg for m, msg in skipped), skipped
     html = (out / "report.html").read_text()
     assert "<img" in html and "data:image/png;base64," in html and "<table>" in html
     assert "work-precision" in html and "Max stable step" in html and "References" in html
