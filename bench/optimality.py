@@ -405,7 +405,8 @@ class KickStudy:
                 for g in self.grid_points:
                     cid = f"{self.problem}/{form}/{scheme}/G={g}"
                     params = {"form_of_dynamics": form, "scheme": scheme, "grid_points": g,
-                              "n_intervals": g - 1, "start": "linear", "compile": self.compile}
+                              "n_intervals": g - 1, "start": "linear", "compile": self.compile,
+                              "ipopt_options": ocp.ipopt_options}
                     try:
                         solver = CollocationSolver(ocp, scheme, g - 1, compile=self.compile)
                         guess = linear_guess(ocp)

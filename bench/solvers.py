@@ -115,7 +115,8 @@ class SolverStudy:
             for compile_mode in self.compiles:
                 for name in self.solvers:
                     cid = f"{nlp_id}/{name}/{compile_mode}"
-                    params = dict(base, nlp=nlp_id, scheme=scheme, solver=name, compile=compile_mode)
+                    params = dict(base, nlp=nlp_id, scheme=scheme, solver=name, compile=compile_mode,
+                                  ipopt_options=ocp.ipopt_options)
                     try:
                         rows, obj = self._solve(cid, ocp, guess, scheme, n, name, compile_mode, params, log)
                     except Exception as exc:

@@ -65,6 +65,10 @@ class OptimalControlProblem:
     free_final_time : tuple (lower, upper) or None
     terminal_cost : casadi.Function or None
         ``terminal_cost(x_final, t_final) -> scalar``.
+    ipopt_options : dict
+        IPOPT settings this problem is known to need, measured (each with its reason in the
+        problem's module); they override the transcription's defaults and are overridden
+        by a solve's own ``ipopt=`` options.
     """
 
     name: str
@@ -91,6 +95,7 @@ class OptimalControlProblem:
     free_final_time: tuple | None = None
     terminal_cost: ca.Function | None = None
     metadata: dict = field(default_factory=dict)
+    ipopt_options: dict = field(default_factory=dict)
 
     def __post_init__(self):
         if self.form not in FORMS:

@@ -343,7 +343,7 @@ class CollocationSolver:
         self.solver_choice = choice = require_solver(solver)
         self.problem = problem
         self.transcription = tr = transcribe(problem, scheme, n_intervals)
-        self.options = dict(DEFAULT_IPOPT, **(ipopt or {}))
+        self.options = dict(DEFAULT_IPOPT, **problem.ipopt_options, **(ipopt or {}))
         if time_limit is not None:
             self.options["max_wall_time"] = float(time_limit)
         # ``expand=True`` is the older spelling of compile="expand".

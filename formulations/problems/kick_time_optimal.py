@@ -26,6 +26,13 @@ INITIAL = (0.1, 0.15, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # eq. 18
 FINAL = {0: 0.8, 1: -0.05, 3: 0.0}  # eq. 19: q1, q2, qd2
 FINAL_TIME_BOUNDS = (0.01, 2.0)  # s, wide: the optimum is about 0.2 s
 TF_GUESS = 0.3  # s
+#: IPOPT's gradient-based NLP scaling off. On the implicit form it rescales the residual
+#: rows of trapezoidal and Hermite-Simpson (gradients over 100) and slows them; measured
+#: here from the linear guess (iterations, scaling on -> off): 60 grid points trapezoidal
+#: 126 -> 114, Hermite-Simpson 180 -> 137, LGR3 155 -> 143, backward Euler 119 -> 122,
+#: midpoint 93 -> 93; 100 points trapezoidal 215 -> 150 and Hermite-Simpson from the
+#: 3000-iteration cap to 360. The explicit form is not rescaled (the same iterates).
+IPOPT_OPTIONS = {"nlp_scaling_method": "none"}
 
 
 def build(form: str = "explicit") -> OptimalControlProblem:
@@ -56,7 +63,7 @@ def build(form: str = "explicit") -> OptimalControlProblem:
         state_lower=lower, state_upper=upper, control_lower=np.zeros(nu), control_upper=np.ones(nu),
         initial_lower=INITIAL, initial_upper=INITIAL, final_lower=final_lo, final_upper=final_hi,
         free_final_time=FINAL_TIME_BOUNDS, terminal_cost=ca.Function("tf", [xf, tf], [tf]),
-        metadata={"paper": "002", "form": form})
+        metadata={"paper": "002", "form": form}, ipopt_options=dict(IPOPT_OPTIONS))
 
 
 def linear_guess(ocp: OptimalControlProblem) -> InitialGuess:
