@@ -16,7 +16,6 @@ The navigation lists the sections present. Figures share one encoding
 from __future__ import annotations
 
 import base64
-import html
 import io
 import json
 import os
@@ -29,6 +28,8 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from bench.store import ResultsStore  # noqa: E402
+
+from .cells import text as _e  # noqa: E402
 
 _CSS = """
 body{font-family:system-ui,sans-serif;margin:2em;max-width:90em;color:#222}
@@ -48,10 +49,6 @@ _TABLE_METRICS = ("stable", "rms_error_deg", "max_abs_error_deg", "cpu_s", "cpu_
 KERNELS_METHOD = "compiled_kernels"
 REFERENCE_METHOD = "certified_reference"
 NATIVE_REFERENCE_METHOD = "native_reference"
-
-
-def _e(x) -> str:
-    return html.escape("" if x is None else str(x))
 
 
 #: When a list, every report figure is also appended here (``mskbench export`` saves them).

@@ -3,7 +3,6 @@ time-optimal kick of paper 002 (Fig. 7 sizes and times, Figs. 8-9 trajectories).
 
 from __future__ import annotations
 
-import html
 
 import matplotlib
 
@@ -11,6 +10,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
+
+from .cells import number as _num, text as _e  # noqa: E402
 
 #: Paper 001 Table 5 (simple model, activations bounded at 0): muscle -> (lambda_a(t0),
 #: Delta J / Delta a) for formulations 3 and 4. (*: GM's f4 value is marked in the paper.)
@@ -28,16 +29,6 @@ PAPER_LIMIT = {"original": 0.0223, "limit": 0.0027}
 #: 9 defects x 59 intervals = 531 constraints and 14 x 60 - 12 + 1 = 829 variables.
 PAPER_FIG7 = {10: {"constraints": 81, "variables": 129, "cpu_s": 1.2},
               60: {"constraints": 829, "variables": 531, "cpu_s": 6.3}}
-
-
-def _e(x) -> str:
-    return html.escape("" if x is None else str(x))
-
-
-def _num(v, fmt="{:.4g}") -> str:
-    if v is None or (isinstance(v, float) and not np.isfinite(v)):
-        return "—"
-    return fmt.format(float(v))
 
 
 def _table(head, rows) -> str:

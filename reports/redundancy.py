@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import html
 
 import matplotlib
 
@@ -10,6 +9,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
+
+from .cells import text as _e  # noqa: E402
 
 #: Published values, De Groote et al. 2016 (paper 001) Tables 1-4:
 #: (formulation, start) -> (converged, optimal value, accuracy, CPU s, robustness).
@@ -52,10 +53,6 @@ DIFFERENCES = (
     "a non-negative tendon force; the sensitivity table (nightly suite) shows how much of the "
     "gap to the paper's optimal value that explains.",
 )
-
-
-def _e(x) -> str:
-    return html.escape("" if x is None else str(x))
 
 
 def _num(v, digits=4) -> str:

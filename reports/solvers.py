@@ -2,20 +2,9 @@
 
 from __future__ import annotations
 
-import html
-
-import numpy as np
 import pandas as pd
 
-
-def _e(x) -> str:
-    return html.escape("" if x is None else str(x))
-
-
-def _num(v, fmt="{:.4g}") -> str:
-    if v is None or (isinstance(v, float) and not np.isfinite(v)):
-        return "—"
-    return fmt.format(float(v))
+from .cells import number as _num, text as _e
 
 
 def _nlp_table(sub: pd.DataFrame) -> str:
