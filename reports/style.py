@@ -13,10 +13,11 @@ from __future__ import annotations
 #: Most series one axes may hold before its figure is faceted.
 MAX_SERIES = 8
 
-#: Twelve colours told apart in print and by most colour-vision deficiencies (matplotlib's
-#: tab10, then black and olive).
+#: Eighteen colours told apart in print (matplotlib's tab10, then black and olive, then
+#: six dark shades of tab20b): one per method of the registry and per transcription.
 PALETTE = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
-           "#7f7f7f", "#bcbd22", "#17becf", "#000000", "#6b6b00")
+           "#7f7f7f", "#bcbd22", "#17becf", "#000000", "#6b6b00",
+           "#393b79", "#637939", "#8c6d31", "#843c39", "#7b4173", "#5254a3")
 
 FORM_MARKERS = {"explicit": "o", "implicit": "s", "mujoco": "^", "mujoco-matched": "^",
                 "mujoco-native": "v", "collocation": "D"}

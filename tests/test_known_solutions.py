@@ -35,7 +35,7 @@ def exact(t, x0=1.0, v0=0.0):
 
 
 SCENARIO = Scenario("ramp_forcing", "", T, (1.0, 0.0), ExcitationSchedule((0.0, T), ((0.0,), (1.0,))))
-STEPS = {1: (0.004, 0.002, 0.001), 2: (0.02, 0.01, 0.005), 4: (0.04, 0.02, 0.01)}
+STEPS = {1: (0.004, 0.002, 0.001), 2: (0.02, 0.01, 0.005), 3: (0.02, 0.01, 0.005), 4: (0.04, 0.02, 0.01)}
 
 
 def assert_observed_order(form, method, scenario, solution, label):

@@ -111,3 +111,10 @@ def test_moco_table_gives_a_speed_ratio_only_where_both_sides_converged(tmp_path
         html = render_report(s, run)
     sec = html[html.index("id='moco'"):]
     assert "600.0x" in sec and sec.count("no ratio: a side did not converge") == 1
+
+
+def test_every_method_and_transcription_has_its_own_colour():
+    from reports.style import _order, colour
+
+    names = _order()
+    assert len({colour(n) for n in names}) == len(names)

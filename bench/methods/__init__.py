@@ -6,8 +6,9 @@ Layout
   :class:`StepCounters`, :class:`FormMismatchError`;
 - ``explicit.py`` — explicit Runge-Kutta tableaus (``explicit_euler``, ``rk4``);
 - ``dirk.py`` — DIRK tableaus with a Newton solve per stage (``backward_euler``,
-  ``implicit_midpoint``); ``newton.py`` — the shared Newton iteration and LU;
-- ``rosenbrock.py`` — Rosenbrock methods on the DAE embedding (``rosenbrock1``, ``ros2``);
+  ``implicit_midpoint``, ``sdirk3``); ``newton.py`` — the shared Newton iteration and LU;
+- ``rosenbrock.py`` — Rosenbrock methods on the DAE embedding (``rosenbrock1``, ``ros2``,
+  ``rodas3``, ``rodas4``);
 - ``mujoco.py`` — MuJoCo's own integrators;
 - ``simulate.py`` — :func:`simulate` and the backends (``compiled``, ``vm``);
 - ``compiled.py``, ``driver.c``, ``mujoco_loop.c`` — the compiled backend's step loops;
@@ -21,16 +22,16 @@ from __future__ import annotations
 
 from .base import (DIVERGENCE_LIMIT, FixedStepMethod, FormMismatchError, StepCounters, StepResult,
                    check_step)
-from .dirk import DIRK, BackwardEuler, ImplicitMidpoint
+from .dirk import DIRK, SDIRK3, BackwardEuler, ImplicitMidpoint
 from .explicit import RK4, ExplicitEuler, ExplicitRungeKutta
 from .mujoco import MUJOCO_METHODS, MuJoCoIntegrator
-from .rosenbrock import ROS2, Rosenbrock1, RosenbrockDAE
+from .rosenbrock import RODAS3, RODAS4, ROS2, Rosenbrock1, RosenbrockDAE
 from .simulate import BACKENDS, SimulationResult, check_backend, default_backend, simulate
 
 #: Methods by name.
 METHODS: dict[str, type[FixedStepMethod]] = {
-    cls.name: cls for cls in (ExplicitEuler, RK4, BackwardEuler, ImplicitMidpoint, Rosenbrock1, ROS2,
-                              *MUJOCO_METHODS)
+    cls.name: cls for cls in (ExplicitEuler, RK4, BackwardEuler, ImplicitMidpoint, SDIRK3, Rosenbrock1, ROS2,
+                              RODAS3, RODAS4, *MUJOCO_METHODS)
 }
 
 def get_integrator(name: str, form) -> FixedStepMethod:
@@ -44,4 +45,4 @@ __all__ = ["METHODS", "BACKENDS", "get_integrator", "simulate", "SimulationResul
            "FixedStepMethod", "FormMismatchError", "StepCounters", "StepResult", "check_step",
            "default_backend", "check_backend", "DIVERGENCE_LIMIT", "ExplicitRungeKutta", "DIRK",
            "RosenbrockDAE", "MuJoCoIntegrator", "ExplicitEuler", "RK4", "BackwardEuler",
-           "ImplicitMidpoint", "Rosenbrock1", "ROS2"]
+           "ImplicitMidpoint", "SDIRK3", "Rosenbrock1", "ROS2", "RODAS3", "RODAS4"]

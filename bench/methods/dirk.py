@@ -92,3 +92,35 @@ class ImplicitMidpoint(DIRK):
     B = (1.0,)
     C = (0.5,)
     a_stable = True
+
+
+def _alexander_gamma() -> float:
+    """The root in (1/6, 1/2) of 6 g^3 - 18 g^2 + 9 g - 1 = 0 (0.4358665215...): the
+    diagonal that makes Alexander's 3-stage SDIRK 3rd-order and L-stable."""
+    roots = np.roots([6.0, -18.0, 9.0, -1.0])
+    return float(next(r.real for r in roots if abs(r.imag) < 1e-12 and 1 / 6 < r.real < 0.5))
+
+
+_GA = _alexander_gamma()
+
+
+class SDIRK3(DIRK):
+    """Alexander's 3-stage SDIRK, R. Alexander (1977), "Diagonally implicit Runge-Kutta
+    methods for stiff ODEs", SIAM J. Numer. Anal. 14, 1006-1021 (Table 6.5's method in
+    Hairer & Wanner II, section IV.6): order 3, L-stable, stiffly accurate (b = the last
+    row of A), each stage a Newton solve on f(X_i, K_i, u_i) = 0:
+
+        c = (g, (1 + g)/2, 1),  A = [[g], [(1 - g)/2, g], [b1, b2, g]],
+        b1 = (-6 g^2 + 16 g - 1)/4,  b2 = (6 g^2 - 20 g + 5)/4,  g = 0.43586652...
+
+    The stage controls are u(t + c_i h) (``interpolate_controls`` off)."""
+
+    name, order = "sdirk3", 3
+    description = "Alexander's 3-stage 3rd-order L-stable stiffly accurate SDIRK, Newton per stage"
+    l_stable = a_stable = True
+    A = ((_GA,),
+         ((1.0 - _GA) / 2.0, _GA),
+         ((-6.0 * _GA ** 2 + 16.0 * _GA - 1.0) / 4.0, (6.0 * _GA ** 2 - 20.0 * _GA + 5.0) / 4.0, _GA))
+    B = A[2]
+    C = (_GA, (1.0 + _GA) / 2.0, 1.0)
+    interpolate_controls = False

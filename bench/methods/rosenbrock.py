@@ -116,3 +116,55 @@ class ROS2(RosenbrockDAE):
     m = (1.5 / _G2, 0.5 / _G2)
     alpha = (0.0, 1.0)
     gamma_t = (_G2, -_G2)
+
+
+class RODAS3(RosenbrockDAE):
+    """RODAS3 of Sandu, Verwer, Blom, Spee, Carmichael & Potra (1997), "Benchmarking stiff
+    ODE solvers for atmospheric chemistry problems II: Rosenbrock solvers", Atmos. Environ.
+    31, 3459-3472: 4 stages, order 3, stiffly accurate (the last stage is the solution),
+    L-stable, gamma = 1/2. Coefficients in the transformed form (a_ij, c_ij, m_i, alpha_i,
+    gamma_i = sum_j gamma_ij) as published there (and in KPP's Rosenbrock integrator).
+    Stage 2 repeats stage 1's point (a_21 = 0, alpha_2 = 0)."""
+
+    name, order = "rodas3", 3
+    description = ("4-stage 3rd-order stiffly accurate L-stable Rosenbrock (RODAS3, Sandu et al. "
+                   "1997) on the DAE embedding")
+    l_stable = a_stable = True
+    gamma = 0.5
+    a = ((), (0.0,), (2.0, 0.0), (2.0, 0.0, 1.0))
+    c = ((), (4.0,), (1.0, -1.0), (1.0, -1.0, -8.0 / 3.0))
+    m = (2.0, 0.0, 1.0, 1.0)
+    alpha = (0.0, 0.0, 1.0, 1.0)
+    gamma_t = (0.5, 1.5, 0.0, 0.0)
+
+
+_RODAS4_A5 = (1.221224509226641, 6.019134481288629, 12.53708332932087, -0.6878860361058950)
+
+
+class RODAS4(RosenbrockDAE):
+    """RODAS4 of Hairer & Wanner, Solving ODEs II (2nd ed. 1996), section VI.4 and their
+    code rodas.f (coefficient set 1): 6 stages, order 4 (embedded 3), stiffly accurate
+    (stages 5 and 6 evaluate at the solution: m = the 6th row of a, plus the last stage),
+    L-stable, gamma = 1/4, built for index-1 DAEs. Coefficients in the transformed form
+    as published (16 digits)."""
+
+    name, order = "rodas4", 4
+    description = ("6-stage 4th-order stiffly accurate L-stable Rosenbrock (RODAS4, Hairer & Wanner "
+                   "1996) on the DAE embedding")
+    l_stable = a_stable = True
+    gamma = 0.25
+    a = ((),
+         (1.544,),
+         (0.9466785280815826, 0.2557011698983284),
+         (3.314825187068521, 2.896124015972201, 0.9986419139977817),
+         _RODAS4_A5,
+         _RODAS4_A5 + (1.0,))
+    c = ((),
+         (-5.6688,),
+         (-2.430093356833875, -0.2063599157091915),
+         (-0.1073529058151375, -9.594562251023355, -20.47028614809616),
+         (7.496443313967647, -10.24680431464352, -33.99990352819905, 11.70890893206160),
+         (8.083246795921522, -7.981132988064893, -31.52159432874371, 16.31930543123136, -6.058818238834054))
+    m = _RODAS4_A5 + (1.0, 1.0)
+    alpha = (0.0, 0.386, 0.21, 0.63, 1.0, 1.0)
+    gamma_t = (0.25, -0.1043, 0.1035, -0.0362, 0.0, 0.0)
