@@ -31,6 +31,7 @@ from dataclasses import replace
 from formulations.collocation import SCHEMES
 from formulations.problems import PROBLEMS
 
+from .adaptive import AdaptiveStudy
 from .methods import METHODS
 from .moco import ActivationCheckStudy, MocoComparisonStudy, MocoPeerTestStudy
 from .optimality import CostateStudy, KickStudy, LimitStudy, PostOptimalityStudy
@@ -113,6 +114,9 @@ def quick() -> list[Sweep]:
     for chain in QUICK_CHAINS:
         sweeps += _all_methods(chain, (1e-4, 1e-3, 1e-2), scenario="ramp_short", time_limit=60.0)
     sweeps.append(ScalingStudy(QUICK_CHAINS, scenario="ramp_short", repeats=3))
+    # The adaptive solvers beside the fixed-step ones (work-precision), three tolerances
+    # (stiff_arm is nightly: CVODES-Adams takes 3 million steps there, about 80 s).
+    sweeps.append(AdaptiveStudy(problems=("kick", "kick_compliant", "single_mtu"), tolerances=(1e-2, 1e-4, 1e-6)))
     sweeps.append(RedundancyStudy("kick_redundancy", paper_configs(), n_intervals=50, repeats=1,
                                   time_limit=120.0))
     sweeps.append(CostateStudy(meshes=(5, 10, 20)))
@@ -143,6 +147,9 @@ def nightly() -> list[Sweep]:
     for problem in SCALING_CHAINS + MYOSUITE_MODELS:
         sweeps += _imported_sweeps(problem)
     sweeps.append(ScalingStudy(SCALING_CHAINS + MYOSUITE_MODELS, scenario="ramp"))
+    # Every adaptive solver over rtol 1e-2..1e-10 on every built-in problem.
+    sweeps.append(AdaptiveStudy(problems=("kick", "kick_compliant", "single_mtu", "stiff_arm") + SCALING_CHAINS,
+                                time_limit=60.0))
     for sw in _all_methods("stiff_arm", STIFF_ARM_IMPLICIT_STEPS, "ramp", 3, 1500.0,
                            mujoco_steps=STIFF_ARM_MUJOCO_STEPS):
         if sw.method in STIFF_ARM_EXPLICIT_STEPS:

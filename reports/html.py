@@ -599,6 +599,7 @@ def render_report(store: ResultsStore, run_id: str, comparison=None) -> str:
     """The report of ``run_id`` as an HTML string: the verdict and the headline numbers
     first, then one section per kind of result present (each built by its own function),
     and navigation to the sections present."""
+    from .adaptive import work_precision_section
     from .imported import imported_section
     from .optimality import moco_section, optimality_section
     from .paper000 import paper000_section
@@ -616,6 +617,7 @@ def render_report(store: ResultsStore, run_id: str, comparison=None) -> str:
         _summary_section(info, table),
         _references_section(table),
         _stability_section(sims),
+        work_precision_section(table, sims, _png),
         _max_stable_section(table, sims),
         _mujoco_section(sims),
         _cost_section(table, sims),

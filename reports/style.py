@@ -13,11 +13,13 @@ from __future__ import annotations
 #: Most series one axes may hold before its figure is faceted.
 MAX_SERIES = 8
 
-#: Eighteen colours told apart in print (matplotlib's tab10, then black and olive, then
-#: six dark shades of tab20b): one per method of the registry and per transcription.
+#: Twenty-four colours told apart in print (matplotlib's tab10, then black and olive, then
+#: dark shades of tab20b and tab20c): one per method of the registry, per transcription
+#: and per adaptive solver.
 PALETTE = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
            "#7f7f7f", "#bcbd22", "#17becf", "#000000", "#6b6b00",
-           "#393b79", "#637939", "#8c6d31", "#843c39", "#7b4173", "#5254a3")
+           "#393b79", "#637939", "#8c6d31", "#843c39", "#7b4173", "#5254a3",
+           "#e6550d", "#31a354", "#756bb1", "#636363", "#3182bd", "#ad494a")
 
 FORM_MARKERS = {"explicit": "o", "implicit": "s", "mujoco": "^", "mujoco-matched": "^",
                 "mujoco-native": "v", "collocation": "D"}
@@ -25,10 +27,11 @@ VARIANT_LINES = {None: "-", "matched": "-", "native": "--"}
 
 
 def _order() -> list:
+    from bench.adaptive import ADAPTIVE_METHODS
     from bench.methods import METHODS
     from formulations.collocation import SCHEMES
 
-    return list(METHODS) + [s for s in SCHEMES if s not in METHODS]
+    return list(METHODS) + [s for s in SCHEMES if s not in METHODS] + list(ADAPTIVE_METHODS)
 
 
 def colour(name: str) -> str:

@@ -1,0 +1,312 @@
+"""Adaptive (error-controlled) solvers as benchmarked methods, over a tolerance sweep.
+
+The solvers a methods paper is compared against first, beside the fixed-step registry
+(:mod:`bench.methods`):
+
+================  ========  ==============================================================
+name              form      solver and Jacobian
+================  ========  ==============================================================
+``cvodes_bdf``    explicit  SUNDIALS CVODES through CasADi, BDF orders 1-5, Newton with
+                            CasADi's exact Jacobian dF/dx (dense direct linear solver)
+``cvodes_adams``  explicit  CVODES, Adams-Moulton orders 1-12 with functional (fixed-point)
+                            iteration: no Jacobian (the non-stiff choice CVODES documents)
+``idas``          implicit  SUNDIALS IDAS on f(x, xdot, u) = 0 (BDF), exact Jacobians
+                            df/dx + cj df/dxdot from CasADi
+``scipy_radau``   explicit  scipy ``Radau`` (5th-order Radau IIA), exact dF/dx
+``scipy_bdf``     explicit  scipy ``BDF`` (NDF orders 1-5), exact dF/dx
+``scipy_lsoda``   explicit  scipy ``LSODA`` (ODEPACK, Adams/BDF switching), exact dF/dx
+================  ========  ==============================================================
+
+Each runs segment by segment between the excitation's kinks (no step straddles one) and
+is read at the certified reference's grid: SUNDIALS returns its own interpolant there
+(output times are ``tout``), scipy its dense output. Tolerances: ``rtol`` from the sweep,
+``atol = rtol`` (the atol rule: every state of the built-in models is of order one — angles
+in rad, velocities in rad/s, activations, normalised fibre lengths and tendon forces).
+
+Per run: RMS and max angle error (deg) at the grid, CPU per simulated second, steps,
+rejected steps (SUNDIALS: error-test plus Newton-convergence failures; scipy does not count
+them: None), right-hand-side / residual evaluations, Jacobian evaluations, factorisations
+and linear solves (SUNDIALS: Newton iterations; scipy: LU factorisations only), and the
+smallest step (scipy: from its step loop; SUNDIALS does not report it through CasADi:
+None, with its first step ``first_step_s``). A solver that stops (too many steps, step
+size underflow) or runs over ``time_limit`` is a recorded result with its status.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+import scipy.integrate as si
+
+from formulations.consistent import consistent_state_derivative
+from formulations.scenario import Scenario
+
+from .store import ResultRow
+
+
+@dataclass(frozen=True)
+class AdaptiveMethod:
+    name: str
+    form_kind: str
+    library: str
+    description: str
+    jacobian: str
+
+
+ADAPTIVE_METHODS = {m.name: m for m in (
+    AdaptiveMethod("cvodes_bdf", "explicit", "sundials", "CVODES BDF 1-5, Newton", "exact (CasADi)"),
+    AdaptiveMethod("cvodes_adams", "explicit", "sundials", "CVODES Adams-Moulton 1-12, functional iteration",
+                   "none (fixed-point iteration)"),
+    AdaptiveMethod("idas", "implicit", "sundials", "IDAS BDF 1-5 on f(x, xdot, u) = 0", "exact (CasADi)"),
+    AdaptiveMethod("scipy_radau", "explicit", "scipy", "Radau IIA order 5", "exact (CasADi)"),
+    AdaptiveMethod("scipy_bdf", "explicit", "scipy", "NDF/BDF 1-5", "exact (CasADi)"),
+    AdaptiveMethod("scipy_lsoda", "explicit", "scipy", "LSODA Adams/BDF switching", "exact (CasADi, dense)"),
+)}
+
+#: The tolerance sweep, rtol (atol = rtol).
+TOLERANCES = tuple(10.0 ** -k for k in range(2, 11))
+
+
+@dataclass
+class AdaptiveResult:
+    t: np.ndarray
+    x: np.ndarray
+    status: str = "ok"
+    message: str = ""
+    cpu_s: float = 0.0
+    stats: dict = field(default_factory=dict)
+
+
+def _segments(scenario: Scenario):
+    edges = [0.0, *scenario.excitation.breakpoints(scenario.duration), scenario.duration]
+    return list(zip(edges[:-1], edges[1:]))
+
+
+def _points(grid, t0, t1):
+    return grid[(grid > t0 + 1e-12) & (grid <= t1 + 1e-12)]
+
+
+def _add(stats, **kw):
+    for k, v in kw.items():
+        stats[k] = stats.get(k, 0) + v
+
+
+def _scipy(form, scenario, method, rtol, atol, grid, time_limit):
+    cls = {"scipy_radau": si.Radau, "scipy_bdf": si.BDF, "scipy_lsoda": si.LSODA}[method]
+    sched = scenario.excitation
+    x = np.asarray(scenario.initial_state, float)
+    out = np.full((grid.size, x.size), np.nan)
+    out[0] = x
+    stats = {"n_steps": 0, "n_rhs": 0, "n_jac": 0, "n_factorizations": 0, "min_step_s": math.inf}
+    start = time.process_time()
+    row = 1
+    for t0, t1 in _segments(scenario):
+        solver = cls(lambda t, y: form.state_derivative(y, sched(t)), t0, x, t1, rtol=rtol, atol=atol,
+                     jac=lambda t, y: form.state_jacobian(y, sched(t))[1])
+        pts = _points(grid, t0, t1)
+        k = 0
+        while solver.status == "running":
+            message = solver.step()
+            if solver.status == "failed":
+                _add(stats, n_rhs=solver.nfev, n_jac=solver.njev, n_factorizations=solver.nlu)
+                return AdaptiveResult(grid, out, "failed", f"{method} failed at t = {solver.t:.6g} s: {message}",
+                                      time.process_time() - start, stats)
+            stats["n_steps"] += 1
+            if solver.t > solver.t_old:
+                stats["min_step_s"] = min(stats["min_step_s"], solver.t - solver.t_old)
+            j = k
+            while j < pts.size and pts[j] <= solver.t + 1e-12:
+                j += 1
+            if j > k:
+                out[row + k:row + j] = solver.dense_output()(pts[k:j]).T
+                k = j
+            if time_limit is not None and time.process_time() - start > time_limit:
+                _add(stats, n_rhs=solver.nfev, n_jac=solver.njev, n_factorizations=solver.nlu)
+                return AdaptiveResult(grid, out, "timeout", f"over the {time_limit:g} s time limit at "
+                                      f"t = {solver.t:.6g} s", time.process_time() - start, stats)
+        _add(stats, n_rhs=solver.nfev, n_jac=solver.njev, n_factorizations=solver.nlu)
+        row += pts.size
+        x = solver.y
+    stats["n_linear_solves"] = None  # scipy counts LU factorisations, not the solves with them
+    stats["n_rejected"] = None
+    return AdaptiveResult(grid, out, "ok", "", time.process_time() - start, stats)
+
+
+def _sundials(form, scenario, method, rtol, atol, grid, time_limit):
+    n, m = form.n_states, form.n_controls
+    fn = form.residual if method == "idas" else form.rhs
+    sym = ca.SX if fn.is_a("SXFunction") else ca.MX
+    x, z, t = sym.sym("x", n), sym.sym("z", n), sym.sym("t")
+    p = sym.sym("p", 2 * m + 1)
+    u = p[:m] + p[m:2 * m] * (t - p[2 * m])
+    opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 10 ** 6}
+    if method == "idas":
+        dae = {"x": x, "z": z, "p": p, "t": t, "ode": z, "alg": form.residual(x, z, u)}
+        # Each segment starts from xdot solved by Newton (consistent_state_derivative);
+        # IDACalcIC on top of it failed with IDA_LINESEARCH_FAIL on stiff_arm (measured).
+        opts["calc_ic"] = False
+    else:
+        dae = {"x": x, "p": p, "t": t, "ode": form.rhs(x, u)}
+        if method == "cvodes_adams":
+            opts.update(linear_multistep_method="adams", nonlinear_solver_iteration="functional")
+    sched = scenario.excitation
+    xa = np.asarray(scenario.initial_state, float)
+    out = np.full((grid.size, n), np.nan)
+    out[0] = xa
+    stats = {"n_steps": 0, "n_rhs": 0, "n_jac": 0, "n_factorizations": 0, "n_linear_solves": 0,
+             "n_rejected": 0}
+    plugin = "idas" if method == "idas" else "cvodes"
+    # The integrators are built before the clock starts: CPU is the solves'.
+    pieces = []
+    for t0, t1 in _segments(scenario):
+        ua, ub = sched(t0), sched(t1)
+        pts = _points(grid, t0, t1)
+        tout = list(pts) if pts.size and abs(pts[-1] - t1) < 1e-12 else list(pts) + [t1]
+        pieces.append((t0, t1, ua, np.concatenate([ua, (ub - ua) / (t1 - t0), [t0]]), pts,
+                       ca.integrator(method, plugin, dae, t0, tout, opts)))
+    start = time.process_time()
+    row = 1
+    for t0, t1, ua, params, pts, F in pieces:
+        args = {"x0": xa, "p": params}
+        if method == "idas":
+            args["z0"], info = consistent_state_derivative(form, xa, ua)
+            if not info["converged"]:
+                return AdaptiveResult(grid, out, "failed", f"no consistent xdot at t = {t0:g} s (residual "
+                                      f"{info['residual']:.3g})", time.process_time() - start, stats)
+        try:
+            res = F(**args)
+            ok, message = True, ""
+        except RuntimeError as exc:
+            ok, message = False, str(exc).strip().splitlines()[-1][:300]
+        s = F.stats()
+        _add(stats, n_steps=int(s.get("nsteps", 0)), n_rhs=int(s.get("nfevals", 0)),
+             n_jac=int(s.get("n_call_jacF", 0)), n_factorizations=int(s.get("nlinsetups", 0)),
+             n_linear_solves=int(s.get("nniters", 0)),
+             n_rejected=int(s.get("netfails", 0)) + int(s.get("nncfails", 0)))
+        stats.setdefault("first_step_s", float(s.get("hinused", math.nan)))
+        if not ok:
+            return AdaptiveResult(grid, out, "failed", f"{method} stopped on [{t0:g}, {t1:g}] s: {message}",
+                                  time.process_time() - start, stats)
+        xf = np.asarray(res["xf"]).T
+        out[row:row + pts.size] = xf[:pts.size]
+        row += pts.size
+        xa = xf[-1]
+        if time_limit is not None and time.process_time() - start > time_limit:
+            return AdaptiveResult(grid, out, "timeout", f"over the {time_limit:g} s time limit at t = {t1:g} s",
+                                  time.process_time() - start, stats)
+    if method == "cvodes_adams":
+        stats["n_jac"] = stats["n_factorizations"] = stats["n_linear_solves"] = 0
+    stats["min_step_s"] = None  # not reported by SUNDIALS through CasADi
+    return AdaptiveResult(grid, out, "ok", "", time.process_time() - start, stats)
+
+
+def solve_adaptive(form, scenario: Scenario, method: str, rtol: float, atol: float | None = None,
+                   grid=None, time_limit: float | None = None) -> AdaptiveResult:
+    """Integrate ``scenario`` with adaptive solver ``method`` (see module docstring).
+
+    ``form`` must be of the method's kind (explicit for all but ``idas``); ``grid`` the
+    output times (default: every 1 ms); ``atol`` defaults to ``rtol``.
+    """
+    if method not in ADAPTIVE_METHODS:
+        raise ValueError(f"unknown adaptive method {method!r}; valid: {', '.join(ADAPTIVE_METHODS)}")
+    kind = ADAPTIVE_METHODS[method].form_kind
+    if getattr(form, "kind", None) != kind:
+        raise ValueError(f"adaptive method {method!r} needs the {kind} form, got a {getattr(form, 'kind', None)} one")
+    if not (isinstance(rtol, float) and math.isfinite(rtol) and rtol > 0):
+        raise ValueError(f"rtol must be a finite number > 0, got {rtol!r}")
+    atol = rtol if atol is None else atol
+    if grid is None:
+        from reference.certified import reference_grid
+
+        grid = reference_grid(scenario.duration, 1e-3)
+    grid = np.asarray(grid, float)
+    run = _scipy if ADAPTIVE_METHODS[method].library == "scipy" else _sundials
+    try:
+        return run(form, scenario, method, rtol, atol, grid, time_limit)
+    except (ValueError, np.linalg.LinAlgError, RuntimeError, FloatingPointError) as exc:
+        return AdaptiveResult(grid, np.full((grid.size, form.n_states), np.nan), "failed",
+                              f"{type(exc).__name__}: {exc}")
+
+
+@dataclass(frozen=True)
+class AdaptiveStudy:
+    """Every adaptive method over the tolerance sweep on ``problems`` (their default or
+    ``scenario``), errors against the run's certified references (case
+    ``<problem>/<scenario>/<method>/rtol=<rtol>``)."""
+
+    kind = "adaptive"  # its rows are of kind study:adaptive
+    problems: tuple = ("kick", "kick_compliant", "single_mtu", "stiff_arm")
+    scenario: str | None = None
+    methods: tuple = tuple(ADAPTIVE_METHODS)
+    tolerances: tuple = TOLERANCES
+    time_limit: float = 120.0
+    #: ``mskbench run --method`` keeps it beside the fixed-step methods it is compared with.
+    with_every_method = True
+
+    @property
+    def n_cases(self) -> int:
+        return len(self.problems) * len(self.methods) * len(self.tolerances)
+
+    @property
+    def title(self) -> str:
+        return (f"adaptive solvers ({', '.join(self.methods)}) over rtol {self.tolerances[0]:g}..."
+                f"{self.tolerances[-1]:g} on {', '.join(self.problems)}")
+
+    def run(self, data_dir=None, cache_dir=None, log=print):
+        import os
+
+        from formulations import cached_form, get_problem
+        from formulations.problems import default_scenario
+        from reference import ReferenceCache, certified_reference
+
+        from .runner import angle_errors_deg
+
+        # The run's reference cache sits beside the studies' input cache (bench.cli).
+        cache = ReferenceCache(os.path.join(os.path.dirname(cache_dir), "references")) if cache_dir else None
+        for name in self.problems:
+            try:
+                problem = get_problem(name)
+                sc_name = self.scenario or default_scenario(name)
+                scenario = problem.scenario(sc_name)
+                ref = certified_reference(scenario, explicit=cached_form(name, "explicit"),
+                                          implicit=cached_form(name, "implicit"), cache=cache)
+            except Exception as exc:
+                yield [ResultRow(case_id=f"{name}/adaptive", problem=name, form="explicit", method=m,
+                                 params={}, metric="rms_error_deg", value=None, unit="deg", status="failed",
+                                 message=f"{type(exc).__name__}: {exc}") for m in self.methods], {}
+                continue
+            for method in self.methods:
+                spec = ADAPTIVE_METHODS[method]
+                form = cached_form(name, spec.form_kind)
+                for rtol in self.tolerances:
+                    cid = f"{name}/{sc_name}/{method}/rtol={rtol:g}"
+                    params = {"scenario": sc_name, "rtol": rtol, "atol": rtol, "adaptive": True,
+                              "duration_s": scenario.duration,
+                              "library": spec.library, "jacobian": spec.jacobian,
+                              "reference_certified": bool(ref.certified)}
+                    res = solve_adaptive(form, scenario, method, rtol, grid=ref.t, time_limit=self.time_limit)
+                    yield _rows(cid, name, spec, params, res, ref, scenario.duration, angle_errors_deg), {}
+                    if res.status != "ok":
+                        log(f"  {cid}: {res.status}: {res.message}")
+
+
+def _rows(cid, problem, spec, params, res, ref, duration, angle_errors_deg):
+    base = dict(case_id=cid, problem=problem, form=spec.form_kind, method=spec.name, params=params,
+                status=res.status, message=res.message)
+    rows = []
+    if res.status == "ok":
+        rms, mx = angle_errors_deg(res, ref)
+        rows += [ResultRow(metric="rms_error_deg", value=rms, unit="deg", **base),
+                 ResultRow(metric="max_abs_error_deg", value=mx, unit="deg", **base)]
+    rows.append(ResultRow(metric="cpu_s_per_sim_s", value=res.cpu_s / duration, unit="s/s", **base))
+    for k, unit in (("n_steps", "1"), ("n_rejected", "1"), ("n_rhs", "1"), ("n_jac", "1"),
+                    ("n_factorizations", "1"), ("n_linear_solves", "1"), ("min_step_s", "s"),
+                    ("first_step_s", "s")):
+        v = res.stats.get(k)
+        if v is not None and math.isfinite(v):
+            rows.append(ResultRow(metric=k, value=float(v), unit=unit, **base))
+    return rows
