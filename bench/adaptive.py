@@ -143,7 +143,11 @@ def _sundials(form, scenario, method, rtol, atol, grid, time_limit):
     x, z, t = sym.sym("x", n), sym.sym("z", n), sym.sym("t")
     p = sym.sym("p", 2 * m + 1)
     u = p[:m] + p[m:2 * m] * (t - p[2 * m])
-    opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 10 ** 6}
+    # SUNDIALS' step cap counts steps between two output times (1 ms apart on the reference
+    # grid): 2e4 is 25x what CVODES-Adams takes on stiff_arm (about 750 per ms, measured), and
+    # ends a solve that cannot progress within seconds (the time limit is checked between
+    # segments only: a SUNDIALS call cannot be interrupted).
+    opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 20000}
     if method == "idas":
         dae = {"x": x, "z": z, "p": p, "t": t, "ode": z, "alg": form.residual(x, z, u)}
         # Each segment starts from xdot solved by Newton (consistent_state_derivative);

@@ -65,6 +65,14 @@ def test_quick_suite_writes_store_and_report(quick_run):
     html = (out / "report.html").read_text()
     assert "<img" in html and "data:image/png;base64," in html and "<table>" in html
     assert "work-precision" in html and "Max stable step" in html and "References" in html
+    # The adaptive solvers: every one over the quick tolerances, on the report's diagram.
+    con = sqlite3.connect(out / "results.sqlite")
+    adaptive = con.execute("SELECT method, status FROM results WHERE kind = 'study:adaptive' "
+                           "AND metric = 'rms_error_deg'").fetchall()
+    con.close()
+    from bench.adaptive import ADAPTIVE_METHODS
+    assert {m for m, st in adaptive if st == "ok"} == set(ADAPTIVE_METHODS), adaptive
+    assert "id='work-precision-adaptive'" in html and "cheapest in evaluations" in html
     assert "http://" not in html and "https://" not in html  # self-contained
 
 

@@ -1,0 +1,51 @@
+"""Adaptive solvers as benchmarked methods: accuracy against a closed-form solution,
+their evaluation counts, failures recorded as statuses, bad input refused."""
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from bench.adaptive import ADAPTIVE_METHODS, solve_adaptive
+from formulations.forms import explicit_from_expressions, implicit_from_expressions
+from formulations.scenario import ExcitationSchedule, Scenario
+from test_known_solutions import SCENARIO, exact, oscillator_forms
+
+
+@pytest.mark.parametrize("method", list(ADAPTIVE_METHODS))
+def test_adaptive_method_converges_in_its_tolerance(method):
+    ex, im = oscillator_forms()
+    form = ex if ADAPTIVE_METHODS[method].form_kind == "explicit" else im
+    errors = []
+    for rtol in (1e-4, 1e-8):
+        res = solve_adaptive(form, SCENARIO, method, rtol)
+        assert res.status == "ok", res.message
+        errors.append(float(np.max(np.abs(res.x[:, 0] - exact(res.t)))))
+        st = res.stats
+        assert st["n_steps"] > 0 and st["n_rhs"] >= st["n_steps"]
+        if ADAPTIVE_METHODS[method].library == "scipy":
+            assert 0 < st["min_step_s"] <= SCENARIO.duration and st["n_rejected"] is None
+        else:
+            assert st["n_rejected"] >= 0 and st["min_step_s"] is None
+    print(f"{method}: max errors {errors}")
+    assert errors[1] < 1e-5 and errors[1] < errors[0] / 10
+
+
+@pytest.mark.parametrize("method", ["scipy_radau", "cvodes_bdf", "idas"])
+def test_a_solution_that_blows_up_is_a_recorded_failure(method):
+    """x' = x^2, x(0) = 1 blows up at t = 1 s: the solver stops, with a status."""
+    x, xd, u = ca.SX.sym("x", 1), ca.SX.sym("xd", 1), ca.SX.sym("u", 1)
+    form = (explicit_from_expressions(x, u, x ** 2, name="blowup") if method != "idas"
+            else implicit_from_expressions(x, xd, u, xd - x ** 2, name="blowup"))
+    sc = Scenario("blowup", "", 2.0, (1.0,), ExcitationSchedule((0.0,), ((0.0,),)))
+    res = solve_adaptive(form, sc, method, 1e-6, time_limit=30.0)
+    assert res.status == "failed" and res.message, (res.status, res.message)
+
+
+def test_bad_input_is_refused_naming_the_choices():
+    ex, im = oscillator_forms()
+    with pytest.raises(ValueError, match="valid: cvodes_bdf"):
+        solve_adaptive(ex, SCENARIO, "rk45", 1e-6)
+    with pytest.raises(ValueError, match="needs the implicit form"):
+        solve_adaptive(ex, SCENARIO, "idas", 1e-6)
+    with pytest.raises(ValueError, match="rtol"):
+        solve_adaptive(ex, SCENARIO, "cvodes_bdf", -1.0)
