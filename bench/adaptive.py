@@ -29,7 +29,8 @@ them: None), right-hand-side / residual evaluations, Jacobian evaluations, facto
 and linear solves (SUNDIALS: Newton iterations; scipy: LU factorisations only), and the
 smallest step (scipy: from its step loop; SUNDIALS does not report it through CasADi:
 None, with its first step ``first_step_s``). A solver that stops (too many steps, step
-size underflow) or runs over ``time_limit`` is a recorded result with its status.
+size underflow, repeated error-test failures) is ``not_converged`` with the solver's
+message, one over ``time_limit`` ``timeout``, an exception ``failed``.
 """
 
 from __future__ import annotations
@@ -90,6 +91,11 @@ def _points(grid, t0, t1):
     return grid[(grid > t0 + 1e-12) & (grid <= t1 + 1e-12)]
 
 
+def _tout(pts, t1):
+    """Output times of a segment: its grid points, ending at the segment's end."""
+    return list(pts) if pts.size and abs(pts[-1] - t1) < 1e-12 else list(pts) + [t1]
+
+
 def _add(stats, **kw):
     for k, v in kw.items():
         stats[k] = stats.get(k, 0) + v
@@ -113,7 +119,8 @@ def _scipy(form, scenario, method, rtol, atol, grid, time_limit):
             message = solver.step()
             if solver.status == "failed":
                 _add(stats, n_rhs=solver.nfev, n_jac=solver.njev, n_factorizations=solver.nlu)
-                return AdaptiveResult(grid, out, "failed", f"{method} failed at t = {solver.t:.6g} s: {message}",
+                return AdaptiveResult(grid, out, "not_converged",
+                                      f"{method} stopped at t = {solver.t:.6g} s: {message}",
                                       time.process_time() - start, stats)
             stats["n_steps"] += 1
             if solver.t > solver.t_old:
@@ -150,9 +157,11 @@ def _sundials(form, scenario, method, rtol, atol, grid, time_limit):
     opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 20000}
     if method == "idas":
         dae = {"x": x, "z": z, "p": p, "t": t, "ode": z, "alg": form.residual(x, z, u)}
-        # Each segment starts from xdot solved by Newton (consistent_state_derivative);
-        # IDACalcIC on top of it failed with IDA_LINESEARCH_FAIL on stiff_arm (measured).
-        opts["calc_ic"] = False
+        # Each segment starts from xdot solved by Newton (consistent_state_derivative), polished
+        # by IDACalcIC: without it IDAS failed its error test at rtol 1e-9 and 1e-10 on kick
+        # (measured); where IDACalcIC itself fails (IDA_LINESEARCH_FAIL on stiff_arm at 1e-4)
+        # the segment is solved again from the Newton xdot alone (``calc_ic_fallbacks``).
+        opts["calc_ic"] = True
     else:
         dae = {"x": x, "p": p, "t": t, "ode": form.rhs(x, u)}
         if method == "cvodes_adams":
@@ -169,9 +178,8 @@ def _sundials(form, scenario, method, rtol, atol, grid, time_limit):
     for t0, t1 in _segments(scenario):
         ua, ub = sched(t0), sched(t1)
         pts = _points(grid, t0, t1)
-        tout = list(pts) if pts.size and abs(pts[-1] - t1) < 1e-12 else list(pts) + [t1]
         pieces.append((t0, t1, ua, np.concatenate([ua, (ub - ua) / (t1 - t0), [t0]]), pts,
-                       ca.integrator(method, plugin, dae, t0, tout, opts)))
+                       ca.integrator(method, plugin, dae, t0, _tout(pts, t1), opts)))
     start = time.process_time()
     row = 1
     for t0, t1, ua, params, pts, F in pieces:
@@ -186,6 +194,17 @@ def _sundials(form, scenario, method, rtol, atol, grid, time_limit):
             ok, message = True, ""
         except RuntimeError as exc:
             ok, message = False, str(exc).strip().splitlines()[-1][:300]
+        if not ok and method == "idas" and "IDACalcIC" in message:
+            paused = time.process_time()
+            F = ca.integrator(method, plugin, dae, t0, _tout(pts, t1),
+                              dict(opts, calc_ic=False))
+            start += time.process_time() - paused  # building it is not the solve
+            stats["calc_ic_fallbacks"] = stats.get("calc_ic_fallbacks", 0) + 1
+            try:
+                res = F(**args)
+                ok, message = True, ""
+            except RuntimeError as exc:
+                ok, message = False, str(exc).strip().splitlines()[-1][:300]
         s = F.stats()
         _add(stats, n_steps=int(s.get("nsteps", 0)), n_rhs=int(s.get("nfevals", 0)),
              n_jac=int(s.get("n_call_jacF", 0)), n_factorizations=int(s.get("nlinsetups", 0)),
@@ -193,7 +212,8 @@ def _sundials(form, scenario, method, rtol, atol, grid, time_limit):
              n_rejected=int(s.get("netfails", 0)) + int(s.get("nncfails", 0)))
         stats.setdefault("first_step_s", float(s.get("hinused", math.nan)))
         if not ok:
-            return AdaptiveResult(grid, out, "failed", f"{method} stopped on [{t0:g}, {t1:g}] s: {message}",
+            return AdaptiveResult(grid, out, "not_converged",
+                                  f"{method} stopped on [{t0:g}, {t1:g}] s: {message}",
                                   time.process_time() - start, stats)
         xf = np.asarray(res["xf"]).T
         out[row:row + pts.size] = xf[:pts.size]

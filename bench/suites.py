@@ -39,6 +39,7 @@ from .redundancy import RedundancyStudy, paper_configs
 from .runner import Sweep
 from .scaling import ScalingStudy
 from .solvers import SolverStudy
+from .stiffness import StiffnessStudy
 
 
 def steps_125(lo: float, hi: float) -> tuple[float, ...]:
@@ -117,6 +118,8 @@ def quick() -> list[Sweep]:
     # The adaptive solvers beside the fixed-step ones (work-precision), three tolerances
     # (stiff_arm is nightly: CVODES-Adams takes 3 million steps there, about 80 s).
     sweeps.append(AdaptiveStudy(problems=("kick", "kick_compliant", "single_mtu"), tolerances=(1e-2, 1e-4, 1e-6)))
+    sweeps.append(StiffnessStudy(problems=("kick", "kick_compliant", "single_mtu")))
+    sweeps.append(StiffnessStudy(problems=("stiff_arm",) + QUICK_CHAINS, scenario="ramp_short"))
     sweeps.append(RedundancyStudy("kick_redundancy", paper_configs(), n_intervals=50, repeats=1,
                                   time_limit=120.0))
     sweeps.append(CostateStudy(meshes=(5, 10, 20)))
@@ -150,6 +153,7 @@ def nightly() -> list[Sweep]:
     # Every adaptive solver over rtol 1e-2..1e-10 on every built-in problem.
     sweeps.append(AdaptiveStudy(problems=("kick", "kick_compliant", "single_mtu", "stiff_arm") + SCALING_CHAINS,
                                 time_limit=60.0))
+    sweeps.append(StiffnessStudy(problems=("kick", "kick_compliant", "single_mtu", "stiff_arm") + SCALING_CHAINS))
     for sw in _all_methods("stiff_arm", STIFF_ARM_IMPLICIT_STEPS, "ramp", 3, 1500.0,
                            mujoco_steps=STIFF_ARM_MUJOCO_STEPS):
         if sw.method in STIFF_ARM_EXPLICIT_STEPS:

@@ -606,6 +606,7 @@ def render_report(store: ResultsStore, run_id: str, comparison=None) -> str:
     from .redundancy import redundancy_section
     from .scaling import scaling_section
     from .solvers import solver_section
+    from .stiffness import stiffness_section
 
     info = store.run_info(run_id)
     table = case_table(store.results(run_id))
@@ -619,6 +620,7 @@ def render_report(store: ResultsStore, run_id: str, comparison=None) -> str:
         _stability_section(sims),
         work_precision_section(table, sims, _png),
         _max_stable_section(table, sims),
+        stiffness_section(table),
         _mujoco_section(sims),
         _cost_section(table, sims),
         scaling_section(table, sims, _png, _fmt, _e, _table_html),

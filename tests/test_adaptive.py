@@ -38,7 +38,7 @@ def test_a_solution_that_blows_up_is_a_recorded_failure(method):
             else implicit_from_expressions(x, xd, u, xd - x ** 2, name="blowup"))
     sc = Scenario("blowup", "", 2.0, (1.0,), ExcitationSchedule((0.0,), ((0.0,),)))
     res = solve_adaptive(form, sc, method, 1e-6, time_limit=30.0)
-    assert res.status == "failed" and res.message, (res.status, res.message)
+    assert res.status == "not_converged" and res.message, (res.status, res.message)
 
 
 def test_bad_input_is_refused_naming_the_choices():
@@ -49,3 +49,18 @@ def test_bad_input_is_refused_naming_the_choices():
         solve_adaptive(ex, SCENARIO, "idas", 1e-6)
     with pytest.raises(ValueError, match="rtol"):
         solve_adaptive(ex, SCENARIO, "cvodes_bdf", -1.0)
+
+
+def test_jacobian_spectrum_of_the_oscillator_is_its_closed_form():
+    """x'' + 2 zeta omega x' + omega^2 x = ...: lambda = -zeta omega +- i omega sqrt(1 - zeta^2),
+    |lambda| = omega, explicit Euler stable for h <= 2 zeta / omega."""
+    from bench.stiffness import jacobian_spectrum
+    from test_known_solutions import OMEGA, ZETA
+
+    ex, _ = oscillator_forms()
+    t = np.linspace(0.0, SCENARIO.duration, 5)
+    spec = jacobian_spectrum(ex, SCENARIO, t, np.zeros((t.size, 2)))
+    assert spec["eig_max_abs"] == pytest.approx(OMEGA, rel=1e-12)
+    assert spec["eig_min_real"] == pytest.approx(-ZETA * OMEGA, rel=1e-12)
+    assert spec["euler_step_bound_s"] == pytest.approx(2 * ZETA / OMEGA, rel=1e-12)
+    assert spec["stiffness_ratio"] == pytest.approx(1.0)

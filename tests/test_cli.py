@@ -73,6 +73,7 @@ def test_quick_suite_writes_store_and_report(quick_run):
     from bench.adaptive import ADAPTIVE_METHODS
     assert {m for m, st in adaptive if st == "ok"} == set(ADAPTIVE_METHODS), adaptive
     assert "id='work-precision-adaptive'" in html and "cheapest in evaluations" in html
+    assert "id='stiffness'" in html and "explicit Euler linear bound" in html
     assert "http://" not in html and "https://" not in html  # self-contained
 
 
