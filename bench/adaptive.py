@@ -268,8 +268,6 @@ class AdaptiveStudy:
     methods: tuple = tuple(ADAPTIVE_METHODS)
     tolerances: tuple = TOLERANCES
     time_limit: float = 120.0
-    #: ``mskbench run --method`` keeps it beside the fixed-step methods it is compared with.
-    with_every_method = True
 
     @property
     def n_cases(self) -> int:

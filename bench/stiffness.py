@@ -52,7 +52,6 @@ class StiffnessStudy:
     problems: tuple = ("kick", "kick_compliant", "single_mtu", "stiff_arm")
     scenario: str | None = None
     n_points: int = 50
-    with_every_method = True
 
     @property
     def n_cases(self) -> int:
