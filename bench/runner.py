@@ -186,6 +186,7 @@ def _reference_rows(problem: str, scenario: str, ref) -> list[ResultRow]:
                         "rtol": ref.settings.rtol, "atol": ref.settings.atol,
                         "grid_step_s": ref.settings.grid_step,
                         "tolerance_deg": math.degrees(ref.settings.tolerance_rad),
+                        "tolerance_rel": ref.settings.tolerance_rel,
                         "from_cache": ref.from_cache, "key": ref.key[:16]},
                 status=status, message=ref.message, kind="reference")
     rows = [ResultRow(metric="ref_agreement_deg",

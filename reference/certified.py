@@ -14,9 +14,14 @@ only an implicit     SUNDIALS ``idas``                           ``"radau_newton
 form                                                             xdot solved from f by Newton
 ===================  ==========================================  ===================================
 
-The reference is *certified* when max |q_primary - q_secondary| over the grid is at most
-``tolerance_rad`` (default 1e-8 rad); the agreement is recorded as ``ref_agreement_deg``
-and every error measured against an uncertified reference says so.
+The reference is *certified* when at every grid point and compared state
+|q_primary - q_secondary| <= ``tolerance_rad`` + ``tolerance_rel`` max_t |q| (defaults
+1e-8 rad and 1e-8: an absolute test for the joint angles of order one of the built-in
+models, which scales with each state's magnitude over the scenario for a user model whose
+states are of order 1e3; max_t |q| rather than |q(t)|, so a state crossing zero is judged on
+its scale); the
+largest difference is recorded as ``ref_agreement_deg`` and every error measured against
+an uncertified reference says so.
 
 Why CVODES and not IDAS by default: on ``kick`` (Spägele's force-velocity curve has a
 slope jump at v = 0, crossed many times) IDAS at rtol = atol = 1e-10 agrees with Radau
@@ -67,7 +72,11 @@ class ReferenceSettings:
     grid_step : float
         Spacing of the stored grid, s (default 1 ms).
     tolerance_rad : float
-        Certification threshold on joint angles, rad (default 1e-8).
+        Absolute part of the certification threshold on the compared states (joint
+        angles), rad (default 1e-8).
+    tolerance_rel : float
+        Relative part (default 1e-8; 0 for a purely absolute test): a state q passes
+        where the solvers differ by at most tolerance_rad + tolerance_rel max_t |q(t)|.
     secondary : {"cvodes", "idas", "radau_newton"} or None
         The second solver (None: cvodes when an explicit form is given, else radau_newton).
     """
@@ -77,6 +86,7 @@ class ReferenceSettings:
     grid_step: float = 1e-3
     tolerance_rad: float = 1e-8
     secondary: str | None = None
+    tolerance_rel: float = 1e-8
 
     def __post_init__(self):
         if self.secondary not in (None, "cvodes", "idas", "radau_newton"):
@@ -86,6 +96,9 @@ class ReferenceSettings:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"ReferenceSettings.{name} must be a finite number > 0, got {v!r}")
+        v = self.tolerance_rel
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+            raise ValueError(f"ReferenceSettings.tolerance_rel must be a finite number >= 0, got {v!r}")
 
 
 @dataclass
@@ -327,17 +340,20 @@ def certified_reference(scenario: Scenario, *, explicit=None, implicit=None,
     if x1 is None:
         x1 = np.full((grid.size, some.n_states), np.nan)
     if x1 is not None and x2 is not None and success:
-        agreement = float(np.max(np.abs(x1[:, idx] - x2[:, idx])))
+        diff = np.abs(x1[:, idx] - x2[:, idx])
+        agreement = float(np.max(diff))
+        allowed = settings.tolerance_rad + settings.tolerance_rel * np.max(np.abs(x1[:, idx]), axis=0)
+        within = bool(np.all(diff <= allowed))
     else:
-        agreement = math.inf
-    certified = bool(success and agreement <= settings.tolerance_rad)
+        agreement, within = math.inf, False
+    certified = bool(success and within)
     if not success:
         message = f"primary solver {n1} failed: {m1}"
     elif x2 is None:
         message = f"uncertified: secondary solver {n2} failed: {m2}"
     elif not certified:
         message = (f"uncertified: {n1} and {n2} differ by {math.degrees(agreement):.3g} deg "
-                   f"> {math.degrees(settings.tolerance_rad):.3g} deg")
+                   f"> {math.degrees(settings.tolerance_rad):.3g} deg + {settings.tolerance_rel:g} max|q|")
     else:
         message = f"certified: {n1} and {n2} agree to {math.degrees(agreement):.3g} deg"
     if success:

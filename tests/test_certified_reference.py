@@ -130,3 +130,25 @@ def test_bad_reference_input():
         ReferenceSettings(grid_step=0.0)
     with pytest.raises(ValueError, match="xdot must have the shape"):
         explicit_from_expressions(ca.SX.sym("x", 2), ca.SX.sym("u", 1), ca.SX.sym("y", 3))
+
+
+def test_certification_scales_with_states_of_order_1e3():
+    """A user model whose 'angle' is of order 3000: both solvers agree to about 1e-9 relative
+    (4.6e-6 absolute, measured), which the relative part of the criterion accepts and a
+    purely absolute 1e-8 would not."""
+    import casadi as ca
+
+    from formulations.forms import explicit_from_expressions, implicit_from_expressions
+    from formulations.scenario import ExcitationSchedule, Scenario
+
+    x, xd, u = ca.SX.sym("x", 2), ca.SX.sym("xd", 2), ca.SX.sym("u", 1)
+    rhs = ca.vertcat(x[1], -4 * x[0] - 0.4 * x[1] + 4000 * u)
+    ode = explicit_from_expressions(x, u, rhs, angle_indices=[0], name="big_states")
+    dae = implicit_from_expressions(x, xd, u, xd - rhs, angle_indices=[0], name="big_states")
+    sc = Scenario("s", "", 2.0, (3000.0, 0.0), ExcitationSchedule((0.0,), ((0.5,),)))
+    ref = certified_reference(sc, explicit=ode, implicit=dae)
+    assert ref.certified, ref.message
+    absolute = certified_reference(sc, explicit=ode, implicit=dae, settings=ReferenceSettings(tolerance_rel=0.0))
+    assert not absolute.certified and absolute.agreement_rad == ref.agreement_rad
+    with pytest.raises(ValueError, match="tolerance_rel"):
+        ReferenceSettings(tolerance_rel=-1.0)
