@@ -23,12 +23,14 @@ its scale); the
 largest difference is recorded as ``ref_agreement_deg`` and every error measured against
 an uncertified reference says so.
 
-Why CVODES and not IDAS by default: on ``kick`` (Spägele's force-velocity curve has a
-slope jump at v = 0, crossed many times) IDAS at rtol = atol = 1e-10 agrees with Radau
-only to 5.4e-6 deg, converging about first order in its tolerance (1.7e-6 at 1e-11,
-5.2e-7 at 1e-12, 15 s), while CVODES agrees to 6e-8 deg in 0.03 s. On the smooth
-problems IDAS agrees to 2e-9 (``kick_compliant``) and 2e-8 deg (``single_mtu``).
-``secondary="idas"`` is there for cross-checking the implicit form itself.
+IDAS runs with the state derivatives (algebraic in the embedding) left out of its error
+test (``suppress_algebraic``): with them in, on ``kick`` (Spägele's force-velocity curve
+has a slope jump at v = 0, crossed many times) IDAS at rtol = atol = 1e-10 agreed with
+Radau only to 5.4e-6 deg in 2.4 s; without, to 1.8e-8 deg in 0.04 s. CVODES stays the
+default secondary (the explicit form's own check); ``secondary="idas"`` cross-checks the
+implicit form itself. On ``stiff_arm`` IDAS still stops at the ramp's kink (t = 0.2 s:
+IDACalcIC's line search fails, and from the Newton xdot the corrector fails to converge
+with h -> 6e-17): an implicit-only model that stiff is not certified (measured).
 
 Users bring their own models as plain CasADi expressions::
 
@@ -217,6 +219,11 @@ def _sundials(form, scenario, settings, grid, plugin):
     if plugin == "idas":
         dae = {"x": x, "z": z, "p": p, "t": t, "ode": z, "alg": form.residual(x, z, u)}
         opts["calc_ic"] = True
+        # z = xdot is algebraic in this embedding: left out of IDAS's error test, the step
+        # is controlled by the states alone. Measured at rtol = atol = 1e-10 against Radau:
+        # kick 9.4e-8 -> 3.1e-10 rad (2.4 -> 0.04 s CPU), kick_compliant 4e-11 -> 5e-10,
+        # single_mtu 1.4e-9 -> 2.0e-9 rad.
+        opts["suppress_algebraic"] = True
     else:
         dae = {"x": x, "p": p, "t": t, "ode": form.rhs(x, u)}
     sched = scenario.excitation

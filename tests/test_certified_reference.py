@@ -40,12 +40,22 @@ def test_loosened_solver_is_caught_as_uncertified():
     assert ref.agreement_deg > np.degrees(loose.tolerance_rad)
 
 
-def test_idas_on_the_implicit_form_agrees_on_smooth_problems():
-    p = get_problem("kick_compliant")
-    ref = certified_reference(p.scenario(), explicit=cached_form(p.name, "explicit"),
-                              implicit=cached_form(p.name, "implicit"),
-                              settings=ReferenceSettings(secondary="idas"))
+@pytest.mark.parametrize("problem", ["kick", "kick_compliant", "single_mtu"])
+def test_idas_on_the_implicit_form_agrees(problem):
+    """IDAS certifies against Radau, and the implicit-only path (IDAS primary) lands within
+    1e-8 relative of the explicit path's reference (kick included: its force-velocity kink
+    cost IDAS 5.4e-6 deg before the state derivatives left its error test)."""
+    p = get_problem(problem)
+    ex, im = cached_form(problem, "explicit"), cached_form(problem, "implicit")
+    ref = certified_reference(p.scenario(), explicit=ex, implicit=im, settings=ReferenceSettings(secondary="idas"))
     assert ref.secondary == "idas" and ref.certified, ref.message
+    only = certified_reference(p.scenario(), implicit=im)
+    assert only.primary == "idas" and only.certified, only.message
+    idx = list(ex.angle_indices)
+    scale = np.max(np.abs(ref.x[:, idx]), axis=0)
+    rel = np.max(np.abs(only.x[:, idx] - ref.x[:, idx]) / scale)
+    print(f"{problem}: implicit-only vs explicit path, max relative difference {rel:.2e}")
+    assert rel <= 1e-8
 
 
 def test_uncertified_reference_is_flagged_on_every_error(tmp_path):
