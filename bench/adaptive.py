@@ -45,6 +45,7 @@ import scipy.integrate as si
 
 from formulations.consistent import consistent_state_derivative
 from formulations.scenario import Scenario
+from reference.certified import grid_in, segment_outputs, segment_params, segments, sundials_dae
 
 from .store import ResultRow
 
@@ -82,18 +83,12 @@ class AdaptiveResult:
     stats: dict = field(default_factory=dict)
 
 
-def _segments(scenario: Scenario):
-    edges = [0.0, *scenario.excitation.breakpoints(scenario.duration), scenario.duration]
-    return list(zip(edges[:-1], edges[1:]))
-
-
-def _points(grid, t0, t1):
-    return grid[(grid > t0 + 1e-12) & (grid <= t1 + 1e-12)]
-
-
-def _tout(pts, t1):
-    """Output times of a segment: its grid points, ending at the segment's end."""
-    return list(pts) if pts.size and abs(pts[-1] - t1) < 1e-12 else list(pts) + [t1]
+def _call(F, args):
+    """(result, "") of a SUNDIALS integrator call, or (None, the solver's last message line)."""
+    try:
+        return F(**args), ""
+    except RuntimeError as exc:
+        return None, str(exc).strip().splitlines()[-1][:300]
 
 
 def _add(stats, **kw):
@@ -110,10 +105,10 @@ def _scipy(form, scenario, method, rtol, atol, grid, time_limit):
     stats = {"n_steps": 0, "n_rhs": 0, "n_jac": 0, "n_factorizations": 0, "min_step_s": math.inf}
     start = time.process_time()
     row = 1
-    for t0, t1 in _segments(scenario):
+    for t0, t1 in segments(scenario):
         solver = cls(lambda t, y: form.state_derivative(y, sched(t)), t0, x, t1, rtol=rtol, atol=atol,
                      jac=lambda t, y: form.state_jacobian(y, sched(t))[1])
-        pts = _points(grid, t0, t1)
+        pts = grid_in(grid, t0, t1)
         k = 0
         while solver.status == "running":
             message = solver.step()
@@ -144,42 +139,34 @@ def _scipy(form, scenario, method, rtol, atol, grid, time_limit):
 
 
 def _sundials(form, scenario, method, rtol, atol, grid, time_limit):
-    n, m = form.n_states, form.n_controls
-    fn = form.residual if method == "idas" else form.rhs
-    sym = ca.SX if fn.is_a("SXFunction") else ca.MX
-    x, z, t = sym.sym("x", n), sym.sym("z", n), sym.sym("t")
-    p = sym.sym("p", 2 * m + 1)
-    u = p[:m] + p[m:2 * m] * (t - p[2 * m])
+    n = form.n_states
+    plugin = "idas" if method == "idas" else "cvodes"
+    dae = sundials_dae(form, plugin)
     # SUNDIALS' step cap counts steps between two output times (1 ms apart on the reference
     # grid): 2e4 is 25x what CVODES-Adams takes on stiff_arm (about 750 per ms, measured), and
     # ends a solve that cannot progress within seconds (the time limit is checked between
     # segments only: a SUNDIALS call cannot be interrupted).
     opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 20000}
     if method == "idas":
-        dae = {"x": x, "z": z, "p": p, "t": t, "ode": z, "alg": form.residual(x, z, u)}
         # Each segment starts from xdot solved by Newton (consistent_state_derivative), polished
         # by IDACalcIC: without it IDAS failed its error test at rtol 1e-9 and 1e-10 on kick
         # (measured); where IDACalcIC itself fails (IDA_LINESEARCH_FAIL on stiff_arm at 1e-4)
         # the segment is solved again from the Newton xdot alone (``calc_ic_fallbacks``).
         opts["calc_ic"] = True
-    else:
-        dae = {"x": x, "p": p, "t": t, "ode": form.rhs(x, u)}
-        if method == "cvodes_adams":
-            opts.update(linear_multistep_method="adams", nonlinear_solver_iteration="functional")
+    elif method == "cvodes_adams":
+        opts.update(linear_multistep_method="adams", nonlinear_solver_iteration="functional")
     sched = scenario.excitation
     xa = np.asarray(scenario.initial_state, float)
     out = np.full((grid.size, n), np.nan)
     out[0] = xa
     stats = {"n_steps": 0, "n_rhs": 0, "n_jac": 0, "n_factorizations": 0, "n_linear_solves": 0,
              "n_rejected": 0}
-    plugin = "idas" if method == "idas" else "cvodes"
     # The integrators are built before the clock starts: CPU is the solves'.
     pieces = []
-    for t0, t1 in _segments(scenario):
-        ua, ub = sched(t0), sched(t1)
-        pts = _points(grid, t0, t1)
-        pieces.append((t0, t1, ua, np.concatenate([ua, (ub - ua) / (t1 - t0), [t0]]), pts,
-                       ca.integrator(method, plugin, dae, t0, _tout(pts, t1), opts)))
+    for t0, t1 in segments(scenario):
+        pts = grid_in(grid, t0, t1)
+        pieces.append((t0, t1, sched(t0), segment_params(scenario, t0, t1), pts,
+                       ca.integrator(method, plugin, dae, t0, segment_outputs(pts, t1), opts)))
     start = time.process_time()
     row = 1
     for t0, t1, ua, params, pts, F in pieces:
@@ -189,29 +176,20 @@ def _sundials(form, scenario, method, rtol, atol, grid, time_limit):
             if not info["converged"]:
                 return AdaptiveResult(grid, out, "failed", f"no consistent xdot at t = {t0:g} s (residual "
                                       f"{info['residual']:.3g})", time.process_time() - start, stats)
-        try:
-            res = F(**args)
-            ok, message = True, ""
-        except RuntimeError as exc:
-            ok, message = False, str(exc).strip().splitlines()[-1][:300]
-        if not ok and method == "idas" and "IDACalcIC" in message:
+        res, message = _call(F, args)
+        if res is None and method == "idas" and "IDACalcIC" in message:
             paused = time.process_time()
-            F = ca.integrator(method, plugin, dae, t0, _tout(pts, t1),
-                              dict(opts, calc_ic=False))
+            F = ca.integrator(method, plugin, dae, t0, segment_outputs(pts, t1), dict(opts, calc_ic=False))
             start += time.process_time() - paused  # building it is not the solve
             stats["calc_ic_fallbacks"] = stats.get("calc_ic_fallbacks", 0) + 1
-            try:
-                res = F(**args)
-                ok, message = True, ""
-            except RuntimeError as exc:
-                ok, message = False, str(exc).strip().splitlines()[-1][:300]
+            res, message = _call(F, args)
         s = F.stats()
         _add(stats, n_steps=int(s.get("nsteps", 0)), n_rhs=int(s.get("nfevals", 0)),
              n_jac=int(s.get("n_call_jacF", 0)), n_factorizations=int(s.get("nlinsetups", 0)),
              n_linear_solves=int(s.get("nniters", 0)),
              n_rejected=int(s.get("netfails", 0)) + int(s.get("nncfails", 0)))
         stats.setdefault("first_step_s", float(s.get("hinused", math.nan)))
-        if not ok:
+        if res is None:
             return AdaptiveResult(grid, out, "not_converged",
                                   f"{method} stopped on [{t0:g}, {t1:g}] s: {message}",
                                   time.process_time() - start, stats)

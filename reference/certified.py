@@ -189,12 +189,14 @@ def reference_grid(duration: float, step: float) -> np.ndarray:
 
 
 # -- solvers --------------------------------------------------------------------------
-def _segments(scenario: Scenario):
+def segments(scenario: Scenario):
+    """The scenario split at its excitation's kinks: [(t0, t1), ...]."""
     edges = [0.0, *scenario.excitation.breakpoints(scenario.duration), scenario.duration]
     return list(zip(edges[:-1], edges[1:]))
 
 
-def _grid_in(grid, t0, t1):
+def grid_in(grid, t0, t1):
+    """The grid points in (t0, t1]."""
     return grid[(grid > t0 + 1e-12) & (grid <= t1 + 1e-12)]
 
 
@@ -206,39 +208,56 @@ def _radau(explicit, scenario, settings, grid):
     return x, ref.cpu_s, "ok"
 
 
-def _sundials(form, scenario, settings, grid, plugin):
-    """Integrate with SUNDIALS through casadi.integrator, segment by segment so the
-    piecewise-linear excitation is exact (u(t) = u_a + slope (t - t_a) inside a segment)."""
+def sundials_dae(form, plugin: str) -> dict:
+    """The ``casadi.integrator`` problem of ``form`` for ``plugin`` ("cvodes": x' = F(x, u);
+    "idas": x' = z, 0 = f(x, z, u)) with the excitation of one segment as parameters,
+    p = (u_a, slope, t_a) and u(t) = u_a + slope (t - t_a)."""
     n, m = form.n_states, form.n_controls
     fn = form.residual if plugin == "idas" else form.rhs
     sym = ca.SX if fn.is_a("SXFunction") else ca.MX  # MX where the model embeds a rootfinder
     x, z, t = sym.sym("x", n), sym.sym("z", n), sym.sym("t")
     p = sym.sym("p", 2 * m + 1)
     u = p[:m] + p[m:2 * m] * (t - p[2 * m])
+    if plugin == "idas":
+        return {"x": x, "z": z, "p": p, "t": t, "ode": z, "alg": form.residual(x, z, u)}
+    return {"x": x, "p": p, "t": t, "ode": form.rhs(x, u)}
+
+
+def segment_params(scenario: Scenario, t0: float, t1: float) -> np.ndarray:
+    """The parameters p of :func:`sundials_dae` on the segment [t0, t1]."""
+    ua, ub = scenario.excitation(t0), scenario.excitation(t1)
+    return np.concatenate([ua, (ub - ua) / (t1 - t0), [t0]])
+
+
+def segment_outputs(pts, t1) -> list:
+    """Output times of a segment: its grid points, ending at the segment's end."""
+    return list(pts) if pts.size and abs(pts[-1] - t1) < 1e-12 else list(pts) + [t1]
+
+
+def _sundials(form, scenario, settings, grid, plugin):
+    """Integrate with SUNDIALS through casadi.integrator, segment by segment so the
+    piecewise-linear excitation is exact (u(t) = u_a + slope (t - t_a) inside a segment)."""
+    n = form.n_states
+    dae = sundials_dae(form, plugin)
     opts = {"abstol": settings.atol, "reltol": settings.rtol, "max_num_steps": 10 ** 7}
     if plugin == "idas":
-        dae = {"x": x, "z": z, "p": p, "t": t, "ode": z, "alg": form.residual(x, z, u)}
         opts["calc_ic"] = True
         # z = xdot is algebraic in this embedding: left out of IDAS's error test, the step
         # is controlled by the states alone. Measured at rtol = atol = 1e-10 against Radau:
         # kick 9.4e-8 -> 3.1e-10 rad (2.4 -> 0.04 s CPU), kick_compliant 4e-11 -> 5e-10,
         # single_mtu 1.4e-9 -> 2.0e-9 rad.
         opts["suppress_algebraic"] = True
-    else:
-        dae = {"x": x, "p": p, "t": t, "ode": form.rhs(x, u)}
     sched = scenario.excitation
     out = np.empty((grid.size, n))
     out[0] = scenario.initial_state
     xa = np.asarray(scenario.initial_state, float)
     row = 1
     start = time.process_time()
-    for t0, t1 in _segments(scenario):
-        ua, ub = sched(t0), sched(t1)
-        params = np.concatenate([ua, (ub - ua) / (t1 - t0), [t0]])
-        pts = _grid_in(grid, t0, t1)
-        tout = list(pts) if pts.size and abs(pts[-1] - t1) < 1e-12 else list(pts) + [t1]
-        F = ca.integrator("reference", plugin, dae, t0, tout, opts)
-        args = {"x0": xa, "p": params}
+    for t0, t1 in segments(scenario):
+        ua = sched(t0)
+        pts = grid_in(grid, t0, t1)
+        F = ca.integrator("reference", plugin, dae, t0, segment_outputs(pts, t1), opts)
+        args = {"x0": xa, "p": segment_params(scenario, t0, t1)}
         if plugin == "idas":
             z0, info = consistent_state_derivative(form, xa, ua)
             args["z0"] = z0
