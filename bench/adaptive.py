@@ -45,7 +45,8 @@ import scipy.integrate as si
 
 from formulations.consistent import consistent_state_derivative
 from formulations.scenario import Scenario
-from reference.certified import grid_in, segment_outputs, segment_params, segments, sundials_dae
+from reference.certified import (grid_in, segment_outputs, segment_params, segments, sundials_call,
+                                sundials_dae)
 
 from .store import ResultRow
 
@@ -81,14 +82,6 @@ class AdaptiveResult:
     message: str = ""
     cpu_s: float = 0.0
     stats: dict = field(default_factory=dict)
-
-
-def _call(F, args):
-    """(result, "") of a SUNDIALS integrator call, or (None, the solver's last message line)."""
-    try:
-        return F(**args), ""
-    except RuntimeError as exc:
-        return None, str(exc).strip().splitlines()[-1][:300]
 
 
 def _add(stats, **kw):
@@ -176,13 +169,13 @@ def _sundials(form, scenario, method, rtol, atol, grid, time_limit):
             if not info["converged"]:
                 return AdaptiveResult(grid, out, "failed", f"no consistent xdot at t = {t0:g} s (residual "
                                       f"{info['residual']:.3g})", time.process_time() - start, stats)
-        res, message = _call(F, args)
+        res, message = sundials_call(F, args)
         if res is None and method == "idas" and "IDACalcIC" in message:
             paused = time.process_time()
             F = ca.integrator(method, plugin, dae, t0, segment_outputs(pts, t1), dict(opts, calc_ic=False))
             start += time.process_time() - paused  # building it is not the solve
             stats["calc_ic_fallbacks"] = stats.get("calc_ic_fallbacks", 0) + 1
-            res, message = _call(F, args)
+            res, message = sundials_call(F, args)
         s = F.stats()
         _add(stats, n_steps=int(s.get("nsteps", 0)), n_rhs=int(s.get("nfevals", 0)),
              n_jac=int(s.get("n_call_jacF", 0)), n_factorizations=int(s.get("nlinsetups", 0)),

@@ -22,7 +22,7 @@ def _solve(B: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def consistent_state_derivative(form, x, u, xdot_guess=None, *, tol: float = 1e-12,
-                                max_iterations: int = 50) -> tuple[np.ndarray, dict]:
+                                max_iterations: int = 50, polish: bool = False) -> tuple[np.ndarray, dict]:
     """Solve f(x, xdot, u) = 0 for xdot (the consistent initialisation of paper 000).
 
     Newton on xdot with the exact df/dxdot, with step halving on the residual norm; if
@@ -37,6 +37,12 @@ def consistent_state_derivative(form, x, u, xdot_guess=None, *, tol: float = 1e-
     x : array (n_x,)
     u : array (n_u,)
     xdot_guess : array (n_x,), optional (default zeros)
+    polish : bool
+        After convergence take one more Newton step (kept where it does not raise the
+        residual). A guess that already meets ``tol`` is otherwise returned unchanged, off
+        by up to ``tol`` absolute: harmless for an initial value, but a reference solver
+        that calls this as its right-hand side sees that as noise; on Robertson's problem
+        (xdot of order 1e-9 late on) Radau crawled with steps ~1e6 times too small (measured).
 
     Returns
     -------
@@ -55,6 +61,14 @@ def consistent_state_derivative(form, x, u, xdot_guess=None, *, tol: float = 1e-
     norm = np.max(np.abs(f))
     for it in range(1, max_iterations + 1):
         if norm < tol:
+            if polish and norm > 0:
+                try:
+                    trial = xdot + _solve(B, -f)
+                    ft, _ = res(trial)
+                    if np.max(np.abs(ft)) <= norm:
+                        xdot, norm = trial, np.max(np.abs(ft))
+                except (np.linalg.LinAlgError, RuntimeError):
+                    pass
             return xdot, {"converged": True, "iterations": it - 1, "residual": float(norm),
                           "method": "newton"}
         try:

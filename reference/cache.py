@@ -27,7 +27,9 @@ import numpy as np
 
 from .certified import CertifiedReference, ReferenceSettings
 
-CACHE_FORMAT = 1
+#: Raised whenever the way a reference is computed changes (2: implicit-only references
+#: solved by Radau on the Newton xdot first, IDAS second; the polished Newton xdot).
+CACHE_FORMAT = 2
 
 
 def _versions() -> dict:

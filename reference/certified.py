@@ -10,8 +10,9 @@ an explicit form     scipy ``Radau`` on xdot = F(x, u), exact    ``"cvodes"`` (d
 (every built-in      CasADi Jacobian dF/dx                       CVODES (BDF, through CasADi) on the
 problem has one)                                                 explicit form; or ``"idas"``:
                                                                  SUNDIALS IDAS on f(x, xdot, u) = 0
-only an implicit     SUNDIALS ``idas``                           ``"radau_newton"``: scipy Radau on
-form                                                             xdot solved from f by Newton
+only an implicit     ``radau_newton``: scipy ``Radau`` on xdot   ``"idas"`` (default): SUNDIALS IDAS
+form                 solved from f by Newton, dF/dx by the       on f(x, xdot, u) = 0
+                     implicit function theorem
 ===================  ==========================================  ===================================
 
 The reference is *certified* when at every grid point and compared state
@@ -28,9 +29,20 @@ test (``suppress_algebraic``): with them in, on ``kick`` (Spägele's force-veloc
 has a slope jump at v = 0, crossed many times) IDAS at rtol = atol = 1e-10 agreed with
 Radau only to 5.4e-6 deg in 2.4 s; without, to 1.8e-8 deg in 0.04 s. CVODES stays the
 default secondary (the explicit form's own check); ``secondary="idas"`` cross-checks the
-implicit form itself. On ``stiff_arm`` IDAS still stops at the ramp's kink (t = 0.2 s:
-IDACalcIC's line search fails, and from the Newton xdot the corrector fails to converge
-with h -> 6e-17): an implicit-only model that stiff is not certified (measured).
+implicit form itself.
+
+With only an implicit form, Radau on the Newton xdot is the primary, as strong as the
+explicit path: on the stiff test-set problems of Mazzia & Magherini's *Test Set for IVP
+Solvers* (van der Pol mu = 1000, HIRES, OREGO, ROBER) its end values match the published
+ones to 1e-11 mixed error or better and its trajectory lies within 1e-10 relative of Radau
+on the explicit form, where IDAS at the same tolerances ends 1e-9 to 1e-8 off and differs
+by up to 1.4e-4 (relative to the state's largest magnitude) at the fast transitions of
+van der Pol (measured; tests/test_certified_reference.py). A relaxation oscillation's
+fronts are that sensitive to a solver's step sequence that neither path certifies van der
+Pol or OREGO at rtol 1e-10: the reference then says so. IDAS on ``stiff_arm``'s 4 s ramp
+fails to converge at t = 0 of a segment (IDA_CONV_FAIL), so that implicit-only reference
+is uncertified although its Radau primary lies within 6e-11 of the explicit path's
+(``ramp_short`` certifies).
 
 Users bring their own models as plain CasADi expressions::
 
@@ -80,7 +92,8 @@ class ReferenceSettings:
         Relative part (default 1e-8; 0 for a purely absolute test): a state q passes
         where the solvers differ by at most tolerance_rad + tolerance_rel max_t |q(t)|.
     secondary : {"cvodes", "idas", "radau_newton"} or None
-        The second solver (None: cvodes when an explicit form is given, else radau_newton).
+        The second solver (None: cvodes when an explicit form is given, else idas; with
+        only an implicit form the primary is radau_newton).
     """
 
     rtol: float = 1e-10
@@ -234,6 +247,14 @@ def segment_outputs(pts, t1) -> list:
     return list(pts) if pts.size and abs(pts[-1] - t1) < 1e-12 else list(pts) + [t1]
 
 
+def sundials_call(F, args):
+    """(result, "") of a ``casadi.integrator`` call, or (None, the solver's last message line)."""
+    try:
+        return F(**args), ""
+    except RuntimeError as exc:
+        return None, str(exc).strip().splitlines()[-1][:300]
+
+
 def _sundials(form, scenario, settings, grid, plugin):
     """Integrate with SUNDIALS through casadi.integrator, segment by segment so the
     piecewise-linear excitation is exact (u(t) = u_a + slope (t - t_a) inside a segment)."""
@@ -261,10 +282,15 @@ def _sundials(form, scenario, settings, grid, plugin):
         if plugin == "idas":
             z0, info = consistent_state_derivative(form, xa, ua)
             args["z0"] = z0
-        try:
-            res = F(**args)
-        except RuntimeError as exc:
-            return None, time.process_time() - start, f"{plugin} failed on [{t0}, {t1}] s: {exc}"
+        res, message = sundials_call(F, args)
+        if res is None and plugin == "idas" and "IDACalcIC" in message:
+            # IDACalcIC failed to polish the Newton xdot (IDA_CONV_FAIL on Robertson's
+            # problem, IDA_LINESEARCH_FAIL on stiff_arm, measured): start from it alone.
+            F = ca.integrator("reference", plugin, dae, t0, segment_outputs(pts, t1),
+                              dict(opts, calc_ic=False))
+            res, message = sundials_call(F, args)
+        if res is None:
+            return None, time.process_time() - start, f"{plugin} stopped on [{t0:g}, {t1:g}] s: {message}"
         xf = np.asarray(res["xf"]).T
         k = pts.size
         out[row:row + k] = xf[:k]
@@ -289,7 +315,7 @@ class _NewtonExplicit:
         self.guard = lambda x: 0.0
 
     def state_derivative(self, x, u):
-        xd, info = consistent_state_derivative(self.implicit, x, u, self._last)
+        xd, info = consistent_state_derivative(self.implicit, x, u, self._last, polish=True)
         if not info["converged"]:
             raise RuntimeError(f"cannot solve f(x, xdot, u) = 0 for xdot (residual {info['residual']:.3g})")
         self._last = xd
@@ -338,7 +364,7 @@ def certified_reference(scenario: Scenario, *, explicit=None, implicit=None,
         if hit is not None:
             return hit
     grid = reference_grid(scenario.duration, settings.grid_step)
-    secondary = settings.secondary or ("cvodes" if explicit is not None else "radau_newton")
+    secondary = settings.secondary or ("cvodes" if explicit is not None else "idas")
     need = {"cvodes": explicit, "idas": implicit, "radau_newton": implicit}[secondary]
     if need is None:
         raise ValueError(f"secondary solver {secondary!r} needs the "
@@ -347,11 +373,16 @@ def certified_reference(scenario: Scenario, *, explicit=None, implicit=None,
         primary_form = explicit
         first = ("radau", lambda: _radau(explicit, scenario, settings, grid))
     else:
+        # Radau on xdot solved from f by Newton (exact dF/dx by the implicit function
+        # theorem) is the primary: it lands within 1e-10 relative of Radau on the explicit
+        # form, trajectory-wide, on the stiff test-set problems vdpol, hires and orego, where
+        # IDAS at the same tolerances is 1e-7 to 1e-4 off at the fast transitions (measured;
+        # see tests/test_certified_reference.py). IDAS is the independent second opinion.
         primary_form = _NewtonExplicit(implicit)
-        first = ("idas", lambda: _sundials(implicit, scenario, settings, grid, "idas"))
-        if secondary == "idas":
-            raise ValueError("with only an implicit form the primary is idas; choose "
-                             "secondary='radau_newton'")
+        first = ("radau_newton", lambda: _radau(primary_form, scenario, settings, grid))
+        if secondary == "radau_newton":
+            raise ValueError("with only an implicit form the primary is radau_newton; choose "
+                             "secondary='idas' (the default)")
     second = {
         "cvodes": lambda: _sundials(explicit, scenario, settings, grid, "cvodes"),
         "idas": lambda: _sundials(implicit, scenario, settings, grid, "idas"),

@@ -40,22 +40,112 @@ def test_loosened_solver_is_caught_as_uncertified():
     assert ref.agreement_deg > np.degrees(loose.tolerance_rad)
 
 
-@pytest.mark.parametrize("problem", ["kick", "kick_compliant", "single_mtu"])
-def test_idas_on_the_implicit_form_agrees(problem):
-    """IDAS certifies against Radau, and the implicit-only path (IDAS primary) lands within
-    1e-8 relative of the explicit path's reference (kick included: its force-velocity kink
-    cost IDAS 5.4e-6 deg before the state derivatives left its error test)."""
+@pytest.mark.parametrize("problem,scenario", [
+    ("kick", None), ("kick_compliant", None), ("single_mtu", None),
+    pytest.param("stiff_arm", "ramp_short", marks=pytest.mark.nightly),  # ~15 s
+    pytest.param("stiff_arm", "ramp", marks=pytest.mark.nightly)])       # ~90 s
+def test_implicit_only_path_matches_the_explicit_path(problem, scenario):
+    """IDAS certifies against Radau, and the implicit-only reference (Radau on the Newton
+    xdot, IDAS second) lands within 1e-8 relative of the explicit path's reference on every
+    built-in problem. On stiff_arm's 4 s ramp IDAS fails to converge, so the implicit-only
+    reference is uncertified (secondary failed) but its primary still agrees (measured
+    6e-11)."""
     p = get_problem(problem)
+    sc = p.scenario(scenario)
     ex, im = cached_form(problem, "explicit"), cached_form(problem, "implicit")
-    ref = certified_reference(p.scenario(), explicit=ex, implicit=im, settings=ReferenceSettings(secondary="idas"))
-    assert ref.secondary == "idas" and ref.certified, ref.message
-    only = certified_reference(p.scenario(), implicit=im)
-    assert only.primary == "idas" and only.certified, only.message
+    ref = certified_reference(sc, explicit=ex)
+    assert ref.certified, ref.message
+    if scenario is None:
+        both = certified_reference(sc, explicit=ex, implicit=im, settings=ReferenceSettings(secondary="idas"))
+        assert both.secondary == "idas" and both.certified, both.message
+    only = certified_reference(sc, implicit=im)
+    assert (only.primary, only.secondary) == ("radau_newton", "idas") and only.success, only.message
+    if scenario != "ramp":
+        assert only.certified, only.message
     idx = list(ex.angle_indices)
     scale = np.max(np.abs(ref.x[:, idx]), axis=0)
     rel = np.max(np.abs(only.x[:, idx] - ref.x[:, idx]) / scale)
-    print(f"{problem}: implicit-only vs explicit path, max relative difference {rel:.2e}")
+    print(f"{problem}/{sc.name}: implicit-only vs explicit path, max relative difference {rel:.2e}; "
+          f"{only.message}")
     assert rel <= 1e-8
+
+
+def _vdpol(y):
+    return ca.vertcat(y[1], 1000 * (1 - y[0] ** 2) * y[1] - y[0])
+
+
+def _hires(y):
+    return ca.vertcat(-1.71 * y[0] + 0.43 * y[1] + 8.32 * y[2] + 0.0007,
+                      1.71 * y[0] - 8.75 * y[1],
+                      -10.03 * y[2] + 0.43 * y[3] + 0.035 * y[4],
+                      8.32 * y[1] + 1.71 * y[2] - 1.12 * y[3],
+                      -1.745 * y[4] + 0.43 * y[5] + 0.43 * y[6],
+                      -280 * y[5] * y[7] + 0.69 * y[3] + 1.71 * y[4] - 0.43 * y[5] + 0.69 * y[6],
+                      280 * y[5] * y[7] - 1.81 * y[6],
+                      -280 * y[5] * y[7] + 1.81 * y[6])
+
+
+def _orego(y):
+    return ca.vertcat(77.27 * (y[1] + y[0] * (1 - 8.375e-6 * y[0] - y[1])),
+                      (y[2] - (1 + y[0]) * y[1]) / 77.27,
+                      0.161 * (y[0] - y[2]))
+
+
+def _rober(y):
+    return ca.vertcat(-0.04 * y[0] + 1e4 * y[1] * y[2],
+                      0.04 * y[0] - 1e4 * y[1] * y[2] - 3e7 * y[1] ** 2,
+                      3e7 * y[1] ** 2)
+
+
+# Stiff IVPs with published end values: F. Mazzia and C. Magherini, "Test Set for Initial
+# Value Problem Solvers", release 2.4 (University of Bari, 2008), problems VDPOL, HIRES,
+# OREGO and ROBER: (rhs, y0, t_end, reference grid step, atol, y(t_end)).
+TEST_SET = {
+    "hires": (_hires, (1, 0, 0, 0, 0, 0, 0, 0.0057), 321.8122, 0.1, 1e-10,
+              (0.7371312573325668e-3, 0.1442485726316185e-3, 0.5888729740967575e-4, 0.1175651343283149e-2,
+               0.2386356198831331e-2, 0.6238968252742796e-2, 0.2849998395185769e-2, 0.2850001604814231e-2)),
+    "vdpol": (_vdpol, (2.0, 0.0), 2000.0, 1.0, 1e-10, (0.1706167732170469e1, -0.8928097010248125e-3)),
+    "orego": (_orego, (1.0, 2.0, 3.0), 360.0, 0.1, 1e-10,
+              (0.1000814870318523e1, 0.1228178521549917e4, 0.1320554942846706e3)),
+    "rober": (_rober, (1.0, 0.0, 0.0), 1e11, 1e8, 1e-20,
+              (0.2083340149701255e-7, 0.8333360770334713e-13, 0.9999999791665050)),
+}
+
+
+@pytest.mark.parametrize("name", ["hires", pytest.param("vdpol", marks=pytest.mark.nightly),
+                                  pytest.param("orego", marks=pytest.mark.nightly),
+                                  pytest.param("rober", marks=pytest.mark.nightly)])
+def test_stiff_test_set_through_the_user_model_api(name):
+    """Both paths reach the published end values (mixed error |y - y_ref| / (1 + |y_ref|),
+    the test set's measure at atol = rtol) to 1e-9, and the implicit-only reference lies
+    within 1e-8 relative (to each state's largest magnitude) of the explicit path's
+    everywhere. Only HIRES certifies: on van der Pol and OREGO the BDF second opinions
+    differ at the fast fronts, on ROBER IDAS fails at t = 0; each reference says so."""
+    f, y0, t_end, grid_step, atol, published = TEST_SET[name]
+    n = len(y0)
+    x, xd, u = ca.SX.sym("x", n), ca.SX.sym("xd", n), ca.SX.sym("u", 1)
+    ode = explicit_from_expressions(x, u, f(x), name=name)
+    # The implicit form a user might write: a constant non-diagonal mass matrix and a term
+    # nonlinear in xdot (M v + 0.1 tanh(v) is strictly monotone, so xdot = F(x) is its only
+    # root), so Newton iterates and IDAS sees a true implicit residual.
+    M = ca.DM.eye(n) + 0.5 * ca.DM.ones(n, n) / n
+    dae = implicit_from_expressions(x, xd, u, M @ (xd - f(x)) + 0.1 * (ca.tanh(xd) - ca.tanh(f(x))), name=name)
+    sc = Scenario(name, "Test Set for IVP Solvers", t_end, y0, ExcitationSchedule((0.0,), ((0.0,),)))
+    settings = ReferenceSettings(grid_step=grid_step, atol=atol)
+    explicit = certified_reference(sc, explicit=ode, settings=settings)
+    only = certified_reference(sc, implicit=dae, settings=settings)
+    published = np.array(published)
+    scale = np.max(np.abs(explicit.x), axis=0)
+    rel = float(np.max(np.abs(only.x - explicit.x) / scale))
+    mixed = {label: float(np.max(np.abs(r.x[-1] - published) / (1 + np.abs(published))))
+             for label, r in (("explicit", explicit), ("implicit-only", only))}
+    print(f"{name}: end-value mixed error {mixed}; implicit-only vs explicit {rel:.2e}; "
+          f"{explicit.message}; {only.message}")
+    assert explicit.success and only.success and only.primary == "radau_newton"
+    assert max(mixed.values()) <= 1e-9
+    assert rel <= 1e-8
+    if name == "hires":
+        assert explicit.certified and only.certified, (explicit.message, only.message)
 
 
 def test_uncertified_reference_is_flagged_on_every_error(tmp_path):
@@ -138,6 +228,11 @@ def test_bad_reference_input():
         certified_reference(sc, explicit=im)
     with pytest.raises(ValueError, match="grid_step"):
         ReferenceSettings(grid_step=0.0)
+    ok = Scenario("s", "", 1.0, (1.0, 0.0), ExcitationSchedule((0.0,), ((0.5,),)))
+    with pytest.raises(ValueError, match="primary is radau_newton; choose secondary='idas'"):
+        certified_reference(ok, implicit=im, settings=ReferenceSettings(secondary="radau_newton"))
+    with pytest.raises(ValueError, match="secondary solver 'cvodes' needs the explicit form"):
+        certified_reference(ok, implicit=im, settings=ReferenceSettings(secondary="cvodes"))
     with pytest.raises(ValueError, match="xdot must have the shape"):
         explicit_from_expressions(ca.SX.sym("x", 2), ca.SX.sym("u", 1), ca.SX.sym("y", 3))
 
