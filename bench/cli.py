@@ -4,7 +4,7 @@
     mskbench simulate --problem NAME --method NAME --step H[,H...] [--form F] [--scenario S]
                       [--excitation E] [--out DIR]
     mskbench report [--out DIR] [--run RUN]
-    mskbench validate --mjcf PATH [--budget DEG] [--out DIR]
+    mskbench validate --mjcf PATH [--budget DEG] [--scenario FILE] [--full] [--out DIR]
     mskbench validate --osim MODEL --ik IK.mot --grf GRF.xml --coordinates C [C ...]
                       [--muscles M ...] [--window T0 T1] [--intervals N] [--checks G,G]
     mskbench export [--out DIR] [--run RUN] [--format csv|latex|json] [--dest DIR]
@@ -735,6 +735,9 @@ def cmd_validate(args) -> int:
     if args.osim and args.budget is not None:
         raise UsageError("--budget (the error budget of --mjcf's integrator checks) does not apply to "
                          "--osim; drop it (the OpenSim battery's thresholds are in its report)")
+    if args.osim and args.scenario:
+        raise UsageError("--scenario (excitations for --mjcf's simulations) does not apply to --osim, "
+                         "whose motion is the trial's (--ik); drop it")
     return _validate_osim(args) if args.osim else _validate_mjcf(args)
 
 
@@ -750,23 +753,29 @@ def _store_validation(out, rows):
 
 
 def _validate_mjcf(args) -> int:
-    from .validate_mjcf import MJCFError, validate_mjcf, validation_html
+    from .validate_mjcf import MJCFError, as_json, load_scenario_file, validate_mjcf, validation_html
 
     try:
         budget = _positive("--budget", args.budget if args.budget is not None else "1.0")
         from .validate_mjcf import load_user_mjcf
+
         load_user_mjcf(args.mjcf)  # bad files fail here, before any work or any directory
-    except MJCFError as exc:
+        if args.scenario:
+            load_scenario_file(args.scenario, load_user_mjcf(args.mjcf))
+    except (MJCFError, ValueError) as exc:
         raise UsageError(str(exc)) from None
     _check_out_store(args.out)
     out = _prepare_out(args.out)
-    result = validate_mjcf(args.mjcf, budget_deg=budget)
+    result = validate_mjcf(args.mjcf, budget_deg=budget, scenario_file=args.scenario, full=args.full)
     _store_validation(out, result["rows"])
-    path = os.path.join(out, f"validate-{result['model']}.html")
-    with open(path, "w", encoding="utf-8") as fh:
+    base = os.path.join(out, f"validate-{result['model']}")
+    with open(base + ".html", "w", encoding="utf-8") as fh:
         fh.write(validation_html(result))
-    print(f"report: {path}")
-    return 0
+    with open(base + ".json", "w", encoding="utf-8") as fh:
+        json.dump(as_json(result), fh, indent=1, default=str)
+    print("\n".join(result["headline"]))
+    print(f"report: {base}.html (and .json)")
+    return 0 if result["passed"] else 1
 
 
 #: validate_osim's argument names -> the options a CLI user typed.
@@ -827,7 +836,7 @@ def _validate_osim(args) -> int:
     try:
         result = validate_osim(args.osim, args.ik, args.grf, args.coordinates, args.muscles, window,
                                n_intervals=intervals, groups=groups, costate_muscles=costate_n,
-                               time_limit=time_limit)
+                               time_limit=time_limit, full=args.full)
     except (ValueError, FileNotFoundError) as exc:
         raise UsageError(_osim_option_names(str(exc))) from None
     _store_validation(out, result["rows"])
@@ -1082,6 +1091,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="--osim: muscles in the costate check (default 3)")
     v.add_argument("--time-limit", dest="time_limit", default="600",
                    help="--osim: wall-time limit per solve, s (default 600)")
+    v.add_argument("--full", action="store_true",
+                   help="run the expensive checks even when a prerequisite check failed (default: "
+                        "skip them, saying so)")
+    v.add_argument("--scenario", help="--mjcf: a scenario file of excitations over time (CSV with a "
+                   "time column and one column per actuator, or an MJCF <keyframe> sequence), judged "
+                   "besides the default constant and ramp scenarios")
     v.add_argument("--out", default=DEFAULT_OUT)
     v.set_defaults(func=cmd_validate)
     lst = sub.add_parser("list", help="print problems, forms, methods, muscle models and suites")

@@ -1,21 +1,35 @@
-"""``mskbench validate --mjcf PATH``: check a user's own MuJoCo model before a release.
+"""``mskbench validate --mjcf PATH``: the release battery of a user's own MuJoCo model.
 
-For each default scenario (all actuators excited 0.5 for 1 s from the first keyframe or
-qpos0; and paper 000's ramp shape compressed to 1 s: up to 1 at 0.2 s, hold to 0.6 s,
-off), it
+It answers the releaser's question: does the model, with the integrator and timestep it
+ships with (``<option integrator=... timestep=...>``), stay within the error budget, and
+are its muscle paths, ranges and limits sound? Groups of checks in order of cost (every
+threshold and its source in :data:`THRESHOLDS` and in the report):
 
-1. computes a reference with MuJoCo RK4 at a very small step (10 us) and checks that it
-   converged: halving the step must change no joint coordinate by more than
-   ``convergence_tol_deg`` (default 0.01 deg); the reference is marked unconverged
-   otherwise;
-2. sweeps every MuJoCo integrator over 1-2-5 steps from 20 us to 20 ms, detecting
-   divergence from MuJoCo's warnings, and measures RMS and max joint-coordinate error
-   against the reference at common times;
-3. reports, per integrator, the max stable step and the largest safe ``timestep`` for
-   the error budget (``budget_deg``, default 1 deg RMS): the largest swept step that is
-   stable, within the budget, and has every smaller step stable too.
+``span``, ``moment_arms``
+    At the start and 24 configurations uniform in the joints' ranges: every actuator has
+    a moment arm about some hinge/slide joint, and MuJoCo's ``actuator_moment`` equals
+    central differences of ``actuator_length`` (tendon wrapping included).
+``length_range``
+    Every muscle's ``lengthrange`` covers its lengths when each joint moves through its
+    range alone.
+``operating_range``, ``joint_limits``
+    Over each scenario (an RK4 run at 0.1 ms): each muscle's normalised length stays in
+    its ``range`` (slack or over-stretched fibres named with time and value), and no
+    joint is driven past its range.
+``timestep``
+    Per scenario, a reference (MuJoCo RK4 at 10 us, converged when halving its step
+    changes no coordinate by more than ``convergence_tol_deg``); every MuJoCo integrator
+    over 1-2-5 steps from 20 us to 20 ms (and the shipped timestep), divergence from
+    MuJoCo's warnings; the shipped integrator and timestep judged against the budget;
+    per integrator the max stable step ("≥" where it is the sweep's edge), the
+    recommended timestep (largest stable step within budget, every smaller one too) and
+    its CPU cost per simulated second; error-vs-step and cost-vs-error figures.
 
-Results go to ``DIR/results.sqlite`` (suite ``validate``) and ``DIR/validate-<model>.html``.
+A failed path check (``span``, ``moment_arms``) skips the sweep, saying so (``full``
+runs it anyway). Scenarios: every actuator at 0.5 for 1 s, paper 000's ramp shape in 1 s,
+and a user's file (:func:`load_scenario_file`). Results go to ``DIR/results.sqlite``
+(suite ``validate``: the same check rows as ``--osim``) and ``DIR/validate-<model>.html``
+(:func:`reports.validation.validation_page`); ``mskbench validate`` exits 1 on a failure.
 """
 
 from __future__ import annotations
@@ -30,6 +44,7 @@ import numpy as np
 from formulations.kernels import NO_KERNELS as _NO_KERNELS
 from formulations.scenario import ExcitationSchedule, Scenario
 
+from .checks import Check, GroupClock, check_rows, checks_json, fmt, headline, skipped
 from .methods import METHODS, simulate
 from .store import ResultRow
 
@@ -54,6 +69,10 @@ class UserMJCFForm:
     model: object
     data: object
     angle_indices: tuple
+    shipped_timestep: float = 0.002
+    shipped_integrator: str = "mjINT_EULER"
+    start_qpos: tuple = ()
+    start_act: tuple = ()
     kind = "mujoco"
     variant = "user"
     _cache: dict = field(default_factory=dict)
@@ -143,8 +162,14 @@ def load_user_mjcf(path: str) -> UserMJCFForm:
     if not scalar:
         raise MJCFError(f"--mjcf {path!r}: no hinge or slide <joint>; nothing to measure errors on.")
     name = os.path.splitext(os.path.basename(path))[0]
+    d = mujoco.MjData(model)
+    if model.nkey:
+        mujoco.mj_resetDataKeyframe(model, d, 0)
     return UserMJCFForm(name=name, path=path, model=model, data=mujoco.MjData(model),
-                        angle_indices=tuple(int(i) for i in scalar))
+                        angle_indices=tuple(int(i) for i in scalar),
+                        shipped_timestep=float(model.opt.timestep),
+                        shipped_integrator=mujoco.mjtIntegrator(int(model.opt.integrator)).name,
+                        start_qpos=tuple(float(v) for v in d.qpos), start_act=tuple(float(v) for v in d.act))
 
 
 def default_scenarios(form: UserMJCFForm) -> list[Scenario]:
@@ -189,101 +214,628 @@ def mujoco_methods() -> list[str]:
     return [n for n, c in METHODS.items() if c.form_kind == "mujoco"]
 
 
+GROUPS = ("span", "moment_arms", "length_range", "operating_range", "joint_limits", "timestep")
+#: Groups whose failure skips the timestep sweep (unless ``full``): a path that crosses no
+#: joint or whose moment arms are not the derivative of its length is a broken model.
+PREREQUISITES = ("span", "moment_arms")
+
+#: name -> (value, unit, source), as in :data:`bench.validate_osim.THRESHOLDS`.
+THRESHOLDS = {
+    "budget_deg": (1.0, "deg RMS", "the user's error budget (--budget, default 1 deg RMS on the hinge "
+                   "and slide coordinates): the shipped timestep and every recommended one must stay "
+                   "within it"),
+    "convergence_tol_deg": (0.01, "deg", "ours: the RK4 reference at 10 us must agree with RK4 at 5 us "
+                            "to 0.01 deg, 1 % of the default budget"),
+    "span_m": (1e-3, "m", "ours (as --osim): a moment arm below 1 mm about every hinge/slide joint at "
+               "every sampled configuration means the path crosses no joint"),
+    "moment_arm_m": (1e-4, "m", "virtual work: MuJoCo's actuator_moment is d(actuator_length)/dq; "
+                     "central differences with h = 1e-6 rad err by ~1e-12 m on a smooth path, so 0.1 mm "
+                     "means a wrong moment arm or a path discontinuity (wrapping side switch)"),
+    "range_tolerance": (0.05, "of the range", "MuJoCo's own lengthrange computation converges to "
+                        "tolrange = 0.05 of the range (mjLROpt, compiler/lengthrange): a muscle length "
+                        "outside lengthrange, or a normalised length outside range, by more than that "
+                        "is not round-off of the compiler's estimate"),
+    "joint_limit_deg": (1.0, "deg (hinge), 1 mm (slide)", "ours: MuJoCo's joint limits are soft "
+                        "(solref/solimp); a joint driven more than 1 deg past its range by the model's own "
+                        "actuators means the limit does not hold in this motion"),
+}
+
+#: Configurations sampled for the path checks: the start plus this many uniform in the
+#: joints' ranges (seeded, so reruns agree).
+N_SAMPLES = 24
+_FD_STEP = 1e-6
+#: The cheap run the range and limit checks read: MuJoCo RK4 at this step.
+RANGE_STEP = 1e-4
+
+
+def _t(name):
+    return THRESHOLDS[name][0]
+
+
+def _name(model, kind, i):
+    import mujoco
+
+    return mujoco.mj_id2name(model, kind, i) or f"#{i}"
+
+
+def _scalar_joints(model):
+    """(joint id, qpos address, dof address) of every hinge and slide joint."""
+    import mujoco
+
+    return [(j, int(model.jnt_qposadr[j]), int(model.jnt_dofadr[j])) for j in range(model.njnt)
+            if int(model.jnt_type[j]) in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))]
+
+
+def _muscles(model) -> list[int]:
+    import mujoco
+
+    return [i for i in range(model.nu) if int(model.actuator_gaintype[i]) == int(mujoco.mjtGain.mjGAIN_MUSCLE)]
+
+
+def sample_configurations(form, n=N_SAMPLES, seed=0) -> np.ndarray:
+    """qpos of the start (keyframe 0 or qpos0) and ``n`` configurations uniform in the
+    limited scalar joints' ranges (unlimited hinges within +-pi; other coordinates as at the start)."""
+    m = form.model
+    start = np.array(form.start_qpos, float)
+    rng = np.random.default_rng(seed)
+    out = [start]
+    for _ in range(n):
+        q = start.copy()
+        for j, qa, _ in _scalar_joints(m):
+            if m.jnt_limited[j]:
+                q[qa] = rng.uniform(*m.jnt_range[j])
+            elif int(m.jnt_type[j]) == 3:  # unlimited hinge
+                q[qa] = rng.uniform(-math.pi, math.pi)
+        out.append(q)
+    return np.array(out)
+
+
+def _lengths_and_moments(model, data, q):
+    import mujoco
+
+    data.qpos[:] = q
+    mujoco.mj_fwdPosition(model, data)
+    moment = np.zeros((model.nu, model.nv))
+    mujoco.mju_sparse2dense(moment, data.actuator_moment, data.moment_rownnz, data.moment_rowadr,
+                            data.moment_colind)
+    return data.actuator_length.copy(), moment
+
+
+def path_checks(form, samples) -> tuple[list, list]:
+    """(span checks, moment-arm checks): every actuator's moment arms (MuJoCo's
+    actuator_moment) at ``samples`` against central differences of its length."""
+    import mujoco
+
+    m = form.model
+    d = mujoco.MjData(m)
+    joints = _scalar_joints(m)
+    worst = np.zeros(m.nu)
+    where = [""] * m.nu
+    peak = np.zeros(m.nu)
+    peak_at = [""] * m.nu
+    for k, q in enumerate(samples):
+        _, moment = _lengths_and_moments(m, d, q)
+        for j, qa, da in joints:
+            qp, qm = q.copy(), q.copy()
+            qp[qa] += _FD_STEP
+            qm[qa] -= _FD_STEP
+            lp, _ = _lengths_and_moments(m, d, qp)
+            lm, _ = _lengths_and_moments(m, d, qm)
+            fd = (lp - lm) / (2 * _FD_STEP)
+            diff = np.abs(moment[:, da] - fd)
+            jn = _name(m, mujoco.mjtObj.mjOBJ_JOINT, j)
+            for i in np.flatnonzero(diff > worst):
+                worst[i] = diff[i]
+                where[i] = (f"{jn} at sample {k}: actuator_moment {moment[i, da] * 1000:.4f} mm, "
+                            f"d(length)/dq {fd[i] * 1000:.4f} mm")
+            r = np.abs(moment[:, da])
+            for i in np.flatnonzero(r > peak):
+                peak[i] = r[i]
+                peak_at[i] = jn
+    span_m, tol = _t("span_m"), _t("moment_arm_m")
+    joint_names = ", ".join(_name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j, _, _ in joints)
+    span, arms = [], []
+    for i in range(m.nu):
+        a = _name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, i)
+        ok = peak[i] > span_m
+        span.append(Check("span", "actuator spans a joint", a, float(peak[i]), f"> {span_m:g}", "m", ok,
+                          f"largest moment arm {peak[i] * 1000:.2f} mm about {peak_at[i]}" if ok else
+                          f"moment arm below {span_m * 1000:g} mm about every hinge/slide joint "
+                          f"({joint_names}) at all {len(samples)} sampled configurations: its path "
+                          f"does not cross them"))
+        arms.append(Check("moment_arms", "actuator_moment = d(length)/dq", a, float(worst[i]),
+                          f"<= {tol:g}", "m", worst[i] <= tol,
+                          f"worst {where[i]} ({len(samples)} configurations)" if where[i] else
+                          f"{len(samples)} configurations"))
+    return span, arms
+
+
+def length_range_checks(form, n_points: int = 21) -> list:
+    """Every muscle's ``lengthrange`` against the lengths its path takes when each joint it
+    spans moves through its range alone (the others at the start pose): MuJoCo scales the
+    muscle's optimal length by lengthrange, so lengths outside it put the muscle outside
+    its ``range`` (slack or over-stretched) in motions that only move one joint."""
+    import mujoco
+
+    m = form.model
+    d = mujoco.MjData(m)
+    start = np.array(form.start_qpos, float)
+    tol = _t("range_tolerance")
+    lo = np.full(m.nu, np.inf)
+    hi = np.full(m.nu, -np.inf)
+    at_lo, at_hi = [""] * m.nu, [""] * m.nu
+    for j, qa, da in _scalar_joints(m):
+        if not m.jnt_limited[j]:
+            continue
+        jn = _name(m, mujoco.mjtObj.mjOBJ_JOINT, j)
+        for v in np.linspace(*m.jnt_range[j], n_points):
+            q = start.copy()
+            q[qa] = v
+            L, _ = _lengths_and_moments(m, d, q)
+            for i in np.flatnonzero(L < lo):
+                lo[i], at_lo[i] = L[i], f"{jn} = {v:.3g}"
+            for i in np.flatnonzero(L > hi):
+                hi[i], at_hi[i] = L[i], f"{jn} = {v:.3g}"
+    out = []
+    for i in _muscles(m):
+        a = _name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, i)
+        lr0, lr1 = (float(v) for v in m.actuator_lengthrange[i])
+        if not lr1 > lr0:
+            out.append(Check("length_range", "lengthrange covers the joints' ranges", a, None, f"<= {tol:g}",
+                             "of the range", False, f"lengthrange {lr0:g}-{lr1:g} m is empty"))
+            continue
+        excess = max(lr0 - lo[i], hi[i] - lr1, 0.0) / (lr1 - lr0)
+        ok = excess <= tol
+        why = f"lengths {lo[i]:.5f}-{hi[i]:.5f} m over single-joint sweeps, lengthrange {lr0:.5f}-{lr1:.5f} m"
+        if not ok:
+            side = (f"below it at {at_lo[i]}" if lr0 - lo[i] >= hi[i] - lr1 else f"above it at {at_hi[i]}")
+            why += f": {excess:.3g} of the range {side}"
+        out.append(Check("length_range", "lengthrange covers the joints' ranges", a, float(excess),
+                         f"<= {tol:g}", "of the range", ok, why))
+    return out
+
+
+def _normalised_lengths(model, lengths):
+    """MuJoCo's normalised muscle length (engine_util_misc.c, mju_muscleGain):
+    range0 + (L - lengthrange0) / L0 with L0 = (lengthrange1 - lengthrange0) / (range1 - range0)."""
+    idx = _muscles(model)
+    lr = model.actuator_lengthrange[idx]
+    g = model.actuator_gainprm[idx]
+    L0 = (lr[:, 1] - lr[:, 0]) / np.maximum(g[:, 1] - g[:, 0], 1e-12)
+    return g[:, 0] + (lengths[:, idx] - lr[:, 0]) / np.maximum(L0, 1e-12)
+
+
+def range_runs(form, scenarios, log=print) -> dict:
+    """Per scenario: times, joint positions and actuator lengths of an RK4 run at RANGE_STEP."""
+    import mujoco
+
+    m = form.model
+    out = {}
+    for sc in scenarios:
+        res = simulate(form, "mujoco_rk4", sc, RANGE_STEP, time_limit=120.0)
+        d = mujoco.MjData(m)
+        keep = np.arange(0, res.t.size, 10)  # every ms
+        L = np.empty((keep.size, m.nu))
+        for r, k in enumerate(keep):
+            d.qpos[:] = res.x[k, :m.nq]
+            mujoco.mj_fwdPosition(m, d)
+            L[r] = d.actuator_length
+        out[sc.name] = (res.t[keep], res.x[keep, :m.nq], L, res.status, res.message)
+    return out
+
+
+def operating_range_checks(form, runs) -> list:
+    import mujoco
+
+    m = form.model
+    tol = _t("range_tolerance")
+    out = []
+    for col, i in enumerate(_muscles(m)):
+        a = _name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, i)
+        r0, r1, lmin, lmax = (float(v) for v in m.actuator_gainprm[i][[0, 1, 4, 5]])
+        w = r1 - r0
+        worst, why, value = 0.0, "", None
+        lo_all, hi_all = math.inf, -math.inf
+        for sc, (t, _, L, status, _) in runs.items():
+            n = _normalised_lengths(m, L)[:, col]
+            if not np.all(np.isfinite(n)):
+                continue
+            k_lo, k_hi = int(np.argmin(n)), int(np.argmax(n))
+            lo_all, hi_all = min(lo_all, n[k_lo]), max(hi_all, n[k_hi])
+            for k, excess, side in ((k_lo, (r0 - n[k_lo]) / w, "below"), (k_hi, (n[k_hi] - r1) / w, "above")):
+                if excess > worst:
+                    worst, value = excess, float(n[k])
+                    extra = ("; below lmin " + f"{lmin:g}: no active force (slack)" if n[k] < lmin else
+                             "; above lmax " + f"{lmax:g}: over-stretched" if n[k] > lmax else "")
+                    why = (f"{side} its range {r0:.3g}-{r1:.3g}: {n[k]:.3f} at t = {t[k]:.3f} s in "
+                           f"{sc}{extra}")
+        ok = worst <= tol
+        out.append(Check("operating_range", "normalised length within its range", a,
+                         value if value is not None else (hi_all if math.isfinite(hi_all) else None),
+                         f"{r0:.3g}-{r1:.3g} +- {tol:g} of it", "l_opt", ok,
+                         why if not ok else (f"{lo_all:.3f}-{hi_all:.3f} (range {r0:.3g}-{r1:.3g})"
+                                             if math.isfinite(lo_all) else "no finite lengths")))
+    return out
+
+
+def joint_limit_checks(form, runs) -> list:
+    import mujoco
+
+    m = form.model
+    out = []
+    for j, qa, _ in _scalar_joints(m):
+        if not m.jnt_limited[j]:
+            continue
+        hinge = int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_HINGE)
+        thr = math.radians(_t("joint_limit_deg")) if hinge else 1e-3
+        lo, hi = m.jnt_range[j]
+        worst, why = 0.0, ""
+        for sc, (t, q, _, _, _) in runs.items():
+            pen = np.maximum(lo - q[:, qa], q[:, qa] - hi)
+            k = int(np.argmax(pen))
+            if pen[k] > worst:
+                worst = float(pen[k])
+                side = "lower" if q[k, qa] < lo else "upper"
+                why = (f"{math.degrees(worst) if hinge else worst * 1000:.3g} {'deg' if hinge else 'mm'} past "
+                       f"its {side} limit at t = {t[k]:.3f} s in {sc}")
+        value = math.degrees(worst) if hinge else worst * 1000
+        shown = (math.degrees(lo), math.degrees(hi), "deg") if hinge else (lo, hi, "m")
+        out.append(Check("joint_limits", "joint stays within its range", _name(m, mujoco.mjtObj.mjOBJ_JOINT, j),
+                         value, f"<= {_t('joint_limit_deg'):g}", "deg" if hinge else "mm", worst <= thr,
+                         why or "within {:.4g}-{:.4g} {}".format(*shown)))
+    return out
+
+
+def shipped_method(form) -> str | None:
+    """The registry name of the integrator the file sets (``<option integrator=...>``)."""
+    for n in mujoco_methods():
+        if METHODS[n].mj_integrator == form.shipped_integrator:
+            return n
+    return None
+
+
+def _sweep(form, sc, base, steps, budget_deg, convergence_tol_deg, rows, log):
+    """References and the step sweep of one scenario: (reference check, outcomes by method)."""
+    fine = simulate(form, "mujoco_rk4", sc, REFERENCE_STEP / 2)
+    ref_run = simulate(form, "mujoco_rk4", sc, REFERENCE_STEP)
+    converged, diff = False, math.inf
+    if fine.status == ref_run.status == "ok":
+        idx = list(form.angle_indices)
+        diff = float(np.degrees(np.max(np.abs(fine.x[::2][:, idx] - ref_run.x[:, idx]))))
+        converged = diff <= convergence_tol_deg
+    ref = _GridReference(ref_run.t, ref_run.x, form.angle_indices, REFERENCE_STEP)
+    msg = (f"RK4 at {REFERENCE_STEP:g} s vs {REFERENCE_STEP / 2:g} s: {diff:.3g} deg (tolerance "
+           f"{convergence_tol_deg} deg)")
+    rows.append(ResultRow(case_id=f"{form.name}/{sc.name}/reference", method="mujoco_rk4_reference",
+                          metric="ref_agreement_deg", value=diff if math.isfinite(diff) else None,
+                          unit="deg", status="ok" if converged else "not_converged", message=msg, **base))
+    check = Check("timestep", "reference converged", sc.name, diff if math.isfinite(diff) else None,
+                  f"<= {convergence_tol_deg:g}", "deg", converged, msg)
+    log(f"  {sc.name}: reference {'converged' if converged else 'NOT converged'} ({diff:.3g} deg)")
+    shipped = shipped_method(form)
+    outcomes = {}
+    for method in mujoco_methods():
+        hs = sorted(set(steps) | ({form.shipped_timestep} if method == shipped else set()))
+        outcomes[method] = []
+        for h in hs:
+            res = simulate(form, method, sc, h, time_limit=120.0)
+            stable, rms, mx = res.status == "ok", None, None
+            if stable and ref_run.status == "ok":
+                err = ref.angles_deg_error(res.t, res.x)
+                if err.size:
+                    rms, mx = float(np.sqrt(np.mean(err ** 2))), float(np.max(np.abs(err)))
+            cost = res.cpu_s / sc.duration if res.n_steps else None
+            cid = f"{form.name}/{sc.name}/mujoco-user/{method}/h={h:g}"
+            b = dict(base, params=dict(base["params"], step_s=h), case_id=cid, method=method,
+                     status=res.status, message=res.message)
+            rows.append(ResultRow(metric="stable", value=float(stable), unit="1", **b))
+            if rms is not None:
+                rows.append(ResultRow(metric="rms_error_deg", value=rms, unit="deg", **b))
+                rows.append(ResultRow(metric="max_abs_error_deg", value=mx, unit="deg", **b))
+            if res.n_steps:
+                rows.append(ResultRow(metric="cpu_s_per_step", value=res.cpu_s / res.n_steps, unit="s", **b))
+                rows.append(ResultRow(metric="cpu_s_per_sim_s", value=cost, unit="s/s", **b))
+            outcomes[method].append({"step_s": h, "stable": stable, "rms_deg": rms, "cpu_s_per_sim_s": cost,
+                                     "status": res.status, "message": res.message})
+    return check, outcomes, converged
+
+
+def summarise(method, outcomes, budget_deg, sweep_max) -> dict:
+    """Max stable step (``at_edge``: the largest swept step, so really >=), the recommended
+    timestep (largest stable step within budget with every smaller one stable and within),
+    the RMS and CPU per simulated second there."""
+    prefix = []
+    for o in outcomes:
+        if not o["stable"]:
+            break
+        prefix.append(o)
+    max_stable = prefix[-1]["step_s"] if prefix else None
+    safe = None
+    for o in prefix:
+        if o["rms_deg"] is not None and o["rms_deg"] <= budget_deg:
+            safe = o
+        else:
+            break
+    return {"method": method, "max_stable_step_s": max_stable,
+            "max_stable_at_edge": max_stable is not None and max_stable >= sweep_max,
+            "recommended_timestep_s": safe["step_s"] if safe else None,
+            "recommended_at_edge": safe is not None and safe["step_s"] >= sweep_max,
+            "rms_at_recommended_deg": safe["rms_deg"] if safe else None,
+            "cpu_s_per_sim_s_at_recommended": safe["cpu_s_per_sim_s"] if safe else None}
+
+
 def validate_mjcf(path: str, *, budget_deg: float = 1.0, convergence_tol_deg: float = 0.01,
-                  steps=STEPS, log=print) -> dict:
-    """Run the validation; returns {"rows": [...], "summary": [...], "model": name, ...}."""
-    if not (math.isfinite(budget_deg) and budget_deg > 0):
+                  steps=STEPS, scenario_file: str | None = None, full: bool = False,
+                  groups=GROUPS, log=print) -> dict:
+    """Run the release battery; returns {"model", "checks", "passed", "headline", "summary",
+    "sweeps", "rows", ...}. Bad input (the file, ``scenario_file``, budget) raises
+    :class:`MJCFError` or ValueError naming it, before any simulation."""
+    if not (isinstance(budget_deg, (int, float)) and math.isfinite(budget_deg) and budget_deg > 0):
         raise ValueError(f"--budget must be a finite number of degrees > 0, got {budget_deg!r}")
+    unknown = [g for g in groups if g not in GROUPS]
+    if unknown:
+        raise ValueError(f"checks {unknown} are not known; choose from {', '.join(GROUPS)}")
     form = load_user_mjcf(path)
-    rows, summary = [], []
-    for sc in default_scenarios(form):
-        fine = simulate(form, "mujoco_rk4", sc, REFERENCE_STEP / 2)
-        ref_run = simulate(form, "mujoco_rk4", sc, REFERENCE_STEP)
-        converged, diff = False, math.inf
-        if fine.status == ref_run.status == "ok":
-            idx = list(form.angle_indices)
-            diff = float(np.degrees(np.max(np.abs(fine.x[::2][:, idx] - ref_run.x[:, idx]))))
-            converged = diff <= convergence_tol_deg
-        ref = _GridReference(ref_run.t, ref_run.x, form.angle_indices, REFERENCE_STEP)
-        base = dict(problem=form.name, form="mujoco", params={"scenario": sc.name, "file": path})
-        rows.append(ResultRow(case_id=f"{form.name}/{sc.name}/reference", method="mujoco_rk4_reference",
-                              metric="ref_agreement_deg", value=diff if math.isfinite(diff) else None,
-                              unit="deg", status="ok" if converged else "not_converged",
-                              message=(f"RK4 at {REFERENCE_STEP:g} s vs {REFERENCE_STEP / 2:g} s: "
-                                       f"{diff:.3g} deg (tolerance {convergence_tol_deg} deg)"),
-                              **base))
-        log(f"{form.name}/{sc.name}: reference {'converged' if converged else 'NOT converged'} "
-            f"({diff:.3g} deg between {REFERENCE_STEP:g} and {REFERENCE_STEP / 2:g} s)")
-        for method in mujoco_methods():
-            outcomes = []
-            for h in sorted(steps):
-                res = simulate(form, method, sc, h, time_limit=120.0)
-                stable, rms, mx = res.status == "ok", None, None
-                if stable and ref_run.status == "ok":
-                    err = ref.angles_deg_error(res.t, res.x)
-                    if err.size:
-                        rms, mx = float(np.sqrt(np.mean(err ** 2))), float(np.max(np.abs(err)))
-                cid = f"{form.name}/{sc.name}/mujoco-user/{method}/h={h:g}"
-                b = dict(base, params=dict(base["params"], step_s=h), case_id=cid, method=method,
-                         status=res.status, message=res.message)
-                rows.append(ResultRow(metric="stable", value=float(stable), unit="1", **b))
-                if rms is not None:
-                    rows.append(ResultRow(metric="rms_error_deg", value=rms, unit="deg", **b))
-                    rows.append(ResultRow(metric="max_abs_error_deg", value=mx, unit="deg", **b))
-                if res.n_steps:
-                    rows.append(ResultRow(metric="cpu_s_per_step", value=res.cpu_s / res.n_steps,
-                                          unit="s", **b))
-                outcomes.append((h, stable, rms))
-            prefix = []
-            for o in outcomes:
-                if not o[1]:
-                    break
-                prefix.append(o)
-            max_stable = prefix[-1][0] if prefix else None
-            safe = None
-            for h, st, rms in prefix:
-                if rms is not None and rms <= budget_deg:
-                    safe = h
-                else:
-                    break
-            summary.append({"scenario": sc.name, "method": method, "max_stable_step_s": max_stable,
-                            "recommended_timestep_s": safe,
-                            "rms_at_recommended_deg": next((r for h, s, r in prefix if h == safe), None)})
-            b = dict(base, case_id=f"{form.name}/{sc.name}/mujoco-user/{method}/summary", method=method)
-            rows.append(ResultRow(metric="max_stable_step_s", value=max_stable, unit="s",
-                                  status="ok" if max_stable else "unstable",
-                                  message="" if max_stable else "no swept step was stable", **b))
-            rows.append(ResultRow(metric="recommended_timestep_s", value=safe, unit="s",
-                                  status="ok" if safe else "not_converged",
-                                  message=f"largest stable step within {budget_deg} deg RMS", **b))
-            log(f"  {method}: max stable step {max_stable}, recommended timestep {safe} s "
-                f"(budget {budget_deg} deg RMS)")
-    return {"model": form.name, "path": path, "rows": rows, "summary": summary,
-            "budget_deg": budget_deg, "nq": form.model.nq, "nu": form.model.nu}
+    scenarios = default_scenarios(form)
+    if scenario_file:
+        scenarios.append(load_scenario_file(scenario_file, form))
+    clock = GroupClock()
+    checks: list[Check] = []
+    rows: list[ResultRow] = []
+    base = dict(problem=form.name, form="mujoco", params={"file": path})
+    log(f"validate {path}: {form.model.nq} coordinates, {form.model.nu} actuators, shipped "
+        f"{form.shipped_integrator.removeprefix('mjINT_').lower()} at {form.shipped_timestep:g} s")
+    if "span" in groups or "moment_arms" in groups:
+        with clock("span"):
+            samples = sample_configurations(form)
+            span, arms = path_checks(form, samples)
+        checks += [c for g, cs in (("span", span), ("moment_arms", arms)) if g in groups for c in cs]
+    if "length_range" in groups:
+        with clock("length_range"):
+            checks += length_range_checks(form)
+    if "operating_range" in groups or "joint_limits" in groups:
+        with clock("operating_range"):
+            runs = range_runs(form, scenarios)
+            if "operating_range" in groups:
+                checks += operating_range_checks(form, runs)
+        if "joint_limits" in groups:
+            with clock("joint_limits"):
+                checks += joint_limit_checks(form, runs)
+    for g in GROUPS[:-1]:
+        cs = [c for c in checks if c.group == g]
+        if cs:
+            log(f"  {g}: {sum(c.passed for c in cs)}/{len(cs)} pass")
+    summary, sweeps = [], {}
+    blockers = [c for c in checks if not c.passed and c.group in PREREQUISITES]
+    if "timestep" in groups and blockers and not full:
+        checks.append(skipped("timestep", "step sweep of every MuJoCo integrator", blockers))
+        log(f"  timestep: skipped ({len(blockers)} path checks failed; --full runs it)")
+    elif "timestep" in groups:
+        with clock("timestep"):
+            shipped = shipped_method(form)
+            for sc in scenarios:
+                b = dict(base, params=dict(base["params"], scenario=sc.name))
+                ref_check, outcomes, converged = _sweep(form, sc, b, steps, budget_deg, convergence_tol_deg,
+                                                        rows, log)
+                checks.append(ref_check)
+                sweeps[sc.name] = outcomes
+                for method, outs in outcomes.items():
+                    s = summarise(method, outs, budget_deg, max(steps)) | {"scenario": sc.name}
+                    summary.append(s)
+                    bb = dict(b, case_id=f"{form.name}/{sc.name}/mujoco-user/{method}/summary", method=method)
+                    rows.append(ResultRow(metric="max_stable_step_s", value=s["max_stable_step_s"], unit="s",
+                                          status="ok" if s["max_stable_step_s"] else "unstable",
+                                          message=(">= (the largest swept step)" if s["max_stable_at_edge"] else
+                                                   "" if s["max_stable_step_s"] else "no swept step was stable"),
+                                          **bb))
+                    rows.append(ResultRow(metric="recommended_timestep_s", value=s["recommended_timestep_s"],
+                                          unit="s", status="ok" if s["recommended_timestep_s"] else "not_converged",
+                                          message=f"largest stable step within {budget_deg} deg RMS", **bb))
+                    log(f"    {method}: max stable step {_edge(s['max_stable_step_s'], s['max_stable_at_edge'])} s, "
+                        f"recommended {_edge(s['recommended_timestep_s'], s['recommended_at_edge'])} s")
+                checks.append(_shipped_check(form, sc.name, outcomes.get(shipped), budget_deg, converged))
+    passed = all(c.passed for c in checks)
+    head = headline(f"mskbench validate: {os.path.basename(path)}, {form.model.nq} coordinates, "
+                    f"{form.model.nu} actuators, shipped {form.shipped_integrator.removeprefix('mjINT_').lower()} "
+                    f"at {form.shipped_timestep:g} s, budget {budget_deg:g} deg RMS", checks, GROUPS, clock.wall_s)
+    rows += check_rows(form.name, "mujoco", checks)
+    return {"model": form.name, "path": path, "rows": rows, "summary": summary, "sweeps": sweeps,
+            "checks": checks, "passed": passed, "headline": head, "wall_s": dict(clock.wall_s),
+            "budget_deg": budget_deg, "nq": form.model.nq, "nu": form.model.nu,
+            "thresholds": dict(THRESHOLDS, budget_deg=(budget_deg,) + THRESHOLDS["budget_deg"][1:]),
+            "shipped": {"method": shipped_method(form), "timestep_s": form.shipped_timestep},
+            "scenarios": [(sc.name, sc.description) for sc in scenarios]}
 
 
-def _g(v, missing=""):
-    return missing if v is None else format(v, "g")
+def _edge(v, at_edge, sign=">= "):
+    return "none" if v is None else (sign if at_edge else "") + format(v, "g")
+
+
+def _shipped_check(form, scenario, outs, budget_deg, converged) -> Check:
+    h = form.shipped_timestep
+    what = "shipped integrator and timestep within budget"
+    label = f"{form.shipped_integrator.removeprefix('mjINT_').lower()} at {h:g} s"
+    o = next((o for o in outs or [] if abs(o["step_s"] - h) <= 1e-12 * h), None)
+    if o is None:
+        return Check("timestep", what, scenario, None, f"<= {budget_deg:g}", "deg", False,
+                     f"not computed: the shipped integrator {form.shipped_integrator} is not one the "
+                     f"validator runs ({', '.join(mujoco_methods())})")
+    if not o["stable"]:
+        return Check("timestep", what, scenario, None, f"<= {budget_deg:g}", "deg", False,
+                     f"{label} is not stable: {o['status']} ({o['message'][:200]})")
+    if o["rms_deg"] is None or not converged:
+        return Check("timestep", what, scenario, o["rms_deg"], f"<= {budget_deg:g}", "deg", False,
+                     "not judged: the reference did not converge")
+    ok = o["rms_deg"] <= budget_deg
+    return Check("timestep", what, scenario, o["rms_deg"], f"<= {budget_deg:g}", "deg", ok,
+                 f"{label}: {o['rms_deg']:.3g} deg RMS, {o['cpu_s_per_sim_s']:.3g} CPU s per simulated s"
+                 + ("" if ok else "; a smaller timestep or another integrator is needed (see the "
+                                  "recommendations)"))
+
+
+# -- a user's scenario --------------------------------------------------------------------------
+def load_scenario_file(path: str, form) -> Scenario:
+    """A scenario from ``path``: CSV (header ``time`` and one column per actuator, by name;
+    piecewise-linear excitations between rows) or an MJCF file with a ``<keyframe>`` sequence
+    (each ``<key time=... ctrl=...>``; the first key's ``qpos``, if given, is the start).
+    Raises ValueError naming the file and what is wrong."""
+    import mujoco
+
+    if not os.path.isfile(path):
+        raise ValueError(f"--scenario {path!r}: file does not exist")
+    m = form.model
+    names = [_name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, i) for i in range(m.nu)]
+    qpos0 = np.array(form.start_qpos, float)
+    stem = os.path.splitext(os.path.basename(path))[0]
+    if path.lower().endswith(".xml"):
+        times, values, qpos0 = _keyframes(path, m.nu, m.nq, qpos0)
+    else:
+        times, values = _csv_scenario(path, names)
+    x0 = tuple(float(v) for v in np.concatenate([qpos0, np.zeros(m.nv), form.start_act]))
+    if times[-1] <= 0:
+        raise ValueError(f"--scenario {path!r}: the last time must be > 0 s (the scenario's end)")
+    try:
+        sched = ExcitationSchedule(tuple(times), tuple(tuple(v) for v in values))
+    except ValueError as exc:
+        raise ValueError(f"--scenario {path!r}: {exc}") from None
+    return Scenario(f"file:{stem}", f"excitations from {os.path.basename(path)} ({len(times)} breakpoints, "
+                    f"{times[-1]:g} s)", float(times[-1]), x0, sched)
+
+
+def _csv_scenario(path, names):
+    import csv
+
+    with open(path, newline="", encoding="utf-8") as fh:
+        rows = [r for r in csv.reader(fh) if r and not r[0].lstrip().startswith("#")]
+    if len(rows) < 2:
+        raise ValueError(f"--scenario {path!r}: expected a header (time, actuator names) and at least one row")
+    header = [h.strip() for h in rows[0]]
+    if header[0] != "time":
+        raise ValueError(f"--scenario {path!r}: the first column must be 'time', got {header[0]!r}")
+    unknown = [h for h in header[1:] if h not in names]
+    missing = [n for n in names if n not in header[1:]]
+    if unknown or missing:
+        raise ValueError(f"--scenario {path!r}: columns must name every actuator of the model once; "
+                         + (f"unknown {unknown}; " if unknown else "") + (f"missing {missing[:10]}"
+                         f"{' ...' if len(missing) > 10 else ''}" if missing else ""))
+    col = [header.index(n) for n in names]
+    times, values = [], []
+    for k, r in enumerate(rows[1:], start=2):
+        try:
+            vals = [float(v) for v in r]
+        except ValueError:
+            raise ValueError(f"--scenario {path!r}, line {k}: not numbers: {r}") from None
+        if len(vals) != len(header):
+            raise ValueError(f"--scenario {path!r}, line {k}: {len(vals)} values, the header has {len(header)}")
+        times.append(vals[0])
+        values.append([vals[c] for c in col])
+    return times, values
+
+
+def _keyframes(path, nu, nq, qpos0):
+    import xml.etree.ElementTree as ET
+
+    try:
+        keys = list(ET.parse(path).getroot().iter("key"))
+    except ET.ParseError as exc:
+        raise ValueError(f"--scenario {path!r}: not valid XML: {exc}") from None
+    if not keys:
+        raise ValueError(f"--scenario {path!r}: no <keyframe><key .../></keyframe> elements")
+    times, values = [], []
+    for k, key in enumerate(keys):
+        try:
+            t = float(key.get("time", "0"))
+            ctrl = [float(v) for v in key.get("ctrl", "").split()]
+        except ValueError:
+            raise ValueError(f"--scenario {path!r}: key {k} has a non-numeric time or ctrl") from None
+        if len(ctrl) != nu:
+            raise ValueError(f"--scenario {path!r}: key {k} has {len(ctrl)} ctrl values; the model has "
+                             f"{nu} actuators")
+        times.append(t)
+        values.append(ctrl)
+    q = keys[0].get("qpos")
+    if q is not None:
+        q = [float(v) for v in q.split()]
+        if len(q) != nq:
+            raise ValueError(f"--scenario {path!r}: key 0 has {len(q)} qpos values; the model has {nq}")
+        qpos0 = np.array(q)
+    return times, values, qpos0
+
+
+# -- the report ---------------------------------------------------------------------------------
+def _figures(result) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from reports.html import _png
+    from reports.style import colour
+
+    out = []
+    budget = result["budget_deg"]
+    shipped = result["shipped"]
+    for sc, outcomes in result["sweeps"].items():
+        fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4))
+        for method, outs in outcomes.items():
+            pts = [(o["step_s"], o["rms_deg"], o["cpu_s_per_sim_s"]) for o in outs if o["rms_deg"]]
+            if not pts:
+                continue
+            h, e, c = (np.array(v, float) for v in zip(*pts))
+            ax1.loglog(h, e, "o-", color=colour(method), label=method, ms=4)
+            ax2.loglog(e, c, "o-", color=colour(method), label=method, ms=4)
+            if method == shipped["method"]:
+                k = np.flatnonzero(np.isclose(h, shipped["timestep_s"]))
+                if k.size:
+                    ax1.plot(h[k], e[k], "*", color="k", ms=12, label="shipped", zorder=5)
+        for ax in (ax1, ax2):
+            ax.grid(True, which="both", alpha=0.3)
+        ax1.axhline(budget, color="#a40000", ls="--", lw=1, label=f"budget {budget:g} deg")
+        ax2.axvline(budget, color="#a40000", ls="--", lw=1)
+        ax1.set(xlabel="timestep (s)", ylabel="RMS error (deg)", title=f"{sc}: error vs step")
+        ax2.set(xlabel="RMS error (deg)", ylabel="CPU s per simulated s", title=f"{sc}: cost vs error")
+        ax1.legend(fontsize=7)
+        fig.tight_layout()
+        src = _png(fig)
+        if src:
+            out.append(f"<figure><img src='{src}' alt='error and cost of {html.escape(sc)}'><figcaption>"
+                       f"{html.escape(sc)}: RMS error of the hinge/slide coordinates against the RK4 reference "
+                       f"at each swept step (unstable steps are absent), and the CPU cost per simulated "
+                       f"second against that error; the star is the shipped integrator and timestep."
+                       f"</figcaption></figure>")
+    return "".join(out)
 
 
 def validation_html(result: dict) -> str:
+    from reports.validation import validation_page
+
     e = html.escape
+    def cell(v, at_edge, none):
+        return f"<td>{_edge(v, at_edge, '&ge; ') if v else none}</td>"
+
     rows = "".join(
         f"<tr><td>{e(s['scenario'])}</td><td>{e(s['method'])}</td>"
-        f"<td>{_g(s['max_stable_step_s'], 'none stable')}</td>"
-        f"<td>{_g(s['recommended_timestep_s'], 'none within budget')}</td>"
-        f"<td>{'' if s['rms_at_recommended_deg'] is None else format(s['rms_at_recommended_deg'], '.3g')}</td></tr>"
+        + cell(s["max_stable_step_s"], s["max_stable_at_edge"], "none stable")
+        + cell(s["recommended_timestep_s"], s["recommended_at_edge"], "none within budget")
+        + f"<td>{fmt(s['rms_at_recommended_deg'])}</td><td>{fmt(s['cpu_s_per_sim_s_at_recommended'])}</td></tr>"
         for s in result["summary"])
-    refs = "".join(f"<li>{e(r.case_id)}: {e(r.status)} — {e(r.message)}</li>" for r in result["rows"]
-                   if r.method == "mujoco_rk4_reference")
-    return (f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>mskbench validate "
-            f"{e(result['model'])}</title><style>body{{font-family:system-ui,sans-serif;margin:2em}}"
-            f"table{{border-collapse:collapse}}td,th{{border:1px solid #ccc;padding:0.2em 0.5em}}"
-            f"</style></head><body><h1>MuJoCo model validation: {e(result['model'])}</h1>"
-            f"<p>File: {e(result['path'])}; {result['nq']} position coordinates, {result['nu']} "
-            f"actuators. Error budget {result['budget_deg']} deg RMS on hinge/slide coordinates, "
-            f"against MuJoCo RK4 at {REFERENCE_STEP:g} s (checked by halving the step).</p>"
-            f"<h2>References</h2><ul>{refs}</ul><h2>Recommendation per integrator</h2>"
-            f"<table><tr><th>scenario</th><th>integrator</th><th>max stable step (s)</th>"
-            f"<th>recommended timestep (s)</th><th>RMS error there (deg)</th></tr>{rows}</table>"
-            f"</body></html>")
+    scen = "".join(f"<li><b>{e(n)}</b>: {e(d)}</li>" for n, d in result["scenarios"])
+    sh = result["shipped"]
+    intro = (f"<p>File: {e(result['path'])}; {result['nq']} position coordinates, {result['nu']} actuators; "
+             f"shipped integrator {e(str(sh['method']))} at {sh['timestep_s']:g} s. Errors are RMS over the "
+             f"hinge/slide coordinates against MuJoCo RK4 at {REFERENCE_STEP:g} s (checked by halving the "
+             f"step). Scenarios:</p><ul>{scen}</ul>")
+    sections = ""
+    if result["summary"]:
+        sections = ("<h2>Recommendation per integrator</h2><p>&ge; marks the largest swept step: the true "
+                    "value may be larger.</p><table><tr><th>scenario</th><th>integrator</th>"
+                    "<th>max stable step (s)</th><th>recommended timestep (s)</th><th>RMS error there (deg)</th>"
+                    f"<th>CPU s per simulated s there</th></tr>{rows}</table>" + _figures(result))
+    return validation_page(title=f"MuJoCo model validation: {result['model']}", name=result["model"],
+                           passed=result["passed"], headline=result["headline"], intro_html=intro,
+                           thresholds=result["thresholds"], groups=GROUPS, checks=result["checks"],
+                           wall_s=result["wall_s"], sections_html=sections)
+
+
+def as_json(result: dict) -> dict:
+    return {k: v for k, v in result.items() if k != "rows"} | {"checks": checks_json(result["checks"])}

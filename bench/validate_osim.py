@@ -38,15 +38,19 @@ The battery (every threshold and its source is in :data:`THRESHOLDS` and in the 
 one-line reason; a check that cannot be computed (a solve that fails, OpenSim missing)
 is a failed check with the reason, never a crash. ``mskbench validate --osim`` exits 0
 when all pass and 1 otherwise.
+
+The groups run in order of cost (the cheap checks on OpenSim's data take seconds, the
+solves minutes). The solves need a model whose muscles span the coordinates and whose
+fibres stay in range: when ``span`` or ``fibers`` fails, ``redundancy`` and ``costate`` are
+skipped with the reason (``full=True``, ``--full``, runs them anyway). Every stage of a
+solve sits under ``time_limit``: the hot start's contraction-dynamics integration and each
+IPOPT solve. The wall time of every group is reported.
 """
 
 from __future__ import annotations
 
-import html
-import math
 import os
 import traceback
-from dataclasses import asdict, dataclass
 
 import numpy as np
 
@@ -58,9 +62,11 @@ from formulations.redundancy.data import read_opensim_table, rms
 from formulations.redundancy.problem import (MuscleSet, excitations, hot_start_guess,
                                              reserve_torques)
 
-from .store import ResultRow
+from .checks import Check, GroupClock, check_rows, checks_json, fmt, headline, skipped
 
 GROUPS = ("span", "moment_arms", "curves", "fibers", "redundancy", "costate")
+#: Groups whose failure skips the solves (unless ``full``).
+PREREQUISITES = ("span", "fibers")
 
 #: name -> (value, unit, source). Values are the defaults; the report prints them all.
 THRESHOLDS = {
@@ -91,28 +97,11 @@ THRESHOLDS = {
 }
 
 
-@dataclass
-class Check:
-    """One verdict of the battery."""
-
-    group: str
-    check: str
-    subject: str
-    value: float | None
-    threshold: str
-    unit: str
-    passed: bool
-    detail: str = ""
-
-
 def _t(name):
     return THRESHOLDS[name][0]
 
 
-def _fmt(v, digits=3):
-    if v is None or (isinstance(v, float) and not math.isfinite(v)):
-        return "—"
-    return f"{v:.{digits}g}"
+_fmt = fmt
 
 
 # -- cheap checks on the OpenSim data -----------------------------------------------------------
@@ -240,7 +229,7 @@ def redundancy_checks(data, n_intervals, scheme, time_limit, log):
     out, sols = [], {}
     for f in (3, 4):
         ocp = redundancy_problem(data, f, 0.01)
-        guesses = {"hot": hot_start_guess(data, ocp), "arbitrary": arbitrary_guess(ocp)}
+        guesses = {"hot": hot_start_guess(data, ocp, time_limit=time_limit), "arbitrary": arbitrary_guess(ocp)}
         for n, starts in ((n_intervals, ("hot", "arbitrary")), (2 * n_intervals, ("hot",))):
             try:
                 solver = CollocationSolver(ocp, scheme, n, time_limit=time_limit)
@@ -362,14 +351,6 @@ def costate_checks(data, muscles, n_intervals, scheme, log) -> list[Check]:
     return out
 
 
-def _reason(c: Check) -> str:
-    """One failing check as a line: subject, what, value against threshold, why."""
-    value = "" if c.value is None or c.group in ("span", "fibers", "curves") or \
-        c.threshold == "converged" else \
-        f" = {_fmt(c.value)} (threshold {c.threshold})"
-    return f"{c.subject}: {c.check}{value}: {c.detail}"
-
-
 # -- the battery ----------------------------------------------------------------------------------
 def default_window(ik: str) -> tuple:
     labels, table, _ = read_opensim_table(ik)
@@ -379,7 +360,7 @@ def default_window(ik: str) -> tuple:
 
 def validate_osim(model, ik, grf_xml, coordinates, muscles=None, window=None, *, n_intervals=100,
                   scheme="lgr3", groups=GROUPS, costate_muscles=3, costate_intervals=None,
-                  time_limit=600.0,
+                  time_limit=600.0, full=False,
                   python=None, log=print) -> dict:
     """Run the battery; returns ``{"model", "checks" (list of Check), "passed", "headline",
     "thresholds", "muscles", "coordinates", "window", "cycle", "opensim_version", "rows"}``.
@@ -415,16 +396,20 @@ def validate_osim(model, ik, grf_xml, coordinates, muscles=None, window=None, *,
         (float(inside[0]), float(inside[-1]))
     name = os.path.splitext(os.path.basename(os.fspath(model)))[0]
     log(f"validate {model}: OpenSim inverse dynamics and muscle kinematics")
-    data, osim_checks = opensim_validation_inputs(name, model, ik, grf_xml, coordinates, muscles,
-                                                  window, cycle, python=python)
+    clock = GroupClock()
+    with clock("inputs"):
+        data, osim_checks = opensim_validation_inputs(name, model, ik, grf_xml, coordinates, muscles,
+                                                      window, cycle, python=python)
     log(f"  {data.n_muscles} muscles, {data.n_coordinates} coordinates, {data.time.size} samples "
         f"({window[0]:g}-{window[1]:g} s)")
     checks: list[Check] = []
+
     def guarded(group, fn, *args):
         if group not in groups:
             return None
         try:
-            value = fn(*args)
+            with clock(group):
+                value = fn(*args)
         except Exception as exc:  # a check that cannot run is a failed check, not a crash
             checks.append(Check(group, f"{group} checks ran", "-", None, "ran", "", False,
                                 f"{type(exc).__name__}: {exc}; {traceback.format_exc(limit=3)}"))
@@ -439,7 +424,37 @@ def validate_osim(model, ik, grf_xml, coordinates, muscles=None, window=None, *,
         checks.extend(got or [])
         if got is not None:
             n_bad = sum(not c.passed for c in got)
-            log(f"  {group}: {len(got) - n_bad}/{len(got)} pass")
+            log(f"  {group}: {len(got) - n_bad}/{len(got)} pass ({clock.wall_s[group]:.1f} s)")
+    # The solves assume muscles that span the coordinates and fibres in range: a model that
+    # fails either gets its verdict now, not after an hour of solves on a broken model.
+    blockers = [c for c in checks if not c.passed and c.group in PREREQUISITES]
+    if blockers and not full:
+        for g, what in (("redundancy", "paper 001's formulations 3 and 4 solved"),
+                        ("costate", "costate vs finite differences")):
+            if g in groups:
+                checks.append(skipped(g, what, blockers))
+                log(f"  {g}: skipped ({len(blockers)} prerequisite checks failed; --full runs it)")
+    else:
+        _solves(data, groups, n_intervals, scheme, time_limit, costate_muscles, costate_intervals,
+                checks, guarded, clock, log)
+    passed = all(c.passed for c in checks)
+    idle = osim_checks["idle_muscles"]
+    head = headline(f"mskbench validate: {os.path.basename(os.fspath(model))} with "
+                    f"{os.path.basename(os.fspath(ik))}, {data.n_muscles} muscles"
+                    f"{f' (+{len(idle)} without moment arms)' if idle else ''}, "
+                    f"{data.n_coordinates} coordinates, window {window[0]:g}-{window[1]:g} s",
+                    checks, GROUPS, clock.wall_s)
+    return {"model": os.fspath(model), "name": name, "checks": checks, "passed": passed,
+            "headline": head, "thresholds": THRESHOLDS, "muscles": list(data.muscles),
+            "coordinates": list(data.coordinates), "window": tuple(window), "cycle": cycle,
+            "opensim_version": osim_checks.get("opensim_version", ""), "n_intervals": n_intervals,
+            "scheme": scheme, "rows": check_rows(name, "opensim", checks), "wall_s": dict(clock.wall_s),
+            "muscle_class": osim_checks.get("muscle_class", [])}
+
+
+def _solves(data, groups, n_intervals, scheme, time_limit, costate_muscles, costate_intervals,
+            checks, guarded, clock, log):
+    """The redundancy and costate groups (the expensive ones), appended to ``checks``."""
     sols = {}
     if "redundancy" in groups or "costate" in groups:
         log(f"  redundancy problem, formulations 3 and 4, {scheme}, {n_intervals}/{2 * n_intervals} intervals")
@@ -453,9 +468,10 @@ def validate_osim(model, ik, grf_xml, coordinates, muscles=None, window=None, *,
         if base is None or isinstance(base, Exception) or not base.success:
             base = None
             try:
-                ocp = redundancy_problem(data, 3, 0.01)
-                base = CollocationSolver(ocp, scheme, n_intervals, time_limit=time_limit).solve(
-                    hot_start_guess(data, ocp))
+                with clock("costate"):
+                    ocp = redundancy_problem(data, 3, 0.01)
+                    base = CollocationSolver(ocp, scheme, n_intervals, time_limit=time_limit).solve(
+                        hot_start_guess(data, ocp, time_limit=time_limit))
                 base = base if base.success else None
             except Exception:
                 base = None
@@ -468,72 +484,26 @@ def validate_osim(model, ik, grf_xml, coordinates, muscles=None, window=None, *,
             log(f"  costate check on {', '.join(sample)}")
             checks.extend(guarded("costate", costate_checks, data, sample,
                                   costate_intervals or 2 * n_intervals, scheme, log) or [])
-    passed = all(c.passed for c in checks)
-    failed = [c for c in checks if not c.passed]
-    head = [f"mskbench validate: {os.path.basename(os.fspath(model))} with "
-            f"{os.path.basename(os.fspath(ik))}, {data.n_muscles} muscles"
-            f"{f' (+{len(idle)} without moment arms)' if (idle := osim_checks['idle_muscles']) else ''}, "
-            f"{data.n_coordinates} coordinates, window {window[0]:g}-{window[1]:g} s: "
-            f"{'PASS' if passed else 'FAIL'} ({len(checks) - len(failed)}/{len(checks)} checks pass)"]
-    for g in GROUPS:
-        cs = [c for c in checks if c.group == g]
-        if cs:
-            head.append(f"  {g}: {sum(c.passed for c in cs)}/{len(cs)} pass" +
-                        ("" if all(c.passed for c in cs) else
-                         " — failing: " + "; ".join(_reason(c) for c in cs if not c.passed)[:900]))
-    rows = [ResultRow(case_id=f"validate/{name}/{c.group}/{c.subject}/{c.check}", problem=name,
-                      form="opensim", method=c.group, params={"threshold": c.threshold, "unit": c.unit,
-                                                               "passed": c.passed, "detail": c.detail},
-                      metric=c.check, value=c.value if c.value is None or math.isfinite(c.value) else None,
-                      unit=c.unit or "1", status="ok" if c.value is not None else "failed",
-                      message=c.detail) for c in checks]
-    return {"model": os.fspath(model), "name": name, "checks": checks, "passed": passed,
-            "headline": head, "thresholds": THRESHOLDS, "muscles": list(data.muscles),
-            "coordinates": list(data.coordinates), "window": tuple(window), "cycle": cycle,
-            "opensim_version": osim_checks.get("opensim_version", ""), "n_intervals": n_intervals,
-            "scheme": scheme, "rows": rows, "muscle_class": osim_checks.get("muscle_class", [])}
 
 
 def validation_html(result: dict) -> str:
     """A standalone pass/fail report: headline, every check, every threshold with its source."""
+    import html
+
+    from reports.validation import validation_page
+
     e = html.escape
-    ok = result["passed"]
-    parts = ["<!DOCTYPE html><html><head><meta charset='utf-8'>",
-             f"<title>mskbench validate {e(result['name'])}</title><style>"
-             "body{font-family:sans-serif;margin:2em;max-width:80em} table{border-collapse:collapse}"
-             "td,th{border:1px solid #ccc;padding:3px 6px;font-size:90%;vertical-align:top}"
-             ".pass{color:#060} .fail{color:#b00;font-weight:bold}</style></head><body>",
-             f"<h1>Model validation: {e(os.path.basename(result['model']))} — "
-             f"<span class='{'pass' if ok else 'fail'}'>{'PASS' if ok else 'FAIL'}</span></h1>",
-             "<pre>" + e("\n".join(result["headline"])) + "</pre>",
-             f"<p>Muscles ({len(result['muscles'])}): {e(', '.join(result['muscles']))}. Coordinates: "
+    intro = (f"<p>Muscles ({len(result['muscles'])}): {e(', '.join(result['muscles']))}. Coordinates: "
              f"{e(', '.join(result['coordinates']))}. Window {result['window'][0]:g}-"
              f"{result['window'][1]:g} s, checks over {result['cycle'][0]:.4g}-{result['cycle'][1]:.4g} s. "
              f"Redundancy problem: paper 001 formulations 3 and 4, {e(result['scheme'])}, "
              f"{result['n_intervals']} and {2 * result['n_intervals']} intervals, activations "
-             f"&ge; 0.01. OpenSim {e(str(result['opensim_version']))}.</p>",
-             "<h2>Thresholds and their sources</h2><table><tr><th>threshold</th><th>value</th>"
-             "<th>source</th></tr>"]
-    for k, (v, unit, src) in result["thresholds"].items():
-        parts.append(f"<tr><td>{e(k)}</td><td>{e(str(v))} {e(unit if unit != '1' else '')}</td>"
-                     f"<td>{e(src)}</td></tr>")
-    parts.append("</table>")
-    for g in GROUPS:
-        cs = [c for c in result["checks"] if c.group == g]
-        if not cs:
-            continue
-        n_ok = sum(c.passed for c in cs)
-        parts.append(f"<h2 id='{g}'>{e(g)}: {n_ok}/{len(cs)} pass</h2><table><tr><th>subject</th>"
-                     "<th>check</th><th>value</th><th>threshold</th><th>verdict</th><th>detail</th></tr>")
-        for c in sorted(cs, key=lambda c: c.passed):
-            parts.append(f"<tr><td>{e(c.subject)}</td><td>{e(c.check)}</td><td>{_fmt(c.value)} "
-                         f"{e(c.unit if c.unit != '1' else '')}</td><td>{e(c.threshold)}</td><td class='{'pass' if c.passed else 'fail'}'>"
-                         f"{'pass' if c.passed else 'FAIL'}</td><td>{e(c.detail[:400])}</td></tr>")
-        parts.append("</table>")
-    parts.append("</body></html>")
-    return "\n".join(parts)
+             f"&ge; 0.01. OpenSim {e(str(result['opensim_version']))}.</p>")
+    return validation_page(title=f"Model validation: {os.path.basename(result['model'])}",
+                           name=result["name"], passed=result["passed"], headline=result["headline"],
+                           intro_html=intro, thresholds=result["thresholds"], groups=GROUPS,
+                           checks=result["checks"], wall_s=result.get("wall_s"))
 
 
 def as_json(result: dict) -> dict:
-    return {k: v for k, v in result.items() if k != "rows"} | {
-        "checks": [asdict(c) for c in result["checks"]]}
+    return {k: v for k, v in result.items() if k != "rows"} | {"checks": checks_json(result["checks"])}

@@ -1,33 +1,177 @@
 """mskbench validate --mjcf on the real myo_sim models, and bad MJCF input."""
 
+import json
+import shutil
 import sqlite3
 
+import numpy as np
 import pytest
 
 from bench.cli import main
-from bench.validate_mjcf import MJCFError, load_user_mjcf, validate_mjcf
+from bench.validate_mjcf import MJCFError, load_scenario_file, load_user_mjcf, validate_mjcf
 from conftest import SHARED
 
 MYO = SHARED / "data" / "myo_sim"
-MODELS = [MYO / "elbow" / "myoelbow_1dof6muscles.xml", MYO / "elbow" / "myoelbow_2dof6muscles.xml",
-          MYO / "finger" / "myofinger_v0.xml"]
+ELBOW = "elbow/myoelbow_2dof6muscles.xml"
+FINGER = "finger/myofinger_v0.xml"
+HAND = "hand/myohand.xml"
+#: A shorter sweep for the CI tests (the CLI's default sweeps 20 us to 20 ms).
+QUICK_STEPS = (2e-3, 1e-2)
 
 
-@pytest.mark.parametrize("path", MODELS, ids=lambda p: p.stem)
-def test_validate_real_models(path, tmp_path, capsys):
+def myo_copy(tmp_path, rel: str, edit) -> str:
+    """A copy of MyoSuite's folder holding ``rel`` (its includes are relative), edited by
+    ``edit(folder)``; the other folders (scene, meshes) linked."""
+    root = tmp_path / "myo_sim"
+    root.mkdir()
+    folder = rel.split("/")[0]
+    for entry in MYO.iterdir():
+        if entry.name == folder:
+            shutil.copytree(entry, root / folder)
+        else:
+            (root / entry.name).symlink_to(entry)
+    edit(root / folder)
+    return str(root / rel)
+
+
+def replace_in(path, old, new):
+    text = path.read_text()
+    assert old in text, (path, old)
+    path.write_text(text.replace(old, new))
+
+
+def failing(res):
+    return {(c.group, c.subject): c.detail for c in res["checks"] if not c.passed}
+
+
+def test_shipped_elbow_gets_a_verdict_with_its_reasons(tmp_path, capsys):
+    """myoelbow (2 DOF, 6 muscles) through the CLI: its shipped Euler at 2 ms is within the
+    budget in both scenarios, paths and limits are sound; it fails on one stated reason:
+    BICshort's lengthrange (from the file) misses 7 % of the lengths the elbow's own range
+    gives it (MuJoCo's lengthrange tolerance is 5 %)."""
+    path = MYO / ELBOW
     assert path.exists(), f"shared data missing: {path}"
     code = main(["validate", "--mjcf", str(path), "--out", str(tmp_path)])
-    assert code == 0
-    html = (tmp_path / f"validate-{path.stem}.html").read_text()
-    assert "Recommendation per integrator" in html and "mujoco_rk4" in html
+    out = capsys.readouterr().out
+    assert code == 1
+    rep = json.loads((tmp_path / "validate-myoelbow_2dof6muscles.json").read_text())
+    bad = {(c["group"], c["subject"]): c["detail"] for c in rep["checks"] if not c["passed"]}
+    assert set(bad) == {("length_range", "BICshort")}
+    assert "below it at r_elbow_flex" in bad[("length_range", "BICshort")]
+    shipped = [c for c in rep["checks"] if c["check"] == "shipped integrator and timestep within budget"]
+    assert len(shipped) == 2 and all(c["passed"] and c["value"] < 1.0 for c in shipped)
+    assert "FAIL" in out.splitlines()[0] + out and "length_range: 5/6 pass" in out
+    html = (tmp_path / "validate-myoelbow_2dof6muscles.html").read_text()
+    for text in ("Recommendation per integrator", "&ge; 0.02", "CPU s per simulated s", "tolrange",
+                 "data:image/png", "Wall time per check group", "mujoco_rk4"):
+        assert text in html, text
     con = sqlite3.connect(tmp_path / "results.sqlite")
     rows = con.execute("SELECT method, metric, value, status FROM results").fetchall()
     con.close()
-    refs = [r for r in rows if r[0] == "mujoco_rk4_reference"]
-    assert len(refs) == 2 and all(r[3] == "ok" for r in refs)  # both references converged
-    recs = [r for r in rows if r[1] == "recommended_timestep_s"]
-    assert recs and any(r[2] is not None for r in recs)
-    print(capsys.readouterr().out)
+    assert sum(r[0] == "mujoco_rk4_reference" and r[3] == "ok" for r in rows) == 2
+    assert {r[0] for r in rows} >= {"span", "moment_arms", "length_range", "operating_range", "joint_limits",
+                                    "timestep"}  # the check rows, as --osim stores them
+    assert any(r[1] == "cpu_s_per_sim_s" and r[2] > 0 for r in rows)
+
+
+def test_raised_timestep_fails_the_budget(tmp_path):
+    """The elbow with <option timestep> raised from 2 ms to 10 ms (the smallest 1-2-5 step at
+    which its Euler error exceeds 1 deg RMS in the constant scenario, measured)."""
+    path = myo_copy(tmp_path, ELBOW, lambda d: replace_in(d / "assets" / "myoelbow_assets.xml",
+                                                          'timestep="0.002"', 'timestep="0.01"'))
+    res = validate_mjcf(path, steps=(2e-2,), groups=("timestep",), log=lambda *a: None)
+    assert not res["passed"]
+    bad = failing(res)
+    assert ("timestep", "constant_0.5") in bad and "euler at 0.01 s" in bad[("timestep", "constant_0.5")]
+    assert res["shipped"] == {"method": "mujoco_euler", "timestep_s": 0.01}
+
+
+def test_broken_tendon_path_fails_fast(tmp_path, capsys):
+    """BRA's insertion moved onto the humerus: its path crosses no joint. The span check
+    names it and the step sweep is skipped (seconds, not the sweep's minutes)."""
+    path = myo_copy(tmp_path, ELBOW, lambda d: replace_in(
+        d / "assets" / "myoelbow_2dof6muscles_body.xml",
+        '<site site="BRA-P2"></site>', '<site site="TRI_site_BRA_side"></site>'))
+    code = main(["validate", "--mjcf", path, "--out", str(tmp_path / "v")])
+    out = capsys.readouterr().out
+    rep = json.loads((tmp_path / "v" / "validate-myoelbow_2dof6muscles.json").read_text())
+    assert code == 1
+    bad = {(c["group"], c["subject"]): c for c in rep["checks"] if not c["passed"]}
+    assert "does not cross" in bad[("span", "BRA")]["detail"]
+    sweep = bad[("timestep", "-")]
+    assert sweep["skipped"] and "span (BRA)" in sweep["detail"] and "--full" in sweep["detail"]
+    assert "timestep" not in rep["wall_s"] and "span: 5/6 pass" in out
+
+
+def test_shipped_finger_fails_for_stated_reasons():
+    """myofinger: all muscles at 0.5 drive three joints 2.7-8.6 deg past their limits, and its
+    shipped Euler at 2 ms is 5.9 deg RMS off in the ramp (measured)."""
+    res = validate_mjcf(str(MYO / FINGER), steps=QUICK_STEPS, log=lambda *a: None)
+    bad = failing(res)
+    assert not res["passed"]
+    assert {s for g, s in bad if g == "joint_limits"} == {"IFmcp", "IFpip", "IFdip"}
+    assert all("past its" in bad[k] and "t = " in bad[k] for k in bad if k[0] == "joint_limits")
+    assert ("timestep", "ramp") in bad and "deg RMS" in bad[("timestep", "ramp")]
+    assert all(why for why in bad.values())
+
+
+@pytest.mark.nightly  # about 5 minutes: the whole default sweep on a 23-DOF, 39-muscle hand
+def test_shipped_hand_verdict(tmp_path, capsys):
+    code = main(["validate", "--mjcf", str(MYO / HAND), "--out", str(tmp_path)])
+    out = capsys.readouterr().out
+    rep = json.loads((tmp_path / "validate-myohand.json").read_text())
+    assert code == 1
+    groups = {c["group"] for c in rep["checks"] if not c["passed"]}
+    assert {"length_range", "operating_range", "joint_limits"} <= groups
+    print(out)
+
+
+TWO_JOINTS = """<mujoco><option timestep='0.002'/><worldbody><body><joint name='a' type='hinge'
+range='-1 1' limited='true'/><geom size='0.1' mass='1'/><body pos='0 0 -0.3'><joint name='b'
+type='hinge'/><geom size='0.1' mass='1'/></body></body></worldbody><actuator><motor name='ma'
+joint='a' gear='50'/><motor name='mb' joint='b' gear='1'/></actuator>{keys}</mujoco>"""
+
+
+@pytest.mark.parametrize("kind", ["csv", "keyframes"])
+def test_user_scenario_file(tmp_path, kind):
+    model = tmp_path / "two.xml"
+    model.write_text(TWO_JOINTS.format(keys=""))
+    if kind == "csv":
+        sc = tmp_path / "motion.csv"
+        sc.write_text("time,mb,ma\n0,0,0\n0.1,0.2,1\n0.3,0.2,1\n")
+    else:
+        sc = tmp_path / "motion.xml"
+        sc.write_text("<mujoco><keyframe><key time='0' ctrl='0 0' qpos='0.5 0'/><key time='0.1' ctrl='1 0.2'/>"
+                      "<key time='0.3' ctrl='1 0.2'/></keyframe></mujoco>")
+    form = load_user_mjcf(str(model))
+    s = load_scenario_file(str(sc), form)
+    assert s.duration == pytest.approx(0.3) and s.name == "file:motion"
+    np.testing.assert_allclose(s.excitation(0.05), [0.5, 0.1])  # ma, mb in the model's order
+    if kind == "keyframes":
+        assert s.initial_state[0] == 0.5
+    res = validate_mjcf(str(model), scenario_file=str(sc), groups=("joint_limits",), log=lambda *a: None)
+    assert [n for n, _ in res["scenarios"]] == ["constant_0.5", "ramp", "file:motion"]
+    by = {c.subject: c for c in res["checks"]}
+    assert "a" in by and not by["a"].passed  # 50 N m drive the hinge past its limit
+
+
+@pytest.mark.parametrize("text, message", [
+    ("time,ma\n0,0\n1,1\n", "missing \\['mb'\\]"),
+    ("time,ma,mb,mc\n0,0,0,0\n", "unknown \\['mc'\\]"),
+    ("t,ma,mb\n0,0,0\n", "first column must be 'time'"),
+    ("time,ma,mb\n0,0,0\n1,1,1\n1,0,0\n", "increase strictly"),
+    ("time,ma,mb\n0,0,0\n1,2,0\n", r"\[0, 1\]"),
+    ("time,ma,mb\n0,0,x\n", "line 2: not numbers"),
+])
+def test_bad_scenario_file_is_a_clear_error(tmp_path, capsys, text, message):
+    model = tmp_path / "two.xml"
+    model.write_text(TWO_JOINTS.format(keys=""))
+    sc = tmp_path / "bad.csv"
+    sc.write_text(text)
+    with pytest.raises(ValueError, match=message):
+        load_scenario_file(str(sc), load_user_mjcf(str(model)))
+    assert main(["validate", "--mjcf", str(model), "--scenario", str(sc), "--out", str(tmp_path / "v")]) == 2
+    assert "--scenario" in capsys.readouterr().err and not (tmp_path / "v").exists()
 
 
 def test_missing_file(tmp_path):

@@ -156,6 +156,43 @@ def test_broken_copy_fails_naming_the_reasons(tmp_path, capsys):
     assert "soleus_r" in text and "tib_ant_r" in text and "FAIL" in text
 
 
+def halved_slack_copy(tmp_path) -> str:
+    """gait10dof18musc with every tendon slack length halved (every muscle over-stretched)."""
+    tree = ET.parse(os.path.join(G10, "subject01_2015.osim"))
+    for ls in tree.getroot().iter("tendon_slack_length"):
+        ls.text = repr(float(ls.text) / 2)
+    path = tmp_path / "halved_slack.osim"
+    tree.write(path)
+    return str(path)
+
+
+@needs_opensim
+def test_halved_slack_fails_fast_naming_the_fibres_and_the_skipped_solves(tmp_path, capsys):
+    """The whole battery (no --checks): the fibre check fails, so the solves behind the
+    redundancy and costate groups are skipped, saying why, and the verdict comes in the
+    time of the cheap checks (before: no verdict after 60 minutes in the first hot start)."""
+    import time
+
+    out = str(tmp_path / "v")
+    start = time.perf_counter()
+    rc = main(g10_args(halved_slack_copy(tmp_path), "--out", out))
+    wall = time.perf_counter() - start
+    text = capsys.readouterr().out
+    rep = report(out, "halved_slack")
+    assert rc == 1 and wall < 120, wall
+    bad = failing(rep)
+    assert any(g == "fibers" for g, _ in bad) and all("over-stretched" in why or "too short" in why
+                                                      for (g, _), why in bad.items() if g == "fibers")
+    skipped = {c["group"]: c for c in rep["checks"] if c["skipped"]}
+    assert set(skipped) == {"redundancy", "costate"}
+    assert all("prerequisite checks failed: fibers" in c["detail"] and "--full" in c["detail"]
+               for c in skipped.values())
+    assert "skipped" in text and "FAIL" in text
+    assert set(rep["wall_s"]) >= {"inputs", "span", "fibers"}
+    html = open(os.path.join(out, "validate-halved_slack.html")).read()
+    assert "Wall time per check group" in html and "skipped" in html
+
+
 @pytest.mark.parametrize("change, message", [
     (lambda a: a.__setitem__(a.index("--osim") + 1, "/nonexistent/model.osim"), "--osim: file"),
     (lambda a: a.__setitem__(a.index("--ik") + 1, "/nonexistent/trial.mot"), "--ik: file"),

@@ -26,6 +26,7 @@ Variable order: states [a (M); s (M)] with s = F~_T (1, 3) or l~_M (2, 4); contr
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import casadi as ca
@@ -313,8 +314,12 @@ def arbitrary_guess(problem: OptimalControlProblem) -> InitialGuess:
     return InitialGuess.constant(x, u)
 
 
+class _OverTime(Exception):
+    pass
+
+
 def hot_start_guess(data: RedundancyData, problem: OptimalControlProblem, n_samples: int = 201,
-                    curves=DEGROOTE2016_CURVES) -> InitialGuess:
+                    curves=DEGROOTE2016_CURVES, time_limit: float | None = None) -> InitialGuess:
     """Paper 001's hot start.
 
     Activations from a static optimisation with rigid tendons (the fast solve that
@@ -323,7 +328,12 @@ def hot_start_guess(data: RedundancyData, problem: OptimalControlProblem, n_samp
     (formulation 1's ODE, stiff solver) with those activations as input, so they are
     dynamically consistent; u_F and u_v follow from them; reserves from the static
     solve.
+
+    ``time_limit`` (wall s) caps the contraction-dynamics integration: over it (scipy Radau
+    took more than an hour with over-stretched muscles, measured) the tendon forces fall
+    back to the rigid-tendon ones, as when the integration fails.
     """
+    start = time.perf_counter()
     f = problem.metadata["formulation"]
     a_lo = max(problem.metadata["activation_lower"], 0.01)
     ms = MuscleSet.from_data(data, curves, problem.metadata["tendon_stiffness"])
@@ -352,10 +362,17 @@ def hot_start_guess(data: RedundancyData, problem: OptimalControlProblem, n_samp
     fa0 = np.array([float(curves.active_force_length(v)) for v in lMn0[:, 0]])
     fp0 = np.array([float(curves.passive_force_length(v)) for v in lMn0[:, 0]])
     F_init = np.clip((act[:, 0] * fa0 + fp0) * cos0[:, 0], 0.0, 3.0)
-    sol = solve_ivp(lambda tt, y: np.asarray(rhs(y, a_at(tt), interp(np.array([tt]))[:, 0])).ravel(),
-                    (t[0], t[-1]), F_init, method="Radau", t_eval=t, rtol=1e-6, atol=1e-8,
-                    jac=lambda tt, y: np.asarray(jac(y, a_at(tt), interp(np.array([tt]))[:, 0])))
-    if sol.success:
+    def fun(tt, y):
+        if time_limit is not None and time.perf_counter() - start > time_limit:
+            raise _OverTime
+        return np.asarray(rhs(y, a_at(tt), interp(np.array([tt]))[:, 0])).ravel()
+
+    try:
+        sol = solve_ivp(fun, (t[0], t[-1]), F_init, method="Radau", t_eval=t, rtol=1e-6, atol=1e-8,
+                        jac=lambda tt, y: np.asarray(jac(y, a_at(tt), interp(np.array([tt]))[:, 0])))
+    except _OverTime:
+        sol = None
+    if sol is not None and sol.success:
         Ft = np.clip(sol.y, 0.0, 3.0)
     else:  # fall back to the rigid-tendon forces
         lMn_r, _, cos_r, _ = rigid_tendon_fibers(data, t, ms)
