@@ -186,6 +186,8 @@ class PostOptimalityStudy:
     small_delta: float | None = 1e-5
     muscles: tuple | None = None  # None: every muscle
     tol: float = 1e-10
+    #: Wall-time limit of every IPOPT solve, s (None: none); the release battery sets it.
+    time_limit: float | None = None
 
     def __post_init__(self):
         if not (isinstance(self.delta, (int, float)) and self.delta > 0 and math.isfinite(self.delta)):
@@ -220,7 +222,8 @@ class PostOptimalityStudy:
                   "n_intervals": self.n_intervals, "delta": self.delta}
         try:
             full = redundancy_problem(data, f, self.activation_lower)
-            first = CollocationSolver(full, self.scheme, self.n_intervals).solve(arbitrary_guess(full))
+            first = CollocationSolver(full, self.scheme, self.n_intervals,
+                                      time_limit=self.time_limit).solve(arbitrary_guess(full))
             if not first.success:
                 yield [_row(base_id, self.problem, self.scheme, params, "converged", 0.0,
                             status="not_converged", message=f"full-window solve: {first.return_status}")], {}
@@ -228,7 +231,8 @@ class PostOptimalityStudy:
             t0 = data.cycle[0]
             x0 = first.states_at(np.array([t0]))[:, 0]
             cyc = redundancy_problem(data, f, self.activation_lower, window=data.cycle)
-            solver = CollocationSolver(cyc, self.scheme, self.n_intervals, ipopt={"tol": self.tol})
+            solver = CollocationSolver(cyc, self.scheme, self.n_intervals, ipopt={"tol": self.tol},
+                                       time_limit=self.time_limit)
             solver.fix_initial_state(x0)
             guess = first.as_guess()
             ref = solver.solve(guess)
@@ -239,7 +243,8 @@ class PostOptimalityStudy:
             t_lam, lam = ref.costate()
             early = ref.tx <= ref.tx[0] + BOUND_WINDOW_S
             # the same re-solve on a mesh twice as fine: is the costate converged in the mesh?
-            fine = CollocationSolver(cyc, self.scheme, 2 * self.n_intervals, ipopt={"tol": self.tol})
+            fine = CollocationSolver(cyc, self.scheme, 2 * self.n_intervals, ipopt={"tol": self.tol},
+                                     time_limit=self.time_limit)
             fine.fix_initial_state(x0)
             fine_res = fine.solve(ref.as_guess())
             lam_fine = fine_res.costate()[1][:data.n_muscles, 0] if fine_res.success else None

@@ -193,7 +193,6 @@ def curve_check_rows(data, model_curves) -> list[Check]:
 def fiber_checks(data, lo_hi) -> list[Check]:
     lo, hi = lo_hi
     ms = MuscleSet.from_data(data)
-    K, M = data.n_coordinates, data.n_muscles
     lMT = np.asarray(data.mtu_length)  # (M, n)
     along = lMT - ms.ls[:, None]
     lMn = np.sqrt(along ** 2 + ms.width[:, None] ** 2) / ms.l0[:, None]
@@ -315,13 +314,13 @@ def costate_sample(data, sol, k) -> list[str]:
     return [data.muscles[j] for j in order[:k]]
 
 
-def costate_checks(data, muscles, n_intervals, scheme, log) -> list[Check]:
+def costate_checks(data, muscles, n_intervals, scheme, log, time_limit=None) -> list[Check]:
     """Paper 001 Table 5 on ``muscles`` (formulation 3, activations >= 0.01)."""
     from .optimality import PostOptimalityStudy
 
     study = PostOptimalityStudy(problem=data.name, formulations=(3,), activation_lower=0.01,
                                 scheme=scheme, n_intervals=n_intervals, muscles=tuple(muscles),
-                                small_delta=None)
+                                small_delta=None, time_limit=time_limit)
     thr = _t("costate_fd")
     found = {}
     for rows, _ in study.rows_for(data, 3, log):
@@ -483,7 +482,7 @@ def _solves(data, groups, n_intervals, scheme, time_limit, costate_muscles, cost
             sample = costate_sample(data, base, costate_muscles)
             log(f"  costate check on {', '.join(sample)}")
             checks.extend(guarded("costate", costate_checks, data, sample,
-                                  costate_intervals or 2 * n_intervals, scheme, log) or [])
+                                  costate_intervals or 2 * n_intervals, scheme, log, time_limit) or [])
 
 
 def validation_html(result: dict) -> str:
