@@ -43,7 +43,8 @@ def test_loosened_solver_is_caught_as_uncertified():
 @pytest.mark.parametrize("problem,scenario", [
     ("kick", None), ("kick_compliant", None), ("single_mtu", None),
     pytest.param("stiff_arm", "ramp_short", marks=pytest.mark.nightly),  # ~15 s
-    pytest.param("stiff_arm", "ramp", marks=pytest.mark.nightly)])       # ~90 s
+    pytest.param("stiff_arm", "ramp", marks=pytest.mark.nightly),        # ~90 s
+    pytest.param("chain_n4_m2", None, marks=pytest.mark.nightly)])       # ~20 s
 def test_implicit_only_path_matches_the_explicit_path(problem, scenario):
     """IDAS certifies against Radau, and the implicit-only reference (Radau on the Newton
     xdot, IDAS second) lands within 1e-8 relative of the explicit path's reference on every
