@@ -221,6 +221,15 @@ def fiber_checks(data, lo_hi) -> list[Check]:
 
 
 # -- the redundancy problem and the costate check ----------------------------------------------
+#: IPOPT return statuses that say the NLP has no feasible point (IPOPT's documentation, Output:
+#: "Converged to a point of local infeasibility. Problem may be infeasible.").
+INFEASIBLE = ("Infeasible_Problem_Detected",)
+
+
+class Skipped(RuntimeError):
+    """A solve not run, with the reason (the check it feeds fails saying so)."""
+
+
 def redundancy_checks(data, n_intervals, scheme, time_limit, log):
     """(checks, solutions) for formulations 3 and 4 from both starts at N and 2N (hot)."""
     t = np.asarray(data.time)
@@ -229,7 +238,13 @@ def redundancy_checks(data, n_intervals, scheme, time_limit, log):
     for f in (3, 4):
         ocp = redundancy_problem(data, f, 0.01)
         guesses = {"hot": hot_start_guess(data, ocp, time_limit=time_limit), "arbitrary": arbitrary_guess(ocp)}
+        infeasible = None  # IPOPT's own verdict ends this formulation's remaining solves
         for n, starts in ((n_intervals, ("hot", "arbitrary")), (2 * n_intervals, ("hot",))):
+            if infeasible:
+                for s in starts:
+                    sols[(f, n, s)] = Skipped(f"skipped: IPOPT reported formulation {f} infeasible "
+                                              f"({infeasible}); the other starts and meshes would be too")
+                continue
             try:
                 solver = CollocationSolver(ocp, scheme, n, time_limit=time_limit)
             except Exception as exc:
@@ -237,11 +252,16 @@ def redundancy_checks(data, n_intervals, scheme, time_limit, log):
                     sols[(f, n, s)] = exc
                 continue
             for s in starts:
+                if infeasible:
+                    sols[(f, n, s)] = Skipped(f"skipped: IPOPT reported formulation {f} infeasible ({infeasible})")
+                    continue
                 try:
                     res = solver.solve(guesses[s])
                 except Exception as exc:
                     res = exc
                 sols[(f, n, s)] = res
+                if not isinstance(res, Exception) and res.return_status in INFEASIBLE:
+                    infeasible = f"{res.return_status}, {s} start, {n} intervals"
                 if isinstance(res, Exception):
                     log(f"  formulation {f}, {n} intervals, {s} start: {type(res).__name__}: {res}")
                 else:
@@ -252,7 +272,7 @@ def redundancy_checks(data, n_intervals, scheme, time_limit, log):
         for n, s in ((n_intervals, "hot"), (n_intervals, "arbitrary"), (2 * n_intervals, "hot")):
             r = sols.get((f, n, s))
             ok = r is not None and not isinstance(r, Exception) and r.success
-            why = (f"{type(r).__name__}: {r}" if isinstance(r, Exception) else
+            why = (str(r) if isinstance(r, Skipped) else f"{type(r).__name__}: {r}" if isinstance(r, Exception) else
                    f"{r.status} ({r.return_status}), objective {r.objective:.5f}, {r.iterations} "
                    f"iterations, {r.wall_s:.1f} s wall")
             out.append(Check("redundancy", f"formulation {f} converges, {s} start, {n} intervals",
