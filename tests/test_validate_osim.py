@@ -193,6 +193,22 @@ def test_halved_slack_fails_fast_naming_the_fibres_and_the_skipped_solves(tmp_pa
     assert "Wall time per check group" in html and "skipped" in html
 
 
+@pytest.mark.nightly  # about 75 s
+@needs_opensim
+def test_halved_slack_with_full_stops_at_ipopts_infeasibility(tmp_path):
+    """--full runs the solves anyway, each stage under --time-limit: IPOPT reports both
+    formulations infeasible from the hot start (measured: 3 s and 7 s), and the other starts
+    and meshes of each are skipped with that reason."""
+    out = str(tmp_path / "v")
+    rc = main(g10_args(halved_slack_copy(tmp_path), "--full", "--time-limit", "10", "--out", out))
+    rep = report(out, "halved_slack")
+    assert rc == 1
+    conv = [c for c in rep["checks"] if c["group"] == "redundancy" and "converges" in c["check"]]
+    assert len(conv) == 6 and not any(c["passed"] for c in conv)
+    assert sum("Infeasible_Problem_Detected" in c["detail"] and "skipped" not in c["detail"] for c in conv) == 2
+    assert sum(c["detail"].startswith("skipped: IPOPT reported formulation") for c in conv) == 4
+
+
 @pytest.mark.parametrize("change, message", [
     (lambda a: a.__setitem__(a.index("--osim") + 1, "/nonexistent/model.osim"), "--osim: file"),
     (lambda a: a.__setitem__(a.index("--ik") + 1, "/nonexistent/trial.mot"), "--ik: file"),
