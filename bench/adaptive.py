@@ -31,11 +31,18 @@ smallest step (scipy: from its step loop; SUNDIALS does not report it through Ca
 None, with its first step ``first_step_s``). A solver that stops (too many steps, step
 size underflow, repeated error-test failures) is ``not_converged`` with the solver's
 message, one over ``time_limit`` ``timeout``, an exception ``failed``.
+
+A SUNDIALS call cannot be interrupted, and one segment can take minutes (IDAS at rtol
+1e-10 on chain_n4_m2 ran for over 9 minutes against a 60 s limit, measured): with a
+``time_limit`` a SUNDIALS run goes in a forked child process, killed at twice the limit
+plus 10 s of wall time and recorded ``timeout`` (its partial states are lost; the CPU
+figures of a finished run are the child's own).
 """
 
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass, field
 
@@ -220,11 +227,66 @@ def solve_adaptive(form, scenario: Scenario, method: str, rtol: float, atol: flo
         grid = reference_grid(scenario.duration, 1e-3)
     grid = np.asarray(grid, float)
     run = _scipy if ADAPTIVE_METHODS[method].library == "scipy" else _sundials
+
+    def call():
+        try:
+            return run(form, scenario, method, rtol, atol, grid, time_limit)
+        except (ValueError, np.linalg.LinAlgError, RuntimeError, FloatingPointError) as exc:
+            return AdaptiveResult(grid, np.full((grid.size, form.n_states), np.nan), "failed",
+                                  f"{type(exc).__name__}: {exc}")
+
+    if run is _scipy or time_limit is None or not hasattr(os, "fork"):
+        return call()  # scipy's step loop checks the limit itself
+    wall = 2 * time_limit + 10.0
+    res, status, message = run_bounded(call, wall)
+    if res is None:
+        return AdaptiveResult(grid, np.full((grid.size, form.n_states), np.nan), status, message)
+    return res
+
+
+def run_bounded(call, wall_limit: float):
+    """``(call(), "ok", "")`` computed in a forked child, ``(None, "timeout", why)`` when it
+    ran past ``wall_limit`` s of wall time (then killed), ``(None, "failed", why)`` when it
+    raised or died."""
+    import pickle
+    import select
+    import signal
+
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: compute, send, leave without running the parent's handlers
+        code = 0
+        try:
+            os.close(r)
+            payload = pickle.dumps(("ok", call()))
+        except BaseException as exc:  # noqa: BLE001 - reported to the parent
+            payload, code = pickle.dumps(("error", f"{type(exc).__name__}: {exc}")), 1
+        try:
+            with os.fdopen(w, "wb") as fh:
+                fh.write(payload)
+        finally:
+            os._exit(code)
+    os.close(w)
+    chunks, deadline = [], time.monotonic() + wall_limit
     try:
-        return run(form, scenario, method, rtol, atol, grid, time_limit)
-    except (ValueError, np.linalg.LinAlgError, RuntimeError, FloatingPointError) as exc:
-        return AdaptiveResult(grid, np.full((grid.size, form.n_states), np.nan), "failed",
-                              f"{type(exc).__name__}: {exc}")
+        while True:
+            left = deadline - time.monotonic()
+            ready, _, _ = select.select([r], [], [], max(left, 0.0))
+            if not ready:
+                os.kill(pid, signal.SIGKILL)
+                return None, "timeout", (f"over the time limit inside a SUNDIALS call (which cannot "
+                                         f"be interrupted): killed after {wall_limit:g} s wall")
+            chunk = os.read(r, 1 << 20)
+            if not chunk:
+                break
+            chunks.append(chunk)
+    finally:
+        os.close(r)
+        os.waitpid(pid, 0)
+    if not chunks:
+        return None, "failed", "the solver's process died without a result"
+    kind, value = pickle.loads(b"".join(chunks))
+    return (value, "ok", "") if kind == "ok" else (None, "failed", value)
 
 
 @dataclass(frozen=True)

@@ -64,3 +64,19 @@ def test_jacobian_spectrum_of_the_oscillator_is_its_closed_form():
     assert spec["eig_min_real"] == pytest.approx(-ZETA * OMEGA, rel=1e-12)
     assert spec["euler_step_bound_s"] == pytest.approx(2 * ZETA / OMEGA, rel=1e-12)
     assert spec["stiffness_ratio"] == pytest.approx(1.0)
+
+
+def test_a_sundials_call_past_its_limit_is_killed_and_recorded():
+    """SUNDIALS cannot be interrupted, so a limited run goes in a forked child: past the wall
+    limit it is killed (timeout), an exception in it is a failure, a result comes back whole."""
+    import time
+
+    from bench.adaptive import run_bounded
+
+    start = time.monotonic()
+    assert run_bounded(lambda: time.sleep(60), 1.0)[:2] == (None, "timeout")
+    assert time.monotonic() - start < 10
+    value, status, message = run_bounded(lambda: 1 / 0, 5.0)
+    assert (value, status) == (None, "failed") and "ZeroDivisionError" in message
+    value, status, _ = run_bounded(lambda: np.arange(5.0), 5.0)
+    assert status == "ok" and value.tolist() == [0.0, 1.0, 2.0, 3.0, 4.0]
