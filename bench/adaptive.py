@@ -35,7 +35,7 @@ message, one over ``time_limit`` ``timeout``, an exception ``failed``.
 A SUNDIALS call cannot be interrupted, and one segment can take minutes (IDAS at rtol
 1e-10 on chain_n4_m2 ran for over 9 minutes against a 60 s limit, measured): with a
 ``time_limit`` a SUNDIALS run goes in a forked child process, killed at twice the limit
-plus 10 s of wall time and recorded ``timeout`` (its partial states are lost; the CPU
+plus 30 s of wall time and recorded ``timeout`` (its partial states are lost; the CPU
 figures of a finished run are the child's own).
 """
 
@@ -197,7 +197,9 @@ def _sundials(form, scenario, method, rtol, atol, grid, time_limit):
         out[row:row + pts.size] = xf[:pts.size]
         row += pts.size
         xa = xf[-1]
-        if time_limit is not None and time.process_time() - start > time_limit:
+        # Checked before the next segment: a run that reached the end is a result, however
+        # long its last segment took (CVODES-Adams on stiff_arm: ~80 s, measured).
+        if time_limit is not None and t1 < scenario.duration and time.process_time() - start > time_limit:
             return AdaptiveResult(grid, out, "timeout", f"over the {time_limit:g} s time limit at t = {t1:g} s",
                                   time.process_time() - start, stats)
     if method == "cvodes_adams":
@@ -237,7 +239,8 @@ def solve_adaptive(form, scenario: Scenario, method: str, rtol: float, atol: flo
 
     if run is _scipy or time_limit is None or not hasattr(os, "fork"):
         return call()  # scipy's step loop checks the limit itself
-    wall = 2 * time_limit + 10.0
+    # A finished segment past the limit still counts (above), so the kill waits longer.
+    wall = 2 * time_limit + 30.0
     res, status, message = run_bounded(call, wall)
     if res is None:
         return AdaptiveResult(grid, np.full((grid.size, form.n_states), np.nan), status, message)
