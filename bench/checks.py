@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import time
+import traceback
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 
@@ -105,3 +106,16 @@ def check_rows(name: str, form: str, checks: list[Check]) -> list[ResultRow]:
 
 def checks_json(checks: list[Check]) -> list[dict]:
     return [asdict(c) for c in checks]
+
+
+def guarded(checks: list, clock: GroupClock, group: str, fn, *args):
+    """``fn(*args)`` timed as ``group``; an exception becomes a failed check of the group
+    (appended to ``checks``) with its reason, and None is returned: a check that cannot
+    run never ends the battery."""
+    try:
+        with clock(group):
+            return fn(*args)
+    except Exception as exc:  # noqa: BLE001 - every failure is a verdict
+        checks.append(Check(group, f"{group} checks ran", "-", None, "ran", "", False,
+                            f"{type(exc).__name__}: {exc}; {traceback.format_exc(limit=3)}"))
+        return None

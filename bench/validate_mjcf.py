@@ -44,7 +44,7 @@ import numpy as np
 from formulations.kernels import NO_KERNELS as _NO_KERNELS
 from formulations.scenario import ExcitationSchedule, Scenario
 
-from .checks import Check, GroupClock, check_rows, checks_json, fmt, headline, skipped
+from .checks import Check, GroupClock, check_rows, checks_json, fmt, guarded, headline, skipped
 from .methods import METHODS, simulate
 from .store import ResultRow
 
@@ -586,21 +586,17 @@ def validate_mjcf(path: str, *, budget_deg: float = 1.0, convergence_tol_deg: fl
     log(f"validate {path}: {form.model.nq} coordinates, {form.model.nu} actuators, shipped "
         f"{form.shipped_integrator.removeprefix('mjINT_').lower()} at {form.shipped_timestep:g} s")
     if "span" in groups or "moment_arms" in groups:
-        with clock("span"):
-            samples = sample_configurations(form)
-            span, arms = path_checks(form, samples)
-        checks += [c for g, cs in (("span", span), ("moment_arms", arms)) if g in groups for c in cs]
+        got = guarded(checks, clock, "span", lambda: path_checks(form, sample_configurations(form)))
+        if got is not None:
+            checks += [c for g, cs in zip(("span", "moment_arms"), got) if g in groups for c in cs]
     if "length_range" in groups:
-        with clock("length_range"):
-            checks += length_range_checks(form)
+        checks += guarded(checks, clock, "length_range", length_range_checks, form) or []
     if "operating_range" in groups or "joint_limits" in groups:
-        with clock("operating_range"):
-            runs = range_runs(form, scenarios)
-            if "operating_range" in groups:
-                checks += operating_range_checks(form, runs)
-        if "joint_limits" in groups:
-            with clock("joint_limits"):
-                checks += joint_limit_checks(form, runs)
+        runs = guarded(checks, clock, "operating_range", range_runs, form, scenarios)
+        if runs is not None and "operating_range" in groups:
+            checks += guarded(checks, clock, "operating_range", operating_range_checks, form, runs) or []
+        if runs is not None and "joint_limits" in groups:
+            checks += guarded(checks, clock, "joint_limits", joint_limit_checks, form, runs) or []
     for g in GROUPS[:-1]:
         cs = [c for c in checks if c.group == g]
         if cs:
@@ -611,12 +607,13 @@ def validate_mjcf(path: str, *, budget_deg: float = 1.0, convergence_tol_deg: fl
         checks.append(skipped("timestep", "step sweep of every MuJoCo integrator", blockers))
         log(f"  timestep: skipped ({len(blockers)} path checks failed; --full runs it)")
     elif "timestep" in groups:
-        with clock("timestep"):
-            shipped = shipped_method(form)
-            for sc in scenarios:
-                b = dict(base, params=dict(base["params"], scenario=sc.name))
-                ref_check, outcomes, converged = _sweep(form, sc, b, steps, budget_deg, convergence_tol_deg,
-                                                        rows, log)
+        shipped = shipped_method(form)
+        for sc in scenarios:
+            b = dict(base, params=dict(base["params"], scenario=sc.name))
+            got = guarded(checks, clock, "timestep", _sweep, form, sc, b, steps, budget_deg,
+                          convergence_tol_deg, rows, log)
+            if got is not None:
+                ref_check, outcomes, converged = got
                 checks.append(ref_check)
                 sweeps[sc.name] = outcomes
                 for method, outs in outcomes.items():

@@ -50,7 +50,6 @@ IPOPT solve. The wall time of every group is reported.
 from __future__ import annotations
 
 import os
-import traceback
 
 import numpy as np
 
@@ -63,6 +62,7 @@ from formulations.redundancy.problem import (MuscleSet, excitations, hot_start_g
                                              reserve_torques)
 
 from .checks import Check, GroupClock, check_rows, checks_json, fmt, headline, skipped
+from .checks import guarded as run_group
 
 GROUPS = ("span", "moment_arms", "curves", "fibers", "redundancy", "costate")
 #: Groups whose failure skips the solves (unless ``full``).
@@ -424,16 +424,7 @@ def validate_osim(model, ik, grf_xml, coordinates, muscles=None, window=None, *,
     checks: list[Check] = []
 
     def guarded(group, fn, *args):
-        if group not in groups:
-            return None
-        try:
-            with clock(group):
-                value = fn(*args)
-        except Exception as exc:  # a check that cannot run is a failed check, not a crash
-            checks.append(Check(group, f"{group} checks ran", "-", None, "ran", "", False,
-                                f"{type(exc).__name__}: {exc}; {traceback.format_exc(limit=3)}"))
-            return None
-        return value
+        return run_group(checks, clock, group, fn, *args) if group in groups else None
     for group, fn, args in (("span", span_checks, (data, _t("span_m"), osim_checks["idle_muscles"])),
                             ("moment_arms", moment_arm_checks, (data, osim_checks["moment_arm_check"],
                                                                 _t("moment_arm_m"))),

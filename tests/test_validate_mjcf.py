@@ -217,3 +217,12 @@ def test_diverging_model_is_a_finished_validation(tmp_path):
     res = validate_mjcf(str(f), steps=(1e-3, 1e-2), log=lambda *a: None)
     euler = [s for s in res["summary"] if s["method"] == "mujoco_euler"]
     assert euler and all(s["max_stable_step_s"] is None for s in euler)
+
+
+def test_a_check_group_that_raises_is_a_failed_check():
+    from bench.checks import GroupClock, guarded
+
+    checks, clock = [], GroupClock()
+    assert guarded(checks, clock, "span", lambda: [][1]) is None
+    assert len(checks) == 1 and not checks[0].passed and "IndexError" in checks[0].detail
+    assert guarded(checks, clock, "span", lambda: 7) == 7 and set(clock.wall_s) == {"span"}
