@@ -52,8 +52,8 @@ import scipy.integrate as si
 
 from formulations.consistent import consistent_state_derivative
 from formulations.scenario import Scenario
-from reference.certified import (grid_in, segment_outputs, segment_params, segments, sundials_call,
-                                sundials_dae)
+from reference.certified import (grid_in, segment_outputs, segment_params, segments, sundials_dae,
+                                sundials_solve)
 
 from .store import ResultRow
 
@@ -145,7 +145,7 @@ def _sundials(form, scenario, method, rtol, atol, grid, time_limit):
     # SUNDIALS' step cap counts steps between two output times (1 ms apart on the reference
     # grid): 2e4 is 25x what CVODES-Adams takes on stiff_arm (about 750 per ms, measured), and
     # ends a solve that cannot progress within seconds (the time limit is checked between
-    # segments only: a SUNDIALS call cannot be interrupted).
+    # segments here; inside a segment solve_adaptive's forked child enforces it).
     opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 20000}
     if method == "idas":
         # Each segment starts from xdot solved by Newton (consistent_state_derivative), polished
@@ -165,24 +165,23 @@ def _sundials(form, scenario, method, rtol, atol, grid, time_limit):
     pieces = []
     for t0, t1 in segments(scenario):
         pts = grid_in(grid, t0, t1)
-        pieces.append((t0, t1, sched(t0), segment_params(scenario, t0, t1), pts,
-                       ca.integrator(method, plugin, dae, t0, segment_outputs(pts, t1), opts)))
+        tout = segment_outputs(pts, t1)
+        F = ca.integrator(method, plugin, dae, t0, tout, opts)
+        G = ca.integrator(method, plugin, dae, t0, tout, dict(opts, calc_ic=False)) if method == "idas" else None
+        pieces.append((t0, t1, sched(t0), segment_params(scenario, t0, t1), pts, F,
+                       (lambda G=G: G) if G is not None else None))
     start = time.process_time()
     row = 1
-    for t0, t1, ua, params, pts, F in pieces:
+    for t0, t1, ua, params, pts, F, fallback in pieces:
         args = {"x0": xa, "p": params}
         if method == "idas":
             args["z0"], info = consistent_state_derivative(form, xa, ua)
             if not info["converged"]:
                 return AdaptiveResult(grid, out, "failed", f"no consistent xdot at t = {t0:g} s (residual "
                                       f"{info['residual']:.3g})", time.process_time() - start, stats)
-        res, message = sundials_call(F, args)
-        if res is None and method == "idas" and "IDACalcIC" in message:
-            paused = time.process_time()
-            F = ca.integrator(method, plugin, dae, t0, segment_outputs(pts, t1), dict(opts, calc_ic=False))
-            start += time.process_time() - paused  # building it is not the solve
+        res, message, F, fell_back = sundials_solve(F, args, fallback)
+        if fell_back:
             stats["calc_ic_fallbacks"] = stats.get("calc_ic_fallbacks", 0) + 1
-            res, message = sundials_call(F, args)
         s = F.stats()
         _add(stats, n_steps=int(s.get("nsteps", 0)), n_rhs=int(s.get("nfevals", 0)),
              n_jac=int(s.get("n_call_jacF", 0)), n_factorizations=int(s.get("nlinsetups", 0)),
@@ -315,23 +314,17 @@ class AdaptiveStudy:
                 f"{self.tolerances[-1]:g} on {', '.join(self.problems)}")
 
     def run(self, data_dir=None, cache_dir=None, log=print):
-        import os
-
         from formulations import cached_form, get_problem
         from formulations.problems import default_scenario
-        from reference import ReferenceCache, certified_reference
 
-        from .runner import angle_errors_deg
+        from .runner import angle_errors_deg, reference_for, study_context
 
-        # The run's reference cache sits beside the studies' input cache (bench.cli).
-        cache = ReferenceCache(os.path.join(os.path.dirname(cache_dir), "references")) if cache_dir else None
+        ctx = study_context(cache_dir)
         for name in self.problems:
             try:
-                problem = get_problem(name)
                 sc_name = self.scenario or default_scenario(name)
-                scenario = problem.scenario(sc_name)
-                ref = certified_reference(scenario, explicit=cached_form(name, "explicit"),
-                                          implicit=cached_form(name, "implicit"), cache=cache)
+                scenario = get_problem(name).scenario(sc_name)
+                ref, _ = reference_for(name, sc_name, ctx)
             except Exception as exc:
                 yield [ResultRow(case_id=f"{name}/adaptive", problem=name, form="explicit", method=m,
                                  params={}, metric="rms_error_deg", value=None, unit="deg", status="failed",

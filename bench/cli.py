@@ -759,9 +759,9 @@ def _validate_mjcf(args) -> int:
         budget = _positive("--budget", args.budget if args.budget is not None else "1.0")
         from .validate_mjcf import load_user_mjcf
 
-        load_user_mjcf(args.mjcf)  # bad files fail here, before any work or any directory
+        form = load_user_mjcf(args.mjcf)  # bad files fail here, before any work or any directory
         if args.scenario:
-            load_scenario_file(args.scenario, load_user_mjcf(args.mjcf))
+            load_scenario_file(args.scenario, form)
     except (MJCFError, ValueError) as exc:
         raise UsageError(str(exc)) from None
     _check_out_store(args.out)

@@ -43,6 +43,7 @@ Definitions (also in the README)
 from __future__ import annotations
 
 import math
+import os
 import statistics
 import time
 import traceback
@@ -196,6 +197,13 @@ def _reference_rows(problem: str, scenario: str, ref) -> list[ResultRow]:
     for solver, cpu in ref.cpu_s.items():
         rows.append(ResultRow(metric=f"cpu_s_{solver}", value=cpu, unit="s", **base))
     return rows
+
+
+def study_context(cache_dir: str | None) -> RunContext:
+    """The run's references for a study: the disk cache beside the studies' input cache
+    (``DIR/references`` next to ``DIR/redundancy_inputs``, as :mod:`bench.cli` lays a run out)."""
+    return RunContext(cache=ReferenceCache(os.path.join(os.path.dirname(cache_dir), "references"))
+                      if cache_dir else None)
 
 
 def reference_for(problem: str, scenario: str, ctx: RunContext) -> tuple[object, list[ResultRow]]:

@@ -62,13 +62,12 @@ class StiffnessStudy:
         return f"stiffness: Jacobian spectrum along the reference of {', '.join(self.problems)}"
 
     def run(self, data_dir=None, cache_dir=None, log=print):
-        import os
-
         from formulations import cached_form, get_problem
         from formulations.problems import default_scenario
-        from reference import ReferenceCache, certified_reference
 
-        cache = ReferenceCache(os.path.join(os.path.dirname(cache_dir), "references")) if cache_dir else None
+        from .runner import reference_for, study_context
+
+        ctx = study_context(cache_dir)
         for name in self.problems:
             sc_name = self.scenario or default_scenario(name)
             base = dict(case_id=f"{name}/{sc_name}/stiffness", problem=name, form="explicit", method="stiffness",
@@ -77,8 +76,7 @@ class StiffnessStudy:
             try:
                 scenario = get_problem(name).scenario(sc_name)
                 explicit = cached_form(name, "explicit")
-                ref = certified_reference(scenario, explicit=explicit, implicit=cached_form(name, "implicit"),
-                                          cache=cache)
+                ref, _ = reference_for(name, sc_name, ctx)
                 idx = np.unique(np.linspace(0, ref.t.size - 1, self.n_points).round().astype(int))
                 spec = jacobian_spectrum(explicit, scenario, ref.t[idx], ref.x[idx])
             except Exception as exc:

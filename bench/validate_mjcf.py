@@ -405,22 +405,22 @@ def _normalised_lengths(model, lengths):
     return g[:, 0] + (lengths[:, idx] - lr[:, 0]) / np.maximum(L0, 1e-12)
 
 
-def range_runs(form, scenarios, log=print) -> dict:
-    """Per scenario: times, joint positions and actuator lengths of an RK4 run at RANGE_STEP."""
+def range_runs(form, scenarios) -> dict:
+    """Per scenario: times, joint positions and actuator lengths (every ms) of an RK4 run at
+    RANGE_STEP."""
     import mujoco
 
     m = form.model
+    d = mujoco.MjData(m)
     out = {}
     for sc in scenarios:
-        res = simulate(form, "mujoco_rk4", sc, RANGE_STEP, time_limit=120.0)
-        d = mujoco.MjData(m)
-        keep = np.arange(0, res.t.size, 10)  # every ms
-        L = np.empty((keep.size, m.nu))
-        for r, k in enumerate(keep):
-            d.qpos[:] = res.x[k, :m.nq]
+        res = simulate(form, "mujoco_rk4", sc, RANGE_STEP, time_limit=120.0, output_step=10 * RANGE_STEP)
+        L = np.empty((res.t.size, m.nu))
+        for k, x in enumerate(res.x):
+            d.qpos[:] = x[:m.nq]
             mujoco.mj_fwdPosition(m, d)
-            L[r] = d.actuator_length
-        out[sc.name] = (res.t[keep], res.x[keep, :m.nq], L, res.status, res.message)
+            L[k] = d.actuator_length
+        out[sc.name] = (res.t, res.x[:, :m.nq], L)
     return out
 
 
@@ -429,6 +429,7 @@ def operating_range_checks(form, runs) -> list:
 
     m = form.model
     tol = _t("range_tolerance")
+    normalised = {sc: (t, _normalised_lengths(m, L)) for sc, (t, _, L) in runs.items()}
     out = []
     for col, i in enumerate(_muscles(m)):
         a = _name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, i)
@@ -436,8 +437,8 @@ def operating_range_checks(form, runs) -> list:
         w = r1 - r0
         worst, why, value = 0.0, "", None
         lo_all, hi_all = math.inf, -math.inf
-        for sc, (t, _, L, status, _) in runs.items():
-            n = _normalised_lengths(m, L)[:, col]
+        for sc, (t, lengths) in normalised.items():
+            n = lengths[:, col]
             if not np.all(np.isfinite(n)):
                 continue
             k_lo, k_hi = int(np.argmin(n)), int(np.argmax(n))
@@ -470,7 +471,7 @@ def joint_limit_checks(form, runs) -> list:
         thr = math.radians(_t("joint_limit_deg")) if hinge else 1e-3
         lo, hi = m.jnt_range[j]
         worst, why = 0.0, ""
-        for sc, (t, q, _, _, _) in runs.items():
+        for sc, (t, q, _) in runs.items():
             pen = np.maximum(lo - q[:, qa], q[:, qa] - hi)
             k = int(np.argmax(pen))
             if pen[k] > worst:

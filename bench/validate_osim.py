@@ -61,7 +61,7 @@ from formulations.redundancy.data import read_opensim_table, rms
 from formulations.redundancy.problem import (MuscleSet, excitations, hot_start_guess,
                                              reserve_torques)
 
-from .checks import Check, GroupClock, check_rows, checks_json, fmt, headline, skipped
+from .checks import Check, GroupClock, check_rows, checks_json, headline, skipped
 from .checks import guarded as run_group
 
 GROUPS = ("span", "moment_arms", "curves", "fibers", "redundancy", "costate")
@@ -99,9 +99,6 @@ THRESHOLDS = {
 
 def _t(name):
     return THRESHOLDS[name][0]
-
-
-_fmt = fmt
 
 
 # -- cheap checks on the OpenSim data -----------------------------------------------------------

@@ -40,7 +40,7 @@ by up to 1.4e-4 (relative to the state's largest magnitude) at the fast transiti
 van der Pol (measured; tests/test_certified_reference.py). A relaxation oscillation's
 fronts are that sensitive to a solver's step sequence that neither path certifies van der
 Pol or OREGO at rtol 1e-10: the reference then says so. IDAS on ``stiff_arm``'s 4 s ramp
-fails to converge at t = 0 of a segment (IDA_CONV_FAIL), so that implicit-only reference
+fails to converge at the start of its segment [0.2, 2] s (IDA_CONV_FAIL), so that implicit-only reference
 is uncertified although its Radau primary lies within 6e-11 of the explicit path's
 (``ramp_short`` certifies).
 
@@ -255,6 +255,19 @@ def sundials_call(F, args):
         return None, str(exc).strip().splitlines()[-1][:300]
 
 
+def sundials_solve(F, args, fallback=None):
+    """:func:`sundials_call`; where IDACalcIC failed to polish the Newton xdot (IDA_CONV_FAIL on
+    Robertson's problem, IDA_LINESEARCH_FAIL on stiff_arm, measured), once more with
+    ``fallback()`` (the same integrator with ``calc_ic`` off) from the Newton xdot alone.
+    Returns (result, message, the integrator that ran last, whether it fell back)."""
+    res, message = sundials_call(F, args)
+    if res is None and fallback is not None and "IDACalcIC" in message:
+        F = fallback()
+        res, message = sundials_call(F, args)
+        return res, message, F, True
+    return res, message, F, False
+
+
 def _sundials(form, scenario, settings, grid, plugin):
     """Integrate with SUNDIALS through casadi.integrator, segment by segment so the
     piecewise-linear excitation is exact (u(t) = u_a + slope (t - t_a) inside a segment)."""
@@ -282,13 +295,9 @@ def _sundials(form, scenario, settings, grid, plugin):
         if plugin == "idas":
             z0, info = consistent_state_derivative(form, xa, ua)
             args["z0"] = z0
-        res, message = sundials_call(F, args)
-        if res is None and plugin == "idas" and "IDACalcIC" in message:
-            # IDACalcIC failed to polish the Newton xdot (IDA_CONV_FAIL on Robertson's
-            # problem, IDA_LINESEARCH_FAIL on stiff_arm, measured): start from it alone.
-            F = ca.integrator("reference", plugin, dae, t0, segment_outputs(pts, t1),
-                              dict(opts, calc_ic=False))
-            res, message = sundials_call(F, args)
+        fallback = (lambda: ca.integrator("reference", plugin, dae, t0, segment_outputs(pts, t1),
+                                          dict(opts, calc_ic=False))) if plugin == "idas" else None
+        res, message, _, _ = sundials_solve(F, args, fallback)
         if res is None:
             return None, time.process_time() - start, f"{plugin} stopped on [{t0:g}, {t1:g}] s: {message}"
         xf = np.asarray(res["xf"]).T
