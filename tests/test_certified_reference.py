@@ -120,8 +120,9 @@ def test_stiff_test_set_through_the_user_model_api(name):
     """Both paths reach the published end values (mixed error |y - y_ref| / (1 + |y_ref|),
     the test set's measure at atol = rtol) to 1e-9, and the implicit-only reference lies
     within 1e-8 relative (to each state's largest magnitude) of the explicit path's
-    everywhere. Only HIRES certifies: on van der Pol and OREGO the BDF second opinions
-    differ at the fast fronts, on ROBER IDAS fails at t = 0; each reference says so."""
+    everywhere. HIRES certifies on both paths, ROBER on the explicit one (IDAS fails at
+    t = 0); on van der Pol and OREGO the BDF second opinions differ at the fast fronts, and
+    each reference says so."""
     f, y0, t_end, grid_step, atol, published = TEST_SET[name]
     n = len(y0)
     x, xd, u = ca.SX.sym("x", n), ca.SX.sym("xd", n), ca.SX.sym("u", 1)
@@ -147,6 +148,8 @@ def test_stiff_test_set_through_the_user_model_api(name):
     assert rel <= 1e-8
     if name == "hires":
         assert explicit.certified and only.certified, (explicit.message, only.message)
+    if name == "rober":
+        assert explicit.certified and not only.certified and "idas failed" in only.message
 
 
 def test_uncertified_reference_is_flagged_on_every_error(tmp_path):
