@@ -222,7 +222,7 @@ def _nlp(name):
         solver = CollocationSolver(ocp, "lgr3", 50)
         guess = arbitrary_guess(ocp)
     else:
-        from formulations.problems.kick_time_optimal import build, linear_guess
+        from formulations.kick_time_optimal import build, linear_guess
 
         ocp = build("explicit")
         solver = CollocationSolver(ocp, "trapezoidal", 59)

@@ -8,8 +8,14 @@
   division by activation. Exact sparse Jacobians df/dx, df/dxdot, df/du are CasADi
   Functions whose sparsity patterns are exposed.
 
-Both are built from the same :class:`~formulations.problems.base.Problem`; nothing is
-re-typed. The MuJoCo form is built elsewhere from the same definition.
+Both are built from the same :class:`~formulations.problem.Problem`; nothing is
+re-typed. The MuJoCo forms are built beside this module from the same definition
+(:mod:`formulations.mujoco_form`, :mod:`formulations.mujoco_mjcf`); the catalog
+(:mod:`formulations.catalog`) maps names to problems and their cached forms.
+
+Every form has ``name``, ``kind`` (``"explicit"``, ``"implicit"`` or ``"mujoco"``: what
+the integrators check), ``n_states``, ``n_controls`` and ``angle_indices``
+(:class:`Form`); the methods of a kind are written on its class.
 
 Users' own models enter through :func:`explicit_from_expressions` and
 :func:`implicit_from_expressions`, which take plain CasADi expressions and return the
@@ -19,13 +25,33 @@ same form objects, so references, integrators and sweeps work on them unchanged.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
+from typing import Protocol
 
 import casadi as ca
 import numpy as np
 
 from .numeric import NumericFunction
-from .problems.base import Problem, _as_list
+from .problem import Problem, as_list
+
+
+class Form(Protocol):
+    """What every form has (explicit, implicit, MuJoCo; a user's own included).
+
+    Attributes
+    ----------
+    name : str
+    kind : str
+        ``"explicit"``, ``"implicit"`` or ``"mujoco"``: the integrators of that kind apply.
+    n_states, n_controls : int
+    angle_indices : tuple of int
+        States that are joint angles (rad): errors and certification are measured on them.
+    """
+
+    name: str
+    kind: str
+    n_states: int
+    n_controls: int
+    angle_indices: tuple
 
 
 @dataclass(frozen=True, eq=False)
@@ -219,13 +245,13 @@ def build_explicit(problem: Problem) -> ExplicitForm:
     for i, (a, s, L, v) in enumerate(zip(problem.actuators, ms, lengths, velocities)):
         checked = getattr(a.muscle, "state_derivative_checked", None)
         if checked is not None:
-            d, bad = checked(_as_list(s), u[i], L, v)
+            d, bad = checked(as_list(s), u[i], L, v)
             unconverged.append(bad)
         else:
-            d = a.muscle.state_derivative(_as_list(s), u[i], L, v)
+            d = a.muscle.state_derivative(as_list(s), u[i], L, v)
         parts.append(ca.vertcat(*d))
         guard = getattr(a.muscle, "explicit_guard_active", None)
-        guards.append(guard(_as_list(s), L) if guard is not None else 0)
+        guards.append(guard(as_list(s), L) if guard is not None else 0)
     return _explicit(problem.name, x, u, ca.vertcat(*parts), sum(guards), range(problem.n_dof),
                      problem, unconverged=sum(unconverged))
 
@@ -243,48 +269,5 @@ def build_implicit(problem: Problem) -> ImplicitForm:
                                                  + problem.skeleton.bias(q, qd))
     parts = [qdot - qd, dyn - tau]
     for i, (a, s, sd, L, v) in enumerate(zip(problem.actuators, ms, msdot, lengths, velocities)):
-        parts.append(ca.vertcat(*a.muscle.residual(_as_list(s), _as_list(sd), u[i], L, v)))
+        parts.append(ca.vertcat(*a.muscle.residual(as_list(s), as_list(sd), u[i], L, v)))
     return _implicit(problem.name, x, xdot, u, ca.vertcat(*parts), range(problem.n_dof), problem)
-
-
-def _build_mujoco(problem: Problem, variant: str = "matched", explicit: ExplicitForm | None = None):
-    if getattr(problem, "tendon_ids", None):  # an imported MJCF model: its own MuJoCo model
-        from .mujoco_mjcf import build_mjcf_mujoco
-
-        return build_mjcf_mujoco(problem, variant)
-    from .mujoco_form import build_mujoco
-
-    return build_mujoco(problem, variant, explicit=explicit)
-
-
-#: Forms by name. ``mujoco`` has variants ``matched`` (default) and ``native``
-#: (formulations.mujoco_form).
-FORMS = {
-    "explicit": build_explicit,
-    "implicit": build_implicit,
-    "mujoco": _build_mujoco,
-}
-
-
-def build_form(problem: Problem, form: str, variant: str | None = None):
-    """Build ``form`` ('explicit', 'implicit' or 'mujoco' [variant]) of ``problem``."""
-    if form not in FORMS:
-        raise ValueError(f"unknown form {form!r}; valid forms: {', '.join(FORMS)}")
-    if variant is not None:
-        if form != "mujoco":
-            raise ValueError(f"form {form!r} has no variants (only 'mujoco' has: matched, native)")
-        return FORMS[form](problem, variant)
-    return FORMS[form](problem)
-
-
-@lru_cache(maxsize=None)
-def cached_form(problem_name: str, form: str, variant: str | None = None):
-    """The form of a built-in problem, built once per process (the MuJoCo form mirrors
-    the cached explicit form)."""
-    from .problems import get_problem
-
-    problem = get_problem(problem_name)
-    if form == "mujoco":
-        return _build_mujoco(problem, variant or "matched",
-                             explicit=cached_form(problem_name, "explicit"))
-    return build_form(problem, form, variant)

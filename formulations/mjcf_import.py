@@ -48,9 +48,10 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from .ccompile import cache_directory
 from .coupled import CoupledTree, Coupling
 from .muscles.degroote2016 import DEGROOTE2016_CURVES, DeGrooteMuscle
-from .problems.base import Actuator, MusclePath, Problem
+from .problem import Actuator, MusclePath, Problem
 from .skeleton3d import tree_from_mujoco
 
 IMPORT_FORMAT = 3
@@ -564,8 +565,6 @@ def fit_paths(model, coupled: CoupledTree, tendons, names, options: ImportOption
 
 
 def _fits_cache_path(key: str) -> Path:
-    from .ccompile import cache_directory
-
     return cache_directory().parent / "imports" / f"{key[:24]}.json"
 
 
@@ -602,7 +601,7 @@ def _sigmoid(x, eps):
     return 0.5 * (1 + ca.tanh(x / (2 * eps)))
 
 
-def _limit_torques(coupled: CoupledTree, T: float):
+def limit_torques(coupled: CoupledTree, T: float):
     """Smooth joint-limit torques on the independent coordinates (module docstring)."""
     q0 = np.array([j.ref for j in coupled.independent_joints])
     q = ca.SX.sym("q", coupled.n_dof)
@@ -633,7 +632,7 @@ def import_mjcf(path: str, options: ImportOptions | None = None, *, name: str | 
     options = options or ImportOptions()
     path = os.path.abspath(os.fspath(path))
     spec, model, notes = prepare_model(path, options)
-    name = name or _identifier(Path(path).stem)
+    name = name or identifier(Path(path).stem)
     muscles, tendons = [], []
     for a in range(model.nu):
         if mujoco.mjtDyn(model.actuator_dyntype[a]) != mujoco.mjtDyn.mjDYN_MUSCLE:
@@ -662,7 +661,7 @@ def import_mjcf(path: str, options: ImportOptions | None = None, *, name: str | 
         if cache:
             _store_fits(key, fits)
     mus = [map_muscle(model, a, options, (f.min_length_m, f.max_length_m)) for a, f in zip(muscles, fits)]
-    limits = _limit_torques(coupled, options.limit_time_constant)
+    limits = limit_torques(coupled, options.limit_time_constant)
 
     def passive(q, qd):
         damp = coupled.passive_joint_forces(q, qd)
@@ -687,6 +686,7 @@ def import_mjcf(path: str, options: ImportOptions | None = None, *, name: str | 
     return problem
 
 
-def _identifier(stem: str) -> str:
+def identifier(stem: str) -> str:
+    """A problem name from a file stem: letters, digits and underscores, not starting with a digit."""
     s = "".join(ch if ch.isalnum() else "_" for ch in stem)
     return s if s and not s[0].isdigit() else f"m_{s}"

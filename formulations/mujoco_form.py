@@ -53,12 +53,17 @@ import casadi as ca
 import mujoco
 import numpy as np
 
-from .kernels import MskKernel
+from . import ccompile
+from .forms import build_explicit
+from .kernels import C_SOURCES, MskKernel, compile_functions
 from .mjcf import _f, skeleton_mjcf
+from .mujoco_base import VARIANTS, MuJoCoModelForm
+from .muscles.degroote2016 import DeGrooteMuscle
+from .muscles.spagele import SpageleMuscle
 from .numeric import NumericFunction
-from .problems.base import Problem
+from .problem import Problem
 
-VARIANTS = ("matched", "native")
+__all__ = ["VARIANTS", "MuJoCoForm", "build_mujoco", "muscle_mapping", "callbacks_library"]
 
 
 class MskCallbackContext(ctypes.Structure):
@@ -74,9 +79,6 @@ class MskCallbackContext(ctypes.Structure):
 @functools.lru_cache(maxsize=None)
 def callbacks_library():
     """The compiled MuJoCo callbacks (mujoco_callbacks.c, built once), as a ctypes library."""
-    from . import ccompile
-    from .kernels import C_SOURCES
-
     sources = {name: (C_SOURCES / name).read_text()
                for name in ("mujoco_callbacks.c", "msk_kernel.h")}
     built = ccompile.build_library("msk-mujoco-callbacks", sources,
@@ -86,7 +88,7 @@ def callbacks_library():
 
 
 @dataclass(eq=False)
-class MuJoCoForm:
+class MuJoCoForm(MuJoCoModelForm):
     """A problem as a MuJoCo model (see module docstring)."""
 
     name: str
@@ -101,7 +103,6 @@ class MuJoCoForm:
     forces: ca.Function
     act_slots: tuple = ()          # where each MuJoCo act sits in the problem's state vector
     path_fit: dict = field(default_factory=dict)
-    kind = "mujoco"
     callback_calls: int = 0
     _numeric: object = field(default=None, repr=False)
     _stamp: tuple = field(default=None, repr=False)
@@ -126,14 +127,6 @@ class MuJoCoForm:
         self.data.qpos[:] = x[:nq]
         self.data.qvel[:] = x[nq:nq + nv]
         self.data.act[:] = np.asarray(x)[list(self.act_slots)]
-
-    def set_excitation(self, u) -> None:
-        self.data.ctrl[list(self.excitation_actuators)] = u
-
-    def start_state(self, x0) -> np.ndarray:
-        """The state a run starts from: x0 itself (this form's muscles see the same path
-        lengths as the explicit and implicit forms)."""
-        return np.array(x0, float)
 
     # -- callbacks (vm backend) -----------------------------------------------------------
     def _evaluate(self, d):
@@ -162,8 +155,6 @@ class MuJoCoForm:
     def kernels(self):
         """The compiled ``forces`` kernel (generated, compiled or from the cache, loaded)."""
         if self._kernels is None:
-            from .kernels import compile_functions
-
             self._kernels = compile_functions(f"{self.name}_mujoco_{self.variant}",
                                               {"forces": self.forces})
         return self._kernels
@@ -209,11 +200,6 @@ class MuJoCoForm:
             mujoco.set_mjcb_passive(self._passive)
         self._installed = backend
 
-    @staticmethod
-    def uninstall() -> None:
-        mujoco.set_mjcb_act_dyn(None)
-        mujoco.set_mjcb_passive(None)
-
 
 def _site(segment, along, across):
     return (across, -along) if segment >= 0 else (along, across)
@@ -236,9 +222,6 @@ def muscle_mapping(muscle) -> dict:
       timeconst 1/b2 for both activation and deactivation; f_AD's cubic has no MuJoCo
       counterpart.
     """
-    from .muscles.degroote2016 import DeGrooteMuscle
-    from .muscles.spagele import SpageleMuscle
-
     r0, r1 = 0.5, 1.5
     if isinstance(muscle, DeGrooteMuscle):
         c = muscle.curves
@@ -314,8 +297,6 @@ def build_mujoco(problem: Problem, variant: str = "matched", *, explicit=None) -
     if variant not in VARIANTS:
         raise ValueError(f"unknown MuJoCo variant {variant!r}; valid variants: {', '.join(VARIANTS)}")
     if explicit is None and variant == "matched":
-        from .forms import build_explicit
-
         explicit = build_explicit(problem)
     if explicit is not None and (getattr(explicit, "kind", None) != "explicit"
                                  or explicit.n_states != problem.n_states):

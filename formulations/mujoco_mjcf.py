@@ -27,9 +27,11 @@ import casadi as ca
 import mujoco
 import numpy as np
 
-from .kernels import MskKernel
+from . import ccompile
+from .kernels import C_SOURCES, NO_KERNELS, MskKernel, compile_functions
+from .mjcf_import import compile_spec, limit_torques, prepare_model
+from .mujoco_base import VARIANTS, MuJoCoModelForm
 from .numeric import NumericFunction
-from .mjcf_import import compile_spec
 
 
 class MskTendonCallbackContext(ctypes.Structure):
@@ -44,9 +46,7 @@ class MskTendonCallbackContext(ctypes.Structure):
 
 @functools.lru_cache(maxsize=None)
 def tendon_callbacks_library():
-    from . import ccompile
-    from .kernels import C_SOURCES
-
+    """The compiled tendon callbacks (mujoco_tendon_callbacks.c, built once), as a ctypes library."""
     sources = {n: (C_SOURCES / n).read_text() for n in ("mujoco_tendon_callbacks.c", "msk_kernel.h")}
     built = ccompile.build_library("msk-mujoco-tendon-callbacks", sources,
                                    **ccompile.mujoco_build_args(C_SOURCES))
@@ -55,7 +55,7 @@ def tendon_callbacks_library():
 
 
 @dataclass(eq=False)
-class MJCFMuJoCoForm:
+class MJCFMuJoCoForm(MuJoCoModelForm):
     """An imported problem as a MuJoCo model (see module docstring)."""
 
     name: str
@@ -68,7 +68,6 @@ class MJCFMuJoCoForm:
     forces: ca.Function | None = None     # matched: the muscles on MuJoCo's tendons
     limits: ca.Function | None = None     # matched: the joint-limit torques
     state_actuators: tuple = ()
-    kind = "mujoco"
     _phi: object = field(default=None, repr=False)
     _installed: str = ""
     _failures: int = 0
@@ -118,9 +117,6 @@ class MJCFMuJoCoForm:
         self.data.qvel[tree_v] = np.asarray(J) @ x[n:2 * n]
         self.data.act[:] = x[list(self.act_slots)]
 
-    def set_excitation(self, u) -> None:
-        self.data.ctrl[list(self.excitation_actuators)] = u
-
     def start_state(self, x0) -> np.ndarray:
         """x0 with, for ``matched``, each compliant muscle's fiber put in its fiber-tendon
         equilibrium on MuJoCo's exact tendon length at x0's posture.
@@ -130,8 +126,6 @@ class MJCFMuJoCoForm:
         MyoSuite's short tendons (myohand's RI2: 6.1 mm on a 1.6 mm tendon), whose force
         overflows in the first step. The posture, velocities and activations are x0's.
         """
-        import mujoco
-
         x = np.array(x0, float)
         if self.variant != "matched":
             return x
@@ -178,12 +172,8 @@ class MJCFMuJoCoForm:
 
     def kernels(self):
         if self.variant != "matched":
-            from .kernels import NO_KERNELS
-
             return NO_KERNELS
         if self._kernels is None:
-            from .kernels import compile_functions
-
             self._kernels = compile_functions(f"{self.name}_mujoco_matched",
                                               {"forces": self.forces, "limits": self.limits})
         return self._kernels
@@ -231,18 +221,9 @@ class MJCFMuJoCoForm:
                 mujoco.set_mjcb_passive(self._passive)
         self._installed = backend
 
-    @staticmethod
-    def uninstall() -> None:
-        mujoco.set_mjcb_act_dyn(None)
-        mujoco.set_mjcb_act_bias(None)
-        mujoco.set_mjcb_passive(None)
-
 
 def build_mjcf_mujoco(problem, variant: str = "matched") -> MJCFMuJoCoForm:
     """The MuJoCo form of an :class:`~formulations.mjcf_import.ImportedProblem`."""
-    from .mjcf_import import prepare_model
-    from .mujoco_form import VARIANTS
-
     if variant not in VARIANTS:
         raise ValueError(f"unknown MuJoCo variant {variant!r}; valid variants: {', '.join(VARIANTS)}")
     MJCFMuJoCoForm.uninstall()  # callbacks are global and run during compilation
@@ -252,11 +233,9 @@ def build_mjcf_mujoco(problem, variant: str = "matched") -> MJCFMuJoCoForm:
         excite = tuple(problem.actuator_ids)
         # MuJoCo's act of each muscle actuator is the activation (the muscle's first state)
         act_slots = tuple(slices[i].start for i in range(problem.n_muscles))
-        order = np.argsort([model.actuator_actadr[a] for a in excite])
         if not np.all(np.diff([model.actuator_actadr[a] for a in excite]) > 0) or model.na != len(excite):
             raise ValueError(f"{problem.name}: the native variant needs every actuator with a state "
                              f"to be one of the muscles (na = {model.na}, muscles {len(excite)})")
-        del order
         form = MJCFMuJoCoForm(problem.name, variant, problem, model, mujoco.MjData(model), excite, act_slots)
     else:
         names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a) for a in problem.actuator_ids]
@@ -314,9 +293,7 @@ def build_mjcf_mujoco(problem, variant: str = "matched") -> MJCFMuJoCoForm:
                              [ca.vertcat(*Fs), ca.vertcat(*xdots), sum(bads)],
                              ["muscle_states", "u", "L", "V"], ["F", "muscle_state_derivatives", "n_unconverged"])
         qq, qv = ca.SX.sym("q", problem.n_dof), ca.SX.sym("qd", problem.n_dof)
-        from .mjcf_import import _limit_torques
-
-        lim = _limit_torques(problem.coupled, problem.options.limit_time_constant)(qq, qv)
+        lim = limit_torques(problem.coupled, problem.options.limit_time_constant)(qq, qv)
         limits = ca.Function(f"{problem.name}_mujoco_limits", [qq, qv], [ca.vertcat(*lim)])
         form = MJCFMuJoCoForm(problem.name, variant, problem, model, mujoco.MjData(model),
                               tuple(int(e) for e in excite), act_slots, forces, limits,

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+import re
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -69,7 +70,7 @@ class Scenario:
     name, description : str
     duration : float, s
     initial_state : tuple of float
-        In the problem's state layout (see :mod:`formulations.problems.base`).
+        In the problem's state layout (see :mod:`formulations.problem`).
     excitation : ExcitationSchedule
     """
 
@@ -86,3 +87,27 @@ class Scenario:
                              f"got {self.duration!r}")
         if not all(math.isfinite(v) for v in self.initial_state):
             raise ValueError(f"scenario {self.name!r}: initial_state has non-finite entries")
+
+
+#: ``<scenario>_const<e>``: a scenario with every excitation held at e (see :func:`constant_variant`).
+_CONSTANT = re.compile(r"(.+)_const([0-9.]+(?:e-?[0-9]+)?)")
+
+
+def split_constant(name: str) -> tuple[str, float | None]:
+    """(``<scenario>``, e) of a name ``<scenario>_const<e>``; (name, None) for any other name."""
+    m = _CONSTANT.fullmatch(name)
+    if m is None:
+        return name, None
+    return m.group(1), float(m.group(2))
+
+
+def constant_name(scenario: str, level: float) -> str:
+    """The name of ``scenario`` with every excitation held at ``level``."""
+    return f"{scenario}_const{level:g}"
+
+
+def constant_variant(scenario: Scenario, level: float, n_controls: int) -> Scenario:
+    """``scenario`` (its start and duration) with every one of ``n_controls`` excitations held
+    at ``level`` in [0, 1] from t = 0 (``mskbench simulate --excitation``)."""
+    return replace(scenario, name=constant_name(scenario.name, level), excitation=ExcitationSchedule(
+        times=(0.0,), values=((float(level),) * n_controls,)))

@@ -34,8 +34,13 @@ description; a model whose passive equilibrium cannot be found raises
 
 from __future__ import annotations
 
+from dataclasses import replace
+
+import casadi as ca
 import numpy as np
 
+from .equilibrium import static_equilibrium
+from .forms import build_implicit
 from .scenario import ExcitationSchedule, Scenario
 
 LEVELS = (0.5, 0.3, 0.2, 0.1, 0.05, 0.02, 0.01)
@@ -67,8 +72,6 @@ def _range_use(problem, x) -> np.ndarray:
 
 def passive_equilibrium(problem, implicit):
     """(x_eq, info) of f(x, 0, 0) = 0 from the reference posture (clipped into the ranges)."""
-    from .equilibrium import static_equilibrium
-
     lo = np.array([b[0] for b in problem.coordinate_bounds])
     hi = np.array([b[1] for b in problem.coordinate_bounds])
     q0 = np.array([j.ref for j in problem.coupled.independent_joints]) if getattr(problem, "coupled", None) \
@@ -110,10 +113,6 @@ def posture_pattern(problem, implicit, x_rest, base: float = PATTERN_BASE):
     e (:func:`~formulations.equilibrium.static_equilibrium`) must keep every coordinate in
     range, as for a uniform level.
     """
-    import casadi as ca
-
-    from .equilibrium import static_equilibrium
-
     nq, nm, nx = problem.n_dof, problem.n_muscles, problem.n_states
     lo = np.array([b[0] for b in problem.coordinate_bounds])
     hi = np.array([b[1] for b in problem.coordinate_bounds])
@@ -150,8 +149,6 @@ def choose_level(problem, implicit, x_rest, soft: bool = False) -> tuple[float, 
     """The largest level of :data:`LEVELS` whose held posture stays in range (``soft``: at
     most :data:`SOFT_LIMIT` of the range beyond a limit; see module docstring); (level,
     its equilibrium) or (smallest level, None) if none does."""
-    from .equilibrium import static_equilibrium
-
     rest = _range_use(problem, x_rest)
     for level in LEVELS:
         x, info = static_equilibrium(implicit, x_rest, np.full(problem.n_muscles, level))
@@ -199,10 +196,18 @@ def paper000_scenarios(problem, x_rest, levels, *, note=""):
             "ramp_short": make("ramp_short", 0.1, 0.5, DURATIONS["ramp_short"])}
 
 
-def with_default_scenarios(problem):
-    """``problem`` with the default scenarios (the same frozen problem, scenarios filled)."""
-    from .forms import build_implicit
+def rest_state(problem, coordinates) -> tuple[tuple, dict]:
+    """The passive equilibrium f(x, 0, 0) = 0 of ``problem`` reached from ``coordinates``
+    (rad) at rest with zero activation (:func:`~formulations.equilibrium.static_equilibrium`
+    on its implicit form): (state, report)."""
+    guess = problem.initial_state(coordinates, activation=0.0)
+    x, info = static_equilibrium(build_implicit(problem), guess)
+    return tuple(float(v) for v in x), info
 
+
+def with_default_scenarios(problem):
+    """A copy of ``problem`` with the default scenarios (``dataclasses.replace``: the
+    problem given is not changed)."""
     implicit = build_implicit(problem)
     x_rest, info = passive_equilibrium(problem, implicit)
     level, x_hold = choose_level(problem, implicit, x_rest)
@@ -235,8 +240,4 @@ def with_default_scenarios(problem):
                                           "pattern: the smallest)"))
     note += f"; {span}" + (f", held {_range_use(problem, x_hold).min():.2f} to "
                            f"{_range_use(problem, x_hold).max():.2f}" if x_hold is not None else "") + "."
-    scenarios = paper000_scenarios(problem, x_rest, levels, note=note)
-    problem.scenarios.clear()
-    problem.scenarios.update(scenarios)
-    object.__setattr__(problem, "_implicit_cache", implicit)
-    return problem
+    return replace(problem, scenarios=paper000_scenarios(problem, x_rest, levels, note=note))

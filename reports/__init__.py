@@ -1,5 +1,15 @@
-"""Reports written from the results store."""
+"""Reports written from a run's results: the HTML report, the validation pages, exports.
 
+Layout (each module imports only those above it): ``format.py`` and ``style.py`` (the
+formatters and the figures' encoding); ``context.py`` (what a section reads: the
+:class:`ReportSource` protocol, the case table, :class:`ReportContext`); the section modules
+(``core.py`` and one per kind of study); ``sections.py`` (:data:`SECTIONS`, the order);
+``html.py`` (the page); ``validation.py`` (the release batteries' pages); ``export.py``
+(tables, figures and versions for a paper). Reports read data only: they import nothing of
+``bench``.
+"""
+
+from .context import ReportSource, failed_by_error
 from .html import render_report, write_report
 
-__all__ = ["render_report", "write_report"]
+__all__ = ["render_report", "write_report", "ReportSource", "failed_by_error"]

@@ -1,6 +1,6 @@
 """Report section: one work-precision diagram per problem with the fixed-step methods (a
-point per step) and the adaptive solvers of :mod:`bench.adaptive` (a point per tolerance)
-on the same axes, and the cheapest method for 1 deg and 0.1 deg RMS."""
+point per step) and the adaptive solvers (rows of kind ``study:adaptive``, a point per
+tolerance) on the same axes, and the cheapest method for 1 deg and 0.1 deg RMS."""
 
 from __future__ import annotations
 
@@ -11,7 +11,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from .cells import number as _num, text as _e  # noqa: E402
+from .format import number as _num  # noqa: E402
+from .format import table as html_table  # noqa: E402
+from .format import text as _e  # noqa: E402
 
 #: The accuracy targets of the cheapest-method table, deg RMS.
 TARGETS_DEG = (1.0, 0.1)
@@ -56,14 +58,12 @@ def _adaptive_points(ad: pd.DataFrame, problem: str) -> pd.DataFrame:
     return pd.DataFrame(out)
 
 
-def _figure(points: pd.DataFrame, problem: str, png) -> str:
-    from .style import series_style
-
+def _figure(points: pd.DataFrame, problem: str, ctx) -> str:
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
     fig.subplots_adjust(left=0.08, right=0.8, bottom=0.13, top=0.9, wspace=0.25)
     for (method, form, adaptive), g in points.groupby(["method", "form", "adaptive"], sort=False):
         g = g.sort_values("rms")
-        style = dict(series_style(method, form if not adaptive else "explicit"))
+        style = dict(ctx.legend.series(method, form if not adaptive else "explicit"))
         if adaptive:
             style.update(marker="*", markersize=8, linestyle=":")
         label = f"{method} ({'adaptive' if adaptive else form})"
@@ -78,7 +78,7 @@ def _figure(points: pd.DataFrame, problem: str, png) -> str:
     axes[0].set_title(f"{problem}: work-precision, CPU")
     axes[1].set_title(f"{problem}: work-precision, evaluations")
     axes[1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
-    return png(fig)
+    return ctx.png(fig)
 
 
 def _cheapest_table(points: pd.DataFrame) -> str:
@@ -95,11 +95,10 @@ def _cheapest_table(points: pd.DataFrame) -> str:
             kind = "adaptive" if best["adaptive"] else best["form"]
             cells += [f"<td class='l'>{_e(best['method'])} ({_e(kind)}, {_e(best['setting'])})</td>",
                       f"<td>{_num(best[col], '{:.3g}')}</td>"]
-        rows.append("<tr>" + "".join(cells) + "</tr>")
+        rows.append(cells)
     head = ["RMS target (deg)", "cheapest in CPU", "CPU s / simulated s", "cheapest in evaluations",
             "evaluations / simulated s"]
-    return ("<table><thead><tr>" + "".join(f"<th>{_e(h)}</th>" for h in head) + "</tr></thead><tbody>"
-            + "".join(rows) + "</tbody></table>")
+    return html_table(head, rows, left=0)
 
 
 def _adaptive_table(ad: pd.DataFrame) -> str:
@@ -113,23 +112,17 @@ def _adaptive_table(ad: pd.DataFrame) -> str:
         cells += [_num(d.get(k), "{:.0f}") for k in ("n_steps", "n_rejected", "n_rhs", "n_jac", "n_factorizations",
                                                    "n_linear_solves")]
         cells += [_num(d.get("min_step_s"), "{:.2e}"), _e(d["message"] if d["status"] != "ok" else "")]
-        rows.append("<tr>" + "".join(f"<td class='l'>{c}</td>" if i in (0, 2, len(cells) - 1) else f"<td>{c}</td>"
-                                     for i, c in enumerate(cells)) + "</tr>")
-    return ("<details><summary>every adaptive run</summary><table><thead><tr>"
-            + "".join(f"<th>{_e(h)}</th>" for h in head) + "</tr></thead><tbody>" + "".join(rows)
-            + "</tbody></table></details>")
+        rows.append(cells)
+    return f"<details><summary>every adaptive run</summary>{html_table(head, rows, left=(0, 2, -1))}</details>"
 
 
-def work_precision_section(table: pd.DataFrame, sims: pd.DataFrame, png) -> str:
+def work_precision_section(ctx) -> str:
     """Fixed-step and adaptive methods on one work-precision diagram per problem; empty
     without adaptive rows."""
-    if not len(table) or "kind" not in table:
-        return ""
-    ad = table[table["kind"] == "study:adaptive"]
+    ad, sims = ctx.of_kind("study:adaptive"), ctx.sims
     if ad.empty:
         return ""
-    parts = ["<h2 id='work-precision-adaptive'>Work-precision: fixed-step and adaptive methods</h2>"
-             "<p>Every fixed-step method at every stable step (a point per step) and every adaptive solver "
+    parts = ["<p>Every fixed-step method at every stable step (a point per step) and every adaptive solver "
              "over its tolerance sweep (stars, a point per tolerance; atol = rtol) against the same certified "
              "reference. Left: CPU per simulated second (fixed-step: the median per-step time of the "
              "step loop; adaptive: one solve's process time, the scipy solvers stepping in Python). Right: "
@@ -141,7 +134,7 @@ def work_precision_section(table: pd.DataFrame, sims: pd.DataFrame, png) -> str:
         points = pd.concat([fixed, _adaptive_points(ad, problem)], ignore_index=True)
         parts.append(f"<h3>{_e(problem)}</h3>")
         if len(points):
-            parts.append(f"<img alt='work-precision {_e(problem)}' src='{_figure(points, problem, png)}'>")
+            parts.append(f"<img alt='work-precision {_e(problem)}' src='{_figure(points, problem, ctx)}'>")
             parts.append(_cheapest_table(points))
         parts.append(_adaptive_table(ad[ad["problem"] == problem]))
     return "".join(parts)

@@ -5,15 +5,19 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from .format import table as html_table
+from .format import text as esc
+from .format import value as fmt
+
 IMPORT_METHOD = "mjcf_import"
 
 
-def imported_section(table: pd.DataFrame, fmt, esc, table_html) -> str:
+def imported_section(ctx) -> str:
     """HTML of the imported-models section ('' when the run imported no model)."""
-    if not len(table) or not (table["kind"] == "import").any():
+    imports = ctx.of_kind("import")
+    if not len(imports):
         return ""
-    imports = table[table["kind"] == "import"]
-    parts = ["<h2 id='imported'>Imported models</h2><p>Each model was imported from MJCF "
+    parts = ["<p>Each model was imported from MJCF "
              "(<code>formulations.mjcf_import</code>): the skeleton from MuJoCo's kinematic "
              "tree, joint couplings eliminated, MuJoCo's muscles mapped onto De Groote "
              "muscles, and smooth polynomial surrogates of MuJoCo's tendon paths fitted to "
@@ -32,10 +36,10 @@ def imported_section(table: pd.DataFrame, fmt, esc, table_html) -> str:
                                                              "length_rms_mm_median", "length_rms_mm_worst",
                                                              "n_remapped", "n_discontinuous_paths",
                                                              "load_s", "fits_from_cache")]])
-    parts.append(table_html(["model", "coordinates", "muscles", "states", "moment arm RMS median (mm)",
+    parts.append(html_table(["model", "coordinates", "muscles", "states", "moment arm RMS median (mm)",
                              "moment arm RMS worst (mm)", "length RMS median (mm)", "length RMS worst (mm)",
                              "muscles remapped", "paths that jump", "import (s)",
-                             "fits from cache"], rows))
+                             "fits from cache"], rows, left=3))
     for r in imports.itertuples(index=False):
         d = r._asdict()
         p = d["params"]
@@ -72,10 +76,10 @@ def imported_section(table: pd.DataFrame, fmt, esc, table_html) -> str:
                      f"<td>{fmt(getattr(f, 'max_jump_mm', None))}</td>"] for f in worst.itertuples(index=False)]
             parts.append(f"<details><summary>Path surrogate errors of all {len(fits)} muscles, worst "
                          f"first (median moment-arm RMS {fmt(float(np.median(fits['rms_moment_arm_mm'])))} "
-                         f"mm)</summary>" + table_html(["muscle", "coordinates", "terms", "length RMS (mm)",
+                         f"mm)</summary>" + html_table(["muscle", "coordinates", "terms", "length RMS (mm)",
                                                        "length max (mm)", "moment arm RMS (mm)",
                                                        "moment arm max (mm)", "MuJoCo path jump (mm)"],
-                                                      body) + "</details>")
+                                                      body, left=3) + "</details>")
     notes = imports.iloc[0]["params"].get("muscle_notes", [])
     if notes:
         parts.append("<p>How MuJoCo's muscles map onto the De Groote muscles, and what does not "

@@ -11,7 +11,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from .cells import number as _num, text as _e  # noqa: E402
+from .format import number as _num  # noqa: E402
+from .format import table as html_table  # noqa: E402
+from .format import text as _e  # noqa: E402
 
 #: Paper 001 Table 5 (simple model, activations bounded at 0): muscle -> (lambda_a(t0),
 #: Delta J / Delta a) for formulations 3 and 4. (*: GM's f4 value is marked in the paper.)
@@ -29,13 +31,6 @@ PAPER_LIMIT = {"original": 0.0223, "limit": 0.0027}
 #: 9 defects x 59 intervals = 531 constraints and 14 x 60 - 12 + 1 = 829 variables.
 PAPER_FIG7 = {10: {"constraints": 81, "variables": 129, "cpu_s": 1.2},
               60: {"constraints": 829, "variables": 531, "cpu_s": 6.3}}
-
-
-def _table(head, rows) -> str:
-    return ("<table><thead><tr>" + "".join(f"<th>{_e(h)}</th>" for h in head) + "</tr></thead><tbody>"
-            + "".join("<tr>" + "".join(f"<td class='l'>{c}</td>" if i < 2 else f"<td>{c}</td>"
-                                       for i, c in enumerate(r)) + "</tr>" for r in rows)
-            + "</tbody></table>")
 
 
 def _get(df, metric):
@@ -65,7 +60,7 @@ def _lq_section(t: pd.DataFrame) -> str:
             "u&sup2;, x' = u, x(0) = 1 on [0, 1]: &lambda;(t) = 2 sinh(1 - t)/cosh 1. Costates from "
             "the defect multipliers (see formulations/collocation/costate.py); the observed order "
             "is the slope of log max error against log mesh size.</p>"
-            + _table(["transcription", "dynamics", "observed order", "max costate error (finest)",
+            + html_table(["transcription", "dynamics", "observed order", "max costate error (finest)",
                       "|dJ/dx0 - 2 tanh 1| (finest)", "finest N"], rows))
 
 
@@ -92,7 +87,7 @@ def _table5_section(t: pd.DataFrame) -> str:
              "both perturbed initial activations lie inside the bounds). The discrete "
              "sensitivity is minus IPOPT's multiplier of the fixed initial activation: the exact "
              "dJ/da0 of the NLP, which small-delta differences reproduce.</p><p><strong>Verdict</strong> "
-             "(bench/optimality.py, <code>costate_verdict</code>): <em>inconclusive</em> where the "
+             "(bench/studies/optimality.py, <code>costate_verdict</code>): <em>inconclusive</em> where the "
              "comparison cannot mean anything — an activation bound active within 50 ms of t0 (the "
              "costate jumps, the value function kinks), central differences at the two deltas more "
              "than 10 % apart (finite differences not converged in delta), or a disagreement that "
@@ -122,7 +117,7 @@ def _table5_section(t: pd.DataFrame) -> str:
                              _num(paper[1], "{:+.4f}") if paper else "—",
                              verdict_cell(d.get("verdict"), d.get("verdict_reason"))])
             if rows:
-                parts.append(f"<h4>{_e(problem)}, formulation {f}</h4>" + _table(
+                parts.append(f"<h4>{_e(problem)}, formulation {f}</h4>" + html_table(
                     ["muscle", "difference", "λa(t0)", "ΔJ/Δa", "rel. diff", "discrete dJ/da0",
                      "ΔJ/Δa small δ", "a(t0)", "min a, first 50 ms", "paper λa(t0)",
                      "paper ΔJ/Δa", "verdict"], rows))
@@ -145,7 +140,7 @@ def _limit_section(t: pd.DataFrame) -> str:
     return ("<h3>Static-dynamic limit (paper 001)</h3><p>RMS difference of the activations between "
             "the dynamic solution (formulation 3, activations bounded at 0) and static "
             "optimisation (rigid tendons, activations as variables), over the cycle.</p>"
-            + _table(["problem", "parameters", "tau_a/tau_d, kT", "status", "RMS static vs dynamic",
+            + html_table(["problem", "parameters", "tau_a/tau_d, kT", "status", "RMS static vs dynamic",
                       "paper"], rows))
 
 
@@ -171,7 +166,7 @@ def _kick_section(t: pd.DataFrame, series: dict, png) -> str:
              "Variables exclude those fixed by the boundary conditions (as paper 002 counts "
              "them). Paper's Fig. 7 column: variables / constraints / CPU on a 1.7 GHz Athlon XP "
              "(its 60-point rows appear swapped: 9 x 59 defects = 531 constraints).</p>",
-             _table(["dynamics", "transcription", "grid points", "status", "t_f (s)", "variables",
+             html_table(["dynamics", "transcription", "grid points", "status", "t_f (s)", "variables",
                      "constraints", "Jacobian nnz", "iterations", "CPU (s)", "paper Fig. 7"], rows)]
     # Figs. 8-9: the finest converged explicit lgr3 (or any) solution.
     best = None
@@ -204,24 +199,25 @@ def _kick_section(t: pd.DataFrame, series: dict, png) -> str:
     return "".join(parts)
 
 
-def optimality_section(store, run_id: str, table: pd.DataFrame, png) -> str:
-    if not len(table) or "case_id" not in table:
+def optimality_section(ctx) -> str:
+    """Costates against known answers and finite differences, and the static-dynamic limit."""
+    if not len(ctx.table) or "case_id" not in ctx.table:
         return ""
-    t = table.copy()
-    body = _lq_section(t) + _table5_section(t) + _limit_section(t)
-    kick = _kick_section(t, store.series(run_id) if (t["problem"] == "kick_time_optimal").any() else {}, png)
-    if not body and not kick:
-        return ""
-    out = ""
-    if body:
-        out += "<h2 id='optimality'>Optimality verification</h2>" + body
-    if kick:
-        out += "<h2 id='kick'>Time-optimal kick (paper 002)</h2>" + kick
-    return out
+    t = ctx.table.copy()
+    return _lq_section(t) + _table5_section(t) + _limit_section(t)
 
 
-def moco_section(store, run_id: str, table: pd.DataFrame, png) -> str:
+def kick_section(ctx) -> str:
+    """Paper 002's time-optimal kick: sizes and times beside Fig. 7, the best solve's trajectories."""
+    t = ctx.table
+    if not len(t) or "case_id" not in t or not (t["problem"] == "kick_time_optimal").any():
+        return ""
+    return _kick_section(t.copy(), ctx.series(), ctx.png)
+
+
+def moco_section(ctx) -> str:
     """OpenSim activation cross-check and Moco side by side."""
+    table = ctx.table
     if not len(table) or "case_id" not in table:
         return ""
     parts = []
@@ -239,7 +235,7 @@ def moco_section(store, run_id: str, table: pd.DataFrame, png) -> str:
         msg = summ["message"].iloc[0] if len(summ) else ""
         parts.append("<h3>OpenSim activation dynamics cross-check</h3><p>Two DeGrooteFregly2016Muscles "
                      "with different time constants evaluated in one OpenSim process (a = 0.2, e = 1) "
-                     "against eqs. 1-2.</p>" + (_table(["tau_a (s)", "tau_d (s)", "OpenSim da/dt (1/s)",
+                     "against eqs. 1-2.</p>" + (html_table(["tau_a (s)", "tau_d (s)", "OpenSim da/dt (1/s)",
                                                          "eqs. 1-2 (1/s)", "rel. diff"], rows) if rows else "")
                      + f"<p class='finding'>{_e(msg)}</p>")
     moco = table[table["kind"].isin(["study:moco", "study:moco_peer_test"])]
@@ -275,10 +271,8 @@ def moco_section(store, run_id: str, table: pd.DataFrame, png) -> str:
                      "the window in the parameters (OpenSim's DeGrooteFregly2016 curves on both sides) "
                      "and Moco's own testMocoInverse reproduced here (Moco accepts an RMS below 1e-2 "
                      "against its stored solution). RMS column: excitations vs ours (Moco rows) or vs "
-                     "Moco's stored solution (testMocoInverse rows).</p>" + _table(
+                     "Moco's stored solution (testMocoInverse rows).</p>" + html_table(
                          ["problem", "side", "tolerance", "status", "runs converged", "objective", "iterations",
                           "wall (s)", "RMS diff", "objective rel. diff", "speed-up (ours)", "remaining differences"],
                          rows))
-    if not parts:
-        return ""
-    return "<h2 id='moco'>OpenSim and Moco cross-checks</h2>" + "".join(parts)
+    return "".join(parts)

@@ -15,6 +15,10 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from .format import table as html_table
+from .format import text as esc
+from .format import value as fmt
+
 #: Paper 000's figures (section 3.2, Table 2 and the text around them).
 PAPER = {"states": 298, "rosenbrock1_rms_3ms_deg": 0.11, "rosenbrock1_stable": "stable at 3 ms, unstable at 6 ms",
          "explicit_step_s": 2e-6, "cost_per_step_s": 2.7e-3, "cost_split": "1.2 ms residual and three Jacobians "
@@ -81,7 +85,9 @@ def paper000_rows(table: pd.DataFrame, problem: str) -> dict | None:
     return out
 
 
-def paper000_section(table: pd.DataFrame, fmt, esc, table_html) -> str:
+def paper000_section(ctx) -> str:
+    """Paper 000's headline test beside ours on every problem of the run that ran it."""
+    table = ctx.table
     if not len(table):
         return ""
     ours = {p: paper000_rows(table, p) for p in PROBLEMS}
@@ -114,10 +120,10 @@ def paper000_section(table: pd.DataFrame, fmt, esc, table_html) -> str:
               lambda d: f"{fmt(d['cpu_per_sim_1deg'])} (step {fmt(d['step_1deg'])} s)")]
     rows = [[f"<td class='l'>{esc(name)}</td>", f"<td class='l'>{esc(paper)}</td>"]
             + [f"<td class='l'>{esc(get(d))}</td>" for d in ours.values()] for name, paper, get in lines]
-    return ("<h2 id='paper000'>Paper 000's test at its own scale</h2><p>From the passive "
+    return ("<p>From the passive "
             "equilibrium, excitations ramp to their level by 0.2 s, hold until 2.0 s, switch off and "
             "the run continues to 4.0 s (scenario <code>ramp</code>; the level of each model is in its "
             "scenario description). The paper's figures are for DAS3 on 2011 hardware.</p>"
-            + table_html(["", "paper 000 (DAS3)", *[f"ours: {p}" for p in ours]], rows)
+            + html_table(["", "paper 000 (DAS3)", *[f"ours: {p}" for p in ours]], rows, left=3)
             + "<p>Where ours differ:</p><ul>" + "".join(f"<li><strong>{esc(p)}</strong>: {esc(WHY[p])}</li>"
                                                        for p in ours) + "</ul>")

@@ -10,7 +10,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from .cells import text as _e  # noqa: E402
+from .format import magnitude as _num  # noqa: E402
+from .format import text as _e  # noqa: E402
 
 #: Published values, De Groote et al. 2016 (paper 001) Tables 1-4:
 #: (formulation, start) -> (converged, optimal value, accuracy, CPU s, robustness).
@@ -53,17 +54,6 @@ DIFFERENCES = (
     "a non-negative tendon force; the sensitivity table (nightly suite) shows how much of the "
     "gap to the paper's optimal value that explains.",
 )
-
-
-def _num(v, digits=4) -> str:
-    if v is None or (isinstance(v, float) and not np.isfinite(v)):
-        return "—"
-    if isinstance(v, str):
-        return _e(v)
-    v = float(v)
-    if v != 0 and (abs(v) < 1e-3 or abs(v) >= 1e5):
-        return f"{v:.3g}"
-    return f"{v:.{digits}g}"
 
 
 def redundancy_table(table: pd.DataFrame) -> pd.DataFrame:
@@ -219,13 +209,13 @@ def excitation_figure(series: dict, sub: pd.DataFrame, problem: str, amin: float
     return png(fig)
 
 
-def redundancy_section(store, run_id: str, table: pd.DataFrame, png) -> str:
-    sub = redundancy_table(table)
+def redundancy_section(ctx) -> str:
+    """Paper 001 Tables 1-4 and Fig. 4 beside ours: the formulations, starts and transcriptions."""
+    sub = redundancy_table(ctx.table)
     if sub.empty:
         return ""
-    series = store.series(run_id)
-    parts = ["<h2 id='redundancy'>Muscle redundancy problem (paper 001)</h2>",
-             "<p>Four formulations of the dynamic muscle redundancy problem solved by direct "
+    series, png = ctx.series(), ctx.png
+    parts = ["<p>Four formulations of the dynamic muscle redundancy problem solved by direct "
              "collocation (CasADi + IPOPT, exact derivatives): 1 explicit with tendon force, 2 "
              "explicit with fiber length, 3 implicit with tendon force (u<sub>F</sub>), 4 implicit "
              "with fiber length (u<sub>v</sub>). Accuracy = RMS difference of the excitations "

@@ -1,4 +1,4 @@
-"""The report's scaling section: cost and stability against model size (bench.scaling)."""
+"""The report's scaling section: cost and stability against model size (rows of kind ``study:scaling``)."""
 
 from __future__ import annotations
 
@@ -11,10 +11,14 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from .format import table as html_table  # noqa: E402
+from .format import text as esc  # noqa: E402
+from .format import value as fmt  # noqa: E402
+
 SCALING_METHOD = "scaling"
 #: Rate of growth the implicit methods aim at (cost per step ~ states^1.5).
 TARGET_SLOPE = 1.5
-#: Linear solvers the scaling study times (bench.scaling.SOLVERS).
+#: Linear solvers the scaling study times (bench.studies.scaling.SOLVERS).
 SOLVER_NAMES = ("dense", "sparse", "schur")
 
 
@@ -115,11 +119,12 @@ def _figure(ms: pd.DataFrame, sizes: pd.DataFrame, png) -> str:
     return png(fig)
 
 
-def scaling_section(table: pd.DataFrame, sims: pd.DataFrame, png, fmt, esc, table_html) -> str:
+def scaling_section(ctx) -> str:
     """HTML of the scaling section ('' when the run has no scaling study)."""
+    table, sims, png = ctx.table, ctx.sims, ctx.png
     if not len(table) or not (table["method"] == SCALING_METHOD).any():
         return ""
-    parts = ["<h2 id='scaling'>Scaling with model size</h2>"]
+    parts = []
     skipped = table[(table["method"] == SCALING_METHOD) & (table["status"] != "ok")]
     sizes = _sizes(table)
     if len(skipped):
@@ -150,10 +155,10 @@ def scaling_section(table: pd.DataFrame, sims: pd.DataFrame, png, fmt, esc, tabl
                                                                        "kernel_s_jacobians", "dense_s",
                                                                        "sparse_s", "schur_s")]
                     + [f"<td class='l'>{faster}</td>"])
-    parts.append(table_html(["problem", "states", "dof", "muscles", "nnz df/dx", "nnz df/dxdot",
+    parts.append(html_table(["problem", "states", "dof", "muscles", "nnz df/dx", "nnz df/dxdot",
                              "nnz G", "QR fill", "rhs (us)", "residual (us)", "Jacobians (us)",
                              "dense LU f+s (us)", "sparse QR f+s (us)", "block elim. f+s (us)", "fastest"],
-                            rows))
+                            rows, left=3))
     summaries = table[table["kind"] == "summary"]
     ms = method_scaling(sims, summaries, sizes)
     if len(ms):
@@ -175,8 +180,8 @@ def scaling_section(table: pd.DataFrame, sims: pd.DataFrame, png, fmt, esc, tabl
                      "the max stable step, and CPU seconds per simulated second at 1 deg RMS error "
                      "(below 0.1: ten times faster than real time; for MuJoCo's native model its "
                      "integration error against its own converged solution).</p>"
-                     + table_html(["form", "method", "slope", "CPU us/step", "max stable step (s)",
-                                   "CPU s per simulated s at 1 deg"], rows))
+                     + html_table(["form", "method", "slope", "CPU us/step", "max stable step (s)",
+                                   "CPU s per simulated s at 1 deg"], rows, left=3))
     parts.append(f"<figure><img alt='scaling with model size' src='{_figure(ms, sizes, png)}'>"
                  "<figcaption>Cost per step, max stable step, kernel costs and CPU per simulated "
                  "second at 1 deg against the number of states.</figcaption></figure>")

@@ -1,16 +1,18 @@
-"""Report section: the NLP solver comparison (:mod:`bench.solvers`), one table per NLP."""
+"""Report section: the NLP solver comparison (rows of kind ``study:solvers``), one table per NLP."""
 
 from __future__ import annotations
 
 import pandas as pd
 
-from .cells import number as _num, text as _e
+from .format import number as _num
+from .format import table as html_table
+from .format import text as _e
 
 
 def _nlp_table(sub: pd.DataFrame) -> str:
     ok = sub[(sub["status"] == "ok") & sub["cpu_s"].notna()] if "cpu_s" in sub else sub.iloc[0:0]
     fastest = ok.loc[ok["cpu_s"].idxmin()] if len(ok) else None
-    rows = []
+    rows, attrs = [], []
     for r in sub.itertuples(index=False):
         d = r._asdict()
         p = d["params"]
@@ -22,31 +24,26 @@ def _nlp_table(sub: pd.DataFrame) -> str:
                  _num(d.get("compile_s"), "{:.2f}"), _num(d.get("objective"), "{:.6g}"),
                  _num(d.get("objective_rel_diff"), "{:.1e}"),
                  _e(d["message"] if d["status"] != "ok" else "")]
-        style = " style='font-weight:bold'" if best else ""
-        rows.append("<tr" + style + ">" + "".join(
-            f"<td class='l'>{c}</td>" if i < 3 or i == len(cells) - 1 else f"<td>{c}</td>"
-            for i, c in enumerate(cells)) + "</tr>")
+        attrs.append(" style='font-weight:bold'" if best else "")
+        rows.append(cells)
     head = ["solver", "evaluation", "status", "iterations", "CPU (s)", "CPU / iteration (ms)",
             "of which evaluations (s)", "build (s)", "compile (s)", "objective", "rel. diff vs IPOPT-MUMPS",
             "message"]
     nlp = sub["params"].iloc[0].get("nlp", sub["case_id"].iloc[0].rsplit("/", 2)[0])
     size = sub["params"].iloc[0].get("n_variables")
     return (f"<h3>{_e(nlp)}</h3><p class='m'>{_e(size)} variables; fastest converged solve in bold</p>"
-            "<table><thead><tr>" + "".join(f"<th>{_e(h)}</th>" for h in head) + "</tr></thead><tbody>"
-            + "".join(rows) + "</tbody></table>")
+            + html_table(head, rows, left=(0, 1, 2, -1), row_attrs=attrs))
 
 
-def solver_section(table: pd.DataFrame) -> str:
+def solver_section(ctx) -> str:
     """The same NLPs under every solver and evaluation mode; empty without such rows."""
-    if not len(table) or "kind" not in table:
-        return ""
-    t = table[table["kind"] == "study:solvers"]
+    t = ctx.of_kind("study:solvers")
     if t.empty:
         return ""
     groups = {}
     for i, p in zip(t.index, t["params"]):
         groups.setdefault(p.get("nlp", t.at[i, "problem"]), []).append(i)
-    parts = ["<h2 id='solvers'>Collocation solvers</h2><p>The same NLPs solved by each NLP solver "
+    parts = ["<p>The same NLPs solved by each NLP solver "
              "(IPOPT with MUMPS or SPRAL, FATROP, MadNLP where CasADi has it) with the NLP's functions "
              "evaluated in CasADi's virtual machine (<code>none</code>), expanded to scalar form "
              "(<code>expand</code>) or compiled to C (<code>jit</code>; compile time apart, 0 from the "

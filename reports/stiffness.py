@@ -1,11 +1,13 @@
 """Report section: each problem's Jacobian spectrum along its reference
-(:mod:`bench.stiffness`) beside the measured max stable steps it explains."""
+(rows of kind ``study:stiffness``) beside the measured max stable steps it explains."""
 
 from __future__ import annotations
 
 import pandas as pd
 
-from .cells import number as _num, text as _e
+from .format import number as _num
+from .format import table as html_table
+from .format import text as _e
 
 #: The explicit methods whose measured max stable steps are set beside the spectrum.
 EXPLICIT = ("explicit_euler", "rk4")
@@ -20,11 +22,11 @@ def _max_stable(table: pd.DataFrame, problem: str, scenario: str, method: str):
     return None if sub.empty else float(sub["max_stable_step_s"].iloc[0])
 
 
-def stiffness_section(table: pd.DataFrame) -> str:
-    """Empty without stiffness rows."""
-    if not len(table) or "kind" not in table:
-        return ""
-    st = table[table["kind"] == "study:stiffness"]
+def stiffness_section(ctx) -> str:
+    """The Jacobian spectrum along each reference beside the measured stable steps; empty
+    without stiffness rows."""
+    table = ctx.table
+    st = ctx.of_kind("study:stiffness")
     if st.empty:
         return ""
     head = ["problem", "scenario", "max |λ| (1/s)", "min Re λ (1/s)", "max Re λ (1/s)", "stiffness ratio",
@@ -38,11 +40,9 @@ def stiffness_section(table: pd.DataFrame) -> str:
                  _num(d.get("euler_step_bound_s"), "{:.3g}")]
         cells += [_num(_max_stable(table, d["problem"], sc, m), "{:.3g}") for m in EXPLICIT]
         cells.append(_e(d["status"] if d["status"] == "ok" else f"{d['status']}: {d['message']}"))
-        rows.append("<tr>" + "".join(f"<td class='l'>{c}</td>" if i in (0, 1, len(cells) - 1) else f"<td>{c}</td>"
-                                     for i, c in enumerate(cells)) + "</tr>")
-    return ("<h2 id='stiffness'>Stiffness</h2><p>Eigenvalues λ of the exact Jacobian dF/dx at "
+        rows.append(cells)
+    return ("<p>Eigenvalues λ of the exact Jacobian dF/dx at "
             f"{_e(st['params'].iloc[0].get('n_points'))} points of each certified reference. The explicit Euler "
             "bound is the largest step with |1 + hλ| ≤ 1 for every decaying mode at every point; measured max "
             "stable steps (largest swept step whose error stays under the ceiling) may exceed it where the stiff "
-            "modes are brief.</p><table><thead><tr>" + "".join(f"<th>{_e(h)}</th>" for h in head)
-            + "</tr></thead><tbody>" + "".join(rows) + "</tbody></table>")
+            "modes are brief.</p>" + html_table(head, rows, left=(0, 1, -1)))

@@ -5,7 +5,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from bench.adaptive import ADAPTIVE_METHODS, solve_adaptive
+from bench.methods.adaptive import ADAPTIVE_METHODS, solve_adaptive
 from formulations.forms import explicit_from_expressions, implicit_from_expressions
 from formulations.scenario import ExcitationSchedule, Scenario
 from test_known_solutions import SCENARIO, exact, oscillator_forms
@@ -54,7 +54,7 @@ def test_bad_input_is_refused_naming_the_choices():
 def test_jacobian_spectrum_of_the_oscillator_is_its_closed_form():
     """x'' + 2 zeta omega x' + omega^2 x = ...: lambda = -zeta omega +- i omega sqrt(1 - zeta^2),
     |lambda| = omega, explicit Euler stable for h <= 2 zeta / omega."""
-    from bench.stiffness import jacobian_spectrum
+    from bench.studies.stiffness import jacobian_spectrum
     from test_known_solutions import OMEGA, ZETA
 
     ex, _ = oscillator_forms()
@@ -71,7 +71,7 @@ def test_a_sundials_call_past_its_limit_is_killed_and_recorded():
     limit it is killed (timeout), an exception in it is a failure, a result comes back whole."""
     import time
 
-    from bench.adaptive import run_bounded
+    from bench.methods.adaptive import run_bounded
 
     start = time.monotonic()
     assert run_bounded(lambda: time.sleep(60), 1.0)[:2] == (None, "timeout")

@@ -77,7 +77,7 @@ def test_auto_linear_solver_is_measured_once_and_kept(monkeypatch):
     import json
     import os
 
-    from bench.methods import newton
+    from bench.methods import linear_solver as newton
 
     p = get_problem("chain_n4_m2")
     form, sc = cached_form(p.name, "implicit"), p.scenario()

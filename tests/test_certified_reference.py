@@ -13,7 +13,7 @@ import pytest
 from formulations import PROBLEMS, build_form, cached_form, get_problem
 from formulations.forms import explicit_from_expressions, implicit_from_expressions
 from formulations.problems import single_mtu
-from formulations.problems.base import Actuator, Problem
+from formulations.problem import Actuator, Problem
 from formulations.scenario import ExcitationSchedule, Scenario
 from reference import ReferenceCache, ReferenceSettings, certified_reference
 
@@ -153,7 +153,7 @@ def test_stiff_test_set_through_the_user_model_api(name):
 
 
 def test_uncertified_reference_is_flagged_on_every_error(tmp_path):
-    from bench.runner import Case, RunContext, execute_case
+    from bench.sweeps import Case, RunContext, execute_case
 
     ctx = RunContext(settings=ReferenceSettings(rtol=1e-4, atol=1e-4))
     rows, _ = execute_case(Case("kick_compliant", "explicit", "rk4", 1e-3), ctx)

@@ -48,7 +48,7 @@ def test_quick_suite_writes_store_and_report(quick_run):
     # stiff_arm is too stiff for the quick sweep's explicit steps: recorded as unstable.
     explicit_arm = [r for r in rows if r[0] == "stiff_arm" and r[1] == "explicit" and r[3] == "stable"]
     assert explicit_arm and all(r[4] == 0.0 and r[5] == "unstable" for r in explicit_arm)
-    from bench.suites import get_suite
+    from bench.harness.suites import get_suite
     sweeps = [s for s in get_suite("quick") if hasattr(s, "steps")]
     assert len(summary_ids) == len(sweeps)  # one summary per sweep
     assert {r[1] for r in rows} >= {"explicit", "implicit", "mujoco"}
@@ -70,7 +70,7 @@ def test_quick_suite_writes_store_and_report(quick_run):
     adaptive = con.execute("SELECT method, status FROM results WHERE kind = 'study:adaptive' "
                            "AND metric = 'rms_error_deg'").fetchall()
     con.close()
-    from bench.adaptive import ADAPTIVE_METHODS
+    from bench.methods.adaptive import ADAPTIVE_METHODS
     assert {m for m, st in adaptive if st == "ok"} == set(ADAPTIVE_METHODS), adaptive
     assert "id='work-precision-adaptive'" in html and "cheapest in evaluations" in html
     assert "id='stiffness'" in html and "explicit Euler linear bound" in html
@@ -154,15 +154,15 @@ def test_run_problem_without_its_data_is_refused(tmp_path):
 def test_unavailable_models_in_a_suite_are_skipped_not_run(tmp_path, monkeypatch):
     """A suite holding MyoSuite's models, run without --data: their sweeps are stored as
     skipped, with the reason and the fix; the others run."""
-    from bench.cli import _available_sweeps
-    from bench.store import ResultsStore
-    from bench.suites import _imported_sweeps
+    from bench.harness.engine import available_sweeps
+    from bench.harness.suites import _imported_sweeps
+    from bench.results.store import ResultsStore
 
     monkeypatch.delenv("MSKBENCH_DATA", raising=False)
     sweeps = _imported_sweeps("myoelbow")[:2] + _imported_sweeps("chain_n4_m2")[:1]
     store = ResultsStore(tmp_path / "results.sqlite")
     run_id = store.begin_run("test", git_commit=None, machine={}, versions={})
-    kept = _available_sweeps(sweeps, store, run_id, {}, lambda msg: None)
+    kept = available_sweeps(sweeps, store, run_id, {}, lambda msg: None)
     assert [s.problem for s in kept] == ["chain_n4_m2"]
     df = store.results(run_id)
     skipped = df[df["problem"] == "myoelbow"]
@@ -329,12 +329,12 @@ def test_console_is_quiet_on_a_terminal_and_off_one(tmp_path):
 
 def test_run_exits_nonzero_when_a_case_fails_by_an_error(tmp_path, monkeypatch):
     """An exception inside a case is an error (exit 1, named); unstable steps are results."""
-    from bench import runner
+    from bench.sweeps import execute
 
     def broken(*a, **k):
         raise RuntimeError("injected bug")
 
-    monkeypatch.setattr(runner, "simulate", broken)
+    monkeypatch.setattr(execute, "simulate", broken)
     code = main(["run", "--suite", "quick", "--problem", "single_mtu", "--method", "rk4", "--workers", "0",
                  "--quiet", "--out", str(tmp_path)])
     assert code == 1

@@ -23,7 +23,7 @@ def _double_integrator(form: str) -> OptimalControlProblem:
 
 def _lq(form: str, T: float = 1.0) -> OptimalControlProblem:
     """min int_0^T x^2 + u^2, x' = u, x(0) = 1 (the same problem the costate study runs)."""
-    from bench.optimality import lq_problem
+    from bench.studies.optimality import lq_problem
 
     return lq_problem(form, T)
 

@@ -8,8 +8,8 @@ import sys
 
 import pytest
 
-from bench.compare import compare_runs
-from bench.store import ResultRow, ResultsStore
+from bench.results.compare import compare_runs
+from bench.results.store import ResultRow, ResultsStore
 
 
 def mskbench(*args):
@@ -89,9 +89,10 @@ def test_injected_regression_is_caught(two_runs, tmp_path, what):
 def _sweep_run(out, slow=False):
     """One real run of a small sweep (in this process, on the vm backend); ``slow``: with
     every RK4 step done twice (the same results at twice the cost, the same code version)."""
-    from bench.cli import _run_sweeps
+    from bench.harness.engine import run
+    from bench.harness.options import RunOptions
     from bench.methods.explicit import RK4
-    from bench.runner import Sweep
+    from bench.sweeps import Sweep
 
     original = RK4._step_impl
 
@@ -101,8 +102,8 @@ def _sweep_run(out, slow=False):
 
     RK4._step_impl = twice if slow else original
     try:
-        return _run_sweeps([Sweep("kick", "explicit", "rk4", (1e-3, 2e-3))], str(out), "slowdown",
-                           report=False, console="quiet", workers=0, backend="vm")
+        return run([Sweep("kick", "explicit", "rk4", (1e-3, 2e-3))], str(out),
+                   RunOptions(suite="slowdown", report=False, console="quiet", workers=0, backend="vm"))
     finally:
         RK4._step_impl = original
 

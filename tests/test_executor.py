@@ -10,8 +10,8 @@ from dataclasses import dataclass
 
 import pytest
 
-from bench.executor import Unit, run_units
-from bench.runner import Case
+from bench.harness.executor import Unit, run_units
+from bench.sweeps import Case
 
 
 def mskbench(*args, **kw):
@@ -95,7 +95,7 @@ def test_killed_run_resumes(tmp_path):
     finished = con.execute("SELECT finished_at FROM runs WHERE run_id = ?", (run,)).fetchone()[0]
     dup = con.execute("SELECT case_id, metric, COUNT(*) FROM results GROUP BY case_id, metric "
                       "HAVING COUNT(*) > 1").fetchall()
-    from bench.suites import get_suite
+    from bench.harness.suites import get_suite
     sweeps = [s for s in get_suite("quick") if getattr(s, "problem", None) == "kick_compliant" and hasattr(s, "steps")]
     summaries = con.execute("SELECT COUNT(DISTINCT case_id) FROM results WHERE case_id LIKE '%/summary'").fetchone()[0]
     con.close()

@@ -8,7 +8,7 @@ import pytest
 
 from bench.methods import (METHODS, BackwardEuler, FormMismatchError, get_integrator,
                                simulate)
-from bench.runner import angle_errors_deg
+from bench.sweeps import angle_errors_deg
 from formulations import cached_form, get_problem
 from formulations.scenario import ExcitationSchedule
 from reference import stiff_reference

@@ -111,7 +111,7 @@ def test_explicit_methods_diverge_on_the_stiff_equation(method):
 def mujoco_oscillator(tmp_path):
     """The same oscillator in MuJoCo: unit inertia, joint spring omega^2, damper
     2 zeta omega, a motor with gear omega^2, no gravity, no actuator state."""
-    from bench.validate_mjcf import load_user_mjcf
+    from bench.validate.mjcf import load_user_mjcf
 
     f = tmp_path / "oscillator.xml"
     f.write_text(f"<mujoco><option gravity='0 0 0'/><worldbody><body><joint name='j' type='hinge' "

@@ -9,7 +9,7 @@ import pytest
 
 from formulations import PROBLEMS, get_problem
 from formulations.mjcf import skeleton_mjcf
-from formulations.problems import is_imported
+from formulations.catalog import is_imported
 
 
 @pytest.mark.parametrize("name", list(PROBLEMS))

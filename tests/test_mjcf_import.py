@@ -189,8 +189,8 @@ def test_compiling_a_model_runs_no_callback_left_installed():
 def test_matched_variant_starts_in_fiber_equilibrium_on_mujocos_lengths():
     """The matched variant's start: x0's posture and activations, each fiber in balance with
     its tendon on MuJoCo's exact length (not the surrogate's, x0's)."""
-    from formulations.forms import build_form
-    from formulations.problems import get_problem
+    from formulations.catalog import build_form
+    from formulations.catalog import get_problem
 
     p = get_problem("chain_n2_m1")
     form = build_form(p, "mujoco", "matched")

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from bench.methods import METHODS, simulate
-from bench.runner import angle_errors_deg
+from bench.sweeps import angle_errors_deg
 from formulations import cached_form, get_problem
 from formulations.mujoco_form import muscle_mapping
 from reference import certified_reference

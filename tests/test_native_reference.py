@@ -7,7 +7,7 @@ import math
 import mujoco
 import numpy as np
 
-from bench import native_reference as nr
+from bench.sweeps import native_reference as nr
 from formulations import cached_form, get_problem
 
 

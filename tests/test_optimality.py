@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from bench.optimality import KickStudy, LimitStudy, PostOptimalityStudy
+from bench.studies.optimality import KickStudy, LimitStudy, PostOptimalityStudy
 from conftest import SHARED
 
 
@@ -79,7 +79,7 @@ def test_opensim_activation_defect_is_detected():
 @pytest.mark.nightly  # about 65 s: the nightly suite runs the same comparison (MocoPeerTestStudy)
 @needs_opensim_data
 def test_moco_reproduces_its_own_test_and_ours_is_close(tmp_path):
-    from bench.moco import MocoPeerTestStudy
+    from bench.studies.moco import MocoPeerTestStudy
 
     rows = {(r.case_id.rsplit("/", 1)[-1], r.metric): r for r in
             _rows(MocoPeerTestStudy(), str(SHARED / "data"), str(tmp_path))}

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from formulations.collocation import CollocationSolver
-from formulations.problems import get_problem
+from formulations.catalog import get_problem
 from formulations.redundancy import (FORMULATIONS, RedundancyData, arbitrary_guess,
                                      hot_start_guess, redundancy_problem)
 from formulations.redundancy.kick import build, simulate_motion
@@ -110,8 +110,8 @@ def test_data_file_round_trip(kick_data, tmp_path):
 
 
 def test_study_without_data_records_skipped_cases(monkeypatch, tmp_path):
-    from bench.redundancy import RedundancyConfig, RedundancyStudy, run_study
-    from bench.store import ResultsStore
+    from bench.studies.redundancy import RedundancyConfig, RedundancyStudy, run_study
+    from bench.results.store import ResultsStore
     from reports.html import render_report
 
     monkeypatch.delenv("MSKBENCH_DATA", raising=False)

@@ -1,6 +1,6 @@
 """The HTML report: escapes what comes from users, shows failures, renders without data."""
 
-from bench.store import ResultRow, ResultsStore
+from bench.results.store import ResultRow, ResultsStore
 from reports import render_report
 
 
@@ -76,8 +76,8 @@ def test_paper000_section_reads_its_own_scenario_by_row_kind():
 def test_solver_section_sets_the_solvers_side_by_side(tmp_path):
     """Real rows of a small SolverStudy: one table per NLP, each solver and mode a row, the
     fastest converged one in bold; the time-optimal kick's own table does not take them."""
-    from bench.executor import study_kind
-    from bench.solvers import SolverStudy
+    from bench.harness.executor import study_kind
+    from bench.studies.solvers import SolverStudy
 
     study = SolverStudy(forms=("explicit",), sizes=(10,), solvers=("ipopt", "fatrop"), compiles=("expand",),
                         repeats=1)
@@ -114,7 +114,11 @@ def test_moco_table_gives_a_speed_ratio_only_where_both_sides_converged(tmp_path
 
 
 def test_every_method_and_transcription_has_its_own_colour():
-    from reports.style import _order, colour
+    """The legend mskbench writes every report with gives each method, transcription and
+    adaptive solver its own colour, however many there are (the palette is generated)."""
+    from bench.harness.report import legend
+    from reports.style import Legend, palette
 
-    names = _order()
-    assert len({colour(n) for n in names}) == len(names)
+    names = legend()
+    assert len({Legend(names).colour(n) for n in names}) == len(names)
+    assert len(set(palette(200))) == 200

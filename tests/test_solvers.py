@@ -11,7 +11,7 @@ from formulations.collocation.solvers import NLP_SOLVERS, NlpSolver, SolverUnava
 
 
 def _kick(form="explicit"):
-    from formulations.problems.kick_time_optimal import build, linear_guess
+    from formulations.kick_time_optimal import build, linear_guess
 
     ocp = build(form)
     return ocp, linear_guess(ocp)
@@ -29,7 +29,7 @@ def test_unknown_solver_is_refused_naming_the_valid_ones():
 
 def test_a_solver_missing_from_the_build_is_unavailable_and_a_skipped_row(monkeypatch):
     """A registry entry whose plugin CasADi lacks (a real has_nlpsol check, not a mock of it)."""
-    from bench.solvers import SolverStudy
+    from bench.studies.solvers import SolverStudy
 
     assert not ca.has_nlpsol("nosuchsolver")
     monkeypatch.setitem(NLP_SOLVERS, "nosuch", NlpSolver("nosuch", "nosuchsolver", "a solver this build lacks"))

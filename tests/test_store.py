@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-from bench.store import SCHEMA_VERSION, ResultRow, ResultsStore
+from bench.results.store import SCHEMA_VERSION, ResultRow, ResultsStore
 
 RUNS = ["run_id", "suite", "started_at", "finished_at", "git_commit", "machine", "versions",
         "schema_version"]

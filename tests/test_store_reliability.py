@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 
 from bench.cli import main
-from bench.store import SCHEMA_VERSION, ResultRow, ResultsStore, StoreError
+from bench.results.store import SCHEMA_VERSION, ResultRow, ResultsStore, StoreError
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -170,7 +170,7 @@ def test_migration_records_the_new_version(version, tmp_path):
 KILLED_WRITER = textwrap.dedent("""
     import os, sys
     sys.path.insert(0, {root!r})
-    from bench.store import ResultRow, ResultsStore
+    from bench.results.store import ResultRow, ResultsStore
     st = ResultsStore({path!r})
     run = st.begin_run("quick", git_commit=None, machine={{}}, versions={{}})
     for k in range(3):

@@ -2,8 +2,8 @@
 
 import pytest
 
-from bench.runner import ERROR_CEILING_DEG, Sweep, sweep_summary
-from bench.suites import SUITES, get_suite, steps_125
+from bench.sweeps import ERROR_CEILING_DEG, Sweep, sweep_summary
+from bench.harness.suites import SUITES, get_suite, steps_125
 
 
 def _o(step, stable, rms):

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from bench.cli import main
-from bench.validate_mjcf import MJCFError, load_scenario_file, load_user_mjcf, validate_mjcf
+from bench.validate.mjcf import MJCFError, load_scenario_file, load_user_mjcf, validate_mjcf
 from conftest import SHARED
 
 MYO = SHARED / "data" / "myo_sim"
@@ -220,7 +220,7 @@ def test_diverging_model_is_a_finished_validation(tmp_path):
 
 
 def test_a_check_group_that_raises_is_a_failed_check():
-    from bench.checks import GroupClock, guarded
+    from bench.validate.checks import GroupClock, guarded
 
     checks, clock = [], GroupClock()
     assert guarded(checks, clock, "span", lambda: [][1]) is None

@@ -5,7 +5,7 @@ import importlib
 import sys
 import textwrap
 
-from bench.versioning import code_hash, method_source_hash, study_version, sweep_version
+from bench.results.versioning import code_hash, method_source_hash, study_version, sweep_version
 
 STUDIES = '''
 from dataclasses import dataclass
@@ -60,7 +60,7 @@ class StudyB:
 def test_adding_a_method_leaves_every_other_sweep_version_alone(monkeypatch):
     from bench import methods
     from bench.methods.explicit import RK4
-    from bench.suites import quick
+    from bench.harness.suites import quick
 
     sweeps = [s for s in quick() if not hasattr(s, "run")]
     before = {s: sweep_version(s) for s in sweeps}
@@ -85,7 +85,7 @@ def test_adding_a_method_leaves_every_other_sweep_version_alone(monkeypatch):
 
 
 def test_study_versions_depend_on_their_definition():
-    from bench.optimality import CostateStudy, KickStudy
+    from bench.studies.optimality import CostateStudy, KickStudy
 
     assert study_version(CostateStudy(meshes=(5, 10))) != study_version(CostateStudy(meshes=(5, 20)))
     assert study_version(KickStudy(grid_points=(10,))) != study_version(CostateStudy())

@@ -5,10 +5,14 @@ one method of its own, ``_step_impl``. What a method must provide (the contract;
 ``_ivp/base.py`` is the model):
 
 1. ``name``, ``order`` (declared order of accuracy; the tests measure it), ``form_kind``
-   (``"explicit"``, ``"implicit"`` or ``"mujoco"``: the form it integrates),
-   ``l_stable`` and ``a_stable`` (stability properties the tests check), ``description``.
-   Constructing it with another kind of form raises :class:`FormMismatchError` at once,
-   naming the methods that would work.
+   (``"explicit"``, ``"implicit"`` or ``"mujoco"``: the form it integrates), ``family``
+   (the step loop that runs it: ``erk``, ``dirk``, ``rosenbrock`` and ``mujoco`` have C
+   loops), ``l_stable`` and ``a_stable`` (stability properties the tests check),
+   ``description``. A method is bound to a form by
+   :func:`bench.methods.registry.get_integrator`, which refuses another kind of form with
+   :class:`FormMismatchError` at once, naming the methods that would work. The registry
+   collects every method class defined in the family modules, so a new method is its
+   class in its family's module, nothing more.
 2. ``init(t0, x0, excitation) -> (solver_state, StepResult)``: called once before the
    first step. Methods that carry more than x build their solver state here (the
    Rosenbrock methods: a consistent xdot; the DIRK methods: the Newton predictor). A
@@ -44,7 +48,7 @@ STEP_STATUSES = ("ok", "unstable", "newton_not_converged", "singular", "inner_no
 
 
 class FormMismatchError(ValueError):
-    """A method was handed a form it cannot integrate."""
+    """A method was handed a form it cannot integrate (see :func:`~bench.methods.registry.require_form`)."""
 
 
 @dataclass
@@ -134,19 +138,12 @@ class FixedStepMethod:
     description: str = ""
     l_stable: bool = False
     a_stable: bool = False
-    #: ``dense`` or ``sparse`` (implicit methods; set by :func:`~bench.methods.simulate`).
+    #: ``dense``, ``sparse`` or ``schur`` (implicit methods; set by :func:`~bench.methods.simulate`).
     linear_solver: str = "dense"
 
     def __init__(self, form):
-        kind = getattr(form, "kind", None)
-        if kind != self.form_kind:
-            from . import METHODS
-
-            fitting = sorted(n for n, c in METHODS.items() if c.form_kind == kind)
-            raise FormMismatchError(
-                f"integrator {self.name!r} needs the {self.form_kind} form, got the {kind} form. "
-                f"Build the {self.form_kind} form, or use an integrator for the {kind} form: "
-                f"{', '.join(fitting) or 'none'}.")
+        """Bind the method to ``form`` (of kind :attr:`form_kind`: checked by
+        :func:`~bench.methods.registry.get_integrator`)."""
         self.form = form
 
     def init(self, t0: float, x0: np.ndarray, excitation):

@@ -24,11 +24,14 @@ from formulations.kernels import C_SOURCES as FORMULATION_SOURCES
 from formulations.kernels import MskKernel, form_kernels
 
 from .base import DIVERGENCE_LIMIT, StepCounters
+from .schur import form_schur_structure
 
 HERE = Path(__file__).resolve().parent
 #: Driver return codes (driver.c) -> step statuses (base.STEP_STATUSES).
 STATUS_CODES = {0: "ok", 1: "unstable", 2: "newton_not_converged", 3: "singular",
                 4: "inner_not_converged"}
+#: The method families driver.c has a step loop for (a method of another family runs on
+#: the VM, saying so: :func:`has_c_loop`).
 FAMILY_CODES = {"erk": 1, "dirk": 2, "rosenbrock": 3}
 KERNEL_SLOTS = ("rhs", "jacobians", "residual")
 #: CPU time a block should take before control returns to Python (time limit checks).
@@ -171,6 +174,11 @@ def _ccs(nrow, ncol, colind, row, keep: list) -> MskSparsity:
     return MskSparsity(nrow, ncol, colind.ctypes.data, row.ctypes.data, dense.ctypes.data)
 
 
+def has_c_loop(method) -> bool:
+    """Whether the compiled backend has a step loop for ``method`` (an instance or class)."""
+    return method.family == "mujoco" or method.family in FAMILY_CODES
+
+
 def method_struct(method, keep: list) -> MskMethod:
     """The C descriptor of a method's class data (its tableau)."""
     fam = method.family
@@ -225,8 +233,6 @@ def _positions(kernel, output, pattern, keep) -> int:
 
 def _schur(form, keep: list) -> MskSchur:
     """The C block-elimination structure of ``form`` (its storage kept alive in ``keep``)."""
-    from .newton import form_schur_structure
-
     st = form_schur_structure(form)
     n, nb = st.n_dof, len(st.blocks)
     starts = [s for s, _ in st.blocks] + [st.blocks[-1][0] + st.blocks[-1][1] if nb else 2 * n]
@@ -412,17 +418,4 @@ class CompiledRun:
         else:
             result = StepCounters.from_array(counters)
         return xs, code, k, timed_out, result
-
-
-def backend_library_info() -> dict:
-    """Paths and compile times of the backend's own libraries (for records)."""
-    out = {}
-    for name, fn in (("driver", driver_library), ("mujoco_loop", mujoco_loop_library)):
-        try:
-            _, built = fn()
-            out[name] = {"path": str(built.path), "compile_s": built.compile_s,
-                         "from_cache": built.from_cache}
-        except ccompile.CompilerUnavailable as exc:
-            out[name] = {"error": str(exc)}
-    return out
 

@@ -12,6 +12,7 @@ matched variant x0 with its fibers balanced on MuJoCo's exact path lengths).
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 
 from .base import FixedStepMethod, StepResult
@@ -26,8 +27,6 @@ class MuJoCoIntegrator(FixedStepMethod):
 
     def init(self, t0, x0, excitation):
         """Reset MuJoCo's data to x0 (the form's callbacks are installed by the driver)."""
-        import mujoco
-
         f = self.form
         f.model.opt.integrator = getattr(mujoco.mjtIntegrator, self.mj_integrator)
         mujoco.mj_resetData(f.model, f.data)
@@ -41,8 +40,6 @@ class MuJoCoIntegrator(FixedStepMethod):
         return x0, StepResult()
 
     def _step_impl(self, t, x, h, excitation, template, counters):
-        import mujoco
-
         f = self.form
         f.model.opt.timestep = h
         f.set_excitation(excitation(t))
@@ -57,24 +54,37 @@ class MuJoCoIntegrator(FixedStepMethod):
         return x_next, x_next, status
 
 
-def _mujoco_method(name, mj, order, text):
-    return type(f"MuJoCo_{mj}", (MuJoCoIntegrator,),
-                {"name": name, "order": order, "mj_integrator": mj, "description": text,
-                 "__doc__": text})
+class MuJoCoEuler(MuJoCoIntegrator):
+    """MuJoCo's semi-implicit Euler."""
+
+    name, order, mj_integrator = "mujoco_euler", 1, "mjINT_EULER"
+    description = "MuJoCo semi-implicit Euler"
 
 
-MUJOCO_METHODS = (
-    _mujoco_method("mujoco_euler", "mjINT_EULER", 1, "MuJoCo semi-implicit Euler"),
-    _mujoco_method("mujoco_implicitfast", "mjINT_IMPLICITFAST", 1,
-                   "MuJoCo implicitfast (implicit in joint damping and actuator forces only)"),
-    _mujoco_method("mujoco_implicit", "mjINT_IMPLICIT", 1, "MuJoCo implicit (also Coriolis terms)"),
-    _mujoco_method("mujoco_rk4", "mjINT_RK4", 4, "MuJoCo RK4 (actuator states by Euler)"),
-)
-try:  # 'discrete' exists in newer MuJoCo releases only
-    import mujoco as _mj
+class MuJoCoImplicitFast(MuJoCoIntegrator):
+    """MuJoCo's implicitfast: implicit in joint damping and actuator forces only."""
 
-    if hasattr(_mj.mjtIntegrator, "mjINT_DISCRETE"):
-        MUJOCO_METHODS += (_mujoco_method("mujoco_discrete", "mjINT_DISCRETE", 1,
-                                          "MuJoCo discrete-time integrator"),)
-except ImportError:  # pragma: no cover - mujoco is a dependency
-    pass
+    name, order, mj_integrator = "mujoco_implicitfast", 1, "mjINT_IMPLICITFAST"
+    description = "MuJoCo implicitfast (implicit in joint damping and actuator forces only)"
+
+
+class MuJoCoImplicit(MuJoCoIntegrator):
+    """MuJoCo's implicit integrator (also the Coriolis terms)."""
+
+    name, order, mj_integrator = "mujoco_implicit", 1, "mjINT_IMPLICIT"
+    description = "MuJoCo implicit (also Coriolis terms)"
+
+
+class MuJoCoRK4(MuJoCoIntegrator):
+    """MuJoCo's RK4 (its actuator states advance by Euler: first order with muscles)."""
+
+    name, order, mj_integrator = "mujoco_rk4", 4, "mjINT_RK4"
+    description = "MuJoCo RK4 (actuator states by Euler)"
+
+
+if hasattr(mujoco.mjtIntegrator, "mjINT_DISCRETE"):  # newer MuJoCo releases only
+    class MuJoCoDiscrete(MuJoCoIntegrator):
+        """MuJoCo's discrete-time integrator."""
+
+        name, order, mj_integrator = "mujoco_discrete", 1, "mjINT_DISCRETE"
+        description = "MuJoCo discrete-time integrator"

@@ -23,12 +23,23 @@ the ratio come from the same stretch of time. :func:`kernel_costs` (median of
 
 from __future__ import annotations
 
+import ctypes
 import statistics
 import time
 
+import mujoco
 import numpy as np
 
+from formulations.consistent import consistent_state_derivative
+
+from . import compiled
 from .base import StepCounters
+from .lu import lu_solve
+from .newton import factorize
+
+#: The linear solvers whose factorisations and solves can be timed (``auto`` is resolved
+#: before: :func:`bench.methods.linear_solver.resolve_linear_solver`).
+TIMED_SOLVERS = ("dense", "sparse", "schur")
 
 REPEATS = 9
 #: CPU time of one sample of one kernel kind, s.
@@ -75,8 +86,6 @@ def _point(form, scenario):
     u = np.asarray(scenario.excitation(0.0), float)
     xdot = np.zeros_like(x)
     if form.kind == "implicit":
-        from formulations.consistent import consistent_state_derivative
-
         xdot, _ = consistent_state_derivative(form, x, u)
     return x, xdot, u
 
@@ -87,12 +96,12 @@ def _timers(form, scenario, backend: str, method=None, h: float = 1e-3,
 
     For the MuJoCo form ``method`` (a MuJoCo method instance) chooses the integrator whose
     ``mj_step`` is timed. ``h`` is the c_x of the iteration matrix timed (its value does
-    not change the cost). ``linear_solver`` (implicit forms: ``dense``, ``sparse``, or
-    None for what ``auto`` picks) is the one whose factorisations and solves are timed."""
-    from .newton import resolve_linear_solver
-
-    solver = (resolve_linear_solver(linear_solver, form, scenario, backend)
-              if form.kind == "implicit" else "dense")
+    not change the cost). ``linear_solver`` (implicit forms: ``dense``, ``sparse`` or
+    ``schur``, resolved by the caller) is the one whose factorisations and solves are timed."""
+    if form.kind == "implicit" and linear_solver not in TIMED_SOLVERS:
+        raise ValueError(f"linear_solver must be one of {', '.join(TIMED_SOLVERS)} to time an implicit "
+                         f"form's kernels, got {linear_solver!r} (resolve 'auto' first)")
+    solver = linear_solver if form.kind == "implicit" else "dense"
     key = (id(form), scenario.name, backend, getattr(method, "mj_integrator", None), solver)
     if key not in _TIMERS:
         if form.kind == "mujoco":
@@ -127,10 +136,6 @@ def median_costs(samples: list) -> dict:
 
 
 def _compiled_timers(form, scenario, h, linear_solver="dense"):
-    import ctypes
-
-    from . import compiled
-
     lib, _ = compiled.driver_library()
     cp = compiled.problem_struct(form, scenario.excitation, 1, linear_solver)
     x, xdot, u = _point(form, scenario)
@@ -150,8 +155,6 @@ def _vm_timers(form, scenario, h, linear_solver="dense"):
     x, xdot, u = _point(form, scenario)
     if form.kind == "explicit":
         return {"rhs": _py_timer(lambda: form.state_derivative_checked(x, u))}
-    from .newton import factorize, lu_solve
-
     f, A, B, _ = form.residual_jacobians(x, xdot, u)
     G = h * A + B
     factors = factorize(G, linear_solver, form)
@@ -164,8 +167,6 @@ def _vm_timers(form, scenario, h, linear_solver="dense"):
 
 
 def _mujoco_step_timer(form, scenario, backend, method):
-    import mujoco
-
     x0, _, u = _point(form, scenario)
     integrator = getattr(mujoco.mjtIntegrator, method.mj_integrator) if method is not None else None
 
@@ -177,8 +178,6 @@ def _mujoco_step_timer(form, scenario, backend, method):
         form.set_excitation(u)
 
     if backend == "compiled":
-        from . import compiled
-
         lib, _ = compiled.mujoco_loop_library()
 
         def run(reps):

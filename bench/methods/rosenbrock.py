@@ -28,7 +28,8 @@ import numpy as np
 from formulations.consistent import consistent_state_derivative
 
 from .base import FixedStepMethod, StepResult
-from .newton import SingularMatrix, factorize, lu_solve
+from .lu import SingularMatrix, lu_solve
+from .newton import factorize
 
 
 class RosenbrockDAE(FixedStepMethod):

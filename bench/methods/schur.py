@@ -36,6 +36,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .lu import SingularMatrix, lu_factor, lu_solve
+
 
 class SchurUnavailable(ValueError):
     """The form's iteration matrix does not have the structure the ``schur`` solver needs."""
@@ -110,12 +112,10 @@ class SchurFactors:
     """The factorisation of G by block elimination (VM backend; same steps as driver.c).
 
     ``G`` is dense here (the VM's iteration matrices are); the structure gives where each
-    block sits. Raises :class:`~bench.methods.newton.SingularMatrix` on a zero or
+    block sits. Raises :class:`~bench.methods.lu.SingularMatrix` on a zero or
     non-finite pivot."""
 
     def __init__(self, st: SchurStructure, G: np.ndarray):
-        from .newton import SingularMatrix, lu_factor
-
         n, self.st = st.n_dof, st
         q, v = slice(0, n), slice(n, 2 * n)
         self.D = np.diag(G)[:n].copy()
@@ -139,8 +139,6 @@ class SchurFactors:
         self.S = lu_factor(H[:, v] - (self.Hq / self.D) @ self.Gqv)
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
-        from .newton import lu_solve
-
         n = self.st.n_dof
         x = np.array(rhs, float)
         r = x[n:2 * n].copy()
@@ -153,3 +151,12 @@ class SchurFactors:
         for s, b, _, T, _ in self.blocks:
             x[s:s + b] -= T @ x[:2 * n]
         return x
+
+
+def form_schur_structure(form) -> SchurStructure:
+    """The :class:`SchurStructure` of ``form``'s iteration matrix (worked out once per form)."""
+    st = getattr(form, "_schur_structure", None)
+    if st is None:
+        st = schur_structure(form, form.newton.sparsity_out(1))
+        object.__setattr__(form, "_schur_structure", st)  # a derived cache on the frozen form
+    return st

@@ -20,7 +20,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from formulations.ccompile import compiler_available
+from formulations.kernels import KernelUnavailable, form_kernels
+
+from . import compiled
 from .base import StepCounters, check_step
+from .linear_solver import resolve_linear_solver
+from .registry import get_integrator
 
 BACKENDS = ("compiled", "vm")
 
@@ -39,8 +45,6 @@ def default_backend() -> str:
     env = os.environ.get("MSKBENCH_BACKEND")
     if env:
         return check_backend(env)
-    from formulations.ccompile import compiler_available
-
     return "compiled" if compiler_available() else "vm"
 
 
@@ -48,8 +52,6 @@ def check_backend(backend: str) -> str:
     if backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r}; valid backends: {', '.join(BACKENDS)}")
     if backend == "compiled":
-        from formulations.ccompile import compiler_available
-
         if not compiler_available():
             raise ValueError("backend 'compiled' needs a C compiler (cc, or $CC) and none runs "
                              "here; install one or use backend 'vm'")
@@ -128,10 +130,10 @@ def _vm_loop(integrator, excitation, h, n, x, state, time_limit, start, stride=1
 
 def _prepare_compiled(form, integrator, extra):
     """Compile or load what the compiled run needs; False (with a note) if it cannot."""
-    from formulations.kernels import KernelUnavailable, form_kernels
-
-    from . import compiled
-
+    if not compiled.has_c_loop(integrator):
+        extra["backend_note"] = (f"compiled backend unavailable, ran on the VM: the {integrator.family!r} "
+                                 f"family has no C step loop (driver.c has {', '.join(compiled.FAMILY_CODES)})")
+        return False
     t0 = time.perf_counter()
     try:
         if form.kind == "mujoco":
@@ -168,11 +170,8 @@ def simulate(form, method: str, scenario, step: float, *, time_limit: float | No
     process time in the stepping loop) stops the run with status ``timeout``. ``backend``
     is ``compiled``, ``vm`` or None (:func:`default_backend`); ``linear_solver`` (implicit
     methods) ``dense``, ``sparse`` or ``auto``/None (the faster of the two on this form, measured
-    once: :func:`~bench.methods.newton.measured_linear_solver`).
+    once: :func:`~bench.methods.linear_solver.measured_linear_solver`).
     """
-    from . import get_integrator
-    from .newton import resolve_linear_solver
-
     h = check_step(step)
     if h > scenario.duration:
         raise ValueError(f"step {h} s is longer than the scenario ({scenario.duration} s)")
@@ -194,8 +193,6 @@ def simulate(form, method: str, scenario, step: float, *, time_limit: float | No
     extra.update(init.info)
     run = None
     if backend == "compiled" and init.status == "ok":
-        from . import compiled
-
         run = compiled.CompiledRun(form, integrator, scenario, state, solver or "dense")
     start = time.process_time()
     setup_cpu = start - setup_start

@@ -43,9 +43,12 @@ from __future__ import annotations
 import functools
 import os
 import tempfile
+import time
 from dataclasses import dataclass, field
 
 import casadi as ca
+
+from .. import ccompile
 
 
 class SolverUnavailable(RuntimeError):
@@ -132,9 +135,7 @@ def resolve_compile(mode: str, n_variables: int) -> str:
         raise ValueError(f"unknown compile mode {mode!r}; valid modes: {', '.join(COMPILE_MODES)}")
     if mode != "auto":
         return mode
-    from ..ccompile import compiler_available
-
-    return "jit" if n_variables >= JIT_FROM_VARIABLES and compiler_available() else "none"
+    return "jit" if n_variables >= JIT_FROM_VARIABLES and ccompile.compiler_available() else "none"
 
 
 def plugin_options(s: NlpSolver, options: dict, time_limit: float | None) -> dict:
@@ -174,10 +175,6 @@ def compiled_nlpsol(label: str, plugin: str, nlp: dict, options: dict) -> Compil
 
     Raises :class:`~formulations.ccompile.CompilerUnavailable` without a working compiler.
     """
-    import time
-
-    from .. import ccompile
-
     t0 = time.perf_counter()
     proto = ca.nlpsol(label, plugin, nlp, dict(options, print_time=False))
     with tempfile.TemporaryDirectory(prefix="mskbench-nlp-") as tmp:

@@ -39,6 +39,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from .costate import costate_estimate
 from .problem import OptimalControlProblem
 from .schemes import SchemeMatrices, get_scheme
 from .solvers import DEFAULT_SOLVER, compiled_nlpsol, plugin_options, require_solver, resolve_compile
@@ -132,8 +133,6 @@ class CollocationResult:
     def costate(self) -> tuple[np.ndarray, np.ndarray]:
         """Costate estimate from the defect multipliers: (t (k,), lambda (n_states, k)); see
         :mod:`.costate` for how each scheme's is derived."""
-        from .costate import costate_estimate
-
         return costate_estimate(self)
 
     def initial_state_sensitivity(self) -> np.ndarray:

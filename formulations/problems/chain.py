@@ -21,7 +21,7 @@ numbers:
 States: 2 n (coordinates and rates) + 2 n m (activation and fiber length per muscle):
 ``chain_model(4, 2)`` has 24, ``chain_model(32, 4)`` 320. The straight tendons' lengths
 are smooth, so the surrogates are nearly exact; the study of cost against size is in
-:mod:`bench.scaling`.
+:mod:`bench.studies.scaling`.
 """
 
 from __future__ import annotations
@@ -29,6 +29,10 @@ from __future__ import annotations
 import os
 from functools import lru_cache
 from pathlib import Path
+
+from ..ccompile import cache_directory
+from ..mjcf_import import ImportOptions, import_mjcf
+from ..scenarios import with_default_scenarios
 
 
 def chain_mjcf(n_segments: int, muscles_per_joint: int) -> str:
@@ -77,8 +81,6 @@ def chain_mjcf(n_segments: int, muscles_per_joint: int) -> str:
 
 def chain_path(n_segments: int, muscles_per_joint: int) -> Path:
     """Where the chain's MJCF is written (the kernel cache's sibling ``models``)."""
-    from ..ccompile import cache_directory
-
     text = chain_mjcf(n_segments, muscles_per_joint)
     path = cache_directory().parent / "models" / f"chain_n{n_segments}_m{muscles_per_joint}.xml"
     if not path.exists() or path.read_text() != text:
@@ -92,9 +94,6 @@ def chain_path(n_segments: int, muscles_per_joint: int) -> Path:
 @lru_cache(maxsize=None)
 def chain_model(n_segments: int, muscles_per_joint: int, tendon: str = "compliant"):
     """The chain as an imported problem, with the scenarios every imported model gets."""
-    from ..mjcf_import import ImportOptions, import_mjcf
-    from ..scenarios import with_default_scenarios
-
     name = f"chain_n{n_segments}_m{muscles_per_joint}" + ("" if tendon == "compliant" else f"_{tendon}")
     p = import_mjcf(str(chain_path(n_segments, muscles_per_joint)), ImportOptions(tendon=tendon),
                     name=name)

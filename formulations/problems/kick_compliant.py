@@ -41,8 +41,8 @@ import math
 import numpy as np
 
 from ..muscles.degroote2016 import DeGrooteMuscle
+from ..problem import Problem
 from . import kick
-from .base import Problem
 
 #: (ratio l_s / l_opt, alpha_opt in rad) from gait2392, per kick muscle.
 GAIT2392_TENDON_RATIO = {

@@ -60,9 +60,10 @@ from functools import lru_cache
 import casadi as ca
 
 from ..muscles.degroote2016 import DeGrooteMuscle
+from ..problem import Actuator, MusclePath, Problem
 from ..scenario import ExcitationSchedule, Scenario
+from ..scenarios import rest_state
 from ..skeleton import PlanarChain, Segment
-from .base import Actuator, MusclePath, Problem
 
 GLENOID = (0.10, 0.04)  # humeral joint on the scapula (along, across), m: lateral of the pivot
 LEVER = Segment("clavicle_lever", mass=0.01, inertia=2e-8, com_distance=0.0, length=0.015)
@@ -182,15 +183,10 @@ MUSCLES = _muscles()
 @lru_cache(maxsize=None)
 def passive_equilibrium() -> tuple[tuple, str]:
     """x_eq with f(x_eq, 0, 0) = 0 and how it was found (see formulations.equilibrium)."""
-    from ..equilibrium import static_equilibrium
-    from ..forms import cached_form
-
-    problem = _problem_without_scenarios()
-    guess = problem.initial_state([0.0, 0.0, 0.0, 0.0], activation=0.0)
-    x, info = static_equilibrium(cached_form("stiff_arm", "implicit"), guess)
+    x, info = rest_state(_problem_without_scenarios(), [0.0, 0.0, 0.0, 0.0])
     if not info["converged"]:
         raise RuntimeError(f"stiff_arm: passive equilibrium not found ({info})")
-    return tuple(float(v) for v in x), f"{info['method']}; max |f| = {info['residual']:.2g}"
+    return x, f"{info['method']}; max |f| = {info['residual']:.2g}"
 
 
 def _ramp(name, ramp_end, hold_end, duration):

@@ -18,8 +18,7 @@ import math
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ..forms import cached_form
-from ..problems import get_problem
+from ..catalog import cached_form, get_problem
 from ..problems.kick import INITIAL_COORDINATES
 from ..problems.kick_compliant import TONE
 from .data import RedundancyData

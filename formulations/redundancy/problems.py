@@ -20,13 +20,13 @@ import os
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 
+from ..external import DATA_ENV, DataUnavailable, data_directory
 from .data import RedundancyData, cycle_window, heel_strikes, read_opensim_table
+from .kick import build as build_kick
+from .opensim_inputs import opensim_redundancy_data
 
-DATA_ENV = "MSKBENCH_DATA"
-
-
-class DataUnavailable(RuntimeError):
-    """A problem's external data are not available (no data directory, or files missing)."""
+__all__ = ["DATA_ENV", "DataUnavailable", "data_directory", "OpenSimTrial", "GAIT10DOF18MUSC", "GAIT2392",
+           "REDUNDANCY_PROBLEMS", "load_redundancy_data"]
 
 
 @dataclass(frozen=True)
@@ -77,11 +77,6 @@ REDUNDANCY_PROBLEMS = {"kick_redundancy": None, GAIT10DOF18MUSC.name: GAIT10DOF1
                        GAIT2392.name: GAIT2392}
 
 
-def data_directory(explicit: str | None = None) -> str | None:
-    """The external data directory: ``explicit``, else ``$MSKBENCH_DATA``, else None."""
-    return explicit or os.environ.get(DATA_ENV) or None
-
-
 def load_redundancy_data(name: str, data_dir: str | None = None, cache_dir: str | None = None,
                          python: str | None = None) -> RedundancyData:
     """The inputs of redundancy problem ``name`` (OpenSim ones through the subprocess pipeline)."""
@@ -89,9 +84,7 @@ def load_redundancy_data(name: str, data_dir: str | None = None, cache_dir: str 
         raise ValueError(f"unknown redundancy problem {name!r}; valid: {', '.join(REDUNDANCY_PROBLEMS)}")
     trial = REDUNDANCY_PROBLEMS[name]
     if trial is None:
-        from .kick import build
-
-        return build()
+        return build_kick()
     data_dir = data_directory(data_dir)
     if data_dir is None:
         raise DataUnavailable(f"{name} needs the OpenSim models and walking data: pass --data DIR "
@@ -101,8 +94,6 @@ def load_redundancy_data(name: str, data_dir: str | None = None, cache_dir: str 
     missing = [p for p in paths.values() if not os.path.isfile(p)]
     if missing:
         raise DataUnavailable(f"{name}: data files missing: {missing}")
-    from .opensim_inputs import opensim_redundancy_data
-
     root = ET.parse(paths["grf_xml"]).getroot()
     datafile = (root.findtext(".//datafile") or "").strip()
     grf_mot = datafile if os.path.isabs(datafile) else os.path.join(os.path.dirname(paths["grf_xml"]), datafile)

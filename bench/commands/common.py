@@ -1,0 +1,149 @@
+"""What the commands share: checks of command-line values (each a one-line
+:class:`~bench.harness.options.UsageError` naming the argument), the output directory,
+opening a stored run, resolving ``--problem``."""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+import time
+
+from formulations.catalog import get_problem, is_problem, problem_names, register_mjcf
+from formulations.external import DATA_ENV
+from formulations.mjcf_import import ImportOptions, MJCFImportError
+from formulations.scenarios import ScenarioError
+
+from ..harness.options import UsageError
+from ..methods import BACKENDS, check_backend, default_backend
+from ..results.store import ResultsStore, check_store
+
+#: Where results go unless ``--out`` says otherwise.
+DEFAULT_OUT = "mskbench-results"
+
+__all__ = ["DEFAULT_OUT", "UsageError", "choice", "positive", "positive_int", "unit_interval", "backend",
+           "prepare_out", "check_out_store", "open_run", "problem_arg", "import_model", "log"]
+
+
+def log(*args) -> None:
+    print(*args, flush=True)  # progress must reach a redirected log as it happens
+
+
+def choice(arg: str, value: str, valid) -> str:
+    if value not in valid:
+        raise UsageError(f"{arg} {value!r} is not known; valid: {', '.join(valid)}")
+    return value
+
+
+def positive(arg: str, text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise UsageError(f"{arg} must be a number, got {text!r}") from None
+    if not math.isfinite(v) or v <= 0:
+        raise UsageError(f"{arg} must be a finite number > 0, got {text!r}")
+    return v
+
+
+def positive_int(arg: str, text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise UsageError(f"{arg} must be a whole number, got {text!r}") from None
+    if v <= 0:
+        raise UsageError(f"{arg} must be > 0, got {text!r}")
+    return v
+
+
+def unit_interval(arg: str, text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise UsageError(f"{arg} must be a number in [0, 1], got {text!r}") from None
+    if not (0.0 <= v <= 1.0):
+        raise UsageError(f"{arg} must lie in [0, 1] (normalised neural drive), got {text!r}")
+    return v
+
+
+def backend(args) -> str:
+    """--backend, checked (default: compiled where a C compiler runs, else vm)."""
+    if getattr(args, "backend", None) is None:
+        try:
+            return default_backend()
+        except ValueError as exc:
+            raise UsageError(f"MSKBENCH_BACKEND: {exc}") from None
+    choice("--backend", args.backend, BACKENDS)
+    try:
+        return check_backend(args.backend)
+    except ValueError as exc:
+        raise UsageError(f"--backend: {exc}") from None
+
+
+def prepare_out(path: str, arg: str = "--out") -> str:
+    """Create the output directory ``path`` (the option ``arg``) and check it is writable."""
+    try:
+        os.makedirs(path, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path, prefix=".mskbench-write-test-"):
+            pass
+    except OSError as exc:
+        raise UsageError(f"{arg} {path!r}: cannot write there ({exc.strerror or exc}). "
+                         f"Choose a directory you can write to.") from None
+    return path
+
+
+def check_out_store(out: str) -> None:
+    """Refuse a bad results store in ``out`` (exit 2) before anything is created or written;
+    nothing to check where ``out`` or its store does not exist yet."""
+    check_store(os.path.join(out, "results.sqlite"), writable=True)
+
+
+def open_run(args):
+    """The store at ``--out`` (read-only) and the run ``--run`` (default: the latest), checked."""
+    path = os.path.join(args.out, "results.sqlite")
+    if not os.path.exists(path):
+        raise UsageError(f"--out {args.out!r}: no results.sqlite there; run `mskbench run --out "
+                         f"{args.out}` first")
+    store = ResultsStore(path, readonly=True)
+    run = args.run or store.latest_run()
+    if run is None:
+        store.close()
+        raise UsageError(f"{path}: the store holds no runs yet")
+    try:
+        store.run_info(run)
+    except ValueError as exc:
+        store.close()
+        raise UsageError(str(exc)) from None
+    return store, run
+
+
+def problem_arg(value: str, data: str | None = None) -> str:
+    """--problem: a problem's name, or an MJCF file (imported and registered by its stem)."""
+    if value.endswith(".xml") or os.sep in value:
+        return import_model(value, None, "compliant", True).name
+    if data is not None:
+        os.environ[DATA_ENV] = os.path.abspath(data)
+    try:
+        known = is_problem(value)
+    except ValueError as exc:  # a damaged registry
+        raise UsageError(str(exc)) from None
+    if not known:
+        raise UsageError(f"--problem {value!r} is not known; valid: {', '.join(problem_names())}, "
+                         f"chain_n<N>_m<M>, or the path of an MJCF model")
+    try:
+        get_problem(value)
+    except Exception as exc:  # data not available, or a registered model that no longer imports
+        raise UsageError(f"--problem {value}: {exc}") from None
+    return value
+
+
+def import_model(path: str, name: str | None, tendon: str, weld: bool, log=log):
+    """Import ``path`` as a registered problem; bad files and options are a UsageError."""
+    choice("--tendon", tendon, ("compliant", "rigid"))
+    start = time.perf_counter()
+    log(f"importing {path} (path surrogates fitted once, then cached) ...")
+    try:
+        problem = register_mjcf(path, name, ImportOptions(tendon=tendon, weld_free_joints=weld))
+    except (MJCFImportError, ScenarioError) as exc:
+        raise UsageError(str(exc)) from None
+    log(f"imported {problem.name!r} in {time.perf_counter() - start:.1f} s: {problem.description}")
+    return problem

@@ -1,0 +1,40 @@
+"""``mskbench import PATH``: an MJCF model as a registered problem (path surrogates fitted
+and cached, default scenarios found), then usable by name everywhere."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .common import import_model
+
+NAME = "import"
+HELP = "import an MJCF model as a problem (fits its path surrogates, finds its scenarios, registers it by name)"
+
+
+def add_parser(sub) -> None:
+    im = sub.add_parser(NAME, help=HELP)
+    im.add_argument("path", help="the MJCF (.xml) file")
+    im.add_argument("--name", help="problem name (default: the file's stem)")
+    im.add_argument("--tendon", default="compliant", help="compliant (default) or rigid tendons")
+    im.add_argument("--no-weld", dest="no_weld", action="store_true",
+                    help="refuse a free (floating) base instead of welding it where the file puts it")
+
+
+def run(args) -> int:
+    problem = import_model(args.path, args.name, args.tendon, not args.no_weld)
+    fits = problem.path_fits
+    ma = np.array([f.rms_moment_arm_mm for f in fits])
+    ln = np.array([f.rms_length_mm for f in fits])
+    print(f"  {problem.n_dof} coordinates, {problem.n_muscles} muscles, {problem.n_states} states")
+    for note in problem.preparation:
+        print(f"  preparation: {note}")
+    print(f"  path surrogates vs MuJoCo's tendons on {problem.options.test_postures} held-out postures: "
+          f"moment-arm RMS median {np.median(ma):.3g} mm, worst {ma.max():.3g} mm "
+          f"({fits[int(ma.argmax())].muscle}); length RMS median {np.median(ln):.3g} mm, worst {ln.max():.3g} mm")
+    for note in problem.muscle_notes:
+        print(f"  muscle mapping: {note}")
+    sc = problem.scenario("ramp")
+    print(f"  scenarios: {', '.join(problem.scenarios)}; {sc.description}")
+    print(f"registered as {problem.name!r}: e.g. mskbench simulate --problem {problem.name} "
+          f"--method rosenbrock1 --step 0.001 --scenario ramp_short")
+    return 0

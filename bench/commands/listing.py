@@ -1,0 +1,76 @@
+"""``mskbench list``: every name mskbench knows — problems (built-in, chain family, MyoSuite,
+imported), redundancy problems, transcriptions, forms, backends, methods, muscle models,
+suites."""
+
+from __future__ import annotations
+
+import os
+
+from formulations.catalog import FORMS, PROBLEMS, get_problem, registry
+from formulations.collocation import SCHEMES
+from formulations.external import DATA_ENV
+from formulations.muscles import MUSCLE_MODELS
+from formulations.problems.myosuite import MYOSUITE
+from formulations.redundancy import REDUNDANCY_PROBLEMS
+
+from ..harness.options import UsageError
+from ..harness.suites import SUITES
+from ..methods import BACKENDS, METHODS, default_backend
+from ..studies import Study
+
+NAME = "list"
+HELP = "print problems, forms, methods, muscle models and suites"
+
+
+def add_parser(sub) -> None:
+    sub.add_parser(NAME, help=HELP)
+
+
+def _problems() -> None:
+    print("problems:")
+    for name in PROBLEMS:
+        p = get_problem(name)
+        print(f"  {name:16s} {p.n_dof} dof, {p.n_muscles} muscles, {p.n_states} states; "
+              f"scenarios: {', '.join(p.scenarios)}\n  {'':16s} {p.description}")
+    print("  chain_n<N>_m<M>[_rigid] the chain family of any size (N segments, M muscles per joint)")
+    data = os.environ.get(DATA_ENV)
+    print(f"MyoSuite models (need --data or {DATA_ENV} with myo_sim/; {'set: ' + data if data else 'not set'}):")
+    for name, rel in MYOSUITE.items():
+        print(f"  {name:16s} myo_sim/{rel}")
+    try:
+        models = registry()
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    print("imported models (mskbench import PATH):" + ("" if models else " none yet"))
+    for name, entry in models.items():
+        sm = entry.get("summary", {})
+        print(f"  {name:16s} {sm.get('n_dof')} dof, {sm.get('n_muscles')} muscles, {sm.get('n_states')} states, "
+              f"{sm.get('tendon')} tendons; paths: moment-arm RMS median {sm.get('moment_arm_rms_mm_median', 0):.3g} "
+              f"mm, worst {sm.get('moment_arm_rms_mm_worst', 0):.3g} mm\n  {'':16s} {entry.get('source')} "
+              f"(imported {entry.get('imported')})")
+    print("redundancy problems (paper 001):")
+    for name, trial in REDUNDANCY_PROBLEMS.items():
+        print(f"  {name:28s} {trial.description if trial else 'synthesised from kick_compliant; no data needed'}")
+
+
+def run(args) -> int:
+    _problems()
+    print("transcriptions:", ", ".join(SCHEMES))
+    print("forms:")
+    for name in FORMS:
+        print(f"  {name}")
+    print(f"backends: {', '.join(BACKENDS)} (default here: {default_backend()})")
+    print("methods:")
+    for name, cls in METHODS.items():
+        print(f"  {name:16s} order {cls.order}, {cls.form_kind} form: {cls.description}")
+    print("muscle models:")
+    for name, desc in MUSCLE_MODELS.items():
+        print(f"  {name:16s} {desc}")
+    print("suites:")
+    for name, make in SUITES.items():
+        items = make()
+        sweeps = [s for s in items if not isinstance(s, Study)]
+        studies = [s for s in items if isinstance(s, Study)]
+        print(f"  {name:16s} {len(sweeps)} sweeps, {sum(len(s.steps) for s in sweeps)} cases; "
+              f"{len(studies)} studies, {sum(s.n_cases for s in studies)} cases")
+    return 0

@@ -1,0 +1,162 @@
+"""``mskbench run``: a suite (narrowed by ``--problem``, ``--method``, ``--scenario``) into
+``--out``; with ``--compare-to``, the comparison with a baseline. Exit 1 when a case failed
+by an error or, compared, on a regression."""
+
+from __future__ import annotations
+
+import os
+import sys
+
+from formulations.catalog import PROBLEMS
+from formulations.redundancy import REDUNDANCY_PROBLEMS
+from reports import failed_by_error
+
+from ..harness import engine
+from ..harness.executor import check_scheduler
+from ..harness.options import RunOptions, UsageError
+from ..harness.report import write_run_report
+from ..harness.selection import on_scenario, select_methods, select_problems, study_problems
+from ..harness.suites import SUITES, get_suite
+from ..methods import METHODS
+from ..results.compare import compare_runs, format_comparison
+from ..results.store import ResultsStore
+from .common import DEFAULT_OUT, backend, check_out_store, choice, positive, prepare_out, problem_arg
+
+NAME = "run"
+HELP = "run a suite, append to DIR/results.sqlite, write DIR/report.html"
+
+
+def add_parser(sub) -> None:
+    r = sub.add_parser(NAME, help=HELP)
+    r.add_argument("--suite", default="quick")
+    r.add_argument("--out", default=DEFAULT_OUT)
+    r.add_argument("--problem", action="append",
+                   help="only these problems (repeatable); one the suite does not hold (an imported "
+                        "model, a chain size, an MJCF file) runs every method on the suite's grid")
+    r.add_argument("--method", action="append", help="only these methods (repeatable)")
+    r.add_argument("--scenario", help="run the selected sweeps on this scenario of their problems instead "
+                                      "(e.g. ramp_short, the 1 s version of paper 000's test)")
+    r.add_argument("--workers", help="worker processes (default: one per core; 0: run in this process)")
+    r.add_argument("--scheduler", help="run on a Dask distributed scheduler, tcp://HOST:PORT")
+    r.add_argument("--timeout", help="time limit per unit (case or study), s (default: the suite's)")
+    r.add_argument("--resume", help="finish the interrupted run RUN (skips the cases it holds)")
+    r.add_argument("--quiet", action="store_true", help="no progress output")
+    r.add_argument("--verbose", action="store_true", help="a line per case, and the C libraries' output "
+                   "(by default in OUT/logs/<run>.log)")
+    r.add_argument("--backend", help="compiled (C kernels and step loops; the default where a C "
+                                     "compiler runs) or vm (CasADi's VM, Python loops)")
+    r.add_argument("--compare-to", dest="compare_to",
+                   help="after the run, compare with RUN or 'latest' (the previous run of the suite "
+                        "on this machine); exit 1 on a regression")
+    r.add_argument("--data", help="directory with opensim-models/ (OpenSim redundancy problems) and "
+                                  "myo_sim/ (MyoSuite models) (default: $MSKBENCH_DATA; without it "
+                                  "they are skipped)")
+
+
+def _items(args) -> list:
+    """The suite's items narrowed by --problem, --method and --scenario (checked)."""
+    items = get_suite(args.suite)
+    only_studies = study_problems(items)
+    problems = [p if p in only_studies else problem_arg(p, args.data) for p in args.problem or []]
+    for m in args.method or []:
+        choice("--method", m, METHODS)
+    items = select_methods(select_problems(items, args.suite, problems), args.method)
+    if args.scenario:
+        items = on_scenario(items, args.scenario)
+    if not items:
+        raise UsageError(f"the selection holds nothing to run: suite {args.suite!r}"
+                         + (f" with --problem {', '.join(args.problem)}" if args.problem else "")
+                         + (f" and --method {', '.join(args.method)}" if args.method else "")
+                         + f". Problems: {', '.join(list(PROBLEMS) + list(REDUNDANCY_PROBLEMS))} (and "
+                         f"imported ones, `mskbench list`); methods: {', '.join(METHODS)}")
+    return items
+
+
+def _check_run_refs(args, out: str, selection: dict) -> str | None:
+    """--compare-to and --resume checked against the store; the baseline (None: latest)."""
+    baseline = None
+    path = os.path.join(out, "results.sqlite")
+    if args.compare_to and args.compare_to != "latest":
+        with ResultsStore(path, readonly=True) as store:
+            try:
+                store.run_info(args.compare_to)
+            except ValueError as exc:
+                raise UsageError(f"--compare-to: {exc}") from None
+        baseline = args.compare_to
+    if args.resume:
+        with ResultsStore(path, readonly=True) as store:
+            try:
+                info = store.run_info(args.resume)
+            except ValueError as exc:
+                raise UsageError(f"--resume: {exc}") from None
+        stored = info.get("selection")
+        if stored is not None and stored != selection:
+            names = {"suite": "--suite", "problems": "--problem", "methods": "--method",
+                     "scenario": "--scenario", "backend": "--backend"}
+            diff = "; ".join(f"{names.get(k, k)} was {stored.get(k)!r}, now {selection.get(k)!r}"
+                             for k in sorted(set(stored) | set(selection)) if stored.get(k) != selection.get(k))
+            raise UsageError(f"--resume {args.resume}: that run selected other cases ({diff}); repeat "
+                             f"its selection to finish it, or start a new run")
+    return baseline
+
+
+def _workers(text: str | None) -> int | None:
+    if text is None:
+        return None
+    try:
+        workers = int(text)
+    except ValueError:
+        raise UsageError(f"--workers must be a whole number (0 = run in this process), got {text!r}") from None
+    if workers < 0:
+        raise UsageError(f"--workers must be >= 0, got {workers}")
+    return workers
+
+
+def run(args) -> int:
+    choice("--suite", args.suite, SUITES)
+    chosen = backend(args)
+    if args.data is not None and not os.path.isdir(args.data):
+        raise UsageError(f"--data {args.data!r} is not a directory; give the directory that holds "
+                         f"opensim-models/ and myo_sim/ (or set MSKBENCH_DATA)")
+    items = _items(args)
+    # Everything is checked before --out is created: a rejected command leaves nothing behind.
+    out = args.out
+    check_out_store(out)
+    selection = {"suite": args.suite, "problems": sorted(set(args.problem or [])),
+                 "methods": sorted(set(args.method or [])), "scenario": args.scenario, "backend": chosen}
+    baseline = _check_run_refs(args, out, selection)
+    if args.scheduler:
+        try:
+            check_scheduler(args.scheduler).close()
+        except (ValueError, RuntimeError) as exc:
+            raise UsageError(str(exc)) from None
+    timeout = positive("--timeout", args.timeout) if args.timeout else None
+    workers = _workers(args.workers)
+    out = prepare_out(args.out)
+    options = RunOptions(suite=args.suite, data_dir=args.data, workers=workers, scheduler=args.scheduler,
+                         resume=args.resume, timeout=timeout, selection=selection, backend=chosen,
+                         console="quiet" if args.quiet else "verbose" if args.verbose else "auto")
+    run_id = engine.run(items, out, options)
+    return _verdict(args, out, run_id, baseline)
+
+
+def _verdict(args, out: str, run_id: str, baseline: str | None) -> int:
+    """Exit 1 when a case failed by an error or (with --compare-to) on a regression."""
+    code = 0
+    with ResultsStore(os.path.join(out, "results.sqlite"), readonly=True) as store:
+        failed = failed_by_error(store.results(run_id))
+        if len(failed):  # an error is not a result: the run fails
+            print(f"{len(failed)} case(s) failed by an error (exit 1; messages in the report):", file=sys.stderr)
+            for r in list(failed.itertuples())[:5]:
+                print(f"  {r.case_id}: {str(r.message).splitlines()[0] if r.message else ''}", file=sys.stderr)
+            code = 1
+        if args.compare_to:
+            try:
+                cmp = compare_runs(store, baseline, run_id)
+            except ValueError as exc:
+                print(f"mskbench run: comparison not possible: {exc}", file=sys.stderr)
+                return 2
+            print(format_comparison(cmp))
+            write_run_report(store, run_id, os.path.join(out, "report.html"), comparison=cmp)
+            code = code or (1 if cmp.has_regression else 0)
+    return code

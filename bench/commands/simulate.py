@@ -1,0 +1,98 @@
+"""``mskbench simulate``: one fixed-step sweep of one problem, form and method, against the
+reference, stored as an ``adhoc`` run."""
+
+from __future__ import annotations
+
+import os
+
+from formulations.catalog import get_problem
+from formulations.mujoco_base import VARIANTS
+from formulations.scenario import constant_name
+
+from ..harness import engine
+from ..harness.options import RunOptions, UsageError
+from ..methods import METHODS, FormMismatchError, method_class, require_form
+from ..results.store import ResultsStore
+from ..sweeps import MAX_STEPS, Sweep
+from .common import DEFAULT_OUT, backend, choice, positive, prepare_out, problem_arg, unit_interval
+
+NAME = "simulate"
+HELP = "one fixed-step simulation against the reference"
+
+
+def add_parser(sub) -> None:
+    s = sub.add_parser(NAME, help=HELP)
+    s.add_argument("--problem", required=True, help="a problem's name (mskbench list) or an MJCF file")
+    s.add_argument("--data", help="directory with myo_sim/ for the MyoSuite models (default: $MSKBENCH_DATA)")
+    s.add_argument("--method", required=True)
+    s.add_argument("--step", required=True, help="fixed step(s), s; comma-separated for a sweep")
+    s.add_argument("--form", help="explicit, implicit or mujoco (default: the method's form)")
+    s.add_argument("--variant", help="mujoco form only: matched (default) or native")
+    s.add_argument("--scenario")
+    s.add_argument("--excitation", help="constant excitation for every muscle, in [0, 1]")
+    s.add_argument("--backend", help="compiled (default where a C compiler runs) or vm")
+    s.add_argument("--out", default=DEFAULT_OUT)
+
+
+def _form_and_variant(args) -> tuple[str, str | None]:
+    """--form (default: the method's) and --variant, checked against --method."""
+    try:
+        cls = method_class(args.method)
+    except ValueError:
+        raise UsageError(f"--method {args.method!r} is not known; valid: {', '.join(METHODS)}") from None
+    form = args.form or cls.form_kind
+    choice("--form", form, ("explicit", "implicit", "mujoco"))
+    variant = None
+    if form == "mujoco":
+        variant = choice("--variant", args.variant or "matched", VARIANTS)
+    elif args.variant is not None:
+        raise UsageError(f"--variant {args.variant!r} applies to the mujoco form only; --method "
+                         f"{args.method!r} integrates the {form} form (drop --variant, or pick a mujoco_* method)")
+    try:
+        require_form(args.method, form)
+    except FormMismatchError as exc:
+        raise UsageError(f"--method {args.method!r}, --form {form!r}: {exc}") from None
+    return form, variant
+
+
+def _steps(text: str, duration: float, scenario: str) -> list[float]:
+    steps = [positive("--step", v) for v in text.split(",") if v.strip()]
+    if not steps:
+        raise UsageError("--step needs at least one step in s (e.g. 0.001 or 0.001,0.002)")
+    twice = sorted({v for v in steps if steps.count(v) > 1})
+    if twice:
+        raise UsageError(f"--step lists {', '.join(f'{v:g}' for v in twice)} more than once; give each step once")
+    if max(steps) > duration:
+        raise UsageError(f"--step {max(steps)} s is longer than scenario {scenario!r} ({duration} s)")
+    if duration / min(steps) > MAX_STEPS:
+        raise UsageError(f"--step {min(steps):g} s needs {duration / min(steps):.3g} steps for "
+                         f"scenario {scenario!r} ({duration} s), more than the {MAX_STEPS:.0e} "
+                         f"a run may take; use a step of at least {duration / MAX_STEPS:.2g} s")
+    return steps
+
+
+def run(args) -> int:
+    args.problem = problem_arg(args.problem, args.data)
+    form, variant = _form_and_variant(args)
+    chosen = backend(args)
+    problem = get_problem(args.problem)
+    if args.scenario is not None:
+        choice("--scenario", args.scenario, problem.scenarios)
+    excitation = None if args.excitation is None else unit_interval("--excitation", args.excitation)
+    scenario = problem.scenario(args.scenario)
+    steps = _steps(args.step, scenario.duration, scenario.name)
+    out = prepare_out(args.out)
+    # A constant excitation is the scenario's variant ``<scenario>_const<e>`` (Problem.scenario).
+    name = scenario.name if excitation is None else constant_name(scenario.name, excitation)
+    run_id = engine.run([Sweep(args.problem, form, args.method, tuple(steps), name, variant=variant)], out,
+                        RunOptions(suite="adhoc", workers=0, backend=chosen))  # one short sweep: no worker start-up
+    with ResultsStore(os.path.join(out, "results.sqlite"), readonly=True) as store:
+        df = store.results(run_id)
+    for cid, g in df[df["kind"] == "case"].groupby("case_id", sort=False):
+        v = dict(zip(g["metric"], g["value"]))
+        status, msg = g["status"].iloc[0], str(g["message"].iloc[0] or "").splitlines()
+        rms = v.get("rms_error_deg")
+        print(f"{cid}: {status}" + (f", rms error {rms:.3g} deg" if rms is not None and rms == rms else "")
+              + (f", {1e6 * v['cpu_s_per_step']:.3g} us/step" if v.get("cpu_s_per_step") else "")
+              + (f" ({msg[0]})" if status != "ok" and msg else ""))
+    return 0

@@ -1,0 +1,375 @@
+"""Compare two runs of a suite case by case and metric by metric; find regressions.
+
+Rules (each case x metric of the candidate against the baseline):
+
+- cases whose version hash differs (an edited case, method, problem or solver;
+  :mod:`bench.results.versioning`) are ``incomparable``, never a regression;
+- status: ok in the baseline and unstable / not_converged / failed / timeout in the
+  candidate is a ``regression`` (metric ``status``); the reverse is ``improved``;
+- pass/fail flags (``stable``, ``converged``, ``certified``): 1 -> 0 is a regression;
+- accuracy metrics (errors, mesh accuracy, robustness, costate errors, ...): lower is
+  better; a rise beyond ``rtol`` (default 1e-3, plus 1e-12 absolute) is a regression;
+- stability steps (``max_stable_step_s``, ``step_for_0p1deg_s``, ``step_for_1deg_s``): a
+  fall is a regression;
+- results that must not move (``objective``, ``tf_s``): a change beyond 1e-6 relative is a
+  regression (``changed``);
+- verdicts of checks (``verdict``: 1 pass, 0 inconclusive, -1 fail): a fall is a regression;
+- everything else (sizes, iteration counts) is informational.
+
+Timings are judged as asv judges them (asv's ``statistics.is_different`` and ``compare``):
+a timing is a regression only when **both** its ratio (candidate median / baseline median)
+exceeds the factor **and** the two sets of samples differ by a rank test:
+
+- *samples*: every timing the runs store with its raw samples (``cpu_s_per_step`` of every
+  fixed-step case: at least 3 samples of at least 20 ms each; solve times of studies run
+  with repeats) is tested with a one-sided Mann-Whitney U test (exact for small samples) in the direction of
+  the change; different when p <= ``alpha`` (default 0.05: with 3 samples a side, the
+  samples must not overlap at all). The p-value is reported as the change's confidence;
+- *factor*: ``threshold`` (default 1.5), raised to the **noise floor** learned from
+  history: the largest ratio between any two of the timing's earlier values (same case
+  version, same machine, up to :data:`HISTORY_RUNS` earlier runs of the suite, at least
+  :data:`HISTORY_MIN` of them). A timing that has moved that much with its code unchanged
+  is not flagged for moving that much again;
+- a timing measured once per run (no samples) cannot be tested: it is judged against the
+  noise floor alone once history gives it one, and is informational until then;
+- totals under ``min_time_s`` (0.05 s) are too short to judge; timings derived from
+  another stored one (real-time factors, CPU per simulated second, a fixed-step case's
+  total ``cpu_s``, kernel time per step) are informational: their source is judged.
+  Higher-is-better rates (speed-up) invert. Micro-benchmarks (pytest-benchmark medians
+  over many rounds) are judged by the factor unless they carry samples.
+
+The thresholds were set from two unchanged reruns of the quick suite on the 2-core CI
+machine (README, "Nightly regression benchmarks").
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+
+import pandas as pd
+
+FLAGS = {"stable", "converged", "certified"}
+STEPS = {"max_stable_step_s", "step_for_0p1deg_s", "step_for_1deg_s"}
+MUST_NOT_MOVE = {"objective", "tf_s"}
+TIME_HIGHER_BETTER = {"speedup_ours_vs_moco"}
+TIME_TOTALS = {"cpu_s", "wall_s", "cpu_s_function_evals", "solver_duration_s"}
+#: Timings computed from another stored timing: informational (the source is judged).
+DERIVED_TIMINGS = {"realtime_factor", "realtime_factor_at_max_stable", "cpu_per_sim_s_at_0p1deg",
+                   "cpu_per_sim_s_at_1deg", "kernel_s_per_step", "cpu_s_per_iteration"}
+#: Build and compile times depend on caches (a kernel or compiled NLP found on disk
+#: compiles nothing; an NLP's build_s holds its compile).
+BUILD_TIMES = {"compile_s", "generate_s", "build_s"}
+ACCURACY = {"rms_error_deg", "max_abs_error_deg", "ref_agreement_deg", "mesh_accuracy", "robustness",
+            "costate_max_error", "sensitivity_error", "objective_error", "costate_fd_rel_diff",
+            "rms_static_dynamic", "rms_excitation_diff_vs_ours", "rms_excitation_diff_vs_stored",
+            "rms_controls_vs_stored", "objective_rel_diff_vs_ours", "objective_rel_diff_vs_stored", "rel_diff",
+            "objective_rel_diff",
+            "rms_integration_error_deg", "max_integration_error_deg"}
+VERDICT_METRICS = {"verdict"}
+BAD_STATUSES = {"unstable", "not_converged", "failed", "timeout"}
+VERDICTS = ("regression", "improved", "changed", "incomparable", "new", "missing", "same", "info")
+#: Earlier runs the noise floor looks back over, and how many values it needs.
+HISTORY_RUNS = 10
+HISTORY_MIN = 3
+#: Fewest samples a side for the rank test.
+MIN_SAMPLES = 3
+
+
+def is_timing(metric: str) -> bool:
+    return (metric in TIME_TOTALS or metric in TIME_HIGHER_BETTER or metric in DERIVED_TIMINGS
+            or metric in BUILD_TIMES or metric.startswith("cpu_s") or metric.startswith("cpu_per_sim_s")
+            or metric.startswith("kernel_s_") or metric.startswith("linear_solver_"))
+
+
+@dataclass(frozen=True)
+class Comparison:
+    baseline: str
+    candidate: str
+    table: pd.DataFrame  # case_id, metric, baseline, candidate, ratio, verdict, note, p_value, floor
+    settings: dict = field(default_factory=dict)
+
+    @property
+    def regressions(self) -> pd.DataFrame:
+        return self.table[self.table["verdict"] == "regression"]
+
+    @property
+    def has_regression(self) -> bool:
+        return bool(len(self.regressions))
+
+    def counts(self) -> dict:
+        return {v: int((self.table["verdict"] == v).sum()) for v in VERDICTS if (self.table["verdict"] == v).any()}
+
+
+def _same_machine(a: dict, b: dict) -> bool:
+    keys = ("cpu", "cores", "memory_bytes", "hostname")
+    return all(a.get(k) == b.get(k) for k in keys)
+
+
+def pick_baseline(store, candidate: str) -> str:
+    """The previous run of the candidate's suite on the same machine."""
+    earlier = _earlier_runs(store, candidate)
+    if earlier:
+        return earlier[-1]
+    info = store.run_info(candidate)
+    raise ValueError(f"{store.path}: no earlier run of suite {info['suite']!r} on this machine to "
+                     f"compare run {candidate} with; run the suite again, or pass --baseline RUN")
+
+
+def _earlier_runs(store, candidate: str) -> list:
+    """Runs of the candidate's suite on its machine that started before it, oldest first."""
+    info = store.run_info(candidate)
+    runs = store.runs()  # in the order they started
+    ids = list(runs["run_id"])
+    runs = runs.iloc[:ids.index(candidate)]
+    runs = runs[runs["suite"] == info["suite"]]
+    return [r for r in runs["run_id"] if _same_machine(store.run_info(r)["machine"], info["machine"])]
+
+
+def mann_whitney_p(candidate, baseline, slower: bool) -> float:
+    """One-sided Mann-Whitney U p-value that ``candidate``'s samples are larger (``slower``)
+    or smaller than ``baseline``'s: exact for small samples, the normal approximation for
+    large ones (scipy's ``auto``; the exact distribution of thousands of pytest-benchmark
+    rounds would not fit in memory)."""
+    from scipy.stats import mannwhitneyu
+
+    alt = "greater" if slower else "less"
+    return float(mannwhitneyu(candidate, baseline, alternative=alt, method="auto").pvalue)
+
+
+def _timing_verdict(metric, b, c, bs, cs, floor, threshold, alpha, min_time_s, micro):
+    """(verdict, ratio, note, p_value) of a timing (see the module docstring)."""
+    if b <= 0 or c <= 0:
+        return "info", None, "", None
+    ratio = b / c if metric in TIME_HIGHER_BETTER else c / b
+    if metric in DERIVED_TIMINGS:
+        return "info", ratio, "derived from a timing judged on its own", None
+    if metric in BUILD_TIMES:
+        return "info", ratio, "build time (depends on caches)", None
+    if metric in TIME_TOTALS and max(b, c) < min_time_s:
+        return "same", ratio, f"below {min_time_s:g} s", None
+    factor = max(threshold, floor or 0.0)
+    why = f"factor {factor:.2f}" + (f" (threshold {threshold:g}, noise floor from history {floor:.2f}x)"
+                                    if floor else "")
+    slower = ratio > 1
+    word = f"{ratio:.2f}x slower" if slower else f"{1 / ratio:.2f}x faster"
+    tested = bs is not None and cs is not None and len(bs) >= MIN_SAMPLES and len(cs) >= MIN_SAMPLES
+    p = None
+    if tested:
+        p = mann_whitney_p(cs, bs, slower) if metric not in TIME_HIGHER_BETTER else mann_whitney_p(bs, cs, slower)
+        conf = f"p = {p:.2g}, {len(bs)} vs {len(cs)} samples"
+        beyond = ratio > factor if slower else ratio < 1 / factor
+        if beyond and p <= alpha:
+            return ("regression" if slower else "improved"), ratio, f"{word} ({conf}; {why})", p
+        if beyond:
+            return "same", ratio, f"{word} but the samples overlap ({conf})", p
+        return "same", ratio, "", p
+    if micro:  # medians over many rounds
+        if ratio > threshold:
+            return "regression", ratio, f"{word} (threshold {threshold:g})", None
+        if ratio < 1 / threshold:
+            return "improved", ratio, f"{word}", None
+        return "same", ratio, "", None
+    if not floor:
+        return "info", ratio, (f"single measurement: judged once {HISTORY_MIN} earlier runs give it "
+                               f"a noise floor"), None
+    if ratio > factor:
+        return "regression", ratio, f"{word} (single measurements; {why})", None
+    if ratio < 1 / factor:
+        return "improved", ratio, f"{word} (single measurements; {why})", None
+    return "same", ratio, "", None
+
+
+def _verdict(metric, b, c, rtol):
+    """(verdict, ratio, note) of a metric that is not a timing."""
+    if b is None and c is None:
+        return "same", None, ""
+    if b is None or c is None:
+        return ("changed" if metric in MUST_NOT_MOVE else "info"), None, "value present in one run only"
+    if metric in FLAGS:
+        if b == 1 and c == 0:
+            return "regression", None, f"{metric} 1 -> 0"
+        if b == 0 and c == 1:
+            return "improved", None, ""
+        return "same", None, ""
+    if metric in VERDICT_METRICS:
+        if c < b:
+            return "regression", None, f"check verdict {b:+g} -> {c:+g} (1 pass, 0 inconclusive, -1 fail)"
+        if c > b:
+            return "improved", None, ""
+        return "same", None, ""
+    if metric in STEPS:
+        if c < b * (1 - 1e-9):
+            return "regression", c / b if b else None, "smaller step"
+        if c > b * (1 + 1e-9):
+            return "improved", c / b if b else None, ""
+        return "same", 1.0, ""
+    if metric in MUST_NOT_MOVE:
+        if abs(c - b) > 1e-6 * max(abs(b), 1e-12):
+            return "regression", None, f"changed by {c - b:+.3g}"
+        return "same", None, ""
+    if metric in ACCURACY:
+        if c > b * (1 + rtol) + 1e-12:
+            return "regression", c / b if b else None, "larger error"
+        if c < b * (1 - rtol) - 1e-12:
+            return "improved", c / b if b else None, ""
+        return "same", None, ""
+    return ("same" if b == c else "info"), None, ""
+
+
+def _values(df) -> tuple[dict, dict]:
+    """{(case, metric): value} and {(case, metric): samples} of a run's rows."""
+    vals, samples = {}, {}
+    has_samples = "samples" in df
+    for r in df.itertuples():
+        vals[(r.case_id, r.metric)] = None if pd.isna(r.value) else float(r.value)
+        if has_samples and isinstance(r.samples, str) and r.samples:
+            try:
+                samples[(r.case_id, r.metric)] = [float(v) for v in json.loads(r.samples) if v is not None]
+            except (ValueError, TypeError):
+                pass
+    return vals, samples
+
+
+def noise_floors(store, runs: list, versions: dict) -> dict:
+    """{(case, metric): the largest ratio between two of its values} over ``runs``, for the
+    timings that have at least :data:`HISTORY_MIN` values with the case's current version
+    (``versions``: {case: version})."""
+    seen: dict = {}
+    for run in runs[-HISTORY_RUNS:]:
+        df = store.results(run)
+        df = df[df["metric"].map(is_timing) & df["value"].notna() & (df["value"] > 0)]
+        if "version" in df:
+            df = df[df["case_id"].map(versions.get) == df["version"]]
+        for r in df.itertuples():
+            seen.setdefault((r.case_id, r.metric), []).append(float(r.value))
+    return {k: max(v) / min(v) for k, v in seen.items() if len(v) >= HISTORY_MIN}
+
+
+def compare_runs(store, baseline: str | None = None, candidate: str | None = None,
+                 threshold: float = 1.5, rtol: float = 1e-3, min_time_s: float = 0.05,
+                 alpha: float = 0.05, history: bool = True) -> Comparison:
+    """Compare ``candidate`` (default: the latest run) with ``baseline`` (default: the
+    previous run of the same suite on the same machine); ``history``: learn each timing's
+    noise floor from the earlier runs (see the module docstring)."""
+    if not (isinstance(threshold, (int, float)) and threshold > 1.0):
+        raise ValueError(f"threshold must be a ratio > 1 (e.g. 1.5), got {threshold!r}")
+    if not (isinstance(alpha, (int, float)) and 0.0 < alpha < 1.0):
+        raise ValueError(f"alpha must be a probability in (0, 1) (e.g. 0.05), got {alpha!r}")
+    candidate = candidate or store.latest_run()
+    if candidate is None:
+        raise ValueError(f"{store.path}: the store holds no runs")
+    cinfo = store.run_info(candidate)
+    baseline = baseline or pick_baseline(store, candidate)
+    binfo = store.run_info(baseline)  # raises with the runs listed when it does not exist
+    if baseline == candidate:
+        raise ValueError(f"baseline and candidate are the same run ({candidate}); compare two runs "
+                         f"(--baseline RUN --candidate RUN, or drop one for the defaults)")
+    if binfo["suite"] != cinfo["suite"]:
+        raise ValueError(f"runs {baseline} (suite {binfo['suite']!r}) and {candidate} (suite "
+                         f"{cinfo['suite']!r}) ran different suites; compare runs of one suite")
+    if not _same_machine(binfo["machine"], cinfo["machine"]):
+        raise ValueError(f"runs {baseline} and {candidate} ran on different machines "
+                         f"({binfo['machine'].get('hostname')}, {cinfo['machine'].get('hostname')}); "
+                         f"timings never compare across machines")
+    B, C = store.results(baseline), store.results(candidate)
+    rows = []
+    bstat = B.groupby("case_id")["status"].first().to_dict()
+    cstat = C.groupby("case_id")["status"].first().to_dict()
+    bver = B.groupby("case_id")["version"].first().to_dict() if "version" in B else {}
+    cver = C.groupby("case_id")["version"].first().to_dict() if "version" in C else {}
+    micro = set(C.loc[C["form"] == "micro", "case_id"])
+    earlier = [r for r in _earlier_runs(store, candidate) if r != baseline] + [baseline] if history else []
+    floors = noise_floors(store, earlier, cver) if earlier else {}
+
+    def workers(df):
+        out = {}
+        for cid, params in zip(df["case_id"], df["params"]):
+            if cid not in out:
+                try:
+                    out[cid] = json.loads(params or "{}").get("worker")
+                except ValueError:
+                    out[cid] = None
+        return out
+
+    bwork, cwork = workers(B), workers(C)
+    bval, bsam = _values(B)
+    cval, csam = _values(C)
+    for case in dict.fromkeys(list(cstat) + list(bstat)):
+        if case not in bstat:
+            rows.append((case, "status", None, None, None, "new", cstat[case], None, None))
+            continue
+        if case not in cstat:
+            rows.append((case, "status", None, None, None, "missing", bstat[case], None, None))
+            continue
+        if bver.get(case) != cver.get(case):
+            rows.append((case, "*", None, None, None, "incomparable",
+                         f"version {bver.get(case)} -> {cver.get(case)}", None, None))
+            continue
+        if bwork.get(case) and cwork.get(case) and bwork[case].split("|")[1:] != cwork[case].split("|")[1:] \
+                or (bwork.get(case) or "").split("|")[0] != (cwork.get(case) or "").split("|")[0]:
+            rows.append((case, "*", None, None, None, "incomparable",
+                         f"worker {bwork.get(case)} -> {cwork.get(case)}: timings never mix machines", None, None))
+            continue
+        bs, cs = bstat[case], cstat[case]
+        if bs == "ok" and cs in BAD_STATUSES:
+            rows.append((case, "status", None, None, None, "regression", f"{bs} -> {cs}", None, None))
+        elif bs in BAD_STATUSES and cs == "ok":
+            rows.append((case, "status", None, None, None, "improved", f"{bs} -> {cs}", None, None))
+        metrics = dict.fromkeys([m for (c, m) in cval if c == case] + [m for (c, m) in bval if c == case])
+        for m in metrics:
+            b, c = bval.get((case, m)), cval.get((case, m))
+            p = floor = None
+            if is_timing(m) and b is not None and c is not None:
+                if m == "cpu_s" and (case, "cpu_s_per_step") in cval:  # a fixed-step case's total
+                    verdict, ratio, note = "info", c / b if b else None, "the case's total; cpu_s_per_step is judged"
+                else:
+                    floor = floors.get((case, m))
+                    # Micro-benchmarks are per-call medians over many rounds: no floor applies.
+                    verdict, ratio, note, p = _timing_verdict(
+                        m, b, c, bsam.get((case, m)), csam.get((case, m)), floor, threshold, alpha,
+                        0.0 if case in micro else min_time_s, case in micro)
+            else:
+                verdict, ratio, note = _verdict(m, b, c, rtol)
+            rows.append((case, m, b, c, ratio, verdict, note, p, floor))
+    table = pd.DataFrame(rows, columns=["case_id", "metric", "baseline", "candidate", "ratio", "verdict", "note",
+                                        "p_value", "floor"])
+    return Comparison(baseline, candidate, table,
+                      {"threshold": threshold, "alpha": alpha, "rtol": rtol,
+                       "history_runs": len(earlier[-HISTORY_RUNS:]), "noise_floors": len(floors)})
+
+
+def failed_by_error(results: pd.DataFrame) -> pd.DataFrame:
+    """One row per case of a run that failed by an error (an exception, a crashed worker,
+    a model that could not be imported), not by a numerical outcome: unstable, not
+    converged and timed-out cases are results, and so is a reference that did not solve
+    (it is reported as uncertified)."""
+    if not len(results):
+        return results
+    kind = results["kind"] if "kind" in results else pd.Series("", index=results.index)
+    bad = results[(results["status"] == "failed") & ~kind.isin(["reference", "native_reference"])]
+    return bad.groupby("case_id", sort=False).first().reset_index()
+
+
+def format_comparison(cmp: Comparison, show=("regression", "changed"), limit: int = 30) -> str:
+    """A plain-text summary of the comparison: counts, the rules' settings and (up to
+    ``limit``) the rows whose verdict is in ``show``; the report lists every row."""
+    t = cmp.table[cmp.table["verdict"].isin(show)]
+    st = cmp.settings
+    lines = [f"baseline {cmp.baseline}  candidate {cmp.candidate}",
+             "counts: " + ", ".join(f"{k} {v}" for k, v in cmp.counts().items())]
+    if st:
+        lines.append(f"timings: factor {st['threshold']:g} and rank test p <= {st['alpha']:g}; noise floors of "
+                     f"{st['noise_floors']} timings from {st['history_runs']} earlier run(s)")
+    if len(t):
+        w = max(10, min(70, int(t["case_id"].str.len().max())))
+        lines.append(f"{'verdict':12s} {'case':{w}s} {'metric':24s} {'baseline':>12s} {'candidate':>12s}  note")
+        for r in list(t.itertuples())[:limit]:
+            fb = "" if r.baseline is None or (isinstance(r.baseline, float) and math.isnan(r.baseline)) else f"{r.baseline:.4g}"
+            fc = "" if r.candidate is None or (isinstance(r.candidate, float) and math.isnan(r.candidate)) else f"{r.candidate:.4g}"
+            lines.append(f"{r.verdict:12s} {r.case_id[:w]:{w}s} {r.metric:24s} {fb:>12s} {fc:>12s}  {r.note}")
+        if len(t) > limit:
+            lines.append(f"... and {len(t) - limit} more (the report lists them all)")
+    lines.append("REGRESSION" if cmp.has_regression else "no regression")
+    return "\n".join(lines)

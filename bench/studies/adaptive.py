@@ -1,0 +1,86 @@
+"""The adaptive solvers over a tolerance sweep, beside the fixed-step methods (work-precision).
+
+Every adaptive method of :mod:`bench.methods.adaptive` at every tolerance on each problem,
+read at the certified reference's grid: RMS and max angle error, CPU per simulated second,
+steps, rejected steps and evaluation counts (case ``<problem>/<scenario>/<method>/rtol=<rtol>``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from formulations.catalog import cached_form, default_scenario, get_problem
+
+from ..methods.adaptive import ADAPTIVE_METHODS, TOLERANCES, solve_adaptive
+from ..results.store import ResultRow
+from ..sweeps.execute import angle_errors_deg
+from ..sweeps.references import reference_for, study_context
+from .base import MultiProblemStudy
+
+
+@dataclass(frozen=True)
+class AdaptiveStudy(MultiProblemStudy):
+    """Every adaptive method over the tolerance sweep on ``problems`` (their default or
+    ``scenario``), errors against the run's certified references (case
+    ``<problem>/<scenario>/<method>/rtol=<rtol>``)."""
+
+    kind = "adaptive"  # its rows are of kind study:adaptive
+    problems: tuple = ("kick", "kick_compliant", "single_mtu", "stiff_arm")
+    scenario: str | None = None
+    methods: tuple = tuple(ADAPTIVE_METHODS)
+    tolerances: tuple = TOLERANCES
+    time_limit: float = 120.0
+
+    @property
+    def n_cases(self) -> int:
+        return len(self.problems) * len(self.methods) * len(self.tolerances)
+
+    @property
+    def title(self) -> str:
+        return (f"adaptive solvers ({', '.join(self.methods)}) over rtol {self.tolerances[0]:g}..."
+                f"{self.tolerances[-1]:g} on {', '.join(self.problems)}")
+
+    def run(self, data_dir=None, cache_dir=None, log=print):
+        ctx = study_context(cache_dir)
+        for name in self.problems:
+            try:
+                sc_name = self.scenario or default_scenario(name)
+                scenario = get_problem(name).scenario(sc_name)
+                ref, _ = reference_for(name, sc_name, ctx)
+            except Exception as exc:
+                yield [ResultRow(case_id=f"{name}/adaptive", problem=name, form="explicit", method=m,
+                                 params={}, metric="rms_error_deg", value=None, unit="deg", status="failed",
+                                 message=f"{type(exc).__name__}: {exc}") for m in self.methods], {}
+                continue
+            for method in self.methods:
+                spec = ADAPTIVE_METHODS[method]
+                form = cached_form(name, spec.form_kind)
+                for rtol in self.tolerances:
+                    cid = f"{name}/{sc_name}/{method}/rtol={rtol:g}"
+                    params = {"scenario": sc_name, "rtol": rtol, "atol": rtol, "adaptive": True,
+                              "duration_s": scenario.duration,
+                              "library": spec.library, "jacobian": spec.jacobian,
+                              "reference_certified": bool(ref.certified)}
+                    res = solve_adaptive(form, scenario, method, rtol, grid=ref.t, time_limit=self.time_limit)
+                    yield _rows(cid, name, spec, params, res, ref, scenario.duration), {}
+                    if res.status != "ok":
+                        log(f"  {cid}: {res.status}: {res.message}")
+
+
+def _rows(cid, problem, spec, params, res, ref, duration):
+    base = dict(case_id=cid, problem=problem, form=spec.form_kind, method=spec.name, params=params,
+                status=res.status, message=res.message)
+    rows = []
+    if res.status == "ok":
+        rms, mx = angle_errors_deg(res, ref)
+        rows += [ResultRow(metric="rms_error_deg", value=rms, unit="deg", **base),
+                 ResultRow(metric="max_abs_error_deg", value=mx, unit="deg", **base)]
+    rows.append(ResultRow(metric="cpu_s_per_sim_s", value=res.cpu_s / duration, unit="s/s", **base))
+    for k, unit in (("n_steps", "1"), ("n_rejected", "1"), ("n_rhs", "1"), ("n_jac", "1"),
+                    ("n_factorizations", "1"), ("n_linear_solves", "1"), ("min_step_s", "s"),
+                    ("first_step_s", "s")):
+        v = res.stats.get(k)
+        if v is not None and math.isfinite(v):
+            rows.append(ResultRow(metric=k, value=float(v), unit=unit, **base))
+    return rows

@@ -1,0 +1,101 @@
+"""The study protocol: a unit of work whose cases depend on each other, run whole.
+
+A step-size sweep's cases are independent (:mod:`bench.sweeps`); a study's are not (hot
+starts, warm starts, one reference for many solvers), so the engine
+(:mod:`bench.harness.engine`) runs a study as one unit in one worker and stores each
+batch of rows it yields as one case. What a study provides (scipy's ``_ivp/base.py`` is
+the model for writing it down):
+
+1. ``kind`` (class data): its rows are stored with kind ``study:<kind>``; the report's
+   section for that kind reads them (:data:`reports.sections.SECTIONS`).
+2. ``title`` (property): one line saying what it does (the console and the logs).
+3. :attr:`Study.solves` (a tuple of problem names): what ``--problem`` selects it by. A
+   study of one problem has a field ``problem``; a study over several
+   (:class:`MultiProblemStudy`) has the fields ``problems`` and ``scenario``.
+4. ``n_cases``: how many cases it records (``mskbench list``).
+5. ``run(data_dir=None, cache_dir=None, log=print)``: yields ``(rows, series)`` batches,
+   each committed as one case as it comes. A solve that fails, a missing data file, a
+   timeout are rows with a status and a message; only a bug raises (then the engine
+   records the whole study ``failed``).
+6. :meth:`select` and :meth:`on_scenario`: the study restricted to the problems
+   ``--problem`` names, and on the scenario ``--scenario`` names.
+7. ``with_every_method`` (class data): kept whatever ``--method`` selects (the scaling
+   study: every method's cost is read against it). ``version`` (a string, optional):
+   pins the study's version across edits that do not change its results (asv's override).
+
+A study is a frozen dataclass of its parameters (the parameters are its definition:
+:func:`bench.results.versioning.study_version`) subclassing :class:`Study`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+from ..results.store import ResultRow
+
+
+class Study:
+    """Base of every study (see the module docstring for the contract)."""
+
+    kind: str = "other"
+    with_every_method: bool = False
+
+    @property
+    def title(self) -> str:
+        return type(self).__name__
+
+    @property
+    def solves(self) -> tuple:
+        """The problems this study solves (a single-problem study: its ``problem``)."""
+        return (self.problem,)
+
+    @property
+    def n_cases(self) -> int:
+        raise NotImplementedError
+
+    def run(self, data_dir=None, cache_dir=None, log=print):
+        raise NotImplementedError
+
+    def select(self, names) -> Study | None:
+        """This study if it solves one of ``names`` (problem names), else None."""
+        return self if self.problem in names else None
+
+    def on_scenario(self, scenario: str) -> Study:
+        """This study on ``scenario`` of its problems; a study that has no scenario to
+        change raises ValueError saying so."""
+        raise ValueError(f"--scenario applies to step-size sweeps and to studies over several problems, "
+                         f"not to {self.title!r}; narrow the run with --problem or --method")
+
+    @property
+    def failure_case_id(self) -> str:
+        """The case id recorded when the whole study fails or times out in its worker."""
+        return f"{getattr(self, 'problem', 'study')}/{type(self).__name__}"
+
+
+class MultiProblemStudy(Study):
+    """A study over several problems on one scenario (fields ``problems`` and ``scenario``):
+    ``--problem`` keeps the selected ones and ``--scenario`` changes the scenario."""
+
+    @property
+    def solves(self) -> tuple:
+        return tuple(self.problems)
+
+    def select(self, names) -> Study | None:
+        kept = tuple(p for p in self.problems if p in names)
+        return replace(self, problems=kept) if kept else None
+
+    def on_scenario(self, scenario: str) -> Study:
+        return replace(self, scenario=scenario)
+
+    @property
+    def failure_case_id(self) -> str:
+        return f"study/{type(self).__name__}"
+
+
+def row(case_id, problem, form, method, params, metric, value, unit="1", status="ok", message="",
+        **extra) -> ResultRow:
+    """One result row of a study; a value that is None or not finite is stored as NULL."""
+    v = None if value is None or not math.isfinite(float(value)) else float(value)
+    return ResultRow(case_id=case_id, problem=problem, form=form, method=method, params=params,
+                     metric=metric, value=v, unit=unit, status=status, message=message, **extra)

@@ -1,0 +1,156 @@
+"""The NLP solver as a benchmark axis: the same collocation NLPs under every solver and
+evaluation mode (:mod:`formulations.collocation.solvers`).
+
+A :class:`SolverStudy` builds each NLP of its problem (the time-optimal kick of paper 002
+per form, transcription and grid; or a muscle redundancy problem of paper 001,
+formulation 3 from the arbitrary start) and solves it with every solver in ``solvers``
+and every mode in ``compiles``. Per solve (case id ``<nlp>/<solver>/<compile>``, form
+``collocation``, method = the solver) it records:
+
+- ``converged`` (1/0; the solver's return status in the message), ``objective``,
+  ``objective_rel_diff`` (against IPOPT-MUMPS on the same NLP and mode, the suite's
+  reference solver), ``iterations``;
+- ``cpu_s`` (process time of a solve; median of ``repeats``, samples stored),
+  ``cpu_s_per_iteration``, ``cpu_s_function_evals`` (IPOPT's time in CasADi's function
+  and derivative evaluations), ``build_s`` (transcription, derivatives and, for ``jit``,
+  code generation and compilation) and ``compile_s`` (the ``jit`` part of it; 0 when the
+  library came from the cache).
+
+A solver missing from the CasADi build is a ``skipped`` row with the reason, and so is a
+generic-mode solver (FATROP on our kind-ordered transcriptions) on an NLP larger than
+``generic_max_variables``: it factorises one dense stage (measured here, trapezoidal:
+1.7 s on the explicit kick at 20 points (281 variables), 61 s at 60 points (841); 32 s
+on the implicit form at 20 points (461), against 0.07-0.26 s for IPOPT).
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+import traceback
+from dataclasses import dataclass
+
+from formulations.ccompile import CompilerUnavailable
+from formulations.collocation import CollocationSolver, transcribe
+from formulations.collocation.solvers import NLP_SOLVERS, SolverUnavailable, get_solver
+from formulations.external import DataUnavailable
+from formulations.kick_time_optimal import build as build_time_optimal_kick
+from formulations.kick_time_optimal import linear_guess
+from formulations.redundancy import arbitrary_guess, load_redundancy_data, redundancy_problem
+
+from .base import Study, row
+
+FORM = "collocation"
+#: The solver the others are compared with (objective_rel_diff).
+REFERENCE_SOLVER = "ipopt"
+
+
+@dataclass(frozen=True)
+class SolverStudy(Study):
+    kind = "solvers"  # its rows are of kind study:solvers
+    #: ``kick_time_optimal`` or a redundancy problem of :mod:`formulations.redundancy.problems`.
+    problem: str = "kick_time_optimal"
+    forms: tuple = ("explicit", "implicit")
+    schemes: tuple = ("trapezoidal",)
+    #: Grid points (time-optimal kick) or mesh intervals (redundancy problems).
+    sizes: tuple = (20,)
+    solvers: tuple = tuple(NLP_SOLVERS)
+    compiles: tuple = ("expand", "jit")
+    repeats: int = 3
+    time_limit: float = 300.0
+    generic_max_variables: int = 300
+    #: Solves taking longer than this (s) are not repeated.
+    repeat_below_s: float = 2.0
+
+    @property
+    def redundancy(self) -> bool:
+        return self.problem != "kick_time_optimal"
+
+    @property
+    def n_cases(self) -> int:
+        forms = 1 if self.redundancy else len(self.forms)
+        return forms * len(self.schemes) * len(self.sizes) * len(self.solvers) * len(self.compiles)
+
+    @property
+    def title(self) -> str:
+        return (f"NLP solvers on {self.problem}: {', '.join(self.solvers)} x evaluation "
+                f"{', '.join(self.compiles)}")
+
+    def _nlps(self, data_dir, cache_dir):
+        """(nlp id, problem, guess, scheme, n_intervals, params) for every NLP of the study."""
+        if self.redundancy:
+            data = load_redundancy_data(self.problem, data_dir, cache_dir)
+            ocp = redundancy_problem(data, 3, 0.01)
+            for scheme in self.schemes:
+                for n in self.sizes:
+                    yield (f"{self.problem}/f3/{scheme}/N={n}/arbitrary", ocp, arbitrary_guess(ocp), scheme, n,
+                           {"formulation": 3, "start": "arbitrary", "n_intervals": n})
+            return
+        for form in self.forms:
+            ocp = build_time_optimal_kick(form)
+            for scheme in self.schemes:
+                for g in self.sizes:
+                    yield (f"{self.problem}/{form}/{scheme}/G={g}", ocp, linear_guess(ocp), scheme, g - 1,
+                           {"form_of_dynamics": form, "grid_points": g, "n_intervals": g - 1, "start": "linear"})
+
+    def run(self, data_dir=None, cache_dir=None, log=print):
+        try:
+            nlps = list(self._nlps(data_dir, cache_dir))
+        except Exception as exc:  # data unavailable (skipped) or broken (failed)
+            skipped = isinstance(exc, DataUnavailable)
+            yield [row(f"{self.problem}/solvers", self.problem, FORM, s, {"solver": s}, "converged", None,
+                        status="skipped" if skipped else "failed",
+                        message=f"skipped: {exc}" if skipped else f"{type(exc).__name__}: {exc}")
+                   for s in self.solvers], {}
+            return
+        for nlp_id, ocp, guess, scheme, n, base in nlps:
+            reference = {}
+            for compile_mode in self.compiles:
+                for name in self.solvers:
+                    cid = f"{nlp_id}/{name}/{compile_mode}"
+                    params = dict(base, nlp=nlp_id, scheme=scheme, solver=name, compile=compile_mode,
+                                  ipopt_options=ocp.ipopt_options)
+                    try:
+                        rows, obj = self._solve(cid, ocp, guess, scheme, n, name, compile_mode, params, log)
+                    except Exception as exc:
+                        rows, obj = [row(cid, self.problem, FORM, name, params, "converged", None, status="failed",
+                                          message=f"{type(exc).__name__}: {exc}\n"
+                                                  f"{traceback.format_exc(limit=3)}")], None
+                    if name == REFERENCE_SOLVER and obj is not None:
+                        reference[compile_mode] = obj
+                    ref = reference.get(compile_mode)
+                    if obj is not None and ref is not None:
+                        st = rows[0].status
+                        rows.append(row(cid, self.problem, FORM, name, rows[0].params, "objective_rel_diff",
+                                         abs(obj - ref) / abs(ref), status=st, message=rows[0].message))
+                    yield rows, {}
+
+    def _solve(self, cid, ocp, guess, scheme, n, name, compile_mode, params, log):
+        size = int(transcribe(ocp, scheme, n).lbw.size)
+        params = dict(params, n_variables=size)
+        if not get_solver(name).is_ipopt and size > self.generic_max_variables:
+            return [row(cid, self.problem, FORM, name, params, "converged", None, status="skipped",
+                         message=(f"skipped: {name} runs in its generic mode on this transcription (one dense "
+                                  f"stage) and the NLP has {size} variables, over "
+                                  f"generic_max_variables = {self.generic_max_variables}"))], None
+        try:
+            solver = CollocationSolver(ocp, scheme, n, solver=name, compile=compile_mode,
+                                       time_limit=self.time_limit)
+        except (SolverUnavailable, CompilerUnavailable) as exc:
+            return [row(cid, self.problem, FORM, name, params, "converged", None, status="skipped",
+                         message=f"skipped: {exc}")], None
+        res = solver.solve(guess)
+        again = res.success and res.cpu_s < self.repeat_below_s
+        cpu = [res.cpu_s] + [solver.solve(guess).cpu_s for _ in range(self.repeats - 1) if again]
+        evals = sum(v for k, v in res.timing.items() if k.startswith("t_proc_nlp_"))
+        median = statistics.median(cpu)
+        st, msg = res.status, res.return_status
+        rows = [row(cid, self.problem, FORM, name, params, m, v, u, status=st, message=msg)
+                for m, v, u in (("converged", float(res.success), "1"), ("objective", res.objective, "1"),
+                                ("iterations", res.iterations, "1"), ("cpu_s", median, "s"),
+                                ("cpu_s_per_iteration", median / max(res.iterations, 1), "s"),
+                                ("cpu_s_function_evals", evals if res.timing else math.nan, "s"),
+                                ("build_s", solver.build_s, "s"), ("compile_s", solver.compile_s, "s"))]
+        rows[3].samples = cpu
+        log(f"  {cid}: {st}, {res.iterations} iterations, cpu {median:.3f} s, build {solver.build_s:.1f} s")
+        return rows, (res.objective if res.success else None)

@@ -1,0 +1,163 @@
+"""One fixed-step case run, measured and turned into rows: :func:`execute_case`.
+
+Nothing here raises for a numerical outcome: divergence, Newton failure, an uncertified
+or failed reference and even an unexpected exception become rows with a status and a
+message (the definitions are in :mod:`bench.sweeps`).
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+import time
+import traceback
+from dataclasses import replace
+
+import numpy as np
+
+from formulations.catalog import cached_form, get_problem
+
+from ..methods import get_integrator, method_class, overhead, simulate
+from ..results.store import ResultRow
+from .case import ERROR_CEILING_DEG, MIN_SAMPLES, SAMPLE_CPU_S, Case
+from .references import RunContext, native_reference_for, reference_for
+
+
+def angle_errors_deg(result, ref) -> tuple[float, float]:
+    """RMS and max |error| of the joint angles of ``result`` against ``ref``, deg.
+
+    With a certified reference, only output times on its grid are used when there are
+    at least two (exact stored values); otherwise the reference is interpolated.
+    """
+    t, x = result.t, result.x
+    settings = getattr(ref, "settings", None)
+    if settings is not None:
+        ratio = t / settings.grid_step
+        on = np.abs(ratio - np.round(ratio)) < 1e-6
+        if on.sum() >= 2:
+            t, x = t[on], x[on]
+    err = ref.angles_deg_error(t, x)
+    return float(np.sqrt(np.mean(err ** 2))), float(np.max(np.abs(err)))
+
+
+def _timing_repeats(case: Case, form, scenario, first) -> tuple[list, dict]:
+    """CPU per step, as raw samples (:func:`bench.results.compare` tests them), and (for a run that
+    completed) the per-kind median of the kernel costs sampled alone after each sample, so
+    both sides of ``harness_overhead`` come from the same stretch of time.
+
+    As asv times a benchmark: every sample lasts at least :data:`SAMPLE_CPU_S` (a short
+    run is repeated within one sample until it does), and a case has at least
+    :data:`MIN_SAMPLES` of them (or its suite's ``repeats``, if more). The full run is the
+    first sample when it lasts that long; otherwise it is a warm-up (its caches and first
+    calls into a library would be its timing). The others run the scenario's first steps
+    (as many as last that long, at most ``timing_steps``)."""
+    method = get_integrator(case.method, form)
+    samples, kernels = [], []
+    if first.status != "ok":  # a run that stopped early times little but its start-up
+        return ([first.cpu_s / first.n_steps] if first.n_steps else []), {}
+    if first.n_steps and first.cpu_s >= SAMPLE_CPU_S:
+        samples.append(first.cpu_s / first.n_steps)
+        kernels.append(overhead.sample_kernel_costs(form, scenario, first.backend, method,
+                                                    first.linear_solver or None))
+    # A sample runs the scenario's first steps, as many as last SAMPLE_CPU_S at the full
+    # run's cost per step (at most timing_steps), repeated while shorter than that.
+    per_step = first.cpu_s / first.n_steps if first.n_steps else 0.0
+    n_short = case.timing_steps if per_step <= 0 else min(case.timing_steps, math.ceil(SAMPLE_CPU_S / per_step))
+    short = replace(scenario, duration=min(scenario.duration, max(1, n_short) * case.step))
+    per_run = per_step * max(1, round(short.duration / case.step))
+    number = max(1, math.ceil(SAMPLE_CPU_S / per_run)) if per_run > 0 else 1
+    output_step = first.t[1] - first.t[0] if first.t.size > 1 else None
+    while len(samples) < max(case.repeats, MIN_SAMPLES):
+        cpu = steps = 0
+        for _ in range(number):
+            r = simulate(form, case.method, short, case.step, backend=first.backend, output_step=output_step)
+            cpu, steps = cpu + r.cpu_s, steps + r.n_steps
+            if r.status != "ok":
+                break
+        if not steps:
+            break
+        samples.append(cpu / steps)
+        kernels.append(overhead.sample_kernel_costs(form, scenario, first.backend, method,
+                                                    first.linear_solver or None))
+    return samples, overhead.median_costs(kernels)
+
+
+def execute_case(case: Case, ctx: RunContext) -> tuple[list[ResultRow], dict]:
+    """Run one case; returns its rows (the reference's first if computed here) and a
+    summary dict (status, step, rms, max error, stable) for the sweep summary."""
+    start = time.process_time()
+    rows: list[ResultRow] = []
+    base = dict(case_id=case.case_id, problem=case.problem, form=case.form, method=case.method,
+                params=case.params, kind="case")
+    outcome = {"step": case.step, "status": "failed", "stable": False, "rms": None}
+    try:
+        problem = get_problem(case.problem)
+        scenario = problem.scenario(case.scenario_name)
+        ref, ref_rows = reference_for(case.problem, case.scenario_name, ctx)
+        rows += ref_rows
+        form = cached_form(case.problem, case.form, case.variant)
+        res = simulate(form, case.method, scenario, case.step, time_limit=case.time_limit,
+                       backend=case.backend, output_step=ctx.settings.grid_step)
+        status, msg = res.status, res.message
+        params = dict(case.params, reference_certified=bool(ref.certified), backend=res.backend)
+        if res.linear_solver:
+            params["linear_solver"] = res.linear_solver
+        if res.extra.get("backend_note"):
+            params["backend_note"] = res.extra["backend_note"]
+        if res.n_steps:
+            params["kernel_calls_per_step"] = {k: v / res.n_steps
+                                               for k, v in res.counters.as_dict().items() if v}
+        if not ref.certified:
+            msg = f"{msg}; reference {ref.message}"
+        common = dict(base, params=params, status=status, message=msg)
+        rms = mx = None
+        if status == "ok" and ref.success:
+            rms, mx = angle_errors_deg(res, ref)
+            rows.append(ResultRow(metric="rms_error_deg", value=rms, unit="deg", **common))
+            rows.append(ResultRow(metric="max_abs_error_deg", value=mx, unit="deg", **common))
+        summary_rms = rms
+        if case.variant == "native":  # integration error: against the native model's own solution
+            native, native_rows = native_reference_for(case.problem, case.scenario_name, ctx, case.backend)
+            rows += native_rows
+            summary_rms = None
+            if status == "ok" and native.success:
+                irms, imx = angle_errors_deg(res, native)
+                summary_rms = irms
+                rows.append(ResultRow(metric="rms_integration_error_deg", value=irms, unit="deg", **common))
+                rows.append(ResultRow(metric="max_integration_error_deg", value=imx, unit="deg", **common))
+        # The native MuJoCo variant is a different model (its error is model-form error), so
+        # for it stable means bounded; the error ceiling applies to integrator error only.
+        ceiling = math.inf if case.variant == "native" else ERROR_CEILING_DEG
+        stable = status == "ok" and mx is not None and mx <= ceiling
+        if status == "ok" and mx is not None and not stable:  # bounded, off the solution
+            common["message"] = (f"bounded but max error {mx:.3g} deg exceeds the "
+                                 f"{ERROR_CEILING_DEG:g} deg ceiling")
+            for r in rows:
+                if r.case_id == case.case_id:
+                    r.message = common["message"]
+        rows.append(ResultRow(metric="stable", value=float(stable), unit="1", **common))
+        rows.append(ResultRow(metric="cpu_s", value=res.cpu_s, unit="s", **common))
+        rows.append(ResultRow(metric="n_steps", value=res.n_steps, unit="1", **common))
+        samples, costs = _timing_repeats(case, form, scenario, res)
+        per_step = statistics.median(samples) if samples else math.nan
+        if math.isfinite(per_step):
+            rows.append(ResultRow(metric="cpu_s_per_step", value=per_step, unit="s", samples=samples,
+                                  **common))
+            rows.append(ResultRow(metric="realtime_factor", value=case.step / per_step, unit="1",
+                                  **common))
+            ks = overhead.kernel_seconds_per_step(res.counters, res.n_steps, costs) if costs else math.nan
+            if math.isfinite(ks) and ks > 0:
+                rows.append(ResultRow(metric="kernel_s_per_step", value=ks, unit="s", **common))
+                rows.append(ResultRow(metric="harness_overhead",
+                                      value=overhead.harness_overhead(per_step, ks), unit="1",
+                                      **common))
+        if method_class(case.method).form_kind == "implicit" and res.newton_iterations:
+            rows.append(ResultRow(metric="newton_iterations", value=res.newton_iterations, unit="1",
+                                  **common))
+        outcome = {"step": case.step, "status": status, "stable": stable, "rms": summary_rms,
+                   "per_step": per_step}
+    except Exception as exc:  # a bug or bad input inside one case must not end the run
+        tb = traceback.format_exc(limit=4)
+        rows.append(ResultRow(metric="cpu_s", value=time.process_time() - start, unit="s",
+                              status="failed", message=f"{type(exc).__name__}: {exc}\n{tb}", **base))
+    return rows, outcome

@@ -1,0 +1,177 @@
+"""The catalog: every problem by name, and its forms built once per process.
+
+It sits above the definitions (:mod:`formulations.problems`) and the builders
+(:mod:`formulations.forms`, :mod:`formulations.mujoco_form`,
+:mod:`formulations.mujoco_mjcf`, :mod:`formulations.mjcf_import`), which never import it.
+Names it resolves (:func:`get_problem`), in this order:
+
+- the built-in problems, :data:`PROBLEMS` (name -> ``build()``; the quick and nightly
+  suites run every one of them);
+- the chain family, ``chain_n<N>_m<M>[_rigid]`` of any size (:mod:`~formulations.problems.chain`);
+- MyoSuite's models (:data:`~formulations.problems.myosuite.MYOSUITE`; they need ``--data``
+  and raise :class:`~formulations.external.DataUnavailable` without it);
+- the user's imported MJCF models, registered by ``mskbench import PATH``
+  (:func:`register_mjcf`, kept in :mod:`formulations.import_registry`).
+
+Forms by name (:data:`FORMS`): ``explicit``, ``implicit`` and ``mujoco`` (variants
+``matched`` and ``native``); :func:`cached_form` builds each (problem, form, variant)
+once per process, the MuJoCo form of a built-in problem mirroring its cached explicit form.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import time
+from dataclasses import asdict
+from functools import lru_cache
+from pathlib import Path
+
+from .external import DATA_ENV, DataUnavailable
+from .forms import build_explicit, build_implicit
+from .import_registry import problem_summary, read_registry, write_registry
+from .mjcf_import import ImportOptions, MJCFImportError, identifier, import_mjcf
+from .mujoco_base import VARIANTS
+from .mujoco_form import build_mujoco
+from .mujoco_mjcf import build_mjcf_mujoco
+from .problem import Problem
+from .problems import chain, kick, kick_compliant, single_mtu, stiff_arm
+from .problems.myosuite import MYOSUITE, myosuite_model
+from .scenario import split_constant
+from .scenarios import DURATIONS, with_default_scenarios
+
+#: Built-in problems by name (a new problem: its module in formulations/problems/ and one
+#: line here).
+PROBLEMS = {
+    "kick": kick.build,
+    "kick_compliant": kick_compliant.build,
+    "single_mtu": single_mtu.build,
+    "stiff_arm": stiff_arm.build,
+    "chain_n4_m2": lambda: chain.chain_model(4, 2),
+}
+
+_CHAIN = re.compile(r"chain_n(\d+)_m(\d+)(_rigid)?$")
+
+
+def is_problem(name: str) -> bool:
+    """A built-in problem, a member of the ``chain`` family, a MyoSuite model or a registered import."""
+    return name in PROBLEMS or bool(_CHAIN.match(name)) or name in MYOSUITE or name in registry()
+
+
+def is_imported(name: str) -> bool:
+    """A problem imported from MJCF (chain family, MyoSuite, registry): its scenarios are the
+    defaults of :mod:`formulations.scenarios`, known without loading it."""
+    return bool(_CHAIN.match(name)) or name in MYOSUITE or (name not in PROBLEMS and name in registry())
+
+
+def default_scenario(name: str) -> str:
+    """The scenario a problem runs when none is named."""
+    return "ramp" if is_imported(name) else next(iter(get_problem(name).scenarios))
+
+
+def scenario_duration(name: str, scenario: str | None) -> float:
+    """Duration (s) of ``scenario`` of problem ``name``; imported models are not loaded."""
+    if is_imported(name):
+        sc, _ = split_constant(scenario or "ramp")
+        if sc not in DURATIONS:
+            raise ValueError(f"problem {name!r} has scenarios {', '.join(DURATIONS)}, not {scenario!r}")
+        return DURATIONS[sc]
+    return get_problem(name).scenario(scenario).duration
+
+
+def problem_names() -> list:
+    """Every name :func:`get_problem` accepts, but the chain family's (listed as a pattern)."""
+    return [*PROBLEMS, *MYOSUITE, *registry()]
+
+
+def get_problem(name: str) -> Problem:
+    """A problem by name; unknown names are rejected with the valid ones (see module docstring)."""
+    if name in PROBLEMS:
+        return _builtin(name)
+    m = _CHAIN.match(name)
+    if m:
+        return chain.chain_model(int(m.group(1)), int(m.group(2)), "rigid" if m.group(3) else "compliant")
+    if name in MYOSUITE:
+        return myosuite_model(name, os.environ.get(DATA_ENV))
+    if name in registry():
+        return _registered(name)
+    raise ValueError(f"unknown problem {name!r}; valid problems: {', '.join(problem_names())} "
+                     f"(and chain_n<N>_m<M> of any size; import an MJCF model with `mskbench import PATH`)")
+
+
+@lru_cache(maxsize=None)
+def _builtin(name: str) -> Problem:
+    return PROBLEMS[name]()
+
+
+# -- the user's imported models --------------------------------------------------------------
+def registry() -> dict:
+    """name -> {"source", "options", "summary", "imported"} of every registered import."""
+    return read_registry()
+
+
+def register_mjcf(path: str, name: str | None = None, options: ImportOptions | None = None):
+    """Import ``path`` (fits cached), give it the default scenarios and register it as ``name``.
+
+    Returns the problem. A name that is a built-in problem's is refused; registering a
+    name again replaces its entry.
+    """
+    options = options or ImportOptions()
+    name = name or identifier(Path(path).stem)
+    if name in PROBLEMS or _CHAIN.match(name) or name in MYOSUITE:
+        raise MJCFImportError(f"name {name!r} is taken by a built-in problem; choose another (--name)")
+    if not name.isidentifier():
+        raise MJCFImportError(f"name {name!r}: use letters, digits and underscores (--name)")
+    problem = with_default_scenarios(import_mjcf(path, options, name=name))
+    models = registry()
+    models[name] = {"source": problem.source, "options": asdict(options),
+                    "summary": problem_summary(problem), "imported": time.strftime("%Y-%m-%d %H:%M:%S")}
+    write_registry(models)
+    _registered.cache_clear()
+    return problem
+
+
+@lru_cache(maxsize=None)
+def _registered(name: str):
+    entry = registry()[name]
+    if not os.path.isfile(entry["source"]):
+        raise DataUnavailable(f"imported model {name!r}: its file {entry['source']} is gone; import "
+                              f"it again from where it is now (`mskbench import PATH --name {name}`)")
+    return with_default_scenarios(import_mjcf(entry["source"], ImportOptions(**entry["options"]), name=name))
+
+
+# -- forms -----------------------------------------------------------------------------------
+def _mujoco(problem: Problem, variant: str = "matched", explicit=None):
+    """The MuJoCo form: an imported MJCF problem's own model, or a built-in problem's MJCF."""
+    if getattr(problem, "tendon_ids", None):
+        return build_mjcf_mujoco(problem, variant)
+    return build_mujoco(problem, variant, explicit=explicit)
+
+
+#: Forms by name. ``mujoco`` has the variants of :data:`~formulations.mujoco_base.VARIANTS`.
+FORMS = {
+    "explicit": build_explicit,
+    "implicit": build_implicit,
+    "mujoco": _mujoco,
+}
+
+
+def build_form(problem: Problem, form: str, variant: str | None = None):
+    """Build ``form`` ('explicit', 'implicit' or 'mujoco' [variant]) of ``problem``."""
+    if form not in FORMS:
+        raise ValueError(f"unknown form {form!r}; valid forms: {', '.join(FORMS)}")
+    if variant is not None:
+        if form != "mujoco":
+            raise ValueError(f"form {form!r} has no variants (only 'mujoco' has: {', '.join(VARIANTS)})")
+        return FORMS[form](problem, variant)
+    return FORMS[form](problem)
+
+
+@lru_cache(maxsize=None)
+def cached_form(problem_name: str, form: str, variant: str | None = None):
+    """The form of a problem by name, built once per process (the MuJoCo form mirrors the
+    cached explicit form)."""
+    problem = get_problem(problem_name)
+    if form == "mujoco":
+        return _mujoco(problem, variant or "matched", explicit=cached_form(problem_name, "explicit"))
+    return build_form(problem, form, variant)

@@ -1,0 +1,533 @@
+"""The report's own sections: the verdict, the headline numbers, the run's summary, its
+references, the step-size sweeps (figures and tables), MuJoCo, costs, micro-benchmarks,
+every result, the history and the machine. Each is a function ``(ctx) -> str`` of a
+:class:`~reports.context.ReportContext` returning the section's HTML below its heading
+("" when the run has nothing for it); :data:`reports.sections.SECTIONS` orders them.
+"""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from .context import NATIVE_REFERENCE_METHOD, TABLE_METRICS, failed_by_error, of_kind  # noqa: E402
+from .format import table as html_table  # noqa: E402
+from .format import text, value  # noqa: E402
+from .optimality import VERDICT_NAMES  # noqa: E402
+
+#: Runs the history section shows (this one and the earlier ones of its suite, this machine).
+HISTORY_RUNS = 10
+
+
+def _backend_summary(sims: pd.DataFrame) -> str:
+    """Which backend the sweep cases ran on; a warning when a run mixes them."""
+    if not len(sims):
+        return ""
+    backends = sims["params"].map(lambda p: p.get("backend", "unrecorded"))
+    counts = backends.value_counts().to_dict()
+    by_backend = ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))
+    notes = sorted({p["backend_note"] for p in sims["params"] if p.get("backend_note")})
+    out = f"<tr><th class='l'>backend</th><td class='l'>{text(by_backend)}</td></tr>"
+    if len(counts) > 1 or notes:
+        out += ("<tr><th class='l'>note</th><td class='l'><strong>This run mixes backends</strong>: "
+                "timings of cases on different backends are not comparable (the vm backend "
+                "measures CasADi's virtual machine and Python loops)."
+                + "".join(f"<br>{text(n)}" for n in notes) + "</td></tr>")
+    return out
+
+
+def _at_max_stable(sims: pd.DataFrame, d: dict) -> dict:
+    """The sweep case at a summary's max stable step (its cost and overhead)."""
+    h = d.get("max_stable_step_s")
+    if h is None or h != h or not len(sims):
+        return {}
+    g = sims[(sims["problem"] == d["problem"]) & (sims["form"] == d["form"])
+             & (sims["method"] == d["method"])]
+    g = g[np.isclose(g["step_s"].astype(float), float(h), rtol=1e-9)]
+    return g.iloc[0].to_dict() if len(g) else {}
+
+
+def cost_section(ctx) -> str:
+    """Compiled kernels (compile time, cost per call) and what each method's timing measures."""
+    table, sims = ctx.table, ctx.sims
+    parts = ["<p>Each method's step calls "
+             "kernels — model evaluations (CasADi-generated C on the compiled backend), LU "
+             "factorisations and solves (LAPACK), or <code>mj_step</code>. "
+             "<em>kernel us/step</em> costs those calls, each measured alone; "
+             "<em>harness overhead</em> = CPU per step / kernel cost per step - 1: the share "
+             "of a step spent outside its kernels as measured alone (0.5: the step costs 1.5x "
+             "its kernels). Medians over the swept steps that ran to the end.</p>"]
+    if len(sims) and "harness_overhead" in sims:
+        rows = []
+        for (problem, form, method), g in sims.groupby(["problem", "form", "method"], sort=False):
+            g = g[g["harness_overhead"].notna() & (g["status"] == "ok")]
+            if not len(g):
+                continue
+            backend = ", ".join(sorted({p.get("backend", "?") for p in g["params"]}))
+            rows.append([f"<td class='l'>{text(problem)}</td>", f"<td class='l'>{text(form)}</td>",
+                         f"<td class='l'>{text(method)}</td>", f"<td class='l'>{text(backend)}</td>",
+                         f"<td>{value(1e6 * g['cpu_s_per_step'].astype(float).median())}</td>",
+                         f"<td>{value(1e6 * g['kernel_s_per_step'].astype(float).median())}</td>",
+                         f"<td>{value(g['harness_overhead'].astype(float).median())}</td>"])
+        if rows:
+            parts.append(html_table(["problem", "form", "method", "backend", "CPU us/step",
+                                      "kernel us/step", "harness overhead"], rows))
+    kern = of_kind(table, "kernels")
+    if len(kern):
+        kinds = [c for c in kern.columns if str(c).startswith("kernel_s_")]
+        rows = []
+        for r in kern.itertuples(index=False):
+            d = r._asdict()
+            rows.append([f"<td class='l'>{text(d['problem'])}</td>", f"<td class='l'>{text(d['form'])}</td>",
+                         f"<td class='l {text(d['status'])}' title='{text(d['message'])}'>{text(d['message'])}</td>",
+                         f"<td>{value(d.get('compile_s'))}</td>"]
+                        + [f"<td>{value(1e6 * d[k]) if d.get(k) == d.get(k) and d.get(k) is not None else ''}</td>"
+                           for k in kinds])
+        parts.append("<h3>Compiled kernels</h3><p>Generated by CasADi, compiled once with the "
+                     "system C compiler and cached on disk (keyed by the generated code, compiler, "
+                     "flags and versions): a second run compiles nothing. Compile time (wall, s) "
+                     "is not part of any case's run time.</p>" + html_table(
+                         ["problem", "form", "source", "compile (s)",
+                          *[f"{k.removeprefix('kernel_s_')} (us)" for k in kinds]], rows))
+    return "".join(parts) if len(parts) > 1 else ""
+
+
+def _stability_figure(ctx, sims: pd.DataFrame, problem: str) -> str | None:
+    """Per form (one row of axes each, so no axes holds more than a form's methods): RMS
+    error against step, and CPU per simulated second against error (reports/style.py)."""
+    sub = sims[sims["problem"] == problem]
+    if sub.empty:
+        return None
+    sub = sub.astype({"step_s": float, "rms_error_deg": float, "cpu_s_per_step": float,
+                      "stable": float})
+    forms = list(dict.fromkeys(sub["form"]))
+    height = 2.9 * len(forms) + 0.6
+    # a fixed layout: matplotlib's constrained layout doubled the cost of these figures
+    fig, axes = plt.subplots(len(forms), 2, figsize=(11, height), squeeze=False, sharex="col", sharey="col")
+    fig.subplots_adjust(left=0.09, right=0.985, bottom=0.5 / height, top=1 - 0.35 / height, hspace=0.12,
+                        wspace=0.2)
+    top = np.nanmax(sub["rms_error_deg"]) if sub["rms_error_deg"].notna().any() else 1.0
+    for row, form in zip(axes, forms):
+        for method, g in sub[sub["form"] == form].groupby("method", sort=False):
+            style = ctx.legend.series(method, form)
+            g = g.sort_values("step_s")
+            err = g["rms_error_deg"]
+            if form == "mujoco-native" and "rms_integration_error_deg" in g:  # the same integration error
+                err = g["rms_integration_error_deg"].astype(float)
+            ok = (g["stable"] == 1) & err.notna() & (err > 0)
+            row[0].loglog(g["step_s"][ok], err[ok], label=method, **style)
+            bad = g[g["stable"] != 1]
+            if len(bad):  # an expected result of a stability sweep: drawn, not listed as a failure
+                row[0].loglog(bad["step_s"], np.full(len(bad), top * 5), "x", color=style["color"],
+                              markersize=8)
+            cost = g["cpu_s_per_step"] / g["step_s"]  # CPU s per simulated s
+            okw = (g["stable"] == 1) & err.notna() & (err > 0)
+            row[1].loglog(err[okw], cost[okw], label=method, **style)
+        row[0].axhline(0.1, color="0.5", lw=0.8, ls="--")
+        row[1].axvline(0.1, color="0.5", lw=0.8, ls="--")
+        row[1].axhline(1.0, color="0.7", lw=0.8)
+        row[0].set(ylabel=f"{form}\nRMS angle error (deg)" + ("\n(integration error)" if form == "mujoco-native" else ""))
+        row[1].set(ylabel="CPU s per simulated s")
+        row[0].legend(fontsize=7, loc="lower right")
+        for ax in row:
+            ax.grid(True, which="both", alpha=0.3)
+    axes[0][0].set_title(f"{problem}: error vs step (x: not stable)")
+    axes[0][1].set_title(f"{problem}: work-precision (below 1: faster than real time)")
+    axes[-1][0].set(xlabel="step h (s)")
+    axes[-1][1].set(xlabel="RMS joint-angle error (deg; MuJoCo native: integration error)")
+    return ctx.png(fig)
+
+
+def _history_runs(ctx) -> list:
+    """This run and the runs of its suite before it on this machine, the last :data:`HISTORY_RUNS`."""
+    store, info = ctx.source, ctx.info
+    runs = store.runs()
+    runs = runs[(runs["suite"] == info["suite"]) & (runs["started_at"] <= info["started_at"])]
+    return [r for r in runs["run_id"]
+            if store.run_info(r)["machine"].get("hostname") == info["machine"].get("hostname")][-HISTORY_RUNS:]
+
+
+def history_heading(ctx) -> str:
+    runs = _history_runs(ctx)
+    return f"History (last {len(runs)} runs of suite {text(ctx.info['suite'])} on this machine)"
+
+
+def history_section(ctx) -> str:
+    """Headline metrics of the last :data:`HISTORY_RUNS` runs of this run's suite (this machine)."""
+    store = ctx.source
+    runs = _history_runs(ctx)
+    if len(runs) < 2:
+        return ""
+    ok, bad, per_step, rtf = [], [], [], []
+    for r in runs:
+        df = store.results(r)
+        st = df.groupby("case_id")["status"].first()
+        ok.append(int((st == "ok").sum()))
+        bad.append(int(st.isin(["unstable", "not_converged", "failed", "timeout"]).sum()))
+        ps = df.loc[df["metric"] == "cpu_s_per_step", "value"].dropna()
+        per_step.append(float(ps.median()) if len(ps) else np.nan)
+        rt = df.loc[df["metric"] == "realtime_factor_at_max_stable", "value"].dropna()
+        rtf.append(float(rt.median()) if len(rt) else np.nan)
+    x = np.arange(len(runs))
+    fig, ax = plt.subplots(1, 3, figsize=(13, 3.2), layout="constrained")
+    ax[0].plot(x, ok, "o-", label="ok")
+    ax[0].plot(x, bad, "s-", label="not ok")
+    ax[0].set(title="cases per run", xlabel="run (oldest to this)")
+    ax[0].legend(fontsize=7)
+    ax[1].semilogy(x, np.array(per_step) * 1e6, "o-")
+    ax[1].set(title="median CPU per step (us)", xlabel="run")
+    ax[2].semilogy(x, rtf, "o-")
+    ax[2].set(title="median real-time factor at max stable step", xlabel="run")
+    for a in ax:
+        a.grid(alpha=0.3)
+        a.set_xticks(x)
+    labels = "".join(f"<li>{i}: {text(r)}</li>" for i, r in enumerate(runs))
+    return (f"<figure><img alt='history of headline metrics' src='{ctx.png(fig)}'></figure>"
+            f"<ul>{labels}</ul>")
+
+
+def comparison_heading(ctx) -> str:
+    return f"Comparison with run {text(ctx.comparison.baseline)}"
+
+
+def comparison_section(ctx) -> str:
+    """Every verdict of the comparison that is not "same", regressions first."""
+    cmp = ctx.comparison
+    if cmp is None:
+        return ""
+    t = cmp.table[cmp.table["verdict"].isin(["regression", "improved", "changed", "incomparable",
+                                              "new", "missing"])]
+    counts = ", ".join(f"{k}: {v}" for k, v in cmp.counts().items())
+    head = (f"<p>{'<strong class=failed>REGRESSION</strong>' if cmp.has_regression else 'No regression'}"
+            f" — {text(counts)}. Rules: bench/results/compare.py.</p>")
+    rows = []
+    order = {"regression": 0, "changed": 1, "missing": 2, "new": 3, "incomparable": 4, "improved": 5}
+    for r in sorted(t.itertuples(index=False), key=lambda r: order.get(r.verdict, 9)):
+        p = getattr(r, "p_value", None)
+        rows.append([f"<td class='l {text(r.verdict)}'>{text(r.verdict)}</td>", f"<td class='l'>{text(r.case_id)}</td>",
+                     f"<td class='l'>{text(r.metric)}</td>", f"<td>{value(r.baseline)}</td>",
+                     f"<td>{value(r.candidate)}</td>", f"<td>{value(p) if p is not None and p == p else ''}</td>",
+                     f"<td class='l'>{text(r.note)}</td>"])
+    st = getattr(cmp, "settings", {}) or {}
+    rules = (f" Timings: a regression when the ratio of medians exceeds {st.get('threshold', '?')} (raised to "
+             f"the timing's noise floor from {st.get('history_runs', 0)} earlier runs) and a one-sided "
+             f"Mann-Whitney test on the samples gives p &le; {st.get('alpha', '?')}; accuracy, stability and "
+             f"status changes are exact." if st else "")
+    head = head.replace(" Rules: bench/results/compare.py.</p>", f"{rules} Rules: bench/results/compare.py.</p>")
+    return head + (html_table(["verdict", "case", "metric", "baseline", "candidate", "p", "note"], rows)
+                   if rows else "")
+
+
+def _verdict(ctx) -> tuple[bool, list]:
+    """(passed, the verdict's items): regressions against the baseline, cases failed by an
+    error, uncertified references; passed when there are none."""
+    table, comparison = ctx.table, ctx.comparison
+    parts, bad = [], False
+    if comparison is not None:
+        reg = comparison.regressions
+        if len(reg):
+            bad = True
+            worst = reg.head(5)
+            parts.append(f"<li><a href='#comparison'><strong class='failed'>{len(reg)} regression(s)</strong></a> "
+                         f"against run {text(comparison.baseline)}: " + "; ".join(
+                             f"{text(r.case_id)} {text(r.metric)} ({text(r.note)})" for r in worst.itertuples())
+                         + (" ..." if len(reg) > 5 else "") + "</li>")
+        else:
+            parts.append(f"<li class='ok'>no regression against run {text(comparison.baseline)} "
+                         f"(<a href='#comparison'>comparison</a>)</li>")
+    else:
+        parts.append("<li>not compared with a baseline (<code>mskbench run --compare-to latest</code>)</li>")
+    failed = failed_by_error(table)
+    if len(failed):
+        bad = True
+        parts.append(f"<li><strong class='failed'>{len(failed)} case(s) failed by an error</strong>: " + "; ".join(
+            f"{text(r.case_id)}: {text(str(r.message).splitlines()[0] if r.message else '')}"
+            for r in failed.head(10).itertuples()) + (" ..." if len(failed) > 10 else "") + "</li>")
+    else:
+        parts.append("<li class='ok'>no case failed by an error</li>")
+    refs = ctx.of_kind("reference", "native_reference")
+    if len(refs):
+        unc = refs[refs.get("certified", pd.Series(np.nan, index=refs.index)) != 1]
+        if len(unc):
+            bad = True
+            parts.append(f"<li><a href='#references'><strong class='failed'>{len(unc)} reference(s) not "
+                         f"certified</strong></a>: " + "; ".join(
+                             f"{text(r.case_id)} ({text(str(r.message).splitlines()[0] if r.message else '')})"
+                             for r in unc.itertuples()) + " — errors against them are not certified</li>")
+        else:
+            parts.append(f"<li class='ok'>all {len(refs)} references certified "
+                         f"(<a href='#references'>references</a>)</li>")
+    sims = ctx.sims
+    if len(sims):
+        st = sims["status"].value_counts().to_dict()
+        expected = {k: v for k, v in st.items() if k in ("unstable", "not_converged")}
+        if expected:
+            parts.append("<li>" + ", ".join(f"{v} {k}" for k, v in expected.items())
+                         + " fixed-step cases: expected results of the stability sweeps, shown in the "
+                         "<a href='#stability'>figures</a> and <a href='#max-stable'>tables</a></li>")
+        if st.get("timeout"):
+            parts.append(f"<li>{st['timeout']} fixed-step case(s) timed out (see the "
+                         f"<a href='#results'>results</a>)</li>")
+    return not bad, parts
+
+
+def verdict_heading(ctx) -> str:
+    passed, _ = _verdict(ctx)
+    return "Verdict: " + ("<strong class='ok'>PASS</strong>" if passed else "<strong class='failed'>FAIL</strong>")
+
+
+def verdict_section(ctx) -> str:
+    """The run's verdict (see :func:`_verdict`): it is always shown."""
+    _, parts = _verdict(ctx)
+    return "<ul>" + "".join(parts) + "</ul>"
+
+
+def headline_section(ctx) -> str:
+    """Per problem: max stable step per form, the cheapest method at 1 and 0.1 deg RMS; the
+    collocation convergence matrix; the optimality verdicts. Each links to its section."""
+    table = ctx.table
+    summ = of_kind(table, "summary")
+    parts = []
+    if len(summ):
+        rows = []
+        for problem, g in summ.groupby("problem", sort=False):
+            def best(metric, lowest):
+                if metric not in g:
+                    return "—"
+                v = g[g[metric].notna()]
+                if not len(v):
+                    return "—"
+                r = v.loc[v[metric].astype(float).idxmin() if lowest else v[metric].astype(float).idxmax()]
+                return f"{value(r[metric])} <span class='m'>{text(r['method'])} ({text(r['form'])})</span>"
+
+            stable = []
+            for form, f in g.groupby("form", sort=False):
+                v = f[f["max_stable_step_s"].notna()] if "max_stable_step_s" in f else f.iloc[0:0]
+                if len(v):
+                    h = v["max_stable_step_s"].astype(float).max()
+                    tied = v[np.isclose(v["max_stable_step_s"].astype(float), h, rtol=1e-9)]
+                    # the sweep's largest step: stable there says "at least", not "at most"
+                    edge = any(np.isclose(h, max(p.get("steps_s") or [np.nan]), rtol=1e-9) for p in tied["params"])
+                    stable.append(f"{text(form)}: {'&ge; ' if edge else ''}{value(h)} "
+                                  f"<span class='m'>{text(', '.join(tied['method']))}</span>")
+                else:
+                    stable.append(f"{text(form)}: none stable")
+            rows.append([f"<td class='l'><a href='#stab-{text(problem)}'>{text(problem)}</a></td>",
+                         f"<td class='l'>{'<br>'.join(stable)}</td>",
+                         f"<td class='l'>{best('cpu_per_sim_s_at_1deg', True)}</td>",
+                         f"<td class='l'>{best('cpu_per_sim_s_at_0p1deg', True)}</td>"])
+        parts.append("<p>Max stable step (s) per form (&ge;: stable at the largest step swept) and the "
+                     "cheapest method for 1 and 0.1 deg RMS joint-angle error, in CPU seconds per simulated "
+                     "second (below 1: faster than real time; MuJoCo native: at its integration error).</p>"
+                     + html_table(["problem", "max stable step per form", "cheapest at 1 deg",
+                                    "cheapest at 0.1 deg"], rows))
+    red = table[table["kind"] == "study:redundancy"] if len(table) and "kind" in table else table.iloc[0:0]
+    if len(red) and "converged" in red:
+        solves = red[red["converged"].notna()]
+        rows = []
+        for problem, g in solves.groupby("problem", sort=False):
+            keys = [(p.get("formulation"), p.get("start")) for p in g["params"]]
+            cells = {}
+            for (f, start), conv in zip(keys, g["converged"]):
+                n, k = cells.get((f, start), (0, 0))
+                cells[(f, start)] = (n + 1, k + int(conv == 1))
+            forms = sorted({f for f, _ in cells if f is not None})
+            for start in ("hot", "arbitrary"):
+                rows.append([f"<td class='l'><a href='#redundancy'>{text(problem)}</a></td>",
+                             f"<td class='l'>{start}</td>"]
+                            + [f"<td class='{'ok' if cells.get((f, start), (0, 0))[0] == cells.get((f, start), (0, 0))[1] else 'failed'}'>"
+                               f"{cells.get((f, start), (0, 0))[1]}/{cells.get((f, start), (0, 0))[0]}</td>"
+                               for f in forms])
+        if rows:
+            parts.append("<p>Direct collocation (paper 001): solves converged per formulation and start "
+                         "(over bounds, transcriptions and meshes).</p>"
+                         + html_table(["problem", "start", *[f"formulation {f}" for f in forms]], rows))
+    ver = table[table["verdict"].notna()] if len(table) and "verdict" in table else table.iloc[0:0]
+    if len(ver):
+        rows = []
+        for (problem, kind), g in ver.groupby(["problem", "kind"], sort=False):
+            counts = g["verdict"].astype(int).map(VERDICT_NAMES).value_counts().to_dict()
+            rows.append([f"<td class='l'><a href='#optimality'>{text(problem)}</a></td>",
+                         f"<td class='l'>{text(kind.removeprefix('study:'))}</td>"]
+                        + [f"<td class='{c}'>{counts.get(name, 0)}</td>" for name, c in
+                           (("pass", "ok"), ("inconclusive", ""), ("fail", "failed"))])
+        parts.append("<p>Optimality checks: verdicts per check (reasons in the section).</p>"
+                     + html_table(["problem", "check", "pass", "inconclusive", "fail"], rows))
+    return "".join(parts)
+
+
+def summary_section(ctx) -> str:
+    """The run: id, suite, times, commit, cases per status, backends; how to read the report."""
+    info, table = ctx.info, ctx.table
+    counts = table["status"].value_counts().to_dict() if len(table) else {}
+    finished = info["finished_at"] or "not finished (interrupted run: every finished case is shown)"
+    return ("<table>"
+            f"<tr><th class='l'>run</th><td class='l'>{text(info['run_id'])}</td></tr>"
+            f"<tr><th class='l'>suite</th><td class='l'>{text(info['suite'])}</td></tr>"
+            f"<tr><th class='l'>started</th><td class='l'>{text(info['started_at'])}</td></tr>"
+            f"<tr><th class='l'>finished</th><td class='l'>{text(finished)}</td></tr>"
+            f"<tr><th class='l'>commit</th><td class='l'>{text(info['git_commit'])}</td></tr>"
+            f"<tr><th class='l'>cases</th><td class='l'>{len(table)}: "
+            + ", ".join(f"<span class='{text(k)}'>{text(k)} {v}</span>" for k, v in sorted(counts.items()))
+            + "</td></tr>" + _backend_summary(ctx.sims) + "</table>"
+            "<p>How to read this: each case integrates one problem's scenario in one form "
+            "with one fixed-step method. Errors are joint-angle errors over the whole "
+            "scenario against a certified reference (two stiff solvers agreeing). A step "
+            "is <em>stable</em> when the run stays bounded and its largest angle error "
+            "stays below the error ceiling; the max stable step is the largest swept step "
+            "with it and every smaller one stable; an unstable step is a result of the sweep, "
+            "not a failure. CPU times are process times of the "
+            "stepping loop measured in this run (medians of at least 3 samples of at least 20 ms), "
+            "on the backend the summary names; the cost section says how much of them is "
+            "the kernels' own time. Figures: a colour per method, a marker per form, a line "
+            "style per MuJoCo variant (solid matched, dashed native).</p>")
+
+
+def references_section(ctx) -> str:
+    """Every reference of the run: solvers, certified, agreement, cached."""
+    refs = ctx.of_kind("reference", "native_reference")
+    if not len(refs):
+        return ""
+    rows = []
+    for r in refs.itertuples(index=False):
+        d = r._asdict()
+        p = d["params"]
+        rows.append([f"<td class='l'>{text(d['problem'])}" + (" (MuJoCo native model)" if d["method"] ==
+                                                            NATIVE_REFERENCE_METHOD else "") + "</td>",
+                     f"<td class='l'>{text(p.get('scenario'))}</td>",
+                     f"<td class='l'>{text(p.get('primary'))} / {text(p.get('secondary'))}</td>",
+                     f"<td class='{'ok' if d.get('certified') == 1 else 'failed'}'>"
+                     f"{'yes' if d.get('certified') == 1 else 'NO'}</td>",
+                     f"<td>{value(d.get('ref_agreement_deg'))}</td>",
+                     f"<td>{value(p.get('tolerance_deg'))}</td>",
+                     f"<td>{'cached' if p.get('from_cache') else 'computed'}</td>"])
+    return ("<p>Our forms' certified references "
+            "(two stiff solvers agreeing), and for the native MuJoCo variant its own "
+            "converged solution (RK4 at a small step agreeing with twice that step), "
+            "against which its integration error is measured.</p>" + html_table(
+                ["problem", "scenario", "solvers", "certified", "agreement (deg)", "tolerance (deg)",
+                 "source"], rows))
+
+
+def stability_section(ctx) -> str:
+    """Per problem, one row of figures per form: error against step and work-precision."""
+    sims = ctx.sims
+    if not len(sims):
+        return ""
+    parts = []
+    for problem in dict.fromkeys(sims["problem"]):
+        src = _stability_figure(ctx, sims, problem)
+        if src:
+            parts.append(f"<figure id='stab-{text(problem)}'><img alt='step-size stability of {text(problem)}' "
+                         f"src='{src}'><figcaption>{text(problem)}, one row per form: left, RMS joint-angle "
+                         f"error against step (dashed: 0.1 deg; x: steps that were not stable; MuJoCo native: its "
+                         f"integration error, against its own converged solution); right, CPU "
+                         f"time per simulated second against error.</figcaption></figure>")
+    return "".join(parts)
+
+
+def max_stable_section(ctx) -> str:
+    """Per problem, form and method: the sweep's summary and its case at the max stable step."""
+    sims = ctx.sims
+    summ = ctx.of_kind("summary")
+    if not len(summ):
+        return ""
+    rows = []
+    for r in summ.itertuples(index=False):
+        d = r._asdict()
+        at = _at_max_stable(sims, d)
+        per = at.get("cpu_s_per_step")
+        rows.append([f"<td class='l'>{text(d['problem'])}</td>", f"<td class='l'>{text(d['form'])}</td>",
+                     f"<td class='l'>{text(d['method'])}</td>",
+                     f"<td>{value(d.get('max_stable_step_s'))}</td>",
+                     f"<td>{value(d.get('step_for_0p1deg_s'))}</td>",
+                     f"<td>{value(d.get('step_for_1deg_s'))}</td>",
+                     f"<td>{value(d.get('cpu_per_sim_s_at_1deg'))}</td>",
+                     f"<td>{value(d.get('realtime_factor_at_max_stable'))}</td>",
+                     f"<td>{value(1e6 * per) if per is not None and per == per else ''}</td>",
+                     f"<td>{value(at.get('harness_overhead'))}</td>",
+                     f"<td class='l'>{text(at.get('params', {}).get('backend', ''))}</td>"])
+    return ("<p>Steps for "
+            "0.1 and 1 deg RMS error interpolated log-log between swept steps; CPU s per "
+            "simulated s there (below 1: faster than real time). For the native MuJoCo "
+            "variant both use its integration error (against its own converged "
+            "solution), the others their error against the certified reference.</p>" + html_table(
+                ["problem", "form", "method", "max stable step (s)", "step for 0.1 deg RMS (s)",
+                 "step for 1 deg RMS (s)", "CPU s per simulated s at 1 deg",
+                 "real-time factor at max stable step", "CPU us/step there", "harness overhead there",
+                 "backend"], rows))
+
+
+def mujoco_section(ctx) -> str:
+    """MuJoCo's integrators at each variant's smallest stable step."""
+    sims = ctx.sims
+    mj = sims[sims["form"].astype(str).str.startswith("mujoco")] if len(sims) else sims
+    if not len(mj):
+        return ""
+    rows = []
+    for (problem, method), g in mj.groupby(["problem", "method"], sort=False):
+        cells = [f"<td class='l'>{text(problem)}</td>", f"<td class='l'>{text(method)}</td>"]
+        for variant in ("mujoco-matched", "mujoco-native"):
+            v = g[(g["form"] == variant) & (g["stable"] == 1)].sort_values("step_s")
+            if len(v):
+                r0 = v.iloc[0]
+                cells += [f"<td>{value(r0['step_s'])}</td>", f"<td>{value(r0['rms_error_deg'])}</td>",
+                          f"<td>{value(r0['cpu_s_per_step'] * 1e6 if r0['cpu_s_per_step'] == r0['cpu_s_per_step'] else None)}</td>"]
+            else:
+                cells += ["<td>none stable</td>", "<td></td>", "<td></td>"]
+        rows.append(cells)
+    return ("<p>At each variant's smallest stable step: the matched variant "
+            "(our muscles through MuJoCo callbacks) measures MuJoCo's integrator alone; "
+            "the native variant (MuJoCo's rigid-tendon muscles) adds the model-form error "
+            "of a MuJoCo muscle.</p>" + html_table(
+                ["problem", "integrator", "matched: step (s)", "matched: RMS (deg)",
+                 "matched: us/step", "native: step (s)", "native: RMS (deg)",
+                 "native: us/step"], rows))
+
+
+def micro_section(ctx) -> str:
+    """The pytest-benchmark micro-benchmarks ingested as this run."""
+    micro = ctx.of_kind("micro")
+    if not len(micro):
+        return ""
+    micro = micro.sort_values("case_id")
+    for c in ("cpu_s", "cpu_s_iqr", "rounds"):
+        if c not in micro:
+            micro[c] = np.nan
+    rows = [[f"<td class='l'>{text(r.case_id)}</td>", f"<td class='l'>{text(r.problem)}</td>",
+             f"<td class='l'>{text(r.method)}</td>", f"<td>{value(1e6 * r.cpu_s)}</td>",
+             f"<td>{value(1e6 * r.cpu_s_iqr) if r.cpu_s_iqr == r.cpu_s_iqr else ''}</td>",
+             f"<td>{value(r.rounds)}</td>"] for r in micro.itertuples(index=False)]
+    return html_table(
+        ["benchmark", "problem", "function", "median (us)", "IQR (us)", "rounds"], rows)
+
+
+def results_section(ctx) -> str:
+    """One row per fixed-step case: status (hover for the message) and every metric."""
+    sims = ctx.sims
+    parts = []
+    if len(sims):
+        cols = [c for c in TABLE_METRICS if c in sims.columns]
+        rows = []
+        for r in sims.itertuples(index=False):
+            d = r._asdict()
+            rows.append([f"<td class='l'>{text(d['problem'])}</td>", f"<td class='l'>{text(d['form'])}</td>",
+                         f"<td class='l'>{text(d['method'])}</td>", f"<td>{value(d['step_s'])}</td>",
+                         f"<td class='l {text(d['status'])}' title='{text(d['message'])}'>"
+                         f"{text(d['status'])}</td>"] + [f"<td>{value(d[c])}</td>" for c in cols])
+        parts.append(html_table(["problem", "form", "method", "step (s)", "status", *cols], rows))
+    else:
+        parts.append("<p>No fixed-step results recorded.</p>")
+    return "".join(parts)
+
+
+def environment_section(ctx) -> str:
+    """The machine and the package versions the run recorded."""
+    info = ctx.info
+    return ("<table>" + "".join(
+        f"<tr><th class='l'>{text(k)}</th><td class='l'>{text(v)}</td></tr>"
+        for k, v in {**info["machine"], **info["versions"]}.items()) + "</table>")
