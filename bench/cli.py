@@ -27,17 +27,17 @@ import sys
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-from .commands import COMMANDS  # noqa: E402
+from . import commands  # noqa: E402
 from .harness.executor import route_mujoco_warnings  # noqa: E402
 from .harness.options import UsageError  # noqa: E402
 from .results.store import StoreError  # noqa: E402
 
 
-def build_parser(commands=None) -> argparse.ArgumentParser:
-    """The parser of every command in ``commands`` (default :data:`bench.commands.COMMANDS`)."""
+def build_parser() -> argparse.ArgumentParser:
+    """The parser of every command of :data:`bench.commands.COMMANDS`."""
     ap = argparse.ArgumentParser(prog="mskbench", description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="command", required=True)
-    for command in COMMANDS if commands is None else commands:
+    for command in commands.COMMANDS:
         command.add_parser(sub)
         sub.choices[command.NAME].set_defaults(func=command.run)
     return ap

@@ -32,13 +32,21 @@ from __future__ import annotations
 
 import ctypes
 
+import mujoco
 import numpy as np
 import pytest
 import scipy.sparse.linalg as spla
 from scipy import sparse
 
-from bench.methods import METHODS, get_integrator
+from bench.methods import METHODS, compiled, get_integrator, overhead
 from formulations import PROBLEMS, cached_form, get_problem
+from formulations.collocation import CollocationSolver
+from formulations.collocation.transcribe import _initial_vector
+from formulations.kick_time_optimal import build as build_time_optimal_kick
+from formulations.kick_time_optimal import linear_guess
+from formulations.mjcf import skeleton_mjcf
+from formulations.mujoco_form import MuJoCoForm
+from formulations.redundancy import arbitrary_guess, load_redundancy_data, redundancy_problem
 
 #: Kernel calls per round of the compiled kernel benchmarks.
 CALLS = 200
@@ -85,8 +93,6 @@ KERNEL_KINDS = ("rhs", "jacobians", "residual", "factorizations", "linear_solves
 @pytest.mark.parametrize("kind", KERNEL_KINDS)
 @pytest.mark.parametrize("name", list(PROBLEMS))
 def test_kernel_compiled(benchmark, name, kind):
-    from bench.methods import compiled, overhead
-
     form = cached_form(name, "explicit" if kind == "rhs" else "implicit")
     lib, _ = compiled.driver_library()
     cp = compiled.problem_struct(form, form.problem.scenario().excitation, 1)
@@ -130,8 +136,6 @@ def test_step(benchmark, name, method):
 @pytest.mark.parametrize("name", list(PROBLEMS))
 def test_step_compiled(benchmark, name, method):
     """STEPS steps of the compiled loop per round, from the scenario's start."""
-    from bench.methods import compiled
-
     kind = METHODS[method].form_kind
     _, sc, x, _, _ = _point(name)
     form = cached_form(name, kind, "matched" if kind == "mujoco" else None)
@@ -168,11 +172,6 @@ def test_mujoco_step(benchmark, name, kind):
     (matched) or compiled C callbacks (matched_compiled, a C loop of CALLS steps per
     round); with MuJoCo's muscles (native). matched - skeleton_only is the cost of the
     callbacks and of evaluating our model in them."""
-    import mujoco
-
-    from formulations.mjcf import skeleton_mjcf
-    from formulations.mujoco_form import MuJoCoForm
-
     p, sc, x, _, _ = _point(name)
     h = _stable_step(name, "mujoco")
     if kind == "skeleton_only":
@@ -190,8 +189,6 @@ def test_mujoco_step(benchmark, name, kind):
     f.set_state(x)
     f.set_excitation(sc.excitation(0.0))
     if backend == "compiled":
-        from bench.methods import compiled
-
         lib, _ = compiled.mujoco_loop_library()
         benchmark.extra_info["calls_per_round"] = CALLS
 
@@ -212,23 +209,15 @@ def test_mujoco_step(benchmark, name, kind):
 
 
 def _nlp(name):
-    from formulations.collocation import CollocationSolver
-
     if name == "kick_redundancy":
-        from formulations.redundancy import arbitrary_guess, load_redundancy_data, redundancy_problem
-
         data = load_redundancy_data(name)
         ocp = redundancy_problem(data, 3, 0.01)
         solver = CollocationSolver(ocp, "lgr3", 50)
         guess = arbitrary_guess(ocp)
     else:
-        from formulations.kick_time_optimal import build, linear_guess
-
-        ocp = build("explicit")
+        ocp = build_time_optimal_kick("explicit")
         solver = CollocationSolver(ocp, "trapezoidal", 59)
         guess = linear_guess(ocp)
-    from formulations.collocation.transcribe import _initial_vector
-
     w0 = _initial_vector(solver.transcription, guess)
     nlp = solver._solver
     fns = [nlp.get_function(n) for n in ("nlp_g", "nlp_jac_g", "nlp_hess_l")]

@@ -23,7 +23,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import casadi as ca
-import numpy as np
 
 from .skeleton3d import RigidBodyTree
 
@@ -102,9 +101,6 @@ class CoupledTree:
                         val = val + ck * x ** k
             out.append(val)
         return ca.vertcat(*out)
-
-    def full_positions_numeric(self, q) -> np.ndarray:
-        return np.asarray(ca.DM(self.full_positions(ca.DM(np.asarray(q, float))))).ravel()
 
     def _full(self, q, qd, qdd):
         phi = self.full_positions(q)

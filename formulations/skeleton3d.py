@@ -195,19 +195,6 @@ class RigidBodyTree:
     def joint_names(self) -> tuple:
         return tuple(j.name for j in self.joints)
 
-    def reference_positions(self) -> np.ndarray:
-        """q of the reference configuration (hinge/slide refs, unit quaternions), (nq,)."""
-        q = []
-        for j in self.joints:
-            if j.kind in ("hinge", "slide"):
-                q.append(j.ref)
-            elif j.kind == "ball":
-                q += [1.0, 0.0, 0.0, 0.0]
-            else:
-                q += [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
-        return np.asarray(q, float)
-
-    # -- kinematics -----------------------------------------------------------------------
     def _forward(self, q, qd, qdd):
         """Frames, motion axes and their rates; velocities and accelerations of every body."""
         nb = len(self.bodies)
@@ -270,12 +257,6 @@ class RigidBodyTree:
                         Vb = Vb + rot[c] * qd[va + c]
             R[i], p[i], V[i], A[i] = Rb, pb, Vb, Ab
         return R, p, V, A, axes
-
-    def frames(self, q):
-        """World rotation matrices and origins of every body at q (expressions)."""
-        z = ca.SX.zeros(self.nv) if isinstance(q, ca.SX) else np.zeros(self.nv)
-        R, p, _, _, _ = self._forward(q, z, z)
-        return R, p
 
     # -- dynamics -------------------------------------------------------------------------
     def inverse_dynamics(self, q, qd, qdd):

@@ -84,14 +84,12 @@ def method_scaling(sims: pd.DataFrame, summaries: pd.DataFrame, sizes: pd.DataFr
     return pd.DataFrame(rows)
 
 
-def _figure(ms: pd.DataFrame, sizes: pd.DataFrame, png) -> str:
-    from .style import series_style
-
+def _figure(ms: pd.DataFrame, sizes: pd.DataFrame, ctx) -> str:
     fig, ax = plt.subplots(2, 2, figsize=(12, 8.5), layout="constrained")
     for (form, method), g in (ms.groupby(["form", "method"], sort=False) if len(ms) else ()):
         g = g.sort_values("n_states")
         label = f"{method} ({form})"
-        style = series_style(method, form)  # the reports' one encoding (reports/style.py)
+        style = ctx.legend.series(method, form)  # the reports' one encoding (reports/style.py)
         ax[0, 0].loglog(g["n_states"], g["cpu_s_per_step"] * 1e6, label=label, **style)
         ax[0, 1].loglog(g["n_states"], g["max_stable_step_s"].astype(float), label=label, **style)
         ax[1, 1].loglog(g["n_states"], g["cpu_per_sim_s_at_1deg"].astype(float), label=label, **style)
@@ -116,12 +114,12 @@ def _figure(ms: pd.DataFrame, sizes: pd.DataFrame, png) -> str:
         a.grid(True, which="both", alpha=0.3)
     ax[0, 0].legend(fontsize=6, ncol=2)
     ax[1, 0].legend(fontsize=7)
-    return png(fig)
+    return ctx.png(fig)
 
 
 def scaling_section(ctx) -> str:
     """HTML of the scaling section ('' when the run has no scaling study)."""
-    table, sims, png = ctx.table, ctx.sims, ctx.png
+    table, sims = ctx.table, ctx.sims
     if not len(table) or not (table["method"] == SCALING_METHOD).any():
         return ""
     parts = []
@@ -182,7 +180,7 @@ def scaling_section(ctx) -> str:
                      "integration error against its own converged solution).</p>"
                      + html_table(["form", "method", "slope", "CPU us/step", "max stable step (s)",
                                    "CPU s per simulated s at 1 deg"], rows, left=3))
-    parts.append(f"<figure><img alt='scaling with model size' src='{_figure(ms, sizes, png)}'>"
+    parts.append(f"<figure><img alt='scaling with model size' src='{_figure(ms, sizes, ctx)}'>"
                  "<figcaption>Cost per step, max stable step, kernel costs and CPU per simulated "
                  "second at 1 deg against the number of states.</figcaption></figure>")
     return "".join(parts)

@@ -247,16 +247,9 @@ def noise_floors(store, runs: list, versions: dict) -> dict:
     return {k: max(v) / min(v) for k, v in seen.items() if len(v) >= HISTORY_MIN}
 
 
-def compare_runs(store, baseline: str | None = None, candidate: str | None = None,
-                 threshold: float = 1.5, rtol: float = 1e-3, min_time_s: float = 0.05,
-                 alpha: float = 0.05, history: bool = True) -> Comparison:
-    """Compare ``candidate`` (default: the latest run) with ``baseline`` (default: the
-    previous run of the same suite on the same machine); ``history``: learn each timing's
-    noise floor from the earlier runs (see the module docstring)."""
-    if not (isinstance(threshold, (int, float)) and threshold > 1.0):
-        raise ValueError(f"threshold must be a ratio > 1 (e.g. 1.5), got {threshold!r}")
-    if not (isinstance(alpha, (int, float)) and 0.0 < alpha < 1.0):
-        raise ValueError(f"alpha must be a probability in (0, 1) (e.g. 0.05), got {alpha!r}")
+def _pair(store, baseline: str | None, candidate: str | None) -> tuple[str, str]:
+    """(baseline, candidate) run ids, defaults filled, checked to be two runs of one suite
+    on one machine."""
     candidate = candidate or store.latest_run()
     if candidate is None:
         raise ValueError(f"{store.path}: the store holds no runs")
@@ -273,83 +266,107 @@ def compare_runs(store, baseline: str | None = None, candidate: str | None = Non
         raise ValueError(f"runs {baseline} and {candidate} ran on different machines "
                          f"({binfo['machine'].get('hostname')}, {cinfo['machine'].get('hostname')}); "
                          f"timings never compare across machines")
-    B, C = store.results(baseline), store.results(candidate)
+    return baseline, candidate
+
+
+def _workers(df) -> dict:
+    """{case: the worker it ran on} of a run's rows."""
+    out = {}
+    for cid, params in zip(df["case_id"], df["params"]):
+        if cid not in out:
+            try:
+                out[cid] = json.loads(params or "{}").get("worker")
+            except ValueError:
+                out[cid] = None
+    return out
+
+
+@dataclass
+class _Runs:
+    """The two runs' rows as the comparison reads them."""
+
+    status: tuple          # ({case: status} of the baseline, of the candidate)
+    version: tuple
+    worker: tuple
+    values: tuple          # ({(case, metric): value}, ...)
+    samples: tuple
+    micro: set
+    floors: dict
+
+    @classmethod
+    def read(cls, B, C, floors) -> _Runs:
+        def first(df, col):
+            return df.groupby("case_id")[col].first().to_dict() if col in df else {}
+
+        (bval, bsam), (cval, csam) = _values(B), _values(C)
+        return cls((first(B, "status"), first(C, "status")), (first(B, "version"), first(C, "version")),
+                   (_workers(B), _workers(C)), (bval, cval), (bsam, csam),
+                   set(C.loc[C["form"] == "micro", "case_id"]), floors)
+
+
+def _case_rows(case: str, r: _Runs, threshold: float, rtol: float, min_time_s: float, alpha: float) -> list:
+    """The comparison rows of one case (see the module docstring for the rules)."""
+    (bstat, cstat), (bver, cver), (bwork, cwork) = r.status, r.version, r.worker
+    if case not in bstat:
+        return [(case, "status", None, None, None, "new", cstat[case], None, None)]
+    if case not in cstat:
+        return [(case, "status", None, None, None, "missing", bstat[case], None, None)]
+    if bver.get(case) != cver.get(case):
+        return [(case, "*", None, None, None, "incomparable", f"version {bver.get(case)} -> {cver.get(case)}",
+                 None, None)]
+    if bwork.get(case) and cwork.get(case) and bwork[case].split("|")[1:] != cwork[case].split("|")[1:] \
+            or (bwork.get(case) or "").split("|")[0] != (cwork.get(case) or "").split("|")[0]:
+        return [(case, "*", None, None, None, "incomparable",
+                 f"worker {bwork.get(case)} -> {cwork.get(case)}: timings never mix machines", None, None)]
     rows = []
-    bstat = B.groupby("case_id")["status"].first().to_dict()
-    cstat = C.groupby("case_id")["status"].first().to_dict()
-    bver = B.groupby("case_id")["version"].first().to_dict() if "version" in B else {}
+    bs, cs = bstat[case], cstat[case]
+    if bs == "ok" and cs in BAD_STATUSES:
+        rows.append((case, "status", None, None, None, "regression", f"{bs} -> {cs}", None, None))
+    elif bs in BAD_STATUSES and cs == "ok":
+        rows.append((case, "status", None, None, None, "improved", f"{bs} -> {cs}", None, None))
+    (bval, cval), (bsam, csam) = r.values, r.samples
+    micro = case in r.micro
+    for m in dict.fromkeys([m for (c, m) in cval if c == case] + [m for (c, m) in bval if c == case]):
+        b, c = bval.get((case, m)), cval.get((case, m))
+        p = floor = None
+        if is_timing(m) and b is not None and c is not None:
+            if m == "cpu_s" and (case, "cpu_s_per_step") in cval:  # a fixed-step case's total
+                verdict, ratio, note = "info", c / b if b else None, "the case's total; cpu_s_per_step is judged"
+            else:
+                floor = r.floors.get((case, m))
+                # Micro-benchmarks are per-call medians over many rounds: no floor applies.
+                verdict, ratio, note, p = _timing_verdict(
+                    m, b, c, bsam.get((case, m)), csam.get((case, m)), floor, threshold, alpha,
+                    0.0 if micro else min_time_s, micro)
+        else:
+            verdict, ratio, note = _verdict(m, b, c, rtol)
+        rows.append((case, m, b, c, ratio, verdict, note, p, floor))
+    return rows
+
+
+def compare_runs(store, baseline: str | None = None, candidate: str | None = None,
+                 threshold: float = 1.5, rtol: float = 1e-3, min_time_s: float = 0.05,
+                 alpha: float = 0.05, history: bool = True) -> Comparison:
+    """Compare ``candidate`` (default: the latest run) with ``baseline`` (default: the
+    previous run of the same suite on the same machine); ``history``: learn each timing's
+    noise floor from the earlier runs (see the module docstring)."""
+    if not (isinstance(threshold, (int, float)) and threshold > 1.0):
+        raise ValueError(f"threshold must be a ratio > 1 (e.g. 1.5), got {threshold!r}")
+    if not (isinstance(alpha, (int, float)) and 0.0 < alpha < 1.0):
+        raise ValueError(f"alpha must be a probability in (0, 1) (e.g. 0.05), got {alpha!r}")
+    baseline, candidate = _pair(store, baseline, candidate)
+    B, C = store.results(baseline), store.results(candidate)
     cver = C.groupby("case_id")["version"].first().to_dict() if "version" in C else {}
-    micro = set(C.loc[C["form"] == "micro", "case_id"])
     earlier = [r for r in _earlier_runs(store, candidate) if r != baseline] + [baseline] if history else []
     floors = noise_floors(store, earlier, cver) if earlier else {}
-
-    def workers(df):
-        out = {}
-        for cid, params in zip(df["case_id"], df["params"]):
-            if cid not in out:
-                try:
-                    out[cid] = json.loads(params or "{}").get("worker")
-                except ValueError:
-                    out[cid] = None
-        return out
-
-    bwork, cwork = workers(B), workers(C)
-    bval, bsam = _values(B)
-    cval, csam = _values(C)
-    for case in dict.fromkeys(list(cstat) + list(bstat)):
-        if case not in bstat:
-            rows.append((case, "status", None, None, None, "new", cstat[case], None, None))
-            continue
-        if case not in cstat:
-            rows.append((case, "status", None, None, None, "missing", bstat[case], None, None))
-            continue
-        if bver.get(case) != cver.get(case):
-            rows.append((case, "*", None, None, None, "incomparable",
-                         f"version {bver.get(case)} -> {cver.get(case)}", None, None))
-            continue
-        if bwork.get(case) and cwork.get(case) and bwork[case].split("|")[1:] != cwork[case].split("|")[1:] \
-                or (bwork.get(case) or "").split("|")[0] != (cwork.get(case) or "").split("|")[0]:
-            rows.append((case, "*", None, None, None, "incomparable",
-                         f"worker {bwork.get(case)} -> {cwork.get(case)}: timings never mix machines", None, None))
-            continue
-        bs, cs = bstat[case], cstat[case]
-        if bs == "ok" and cs in BAD_STATUSES:
-            rows.append((case, "status", None, None, None, "regression", f"{bs} -> {cs}", None, None))
-        elif bs in BAD_STATUSES and cs == "ok":
-            rows.append((case, "status", None, None, None, "improved", f"{bs} -> {cs}", None, None))
-        metrics = dict.fromkeys([m for (c, m) in cval if c == case] + [m for (c, m) in bval if c == case])
-        for m in metrics:
-            b, c = bval.get((case, m)), cval.get((case, m))
-            p = floor = None
-            if is_timing(m) and b is not None and c is not None:
-                if m == "cpu_s" and (case, "cpu_s_per_step") in cval:  # a fixed-step case's total
-                    verdict, ratio, note = "info", c / b if b else None, "the case's total; cpu_s_per_step is judged"
-                else:
-                    floor = floors.get((case, m))
-                    # Micro-benchmarks are per-call medians over many rounds: no floor applies.
-                    verdict, ratio, note, p = _timing_verdict(
-                        m, b, c, bsam.get((case, m)), csam.get((case, m)), floor, threshold, alpha,
-                        0.0 if case in micro else min_time_s, case in micro)
-            else:
-                verdict, ratio, note = _verdict(m, b, c, rtol)
-            rows.append((case, m, b, c, ratio, verdict, note, p, floor))
+    runs = _Runs.read(B, C, floors)
+    rows = [row for case in dict.fromkeys(list(runs.status[1]) + list(runs.status[0]))
+            for row in _case_rows(case, runs, threshold, rtol, min_time_s, alpha)]
     table = pd.DataFrame(rows, columns=["case_id", "metric", "baseline", "candidate", "ratio", "verdict", "note",
                                         "p_value", "floor"])
     return Comparison(baseline, candidate, table,
                       {"threshold": threshold, "alpha": alpha, "rtol": rtol,
                        "history_runs": len(earlier[-HISTORY_RUNS:]), "noise_floors": len(floors)})
-
-
-def failed_by_error(results: pd.DataFrame) -> pd.DataFrame:
-    """One row per case of a run that failed by an error (an exception, a crashed worker,
-    a model that could not be imported), not by a numerical outcome: unstable, not
-    converged and timed-out cases are results, and so is a reference that did not solve
-    (it is reported as uncertified)."""
-    if not len(results):
-        return results
-    kind = results["kind"] if "kind" in results else pd.Series("", index=results.index)
-    bad = results[(results["status"] == "failed") & ~kind.isin(["reference", "native_reference"])]
-    return bad.groupby("case_id", sort=False).first().reset_index()
 
 
 def format_comparison(cmp: Comparison, show=("regression", "changed"), limit: int = 30) -> str:

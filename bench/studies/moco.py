@@ -59,21 +59,21 @@ class ActivationCheckStudy(Study):
             out = activation_cross_check(self.time_constants)
         except OpenSimUnavailable as exc:
             yield [row(f"{self.problem}/summary", self.problem, "opensim", "activation_check", {},
-                        "activation_defect_detected", None, status="skipped", message=f"skipped: {exc}")], {}
+                       "activation_defect_detected", None, status="skipped", message=f"skipped: {exc}")], {}
             return
         except Exception as exc:
             yield [row(f"{self.problem}/summary", self.problem, "opensim", "activation_check", {},
-                        "activation_defect_detected", None, status="failed",
-                        message=f"{type(exc).__name__}: {exc}")], {}
+                       "activation_defect_detected", None, status="failed",
+                       message=f"{type(exc).__name__}: {exc}")], {}
             return
         for m in out["muscles"]:
             cid = f"{self.problem}/tau_a={m['tau_activation']:g}/tau_d={m['tau_deactivation']:g}"
             p = {"tau_activation": m["tau_activation"], "tau_deactivation": m["tau_deactivation"],
                  "activation": out["activation"], "excitation": out["excitation"]}
             yield [row(cid, self.problem, "opensim", "activation_check", p, "opensim_activation_derivative",
-                        m["opensim"], "1/s"),
+                       m["opensim"], "1/s"),
                    row(cid, self.problem, "opensim", "activation_check", p, "expected_activation_derivative",
-                        m["expected"], "1/s"),
+                       m["expected"], "1/s"),
                    row(cid, self.problem, "opensim", "activation_check", p, "rel_diff", m["rel_diff"])], {}
         msg = ("FINDING: OpenSim 4.6 DeGrooteFregly2016Muscle gives every muscle in a process the "
                "first evaluated muscle's activation/deactivation time constants "
@@ -83,8 +83,8 @@ class ActivationCheckStudy(Study):
                if out["defect_detected"] else "OpenSim's activation derivatives match eqs. 1-2")
         log(f"  {msg}")
         yield [row(f"{self.problem}/summary", self.problem, "opensim", "activation_check",
-                    {"time_constants": [list(t) for t in self.time_constants]},
-                    "activation_defect_detected", float(out["defect_detected"]), message=msg)], {}
+                   {"time_constants": [list(t) for t in self.time_constants]},
+                   "activation_defect_detected", float(out["defect_detected"]), message=msg)], {}
 
 
 def _common_rms(t_a, E_a, t_b, E_b, t0, t1) -> float:
@@ -100,10 +100,10 @@ def _solve_moco(req, case_id, problem, params, metric):
         return run_moco_inverse(req), None
     except OpenSimUnavailable as exc:
         return None, [row(case_id, problem, "moco", "MocoInverse", params, metric, None,
-                           status="skipped", message=f"skipped: {exc}")]
+                          status="skipped", message=f"skipped: {exc}")]
     except Exception as exc:
         return None, [row(case_id, problem, "moco", "MocoInverse", params, metric, None, status="failed",
-                           message=f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}")]
+                          message=f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}")]
 
 
 def _matched_problem(data, props: dict, **kw):
@@ -143,10 +143,10 @@ def _speed_rows(cid, problem, params, moco_runs, ours_runs, moco_ok, ours_ok, ob
     if moco_ok and ours_ok:
         ratio = _median([r["wall_s"] for r in moco_runs]) / _median([r["wall_s"] for r in ours_runs])
         return [row(cid, problem, "moco", "MocoInverse", params, "speedup_ours_vs_moco", ratio,
-                     message=f"objective within {100 * objective_rel:.2f} %")]
+                    message=f"objective within {100 * objective_rel:.2f} %")]
     who = " and ".join(n for n, ok in (("MocoInverse", moco_ok), ("ours", ours_ok)) if not ok)
     return [row(cid, problem, "moco", "MocoInverse", params, "speedup_ours_vs_moco", None, status="not_converged",
-                 message=f"no speed ratio: {who} did not converge at this tolerance")]
+                message=f"no speed ratio: {who} did not converge at this tolerance")]
 
 
 @dataclass(frozen=True)
@@ -186,7 +186,7 @@ class MocoComparisonStudy(Study):
             data = load_redundancy_data(self.problem, data_dir, cache_dir)
         except DataUnavailable as exc:
             yield [row(f"{self.problem}/moco/{k}", self.problem, f, m, base, "objective", None,
-                        status="skipped", message=f"skipped: {exc}")
+                       status="skipped", message=f"skipped: {exc}")
                    for k, f, m in (("MocoInverse", "moco", "MocoInverse"), ("ours", "collocation", self.scheme))], {}
             return
         t0 = max(self.window[0], float(data.time[0]))
@@ -224,7 +224,7 @@ class MocoComparisonStudy(Study):
                 results = [solver.solve(guess) for _ in range(self.repeats)]
             except Exception as exc:
                 yield [row(ours_id, self.problem, "collocation", self.scheme, params, "converged", None,
-                            status="failed", message=f"{type(exc).__name__}: {exc}")], {}
+                           status="failed", message=f"{type(exc).__name__}: {exc}")], {}
                 continue
             ours = results[0]
             ours_runs = [{"success": r.success, "status": r.return_status, "objective": r.objective,
@@ -295,7 +295,7 @@ class MocoPeerTestStudy(Study):
             msg = ("skipped: needs --data DIR (or MSKBENCH_DATA) with opensim-core-moco-tests/ "
                    "(Moco's testMocoInverse files)")
             yield [row(moco_id, self.problem, "moco", "MocoInverse", params, "rms_controls_vs_stored", None,
-                        status="skipped", message=msg)], {}
+                       status="skipped", message=msg)], {}
             return
         t_std, std = solution_controls(paths["std"])
         muscles = [k.split("/")[2] for k in std if k.startswith("/forceset/") and k.count("/") == 2
@@ -329,7 +329,7 @@ class MocoPeerTestStudy(Study):
         except Exception as exc:
             yield moco_rows, {}
             yield [row(ours_id, self.problem, "collocation", "hermite_simpson", params, "converged", None,
-                        status="failed", message=f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}")], {}
+                       status="failed", message=f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}")], {}
             return
         rel = next(r.value for r in ours_rows if r.metric == "objective_rel_diff_vs_stored")
         yield moco_rows + _speed_rows(moco_id, self.problem, params, moco_runs, ours_runs, moco_ok, ours_ok,

@@ -46,7 +46,7 @@ FORM = "collocation"
 
 def _failed(case_id, problem, method, params, exc):
     return [row(case_id, problem, FORM, method, params, "converged", None, status="failed",
-                 message=f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}")]
+                message=f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}")]
 
 
 # -- LQ costate check ------------------------------------------------------------------------
@@ -97,9 +97,9 @@ class CostateStudy(Study):
                         st = res.status
                         yield [row(cid, self.problem, FORM, scheme, params, "costate_max_error", e, status=st),
                                row(cid, self.problem, FORM, scheme, params, "sensitivity_error",
-                                    abs(res.initial_state_sensitivity()[0] - 2 * math.tanh(1.0)), status=st),
+                                   abs(res.initial_state_sensitivity()[0] - 2 * math.tanh(1.0)), status=st),
                                row(cid, self.problem, FORM, scheme, params, "objective_error",
-                                    abs(res.objective - math.tanh(1.0)), status=st),
+                                   abs(res.objective - math.tanh(1.0)), status=st),
                                row(cid, self.problem, FORM, scheme, params, "cpu_s", res.cpu_s, "s", status=st)], {}
                     except Exception as exc:
                         yield _failed(cid, self.problem, scheme, params, exc), {}
@@ -112,7 +112,7 @@ class CostateStudy(Study):
                     yield [row(cid, self.problem, FORM, scheme, params, "costate_observed_order", order)], {}
                 else:
                     yield [row(cid, self.problem, FORM, scheme, params, "costate_observed_order", None,
-                                status="failed", message="a mesh of the series failed")], {}
+                               status="failed", message="a mesh of the series failed")], {}
 
 
 # -- paper 001 Table 5 -------------------------------------------------------------------------
@@ -208,7 +208,7 @@ class PostOptimalityStudy(Study):
         except DataUnavailable as exc:
             log(f"skipped {self.problem}: {exc}")
             yield [row(f"{self.problem}/table5/f{f}", self.problem, FORM, self.scheme, {"formulation": f},
-                        "costate", None, status="skipped", message=f"skipped: {exc}")
+                       "costate", None, status="skipped", message=f"skipped: {exc}")
                    for f in self.formulations], {}
             return
         for f in self.formulations:
@@ -220,97 +220,118 @@ class PostOptimalityStudy(Study):
         params = {"formulation": f, "activation_lower": self.activation_lower, "scheme": self.scheme,
                   "n_intervals": self.n_intervals, "delta": self.delta}
         try:
-            full = redundancy_problem(data, f, self.activation_lower)
-            first = CollocationSolver(full, self.scheme, self.n_intervals,
-                                      time_limit=self.time_limit).solve(arbitrary_guess(full))
-            if not first.success:
-                yield [row(base_id, self.problem, FORM, self.scheme, params, "converged", 0.0,
-                            status="not_converged", message=f"full-window solve: {first.return_status}")], {}
+            cycle = self._solve_cycle(data, f, base_id, params)
+            if isinstance(cycle, list):  # a solve that did not converge: its row
+                yield cycle, {}
                 return
-            t0 = data.cycle[0]
-            x0 = first.states_at(np.array([t0]))[:, 0]
-            cyc = redundancy_problem(data, f, self.activation_lower, window=data.cycle)
-            solver = CollocationSolver(cyc, self.scheme, self.n_intervals, ipopt={"tol": self.tol},
-                                       time_limit=self.time_limit)
-            solver.fix_initial_state(x0)
-            guess = first.as_guess()
-            ref = solver.solve(guess)
-            if not ref.success:
-                yield [row(base_id, self.problem, FORM, self.scheme, params, "converged", 0.0,
-                            status="not_converged", message=f"cycle re-solve: {ref.return_status}")], {}
-                return
-            t_lam, lam = ref.costate()
-            early = ref.tx <= ref.tx[0] + BOUND_WINDOW_S
-            # the same re-solve on a mesh twice as fine: is the costate converged in the mesh?
-            fine = CollocationSolver(cyc, self.scheme, 2 * self.n_intervals, ipopt={"tol": self.tol},
-                                     time_limit=self.time_limit)
-            fine.fix_initial_state(x0)
-            fine_res = fine.solve(ref.as_guess())
-            lam_fine = fine_res.costate()[1][:data.n_muscles, 0] if fine_res.success else None
-            disc_fine = fine_res.initial_state_sensitivity()[:data.n_muscles] if fine_res.success else None
-            a_min_early = ref.X[:data.n_muscles][:, early].min(axis=1)
-            lam_a0 = lam[:data.n_muscles, 0]  # lgr3's first collocation point is t0 itself
-            discrete = ref.initial_state_sensitivity()[:data.n_muscles]
-            warm = ref.as_guess()
-            M = data.n_muscles
-            lo = cyc.state_lower[:M]
-            muscles = self.muscles or data.muscles
-            def perturbed(m, delta):
-                J = {}
-                for sign in (+1, -1):
-                    xp = x0.copy()
-                    xp[m] += sign * delta
-                    if xp[m] < lo[m] or xp[m] > 1.0:
-                        continue
-                    solver.fix_initial_state(xp)
-                    r = solver.solve(warm)
-                    if r.success:
-                        J[sign] = r.objective
-                solver.fix_initial_state(x0)
-                return J
-
-            for name in muscles:
-                m = data.muscles.index(name)
-                J = perturbed(m, self.delta)
-                Js = perturbed(m, self.small_delta) if self.small_delta else {}
-                fd_small = ((Js[1] - Js[-1]) / (2 * self.small_delta)) if len(Js) == 2 else None
-                cid = f"{base_id}/{name}"
-                p = dict(params, muscle=name, t0=t0)
-                if +1 in J and -1 in J:
-                    fd, how = (J[+1] - J[-1]) / (2 * self.delta), "central"
-                elif +1 in J:
-                    fd, how = (J[+1] - ref.objective) / self.delta, "forward (a0 - delta below the bound)"
-                else:
-                    fd, how = None, "perturbed solves failed"
-                p["difference"] = how
-                rel = (abs(lam_a0[m] - fd) / max(abs(fd), 1e-12)) if fd is not None else None
-                st = "ok" if fd is not None else "not_converged"
-                verdict, reason = costate_verdict(lam_a0[m], fd, fd_small, a_min_early[m], lo[m], how,
-                                                  None if lam_fine is None else lam_fine[m],
-                                                  None if disc_fine is None else disc_fine[m])
-                log(f"  Table 5 f{f} {name}: lambda_a(t0) {lam_a0[m]:+.5f}, dJ/da {fd if fd is None else f'{fd:+.5f}'} "
-                    f"({how}), discrete {discrete[m]:+.5f}")
-                yield [row(cid, self.problem, FORM, self.scheme, p, "costate", lam_a0[m], status=st),
-                       row(cid, self.problem, FORM, self.scheme, p, "fd_sensitivity", fd, status=st, message=how),
-                       row(cid, self.problem, FORM, self.scheme, p, "costate_fd_rel_diff", rel, status=st),
-                       row(cid, self.problem, FORM, self.scheme, p, "discrete_sensitivity", discrete[m],
-                            status=st),
-                       row(cid, self.problem, FORM, self.scheme, p, "fd_sensitivity_small_delta", fd_small,
-                            status=st, message=f"central, delta {self.small_delta:g}" if self.small_delta else "not computed"),
-                       row(cid, self.problem, FORM, self.scheme, p, "initial_activation", x0[m], status=st),
-                       # The activation bound active right after t0 makes the costate jump
-                       # (a state constraint) and the value function kink.
-                       row(cid, self.problem, FORM, self.scheme, p, "min_activation_first_50ms",
-                            a_min_early[m], status=st),
-                       row(cid, self.problem, FORM, self.scheme, p, "costate_fine_mesh",
-                            None if lam_fine is None else lam_fine[m], status=st,
-                            message=f"{2 * self.n_intervals} intervals"),
-                       row(cid, self.problem, FORM, self.scheme, p, "verdict", verdict, status=st,
-                            message=reason)], {}
-            yield [row(base_id, self.problem, FORM, self.scheme, params, "objective", ref.objective),
-                   row(base_id, self.problem, FORM, self.scheme, params, "cpu_s", ref.cpu_s, "s")], {}
+            for name in self.muscles or data.muscles:
+                yield self._muscle_rows(cycle, data, name, f"{base_id}/{name}", dict(params, muscle=name,
+                                                                                       t0=cycle.t0), f, log), {}
+            yield [row(base_id, self.problem, FORM, self.scheme, params, "objective", cycle.ref.objective),
+                   row(base_id, self.problem, FORM, self.scheme, params, "cpu_s", cycle.ref.cpu_s, "s")], {}
         except Exception as exc:
             yield _failed(base_id, self.problem, self.scheme, params, exc), {}
+
+    def _solve_cycle(self, data, f, base_id, params):
+        """The cycle's solution from the full window's state at t0, and what every muscle's
+        check reads of it (:class:`_Cycle`); a solve that fails: its ``not_converged`` row."""
+        full = redundancy_problem(data, f, self.activation_lower)
+        first = CollocationSolver(full, self.scheme, self.n_intervals,
+                                  time_limit=self.time_limit).solve(arbitrary_guess(full))
+        if not first.success:
+            return [row(base_id, self.problem, FORM, self.scheme, params, "converged", 0.0,
+                        status="not_converged", message=f"full-window solve: {first.return_status}")]
+        t0 = data.cycle[0]
+        x0 = first.states_at(np.array([t0]))[:, 0]
+        cyc = redundancy_problem(data, f, self.activation_lower, window=data.cycle)
+        solver = CollocationSolver(cyc, self.scheme, self.n_intervals, ipopt={"tol": self.tol},
+                                   time_limit=self.time_limit)
+        solver.fix_initial_state(x0)
+        ref = solver.solve(first.as_guess())
+        if not ref.success:
+            return [row(base_id, self.problem, FORM, self.scheme, params, "converged", 0.0,
+                        status="not_converged", message=f"cycle re-solve: {ref.return_status}")]
+        _, lam = ref.costate()
+        early = ref.tx <= ref.tx[0] + BOUND_WINDOW_S
+        # the same re-solve on a mesh twice as fine: is the costate converged in the mesh?
+        fine = CollocationSolver(cyc, self.scheme, 2 * self.n_intervals, ipopt={"tol": self.tol},
+                                 time_limit=self.time_limit)
+        fine.fix_initial_state(x0)
+        fine_res = fine.solve(ref.as_guess())
+        M = data.n_muscles
+        return _Cycle(solver=solver, ref=ref, warm=ref.as_guess(), x0=x0, t0=t0, lower=cyc.state_lower[:M],
+                      lam_a0=lam[:M, 0],  # lgr3's first collocation point is t0 itself
+                      a_min_early=ref.X[:M][:, early].min(axis=1),
+                      discrete=ref.initial_state_sensitivity()[:M],
+                      lam_fine=fine_res.costate()[1][:M, 0] if fine_res.success else None,
+                      disc_fine=fine_res.initial_state_sensitivity()[:M] if fine_res.success else None)
+
+    def _muscle_rows(self, c, data, name, cid, p, f, log) -> list:
+        """Muscle ``name``'s costate against finite differences of the cycle's objective."""
+        m = data.muscles.index(name)
+        J = c.perturbed(m, self.delta)
+        Js = c.perturbed(m, self.small_delta) if self.small_delta else {}
+        fd_small = ((Js[1] - Js[-1]) / (2 * self.small_delta)) if len(Js) == 2 else None
+        if +1 in J and -1 in J:
+            fd, how = (J[+1] - J[-1]) / (2 * self.delta), "central"
+        elif +1 in J:
+            fd, how = (J[+1] - c.ref.objective) / self.delta, "forward (a0 - delta below the bound)"
+        else:
+            fd, how = None, "perturbed solves failed"
+        p["difference"] = how
+        lam_a0, a_min_early = c.lam_a0, c.a_min_early
+        rel = (abs(lam_a0[m] - fd) / max(abs(fd), 1e-12)) if fd is not None else None
+        st = "ok" if fd is not None else "not_converged"
+        verdict, reason = costate_verdict(lam_a0[m], fd, fd_small, a_min_early[m], c.lower[m], how,
+                                          None if c.lam_fine is None else c.lam_fine[m],
+                                          None if c.disc_fine is None else c.disc_fine[m])
+        log(f"  Table 5 f{f} {name}: lambda_a(t0) {lam_a0[m]:+.5f}, dJ/da {fd if fd is None else f'{fd:+.5f}'} "
+            f"({how}), discrete {c.discrete[m]:+.5f}")
+        one = lambda metric, v, **kw: row(cid, self.problem, FORM, self.scheme, p, metric, v, status=st, **kw)  # noqa: E731
+        return [one("costate", lam_a0[m]), one("fd_sensitivity", fd, message=how),
+                one("costate_fd_rel_diff", rel), one("discrete_sensitivity", c.discrete[m]),
+                one("fd_sensitivity_small_delta", fd_small,
+                    message=f"central, delta {self.small_delta:g}" if self.small_delta else "not computed"),
+                one("initial_activation", c.x0[m]),
+                # The activation bound active right after t0 makes the costate jump (a state
+                # constraint) and the value function kink.
+                one("min_activation_first_50ms", a_min_early[m]),
+                one("costate_fine_mesh", None if c.lam_fine is None else c.lam_fine[m],
+                    message=f"{2 * self.n_intervals} intervals"),
+                one("verdict", verdict, message=reason)]
+
+
+@dataclass
+class _Cycle:
+    """A cycle's re-solved solution from a fixed initial state, as Table 5's check reads it."""
+
+    solver: object
+    ref: object
+    warm: object
+    x0: np.ndarray
+    t0: float
+    lower: np.ndarray
+    lam_a0: np.ndarray
+    a_min_early: np.ndarray
+    discrete: np.ndarray
+    lam_fine: np.ndarray | None
+    disc_fine: np.ndarray | None
+
+    def perturbed(self, m: int, delta: float) -> dict:
+        """The objective re-solved from x0 with state m moved by +-delta (within its bounds):
+        {+1: J+, -1: J-} for the solves that converged."""
+        J = {}
+        for sign in (+1, -1):
+            xp = self.x0.copy()
+            xp[m] += sign * delta
+            if xp[m] < self.lower[m] or xp[m] > 1.0:
+                continue
+            self.solver.fix_initial_state(xp)
+            r = self.solver.solve(self.warm)
+            if r.success:
+                J[sign] = r.objective
+        self.solver.fix_initial_state(self.x0)
+        return J
 
 
 # -- paper 001 static-dynamic limit ------------------------------------------------------------
@@ -342,7 +363,7 @@ class LimitStudy(Study):
         except DataUnavailable as exc:
             log(f"skipped {self.problem}: {exc}")
             yield [row(f"{self.problem}/limit/{k}", self.problem, FORM, self.scheme, {}, "rms_static_dynamic",
-                        None, status="skipped", message=f"skipped: {exc}") for k in ("original", "limit")], {}
+                       None, status="skipped", message=f"skipped: {exc}") for k in ("original", "limit")], {}
             return
         t = np.asarray(data.time)
         tc = t[(t >= data.cycle[0] - 1e-9) & (t <= data.cycle[1] + 1e-9)]
@@ -368,7 +389,7 @@ class LimitStudy(Study):
                 status = "ok" if res.success else "not_converged"
                 log(f"  limit {label}: RMS activation static vs dynamic {d:.4f} ({res.return_status})")
                 yield [row(cid, self.problem, FORM, self.scheme, params, "rms_static_dynamic", d, status=status,
-                            message=res.return_status),
+                           message=res.return_status),
                        row(cid, self.problem, FORM, self.scheme, params, "objective", res.objective, status=status),
                        row(cid, self.problem, FORM, self.scheme, params, "cpu_s", res.cpu_s, "s", status=status)], \
                     {(cid, "time"): tc, (cid, "activation_static"): a_static, (cid, "activation_dynamic"): a_dyn,
@@ -401,7 +422,6 @@ class KickStudy(Study):
                 f"transcriptions x grid points {self.grid_points}")
 
     def run(self, data_dir=None, cache_dir=None, log=print):
-
         for form in self.forms:
             ocp = build_time_optimal_kick(form)
             for scheme in self.schemes:
@@ -417,8 +437,8 @@ class KickStudy(Study):
                         cpu = [res.cpu_s] + [solver.solve(guess).cpu_s for _ in range(self.repeats - 1)
                                              if res.success]
                         st = res.status
-                        rows = [row(cid, self.problem, FORM, scheme, params, m, v, u, status=st,
-                                     message=res.return_status, form=form)
+                        rows = [row(cid, self.problem, form, scheme, params, m, v, u, status=st,
+                                    message=res.return_status)
                                 for m, v, u in (("converged", float(res.success), "1"), ("tf_s", res.tf, "s"),
                                                 ("iterations", res.iterations, "1"),
                                                 ("cpu_s", statistics.median(cpu), "s"),

@@ -99,8 +99,8 @@ class SolverStudy(Study):
         except Exception as exc:  # data unavailable (skipped) or broken (failed)
             skipped = isinstance(exc, DataUnavailable)
             yield [row(f"{self.problem}/solvers", self.problem, FORM, s, {"solver": s}, "converged", None,
-                        status="skipped" if skipped else "failed",
-                        message=f"skipped: {exc}" if skipped else f"{type(exc).__name__}: {exc}")
+                       status="skipped" if skipped else "failed",
+                       message=f"skipped: {exc}" if skipped else f"{type(exc).__name__}: {exc}")
                    for s in self.solvers], {}
             return
         for nlp_id, ocp, guess, scheme, n, base in nlps:
@@ -114,7 +114,7 @@ class SolverStudy(Study):
                         rows, obj = self._solve(cid, ocp, guess, scheme, n, name, compile_mode, params, log)
                     except Exception as exc:
                         rows, obj = [row(cid, self.problem, FORM, name, params, "converged", None, status="failed",
-                                          message=f"{type(exc).__name__}: {exc}\n"
+                                         message=f"{type(exc).__name__}: {exc}\n"
                                                   f"{traceback.format_exc(limit=3)}")], None
                     if name == REFERENCE_SOLVER and obj is not None:
                         reference[compile_mode] = obj
@@ -122,7 +122,7 @@ class SolverStudy(Study):
                     if obj is not None and ref is not None:
                         st = rows[0].status
                         rows.append(row(cid, self.problem, FORM, name, rows[0].params, "objective_rel_diff",
-                                         abs(obj - ref) / abs(ref), status=st, message=rows[0].message))
+                                        abs(obj - ref) / abs(ref), status=st, message=rows[0].message))
                     yield rows, {}
 
     def _solve(self, cid, ocp, guess, scheme, n, name, compile_mode, params, log):
@@ -130,7 +130,7 @@ class SolverStudy(Study):
         params = dict(params, n_variables=size)
         if not get_solver(name).is_ipopt and size > self.generic_max_variables:
             return [row(cid, self.problem, FORM, name, params, "converged", None, status="skipped",
-                         message=(f"skipped: {name} runs in its generic mode on this transcription (one dense "
+                        message=(f"skipped: {name} runs in its generic mode on this transcription (one dense "
                                   f"stage) and the NLP has {size} variables, over "
                                   f"generic_max_variables = {self.generic_max_variables}"))], None
         try:
@@ -138,7 +138,7 @@ class SolverStudy(Study):
                                        time_limit=self.time_limit)
         except (SolverUnavailable, CompilerUnavailable) as exc:
             return [row(cid, self.problem, FORM, name, params, "converged", None, status="skipped",
-                         message=f"skipped: {exc}")], None
+                        message=f"skipped: {exc}")], None
         res = solver.solve(guess)
         again = res.success and res.cpu_s < self.repeat_below_s
         cpu = [res.cpu_s] + [solver.solve(guess).cpu_s for _ in range(self.repeats - 1) if again]

@@ -228,82 +228,81 @@ class Skipped(RuntimeError):
     """A solve not run, with the reason (the check it feeds fails saying so)."""
 
 
-def redundancy_checks(data, n_intervals, scheme, time_limit, log):
-    """(checks, solutions) for formulations 3 and 4 from both starts at N and 2N (hot)."""
-    t = np.asarray(data.time)
-    cyc = t[(t >= data.cycle[0] - 1e-9) & (t <= data.cycle[1] + 1e-9)]
-    out, sols = [], {}
-    for f in (3, 4):
-        ocp = redundancy_problem(data, f, 0.01)
-        guesses = {"hot": hot_start_guess(data, ocp, time_limit=time_limit), "arbitrary": arbitrary_guess(ocp)}
-        infeasible = None  # IPOPT's own verdict ends this formulation's remaining solves
-        for n, starts in ((n_intervals, ("hot", "arbitrary")), (2 * n_intervals, ("hot",))):
+def _solve_formulation(data, f, n_intervals, scheme, time_limit, log, sols) -> None:
+    """Formulation ``f`` from both starts at N and (hot) 2N into ``sols[(f, n, start)]``: a
+    result, the exception of a solve that raised, or :class:`Skipped` after IPOPT reported
+    the formulation infeasible (its own verdict ends the formulation's remaining solves)."""
+    ocp = redundancy_problem(data, f, 0.01)
+    guesses = {"hot": hot_start_guess(data, ocp, time_limit=time_limit), "arbitrary": arbitrary_guess(ocp)}
+    infeasible = None
+    for n, starts in ((n_intervals, ("hot", "arbitrary")), (2 * n_intervals, ("hot",))):
+        if infeasible:
+            for s in starts:
+                sols[(f, n, s)] = Skipped(f"skipped: IPOPT reported formulation {f} infeasible "
+                                          f"({infeasible}); the other starts and meshes would be too")
+            continue
+        try:
+            solver = CollocationSolver(ocp, scheme, n, time_limit=time_limit)
+        except Exception as exc:
+            for s in starts:
+                sols[(f, n, s)] = exc
+            continue
+        for s in starts:
             if infeasible:
-                for s in starts:
-                    sols[(f, n, s)] = Skipped(f"skipped: IPOPT reported formulation {f} infeasible "
-                                              f"({infeasible}); the other starts and meshes would be too")
+                sols[(f, n, s)] = Skipped(f"skipped: IPOPT reported formulation {f} infeasible ({infeasible})")
                 continue
             try:
-                solver = CollocationSolver(ocp, scheme, n, time_limit=time_limit)
+                res = solver.solve(guesses[s])
             except Exception as exc:
-                for s in starts:
-                    sols[(f, n, s)] = exc
-                continue
-            for s in starts:
-                if infeasible:
-                    sols[(f, n, s)] = Skipped(f"skipped: IPOPT reported formulation {f} infeasible ({infeasible})")
-                    continue
-                try:
-                    res = solver.solve(guesses[s])
-                except Exception as exc:
-                    res = exc
-                sols[(f, n, s)] = res
-                if not isinstance(res, Exception) and res.return_status in INFEASIBLE:
-                    infeasible = f"{res.return_status}, {s} start, {n} intervals"
-                if isinstance(res, Exception):
-                    log(f"  formulation {f}, {n} intervals, {s} start: {type(res).__name__}: {res}")
-                else:
-                    log(f"  formulation {f}, {n} intervals, {s} start: {res.status} "
-                        f"({res.return_status}), objective {res.objective:.5f}, "
-                        f"{res.iterations} iterations, {res.wall_s:.1f} s")
-    for f in (3, 4):
-        for n, s in ((n_intervals, "hot"), (n_intervals, "arbitrary"), (2 * n_intervals, "hot")):
-            r = sols.get((f, n, s))
-            ok = r is not None and not isinstance(r, Exception) and r.success
-            why = (str(r) if isinstance(r, Skipped) else f"{type(r).__name__}: {r}" if isinstance(r, Exception) else
-                   f"{r.status} ({r.return_status}), objective {r.objective:.5f}, {r.iterations} "
-                   f"iterations, {r.wall_s:.1f} s wall")
-            out.append(Check("redundancy", f"formulation {f} converges, {s} start, {n} intervals",
-                             f"f{f}", float(ok), "converged", "", ok, why))
-        def good(key):
-            r = sols.get(key)
-            return r if r is not None and not isinstance(r, Exception) and r.success else None
-        hot, hot2, arb = good((f, n_intervals, "hot")), good((f, 2 * n_intervals, "hot")), \
-            good((f, n_intervals, "arbitrary"))
-        for name, a, b, label in (("mesh_accuracy", hot, hot2, f"{n_intervals} vs {2 * n_intervals} intervals"),
-                                  ("robustness", hot, arb, "hot vs arbitrary start")):
-            thr = _t(name)
-            if a is None or b is None:
-                out.append(Check("redundancy", f"formulation {f} {name.replace('_', ' ')}", f"f{f}",
-                                 None, f"<= {thr:g}", "1", False,
-                                 f"not computed: a solve it needs ({label}) did not converge"))
-                continue
-            v = rms(excitations(data, a, cyc), excitations(data, b, cyc))
-            out.append(Check("redundancy", f"formulation {f} {name.replace('_', ' ')}", f"f{f}", v,
-                             f"<= {thr:g}", "1", v <= thr, f"RMS excitation difference, {label}"))
-    r3, r4 = (sols.get((f, n_intervals, "hot")) for f in (3, 4))
-    thr = _t("formulation_agreement")
-    if all(r is not None and not isinstance(r, Exception) and r.success for r in (r3, r4)):
-        v = abs(r3.objective - r4.objective) / max(abs(r3.objective), 1e-12)
-        out.append(Check("redundancy", "formulations 3 and 4 reach the same optimum", "f3 vs f4", v,
-                         f"<= {thr:g}", "1", v <= thr,
-                         f"objectives {r3.objective:.5f} and {r4.objective:.5f}"))
-    else:
-        out.append(Check("redundancy", "formulations 3 and 4 reach the same optimum", "f3 vs f4", None,
-                         f"<= {thr:g}", "1", False, "not computed: a hot-start solve failed"))
-    # Reserves: from formulation 3, hot start, over the cycle.
-    frac = _t("reserve_fraction")
-    ref = r3 if r3 is not None and not isinstance(r3, Exception) and r3.success else None
+                res = exc
+            sols[(f, n, s)] = res
+            if not isinstance(res, Exception) and res.return_status in INFEASIBLE:
+                infeasible = f"{res.return_status}, {s} start, {n} intervals"
+            if isinstance(res, Exception):
+                log(f"  formulation {f}, {n} intervals, {s} start: {type(res).__name__}: {res}")
+            else:
+                log(f"  formulation {f}, {n} intervals, {s} start: {res.status} "
+                    f"({res.return_status}), objective {res.objective:.5f}, "
+                    f"{res.iterations} iterations, {res.wall_s:.1f} s")
+
+
+def _good(r):
+    """A solve that converged, else None."""
+    return r if r is not None and not isinstance(r, Exception) and r.success else None
+
+
+def _formulation_checks(data, f, n_intervals, sols, cyc) -> list[Check]:
+    """Formulation ``f``: each solve converged; mesh accuracy and robustness (paper 001)."""
+    out = []
+    for n, s in ((n_intervals, "hot"), (n_intervals, "arbitrary"), (2 * n_intervals, "hot")):
+        r = sols.get((f, n, s))
+        ok = _good(r) is not None
+        why = (str(r) if isinstance(r, Skipped) else f"{type(r).__name__}: {r}" if isinstance(r, Exception) else
+               f"{r.status} ({r.return_status}), objective {r.objective:.5f}, {r.iterations} "
+               f"iterations, {r.wall_s:.1f} s wall")
+        out.append(Check("redundancy", f"formulation {f} converges, {s} start, {n} intervals",
+                         f"f{f}", float(ok), "converged", "", ok, why))
+    hot, hot2, arb = (_good(sols.get(k)) for k in ((f, n_intervals, "hot"), (f, 2 * n_intervals, "hot"),
+                                                   (f, n_intervals, "arbitrary")))
+    for name, a, b, label in (("mesh_accuracy", hot, hot2, f"{n_intervals} vs {2 * n_intervals} intervals"),
+                              ("robustness", hot, arb, "hot vs arbitrary start")):
+        thr = _t(name)
+        if a is None or b is None:
+            out.append(Check("redundancy", f"formulation {f} {name.replace('_', ' ')}", f"f{f}",
+                             None, f"<= {thr:g}", "1", False,
+                             f"not computed: a solve it needs ({label}) did not converge"))
+            continue
+        v = rms(excitations(data, a, cyc), excitations(data, b, cyc))
+        out.append(Check("redundancy", f"formulation {f} {name.replace('_', ' ')}", f"f{f}", v,
+                         f"<= {thr:g}", "1", v <= thr, f"RMS excitation difference, {label}"))
+    return out
+
+
+def _reserve_checks(data, ref) -> list[Check]:
+    """Per coordinate: the peak reserve torque of ``ref`` (formulation 3, hot start) over
+    the cycle against its share of the peak inverse-dynamics torque."""
+    out, frac = [], _t("reserve_fraction")
+    t = np.asarray(data.time)
     T = np.abs(np.asarray(data.joint_torque))[:, (t >= data.cycle[0] - 1e-9) & (t <= data.cycle[1] + 1e-9)]
     for k, c in enumerate(data.coordinates):
         peak_id = float(T[k].max())
@@ -318,7 +317,29 @@ def redundancy_checks(data, n_intervals, scheme, time_limit, log):
         out.append(Check("redundancy", "peak reserve below its share of peak ID torque", c, v,
                          f"<= {frac:g}", "1", v <= frac,
                          f"peak reserve {peak_res:.3g} N m, peak ID torque {peak_id:.3g} N m"))
-    return out, sols
+    return out
+
+
+def redundancy_checks(data, n_intervals, scheme, time_limit, log):
+    """(checks, solutions) for formulations 3 and 4 from both starts at N and 2N (hot)."""
+    t = np.asarray(data.time)
+    cyc = t[(t >= data.cycle[0] - 1e-9) & (t <= data.cycle[1] + 1e-9)]
+    out, sols = [], {}
+    for f in (3, 4):
+        _solve_formulation(data, f, n_intervals, scheme, time_limit, log, sols)
+    for f in (3, 4):
+        out += _formulation_checks(data, f, n_intervals, sols, cyc)
+    r3, r4 = (_good(sols.get((f, n_intervals, "hot"))) for f in (3, 4))
+    thr = _t("formulation_agreement")
+    if r3 is not None and r4 is not None:
+        v = abs(r3.objective - r4.objective) / max(abs(r3.objective), 1e-12)
+        out.append(Check("redundancy", "formulations 3 and 4 reach the same optimum", "f3 vs f4", v,
+                         f"<= {thr:g}", "1", v <= thr,
+                         f"objectives {r3.objective:.5f} and {r4.objective:.5f}"))
+    else:
+        out.append(Check("redundancy", "formulations 3 and 4 reach the same optimum", "f3 vs f4", None,
+                         f"<= {thr:g}", "1", False, "not computed: a hot-start solve failed"))
+    return out + _reserve_checks(data, r3), sols
 
 
 def costate_sample(data, sol, k) -> list[str]:
@@ -373,19 +394,11 @@ def default_window(ik: str) -> tuple:
     return float(t[0]), float(t[-1])
 
 
-def validate_osim(model, ik, grf_xml, coordinates, muscles=None, window=None, *, n_intervals=100,
-                  scheme="lgr3", groups=GROUPS, costate_muscles=3, costate_intervals=None,
-                  time_limit=600.0, full=False,
-                  python=None, log=print) -> dict:
-    """Run the battery; returns ``{"model", "checks" (list of Check), "passed", "headline",
-    "thresholds", "muscles", "coordinates", "window", "cycle", "opensim_version", "rows"}``.
-
-    ``costate_intervals`` (default 2 ``n_intervals``): the mesh of the costate check; the
-    costate at t0 from the multipliers converges with the mesh (on gait10dof18musc at
-    100 intervals one muscle differed by 27%, at 200 by at most 2.2%, at 400 by 0.24%).
-    Bad input (files, coordinates, muscles, window) raises ValueError/FileNotFoundError
-    naming the item, before any solve.
-    """
+def _request(model, ik, grf_xml, coordinates, muscles, window, groups) -> tuple:
+    """(window, cycle) of a battery's request, checked: ValueError/FileNotFoundError naming
+    the item (files, coordinates, muscles, window, groups), before any solve. The checks run
+    over the window less five samples at each end (free end states), as the built-in
+    problems do; short windows use it whole."""
     unknown = [g for g in groups if g not in GROUPS]
     if unknown:
         raise ValueError(f"checks {unknown} are not known; choose from {', '.join(GROUPS)}")
@@ -400,13 +413,28 @@ def validate_osim(model, ik, grf_xml, coordinates, muscles=None, window=None, *,
     labels, table, _ = read_opensim_table(ik)
     t_ik = table[:, labels.index("time")]
     inside = t_ik[(t_ik >= window[0] - 1e-9) & (t_ik <= window[1] + 1e-9)]
-    # Report over the window less five samples at each end (free end states), as the
-    # built-in problems do; short windows use it whole.
     if inside.size < 2:
         raise ValueError(f"window ({window[0]:g}, {window[1]:g}) s holds fewer than two samples of "
                          f"ik {ik!r}; choose a longer window")
     cycle = (float(inside[5]), float(inside[-6])) if inside.size > 20 else \
         (float(inside[0]), float(inside[-1]))
+    return window, cycle
+
+
+def validate_osim(model, ik, grf_xml, coordinates, muscles=None, window=None, *, n_intervals=100,
+                  scheme="lgr3", groups=GROUPS, costate_muscles=3, costate_intervals=None,
+                  time_limit=600.0, full=False,
+                  python=None, log=print) -> dict:
+    """Run the battery; returns ``{"model", "checks" (list of Check), "passed", "headline",
+    "thresholds", "muscles", "coordinates", "window", "cycle", "opensim_version", "rows"}``.
+
+    ``costate_intervals`` (default 2 ``n_intervals``): the mesh of the costate check; the
+    costate at t0 from the multipliers converges with the mesh (on gait10dof18musc at
+    100 intervals one muscle differed by 27%, at 200 by at most 2.2%, at 400 by 0.24%).
+    Bad input (files, coordinates, muscles, window) raises ValueError/FileNotFoundError
+    naming the item, before any solve.
+    """
+    window, cycle = _request(model, ik, grf_xml, coordinates, muscles, window, groups)
     name = os.path.splitext(os.path.basename(os.fspath(model)))[0]
     log(f"validate {model}: OpenSim inverse dynamics and muscle kinematics")
     clock = GroupClock()

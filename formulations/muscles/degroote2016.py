@@ -27,7 +27,7 @@ F_max, velocities by v_max. Units of the parameter set are SI (N, m, rad, s).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from functools import cached_property
 
 import casadi as ca
@@ -224,10 +224,6 @@ class DeGrooteMuscle:
         if not self.pennation_angle_at_optimal < math.pi / 2:
             raise ValueError(f"DeGrooteMuscle({self.name!r}): 'pennation_angle_at_optimal' must "
                              f"be below pi/2 rad, got {self.pennation_angle_at_optimal!r}.")
-
-    def with_curves(self, curves: DeGrooteCurves) -> "DeGrooteMuscle":
-        """The same muscle with another curve set (e.g. OpenSim's)."""
-        return replace(self, curves=curves)
 
     # -- geometry -------------------------------------------------------------------
     @property

@@ -41,7 +41,6 @@ FORMULATIONS = (1, 2, 3, 4)
 RESERVE_WEIGHT = 1000.0
 RESERVE_TORQUE = 150.0  # N m
 FORCE_RATE_SCALE = 10.0  # s_F
-STARTS = ("hot", "arbitrary")
 
 
 @dataclass(frozen=True)
