@@ -303,7 +303,7 @@ def unit_failure_rows(res: UnitResult) -> list[ResultRow]:
                           params=dict(c.params, worker=res.worker), metric="cpu_s", value=res.elapsed,
                           unit="s", status=res.status, message=res.message, kind="case")]
     s = u.payload
-    return [ResultRow(case_id=s.failure_case_id, problem=getattr(s, "problem", ""),
+    return [ResultRow(case_id=s.failure_case_id, problem=s.failure_problem,
                       form="study", method=type(s).__name__, params={"worker": res.worker}, metric="wall_s",
                       value=res.elapsed, unit="s", status=res.status, message=res.message,
                       kind=study_kind(s))]

@@ -27,7 +27,7 @@ def study_problems(items) -> set:
     """Names only studies solve (the redundancy problems, the time-optimal kick, the costate
     checks): ``--problem`` takes them as they are, not as problems of the catalog."""
     return set(REDUNDANCY_PROBLEMS) | {s.problem for s in items if isinstance(s, Study)
-                                       and isinstance(getattr(s, "problem", None), str)}
+                                       and not isinstance(s, MultiProblemStudy)}
 
 
 def select_problems(items, suite: str, problems) -> list:
@@ -43,7 +43,7 @@ def select_problems(items, suite: str, problems) -> list:
                 kept.append(item)
         elif item.problem in names:
             kept.append(item)
-    held = {s.problem for s in kept if not isinstance(s, Study) or isinstance(getattr(s, "problem", None), str)}
+    held = {s.problem for s in kept if not isinstance(s, MultiProblemStudy)}
     only_studies = study_problems(items)
     for p in problems:  # a problem the suite does not hold: every method, the suite's grid
         if p not in held and p not in only_studies:

@@ -70,7 +70,12 @@ class Study:
     @property
     def failure_case_id(self) -> str:
         """The case id recorded when the whole study fails or times out in its worker."""
-        return f"{getattr(self, 'problem', 'study')}/{type(self).__name__}"
+        return f"{self.problem}/{type(self).__name__}"
+
+    @property
+    def failure_problem(self) -> str:
+        """The problem of that case's row."""
+        return self.problem
 
 
 class MultiProblemStudy(Study):
@@ -91,6 +96,10 @@ class MultiProblemStudy(Study):
     @property
     def failure_case_id(self) -> str:
         return f"study/{type(self).__name__}"
+
+    @property
+    def failure_problem(self) -> str:
+        return ""
 
 
 def row(case_id, problem, form, method, params, metric, value, unit="1", status="ok", message="",
