@@ -30,10 +30,6 @@ from .style import Legend  # noqa: E402
 TABLE_METRICS = ("stable", "rms_error_deg", "max_abs_error_deg", "cpu_s", "cpu_s_per_step",
                  "realtime_factor", "kernel_s_per_step", "harness_overhead", "newton_iterations",
                  "n_steps")
-#: Method names of the reference records (their rows are of kind ``reference`` and
-#: ``native_reference``).
-REFERENCE_METHOD = "certified_reference"
-NATIVE_REFERENCE_METHOD = "native_reference"
 
 
 class ReportSource(Protocol):

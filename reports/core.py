@@ -14,7 +14,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from .context import NATIVE_REFERENCE_METHOD, TABLE_METRICS, failed_by_error, of_kind  # noqa: E402
+from .context import TABLE_METRICS, failed_by_error, of_kind  # noqa: E402
 from .format import table as html_table  # noqa: E402
 from .format import text, value  # noqa: E402
 from .optimality import VERDICT_NAMES  # noqa: E402
@@ -75,7 +75,7 @@ def cost_section(ctx) -> str:
                          f"<td>{value(g['harness_overhead'].astype(float).median())}</td>"])
         if rows:
             parts.append(html_table(["problem", "form", "method", "backend", "CPU us/step",
-                                      "kernel us/step", "harness overhead"], rows))
+                                      "kernel us/step", "harness overhead"], rows, left=3))
     kern = of_kind(table, "kernels")
     if len(kern):
         kinds = [c for c in kern.columns if str(c).startswith("kernel_s_")]
@@ -92,7 +92,7 @@ def cost_section(ctx) -> str:
                      "flags and versions): a second run compiles nothing. Compile time (wall, s) "
                      "is not part of any case's run time.</p>" + html_table(
                          ["problem", "form", "source", "compile (s)",
-                          *[f"{k.removeprefix('kernel_s_')} (us)" for k in kinds]], rows))
+                          *[f"{k.removeprefix('kernel_s_')} (us)" for k in kinds]], rows, left=3))
     return "".join(parts) if len(parts) > 1 else ""
 
 
@@ -218,7 +218,7 @@ def comparison_section(ctx) -> str:
              f"Mann-Whitney test on the samples gives p &le; {st.get('alpha', '?')}; accuracy, stability and "
              f"status changes are exact." if st else "")
     head = head.replace(" Rules: bench/results/compare.py.</p>", f"{rules} Rules: bench/results/compare.py.</p>")
-    return head + (html_table(["verdict", "case", "metric", "baseline", "candidate", "p", "note"], rows)
+    return head + (html_table(["verdict", "case", "metric", "baseline", "candidate", "p", "note"], rows, left=3)
                    if rows else "")
 
 
@@ -324,7 +324,7 @@ def headline_section(ctx) -> str:
                      "cheapest method for 1 and 0.1 deg RMS joint-angle error, in CPU seconds per simulated "
                      "second (below 1: faster than real time; MuJoCo native: at its integration error).</p>"
                      + html_table(["problem", "max stable step per form", "cheapest at 1 deg",
-                                    "cheapest at 0.1 deg"], rows))
+                                    "cheapest at 0.1 deg"], rows, left=3))
     red = table[table["kind"] == "study:redundancy"] if len(table) and "kind" in table else table.iloc[0:0]
     if len(red) and "converged" in red:
         solves = red[red["converged"].notna()]
@@ -345,7 +345,7 @@ def headline_section(ctx) -> str:
         if rows:
             parts.append("<p>Direct collocation (paper 001): solves converged per formulation and start "
                          "(over bounds, transcriptions and meshes).</p>"
-                         + html_table(["problem", "start", *[f"formulation {f}" for f in forms]], rows))
+                         + html_table(["problem", "start", *[f"formulation {f}" for f in forms]], rows, left=3))
     ver = table[table["verdict"].notna()] if len(table) and "verdict" in table else table.iloc[0:0]
     if len(ver):
         rows = []
@@ -356,7 +356,7 @@ def headline_section(ctx) -> str:
                         + [f"<td class='{c}'>{counts.get(name, 0)}</td>" for name, c in
                            (("pass", "ok"), ("inconclusive", ""), ("fail", "failed"))])
         parts.append("<p>Optimality checks: verdicts per check (reasons in the section).</p>"
-                     + html_table(["problem", "check", "pass", "inconclusive", "fail"], rows))
+                     + html_table(["problem", "check", "pass", "inconclusive", "fail"], rows, left=3))
     return "".join(parts)
 
 
@@ -396,8 +396,8 @@ def references_section(ctx) -> str:
     for r in refs.itertuples(index=False):
         d = r._asdict()
         p = d["params"]
-        rows.append([f"<td class='l'>{text(d['problem'])}" + (" (MuJoCo native model)" if d["method"] ==
-                                                            NATIVE_REFERENCE_METHOD else "") + "</td>",
+        native = " (MuJoCo native model)" if d["kind"] == "native_reference" else ""
+        rows.append([f"<td class='l'>{text(d['problem'])}{native}</td>",
                      f"<td class='l'>{text(p.get('scenario'))}</td>",
                      f"<td class='l'>{text(p.get('primary'))} / {text(p.get('secondary'))}</td>",
                      f"<td class='{'ok' if d.get('certified') == 1 else 'failed'}'>"
@@ -410,7 +410,7 @@ def references_section(ctx) -> str:
             "converged solution (RK4 at a small step agreeing with twice that step), "
             "against which its integration error is measured.</p>" + html_table(
                 ["problem", "scenario", "solvers", "certified", "agreement (deg)", "tolerance (deg)",
-                 "source"], rows))
+                 "source"], rows, left=3))
 
 
 def stability_section(ctx) -> str:
@@ -459,7 +459,7 @@ def max_stable_section(ctx) -> str:
                 ["problem", "form", "method", "max stable step (s)", "step for 0.1 deg RMS (s)",
                  "step for 1 deg RMS (s)", "CPU s per simulated s at 1 deg",
                  "real-time factor at max stable step", "CPU us/step there", "harness overhead there",
-                 "backend"], rows))
+                 "backend"], rows, left=3))
 
 
 def mujoco_section(ctx) -> str:
@@ -486,7 +486,7 @@ def mujoco_section(ctx) -> str:
             "of a MuJoCo muscle.</p>" + html_table(
                 ["problem", "integrator", "matched: step (s)", "matched: RMS (deg)",
                  "matched: us/step", "native: step (s)", "native: RMS (deg)",
-                 "native: us/step"], rows))
+                 "native: us/step"], rows, left=3))
 
 
 def micro_section(ctx) -> str:
@@ -503,7 +503,7 @@ def micro_section(ctx) -> str:
              f"<td>{value(1e6 * r.cpu_s_iqr) if r.cpu_s_iqr == r.cpu_s_iqr else ''}</td>",
              f"<td>{value(r.rounds)}</td>"] for r in micro.itertuples(index=False)]
     return html_table(
-        ["benchmark", "problem", "function", "median (us)", "IQR (us)", "rounds"], rows)
+        ["benchmark", "problem", "function", "median (us)", "IQR (us)", "rounds"], rows, left=3)
 
 
 def results_section(ctx) -> str:
@@ -519,7 +519,7 @@ def results_section(ctx) -> str:
                          f"<td class='l'>{text(d['method'])}</td>", f"<td>{value(d['step_s'])}</td>",
                          f"<td class='l {text(d['status'])}' title='{text(d['message'])}'>"
                          f"{text(d['status'])}</td>"] + [f"<td>{value(d[c])}</td>" for c in cols])
-        parts.append(html_table(["problem", "form", "method", "step (s)", "status", *cols], rows))
+        parts.append(html_table(["problem", "form", "method", "step (s)", "status", *cols], rows, left=3))
     else:
         parts.append("<p>No fixed-step results recorded.</p>")
     return "".join(parts)

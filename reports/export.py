@@ -46,7 +46,7 @@ def run_tables(store, run_id: str) -> dict[str, pd.DataFrame]:
     out = {}
     if not len(t):
         return out
-    sims = t[t["step_s"].notna() & (t["method"] != "certified_reference")]
+    sims = t[t["step_s"].notna() & (t["kind"] == "case")]
     if len(sims):
         out["step_size_stability"] = sims[[c for c in ("problem", "scenario", "form", "method", "step_s",
                                                        "status", "stable", "rms_error_deg", "max_abs_error_deg",

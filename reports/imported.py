@@ -9,8 +9,6 @@ from .format import table as html_table
 from .format import text as esc
 from .format import value as fmt
 
-IMPORT_METHOD = "mjcf_import"
-
 
 def imported_section(ctx) -> str:
     """HTML of the imported-models section ('' when the run imported no model)."""

@@ -62,7 +62,7 @@ def paper000_rows(table: pd.DataFrame, problem: str) -> dict | None:
     at6 = _one(table, problem, "implicit", "rosenbrock1", 0.006)
     summaries = {m: _one(table, problem, "explicit", m, "summary") for m in ("explicit_euler", "rk4")}
     explicit = {m: d.get("max_stable_step_s") for m, d in summaries.items()}
-    scal = table[(table["method"] == "scaling") & (table["problem"] == problem) & (table["status"] == "ok")]
+    scal = table[(table["kind"] == "study:scaling") & (table["problem"] == problem) & (table["status"] == "ok")]
     out = {"states": None, "rms_3ms": at3.get("rms_error_deg"), "stable_3ms": at3.get("stable"),
            "stable_6ms": at6.get("stable"), "max_stable": ros.get("max_stable_step_s"),
            "explicit": explicit, "explicit_ran": {(m, bool(d)) for m, d in summaries.items()},

@@ -15,7 +15,6 @@ from .format import table as html_table  # noqa: E402
 from .format import text as esc  # noqa: E402
 from .format import value as fmt  # noqa: E402
 
-SCALING_METHOD = "scaling"
 #: Rate of growth the implicit methods aim at (cost per step ~ states^1.5).
 TARGET_SLOPE = 1.5
 #: Linear solvers the scaling study times (bench.studies.scaling.SOLVERS).
@@ -54,7 +53,7 @@ def crossover(sizes: pd.DataFrame) -> tuple[float | None, str]:
 
 
 def _sizes(table: pd.DataFrame) -> pd.DataFrame:
-    sc = table[(table["method"] == SCALING_METHOD) & (table["status"] == "ok")].copy()
+    sc = table[(table["kind"] == "study:scaling") & (table["status"] == "ok")].copy()
     if not len(sc):
         return sc
     for s in SOLVER_NAMES:
@@ -120,10 +119,10 @@ def _figure(ms: pd.DataFrame, sizes: pd.DataFrame, ctx) -> str:
 def scaling_section(ctx) -> str:
     """HTML of the scaling section ('' when the run has no scaling study)."""
     table, sims = ctx.table, ctx.sims
-    if not len(table) or not (table["method"] == SCALING_METHOD).any():
+    if not len(table) or not (table["kind"] == "study:scaling").any():
         return ""
     parts = []
-    skipped = table[(table["method"] == SCALING_METHOD) & (table["status"] != "ok")]
+    skipped = table[(table["kind"] == "study:scaling") & (table["status"] != "ok")]
     sizes = _sizes(table)
     if len(skipped):
         parts.append("<p>Not measured: " + "; ".join(f"{esc(r.problem)} ({esc(r.status)}: "
