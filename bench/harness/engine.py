@@ -40,6 +40,7 @@ from ..studies import Study
 from ..sweeps import (RunContext, Sweep, import_rows, kernel_rows, kernels_case_id, native_reference_for,
                       outcome_from_rows, reference_for, sweep_summary, unavailable_rows, warm_reference)
 from ..sweeps.native_reference import native_reference_key
+from ..sweeps.references import REFERENCE_METHOD
 from .console import Console, capture_fds
 from .executor import Unit, init_process, run_units, study_kind, unit_failure_rows
 from .options import RunOptions, UsageError
@@ -247,7 +248,7 @@ class _Run:
     def _store_unit(self, res, batches, version, kind) -> None:
         u = res.unit
         for rows, series in batches:
-            rows = [r for r in rows if not (r.case_id in self.existing and r.method == "certified_reference")]
+            rows = [r for r in rows if not (r.case_id in self.existing and r.method == REFERENCE_METHOD)]
             rows = [r for r in rows if r.case_id not in self.existing
                     or r.case_id == getattr(u.payload, "case_id", None)]
             if rows or series:
