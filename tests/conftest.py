@@ -1,4 +1,6 @@
-"""Shared test helpers: random consistent states of a problem, paths to shared data."""
+"""Shared test helpers: random consistent states of a problem, and the one way to the
+external data (:func:`needs_data`, :func:`data_marks`: tests that need ``../shared/data``
+are marked ``data`` and skip with the reason without it)."""
 
 from __future__ import annotations
 
@@ -11,8 +13,41 @@ import pytest
 from formulations.muscles.degroote2016 import DeGrooteMuscle
 from formulations.muscles.spagele import SpageleMuscle
 
-#: ../shared next to the repository (tests may read it; the product never does).
+#: ../shared next to the repository (tests may read it; the product never does), or
+#: ``$MSKBENCH_SHARED``. ``.ci/run`` points it at an empty folder once more and runs the
+#: tests marked ``data`` with ``--data-must-skip``: every one of them must skip.
 SHARED = Path(os.environ.get("MSKBENCH_SHARED", Path(__file__).resolve().parents[2] / "shared"))
+DATA = SHARED / "data"
+
+
+def data_marks(*parts) -> list:
+    """The marks of a test that needs ``DATA/<parts>``: ``data``, and a skip with the reason
+    where it is absent (``pytestmark = data_marks(...)``, ``pytest.param(..., marks=...)``)."""
+    path = DATA.joinpath(*parts)
+    return [pytest.mark.data, pytest.mark.skipif(not path.exists(), reason=(
+        f"needs {path} (../shared/data beside the checkout, or MSKBENCH_SHARED)"))]
+
+
+def needs_data(*parts):
+    """Decorator form of :func:`data_marks`."""
+    def mark(test):
+        for m in data_marks(*parts):
+            test = m(test)
+        return test
+    return mark
+
+
+def pytest_addoption(parser):
+    parser.addoption("--data-must-skip", action="store_true",
+                     help="fail every test that runs: with MSKBENCH_SHARED pointing at an empty folder, "
+                          "the tests marked 'data' must all skip")
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_runtest_call(item):
+    if item.config.getoption("--data-must-skip"):
+        pytest.fail(f"{item.nodeid} ran without its data: a test that needs ../shared/data must be marked "
+                    f"with conftest.needs_data or data_marks and skip without it")
 
 
 def random_state(problem, rng, *, velocity_scale=2.0, stretch=0.004):

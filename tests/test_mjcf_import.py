@@ -5,17 +5,15 @@ import json
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import casadi as ca
 import mujoco
 import numpy as np
 import pytest
 
+from conftest import DATA, needs_data
 from formulations.mjcf_import import JUMP_MM, ImportOptions, MJCFImportError, import_mjcf, path_jumps
 from formulations.problems.chain import chain_mjcf
-
-SHARED = Path(__file__).resolve().parents[2] / "shared"
 
 MUSCLE = ("<tendon><spatial name='t'><site site='o'/><site site='i'/></spatial></tendon>"
           "<actuator><muscle name='m' tendon='t' force='100'/></actuator>")
@@ -100,12 +98,11 @@ def test_chain_surrogates_match_mujoco_tendons():
     assert 0 < recorded < 0.01
 
 
+@needs_data("myo_sim", "elbow", "myoelbow_2dof6muscles.xml")
 def test_myoelbow_surrogates_match_wrapping_tendons():
     """MyoSuite's elbow: tendons wrap over cylinders; the fit's recorded held-out errors
     hold on postures drawn here."""
-    path = SHARED / "data" / "myo_sim" / "elbow" / "myoelbow_2dof6muscles.xml"
-    if not path.exists():
-        pytest.skip(f"no {path}")
+    path = DATA / "myo_sim" / "elbow" / "myoelbow_2dof6muscles.xml"
     p = import_mjcf(str(path), name="myoelbow")
     worst_len, worst_ma = _surrogate_errors(p, n=100)
     recorded_ma = max(f.max_moment_arm_mm for f in p.path_fits)

@@ -5,7 +5,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
-from conftest import SHARED
+from conftest import DATA, data_marks
 from formulations.collocation import CollocationSolver
 from formulations.redundancy import (DataUnavailable, arbitrary_guess, load_redundancy_data,
                                      redundancy_problem)
@@ -14,9 +14,8 @@ from formulations.redundancy.opensim_inputs import opensim_redundancy_data
 from formulations.redundancy.problem import reserve_torques
 from formulations.redundancy.problems import GAIT10DOF18MUSC
 
-DATA = SHARED / "data"
 G10 = DATA / "opensim-models" / "gait10dof18musc"
-pytestmark = pytest.mark.skipif(not G10.is_dir(), reason="needs ../shared/data")
+pytestmark = data_marks("opensim-models", "gait10dof18musc")
 
 
 @pytest.fixture(scope="module")

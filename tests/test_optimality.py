@@ -6,7 +6,7 @@ import math
 import pytest
 
 from bench.studies.optimality import KickStudy, LimitStudy, PostOptimalityStudy
-from conftest import SHARED
+from conftest import DATA, needs_data
 
 
 def _rows(study, *args):
@@ -59,8 +59,7 @@ def test_time_optimal_kick_sizes_match_paper_002():
     assert abs(tf[0] - tf[1]) < 1e-6 and 0.3 < tf[0] < 0.6  # measured 0.4377 s
 
 
-needs_opensim_data = pytest.mark.skipif(not (SHARED / "data" / "opensim-core-moco-tests").is_dir(),
-                                        reason="needs ../shared/data")
+needs_opensim_data = needs_data("opensim-core-moco-tests")
 
 
 def test_opensim_activation_defect_is_detected():
@@ -82,7 +81,7 @@ def test_moco_reproduces_its_own_test_and_ours_is_close(tmp_path):
     from bench.studies.moco import MocoPeerTestStudy
 
     rows = {(r.case_id.rsplit("/", 1)[-1], r.metric): r for r in
-            _rows(MocoPeerTestStudy(), str(SHARED / "data"), str(tmp_path))}
+            _rows(MocoPeerTestStudy(), str(DATA), str(tmp_path))}
     moco = rows[("MocoInverse", "rms_controls_vs_stored")]
     assert moco.status == "ok" and moco.value < 1e-2  # Moco's own acceptance
     ours = rows[("ours", "rms_excitation_diff_vs_stored")]

@@ -7,7 +7,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from conftest import SHARED
+from conftest import DATA, data_marks
 from formulations.skeleton3d import RigidBodyTree, tree_from_mujoco
 
 #: Free base, a body with three joints (hinge with a ref, slide, hinge), a ball joint,
@@ -81,11 +81,9 @@ MYO = ["elbow/myoelbow_2dof6muscles.xml", "hand/myohand.xml", "arm/myoarm.xml", 
        "body/myobody.xml"]
 
 
-@pytest.mark.parametrize("model", MYO)
+@pytest.mark.parametrize("model", [pytest.param(m, marks=data_marks("myo_sim", m)) for m in MYO])
 def test_myosuite_skeletons_match_mujoco(model):
-    path = SHARED / "data" / "myo_sim" / model
-    if not path.exists():
-        pytest.skip(f"no {path}")
+    path = DATA / "myo_sim" / model
     compare(mujoco.MjModel.from_xml_path(str(path)), n=2)
 
 

@@ -9,9 +9,9 @@ import pytest
 
 from bench.cli import main
 from bench.validate.mjcf import MJCFError, load_scenario_file, load_user_mjcf, validate_mjcf
-from conftest import SHARED
+from conftest import DATA, needs_data
 
-MYO = SHARED / "data" / "myo_sim"
+MYO = DATA / "myo_sim"
 ELBOW = "elbow/myoelbow_2dof6muscles.xml"
 FINGER = "finger/myofinger_v0.xml"
 HAND = "hand/myohand.xml"
@@ -44,13 +44,13 @@ def failing(res):
     return {(c.group, c.subject): c.detail for c in res["checks"] if not c.passed}
 
 
+@needs_data("myo_sim", ELBOW)
 def test_shipped_elbow_gets_a_verdict_with_its_reasons(tmp_path, capsys):
     """myoelbow (2 DOF, 6 muscles) through the CLI: its shipped Euler at 2 ms is within the
     budget in both scenarios, paths and limits are sound; it fails on one stated reason:
     BICshort's lengthrange (from the file) misses 7 % of the lengths the elbow's own range
     gives it (MuJoCo's lengthrange tolerance is 5 %)."""
     path = MYO / ELBOW
-    assert path.exists(), f"shared data missing: {path}"
     code = main(["validate", "--mjcf", str(path), "--out", str(tmp_path)])
     out = capsys.readouterr().out
     assert code == 1
@@ -74,6 +74,7 @@ def test_shipped_elbow_gets_a_verdict_with_its_reasons(tmp_path, capsys):
     assert any(r[1] == "cpu_s_per_sim_s" and r[2] > 0 for r in rows)
 
 
+@needs_data("myo_sim", ELBOW)
 def test_raised_timestep_fails_the_budget(tmp_path):
     """The elbow with <option timestep> raised from 2 ms to 10 ms (the smallest 1-2-5 step at
     which its Euler error exceeds 1 deg RMS in the constant scenario, measured)."""
@@ -86,6 +87,7 @@ def test_raised_timestep_fails_the_budget(tmp_path):
     assert res["shipped"] == {"method": "mujoco_euler", "timestep_s": 0.01}
 
 
+@needs_data("myo_sim", ELBOW)
 def test_broken_tendon_path_fails_fast(tmp_path, capsys):
     """BRA's insertion moved onto the humerus: its path crosses no joint. The span check
     names it and the step sweep is skipped (seconds, not the sweep's minutes)."""
@@ -103,6 +105,7 @@ def test_broken_tendon_path_fails_fast(tmp_path, capsys):
     assert "timestep" not in rep["wall_s"] and "span: 5/6 pass" in out
 
 
+@needs_data("myo_sim", FINGER)
 def test_shipped_finger_fails_for_stated_reasons():
     """myofinger: all muscles at 0.5 drive three joints 2.7-8.6 deg past their limits, and its
     shipped Euler at 2 ms is 5.9 deg RMS off in the ramp (measured)."""
@@ -116,6 +119,7 @@ def test_shipped_finger_fails_for_stated_reasons():
 
 
 @pytest.mark.nightly  # about 5 minutes: the whole default sweep on a 23-DOF, 39-muscle hand
+@needs_data("myo_sim", HAND)
 def test_shipped_hand_verdict(tmp_path, capsys):
     code = main(["validate", "--mjcf", str(MYO / HAND), "--out", str(tmp_path)])
     out = capsys.readouterr().out

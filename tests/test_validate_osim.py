@@ -15,16 +15,16 @@ import xml.etree.ElementTree as ET
 import pytest
 
 from bench.cli import main
+from conftest import DATA, data_marks
 
-SHARED = os.path.join(os.path.dirname(__file__), os.pardir, os.pardir, "shared", "data",
-                      "opensim-models")
+SHARED = str(DATA / "opensim-models")
 G10 = os.path.join(SHARED, "gait10dof18musc")
 G2392 = os.path.join(SHARED, "gait2392")
 SAGITTAL = ["hip_flexion_r", "knee_angle_r", "ankle_angle_r"]
 WINDOW = ["0.5333", "1.9334"]  # the right-heel-strike cycle plus five IK samples at each end
 
 pytestmark = [
-    pytest.mark.skipif(not os.path.isdir(SHARED), reason="../shared/data/opensim-models not present"),
+    *data_marks("opensim-models"),
     pytest.mark.skipif(shutil.which("python") is None, reason="no python on PATH"),
 ]
 
