@@ -29,7 +29,7 @@ from pathlib import Path
 
 from .external import DATA_ENV, DataUnavailable
 from .forms import build_explicit, build_implicit
-from .import_registry import problem_summary, read_registry, write_registry
+from .import_registry import problem_summary, read_registry, registry_path, write_registry
 from .mjcf_import import ImportOptions, MJCFImportError, identifier, import_mjcf
 from .mujoco_base import VARIANTS
 from .mujoco_form import build_mujoco
@@ -77,6 +77,18 @@ def scenario_duration(name: str, scenario: str | None) -> float:
             raise ValueError(f"problem {name!r} has scenarios {', '.join(DURATIONS)}, not {scenario!r}")
         return DURATIONS[sc]
     return get_problem(name).scenario(scenario).duration
+
+
+def describe(name: str) -> dict:
+    """A built-in problem's sizes, scenarios and description (``n_dof``, ``n_muscles``,
+    ``n_states``, ``scenarios``, ``description``) without writing anything: a member of the
+    chain family is described, not built."""
+    m = _CHAIN.match(name)
+    if m and (name in PROBLEMS or name not in registry()):
+        return chain.chain_summary(int(m.group(1)), int(m.group(2)), "rigid" if m.group(3) else "compliant")
+    p = get_problem(name)
+    return {"n_dof": p.n_dof, "n_muscles": p.n_muscles, "n_states": p.n_states,
+            "scenarios": tuple(p.scenarios), "description": p.description}
 
 
 def problem_names() -> list:
@@ -137,7 +149,13 @@ def _registered(name: str):
     if not os.path.isfile(entry["source"]):
         raise DataUnavailable(f"imported model {name!r}: its file {entry['source']} is gone; import "
                               f"it again from where it is now (`mskbench import PATH --name {name}`)")
-    return with_default_scenarios(import_mjcf(entry["source"], ImportOptions(**entry["options"]), name=name))
+    try:
+        options = ImportOptions(**entry["options"])
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"import registry {registry_path()}: entry {name!r} has import options this "
+                         f"mskbench does not take ({exc}); import the model again (`mskbench import "
+                         f"{entry['source']} --name {name}`)") from None
+    return with_default_scenarios(import_mjcf(entry["source"], options, name=name))
 
 
 # -- forms -----------------------------------------------------------------------------------

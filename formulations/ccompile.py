@@ -14,8 +14,14 @@ A second build with the same key compiles nothing. Compilation takes a file lock
 worker processes asking for the same library build it once; the library is written under
 a temporary name and renamed, so a killed build never leaves a half-written file.
 
+A cached library is verified before it is used: its size and SHA-256 are recorded beside
+it (``<library>.sha256``) when it is built, and a library whose record is missing or does
+not match (truncated, overwritten, another program's file) is rebuilt, with one line
+saying so (:func:`formulations.notices.notice`); loading it is never tried.
+
 The cache directory is ``$MSKBENCH_CACHE/kernels`` if ``MSKBENCH_CACHE`` is set, else
-``$XDG_CACHE_HOME/mskbench/kernels`` (default ``~/.cache/mskbench/kernels``).
+``$XDG_CACHE_HOME/mskbench/kernels`` (default ``~/.cache/mskbench/kernels``);
+:func:`check_cache_root` refuses one that is not a writable directory, naming the fix.
 """
 
 from __future__ import annotations
@@ -24,6 +30,7 @@ import ctypes
 import fcntl
 import functools
 import hashlib
+import json
 import os
 import shutil
 import subprocess
@@ -33,8 +40,11 @@ from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 
-#: Bumped when the layout or meaning of cached libraries changes.
-CACHE_FORMAT = 1
+from .notices import notice
+
+#: Bumped when the layout or meaning of cached libraries changes (2: a size and hash
+#: record beside every library).
+CACHE_FORMAT = 2
 #: Flags for every library. ``-ffp-contract=off`` keeps the compiled arithmetic the same
 #: as the interpreted one (no fused multiply-add), so backends agree to rounding.
 DEFAULT_FLAGS = ("-O2", "-ffp-contract=off", "-fPIC", "-shared")
@@ -54,13 +64,74 @@ class CompilerUnavailable(RuntimeError):
     """No working C compiler: the compiled backend cannot be used."""
 
 
-def cache_directory() -> Path:
-    """Where compiled libraries are kept (see module docstring)."""
+class CacheUnavailable(ValueError):
+    """The cache directory cannot be used; the message names it and the fix."""
+
+
+def cache_root() -> Path:
+    """The root of mskbench's caches: ``$MSKBENCH_CACHE``, else ``$XDG_CACHE_HOME/mskbench``
+    (default ``~/.cache/mskbench``); the compiled libraries are in its ``kernels/``."""
     root = os.environ.get("MSKBENCH_CACHE")
     if root:
-        return Path(root) / "kernels"
+        return Path(root)
     xdg = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(xdg) / "mskbench" / "kernels"
+    return Path(xdg) / "mskbench"
+
+
+def cache_directory() -> Path:
+    """Where compiled libraries are kept (see module docstring)."""
+    return cache_root() / "kernels"
+
+
+def check_cache_root() -> Path:
+    """The cache root, created if missing; :class:`CacheUnavailable` naming the variable and
+    the fix when it is not a directory this user can write (a file, ``/dev/null``, read-only)."""
+    root = cache_root()
+    source = "MSKBENCH_CACHE" if os.environ.get("MSKBENCH_CACHE") else "the cache directory"
+    fix = ("set MSKBENCH_CACHE to a directory you can write to (or unset it to use "
+           "~/.cache/mskbench)")
+    if root.exists() and not root.is_dir():
+        raise CacheUnavailable(f"{source} {str(root)!r} is not a directory; {fix}")
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CacheUnavailable(f"{source} {str(root)!r} cannot be created ({exc.strerror or exc}); {fix}") from None
+    if not os.access(root, os.W_OK | os.X_OK):
+        raise CacheUnavailable(f"{source} {str(root)!r} is not writable; {fix}")
+    return root
+
+
+def _digest(path: Path) -> dict:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return {"size": path.stat().st_size, "sha256": h.hexdigest()}
+
+
+def _record_path(target: Path) -> Path:
+    return target.with_name(target.name + ".sha256")
+
+
+def _damage(target: Path) -> str | None:
+    """Why the cached library ``target`` cannot be trusted (None: it matches its record)."""
+    try:
+        record = json.loads(_record_path(target).read_text())
+    except FileNotFoundError:
+        return "no size and hash record beside it"
+    except (OSError, ValueError) as exc:
+        return f"its record is unreadable ({exc})"
+    if not isinstance(record, dict) or not isinstance(record.get("size"), int):
+        return "its record is not a size and hash"
+    try:
+        found = _digest(target)
+    except OSError as exc:
+        return f"it cannot be read ({exc.strerror or exc})"
+    if found["size"] != record["size"]:
+        return f"{found['size']} bytes where {record['size']} were written (truncated or overwritten)"
+    if found["sha256"] != record.get("sha256"):
+        return "its content is not what was written"
+    return None
 
 
 def compiler_command() -> str | None:
@@ -113,12 +184,15 @@ class BuiltLibrary:
     compile_s : float
         Wall time spent generating nothing and compiling here, s (0 when from the cache).
     from_cache : bool
+    note : str
+        Why the library was rebuilt when the cached one was damaged ("" otherwise).
     """
 
     path: Path
     key: str
     compile_s: float
     from_cache: bool
+    note: str = ""
 
 
 def build_library(label: str, sources: dict[str, str], *, include_dirs=(), libraries=(),
@@ -160,18 +234,33 @@ def build_library(label: str, sources: dict[str, str], *, include_dirs=(), libra
         h.update(sources[name].encode())
         h.update(b"\0")
     key = h.hexdigest()
-    root = Path(directory) if directory is not None else cache_directory()
-    root.mkdir(parents=True, exist_ok=True)
+    if directory is None:
+        check_cache_root()
+        root = cache_directory()
+    else:
+        root = Path(directory)
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CacheUnavailable(f"cache directory {str(root)!r} cannot be created ({exc.strerror or exc}); "
+                               f"set MSKBENCH_CACHE to a directory you can write to") from None
     safe = "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in label)[:60]
     target = root / f"{safe}-{key[:16]}.so"
-    if target.exists():
+    if target.exists() and _damage(target) is None:
         return BuiltLibrary(target, key, 0.0, True)
     lock = root / f".{safe}-{key[:16]}.lock"
     with open(lock, "w") as lf:
         fcntl.flock(lf, fcntl.LOCK_EX)
         try:
-            if target.exists():  # built by another process while we waited
-                return BuiltLibrary(target, key, 0.0, True)
+            note = ""
+            if target.exists():  # built by another process while we waited, or damaged
+                why = _damage(target)
+                if why is None:
+                    return BuiltLibrary(target, key, 0.0, True)
+                note = f"rebuilt {target.name}: the cached library was damaged ({why})"
+                notice(f"kernel cache: {target}: {why}; rebuilding it")
+                for stale in (target, _record_path(target)):
+                    stale.unlink(missing_ok=True)
             start = time.perf_counter()
             with tempfile.TemporaryDirectory(dir=root, prefix=f".build-{safe}-") as tmp:
                 files = []
@@ -188,16 +277,31 @@ def build_library(label: str, sources: dict[str, str], *, include_dirs=(), libra
                 if proc.returncode != 0:
                     raise CompilerUnavailable(f"compiling {label} failed ({' '.join(cmd[:3])} ...): "
                                               f"{proc.stderr.strip()[-1500:]}")
+                record = Path(tmp) / "lib.so.sha256"
+                record.write_text(json.dumps(_digest(out)))
+                os.replace(record, _record_path(target))  # the record first: a library without one is rebuilt
                 os.replace(out, target)
-            return BuiltLibrary(target, key, time.perf_counter() - start, False)
+            return BuiltLibrary(target, key, time.perf_counter() - start, False, note)
         finally:
             fcntl.flock(lf, fcntl.LOCK_UN)
+
+
+def open_library(path: Path) -> ctypes.CDLL:
+    """``ctypes.CDLL`` of a verified library; one that still cannot be loaded is removed
+    (the next build makes it again) and :class:`CompilerUnavailable` says so."""
+    try:
+        return ctypes.CDLL(str(path))
+    except OSError as exc:
+        for stale in (path, _record_path(path)):
+            stale.unlink(missing_ok=True)
+        raise CompilerUnavailable(f"the compiled library {path} cannot be loaded ({exc}); it was removed "
+                                  f"from the cache and is rebuilt on the next run") from None
 
 
 def load_library(built: BuiltLibrary, signatures: dict) -> ctypes.CDLL:
     """Load a built library and declare its C functions: ``signatures`` maps a function
     name to (restype, argtypes)."""
-    lib = ctypes.CDLL(str(built.path))
+    lib = open_library(built.path)
     for name, (restype, argtypes) in signatures.items():
         fn = getattr(lib, name)
         fn.restype, fn.argtypes = restype, argtypes

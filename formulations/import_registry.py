@@ -12,7 +12,7 @@ import json
 import os
 from pathlib import Path
 
-from .ccompile import cache_directory
+from .ccompile import cache_directory, check_cache_root
 
 
 def registry_path() -> Path:
@@ -21,20 +21,45 @@ def registry_path() -> Path:
 
 
 def read_registry() -> dict:
-    """name -> {"source", "options", "summary", "imported"} of every registered import."""
+    """name -> {"source", "options", "summary", "imported"} of every registered import;
+    ValueError naming the file, what is wrong and the fix when it is not such a record."""
     p = registry_path()
     try:
         doc = json.loads(p.read_text())
-    except FileNotFoundError:
+    except (FileNotFoundError, NotADirectoryError):
         return {}
-    except (OSError, ValueError) as exc:
-        raise ValueError(f"import registry {p} is damaged ({exc}); delete it and import the models "
-                         f"again (`mskbench import PATH`)") from None
-    return doc.get("models", {}) if isinstance(doc, dict) else {}
+    except (OSError, ValueError, RecursionError) as exc:
+        raise ValueError(f"import registry {p} is damaged ({type(exc).__name__}: {str(exc)[:120]}); "
+                         f"delete it and import the models again (`mskbench import PATH`)") from None
+    fix = f"delete {p} (or that entry) and import the models again (`mskbench import PATH`)"
+    if not isinstance(doc, dict) or not isinstance(doc.get("models", {}), dict):
+        raise ValueError(f"import registry {p} is not a registry ({{\"models\": {{name: record}}}}); {fix}")
+    models = doc.get("models", {})
+    for name, entry in models.items():
+        why = _bad_entry(name, entry)
+        if why:
+            raise ValueError(f"import registry {p}: entry {name!r} {why}; {fix}")
+    return models
+
+
+def _bad_entry(name, entry) -> str | None:
+    """Why a registry entry is not a model record (None: it is one)."""
+    if not isinstance(entry, dict):
+        return f"is {type(entry).__name__} {str(entry)[:40]!r}, not a model record"
+    if not isinstance(entry.get("source"), str) or not entry["source"]:
+        return "has no source file"
+    if not isinstance(entry.get("options"), dict):
+        return "has no import options"
+    if not isinstance(entry.get("summary", {}), dict):
+        return "has a summary that is not a record"
+    if not isinstance(name, str) or not name.isidentifier():
+        return "is not a problem name"
+    return None
 
 
 def write_registry(models: dict) -> None:
     """Replace the registry's models (atomically: a reader sees the old file or the new)."""
+    check_cache_root()
     p = registry_path()
     p.parent.mkdir(parents=True, exist_ok=True)
     tmp = p.with_suffix(f".tmp{os.getpid()}")

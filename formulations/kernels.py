@@ -182,7 +182,10 @@ def compile_functions(label: str, functions: dict, *, directory=None) -> KernelL
     with _LOCK:
         lib = _LOADED.get(built.path)
         if lib is None:
-            lib = _LOADED[built.path] = ctypes.CDLL(str(built.path))
+            try:
+                lib = _LOADED[built.path] = ccompile.open_library(built.path)
+            except ccompile.CompilerUnavailable as exc:
+                raise KernelUnavailable(str(exc)) from None
     kernels = {kind: _load_kernel(lib, built.path, kind, fn) for kind, fn in functions.items()}
     return KernelLibrary(label=label, library=built, kernels=kernels, generate_s=generate_s,
                          unit=unit, handle=lib, flags=flags, code_bytes=len(code))

@@ -48,9 +48,10 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from .ccompile import cache_directory
+from .ccompile import cache_directory, check_cache_root
 from .coupled import CoupledTree, Coupling
 from .muscles.degroote2016 import DEGROOTE2016_CURVES, DeGrooteMuscle
+from .notices import notice
 from .problem import Actuator, MusclePath, Problem
 from .skeleton3d import tree_from_mujoco
 
@@ -569,22 +570,35 @@ def _fits_cache_path(key: str) -> Path:
 
 
 def _load_fits(key: str):
+    """The cached path fits of ``key``; None (refit) when absent, and also when the file is
+    not such a record (then one line says so)."""
     p = _fits_cache_path(key)
     try:
         doc = json.loads(p.read_text())
-    except (OSError, ValueError):
+    except (FileNotFoundError, NotADirectoryError):
         return None
-    if doc.get("key") != key:
+    except (OSError, ValueError, RecursionError) as exc:
+        notice(f"path-fit cache {p}: unreadable ({type(exc).__name__}); fitting again")
         return None
-    return tuple(PathFit(**{k: tuple(map(tuple, v)) if k == "exponents" else
-                            (tuple(v) if isinstance(v, list) else v) for k, v in f.items()})
-                 for f in doc["fits"])
+    try:
+        if not isinstance(doc, dict) or doc.get("key") != key or not isinstance(doc.get("fits"), list):
+            raise TypeError("not a record of this model's fits")
+        fits = tuple(PathFit(**{k: tuple(map(tuple, v)) if k == "exponents" else
+                                (tuple(v) if isinstance(v, list) else v) for k, v in f.items()})
+                     for f in doc["fits"])
+        if not fits or not all(np.all(np.isfinite(np.asarray(f.coefficients, float))) for f in fits):
+            raise TypeError("no fits, or fits with coefficients that are not finite")
+    except (TypeError, ValueError, AttributeError) as exc:
+        notice(f"path-fit cache {p}: {exc}; fitting again")
+        return None
+    return fits
 
 
 def _store_fits(key: str, fits) -> None:
+    check_cache_root()
     p = _fits_cache_path(key)
     p.parent.mkdir(parents=True, exist_ok=True)
-    tmp = p.with_suffix(".tmp")
+    tmp = p.with_suffix(f".tmp{os.getpid()}")
     tmp.write_text(json.dumps({"key": key, "fits": [asdict(f) for f in fits]}))
     os.replace(tmp, p)
 

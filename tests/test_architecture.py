@@ -27,7 +27,8 @@ PACKAGES = ("formulations", "reference", "reports", "bench")
 #: or a lower one.
 LAYERS = (
     # formulations: models, then problems, then the catalog, then what is built on problems
-    ("formulations.ccompile", "formulations.numeric", "formulations.scenario", "formulations.external",
+    ("formulations.notices", "formulations.ccompile", "formulations.numeric", "formulations.scenario",
+     "formulations.external",
      "formulations.consistent", "formulations.equilibrium", "formulations.muscles",
      "formulations.collocation"),
     ("formulations.skeleton", "formulations.skeleton3d", "formulations.coupled", "formulations.kernels",

@@ -9,6 +9,7 @@ import os
 import tempfile
 import time
 
+from formulations.ccompile import CacheUnavailable, check_cache_root
 from formulations.catalog import get_problem, is_problem, problem_names, register_mjcf
 from formulations.external import DATA_ENV
 from formulations.mjcf_import import ImportOptions, MJCFImportError
@@ -22,7 +23,7 @@ from ..results.store import ResultsStore, check_store
 DEFAULT_OUT = "mskbench-results"
 
 __all__ = ["DEFAULT_OUT", "UsageError", "choice", "positive", "positive_int", "unit_interval", "backend",
-           "prepare_out", "check_out_store", "open_run", "problem_arg", "import_model", "log"]
+           "prepare_out", "check_cache", "check_out_store", "open_run", "problem_arg", "import_model", "log"]
 
 
 def log(*args) -> None:
@@ -91,6 +92,15 @@ def prepare_out(path: str, arg: str = "--out") -> str:
     return path
 
 
+def check_cache() -> None:
+    """The cache directory (compiled kernels, path fits, imports) usable, else a UsageError
+    naming ``MSKBENCH_CACHE`` and the fix; before anything is run or written."""
+    try:
+        check_cache_root()
+    except CacheUnavailable as exc:
+        raise UsageError(str(exc)) from None
+
+
 def check_out_store(out: str) -> None:
     """Refuse a bad results store in ``out`` (exit 2) before anything is created or written;
     nothing to check where ``out`` or its store does not exist yet."""
@@ -118,6 +128,7 @@ def open_run(args):
 
 def problem_arg(value: str, data: str | None = None) -> str:
     """--problem: a problem's name, or an MJCF file (imported and registered by its stem)."""
+    check_cache()
     if value.endswith(".xml") or os.sep in value:
         return import_model(value, None, "compliant", True).name
     if data is not None:
@@ -139,6 +150,7 @@ def problem_arg(value: str, data: str | None = None) -> str:
 def import_model(path: str, name: str | None, tendon: str, weld: bool, log=log):
     """Import ``path`` as a registered problem; bad files and options are a UsageError."""
     choice("--tendon", tendon, ("compliant", "rigid"))
+    check_cache()
     start = time.perf_counter()
     log(f"importing {path} (path surrogates fitted once, then cached) ...")
     try:

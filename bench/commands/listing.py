@@ -6,16 +6,18 @@ from __future__ import annotations
 
 import os
 
-from formulations.catalog import FORMS, PROBLEMS, get_problem, registry
+from formulations.catalog import FORMS, PROBLEMS, describe, registry
 from formulations.collocation import SCHEMES
 from formulations.external import DATA_ENV
 from formulations.muscles import MUSCLE_MODELS
 from formulations.problems.myosuite import MYOSUITE
 from formulations.redundancy import REDUNDANCY_PROBLEMS
+from reports.format import significant
 
 from ..harness.options import UsageError
 from ..harness.suites import SUITES
 from ..methods import BACKENDS, METHODS, default_backend
+from ..methods.adaptive import ADAPTIVE_METHODS
 from ..studies import Study
 
 NAME = "list"
@@ -29,9 +31,9 @@ def add_parser(sub) -> None:
 def _problems() -> None:
     print("problems:")
     for name in PROBLEMS:
-        p = get_problem(name)
-        print(f"  {name:16s} {p.n_dof} dof, {p.n_muscles} muscles, {p.n_states} states; "
-              f"scenarios: {', '.join(p.scenarios)}\n  {'':16s} {p.description}")
+        p = describe(name)  # writes nothing (the chain family is described, not built)
+        print(f"  {name:16s} {p['n_dof']} dof, {p['n_muscles']} muscles, {p['n_states']} states; "
+              f"scenarios: {', '.join(p['scenarios'])}\n  {'':16s} {p['description']}")
     print("  chain_n<N>_m<M>[_rigid] the chain family of any size (N segments, M muscles per joint)")
     data = os.environ.get(DATA_ENV)
     print(f"MyoSuite models (need --data or {DATA_ENV} with myo_sim/; {'set: ' + data if data else 'not set'}):")
@@ -45,8 +47,9 @@ def _problems() -> None:
     for name, entry in models.items():
         sm = entry.get("summary", {})
         print(f"  {name:16s} {sm.get('n_dof')} dof, {sm.get('n_muscles')} muscles, {sm.get('n_states')} states, "
-              f"{sm.get('tendon')} tendons; paths: moment-arm RMS median {sm.get('moment_arm_rms_mm_median', 0):.3g} "
-              f"mm, worst {sm.get('moment_arm_rms_mm_worst', 0):.3g} mm\n  {'':16s} {entry.get('source')} "
+              f"{sm.get('tendon')} tendons; paths: moment-arm RMS median "
+              f"{significant(sm.get('moment_arm_rms_mm_median'))} mm, worst "
+              f"{significant(sm.get('moment_arm_rms_mm_worst'))} mm\n  {'':16s} {entry.get('source')} "
               f"(imported {entry.get('imported')})")
     print("redundancy problems (paper 001):")
     for name, trial in REDUNDANCY_PROBLEMS.items():
@@ -59,10 +62,17 @@ def run(args) -> int:
     print("forms:")
     for name in FORMS:
         print(f"  {name}")
-    print(f"backends: {', '.join(BACKENDS)} (default here: {default_backend()})")
-    print("methods:")
+    try:
+        here = default_backend()
+    except ValueError as exc:
+        raise UsageError(f"MSKBENCH_BACKEND: {exc}") from None
+    print(f"backends: {', '.join(BACKENDS)} (default here: {here})")
+    print("methods (fixed step):")
     for name, cls in METHODS.items():
         print(f"  {name:16s} order {cls.order}, {cls.form_kind} form: {cls.description}")
+    print("adaptive methods (over a tolerance sweep):")
+    for name, m in ADAPTIVE_METHODS.items():
+        print(f"  {name:16s} {m.form_kind} form, {m.library}: {m.description}; Jacobian {m.jacobian}")
     print("muscle models:")
     for name, desc in MUSCLE_MODELS.items():
         print(f"  {name:16s} {desc}")

@@ -20,7 +20,7 @@ from ..harness.suites import SUITES, get_suite
 from ..methods import METHODS
 from ..results.compare import compare_runs, format_comparison
 from ..results.store import ResultsStore
-from .common import DEFAULT_OUT, backend, check_out_store, choice, positive, prepare_out, problem_arg
+from .common import DEFAULT_OUT, backend, check_cache, check_out_store, choice, positive, prepare_out, problem_arg
 
 NAME = "run"
 HELP = "run a suite, append to DIR/results.sqlite, write DIR/report.html"
@@ -115,6 +115,7 @@ def _workers(text: str | None) -> int | None:
 def run(args) -> int:
     choice("--suite", args.suite, SUITES)
     chosen = backend(args)
+    check_cache()
     if args.data is not None and not os.path.isdir(args.data):
         raise UsageError(f"--data {args.data!r} is not a directory; give the directory that holds "
                          f"opensim-models/ and myo_sim/ (or set MSKBENCH_DATA)")

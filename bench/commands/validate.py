@@ -15,7 +15,7 @@ from ..harness.report import legend
 from ..results.environment import git_commit, machine_info, package_versions
 from ..results.store import ResultsStore
 from ..validate import mjcf, osim
-from .common import DEFAULT_OUT, check_out_store, positive, positive_int, prepare_out
+from .common import DEFAULT_OUT, check_cache, check_out_store, positive, positive_int, prepare_out
 
 NAME = "validate"
 HELP = "validate a user's MuJoCo (--mjcf) or OpenSim (--osim) model"
@@ -86,6 +86,7 @@ def _write(out: str, name: str, page: str, result: dict, as_json) -> str:
 
 
 def _mjcf(args) -> int:
+    check_cache()
     try:
         budget = positive("--budget", args.budget if args.budget is not None else "1.0")
         form = mjcf.load_user_mjcf(args.mjcf)  # bad files fail here, before any work or any directory

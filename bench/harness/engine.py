@@ -30,6 +30,7 @@ from dataclasses import dataclass, field, replace
 
 from formulations.catalog import cached_form, default_scenario, get_problem, is_imported
 from formulations.external import DATA_ENV, DataUnavailable
+from formulations.notices import drain
 from reference import ReferenceCache
 
 from ..methods import default_backend
@@ -128,11 +129,18 @@ class _Run:
         self.sweeps = available_sweeps(sweeps, self.store, self.run_id, self.existing, log, self.console.detail)
         self.versions = {k: sweep_version(s) for k, s in enumerate(self.sweeps)}
         self.references()
+        self.notices()
         if self.backend == "compiled":  # compile time here, apart from every case's run time
             self.kernels()
+            self.notices()
         units = self.units()
         self.run_units(units)
         self.finish()
+
+    def notices(self) -> None:
+        """Print the lines about healed caches this process recorded (workers log theirs)."""
+        for line in drain():
+            self.console.line(line)
 
     def add(self, rows, version, kind="case", series=None) -> None:
         self.store.add_case(self.run_id, stamp(rows, version, kind), series)
@@ -292,6 +300,7 @@ class _Run:
 
     def finish(self) -> None:
         self.store.finish_run(self.run_id)
+        self.notices()
         self.console.close()
         table = self.store.results(self.run_id)
         cases = table[table["kind"] == "case"].groupby("case_id")["status"].first()

@@ -34,6 +34,7 @@ import os
 import numpy as np
 
 from formulations.kernels import KernelUnavailable, form_kernels
+from formulations.notices import notice
 
 from . import overhead
 
@@ -63,6 +64,28 @@ def resolve_linear_solver(linear_solver: str | None, n_or_form, scenario=None, b
     return linear_solver
 
 
+def _bad_choice(path: str, form) -> str | None:
+    """Why the stored choice at ``path`` cannot be used for ``form`` (None: it can)."""
+    try:
+        with open(path) as fh:
+            got = json.load(fh)
+    except (OSError, ValueError) as exc:
+        return f"unreadable ({exc})"
+    if not isinstance(got, dict):
+        return f"holds {type(got).__name__} {str(got)[:40]!r}, not a choice"
+    if got.get("choice") not in MEASURED_SOLVERS:
+        return f"its choice {got.get('choice')!r} is not one of {', '.join(MEASURED_SOLVERS)}"
+    for k in MEASURED_SOLVERS:
+        v = got.get(f"{k}_s", "missing")
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0):
+            return f"its timing {k}_s is {v!r}"
+    if got.get(f"{got['choice']}_s") is None:
+        return f"its choice {got['choice']!r} has no timing"
+    if got.get("n_states") != form.n_states:
+        return f"it is for {got.get('n_states')!r} states, the form has {form.n_states}"
+    return None
+
+
 def measured_linear_solver(form, scenario, backend: str = "compiled") -> dict:
     """The fastest of :data:`MEASURED_SOLVERS` on ``form``'s iteration matrix.
 
@@ -80,14 +103,12 @@ def measured_linear_solver(form, scenario, backend: str = "compiled") -> dict:
     if key in _CHOICES:
         return _CHOICES[key]
     if path and os.path.exists(path):
-        try:
+        why = _bad_choice(path, form)
+        if why is None:
             with open(path) as fh:
-                got = json.load(fh)
-            if got.get("choice") in MEASURED_SOLVERS and "schur_s" in got:
-                _CHOICES[key] = dict(got, stored=path)
-                return _CHOICES[key]
-        except (OSError, ValueError):
-            pass  # unreadable: measure again and rewrite it
+                _CHOICES[key] = dict(json.load(fh), stored=path)
+            return _CHOICES[key]
+        notice(f"linear-solver choice {path}: {why}; measured again")
     cost, notes = {}, {}
     for solver in MEASURED_SOLVERS:
         try:

@@ -43,7 +43,7 @@ def kernel_rows(problem: str, form: str, variant: str | None = None) -> list[Res
         return [ResultRow(metric="compile_s", value=0.0, unit="s", status="ok",
                           message="nothing to compile (MuJoCo's own model)", params=params, **base)]
     params = dict(params, library=kl.library.path.name)
-    msg = "from the kernel cache" if kl.from_cache else "compiled"
+    msg = kl.library.note or ("from the kernel cache" if kl.from_cache else "compiled")
     rows = [ResultRow(metric=m, value=v, unit=u, status="ok", message=msg, params=params, **base)
             for m, v, u in (("compile_s", kl.compile_s, "s"), ("generate_s", kl.generate_s, "s"),
                             ("from_cache", float(kl.from_cache), "1"))]

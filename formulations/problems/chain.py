@@ -91,6 +91,16 @@ def chain_path(n_segments: int, muscles_per_joint: int) -> Path:
     return path
 
 
+def chain_summary(n_segments: int, muscles_per_joint: int, tendon: str = "compliant") -> dict:
+    """What the chain is, without building it (nothing is written): its sizes, scenarios and
+    description, as :func:`chain_model` makes them."""
+    n, m = n_segments, (n_segments - 1) * muscles_per_joint
+    states = 2 * n + m * (2 if tendon == "compliant" else 1)
+    return {"n_dof": n, "n_muscles": m, "n_states": states, "scenarios": ("ramp", "ramp_short"),
+            "description": f"chain_n{n_segments}_m{muscles_per_joint}.xml: {n} coordinates, {m} muscles "
+                           f"({tendon} tendons), imported from MJCF"}
+
+
 @lru_cache(maxsize=None)
 def chain_model(n_segments: int, muscles_per_joint: int, tendon: str = "compliant"):
     """The chain as an imported problem, with the scenarios every imported model gets."""
