@@ -19,7 +19,9 @@ module of :mod:`bench.commands`.
 from __future__ import annotations
 
 import argparse
+import errno
 import os
+import signal
 import sys
 
 # Single-threaded BLAS before numpy/scipy load it: the systems here are small, and idle BLAS
@@ -28,9 +30,10 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from . import commands  # noqa: E402
+from .harness.engine import RunInterrupted  # noqa: E402
 from .harness.executor import route_mujoco_warnings  # noqa: E402
 from .harness.options import UsageError  # noqa: E402
-from .results.store import StoreError  # noqa: E402
+from .results.store import DiskFull, StoreError  # noqa: E402
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -43,14 +46,57 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+def _os_error(exc: OSError) -> str:
+    """One line for an OSError that ends a command: the file, what happened, the fix."""
+    if isinstance(exc, DiskFull):
+        return str(exc)
+    where = f"{exc.filename}: " if exc.filename else ""
+    if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+        return f"{where}no space left on the device; free space there or choose another --out directory"
+    return f"{where}{exc.strerror or exc}"
+
+
+def _terminate(signum, frame):
+    raise KeyboardInterrupt  # SIGTERM stops a run as Ctrl-C does: its workers with it
+
+
+def _empty_values(args) -> list[str]:
+    """The options given an empty value (``--timeout ''``): refused, never taken as absent."""
+    out = []
+    for dest, value in vars(args).items():
+        values = value if isinstance(value, list) else [value]
+        if any(isinstance(v, str) and not v.strip() for v in values):
+            out.append(dest.upper() if dest == "path" else "--" + dest.replace("_", "-"))
+    return out
+
+
 def main(argv=None) -> int:
+    """Run one command; the exit code: 0, 1 (a failed run or check), 2 (bad input), 130
+    (interrupted)."""
     args = build_parser().parse_args(argv)
     route_mujoco_warnings()  # not into MUJOCO_LOG.TXT in the working directory
+    previous = signal.signal(signal.SIGTERM, _terminate) if argv is None else None
     try:
+        empty = _empty_values(args)
+        if empty:
+            raise UsageError(f"{', '.join(empty)}: an empty value; give a value or drop the option")
         return args.func(args)
     except (UsageError, StoreError) as exc:  # bad input; a damaged, foreign, newer or locked store
         print(f"mskbench {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except RunInterrupted as exc:
+        print(f"mskbench {args.command}: interrupted; every case run {exc.run_id} finished is stored: finish it "
+              f"with the same command and --resume {exc.run_id}", file=sys.stderr)
+        return 130
+    except KeyboardInterrupt:
+        print(f"mskbench {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except OSError as exc:  # a full disk, a file that cannot be written: one line, a failed run
+        print(f"mskbench {args.command}: error: {_os_error(exc)}", file=sys.stderr)
+        return 1
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

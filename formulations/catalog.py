@@ -30,7 +30,7 @@ from pathlib import Path
 from .external import DATA_ENV, DataUnavailable
 from .forms import build_explicit, build_implicit
 from .import_registry import problem_summary, read_registry, registry_path, write_registry
-from .mjcf_import import ImportOptions, MJCFImportError, identifier, import_mjcf
+from .mjcf_import import ImportOptions, MJCFImportError, identifier, import_mjcf, name_problem
 from .mujoco_base import VARIANTS
 from .mujoco_form import build_mujoco
 from .mujoco_mjcf import build_mjcf_mujoco
@@ -130,10 +130,11 @@ def register_mjcf(path: str, name: str | None = None, options: ImportOptions | N
     """
     options = options or ImportOptions()
     name = name or identifier(Path(path).stem)
+    why = name_problem(name)
+    if why:
+        raise MJCFImportError(f"name {name!r} {why} (--name)")
     if name in PROBLEMS or _CHAIN.match(name) or name in MYOSUITE:
         raise MJCFImportError(f"name {name!r} is taken by a built-in problem; choose another (--name)")
-    if not name.isidentifier():
-        raise MJCFImportError(f"name {name!r}: use letters, digits and underscores (--name)")
     problem = with_default_scenarios(import_mjcf(path, options, name=name))
     models = registry()
     models[name] = {"source": problem.source, "options": asdict(options),

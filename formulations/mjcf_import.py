@@ -41,7 +41,10 @@ import itertools
 import json
 import math
 import os
+import re
+import stat
 import time
+import unicodedata
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
@@ -222,6 +225,8 @@ def model_file_problem(path) -> str | None:
         return "is a directory; give the path of an MJCF (.xml) model file"
     if not os.path.exists(path):
         return "does not exist; give the path of an MJCF (.xml) model"
+    if not stat.S_ISREG(os.stat(path).st_mode):
+        return "is not a regular file (a FIFO, socket or device); give the path of an MJCF (.xml) model file"
     try:
         with open(path, "rb") as fh:
             empty = not fh.read(1)
@@ -240,9 +245,13 @@ def prepare_model(path: str, options: ImportOptions):
     if problem:
         raise MJCFImportError(f"MJCF file {path!r} {problem}")
     try:
-        spec = mujoco.MjSpec.from_file(path)
+        spec = read_spec(path)
     except ValueError as exc:
         raise MJCFImportError(f"MJCF file {path!r}: MuJoCo could not read it: {exc}") from None
+    bad = non_finite_numbers(spec)
+    if bad:
+        raise MJCFImportError(f"MJCF file {path!r}: numbers that are not finite (NaN or infinite) in "
+                              f"{'; '.join(bad[:5])}{' ...' if len(bad) > 5 else ''}; give finite values")
     notes = []
     free = [j for j in spec.joints if j.type == mujoco.mjtJoint.mjJNT_FREE]
     balls = [j.name for j in spec.joints if j.type == mujoco.mjtJoint.mjJNT_BALL]
@@ -264,6 +273,59 @@ def prepare_model(path: str, options: ImportOptions):
     except ValueError as exc:
         raise MJCFImportError(f"MJCF file {path!r}: MuJoCo could not compile it: {exc}") from None
     return spec, model, notes
+
+
+#: The spec's element lists whose numbers are checked, and how a default element is made.
+_ELEMENTS = {"bodies": lambda s: s.worldbody.add_body(), "geoms": lambda s: s.worldbody.add_geom(),
+             "joints": lambda s: s.worldbody.add_body().add_joint(), "sites": lambda s: s.worldbody.add_site(),
+             "tendons": lambda s: s.add_tendon(), "actuators": lambda s: s.add_actuator()}
+
+
+def _numbers(element) -> dict:
+    """The float attributes of a spec element: name -> array."""
+    import mujoco  # noqa: F401 - the element types come with it
+
+    out = {}
+    for name in dir(element):
+        if name.startswith("_"):
+            continue
+        try:
+            v = getattr(element, name)
+        except Exception:  # noqa: BLE001 - write-only attributes
+            continue
+        if isinstance(v, float) or (isinstance(v, np.ndarray) and v.dtype.kind == "f"):
+            out[name] = np.atleast_1d(np.asarray(v, float))
+    return out
+
+
+def non_finite_numbers(spec) -> list[str]:
+    """Elements of ``spec`` with a number that is NaN or infinite where MuJoCo's default is
+    finite (``pos="nan 0 0"``: MuJoCo would compile it, and a muscle's length-range search
+    on it never ends): ``["body 'a': pos", ...]``."""
+    import mujoco
+
+    blank = mujoco.MjSpec()
+    out = []
+    for kind, make in _ELEMENTS.items():
+        default = {k: np.all(np.isfinite(v)) for k, v in _numbers(make(blank)).items()}
+        for element in getattr(spec, kind):
+            for name, v in _numbers(element).items():
+                if default.get(name, True) and not np.all(np.isfinite(v)):
+                    out.append(f"{kind.rstrip('s').replace('bodie', 'body')} {element.name or '(unnamed)'!r}: {name}")
+    return out
+
+
+def read_spec(path: str):
+    """``MjSpec.from_file(path)`` with MuJoCo's warnings held back while it parses (its
+    "XML contains a 'NaN'" is :func:`non_finite_numbers`' to report, in one line)."""
+    import mujoco
+
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(lambda message: None)
+    try:
+        return mujoco.MjSpec.from_file(path)
+    finally:
+        mujoco.set_mju_user_warning(previous)
 
 
 def compile_spec(spec):
@@ -700,7 +762,26 @@ def import_mjcf(path: str, options: ImportOptions | None = None, *, name: str | 
     return problem
 
 
+#: The longest problem name (it becomes part of generated C names and file names).
+MAX_NAME = 64
+_NAME = re.compile(r"[A-Za-z][A-Za-z0-9]*(_[A-Za-z0-9]+)*_?")
+
+
 def identifier(stem: str) -> str:
-    """A problem name from a file stem: letters, digits and underscores, not starting with a digit."""
-    s = "".join(ch if ch.isalnum() else "_" for ch in stem)
-    return s if s and not s[0].isdigit() else f"m_{s}"
+    """A problem name from a file stem: ASCII letters, digits and single underscores,
+    starting with a letter, at most :data:`MAX_NAME` characters (what CasADi's function
+    names and the compiled libraries' file names take)."""
+    ascii_stem = unicodedata.normalize("NFKD", stem).encode("ascii", "ignore").decode()
+    s = re.sub(r"_+", "_", re.sub(r"[^A-Za-z0-9]", "_", ascii_stem)).strip("_")
+    s = s if s and s[0].isalpha() else f"m_{s}".rstrip("_")
+    return s[:MAX_NAME].rstrip("_")
+
+
+def name_problem(name: str) -> str | None:
+    """Why ``name`` cannot name a problem (None: it can; see :func:`identifier`)."""
+    if len(name) > MAX_NAME:
+        return f"is {len(name)} characters long; use at most {MAX_NAME}"
+    if not _NAME.fullmatch(name):
+        return ("must be ASCII letters, digits and single underscores, starting with a letter "
+                f"(e.g. {identifier(name)!r})")
+    return None

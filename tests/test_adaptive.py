@@ -71,7 +71,7 @@ def test_a_sundials_call_past_its_limit_is_killed_and_recorded():
     limit it is killed (timeout), an exception in it is a failure, a result comes back whole."""
     import time
 
-    from bench.methods.adaptive import run_bounded
+    from bench.methods.bounded import run_bounded
 
     start = time.monotonic()
     assert run_bounded(lambda: time.sleep(60), 1.0)[:2] == (None, "timeout")

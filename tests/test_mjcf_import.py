@@ -151,11 +151,13 @@ def test_import_cli_registers_lists_and_refuses(tmp_path):
     listed = _cli("list", env=env)
     assert listed.returncode == 0 and "twolink" in listed.stdout
     sim = _cli("simulate", "--problem", "twolink", "--method", "rosenbrock1", "--step", "0.01",
-               "--scenario", "ramp_short", env=env)
+               "--scenario", "ramp_short", "--out", str(tmp_path / "out"), env=env)
     assert sim.returncode == 0 and "ok" in sim.stdout, sim.stderr
     model.unlink()  # the registered file is gone: a clear message, exit 2
-    gone = _cli("simulate", "--problem", "twolink", "--method", "rosenbrock1", "--step", "0.01", env=env)
+    gone = _cli("simulate", "--problem", "twolink", "--method", "rosenbrock1", "--step", "0.01",
+                "--out", str(tmp_path / "never"), env=env)
     assert gone.returncode == 2 and "is gone" in gone.stderr and "mskbench import" in gone.stderr
+    assert not (tmp_path / "never").exists()
 
 
 def test_compiling_a_model_runs_no_callback_left_installed():

@@ -18,7 +18,7 @@ from ..harness.report import write_run_report
 from ..harness.selection import on_scenario, select_methods, select_problems, study_problems
 from ..harness.suites import SUITES, get_suite
 from ..methods import METHODS
-from ..results.compare import compare_runs, format_comparison
+from ..results.compare import NoBaseline, compare_runs, format_comparison
 from ..results.store import ResultsStore
 from .common import DEFAULT_OUT, backend, check_cache, check_out_store, choice, positive, prepare_out, problem_arg
 
@@ -112,7 +112,13 @@ def _workers(text: str | None) -> int | None:
     return workers
 
 
+#: The longest time limit a unit may be given, s (a week; the timers below take no more).
+MAX_TIMEOUT_S = 7 * 86400.0
+
+
 def run(args) -> int:
+    if args.quiet and args.verbose:
+        raise UsageError("--quiet and --verbose contradict each other; give one of them")
     choice("--suite", args.suite, SUITES)
     chosen = backend(args)
     check_cache()
@@ -131,7 +137,10 @@ def run(args) -> int:
             check_scheduler(args.scheduler).close()
         except (ValueError, RuntimeError) as exc:
             raise UsageError(str(exc)) from None
-    timeout = positive("--timeout", args.timeout) if args.timeout else None
+    timeout = positive("--timeout", args.timeout) if args.timeout is not None else None
+    if timeout is not None and timeout > MAX_TIMEOUT_S:
+        raise UsageError(f"--timeout {args.timeout} s is more than the {MAX_TIMEOUT_S:g} s (a week) a unit may "
+                         f"be given; give a shorter limit, or none")
     workers = _workers(args.workers)
     out = prepare_out(args.out)
     options = RunOptions(suite=args.suite, data_dir=args.data, workers=workers, scheduler=args.scheduler,
@@ -154,6 +163,9 @@ def _verdict(args, out: str, run_id: str, baseline: str | None) -> int:
         if args.compare_to:
             try:
                 cmp = compare_runs(store, baseline, run_id)
+            except NoBaseline as exc:  # the first run of a nightly job: nothing to compare with yet
+                print(f"mskbench run: nothing compared: {exc}")
+                return code
             except ValueError as exc:
                 print(f"mskbench run: comparison not possible: {exc}", file=sys.stderr)
                 return 2

@@ -20,6 +20,9 @@ from .common import DEFAULT_OUT, check_cache, check_out_store, positive, positiv
 NAME = "validate"
 HELP = "validate a user's MuJoCo (--mjcf) or OpenSim (--osim) model"
 
+#: The options of --osim alone (refused with --mjcf rather than ignored).
+OSIM_ONLY = ("ik", "grf", "coordinates", "muscles", "window", "intervals", "checks", "costate_muscles",
+             "time_limit")
 #: validate_osim's argument names -> the options a CLI user typed.
 OSIM_OPTIONS = {"model": "--osim", "ik": "--ik", "grf_xml": "--grf", "window": "--window",
                 "coordinates": "--coordinates", "checks": "--checks"}
@@ -35,12 +38,12 @@ def add_parser(sub) -> None:
     v.add_argument("--coordinates", nargs="+", help="--osim: coordinates to validate")
     v.add_argument("--muscles", nargs="+", help="--osim: muscles (default: all spanning the coordinates)")
     v.add_argument("--window", nargs=2, metavar=("T0", "T1"), help="--osim: time window, s (default: the trial)")
-    v.add_argument("--intervals", default="100", help="--osim: mesh intervals N (mesh accuracy: N vs 2N)")
+    v.add_argument("--intervals", help="--osim: mesh intervals N (mesh accuracy: N vs 2N; default 100)")
     v.add_argument("--checks", help="--osim: comma-separated subset of span,moment_arms,curves,"
                    "fibers,redundancy,costate (default: all)")
-    v.add_argument("--costate-muscles", dest="costate_muscles", default="3",
+    v.add_argument("--costate-muscles", dest="costate_muscles",
                    help="--osim: muscles in the costate check (default 3)")
-    v.add_argument("--time-limit", dest="time_limit", default="600",
+    v.add_argument("--time-limit", dest="time_limit",
                    help="--osim: wall-time limit per solve, s (default 600)")
     v.add_argument("--full", action="store_true",
                    help="run the expensive checks even when a prerequisite check failed (default: "
@@ -61,6 +64,11 @@ def run(args) -> int:
     if args.osim and args.scenario:
         raise UsageError("--scenario (excitations for --mjcf's simulations) does not apply to --osim, "
                          "whose motion is the trial's (--ik); drop it")
+    if args.mjcf:
+        given = [f"--{k.replace('_', '-')}" for k in OSIM_ONLY if getattr(args, k) is not None]
+        if given:
+            raise UsageError(f"{', '.join(given)} apply to --osim only (an OpenSim model and its trial); "
+                             f"--mjcf takes --budget, --scenario, --full and --out: drop them")
     return _osim(args) if args.osim else _mjcf(args)
 
 
@@ -150,9 +158,9 @@ def _check_osim_files(args, window) -> None:
 def _osim(args) -> int:
     """Exit 0 when every check passes, 1 when one fails (the failing checks are printed)."""
     window, groups = _osim_request(args)
-    intervals = positive_int("--intervals", args.intervals)
-    costate_n = positive_int("--costate-muscles", args.costate_muscles)
-    time_limit = positive("--time-limit", args.time_limit)
+    intervals = positive_int("--intervals", args.intervals or "100")
+    costate_n = positive_int("--costate-muscles", args.costate_muscles or "3")
+    time_limit = positive("--time-limit", args.time_limit or "600")
     _check_osim_files(args, window)
     check_out_store(args.out)
     out = prepare_out(args.out)

@@ -21,6 +21,8 @@ output goes is :mod:`bench.harness.console`.
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import math
 import multiprocessing as mp
 import os
@@ -67,15 +69,69 @@ def run(items, out: str, options: RunOptions = RunOptions()) -> str:
         os.environ[DATA_ENV] = os.path.abspath(options.data_dir)
     store = ResultsStore(os.path.join(out, "results.sqlite"))
     try:
-        run_id, existing = _begin(store, options)
-        log_path = {"verbose": None, "quiet": os.devnull}.get(options.console,
-                                                              os.path.join(out, "logs", f"{run_id}.log"))
-        with capture_fds(log_path) as term:
-            _Run(list(items), out, options, store, run_id, existing, Console(term, options.console),
-                 log_path).execute()
+        if options.resume:
+            store.run_info(options.resume)  # a run the store holds (its error names the runs there)
+        with owned(out, options.resume) as claim:
+            run_id, existing = _begin(store, options)
+            claim(run_id)
+            log_path = {"verbose": None, "quiet": os.devnull}.get(options.console,
+                                                                  os.path.join(out, "logs", f"{run_id}.log"))
+            try:
+                with capture_fds(log_path) as term:
+                    _Run(list(items), out, options, store, run_id, existing, Console(term, options.console),
+                         log_path).execute()
+            except KeyboardInterrupt:
+                raise RunInterrupted(run_id) from None
     finally:
         store.close()
     return run_id
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """A run stopped by Ctrl-C or SIGTERM: every case it finished is stored; ``--resume
+    run_id`` finishes it."""
+
+    def __init__(self, run_id: str):
+        super().__init__(run_id)
+        self.run_id = run_id
+
+
+@contextlib.contextmanager
+def owned(out: str, resume: str | None):
+    """Hold the run's owner lock (``<out>/locks/<run id>.lock``, an exclusive ``flock``, with
+    the owner's pid) for the block: a run being resumed while its first process still runs
+    is refused (:class:`UsageError`). Yields ``claim(run_id)`` to take the lock of a new run
+    once its id is known. A process that dies releases its lock."""
+    folder = os.path.join(out, "locks")
+    handles = []
+
+    def claim(run_id: str) -> None:
+        if handles:
+            return
+        os.makedirs(folder, exist_ok=True)
+        fh = open(os.path.join(folder, f"{run_id}.lock"), "a+")
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            fh.seek(0)
+            pid = fh.read().strip() or "?"
+            fh.close()
+            raise UsageError(f"--resume {run_id}: that run is still running (process {pid}); wait for it to "
+                             f"finish, or stop it, then resume it") from None
+        fh.seek(0)
+        fh.truncate()
+        fh.write(str(os.getpid()))
+        fh.flush()
+        handles.append(fh)
+
+    if resume:
+        claim(resume)
+    try:
+        yield claim
+    finally:
+        for fh in handles:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+            fh.close()
 
 
 def _begin(store: ResultsStore, options: RunOptions) -> tuple[str, dict]:
@@ -382,8 +438,8 @@ def references_in_parallel(sweeps, ctx, refs_dir: str, workers, backend, console
     if n < 2:
         return
     start = time.perf_counter()
-    with ProcessPoolExecutor(n, mp_context=mp.get_context("spawn"), initializer=init_process,
-                             initargs=(output,)) as pool:
+    pool = ProcessPoolExecutor(n, mp_context=mp.get_context("spawn"), initializer=init_process, initargs=(output,))
+    try:
         futures = [(job, pool.submit(warm_reference, *job, refs_dir, backend)) for job in missing]
         for k, ((kind, problem, sc), fut) in enumerate(futures):
             console.progress(k, len(futures), f"references: {problem}/{sc}")
@@ -392,4 +448,10 @@ def references_in_parallel(sweeps, ctx, refs_dir: str, workers, backend, console
             except Exception as exc:  # noqa: BLE001 - recomputed and recorded below
                 console.line(f"{kind} reference {problem}/{sc}: {type(exc).__name__}: {exc} (computed again "
                              f"in order)")
+    except BaseException:  # an interrupt: the computing processes go with the run, none is left behind
+        for proc in list(getattr(pool, "_processes", {}).values()):
+            proc.kill()
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
     console.line(f"references: {len(missing)} computed {n} at a time [{time.perf_counter() - start:.1f} s]")

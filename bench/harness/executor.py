@@ -22,6 +22,7 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import sys
+import threading
 import time
 import traceback
 from dataclasses import dataclass, field
@@ -31,6 +32,7 @@ import mujoco
 
 from reference import ReferenceCache
 
+from ..methods.bounded import run_bounded
 from ..results.environment import machine_info
 from ..results.store import ResultRow
 from ..studies import Study  # every study module: loaded before a worker's first unit
@@ -166,6 +168,22 @@ class _Worker:
         self.proc.join(5)
 
 
+def _inline(unit: Unit, refs_dir, data_dir, cache_dir) -> UnitResult:
+    """A unit run in this process. A study with a time limit runs in a forked child killed
+    past it (a study's solves cannot be interrupted from Python; a case's own step loop
+    stops at its limit)."""
+    if unit.kind != "study" or not unit.time_limit or not hasattr(os, "fork"):
+        return execute_unit(unit, refs_dir, data_dir, cache_dir)
+    start = time.perf_counter()
+    res, status, message = run_bounded(lambda: execute_unit(unit, refs_dir, data_dir, cache_dir),
+                                       unit.time_limit, "the study")
+    if res is None:
+        return _failed_result(unit, status, message if status != "timeout" else
+                              f"killed after {unit.time_limit:g} s (the unit's time limit)",
+                              time.perf_counter() - start)
+    return res
+
+
 def _failed_result(unit: Unit, status: str, message: str, elapsed: float) -> UnitResult:
     res = UnitResult(unit, status=status, message=message, elapsed=elapsed)
     return res
@@ -186,7 +204,7 @@ def run_units(units, *, workers: int | None = None, scheduler: str | None = None
         for u in units:
             if output:
                 mark(u.label)
-            yield execute_unit(u, refs_dir, data_dir, cache_dir)
+            yield _inline(u, refs_dir, data_dir, cache_dir)
         return
     ctx = mp.get_context("spawn")
     args = (refs_dir, data_dir, cache_dir, output)
@@ -247,11 +265,24 @@ def check_scheduler(address: str, timeout: float = 5.0):
         from distributed import Client
     except ImportError as exc:
         raise RuntimeError("--scheduler needs dask.distributed: pip install 'mskbench[cluster]'") from exc
-    try:
-        return Client(address, timeout=timeout)
-    except Exception as exc:  # OSError, TimeoutError, CommClosedError, ...
-        raise ValueError(f"--scheduler {address!r}: no Dask scheduler answered within {timeout:g} s "
-                         f"({type(exc).__name__}); start one with `dask scheduler` or check the address") from None
+    got = {}
+
+    def connect():
+        try:
+            got["client"] = Client(address, timeout=timeout)
+        except Exception as exc:  # OSError, TimeoutError, CommClosedError, ...
+            got["error"] = exc
+
+    # A listener that accepts and never speaks Dask's protocol can hold Client() far past its
+    # own timeout: the connection is made in a thread given at most twice that.
+    thread = threading.Thread(target=connect, daemon=True)
+    thread.start()
+    thread.join(2 * timeout)
+    if "client" in got:
+        return got["client"]
+    why = type(got["error"]).__name__ if "error" in got else "no Dask handshake"
+    raise ValueError(f"--scheduler {address!r}: no Dask scheduler answered within {timeout:g} s ({why}); start "
+                     f"one with `dask scheduler` or check the address") from None
 
 
 def _run_dask(units, address, refs_dir, data_dir, cache_dir):

@@ -56,6 +56,8 @@ from formulations.scenario import Scenario
 from reference.certified import (grid_in, reference_grid, segment_outputs, segment_params, segments,
                                 sundials_dae, sundials_solve)
 
+from .bounded import run_bounded
+
 
 
 @dataclass(frozen=True)
@@ -238,52 +240,7 @@ def solve_adaptive(form, scenario: Scenario, method: str, rtol: float, atol: flo
         return call()  # scipy's step loop checks the limit itself
     # A finished segment past the limit still counts (above), so the kill waits longer.
     wall = 2 * time_limit + 30.0
-    res, status, message = run_bounded(call, wall)
+    res, status, message = run_bounded(call, wall, "a SUNDIALS call (which cannot be interrupted)")
     if res is None:
         return AdaptiveResult(grid, np.full((grid.size, form.n_states), np.nan), status, message)
     return res
-
-
-def run_bounded(call, wall_limit: float):
-    """``(call(), "ok", "")`` computed in a forked child, ``(None, "timeout", why)`` when it
-    ran past ``wall_limit`` s of wall time (then killed), ``(None, "failed", why)`` when it
-    raised or died."""
-    import pickle
-    import select
-    import signal
-
-    r, w = os.pipe()
-    pid = os.fork()
-    if pid == 0:  # the child: compute, send, leave without running the parent's handlers
-        code = 0
-        try:
-            os.close(r)
-            payload = pickle.dumps(("ok", call()))
-        except BaseException as exc:  # noqa: BLE001 - reported to the parent
-            payload, code = pickle.dumps(("error", f"{type(exc).__name__}: {exc}")), 1
-        try:
-            with os.fdopen(w, "wb") as fh:
-                fh.write(payload)
-        finally:
-            os._exit(code)
-    os.close(w)
-    chunks, deadline = [], time.monotonic() + wall_limit
-    try:
-        while True:
-            left = deadline - time.monotonic()
-            ready, _, _ = select.select([r], [], [], max(left, 0.0))
-            if not ready:
-                os.kill(pid, signal.SIGKILL)
-                return None, "timeout", (f"over the time limit inside a SUNDIALS call (which cannot "
-                                         f"be interrupted): killed after {wall_limit:g} s wall")
-            chunk = os.read(r, 1 << 20)
-            if not chunk:
-                break
-            chunks.append(chunk)
-    finally:
-        os.close(r)
-        os.waitpid(pid, 0)
-    if not chunks:
-        return None, "failed", "the solver's process died without a result"
-    kind, value = pickle.loads(b"".join(chunks))
-    return (value, "ok", "") if kind == "ok" else (None, "failed", value)

@@ -107,13 +107,18 @@ def _same_machine(a: dict, b: dict) -> bool:
     return all(a.get(k) == b.get(k) for k in keys)
 
 
+class NoBaseline(ValueError):
+    """No earlier run of the candidate's suite on this machine to compare with."""
+
+
 def pick_baseline(store, candidate: str) -> str:
-    """The previous run of the candidate's suite on the same machine."""
+    """The previous run of the candidate's suite on the same machine (:class:`NoBaseline`
+    when there is none)."""
     earlier = _earlier_runs(store, candidate)
     if earlier:
         return earlier[-1]
     info = store.run_info(candidate)
-    raise ValueError(f"{store.path}: no earlier run of suite {info['suite']!r} on this machine to "
+    raise NoBaseline(f"{store.path}: no earlier run of suite {info['suite']!r} on this machine to "
                      f"compare run {candidate} with; run the suite again, or pass --baseline RUN")
 
 

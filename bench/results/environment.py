@@ -75,14 +75,18 @@ def ipopt_version() -> str | None:
 
 
 def git_commit() -> str | None:
-    """The commit of the mskbench checkout (suffix ``+dirty`` if it has local changes)."""
-    root = Path(__file__).resolve().parent.parent
+    """The commit of the mskbench checkout (suffix ``+dirty`` if it has local changes); None
+    outside a checkout (an installed copy), where git is not run at all. git runs with
+    ``--no-optional-locks``: reading the commit never takes the checkout's index lock."""
+    root = Path(__file__).resolve().parents[2]
+    if not (root / ".git").exists():
+        return None
+    git = ["git", "--no-optional-locks", "-C", str(root)]
     try:
-        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True,
-                             text=True, timeout=10)
+        sha = subprocess.run([*git, "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10)
         if sha.returncode != 0:
             return None
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
+        dirty = subprocess.run([*git, "status", "--porcelain", "--untracked-files=no"],
                                capture_output=True, text=True, timeout=10)
         return sha.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
     except (OSError, subprocess.SubprocessError):

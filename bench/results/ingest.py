@@ -21,7 +21,13 @@ from .versioning import module_source_hash
 
 
 def _number(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+    """A finite JSON number (an integer of hundreds of digits is not one: it overflows a float)."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return False
+    try:
+        return math.isfinite(float(v))
+    except OverflowError:
+        return False
 
 
 def read_benchmark_json(path: str) -> dict:
@@ -40,11 +46,15 @@ def read_benchmark_json(path: str) -> dict:
         raise ValueError(f"--benchmark-json: {path!r} cannot be read ({exc.strerror or exc})") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise ValueError(f"--benchmark-json: {path!r} is not JSON ({exc}); {how}") from None
+    except RecursionError:
+        raise ValueError(f"--benchmark-json: {path!r} is nested too deeply to be pytest-benchmark output; "
+                         f"{how}") from None
     if not isinstance(doc, dict) or not isinstance(doc.get("benchmarks"), list):
         raise ValueError(f"--benchmark-json: {path!r} has no 'benchmarks' list; is it "
                          f"pytest-benchmark output? ({how})")
     if not doc["benchmarks"]:
         raise ValueError(f"--benchmark-json: {path!r} holds no benchmarks (an empty 'benchmarks' list)")
+    seen = set()
     for i, b in enumerate(doc["benchmarks"]):
         where = f"--benchmark-json: {path!r}, benchmark {i}"
         if not isinstance(b, dict):
@@ -53,15 +63,24 @@ def read_benchmark_json(path: str) -> dict:
         if not isinstance(name, str) or not name:
             raise ValueError(f"{where} has no 'name' string")
         where = f"--benchmark-json: {path!r}, benchmark {name!r}"
+        if name in seen:
+            raise ValueError(f"{where} appears more than once; ingest one run of each benchmark per file")
+        seen.add(name)
         stats = b.get("stats")
         if not isinstance(stats, dict):
             raise ValueError(f"{where} has no 'stats' object")
         if not (_number(stats.get("median")) and stats["median"] >= 0):
-            raise ValueError(f"{where}: stats.median is {stats.get('median')!r}; expected a time in seconds "
-                             f"(a number >= 0)")
+            raise ValueError(f"{where}: stats.median is {str(stats.get('median'))[:40]}; expected a time in "
+                             f"seconds (a finite number >= 0)")
         for key in ("iqr", "rounds"):
             if stats.get(key) is not None and not (_number(stats[key]) and stats[key] >= 0):
-                raise ValueError(f"{where}: stats.{key} is {stats[key]!r}; expected a number >= 0 or none")
+                raise ValueError(f"{where}: stats.{key} is {str(stats[key])[:40]}; expected a number >= 0 or none")
+        data = stats.get("data")
+        if data is not None:
+            if not isinstance(data, list) or not all(_number(v) and v >= 0 for v in data):
+                bad = next((v for v in data if not (_number(v) and v >= 0)), data) if isinstance(data, list) else data
+                raise ValueError(f"{where}: stats.data holds {str(bad)[:40]}; expected the rounds' times in "
+                                 f"seconds (numbers >= 0)")
         for key in ("params", "extra_info"):
             if b.get(key) is not None and not isinstance(b[key], dict):
                 raise ValueError(f"{where}: {key} is {type(b[key]).__name__}; expected an object or none")

@@ -47,10 +47,12 @@ with a message that names the fix; older ones are migrated step by step in
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import re
 import sqlite3
+import stat
 import time
 import uuid
 from urllib.parse import quote
@@ -121,9 +123,39 @@ def _fix(path) -> str:
     return f"move it away or choose another --out directory than {os.path.dirname(os.path.abspath(path))!r}"
 
 
+#: The columns of each table at each schema version (later versions add, never remove).
+COLUMNS = {
+    "runs": {1: ("run_id", "suite", "started_at", "finished_at", "git_commit", "machine", "versions",
+                 "schema_version"), 4: ("selection",)},
+    "results": {1: ("run_id", "case_id", "problem", "form", "method", "params", "metric", "value", "unit",
+                    "status", "message"), 3: ("version",), 5: ("samples", "kind")},
+}
+
+
+def expected_columns(table: str, version: int) -> set:
+    """The columns ``table`` has in a store of schema ``version``."""
+    return {c for v, cols in COLUMNS[table].items() if v <= version for c in cols}
+
+
 def _read_only(path):
-    uri = f"file:{quote(os.path.abspath(path))}?mode=ro"
+    """A read-only connection; in a directory this process cannot write (where SQLite cannot
+    create the ``-shm`` a WAL store needs) the file is opened as immutable."""
+    folder = os.path.dirname(os.path.abspath(path))
+    mode = "mode=ro" if os.access(folder, os.W_OK) else "mode=ro&immutable=1"
+    uri = f"file:{quote(os.path.abspath(path))}?{mode}"
     return sqlite3.connect(uri, uri=True, timeout=BUSY_TIMEOUT_S)
+
+
+class DiskFull(OSError):
+    """A write found no space left; the message names the file and the fix."""
+
+    def __init__(self, path, what: str = "the results store"):
+        super().__init__(errno.ENOSPC, f"{path}: no space left on the device writing {what}; free space "
+                                       f"there or choose another --out directory (every case finished "
+                                       f"before is kept)", os.fspath(path))
+
+    def __str__(self):
+        return self.strerror
 
 
 def check_store(path, *, must_exist: bool = False, writable: bool = False) -> int | None:
@@ -132,6 +164,9 @@ def check_store(path, *, must_exist: bool = False, writable: bool = False) -> in
     cannot be one (see the module docstring). ``must_exist``: a missing file is an error
     too; ``writable``: so is one this process cannot write."""
     path = os.fspath(path)
+    if os.path.islink(path) and not os.path.exists(path):
+        raise StoreError(f"{path} is a symbolic link to {os.readlink(path)!r}, which does not exist; "
+                         f"remove the link or choose another --out directory")
     if not os.path.exists(path):
         if must_exist:
             raise StoreError(f"{path}: no results store there; run `mskbench run --out "
@@ -139,6 +174,13 @@ def check_store(path, *, must_exist: bool = False, writable: bool = False) -> in
         return None
     if os.path.isdir(path):
         raise StoreError(f"{path} is a directory, not a results store; {_fix(path)}")
+    try:
+        mode = os.stat(path).st_mode
+    except OSError as exc:
+        raise StoreError(f"{path}: cannot be read ({exc.strerror or exc}); {_fix(path)}") from None
+    if not stat.S_ISREG(mode):
+        raise StoreError(f"{path} is not a regular file (a FIFO, socket or device), not a results store; "
+                         f"{_fix(path)}")
     try:
         with open(path, "rb") as fh:
             head = fh.read(100)
@@ -165,10 +207,30 @@ def check_store(path, *, must_exist: bool = False, writable: bool = False) -> in
 
 
 def _check_database(path) -> int | None:
+    """:func:`check_store`'s reading of the file, waited out up to :data:`LOCK_WAIT_S` while
+    another process holds it locked (a rollback-journal store under an exclusive lock)."""
+    deadline = time.monotonic() + LOCK_WAIT_S
+    while True:
+        try:
+            return _check_database_once(path)
+        except _Locked as exc:
+            if time.monotonic() > deadline:
+                raise StoreError(f"{path}: another process held it locked for more than {LOCK_WAIT_S:g} s "
+                                 f"({exc}); try again when it is done") from None
+            time.sleep(0.5)
+
+
+class _Locked(Exception):
+    pass
+
+
+def _check_database_once(path) -> int | None:
     try:
         con = _read_only(path)
         try:
             tables = {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+            columns = {t: {r[1] for r in con.execute(f"PRAGMA table_info({t})")}
+                       for t in ("runs", "results") if t in tables}
             check = con.execute("PRAGMA quick_check").fetchone()
             version = None
             if "meta" in tables:
@@ -176,9 +238,8 @@ def _check_database(path) -> int | None:
         finally:
             con.close()
     except sqlite3.DatabaseError as exc:  # truncated, damaged, or locked past the busy timeout
-        if "locked" in str(exc):
-            raise StoreError(f"{path}: another process holds it locked ({exc}); try again when it "
-                             f"is done") from None
+        if "locked" in str(exc) or "busy" in str(exc):
+            raise _Locked(str(exc)) from None
         raise StoreError(f"{path}: SQLite cannot read it ({exc}): it is damaged or truncated; restore "
                          f"it from a copy, or {_fix(path)}") from None
     if check is None or check[0] != "ok":
@@ -206,6 +267,12 @@ def _check_database(path) -> int | None:
     if missing:
         raise StoreError(f"{path}: an mskbench store without its {', '.join(sorted(missing))} table: it "
                          f"is damaged; restore it from a copy, or {_fix(path)}")
+    for table in ("runs", "results"):
+        lacking = expected_columns(table, found) - columns[table]
+        if lacking:
+            raise StoreError(f"{path}: its {table} table lacks the columns {', '.join(sorted(lacking))} of "
+                             f"schema version {found}: the store is damaged (it was not changed); restore "
+                             f"it from a copy, or {_fix(path)}")
     return found
 
 
@@ -230,6 +297,12 @@ class ResultsStore:
                 raise StoreError(f"{self.path}: an empty database, not a results store yet; run "
                                  f"`mskbench run --out {os.path.dirname(self.path) or '.'}` first")
             if found < SCHEMA_VERSION:  # an older store of ours is migrated once, even by a reader
+                if not os.access(os.path.dirname(os.path.abspath(self.path)), os.W_OK) or \
+                        not os.access(self.path, os.W_OK):
+                    raise StoreError(f"{self.path}: a results store of schema version {found}, older than "
+                                     f"this mskbench's {SCHEMA_VERSION}, in a place it cannot write, so it "
+                                     f"cannot be migrated; copy it to a directory you can write and read it "
+                                     f"there")
                 ResultsStore(self.path).close()
             self._con = _read_only(self.path)
             return
@@ -253,6 +326,11 @@ class ResultsStore:
             try:
                 return fn()
             except sqlite3.OperationalError as exc:
+                if "full" in str(exc):
+                    raise DiskFull(self.path) from None
+                if "readonly" in str(exc) or "read-only" in str(exc):
+                    raise StoreError(f"{self.path}: cannot be written ({exc}); give this user write permission "
+                                     f"or choose another --out directory") from None
                 if not _locked(exc) or time.monotonic() > deadline:
                     if _locked(exc):
                         raise StoreError(f"{self.path}: another process held the store locked for more "
@@ -324,12 +402,37 @@ class ResultsStore:
         self._write(write)
         self._checkpoint()
 
+    def _read(self, fn):
+        """Run ``fn`` (a read), waiting while another process holds an exclusive lock (a
+        rollback-journal store), up to :data:`LOCK_WAIT_S` seconds."""
+        deadline = time.monotonic() + LOCK_WAIT_S
+        while True:
+            try:
+                return fn()
+            except (sqlite3.OperationalError, pd.errors.DatabaseError) as exc:
+                if not _locked(exc) or time.monotonic() > deadline:
+                    if _locked(exc):
+                        raise StoreError(f"{self.path}: another process held the store locked for more "
+                                         f"than {LOCK_WAIT_S:g} s; try again when it is done") from None
+                    raise StoreError(f"{self.path}: SQLite cannot read it ({exc}); restore it from a copy, "
+                                     f"or {_fix(self.path)}") from None
+                time.sleep(0.2)
+
     def runs(self) -> pd.DataFrame:
-        return pd.read_sql_query("SELECT * FROM runs ORDER BY started_at, rowid", self._con)
+        return self._read(lambda: pd.read_sql_query("SELECT * FROM runs ORDER BY started_at, rowid", self._con))
 
     def results(self, run_id: str) -> pd.DataFrame:
-        return pd.read_sql_query("SELECT * FROM results WHERE run_id=? ORDER BY rowid", self._con,
-                                 params=(run_id,))
+        """The run's rows; :class:`StoreError` naming the row when one holds damaged JSON."""
+        df = self._read(lambda: pd.read_sql_query("SELECT * FROM results WHERE run_id=? ORDER BY rowid",
+                                                  self._con, params=(run_id,)))
+        for col in ("params", "samples"):
+            if col in df:
+                for case, text in zip(df["case_id"], df[col]):
+                    if isinstance(text, str) and not _is_json(text, dict if col == "params" else list):
+                        raise StoreError(f"{self.path}: run {run_id}, case {case!r}: its {col} {str(text)[:40]!r} "
+                                         f"is not JSON: the store is damaged; restore it from a copy, or "
+                                         f"{_fix(self.path)}")
+        return df
 
     def series(self, run_id: str, case_id: str | None = None) -> dict:
         """{(case_id, name): data} of a run (one case's with ``case_id``)."""
@@ -338,7 +441,14 @@ class ResultsStore:
         if case_id is not None:
             q += " AND case_id=?"
             args = (run_id, case_id)
-        return {(c, n): json.loads(d) for c, n, d in self._con.execute(q, args)}
+        out = {}
+        for c, n, d in self._read(lambda: self._con.execute(q, args).fetchall()):
+            try:
+                out[(c, n)] = json.loads(d)
+            except (TypeError, ValueError, RecursionError):
+                raise StoreError(f"{self.path}: run {run_id}, case {c!r}: its series {n!r} is not JSON: the "
+                                 f"store is damaged; restore it from a copy, or {_fix(self.path)}") from None
+        return out
 
     def latest_run(self, suite: str | None = None) -> str | None:
         q = "SELECT run_id FROM runs" + (" WHERE suite=?" if suite else "") + \
@@ -353,10 +463,23 @@ class ResultsStore:
             raise ValueError(f"{self.path}: no run {run_id!r}; runs here: "
                              f"{', '.join(self.runs()['run_id']) or 'none'}")
         info = dict(zip([d[0] for d in cur.description], row))
+        for col, kind in (("machine", dict), ("versions", dict), ("selection", dict)):
+            text = info.get(col)
+            if text and not _is_json(text, kind):
+                raise StoreError(f"{self.path}: run {run_id}: its {col} {str(text)[:40]!r} is not JSON: the "
+                                 f"store is damaged; restore it from a copy, or {_fix(self.path)}")
         info["machine"] = json.loads(info["machine"] or "{}")
         info["versions"] = json.loads(info["versions"] or "{}")
         info["selection"] = json.loads(info["selection"]) if info.get("selection") else None
         return info
+
+
+def _is_json(text, kind) -> bool:
+    """Whether ``text`` is JSON of type ``kind``."""
+    try:
+        return isinstance(json.loads(text), kind)
+    except (TypeError, ValueError, RecursionError):
+        return False
 
 
 def _params(text) -> dict:

@@ -44,7 +44,7 @@ import mujoco
 import numpy as np
 
 from formulations.kernels import NO_KERNELS
-from formulations.mjcf_import import clear_callbacks, model_file_problem
+from formulations.mjcf_import import clear_callbacks, model_file_problem, non_finite_numbers, read_spec
 from formulations.mujoco_base import MuJoCoModelForm
 from formulations.scenario import ExcitationSchedule, Scenario
 from reports.format import at_least as _edge
@@ -58,6 +58,9 @@ _DYN = {"none", "integrator", "filter", "filterexact", "muscle"}
 _GAIN = {"fixed", "affine", "muscle"}
 _BIAS = {"none", "affine", "muscle"}
 REFERENCE_STEP = 1e-5
+#: The longest scenario the battery simulates, s (its RK4 reference at REFERENCE_STEP keeps
+#: every millisecond: 60 s is 6 million steps).
+MAX_SCENARIO_S = 60.0
 STEPS = (2e-5, 5e-5, 1e-4, 2e-4, 5e-4, 1e-3, 2e-3, 5e-3, 1e-2, 2e-2)
 
 
@@ -125,6 +128,13 @@ def load_user_mjcf(path: str) -> UserMJCFForm:
         raise MJCFError(f"--mjcf {path!r} {problem}")
 
     clear_callbacks()  # compiling muscles simulates: no form's callback may run there
+    try:
+        bad = non_finite_numbers(read_spec(path))
+    except ValueError as exc:
+        raise MJCFError(f"--mjcf {path!r}: MuJoCo could not read it: {exc}") from None
+    if bad:  # compiled, a muscle's length-range search on them would never end
+        raise MJCFError(f"--mjcf {path!r}: numbers that are not finite (NaN or infinite) in "
+                        f"{'; '.join(bad[:5])}{' ...' if len(bad) > 5 else ''}; give finite values")
     try:
         model = mujoco.MjModel.from_xml_path(path)
     except ValueError as exc:
@@ -639,8 +649,11 @@ def load_scenario_file(path: str, form) -> Scenario:
     piecewise-linear excitations between rows) or an MJCF file with a ``<keyframe>`` sequence
     (each ``<key time=... ctrl=...>``; the first key's ``qpos``, if given, is the start).
     Raises ValueError naming the file and what is wrong."""
-    if not os.path.isfile(path):
+    if not os.path.exists(path):
         raise ValueError(f"--scenario {path!r}: file does not exist")
+    if not os.path.isfile(path):
+        raise ValueError(f"--scenario {path!r}: not a regular file (a directory, FIFO or device); give a CSV "
+                         f"or an MJCF file")
     m = form.model
     names = [_name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, i) for i in range(m.nu)]
     qpos0 = np.array(form.start_qpos, float)
@@ -650,8 +663,11 @@ def load_scenario_file(path: str, form) -> Scenario:
     else:
         times, values = _csv_scenario(path, names)
     x0 = tuple(float(v) for v in np.concatenate([qpos0, np.zeros(m.nv), form.start_act]))
-    if times[-1] <= 0:
-        raise ValueError(f"--scenario {path!r}: the last time must be > 0 s (the scenario's end)")
+    if not all(math.isfinite(t) for t in times) or times[-1] <= 0:
+        raise ValueError(f"--scenario {path!r}: the times must be finite and the last > 0 s (the scenario's end)")
+    if times[-1] > MAX_SCENARIO_S:
+        raise ValueError(f"--scenario {path!r}: it lasts {times[-1]:g} s; the validator simulates at most "
+                         f"{MAX_SCENARIO_S:g} s (its reference steps at {REFERENCE_STEP:g} s): give a shorter one")
     try:
         sched = ExcitationSchedule(tuple(times), tuple(tuple(v) for v in values))
     except ValueError as exc:
@@ -661,11 +677,20 @@ def load_scenario_file(path: str, form) -> Scenario:
 
 
 def _csv_scenario(path, names):
-    with open(path, newline="", encoding="utf-8") as fh:
-        rows = [r for r in csv.reader(fh) if r and not r[0].lstrip().startswith("#")]
+    try:
+        with open(path, newline="", encoding="utf-8-sig") as fh:  # -sig: a byte-order mark is not a column
+            rows = [r for r in csv.reader(fh) if r and not r[0].lstrip().startswith("#")]
+    except UnicodeDecodeError:
+        raise ValueError(f"--scenario {path!r}: not a text file (it does not decode as UTF-8); give a CSV "
+                         f"with a header (time, actuator names) or an MJCF file with a <keyframe>") from None
+    except csv.Error as exc:
+        raise ValueError(f"--scenario {path!r}: not a CSV file ({exc})") from None
     if len(rows) < 2:
         raise ValueError(f"--scenario {path!r}: expected a header (time, actuator names) and at least one row")
     header = [h.strip() for h in rows[0]]
+    twice = sorted({h for h in header if header.count(h) > 1})
+    if twice:
+        raise ValueError(f"--scenario {path!r}: columns {twice} appear more than once; name each actuator once")
     if header[0] != "time":
         raise ValueError(f"--scenario {path!r}: the first column must be 'time', got {header[0]!r}")
     unknown = [h for h in header[1:] if h not in names]
