@@ -33,7 +33,9 @@ from . import commands  # noqa: E402
 from .harness.engine import RunInterrupted  # noqa: E402
 from .harness.executor import route_mujoco_warnings  # noqa: E402
 from .harness.options import UsageError  # noqa: E402
-from .results.store import DiskFull, StoreError  # noqa: E402
+from formulations.ccompile import cache_root  # noqa: E402
+
+from .results.store import SHM_ROOM, DiskFull, StoreError  # noqa: E402
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -46,12 +48,29 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
-def _os_error(exc: OSError) -> str:
-    """One line for an OSError that ends a command: the file, what happened, the fix."""
+def _full(folder) -> bool:
+    """Whether the filesystem holding ``folder`` (or its nearest existing parent) is full."""
+    folder = os.path.abspath(folder)
+    while not os.path.exists(folder) and os.path.dirname(folder) != folder:
+        folder = os.path.dirname(folder)
+    try:
+        st = os.statvfs(folder)
+    except OSError:
+        return False
+    return st.f_bavail * st.f_frsize < SHM_ROOM
+
+
+def _os_error(exc: OSError, args) -> str:
+    """One line for an OSError that ends a command: the file (or, where the error names
+    none, the command's directories on a full device), what happened, the fix."""
     if isinstance(exc, DiskFull):
         return str(exc)
     where = f"{exc.filename}: " if exc.filename else ""
     if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+        if not where:
+            places = [p for p in (getattr(args, "out", None), getattr(args, "dest", None), str(cache_root()))
+                      if p and _full(p)]
+            where = f"{', '.join(dict.fromkeys(places))}: " if places else ""
         return f"{where}no space left on the device; free space there or choose another --out directory"
     return f"{where}{exc.strerror or exc}"
 
@@ -92,7 +111,7 @@ def main(argv=None) -> int:
         print(f"mskbench {args.command}: interrupted", file=sys.stderr)
         return 130
     except OSError as exc:  # a full disk, a file that cannot be written: one line, a failed run
-        print(f"mskbench {args.command}: error: {_os_error(exc)}", file=sys.stderr)
+        print(f"mskbench {args.command}: error: {_os_error(exc, args)}", file=sys.stderr)
         return 1
     finally:
         if previous is not None:

@@ -247,7 +247,7 @@ def prepare_model(path: str, options: ImportOptions):
     try:
         spec = read_spec(path)
     except ValueError as exc:
-        raise MJCFImportError(f"MJCF file {path!r}: MuJoCo could not read it: {exc}") from None
+        raise MJCFImportError(f"MJCF file {path!r}: MuJoCo could not read it: {mujoco_message(exc)}") from None
     bad = non_finite_numbers(spec)
     if bad:
         raise MJCFImportError(f"MJCF file {path!r}: numbers that are not finite (NaN or infinite) in "
@@ -271,7 +271,7 @@ def prepare_model(path: str, options: ImportOptions):
     try:
         model = compile_spec(spec)
     except ValueError as exc:
-        raise MJCFImportError(f"MJCF file {path!r}: MuJoCo could not compile it: {exc}") from None
+        raise MJCFImportError(f"MJCF file {path!r}: MuJoCo could not compile it: {mujoco_message(exc)}") from None
     return spec, model, notes
 
 
@@ -313,6 +313,17 @@ def non_finite_numbers(spec) -> list[str]:
                 if default.get(name, True) and not np.all(np.isfinite(v)):
                     out.append(f"{kind.rstrip('s').replace('bodie', 'body')} {element.name or '(unnamed)'!r}: {name}")
     return out
+
+
+def mujoco_message(exc: Exception) -> str:
+    """MuJoCo's parse or compile error in one line: ``"Error: X\nElement name 'a', id 1,
+    line 1"`` -> ``"X (element name 'a', id 1, line 1)"``."""
+    lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
+    if not lines:
+        return type(exc).__name__
+    head = re.sub(r"^(XML )?Error:\s*", "", lines[0])
+    where = "; ".join(lines[1:])
+    return f"{head} ({where[:1].lower()}{where[1:]})" if where else head
 
 
 def read_spec(path: str):

@@ -108,14 +108,26 @@ def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9]+", "_", text).strip("_").lower()[:60] or "figure"
 
 
-def export_run(store, run_id: str, dest: str, fmt: str, legend=()) -> list[str]:
+def export_run(store, run_id: str, dest, fmt: str, legend=()) -> list[str]:
     """Write the run's tables in ``fmt``, its figures (PDF, SVG) and versions.txt under ``dest``
-    (``legend``: series names in colour order, as for the report)."""
+    (``legend``: series names in colour order, as for the report). Everything is read from
+    the store first: a store that cannot be read creates nothing. ``dest`` may be a callable
+    that makes the directory and returns its path (called only once all is read)."""
     if fmt not in FORMATS:
         raise ValueError(f"--format {fmt!r} is not supported; valid formats: {', '.join(FORMATS)}")
+    tables = run_tables(store, run_id)
+    info = store.run_info(run_id)
+    sink = []  # every figure the report draws, collected and saved as vector files
+
+    def collect(fig) -> str:
+        sink.append(fig)
+        return ""
+
+    render_report(store, run_id, png=collect, legend=legend)
+    dest = dest() if callable(dest) else dest
     os.makedirs(dest, exist_ok=True)
     written = []
-    for name, df in run_tables(store, run_id).items():
+    for name, df in tables.items():
         path = os.path.join(dest, f"{name}.{ {'csv': 'csv', 'latex': 'tex', 'json': 'json'}[fmt] }")
         if fmt == "csv":
             df.to_csv(path, index=False)
@@ -125,14 +137,6 @@ def export_run(store, run_id: str, dest: str, fmt: str, legend=()) -> list[str]:
             with open(path, "w") as fh:
                 fh.write(to_latex(df, f"{name} of run {run_id}"))
         written.append(path)
-    # Figures: every figure the report draws, collected and saved as vector files.
-    sink = []
-
-    def collect(fig) -> str:
-        sink.append(fig)
-        return ""
-
-    render_report(store, run_id, png=collect, legend=legend)
     for i, fig in enumerate(sink, 1):
         titles = [a.get_title() for a in fig.axes if a.get_title()]
         sup = fig._suptitle.get_text() if getattr(fig, "_suptitle", None) else ""
@@ -141,7 +145,6 @@ def export_run(store, run_id: str, dest: str, fmt: str, legend=()) -> list[str]:
             path = os.path.join(dest, f"{stem}.{ext}")
             fig.savefig(path, format=ext)
             written.append(path)
-    info = store.run_info(run_id)
     path = os.path.join(dest, "versions.txt")
     with open(path, "w") as fh:
         fh.write(f"run {run_id}\nsuite {info['suite']}\nstarted {info['started_at']}\n"

@@ -5,6 +5,7 @@ are marked ``data`` and skip with the reason without it)."""
 from __future__ import annotations
 
 import os
+import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -14,8 +15,8 @@ from formulations.muscles.degroote2016 import DeGrooteMuscle
 from formulations.muscles.spagele import SpageleMuscle
 
 #: ../shared next to the repository (tests may read it; the product never does), or
-#: ``$MSKBENCH_SHARED``. ``.ci/run`` points it at an empty folder once more and runs the
-#: tests marked ``data`` with ``--data-must-skip``: every one of them must skip.
+#: ``$MSKBENCH_SHARED``. ``tests/test_data_skips.py`` points it at an empty folder once more
+#: and runs the tests marked ``data`` with ``--data-must-skip``: every one of them must skip.
 SHARED = Path(os.environ.get("MSKBENCH_SHARED", Path(__file__).resolve().parents[2] / "shared"))
 DATA = SHARED / "data"
 
@@ -48,6 +49,45 @@ def pytest_runtest_call(item):
     if item.config.getoption("--data-must-skip"):
         pytest.fail(f"{item.nodeid} ran without its data: a test that needs ../shared/data must be marked "
                     f"with conftest.needs_data or data_marks and skip without it")
+
+
+class Tmpfs:
+    """A small filesystem of its own (tmpfs), to be filled up or made read-only."""
+
+    def __init__(self, path: Path, size: str):
+        self.path = path
+        path.mkdir()
+        got = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)],
+                             capture_output=True, text=True)
+        if got.returncode != 0:
+            pytest.skip(f"cannot mount a tmpfs here (needs root): {got.stderr.strip()}")
+
+    def read_only(self) -> None:
+        subprocess.run(["mount", "-o", "remount,ro", str(self.path)], check=True)
+
+    def fill(self) -> None:
+        """Leave no free byte."""
+        fd = os.open(self.path / "filler", os.O_WRONLY | os.O_CREAT)
+        try:
+            for size in (1 << 16, 1):
+                try:
+                    while True:
+                        os.write(fd, b"\0" * size)
+                except OSError:
+                    pass
+        finally:
+            os.close(fd)
+
+    def unmount(self) -> None:
+        subprocess.run(["umount", "-l", str(self.path)], capture_output=True)
+
+
+@pytest.fixture
+def tmpfs(tmp_path):
+    """A 4 MiB tmpfs at ``tmp_path/fs`` (skips where mounting is not allowed)."""
+    fs = Tmpfs(tmp_path / "fs", "4m")
+    yield fs
+    fs.unmount()
 
 
 def random_state(problem, rng, *, velocity_scale=2.0, stretch=0.004):

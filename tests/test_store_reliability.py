@@ -246,6 +246,13 @@ BAD_JSON = {
     "empty": ({"benchmarks": []}, "holds no benchmarks"),
     "not_pytest_benchmark": ({"results": []}, "has no 'benchmarks' list"),
     "not_json": ("{not json", "is not JSON"),
+    "huge_median": ('{"benchmarks": [{"name": "test_x", "stats": {"median": 1' + "0" * 400 + '}}]}',
+                    "stats.median is 1000"),
+    "nested_deep": ("[" * 100_000 + "]" * 100_000, "nested too deeply"),
+    "nan_samples": ({"benchmarks": [_bench(data=[1e-3, float("nan")])]}, "stats.data holds nan"),
+    "infinite_samples": ({"benchmarks": [_bench(data=[float("inf")])]}, "stats.data holds inf"),
+    "negative_samples": ({"benchmarks": [_bench(data=[1e-3, -1.0])]}, "stats.data holds -1.0"),
+    "duplicate_names": ({"benchmarks": [_bench(), _bench()]}, "appears more than once"),
 }
 
 
@@ -351,3 +358,222 @@ def test_validate_osim_input_errors_name_the_options_and_create_nothing(case, ne
     err = capsys.readouterr().err
     assert code == 2 and needle in err and "model:" not in err, err
     assert not out.exists()
+
+
+# -- round three: columns, damaged rows, special files, read-only and full disks, locks ----
+def _wrong_columns(table, drop=None, add=None):
+    def make(path):
+        _good_store(path)
+        con = sqlite3.connect(path)
+        if drop:
+            con.execute(f"ALTER TABLE {table} DROP COLUMN {drop}")
+        if add:
+            con.execute(f"ALTER TABLE {table} ADD COLUMN {add} TEXT")
+        con.commit()
+        con.close()
+    return make
+
+
+def _no_table(table):
+    def make(path):
+        _good_store(path)
+        con = sqlite3.connect(path)
+        con.execute(f"DROP TABLE {table}")
+        con.commit()
+        con.close()
+    return make
+
+
+WRONG_COLUMNS = {
+    "runs_without_suite": (_wrong_columns("runs", drop="suite"), "runs", "suite"),
+    "results_without_value": (_wrong_columns("results", drop="value"), "results", "value"),
+    "results_with_extra": (_wrong_columns("results", add="colour"), "results", "colour"),
+    "runs_missing": (_no_table("runs"), "runs", "runs"),
+}
+
+
+@pytest.mark.parametrize("command", ["report", "compare", "run"])
+@pytest.mark.parametrize("kind", sorted(WRONG_COLUMNS))
+def test_our_meta_with_wrong_columns_is_refused_unchanged(kind, command, tmp_path, capsys):
+    make, table, column = WRONG_COLUMNS[kind]
+    out = tmp_path / "out"
+    out.mkdir()
+    store = out / "results.sqlite"
+    make(store)
+    con = sqlite3.connect(store)
+    con.execute("PRAGMA journal_mode=DELETE")  # as a copy of a store may be: the check must not turn it to WAL
+    con.close()
+    before = _snapshot(out)
+    args = {"report": ["report"], "compare": ["compare"],
+            "run": ["run", "--problem", "kick", "--method", "rk4", "--workers", "0"]}[command]
+    assert main(args + ["--out", str(out)]) == 2
+    lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert len(lines) == 1 and str(store) in lines[0] and table in lines[0] and column in lines[0], lines
+    assert _snapshot(out) == before
+
+
+DAMAGED_ROWS = {
+    "params": ("UPDATE results SET params='{oops' WHERE rowid=3", "params"),
+    "params_list": ("UPDATE results SET params='[1, 2]' WHERE rowid=3", "params"),
+    "samples": ("UPDATE results SET samples='[1, 2' WHERE rowid=5", "samples"),
+    "samples_number": ("UPDATE results SET samples='7' WHERE rowid=5", "samples"),
+    "machine": ("UPDATE runs SET machine='{x'", "machine"),
+    "versions": ("UPDATE runs SET versions='[]'", "versions"),
+}
+
+
+@pytest.mark.parametrize("command", ["report", "export", "compare"])
+@pytest.mark.parametrize("kind", sorted(DAMAGED_ROWS))
+def test_damaged_row_contents_are_named_with_file_and_row(kind, command, tmp_path, capsys):
+    sql, column = DAMAGED_ROWS[kind]
+    out = tmp_path / "out"
+    out.mkdir()
+    store = out / "results.sqlite"
+    _good_store(store)
+    with ResultsStore(store) as st:  # a second run: compare has a baseline
+        run = st.begin_run("quick", git_commit=None, machine={}, versions={})
+        st.add_case(run, [ResultRow("c/1", "kick", "explicit", "rk4", {}, "rms_error_deg", 1.0, "deg", "ok")])
+        st.finish_run(run)
+    con = sqlite3.connect(store)
+    con.execute(sql)
+    con.commit()
+    con.close()
+    args = {"report": ["report"], "export": ["export", "--dest", str(tmp_path / "exp")],
+            "compare": ["compare"]}[command]
+    assert main(args + ["--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and "Traceback" not in err, err
+    assert str(store) in lines[0] and column in lines[0] and "run" in lines[0], lines[0]
+    assert not (tmp_path / "exp").exists()
+
+
+def _in_thread(fn, timeout):
+    """fn() in a daemon thread; its result, or a failure if it does not return in time."""
+    import threading
+
+    got = {}
+    t = threading.Thread(target=lambda: got.setdefault("value", fn()), daemon=True)
+    t.start()
+    t.join(timeout)
+    assert not t.is_alive(), f"did not return within {timeout} s (hangs on a FIFO?)"
+    return got["value"]
+
+
+@pytest.mark.parametrize("command", ["report", "run", "ingest"])
+def test_a_fifo_as_the_store_is_refused_at_once(command, tmp_path, capsys):
+    out = tmp_path / "out"
+    out.mkdir()
+    os.mkfifo(out / "results.sqlite")
+    args = {"report": ["report"], "run": ["run", "--problem", "kick", "--method", "rk4", "--workers", "0"],
+            "ingest": ["ingest", "--benchmark-json", _benchmark_json(tmp_path)]}[command]
+    assert _in_thread(lambda: main(args + ["--out", str(out)]), 30) == 2
+    err = capsys.readouterr().err
+    assert "not a regular file" in err and str(out / "results.sqlite") in err
+
+
+@pytest.mark.parametrize("target", ["elsewhere/results.sqlite", "missing_dir/x.sqlite"])
+def test_a_dangling_symlink_store_is_refused_and_nothing_created(target, tmp_path, capsys):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "results.sqlite").symlink_to(tmp_path / target)
+    if "elsewhere" in target:
+        (tmp_path / "elsewhere").mkdir()
+    assert main(["run", "--problem", "kick", "--method", "rk4", "--workers", "0", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "symbolic link" in err and str(tmp_path / target) in err
+    assert not (tmp_path / target).exists() and sorted(os.listdir(out)) == ["results.sqlite"]
+
+
+def test_a_store_on_a_read_only_filesystem_is_read(tmpfs, tmp_path, capsys):
+    out = tmpfs.path / "out"
+    assert main(["run", "--problem", "kick", "--method", "rk4", "--workers", "0", "--out", str(out)]) == 0
+    tmpfs.read_only()
+    capsys.readouterr()
+    assert main(["compare", "--out", str(out)]) == 2  # one run: nothing to compare, said as such
+    assert "damaged" not in capsys.readouterr().err
+    assert main(["export", "--out", str(out), "--dest", str(tmp_path / "exp")]) == 0
+    assert (tmp_path / "exp").is_dir()
+    capsys.readouterr()
+    assert main(["report", "--out", str(out)]) == 1  # the report itself cannot be written there
+    lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert len(lines) == 1 and "Read-only file system" in lines[0] and str(out) in lines[0], lines
+    assert main(["run", "--problem", "kick", "--method", "rk4", "--workers", "0", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "read-only" in err and str(out) in err and "damaged" not in err
+
+
+@pytest.mark.parametrize("command", ["run", "ingest", "report", "export", "kernels"])
+def test_a_full_filesystem_is_one_line_and_exit_1(command, tmpfs, tmp_path, capsys, monkeypatch):
+    out = tmpfs.path / "out"
+    if command in ("report", "export"):
+        out.mkdir()
+        _good_store(out / "results.sqlite")
+    if command == "kernels":
+        from formulations.catalog import cached_form
+
+        monkeypatch.setenv("MSKBENCH_CACHE", str(tmpfs.path / "cache"))
+        cached_form.cache_clear()  # this process's forms hold their kernels: build them anew
+    tmpfs.fill()
+    args = {"run": ["run", "--problem", "kick", "--method", "rk4", "--workers", "0", "--out", str(out)],
+            "ingest": ["ingest", "--benchmark-json", _benchmark_json(tmp_path), "--out", str(out)],
+            "report": ["report", "--out", str(out)],
+            "export": ["export", "--out", str(out), "--dest", str(tmpfs.path / "exp")],
+            "kernels": ["simulate", "--problem", "kick", "--method", "rk4", "--step", "0.01",
+                        "--out", str(tmp_path / "o")]}[command]
+    assert main(args) == 1
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and "Traceback" not in err, err
+    assert "No space left" in lines[0] or "full" in lines[0], lines[0]
+    assert str(tmpfs.path) in lines[0], lines[0]
+
+
+EXCLUSIVE_HOLDER = textwrap.dedent("""
+    import sqlite3, time
+    con = sqlite3.connect({path!r}, isolation_level=None)
+    con.execute("PRAGMA journal_mode=DELETE")
+    con.execute("BEGIN EXCLUSIVE")  # blocks readers too, on a rollback-journal store
+    print("locked", flush=True)
+    time.sleep({hold})
+    con.execute("ROLLBACK")
+""")
+
+
+def test_a_reader_waits_out_an_exclusive_lock(tmp_path, capsys):
+    """The audit's run gave up after ~12 s (SQLite's busy timeout) where it may wait LOCK_WAIT_S."""
+    store = tmp_path / "results.sqlite"
+    _good_store(store)
+    hold = 14
+    holder = subprocess.Popen([sys.executable, "-c", EXCLUSIVE_HOLDER.format(path=str(store), hold=hold)],
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "locked"
+        start = time.monotonic()
+        assert main(["report", "--out", str(tmp_path)]) == 0
+        assert time.monotonic() - start >= hold - 2
+    finally:
+        holder.kill()
+        holder.wait()
+
+
+def test_resume_of_a_run_still_running_is_refused(tmp_path, capsys):
+    from bench.harness.engine import owned
+
+    out = tmp_path / "out"
+    args = ["run", "--problem", "kick", "--method", "rk4", "--workers", "0", "--out", str(out)]
+    assert main(args) == 0
+    with ResultsStore(out / "results.sqlite", readonly=True) as st:
+        first = st.latest_run()
+    assert (out / "locks" / f"{first}.lock").read_text() == str(os.getpid())  # the run held its lock
+    with ResultsStore(out / "results.sqlite") as st:
+        run = st.begin_run("quick", git_commit=None, machine={}, versions={},
+                           selection=st.run_info(first)["selection"])
+    capsys.readouterr()
+    with owned(str(out), run):  # the run's first process, still running
+        assert main(args + ["--resume", run]) == 2
+        err = capsys.readouterr().err
+        assert "still running" in err and run in err and str(os.getpid()) in err
+    with ResultsStore(out / "results.sqlite", readonly=True) as st:
+        assert st.results(run).empty  # nothing duplicated, nothing written
+    assert main(args + ["--resume", run]) == 0  # its owner gone, it resumes

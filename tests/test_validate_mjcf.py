@@ -186,7 +186,7 @@ def test_missing_file(tmp_path):
 def test_invalid_xml(tmp_path):
     bad = tmp_path / "bad.xml"
     bad.write_text("<mujoco><worldbody><body></mujoco>")
-    with pytest.raises(MJCFError, match="bad.xml.*could not load"):
+    with pytest.raises(MJCFError, match="bad.xml.*MuJoCo could not read it: XML parse error"):
         load_user_mjcf(str(bad))
 
 

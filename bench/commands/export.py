@@ -27,7 +27,7 @@ def run(args) -> int:
     store, run_id = open_run(args)
     with store:
         dest = args.dest or os.path.join(args.out, "export", run_id)
-        written = export_run(store, run_id, prepare_out(dest, "--dest" if args.dest else "--out"), args.format,
-                             legend=legend())
+        written = export_run(store, run_id, lambda: prepare_out(dest, "--dest" if args.dest else "--out"),
+                             args.format, legend=legend())
     print(f"wrote {len(written)} files to {dest}")
     return 0

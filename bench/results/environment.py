@@ -74,11 +74,15 @@ def ipopt_version() -> str | None:
         return None
 
 
-def git_commit() -> str | None:
-    """The commit of the mskbench checkout (suffix ``+dirty`` if it has local changes); None
-    outside a checkout (an installed copy), where git is not run at all. git runs with
-    ``--no-optional-locks``: reading the commit never takes the checkout's index lock."""
-    root = Path(__file__).resolve().parents[2]
+#: Where mskbench's own files are: a git checkout, or an installed copy.
+CHECKOUT = Path(__file__).resolve().parents[2]
+
+
+def git_commit(root: Path = CHECKOUT) -> str | None:
+    """The commit of the mskbench checkout ``root`` (suffix ``+dirty`` if it has local
+    changes); None outside a checkout (an installed copy), where git is not run at all. git
+    runs with ``--no-optional-locks``: reading the commit never takes the index lock."""
+    root = Path(root)
     if not (root / ".git").exists():
         return None
     git = ["git", "--no-optional-locks", "-C", str(root)]

@@ -30,6 +30,12 @@ def _number(v) -> bool:
         return False
 
 
+def _shown(v) -> str:
+    """A value as it reads in the file, cut short."""
+    text = repr(v)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
 def read_benchmark_json(path: str) -> dict:
     """The pytest-benchmark document at ``path``, checked entry by entry (ValueError or
     FileNotFoundError naming the file, the benchmark and the field)."""
@@ -70,16 +76,16 @@ def read_benchmark_json(path: str) -> dict:
         if not isinstance(stats, dict):
             raise ValueError(f"{where} has no 'stats' object")
         if not (_number(stats.get("median")) and stats["median"] >= 0):
-            raise ValueError(f"{where}: stats.median is {str(stats.get('median'))[:40]}; expected a time in "
+            raise ValueError(f"{where}: stats.median is {_shown(stats.get('median'))}; expected a time in "
                              f"seconds (a finite number >= 0)")
         for key in ("iqr", "rounds"):
             if stats.get(key) is not None and not (_number(stats[key]) and stats[key] >= 0):
-                raise ValueError(f"{where}: stats.{key} is {str(stats[key])[:40]}; expected a number >= 0 or none")
+                raise ValueError(f"{where}: stats.{key} is {_shown(stats[key])}; expected a number >= 0 or none")
         data = stats.get("data")
         if data is not None:
             if not isinstance(data, list) or not all(_number(v) and v >= 0 for v in data):
                 bad = next((v for v in data if not (_number(v) and v >= 0)), data) if isinstance(data, list) else data
-                raise ValueError(f"{where}: stats.data holds {str(bad)[:40]}; expected the rounds' times in "
+                raise ValueError(f"{where}: stats.data holds {_shown(bad)}; expected the rounds' times in "
                                  f"seconds (numbers >= 0)")
         for key in ("params", "extra_info"):
             if b.get(key) is not None and not isinstance(b[key], dict):

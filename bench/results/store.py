@@ -137,11 +137,27 @@ def expected_columns(table: str, version: int) -> set:
     return {c for v, cols in COLUMNS[table].items() if v <= version for c in cols}
 
 
+#: Free bytes below which a reader does not ask SQLite for a ``-shm`` (it needs 32 KiB).
+SHM_ROOM = 1 << 16
+
+
+def _room(folder) -> bool:
+    """Whether ``folder`` can take a new file: writable, and with space left."""
+    if not os.access(folder, os.W_OK):
+        return False
+    try:
+        st = os.statvfs(folder)
+    except OSError:
+        return True
+    return not (st.f_flag & os.ST_RDONLY) and st.f_bavail * st.f_frsize >= SHM_ROOM
+
+
 def _read_only(path):
-    """A read-only connection; in a directory this process cannot write (where SQLite cannot
-    create the ``-shm`` a WAL store needs) the file is opened as immutable."""
+    """A read-only connection; in a directory that cannot take the ``-shm`` a WAL store
+    needs (not writable, read-only or full) the file is opened as immutable (every
+    finished case is in the file itself: the WAL is checkpointed after each)."""
     folder = os.path.dirname(os.path.abspath(path))
-    mode = "mode=ro" if os.access(folder, os.W_OK) else "mode=ro&immutable=1"
+    mode = "mode=ro" if _room(folder) else "mode=ro&immutable=1"
     uri = f"file:{quote(os.path.abspath(path))}?{mode}"
     return sqlite3.connect(uri, uri=True, timeout=BUSY_TIMEOUT_S)
 
@@ -156,6 +172,15 @@ class DiskFull(OSError):
 
     def __str__(self):
         return self.strerror
+
+
+def _why_not_writable(path) -> str:
+    try:
+        if os.statvfs(os.path.dirname(os.path.abspath(path))).f_flag & os.ST_RDONLY:
+            return "it is on a read-only filesystem"
+    except OSError:
+        pass
+    return "permission denied"
 
 
 def check_store(path, *, must_exist: bool = False, writable: bool = False) -> int | None:
@@ -188,8 +213,9 @@ def check_store(path, *, must_exist: bool = False, writable: bool = False) -> in
         raise StoreError(f"{path}: cannot be read ({exc.strerror or exc}); give this user read "
                          f"permission or choose another --out directory") from None
     if writable and not os.access(path, os.W_OK):
-        raise StoreError(f"{path}: cannot be written (permission denied); give this user write "
-                         f"permission or choose another --out directory")
+        raise StoreError(f"{path}: cannot be written ({_why_not_writable(path)}); it can still be read "
+                         f"(report --dest, compare, export); give this user write permission or choose "
+                         f"another --out directory")
     if not head:
         raise StoreError(f"{path} is empty (0 bytes), not a results store; {_fix(path)}")
     if not head.startswith(SQLITE_HEADER):
@@ -269,10 +295,13 @@ def _check_database_once(path) -> int | None:
                          f"is damaged; restore it from a copy, or {_fix(path)}")
     for table in ("runs", "results"):
         lacking = expected_columns(table, found) - columns[table]
-        if lacking:
-            raise StoreError(f"{path}: its {table} table lacks the columns {', '.join(sorted(lacking))} of "
-                             f"schema version {found}: the store is damaged (it was not changed); restore "
-                             f"it from a copy, or {_fix(path)}")
+        extra = columns[table] - expected_columns(table, found)
+        if lacking or extra:
+            what = (f"lacks the columns {', '.join(sorted(lacking))}" if lacking else
+                    f"has columns {', '.join(sorted(extra))} that no mskbench writes")
+            raise StoreError(f"{path}: its {table} table {what} at schema version {found}: the store is "
+                             f"damaged or not ours (it was not changed); restore it from a copy, or "
+                             f"{_fix(path)}")
     return found
 
 

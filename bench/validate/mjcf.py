@@ -44,7 +44,8 @@ import mujoco
 import numpy as np
 
 from formulations.kernels import NO_KERNELS
-from formulations.mjcf_import import clear_callbacks, model_file_problem, non_finite_numbers, read_spec
+from formulations.mjcf_import import (clear_callbacks, model_file_problem, mujoco_message, non_finite_numbers,
+                                      read_spec)
 from formulations.mujoco_base import MuJoCoModelForm
 from formulations.scenario import ExcitationSchedule, Scenario
 from reports.format import at_least as _edge
@@ -131,14 +132,14 @@ def load_user_mjcf(path: str) -> UserMJCFForm:
     try:
         bad = non_finite_numbers(read_spec(path))
     except ValueError as exc:
-        raise MJCFError(f"--mjcf {path!r}: MuJoCo could not read it: {exc}") from None
+        raise MJCFError(f"--mjcf {path!r}: MuJoCo could not read it: {mujoco_message(exc)}") from None
     if bad:  # compiled, a muscle's length-range search on them would never end
         raise MJCFError(f"--mjcf {path!r}: numbers that are not finite (NaN or infinite) in "
                         f"{'; '.join(bad[:5])}{' ...' if len(bad) > 5 else ''}; give finite values")
     try:
         model = mujoco.MjModel.from_xml_path(path)
     except ValueError as exc:
-        raise MJCFError(f"--mjcf {path!r}: MuJoCo could not load it: {exc}") from None
+        raise MJCFError(f"--mjcf {path!r}: MuJoCo could not load it: {mujoco_message(exc)}") from None
     if model.nu == 0:
         raise MJCFError(f"--mjcf {path!r}: the model has no <actuator> elements; the validator "
                         f"excites actuators, so add at least one.")
