@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import os
 import subprocess
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -49,6 +50,17 @@ def pytest_runtest_call(item):
     if item.config.getoption("--data-must-skip"):
         pytest.fail(f"{item.nodeid} ran without its data: a test that needs ../shared/data must be marked "
                     f"with conftest.needs_data or data_marks and skip without it")
+
+
+def returns_within(fn, timeout: float):
+    """``fn()`` in a daemon thread: its value, or a test failure if it has not returned
+    within ``timeout`` s (a bound on a hang, e.g. opening a FIFO; not a speed measurement)."""
+    got = {}
+    t = threading.Thread(target=lambda: got.setdefault("value", fn()), daemon=True)
+    t.start()
+    t.join(timeout)
+    assert not t.is_alive(), f"did not return within {timeout} s"
+    return got["value"]
 
 
 class Tmpfs:

@@ -12,6 +12,7 @@ import pytest
 from bench.cli import main
 from bench.harness.executor import check_scheduler
 from bench.results.store import ResultsStore
+from conftest import returns_within
 from test_mjcf_import import _arm
 from test_validate_mjcf import TWO_JOINTS
 
@@ -23,15 +24,6 @@ def _one_line(capsys) -> str:
     lines = [line for line in err.splitlines() if line.strip()]
     assert len(lines) == 1 and "Traceback" not in err, err
     return lines[0]
-
-
-def _returns_within(fn, timeout):
-    got = {}
-    t = threading.Thread(target=lambda: got.setdefault("value", fn()), daemon=True)
-    t.start()
-    t.join(timeout)
-    assert not t.is_alive(), f"did not return within {timeout} s"
-    return got["value"]
 
 
 @pytest.mark.parametrize("extra,said", [
@@ -96,7 +88,7 @@ def test_non_finite_numbers_in_an_mjcf_are_named(kind, command, tmp_path, monkey
     model.write_text(NAN_MODELS[kind])
     args = ["import", str(model)] if command == "import" else ["validate", "--mjcf", str(model),
                                                                 "--out", str(tmp_path / "v")]
-    assert _returns_within(lambda: main(args), 60) == 2
+    assert returns_within(lambda: main(args), 60) == 2
     line = _one_line(capsys)
     assert str(model) in line and "not finite" in line and "give finite values" in line
     assert not (tmp_path / "v").exists()
@@ -133,7 +125,7 @@ def test_a_fifo_as_a_model_or_scenario_file_is_refused_at_once(command, tmp_path
     model.write_text(TWO_JOINTS.format(keys=""))
     args = {"import": ["import", str(fifo)], "validate": ["validate", "--mjcf", str(fifo)],
             "scenario": ["validate", "--mjcf", str(model), "--scenario", str(fifo)]}[command]
-    assert _returns_within(lambda: main(args + ([] if command == "import" else ["--out", str(tmp_path / "v")])),
+    assert returns_within(lambda: main(args + ([] if command == "import" else ["--out", str(tmp_path / "v")])),
                            30) == 2
     assert str(fifo) in capsys.readouterr().err
 

@@ -18,6 +18,7 @@ import pytest
 
 from bench.cli import main
 from bench.results.store import SCHEMA_VERSION, ResultRow, ResultsStore, StoreError
+from conftest import returns_within
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -448,18 +449,6 @@ def test_damaged_row_contents_are_named_with_file_and_row(kind, command, tmp_pat
     assert not (tmp_path / "exp").exists()
 
 
-def _in_thread(fn, timeout):
-    """fn() in a daemon thread; its result, or a failure if it does not return in time."""
-    import threading
-
-    got = {}
-    t = threading.Thread(target=lambda: got.setdefault("value", fn()), daemon=True)
-    t.start()
-    t.join(timeout)
-    assert not t.is_alive(), f"did not return within {timeout} s (hangs on a FIFO?)"
-    return got["value"]
-
-
 @pytest.mark.parametrize("command", ["report", "run", "ingest"])
 def test_a_fifo_as_the_store_is_refused_at_once(command, tmp_path, capsys):
     out = tmp_path / "out"
@@ -467,7 +456,7 @@ def test_a_fifo_as_the_store_is_refused_at_once(command, tmp_path, capsys):
     os.mkfifo(out / "results.sqlite")
     args = {"report": ["report"], "run": ["run", "--problem", "kick", "--method", "rk4", "--workers", "0"],
             "ingest": ["ingest", "--benchmark-json", _benchmark_json(tmp_path)]}[command]
-    assert _in_thread(lambda: main(args + ["--out", str(out)]), 30) == 2
+    assert returns_within(lambda: main(args + ["--out", str(out)]), 30) == 2
     err = capsys.readouterr().err
     assert "not a regular file" in err and str(out / "results.sqlite") in err
 
