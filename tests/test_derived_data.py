@@ -222,11 +222,19 @@ def _nan_states(path: Path):
     np.savez_compressed(path, **arrays)
 
 
+@pytest.fixture(scope="module")
+def kick_out(tmp_path_factory):
+    """A results directory holding one run of kick with rk4 and its reference."""
+    out = tmp_path_factory.mktemp("kick") / "out"
+    assert _kick_run(out) == 0
+    return out
+
+
 @pytest.mark.parametrize("damage,said", [(_nan_states, "not all finite"), (_truncate_half, "BadZipFile")])
-def test_a_damaged_reference_is_computed_again(damage, said, tmp_path, capsys):
+def test_a_damaged_reference_is_computed_again(damage, said, kick_out, tmp_path, capsys):
     """The audit's all-NaN reference was accepted and every case called "ok"."""
     out = tmp_path / "out"
-    assert _kick_run(out) == 0
+    shutil.copytree(kick_out, out)
     (ref,) = (out / "references").glob("*.npz")
     damage(ref)
     capsys.readouterr()
@@ -247,9 +255,9 @@ def _key_of(path: Path) -> str:
         return json.loads(str(data["metadata"]))["key"]
 
 
-def test_reference_arrays_of_the_wrong_shape_are_refused(tmp_path):
+def test_reference_arrays_of_the_wrong_shape_are_refused(kick_out, tmp_path):
     out = tmp_path / "out"
-    assert _kick_run(out) == 0
+    shutil.copytree(kick_out, out)
     (ref,) = (out / "references").glob("*.npz")
     key = _key_of(ref)
     with np.load(ref) as data:

@@ -189,8 +189,10 @@ def test_studies_keep_the_time_limit_in_this_process(tmp_path, capsys):
     assert main(["run", "--problem", "kick_redundancy", "--workers", "0", "--timeout", "1", "--out", str(out)]) == 0
     with ResultsStore(out / "results.sqlite", readonly=True) as st:
         rows = st.results(st.latest_run())
-    assert len(rows) >= 3 and set(rows["status"]) == {"timeout"}
-    assert rows["message"].str.contains("time limit").all()
+    redundancy = rows[rows["kind"] == "study:redundancy"]  # about a minute unlimited
+    assert len(redundancy) and set(redundancy["status"]) == {"timeout"}
+    assert redundancy["message"].str.contains("time limit").all()
+    assert set(rows["status"]) <= {"ok", "timeout"}
 
 
 def test_a_silent_listener_is_not_a_scheduler():

@@ -38,7 +38,7 @@ def _wait_for(predicate, timeout, step=0.2):
 def test_a_stopped_run_names_its_resume_and_leaves_no_process(sig, phase, tmp_path):
     out = tmp_path / "out"
     problems = ["--problem", "stiff_arm", "--problem", "kick_compliant"] if phase == "references" else \
-        ["--problem", "kick_compliant", "--method", "rk4", "--method", "backward_euler"]
+        ["--problem", "kick_compliant"]  # some 60 cases: many still to run when the first is stored
     proc = subprocess.Popen([sys.executable, "-m", "bench.cli", "run", *problems, "--workers", "2",
                              "--out", str(out)], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, start_new_session=True)
