@@ -8,7 +8,7 @@
     mskbench validate --osim MODEL --ik IK.mot --grf GRF.xml --coordinates C [C ...]
                       [--muscles M ...] [--window T0 T1] [--intervals N] [--checks G,G]
     mskbench export [--out DIR] [--run RUN] [--format csv|latex|json] [--dest DIR]
-    mskbench import PATH [--name NAME] [--tendon compliant|rigid] [--no-weld]
+    mskbench import PATH [--name NAME] [--muscle mujoco|degroote2016] [--tendon rigid|compliant] [--no-weld]
     mskbench list
 
 Bad input (unknown names, a non-positive step, an excitation outside [0, 1], an

@@ -25,9 +25,12 @@ explicit, implicit and MuJoCo forms are built like any built-in problem's:
    and each fit records its largest jump. No smooth surrogate follows a jump (the fit's
    length error there is about half of it), and the matched MuJoCo variant, which uses
    MuJoCo's exact length, meets it as a step in the muscle's length.
-4. **Muscles**: each MuJoCo muscle becomes a De Groote 2016 muscle
-   (:func:`map_muscle`; what does and does not map is listed there), with a rigid or a
-   compliant tendon (``tendon``).
+4. **Muscles**: by default each MuJoCo muscle is MuJoCo's own muscle model, exactly
+   (:mod:`formulations.muscles.mujoco_muscle`): the forms integrate the user's model, and
+   differ from MuJoCo's by the path surrogates alone. With ``muscle="degroote2016"`` each
+   becomes a De Groote 2016 muscle instead (:func:`map_muscle`; what does and does not
+   map is listed there), with a rigid or a compliant tendon (``tendon``), for the papers'
+   reformulations.
 
 The fitted surrogates are cached on disk (``MSKBENCH_CACHE``, as the kernels), keyed by
 the compiled model itself (MuJoCo's binary model, which holds every included file and
@@ -54,11 +57,12 @@ import numpy as np
 from .ccompile import cache_directory, check_cache_root
 from .coupled import CoupledTree, Coupling
 from .muscles.degroote2016 import DEGROOTE2016_CURVES, DeGrooteMuscle
+from .muscles.mujoco_muscle import muscle_from_mujoco
 from .notices import notice
 from .problem import Actuator, MusclePath, Problem
 from .skeleton3d import tree_from_mujoco
 
-IMPORT_FORMAT = 3
+IMPORT_FORMAT = 4
 
 
 class MJCFImportError(ValueError):
@@ -71,9 +75,18 @@ class ImportOptions:
 
     Attributes
     ----------
-    tendon : {"compliant", "rigid"}
+    muscle : {"mujoco", "degroote2016"}
+        ``mujoco`` (the default): MuJoCo's own muscle model, exactly as the file has it
+        (:mod:`formulations.muscles.mujoco_muscle`; rigid tendons): the forms integrate
+        the user's model. ``degroote2016``: each muscle mapped onto a De Groote 2016 muscle
+        (:func:`map_muscle`), for the papers' reformulations, with rigid or compliant tendons.
+    tendon : {"compliant", "rigid"} or None
+        None: ``rigid`` for MuJoCo's muscles (they have no other), ``compliant`` for De
+        Groote's.
     weld_free_joints : bool
-        Weld free (floating) bases where the file places them; otherwise they are refused.
+        Weld floating bases (a ``free`` joint, or a root body's slide/hinge/ball joints
+        giving it translation: :func:`floating_roots`) where the file places them;
+        otherwise they are refused.
     path_degree : int
         Highest total degree of the path polynomials (each muscle's is chosen by
         validation error, :func:`fit_paths`).
@@ -88,7 +101,8 @@ class ImportOptions:
     seed : int
     """
 
-    tendon: str = "compliant"
+    muscle: str = "mujoco"
+    tendon: str | None = None
     weld_free_joints: bool = True
     path_degree: int = 6
     fit_postures: int = 0
@@ -98,8 +112,16 @@ class ImportOptions:
     seed: int = 0
 
     def __post_init__(self):
+        if self.muscle not in MUSCLE_MODELS:
+            raise ValueError(f"ImportOptions.muscle must be one of {', '.join(map(repr, MUSCLE_MODELS))}, "
+                             f"got {self.muscle!r}")
+        if self.tendon is None:
+            object.__setattr__(self, "tendon", "rigid" if self.muscle == "mujoco" else "compliant")
         if self.tendon not in ("compliant", "rigid"):
             raise ValueError(f"ImportOptions.tendon must be 'compliant' or 'rigid', got {self.tendon!r}")
+        if self.muscle == "mujoco" and self.tendon != "rigid":
+            raise ValueError("ImportOptions: MuJoCo's muscles have rigid tendons (tendon='compliant' "
+                             "needs muscle='degroote2016': --muscle degroote2016 --tendon compliant)")
         if not (isinstance(self.path_degree, int) and 1 <= self.path_degree <= 6):
             raise ValueError(f"ImportOptions.path_degree must be an integer in 1..6, got {self.path_degree!r}")
         for name in ("test_postures", "fit_postures"):
@@ -108,6 +130,10 @@ class ImportOptions:
                 raise ValueError(f"ImportOptions.{name} must be a whole number >= 0, got {v!r}")
         if not self.limit_time_constant > 0 or not self.fiber_damping >= 0:
             raise ValueError("ImportOptions.limit_time_constant must be > 0 and fiber_damping >= 0")
+
+
+#: Muscle models an import can give the forms (:attr:`ImportOptions.muscle`).
+MUSCLE_MODELS = ("mujoco", "degroote2016")
 
 
 @dataclass(frozen=True)
@@ -195,6 +221,10 @@ class ImportedProblem(Problem):
         muscles), s.
     fits_from_cache : bool
         The path fits were read from the cache rather than fitted.
+    warnings : tuple of str
+        What the import found that may make the numbers describe something other than the
+        user meant: coordinates resting on their limits, path fits over the thresholds,
+        paths MuJoCo itself makes jump (printed by ``mskbench import``, in ``mskbench list``).
     """
 
     source: str = ""
@@ -210,6 +240,7 @@ class ImportedProblem(Problem):
     coupled: CoupledTree | None = None
     import_s: float = math.nan
     fits_from_cache: bool = False
+    warnings: tuple = ()
 
     def mujoco_model(self):
         """The prepared MuJoCo model (welded, contact off), compiled anew."""
@@ -253,17 +284,25 @@ def prepare_model(path: str, options: ImportOptions):
         raise MJCFImportError(f"MJCF file {path!r}: numbers that are not finite (NaN or infinite) in "
                               f"{'; '.join(bad[:5])}{' ...' if len(bad) > 5 else ''}; give finite values")
     notes = []
-    free = [j for j in spec.joints if j.type == mujoco.mjtJoint.mjJNT_FREE]
     balls = [j.name for j in spec.joints if j.type == mujoco.mjtJoint.mjJNT_BALL]
     if balls:
         raise MJCFImportError(f"MJCF file {path!r}: ball joints {balls} are not supported by the "
                               f"forms (their positions are quaternions); replace each by three hinges")
-    if free and not options.weld_free_joints:
-        raise MJCFImportError(f"MJCF file {path!r}: free joint {free[0].name!r}: the forms need a fixed "
-                              f"base; import with weld_free_joints=True (the default; drop --no-weld)")
-    for j in free:
-        notes.append(f"free joint {j.name!r} welded at the pose the file gives its body")
-        spec.delete(j)
+    for root in floating_roots(spec):
+        free = any(k == "free" for k in root.kinds)
+        if not options.weld_free_joints:
+            if free:
+                raise MJCFImportError(
+                    f"MJCF file {path!r}: free joint {root.joints[0]!r} of body {root.body!r}: the forms "
+                    f"need positions without quaternions; weld it (drop --no-weld) or replace it by three "
+                    f"slides and three hinges")
+            notes.append(f"floating base of body {root.body!r} kept (--no-weld): {root.describe()}; "
+                         f"contact is off, so only the model's own springs and limits hold it up")
+            continue
+        for j in root.joints:
+            spec.delete(spec.joint(j))
+        notes.append(f"floating base of body {root.body!r} welded at the pose the file gives it: "
+                     f"{root.describe()} (--no-weld keeps them)")
     for k in list(spec.keys):
         spec.delete(k)
     spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
@@ -273,6 +312,63 @@ def prepare_model(path: str, options: ImportOptions):
     except ValueError as exc:
         raise MJCFImportError(f"MJCF file {path!r}: MuJoCo could not compile it: {mujoco_message(exc)}") from None
     return spec, model, notes
+
+
+@dataclass(frozen=True)
+class FloatingRoot:
+    """A body the file lets float: its joints (on it, and on massless bodies leading to it
+    from the world) give it translation (see :func:`floating_roots`)."""
+
+    body: str
+    joints: tuple
+    kinds: tuple
+
+    @property
+    def translations(self) -> int:
+        return sum({"slide": 1, "free": 3}.get(k, 0) for k in self.kinds)
+
+    @property
+    def rotations(self) -> int:
+        return sum({"hinge": 1, "ball": 3, "free": 3}.get(k, 0) for k in self.kinds)
+
+    def describe(self) -> str:
+        return (f"joints {', '.join(map(repr, self.joints))} ({self.translations} translations, "
+                f"{self.rotations} rotations)")
+
+
+#: A body without geoms, lighter than this (kg), with one child body passes its joints'
+#: freedom on (the dummy bodies converters put between the world and a pelvis).
+MASSLESS_KG = 1e-6
+
+
+def floating_roots(spec) -> list[FloatingRoot]:
+    """The floating bases of ``spec``: a ``free`` joint anywhere, or, on a body attached to
+    the world (through massless single-child bodies), joints giving at least two
+    translations, or a translation and a rotation. An OpenSim-style pelvis (slide + slide
+    + hinge, or three slides and three hinges, as MyoConverter writes it) is one; a block
+    on one slide (TugOfWar) or a cart under a pole is not."""
+    import mujoco
+
+    kinds = {mujoco.mjtJoint.mjJNT_FREE: "free", mujoco.mjtJoint.mjJNT_SLIDE: "slide",
+             mujoco.mjtJoint.mjJNT_HINGE: "hinge", mujoco.mjtJoint.mjJNT_BALL: "ball"}
+    out = []
+    for top in spec.worldbody.bodies:
+        body, joints = top, []
+        while True:
+            joints += [(j.name, kinds[j.type]) for j in body.joints]
+            children = body.bodies
+            if len(children) != 1 or body.mass > MASSLESS_KG or len(body.geoms):
+                break
+            body = children[0]
+        root = FloatingRoot(body.name or "(unnamed)", tuple(n for n, _ in joints), tuple(k for _, k in joints))
+        if "free" in root.kinds or root.translations >= 2 or (root.translations and root.rotations):
+            out.append(root)
+    nested = {j.name for j in spec.joints if j.type == mujoco.mjtJoint.mjJNT_FREE} - \
+        {n for r in out for n in r.joints}
+    for name in sorted(nested):  # free joints deeper in the tree float too
+        j = spec.joint(name)
+        out.append(FloatingRoot(j.parent.name or "(unnamed)", (name,), ("free",)))
+    return out
 
 
 #: The spec's element lists whose numbers are checked, and how a default element is made.
@@ -392,6 +488,14 @@ def read_couplings(model) -> tuple:
 #: Shortest tendon slack length, as a fraction of the muscle's shortest path length.
 MIN_SLACK_FRACTION = 0.05
 
+MUJOCO_MUSCLE_NOTES = (
+    "MuJoCo's own muscle model, as MuJoCo evaluates it (mju_muscleGain, mju_muscleBias, "
+    "mju_muscleDynamics: piecewise-quadratic force-length with lmin/lmax, force-velocity with "
+    "vmax/fvmax, passive fpmax, range, force or scale/acc0, timeconst and tausmooth): rigid "
+    "tendons, no pennation; the forms differ from MuJoCo's model by the path surrogates only",
+)
+
+#: What of MuJoCo's muscle model does not map onto De Groote's (``muscle="degroote2016"``).
 MUSCLE_NOTES = (
     "MuJoCo's piecewise-quadratic active force-length curve (lmin, lmax) is replaced by De "
     "Groote's three Gaussian-like terms (their width is fixed, not set by lmin/lmax)",
@@ -710,6 +814,12 @@ def limit_torques(coupled: CoupledTree, T: float):
     return torque
 
 
+def _muscle_label(options: ImportOptions) -> str:
+    if options.muscle == "mujoco":
+        return "MuJoCo's muscles"
+    return f"De Groote muscles, {options.tendon} tendons"
+
+
 def import_mjcf(path: str, options: ImportOptions | None = None, *, name: str | None = None,
                 cache: bool = True) -> ImportedProblem:
     """Import an MJCF model (see module docstring). ``name`` defaults to the file's stem."""
@@ -747,7 +857,17 @@ def import_mjcf(path: str, options: ImportOptions | None = None, *, name: str | 
         fits = fit_paths(model, coupled, tendons, names, options)
         if cache:
             _store_fits(key, fits)
-    mus = [map_muscle(model, a, options, (f.min_length_m, f.max_length_m)) for a, f in zip(muscles, fits)]
+    if options.muscle == "mujoco":
+        mus = [muscle_from_mujoco(model, a, n) for a, n in zip(muscles, names)]
+        early = [n for a, n in zip(muscles, names) if model.actuator_actearly[a]]
+        if early:
+            notes.append(f"actearly on {', '.join(early)}: MuJoCo computes their force from the "
+                         f"activation at the end of each step, which no ODE has; the forms use the "
+                         f"activation itself, so the native variant differs from them by that")
+        muscle_notes = MUJOCO_MUSCLE_NOTES
+    else:
+        mus = [map_muscle(model, a, options, (f.min_length_m, f.max_length_m)) for a, f in zip(muscles, fits)]
+        muscle_notes = MUSCLE_NOTES
     limits = limit_torques(coupled, options.limit_time_constant)
 
     def passive(q, qd):
@@ -761,11 +881,11 @@ def import_mjcf(path: str, options: ImportOptions | None = None, *, name: str | 
     problem = ImportedProblem(
         name=name,
         description=(f"{Path(path).name}: {coupled.n_dof} coordinates, {len(mus)} muscles "
-                     f"({options.tendon} tendons), imported from MJCF"),
+                     f"({_muscle_label(options)}), imported from MJCF"),
         skeleton=coupled,
         actuators=tuple(Actuator(m, MusclePath(f.length)) for m, f in zip(mus, fits)),
         passive_torque=passive, coordinate_bounds=bounds, scenarios={},
-        source=path, options=options, model_key=key, path_fits=fits, muscle_notes=MUSCLE_NOTES,
+        source=path, options=options, model_key=key, path_fits=fits, muscle_notes=muscle_notes,
         preparation=tuple(notes), tendon_ids=tuple(tendons), actuator_ids=tuple(muscles),
         qpos_index=tuple(int(model.jnt_qposadr[j]) for j in jid),
         qvel_index=tuple(int(model.jnt_dofadr[j]) for j in jid), coupled=coupled,

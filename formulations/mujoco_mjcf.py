@@ -4,7 +4,8 @@
   MuJoCo's muscles, joint limits and (soft) coupling constraints: its distance to our
   forms' reference is the model-form error of MuJoCo's muscle model plus that of the
   surrogate paths and of soft couplings;
-- ``matched``: the same model with our De Groote muscles on MuJoCo's exact tendons (with
+- ``matched``: the same model with the problem's muscles (MuJoCo's own muscle model by
+  default, or De Groote's) on MuJoCo's exact tendons (with
   their wrapping): each muscle a general actuator on its tendon whose force is its bias
   (our tendon force, through ``mjcb_act_bias``) and whose state is the activation
   (``mjcb_act_dyn``), plus, for a compliant tendon, a force-free actuator carrying the
@@ -243,6 +244,10 @@ def build_mjcf_mujoco(problem, variant: str = "matched") -> MJCFMuJoCoForm:
         if other:
             raise ValueError(f"{problem.name}: actuators {other} carry states but are not muscles; the "
                              f"matched variant replaces the muscles only")
+        on = lambda v: mujoco.mjtLimited.mjLIMITED_TRUE if v else mujoco.mjtLimited.mjLIMITED_FALSE  # noqa: E731
+        limits_of = {n: (on(model.actuator_actlimited[a]), list(model.actuator_actrange[a]),
+                         on(model.actuator_ctrllimited[a]), list(model.actuator_ctrlrange[a]))
+                     for n, a in zip(names, problem.actuator_ids)}
         for a in [a for a in spec.actuators if a.name in names]:
             spec.delete(a)
         spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_LIMIT)
@@ -259,6 +264,8 @@ def build_mjcf_mujoco(problem, variant: str = "matched") -> MJCFMuJoCoForm:
                 a.actdim = 1
                 a.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
                 a.ctrlrange = [0.0, 1.0]
+                if j == 0:  # control and activation clamped as MuJoCo clamps the muscle's
+                    a.actlimited, a.actrange, a.ctrllimited, a.ctrlrange = limits_of[names[i]]
                 state_names.append(a.name)
         model = compile_spec(spec)
         ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in state_names]

@@ -101,6 +101,15 @@ class Problem:
         return self.skeleton.joint_names
 
     @property
+    def coordinate_kinds(self) -> tuple[str, ...]:
+        """``"rotation"`` (rad; reported in deg) or ``"translation"`` (m; reported in mm) of
+        each coordinate: a slide joint's is a translation."""
+        joints = getattr(self.skeleton, "independent_joints", None)
+        if joints is None:
+            return ("rotation",) * self.n_dof
+        return tuple("translation" if getattr(j, "kind", "hinge") == "slide" else "rotation" for j in joints)
+
+    @property
     def muscle_names(self) -> tuple[str, ...]:
         return tuple(a.muscle.name for a in self.actuators)
 

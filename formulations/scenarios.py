@@ -70,17 +70,68 @@ def _range_use(problem, x) -> np.ndarray:
     return (np.asarray(x)[:problem.n_dof] - lo) / (hi - lo)
 
 
+#: Within this share of its range from a limit (or beyond it), a coordinate rests on its
+#: limit: the limit torques, not the model, hold it there.
+AT_LIMIT = 0.005
+
+
+def _quantity(problem, i, value) -> str:
+    """Coordinate ``i``'s value in its unit: deg for a rotation, mm for a translation."""
+    if problem.coordinate_kinds[i] == "translation":
+        return f"{1e3 * value:.4g} mm"
+    return f"{np.degrees(value):.4g} deg"
+
+
+def at_limits(problem, x) -> list[tuple[int, str]]:
+    """(coordinate, "name at V (its lower limit L)") of each coordinate of ``x`` resting on
+    a limit (:data:`AT_LIMIT`)."""
+    out = []
+    use = _range_use(problem, x)
+    for i, u in enumerate(use):
+        if AT_LIMIT < u < 1 - AT_LIMIT:
+            continue
+        side = 0 if u <= AT_LIMIT else 1
+        out.append((i, f"{problem.coordinate_names[i]} at {_quantity(problem, i, float(x[i]))} (its "
+                       f"{('lower', 'upper')[side]} limit "
+                       f"{_quantity(problem, i, problem.coordinate_bounds[i][side])})"))
+    return out
+
+
 def passive_equilibrium(problem, implicit):
-    """(x_eq, info) of f(x, 0, 0) = 0 from the reference posture (clipped into the ranges)."""
+    """(x_eq, info) of f(x, 0, 0) = 0 from the reference posture (clipped into the ranges).
+
+    A rest posture with a translation on its limit is the body fallen onto its joint-limit
+    springs (a floating base kept with ``--no-weld``, nothing holding it up): refused,
+    naming the coordinates. Rotations resting on a limit (a forearm hanging on its elbow
+    stop) are allowed and listed in ``info["at_limits"]``."""
     lo = np.array([b[0] for b in problem.coordinate_bounds])
     hi = np.array([b[1] for b in problem.coordinate_bounds])
     q0 = np.array([j.ref for j in problem.coupled.independent_joints]) if getattr(problem, "coupled", None) \
         else (lo + hi) / 2
     guess = problem.initial_state(np.clip(q0, lo, hi), activation=0.0)
     x, info = static_equilibrium(implicit, guess)
+    limits = at_limits(problem, x)
     if not info["converged"]:
-        raise ScenarioError(f"{problem.name}: no passive equilibrium (max |f| = {info['residual']:.3g} "
-                            f"after {info['method']})")
+        r = np.abs(np.asarray(implicit.newton_system(x, np.zeros_like(x), np.zeros(problem.n_muscles),
+                                                     1.0, 0.0)[0], float)).ravel()
+        k = int(np.argmax(r))
+        names = problem.state_names
+        row = (f"the equation of motion of {problem.coordinate_names[k - problem.n_dof]}"
+               if problem.n_dof <= k < 2 * problem.n_dof else f"the equation of {names[k]}")
+        fix = ("; with compliant tendons, import with rigid ones (--tendon rigid) or with MuJoCo's own "
+               "muscles (--muscle mujoco)" if any(len(a.muscle.state_names) > 1 for a in problem.actuators)
+               else "")
+        raise ScenarioError(
+            f"{problem.name}: no passive equilibrium: the largest residual, {r[k]:.3g}, is in {row} "
+            f"after {info['method']}" + (f"; where it stopped, {'; '.join(t for _, t in limits)}"
+                                         if limits else "") + fix)
+    slides = [t for i, t in limits if problem.coordinate_kinds[i] == "translation"]
+    if slides:
+        raise ScenarioError(
+            f"{problem.name}: at rest the body lies on its joint-limit springs: {'; '.join(slides)}. "
+            f"Nothing holds it up (contact is off in the forms): weld its floating base (drop "
+            f"--no-weld), or give the model a support (an equality or a spring) that holds it")
+    info = dict(info, at_limits=tuple(t for _, t in limits))
     return x, info
 
 
@@ -210,6 +261,7 @@ def with_default_scenarios(problem):
     problem given is not changed)."""
     implicit = build_implicit(problem)
     x_rest, info = passive_equilibrium(problem, implicit)
+    warnings = tuple(f"at rest {t}: the limit holds it there, not the model" for t in info["at_limits"])
     level, x_hold = choose_level(problem, implicit, x_rest)
     rest = _range_use(problem, x_rest)
     span = f"at rest coordinates use {rest.min():.2f} to {rest.max():.2f} of their ranges"
@@ -240,4 +292,5 @@ def with_default_scenarios(problem):
                                           "pattern: the smallest)"))
     note += f"; {span}" + (f", held {_range_use(problem, x_hold).min():.2f} to "
                            f"{_range_use(problem, x_hold).max():.2f}" if x_hold is not None else "") + "."
-    return replace(problem, scenarios=paper000_scenarios(problem, x_rest, levels, note=note))
+    extra = {"warnings": tuple(problem.warnings) + warnings} if hasattr(problem, "warnings") else {}
+    return replace(problem, scenarios=paper000_scenarios(problem, x_rest, levels, note=note), **extra)

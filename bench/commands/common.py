@@ -8,11 +8,12 @@ import math
 import os
 import tempfile
 import time
+from pathlib import Path
 
 from formulations.ccompile import CacheUnavailable, check_cache_root
-from formulations.catalog import get_problem, is_problem, problem_names, register_mjcf
+from formulations.catalog import get_problem, is_problem, problem_names, register_mjcf, registry
 from formulations.external import DATA_ENV
-from formulations.mjcf_import import ImportOptions, MJCFImportError
+from formulations.mjcf_import import MUSCLE_MODELS, ImportOptions, MJCFImportError, identifier
 from formulations.scenarios import ScenarioError
 
 from ..harness.options import UsageError
@@ -23,7 +24,8 @@ from ..results.store import ResultsStore, check_store
 DEFAULT_OUT = "mskbench-results"
 
 __all__ = ["DEFAULT_OUT", "UsageError", "choice", "positive", "positive_int", "unit_interval", "backend",
-           "prepare_out", "check_cache", "check_out_store", "open_run", "problem_arg", "import_model", "log"]
+           "prepare_out", "check_cache", "check_out_store", "open_run", "problem_arg", "import_model", "import_options",
+           "reuse_or_import", "log"]
 
 
 def log(*args) -> None:
@@ -130,7 +132,7 @@ def problem_arg(value: str, data: str | None = None) -> str:
     """--problem: a problem's name, or an MJCF file (imported and registered by its stem)."""
     check_cache()
     if value.endswith(".xml") or os.sep in value:
-        return import_model(value, None, "compliant", True).name
+        return reuse_or_import(value)
     if data is not None:
         os.environ[DATA_ENV] = os.path.abspath(data)
     try:
@@ -147,15 +149,53 @@ def problem_arg(value: str, data: str | None = None) -> str:
     return value
 
 
-def import_model(path: str, name: str | None, tendon: str, weld: bool, log=log):
+def import_options(muscle: str | None, tendon: str | None, weld: bool) -> ImportOptions:
+    """ImportOptions from --muscle, --tendon and --no-weld; bad values are a UsageError."""
+    muscle = choice("--muscle", muscle or "mujoco", MUSCLE_MODELS)
+    if tendon is not None:
+        choice("--tendon", tendon, ("compliant", "rigid"))
+    if muscle == "mujoco" and tendon == "compliant":
+        raise UsageError("--tendon compliant: MuJoCo's muscles have rigid tendons; for compliant "
+                         "tendons give --muscle degroote2016 --tendon compliant")
+    return ImportOptions(muscle=muscle, tendon=tendon, weld_free_joints=weld)
+
+
+def import_model(path: str, name: str | None, tendon: str | None, weld: bool, log=log,
+                 muscle: str | None = None):
     """Import ``path`` as a registered problem; bad files and options are a UsageError."""
-    choice("--tendon", tendon, ("compliant", "rigid"))
+    options = import_options(muscle, tendon, weld)
     check_cache()
     start = time.perf_counter()
     log(f"importing {path} (path surrogates fitted once, then cached) ...")
     try:
-        problem = register_mjcf(path, name, ImportOptions(tendon=tendon, weld_free_joints=weld))
+        problem = register_mjcf(path, name, options)
     except (MJCFImportError, ScenarioError) as exc:
         raise UsageError(str(exc)) from None
     log(f"imported {problem.name!r} in {time.perf_counter() - start:.1f} s: {problem.description}")
+    for note in problem.warnings:
+        log(f"  warning: {note}")
     return problem
+
+
+def reuse_or_import(path: str) -> str:
+    """--problem FILE.xml: the problem registered from that file under its stem, as it was
+    imported (its options kept: `mskbench import FILE --tendon rigid` then `--problem FILE`
+    runs the rigid import); a file not registered yet is imported with the defaults."""
+    name = identifier(Path(path).stem)
+    try:
+        entry = registry().get(name)
+    except ValueError as exc:  # a damaged registry
+        raise UsageError(str(exc)) from None
+    if entry is not None:
+        if os.path.abspath(path) != entry["source"]:
+            raise UsageError(f"--problem {path}: the name {name!r} is registered for another file, "
+                             f"{entry['source']}; import this one under another name "
+                             f"(`mskbench import {path} --name OTHER`) and pass --problem OTHER")
+        log(f"--problem {path}: using the registered import {name!r} (its options: "
+            f"{', '.join(f'{k}={v}' for k, v in entry['options'].items() if k in ('muscle', 'tendon', 'weld_free_joints'))})")
+        try:
+            get_problem(name)
+        except Exception as exc:  # noqa: BLE001 - a registered model that no longer imports
+            raise UsageError(f"--problem {path}: {exc}") from None
+        return name
+    return import_model(path, None, None, True).name

@@ -15,13 +15,21 @@ def add_parser(sub) -> None:
     im = sub.add_parser(NAME, help=HELP)
     im.add_argument("path", help="the MJCF (.xml) file")
     im.add_argument("--name", help="problem name (default: the file's stem)")
-    im.add_argument("--tendon", default="compliant", help="compliant (default) or rigid tendons")
+    im.add_argument("--muscle", default="mujoco",
+                    help="mujoco (default: MuJoCo's own muscle model, as the file has it) or degroote2016 "
+                         "(De Groote 2016 muscles mapped from MuJoCo's parameters, for the papers' "
+                         "reformulations)")
+    im.add_argument("--tendon", default=None,
+                    help="rigid or compliant tendons (compliant needs --muscle degroote2016, and is its "
+                         "default; MuJoCo's muscles are rigid)")
     im.add_argument("--no-weld", dest="no_weld", action="store_true",
-                    help="refuse a free (floating) base instead of welding it where the file puts it")
+                    help="keep a floating base (a free joint, or slide/hinge joints giving the root body "
+                         "translation) instead of welding it where the file puts it; the model must then "
+                         "be held up by something (its forms run without contact)")
 
 
 def run(args) -> int:
-    problem = import_model(args.path, args.name, args.tendon, not args.no_weld)
+    problem = import_model(args.path, args.name, args.tendon, not args.no_weld, muscle=args.muscle)
     fits = problem.path_fits
     ma = np.array([f.rms_moment_arm_mm for f in fits])
     ln = np.array([f.rms_length_mm for f in fits])

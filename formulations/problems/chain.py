@@ -98,13 +98,13 @@ def chain_summary(n_segments: int, muscles_per_joint: int, tendon: str = "compli
     states = 2 * n + m * (2 if tendon == "compliant" else 1)
     return {"n_dof": n, "n_muscles": m, "n_states": states, "scenarios": ("ramp", "ramp_short"),
             "description": f"chain_n{n_segments}_m{muscles_per_joint}.xml: {n} coordinates, {m} muscles "
-                           f"({tendon} tendons), imported from MJCF"}
+                           f"(De Groote muscles, {tendon} tendons), imported from MJCF"}
 
 
 @lru_cache(maxsize=None)
 def chain_model(n_segments: int, muscles_per_joint: int, tendon: str = "compliant"):
     """The chain as an imported problem, with the scenarios every imported model gets."""
     name = f"chain_n{n_segments}_m{muscles_per_joint}" + ("" if tendon == "compliant" else f"_{tendon}")
-    p = import_mjcf(str(chain_path(n_segments, muscles_per_joint)), ImportOptions(tendon=tendon),
+    p = import_mjcf(str(chain_path(n_segments, muscles_per_joint)), ImportOptions(muscle="degroote2016", tendon=tendon),
                     name=name)
     return with_default_scenarios(p)
