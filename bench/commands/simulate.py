@@ -89,10 +89,33 @@ def run(args) -> int:
     with ResultsStore(os.path.join(out, "results.sqlite"), readonly=True) as store:
         df = store.results(run_id)
     for cid, g in df[df["kind"] == "case"].groupby("case_id", sort=False):
-        v = dict(zip(g["metric"], g["value"]))
-        status, msg = g["status"].iloc[0], str(g["message"].iloc[0] or "").splitlines()
-        rms = v.get("rms_error_deg")
-        print(f"{cid}: {status}" + (f", rms error {rms:.3g} deg" if rms is not None and rms == rms else "")
-              + (f", {1e6 * v['cpu_s_per_step']:.3g} us/step" if v.get("cpu_s_per_step") else "")
-              + (f" ({msg[0]})" if status != "ok" and msg else ""))
+        print(case_line(cid, dict(zip(g["metric"], g["value"])), g["status"].iloc[0],
+                        str(g["message"].iloc[0] or "")))
     return 0
+
+
+def _shown(v) -> bool:
+    return v is not None and v == v
+
+
+def case_line(case_id: str, values: dict, status: str, message: str) -> str:
+    """One case as the console shows it: ``ok`` only for a stable run, otherwise its status
+    and the reason; errors by kind, each named for what it is: the error against our forms'
+    reference (for the native variant the model-form error: MuJoCo's model against ours),
+    and for the native variant its own integration error."""
+    first = message.splitlines()[0] if message else ""
+    stable = values.get("stable")
+    word = status if status != "ok" else ("ok" if stable == 1 else "not stable")
+    native = _shown(values.get("rms_integration_error_deg")) or _shown(values.get("rms_integration_translation_error_mm"))
+    parts = []
+    for metric, unit, what in (("rms_error_deg", "deg", "model-form error" if native else "rms error"),
+                               ("rms_translation_error_mm", "mm", "model-form translation error" if native
+                                else "rms translation error"),
+                               ("rms_integration_error_deg", "deg", "integration error"),
+                               ("rms_integration_translation_error_mm", "mm", "integration translation error")):
+        if _shown(values.get(metric)):
+            parts.append(f"{what} {values[metric]:.3g} {unit} rms")
+    if _shown(values.get("cpu_s_per_step")):
+        parts.append(f"{1e6 * values['cpu_s_per_step']:.3g} us/step")
+    reason = f" ({first})" if word != "ok" and first else ""
+    return f"{case_id}: {word}" + "".join(f", {p}" for p in parts) + reason

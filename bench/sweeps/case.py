@@ -21,6 +21,10 @@ from ..methods import check_backend, check_step, require_form
 MAX_STEPS = 1e8
 #: Largest angle error (deg) a bounded run may have and still count as stable.
 ERROR_CEILING_DEG = 10.0
+#: Largest translation error (mm, slide joints) a bounded run may have and still count as
+#: stable: about what 10 deg moves a point 6 cm from its joint (a slide's range in the
+#: converted models is of the order of centimetres).
+ERROR_CEILING_MM = 10.0
 #: RMS error (deg) whose step size every sweep reports.
 TARGET_RMS_DEG = 0.1
 #: RMS errors (deg) every sweep summary reports the step and CPU per simulated second at.

@@ -19,16 +19,12 @@ from formulations.catalog import cached_form, get_problem
 
 from ..methods import get_integrator, method_class, overhead, simulate
 from ..results.store import ResultRow
-from .case import ERROR_CEILING_DEG, MIN_SAMPLES, SAMPLE_CPU_S, Case
+from .case import ERROR_CEILING_DEG, ERROR_CEILING_MM, MIN_SAMPLES, SAMPLE_CPU_S, Case
 from .references import RunContext, native_reference_for, reference_for
 
 
-def angle_errors_deg(result, ref) -> tuple[float, float]:
-    """RMS and max |error| of the joint angles of ``result`` against ``ref``, deg.
-
-    With a certified reference, only output times on its grid are used when there are
-    at least two (exact stored values); otherwise the reference is interpolated.
-    """
+def _on_grid(result, ref):
+    """(t, x) of ``result`` at the reference's grid times when at least two are on it."""
     t, x = result.t, result.x
     settings = getattr(ref, "settings", None)
     if settings is not None:
@@ -36,8 +32,69 @@ def angle_errors_deg(result, ref) -> tuple[float, float]:
         on = np.abs(ratio - np.round(ratio)) < 1e-6
         if on.sum() >= 2:
             t, x = t[on], x[on]
-    err = ref.angles_deg_error(t, x)
+    return t, x
+
+
+def angle_errors_deg(result, ref) -> tuple[float, float]:
+    """RMS and max |error| of the joint angles of ``result`` against ``ref``, deg (every
+    coordinate taken as an angle: :func:`coordinate_errors` tells rotations from
+    translations).
+
+    With a certified reference, only output times on its grid are used when there are
+    at least two (exact stored values); otherwise the reference is interpolated.
+    """
+    err = ref.angles_deg_error(*_on_grid(result, ref))
     return float(np.sqrt(np.mean(err ** 2))), float(np.max(np.abs(err)))
+
+
+#: Unit and scale from SI of each coordinate kind's errors.
+KIND_UNITS = {"rotation": ("deg", math.degrees(1.0)), "translation": ("mm", 1e3)}
+
+
+def coordinate_errors(result, ref, kinds) -> dict:
+    """{kind: (RMS, max |error|)} of ``result`` against ``ref`` over the coordinates of each
+    kind present: rotations in deg, translations (slide joints) in mm (:data:`KIND_UNITS`).
+    ``kinds`` is the problem's ``coordinate_kinds``, in the order of ``ref.angle_indices``."""
+    t, x = _on_grid(result, ref)
+    idx = list(ref.angle_indices)
+    if len(kinds) != len(idx):
+        kinds = ("rotation",) * len(idx)
+    err = np.asarray(x)[:, idx] - ref(t)[:, idx]
+    out = {}
+    for kind, (_, scale) in KIND_UNITS.items():
+        cols = [i for i, k in enumerate(kinds) if k == kind]
+        if cols:
+            e = scale * err[:, cols]
+            out[kind] = (float(np.sqrt(np.mean(e ** 2))), float(np.max(np.abs(e))))
+    return out
+
+
+def _error_rows(errors, prefix, common) -> list[ResultRow]:
+    """Rows of :func:`coordinate_errors`' result: ``rms_{prefix}error_deg`` and
+    ``max_...`` for rotations (``max_abs_error_deg`` for the plain error, as stored since
+    the first schema), ``rms_{prefix}translation_error_mm`` for translations."""
+    rows = []
+    if "rotation" in errors:
+        rms, mx = errors["rotation"]
+        rows.append(ResultRow(metric=f"rms_{prefix}error_deg", value=rms, unit="deg", **common))
+        rows.append(ResultRow(metric=f"max_{prefix}error_deg" if prefix else "max_abs_error_deg", value=mx,
+                              unit="deg", **common))
+    if "translation" in errors:
+        rms, mx = errors["translation"]
+        rows.append(ResultRow(metric=f"rms_{prefix}translation_error_mm", value=rms, unit="mm", **common))
+        rows.append(ResultRow(metric=f"max_{prefix}translation_error_mm", value=mx, unit="mm", **common))
+    return rows
+
+
+def _beyond_ceiling(errors) -> str:
+    """Why a bounded run is off its solution ('' if within both ceilings)."""
+    out = []
+    if "rotation" in errors and errors["rotation"][1] > ERROR_CEILING_DEG:
+        out.append(f"max error {errors['rotation'][1]:.3g} deg exceeds the {ERROR_CEILING_DEG:g} deg ceiling")
+    if "translation" in errors and errors["translation"][1] > ERROR_CEILING_MM:
+        out.append(f"max translation error {errors['translation'][1]:.3g} mm exceeds the "
+                   f"{ERROR_CEILING_MM:g} mm ceiling")
+    return "; ".join(out)
 
 
 def _timing_repeats(case: Case, form, scenario, first) -> tuple[list, dict]:
@@ -110,31 +167,32 @@ def execute_case(case: Case, ctx: RunContext) -> tuple[list[ResultRow], dict]:
         if not ref.certified:
             msg = f"{msg}; reference {ref.message}"
         common = dict(base, params=params, status=status, message=msg)
-        rms = mx = None
-        if status == "ok" and ref.success:
-            rms, mx = angle_errors_deg(res, ref)
-            rows.append(ResultRow(metric="rms_error_deg", value=rms, unit="deg", **common))
-            rows.append(ResultRow(metric="max_abs_error_deg", value=mx, unit="deg", **common))
-        summary_rms = rms
-        if case.variant == "native":  # integration error: against the native model's own solution
+        kinds = problem.coordinate_kinds
+        errors = coordinate_errors(res, ref, kinds) if status == "ok" and ref.success else {}
+        rows += _error_rows(errors, "", common)
+        summary_rms = errors.get("rotation", (None,))[0]
+        judged = errors
+        if case.variant == "native":
+            # The native variant is MuJoCo's model: its distance to our forms' reference is
+            # model-form error (the path surrogates', rows above); it is judged, as every
+            # variant, on its own integration error, against the native model's solution.
             native, native_rows = native_reference_for(case.problem, case.scenario_name, ctx, case.backend)
             rows += native_rows
-            summary_rms = None
-            if status == "ok" and native.success:
-                irms, imx = angle_errors_deg(res, native)
-                summary_rms = irms
-                rows.append(ResultRow(metric="rms_integration_error_deg", value=irms, unit="deg", **common))
-                rows.append(ResultRow(metric="max_integration_error_deg", value=imx, unit="deg", **common))
-        # The native MuJoCo variant is a different model (its error is model-form error), so
-        # for it stable means bounded; the error ceiling applies to integrator error only.
-        ceiling = math.inf if case.variant == "native" else ERROR_CEILING_DEG
-        stable = status == "ok" and mx is not None and mx <= ceiling
-        if status == "ok" and mx is not None and not stable:  # bounded, off the solution
-            common["message"] = (f"bounded but max error {mx:.3g} deg exceeds the "
-                                 f"{ERROR_CEILING_DEG:g} deg ceiling")
-            for r in rows:
-                if r.case_id == case.case_id:
-                    r.message = common["message"]
+            judged = coordinate_errors(res, native, kinds) if status == "ok" and native.success else None
+            summary_rms = judged.get("rotation", (None,))[0] if judged else None
+            if judged:
+                rows += _error_rows(judged, "integration_", common)
+        if status == "ok" and judged is None:  # no native solution to judge it on
+            stable = True
+            common["message"] = f"{common['message']}; bounded (no native reference to judge its error on)"
+        else:
+            why = _beyond_ceiling(judged) if status == "ok" else ""
+            stable = status == "ok" and bool(judged) and not why
+            if why:  # bounded, off the solution
+                common["message"] = f"bounded but {why}"
+        for r in rows:
+            if r.case_id == case.case_id and r.kind == "case":
+                r.message = common["message"]
         rows.append(ResultRow(metric="stable", value=float(stable), unit="1", **common))
         rows.append(ResultRow(metric="cpu_s", value=res.cpu_s, unit="s", **common))
         rows.append(ResultRow(metric="n_steps", value=res.n_steps, unit="1", **common))

@@ -79,6 +79,7 @@ class UserMJCFForm(MuJoCoModelForm):
     model: object
     data: object
     angle_indices: tuple
+    translation_indices: tuple = ()
     shipped_timestep: float = 0.002
     shipped_integrator: str = "mjINT_EULER"
     start_qpos: tuple = ()
@@ -153,16 +154,18 @@ def load_user_mjcf(path: str) -> UserMJCFForm:
                             f"gaintype={gain!r}, biastype={bias!r}; the validator handles dyntype "
                             f"{sorted(_DYN)}, gaintype {sorted(_GAIN)}, biastype {sorted(_BIAS)} "
                             f"(user callbacks are not part of the file).")
-    scalar = [model.jnt_qposadr[j] for j in range(model.njnt)
-              if int(model.jnt_type[j]) in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))]
-    if not scalar:
+    hinges = [int(model.jnt_qposadr[j]) for j in range(model.njnt)
+              if int(model.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_HINGE)]
+    slides = [int(model.jnt_qposadr[j]) for j in range(model.njnt)
+              if int(model.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_SLIDE)]
+    if not hinges and not slides:
         raise MJCFError(f"--mjcf {path!r}: no hinge or slide <joint>; nothing to measure errors on.")
     name = os.path.splitext(os.path.basename(path))[0]
     d = mujoco.MjData(model)
     if model.nkey:
         mujoco.mj_resetDataKeyframe(model, d, 0)
     return UserMJCFForm(name=name, path=path, model=model, data=mujoco.MjData(model),
-                        angle_indices=tuple(int(i) for i in scalar),
+                        angle_indices=tuple(hinges), translation_indices=tuple(slides),
                         shipped_timestep=float(model.opt.timestep),
                         shipped_integrator=mujoco.mjtIntegrator(int(model.opt.integrator)).name,
                         start_qpos=tuple(float(v) for v in d.qpos), start_act=tuple(float(v) for v in d.act))
@@ -196,12 +199,20 @@ class _GridReference:
     x: np.ndarray
     angle_indices: tuple
     step: float
+    translation_indices: tuple = ()
 
-    def angles_deg_error(self, t, x):
+    def _error(self, t, x, idx):
         k = np.rint(np.asarray(t) / self.step).astype(int)
         ok = np.isclose(k * self.step, t, rtol=0, atol=1e-9) & (k < self.t.size)
-        idx = list(self.angle_indices)
-        return np.degrees(np.asarray(x)[ok][:, idx] - self.x[k[ok]][:, idx])
+        return np.asarray(x)[ok][:, list(idx)] - self.x[k[ok]][:, list(idx)]
+
+    def angles_deg_error(self, t, x):
+        """Errors of the hinge coordinates, deg."""
+        return np.degrees(self._error(t, x, self.angle_indices))
+
+    def translations_mm_error(self, t, x):
+        """Errors of the slide coordinates, mm."""
+        return 1e3 * self._error(t, x, self.translation_indices)
 
 
 def mujoco_methods() -> list[str]:
@@ -216,8 +227,8 @@ PREREQUISITES = ("span", "moment_arms")
 #: name -> (value, unit, source), as in :data:`bench.validate.osim.THRESHOLDS`.
 THRESHOLDS = {
     "budget_deg": (1.0, "deg RMS", "the user's error budget (--budget, default 1 deg RMS on the hinge "
-                   "and slide coordinates): the shipped timestep and every recommended one must stay "
-                   "within it"),
+                   "coordinates, and the same number in mm RMS on the slide coordinates): the shipped "
+                   "timestep and every recommended one must stay within it"),
     "convergence_tol_deg": (0.01, "deg", "ours: the RK4 reference at 10 us must agree with RK4 at 5 us "
                             "to 0.01 deg, 1 % of the default budget"),
     "span_m": (1e-3, "m", "ours (as --osim): a moment arm below 1 mm about every hinge/slide joint at "
@@ -476,13 +487,16 @@ def _sweep(form, sc, base, steps, budget_deg, convergence_tol_deg, rows, log):
     fine = simulate(form, "mujoco_rk4", sc, REFERENCE_STEP / 2)
     ref_run = simulate(form, "mujoco_rk4", sc, REFERENCE_STEP)
     converged, diff = False, math.inf
+    ref = _GridReference(ref_run.t, ref_run.x, form.angle_indices, REFERENCE_STEP, form.translation_indices)
     if fine.status == ref_run.status == "ok":
-        idx = list(form.angle_indices)
-        diff = float(np.degrees(np.max(np.abs(fine.x[::2][:, idx] - ref_run.x[:, idx]))))
+        # a translation's agreement in mm is judged as an angle's in deg (:data:`THRESHOLDS`)
+        both = [np.abs(ref.angles_deg_error(fine.t[::2], fine.x[::2])),
+                np.abs(ref.translations_mm_error(fine.t[::2], fine.x[::2]))]
+        diff = float(max((float(e.max()) for e in both if e.size), default=0.0))
         converged = diff <= convergence_tol_deg
-    ref = _GridReference(ref_run.t, ref_run.x, form.angle_indices, REFERENCE_STEP)
-    msg = (f"RK4 at {REFERENCE_STEP:g} s vs {REFERENCE_STEP / 2:g} s: {diff:.3g} deg (tolerance "
-           f"{convergence_tol_deg} deg)")
+    msg = (f"RK4 at {REFERENCE_STEP:g} s vs {REFERENCE_STEP / 2:g} s: {diff:.3g} "
+           f"{'deg' if form.angle_indices else 'mm'} (tolerance {convergence_tol_deg} "
+           f"{'deg' if form.angle_indices else 'mm'}{' or mm on slides' if form.angle_indices and form.translation_indices else ''})")
     rows.append(ResultRow(case_id=f"{form.name}/{sc.name}/reference", method="mujoco_rk4_reference",
                           metric="ref_agreement_deg", value=diff if math.isfinite(diff) else None,
                           unit="deg", status="ok" if converged else "not_converged", message=msg, **base))
@@ -496,11 +510,14 @@ def _sweep(form, sc, base, steps, budget_deg, convergence_tol_deg, rows, log):
         outcomes[method] = []
         for h in hs:
             res = simulate(form, method, sc, h, time_limit=120.0)
-            stable, rms, mx = res.status == "ok", None, None
+            stable, rms, mx, rms_mm, mx_mm = res.status == "ok", None, None, None, None
             if stable and ref_run.status == "ok":
                 err = ref.angles_deg_error(res.t, res.x)
                 if err.size:
                     rms, mx = float(np.sqrt(np.mean(err ** 2))), float(np.max(np.abs(err)))
+                err = ref.translations_mm_error(res.t, res.x)
+                if err.size:
+                    rms_mm, mx_mm = float(np.sqrt(np.mean(err ** 2))), float(np.max(np.abs(err)))
             cost = res.cpu_s / sc.duration if res.n_steps else None
             cid = f"{form.name}/{sc.name}/mujoco-user/{method}/h={h:g}"
             b = dict(base, params=dict(base["params"], step_s=h), case_id=cid, method=method,
@@ -509,12 +526,28 @@ def _sweep(form, sc, base, steps, budget_deg, convergence_tol_deg, rows, log):
             if rms is not None:
                 rows.append(ResultRow(metric="rms_error_deg", value=rms, unit="deg", **b))
                 rows.append(ResultRow(metric="max_abs_error_deg", value=mx, unit="deg", **b))
+            if rms_mm is not None:
+                rows.append(ResultRow(metric="rms_translation_error_mm", value=rms_mm, unit="mm", **b))
+                rows.append(ResultRow(metric="max_translation_error_mm", value=mx_mm, unit="mm", **b))
             if res.n_steps:
                 rows.append(ResultRow(metric="cpu_s_per_step", value=res.cpu_s / res.n_steps, unit="s", **b))
                 rows.append(ResultRow(metric="cpu_s_per_sim_s", value=cost, unit="s/s", **b))
-            outcomes[method].append({"step_s": h, "stable": stable, "rms_deg": rms, "cpu_s_per_sim_s": cost,
+            outcomes[method].append({"step_s": h, "stable": stable, "rms_deg": rms, "rms_mm": rms_mm,
+                                     "cpu_s_per_sim_s": cost,
                                      "status": res.status, "message": res.message})
     return check, outcomes, converged
+
+
+def _within(o, budget) -> bool:
+    """An outcome's rotations within ``budget`` deg RMS and its translations within ``budget``
+    mm RMS (at least one of them measured)."""
+    measured = [v for v in (o.get("rms_deg"), o.get("rms_mm")) if v is not None]
+    return bool(measured) and all(v <= budget for v in measured)
+
+
+def _shown_rms(o) -> str:
+    return ", ".join(f"{o[k]:.3g} {u} RMS" for k, u in (("rms_deg", "deg"), ("rms_mm", "mm"))
+                     if o.get(k) is not None)
 
 
 def summarise(method, outcomes, budget_deg, sweep_max) -> dict:
@@ -529,7 +562,7 @@ def summarise(method, outcomes, budget_deg, sweep_max) -> dict:
     max_stable = prefix[-1]["step_s"] if prefix else None
     safe = None
     for o in prefix:
-        if o["rms_deg"] is not None and o["rms_deg"] <= budget_deg:
+        if _within(o, budget_deg):
             safe = o
         else:
             break
@@ -538,6 +571,7 @@ def summarise(method, outcomes, budget_deg, sweep_max) -> dict:
             "recommended_timestep_s": safe["step_s"] if safe else None,
             "recommended_at_edge": safe is not None and safe["step_s"] >= sweep_max,
             "rms_at_recommended_deg": safe["rms_deg"] if safe else None,
+            "rms_at_recommended_mm": safe.get("rms_mm") if safe else None,
             "cpu_s_per_sim_s_at_recommended": safe["cpu_s_per_sim_s"] if safe else None}
 
 
@@ -634,12 +668,14 @@ def _shipped_check(form, scenario, outs, budget_deg, converged) -> Check:
     if not o["stable"]:
         return Check("timestep", what, scenario, None, f"<= {budget_deg:g}", "deg", False,
                      f"{label} is not stable: {o['status']} ({o['message'][:200]})")
-    if o["rms_deg"] is None or not converged:
-        return Check("timestep", what, scenario, o["rms_deg"], f"<= {budget_deg:g}", "deg", False,
+    unit = "deg" if o["rms_deg"] is not None else "mm"
+    value = o["rms_deg"] if o["rms_deg"] is not None else o.get("rms_mm")
+    if value is None or not converged:
+        return Check("timestep", what, scenario, value, f"<= {budget_deg:g}", unit, False,
                      "not judged: the reference did not converge")
-    ok = o["rms_deg"] <= budget_deg
-    return Check("timestep", what, scenario, o["rms_deg"], f"<= {budget_deg:g}", "deg", ok,
-                 f"{label}: {o['rms_deg']:.3g} deg RMS, {o['cpu_s_per_sim_s']:.3g} CPU s per simulated s"
+    ok = _within(o, budget_deg)
+    return Check("timestep", what, scenario, value, f"<= {budget_deg:g}", unit, ok,
+                 f"{label}: {_shown_rms(o)}, {o['cpu_s_per_sim_s']:.3g} CPU s per simulated s"
                  + ("" if ok else "; a smaller timestep or another integrator is needed (see the "
                                   "recommendations)"))
 
