@@ -102,8 +102,8 @@ def test_simulate_on_a_truncated_kernel_library_rebuilds_it(tmp_path):
     assert second.returncode == 0, second.stderr
     healed = [line for line in (second.stdout + second.stderr).splitlines() if str(lib) in line]
     assert len(healed) == 1 and "truncated" in healed[0] and "rebuilding" in healed[0], healed
-    assert first.stdout.splitlines()[-1].split("rms error")[1].split(",")[0] == \
-        second.stdout.splitlines()[-1].split("rms error")[1].split(",")[0]
+    assert first.stdout.splitlines()[-1].split("error")[1].split(",")[0] == \
+        second.stdout.splitlines()[-1].split("error")[1].split(",")[0]
 
 
 BAD_CHOICES = {"list": [], "null": None, "no_timings": {"choice": "dense"},

@@ -4,6 +4,8 @@ bases welded or refused, and the import options."""
 
 from __future__ import annotations
 
+import re
+
 import casadi as ca
 import mujoco
 import numpy as np
@@ -218,3 +220,49 @@ def test_arm26_forms_follow_mujocos_own_model():
     assert ref.certified, ref.message
     e = np.degrees(native.x[:, :2] - ref(native.t)[:, :2])
     assert np.sqrt(np.mean(e ** 2)) < 0.6
+
+
+BLOCK = """<mujoco model="block">
+  <worldbody>
+    <site name="left" pos="-0.3 0 0"/><site name="right" pos="0.3 0 0"/>
+    <body name="block">
+      <joint name="block_x" type="slide" axis="1 0 0" range="-0.1 0.1" limited="true" damping="5"/>
+      <geom type="box" size="0.02 0.02 0.02" mass="2"/>
+      <site name="bl" pos="-0.02 0 0"/><site name="br" pos="0.02 0 0"/>
+    </body>
+  </worldbody>
+  <tendon>
+    <spatial name="tl"><site site="left"/><site site="bl"/></spatial>
+    <spatial name="tr"><site site="right"/><site site="br"/></spatial>
+  </tendon>
+  <actuator>
+    <muscle name="pull_left" tendon="tl" force="100"/><muscle name="pull_right" tendon="tr" force="60"/>
+  </actuator>
+</mujoco>"""
+
+
+def test_a_slide_is_measured_in_mm_and_a_file_reuses_its_import(tmp_path):
+    """A block on a slide: `simulate --problem FILE.xml` uses the registered import with its
+    options (not the defaults), and reports the slide's error in mm, never as degrees; a
+    compliant tendon on MuJoCo's muscles is refused naming the fix."""
+    import subprocess
+    import sys
+
+    path = tmp_path / "block.xml"
+    path.write_text(BLOCK)
+    env = dict(__import__("os").environ, MSKBENCH_CACHE=str(tmp_path / "cache"))
+
+    def cli(*args):
+        return subprocess.run([sys.executable, "-m", "bench.cli", *args], capture_output=True, text=True,
+                              env=env, timeout=600)
+
+    bad = cli("import", str(path), "--tendon", "compliant")
+    assert bad.returncode == 2 and "--muscle degroote2016" in bad.stderr, bad.stderr
+    done = cli("import", str(path), "--muscle", "degroote2016", "--tendon", "rigid")
+    assert done.returncode == 0, done.stderr
+    run = cli("simulate", "--problem", str(path), "--method", "rk4", "--step", "0.001",
+              "--scenario", "ramp_short", "--out", str(tmp_path / "out"))
+    assert run.returncode == 0, run.stderr
+    assert "using the registered import 'block'" in run.stdout and "muscle=degroote2016" in run.stdout, run.stdout
+    line = next(s for s in run.stdout.splitlines() if s.startswith("block/"))
+    assert re.search(r": ok, translation error [0-9.e+-]+ mm RMS", line) and "deg" not in line, line

@@ -108,13 +108,13 @@ def case_line(case_id: str, values: dict, status: str, message: str) -> str:
     word = status if status != "ok" else ("ok" if stable == 1 else "not stable")
     native = _shown(values.get("rms_integration_error_deg")) or _shown(values.get("rms_integration_translation_error_mm"))
     parts = []
-    for metric, unit, what in (("rms_error_deg", "deg", "model-form error" if native else "rms error"),
+    for metric, unit, what in (("rms_error_deg", "deg", "model-form error" if native else "error"),
                                ("rms_translation_error_mm", "mm", "model-form translation error" if native
-                                else "rms translation error"),
+                                else "translation error"),
                                ("rms_integration_error_deg", "deg", "integration error"),
                                ("rms_integration_translation_error_mm", "mm", "integration translation error")):
         if _shown(values.get(metric)):
-            parts.append(f"{what} {values[metric]:.3g} {unit} rms")
+            parts.append(f"{what} {values[metric]:.3g} {unit} RMS")
     if _shown(values.get("cpu_s_per_step")):
         parts.append(f"{1e6 * values['cpu_s_per_step']:.3g} us/step")
     reason = f" ({first})" if word != "ok" and first else ""

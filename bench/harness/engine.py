@@ -330,11 +330,13 @@ class _Run:
         summary = self.summary_if_complete(u.sweep)
         rms = outcome.get("rms")
         mine = [r for r in batches[0][0] if r.case_id == u.label] if batches else []
-        msg = mine[0].message.splitlines()[0] if mine and outcome["status"] != "ok" and mine[0].message else ""
+        off = outcome["status"] != "ok" or not outcome.get("stable")
+        msg = mine[0].message.splitlines()[0] if mine and off and mine[0].message else ""
+        what = "integration error" if getattr(u.payload, "variant", None) == "native" else "rms error"
         elapsed = time.perf_counter() - self.wall
         self.console.detail(f"[{done}/{total}] {u.label}: {outcome['status']}"
                             + ("" if outcome.get("stable") or outcome["status"] != "ok" else " (not stable)")
-                            + (f", rms error {rms:.3g} deg" if rms is not None else "")
+                            + (f", {what} {rms:.3g} deg" if rms is not None else "")
                             + (f" ({msg})" if msg else "") + f" [{res.elapsed:.1f} s; {elapsed:.0f} s elapsed]")
         if summary is not None:  # the sweep's line: its summary, as stored
             h = summary.value
