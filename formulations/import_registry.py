@@ -72,8 +72,10 @@ def problem_summary(problem) -> dict:
     fits = problem.path_fits
     worst = max(fits, key=lambda f: f.rms_moment_arm_mm)
     return {"n_dof": problem.n_dof, "n_muscles": problem.n_muscles, "n_states": problem.n_states,
-            "tendon": problem.options.tendon, "preparation": list(problem.preparation),
+            "tendon": problem.options.tendon, "muscle": problem.options.muscle,
+            "preparation": list(problem.preparation), "warnings": list(getattr(problem, "warnings", ())),
             "scenarios": list(problem.scenarios),
             "moment_arm_rms_mm_median": float(sorted(f.rms_moment_arm_mm for f in fits)[len(fits) // 2]),
             "moment_arm_rms_mm_worst": float(worst.rms_moment_arm_mm), "worst_muscle": worst.muscle,
-            "discontinuous_paths": [f.muscle for f in fits if f.discontinuous]}
+            "discontinuous_paths": [f.muscle for f in fits if f.discontinuous],
+            "fits_over_thresholds": [f.muscle for f in fits if f.over_thresholds]}

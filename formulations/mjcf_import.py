@@ -159,6 +159,11 @@ class PathFit:
         below :data:`JUMP_MM` the path is taken as continuous.
     jump_at : tuple of float
         The spanned coordinates (``coordinates`` order) midway across that jump.
+    edge_max_length_mm, edge_max_moment_arm_mm : float
+        Largest errors at the edges and corners of the ranges (:func:`edge_postures`),
+        where a polynomial fitted inside is worst.
+    edge_moment_arm_share : float
+        ``edge_max_moment_arm_mm`` over the muscle's largest |moment arm| there.
     """
 
     muscle: str
@@ -175,6 +180,21 @@ class PathFit:
     max_length_m: float = math.nan
     max_jump_mm: float = math.nan
     jump_at: tuple = ()
+    edge_max_length_mm: float = math.nan
+    edge_max_moment_arm_mm: float = math.nan
+    edge_moment_arm_share: float = math.nan
+
+    @property
+    def over_thresholds(self) -> str:
+        """What of this fit is over :data:`FIT_LENGTH_MM` or :data:`FIT_MOMENT_ARM_SHARE`
+        at the edges and corners of the ranges ('' if neither)."""
+        out = []
+        if self.edge_max_length_mm > FIT_LENGTH_MM:
+            out.append(f"length off by up to {self.edge_max_length_mm:.3g} mm")
+        if self.edge_moment_arm_share > FIT_MOMENT_ARM_SHARE:
+            out.append(f"moment arm off by up to {self.edge_max_moment_arm_mm:.3g} mm "
+                       f"({100 * self.edge_moment_arm_share:.0f} % of its largest)")
+        return ", ".join(out)
 
     @property
     def discontinuous(self) -> bool:
@@ -310,8 +330,24 @@ def prepare_model(path: str, options: ImportOptions):
     try:
         model = compile_spec(spec)
     except ValueError as exc:
-        raise MJCFImportError(f"MJCF file {path!r}: MuJoCo could not compile it: {mujoco_message(exc)}") from None
+        raise MJCFImportError(f"MJCF file {path!r}: MuJoCo could not compile it: "
+                              f"{length_range_hint(spec, mujoco_message(exc))}") from None
     return spec, model, notes
+
+
+def length_range_hint(spec, message: str) -> str:
+    """MuJoCo's "Lengthrange computation did not converge in actuator N" with the actuator's
+    name and the fix (an explicit ``lengthrange`` on it, read with ``<compiler><lengthrange
+    useexisting="true"/></compiler>``); other messages unchanged."""
+    m = re.search(r"[Ll]ength ?range computation did not converge in actuator (\d+)", message)
+    if not m:
+        return message
+    i = int(m.group(1))
+    acts = list(spec.actuators)
+    name = acts[i].name if 0 <= i < len(acts) and acts[i].name else f"number {i}"
+    return (f"MuJoCo's search for the length range of actuator {name!r} did not converge ({message}); give "
+            f"that muscle an explicit lengthrange=\"MIN MAX\" (m) and keep it with <compiler><lengthrange "
+            f"useexisting=\"true\"/></compiler>, or widen <lengthrange timeconst/tolrange/inttotal>")
 
 
 @dataclass(frozen=True)
@@ -653,6 +689,31 @@ def path_jumps(sample, bounds, tendons, rng, pairs: int = JUMP_PAIRS, step: floa
     return [(float(jump[k, i]), 0.5 * (Q[k] + Q2[k])) for i, k in enumerate(worst)]
 
 
+#: A fit whose length is off by more than this (mm) at the edges and corners of the ranges,
+#: or whose moment arm is off by more than this share of its largest there, is warned of.
+FIT_LENGTH_MM, FIT_MOMENT_ARM_SHARE = 1.0, 0.05
+#: Postures at the edges and corners of the ranges :func:`edge_postures` draws.
+EDGE_POSTURES = 400
+
+
+def edge_postures(bounds, rng, n: int = EDGE_POSTURES) -> np.ndarray:
+    """Postures on the boundary of the box of ranges: every corner (each coordinate at its
+    lower or upper limit) where there are at most ``n / 2`` of them, else ``n / 2`` random
+    corners; and ``n / 2`` edge postures (each coordinate at a limit with probability 1/2,
+    the others uniform within range)."""
+    bounds = np.asarray(bounds, float)
+    k = len(bounds)
+    lo, hi = bounds[:, 0], bounds[:, 1]
+    if 2 ** k <= n // 2:
+        corners = np.array(list(itertools.product((0, 1), repeat=k)), float)
+    else:
+        corners = rng.integers(0, 2, (n // 2, k)).astype(float)
+    edges = rng.uniform(0, 1, (n // 2, k))
+    at = rng.uniform(0, 1, edges.shape) < 0.5
+    edges[at] = np.round(rng.uniform(0, 1, int(at.sum())))
+    return lo + np.vstack([corners, edges]) * (hi - lo)
+
+
 #: Most polynomial terms a path surrogate may have (degree is lowered until it fits).
 MAX_TERMS = 210
 
@@ -702,6 +763,9 @@ def fit_paths(model, coupled: CoupledTree, tendons, names, options: ImportOption
         return Q, np.array([o[0] for o in out]), np.array([o[1] for o in out])
 
     train, valid, test = data(n_fit), data(max(100, options.test_postures // 2)), data(options.test_postures)
+    EQ = edge_postures(bounds, rng)
+    edge_out = [sample(q) for q in EQ]
+    edge = (EQ, np.array([o[0] for o in edge_out]), np.array([o[1] for o in edge_out]))
     centre = bounds.mean(axis=1)
     half = np.maximum((bounds[:, 1] - bounds[:, 0]) / 2, 1e-6)
     jumps = path_jumps(sample, bounds, tendons, rng)
@@ -731,6 +795,10 @@ def fit_paths(model, coupled: CoupledTree, tendons, names, options: ImportOption
         if others:
             eR = np.concatenate([eR, test[2][:, t, others].ravel()])
         eR = eR if eR.size else np.zeros(1)
+        EL, eL_, ER, eR_ = _design(edge, t, span, exps, centre, half)
+        edge_len = float(1e3 * np.max(np.abs(EL @ coef - eL_)))
+        edge_ma = float(1e3 * np.max(np.abs(ER @ coef - eR_))) if len(ER) else 0.0
+        biggest = float(1e3 * np.max(np.abs(edge[2][:, t, :]))) if edge[2].size else 0.0
         lengths = np.concatenate([train[1][:, t], valid[1][:, t], test[1][:, t]])
         fits.append(PathFit(name, span, tuple(tuple(int(k) for k in e) for e in exps),
                             tuple(float(c) for c in coef),
@@ -738,7 +806,8 @@ def fit_paths(model, coupled: CoupledTree, tendons, names, options: ImportOption
                             float(1e3 * np.sqrt(np.mean(eL ** 2))), float(1e3 * np.max(np.abs(eL))),
                             float(1e3 * np.sqrt(np.mean(eR ** 2))), float(1e3 * np.max(np.abs(eR))),
                             float(lengths.min()), float(lengths.max()), float(1e3 * jump),
-                            tuple(float(at[c]) for c in span)))
+                            tuple(float(at[c]) for c in span), edge_len, edge_ma,
+                            edge_ma / biggest if biggest > 0 else 0.0))
     return tuple(fits)
 
 
@@ -868,6 +937,13 @@ def import_mjcf(path: str, options: ImportOptions | None = None, *, name: str | 
     else:
         mus = [map_muscle(model, a, options, (f.min_length_m, f.max_length_m)) for a, f in zip(muscles, fits)]
         muscle_notes = MUSCLE_NOTES
+    warnings = fit_warnings(fits, coupled, options)
+    if options.muscle != "mujoco":
+        remapped = [m.name for a, m, f in zip(muscles, mus, fits)
+                    if muscle_mapping(model, a, (f.min_length_m, f.max_length_m))["remapped"]]
+        if remapped:
+            warnings.append(f"muscles remapped (MuJoCo's length range does not give a De Groote muscle as "
+                            f"it stands; see the muscle notes): {', '.join(remapped)}")
     limits = limit_torques(coupled, options.limit_time_constant)
 
     def passive(q, qd):
@@ -889,8 +965,29 @@ def import_mjcf(path: str, options: ImportOptions | None = None, *, name: str | 
         preparation=tuple(notes), tendon_ids=tuple(tendons), actuator_ids=tuple(muscles),
         qpos_index=tuple(int(model.jnt_qposadr[j]) for j in jid),
         qvel_index=tuple(int(model.jnt_dofadr[j]) for j in jid), coupled=coupled,
-        import_s=time.perf_counter() - start, fits_from_cache=from_cache)
+        import_s=time.perf_counter() - start, fits_from_cache=from_cache, warnings=tuple(warnings))
     return problem
+
+
+def fit_warnings(fits, coupled: CoupledTree, options: ImportOptions) -> list[str]:
+    """One line per path fit over the thresholds at the edges and corners of the ranges, and
+    per path MuJoCo itself makes jump, each with what to do."""
+    out = []
+    names = [j.name for j in coupled.independent_joints]
+    for f in fits:
+        over = f.over_thresholds
+        if over:
+            raise_degree = (f"raise the path degree (now {options.path_degree}, at most 6) or "
+                            if options.path_degree < 6 else "")
+            out.append(f"path fit of {f.muscle}: {over} at the edges and corners of the joint ranges "
+                       f"(RMS inside {f.rms_moment_arm_mm:.3g} mm); {raise_degree}narrow the ranges of "
+                       f"{', '.join(names[c] for c in f.coordinates)} to what the motions need")
+        if f.discontinuous:
+            at = ", ".join(f"{names[c]} {v:.3g}" for c, v in zip(f.coordinates, f.jump_at))
+            out.append(f"MuJoCo's own path of {f.muscle} jumps by {f.max_jump_mm:.3g} mm near ({at}): its "
+                       f"wrapping switches there; no smooth surrogate follows a jump, so the forms differ "
+                       f"from MuJoCo's model near it (check the wrapping objects and side sites)")
+    return out
 
 
 #: The longest problem name (it becomes part of generated C names and file names).

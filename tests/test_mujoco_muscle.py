@@ -266,3 +266,27 @@ def test_a_slide_is_measured_in_mm_and_a_file_reuses_its_import(tmp_path):
     assert "using the registered import 'block'" in run.stdout and "muscle=degroote2016" in run.stdout, run.stdout
     line = next(s for s in run.stdout.splitlines() if s.startswith("block/"))
     assert re.search(r": ok, translation error [0-9.e+-]+ mm RMS", line) and "deg" not in line, line
+
+
+def test_length_range_failure_names_the_actuator_and_the_fix(tmp_path):
+    """A muscle on an unlimited slide: MuJoCo's length-range search cannot converge; the
+    import names the muscle (not "actuator 0") and says how to give the range."""
+    path = tmp_path / "unbounded.xml"
+    path.write_text('<mujoco><worldbody><body><joint name="j" type="slide" axis="1 0 0"/><geom size=".1" '
+                    'mass="1"/></body></worldbody><tendon><fixed name="t"><joint joint="j" coef="1"/></fixed>'
+                    '</tendon><actuator><muscle name="bic" tendon="t"/></actuator></mujoco>')
+    with pytest.raises(MJCFImportError, match=r"actuator 'bic' did not converge.*lengthrange=.*useexisting"):
+        import_mjcf(str(path), cache=False)
+
+
+@needs_data("myoconverter", "Arm26")
+def test_arm26_fits_warned_at_the_range_edges():
+    """At the corners of Arm26's ranges the biceps' surrogates are off by up to 17 % of the
+    moment arm (8.4 of 49 mm for BICshort, issue 28); the import warns of both, with the
+    fix, though their RMS inside the ranges is under 2 mm."""
+    p = import_mjcf(str(DATA / "myoconverter" / "Arm26" / "arm26_cvt3_mj4.xml"))
+    fits = {f.muscle: f for f in p.path_fits}
+    assert fits["BICshort"].edge_moment_arm_share > 0.1 and fits["BICshort"].rms_moment_arm_mm < 2
+    warned = [w for w in p.warnings if w.startswith("path fit of")]
+    assert any("BICshort" in w and "narrow the ranges" in w for w in warned), p.warnings
+    assert not any("TRIlat" in w for w in warned)

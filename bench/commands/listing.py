@@ -47,10 +47,15 @@ def _problems() -> None:
     for name, entry in models.items():
         sm = entry.get("summary", {})
         print(f"  {name:16s} {sm.get('n_dof')} dof, {sm.get('n_muscles')} muscles, {sm.get('n_states')} states, "
-              f"{sm.get('tendon')} tendons; paths: moment-arm RMS median "
+              f"{'MuJoCo muscles' if sm.get('muscle') == 'mujoco' else 'De Groote muscles, ' + str(sm.get('tendon')) + ' tendons'}; "
+              f"paths: moment-arm RMS median "
               f"{significant(sm.get('moment_arm_rms_mm_median'))} mm, worst "
               f"{significant(sm.get('moment_arm_rms_mm_worst'))} mm\n  {'':16s} {entry.get('source')} "
               f"(imported {entry.get('imported')})")
+        for what, key in (("paths MuJoCo makes jump", "discontinuous_paths"),
+                          ("path fits over the thresholds at the range edges", "fits_over_thresholds")):
+            if sm.get(key):
+                print(f"  {'':16s} {what}: {', '.join(sm[key])}")
     print("redundancy problems (paper 001):")
     for name, trial in REDUNDANCY_PROBLEMS.items():
         print(f"  {name:28s} {trial.description if trial else 'synthesised from kick_compliant; no data needed'}")

@@ -72,19 +72,22 @@ def import_rows(name: str) -> list[ResultRow]:
     (case ``<problem>/import``; the report's imported-models section reads it)."""
     p = get_problem(name)
     model = p.mujoco_model()
-    mapping = [muscle_mapping(model, a, (f.min_length_m, f.max_length_m))
-               for a, f in zip(p.actuator_ids, p.path_fits)]
+    mapping = ([muscle_mapping(model, a, (f.min_length_m, f.max_length_m))
+                for a, f in zip(p.actuator_ids, p.path_fits)] if p.options.muscle != "mujoco" else [])
     fits = [{"muscle": f.muscle, "coordinates": len(f.coordinates), "terms": len(f.exponents),
              "rms_length_mm": f.rms_length_mm, "max_length_mm": f.max_length_mm,
              "rms_moment_arm_mm": f.rms_moment_arm_mm, "max_moment_arm_mm": f.max_moment_arm_mm,
-             "max_jump_mm": f.max_jump_mm}
+             "max_jump_mm": f.max_jump_mm, "edge_max_length_mm": f.edge_max_length_mm,
+             "edge_max_moment_arm_mm": f.edge_max_moment_arm_mm, "edge_moment_arm_share": f.edge_moment_arm_share}
             for f in p.path_fits]
     jumps = [{"muscle": f.muscle, "jump_mm": f.max_jump_mm,
               "tendon_slack_mm": 1e3 * a.muscle.tendon_slack_length,
               "at": {p.coupled.independent_joints[c].name: v for c, v in zip(f.coordinates, f.jump_at)}}
              for f, a in zip(p.path_fits, p.actuators) if f.discontinuous]
     params = {"source": p.source, "options": {k: getattr(p.options, k) for k in
-                                               ("tendon", "weld_free_joints", "path_degree", "test_postures")},
+                                               ("muscle", "tendon", "weld_free_joints", "path_degree",
+                                                "test_postures")},
+              "warnings": list(p.warnings),
               "preparation": list(p.preparation), "muscle_notes": list(p.muscle_notes),
               "remapped": [m["muscle"] for m in mapping if m["remapped"]],
               "scenarios": {k: p.scenario(k).description for k in p.scenarios},
