@@ -62,7 +62,7 @@ from .notices import notice
 from .problem import Actuator, MusclePath, Problem
 from .skeleton3d import tree_from_mujoco
 
-IMPORT_FORMAT = 4
+IMPORT_FORMAT = 5
 
 
 class MJCFImportError(ValueError):
