@@ -27,7 +27,9 @@ import pandas as pd  # noqa: E402
 from .style import Legend  # noqa: E402
 
 #: Metrics every row of the results table has a column for (NaN where a case lacks one).
-TABLE_METRICS = ("stable", "rms_error_deg", "max_abs_error_deg", "cpu_s", "cpu_s_per_step",
+TABLE_METRICS = ("stable", "rms_error_deg", "max_abs_error_deg", "rms_translation_error_mm",
+                 "max_translation_error_mm", "rms_integration_error_deg", "rms_model_form_error_deg",
+                 "cpu_s", "cpu_s_per_step",
                  "realtime_factor", "kernel_s_per_step", "harness_overhead", "newton_iterations",
                  "n_steps")
 

@@ -473,20 +473,28 @@ def mujoco_section(ctx) -> str:
         cells = [f"<td class='l'>{text(problem)}</td>", f"<td class='l'>{text(method)}</td>"]
         for variant in ("mujoco-matched", "mujoco-native"):
             v = g[(g["form"] == variant) & (g["stable"] == 1)].sort_values("step_s")
+            n = 4 if variant == "mujoco-native" else 3
             if len(v):
                 r0 = v.iloc[0]
-                cells += [f"<td>{value(r0['step_s'])}</td>", f"<td>{value(r0['rms_error_deg'])}</td>",
-                          f"<td>{value(r0['cpu_s_per_step'] * 1e6 if r0['cpu_s_per_step'] == r0['cpu_s_per_step'] else None)}</td>"]
+                err = r0["rms_integration_error_deg"] if variant == "mujoco-native" else r0["rms_error_deg"]
+                cells += [f"<td>{value(r0['step_s'])}</td>", f"<td>{value(err)}</td>"]
+                if variant == "mujoco-native":
+                    cells.append(f"<td>{value(r0['rms_model_form_error_deg'])}</td>")
+                cells.append(f"<td>{value(r0['cpu_s_per_step'] * 1e6 if r0['cpu_s_per_step'] == r0['cpu_s_per_step'] else None)}</td>")
             else:
-                cells += ["<td>none stable</td>", "<td></td>", "<td></td>"]
+                cells += ["<td>none stable</td>"] + ["<td></td>"] * (n - 1)
         rows.append(cells)
     return ("<p>At each variant's smallest stable step: the matched variant "
-            "(our muscles through MuJoCo callbacks) measures MuJoCo's integrator alone; "
-            "the native variant (MuJoCo's rigid-tendon muscles) adds the model-form error "
-            "of a MuJoCo muscle.</p>" + html_table(
+            "(the problem's muscles through MuJoCo callbacks, on MuJoCo's exact tendons) measures "
+            "MuJoCo's integrator against our certified reference; the native variant (the user's "
+            "model as MuJoCo runs it) is judged on its integration error against its own converged "
+            "solution, and its model-form error (that solution against our reference: the path "
+            "surrogates, and, where the forms map MuJoCo's muscles onto De Groote's, the muscle "
+            "model) is shown apart. Rotations in deg; translations are in the results table, in mm."
+            "</p>" + html_table(
                 ["problem", "integrator", "matched: step (s)", "matched: RMS (deg)",
-                 "matched: us/step", "native: step (s)", "native: RMS (deg)",
-                 "native: us/step"], rows, left=3))
+                 "matched: us/step", "native: step (s)", "native: integration RMS (deg)",
+                 "native: model-form RMS (deg)", "native: us/step"], rows, left=3))
 
 
 def micro_section(ctx) -> str:
@@ -511,7 +519,7 @@ def results_section(ctx) -> str:
     sims = ctx.sims
     parts = []
     if len(sims):
-        cols = [c for c in TABLE_METRICS if c in sims.columns]
+        cols = [c for c in TABLE_METRICS if c in sims.columns and sims[c].notna().any()]
         rows = []
         for r in sims.itertuples(index=False):
             d = r._asdict()

@@ -58,7 +58,7 @@ def validation_page(*, title: str, name: str, passed: bool, headline: list[str],
                      "<th>check</th><th>value</th><th>threshold</th><th>verdict</th><th>detail</th></tr>")
         for c in sorted(cs, key=lambda c: c.passed):
             verdict = ("<td class='skip'>skipped</td>" if c.skipped else
-                       f"<td class='{'pass' if c.passed else 'fail'}'>{'pass' if c.passed else 'FAIL'}</td>")
+                       f"<td class='{'pass' if c.passed else 'fail'}'>{c.verdict}</td>")
             parts.append(f"<tr><td>{e(c.subject)}</td><td>{e(c.check)}</td><td>{fmt(c.value)} "
                          f"{e(c.unit if c.unit != '1' else '')}</td><td>{e(c.threshold)}</td>{verdict}"
                          f"<td>{e(c.detail[:400])}</td></tr>")

@@ -138,6 +138,13 @@ def test_quick_suite_imports_and_scales_the_chain_family(quick_run):
         assert f'"linear_solver": "{chosen}"' in timed["dense"][3]
         assert by[chain, "native_reference", "certified"][0][0] == 1.0
         assert any(v is not None and v >= 0 for v, *_ in by[chain, "mujoco_rk4", "rms_integration_error_deg"])
+        # the model-form error (native solution against our reference: the chain's De Groote
+        # muscles are not MuJoCo's) apart from the integration error, and stable judged on the latter
+        assert all(v is not None and v > 0 for v, *_ in by[chain, "mujoco_rk4", "rms_model_form_error_deg"])
+        judged = {p: v for v, _, f, p in by[chain, "mujoco_rk4", "max_integration_error_deg"]}
+        for v, _, f, p in by[chain, "mujoco_rk4", "stable"]:
+            if "native" in str(f) and v == 1:
+                assert judged[p] <= 10.0
         assert any(v is not None and v > 0 for v, *_ in by[chain, "rosenbrock1", "cpu_per_sim_s_at_1deg"])
     html = (out / "report.html").read_text()
     assert "Scaling with model size" in html and "Imported models" in html and "Path surrogate errors" in html

@@ -230,3 +230,77 @@ def test_a_check_group_that_raises_is_a_failed_check():
     assert guarded(checks, clock, "span", lambda: [][1]) is None
     assert len(checks) == 1 and not checks[0].passed and "IndexError" in checks[0].detail
     assert guarded(checks, clock, "span", lambda: 7) == 7 and set(clock.wall_s) == {"span"}
+
+
+#: A knee whose translation and a patella via point follow the knee angle through soft
+#: joint couplings (mjEQ_JOINT), as converted OpenSim models write them; the via point's
+#: coupling is made soft (solref 0.2 s) so that the quadriceps pulls it off its path.
+COUPLED_KNEE = """<mujoco model="coupled_knee">
+  <option timestep="0.002"/>
+  <worldbody>
+    <body name="thigh" pos="0 0 1">
+      <geom type="capsule" fromto="0 0 0 0 0 -0.4" size="0.04" mass="0"/>
+      <site name="orig" pos="0.05 0 -0.1"/>
+      <body name="shank" pos="0 0 -0.4">
+        <joint name="knee" type="hinge" axis="0 1 0" range="-120 0" limited="true" damping="0.5"/>
+        <joint name="knee_tx" type="slide" axis="1 0 0" range="-0.02 0.02" limited="true"/>
+        <geom type="capsule" fromto="0 0 0 0 0 -0.4" size="0.035" mass="3"/>
+        <site name="ins" pos="0.03 0 -0.08"/>
+      </body>
+      <body name="patella" pos="0.06 0 -0.4">
+        <joint name="patella_tz" type="slide" axis="0 0 1" range="-0.05 0.05" limited="true"/>
+        <geom type="sphere" size="0.01" mass="0.01"/>
+        <site name="via" pos="0 0 0"/>
+      </body>
+    </body>
+  </worldbody>
+  <equality>
+    <joint joint1="knee_tx" joint2="knee" polycoef="0 0.01 0.002 0 0"/>
+    <joint joint1="patella_tz" joint2="knee" polycoef="0 0.02 0 0 0" solref="0.2 1"/>
+  </equality>
+  <tendon>
+    <spatial name="quad_t"><site site="orig"/><site site="via"/><site site="ins"/></spatial>
+  </tendon>
+  <actuator>
+    <muscle name="quad" tendon="quad_t" force="3000"/>
+  </actuator>
+</mujoco>
+"""
+
+
+def test_couplings_sampled_on_their_manifold_and_checked_over_the_runs(tmp_path):
+    """Postures and sweeps on the coupled manifold (no coupled joint sampled alone, moment
+    arms about the knee only); the soft couplings violated under muscle force are named
+    with their size and time (issue 28: the defect showed only as a joint past its limit)."""
+    from bench.validate.mjcf import coupling_violation, sample_configurations
+
+    path = tmp_path / "knee.xml"
+    path.write_text(COUPLED_KNEE)
+    form = load_user_mjcf(str(path))
+    samples = sample_configurations(form)
+    assert max(coupling_violation(form.model, q).max() for q in samples) < 1e-12
+    r = validate_mjcf(str(path), groups=("span", "moment_arms", "couplings"))
+    by = {(c.group, c.subject): c for c in r["checks"]}
+    span = by["span", "quad"]
+    assert span.passed and "about knee" in span.detail and span.value < 0.2, span  # not ~1 m/m about a slide
+    assert by["moment_arms", "quad"].passed, by["moment_arms", "quad"]
+    for joint in ("knee_tx", "patella_tz"):
+        c = by["couplings", joint]
+        assert not c.passed and c.unit == "mm" and c.value > 10, c
+        assert "off its coupling to knee at t = " in c.detail, c.detail
+
+
+def test_an_inconclusive_check_is_no_verdict_on_the_model():
+    """A check our own reference could not judge makes the battery INCONCLUSIVE (exit 3),
+    not FAIL."""
+    from bench.validate.checks import Check, headline
+
+    ok = Check("span", "spans", "a", 1.0, "> 0", "m", True)
+    open_ = Check("timestep", "reference converged", "ramp", 0.5, "<= 0.01", "deg", True, "RK4 differs",
+                  inconclusive=True)
+    assert not open_.passed and not open_.failed and open_.verdict == "inconclusive"
+    head = headline("model", [ok, open_], ("span", "timestep"))
+    assert head[0] == "model: INCONCLUSIVE (1/2 checks pass, 1 inconclusive)", head
+    assert "inconclusive: ramp: reference converged" in head[2]
+    bad = Check("span", "spans", "b", 0.0, "> 0", "m", False)
+    assert headline("model", [ok, open_, bad], ("span",))[0].startswith("model: FAIL")

@@ -93,6 +93,11 @@ def _write(out: str, name: str, page: str, result: dict, as_json) -> str:
     return base
 
 
+#: Exit code of a battery with no failed check but some it could not judge (our own
+#: reference missed its tolerance): not a verdict on the model either way.
+INCONCLUSIVE = 3
+
+
 def _mjcf(args) -> int:
     check_cache()
     try:
@@ -106,7 +111,9 @@ def _mjcf(args) -> int:
     out = prepare_out(args.out)
     result = mjcf.validate_mjcf(args.mjcf, budget_deg=budget, scenario_file=args.scenario, full=args.full)
     _write(out, result["model"], mjcf_page(result, legend()), result, mjcf.as_json)
-    return 0 if result["passed"] else 1
+    if not result["passed"]:
+        return 1
+    return INCONCLUSIVE if any(c.inconclusive for c in result["checks"]) else 0
 
 
 def _osim_option_names(message: str) -> str:

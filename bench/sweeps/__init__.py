@@ -8,15 +8,23 @@ reference and even an unexpected exception become rows with a status and a messa
 
 Definitions (also in the README)
 --------------------------------
-- Errors are joint-angle errors against the run's certified reference, over the whole
-  scenario, at the method's own output times t_k = k h. Where h divides the reference
+- Errors are coordinate errors against the run's certified reference, over the whole
+  scenario, at the method's own output times t_k = k h, by kind: rotations (hinges) in
+  deg (``rms_error_deg``, ``max_abs_error_deg``: the joint-angle errors), translations
+  (slide joints) in mm (``rms_translation_error_mm``, ``max_translation_error_mm``), never
+  mixed. Where h divides the reference
   grid step (or is a multiple of it) only the coinciding points are used (the stored
   values are exact there); otherwise the reference is interpolated (cubic Hermite).
-- ``stable`` = 1 when the run stayed bounded (no divergence) *and* its largest angle
-  error stayed below :data:`ERROR_CEILING_DEG`; a run that stays bounded but wanders off
-  the solution by more than that is not a usable simulation. For the native MuJoCo
-  variant (another muscle model, whose distance to the reference is model-form error)
-  stable means bounded.
+- ``stable`` = 1 when the run stayed bounded (no divergence) *and* its largest error
+  stayed below :data:`ERROR_CEILING_DEG` (rotations) and :data:`ERROR_CEILING_MM`
+  (translations); a run that stays bounded but wanders off the solution by more than
+  that is not a usable simulation. Every variant is judged on its own integration
+  error: the native MuJoCo variant (the user's model as MuJoCo runs it) against its own
+  converged solution (``rms_integration_error_deg``; where that solution is not
+  available, stable means bounded, said in the message). Its distance to our reference
+  is model-form error, recorded as ``rms_error_deg`` of the case and, without any
+  integration error in it, as ``rms_model_form_error_deg`` (the native solution against
+  our reference).
 - ``max_stable_step_s`` = the largest swept step such that it and every smaller swept
   step are stable.
 - ``step_for_0p1deg_s`` (``step_for_1deg_s``) = the step at which RMS error reaches
@@ -46,12 +54,12 @@ against), ``execute.py`` (one case run and timed: :func:`execute_case`), ``summa
 unavailable problems).
 """
 
-from .case import ERROR_CEILING_DEG, MAX_STEPS, Case, Sweep
+from .case import ERROR_CEILING_DEG, ERROR_CEILING_MM, MAX_STEPS, Case, Sweep
 from .execute import angle_errors_deg, execute_case
 from .records import import_rows, kernel_rows, kernels_case_id, unavailable_rows
 from .references import RunContext, native_reference_for, reference_for, study_context, warm_reference
 from .summary import outcome_from_rows, sweep_summary
 
-__all__ = ["Case", "Sweep", "MAX_STEPS", "ERROR_CEILING_DEG", "execute_case", "angle_errors_deg",
+__all__ = ["Case", "Sweep", "MAX_STEPS", "ERROR_CEILING_DEG", "ERROR_CEILING_MM", "execute_case", "angle_errors_deg",
            "kernel_rows", "kernels_case_id", "import_rows", "unavailable_rows", "RunContext", "reference_for",
            "native_reference_for", "study_context", "warm_reference", "sweep_summary", "outcome_from_rows"]

@@ -182,6 +182,8 @@ def execute_case(case: Case, ctx: RunContext) -> tuple[list[ResultRow], dict]:
             summary_rms = judged.get("rotation", (None,))[0] if judged else None
             if judged:
                 rows += _error_rows(judged, "integration_", common)
+            if native.success and ref.success:  # MuJoCo's model against ours, no integrator in it
+                rows += _error_rows(coordinate_errors(native, ref, kinds), "model_form_", common)
         if status == "ok" and judged is None:  # no native solution to judge it on
             stable = True
             common["message"] = f"{common['message']}; bounded (no native reference to judge its error on)"

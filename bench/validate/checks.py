@@ -35,10 +35,22 @@ class Check:
     passed: bool
     detail: str = ""
     skipped: bool = False
+    inconclusive: bool = False
 
     def __post_init__(self):  # numpy scalars in, plain Python out (JSON, the store)
         self.passed = bool(self.passed)
         self.value = None if self.value is None else float(self.value)
+        if self.inconclusive:  # not judged (our own reference missed its tolerance): no verdict
+            self.passed = False
+
+    @property
+    def failed(self) -> bool:
+        """A verdict against the model (an inconclusive check is not one)."""
+        return not self.passed and not self.inconclusive
+
+    @property
+    def verdict(self) -> str:
+        return "pass" if self.passed else ("inconclusive" if self.inconclusive else "FAIL")
 
 
 def reason(c: Check) -> str:
@@ -74,17 +86,21 @@ class GroupClock:
 
 def headline(title: str, checks: list[Check], groups, wall_s: dict | None = None) -> list[str]:
     """``title: PASS|FAIL (k/n checks pass)`` and one line per group with its failures."""
-    failed = [c for c in checks if not c.passed]
-    head = [f"{title}: {'PASS' if not failed else 'FAIL'} ({len(checks) - len(failed)}/{len(checks)} "
-            f"checks pass)"]
+    failed = [c for c in checks if c.failed]
+    open_ = [c for c in checks if c.inconclusive]
+    word = "FAIL" if failed else ("INCONCLUSIVE" if open_ else "PASS")
+    head = [f"{title}: {word} ({sum(c.passed for c in checks)}/{len(checks)} checks pass"
+            + (f", {len(open_)} inconclusive" if open_ else "") + ")"]
     for g in groups:
         cs = [c for c in checks if c.group == g]
         if not cs:
             continue
         took = f" [{wall_s[g]:.1f} s]" if wall_s and g in wall_s else ""
         head.append(f"  {g}: {sum(c.passed for c in cs)}/{len(cs)} pass{took}" +
-                    ("" if all(c.passed for c in cs) else
-                     " — failing: " + "; ".join(reason(c) for c in cs if not c.passed)[:900]))
+                    ("" if not any(c.failed for c in cs) else
+                     " — failing: " + "; ".join(reason(c) for c in cs if c.failed)[:900]) +
+                    ("" if not any(c.inconclusive for c in cs) else
+                     " — inconclusive: " + "; ".join(reason(c) for c in cs if c.inconclusive)[:600]))
     return head
 
 
@@ -93,10 +109,11 @@ def check_rows(name: str, form: str, checks: list[Check]) -> list[ResultRow]:
     return [ResultRow(case_id=f"validate/{name}/{c.group}/{c.subject}/{c.check}", problem=name,
                       form=form, method=c.group,
                       params={"threshold": c.threshold, "unit": c.unit, "passed": c.passed,
-                              "detail": c.detail, "skipped": c.skipped},
+                              "detail": c.detail, "skipped": c.skipped, "inconclusive": c.inconclusive},
                       metric=c.check, value=c.value if c.value is None or math.isfinite(c.value) else None,
                       unit=c.unit or "1",
-                      status="skipped" if c.skipped else ("ok" if c.value is not None else "failed"),
+                      status="skipped" if c.skipped else ("not_converged" if c.inconclusive else
+                                                          "ok" if c.value is not None else "failed"),
                       message=c.detail) for c in checks]
 
 

@@ -219,7 +219,7 @@ def mujoco_methods() -> list[str]:
     return [n for n, c in METHODS.items() if c.form_kind == "mujoco"]
 
 
-GROUPS = ("span", "moment_arms", "length_range", "operating_range", "joint_limits", "timestep")
+GROUPS = ("span", "moment_arms", "length_range", "operating_range", "joint_limits", "couplings", "timestep")
 #: Groups whose failure skips the timestep sweep (unless ``full``): a path that crosses no
 #: joint or whose moment arms are not the derivative of its length is a broken model.
 PREREQUISITES = ("span", "moment_arms")
@@ -240,6 +240,10 @@ THRESHOLDS = {
                         "tolrange = 0.05 of the range (mjLROpt, compiler/lengthrange): a muscle length "
                         "outside lengthrange, or a normalised length outside range, by more than that "
                         "is not round-off of the compiler's estimate"),
+    "coupling_deg": (1.0, "deg (hinge), 1 mm (slide)", "ours: MuJoCo's joint couplings (mjEQ_JOINT) are "
+                     "soft constraints (solref/solimp); a coupled joint more than 1 deg or 1 mm from where "
+                     "its coupling puts it, under the model's own muscle forces, means the coupling does "
+                     "not hold (a knee translation or a via-point body off its path)"),
     "joint_limit_deg": (1.0, "deg (hinge), 1 mm (slide)", "ours: MuJoCo's joint limits are soft "
                         "(solref/solimp); a joint driven more than 1 deg past its range by the model's own "
                         "actuators means the limit does not hold in this motion"),
@@ -271,22 +275,72 @@ def _muscles(model) -> list[int]:
     return [i for i in range(model.nu) if int(model.actuator_gaintype[i]) == int(mujoco.mjtGain.mjGAIN_MUSCLE)]
 
 
+def _couplings(model) -> list[tuple[int, int, np.ndarray]]:
+    """(dependent joint, independent joint or -1, polynomial coefficients) of every active
+    joint coupling (``mjEQ_JOINT``): q1 - q1_0 = c0 + c1 d + ... + c4 d^4, d = q2 - q2_0,
+    q_0 MuJoCo's qpos0 (engine_core_constraint.c)."""
+    out = []
+    for e in range(model.neq):
+        if model.eq_active0[e] and int(model.eq_type[e]) == int(mujoco.mjtEq.mjEQ_JOINT):
+            out.append((int(model.eq_obj1id[e]), int(model.eq_obj2id[e]), np.array(model.eq_data[e, :5], float)))
+    return out
+
+
+def on_couplings(model, q) -> np.ndarray:
+    """``q`` (qpos) with every coupled joint put where its coupling puts it (chains of
+    couplings resolved by repeating, up to the number of couplings)."""
+    q = np.array(q, float)
+    cs = _couplings(model)
+    for _ in range(max(1, len(cs))):
+        before = q.copy()
+        for j1, j2, c in cs:
+            a1 = model.jnt_qposadr[j1]
+            d = q[model.jnt_qposadr[j2]] - model.qpos0[model.jnt_qposadr[j2]] if j2 >= 0 else 0.0
+            q[a1] = model.qpos0[a1] + c[0] + c[1] * d + c[2] * d ** 2 + c[3] * d ** 3 + c[4] * d ** 4
+        if np.array_equal(q, before):
+            break
+    return q
+
+
+def coupling_violation(model, q) -> np.ndarray:
+    """|q1 - where its coupling puts it| of each coupling at qpos ``q`` (rad or m)."""
+    fixed = on_couplings(model, q)
+    return np.array([abs(q[model.jnt_qposadr[j1]] - fixed[model.jnt_qposadr[j1]]) for j1, _, _ in _couplings(model)])
+
+
+def _free_joints(model):
+    """:func:`_scalar_joints` that no coupling drives (the independent coordinates)."""
+    dependent = {j1 for j1, _, _ in _couplings(model)}
+    return [(j, qa, da) for j, qa, da in _scalar_joints(model) if j not in dependent]
+
+
 def sample_configurations(form, n=N_SAMPLES, seed=0) -> np.ndarray:
     """qpos of the start (keyframe 0 or qpos0) and ``n`` configurations uniform in the
-    limited scalar joints' ranges (unlimited hinges within +-pi; other coordinates as at the start)."""
+    limited independent scalar joints' ranges (unlimited hinges within +-pi; other
+    coordinates as at the start), each on the coupled manifold: a joint a coupling drives
+    (``mjEQ_JOINT``: a knee translation, a moving via-point body) is where the coupling
+    puts it, not sampled alone at postures the model cannot reach."""
     m = form.model
     start = np.array(form.start_qpos, float)
     rng = np.random.default_rng(seed)
     out = [start]
     for _ in range(n):
         q = start.copy()
-        for j, qa, _ in _scalar_joints(m):
+        for j, qa, _ in _free_joints(m):
             if m.jnt_limited[j]:
                 q[qa] = rng.uniform(*m.jnt_range[j])
             elif int(m.jnt_type[j]) == 3:  # unlimited hinge
                 q[qa] = rng.uniform(-math.pi, math.pi)
-        out.append(q)
+        out.append(on_couplings(m, q))
     return np.array(out)
+
+
+def _dof_vector(model, dq) -> np.ndarray:
+    """A qpos-space velocity ``dq`` of the scalar joints as a dof-space vector."""
+    v = np.zeros(model.nv)
+    for _, qa, da in _scalar_joints(model):
+        v[da] = dq[qa]
+    return v
 
 
 def _lengths_and_moments(model, data, q):
@@ -303,7 +357,8 @@ def path_checks(form, samples) -> tuple[list, list]:
     actuator_moment) at ``samples`` against central differences of its length."""
     m = form.model
     d = mujoco.MjData(m)
-    joints = _scalar_joints(m)
+    joints = _free_joints(m)
+    coupled = bool(_couplings(m))
     worst = np.zeros(m.nu)
     where = [""] * m.nu
     peak = np.zeros(m.nu)
@@ -314,16 +369,22 @@ def path_checks(form, samples) -> tuple[list, list]:
             qp, qm = q.copy(), q.copy()
             qp[qa] += _FD_STEP
             qm[qa] -= _FD_STEP
+            if coupled:  # along the coupled manifold: the joints it drives move with it
+                qp, qm = on_couplings(m, qp), on_couplings(m, qm)
             lp, _ = _lengths_and_moments(m, d, qp)
             lm, _ = _lengths_and_moments(m, d, qm)
             fd = (lp - lm) / (2 * _FD_STEP)
-            diff = np.abs(moment[:, da] - fd)
+            # the moment arm about the independent coordinate: MuJoCo's per-dof moments
+            # through the couplings (hinge and slide qpos and dof coincide one to one)
+            dq = (qp - qm) / (2 * _FD_STEP)
+            arm = moment[:, da] if not coupled else moment @ _dof_vector(m, dq)
+            diff = np.abs(arm - fd)
             jn = _name(m, mujoco.mjtObj.mjOBJ_JOINT, j)
             for i in np.flatnonzero(diff > worst):
                 worst[i] = diff[i]
-                where[i] = (f"{jn} at sample {k}: actuator_moment {moment[i, da] * 1000:.4f} mm, "
+                where[i] = (f"{jn} at sample {k}: actuator_moment {arm[i] * 1000:.4f} mm, "
                             f"d(length)/dq {fd[i] * 1000:.4f} mm")
-            r = np.abs(moment[:, da])
+            r = np.abs(arm)
             for i in np.flatnonzero(r > peak):
                 peak[i] = r[i]
                 peak_at[i] = jn
@@ -357,14 +418,14 @@ def length_range_checks(form, n_points: int = 21) -> list:
     lo = np.full(m.nu, np.inf)
     hi = np.full(m.nu, -np.inf)
     at_lo, at_hi = [""] * m.nu, [""] * m.nu
-    for j, qa, da in _scalar_joints(m):
+    for j, qa, da in _free_joints(m):
         if not m.jnt_limited[j]:
             continue
         jn = _name(m, mujoco.mjtObj.mjOBJ_JOINT, j)
         for v in np.linspace(*m.jnt_range[j], n_points):
             q = start.copy()
             q[qa] = v
-            L, _ = _lengths_and_moments(m, d, q)
+            L, _ = _lengths_and_moments(m, d, on_couplings(m, q))
             for i in np.flatnonzero(L < lo):
                 lo[i], at_lo[i] = L[i], f"{jn} = {v:.3g}"
             for i in np.flatnonzero(L > hi):
@@ -448,6 +509,32 @@ def operating_range_checks(form, runs) -> list:
     return out
 
 
+def coupling_checks(form, runs) -> list:
+    """Every active joint coupling (``mjEQ_JOINT``) held over the scenario runs: the
+    coupled joint's largest distance from where the coupling puts it, with when."""
+    m = form.model
+    out = []
+    for e, (j1, j2, _) in enumerate(_couplings(m)):
+        hinge = int(m.jnt_type[j1]) == int(mujoco.mjtJoint.mjJNT_HINGE)
+        thr = math.radians(_t("coupling_deg")) if hinge else 1e-3
+        name = _name(m, mujoco.mjtObj.mjOBJ_JOINT, j1)
+        driver = _name(m, mujoco.mjtObj.mjOBJ_JOINT, j2) if j2 >= 0 else "a constant"
+        worst, why = 0.0, ""
+        for sc, (t, q, _) in runs.items():
+            v = np.array([coupling_violation(m, qk)[e] for qk in q])
+            k = int(np.argmax(v))
+            if v[k] > worst:
+                worst = float(v[k])
+                why = f"at t = {t[k]:.3f} s in {sc}"
+        value = math.degrees(worst) if hinge else 1e3 * worst
+        unit = "deg" if hinge else "mm"
+        out.append(Check("couplings", "coupled joint where its coupling puts it", name, value,
+                         f"<= {_t('coupling_deg'):g}", unit, worst <= thr,
+                         f"{value:.3g} {unit} off its coupling to {driver} {why}" if worst > 0 else
+                         f"coupled to {driver}; exact in every run"))
+    return out
+
+
 def joint_limit_checks(form, runs) -> list:
     m = form.model
     out = []
@@ -500,8 +587,9 @@ def _sweep(form, sc, base, steps, budget_deg, convergence_tol_deg, rows, log):
     rows.append(ResultRow(case_id=f"{form.name}/{sc.name}/reference", method="mujoco_rk4_reference",
                           metric="ref_agreement_deg", value=diff if math.isfinite(diff) else None,
                           unit="deg", status="ok" if converged else "not_converged", message=msg, **base))
+    # our own reference missing its tolerance says nothing of the model: inconclusive
     check = Check("timestep", "reference converged", sc.name, diff if math.isfinite(diff) else None,
-                  f"<= {convergence_tol_deg:g}", "deg", converged, msg)
+                  f"<= {convergence_tol_deg:g}", "deg", converged, msg, inconclusive=not converged)
     log(f"  {sc.name}: reference {'converged' if converged else 'NOT converged'} ({diff:.3g} deg)")
     shipped = shipped_method(form)
     outcomes = {}
@@ -602,12 +690,14 @@ def validate_mjcf(path: str, *, budget_deg: float = 1.0, convergence_tol_deg: fl
             checks += [c for g, cs in zip(("span", "moment_arms"), got) if g in groups for c in cs]
     if "length_range" in groups:
         checks += guarded(checks, clock, "length_range", length_range_checks, form) or []
-    if "operating_range" in groups or "joint_limits" in groups:
+    if "operating_range" in groups or "joint_limits" in groups or "couplings" in groups:
         runs = guarded(checks, clock, "operating_range", range_runs, form, scenarios)
         if runs is not None and "operating_range" in groups:
             checks += guarded(checks, clock, "operating_range", operating_range_checks, form, runs) or []
         if runs is not None and "joint_limits" in groups:
             checks += guarded(checks, clock, "joint_limits", joint_limit_checks, form, runs) or []
+        if runs is not None and "couplings" in groups and _couplings(form.model):
+            checks += guarded(checks, clock, "couplings", coupling_checks, form, runs) or []
     for g in GROUPS[:-1]:
         cs = [c for c in checks if c.group == g]
         if cs:
@@ -642,7 +732,7 @@ def validate_mjcf(path: str, *, budget_deg: float = 1.0, convergence_tol_deg: fl
                     log(f"    {method}: max stable step {_edge(s['max_stable_step_s'], s['max_stable_at_edge'])} s, "
                         f"recommended {_edge(s['recommended_timestep_s'], s['recommended_at_edge'])} s")
                 checks.append(_shipped_check(form, sc.name, outcomes.get(shipped), budget_deg, converged))
-    passed = all(c.passed for c in checks)
+    passed = not any(c.failed for c in checks)
     head = headline(f"mskbench validate: {os.path.basename(path)}, {form.model.nq} coordinates, "
                     f"{form.model.nu} actuators, shipped {form.shipped_integrator.removeprefix('mjINT_').lower()} "
                     f"at {form.shipped_timestep:g} s, budget {budget_deg:g} deg RMS", checks, GROUPS, clock.wall_s)
@@ -672,7 +762,7 @@ def _shipped_check(form, scenario, outs, budget_deg, converged) -> Check:
     value = o["rms_deg"] if o["rms_deg"] is not None else o.get("rms_mm")
     if value is None or not converged:
         return Check("timestep", what, scenario, value, f"<= {budget_deg:g}", unit, False,
-                     "not judged: the reference did not converge")
+                     "not judged: the reference did not converge", inconclusive=True)
     ok = _within(o, budget_deg)
     return Check("timestep", what, scenario, value, f"<= {budget_deg:g}", unit, ok,
                  f"{label}: {_shown_rms(o)}, {o['cpu_s_per_sim_s']:.3g} CPU s per simulated s"
