@@ -290,3 +290,27 @@ def test_arm26_fits_warned_at_the_range_edges():
     warned = [w for w in p.warnings if w.startswith("path fit of")]
     assert any("BICshort" in w and "narrow the ranges" in w for w in warned), p.warnings
     assert not any("TRIlat" in w for w in warned)
+
+
+def _myo_sim_installed() -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec("myo_sim") is not None
+
+
+@pytest.mark.skipif(not _myo_sim_installed(), reason="needs the myo-sim package (pip install --no-deps myo-sim)")
+def test_myosuite_models_by_name_from_an_installed_myo_sim(monkeypatch, tmp_path):
+    """Without --data, MyoSuite's models come from the myo-sim package: the elbow as its
+    static XML, the hand composed with MjSpec and written once into the cache."""
+    from formulations.problems.myosuite import myo_sim_path, myosuite_path
+
+    monkeypatch.delenv("MSKBENCH_DATA", raising=False)
+    monkeypatch.setenv("MSKBENCH_CACHE", str(tmp_path / "cache"))
+    elbow = myosuite_path("myoelbow")
+    assert elbow.endswith("myoelbow_2dof6muscles.xml")
+    hand = myosuite_path("myohand")
+    assert hand.startswith(str(tmp_path / "cache")) and myo_sim_path("myohand") == hand
+    m = mujoco.MjModel.from_xml_path(hand)
+    assert (m.nq, m.nu) == (23, 39)
+    p = import_mjcf(elbow, ImportOptions(test_postures=60), cache=False)
+    assert p.n_dof == 2 and p.n_muscles == 6
