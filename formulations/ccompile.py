@@ -34,6 +34,7 @@ import json
 import os
 import shutil
 import subprocess
+import sys
 import tempfile
 import time
 from dataclasses import dataclass
@@ -273,10 +274,11 @@ def build_library(label: str, sources: dict[str, str], *, include_dirs=(), libra
                 for d in library_dirs:
                     cmd += [f"-L{d}", f"-Wl,-rpath,{d}"]
                 cmd += [f"-l{x}" for x in libraries] + ["-lm"]
-                proc = subprocess.run(cmd, capture_output=True, text=True)
-                if proc.returncode != 0:
+                size_kb = sum(len(t) for t in sources.values()) / 1e3
+                returncode, stderr = _compile(cmd, label, size_kb)
+                if returncode != 0:
                     raise CompilerUnavailable(f"compiling {label} failed ({' '.join(cmd[:3])} ...): "
-                                              f"{proc.stderr.strip()[-1500:]}")
+                                              f"{stderr.strip()[-1500:]}")
                 record = Path(tmp) / "lib.so.sha256"
                 record.write_text(json.dumps(_digest(out)))
                 os.replace(record, _record_path(target))  # the record first: a library without one is rebuilt
@@ -284,6 +286,32 @@ def build_library(label: str, sources: dict[str, str], *, include_dirs=(), libra
             return BuiltLibrary(target, key, time.perf_counter() - start, False, note)
         finally:
             fcntl.flock(lf, fcntl.LOCK_UN)
+
+
+#: A compile running longer than this (s) says so, and again at each further interval:
+#: large models' kernels take 20-30 s in ``cc``, which would otherwise print nothing.
+PROGRESS_S = 10.0
+
+
+def _compile(cmd, label: str, size_kb: float) -> tuple[int, str]:
+    """Run the compiler; (return code, stderr). A line on stderr every :data:`PROGRESS_S`
+    while it runs."""
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    start = time.perf_counter()
+    while True:
+        try:
+            _, err = proc.communicate(timeout=PROGRESS_S)
+            return proc.returncode, err
+        except subprocess.TimeoutExpired:
+            try:
+                print(f"mskbench: compiling {label} ({size_kb:.0f} kB of C): "
+                      f"{time.perf_counter() - start:.0f} s so far ...", file=sys.stderr, flush=True)
+            except (OSError, ValueError):
+                pass
+        except BaseException:
+            proc.kill()
+            proc.wait()
+            raise
 
 
 def open_library(path: Path) -> ctypes.CDLL:

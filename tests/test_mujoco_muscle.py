@@ -314,3 +314,14 @@ def test_myosuite_models_by_name_from_an_installed_myo_sim(monkeypatch, tmp_path
     assert (m.nq, m.nu) == (23, 39)
     p = import_mjcf(elbow, ImportOptions(test_postures=60), cache=False)
     assert p.n_dof == 2 and p.n_muscles == 6
+
+
+def test_a_long_compile_says_so_while_it_runs(tmp_path, monkeypatch, capsys):
+    """A compile running past PROGRESS_S prints where it is (large models' kernels take
+    20-30 s and printed nothing until done); the library is built all the same."""
+    from formulations import ccompile
+
+    monkeypatch.setattr(ccompile, "PROGRESS_S", 0.001)  # cc takes longer than that to start
+    built = ccompile.build_library("progress-check", {"a.c": "int f(void) { return 1; }\n"}, directory=tmp_path)
+    assert built.path.exists() and not built.from_cache
+    assert "mskbench: compiling progress-check (0 kB of C): " in capsys.readouterr().err
