@@ -127,6 +127,9 @@ def test_shipped_hand_verdict(tmp_path, capsys):
     assert code == 1
     groups = {c["group"] for c in rep["checks"] if not c["passed"]}
     assert {"length_range", "operating_range", "joint_limits"} <= groups
+    # RI2's path jumps by ~10 mm where its wrapping switches (issue 28: validate passed it)
+    jumps = {c["subject"]: c["value"] for c in rep["checks"] if c["group"] == "continuity" and not c["passed"]}
+    assert set(jumps) == {"RI2"} and 5 < jumps["RI2"] < 20, jumps
     print(out)
 
 

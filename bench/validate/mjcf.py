@@ -44,8 +44,8 @@ import mujoco
 import numpy as np
 
 from formulations.kernels import NO_KERNELS
-from formulations.mjcf_import import (clear_callbacks, model_file_problem, mujoco_message, non_finite_numbers,
-                                      read_spec)
+from formulations.mjcf_import import (JUMP_MM, clear_callbacks, model_file_problem, mujoco_message,
+                                      non_finite_numbers, path_jumps, read_spec)
 from formulations.mujoco_base import MuJoCoModelForm
 from formulations.scenario import ExcitationSchedule, Scenario
 from reports.format import at_least as _edge
@@ -219,7 +219,8 @@ def mujoco_methods() -> list[str]:
     return [n for n, c in METHODS.items() if c.form_kind == "mujoco"]
 
 
-GROUPS = ("span", "moment_arms", "length_range", "operating_range", "joint_limits", "couplings", "timestep")
+GROUPS = ("span", "moment_arms", "continuity", "length_range", "operating_range", "joint_limits", "couplings",
+          "timestep")
 #: Groups whose failure skips the timestep sweep (unless ``full``): a path that crosses no
 #: joint or whose moment arms are not the derivative of its length is a broken model.
 PREREQUISITES = ("span", "moment_arms")
@@ -236,6 +237,9 @@ THRESHOLDS = {
     "moment_arm_m": (1e-4, "m", "virtual work: MuJoCo's actuator_moment is d(actuator_length)/dq; "
                      "central differences with h = 1e-6 rad err by ~1e-12 m on a smooth path, so 0.1 mm "
                      "means a wrong moment arm or a path discontinuity (wrapping side switch)"),
+    "jump_mm": (JUMP_MM, "mm", "as the import's (formulations.mjcf_import.JUMP_MM): a length change "
+                "between two nearby postures this much beyond what the moment arms predict (trapezoidal "
+                "rule, good to ~1e-3 mm on smooth paths) is a jump in the path (a wrapping switch)"),
     "range_tolerance": (0.05, "of the range", "MuJoCo's own lengthrange computation converges to "
                         "tolrange = 0.05 of the range (mjLROpt, compiler/lengthrange): a muscle length "
                         "outside lengthrange, or a normalised length outside range, by more than that "
@@ -404,6 +408,50 @@ def path_checks(form, samples) -> tuple[list, list]:
                           f"worst {where[i]} ({len(samples)} configurations)" if where[i] else
                           f"{len(samples)} configurations"))
     return span, arms
+
+
+def continuity_checks(form, seed: int = 0) -> list:
+    """Every muscle's path continuous over the independent joints' ranges (on the coupled
+    manifold): :func:`formulations.mjcf_import.path_jumps` on MuJoCo's own actuator lengths
+    and moment arms, the jump named with its size and the posture midway across it."""
+    m = form.model
+    d = mujoco.MjData(m)
+    joints = [(j, qa, da) for j, qa, da in _free_joints(m)]
+    bounds = [tuple(m.jnt_range[j]) if m.jnt_limited[j] else (-math.pi, math.pi) for j, _, _ in joints]
+    start = np.array(form.start_qpos, float)
+    coupled = bool(_couplings(m))
+
+    def sample(z):
+        q = start.copy()
+        q[[qa for _, qa, _ in joints]] = z
+        q = on_couplings(m, q) if coupled else q
+        L, moment = _lengths_and_moments(m, d, q)
+        if not coupled:
+            return L, moment[:, [da for _, _, da in joints]]
+        arms = []
+        for k, (_, qa, _) in enumerate(joints):
+            qp, qm = q.copy(), q.copy()
+            qp[qa] += _FD_STEP
+            qm[qa] -= _FD_STEP
+            arms.append(moment @ _dof_vector(m, (on_couplings(m, qp) - on_couplings(m, qm)) / (2 * _FD_STEP)))
+        return L, np.array(arms).T
+
+    muscles = _muscles(m)
+    if not joints or not muscles:
+        return []
+    found = path_jumps(sample, bounds, muscles, np.random.default_rng(seed))
+    names = [_name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j, _, _ in joints]
+    out = []
+    for i, (jump, at) in zip(muscles, found):
+        a = _name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, i)
+        mm = 1e3 * jump
+        ok = mm <= JUMP_MM
+        where = ", ".join(f"{n} {v:.3g}" for n, v in zip(names, at) if abs(v) > 0 or len(names) < 6)
+        out.append(Check("continuity", "path continuous", a, mm, f"<= {JUMP_MM:g}", "mm", ok,
+                         f"largest jump {mm:.3g} mm (no wrapping switch)" if ok else
+                         f"the path jumps by {mm:.3g} mm near ({where}): its wrapping switches side there "
+                         f"(check the wrapping objects' side sites); its force jumps with it"))
+    return out
 
 
 def length_range_checks(form, n_points: int = 21) -> list:
@@ -688,6 +736,8 @@ def validate_mjcf(path: str, *, budget_deg: float = 1.0, convergence_tol_deg: fl
         got = guarded(checks, clock, "span", lambda: path_checks(form, sample_configurations(form)))
         if got is not None:
             checks += [c for g, cs in zip(("span", "moment_arms"), got) if g in groups for c in cs]
+    if "continuity" in groups:
+        checks += guarded(checks, clock, "continuity", continuity_checks, form) or []
     if "length_range" in groups:
         checks += guarded(checks, clock, "length_range", length_range_checks, form) or []
     if "operating_range" in groups or "joint_limits" in groups or "couplings" in groups:
