@@ -99,6 +99,9 @@ class ImportOptions:
     limit_time_constant : float
         T of the joint-limit torques, s.
     seed : int
+    edge_share : float
+        Share of the fitting postures drawn on the edges and corners of the ranges
+        (:func:`edge_postures`) rather than inside them.
     """
 
     muscle: str = "mujoco"
@@ -110,6 +113,7 @@ class ImportOptions:
     fiber_damping: float = 0.01
     limit_time_constant: float = 0.02
     seed: int = 0
+    edge_share: float = 0.0
 
     def __post_init__(self):
         if self.muscle not in MUSCLE_MODELS:
@@ -128,6 +132,8 @@ class ImportOptions:
             v = getattr(self, name)
             if not (isinstance(v, int) and v >= 0):
                 raise ValueError(f"ImportOptions.{name} must be a whole number >= 0, got {v!r}")
+        if not (isinstance(self.edge_share, (int, float)) and 0 <= self.edge_share < 1):
+            raise ValueError(f"ImportOptions.edge_share must be in [0, 1), got {self.edge_share!r}")
         if not self.limit_time_constant > 0 or not self.fiber_damping >= 0:
             raise ValueError("ImportOptions.limit_time_constant must be > 0 and fiber_damping >= 0")
 
@@ -757,12 +763,13 @@ def fit_paths(model, coupled: CoupledTree, tendons, names, options: ImportOption
              for t in tendons]
     widest = max((min(len(_monomials(len(s), options.path_degree)), MAX_TERMS) for s in spans), default=1)
     n_fit = options.fit_postures or max(600, 40 * widest)
-    def data(n):
-        Q = postures(n)
+    def data(n, edges=0):
+        Q = postures(n) if not edges else np.vstack([postures(n - edges), edge_postures(bounds, rng, edges)])
         out = [sample(q) for q in Q]
         return Q, np.array([o[0] for o in out]), np.array([o[1] for o in out])
 
-    train, valid, test = data(n_fit), data(max(100, options.test_postures // 2)), data(options.test_postures)
+    train = data(n_fit, int(round(options.edge_share * n_fit)))
+    valid, test = data(max(100, options.test_postures // 2)), data(options.test_postures)
     EQ = edge_postures(bounds, rng)
     edge_out = [sample(q) for q in EQ]
     edge = (EQ, np.array([o[0] for o in edge_out]), np.array([o[1] for o in edge_out]))

@@ -87,8 +87,11 @@ def at_limits(problem, x) -> list[tuple[int, str]]:
     a limit (:data:`AT_LIMIT`)."""
     out = []
     use = _range_use(problem, x)
+    coupled = getattr(problem, "coupled", None)
+    limited = ([j.range is not None for j in coupled.independent_joints] if coupled is not None
+               else [True] * problem.n_dof)
     for i, u in enumerate(use):
-        if AT_LIMIT < u < 1 - AT_LIMIT:
+        if AT_LIMIT < u < 1 - AT_LIMIT or not limited[i]:  # an unlimited joint has no limit to rest on
             continue
         side = 0 if u <= AT_LIMIT else 1
         out.append((i, f"{problem.coordinate_names[i]} at {_quantity(problem, i, float(x[i]))} (its "
@@ -115,9 +118,10 @@ def passive_equilibrium(problem, implicit):
         r = np.abs(np.asarray(implicit.newton_system(x, np.zeros_like(x), np.zeros(problem.n_muscles),
                                                      1.0, 0.0)[0], float)).ravel()
         k = int(np.argmax(r))
-        names = problem.state_names
-        row = (f"the equation of motion of {problem.coordinate_names[k - problem.n_dof]}"
-               if problem.n_dof <= k < 2 * problem.n_dof else f"the equation of {names[k]}")
+        names, n = problem.state_names, problem.n_dof
+        row = (f"{problem.coordinate_names[k]}'s velocity (not at rest)" if k < n else
+               f"the equation of motion of {problem.coordinate_names[k - n]}" if k < 2 * n else
+               f"the equation of {names[k]}")
         fix = ("; with compliant tendons, import with rigid ones (--tendon rigid) or with MuJoCo's own "
                "muscles (--muscle mujoco)" if any(len(a.muscle.state_names) > 1 for a in problem.actuators)
                else "")

@@ -14,7 +14,7 @@ from formulations.catalog import cached_form, default_scenario, get_problem
 
 from ..methods.adaptive import ADAPTIVE_METHODS, TOLERANCES, solve_adaptive
 from ..results.store import ResultRow
-from ..sweeps.execute import angle_errors_deg
+from ..sweeps.execute import coordinate_errors, error_rows
 from ..sweeps.references import reference_for, study_context
 from .base import MultiProblemStudy
 
@@ -63,19 +63,18 @@ class AdaptiveStudy(MultiProblemStudy):
                               "library": spec.library, "jacobian": spec.jacobian,
                               "reference_certified": bool(ref.certified)}
                     res = solve_adaptive(form, scenario, method, rtol, grid=ref.t, time_limit=self.time_limit)
-                    yield _rows(cid, name, spec, params, res, ref, scenario.duration), {}
+                    yield _rows(cid, name, spec, params, res, ref, scenario.duration,
+                                get_problem(name).coordinate_kinds), {}
                     if res.status != "ok":
                         log(f"  {cid}: {res.status}: {res.message}")
 
 
-def _rows(cid, problem, spec, params, res, ref, duration):
+def _rows(cid, problem, spec, params, res, ref, duration, kinds):
     base = dict(case_id=cid, problem=problem, form=spec.form_kind, method=spec.name, params=params,
                 status=res.status, message=res.message)
     rows = []
-    if res.status == "ok":
-        rms, mx = angle_errors_deg(res, ref)
-        rows += [ResultRow(metric="rms_error_deg", value=rms, unit="deg", **base),
-                 ResultRow(metric="max_abs_error_deg", value=mx, unit="deg", **base)]
+    if res.status == "ok":  # rotations in deg, translations in mm (bench.sweeps.execute)
+        rows += error_rows(coordinate_errors(res, ref, kinds), "", base)
     rows.append(ResultRow(metric="cpu_s_per_sim_s", value=res.cpu_s / duration, unit="s/s", **base))
     for k, unit in (("n_steps", "1"), ("n_rejected", "1"), ("n_rhs", "1"), ("n_jac", "1"),
                     ("n_factorizations", "1"), ("n_linear_solves", "1"), ("min_step_s", "s"),

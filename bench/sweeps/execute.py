@@ -69,7 +69,7 @@ def coordinate_errors(result, ref, kinds) -> dict:
     return out
 
 
-def _error_rows(errors, prefix, common) -> list[ResultRow]:
+def error_rows(errors, prefix, common) -> list[ResultRow]:
     """Rows of :func:`coordinate_errors`' result: ``rms_{prefix}error_deg`` and
     ``max_...`` for rotations (``max_abs_error_deg`` for the plain error, as stored since
     the first schema), ``rms_{prefix}translation_error_mm`` for translations."""
@@ -169,7 +169,7 @@ def execute_case(case: Case, ctx: RunContext) -> tuple[list[ResultRow], dict]:
         common = dict(base, params=params, status=status, message=msg)
         kinds = problem.coordinate_kinds
         errors = coordinate_errors(res, ref, kinds) if status == "ok" and ref.success else {}
-        rows += _error_rows(errors, "", common)
+        rows += error_rows(errors, "", common)
         summary_rms = errors.get("rotation", (None,))[0]
         judged = errors
         if case.variant == "native":
@@ -181,9 +181,9 @@ def execute_case(case: Case, ctx: RunContext) -> tuple[list[ResultRow], dict]:
             judged = coordinate_errors(res, native, kinds) if status == "ok" and native.success else None
             summary_rms = judged.get("rotation", (None,))[0] if judged else None
             if judged:
-                rows += _error_rows(judged, "integration_", common)
+                rows += error_rows(judged, "integration_", common)
             if native.success and ref.success:  # MuJoCo's model against ours, no integrator in it
-                rows += _error_rows(coordinate_errors(native, ref, kinds), "model_form_", common)
+                rows += error_rows(coordinate_errors(native, ref, kinds), "model_form_", common)
         if status == "ok" and judged is None:  # no native solution to judge it on
             stable = True
             common["message"] = f"{common['message']}; bounded (no native reference to judge its error on)"
