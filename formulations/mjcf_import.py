@@ -101,7 +101,11 @@ class ImportOptions:
     seed : int
     edge_share : float
         Share of the fitting postures drawn on the edges and corners of the ranges
-        (:func:`edge_postures`) rather than inside them.
+        (:func:`edge_postures`) rather than inside them. Measured side by side over the
+        ramp (matched variant against the forms' reference, the same scenario each time):
+        myohand, which holds its fingers on their limits, 1.13 / 0.68 / 0.43 deg RMS at
+        0 / 0.1 / 0.25; myoelbow 0.305 / 0.315 / 0.324; MyoConverter's Arm26 0.476 / 0.467 /
+        0.554 (and at 0.25 myohand's passive equilibrium was no longer found): 0.1.
     """
 
     muscle: str = "mujoco"
@@ -113,7 +117,7 @@ class ImportOptions:
     fiber_damping: float = 0.01
     limit_time_constant: float = 0.02
     seed: int = 0
-    edge_share: float = 0.0
+    edge_share: float = 0.1
 
     def __post_init__(self):
         if self.muscle not in MUSCLE_MODELS:

@@ -207,7 +207,7 @@ def test_no_weld_refuses_a_free_joint(tmp_path):
 def test_arm26_forms_follow_mujocos_own_model():
     """MyoConverter's Arm26 (37 wrapping objects): matched = native to 1e-6 deg, and the
     forms' certified reference near the native model (measured with native RK4 at 1e-4 s:
-    0.53 deg RMS over ramp_short, 0.48 over the 4 s ramp, issue 28's target being 0.5
+    0.55 deg RMS over ramp_short, 0.47 over the 4 s ramp, issue 28's target being 0.5
     there): the difference is the path surrogates'."""
     from reference.certified import certified_reference
 
