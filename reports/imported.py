@@ -17,14 +17,15 @@ def imported_section(ctx) -> str:
         return ""
     parts = ["<p>Each model was imported from MJCF "
              "(<code>formulations.mjcf_import</code>): the skeleton from MuJoCo's kinematic "
-             "tree, joint couplings eliminated, MuJoCo's muscles mapped onto De Groote "
-             "muscles, and smooth polynomial surrogates of MuJoCo's tendon paths fitted to "
+             "tree, joint couplings eliminated, MuJoCo's own muscle model (or, where the "
+             "options say <code>degroote2016</code>, MuJoCo's muscles mapped onto De Groote "
+             "muscles), and smooth polynomial surrogates of MuJoCo's tendon paths fitted to "
              "MuJoCo's lengths and moment arms. <strong>Contact is disabled in every form of "
              "these models</strong> (out of scope for the forms), the native MuJoCo variant "
-             "included, and a free base is welded where the file places it. Surrogate errors "
+             "included, and a floating base is welded where the file places it. Surrogate errors "
              "are against MuJoCo's own tendons (with wrapping) on held-out random postures "
-             "within the joint ranges; the matched MuJoCo variant uses MuJoCo's exact tendons "
-             "with our muscles.</p>"]
+             "within the joint ranges and, apart, at the edges and corners of the ranges; the "
+             "matched MuJoCo variant uses MuJoCo's exact tendons with the problem's muscles.</p>"]
     rows = []
     for r in imports.itertuples(index=False):
         d = r._asdict()
@@ -48,13 +49,17 @@ def imported_section(ctx) -> str:
                      + "".join(f"<li>{esc(n)}</li>" for n in p.get("preparation", []))
                      + "".join(f"<li>scenario <code>{esc(k)}</code>: {esc(v)}</li>"
                                for k, v in p.get("scenarios", {}).items()) + "</ul>")
+        if p.get("warnings"):
+            parts.append("<p><strong>Warnings of the import</strong>:</p><ul>"
+                         + "".join(f"<li>{esc(w)}</li>" for w in p["warnings"]) + "</ul>")
         if p.get("remapped"):
             parts.append(f"<p>Muscles remapped (see the mapping notes): {esc(', '.join(p['remapped']))}.</p>")
         jumps = p.get("discontinuous") or []
         if jumps:
             items = "".join(
-                f"<li>{esc(j['muscle'])}: {fmt(j['jump_mm'])} mm ({fmt(j['jump_mm'] / j['tendon_slack_mm'])}x "
-                f"its tendon slack length {fmt(j['tendon_slack_mm'])} mm) near "
+                f"<li>{esc(j['muscle'])}: {fmt(j['jump_mm'])} mm"
+                + (f" ({fmt(j['jump_mm'] / j['tendon_slack_mm'])}x its tendon slack length "
+                   f"{fmt(j['tendon_slack_mm'])} mm)" if j.get("tendon_slack_mm") else "") + " near "
                 + esc(", ".join(f"{k} {v:.3f}" for k, v in j["at"].items())) + "</li>" for j in jumps)
             parts.append(
                 f"<p><strong>MuJoCo's own path length jumps</strong> (its wrapping switches) for "
@@ -71,15 +76,22 @@ def imported_section(ctx) -> str:
                      f"<td>{fmt(f.terms)}</td>", f"<td>{fmt(f.rms_length_mm)}</td>",
                      f"<td>{fmt(f.max_length_mm)}</td>", f"<td>{fmt(f.rms_moment_arm_mm)}</td>",
                      f"<td>{fmt(f.max_moment_arm_mm)}</td>",
+                     f"<td>{fmt(getattr(f, 'edge_max_length_mm', None))}</td>",
+                     f"<td>{fmt(getattr(f, 'edge_max_moment_arm_mm', None))}</td>",
+                     f"<td>{fmt(100 * getattr(f, 'edge_moment_arm_share', float('nan')))}</td>",
                      f"<td>{fmt(getattr(f, 'max_jump_mm', None))}</td>"] for f in worst.itertuples(index=False)]
             parts.append(f"<details><summary>Path surrogate errors of all {len(fits)} muscles, worst "
                          f"first (median moment-arm RMS {fmt(float(np.median(fits['rms_moment_arm_mm'])))} "
                          f"mm)</summary>" + html_table(["muscle", "coordinates", "terms", "length RMS (mm)",
                                                        "length max (mm)", "moment arm RMS (mm)",
-                                                       "moment arm max (mm)", "MuJoCo path jump (mm)"],
+                                                       "moment arm max (mm)", "edges: length max (mm)",
+                                                       "edges: moment arm max (mm)",
+                                                       "edges: moment arm max (% of largest)",
+                                                       "MuJoCo path jump (mm)"],
                                                       body, left=3) + "</details>")
     notes = imports.iloc[0]["params"].get("muscle_notes", [])
     if notes:
-        parts.append("<p>How MuJoCo's muscles map onto the De Groote muscles, and what does not "
-                     "map:</p><ul>" + "".join(f"<li>{esc(n)}</li>" for n in notes) + "</ul>")
+        parts.append("<p>The muscle model of the forms (the first import's; with "
+                     "<code>degroote2016</code>, how MuJoCo's muscles map onto De Groote's and what "
+                     "does not map):</p><ul>" + "".join(f"<li>{esc(n)}</li>" for n in notes) + "</ul>")
     return "".join(parts)
