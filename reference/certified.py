@@ -64,7 +64,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 import casadi as ca
 import numpy as np
@@ -157,6 +157,7 @@ class CertifiedReference:
     key: str = ""
     from_cache: bool = False
     success: bool = True
+    agreement_by_kind: dict = field(default_factory=dict)
 
     @property
     def agreement_deg(self) -> float:
@@ -189,8 +190,27 @@ class CertifiedReference:
         return {"name": self.name, "scenario": self.scenario, "angle_indices": list(self.angle_indices),
                 "certified": self.certified, "agreement_rad": self.agreement_rad,
                 "primary": self.primary, "secondary": self.secondary, "cpu_s": self.cpu_s,
+                "agreement_by_kind": self.agreement_by_kind,
                 "settings": asdict(self.settings), "message": self.message, "key": self.key,
                 "success": self.success}
+
+
+def _kinds(form, idx) -> tuple:
+    """The coordinate kind (rotation, translation) of each of ``idx`` (rotations where the
+    form's problem does not say)."""
+    kinds = getattr(getattr(form, "problem", None), "coordinate_kinds", None)
+    return tuple(kinds) if kinds is not None and len(kinds) == len(idx) else ("rotation",) * len(idx)
+
+
+def _shown(diff, form, idx) -> str:
+    """The largest difference of rotations in deg and of translations in mm."""
+    kinds = _kinds(form, idx)
+    parts = []
+    for kind, unit, scale in (("rotation", "deg", math.degrees(1.0)), ("translation", "mm", 1e3)):
+        cols = [i for i, k in enumerate(kinds) if k == kind]
+        if cols:
+            parts.append(f"{scale * float(np.max(diff[:, cols])):.3g} {unit}")
+    return " and ".join(parts)
 
 
 def reference_grid(duration: float, step: float) -> np.ndarray:
@@ -413,15 +433,23 @@ def certified_reference(scenario: Scenario, *, explicit=None, implicit=None,
     else:
         agreement, within = math.inf, False
     certified = bool(success and within)
+    by_kind = {}
+    if math.isfinite(agreement):
+        kinds = _kinds(some, idx)
+        for kind in ("rotation", "translation"):
+            cols = [i for i, k in enumerate(kinds) if k == kind]
+            if cols:
+                by_kind[kind] = float(np.max(diff[:, cols]))
     if not success:
         message = f"primary solver {n1} failed: {m1}"
     elif x2 is None:
         message = f"uncertified: secondary solver {n2} failed: {m2}"
     elif not certified:
-        message = (f"uncertified: {n1} and {n2} differ by {math.degrees(agreement):.3g} deg "
-                   f"> {math.degrees(settings.tolerance_rad):.3g} deg + {settings.tolerance_rel:g} max|q|")
+        message = (f"uncertified: {n1} and {n2} differ by {_shown(diff, some, idx)} "
+                   f"> {math.degrees(settings.tolerance_rad):.3g} deg + {settings.tolerance_rel:g} max|q|"
+                   + (" (translations: the same number in m)" if _kinds(some, idx).count("translation") else ""))
     else:
-        message = f"certified: {n1} and {n2} agree to {math.degrees(agreement):.3g} deg"
+        message = f"certified: {n1} and {n2} agree to {_shown(diff, some, idx)}"
     if success:
         xdot = np.array([primary_form.state_derivative(xi, scenario.excitation(ti))
                          for ti, xi in zip(grid, x1)])
@@ -429,6 +457,7 @@ def certified_reference(scenario: Scenario, *, explicit=None, implicit=None,
         xdot = np.full_like(x1, np.nan)
     ref = CertifiedReference(name=some.name, scenario=scenario.name, t=grid, x=x1, xdot=xdot,
                              angle_indices=tuple(idx), certified=certified, agreement_rad=agreement,
+                             agreement_by_kind=by_kind,
                              primary=n1, secondary=n2, cpu_s={n1: c1, n2: c2}, settings=settings,
                              message=message, key=key, success=success)
     if cache is not None and success:

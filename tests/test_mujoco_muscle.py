@@ -266,6 +266,16 @@ def test_a_slide_is_measured_in_mm_and_a_file_reuses_its_import(tmp_path):
     assert "using the registered import 'block'" in run.stdout and "muscle=degroote2016" in run.stdout, run.stdout
     line = next(s for s in run.stdout.splitlines() if s.startswith("block/"))
     assert re.search(r": ok, translation error [0-9.e+-]+ mm RMS", line) and "deg" not in line, line
+    import sqlite3
+
+    con = sqlite3.connect(tmp_path / "out" / "results.sqlite")
+    units = dict(con.execute("SELECT metric, unit FROM results WHERE problem = 'block' AND metric LIKE '%error%' "
+                             "OR metric LIKE 'ref_agreement%'").fetchall())
+    messages = [m for (m,) in con.execute("SELECT message FROM results WHERE kind = 'reference'")]
+    con.close()
+    assert units.get("rms_translation_error_mm") == "mm" and units.get("ref_agreement_mm") == "mm", units
+    assert not any(m.endswith("_deg") for m in units), units  # no slide shown as degrees
+    assert messages and all(" mm" in m and " deg" not in m for m in messages), messages
 
 
 def test_length_range_failure_names_the_actuator_and_the_fix(tmp_path):

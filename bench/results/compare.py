@@ -66,7 +66,12 @@ ACCURACY = {"rms_error_deg", "max_abs_error_deg", "ref_agreement_deg", "mesh_acc
             "rms_static_dynamic", "rms_excitation_diff_vs_ours", "rms_excitation_diff_vs_stored",
             "rms_controls_vs_stored", "objective_rel_diff_vs_ours", "objective_rel_diff_vs_stored", "rel_diff",
             "objective_rel_diff",
-            "rms_integration_error_deg", "max_integration_error_deg"}
+            "rms_integration_error_deg", "max_integration_error_deg",
+            # translations (slide joints) in mm, and the model-form error apart (issue 28)
+            "rms_translation_error_mm", "max_translation_error_mm", "ref_agreement_mm",
+            "rms_integration_translation_error_mm", "max_integration_translation_error_mm",
+            "rms_model_form_error_deg", "max_model_form_error_deg",
+            "rms_model_form_translation_error_mm", "max_model_form_translation_error_mm"}
 VERDICT_METRICS = {"verdict"}
 BAD_STATUSES = {"unstable", "not_converged", "failed", "timeout"}
 VERDICTS = ("regression", "improved", "changed", "incomparable", "new", "missing", "same", "info")

@@ -43,10 +43,17 @@ def reference_rows(problem: str, scenario: str, ref) -> list[ResultRow]:
                         "tolerance_rel": ref.settings.tolerance_rel,
                         "from_cache": ref.from_cache, "key": ref.key[:16]},
                 status=status, message=ref.message, kind="reference")
-    rows = [ResultRow(metric="ref_agreement_deg",
-                      value=ref.agreement_deg if math.isfinite(ref.agreement_deg) else None,
-                      unit="deg", **base),
-            ResultRow(metric="certified", value=float(ref.certified), unit="1", **base)]
+    by_kind = getattr(ref, "agreement_by_kind", None) or {}
+    if by_kind:  # rotations in deg, translations in mm
+        rows = [ResultRow(metric=metric, value=scale * by_kind[kind], unit=unit, **base)
+                for kind, metric, unit, scale in (("rotation", "ref_agreement_deg", "deg", math.degrees(1.0)),
+                                                  ("translation", "ref_agreement_mm", "mm", 1e3))
+                if kind in by_kind]
+    else:
+        rows = [ResultRow(metric="ref_agreement_deg",
+                          value=ref.agreement_deg if math.isfinite(ref.agreement_deg) else None,
+                          unit="deg", **base)]
+    rows.append(ResultRow(metric="certified", value=float(ref.certified), unit="1", **base))
     for solver, cpu in ref.cpu_s.items():
         rows.append(ResultRow(metric=f"cpu_s_{solver}", value=cpu, unit="s", **base))
     return rows
