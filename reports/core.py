@@ -199,13 +199,16 @@ def comparison_section(ctx) -> str:
     cmp = ctx.comparison
     if cmp is None:
         return ""
-    t = cmp.table[cmp.table["verdict"].isin(["regression", "improved", "changed", "incomparable",
+    t = cmp.table[cmp.table["verdict"].isin(["regression", "improved", "changed", "redefined", "incomparable",
                                               "new", "missing"])]
     counts = ", ".join(f"{k}: {v}" for k, v in cmp.counts().items())
-    head = (f"<p>{'<strong class=failed>REGRESSION</strong>' if cmp.has_regression else 'No regression'}"
-            f" — {text(counts)}. Rules: bench/results/compare.py.</p>")
+    st = cmp.settings or {}
+    judged = (f" Judged {st['judged']} of {st['cases']} cases." if "judged" in st else "")
+    verdict = ('<strong class=failed>REGRESSION</strong>' if cmp.has_regression else
+               'Nothing judged' if st.get("judged") == 0 else 'No regression')
+    head = (f"<p>{verdict} — {text(counts)}.{judged} Rules: bench/results/compare.py.</p>")
     rows = []
-    order = {"regression": 0, "changed": 1, "missing": 2, "new": 3, "incomparable": 4, "improved": 5}
+    order = {"regression": 0, "changed": 1, "missing": 2, "new": 3, "redefined": 4, "incomparable": 5, "improved": 6}
     for r in sorted(t.itertuples(index=False), key=lambda r: order.get(r.verdict, 9)):
         p = getattr(r, "p_value", None)
         rows.append([f"<td class='l {text(r.verdict)}'>{text(r.verdict)}</td>", f"<td class='l'>{text(r.case_id)}</td>",

@@ -170,8 +170,14 @@ def test_changed_objective_and_edited_case(tmp_path):
             runs.append(run)
         cmp = compare_runs(store, runs[0], runs[1])
         assert cmp.has_regression and cmp.regressions["metric"].tolist() == ["objective"]
-        cmp = compare_runs(store, runs[1], runs[2])  # edited case: never compared with stale history
-        assert not cmp.has_regression and cmp.table["verdict"].tolist() == ["incomparable"]
+        cmp = compare_runs(store, runs[1], runs[2])  # redefined case: listed, never judged
+        assert not cmp.has_regression and cmp.table["verdict"].tolist() == ["redefined"]
+        assert cmp.settings["judged"] == 0 and cmp.settings["cases"] == 1
+        from bench.results.compare import format_comparison
+
+        text = format_comparison(cmp)
+        assert "judged 0 of 1 cases" in text and "nothing judged" in text and "no regression" not in text
+        assert "redefined (listed, not judged): p/f3" in text
 
 
 def test_bad_baselines_are_clear_errors(tmp_path):
@@ -236,3 +242,100 @@ def test_pytest_benchmark_json_is_ingested_and_compared(tmp_path):
     bad.write_text("{}")
     p = mskbench("ingest", "--benchmark-json", str(bad), "--out", str(out))
     assert p.returncode == 2 and "no 'benchmarks' list" in p.stderr
+
+
+#: The code-edit scenarios of issue 29, run in a copy of the checkout: (what, file, old, new).
+EDITS = {
+    "comment": ("bench/harness/engine.py", None, "\n# a comment appended: changes nothing measured\n"),
+    "slowdown": ("bench/methods/driver.c", "        msk_call(&P->kernels[KERNEL_RHS], in, 2, out, 2);\n",
+                 "        msk_call(&P->kernels[KERNEL_RHS], in, 2, out, 2);\n"
+                 "        msk_call(&P->kernels[KERNEL_RHS], in, 2, out, 2);\n"),
+    "accuracy": ("bench/methods/explicit.py", "    B = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0)\n",
+                 "    B = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0 + 1e-4)\n"),
+}
+
+
+def test_code_edits_are_judged_and_named(tmp_path):
+    """Issue 29's rows, in a copy of the checkout: a comment appended to the harness
+    compares clean; RK4's stage loop in driver.c calling the rhs kernel twice is a timing
+    regression naming driver.c; an edit of RK4's weights is an accuracy regression naming
+    explicit.py; a changed step grid is redefined, listed and not judged."""
+    import re
+    import shutil
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    copy = tmp_path / "checkout"
+    for part in ("bench", "formulations", "reference", "reports"):
+        shutil.copytree(root / part, copy / part, ignore=shutil.ignore_patterns("__pycache__"))
+    out = tmp_path / "out"
+    env = dict(os.environ, PYTHONPATH=str(copy))
+
+    def cli(*args):
+        return subprocess.run([sys.executable, "-m", "bench.cli", *args], capture_output=True, text=True,
+                              env=env, cwd=copy, timeout=600)
+
+    def simulate(steps="0.0005,0.001"):
+        proc = cli("simulate", "--problem", "kick_compliant", "--method", "rk4", "--step", steps,
+                   "--out", str(out))
+        assert proc.returncode == 0, proc.stderr
+        with ResultsStore(out / "results.sqlite", readonly=True) as store:
+            return store.latest_run()
+
+    def edit(what):
+        name, old, new = EDITS[what]
+        path = copy / name
+        text = path.read_text()
+        assert old is None or old in text, (name, old)
+        path.write_text(text + new if old is None else text.replace(old, new, 1))
+
+    def compare(base, cand):
+        return cli("compare", "--out", str(out), "--baseline", base, "--candidate", cand)
+
+    first = simulate()
+    edit("comment")
+    commented = simulate()
+    proc = compare(first, commented)
+    assert proc.returncode == 0 and "no regression" in proc.stdout, proc.stdout
+    assert re.search(r"judged (\d+) of \1 cases", proc.stdout), proc.stdout
+    edit("slowdown")
+    slow = simulate()
+    proc = compare(commented, slow)
+    assert proc.returncode == 1, proc.stdout
+    lines = [line for line in proc.stdout.splitlines() if line.startswith("regression")]
+    assert lines and all("cpu_s_per_step" in line for line in lines), proc.stdout
+    assert all("bench/methods/driver.c changed" in line for line in lines), lines
+    edit("accuracy")
+    inaccurate = simulate()
+    with ResultsStore(out / "results.sqlite", readonly=True) as store:
+        cmp = compare_runs(store, slow, inaccurate)
+    reg = cmp.regressions
+    assert "rms_error_deg" in set(reg["metric"]), cmp.table
+    assert reg[reg["metric"] == "rms_error_deg"]["note"].str.contains("bench/methods/explicit.py changed").all()
+    regridded = simulate("0.0005,0.002")
+    proc = compare(inaccurate, regridded)
+    assert "redefined (listed, not judged)" in proc.stdout and "kick_compliant" in proc.stdout, proc.stdout
+
+
+def test_a_loaded_machine_compares_clean_and_a_real_slowdown_is_still_caught(tmp_path):
+    """Issue 29: an unchanged rerun with two CPU hogs beside it on this 2-core machine
+    compares clean (its timings are judged relative to the calibration workload timed
+    beside each sample), while RK4 at twice the cost in the same loaded conditions is
+    still a regression."""
+    quiet = _sweep_run(tmp_path)
+    hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
+    try:
+        loaded = _sweep_run(tmp_path)
+        slow = _sweep_run(tmp_path, slow=True)
+    finally:
+        for h in hogs:
+            h.kill()
+            h.wait()
+    with ResultsStore(tmp_path / "results.sqlite", readonly=True) as store:
+        same = compare_runs(store, quiet, loaded, history=False)
+        worse = compare_runs(store, quiet, slow, history=False)
+    assert not same.has_regression, same.table[same.table["verdict"] == "regression"]
+    timed = same.table[same.table["metric"] == "cpu_s_per_step"]
+    assert len(timed) == 2 and timed["note"].str.contains("calibration workload").all(), timed
+    reg = worse.regressions
+    assert set(reg["metric"]) == {"cpu_s_per_step"} and len(reg) == 2, worse.table

@@ -307,3 +307,54 @@ def test_an_inconclusive_check_is_no_verdict_on_the_model():
     assert "inconclusive: ramp: reference converged" in head[2]
     bad = Check("span", "spans", "b", 0.0, "> 0", "m", False)
     assert headline("model", [ok, open_, bad], ("span",))[0].startswith("model: FAIL")
+
+
+def _elbow_release(tmp_path, name, edits=()):
+    """A copy of the elbow's folder (:func:`myo_copy`) with ``edits`` ((file, old, new),
+    relative to myo_sim/) applied: a release as releases change models."""
+    (tmp_path / name).mkdir()
+
+    def edit(folder):
+        for rel, old, new in edits:
+            replace_in(folder.parent / rel, old, new)
+    return myo_copy(tmp_path / name, ELBOW, edit)
+
+
+#: A release of the elbow edited as releases change models: the elbow's range narrowed,
+#: a biceps via point moved by 1 cm, the timestep raised.
+RELEASE_EDITS = (
+    ("elbow/assets/myoelbow_2dof6muscles_body.xml", 'range="0 2.26893"', 'range="0 1.6"'),
+    ("elbow/assets/myoelbow_2dof6muscles_body.xml", '<site name="BICshort-P3" pos="0.0112 -0.0758 -0.011">',
+     '<site name="BICshort-P3" pos="0.0212 -0.0758 -0.011">'),
+    ("elbow/assets/myoelbow_assets.xml", '<option timestep="0.002"/>', '<option timestep="0.005"/>'),
+)
+
+
+@needs_data("myo_sim", ELBOW)
+def test_a_release_against_the_last_one(tmp_path):
+    """Issue 29: MyoSuite's elbow (myo_sim 0.1.0) against an identical copy is not worse and
+    moves no path; against a copy edited as releases change models (a range, a via point,
+    the timestep) the biceps' path change is listed, the range change's verdicts named and
+    the shipped timestep reported."""
+    from bench.validate.against import compare_mjcf
+
+    groups = ("span", "moment_arms", "continuity", "length_range", "operating_range", "joint_limits")
+    old_path = str(MYO / ELBOW)
+    old = validate_mjcf(old_path, groups=groups, log=lambda *a: None)
+    same_path = _elbow_release(tmp_path, "same")
+    same = compare_mjcf(old, validate_mjcf(same_path, groups=groups, log=lambda *a: None),
+                        load_user_mjcf(old_path), load_user_mjcf(same_path))
+    assert not same["worse"] and not same["paths"] and not same["shipped"], same["lines"]
+    new_path = _elbow_release(tmp_path, "edited", RELEASE_EDITS)
+    new = validate_mjcf(new_path, groups=groups, log=lambda *a: None)
+    side = compare_mjcf(old, new, load_user_mjcf(old_path), load_user_mjcf(new_path))
+    assert any(p.startswith("BICshort: length moved") for p in side["paths"]), side["lines"]
+    assert not any(p.startswith(("TRIlong", "TRIlat", "TRImed")) for p in side["paths"]), side["paths"]
+    assert side["shipped"] == ["shipped timestep 0.002 -> 0.005"], side["shipped"]
+    assert side["worse"] or side["better"], side["lines"]  # the narrowed range moves verdicts
+    assert side["lines"][0].startswith("release myoelbow_2dof6muscles against myoelbow_2dof6muscles: ")
+
+
+def test_against_applies_to_mjcf_only(tmp_path, capsys):
+    code = main(["validate", "--osim", "m.osim", "--against", "old.osim", "--out", str(tmp_path)])
+    assert code == 2 and "--against compares two MJCF releases" in capsys.readouterr().err

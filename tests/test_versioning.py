@@ -89,3 +89,21 @@ def test_study_versions_depend_on_their_definition():
 
     assert study_version(CostateStudy(meshes=(5, 10))) != study_version(CostateStudy(meshes=(5, 20)))
     assert study_version(KickStudy(grid_points=(10,))) != study_version(CostateStudy())
+
+
+def test_a_sweep_version_is_its_definition_and_its_components_the_code():
+    """Issue 29: the version holds the definition only (a changed step grid or scenario
+    redefines; no source file is in it), and the components name, file by file, the code
+    the cases ran."""
+    from bench.results.versioning import sweep_components
+    from bench.sweeps import Sweep
+
+    s = Sweep("kick", "explicit", "rk4", (1e-3, 2e-3))
+    assert sweep_version(Sweep("kick", "explicit", "rk4", (1e-3,))) != sweep_version(s)
+    assert sweep_version(Sweep("kick", "explicit", "rk4", (1e-3, 2e-3), backend="vm")) != sweep_version(s)
+    assert sweep_version(Sweep("kick", "explicit", "rk4", (1e-3, 2e-3))) == sweep_version(s)
+    comp = sweep_components(s)
+    for f in ("bench/methods/driver.c", "bench/methods/explicit.py", "bench/harness/engine.py",
+              "formulations/problems/kick.py", "formulations/forms.py"):
+        assert f in comp and len(comp[f]) == 12, (f, comp.get(f))
+    assert "bench/methods/driver.c" not in sweep_components(Sweep("kick", "explicit", "rk4", (1e-3,), backend="vm"))

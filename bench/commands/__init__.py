@@ -7,7 +7,7 @@ call the layers below (the engine, the results, the batteries); :mod:`bench.cli`
 parser from :data:`COMMANDS`. A new command is its module and one line here.
 """
 
-from . import compare, export, import_model, ingest, listing, report, run, simulate, validate
+from . import bisect, compare, export, import_model, ingest, listing, report, run, simulate, validate
 
 #: The commands in the order ``mskbench --help`` lists them.
-COMMANDS = (run, import_model, simulate, compare, ingest, export, report, validate, listing)
+COMMANDS = (run, import_model, simulate, compare, bisect, ingest, export, report, validate, listing)

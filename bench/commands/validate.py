@@ -15,6 +15,7 @@ from ..harness.report import legend
 from ..results.environment import git_commit, machine_info, package_versions
 from ..results.store import ResultsStore
 from ..validate import mjcf, osim
+from ..validate.against import compare_mjcf
 from .common import DEFAULT_OUT, check_cache, check_out_store, positive, positive_int, prepare_out
 
 NAME = "validate"
@@ -51,6 +52,8 @@ def add_parser(sub) -> None:
     v.add_argument("--scenario", help="--mjcf: a scenario file of excitations over time (CSV with a "
                    "time column and one column per actuator, or an MJCF <keyframe> sequence), judged "
                    "besides the default constant and ramp scenarios")
+    v.add_argument("--against", help="--mjcf: the last release of the model (an MJCF file): the same "
+                   "battery on both, side by side; exit 1 when this one is worse")
     v.add_argument("--out", default=DEFAULT_OUT)
 
 
@@ -61,6 +64,9 @@ def run(args) -> int:
     if args.osim and args.budget is not None:
         raise UsageError("--budget (the error budget of --mjcf's integrator checks) does not apply to "
                          "--osim; drop it (the OpenSim battery's thresholds are in its report)")
+    if args.osim and args.against:
+        raise UsageError("--against compares two MJCF releases (--mjcf NEW.xml --against OLD.xml); for "
+                         "OpenSim models run --osim on each release and compare their reports")
     if args.osim and args.scenario:
         raise UsageError("--scenario (excitations for --mjcf's simulations) does not apply to --osim, "
                          "whose motion is the trial's (--ik); drop it")
@@ -107,10 +113,25 @@ def _mjcf(args) -> int:
             mjcf.load_scenario_file(args.scenario, form)
     except (mjcf.MJCFError, ValueError) as exc:
         raise UsageError(str(exc)) from None
+    old_form = None
+    if args.against:
+        try:
+            old_form = mjcf.load_user_mjcf(args.against)
+        except (mjcf.MJCFError, ValueError) as exc:
+            raise UsageError(f"--against: {exc}") from None
     check_out_store(args.out)
     out = prepare_out(args.out)
     result = mjcf.validate_mjcf(args.mjcf, budget_deg=budget, scenario_file=args.scenario, full=args.full)
     _write(out, result["model"], mjcf_page(result, legend()), result, mjcf.as_json)
+    if old_form is not None:  # the release question: is this release worse than the last one?
+        print(f"validate {args.against} (the release --against compares with) ...", flush=True)
+        old = mjcf.validate_mjcf(args.against, budget_deg=budget, scenario_file=args.scenario, full=args.full,
+                                 log=lambda *a: None)
+        side = compare_mjcf(old, result, old_form, form)
+        print("\n".join(side["lines"]))
+        with open(os.path.join(out, f"against-{result['model']}.json"), "w", encoding="utf-8") as fh:
+            json.dump({k: v for k, v in side.items()}, fh, indent=1)
+        return 1 if side["worse"] else 0
     if not result["passed"]:
         return 1
     return INCONCLUSIVE if any(c.inconclusive for c in result["checks"]) else 0

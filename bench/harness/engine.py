@@ -36,9 +36,9 @@ from formulations.notices import drain
 from reference import ReferenceCache
 
 from ..methods import default_backend
-from ..results.environment import git_commit, machine_info, package_versions
+from ..results.environment import git_commit, machine_info, run_versions
 from ..results.store import ResultsStore
-from ..results.versioning import IMPORT, study_version, sweep_version, version_hash
+from ..results.versioning import definition_version, study_version, sweep_components, sweep_version
 from ..studies import Study
 from ..sweeps import (RunContext, Sweep, import_rows, kernel_rows, kernels_case_id, native_reference_for,
                       outcome_from_rows, reference_for, sweep_summary, unavailable_rows, warm_reference)
@@ -138,7 +138,7 @@ def _begin(store: ResultsStore, options: RunOptions) -> tuple[str, dict]:
     """The run's id (a new run, or the one resumed) and the cases it already holds."""
     if not options.resume:
         return store.begin_run(options.suite, git_commit=git_commit(), machine=machine_info(),
-                               versions=package_versions(), selection=options.selection), {}
+                               versions=run_versions(), selection=options.selection), {}
     info = store.run_info(options.resume)
     if info["suite"] != options.suite:
         raise UsageError(f"--resume {options.resume}: that run is of suite {info['suite']!r}, not {options.suite!r}")
@@ -289,6 +289,8 @@ class _Run:
         sweep = self.sweeps[k]
         if len(self.outcomes[k]) == self.expected[k] and sweep.summary_id not in self.existing:
             rows = sweep_summary(sweep, self.outcomes[k])
+            # what the sweep's cases ran, file by file: the compare names what changed
+            rows[0].params = dict(rows[0].params, components=sweep_components(sweep))
             self.add(rows, self.versions[k])
             self.existing[sweep.summary_id] = []
             return rows[0]
@@ -381,7 +383,7 @@ def available_sweeps(sweeps, store, run_id, existing, log, detail=None) -> list:
             if is_imported(name) and f"{name}/import" not in existing:
                 rows = import_rows(name)
                 for r in rows:
-                    r.version = version_hash((name, get_problem(name).model_key), IMPORT)
+                    r.version = definition_version(name, "import")
                 store.add_case(run_id, rows)
                 existing[f"{name}/import"] = []
         except DataUnavailable as exc:
@@ -400,7 +402,7 @@ def available_sweeps(sweeps, store, run_id, existing, log, detail=None) -> list:
             continue
         rows = [r for r in unavailable_rows(sweep, *status[sweep.problem]) if r.case_id not in existing]
         for r in rows:  # nothing to compare: the definition alone (the model is not loaded)
-            r.version = version_hash((sweep, "unavailable"))
+            r.version = definition_version(sweep_version(sweep), "unavailable")
         if rows:
             store.add_case(run_id, rows)
         existing.update({r.case_id: [] for r in rows})

@@ -2,8 +2,14 @@
 
 Rules (each case x metric of the candidate against the baseline):
 
-- cases whose version hash differs (an edited case, method, problem or solver;
-  :mod:`bench.results.versioning`) are ``incomparable``, never a regression;
+- a case's version is its definition (:mod:`bench.results.versioning`): cases whose
+  version differs are ``redefined`` (listed, not judged); every other case present in
+  both runs is judged, whatever code changed between them (the method, the kernels, the
+  drivers, the harness, the dependencies: the code under test). The note of each verdict
+  names what differs between the two runs (the files of the code the case ran, the
+  commit, dependency and compiler versions); the summary says how many cases were
+  judged, and when none could be it says so instead of "no regression";
+- cases run on different workers are ``incomparable`` (timings never mix machines);
 - status: ok in the baseline and unstable / not_converged / failed / timeout in the
   candidate is a ``regression`` (metric ``status``); the reverse is ``improved``;
 - pass/fail flags (``stable``, ``converged``, ``certified``): 1 -> 0 is a regression;
@@ -30,6 +36,11 @@ exceeds the factor **and** the two sets of samples differ by a rank test:
   version, same machine, up to :data:`HISTORY_RUNS` earlier runs of the suite, at least
   :data:`HISTORY_MIN` of them). A timing that has moved that much with its code unchanged
   is not flagged for moving that much again;
+- *calibration*: each sample of a fixed-step case's ``cpu_s_per_step`` is taken beside
+  one sample of a fixed workload (``calibration_s``, :mod:`bench.sweeps.calibration`);
+  both runs' samples are divided by theirs before the test, so a machine slower for
+  everything (another job on it) is not a slower method; the note says how much slower
+  the machine was, and the summary says when the whole run was disturbed;
 - a timing measured once per run (no samples) cannot be tested: it is judged against the
   noise floor alone once history gives it one, and is informational until then;
 - totals under ``min_time_s`` (0.05 s) are too short to judge; timings derived from
@@ -74,7 +85,7 @@ ACCURACY = {"rms_error_deg", "max_abs_error_deg", "ref_agreement_deg", "mesh_acc
             "rms_model_form_translation_error_mm", "max_model_form_translation_error_mm"}
 VERDICT_METRICS = {"verdict"}
 BAD_STATUSES = {"unstable", "not_converged", "failed", "timeout"}
-VERDICTS = ("regression", "improved", "changed", "incomparable", "new", "missing", "same", "info")
+VERDICTS = ("regression", "improved", "changed", "redefined", "incomparable", "new", "missing", "same", "info")
 #: Earlier runs the noise floor looks back over, and how many values it needs.
 HISTORY_RUNS = 10
 HISTORY_MIN = 3
@@ -279,6 +290,53 @@ def _pair(store, baseline: str | None, candidate: str | None) -> tuple[str, str]
     return baseline, candidate
 
 
+def _components(df) -> dict:
+    """{sweep (a case id without its last part): {file: hash}} from the summary rows that
+    record what a sweep's cases ran (:func:`~bench.results.versioning.sweep_components`)."""
+    out = {}
+    if "params" not in df:
+        return out
+    for cid, params in zip(df["case_id"], df["params"]):
+        if not isinstance(params, str) or '"components"' not in params:
+            continue
+        try:
+            comp = json.loads(params).get("components")
+        except ValueError:
+            continue
+        if isinstance(comp, dict):
+            out[cid.rsplit("/", 1)[0]] = comp
+    return out
+
+
+#: Run-level facts (``versions``) a verdict's note names where they differ.
+RUN_FACTS = ("casadi", "mujoco", "numpy", "scipy", "python", "ipopt", "compiler", "git_diff")
+
+
+def what_changed(case: str, runs: _Runs) -> str:
+    """What differs between the baseline's and the candidate's run of ``case``: the files
+    of the code it ran, then the commit and the run-level versions ('' when nothing
+    recorded differs)."""
+    parts = []
+    sweep = case.rsplit("/", 1)[0]
+    b, c = (comp.get(sweep) for comp in runs.components)
+    if b is not None and c is not None:
+        changed = sorted(k for k in set(b) | set(c) if b.get(k) != c.get(k))
+        files = [k for k in changed if not k.startswith("model:")]
+        models = [k for k in changed if k.startswith("model:")]
+        if files:
+            shown = ", ".join(files[:4]) + (f" and {len(files) - 4} more" if len(files) > 4 else "")
+            parts.append(f"{shown} changed")
+        if models:
+            parts.append("model file changed (" + ", ".join(m.removeprefix("model:") for m in models) + ")")
+    (bc, cc), (bv, cv) = runs.commits, runs.run_versions
+    if bc != cc:
+        parts.append(f"commit {str(bc)[:12]} -> {str(cc)[:12]}")
+    for k in RUN_FACTS:
+        if bv.get(k) != cv.get(k):
+            parts.append(f"{k} {bv.get(k)} -> {cv.get(k)}")
+    return "; ".join(parts)
+
+
 def _workers(df) -> dict:
     """{case: the worker it ran on} of a run's rows."""
     out = {}
@@ -302,16 +360,48 @@ class _Runs:
     samples: tuple
     micro: set
     floors: dict
+    components: tuple = ({}, {})
+    commits: tuple = (None, None)
+    run_versions: tuple = ({}, {})
 
     @classmethod
-    def read(cls, B, C, floors) -> _Runs:
+    def read(cls, B, C, floors, infos=({}, {})) -> _Runs:
         def first(df, col):
             return df.groupby("case_id")[col].first().to_dict() if col in df else {}
 
         (bval, bsam), (cval, csam) = _values(B), _values(C)
         return cls((first(B, "status"), first(C, "status")), (first(B, "version"), first(C, "version")),
                    (_workers(B), _workers(C)), (bval, cval), (bsam, csam),
-                   set(C.loc[C["form"] == "micro", "case_id"]), floors)
+                   set(C.loc[C["form"] == "micro", "case_id"]), floors,
+                   (_components(B), _components(C)),
+                   tuple(i.get("git_commit") for i in infos), tuple(i.get("versions") or {} for i in infos))
+
+
+#: The calibration's candidate/baseline ratio beyond which a case's note says the machine
+#: was disturbed (its timings are still judged, relative to the calibration).
+DISTURBED = 1.2
+
+
+def calibrated(case, metric, b, c, bsam, csam):
+    """(b, c, baseline samples, candidate samples, note) of a sampled timing divided, sample
+    by sample, by the fixed calibration workload timed beside it (``calibration_s``,
+    :mod:`bench.sweeps.calibration`) and scaled back by the baseline's calibration
+    median: a machine slower for everything is not a slower method. Unchanged (note '')
+    where either run has no calibration samples for the case."""
+    bs, cs = bsam.get((case, metric)), csam.get((case, metric))
+    bcal, ccal = bsam.get((case, "calibration_s")), csam.get((case, "calibration_s"))
+    if not (bs and cs and bcal and ccal and len(bs) == len(bcal) and len(cs) == len(ccal)
+            and min(bcal) > 0 and min(ccal) > 0):
+        return b, c, bs, cs, ""
+    scale = float(pd.Series(bcal).median())
+    bn = [v / k * scale for v, k in zip(bs, bcal)]
+    cn = [v / k * scale for v, k in zip(cs, ccal)]
+    machine = float(pd.Series(ccal).median()) / scale
+    note = (f"timed relative to the calibration workload (the machine ran it {machine:.2f}x "
+            f"{'slower' if machine > 1 else 'faster'} than in the baseline)")
+    if machine > DISTURBED:
+        note += ": the machine was disturbed during this case"
+    return float(pd.Series(bn).median()), float(pd.Series(cn).median()), bn, cn, note
 
 
 def _case_rows(case: str, r: _Runs, threshold: float, rtol: float, min_time_s: float, alpha: float) -> list:
@@ -322,7 +412,8 @@ def _case_rows(case: str, r: _Runs, threshold: float, rtol: float, min_time_s: f
     if case not in cstat:
         return [(case, "status", None, None, None, "missing", bstat[case], None, None)]
     if bver.get(case) != cver.get(case):
-        return [(case, "*", None, None, None, "incomparable", f"version {bver.get(case)} -> {cver.get(case)}",
+        return [(case, "*", None, None, None, "redefined",
+                 f"its definition changed (version {bver.get(case)} -> {cver.get(case)}): listed, not judged",
                  None, None)]
     if bwork.get(case) and cwork.get(case) and bwork[case].split("|")[1:] != cwork[case].split("|")[1:] \
             or (bwork.get(case) or "").split("|")[0] != (cwork.get(case) or "").split("|")[0]:
@@ -344,14 +435,28 @@ def _case_rows(case: str, r: _Runs, threshold: float, rtol: float, min_time_s: f
                 verdict, ratio, note = "info", c / b if b else None, "the case's total; cpu_s_per_step is judged"
             else:
                 floor = r.floors.get((case, m))
+                b_, c_, bs_, cs_, machine = calibrated(case, m, b, c, bsam, csam)
                 # Micro-benchmarks are per-call medians over many rounds: no floor applies.
                 verdict, ratio, note, p = _timing_verdict(
-                    m, b, c, bsam.get((case, m)), csam.get((case, m)), floor, threshold, alpha,
-                    0.0 if micro else min_time_s, micro)
+                    m, b_, c_, bs_, cs_, floor, threshold, alpha, 0.0 if micro else min_time_s, micro)
+                if machine:
+                    note = f"{note}; {machine}" if note else machine
         else:
             verdict, ratio, note = _verdict(m, b, c, rtol)
         rows.append((case, m, b, c, ratio, verdict, note, p, floor))
+    if any(r[5] in ("regression", "improved", "changed") for r in rows):
+        changed = what_changed(case, r)
+        if changed:
+            rows = [row if row[5] not in ("regression", "improved", "changed") else
+                    (*row[:6], f"{row[6]}; {changed}" if row[6] else changed, *row[7:]) for row in rows]
     return rows
+
+
+def _machine_ratio(runs: _Runs) -> float | None:
+    """Median over the cases of the candidate's calibration median over the baseline's."""
+    (bval, cval) = runs.values
+    ratios = [cval[k] / v for k, v in bval.items() if k[1] == "calibration_s" and v and cval.get(k)]
+    return float(pd.Series(ratios).median()) if ratios else None
 
 
 def compare_runs(store, baseline: str | None = None, candidate: str | None = None,
@@ -369,14 +474,17 @@ def compare_runs(store, baseline: str | None = None, candidate: str | None = Non
     cver = C.groupby("case_id")["version"].first().to_dict() if "version" in C else {}
     earlier = [r for r in _earlier_runs(store, candidate) if r != baseline] + [baseline] if history else []
     floors = noise_floors(store, earlier, cver) if earlier else {}
-    runs = _Runs.read(B, C, floors)
-    rows = [row for case in dict.fromkeys(list(runs.status[1]) + list(runs.status[0]))
-            for row in _case_rows(case, runs, threshold, rtol, min_time_s, alpha)]
+    runs = _Runs.read(B, C, floors, (store.run_info(baseline), store.run_info(candidate)))
+    cases = list(dict.fromkeys(list(runs.status[1]) + list(runs.status[0])))
+    rows = [row for case in cases for row in _case_rows(case, runs, threshold, rtol, min_time_s, alpha)]
     table = pd.DataFrame(rows, columns=["case_id", "metric", "baseline", "candidate", "ratio", "verdict", "note",
                                         "p_value", "floor"])
+    unjudged = set(table.loc[table["verdict"].isin(("redefined", "incomparable", "new", "missing")), "case_id"])
     return Comparison(baseline, candidate, table,
                       {"threshold": threshold, "alpha": alpha, "rtol": rtol,
-                       "history_runs": len(earlier[-HISTORY_RUNS:]), "noise_floors": len(floors)})
+                       "history_runs": len(earlier[-HISTORY_RUNS:]), "noise_floors": len(floors),
+                       "cases": len(cases), "judged": len(set(cases) - unjudged),
+                       "machine_ratio": _machine_ratio(runs)})
 
 
 def format_comparison(cmp: Comparison, show=("regression", "changed"), limit: int = 30) -> str:
@@ -398,5 +506,22 @@ def format_comparison(cmp: Comparison, show=("regression", "changed"), limit: in
             lines.append(f"{r.verdict:12s} {r.case_id[:w]:{w}s} {r.metric:24s} {fb:>12s} {fc:>12s}  {r.note}")
         if len(t) > limit:
             lines.append(f"... and {len(t) - limit} more (the report lists them all)")
-    lines.append("REGRESSION" if cmp.has_regression else "no regression")
+    if "judged" in st:
+        lines.insert(2, f"judged {st['judged']} of {st['cases']} cases"
+                        + (f" ({st['cases'] - st['judged']} redefined, incomparable, new or missing: listed, "
+                           f"not judged)" if st['judged'] < st['cases'] else ""))
+    machine = st.get("machine_ratio")
+    if machine and machine > DISTURBED:
+        lines.insert(3, f"machine: the calibration workload ran {machine:.2f}x slower than in the baseline "
+                        f"(median over the cases): the machine was disturbed; timings are judged relative to it")
+    redefined = cmp.table.loc[cmp.table["verdict"] == "redefined", "case_id"].tolist()
+    if redefined:
+        lines.append(f"redefined (listed, not judged): {', '.join(redefined[:8])}"
+                     + (f" and {len(redefined) - 8} more" if len(redefined) > 8 else ""))
+    if cmp.has_regression:
+        lines.append("REGRESSION")
+    elif st.get("judged") == 0:
+        lines.append("nothing judged: no case of the candidate has the same definition as in the baseline")
+    else:
+        lines.append("no regression")
     return "\n".join(lines)

@@ -1,12 +1,16 @@
-"""What a run records about where it ran: machine, package versions, git commit."""
+"""What a run records about where it ran: machine, package and compiler versions, git
+commit and a hash of any uncommitted diff."""
 
 from __future__ import annotations
 
+import hashlib
 import os
 import platform
 import subprocess
 from importlib import metadata
 from pathlib import Path
+
+from formulations.ccompile import CompilerUnavailable, compiler_command, compiler_identity
 
 PACKAGES = ("mskbench", "casadi", "mujoco", "numpy", "scipy", "pandas", "matplotlib",
             "pytest-benchmark", "opensim")
@@ -30,6 +34,20 @@ def machine_info() -> dict:
     return {"cpu": cpu, "cores": os.cpu_count(), "memory_bytes": memory,
             "os": platform.platform(), "machine": platform.machine(),
             "hostname": platform.node()}
+
+
+def run_versions() -> dict:
+    """What a run records as its ``versions``: :func:`package_versions`, the C compiler
+    (``cc --version`` and target) and, for a checkout with local changes, a hash of the
+    uncommitted diff (``git_diff``): the compare names them where they differ."""
+    out = package_versions()
+    cc = compiler_command()
+    try:
+        out["compiler"] = compiler_identity(cc) if cc else None
+    except CompilerUnavailable:
+        out["compiler"] = None
+    out["git_diff"] = git_diff_hash()
+    return out
 
 
 def package_versions() -> dict:
@@ -76,6 +94,22 @@ def ipopt_version() -> str | None:
 
 #: Where mskbench's own files are: a git checkout, or an installed copy.
 CHECKOUT = Path(__file__).resolve().parents[2]
+
+
+def git_diff_hash(root: Path = CHECKOUT) -> str | None:
+    """Short SHA-256 of ``git diff HEAD`` of the checkout (tracked files), None when clean
+    or outside a checkout."""
+    root = Path(root)
+    if not (root / ".git").exists():
+        return None
+    try:
+        diff = subprocess.run(["git", "--no-optional-locks", "-C", str(root), "diff", "HEAD"],
+                              capture_output=True, timeout=30)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    if diff.returncode != 0 or not diff.stdout.strip():
+        return None
+    return hashlib.sha256(diff.stdout).hexdigest()[:12]
 
 
 def git_commit(root: Path = CHECKOUT) -> str | None:

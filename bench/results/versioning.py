@@ -1,16 +1,25 @@
-"""Per-case version hashes (as asv does): a case's definition plus the source of the code
-that computes it. Comparisons only pair results with the same version, so an edited case,
-integrator, problem or solver never compares with stale history, while adding a method,
-problem or study leaves every other case's version (and so its history) alone:
+"""Per-case versions and components: what a case *is*, apart from the code that computes it.
 
-- a fixed-step sweep hashes its method's own classes (:func:`method_source_hash`), its
-  problem's module (one per built-in problem) and the shared code every sweep runs
-  (:data:`COMMON`, the step contract, the compiled drivers);
-- a study hashes its class and the functions and classes of its module that the class
-  refers to, transitively (:func:`code_hash`), plus the collocation code;
-- a method or study class with a ``version`` attribute (a string) uses it instead of its
-  own source, as asv's ``version`` does: set it to keep history across an edit that does
-  not change results (a comment, a rename), or to start it afresh.
+asv versions a benchmark by its own definition and tracks the code it measures by commit;
+so does mskbench. A fixed-step case's **version** is its definition only
+(:func:`sweep_version`): the problem's identity and the scenario, form and variant, the
+method's name, the step grid, the backend asked for, the reference settings and the
+definitions of the metrics (:data:`DEFINITIONS`, bumped when what a metric measures
+changes). Two runs with the same version are compared and judged: a slower method, a
+less accurate kernel or a harness edit that costs time is a regression. A changed
+definition is ``redefined`` (listed, not judged).
+
+What a case ran is recorded beside it (:func:`sweep_components`): a hash per source file
+of the code under test (the method's classes, the step contract, the compiled drivers and
+kernel generation, the forms, the muscles, the harness, the problem's module or imported
+model file and its compiled model), so a verdict can name what changed between the two
+runs ("bench/methods/driver.c changed"). Run-level facts (commit, uncommitted diff,
+dependency and compiler versions) are in the run's ``versions``.
+
+Studies keep a code-based version (:func:`study_version`: their class and the functions
+of their module they use, and the collocation code): a study's definition is its code.
+A method or study class with a ``version`` attribute (a string) uses it instead of its
+own source, as asv's ``version`` does.
 """
 
 from __future__ import annotations
@@ -24,6 +33,7 @@ from functools import lru_cache
 from pathlib import Path
 
 from formulations.catalog import PROBLEMS, get_problem, is_imported
+from reference.certified import ReferenceSettings
 
 from ..methods import METHODS
 
@@ -49,7 +59,8 @@ def module_source_hash(module_name: str) -> str:
 COMMON = ("bench.sweeps.case", "bench.sweeps.execute", "bench.sweeps.references", "bench.sweeps.summary",
           "formulations.forms", "formulations.skeleton", "formulations.muscles.degroote2016",
           "formulations.muscles.spagele", "formulations.problem", "formulations.scenario", "reference.certified")
-IMPORT = ("formulations.mjcf_import", "formulations.skeleton3d", "formulations.coupled",
+IMPORT = ("formulations.mjcf_import", "formulations.muscles.mujoco_muscle", "formulations.skeleton3d",
+          "formulations.coupled",
           "formulations.scenarios", "formulations.equilibrium", "formulations.problems.chain",
           "formulations.catalog")
 COLLOCATION = ("formulations.collocation.problem", "formulations.collocation.schemes",
@@ -121,24 +132,90 @@ def method_source_hash(cls, backend: str | None) -> str:
     return h.hexdigest()
 
 
+#: The definitions of the fixed-step metrics (what ``rms_error_deg``, ``stable`` and the
+#: step targets measure); bump to redefine every fixed-step case. 2: rotations and
+#: translations apart (deg, mm), every variant judged on its own integration error (issue 28).
+DEFINITIONS = 2
+
+
 def sweep_version(sweep) -> str:
-    """Version of every case of a step-size sweep: the sweep (backend included), its
-    problem's module, its method's own source (:func:`method_source_hash`) and the form
-    builders."""
+    """Version of every case of a step-size sweep: its definition only (module docstring).
+    A built-in problem's identity is its name and its module's source (its parameters are
+    written there); an imported model's is its name (its file, when edited, is code under
+    test: :func:`sweep_components` names it)."""
+    identity = (sweep.problem,) if is_imported(sweep.problem) else (
+        sweep.problem, module_source_hash(PROBLEMS[sweep.problem].__module__))
+    definition = (identity, sweep.scenario, sweep.form, sweep.variant, sweep.method, tuple(sweep.steps),
+                  sweep.backend, sweep.repeats, repr(ReferenceSettings()), f"definitions {DEFINITIONS}")
+    return hashlib.sha256(json.dumps(repr(definition)).encode()).hexdigest()[:16]
+
+
+def definition_version(*parts) -> str:
+    """16 hex digits of a definition given as ``parts`` (repr-able) and :data:`DEFINITIONS`:
+    no source code in it (rows that record facts, such as an import's path-fit errors or
+    a sweep that could not run)."""
+    return hashlib.sha256(json.dumps(repr((parts, f"definitions {DEFINITIONS}"))).encode()).hexdigest()[:16]
+
+
+def _file_of(module_name: str) -> Path | None:
+    mod = sys.modules.get(module_name)
+    if mod is None:
+        __import__(module_name)
+        mod = sys.modules[module_name]
+    f = getattr(mod, "__file__", None)
+    return Path(f) if f else None
+
+
+def _relative(path: Path) -> str:
+    try:
+        return str(path.resolve().relative_to(BENCH.parent))
+    except ValueError:
+        return str(path)
+
+
+@lru_cache(maxsize=None)
+def _file_hash(path: str) -> str:
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:12]
+    except OSError:
+        return "missing"
+
+
+#: The harness every case runs through (code under test: its cost is in every timing).
+HARNESS = ("bench.harness.engine", "bench.harness.executor", "bench.sweeps.execute", "bench.sweeps.references",
+           "bench.sweeps.summary", "bench.sweeps.case")
+#: C sources of the compiled backend.
+C_SOURCES = ("bench/methods/driver.c", "bench/methods/mujoco_loop.c", "formulations/msk_kernel.h",
+             "formulations/mujoco_callbacks.c", "formulations/mujoco_tendon_callbacks.c")
+
+
+def sweep_components(sweep) -> dict:
+    """{file (relative to the checkout) or ``model:<name>``: short SHA-256} of the code a
+    sweep's cases ran (module docstring); the compare names the entries that differ."""
     cls = METHODS[sweep.method]
-    definition = (sweep, method_source_hash(cls, getattr(sweep, "backend", None)))
+    modules = {k.__module__ for k in cls.__mro__ if k.__module__.startswith("bench.methods")}
+    modules |= {"bench.methods.base", "bench.methods.simulate", "bench.methods.lu", "bench.methods.newton",
+                "bench.methods.linear_solver", *COMMON, *HARNESS}
+    files = []
+    if sweep.backend != "vm":
+        modules |= {"bench.methods.compiled", "formulations.kernels", "formulations.ccompile"}
+        files += [BENCH.parent / f for f in C_SOURCES]
+    out = {}
     if is_imported(sweep.problem):
-        # An imported model: the import code and the compiled model itself (its key hashes
-        # MuJoCo's binary model with every included file, and the import options).
-        extra = list(IMPORT)
-        definition += (get_problem(sweep.problem).model_key,)
+        modules |= set(IMPORT)
+        problem = get_problem(sweep.problem)
+        out[f"model:{sweep.problem}"] = problem.model_key[:12]
+        files.append(Path(problem.source))
         if sweep.form == "mujoco":
-            extra += ["formulations.mujoco_mjcf"]
+            modules.add("formulations.mujoco_mjcf")
     else:
-        extra = [PROBLEMS[sweep.problem].__module__]
+        modules.add(PROBLEMS[sweep.problem].__module__)
         if sweep.form == "mujoco":
-            extra += ["formulations.mujoco_form", "formulations.mjcf"]
-    return version_hash(definition, extra)
+            modules |= {"formulations.mujoco_form", "formulations.mjcf"}
+    files += [f for f in (_file_of(m) for m in sorted(modules)) if f is not None]
+    for f in files:
+        out[_relative(f)] = _file_hash(str(f))
+    return dict(sorted(out.items()))
 
 
 def study_version(study) -> str:

@@ -19,6 +19,7 @@ from formulations.catalog import cached_form, get_problem
 
 from ..methods import get_integrator, method_class, overhead, simulate
 from ..results.store import ResultRow
+from .calibration import calibration_sample
 from .case import ERROR_CEILING_DEG, ERROR_CEILING_MM, MIN_SAMPLES, SAMPLE_CPU_S, Case
 from .references import RunContext, native_reference_for, reference_for
 
@@ -97,7 +98,7 @@ def _beyond_ceiling(errors) -> str:
     return "; ".join(out)
 
 
-def _timing_repeats(case: Case, form, scenario, first) -> tuple[list, dict]:
+def _timing_repeats(case: Case, form, scenario, first) -> tuple[list, dict, list]:
     """CPU per step, as raw samples (:func:`bench.results.compare` tests them), and (for a run that
     completed) the per-kind median of the kernel costs sampled alone after each sample, so
     both sides of ``harness_overhead`` come from the same stretch of time.
@@ -107,13 +108,15 @@ def _timing_repeats(case: Case, form, scenario, first) -> tuple[list, dict]:
     :data:`MIN_SAMPLES` of them (or its suite's ``repeats``, if more). The full run is the
     first sample when it lasts that long; otherwise it is a warm-up (its caches and first
     calls into a library would be its timing). The others run the scenario's first steps
-    (as many as last that long, at most ``timing_steps``)."""
+    (as many as last that long, at most ``timing_steps``). Beside each sample, one sample
+    of the fixed calibration workload (:mod:`bench.sweeps.calibration`), returned third."""
     method = get_integrator(case.method, form)
-    samples, kernels = [], []
+    samples, kernels, calibration = [], [], []
     if first.status != "ok":  # a run that stopped early times little but its start-up
-        return ([first.cpu_s / first.n_steps] if first.n_steps else []), {}
+        return ([first.cpu_s / first.n_steps] if first.n_steps else []), {}, []
     if first.n_steps and first.cpu_s >= SAMPLE_CPU_S:
         samples.append(first.cpu_s / first.n_steps)
+        calibration.append(calibration_sample())
         kernels.append(overhead.sample_kernel_costs(form, scenario, first.backend, method,
                                                     first.linear_solver or None))
     # A sample runs the scenario's first steps, as many as last SAMPLE_CPU_S at the full
@@ -134,9 +137,10 @@ def _timing_repeats(case: Case, form, scenario, first) -> tuple[list, dict]:
         if not steps:
             break
         samples.append(cpu / steps)
+        calibration.append(calibration_sample())  # beside each sample: how fast the machine is now
         kernels.append(overhead.sample_kernel_costs(form, scenario, first.backend, method,
                                                     first.linear_solver or None))
-    return samples, overhead.median_costs(kernels)
+    return samples, overhead.median_costs(kernels), calibration
 
 
 def execute_case(case: Case, ctx: RunContext) -> tuple[list[ResultRow], dict]:
@@ -198,8 +202,11 @@ def execute_case(case: Case, ctx: RunContext) -> tuple[list[ResultRow], dict]:
         rows.append(ResultRow(metric="stable", value=float(stable), unit="1", **common))
         rows.append(ResultRow(metric="cpu_s", value=res.cpu_s, unit="s", **common))
         rows.append(ResultRow(metric="n_steps", value=res.n_steps, unit="1", **common))
-        samples, costs = _timing_repeats(case, form, scenario, res)
+        samples, costs, calibration = _timing_repeats(case, form, scenario, res)
         per_step = statistics.median(samples) if samples else math.nan
+        if calibration:
+            rows.append(ResultRow(metric="calibration_s", value=statistics.median(calibration), unit="s",
+                                  samples=calibration, **common))
         if math.isfinite(per_step):
             rows.append(ResultRow(metric="cpu_s_per_step", value=per_step, unit="s", samples=samples,
                                   **common))
