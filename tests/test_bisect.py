@@ -54,6 +54,7 @@ def _bisect(*args, tmp_path=None):
                           timeout=1800, cwd=tmp_path)
 
 
+@pytest.mark.nightly  # about 25 s (four commits built and run): the nightly test job's
 def test_bisect_finds_the_commit_that_made_a_case_slower(repo, tmp_path):
     root, c = repo
     proc = _bisect("--repo", str(root), "--case", CASE, "--good", c["A"], "--bad", c["D"], "--out", str(tmp_path))

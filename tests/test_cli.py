@@ -257,7 +257,9 @@ def test_simulate_records_one_case(tmp_path):
                                  "max_stable_step_s"} <= metrics
 
 
-@pytest.mark.parametrize("fmt,ext", [("csv", "csv"), ("latex", "tex"), ("json", "json")])
+@pytest.mark.parametrize("fmt,ext", [  # about 26 s each: CI runs one, the nightly job all three
+    pytest.param("csv", "csv", marks=pytest.mark.nightly), pytest.param("latex", "tex", marks=pytest.mark.nightly),
+    ("json", "json")])
 def test_export_writes_tables_and_figures(quick_run, tmp_path, fmt, ext):
     out, _ = quick_run
     dest = tmp_path / fmt

@@ -64,6 +64,19 @@ def failing(rep, group=None):
 
 
 @needs_opensim
+def test_gait10dof18musc_passes_the_path_and_fiber_checks(tmp_path, capsys):
+    """CI's share of the battery below (the solves are the nightly job's): the cheap groups
+    on gait10dof18musc's 9 spanning muscles."""
+    out = str(tmp_path / "v")
+    rc = main(g10_args(None, "--checks", "span,moment_arms,curves,fibers", "--out", out))
+    rep = report(out, "subject01_2015")
+    assert rc == 0, failing(rep)
+    assert {c["group"] for c in rep["checks"]} == {"span", "moment_arms", "curves", "fibers"}
+    assert max(c["value"] for c in rep["checks"] if c["group"] == "moment_arms") < 1e-8
+
+
+@pytest.mark.nightly  # about 75 s: the nightly test job's (pytest -m nightly); CI runs the check groups above
+@needs_opensim
 def test_gait10dof18musc_passes_the_whole_battery(tmp_path, capsys):
     out = str(tmp_path / "v")
     rc = main(g10_args(None, "--out", out))
