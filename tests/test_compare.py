@@ -86,9 +86,10 @@ def test_injected_regression_is_caught(two_runs, tmp_path, what):
     assert "Comparison with run" in html and "REGRESSION" in html
 
 
-def _sweep_run(out, slow=False):
+def _sweep_run(out, slow=False, repeats=1):
     """One real run of a small sweep (in this process, on the vm backend); ``slow``: with
-    every RK4 step done twice (the same results at twice the cost, the same code version)."""
+    every RK4 step done twice (the same results at twice the cost, the same code version);
+    ``repeats``: timing samples per case (at least 3)."""
     from bench.harness.engine import run
     from bench.harness.options import RunOptions
     from bench.methods.explicit import RK4
@@ -102,7 +103,7 @@ def _sweep_run(out, slow=False):
 
     RK4._step_impl = twice if slow else original
     try:
-        return run([Sweep("kick", "explicit", "rk4", (1e-3, 2e-3))], str(out),
+        return run([Sweep("kick", "explicit", "rk4", (1e-3, 2e-3), repeats=repeats)], str(out),
                    RunOptions(suite="slowdown", report=False, console="quiet", workers=0, backend="vm"))
     finally:
         RK4._step_impl = original
@@ -318,15 +319,19 @@ def test_code_edits_are_judged_and_named(tmp_path):
 
 
 def test_a_loaded_machine_compares_clean_and_a_real_slowdown_is_still_caught(tmp_path):
-    """Issue 29: an unchanged rerun with two CPU hogs beside it on this 2-core machine
-    compares clean (its timings are judged relative to the calibration workload timed
-    beside each sample), while RK4 at twice the cost in the same loaded conditions is
+    """Issue 29: an unchanged rerun with two memory-bound hogs beside it on this 2-core
+    machine compares clean (its timings are judged relative to the calibration workload
+    timed beside each sample), while RK4 at twice the cost in the same loaded conditions is
     still a regression."""
-    quiet = _sweep_run(tmp_path)
-    hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
+    # 6 samples a side: beside two hogs single samples scatter more than on a quiet machine
+    quiet = _sweep_run(tmp_path, repeats=6)
+    # memory-bound hogs: spinning ones leave this VM's process times alone, these doubled
+    # RK4's CPU per step (and the calibration workload's, 1.8-1.9x) when measured here
+    hogs = [subprocess.Popen([sys.executable, "-c", "import numpy as np\na = np.ones(20_000_000)\n"
+                              "while True: b = a * 1.0001"]) for _ in range(2)]
     try:
-        loaded = _sweep_run(tmp_path)
-        slow = _sweep_run(tmp_path, slow=True)
+        loaded = _sweep_run(tmp_path, repeats=6)
+        slow = _sweep_run(tmp_path, slow=True, repeats=6)
     finally:
         for h in hogs:
             h.kill()
@@ -338,4 +343,5 @@ def test_a_loaded_machine_compares_clean_and_a_real_slowdown_is_still_caught(tmp
     timed = same.table[same.table["metric"] == "cpu_s_per_step"]
     assert len(timed) == 2 and timed["note"].str.contains("calibration workload").all(), timed
     reg = worse.regressions
-    assert set(reg["metric"]) == {"cpu_s_per_step"} and len(reg) == 2, worse.table
+    assert set(reg["metric"]) == {"cpu_s_per_step"} and len(reg) == 2, \
+        worse.table[worse.table["metric"] == "cpu_s_per_step"][["case_id", "ratio", "p_value", "note"]].to_string()

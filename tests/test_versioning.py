@@ -1,11 +1,12 @@
-"""Per-case versions hash what a case runs: adding code elsewhere leaves them alone, editing
-what they run changes them, and an explicit ``version`` overrides the source."""
+"""Per-case versions: a sweep's is its definition alone (code changes are judged, not
+redefinitions), a study's its parameters and own code (an explicit ``version`` overrides
+the source); the components name the code a sweep ran."""
 
 import importlib
 import sys
 import textwrap
 
-from bench.results.versioning import code_hash, method_source_hash, study_version, sweep_version
+from bench.results.versioning import code_hash, study_version, sweep_components, sweep_version
 
 STUDIES = '''
 from dataclasses import dataclass
@@ -70,18 +71,6 @@ def test_adding_a_method_leaves_every_other_sweep_version_alone(monkeypatch):
 
     monkeypatch.setitem(methods.METHODS, "rk4_twice", RK4Twice)
     assert {s: sweep_version(s) for s in sweeps} == before
-    assert method_source_hash(RK4Twice, "compiled") != method_source_hash(RK4, "compiled")
-
-    class Pinned(RK4):
-        version = "7"
-
-    class PinnedEdited(RK4):
-        version = "7"
-
-        def extra(self):
-            return 1
-
-    assert method_source_hash(Pinned, None) == method_source_hash(PinnedEdited, None)
 
 
 def test_study_versions_depend_on_their_definition():
@@ -95,7 +84,6 @@ def test_a_sweep_version_is_its_definition_and_its_components_the_code():
     """Issue 29: the version holds the definition only (a changed step grid or scenario
     redefines; no source file is in it), and the components name, file by file, the code
     the cases ran."""
-    from bench.results.versioning import sweep_components
     from bench.sweeps import Sweep
 
     s = Sweep("kick", "explicit", "rk4", (1e-3, 2e-3))

@@ -16,10 +16,11 @@ model file and its compiled model), so a verdict can name what changed between t
 runs ("bench/methods/driver.c changed"). Run-level facts (commit, uncommitted diff,
 dependency and compiler versions) are in the run's ``versions``.
 
-Studies keep a code-based version (:func:`study_version`: their class and the functions
-of their module they use, and the collocation code): a study's definition is its code.
-A method or study class with a ``version`` attribute (a string) uses it instead of its
-own source, as asv's ``version`` does.
+A study's version is its parameters and its own code (:func:`study_version`: its class and
+the functions of its module it uses): a study's definition is its code; the collocation,
+solvers and forms it calls are code under test and judged.
+A study class with a ``version`` attribute (a string) uses it instead of its own source,
+as asv's ``version`` does.
 """
 
 from __future__ import annotations
@@ -63,9 +64,6 @@ IMPORT = ("formulations.mjcf_import", "formulations.muscles.mujoco_muscle", "for
           "formulations.coupled",
           "formulations.scenarios", "formulations.equilibrium", "formulations.problems.chain",
           "formulations.catalog")
-COLLOCATION = ("formulations.collocation.problem", "formulations.collocation.schemes",
-               "formulations.collocation.transcribe", "formulations.collocation.costate",
-               "formulations.redundancy.problem", "formulations.redundancy.data")
 
 
 def code_hash(obj) -> str:
@@ -92,43 +90,6 @@ def code_hash(obj) -> str:
             ref = getattr(mod, name, None)
             if (inspect.isfunction(ref) or inspect.isclass(ref)) and getattr(ref, "__module__", None) == obj.__module__:
                 todo.append(ref)
-    return h.hexdigest()
-
-
-def version_hash(definition, modules=()) -> str:
-    """16 hex digits identifying a case: ``definition`` (a repr-able object) and the source
-    of ``modules`` (module names) and of :data:`COMMON`."""
-    h = hashlib.sha256(json.dumps(repr(definition)).encode())
-    for name in sorted(set(COMMON) | set(modules)):
-        h.update(name.encode())
-        h.update(module_source_hash(name).encode())
-    return h.hexdigest()[:16]
-
-
-def method_source_hash(cls, backend: str | None) -> str:
-    """SHA-256 of what a method's results depend on: its own class and its family's
-    classes (the MRO within bench.methods, not the whole module, so adding a method leaves
-    the others' versions alone), the step contract and simulation driver, and on the
-    compiled backend the C step loops and kernel code generation."""
-    h = hashlib.sha256()
-    if isinstance(getattr(cls, "version", None), str):  # asv's override
-        h.update(f"version={cls.version}".encode())
-    for klass in () if isinstance(getattr(cls, "version", None), str) else cls.__mro__:
-        if klass is cls or klass.__module__.startswith("bench.methods"):
-            try:
-                h.update(inspect.getsource(klass).encode())
-            except (OSError, TypeError):
-                pass
-    for name in ("bench.methods.base", "bench.methods.simulate", "bench.methods.lu", "bench.methods.newton",
-                 "bench.methods.linear_solver"):
-        h.update(module_source_hash(name).encode())
-    if backend == "compiled":
-        for path in (BENCH / "methods" / "driver.c", BENCH / "methods" / "mujoco_loop.c",
-                     BENCH.parent / "formulations" / "msk_kernel.h",
-                     BENCH.parent / "formulations" / "mujoco_callbacks.c"):
-            h.update(path.read_bytes())
-        for name in ("bench.methods.compiled", "formulations.kernels", "formulations.ccompile"):
-            h.update(module_source_hash(name).encode())
     return h.hexdigest()
 
 
@@ -219,6 +180,8 @@ def sweep_components(sweep) -> dict:
 
 
 def study_version(study) -> str:
-    """Version of a study's cases: its definition, its class and the code of its module it
-    uses (:func:`code_hash`), and the collocation code."""
-    return version_hash((study, code_hash(type(study))), COLLOCATION)
+    """Version of a study's cases: its definition (its parameters) and its own code, the
+    class and the functions and classes of its module it uses (:func:`code_hash`): a
+    study's definition is its code. The solvers it calls (collocation, IPOPT, the
+    forms) are code under test: their changes are judged, not redefinitions."""
+    return definition_version(repr(study), code_hash(type(study)))
