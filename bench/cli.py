@@ -4,9 +4,11 @@
     mskbench simulate --problem NAME --method NAME --step H[,H...] [--form F] [--scenario S]
                       [--excitation E] [--out DIR]
     mskbench report [--out DIR] [--run RUN]
-    mskbench validate --mjcf PATH [--budget DEG] [--scenario FILE] [--full] [--out DIR]
+    mskbench validate --mjcf PATH [--budget DEG] [--scenario FILE] [--full] [--against OLD.xml] [--out DIR]
     mskbench validate --osim MODEL --ik IK.mot --grf GRF.xml --coordinates C [C ...]
                       [--muscles M ...] [--window T0 T1] [--intervals N] [--checks G,G]
+    mskbench compare [--out DIR] [--baseline RUN] [--candidate RUN]
+    mskbench bisect --case ID --good REV --bad REV [--repo DIR] [--out DIR]
     mskbench export [--out DIR] [--run RUN] [--format csv|latex|json] [--dest DIR]
     mskbench import PATH [--name NAME] [--muscle mujoco|degroote2016] [--tendon rigid|compliant] [--no-weld]
     mskbench list
