@@ -353,8 +353,3 @@ def test_a_release_against_the_last_one(tmp_path):
     assert side["shipped"] == ["shipped timestep 0.002 -> 0.005"], side["shipped"]
     assert side["worse"] or side["better"], side["lines"]  # the narrowed range moves verdicts
     assert side["lines"][0].startswith("release myoelbow_2dof6muscles against myoelbow_2dof6muscles: ")
-
-
-def test_against_applies_to_mjcf_only(tmp_path, capsys):
-    code = main(["validate", "--osim", "m.osim", "--against", "old.osim", "--out", str(tmp_path)])
-    assert code == 2 and "--against compares two MJCF releases" in capsys.readouterr().err

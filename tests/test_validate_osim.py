@@ -303,3 +303,25 @@ def test_worker_curve_checks_for_other_muscle_classes():
     assert dgf["class"] == "DeGrooteFregly2016Muscle" and len(dgf["curves"]) == 4
     assert all(c["ok"] for c in dgf["curves"])
     assert thelen["curves"] == [] and "not exposed" in thelen["source"]
+
+
+@needs_opensim
+def test_a_release_against_the_last_one(tmp_path, capsys):
+    """Issue 29, ``--osim NEW --against OLD`` on the same trial: gait10dof18musc against itself
+    is not worse and moves no path; a copy with rect_fem_r's origin moved 2 cm lists that
+    muscle's path change (length and moment arm at the trial's postures) and no other."""
+    old = os.path.join(G10, "subject01_2015.osim")
+    rc = main(g10_args(old, "--checks", "span,moment_arms,fibers", "--against", old, "--out", str(tmp_path / "a")))
+    text = capsys.readouterr().out
+    assert rc == 0 and "not worse (0 worse, 0 better, 0 path changes)" in text, text
+    edited = tmp_path / "subject01_2015.osim"
+    xml = open(old).read()
+    point = "<location> -0.0302251 -0.0318644 0.0991793</location>"  # rect_fem_r-P1
+    assert xml.count(point) == 1
+    edited.write_text(xml.replace(point, "<location> -0.0102251 -0.0318644 0.0991793</location>"))
+    rc = main(g10_args(str(edited), "--checks", "span,moment_arms,fibers", "--against", old,
+                       "--out", str(tmp_path / "b")))
+    text = capsys.readouterr().out
+    paths = [line for line in text.splitlines() if line.startswith("  path: ")]
+    assert len(paths) == 1 and paths[0].startswith("  path: rect_fem_r: length moved by up to"), text
+    assert rc in (0, 1)

@@ -15,7 +15,7 @@ from ..harness.report import legend
 from ..results.environment import git_commit, machine_info, package_versions
 from ..results.store import ResultsStore
 from ..validate import mjcf, osim
-from ..validate.against import compare_mjcf
+from ..validate.against import compare_mjcf, compare_osim
 from .common import DEFAULT_OUT, check_cache, check_out_store, positive, positive_int, prepare_out
 
 NAME = "validate"
@@ -52,8 +52,9 @@ def add_parser(sub) -> None:
     v.add_argument("--scenario", help="--mjcf: a scenario file of excitations over time (CSV with a "
                    "time column and one column per actuator, or an MJCF <keyframe> sequence), judged "
                    "besides the default constant and ramp scenarios")
-    v.add_argument("--against", help="--mjcf: the last release of the model (an MJCF file): the same "
-                   "battery on both, side by side; exit 1 when this one is worse")
+    v.add_argument("--against", help="the last release of the model (an MJCF file with --mjcf, an .osim "
+                   "with --osim and the same trial): the same battery on both, side by side; exit 1 when "
+                   "this one is worse")
     v.add_argument("--out", default=DEFAULT_OUT)
 
 
@@ -64,9 +65,6 @@ def run(args) -> int:
     if args.osim and args.budget is not None:
         raise UsageError("--budget (the error budget of --mjcf's integrator checks) does not apply to "
                          "--osim; drop it (the OpenSim battery's thresholds are in its report)")
-    if args.osim and args.against:
-        raise UsageError("--against compares two MJCF releases (--mjcf NEW.xml --against OLD.xml); for "
-                         "OpenSim models run --osim on each release and compare their reports")
     if args.osim and args.scenario:
         raise UsageError("--scenario (excitations for --mjcf's simulations) does not apply to --osim, "
                          "whose motion is the trial's (--ik); drop it")
@@ -181,6 +179,11 @@ def _check_osim_files(args, window) -> None:
         check_request(args.osim, args.ik, args.grf, args.coordinates, args.muscles, w)
     except (ValueError, FileNotFoundError) as exc:
         raise UsageError(_osim_option_names(str(exc))) from None
+    if args.against:
+        try:
+            check_request(args.against, args.ik, args.grf, args.coordinates, args.muscles, w)
+        except (ValueError, FileNotFoundError) as exc:
+            raise UsageError(f"--against: {_osim_option_names(str(exc))}") from None
 
 
 def _osim(args) -> int:
@@ -199,4 +202,17 @@ def _osim(args) -> int:
     except (ValueError, FileNotFoundError) as exc:
         raise UsageError(_osim_option_names(str(exc))) from None
     _write(out, result["name"], osim_page(result), result, osim.as_json)
+    if args.against:  # the release question, on the same trial and checks
+        print(f"validate {args.against} (the release --against compares with) ...", flush=True)
+        try:
+            old = osim.validate_osim(args.against, args.ik, args.grf, args.coordinates, args.muscles, window,
+                                     n_intervals=intervals, groups=groups, costate_muscles=costate_n,
+                                     time_limit=time_limit, full=args.full, log=lambda *a: None)
+        except (ValueError, FileNotFoundError) as exc:
+            raise UsageError(f"--against: {_osim_option_names(str(exc))}") from None
+        side = compare_osim(old, result)
+        print("\n".join(side["lines"]))
+        with open(os.path.join(out, f"against-{result['name']}.json"), "w", encoding="utf-8") as fh:
+            json.dump(side, fh, indent=1)
+        return 1 if side["worse"] else 0
     return 0 if result["passed"] else 1

@@ -15,7 +15,10 @@ comparison (:func:`compare_mjcf`) puts them side by side:
   recommended step;
 - the shipped timestep and integrator, where they changed.
 
-The release is worse (exit 1) when any judged item is.
+The release is worse (exit 1) when any judged item is. ``validate --osim NEW.osim
+--against OLD.osim`` (:func:`compare_osim`) does the same for an OpenSim model with the same
+trial: verdicts, and every muscle's length and moment arms at the trial's IK postures
+(OpenSim's own, from the battery's muscle kinematics).
 """
 
 from __future__ import annotations
@@ -142,3 +145,43 @@ def compare_mjcf(old: dict, new: dict, old_form, new_form) -> dict:
     lines += [f"  integrator: {line}" for line in i_lines]
     return {"worse": worse, "better": v_better, "paths": paths, "integrators": i_lines, "shipped": shipped,
             "lines": lines}
+
+
+def osim_path_changes(old: dict, new: dict, limit_mm: float = PATH_MM) -> list[str]:
+    """Muscles (by name) whose musculotendon length or a moment arm (about a coordinate, by
+    name) differs by more than ``limit_mm`` at the trial's postures (the same IK frames)."""
+    po, pn = old["paths"], new["paths"]
+    if len(po["time"]) != len(pn["time"]) or not np.allclose(po["time"], pn["time"]):
+        return ["the two batteries read different trial frames: paths not compared"]
+    out = []
+    for m in po["muscles"]:
+        if m not in pn["muscles"]:
+            continue
+        io, i_n = po["muscles"].index(m), pn["muscles"].index(m)
+        dl = 1e3 * float(np.max(np.abs(np.asarray(pn["mtu_length"])[i_n] - np.asarray(po["mtu_length"])[io])))
+        dr, about = 0.0, ""
+        for c in po["coordinates"]:
+            if c in pn["coordinates"]:
+                d = 1e3 * float(np.max(np.abs(np.asarray(pn["moment_arm"])[i_n, pn["coordinates"].index(c)]
+                                              - np.asarray(po["moment_arm"])[io, po["coordinates"].index(c)])))
+                if d > dr:
+                    dr, about = d, c
+        if dl > limit_mm or dr > limit_mm:
+            out.append(f"{m}: length moved by up to {dl:.3g} mm, moment arm by up to {dr:.3g} mm"
+                       + (f" (about {about})" if dr > limit_mm else ""))
+    for label, names in (("removed", set(po["muscles"]) - set(pn["muscles"])),
+                         ("added", set(pn["muscles"]) - set(po["muscles"]))):
+        if names:
+            out.append(f"muscles {label}: {', '.join(sorted(names))}")
+    return out
+
+
+def compare_osim(old: dict, new: dict) -> dict:
+    """The side-by-side of two ``validate_osim`` results on the same trial."""
+    worse, better = verdict_changes(old, new)
+    paths = osim_path_changes(old, new)
+    lines = [f"release {new['name']} against {old['name']}: " + ("WORSE" if worse else "not worse")
+             + f" ({len(worse)} worse, {len(better)} better, {len(paths)} path changes)"]
+    lines += [f"  worse: {w}" for w in worse] + [f"  better: {b}" for b in better]
+    lines += [f"  path: {p}" for p in paths]
+    return {"worse": worse, "better": better, "paths": paths, "lines": lines}

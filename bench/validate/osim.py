@@ -482,7 +482,10 @@ def validate_osim(model, ik, grf_xml, coordinates, muscles=None, window=None, *,
             "opensim_version": osim_checks.get("opensim_version", ""), "n_intervals": n_intervals,
             "scheme": scheme, "rows": check_rows(name, "opensim", checks), "wall_s": dict(clock.wall_s),
             "groups": GROUPS,
-            "muscle_class": osim_checks.get("muscle_class", [])}
+            "muscle_class": osim_checks.get("muscle_class", []),
+            # the muscles' paths over the trial's postures (validate --against compares them)
+            "paths": {"time": data.time, "muscles": list(data.muscles), "coordinates": list(data.coordinates),
+                      "mtu_length": data.mtu_length, "moment_arm": data.moment_arm}}
 
 
 def _solves(data, groups, n_intervals, scheme, time_limit, costate_muscles, costate_intervals,
@@ -520,4 +523,4 @@ def _solves(data, groups, n_intervals, scheme, time_limit, costate_muscles, cost
 
 
 def as_json(result: dict) -> dict:
-    return {k: v for k, v in result.items() if k != "rows"} | {"checks": checks_json(result["checks"])}
+    return {k: v for k, v in result.items() if k not in ("rows", "paths")} | {"checks": checks_json(result["checks"])}
