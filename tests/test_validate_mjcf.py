@@ -351,5 +351,8 @@ def test_a_release_against_the_last_one(tmp_path):
     assert any(p.startswith("BICshort: length moved") for p in side["paths"]), side["lines"]
     assert not any(p.startswith(("TRIlong", "TRIlat", "TRImed")) for p in side["paths"]), side["paths"]
     assert side["shipped"] == ["shipped timestep 0.002 -> 0.005"], side["shipped"]
-    assert side["worse"] or side["better"], side["lines"]  # the narrowed range moves verdicts
+    # the narrowed range: the elbow is now driven past its upper limit (worse), and BICshort's
+    # lengthrange now covers its lengths (better)
+    assert any(w.startswith("joint_limits: r_elbow_flex:") for w in side["worse"]), side["lines"]
+    assert side["lines"][0].split(": ")[1].startswith("WORSE"), side["lines"]
     assert side["lines"][0].startswith("release myoelbow_2dof6muscles against myoelbow_2dof6muscles: ")
