@@ -57,7 +57,7 @@ import numpy as np
 from .ccompile import cache_directory, check_cache_root
 from .coupled import CoupledTree, Coupling
 from .muscles.degroote2016 import DEGROOTE2016_CURVES, DeGrooteMuscle
-from .muscles.mujoco_muscle import muscle_from_mujoco
+from .muscles.mujoco_muscle import muscle_from_mujoco, peak_force
 from .notices import notice
 from .problem import Actuator, MusclePath, Problem
 from .skeleton3d import tree_from_mujoco
@@ -574,12 +574,20 @@ def muscle_mapping(model, actuator: int, sampled=None) -> dict:
     return {"muscle": m.name, "F_max_N": m.max_isometric_force, "l_opt_m": m.optimal_fiber_length,
             "l_slack_m": m.tendon_slack_length, "v_max": m.max_contraction_velocity,
             "tau_act_s": m.curves.tau_activation, "tau_deact_s": m.curves.tau_deactivation,
-            "remapped": bool(abs(m.optimal_fiber_length - (lr1 - lr0) / (g[1] - g[0])) > 1e-12),
+            "remapped": is_remapped(model, actuator, m),
             "length_range_widened": length_range(model, actuator, sampled)[2],
             "sampled_length_range": list(sampled) if sampled is not None else None,
             "mujoco": {"range": [float(g[0]), float(g[1])], "lengthrange": [lr0, lr1],
                        "lmin": float(g[4]), "lmax": float(g[5]), "fpmax": float(g[7]),
                        "fvmax": float(g[8])}}
+
+
+def is_remapped(model, actuator: int, muscle: DeGrooteMuscle) -> bool:
+    """Whether :func:`map_muscle` moved ``muscle``'s optimal fiber length off MuJoCo's L0
+    (a widened length range, or the shortest-tendon floor)."""
+    g = model.actuator_gainprm[actuator]
+    lr0, lr1 = (float(v) for v in model.actuator_lengthrange[actuator])
+    return bool(abs(muscle.optimal_fiber_length - (lr1 - lr0) / (g[1] - g[0])) > 1e-12)
 
 
 def length_range(model, actuator: int, sampled=None) -> tuple[float, float, bool]:
@@ -607,7 +615,7 @@ def map_muscle(model, actuator: int, options: ImportOptions, sampled=None) -> De
     g = model.actuator_gainprm[actuator]
     name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, actuator) or f"muscle{actuator}"
     r0, r1 = float(g[0]), float(g[1])
-    F0 = float(g[2]) if g[2] > 0 else float(g[3]) / float(model.actuator_acc0[actuator])
+    F0 = peak_force(model, actuator)
     lr0, lr1, _ = length_range(model, actuator, sampled)
     if not (r1 > r0 and lr1 > lr0 and F0 > 0):
         raise MJCFImportError(f"muscle {name!r}: range {r0, r1}, lengthrange {lr0, lr1}, force {F0}: "
@@ -950,8 +958,7 @@ def import_mjcf(path: str, options: ImportOptions | None = None, *, name: str | 
         muscle_notes = MUSCLE_NOTES
     warnings = fit_warnings(fits, coupled, options)
     if options.muscle != "mujoco":
-        remapped = [m.name for a, m, f in zip(muscles, mus, fits)
-                    if muscle_mapping(model, a, (f.min_length_m, f.max_length_m))["remapped"]]
+        remapped = [m.name for a, m in zip(muscles, mus) if is_remapped(model, a, m)]
         if remapped:
             warnings.append(f"muscles remapped (MuJoCo's length range does not give a De Groote muscle as "
                             f"it stands; see the muscle notes): {', '.join(remapped)}")

@@ -11,6 +11,8 @@ Units: rad, rad/s, and each muscle's own state units (normalised or calcium leve
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Callable, Sequence
@@ -60,6 +62,11 @@ class Actuator:
 
     muscle: MuscleModel
     path: MusclePath
+
+
+#: How each coordinate kind (:attr:`Problem.coordinate_kinds`) is reported: unit and scale
+#: from SI (rad -> deg, m -> mm), in every metric, message and ceiling.
+COORDINATE_UNITS = {"rotation": ("deg", math.degrees(1.0)), "translation": ("mm", 1e3)}
 
 
 @dataclass(frozen=True)

@@ -41,6 +41,7 @@ import numpy as np
 
 from .equilibrium import static_equilibrium
 from .forms import build_implicit
+from .problem import COORDINATE_UNITS
 from .scenario import ExcitationSchedule, Scenario
 
 LEVELS = (0.5, 0.3, 0.2, 0.1, 0.05, 0.02, 0.01)
@@ -77,9 +78,8 @@ AT_LIMIT = 0.005
 
 def _quantity(problem, i, value) -> str:
     """Coordinate ``i``'s value in its unit: deg for a rotation, mm for a translation."""
-    if problem.coordinate_kinds[i] == "translation":
-        return f"{1e3 * value:.4g} mm"
-    return f"{np.degrees(value):.4g} deg"
+    unit, scale = COORDINATE_UNITS[problem.coordinate_kinds[i]]
+    return f"{scale * value:.4g} {unit}"
 
 
 def at_limits(problem, x) -> list[tuple[int, str]]:

@@ -70,6 +70,7 @@ import casadi as ca
 import numpy as np
 
 from formulations.consistent import consistent_state_derivative
+from formulations.problem import COORDINATE_UNITS
 from formulations.scenario import Scenario
 
 from .stiff import stiff_reference
@@ -206,7 +207,7 @@ def _shown(diff, form, idx) -> str:
     """The largest difference of rotations in deg and of translations in mm."""
     kinds = _kinds(form, idx)
     parts = []
-    for kind, unit, scale in (("rotation", "deg", math.degrees(1.0)), ("translation", "mm", 1e3)):
+    for kind, (unit, scale) in COORDINATE_UNITS.items():
         cols = [i for i, k in enumerate(kinds) if k == kind]
         if cols:
             parts.append(f"{scale * float(np.max(diff[:, cols])):.3g} {unit}")

@@ -57,6 +57,7 @@ from __future__ import annotations
 
 import json
 import math
+import statistics
 from dataclasses import dataclass, field
 
 import pandas as pd
@@ -393,15 +394,15 @@ def calibrated(case, metric, b, c, bsam, csam):
     if not (bs and cs and bcal and ccal and len(bs) == len(bcal) and len(cs) == len(ccal)
             and min(bcal) > 0 and min(ccal) > 0):
         return b, c, bs, cs, ""
-    scale = float(pd.Series(bcal).median())
+    scale = statistics.median(bcal)
     bn = [v / k * scale for v, k in zip(bs, bcal)]
     cn = [v / k * scale for v, k in zip(cs, ccal)]
-    machine = float(pd.Series(ccal).median()) / scale
+    machine = statistics.median(ccal) / scale
     note = (f"timed relative to the calibration workload (the machine ran it {machine:.2f}x "
             f"{'slower' if machine > 1 else 'faster'} than in the baseline)")
     if machine > DISTURBED:
         note += ": the machine was disturbed during this case"
-    return float(pd.Series(bn).median()), float(pd.Series(cn).median()), bn, cn, note
+    return statistics.median(bn), statistics.median(cn), bn, cn, note
 
 
 def _case_rows(case: str, r: _Runs, threshold: float, rtol: float, min_time_s: float, alpha: float) -> list:
@@ -456,7 +457,7 @@ def _machine_ratio(runs: _Runs) -> float | None:
     """Median over the cases of the candidate's calibration median over the baseline's."""
     (bval, cval) = runs.values
     ratios = [cval[k] / v for k, v in bval.items() if k[1] == "calibration_s" and v and cval.get(k)]
-    return float(pd.Series(ratios).median()) if ratios else None
+    return statistics.median(ratios) if ratios else None
 
 
 def compare_runs(store, baseline: str | None = None, candidate: str | None = None,

@@ -16,6 +16,7 @@ from dataclasses import replace
 import numpy as np
 
 from formulations.catalog import cached_form, get_problem
+from formulations.problem import COORDINATE_UNITS
 
 from ..methods import get_integrator, method_class, overhead, simulate
 from ..results.store import ResultRow
@@ -48,13 +49,10 @@ def angle_errors_deg(result, ref) -> tuple[float, float]:
     return float(np.sqrt(np.mean(err ** 2))), float(np.max(np.abs(err)))
 
 
-#: Unit and scale from SI of each coordinate kind's errors.
-KIND_UNITS = {"rotation": ("deg", math.degrees(1.0)), "translation": ("mm", 1e3)}
-
-
 def coordinate_errors(result, ref, kinds) -> dict:
     """{kind: (RMS, max |error|)} of ``result`` against ``ref`` over the coordinates of each
-    kind present: rotations in deg, translations (slide joints) in mm (:data:`KIND_UNITS`).
+    kind present: rotations in deg, translations (slide joints) in mm
+    (:data:`~formulations.problem.COORDINATE_UNITS`).
     ``kinds`` is the problem's ``coordinate_kinds``, in the order of ``ref.angle_indices``."""
     t, x = _on_grid(result, ref)
     idx = list(ref.angle_indices)
@@ -62,7 +60,7 @@ def coordinate_errors(result, ref, kinds) -> dict:
         kinds = ("rotation",) * len(idx)
     err = np.asarray(x)[:, idx] - ref(t)[:, idx]
     out = {}
-    for kind, (_, scale) in KIND_UNITS.items():
+    for kind, (_, scale) in COORDINATE_UNITS.items():
         cols = [i for i, k in enumerate(kinds) if k == kind]
         if cols:
             e = scale * err[:, cols]

@@ -14,6 +14,7 @@ import os
 from dataclasses import dataclass, field
 
 from formulations.catalog import cached_form, get_problem
+from formulations.problem import COORDINATE_UNITS
 from reference import ReferenceCache, ReferenceSettings, certified_reference
 
 from ..results.store import ResultRow
@@ -45,10 +46,8 @@ def reference_rows(problem: str, scenario: str, ref) -> list[ResultRow]:
                 status=status, message=ref.message, kind="reference")
     by_kind = getattr(ref, "agreement_by_kind", None) or {}
     if by_kind:  # rotations in deg, translations in mm
-        rows = [ResultRow(metric=metric, value=scale * by_kind[kind], unit=unit, **base)
-                for kind, metric, unit, scale in (("rotation", "ref_agreement_deg", "deg", math.degrees(1.0)),
-                                                  ("translation", "ref_agreement_mm", "mm", 1e3))
-                if kind in by_kind]
+        rows = [ResultRow(metric=f"ref_agreement_{unit}", value=scale * by_kind[kind], unit=unit, **base)
+                for kind, (unit, scale) in COORDINATE_UNITS.items() if kind in by_kind]
     else:
         rows = [ResultRow(metric="ref_agreement_deg",
                           value=ref.agreement_deg if math.isfinite(ref.agreement_deg) else None,

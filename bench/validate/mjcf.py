@@ -416,7 +416,7 @@ def continuity_checks(form, seed: int = 0) -> list:
     and moment arms, the jump named with its size and the posture midway across it."""
     m = form.model
     d = mujoco.MjData(m)
-    joints = [(j, qa, da) for j, qa, da in _free_joints(m)]
+    joints = _free_joints(m)
     bounds = [tuple(m.jnt_range[j]) if m.jnt_limited[j] else (-math.pi, math.pi) for j, _, _ in joints]
     start = np.array(form.start_qpos, float)
     coupled = bool(_couplings(m))
@@ -562,14 +562,16 @@ def coupling_checks(form, runs) -> list:
     coupled joint's largest distance from where the coupling puts it, with when."""
     m = form.model
     out = []
+    # every coupling's violation at every output time, once per run
+    violations = {sc: np.array([coupling_violation(m, qk) for qk in q]) for sc, (_, q, _) in runs.items()}
     for e, (j1, j2, _) in enumerate(_couplings(m)):
         hinge = int(m.jnt_type[j1]) == int(mujoco.mjtJoint.mjJNT_HINGE)
         thr = math.radians(_t("coupling_deg")) if hinge else 1e-3
         name = _name(m, mujoco.mjtObj.mjOBJ_JOINT, j1)
         driver = _name(m, mujoco.mjtObj.mjOBJ_JOINT, j2) if j2 >= 0 else "a constant"
         worst, why = 0.0, ""
-        for sc, (t, q, _) in runs.items():
-            v = np.array([coupling_violation(m, qk)[e] for qk in q])
+        for sc, (t, _, _) in runs.items():
+            v = violations[sc][:, e]
             k = int(np.argmax(v))
             if v[k] > worst:
                 worst = float(v[k])

@@ -215,11 +215,18 @@ class MuJoCoMuscle:
                 "ctrlrange": list(self.ctrlrange) if self.ctrlrange is not None else None}
 
 
+def peak_force(model, actuator: int) -> float:
+    """F0 of MuJoCo's muscle ``actuator``: its ``force``, or ``scale / acc0`` where ``force``
+    is negative (mju_muscleGain)."""
+    g = model.actuator_gainprm[actuator]
+    return float(g[2]) if g[2] >= 0 else float(g[3]) / max(float(model.actuator_acc0[actuator]), 1e-15)
+
+
 def muscle_from_mujoco(model, actuator: int, name: str | None = None) -> MuJoCoMuscle:
     """The :class:`MuJoCoMuscle` of compiled MuJoCo ``model``'s muscle ``actuator``."""
     g = model.actuator_gainprm[actuator]
     dyn = model.actuator_dynprm[actuator]
-    F0 = float(g[2]) if g[2] >= 0 else float(g[3]) / max(float(model.actuator_acc0[actuator]), 1e-15)
+    F0 = peak_force(model, actuator)
     lr = tuple(float(v) for v in model.actuator_lengthrange[actuator])
     return MuJoCoMuscle(name=name or f"muscle{actuator}", max_isometric_force=F0,
                         range=(float(g[0]), float(g[1])), length_range=lr,
@@ -230,4 +237,4 @@ def muscle_from_mujoco(model, actuator: int, name: str | None = None) -> MuJoCoM
                                    if model.actuator_ctrllimited[actuator] else None))
 
 
-__all__ = ["MuJoCoMuscle", "muscle_from_mujoco"]
+__all__ = ["MuJoCoMuscle", "muscle_from_mujoco", "peak_force"]
