@@ -324,4 +324,4 @@ def test_a_release_against_the_last_one(tmp_path, capsys):
     text = capsys.readouterr().out
     paths = [line for line in text.splitlines() if line.startswith("  path: ")]
     assert len(paths) == 1 and paths[0].startswith("  path: rect_fem_r: length moved by up to"), text
-    assert rc in (0, 1)
+    assert rc == 0 and "not worse (0 worse" in text, text  # a moved path is listed for the releaser, not a verdict
