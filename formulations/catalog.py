@@ -35,7 +35,7 @@ from .mujoco_base import VARIANTS
 from .mujoco_form import build_mujoco
 from .mujoco_mjcf import build_mjcf_mujoco
 from .problem import Problem
-from .problems import chain, kick, kick_compliant, single_mtu, stiff_arm
+from .problems import chain, das3, kick, kick_compliant, single_mtu, stiff_arm
 from .problems.myosuite import MYOSUITE, myosuite_model
 from .scenario import split_constant
 from .scenarios import DURATIONS, with_default_scenarios
@@ -50,12 +50,17 @@ PROBLEMS = {
     "chain_n4_m2": lambda: chain.chain_model(4, 2),
 }
 
+#: Built-in problems read from ``--data`` (``$MSKBENCH_DATA``): name -> build(data_dir);
+#: without the data they raise :class:`DataUnavailable` (recorded as skipped).
+DATA_PROBLEMS = {"das3": das3.build}
+
 _CHAIN = re.compile(r"chain_n(\d+)_m(\d+)(_rigid)?$")
 
 
 def is_problem(name: str) -> bool:
     """A built-in problem, a member of the ``chain`` family, a MyoSuite model or a registered import."""
-    return name in PROBLEMS or bool(_CHAIN.match(name)) or name in MYOSUITE or name in registry()
+    return (name in PROBLEMS or name in DATA_PROBLEMS or bool(_CHAIN.match(name)) or name in MYOSUITE
+            or name in registry())
 
 
 def is_imported(name: str) -> bool:
@@ -93,7 +98,7 @@ def describe(name: str) -> dict:
 
 def problem_names() -> list:
     """Every name :func:`get_problem` accepts, but the chain family's (listed as a pattern)."""
-    return [*PROBLEMS, *MYOSUITE, *registry()]
+    return [*PROBLEMS, *DATA_PROBLEMS, *MYOSUITE, *registry()]
 
 
 def get_problem(name: str) -> Problem:
@@ -105,6 +110,8 @@ def get_problem(name: str) -> Problem:
         return chain.chain_model(int(m.group(1)), int(m.group(2)), "rigid" if m.group(3) else "compliant")
     if name in MYOSUITE:
         return myosuite_model(name, os.environ.get(DATA_ENV))
+    if name in DATA_PROBLEMS:
+        return _data_problem(name, os.environ.get(DATA_ENV))
     if name in registry():
         return _registered(name)
     raise ValueError(f"unknown problem {name!r}; valid problems: {', '.join(problem_names())} "
@@ -114,6 +121,11 @@ def get_problem(name: str) -> Problem:
 @lru_cache(maxsize=None)
 def _builtin(name: str) -> Problem:
     return PROBLEMS[name]()
+
+
+@lru_cache(maxsize=None)
+def _data_problem(name: str, data_dir: str | None) -> Problem:
+    return DATA_PROBLEMS[name](data_dir)
 
 
 # -- the user's imported models --------------------------------------------------------------
@@ -133,7 +145,7 @@ def register_mjcf(path: str, name: str | None = None, options: ImportOptions | N
     why = name_problem(name)
     if why:
         raise MJCFImportError(f"name {name!r} {why} (--name)")
-    if name in PROBLEMS or _CHAIN.match(name) or name in MYOSUITE:
+    if name in PROBLEMS or name in DATA_PROBLEMS or _CHAIN.match(name) or name in MYOSUITE:
         raise MJCFImportError(f"name {name!r} is taken by a built-in problem; choose another (--name)")
     problem = with_default_scenarios(import_mjcf(path, options, name=name))
     models = registry()

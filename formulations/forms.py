@@ -108,6 +108,15 @@ class ExplicitForm:
         """(F, dF/dx, dF/du) as dense arrays (fast numeric path)."""
         return tuple(self._jac_numeric(x, u))
 
+    @property
+    def jacobian_density(self) -> float:
+        """Structural nonzeros of dF/dx over n_x^2."""
+        return self.jacobian.sparsity_out(1).nnz() / max(self.n_states ** 2, 1)
+
+    def state_jacobian_csc(self, x, u):
+        """dF/dx as a ``scipy.sparse.csc_matrix`` in its structural pattern."""
+        return self._jac_numeric.csc(1, x, u)
+
 
 @dataclass(frozen=True, eq=False)
 class ImplicitForm:

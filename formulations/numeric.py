@@ -48,6 +48,18 @@ class NumericFunction:
                 raise ValueError(f"NumericFunction: input {i} of {function.name()} is sparse; "
                                  f"only dense inputs are supported")
 
+    def csc(self, output: int, *args):
+        """Output ``output`` (a matrix) as a ``scipy.sparse.csc_matrix`` in its own
+        sparsity pattern (no dense scatter), from one evaluation at ``args``."""
+        from scipy.sparse import csc_matrix
+
+        for a, v in zip(self._args, args):
+            a[:] = np.ravel(v, order="F")
+        self._eval()
+        sp = self.function.sparsity_out(output)
+        return csc_matrix((self._res[output].copy(), np.asarray(sp.row()), np.asarray(sp.colind())),
+                          shape=(sp.size1(), sp.size2()))
+
     def __call__(self, *args):
         for a, v in zip(self._args, args):
             a[:] = np.ravel(v, order="F")

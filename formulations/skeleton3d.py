@@ -258,6 +258,13 @@ class RigidBodyTree:
             R[i], p[i], V[i], A[i] = Rb, pb, Vb, Ab
         return R, p, V, A, axes
 
+    def poses(self, q):
+        """(R, p) of every body: rotation matrices and origins in the world, as expressions of q."""
+        sym = ca.MX if isinstance(q, ca.MX) else ca.SX
+        zero = sym.zeros(self.nv)
+        R, p, _, _, _ = self._forward(q, zero, zero)
+        return R, p
+
     # -- dynamics -------------------------------------------------------------------------
     def inverse_dynamics(self, q, qd, qdd):
         """Generalised forces M(q) qdd + b(q, qd) (armature included), shape (nv,)."""

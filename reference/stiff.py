@@ -80,6 +80,10 @@ class ReferenceSolution:
         return out
 
 
+#: When the Jacobian is passed sparse (states at least, density at most).
+SPARSE_MIN_STATES, SPARSE_MAX_DENSITY = 100, 0.2
+
+
 def stiff_reference(form, scenario: Scenario, *, rtol: float = 1e-10, atol: float = 1e-10,
                     method: str = "Radau") -> ReferenceSolution:
     """Integrate ``form`` (an :class:`~formulations.forms.ExplicitForm`) over ``scenario``.
@@ -108,7 +112,13 @@ def stiff_reference(form, scenario: Scenario, *, rtol: float = 1e-10, atol: floa
     def f(t, x):
         return form.state_derivative(x, schedule(t))
 
+    # A large, sparse Jacobian goes to the solver sparse (scipy then factorises it with
+    # SuperLU): on das3 (298 states, 6 % nonzero) the dense LUs were 45 % of Radau's time.
+    sparse = form.n_states >= SPARSE_MIN_STATES and getattr(form, "jacobian_density", 1.0) <= SPARSE_MAX_DENSITY
+
     def J(t, x):
+        if sparse:
+            return form.state_jacobian_csc(x, schedule(t))
         return form.state_jacobian(x, schedule(t))[1]
 
     ts, xs, pieces = [np.array([0.0])], [x0[None, :]], []

@@ -16,7 +16,18 @@ name              form      solver and Jacobian
 ``scipy_radau``   explicit  scipy ``Radau`` (5th-order Radau IIA), exact dF/dx
 ``scipy_bdf``     explicit  scipy ``BDF`` (NDF orders 1-5), exact dF/dx
 ``scipy_lsoda``   explicit  scipy ``LSODA`` (ODEPACK, Adams/BDF switching), exact dF/dx
+``scipy_rk23``    explicit  scipy ``RK23``: the Bogacki-Shampine 3(2) pair of MATLAB's
+                            ``ode23`` (paper 000's "correct result": ode23 at MATLAB's
+                            defaults, rtol 1e-3, atol 1e-6); no Jacobian
+``scipy_rk45``    explicit  scipy ``RK45``: Dormand-Prince 5(4) (MATLAB's ``ode45``)
+``scipy_dop853``  explicit  scipy ``DOP853``: Dormand-Prince 8(5,3)
 ================  ========  ==============================================================
+
+The explicit Runge-Kutta pairs take steps bounded by stability, not accuracy, on a stiff
+model (paper 000: ode23 averaged ~2 us on DAS3), so they call the right-hand side millions
+of times: they call it compiled (the explicit form's ``rhs`` kernel, :mod:`formulations.kernels`)
+where a C compiler runs, else on CasADi's VM (the same function; ``rhs`` in the params says
+which). ``mean_step_s`` is the span over the steps taken.
 
 Each runs segment by segment between the excitation's kinks (no step straddles one) and
 is read at the certified reference's grid: SUNDIALS returns its own interpolant there
@@ -77,7 +88,17 @@ ADAPTIVE_METHODS = {m.name: m for m in (
     AdaptiveMethod("scipy_radau", "explicit", "scipy", "Radau IIA order 5", "exact (CasADi)"),
     AdaptiveMethod("scipy_bdf", "explicit", "scipy", "NDF/BDF 1-5", "exact (CasADi)"),
     AdaptiveMethod("scipy_lsoda", "explicit", "scipy", "LSODA Adams/BDF switching", "exact (CasADi, dense)"),
+    AdaptiveMethod("scipy_rk23", "explicit", "scipy", "RK23 Bogacki-Shampine 3(2) (MATLAB ode23)", "none"),
+    AdaptiveMethod("scipy_rk45", "explicit", "scipy", "RK45 Dormand-Prince 5(4) (MATLAB ode45)", "none"),
+    AdaptiveMethod("scipy_dop853", "explicit", "scipy", "DOP853 Dormand-Prince 8(5,3)", "none"),
 )}
+
+#: The scipy classes by method name, and which of them take the Jacobian.
+SCIPY_CLASSES = {"scipy_radau": si.Radau, "scipy_bdf": si.BDF, "scipy_lsoda": si.LSODA,
+                 "scipy_rk23": si.RK23, "scipy_rk45": si.RK45, "scipy_dop853": si.DOP853}
+EXPLICIT_RK = ("scipy_rk23", "scipy_rk45", "scipy_dop853")
+#: MATLAB's default tolerances (odeset: RelTol 1e-3, AbsTol 1e-6): paper 000's ode23 run.
+MATLAB_DEFAULTS = {"rtol": 1e-3, "atol": 1e-6}
 
 #: The tolerance sweep, rtol (atol = rtol).
 TOLERANCES = tuple(10.0 ** -k for k in range(2, 11))
@@ -98,24 +119,38 @@ def _add(stats, **kw):
         stats[k] = stats.get(k, 0) + v
 
 
+def fast_rhs(form):
+    """(xdot(x, u), "compiled" or "vm"): the explicit form's right-hand side compiled where a C
+    compiler runs (its ``rhs`` kernel through ``casadi.external``), else the VM's."""
+    from formulations.kernels import KernelUnavailable, form_kernels
+    from formulations.numeric import NumericFunction
+
+    try:
+        fn = NumericFunction(form_kernels(form)["rhs"].function)
+    except (KernelUnavailable, OSError, RuntimeError):
+        return form.state_derivative, "vm"
+    return (lambda x, u: fn(x, u)[0]), "compiled"
+
+
 def _scipy(form, scenario, method, rtol, atol, grid, time_limit):
-    cls = {"scipy_radau": si.Radau, "scipy_bdf": si.BDF, "scipy_lsoda": si.LSODA}[method]
+    cls = SCIPY_CLASSES[method]
     sched = scenario.excitation
     x = np.asarray(scenario.initial_state, float)
     out = np.full((grid.size, x.size), np.nan)
     out[0] = x
     stats = {"n_steps": 0, "n_rhs": 0, "n_jac": 0, "n_factorizations": 0, "min_step_s": math.inf}
+    rhs, stats["rhs"] = fast_rhs(form) if method in EXPLICIT_RK else (form.state_derivative, "vm")
+    jac = {} if method in EXPLICIT_RK else {"jac": lambda t, y: form.state_jacobian(y, sched(t))[1]}
     start = time.process_time()
     row = 1
     for t0, t1 in segments(scenario):
-        solver = cls(lambda t, y: form.state_derivative(y, sched(t)), t0, x, t1, rtol=rtol, atol=atol,
-                     jac=lambda t, y: form.state_jacobian(y, sched(t))[1])
+        solver = cls(lambda t, y: rhs(y, sched(t)), t0, x, t1, rtol=rtol, atol=atol, **jac)
         pts = grid_in(grid, t0, t1)
         k = 0
         while solver.status == "running":
             message = solver.step()
             if solver.status == "failed":
-                _add(stats, n_rhs=solver.nfev, n_jac=solver.njev, n_factorizations=solver.nlu)
+                _add(stats, **_counts(solver))
                 return AdaptiveResult(grid, out, "not_converged",
                                       f"{method} stopped at t = {solver.t:.6g} s: {message}",
                                       time.process_time() - start, stats)
@@ -129,15 +164,21 @@ def _scipy(form, scenario, method, rtol, atol, grid, time_limit):
                 out[row + k:row + j] = solver.dense_output()(pts[k:j]).T
                 k = j
             if time_limit is not None and time.process_time() - start > time_limit:
-                _add(stats, n_rhs=solver.nfev, n_jac=solver.njev, n_factorizations=solver.nlu)
+                _add(stats, **_counts(solver))
                 return AdaptiveResult(grid, out, "timeout", f"over the {time_limit:g} s time limit at "
                                       f"t = {solver.t:.6g} s", time.process_time() - start, stats)
-        _add(stats, n_rhs=solver.nfev, n_jac=solver.njev, n_factorizations=solver.nlu)
+        _add(stats, **_counts(solver))
         row += pts.size
         x = solver.y
     stats["n_linear_solves"] = None  # scipy counts LU factorisations, not the solves with them
     stats["n_rejected"] = None
+    stats["mean_step_s"] = scenario.duration / max(stats["n_steps"], 1)
     return AdaptiveResult(grid, out, "ok", "", time.process_time() - start, stats)
+
+
+def _counts(solver) -> dict:
+    """A scipy solver's evaluation counts (the explicit pairs have no Jacobian or LU)."""
+    return {"n_rhs": solver.nfev, "n_jac": getattr(solver, "njev", 0), "n_factorizations": getattr(solver, "nlu", 0)}
 
 
 def _sundials(form, scenario, method, rtol, atol, grid, time_limit):
@@ -155,6 +196,7 @@ def _sundials(form, scenario, method, rtol, atol, grid, time_limit):
         # (measured); where IDACalcIC itself fails (IDA_LINESEARCH_FAIL on stiff_arm at 1e-4)
         # the segment is solved again from the Newton xdot alone (``calc_ic_fallbacks``).
         opts["calc_ic"] = True
+        opts["suppress_algebraic"] = True
     elif method == "cvodes_adams":
         opts.update(linear_multistep_method="adams", nonlinear_solver_iteration="functional")
     sched = scenario.excitation
@@ -206,6 +248,7 @@ def _sundials(form, scenario, method, rtol, atol, grid, time_limit):
     if method == "cvodes_adams":
         stats["n_jac"] = stats["n_factorizations"] = stats["n_linear_solves"] = 0
     stats["min_step_s"] = None  # not reported by SUNDIALS through CasADi
+    stats["mean_step_s"] = scenario.duration / max(stats["n_steps"], 1)
     return AdaptiveResult(grid, out, "ok", "", time.process_time() - start, stats)
 
 

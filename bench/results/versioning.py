@@ -33,7 +33,7 @@ import sys
 from functools import lru_cache
 from pathlib import Path
 
-from formulations.catalog import PROBLEMS, get_problem, is_imported
+from formulations.catalog import DATA_PROBLEMS, PROBLEMS, get_problem, is_imported
 from reference.certified import ReferenceSettings
 
 from ..methods import METHODS
@@ -99,13 +99,17 @@ def code_hash(obj) -> str:
 DEFINITIONS = 2
 
 
+def _problem_module(name: str) -> str:
+    return (PROBLEMS.get(name) or DATA_PROBLEMS[name]).__module__
+
+
 def sweep_version(sweep) -> str:
     """Version of every case of a step-size sweep: its definition only (module docstring).
     A built-in problem's identity is its name and its module's source (its parameters are
     written there); an imported model's is its name (its file, when edited, is code under
     test: :func:`sweep_components` names it)."""
     identity = (sweep.problem,) if is_imported(sweep.problem) else (
-        sweep.problem, module_source_hash(PROBLEMS[sweep.problem].__module__))
+        sweep.problem, module_source_hash(_problem_module(sweep.problem)))
     definition = (identity, sweep.scenario, sweep.form, sweep.variant, sweep.method, tuple(sweep.steps),
                   sweep.backend, sweep.repeats, repr(ReferenceSettings()), f"definitions {DEFINITIONS}")
     return hashlib.sha256(json.dumps(repr(definition)).encode()).hexdigest()[:16]
@@ -170,7 +174,11 @@ def sweep_components(sweep) -> dict:
         if sweep.form == "mujoco":
             modules.add("formulations.mujoco_mjcf")
     else:
-        modules.add(PROBLEMS[sweep.problem].__module__)
+        modules.add(_problem_module(sweep.problem))
+        if sweep.problem in DATA_PROBLEMS:  # its own readers and its data files are under test
+            mod = sys.modules[_problem_module(sweep.problem)]
+            modules |= set(mod.COMPONENTS)
+            files += [Path(f) for f in mod.data_files()]
         if sweep.form == "mujoco":
             modules |= {"formulations.mujoco_form", "formulations.mjcf"}
     files += [f for f in (_file_of(m) for m in sorted(modules)) if f is not None]

@@ -31,10 +31,13 @@ class AdaptiveStudy(MultiProblemStudy):
     methods: tuple = tuple(ADAPTIVE_METHODS)
     tolerances: tuple = TOLERANCES
     time_limit: float = 120.0
+    #: Further runs (method, rtol, atol) with their own atol, e.g. MATLAB's defaults for
+    #: ode23 (``scipy_rk23``, 1e-3, 1e-6; case ``.../rtol=0.001,atol=1e-06``).
+    runs: tuple = ()
 
     @property
     def n_cases(self) -> int:
-        return len(self.problems) * len(self.methods) * len(self.tolerances)
+        return len(self.problems) * (len(self.methods) * len(self.tolerances) + len(self.runs))
 
     @property
     def title(self) -> str:
@@ -53,20 +56,23 @@ class AdaptiveStudy(MultiProblemStudy):
                                  params={}, metric="rms_error_deg", value=None, unit="deg", status="failed",
                                  message=f"{type(exc).__name__}: {exc}") for m in self.methods], {}
                 continue
-            for method in self.methods:
+            runs = [(m, rtol, None) for m in self.methods for rtol in self.tolerances] + list(self.runs)
+            for method, rtol, atol in runs:
                 spec = ADAPTIVE_METHODS[method]
                 form = cached_form(name, spec.form_kind)
-                for rtol in self.tolerances:
-                    cid = f"{name}/{sc_name}/{method}/rtol={rtol:g}"
-                    params = {"scenario": sc_name, "rtol": rtol, "atol": rtol, "adaptive": True,
-                              "duration_s": scenario.duration,
-                              "library": spec.library, "jacobian": spec.jacobian,
-                              "reference_certified": bool(ref.certified)}
-                    res = solve_adaptive(form, scenario, method, rtol, grid=ref.t, time_limit=self.time_limit)
-                    yield _rows(cid, name, spec, params, res, ref, scenario.duration,
-                                get_problem(name).coordinate_kinds), {}
-                    if res.status != "ok":
-                        log(f"  {cid}: {res.status}: {res.message}")
+                cid = f"{name}/{sc_name}/{method}/rtol={rtol:g}" + (f",atol={atol:g}" if atol is not None else "")
+                params = {"scenario": sc_name, "rtol": rtol, "atol": rtol if atol is None else atol,
+                          "adaptive": True, "duration_s": scenario.duration,
+                          "library": spec.library, "jacobian": spec.jacobian,
+                          "reference_certified": bool(ref.certified)}
+                res = solve_adaptive(form, scenario, method, float(rtol), atol=atol, grid=ref.t,
+                                     time_limit=self.time_limit)
+                if "rhs" in res.stats:
+                    params["rhs"] = res.stats["rhs"]
+                yield _rows(cid, name, spec, params, res, ref, scenario.duration,
+                            get_problem(name).coordinate_kinds), {}
+                if res.status != "ok":
+                    log(f"  {cid}: {res.status}: {res.message}")
 
 
 def _rows(cid, problem, spec, params, res, ref, duration, kinds):
@@ -78,7 +84,7 @@ def _rows(cid, problem, spec, params, res, ref, duration, kinds):
     rows.append(ResultRow(metric="cpu_s_per_sim_s", value=res.cpu_s / duration, unit="s/s", **base))
     for k, unit in (("n_steps", "1"), ("n_rejected", "1"), ("n_rhs", "1"), ("n_jac", "1"),
                     ("n_factorizations", "1"), ("n_linear_solves", "1"), ("min_step_s", "s"),
-                    ("first_step_s", "s")):
+                    ("first_step_s", "s"), ("mean_step_s", "s")):
         v = res.stats.get(k)
         if v is not None and math.isfinite(v):
             rows.append(ResultRow(metric=k, value=float(v), unit=unit, **base))

@@ -1,0 +1,339 @@
+"""``das3``: paper 000's own shoulder-arm model, DAS3 (11 DOF, 138 muscle elements, 298
+states), built from the DAS3 project's files (dasproject/DAS3, Apache-2.0, commit
+d6f2ff0; needs ``--data``: ``<data>/das3/``).
+
+- Skeleton: ``das3.osim`` read once by OpenSim in its own process
+  (:mod:`formulations.opensim_skeleton`): thorax fixed, the clavicle, scapula, humerus,
+  ulna, radius and hand on eleven CustomJoint rotations (SC_y/z/x, AC_y/z/x, GH_y/z/yy,
+  EL_x, PS_y), each a hinge; the equations are the tree's recursive Newton-Euler in
+  CasADi (checked against OpenSim's mass matrix and inverse dynamics by the tests).
+- Muscle paths: ``build/tmp/musclepoly.txt``, the polynomials paper 000 used: per element,
+  L = sum_k c_k prod_j q_j^e_kj over the coordinates between its origin and insertion
+  (found as ``das3_readosim.m`` finds them: walking the joints from the insertion's body
+  to the origin's, sorted by coordinate); moment arms -dL/dq.
+- Muscles: :class:`~formulations.muscles.das3_muscle.DAS3Muscle` with the parameters
+  ``das3_readosim.m`` reads (F_max, L_ceopt, tendon slack, pennation, V_max, Tact =
+  1/(activation1 + activation2), Tdeact = 1/activation2, PEEslack = the passive curve's
+  fourth x).
+- Passive forces as ``das3_mex_template.c`` and ``das3.al`` apply them: joint moments
+  -K1 (q - mid-range) - B qd, plus K2 times the square of the excursion beyond a limit
+  (K1 = 1 N m/rad, K2 = 5000 N m/rad^2, B = 1 N m s/rad); the conoid ligament (80 kN/m,
+  17.4 mm, eps 1 mm; origin on the clavicle, insertion on the scapula) with force
+  -K (s + sqrt(s^2 + eps^2)) / 2 along the ligament; scapulothoracic contact of the
+  scapula's TS and AI points with the thorax ellipsoid (the thorax's WrapEllipsoid:
+  centre and radii from the model; k = 20 kN/m, eps = 0.01): F = sum ((P - C) / A)^2 - 1,
+  force -k P_i (Ax^2 + Ay^2 + Az^2) / A_i^2 * (F - sqrt(F^2 + eps^2)) / 2 on each point, P
+  relative to the thorax's centre of mass as ``das3.al`` writes it (the ellipsoid's
+  centre is that centre of mass in DAS3). Their generalised forces are J^T F by virtual
+  work.
+
+Scenarios (paper 000, section 5): ``paper000`` starts from the passive equilibrium f(x,
+0, 0) = 0 (arm hanging); every element's excitation ramps to 1 by 0.2 s, holds to 2.0 s,
+switches off (over 1 ms) and the run goes on to 4.0 s. ``paper000_short`` is its first
+0.3 s (the tests' version).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from dataclasses import replace
+from functools import lru_cache
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from ..external import DATA_ENV, DataUnavailable
+from ..muscles.das3_muscle import DAS3Muscle
+from ..opensim_skeleton import read_opensim_model, station, tree_from_opensim
+from ..problem import Actuator, MusclePath, Problem
+from ..scenario import ExcitationSchedule, Scenario
+
+#: das3_mex_template.c, Initialize: joint moment parameters (the template's values).
+K1, K2, B_JOINT = 1.0, 5000.0, 1.0
+#: das3_readosim.m: conoid ligament and scapulothoracic contact.
+CONOID = {"eps": 0.001, "stiffness": 80000.0, "length": 0.0174,
+          "origin": ("clavicle_r", (0.1365, 0.0206, 0.0136)),
+          "insertion": ("scapula_r", (-0.0536, -0.0009, -0.0266))}
+CONTACT = {"eps": 0.01, "stiffness": 2e4, "TS": ("scapula_r", (-0.1274, -0.0228, -0.0346)),
+           "AI": ("scapula_r", (-0.1257, -0.1223, -0.0275)), "ellipsoid_body": "thorax"}
+#: Paper 000's experiment: ramp to full excitation by 0.2 s, hold to 2.0 s, off, run to 4.0 s.
+EXPERIMENT = {"ramp_end": 0.2, "hold_end": 2.0, "duration": 4.0, "short_duration": 0.3}
+
+FILES = {"model": "das3.osim", "paths": "build/tmp/musclepoly.txt"}
+#: The modules this problem is built by (a run's components, beside this one).
+COMPONENTS = ("formulations.muscles.das3_muscle", "formulations.opensim_skeleton",
+              "formulations.opensim_model_worker", "formulations.skeleton3d")
+
+
+def data_files(data_dir: str | None = None) -> list[Path]:
+    """The data files the problem is read from (a run's components)."""
+    root = das3_dir(data_dir)
+    return [root / f for f in FILES.values()]
+
+
+def das3_dir(data_dir: str | None = None) -> Path:
+    """``<data>/das3`` with the files the problem reads; :class:`DataUnavailable` otherwise."""
+    data_dir = data_dir or os.environ.get(DATA_ENV)
+    if not data_dir:
+        raise DataUnavailable(f"das3 needs the DAS3 project's files: pass --data DIR (or set {DATA_ENV}) "
+                              f"with das3/das3.osim and das3/build/tmp/musclepoly.txt "
+                              f"(github.com/dasproject/DAS3)")
+    root = Path(data_dir) / "das3"
+    missing = [str(root / f) for f in FILES.values() if not (root / f).is_file()]
+    if missing:
+        raise DataUnavailable(f"das3: {', '.join(missing)} missing; --data/{DATA_ENV} must hold the "
+                              f"DAS3 project's das3/ folder")
+    return root
+
+
+def fixname(name: str) -> str:
+    """DAS3's short muscle names (``das3_readosim.m``, ``fixname``): underscores dropped,
+    leading non-letters moved to the end (digits) or dropped, then letters of
+    '-uaeiostlrnhd' removed in turn while longer than 15 characters."""
+    out = name.replace("_", "")
+    while out and not out[0].isalpha():
+        out = out[1:] + out[0] if out[0].isdigit() else out[1:]
+    for letter in "-uaeiostlrnhd":
+        if len(out) <= 15:
+            break
+        out = out.replace(letter, "")
+    return out
+
+
+def read_muscle_polynomials(path) -> dict:
+    """name -> (exponents (n_terms, n_dof) int array, coefficients (n_terms,)) of a
+    ``musclepoly.txt`` (blocks: name; ``parameters N``; a comment; N rows of exponents
+    then the coefficient). Errors name the file and line."""
+    lines = Path(path).read_text().splitlines()
+    out, i = {}, 0
+    while i < len(lines):
+        name = lines[i].strip()
+        if not name:
+            i += 1
+            continue
+        m = re.match(r"parameters\s+(\d+)$", lines[i + 1].strip()) if i + 1 < len(lines) else None
+        if m is None:
+            raise ValueError(f"{path}: line {i + 2}: expected 'parameters N' after muscle {name!r}")
+        n = int(m.group(1))
+        rows = []
+        for k in range(n):
+            fields = lines[i + 3 + k].split()
+            try:
+                rows.append([float(v) for v in fields])
+            except (ValueError, IndexError):
+                raise ValueError(f"{path}: line {i + 4 + k}: expected exponents and a coefficient, got "
+                                 f"{lines[i + 3 + k]!r}") from None
+        widths = {len(r) for r in rows}
+        if len(widths) != 1:
+            raise ValueError(f"{path}: muscle {name!r}: rows have different lengths {sorted(widths)}")
+        arr = np.array(rows)
+        out[name] = (arr[:, :-1].astype(int), arr[:, -1])
+        i += 3 + n
+    return out
+
+
+def muscle_dofs(reply: dict, muscle: dict) -> list[int]:
+    """Indices of the coordinates between a muscle's origin and insertion, sorted
+    (``das3_readosim.m``: walk from the later body in the body set to the earlier one)."""
+    order = [b["name"] for b in reply["bodies"]]
+    parent_joint = {j["child"]: j for j in reply["joints"]}
+    coords = [c["name"] for c in reply["coordinates"]]
+    lo, hi = sorted((order.index(muscle["origin_body"]), order.index(muscle["insertion_body"])))
+    dofs, here = [], order[hi]
+    while here != order[lo]:
+        j = parent_joint.get(here)
+        if j is None:
+            raise ValueError(f"muscle {muscle['name']!r}: body {order[lo]!r} is not an ancestor of "
+                             f"{order[hi]!r}")
+        dofs += [coords.index(c) for c in j["coordinates"]]
+        here = j["parent"]
+    return sorted(dofs)
+
+
+def _polynomial(exponents, coefficients, dofs):
+    def length(q):
+        total = 0
+        for e, c in zip(exponents, coefficients):
+            term = float(c)
+            for j, p in zip(dofs, e):
+                if p:
+                    term = term * q[j] ** int(p)
+            total = total + term
+        return total
+    return length
+
+
+def das3_muscles(reply: dict, polynomials: dict):
+    """(muscle models, their path polynomials (exponents, coefficients, dofs))."""
+    muscles, paths = [], []
+    for m in reply["muscles"]:
+        key = m["name"] if m["name"] in polynomials else fixname(m["name"])
+        if key not in polynomials:
+            raise ValueError(f"no polynomial path for muscle {m['name']!r} (looked for {m['name']!r} and "
+                             f"{fixname(m['name'])!r}) in musclepoly.txt; DAS3 builds it with "
+                             f"das3_polynomials.m")
+        dofs = muscle_dofs(reply, m)
+        e, c = polynomials[key]
+        if e.shape[1] != len(dofs):
+            raise ValueError(f"muscle {m['name']!r}: musclepoly.txt has {e.shape[1]} exponents per term but "
+                             f"the muscle crosses {len(dofs)} coordinates")
+        a1, a2 = m["activation1"], m["activation2"]
+        muscles.append(DAS3Muscle(
+            name=m["name"], fmax=m["max_isometric_force"], lceopt=m["optimal_fiber_length"],
+            lslack=m["tendon_slack_length"], pennopt=m["pennation_angle"],
+            vmax=m["max_contraction_velocity"], tact=1.0 / (a1 + a2), tdeact=1.0 / a2,
+            peeslack=m["passive_force_length_x"][3]))
+        paths.append((e, c, dofs))
+    return muscles, paths
+
+
+def _world_point(tree, frames, R, p, body, point):
+    k = [b.name for b in tree.bodies].index(body)
+    return p[k] + R[k] @ ca.DM(station(frames, body, point))
+
+
+def passive_forces(tree, frames, reply, q, qd):
+    """Joint moments, conoid and scapulothoracic contact as generalised forces (n_dof,),
+    and the pieces by name (for the checks)."""
+    ranges = [c["range"] for c in reply["coordinates"]]
+    mom = []
+    for i, (lo, hi) in enumerate(ranges):
+        m = -K1 * (q[i] - 0.5 * (lo + hi)) - B_JOINT * qd[i]
+        m = m + ca.if_else(lo - q[i] > 0, K2 * (lo - q[i]) ** 2, 0)
+        m = m - ca.if_else(q[i] - hi > 0, K2 * (q[i] - hi) ** 2, 0)
+        mom.append(m)
+    R, p = tree.poses(q)
+    # conoid ligament (das3.al): force on the insertion -K s+ u, on the origin +K s+ u
+    pO = _world_point(tree, frames, R, p, *CONOID["origin"])
+    pI = _world_point(tree, frames, R, p, *CONOID["insertion"])
+    loi = ca.norm_2(pI - pO)
+    stretch = loi - CONOID["length"]
+    s_pos = 0.5 * (stretch + ca.sqrt(stretch ** 2 + CONOID["eps"] ** 2))
+    q_conoid = -CONOID["stiffness"] * s_pos * ca.jacobian(loi, q).T
+    # scapulothoracic contact (das3.al): TS and AI against the thorax ellipsoid
+    body = CONTACT["ellipsoid_body"]
+    wrap = next(w for w in reply["wrap_objects"] if w["body"] == body and w["class"] == "WrapEllipsoid")
+    th = [b.name for b in tree.bodies].index(body)
+    com = np.asarray(next(b for b in reply["bodies"] if b["name"] == body)["mass_center"], float)
+    A = np.asarray(wrap["dimensions"], float)
+    centre = np.asarray(wrap["translation"], float) - com  # relative to the thorax's centre of mass
+    origin = p[th] + R[th] @ ca.DM(station(frames, body, com))
+    q_contact, gaps = 0, []
+    for point in ("TS", "AI"):
+        pw = _world_point(tree, frames, R, p, *CONTACT[point])
+        P = R[th].T @ (pw - origin)  # thorax axes, from its centre of mass
+        F = sum(((P[i] - centre[i]) / A[i]) ** 2 for i in range(3)) - 1
+        f_minus = 0.5 * (F - ca.sqrt(F ** 2 + CONTACT["eps"] ** 2))
+        f_local = ca.vertcat(*[-CONTACT["stiffness"] * P[i] * float(np.sum(A ** 2)) / A[i] ** 2 * f_minus
+                               for i in range(3)])
+        q_contact = q_contact + ca.jacobian(pw, q).T @ (R[th] @ f_local)
+        gaps.append(F)
+    total = ca.vertcat(*mom) + q_conoid + q_contact
+    return total, {"joint_moments": ca.vertcat(*mom), "conoid": q_conoid, "contact": q_contact,
+                   "conoid_length": loi, "contact_gaps": ca.vertcat(*gaps)}
+
+
+def read_das3(data_dir: str | None = None, samples: int = 0, seed: int = 0, postures=(),
+              spread: float = 0.25) -> dict:
+    """The OpenSim worker's reply for DAS3 (structure; ``samples`` random states, or the
+    given ``postures``, with OpenSim's dynamics, path lengths and the conoid and contact
+    stations in ground), cached."""
+    root = das3_dir(data_dir)
+    stations = [CONOID["origin"], CONOID["insertion"], CONTACT["TS"], CONTACT["AI"]]
+    return read_opensim_model(root / FILES["model"], samples=samples, seed=seed, stations=stations,
+                              postures=postures, spread=spread)
+
+
+def build(data_dir: str | None = None) -> Problem:
+    """The ``das3`` problem (see module docstring); :class:`DataUnavailable` without the files."""
+    root = das3_dir(data_dir)
+    reply = read_das3(data_dir)
+    tree, frames = tree_from_opensim(reply)
+    muscles, paths = das3_muscles(reply, read_muscle_polynomials(root / FILES["paths"]))
+    actuators = tuple(Actuator(muscle=m, path=MusclePath(length=_polynomial(*pth)))
+                      for m, pth in zip(muscles, paths))
+    q, qd = ca.SX.sym("q", tree.n_dof), ca.SX.sym("qd", tree.n_dof)
+    total, _ = passive_forces(tree, frames, reply, q, qd)
+    passive = ca.Function("das3_passive", [q, qd], [total])
+    bounds = tuple(tuple(c["range"]) for c in reply["coordinates"])
+    problem = Problem(
+        name="das3",
+        description=("DAS3 shoulder and arm (paper 000's model; dasproject/DAS3): 11 rotations on "
+                     "the thorax, 138 muscle elements on polynomial paths, conoid ligament and "
+                     "scapulothoracic contact"),
+        skeleton=tree, actuators=actuators,
+        passive_torque=lambda qq, qqd: [passive(qq, qqd)[i] for i in range(tree.n_dof)],
+        coordinate_bounds=bounds)
+    defaults = np.array([c["default"] for c in reply["coordinates"]])
+    return replace(problem, scenarios={
+        "paper000": lambda p: experiment(p, defaults, EXPERIMENT["duration"]),
+        "paper000_short": lambda p: experiment(p, defaults, EXPERIMENT["short_duration"]),
+    })
+
+
+@lru_cache(maxsize=4)
+def _rest(problem: Problem, guess: tuple) -> tuple:
+    from ..equilibrium import static_equilibrium
+    from ..forms import build_implicit
+
+    x_eq, info = static_equilibrium(build_implicit(problem), np.asarray(guess))
+    if not info["converged"]:
+        raise RuntimeError(f"das3: the passive equilibrium f(x, 0, 0) = 0 was not found ({info['method']}, "
+                           f"max |f| = {info['residual']:.2e})")
+    return tuple(float(v) for v in x_eq), info["method"]
+
+
+def experiment(problem: Problem, defaults, duration: float) -> Scenario:
+    """Paper 000's test from the passive equilibrium (see module docstring)."""
+    guess = problem.initial_state(defaults, activation=0.0)
+    x_eq, method = _rest(problem, tuple(float(v) for v in guess))
+    n = problem.n_muscles
+    e = EXPERIMENT
+    times = (0.0, e["ramp_end"], e["hold_end"], e["hold_end"] + 1e-3, e["duration"])
+    low, high = (0.0,) * n, (1.0,) * n
+    schedule = ExcitationSchedule(times=times, values=(low, high, high, low, low))
+    return Scenario(name="paper000" if duration == e["duration"] else "paper000_short",
+                    description=(f"paper 000: all {n} elements ramp to full excitation by 0.2 s, "
+                                 f"hold to 2.0 s, off; {duration:g} s from the passive equilibrium "
+                                 f"({method})"),
+                    duration=duration, initial_state=x_eq, excitation=schedule)
+
+
+def opensim_checks(problem: Problem, reply: dict) -> dict:
+    """Our skeleton and paths against OpenSim's at the reply's sample states.
+
+    Returns ``mass_matrix_rel`` and ``inverse_dynamics_rel`` (max over samples of
+    max |ours - OpenSim| / max |OpenSim|), ``body_origin_m`` and ``station_m`` (largest
+    distance between our and OpenSim's body origins and conoid/contact stations), and
+    ``path_rms_m`` / ``path_max_m``: per muscle element, the RMS and largest difference
+    between its polynomial path length and OpenSim's path (wrapping included)."""
+    tree = problem.skeleton
+    n = tree.n_dof
+    q, qd, qdd = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("qdd", n)
+    R, p = tree.poses(q)
+    frames = tree_from_opensim(reply)[1]
+    stations = [CONOID["origin"], CONOID["insertion"], CONTACT["TS"], CONTACT["AI"]]
+    f = ca.Function("das3_checks", [q, qd, qdd],
+                    [tree.mass_matrix(q), tree.inverse_dynamics(q, qd, qdd), ca.horzcat(*p),
+                     ca.horzcat(*[_world_point(tree, frames, R, p, b, pt) for b, pt in stations]),
+                     ca.vertcat(*[a.path.length(q) for a in problem.actuators])])
+    names = [b.name for b in tree.bodies]
+    m_rel, id_rel, origin, where, dl = [], [], [], [], []
+    for s in reply["samples"]:
+        M, ID, P, S, L = (np.asarray(v) for v in f(s["q"], s["qd"], s["qdd"]))
+        Mo, IDo = np.asarray(s["mass_matrix"]), np.asarray(s["inverse_dynamics"])
+        m_rel.append(np.abs(M - Mo).max() / np.abs(Mo).max())
+        id_rel.append(np.abs(ID.ravel() - IDo).max() / np.abs(IDo).max())
+        origin.append(max(np.abs(P[:, names.index(b)] - np.asarray(X)[:3, 3]).max()
+                          for b, X in s["body_transforms"].items() if b in names))
+        if s["stations"]:
+            where.append(np.abs(S.T - np.asarray(s["stations"])).max())
+        dl.append(L.ravel() - np.asarray(s["muscle_lengths"]))
+    dl = np.asarray(dl)
+    return {"mass_matrix_rel": float(max(m_rel)), "inverse_dynamics_rel": float(max(id_rel)),
+            "body_origin_m": float(max(origin)), "station_m": float(max(where)) if where else float("nan"),
+            "path_rms_m": dict(zip(problem.muscle_names, np.sqrt(np.mean(dl ** 2, axis=0)).tolist())),
+            "path_max_m": dict(zip(problem.muscle_names, np.abs(dl).max(axis=0).tolist())),
+            "samples": len(reply["samples"])}

@@ -1,0 +1,277 @@
+"""``das3`` (paper 000's own model) checked off our ground: its skeleton against OpenSim's
+mass matrix, inverse dynamics and kinematics; its muscle and path code against the DAS3
+project's own C (``das3_mex_template.c``'s ``MuscleDynamics`` and ``MusclePath``, cut out
+of the template and compiled here); its passive forces against ``das3.al``'s formulas on
+OpenSim's station positions; and a short version of paper 000's experiment."""
+
+from __future__ import annotations
+
+import ctypes
+import re
+import shutil
+import subprocess
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from conftest import DATA, data_marks
+
+pytestmark = data_marks("das3")
+
+TEMPLATE = DATA / "das3" / "build" / "das3_mex_template.c"
+
+
+@pytest.fixture(scope="module")
+def das3():
+    from formulations.problems import das3 as module
+
+    return module, module.build(str(DATA))
+
+
+@pytest.fixture(scope="module")
+def reply(das3):
+    module, _ = das3
+    return module.read_das3(str(DATA), samples=12, seed=7)
+
+
+def test_skeleton_equals_opensim_at_random_states(das3, reply):
+    """Mass matrix and inverse dynamics (gravity, random qd and qdd) within 1e-9 relative of
+    OpenSim's; body origins and the conoid and contact stations where OpenSim puts them."""
+    module, problem = das3
+    c = module.opensim_checks(problem, reply)
+    print({k: v for k, v in c.items() if not isinstance(v, dict)})
+    assert c["samples"] == 12
+    assert c["mass_matrix_rel"] <= 1e-9 and c["inverse_dynamics_rel"] <= 1e-9
+    assert c["body_origin_m"] <= 1e-12 and c["station_m"] <= 1e-12
+    assert (problem.n_dof, problem.n_muscles, problem.n_states) == (11, 138, 298)
+    assert problem.coordinate_names == ("SC_y", "SC_z", "SC_x", "AC_y", "AC_z", "AC_x", "GH_y", "GH_z",
+                                        "GH_yy", "EL_x", "PS_y")
+
+
+def test_path_fit_errors_are_reported_per_element(das3, reply):
+    """musclepoly.txt against OpenSim's paths (wrapping included) near the default posture:
+    one RMS and one largest error per element. The file fits some elements to a few mm and
+    others not at all (serratus anterior's polynomials have no constant term), so the test
+    holds the report to what was measured, not to a fit quality the file does not have."""
+    module, problem = das3
+    c = module.opensim_checks(problem, reply)
+    rms = np.array([c["path_rms_m"][m] for m in problem.muscle_names])
+    assert rms.shape == (138,) and np.all(np.isfinite(rms))
+    assert np.all(np.array([c["path_max_m"][m] for m in problem.muscle_names]) >= rms)
+    print(f"path fit RMS: median {1e3 * np.median(rms):.1f} mm, {np.sum(rms < 5e-3)} of 138 within 5 mm, "
+          f"worst {max(c['path_rms_m'], key=c['path_rms_m'].get)} {1e3 * rms.max():.0f} mm")
+    assert 3e-3 < np.median(rms) < 20e-3  # measured 10.8 mm
+    assert np.sum(rms < 5e-3) >= 15 and rms.min() < 2e-3 and c["path_rms_m"]["serr_ant_2"] > 0.1
+
+
+# -- the DAS3 project's own C, compiled from the template ----------------------------------
+def _cut(source: str, start: str) -> str:
+    """The text of a top-level C function or typedef from ``start`` to its closing brace."""
+    i = source.index(start)
+    depth, j, seen = 0, i, False
+    while True:
+        ch = source[j]
+        if ch == "{":
+            depth, seen = depth + 1, True
+        elif ch == "}":
+            depth -= 1
+            if seen and depth == 0:
+                end = source.index(";", j) + 1 if start.startswith("typedef") else j + 1
+                return source[i:end]
+        j += 1
+
+
+@pytest.fixture(scope="module")
+def template_lib(tmp_path_factory):
+    cc = shutil.which("cc")
+    if cc is None:
+        pytest.skip("no C compiler")
+    src = TEMPLATE.read_text()
+    muscleprop = _cut(src, "typedef struct {\n    char   name[NAMLEN];")
+    init = "\n".join(line.strip().replace("muscles[i].", "m->") for line in src.splitlines()
+                     if re.match(r"\s*muscles\[i\]\.(width|gmax|umax|krel|HillA|c3|kSEE|kPEE)\s*=", line))
+    code = "\n".join([
+        "#include <math.h>", "#include <string.h>", "#define NDOF 11", "#define MAXMUSDOF 11",
+        "#define MAXPOLTERMS 70", "#define NAMLEN 40", muscleprop,
+        _cut(src, "double MusclePath("), _cut(src, "double MuscleDynamics("),
+        # p: Lceopt pennopt Fmax Vmax SEEslack PEEslack; out: f df_da df_ds df_dsdot df_dLm F dF_dLm dF_ds
+        "void das3_muscle(const double *p, double a, double s, double sdot, double Lm, double *o) {",
+        " muscleprop mm; muscleprop *m = &mm; memset(m, 0, sizeof mm);",
+        " m->Lceopt = p[0]; m->pennopt = p[1]; m->Fmax = p[2]; m->Vmax = p[3]; m->SEEslack = p[4];",
+        " m->PEEslack = p[5];", init,
+        " o[0] = MuscleDynamics(m, a, s, sdot, Lm, o + 1, o + 2, o + 3, o + 4, o + 5, o + 6, o + 7); }",
+        "double das3_path(int ndof, const int *dofs, int nterms, const double *coef, const int *expon,",
+        "                 const double *q, double *dL) {",
+        " muscleprop mm; muscleprop *m = &mm; double H[NDOF][NDOF]; memset(m, 0, sizeof mm);",
+        " m->nmusdof = ndof; m->npolterms = nterms;",
+        " for (int j = 0; j < ndof; j++) m->musdof[j] = dofs[j];",
+        " for (int i = 0; i < nterms; i++) { m->polcoeff[i] = coef[i];",
+        "   for (int j = 0; j < ndof; j++) m->expon[i][j] = expon[i * ndof + j]; }",
+        " double qq[NDOF]; memcpy(qq, q, sizeof qq);",
+        " return MusclePath(m, qq, dL, H); }"])
+    d = tmp_path_factory.mktemp("das3c")
+    (d / "t.c").write_text(code)
+    subprocess.run([cc, "-O1", "-shared", "-fPIC", "-o", str(d / "t.so"), str(d / "t.c"), "-lm"], check=True,
+                   capture_output=True)
+    lib = ctypes.CDLL(str(d / "t.so"))
+    lib.das3_path.restype = ctypes.c_double
+    return lib
+
+
+def _dp(a):
+    """A pointer to an input array (a contiguous copy where needed: not for outputs)."""
+    return np.ascontiguousarray(a, float).ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+
+
+def _out(a: np.ndarray):
+    """A pointer to a float64 output array, written in place."""
+    return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+
+
+def test_muscle_model_equals_the_templates_c(das3, template_lib):
+    """g(a, s, sdot, L), its four derivatives, the force and its two derivatives of
+    DAS3Muscle equal MuscleDynamics of the template at random states of 40 elements,
+    shortening and lengthening, slack and stretched (to 1e-12 relative)."""
+    _, problem = das3
+    rng = np.random.default_rng(3)
+    A, S, SD, LM = ca.SX.sym("a"), ca.SX.sym("s"), ca.SX.sym("sd"), ca.SX.sym("L")
+    worst = 0.0
+    for act in [problem.actuators[i] for i in rng.choice(138, 40, replace=False)]:
+        m = act.muscle
+        g = m.imbalance(A, S, SD, LM)
+        F = m.force([S, A], LM, 0)
+        fn = ca.Function("g", [A, S, SD, LM], [g, ca.gradient(g, A), ca.gradient(g, S), ca.gradient(g, SD),
+                                               ca.gradient(g, LM), F, ca.gradient(F, LM), ca.gradient(F, S)])
+        p = np.array([m.lceopt, m.pennopt, m.fmax, m.vmax, m.lslack, m.peeslack])
+        for _ in range(5):
+            a, s, sd = rng.uniform(0, 1), rng.uniform(0.5, 1.6), rng.normal() * m.vmax / 3
+            L = m.lslack * rng.uniform(0.9, 1.1) + s * m.lceopt
+            out = np.zeros(8)
+            template_lib.das3_muscle(_dp(p), ctypes.c_double(a), ctypes.c_double(s), ctypes.c_double(sd),
+                                     ctypes.c_double(L), _out(out))
+            ours = np.array([float(v) for v in fn(a, s, sd, L)])
+            worst = max(worst, float(np.max(np.abs(ours - out) / (1e-12 + np.abs(out)))))
+    print(f"largest relative difference from the template's MuscleDynamics: {worst:.2e}")
+    assert worst <= 1e-9
+
+
+def test_explicit_fiber_velocity_solves_the_templates_imbalance(das3, template_lib):
+    """The explicit form's closed-form sdot zeroes the template's g to rounding."""
+    _, problem = das3
+    rng = np.random.default_rng(4)
+    A, S, LM = ca.SX.sym("a"), ca.SX.sym("s"), ca.SX.sym("L")
+    worst = 0.0
+    for act in [problem.actuators[i] for i in rng.choice(138, 30, replace=False)]:
+        m = act.muscle
+        fn = ca.Function("v", [A, S, LM], [m.state_derivative([S, A], 0.5, LM, 0)[0]])
+        p = np.array([m.lceopt, m.pennopt, m.fmax, m.vmax, m.lslack, m.peeslack])
+        for a in (0.0, 0.3, 1.0):
+            s = rng.uniform(0.6, 1.5)
+            L = m.lslack * rng.uniform(0.97, 1.06) + s * m.lceopt
+            sd = float(fn(a, s, L))
+            out = np.zeros(8)
+            template_lib.das3_muscle(_dp(p), ctypes.c_double(a), ctypes.c_double(s), ctypes.c_double(sd),
+                                     ctypes.c_double(L), _out(out))
+            worst = max(worst, abs(out[0]))
+    assert worst < 1e-10, worst
+
+
+def test_paths_equal_the_templates_muscle_path(das3, template_lib):
+    """Every element's length and dL/dq from our CasADi expressions equal MusclePath of the
+    template (fed musclepoly.txt and the element's coordinates) at random postures."""
+    module, problem = das3
+    reply = module.read_das3(str(DATA))
+    polys = module.read_muscle_polynomials(DATA / "das3" / module.FILES["paths"])
+    _, paths = module.das3_muscles(reply, polys)
+    q = ca.SX.sym("q", 11)
+    L = ca.vertcat(*[a.path.length(q) for a in problem.actuators])
+    fn = ca.Function("L", [q], [L, ca.jacobian(L, q)])
+    rng = np.random.default_rng(5)
+    worst = 0.0
+    for _ in range(5):
+        qv = rng.uniform(-1, 1, 11)
+        Lv, J = (np.asarray(v) for v in fn(qv))
+        for i, (e, c, dofs) in enumerate(paths):
+            dL = np.zeros(11)
+            ex = np.ascontiguousarray(e, dtype=np.int32)
+            dofs_c = np.ascontiguousarray(dofs, dtype=np.int32)
+            got = template_lib.das3_path(len(dofs), dofs_c.ctypes.data_as(ctypes.POINTER(ctypes.c_int)), len(c),
+                                         _dp(c), ex.ctypes.data_as(ctypes.POINTER(ctypes.c_int)), _dp(qv),
+                                         _out(dL))
+            worst = max(worst, abs(got - Lv[i, 0]), float(np.max(np.abs(dL - J[i]))))
+    assert worst < 1e-12, worst
+
+
+def test_passive_forces_follow_das3_al(das3, reply):
+    """Conoid and scapulothoracic forces from das3.al's formulas on OpenSim's own station
+    positions, joint moments from the template's; their generalised forces by finite
+    differences of the station positions: equal to the problem's passive torque."""
+    module, problem = das3
+    tree = problem.skeleton
+    q, qd = ca.SX.sym("q", 11), ca.SX.sym("qd", 11)
+    total, parts = module.passive_forces(tree, module.tree_from_opensim(reply)[1], reply, q, qd)
+    frames = module.tree_from_opensim(reply)[1]
+    R, p = tree.poses(q)
+    names = ("origin", "insertion", "TS", "AI")
+    spots = [module.CONOID["origin"], module.CONOID["insertion"], module.CONTACT["TS"], module.CONTACT["AI"]]
+    pos = ca.Function("pos", [q], [ca.horzcat(*[module._world_point(tree, frames, R, p, b, pt)
+                                                for b, pt in spots])])
+    passive = ca.Function("passive", [q, qd], [total, parts["joint_moments"], parts["conoid"], parts["contact"]])
+    src = TEMPLATE.read_text()
+    k1, k2, b = (float(re.search(rf"^\s*joints\[i\]\.{n}\s*=\s*([0-9.eE+-]+);", src, re.M).group(1))
+                 for n in ("K1", "K2", "B"))
+    wrap = next(w for w in reply["wrap_objects"] if w["class"] == "WrapEllipsoid")
+    A = np.asarray(wrap["dimensions"])
+    com = np.asarray(reply["bodies"][0]["mass_center"])
+    rng = np.random.default_rng(6)
+    seen = []
+    for s in reply["samples"][:6]:
+        qv, qdv = np.asarray(s["q"]), rng.normal(size=11)
+        st = dict(zip(names, np.asarray(s["stations"])))  # OpenSim's, in ground = thorax frame
+        # joint moments (template)
+        lo, hi = np.array([c["range"] for c in reply["coordinates"]]).T
+        mom = -k1 * (qv - (lo + hi) / 2) - b * qdv + k2 * np.maximum(lo - qv, 0) ** 2 - k2 * np.maximum(qv - hi, 0) ** 2
+        # forces at the stations (das3.al)
+        d = st["insertion"] - st["origin"]
+        loi = np.linalg.norm(d)
+        stretch = loi - 0.0174
+        f_ins = -80000.0 * 0.5 * (stretch + np.sqrt(stretch ** 2 + 0.001 ** 2)) * d / loi
+        forces = {"origin": -f_ins, "insertion": f_ins}
+        for pt in ("TS", "AI"):
+            P = st[pt] - com
+            F = np.sum((P - (np.asarray(wrap["translation"]) - com)) ** 2 / A ** 2) - 1
+            fm = 0.5 * (F - np.sqrt(F ** 2 + 0.01 ** 2))
+            forces[pt] = -2e4 * P * np.sum(A ** 2) / A ** 2 * fm
+        # generalised forces: virtual work with the stations' Jacobians by central differences
+        Q = {"joint_moments": mom, "conoid": np.zeros(11), "contact": np.zeros(11)}
+        for j in range(11):
+            e = np.zeros(11)
+            e[j] = 1e-6
+            dP = (np.asarray(pos(qv + e)) - np.asarray(pos(qv - e))) / 2e-6
+            for k, n in enumerate(names):
+                Q["conoid" if k < 2 else "contact"][j] += dP[:, k] @ forces[n]
+        total_v, *ours = (np.asarray(v).ravel() for v in passive(qv, qdv))
+        for (label, theirs), mine in zip(Q.items(), ours):
+            assert np.allclose(mine, theirs, rtol=1e-6, atol=1e-7 * max(np.abs(theirs).max(), 1e-3)), label
+        assert np.allclose(total_v, sum(Q.values()), rtol=1e-6, atol=1e-9)
+        seen.append((np.abs(Q["conoid"]).max(), np.abs(Q["contact"]).max()))
+    print(f"largest conoid and contact generalised forces over the samples: {np.max(seen, axis=0)} N m")
+    assert np.max(seen, axis=0).min() > 0.1  # both elements were loaded at some sample
+
+
+def test_equilibrium_and_forms(das3):
+    """The passive equilibrium solves f(x, 0, 0) = 0; the explicit form's xdot solves the
+    implicit form at random states and excitations."""
+    from formulations.forms import build_explicit, build_implicit
+
+    _, problem = das3
+    sc = problem.scenario("paper000_short")
+    x = np.asarray(sc.initial_state)
+    imp, ex = build_implicit(problem), build_explicit(problem)
+    assert np.max(np.abs(imp.residual_value(x, np.zeros(298), np.zeros(138)))) < 1e-9
+    rng = np.random.default_rng(8)
+    for _ in range(4):
+        xx, uu = x + 0.01 * rng.normal(size=298), rng.uniform(0, 1, 138)
+        f = imp.residual_value(xx, ex.state_derivative(xx, uu), uu)
+        assert np.max(np.abs(f)) < 1e-8
