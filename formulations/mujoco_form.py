@@ -56,7 +56,8 @@ import numpy as np
 from . import ccompile
 from .forms import build_explicit
 from .kernels import C_SOURCES, MskKernel, compile_functions
-from .mjcf import _f, skeleton_mjcf
+from .mjcf import _f, skeleton_mjcf, tree_mjcf, unphysical_inertia
+from .skeleton3d import RigidBodyTree
 from .mujoco_base import VARIANTS, MuJoCoModelForm
 from .muscles.degroote2016 import DeGrooteMuscle
 from .muscles.spagele import SpageleMuscle
@@ -103,6 +104,9 @@ class MuJoCoForm(MuJoCoModelForm):
     forces: ca.Function
     act_slots: tuple = ()          # where each MuJoCo act sits in the problem's state vector
     path_fit: dict = field(default_factory=dict)
+    #: Where the MuJoCo model is not the problem's skeleton, and why (e.g. an inertia MuJoCo
+    #: refuses, balanced by its compiler).
+    model_notes: tuple = ()
     callback_calls: int = 0
     _numeric: object = field(default=None, repr=False)
     _stamp: tuple = field(default=None, repr=False)
@@ -258,7 +262,13 @@ def _tendon(problem, i, a, fit_points=11):
     # eq. 15 is not the derivative of eq. 14): both differences are measured on the box.
     J = ca.Function("dl", [q], [ca.jacobian(L, q), L, ca.hessian(L, q)[0],
                                 path.arms(q, problem.n_dof)])
-    grid = np.meshgrid(*[np.linspace(lo, hi, fit_points) for lo, hi in problem.coordinate_bounds])
+    used = [j for j in range(problem.n_dof) if j in _depends_on(J, problem)]
+    if fit_points ** len(used) > 1e6:
+        raise ValueError(f"{name}: its path depends on {len(used)} coordinates; a fixed tendon fitted on a "
+                         f"{fit_points}-point grid over their box needs {fit_points}^{len(used)} samples")
+    box = [np.linspace(lo, hi, fit_points) if j in used else np.zeros(1)
+           for j, (lo, hi) in enumerate(problem.coordinate_bounds)]
+    grid = np.meshgrid(*box)
     Q = np.stack([g.ravel() for g in grid], axis=1)
     Ls = np.array([float(J(qq)[1]) for qq in Q])
     arms = np.array([np.asarray(J(qq)[3]).ravel() for qq in Q])
@@ -277,6 +287,17 @@ def _tendon(problem, i, a, fit_points=11):
     joints = "".join(f"<joint joint='{problem.coordinate_names[j]}' coef='{_f(c)}'/>"
                      for j, c in enumerate(coef) if c != 0)
     return f"    <fixed name='{name}'>{joints}</fixed>", [], const, fit
+
+
+def _depends_on(J, problem) -> set:
+    """The coordinates a path depends on: nonzero dL/dq or moment arm at random postures."""
+    rng = np.random.default_rng(1)
+    out = set()
+    for _ in range(5):
+        q = np.array([rng.uniform(lo, hi) for lo, hi in problem.coordinate_bounds])
+        grad, arms = np.asarray(J(q)[0]).ravel(), np.asarray(J(q)[3]).ravel()
+        out |= {j for j in range(problem.n_dof) if grad[j] != 0 or arms[j] != 0}
+    return out
 
 
 def _is_linear(J, problem):
@@ -319,13 +340,13 @@ def build_mujoco(problem: Problem, variant: str = "matched", *, explicit=None) -
                 k += 1
     else:
         for i, (a, sl) in enumerate(zip(problem.actuators, slices)):
+            mp = muscle_mapping(a.muscle)  # first: a muscle MuJoCo cannot stand in for is refused at once
             xml, sites, const, fit = _tendon(problem, i, a)
             tendons.append(xml)
             for seg, sname, x, y in sites:
                 sites_by_body.setdefault(seg, []).append(
                     f"<site name='{sname}' pos='{_f(x)} {_f(y)} 0' size='0.002'/>")
             fits[a.muscle.name] = fit
-            mp = muscle_mapping(a.muscle)
             r0, r1 = mp["range"]
             lr0 = mp["slack"] + r0 * mp["L0"] - const
             lr1 = lr0 + (r1 - r0) * mp["L0"]
@@ -342,8 +363,16 @@ def build_mujoco(problem: Problem, variant: str = "matched", *, explicit=None) -
     if tendons:
         extra += "  <tendon>\n" + "\n".join(tendons) + "\n  </tendon>\n"
     extra += "  <actuator>\n" + "\n".join(acts) + "\n  </actuator>\n"
-    xml = skeleton_mjcf(problem.skeleton, problem.name, extra=extra,
-                        sites={b: "".join(v) for b, v in sites_by_body.items()})
+    notes = ()
+    if isinstance(problem.skeleton, RigidBodyTree):  # a 3D tree (das3): no sites (no straight paths)
+        notes = tuple(f"body {b.name!r}: principal inertia {', '.join(f'{v:.3g}' for v in b.inertia)} kg m^2 "
+                      f"breaks the triangle inequality (not a rigid body; MuJoCo refuses it), so MuJoCo's "
+                      f"balanceinertia sets all three to their mean {sum(b.inertia) / 3:.3g}: this form "
+                      f"integrates a different {b.name}" for b in unphysical_inertia(problem.skeleton))
+        xml = tree_mjcf(problem.skeleton, problem.name, extra=extra, balance=bool(notes))
+    else:
+        xml = skeleton_mjcf(problem.skeleton, problem.name, extra=extra,
+                            sites={b: "".join(v) for b, v in sites_by_body.items()})
     MuJoCoForm.uninstall()  # callbacks are global and run during compilation
     model = mujoco.MjModel.from_xml_string(xml)
     data = mujoco.MjData(model)
@@ -361,4 +390,4 @@ def build_mujoco(problem: Problem, variant: str = "matched", *, explicit=None) -
     return MuJoCoForm(name=problem.name, variant=variant, problem=problem, model=model, data=data,
                       n_states=problem.n_states, n_controls=problem.n_muscles,
                       angle_indices=tuple(range(problem.n_dof)), excitation_actuators=tuple(excite),
-                      forces=forces, act_slots=tuple(slots), path_fit=fits)
+                      forces=forces, act_slots=tuple(slots), path_fit=fits, model_notes=notes)

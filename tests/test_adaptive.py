@@ -80,3 +80,42 @@ def test_a_sundials_call_past_its_limit_is_killed_and_recorded():
     assert (value, status) == (None, "failed") and "ZeroDivisionError" in message
     value, status, _ = run_bounded(lambda: np.arange(5.0), 5.0)
     assert status == "ok" and value.tolist() == [0.0, 1.0, 2.0, 3.0, 4.0]
+
+
+@pytest.mark.parametrize("name", ["orego", "vdpol"])
+def test_idas_compares_as_a_method_with_cvodes_on_the_stiff_test_set(name):
+    """Through the user-model API at rtol 1e-8 with 1001 outputs, IDAS on the implicit form
+    finishes OREGO and VDPOL like CVODES-BDF on the explicit one: steps within 1.5x and end
+    values within 1e-5 mixed error of the published ones. With the embedding's algebraic
+    z = xdot in its error test, IDAS stopped here ('mxstep steps taken before reaching
+    tout' on OREGO at t = 23.3 s; on VDPOL 17 575 steps against CVODES' 1808, measured)."""
+    from test_certified_reference import TEST_SET
+
+    f, y0, t_end, _, _, published = TEST_SET[name]
+    n = len(y0)
+    x, xd, u = ca.SX.sym("x", n), ca.SX.sym("xd", n), ca.SX.sym("u", 1)
+    ode = explicit_from_expressions(x, u, f(x), name=name)
+    M = ca.DM.eye(n) + 0.5 * ca.DM.ones(n, n) / n
+    dae = implicit_from_expressions(x, xd, u, M @ (xd - f(x)) + 0.1 * (ca.tanh(xd) - ca.tanh(f(x))), name=name)
+    sc = Scenario(name, "", t_end, y0, ExcitationSchedule((0.0,), ((0.0,),)))
+    grid = np.linspace(0.0, t_end, 1001)
+    pub = np.array(published)
+    got = {m: solve_adaptive(form, sc, m, 1e-8, grid=grid, time_limit=120.0)
+           for m, form in (("cvodes_bdf", ode), ("idas", dae))}
+    for m, r in got.items():
+        assert r.status == "ok", (m, r.message)
+        assert np.max(np.abs(r.x[-1] - pub) / (1 + np.abs(pub))) < 1e-5, m
+    assert got["idas"].stats["n_steps"] <= 1.5 * got["cvodes_bdf"].stats["n_steps"]
+
+
+def test_explicit_runge_kutta_pairs_report_their_mean_step():
+    """RK23 (MATLAB's ode23 pair) at MATLAB's default tolerances: the mean step is the span
+    over the steps, and the right-hand side ran compiled where a compiler runs."""
+    from bench.methods.adaptive import MATLAB_DEFAULTS
+
+    ex, _ = oscillator_forms()
+    res = solve_adaptive(ex, SCENARIO, "scipy_rk23", MATLAB_DEFAULTS["rtol"], atol=MATLAB_DEFAULTS["atol"])
+    assert res.status == "ok"
+    assert res.stats["mean_step_s"] == pytest.approx(SCENARIO.duration / res.stats["n_steps"])
+    assert res.stats["rhs"] in ("compiled", "vm") and res.stats["n_jac"] == 0
+    assert float(np.max(np.abs(res.x[:, 0] - exact(res.t)))) < 1e-2

@@ -275,3 +275,28 @@ def test_equilibrium_and_forms(das3):
         xx, uu = x + 0.01 * rng.normal(size=298), rng.uniform(0, 1, 138)
         f = imp.residual_value(xx, ex.state_derivative(xx, uu), uu)
         assert np.max(np.abs(f)) < 1e-8
+
+
+def test_short_experiment_rosenbrock1_at_3_and_6_ms(das3):
+    """Paper 000's test, first 0.3 s (ramp to full excitation by 0.2 s, then held): against
+    CVODES-BDF at rtol 1e-9 on the explicit form, Rosenbrock-1 at 3 ms is within 1.5x of the
+    paper's 0.11 deg RMS (measured 0.124 deg against the certified reference) and at 6 ms
+    leaves the 10 deg ceiling (the paper: unstable at 6 ms)."""
+    from bench.methods.adaptive import solve_adaptive
+    from bench.methods.simulate import simulate
+    from formulations.forms import build_explicit, build_implicit
+
+    _, problem = das3
+    sc = problem.scenario("paper000_short")
+    assert sc.duration == 0.3
+    imp, ex = build_implicit(problem), build_explicit(problem)
+    err = {}
+    for h in (0.003, 0.006):
+        run = simulate(imp, "rosenbrock1", sc, h, backend="vm")
+        ref = solve_adaptive(ex, sc, "cvodes_bdf", 1e-9, grid=run.t)
+        assert run.status == "ok" and ref.status == "ok", (run.status, ref.message)
+        d = np.degrees(run.x[:, :11] - ref.x[:, :11])
+        err[h] = (float(np.sqrt(np.mean(d ** 2))), float(np.abs(d).max()))
+    print(f"Rosenbrock-1 RMS / max angle error: 3 ms {err[0.003]}, 6 ms {err[0.006]} deg")
+    assert 0.11 / 1.5 <= err[0.003][0] <= 0.11 * 1.5
+    assert err[0.006][1] > 10.0
