@@ -71,7 +71,15 @@ def is_imported(name: str) -> bool:
 
 def default_scenario(name: str) -> str:
     """The scenario a problem runs when none is named."""
+    if name in DATA_PROBLEMS:
+        return next(iter(_data_module(name).SCENARIOS))
     return "ramp" if is_imported(name) else next(iter(get_problem(name).scenarios))
+
+
+def _data_module(name: str):
+    import sys
+
+    return sys.modules[DATA_PROBLEMS[name].__module__]
 
 
 def scenario_duration(name: str, scenario: str | None) -> float:
@@ -81,6 +89,12 @@ def scenario_duration(name: str, scenario: str | None) -> float:
         if sc not in DURATIONS:
             raise ValueError(f"problem {name!r} has scenarios {', '.join(DURATIONS)}, not {scenario!r}")
         return DURATIONS[sc]
+    if name in DATA_PROBLEMS:  # known without reading the data (a run without them records skips)
+        table = _data_module(name).SCENARIOS
+        sc, _ = split_constant(scenario or default_scenario(name))
+        if sc not in table:
+            raise ValueError(f"problem {name!r} has scenarios {', '.join(table)}, not {scenario!r}")
+        return table[sc]
     return get_problem(name).scenario(scenario).duration
 
 

@@ -157,7 +157,9 @@ def test_muscle_model_equals_the_templates_c(das3, template_lib):
 
 
 def test_explicit_fiber_velocity_solves_the_templates_imbalance(das3, template_lib):
-    """The explicit form's closed-form sdot zeroes the template's g to rounding."""
+    """The explicit form's closed-form sdot zeroes the template's g to rounding, also where
+    a pennated fibre has been driven past perpendicular to its tendon (s < 0: cos p < 0;
+    the file's paths take twenty elements there in paper 000's test)."""
     _, problem = das3
     rng = np.random.default_rng(4)
     A, S, LM = ca.SX.sym("a"), ca.SX.sym("s"), ca.SX.sym("L")
@@ -166,8 +168,7 @@ def test_explicit_fiber_velocity_solves_the_templates_imbalance(das3, template_l
         m = act.muscle
         fn = ca.Function("v", [A, S, LM], [m.state_derivative([S, A], 0.5, LM, 0)[0]])
         p = np.array([m.lceopt, m.pennopt, m.fmax, m.vmax, m.lslack, m.peeslack])
-        for a in (0.0, 0.3, 1.0):
-            s = rng.uniform(0.6, 1.5)
+        for a, s in zip((0.0, 0.3, 1.0, 0.0, 1.0), (*rng.uniform(0.6, 1.5, 3), *rng.uniform(-0.5, -1e-3, 2))):
             L = m.lslack * rng.uniform(0.97, 1.06) + s * m.lceopt
             sd = float(fn(a, s, L))
             out = np.zeros(8)

@@ -35,7 +35,7 @@ from formulations.collocation import SCHEMES
 from formulations.mujoco_base import VARIANTS
 
 from ..methods import METHODS
-from ..studies import (ActivationCheckStudy, AdaptiveStudy, CostateStudy, KickStudy, LimitStudy,
+from ..studies import (ActivationCheckStudy, AdaptiveStudy, CostateStudy, Das3Study, KickStudy, LimitStudy,
                        MocoComparisonStudy, MocoPeerTestStudy, PostOptimalityStudy, RedundancyStudy,
                        ScalingStudy, SolverStudy, StiffnessStudy, Study, paper_configs)
 from ..sweeps import Sweep
@@ -149,6 +149,31 @@ def quick() -> list[Item]:
     return sweeps
 
 
+#: DAS3 (paper 000's model; needs --data) on paper 000's 4 s test: implicit steps with the
+#: paper's 3 and 6 ms and the steps between them (its stability limit lies there), explicit
+#: and MuJoCo from 1 us (ode23 averaged ~2 us in the paper).
+DAS3_IMPLICIT_STEPS = tuple(sorted(set(steps_125(1e-4, 2e-2) + (3e-3, 4e-3, 6e-3))))
+DAS3_EXPLICIT_STEPS = steps_125(1e-6, 1e-4)
+DAS3_MUJOCO_STEPS = steps_125(1e-6, 1e-3)
+
+
+def das3_items() -> list[Item]:
+    """Paper 000's experiment on DAS3: every method's sweep, the adaptive solvers (ode23's
+    pair and the others at MATLAB's default tolerances beside the stiff ones' sweep) and the
+    DAS3 study (checks against OpenSim; the paper's own measure)."""
+    out = []
+    for sw in _all_methods("das3", DAS3_IMPLICIT_STEPS, "paper000", 1, 3600.0, mujoco_steps=DAS3_MUJOCO_STEPS):
+        if sw.form == "explicit":
+            sw = replace(sw, steps=DAS3_EXPLICIT_STEPS)
+        out.append(sw)
+    matlab = tuple((m, 1e-3, 1e-6) for m in ("scipy_rk23", "scipy_rk45", "scipy_dop853"))
+    out.append(AdaptiveStudy(problems=("das3",), scenario="paper000",
+                             methods=("cvodes_bdf", "idas", "scipy_radau", "scipy_bdf"),
+                             tolerances=(1e-3, 1e-4, 1e-6, 1e-8), runs=matlab, time_limit=1800.0))
+    out.append(Das3Study())
+    return out
+
+
 STIFF_ARM_EXPLICIT_STEPS = {"explicit_euler": steps_125(1e-6, 1e-3), "rk4": steps_125(2e-6, 1e-3)}
 STIFF_ARM_MUJOCO_STEPS = (2e-6, 5e-6, 1e-5, 1e-4, 1e-3)
 STIFF_ARM_IMPLICIT_STEPS = tuple(sorted(steps_125(1e-5, 2e-2) + (3e-3, 6e-3)))
@@ -176,6 +201,8 @@ def nightly() -> list[Item]:
             sw = Sweep(sw.problem, sw.form, sw.method, STIFF_ARM_EXPLICIT_STEPS[sw.method],
                        sw.scenario, sw.repeats, sw.time_limit)
         sweeps.append(sw)
+    # Paper 000 on its own model, DAS3 (needs --data; skipped without it).
+    sweeps += das3_items()
     # Paper 001 (Tables 1-4, Fig. 4): 100 and 200 LGR intervals, both starts, both bounds,
     # formulation 3 over the other transcriptions. The OpenSim problems need --data.
     # Evaluation modes measured on gait10dof18musc (formulation 3, arbitrary start, median

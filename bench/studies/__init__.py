@@ -9,13 +9,15 @@ The protocol is :mod:`bench.studies.base` (:class:`Study`). The studies:
 - ``optimality.py`` — costates and finite-difference sensitivities (paper 001 Table 5),
   the static-vs-dynamic limit, and paper 002's time-optimal kick;
 - ``solvers.py`` — the NLP solvers and evaluation modes on the same NLPs;
-- ``moco.py`` — OpenSim Moco side by side, and OpenSim's activation dynamics checked.
+- ``moco.py`` — OpenSim Moco side by side, and OpenSim's activation dynamics checked;
+- ``das3.py`` — paper 000's own model against OpenSim, and its experiment the paper's way.
 
 A study's rows have the store kind ``study:<kind>``; its report section
 (:data:`reports.sections.SECTIONS`) reads them.
 """
 
 from .adaptive import AdaptiveStudy
+from .das3 import Das3Study
 from .base import MultiProblemStudy, Study
 from .moco import ActivationCheckStudy, MocoComparisonStudy, MocoPeerTestStudy
 from .optimality import CostateStudy, KickStudy, LimitStudy, PostOptimalityStudy
@@ -24,7 +26,7 @@ from .scaling import ScalingStudy
 from .solvers import SolverStudy
 from .stiffness import StiffnessStudy
 
-__all__ = ["Study", "MultiProblemStudy", "AdaptiveStudy", "ActivationCheckStudy", "MocoComparisonStudy",
+__all__ = ["Study", "MultiProblemStudy", "AdaptiveStudy", "Das3Study", "ActivationCheckStudy", "MocoComparisonStudy",
            "MocoPeerTestStudy", "CostateStudy", "KickStudy", "LimitStudy", "PostOptimalityStudy",
            "RedundancyConfig", "RedundancyStudy", "paper_configs", "ScalingStudy", "SolverStudy",
            "StiffnessStudy"]

@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass
 
 from formulations.catalog import cached_form, default_scenario, get_problem
+from formulations.external import DataUnavailable
 
 from ..methods.adaptive import ADAPTIVE_METHODS, TOLERANCES, solve_adaptive
 from ..results.store import ResultRow
@@ -51,10 +52,13 @@ class AdaptiveStudy(MultiProblemStudy):
                 sc_name = self.scenario or default_scenario(name)
                 scenario = get_problem(name).scenario(sc_name)
                 ref, _ = reference_for(name, sc_name, ctx)
-            except Exception as exc:
+            except Exception as exc:  # missing data is a skip with the reason, anything else a failure
+                skipped = isinstance(exc, DataUnavailable)
                 yield [ResultRow(case_id=f"{name}/adaptive", problem=name, form="explicit", method=m,
-                                 params={}, metric="rms_error_deg", value=None, unit="deg", status="failed",
-                                 message=f"{type(exc).__name__}: {exc}") for m in self.methods], {}
+                                 params={}, metric="rms_error_deg", value=None, unit="deg",
+                                 status="skipped" if skipped else "failed",
+                                 message=f"skipped: {exc}" if skipped else f"{type(exc).__name__}: {exc}")
+                       for m in self.methods], {}
                 continue
             runs = [(m, rtol, None) for m in self.methods for rtol in self.tolerances] + list(self.runs)
             for method, rtol, atol in runs:

@@ -130,15 +130,20 @@ class DAS3Muscle:
                 - DAMPING * sdot)
 
     def _fiber_velocity(self, a, s, length):
-        """sdot with g(a, s, sdot, L) = 0. With k = a F1 cos p, e = 0.001 / cos p and
-        R = F4 - F3 cos p, g = 0 reads k F2(v) + e v = R for v = Lcedot; the left side
-        increases with v, so v < 0 exactly when R < k, and on each branch multiplying out
-        F2's denominator (positive there) gives a quadratic alpha v^2 + beta v + gamma = 0
-        whose product of roots is gamma / alpha <= 0: the root of the branch's sign."""
+        """sdot with g(a, s, sdot, L) = 0. With c = cos p, v = Lcedot = c sdot, g = 0 reads
+        k F2(v) + e v = R for k = a F1 c, e = 0.001 / c and R = F4 - F3 c. Where c > 0 (every
+        physical state) the left side increases with v; where c < 0 (a pennated fibre driven
+        past perpendicular to its tendon, s < 0: outside the model's physics but on its
+        equations) it decreases, and multiplying by sign(c) gives the same form with k, e
+        >= 0. So v < 0 exactly when R' < k' (primes: times sign(c)), and on each branch
+        multiplying out F2's denominator (positive there) gives a quadratic
+        alpha v^2 + beta v + gamma = 0 whose product of roots gamma / alpha <= 0: the root of
+        the branch's sign, taken by the cancellation-free formula."""
         lce, cosp = self._geometry(s)
-        k = a * self._f1(lce) * cosp
-        e = DAMPING / cosp
-        R = self._f4(s, length) - self._f3(lce) * cosp
+        sign = ca.sign(cosp) if not isinstance(cosp, float) else 1.0
+        k = a * self._f1(lce) * cosp * sign
+        e = DAMPING / (cosp * sign)
+        R = (self._f4(s, length) - self._f3(lce) * cosp) * sign
         V, A, c = self.vmax, HILL_A, self.c3
         # shortening: (e/A) v^2 - (k + e V + R/A) v + (R - k) V = 0, the negative root
         al, be, ga = e / A, -(k + e * V + R / A), (R - k) * V

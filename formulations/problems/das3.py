@@ -61,6 +61,9 @@ CONTACT = {"eps": 0.01, "stiffness": 2e4, "TS": ("scapula_r", (-0.1274, -0.0228,
 #: Paper 000's experiment: ramp to full excitation by 0.2 s, hold to 2.0 s, off, run to 4.0 s.
 EXPERIMENT = {"ramp_end": 0.2, "hold_end": 2.0, "duration": 4.0, "short_duration": 0.3}
 
+#: Scenario name -> duration (s), known without the data.
+SCENARIOS = {"paper000": EXPERIMENT["duration"], "paper000_short": EXPERIMENT["short_duration"]}
+
 FILES = {"model": "das3.osim", "paths": "build/tmp/musclepoly.txt"}
 #: The modules this problem is built by (a run's components, beside this one).
 COMPONENTS = ("formulations.muscles.das3_muscle", "formulations.opensim_skeleton",
