@@ -153,7 +153,7 @@ def quick() -> list[Item]:
 #: paper's 3 and 6 ms and the steps between them (its stability limit lies there), explicit
 #: and MuJoCo from 1 us (ode23 averaged ~2 us in the paper).
 DAS3_IMPLICIT_STEPS = tuple(sorted(set(steps_125(1e-4, 2e-2) + (3e-3, 4e-3, 6e-3))))
-DAS3_EXPLICIT_STEPS = steps_125(1e-6, 1e-4)
+DAS3_EXPLICIT_STEPS = steps_125(1e-6, 2e-4)
 DAS3_MUJOCO_STEPS = steps_125(1e-6, 1e-3)
 
 
