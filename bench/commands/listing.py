@@ -5,8 +5,9 @@ suites."""
 from __future__ import annotations
 
 import os
+import sys
 
-from formulations.catalog import FORMS, PROBLEMS, describe, registry
+from formulations.catalog import DATA_PROBLEMS, FORMS, PROBLEMS, describe, registry
 from formulations.collocation import SCHEMES
 from formulations.external import DATA_ENV
 from formulations.muscles import MUSCLE_MODELS
@@ -39,6 +40,11 @@ def _problems() -> None:
     print(f"MyoSuite models (need --data or {DATA_ENV} with myo_sim/; {'set: ' + data if data else 'not set'}):")
     for name, rel in MYOSUITE.items():
         print(f"  {name:16s} myo_sim/{rel}")
+    print(f"models read from the data directory (--data or {DATA_ENV}):")
+    for name, build in DATA_PROBLEMS.items():
+        mod = sys.modules[build.__module__]
+        print(f"  {name:16s} {mod.SUMMARY} ({', '.join(mod.FILES.values())} under {name}/); "
+              f"scenarios: {', '.join(mod.SCENARIOS)}")
     try:
         models = registry()
     except ValueError as exc:

@@ -63,6 +63,8 @@ import numpy as np
 import scipy.integrate as si
 
 from formulations.consistent import consistent_state_derivative
+from formulations.kernels import KernelUnavailable, form_kernels
+from formulations.numeric import NumericFunction
 from formulations.scenario import Scenario
 from reference.certified import (grid_in, reference_grid, segment_outputs, segment_params, segments,
                                 sundials_dae, sundials_solve)
@@ -122,9 +124,6 @@ def _add(stats, **kw):
 def fast_rhs(form):
     """(xdot(x, u), "compiled" or "vm"): the explicit form's right-hand side compiled where a C
     compiler runs (its ``rhs`` kernel through ``casadi.external``), else the VM's."""
-    from formulations.kernels import KernelUnavailable, form_kernels
-    from formulations.numeric import NumericFunction
-
     try:
         fn = NumericFunction(form_kernels(form)["rhs"].function)
     except (KernelUnavailable, OSError, RuntimeError):

@@ -27,6 +27,7 @@ import numpy as np
 
 from formulations.catalog import cached_form, get_problem
 from formulations.external import DataUnavailable
+from formulations.problems import das3
 
 from ..methods.adaptive import MATLAB_DEFAULTS, solve_adaptive
 from ..methods.simulate import simulate
@@ -72,8 +73,6 @@ class Das3Study(Study):
         yield from self._experiment(cache_dir, log)
 
     def _checks(self, log):
-        from formulations.problems import das3
-
         base = dict(case_id="das3/checks", problem=self.problem, form="skeleton", method="opensim",
                     params={"samples": self.samples, "seed": 0})
         try:

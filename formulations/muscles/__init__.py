@@ -16,6 +16,8 @@ MUSCLE_MODELS = {
     "degroote2016": "De Groote et al. 2016 Hill-type MTU, published curves (compliant or rigid tendon)",
     "opensim_dgf2016": "De Groote 2016 family with OpenSim 4.6 DeGrooteFregly2016Muscle constants",
     "spagele": "Spägele 1998 muscle of Stelzer & von Stryk (rigid tendon, calcium dynamics)",
+    "das3": "DAS3's muscle as paper 000 ran it (das3_mex_template.c): projected CE state, Hill/Katz "
+            "force-velocity, first-order activation",
 }
 
 __all__ = [

@@ -44,7 +44,9 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from ..equilibrium import static_equilibrium
 from ..external import DATA_ENV, DataUnavailable
+from ..forms import build_implicit
 from ..muscles.das3_muscle import DAS3Muscle
 from ..opensim_skeleton import read_opensim_model, station, tree_from_opensim
 from ..problem import Actuator, MusclePath, Problem
@@ -61,6 +63,7 @@ CONTACT = {"eps": 0.01, "stiffness": 2e4, "TS": ("scapula_r", (-0.1274, -0.0228,
 #: Paper 000's experiment: ramp to full excitation by 0.2 s, hold to 2.0 s, off, run to 4.0 s.
 EXPERIMENT = {"ramp_end": 0.2, "hold_end": 2.0, "duration": 4.0, "short_duration": 0.3}
 
+SUMMARY = "paper 000's shoulder-arm model DAS3: 11 DOF, 138 muscle elements, 298 states"
 #: Scenario name -> duration (s), known without the data.
 SCENARIOS = {"paper000": EXPERIMENT["duration"], "paper000_short": EXPERIMENT["short_duration"]}
 
@@ -278,9 +281,6 @@ def build(data_dir: str | None = None) -> Problem:
 
 @lru_cache(maxsize=4)
 def _rest(problem: Problem, guess: tuple) -> tuple:
-    from ..equilibrium import static_equilibrium
-    from ..forms import build_implicit
-
     x_eq, info = static_equilibrium(build_implicit(problem), np.asarray(guess))
     if not info["converged"]:
         raise RuntimeError(f"das3: the passive equilibrium f(x, 0, 0) = 0 was not found ({info['method']}, "
