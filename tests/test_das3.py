@@ -301,3 +301,33 @@ def test_short_experiment_rosenbrock1_at_3_and_6_ms(das3):
     print(f"Rosenbrock-1 RMS / max angle error: 3 ms {err[0.003]}, 6 ms {err[0.006]} deg")
     assert 0.11 / 1.5 <= err[0.003][0] <= 0.11 * 1.5
     assert err[0.006][1] > 10.0
+
+
+def test_mujoco_form_as_far_as_it_can_be_built(das3):
+    """The matched MuJoCo form: the tree as MJCF (each CustomJoint's massless links merged
+    into one body with its hinges in order); MuJoCo refuses DAS3's clavicle inertia (A + B <
+    C), so its balanceinertia changes that one body and the form says so: the mass matrix
+    then differs from ours by the clavicle alone (below 1e-4 relative), gravity's bias too.
+    The native variant is refused at once, naming the muscle MuJoCo has no mapping for."""
+    import mujoco
+
+    from formulations.mujoco_form import build_mujoco
+
+    _, problem = das3
+    form = build_mujoco(problem, "matched")
+    assert len(form.model_notes) == 1 and "clavicle_r" in form.model_notes[0]
+    m, d = form.model, form.data
+    assert (m.nq, m.nv, m.nu) == (11, 11, 276)
+    q = ca.SX.sym("q", 11)
+    M = ca.Function("M", [q], [problem.skeleton.mass_matrix(q)])
+    rng = np.random.default_rng(9)
+    for _ in range(3):
+        d.qpos[:] = np.asarray(problem.scenario("paper000_short").initial_state[:11]) + 0.1 * rng.normal(size=11)
+        d.qvel[:] = 0
+        mujoco.mj_forward(m, d)
+        Mm = np.zeros((11, 11))
+        mujoco.mj_fullM(m, d, Mm)
+        ours = np.asarray(M(d.qpos))
+        assert np.abs(Mm - ours).max() / np.abs(ours).max() < 1e-4
+    with pytest.raises(ValueError, match="no MuJoCo muscle mapping for DAS3Muscle"):
+        build_mujoco(problem, "native")

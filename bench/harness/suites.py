@@ -151,10 +151,11 @@ def quick() -> list[Item]:
 
 #: DAS3 (paper 000's model; needs --data) on paper 000's 4 s test: implicit steps with the
 #: paper's 3 and 6 ms and the steps between them (its stability limit lies there), explicit
-#: and MuJoCo from 1 us (ode23 averaged ~2 us in the paper).
+#: from 1 us (ode23 averaged ~2 us in the paper), MuJoCo from 5 us (its Euler step is stable
+#: at 10 us on the 0.3 s test, measured; each 1 us sweep would take 6 minutes per integrator).
 DAS3_IMPLICIT_STEPS = tuple(sorted(set(steps_125(1e-4, 2e-2) + (3e-3, 4e-3, 6e-3))))
 DAS3_EXPLICIT_STEPS = steps_125(1e-6, 2e-4)
-DAS3_MUJOCO_STEPS = steps_125(1e-6, 1e-3)
+DAS3_MUJOCO_STEPS = steps_125(5e-6, 1e-3)
 
 
 def das3_items() -> list[Item]:
