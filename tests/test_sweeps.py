@@ -62,3 +62,36 @@ def test_bad_sweeps_rejected(kwargs, needle):
     args.update(kwargs)
     with pytest.raises(ValueError, match=needle):
         Sweep(**args)
+
+
+def test_nightly_runs_paper000_on_das3():
+    """The nightly suite holds paper 000's experiment on DAS3: Rosenbrock-1 at the paper's 3 and
+    6 ms and between them, explicit steps from 1 us, ode23's pair at MATLAB's defaults, and
+    the DAS3 study (recorded as skipped without --data, not failed: tested in test_das3)."""
+    from bench.harness.suites import nightly
+    from bench.studies import AdaptiveStudy, Das3Study
+
+    items = nightly()
+    ros = [i for i in items if getattr(i, "problem", None) == "das3" and getattr(i, "method", None) == "rosenbrock1"]
+    assert len(ros) == 1 and ros[0].scenario == "paper000" and {3e-3, 4e-3, 6e-3} <= set(ros[0].steps)
+    euler = next(i for i in items if getattr(i, "problem", None) == "das3" and getattr(i, "method", None) == "explicit_euler")
+    assert min(euler.steps) == 1e-6
+    assert any(isinstance(i, Das3Study) and i.scenario == "paper000" for i in items)
+    adaptive = next(i for i in items if isinstance(i, AdaptiveStudy) and i.problems == ("das3",))
+    assert ("scipy_rk23", 1e-3, 1e-6) in adaptive.runs
+
+
+def test_das3_without_its_data_is_skipped_with_the_reason(tmp_path, monkeypatch):
+    """A user's clone without the DAS3 files: the study's rows and the adaptive study's are
+    'skipped' with what to pass, never failures; the sweeps' durations need no data."""
+    from bench.studies import AdaptiveStudy, Das3Study
+    from formulations.catalog import _data_problem, scenario_duration
+
+    monkeypatch.setenv("MSKBENCH_DATA", str(tmp_path))
+    _data_problem.cache_clear()
+    assert scenario_duration("das3", "paper000") == 4.0 and scenario_duration("das3", "paper000_short") == 0.3
+    rows = [r for batch, _ in Das3Study().run(cache_dir=str(tmp_path / "refs"), log=lambda *a: None) for r in batch]
+    rows += [r for batch, _ in AdaptiveStudy(problems=("das3",), scenario="paper000").run(
+        cache_dir=str(tmp_path / "refs"), log=lambda *a: None) for r in batch]
+    assert rows and {r.status for r in rows} == {"skipped"}
+    assert all("das3/das3.osim" in r.message and "--data" in r.message for r in rows)
