@@ -23,13 +23,12 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 
 from .ccompile import cache_root, check_cache_root
+from .opensim_process import run_worker
 from .skeleton3d import Body, Joint, RigidBodyTree
 
 WORKER = Path(__file__).with_name("opensim_model_worker.py")
@@ -64,23 +63,7 @@ def read_opensim_model(path, *, samples: int = 0, seed: int = 0, spread: float =
             return json.loads(cached.read_text())
         except (OSError, ValueError):  # a truncated cache file is read again from OpenSim
             pass
-    exe = python or sys.executable
-    try:
-        proc = subprocess.run([exe, str(WORKER)], input=json.dumps(request), capture_output=True,
-                              text=True, timeout=timeout)
-    except subprocess.TimeoutExpired as exc:
-        raise RuntimeError(f"OpenSim model worker timed out after {timeout:g} s on {path!r}") from exc
-    marked = [line.split("MSKBENCH-ERROR: ", 1)[1] for line in proc.stderr.splitlines()
-              if "MSKBENCH-ERROR: " in line]
-    if proc.returncode == 2 and marked:
-        raise ValueError(marked[-1])
-    if proc.returncode != 0:
-        hint = ""
-        if "No module named 'opensim'" in proc.stderr:
-            hint = (f" The 'opensim' package is not installed for {exe}: install it with "
-                    f"`pip install 'mskbench[opensim]'` (opensim 4.6, CPython 3.11 only).")
-        raise RuntimeError(f"OpenSim model worker failed on {path!r} (exit {proc.returncode}).{hint} "
-                           f"stderr:\n{proc.stderr[-2000:]}")
+    proc = run_worker(WORKER, request, f"OpenSim model worker on {path!r}", python, timeout)
     reply = json.loads(proc.stdout)
     check_cache_root()
     cached.parent.mkdir(parents=True, exist_ok=True)

@@ -89,16 +89,11 @@ def test_idas_compares_as_a_method_with_cvodes_on_the_stiff_test_set(name):
     values within 1e-5 mixed error of the published ones. With the embedding's algebraic
     z = xdot in its error test, IDAS stopped here ('mxstep steps taken before reaching
     tout' on OREGO at t = 23.3 s; on VDPOL 17 575 steps against CVODES' 1808, measured)."""
-    from test_certified_reference import TEST_SET
+    from test_certified_reference import TEST_SET, test_set_forms
 
-    f, y0, t_end, _, _, published = TEST_SET[name]
-    n = len(y0)
-    x, xd, u = ca.SX.sym("x", n), ca.SX.sym("xd", n), ca.SX.sym("u", 1)
-    ode = explicit_from_expressions(x, u, f(x), name=name)
-    M = ca.DM.eye(n) + 0.5 * ca.DM.ones(n, n) / n
-    dae = implicit_from_expressions(x, xd, u, M @ (xd - f(x)) + 0.1 * (ca.tanh(xd) - ca.tanh(f(x))), name=name)
-    sc = Scenario(name, "", t_end, y0, ExcitationSchedule((0.0,), ((0.0,),)))
-    grid = np.linspace(0.0, t_end, 1001)
+    published = TEST_SET[name][5]
+    ode, dae, sc = test_set_forms(name)
+    grid = np.linspace(0.0, sc.duration, 1001)
     pub = np.array(published)
     got = {m: solve_adaptive(form, sc, m, 1e-8, grid=grid, time_limit=120.0)
            for m, form in (("cvodes_bdf", ode), ("idas", dae))}

@@ -28,7 +28,7 @@ PACKAGES = ("formulations", "reference", "reports", "bench")
 LAYERS = (
     # formulations: models, then problems, then the catalog, then what is built on problems
     ("formulations.notices", "formulations.ccompile", "formulations.numeric", "formulations.scenario",
-     "formulations.external",
+     "formulations.external", "formulations.opensim_process",
      "formulations.consistent", "formulations.equilibrium", "formulations.muscles",
      "formulations.collocation"),
     ("formulations.skeleton", "formulations.skeleton3d", "formulations.coupled", "formulations.kernels",

@@ -113,6 +113,23 @@ TEST_SET = {
 }
 
 
+def test_set_forms(name):
+    """(explicit form, implicit form, scenario) of test-set problem ``name`` as a user writes
+    them: the implicit one with a constant non-diagonal mass matrix and a term nonlinear in
+    xdot (M v + 0.1 tanh(v) is strictly monotone, so xdot = F(x) is its only root), so Newton
+    iterates and IDAS sees a true implicit residual."""
+    f, y0, t_end = TEST_SET[name][:3]
+    n = len(y0)
+    x, xd, u = ca.SX.sym("x", n), ca.SX.sym("xd", n), ca.SX.sym("u", 1)
+    ode = explicit_from_expressions(x, u, f(x), name=name)
+    M = ca.DM.eye(n) + 0.5 * ca.DM.ones(n, n) / n
+    dae = implicit_from_expressions(x, xd, u, M @ (xd - f(x)) + 0.1 * (ca.tanh(xd) - ca.tanh(f(x))), name=name)
+    return ode, dae, Scenario(name, "Test Set for IVP Solvers", t_end, y0, ExcitationSchedule((0.0,), ((0.0,),)))
+
+
+test_set_forms.__test__ = False  # a helper, not a test
+
+
 @pytest.mark.parametrize("name", ["hires", pytest.param("vdpol", marks=pytest.mark.nightly),
                                   pytest.param("orego", marks=pytest.mark.nightly),
                                   pytest.param("rober", marks=pytest.mark.nightly)])
@@ -123,16 +140,8 @@ def test_stiff_test_set_through_the_user_model_api(name):
     everywhere. HIRES certifies on both paths, ROBER on the explicit one (IDAS fails at
     t = 0); on van der Pol and OREGO the BDF second opinions differ at the fast fronts, and
     each reference says so."""
-    f, y0, t_end, grid_step, atol, published = TEST_SET[name]
-    n = len(y0)
-    x, xd, u = ca.SX.sym("x", n), ca.SX.sym("xd", n), ca.SX.sym("u", 1)
-    ode = explicit_from_expressions(x, u, f(x), name=name)
-    # The implicit form a user might write: a constant non-diagonal mass matrix and a term
-    # nonlinear in xdot (M v + 0.1 tanh(v) is strictly monotone, so xdot = F(x) is its only
-    # root), so Newton iterates and IDAS sees a true implicit residual.
-    M = ca.DM.eye(n) + 0.5 * ca.DM.ones(n, n) / n
-    dae = implicit_from_expressions(x, xd, u, M @ (xd - f(x)) + 0.1 * (ca.tanh(xd) - ca.tanh(f(x))), name=name)
-    sc = Scenario(name, "Test Set for IVP Solvers", t_end, y0, ExcitationSchedule((0.0,), ((0.0,),)))
+    _, _, _, grid_step, atol, published = TEST_SET[name]
+    ode, dae, sc = test_set_forms(name)
     settings = ReferenceSettings(grid_step=grid_step, atol=atol)
     explicit = certified_reference(sc, explicit=ode, settings=settings)
     only = certified_reference(sc, implicit=dae, settings=settings)

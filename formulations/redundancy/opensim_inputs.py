@@ -11,13 +11,12 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from ..opensim_process import run_worker
 from .data import RedundancyData, read_opensim_table
 
 WORKER = Path(__file__).with_name("opensim_id_worker.py")
@@ -43,23 +42,7 @@ def _check_file(arg: str, path, suffixes) -> str:
 
 def run_opensim_worker(request: dict, python: str | None = None, timeout: float = 900.0) -> dict:
     """Run the worker on ``request``; returns its reply. Raises with the worker's message."""
-    exe = python or sys.executable
-    try:
-        proc = subprocess.run([exe, str(WORKER)], input=json.dumps(request), capture_output=True,
-                              text=True, timeout=timeout)
-    except subprocess.TimeoutExpired as exc:
-        raise RuntimeError(f"OpenSim inverse-dynamics worker timed out after {timeout:g} s") from exc
-    marked = [line.split("MSKBENCH-ERROR: ", 1)[1] for line in proc.stderr.splitlines()
-              if "MSKBENCH-ERROR: " in line]
-    if proc.returncode == 2 and marked:
-        raise ValueError(marked[-1])
-    if proc.returncode != 0:
-        hint = ""
-        if "No module named 'opensim'" in proc.stderr:
-            hint = (f" The 'opensim' package is not installed for {exe}: install it with "
-                    f"`pip install 'mskbench[opensim]'` (opensim 4.6, CPython 3.11 only).")
-        raise RuntimeError(f"OpenSim inverse-dynamics worker failed (exit {proc.returncode}).{hint} "
-                           f"stderr:\n{proc.stderr[-2000:]}")
+    run_worker(WORKER, request, "OpenSim inverse-dynamics worker", python, timeout)
     with open(os.path.join(request["out_dir"], "inputs.json")) as fh:
         return json.load(fh)
 
