@@ -128,6 +128,10 @@ def _das3_study(table: pd.DataFrame) -> dict:
         if "/experiment/h=" in c and abs(float(c.rsplit("=", 1)[1]) - 0.003) < 1e-12:
             out["vs_rk23_3ms"] = r.get("rosenbrock1_rms_vs_rk23_deg")
             out["vs_ref_3ms"] = r.get("rosenbrock1_rms_vs_reference_deg")
+            out["phases_3ms"] = {p: r.get(f"rosenbrock1_rms_{p}_deg") for p in ("ramp", "hold", "release", "settle")
+                                 if r.get(f"rosenbrock1_rms_{p}_deg") is not None}
+    out["ranges"] = {k[len("reference_range_"):-len("_deg")]: v for k, v in exp.items()
+                     if k.startswith("reference_range_") and v is not None}
     out["experiment_case"] = next((c for c in by_case if c.endswith("/experiment")), None)
     return out
 
@@ -140,6 +144,14 @@ def das3_why(d: dict) -> str:
                      f"ode23-equivalent (scipy RK23, the same pair and tolerances) its RMS error at 3 ms is "
                      f"{fmt(d['vs_rk23_3ms'])} deg, against the certified reference {fmt(d['vs_ref_3ms'])} deg: "
                      f"ode23's own error against the reference is {fmt(d['rk23']['rk23_rms_error_deg'])} deg")
+    ph = d.get("phases_3ms")
+    if ph:
+        widest = max(d.get("ranges", {"": 0}).items(), key=lambda kv: kv[1])
+        parts.append("Rosenbrock-1's error at 3 ms is made " + ", ".join(f"{fmt(v)} deg RMS in the {k}"
+                                                                         for k, v in ph.items())
+                     + " (the release: the 0.3 s after the switch-off, when the arm swings down like a "
+                     "pendulum" + (f"; {widest[0]} moves through {fmt(widest[1])} deg over the test" if widest[0]
+                                   else "") + ")")
     p = d.get("paths")
     if p:
         parts.append(f"musclepoly.txt (the paths paper 000's model ran on) is not a fit of das3.osim's own paths "

@@ -12,9 +12,11 @@
    the paper's own measure beside ours: ode23 at MATLAB's defaults (scipy ``RK23``, the
    same Bogacki-Shampine pair; rtol 1e-3, atol 1e-6) is the paper's "correct result"; its
    own error against the certified reference (``rk23_rms_error_deg``), its mean step
-   (``rk23_mean_step_s``), and Rosenbrock-1's RMS error at each of ``steps`` against both
+   (``rk23_mean_step_s``), each joint's range over the test (``reference_range_<c>_deg``),
+   and Rosenbrock-1's RMS error at each of ``steps`` against both
    (``rosenbrock1_rms_vs_rk23_deg`` is what the paper measured, ``..._vs_reference_deg``
-   ours).
+   ours; case ``.../experiment/h=<step>``), and against the reference in each phase of the
+   test (``rosenbrock1_rms_<ramp|hold|release|settle>_deg``: where the error is made).
 """
 
 from __future__ import annotations
@@ -34,6 +36,15 @@ from ..methods.simulate import simulate
 from ..results.store import ResultRow
 from ..sweeps.references import reference_for, study_context
 from .base import Study
+
+
+def _phases(scenario) -> dict:
+    """Paper 000's test in its phases: the ramp, the hold, the 0.3 s after the switch-off
+    (the arm swings down like a pendulum) and the rest, each (start, end) in s."""
+    ramp, hold = das3.EXPERIMENT["ramp_end"], das3.EXPERIMENT["hold_end"]
+    out = {"ramp": (0.0, ramp), "hold": (ramp, hold), "release": (hold, hold + 0.3),
+           "settle": (hold + 0.3, scenario.duration)}
+    return {k: (lo, min(hi, scenario.duration)) for k, (lo, hi) in out.items() if lo < scenario.duration}
 
 
 def _failure(exc) -> dict:
@@ -117,6 +128,8 @@ class Das3Study(Study):
         rows = [ResultRow(metric="reference_certified", value=float(ref.certified), unit="1", status="ok", **base)]
         rows += [ResultRow(metric=f"equilibrium_{c}_deg", value=math.degrees(v), unit="deg", status="ok", **base)
                  for c, v in zip(problem.coordinate_names, scenario.initial_state[:n])]
+        rows += [ResultRow(metric=f"reference_range_{c}_deg", value=float(np.degrees(np.ptp(q_ref[:, i]))),
+                           unit="deg", status="ok", **base) for i, c in enumerate(problem.coordinate_names)]
         status, message = rk23.status, rk23.message
         if rk23.status == "ok":
             rows += [ResultRow(metric="rk23_rms_error_deg", value=rms(rk23.x[:, :n], q_ref), unit="deg",
@@ -143,9 +156,14 @@ class Das3Study(Study):
                 yield [ResultRow(metric="rosenbrock1_rms_vs_reference_deg", value=None, unit="deg",
                                  status=run.status, message=run.message, **b)], {}
                 continue
-            mine = run.x[:, :n]
-            rows.append(ResultRow(metric="rosenbrock1_rms_vs_reference_deg", value=rms(mine, ref(run.t)[:, :n]),
+            mine, theirs = run.x[:, :n], ref(run.t)[:, :n]
+            rows.append(ResultRow(metric="rosenbrock1_rms_vs_reference_deg", value=rms(mine, theirs),
                                   unit="deg", status="ok", **b))
+            for phase, (lo, hi) in _phases(scenario).items():  # where the error is made
+                m = (run.t >= lo) & (run.t <= hi)
+                if m.sum() > 1:
+                    rows.append(ResultRow(metric=f"rosenbrock1_rms_{phase}_deg", value=rms(mine[m], theirs[m]),
+                                          unit="deg", status="ok", **b))
             # the paper's measure: against ode23, at the times both have (its output grid is the reference's)
             k = np.round(run.t / (grid[1] - grid[0])).astype(int)
             on = (k < grid.size) & np.isclose(grid[np.minimum(k, grid.size - 1)], run.t, rtol=0, atol=1e-9)

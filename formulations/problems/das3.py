@@ -35,6 +35,9 @@ switches off (over 1 ms) and the run goes on to 4.0 s. ``paper000_short`` is its
 
 from __future__ import annotations
 
+import hashlib
+import json
+import math
 import os
 import re
 from dataclasses import replace
@@ -44,6 +47,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from ..ccompile import cache_root, check_cache_root
 from ..equilibrium import static_equilibrium
 from ..external import DATA_ENV, DataUnavailable
 from ..forms import build_implicit
@@ -281,11 +285,30 @@ def build(data_dir: str | None = None) -> Problem:
 
 @lru_cache(maxsize=4)
 def _rest(problem: Problem, guess: tuple) -> tuple:
-    x_eq, info = static_equilibrium(build_implicit(problem), np.asarray(guess))
+    """The passive equilibrium from ``guess``, solved once and kept on disk: a dense solve's
+    last bits differ between processes (threaded BLAS), and the certified reference's cache
+    key holds the initial state exactly, so every process must start from the same bits."""
+    implicit = build_implicit(problem)
+    key = hashlib.sha256(implicit.residual.serialize().encode()
+                         + np.asarray(guess, float).tobytes()).hexdigest()[:20]
+    path = cache_root() / "das3" / f"equilibrium-{key}.json"
+    try:
+        kept = json.loads(path.read_text())
+        if len(kept["x"]) == len(guess) and all(math.isfinite(v) for v in kept["x"]):
+            return tuple(kept["x"]), kept["method"]
+    except (OSError, ValueError, KeyError, TypeError):  # none yet, or damaged: solved again
+        pass
+    x_eq, info = static_equilibrium(implicit, np.asarray(guess))
     if not info["converged"]:
         raise RuntimeError(f"das3: the passive equilibrium f(x, 0, 0) = 0 was not found ({info['method']}, "
                            f"max |f| = {info['residual']:.2e})")
-    return tuple(float(v) for v in x_eq), info["method"]
+    out = {"x": [float(v) for v in x_eq], "method": info["method"]}
+    check_cache_root()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(f".tmp{os.getpid()}")
+    tmp.write_text(json.dumps(out))
+    os.replace(tmp, path)
+    return tuple(out["x"]), out["method"]
 
 
 def experiment(problem: Problem, defaults, duration: float) -> Scenario:
