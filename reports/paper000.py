@@ -176,11 +176,11 @@ def fig5a(ctx, case: str | None) -> str:
     Rosenbrock-1 at 3 ms dashed), or "" without the series."""
     if not case:
         return ""
-    series = ctx.series()
-    ref = series.get(case)
-    if not ref or "t" not in ref:
+    series = ctx.series()  # {(case, name): data}
+    ref = {n: np.asarray(v) for (c, n), v in series.items() if c == case}
+    if "t" not in ref:
         return ""
-    ros = series.get(f"{case}/h=0.003", {})
+    ros = {n: np.asarray(v) for (c, n), v in series.items() if c == f"{case}/h=0.003"}
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(9, 4.5))

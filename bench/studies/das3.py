@@ -140,8 +140,9 @@ class Das3Study(Study):
         else:
             rows.append(ResultRow(metric="rk23_rms_error_deg", value=None, unit="deg", status=status,
                                   message=message, **base))
-        series = {"t": grid, **{f"reference_{c}_deg": np.degrees(q_ref[:, i])
-                                for i, c in enumerate(problem.coordinate_names)}}
+        cid = base["case_id"]  # series are keyed (case, name) in the store
+        series = {(cid, "t"): grid, **{(cid, f"reference_{c}_deg"): np.degrees(q_ref[:, i])
+                                       for i, c in enumerate(problem.coordinate_names)}}
         log(f"  das3/{self.scenario}: ode23-equivalent {rk23.status}"
             + (f", mean step {1e6 * rk23.stats['mean_step_s']:.2f} us" if rk23.status == "ok" else "")
             + f" [{time.process_time() - start:.0f} s]")
@@ -151,7 +152,7 @@ class Das3Study(Study):
             run = simulate(implicit, "rosenbrock1", scenario, h, time_limit=self.time_limit)
             b = dict(base, params=dict(base["params"], step_s=h),
                      case_id=f"{self.problem}/{self.scenario}/experiment/h={h:g}")
-            rows, series = [], {}
+            rows = []
             if run.status != "ok":
                 yield [ResultRow(metric="rosenbrock1_rms_vs_reference_deg", value=None, unit="deg",
                                  status=run.status, message=run.message, **b)], {}
@@ -170,6 +171,7 @@ class Das3Study(Study):
             if rk23.status == "ok" and on.sum() > 1:
                 rows.append(ResultRow(metric="rosenbrock1_rms_vs_rk23_deg", value=rms(mine[on], rk23.x[k[on], :n]),
                                       unit="deg", status="ok", **b))
-            series = {"t": run.t, **{f"rosenbrock1_{c}_deg": np.degrees(run.x[:, i])
-                                     for i, c in enumerate(problem.coordinate_names)}}
+            cid = b["case_id"]
+            series = {(cid, "t"): run.t, **{(cid, f"rosenbrock1_{c}_deg"): np.degrees(run.x[:, i])
+                                            for i, c in enumerate(problem.coordinate_names)}}
             yield rows, series
