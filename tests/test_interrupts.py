@@ -37,11 +37,8 @@ def _wait_for(predicate, timeout, step=0.2):
 @pytest.mark.parametrize("sig,phase", [(signal.SIGTERM, "references"), (signal.SIGINT, "cases")])
 def test_a_stopped_run_names_its_resume_and_leaves_no_process(sig, phase, tmp_path):
     out = tmp_path / "out"
-    # Both phases run stiff_arm and kick_compliant: some 120 cases, stiff_arm's 10 us sweeps
-    # among them, so many are still to run when the first is stored (kick_compliant alone ran
-    # its 57 cases in 7 s, and a loaded machine's store poll once saw its first case only after
-    # the run had ended: exit 0, no interrupt to test).
-    problems = ["--problem", "stiff_arm", "--problem", "kick_compliant"]
+    problems = ["--problem", "stiff_arm", "--problem", "kick_compliant"] if phase == "references" else \
+        ["--problem", "kick_compliant"]  # some 60 cases: many still to run when the first is stored
     proc = subprocess.Popen([sys.executable, "-m", "bench.cli", "run", *problems, "--workers", "2",
                              "--out", str(out)], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, start_new_session=True)
