@@ -53,7 +53,7 @@ from ..external import DATA_ENV, DataUnavailable
 from ..forms import build_implicit
 from ..muscles.das3_muscle import DAS3Muscle
 from ..opensim_skeleton import read_opensim_model, station, tree_from_opensim
-from ..problem import Actuator, MusclePath, Problem
+from ..problem import Actuator, MusclePath, Problem, as_list
 from ..scenario import ExcitationSchedule, Scenario
 
 #: das3_mex_template.c, Initialize: joint moment parameters (the template's values).
@@ -274,7 +274,7 @@ def build(data_dir: str | None = None) -> Problem:
                      "the thorax, 138 muscle elements on polynomial paths, conoid ligament and "
                      "scapulothoracic contact"),
         skeleton=tree, actuators=actuators,
-        passive_torque=lambda qq, qqd: [passive(qq, qqd)[i] for i in range(tree.n_dof)],
+        passive_torque=lambda qq, qqd: as_list(passive(qq, qqd)),  # one call, not one per entry
         coordinate_bounds=bounds)
     defaults = np.array([c["default"] for c in reply["coordinates"]])
     return replace(problem, scenarios={
