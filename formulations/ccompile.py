@@ -6,7 +6,8 @@ as ``CACHE/<label>-<key16>.so``; the key is a SHA-256 of
 
 - the C sources themselves (a form's generated code holds every equation and parameter
   of the model, so a changed model never reuses a stale library),
-- the compiler's identity (``cc --version`` and ``cc -dumpmachine``) and the flags,
+- the compiler's identity (``cc --version`` and ``cc -dumpmachine``) and the flags (with
+  ``-march=native``, the CPU's model and instruction-set flags too: :func:`cpu_identity`),
 - the package versions the code was generated with (casadi; mujoco for code that
   includes its headers) and :data:`CACHE_FORMAT`.
 
@@ -154,6 +155,26 @@ def compiler_identity(cc: str) -> str:
     return f"{ver.stdout.splitlines()[0] if ver.stdout else cc} | {mach.stdout.strip()}"
 
 
+@functools.lru_cache(maxsize=None)
+def cpu_identity() -> str:
+    """The CPU's model name and instruction-set flags (``/proc/cpuinfo``): part of the key
+    of code built with ``-march=native``, which may not run on another CPU."""
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        import platform
+
+        return f"cpu {platform.processor() or platform.machine()}"
+    fields = {}
+    for line in text.splitlines():
+        if not line.strip():
+            break  # the first processor is enough
+        k, _, v = line.partition(":")
+        fields[k.strip()] = v.strip()
+    flags = hashlib.sha256(fields.get("flags", "").encode()).hexdigest()[:16]
+    return f"cpu {fields.get('model name', '?')} flags {flags}"
+
+
 def compiler_available() -> bool:
     """True if a C compiler runs here (the compiled backend is then the default)."""
     cc = compiler_command()
@@ -224,7 +245,8 @@ def build_library(label: str, sources: dict[str, str], *, include_dirs=(), libra
     if cc is None:
         raise CompilerUnavailable("no C compiler found (set CC or install cc); use the 'vm' backend")
     h = hashlib.sha256()
-    for item in (f"format {CACHE_FORMAT}", compiler_identity(cc), " ".join(flags),
+    native = [cpu_identity()] if any("=native" in f for f in flags) else []
+    for item in (f"format {CACHE_FORMAT}", compiler_identity(cc), " ".join(flags), *native,
                  f"casadi {_version('casadi')}", *extra_key, *[f"-I{d}" for d in include_dirs],
                  *[f"-l{x}" for x in libraries]):
         h.update(item.encode())

@@ -186,8 +186,9 @@ def _explicit(name, x, u, xdot, guard, angle_indices, problem=None, unconverged=
                         jacobian=jac, guard=guard_f, problem=problem)
 
 
-def _implicit(name, x, xdot, u, f, angle_indices, problem=None) -> ImplicitForm:
-    J = {"df_dx": ca.jacobian(f, x), "df_dxdot": ca.jacobian(f, xdot), "df_du": ca.jacobian(f, u)}
+def _implicit(name, x, xdot, u, f, angle_indices, problem=None, J=None) -> ImplicitForm:
+    if J is None:
+        J = {"df_dx": ca.jacobian(f, x), "df_dxdot": ca.jacobian(f, xdot), "df_du": ca.jacobian(f, u)}
     residual = ca.Function(f"{name}_implicit", [x, xdot, u], [f], ["x", "xdot", "u"], ["f"])
     jacobians = ca.Function(f"{name}_implicit_jac", [x, xdot, u],
                             [f, J["df_dx"], J["df_dxdot"], J["df_du"]],
@@ -265,8 +266,27 @@ def build_explicit(problem: Problem) -> ExplicitForm:
                      problem, unconverged=sum(unconverged))
 
 
-def build_implicit(problem: Problem) -> ImplicitForm:
+#: How :func:`build_implicit` differentiates the residual.
+JACOBIANS = ("structured", "ad")
+
+
+def build_implicit(problem: Problem, jacobians: str = "structured") -> ImplicitForm:
+    """The implicit form of ``problem``.
+
+    ``jacobians``: ``"structured"`` (the default) assembles df/dx, df/dxdot, df/du from
+    the problem's parts (:mod:`formulations.jacobians`: each path's derivatives from its
+    monomials, each muscle differentiated alone, the chain rule written out); ``"ad"``
+    differentiates the whole residual by CasADi's AD. Both give the same patterns and
+    values equal to rounding; the structured kernels are smaller and faster (measured in
+    the scaling study)."""
+    if jacobians not in JACOBIANS:
+        raise ValueError(f"jacobians must be one of {', '.join(map(repr, JACOBIANS))}, got {jacobians!r}")
     x, xdot, u = _symbols(problem)
+    if jacobians == "structured":
+        from .jacobians import structured_implicit
+
+        f, J = structured_implicit(problem, x, xdot, u)
+        return _implicit(problem.name, x, xdot, u, f, range(problem.n_dof), problem, J)
     q, qd, ms = problem.split(x)
     qdot, qdd, msdot = problem.split(xdot)
     lengths, velocities, _ = problem.path_kinematics(q, qd)

@@ -148,8 +148,11 @@ _LOCK = threading.Lock()
 _LOADED: dict = {}
 
 
-def compile_functions(label: str, functions: dict, *, directory=None) -> KernelLibrary:
+def compile_functions(label: str, functions: dict, *, directory=None, flags=None) -> KernelLibrary:
     """Generate, compile (or find in the cache) and load ``functions`` (kind -> Function).
+
+    ``flags``: the compiler flags (default :func:`formulations.ccompile.flags_for` the
+    code's size); they are part of the cache key and recorded in :attr:`KernelLibrary.flags`.
 
     Raises :class:`KernelUnavailable` when there is no compiler or CasADi cannot generate
     C for one of the functions; the message says which and why.
@@ -173,7 +176,7 @@ def compile_functions(label: str, functions: dict, *, directory=None) -> KernelL
     if errors:
         raise KernelUnavailable(f"CasADi cannot generate C for {label}'s functions: {errors[0]}")
     generate_s = time.perf_counter() - start
-    flags = ccompile.flags_for(len(code))
+    flags = tuple(flags) if flags is not None else ccompile.flags_for(len(code))
     try:
         built = ccompile.build_library(f"{label}-kernels", {f"{unit}.c": code},
                                        directory=directory, flags=flags)

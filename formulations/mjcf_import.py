@@ -59,6 +59,7 @@ from .coupled import CoupledTree, Coupling
 from .muscles.degroote2016 import DEGROOTE2016_CURVES, DeGrooteMuscle
 from .muscles.mujoco_muscle import muscle_from_mujoco, peak_force
 from .notices import notice
+from .paths import PolynomialPath
 from .problem import Actuator, MusclePath, Problem
 from .skeleton3d import tree_from_mujoco
 
@@ -211,17 +212,15 @@ class PathFit:
         """MuJoCo's path of this muscle jumps by more than :data:`JUMP_MM`."""
         return self.max_jump_mm > JUMP_MM
 
+    @property
+    def polynomial(self) -> PolynomialPath:
+        """The surrogate as a :class:`~formulations.paths.PolynomialPath`."""
+        return PolynomialPath(self.coordinates, self.exponents, self.coefficients, self.centre,
+                              self.half_width)
+
     def length(self, q):
         """The surrogate length of the path (m) at independent coordinates q (expressions)."""
-        z = [(q[c] - m) / w for c, m, w in zip(self.coordinates, self.centre, self.half_width)]
-        total = 0
-        for e, coef in zip(self.exponents, self.coefficients):
-            term = coef
-            for zi, k in zip(z, e):
-                if k:
-                    term = term * zi ** k
-            total = total + term
-        return total
+        return self.polynomial.length(q)
 
 
 @dataclass(frozen=True)
@@ -977,7 +976,7 @@ def import_mjcf(path: str, options: ImportOptions | None = None, *, name: str | 
         description=(f"{Path(path).name}: {coupled.n_dof} coordinates, {len(mus)} muscles "
                      f"({_muscle_label(options)}), imported from MJCF"),
         skeleton=coupled,
-        actuators=tuple(Actuator(m, MusclePath(f.length)) for m, f in zip(mus, fits)),
+        actuators=tuple(Actuator(m, MusclePath.from_polynomial(f.polynomial)) for m, f in zip(mus, fits)),
         passive_torque=passive, coordinate_bounds=bounds, scenarios={},
         source=path, options=options, model_key=key, path_fits=fits, muscle_notes=muscle_notes,
         preparation=tuple(notes), tendon_ids=tuple(tendons), actuator_ids=tuple(muscles),

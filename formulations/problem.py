@@ -21,6 +21,7 @@ import casadi as ca
 import numpy as np
 
 from .muscles.base import MuscleModel
+from .paths import PolynomialPath, pairwise_sum, path_derivatives
 from .scenario import ExcitationSchedule, Scenario, constant_variant, split_constant
 from .skeleton import PlanarChain
 
@@ -41,11 +42,22 @@ class MusclePath:
         For a straight-line path: its attachment points, ``segment`` -1 meaning the ground
         (then (along, across) are world x, y). The MuJoCo form turns these into a spatial
         tendon through sites, which represents the path exactly.
+    polynomial : PolynomialPath, optional
+        The length as a polynomial (fitted paths): ``length`` is its
+        :meth:`~formulations.paths.PolynomialPath.length`, and every form takes L, its
+        gradient and Hessian from its shared monomials.
     """
 
     length: Callable
     moment_arms: Callable | None = None
     points: tuple | None = None
+    polynomial: PolynomialPath | None = None
+
+    @classmethod
+    def from_polynomial(cls, polynomial: PolynomialPath, **kw) -> "MusclePath":
+        """A path whose length is ``polynomial`` (its derivatives then come from its
+        monomials, :mod:`formulations.paths`)."""
+        return cls(length=polynomial.length, polynomial=polynomial, **kw)
 
     def arms(self, q, n_dof: int):
         if self.moment_arms is None:
@@ -155,10 +167,13 @@ class Problem:
         q, qd = ca.SX.sym("q", self.n_dof), ca.SX.sym("qd", self.n_dof)
         lengths, velocities, arms = [], [], []
         for a in self.actuators:
-            L = a.path.length(q)
-            lengths.append(L)
-            velocities.append(ca.jtimes(L, q, qd))
-            arms.append(a.path.arms(q, self.n_dof))
+            d = path_derivatives(a.path, q, self.n_dof)
+            lengths.append(d.length)
+            velocities.append(pairwise_sum([g * qd[c] for c, g in zip(d.coordinates, d.gradient)]))
+            col = ca.SX(self.n_dof, 1)
+            for c, r in zip(d.coordinates, d.arms):
+                col[c] = r
+            arms.append(col)
         tau_p = (ca.vertcat(*self.passive_torque(q, qd)) if self.passive_torque is not None
                  else ca.SX.zeros(self.n_dof))
         # Common subexpressions (shared scaled coordinates and their powers in polynomial

@@ -15,8 +15,10 @@ from .format import table as html_table  # noqa: E402
 from .format import text as esc  # noqa: E402
 from .format import value as fmt  # noqa: E402
 
-#: Rate of growth the implicit methods aim at (cost per step ~ states^1.5).
-TARGET_SLOPE = 1.5
+#: Rate of growth the implicit methods aim at (cost per step ~ states^1.3).
+TARGET_SLOPE = 1.3
+#: MuJoCo's mj_step parts as the scaling study records them (mj_s_<part>), in step order.
+MJ_PARTS = ("position", "velocity", "actuation", "acceleration", "constraint", "advance")
 #: Linear solvers the scaling study times (bench.studies.scaling.SOLVERS).
 SOLVER_NAMES = ("dense", "sparse", "schur")
 
@@ -101,7 +103,7 @@ def _figure(ms: pd.DataFrame, sizes: pd.DataFrame, ctx) -> str:
     if len(n):
         ref = np.array([n.min(), n.max()])
         base = float(ms["cpu_s_per_step"].min() * 1e6) if len(ms) and ms["cpu_s_per_step"].notna().any() else 1.0
-        ax[0, 0].loglog(ref, base * (ref / ref[0]) ** TARGET_SLOPE, "k:", lw=1, label="states^1.5")
+        ax[0, 0].loglog(ref, base * (ref / ref[0]) ** TARGET_SLOPE, "k:", lw=1, label=f"states^{TARGET_SLOPE}")
     ax[1, 1].axhline(1.0, color="0.6", lw=0.8)
     ax[1, 1].axhline(0.1, color="0.6", lw=0.8, ls="--")
     ax[0, 0].set(xlabel="states", ylabel="CPU us per step", title="cost per step (median over stable steps)")
@@ -114,6 +116,57 @@ def _figure(ms: pd.DataFrame, sizes: pd.DataFrame, ctx) -> str:
     ax[0, 0].legend(fontsize=6, ncol=2)
     ax[1, 0].legend(fontsize=7)
     return ctx.png(fig)
+
+
+def _us(d: dict, key: str) -> str:
+    v = d.get(key)
+    return fmt(1e6 * float(v)) if v is not None and v == v else "–"
+
+
+def cost_table(sizes: pd.DataFrame, ms: pd.DataFrame) -> str:
+    """Per model: a Rosenbrock-1 step's kernels (residual Jacobians, structured and by AD of
+    the whole residual where measured; factor and solve by block elimination), the step the
+    sweeps measured and the harness share (the rest), beside MuJoCo's mj_step and its parts
+    by MuJoCo's own timers, all from one run; and the Jacobian kernel's rate and bound."""
+    if "mj_s_step" not in sizes and "flops_jacobians" not in sizes:
+        return ""
+    measured = {}
+    if len(ms):
+        ros = ms[(ms["method"] == "rosenbrock1") & (ms["form"] == "implicit")]
+        measured = dict(zip(ros["problem"], ros["cpu_s_per_step"]))
+    rows = []
+    for r in sizes.itertuples(index=False):
+        d = r._asdict()
+        kernels = sum(float(d.get(k, math.nan)) for k in ("kernel_s_jacobians", "schur_s"))
+        step = measured.get(d["problem"], math.nan)
+        harness = step - kernels if step == step else math.nan
+        mj = d.get("mj_s_untimed", math.nan)
+        ratio = kernels / float(mj) if mj == mj and mj else math.nan
+        bound = str(d.get("gflops_jacobians_message") or "")
+        rows.append([f"<td class='l'>{esc(d['problem'])}</td>", f"<td>{fmt(d.get('n_states'))}</td>",
+                     f"<td>{_us(d, 'kernel_s_jacobians')}</td>", f"<td>{_us(d, 'kernel_s_jacobians_ad')}</td>",
+                     f"<td>{_us(d, 'kernel_s_residual')}</td>", f"<td>{_us(d, 'schur_s')}</td>",
+                     f"<td>{fmt(1e6 * kernels)}</td>", f"<td>{fmt(1e6 * step)}</td>", f"<td>{fmt(1e6 * harness)}</td>",
+                     f"<td>{_us(d, 'mj_s_untimed')}</td>",
+                     f"<td class='l'>{esc(' / '.join(_us(d, f'mj_s_{k}') for k in MJ_PARTS))}</td>",
+                     f"<td class='{'ok' if ratio <= 1 else 'failed'}'>{fmt(ratio)}</td>",
+                     f"<td class='l'>{esc(bound)}</td>"])
+    peak = sizes.iloc[0].to_dict()
+    return ("<h3>Step cost beside MuJoCo's own step</h3><p>One Rosenbrock-1 step calls the "
+            "residual-and-Jacobians kernel once and factors and solves the iteration matrix once "
+            "(block elimination); <em>sweep step</em> is the median CPU per step its sweep measured, "
+            "<em>harness</em> the rest of it. MuJoCo's native step is timed alone (no timers set) and "
+            "split by its own timers (<code>mjcb_time</code> on the monotonic clock: "
+            f"{' / '.join(MJ_PARTS)}; acceleration is mj_fwdAcceleration, forward less its timed parts). "
+            "<em>AD</em>: the same kernel from CasADi's AD of the whole residual, compiled and timed in "
+            "the same run (nightly). This machine measured "
+            f"{fmt(peak.get('peak_scalar_gflops'))} GFLOP/s scalar without FMA (the most straight-line "
+            f"scalar code can reach), {fmt(peak.get('peak_vector_gflops'))} vectorised, "
+            f"{fmt(peak.get('memory_read_gbs'))} GB/s from memory (<code>bench/methods/roofline.py</code>).</p>"
+            + html_table(["problem", "states", "Jacobians (us)", "Jacobians, AD (us)", "residual (us)",
+                          "factor+solve (us)", "kernels per step (us)", "sweep step (us)", "harness (us)",
+                          "MuJoCo mj_step (us)", f"its parts (us): {' / '.join(MJ_PARTS)}",
+                          "kernels / mj_step", "Jacobian kernel: bound, rate, code"], rows, left=1))
 
 
 def scaling_section(ctx) -> str:
@@ -179,6 +232,7 @@ def scaling_section(ctx) -> str:
                      "integration error against its own converged solution).</p>"
                      + html_table(["form", "method", "slope", "CPU us/step", "max stable step (s)",
                                    "CPU s per simulated s at 1 deg"], rows, left=3))
+    parts.append(cost_table(sizes, ms))
     parts.append(f"<figure><img alt='scaling with model size' src='{_figure(ms, sizes, ctx)}'>"
                  "<figcaption>Cost per step, max stable step, kernel costs and CPU per simulated "
                  "second at 1 deg against the number of states.</figcaption></figure>")

@@ -133,6 +133,13 @@ def test_quick_suite_imports_and_scales_the_chain_family(quick_run):
         assert 0 < by[chain, "mjcf_import", "moment_arm_rms_mm_worst"][0][0] < 0.01
         for kind in ("factor_dense", "factor_sparse", "factor_schur", "solve_schur", "jacobians", "rhs"):
             assert by[chain, "scaling", f"kernel_s_{kind}"][0][0] > 0
+        # the kernels' operations, rate and code beside the machine's peak, and MuJoCo's own
+        # step split by its timers, in the same run
+        for metric in ("flops_jacobians", "gflops_jacobians", "code_bytes_jacobians", "peak_scalar_gflops",
+                       "mj_s_untimed", "mj_s_position", "mj_s_forward"):
+            assert by[chain, "scaling", metric][0][0] > 0, metric
+        assert by[chain, "scaling", "mj_s_forward"][0][0] <= by[chain, "scaling", "mj_s_step"][0][0]
+        assert '"flags": "-O2' in by[chain, "scaling", "n_states"][0][3]
         timed = {k: by[chain, "compiled_kernels", f"linear_solver_{k}_s"][0] for k in ("dense", "sparse", "schur")}
         chosen = min(timed, key=lambda k: timed[k][0])
         assert f'"linear_solver": "{chosen}"' in timed["dense"][3]
@@ -148,6 +155,7 @@ def test_quick_suite_imports_and_scales_the_chain_family(quick_run):
         assert any(v is not None and v > 0 for v, *_ in by[chain, "rosenbrock1", "cpu_per_sim_s_at_1deg"])
     html = (out / "report.html").read_text()
     assert "Scaling with model size" in html and "Imported models" in html and "Path surrogate errors" in html
+    assert "Step cost beside MuJoCo's own step" in html and "GFLOP/s scalar without FMA" in html
 
 
 def test_run_problem_without_its_data_is_refused(tmp_path):

@@ -191,7 +191,7 @@ def nightly() -> list[Item]:
     imported = [p for p in PROBLEMS if is_imported(p) and p not in SCALING_CHAINS]
     for problem in SCALING_CHAINS + MYOSUITE_MODELS + tuple(imported):
         sweeps += _imported_sweeps(problem)
-    sweeps.append(ScalingStudy(SCALING_CHAINS + MYOSUITE_MODELS, scenario="ramp"))
+    sweeps.append(ScalingStudy(SCALING_CHAINS + MYOSUITE_MODELS, scenario="ramp", compare_ad=True))
     # Every adaptive solver over rtol 1e-2..1e-10 on every built-in problem.
     sweeps.append(AdaptiveStudy(problems=("kick", "kick_compliant", "single_mtu", "stiff_arm") + SCALING_CHAINS,
                                 time_limit=60.0))

@@ -125,10 +125,12 @@ DRIVER_SIGNATURES = {
     "msk_run": (_I, [_P, _P, _D, _L, _L, _P, _P, _P, _P, _DONE]),
     "msk_work_size": (_L, [_I, _I, _I, _L]),
     "msk_time_kernel": (_D, [_P, _I, _P, _P, _P, _D, _D, _L]),
+    "msk_time_function": (_D, [_P, _P, _I, _P, _I, _L]),
 }
 MUJOCO_LOOP_SIGNATURES = {
     "msk_mj_run": (_I, [_P, _P, _P, _D, _L, _L, _P, _P, _P, _DONE]),
     "msk_mj_time_step": (_D, [_P, _P, _D, _L]),
+    "msk_mj_time_split": (None, [_P, _P, _D, _L, _P]),
 }
 
 

@@ -558,3 +558,14 @@ double msk_time_kernel(const msk_problem* P, int kind, const double* x, const do
     }
     return (cpu_now() - start) / (double)reps;
 }
+
+/* CPU seconds per call of one kernel alone, inputs and outputs given (the roofline
+ * measurement of bench/methods/roofline.py). */
+double msk_time_function(const msk_kernel* k, const double** in, int n_in, double** out, int n_out,
+                         long reps) {
+    struct timespec a, b;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &a);
+    for (long r = 0; r < reps; r++) msk_call(k, in, n_in, out, n_out);
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &b);
+    return ((b.tv_sec - a.tv_sec) + 1e-9 * (b.tv_nsec - a.tv_nsec)) / (double)reps;
+}

@@ -69,3 +69,30 @@ double msk_mj_time_step(mjModel* m, mjData* d, double h, long reps) {
     clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &b);
     return ((b.tv_sec - a.tv_sec) + 1e-9 * (b.tv_nsec - a.tv_nsec)) / (double)reps;
 }
+
+/* The monotonic clock (read in user space, ~20 ns, where the process CPU clock is a system
+ * call of ~0.3 us: MuJoCo reads its timer about 30 times per step). */
+static double wall_us(void) {
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return 1e6 * t.tv_sec + 1e-3 * t.tv_nsec;
+}
+
+/* MuJoCo's own timers over reps steps of mj_step (mjcb_time set to the monotonic clock
+ * for the duration, then restored): s per step of out[0..6] = mjTIMER_STEP, FORWARD,
+ * POSITION, VELOCITY, ACTUATION, CONSTRAINT, ADVANCE. mj_fwdAcceleration has no timer of
+ * its own: it is in FORWARD less the four parts. */
+void msk_mj_time_split(mjModel* m, mjData* d, double h, long reps, double* out) {
+    static const int which[7] = {mjTIMER_STEP, mjTIMER_FORWARD, mjTIMER_POSITION, mjTIMER_VELOCITY,
+                                 mjTIMER_ACTUATION, mjTIMER_CONSTRAINT, mjTIMER_ADVANCE};
+    mjfTime saved = mjcb_time;
+    mjcb_time = wall_us;
+    for (int i = 0; i < mjNTIMER; i++) {
+        d->timer[i].duration = 0;
+        d->timer[i].number = 0;
+    }
+    m->opt.timestep = h;
+    for (long r = 0; r < reps; r++) mj_step(m, d);
+    for (int k = 0; k < 7; k++) out[k] = 1e-6 * d->timer[which[k]].duration / (double)reps;
+    mjcb_time = saved;
+}

@@ -214,3 +214,42 @@ def harness_overhead(cpu_s_per_step: float, kernel_s_per_step: float) -> float:
     if not (kernel_s_per_step > 0):
         return float("nan")
     return cpu_s_per_step / kernel_s_per_step - 1.0
+
+
+#: MuJoCo's timers that :func:`mujoco_step_split` reads (msk_mj_time_split's order).
+MJ_SPLIT = ("step", "forward", "position", "velocity", "actuation", "constraint", "advance")
+
+
+def mujoco_step_split(form, scenario, method=None, reps: int = 2000, repeats: int = REPEATS) -> dict:
+    """s per ``mj_step`` and its parts by MuJoCo's own timers (``mjcb_time`` set to the
+    monotonic clock in C, ``msk_mj_time_split``), medians of ``repeats`` samples of
+    ``reps`` steps of :data:`MJ_TIMING_STEP` from the scenario's start: ``step``,
+    ``forward`` and its parts ``position`` (mj_fwdPosition: kinematics, tendons, inertia),
+    ``velocity``, ``actuation``, ``constraint``; ``acceleration`` (mj_fwdAcceleration,
+    which has no timer of its own: forward less those four); ``advance`` (the
+    integrator's update); ``untimed``: CPU s per step with no timer set
+    (``msk_mj_time_step``), sampled between, so the timers' own cost can be read off."""
+    lib, _ = compiled.mujoco_loop_library()
+    x0, _, u = _point(form, scenario)
+    integrator = getattr(mujoco.mjtIntegrator, method.mj_integrator) if method is not None else None
+    out = (ctypes.c_double * len(MJ_SPLIT))()
+    samples = []
+    saved = form.model.opt.timestep
+    try:
+        for _ in range(repeats):
+            form.install("compiled")
+            if integrator is not None:
+                form.model.opt.integrator = integrator
+            form.set_state(x0)
+            form.set_excitation(u)
+            lib.msk_mj_time_split(form.model._address, form.data._address, MJ_TIMING_STEP, reps, out)
+            sample = dict(zip(MJ_SPLIT, map(float, out)))
+            form.set_state(x0)
+            sample["untimed"] = lib.msk_mj_time_step(form.model._address, form.data._address, MJ_TIMING_STEP, reps)
+            samples.append(sample)
+    finally:
+        form.model.opt.timestep = saved
+    split = median_costs(samples)
+    split["acceleration"] = split["forward"] - sum(split[k] for k in ("position", "velocity", "actuation",
+                                                                      "constraint"))
+    return split

@@ -53,6 +53,7 @@ from ..external import DATA_ENV, DataUnavailable
 from ..forms import build_implicit
 from ..muscles.das3_muscle import DAS3Muscle
 from ..opensim_skeleton import read_opensim_model, station, tree_from_opensim
+from ..paths import PolynomialPath
 from ..problem import Actuator, MusclePath, Problem, as_list
 from ..scenario import ExcitationSchedule, Scenario
 
@@ -162,17 +163,10 @@ def muscle_dofs(reply: dict, muscle: dict) -> list[int]:
     return sorted(dofs)
 
 
-def _polynomial(exponents, coefficients, dofs):
-    def length(q):
-        total = 0
-        for e, c in zip(exponents, coefficients):
-            term = float(c)
-            for j, p in zip(dofs, e):
-                if p:
-                    term = term * q[j] ** int(p)
-            total = total + term
-        return total
-    return length
+def _polynomial(exponents, coefficients, dofs) -> PolynomialPath:
+    """A musclepoly.txt path: the polynomial in the (unscaled) coordinates ``dofs``."""
+    return PolynomialPath(tuple(dofs), tuple(tuple(int(p) for p in e) for e in exponents),
+                          tuple(float(c) for c in coefficients))
 
 
 def das3_muscles(reply: dict, polynomials: dict):
@@ -262,7 +256,7 @@ def build(data_dir: str | None = None) -> Problem:
     reply = read_das3(data_dir)
     tree, frames = tree_from_opensim(reply)
     muscles, paths = das3_muscles(reply, read_muscle_polynomials(root / FILES["paths"]))
-    actuators = tuple(Actuator(muscle=m, path=MusclePath(length=_polynomial(*pth)))
+    actuators = tuple(Actuator(muscle=m, path=MusclePath.from_polynomial(_polynomial(*pth)))
                       for m, pth in zip(muscles, paths))
     q, qd = ca.SX.sym("q", tree.n_dof), ca.SX.sym("qd", tree.n_dof)
     total, _ = passive_forces(tree, frames, reply, q, qd)
