@@ -51,15 +51,25 @@ CACHE_FORMAT = 2
 #: as the interpreted one (no fused multiply-add), so backends agree to rounding.
 DEFAULT_FLAGS = ("-O2", "-ffp-contract=off", "-fPIC", "-shared")
 #: For generated code above LARGE_CODE_BYTES: gcc's -O2 grows much faster than linearly with
-#: the size of one straight-line function (myohand's implicit Jacobians, 7 MB of C: -O1 33 s,
-#: -O2 several minutes, measured here), while -O1 code ran 2.3x faster than -O0 there.
+#: the size of one straight-line function (myohand's implicit Jacobians by AD of the whole
+#: residual, 17 MB of C: -O1 206 s, -O2 several minutes, measured here), while -O1 code ran
+#: 2.3x faster than -O0 there.
 LARGE_CODE_FLAGS = ("-O1", "-ffp-contract=off", "-fPIC", "-shared")
 LARGE_CODE_BYTES = 1_500_000
+#: Between LARGE_CODE_BYTES and NATIVE_CODE_BYTES (the structured Jacobians of full-size
+#: models, formulations.jacobians): -O3 for this CPU. Measured on myohand's (4.9 MB of C),
+#: one process, medians of 7: -O1 84.1 us, -O2 86.1, -O3 -march=native 70.0, -O1
+#: -march=native 85.5; each compiled in 26-46 s; every result bit for bit the same as -O1's
+#: (-ffp-contract=off: no fused multiply-add; no fast-math). The CPU is in the cache key.
+NATIVE_CODE_FLAGS = ("-O3", "-march=native", "-ffp-contract=off", "-fPIC", "-shared")
+NATIVE_CODE_BYTES = 10_000_000
 
 
 def flags_for(code_bytes: int) -> tuple:
-    """Compiler flags for generated code of this size (see LARGE_CODE_FLAGS)."""
-    return LARGE_CODE_FLAGS if code_bytes > LARGE_CODE_BYTES else DEFAULT_FLAGS
+    """Compiler flags for generated code of this size (see LARGE_CODE_FLAGS, NATIVE_CODE_FLAGS)."""
+    if code_bytes <= LARGE_CODE_BYTES:
+        return DEFAULT_FLAGS
+    return NATIVE_CODE_FLAGS if code_bytes <= NATIVE_CODE_BYTES else LARGE_CODE_FLAGS
 
 
 class CompilerUnavailable(RuntimeError):
