@@ -30,6 +30,7 @@ from typing import Protocol
 import casadi as ca
 import numpy as np
 
+from .jacobians import structured_implicit
 from .numeric import NumericFunction
 from .problem import Problem, as_list
 
@@ -283,8 +284,6 @@ def build_implicit(problem: Problem, jacobians: str = "structured") -> ImplicitF
         raise ValueError(f"jacobians must be one of {', '.join(map(repr, JACOBIANS))}, got {jacobians!r}")
     x, xdot, u = _symbols(problem)
     if jacobians == "structured":
-        from .jacobians import structured_implicit
-
         f, J = structured_implicit(problem, x, xdot, u)
         return _implicit(problem.name, x, xdot, u, f, range(problem.n_dof), problem, J)
     q, qd, ms = problem.split(x)

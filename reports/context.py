@@ -73,7 +73,7 @@ def case_table(df: pd.DataFrame) -> pd.DataFrame:
                                         "status": r.status, "message": r.message,
                                         "kind": getattr(r, "kind", None) or ""}
         rec[r.metric] = r.value
-        if r.message and r.status == "ok":  # what a measured value means (a kernel's bound)
+        if r.message and r.status == "ok" and r.metric.startswith("gflops_"):  # a kernel's bound
             rec[f"{r.metric}_message"] = r.message
         if r.metric == "verdict":  # a check's verdict: its reason is the row's message
             rec["verdict_reason"] = r.message
