@@ -114,6 +114,23 @@ class CoupledTree:
         phi, J, v, a = self._full(q, qd, qdd)
         return J.T @ self.tree.inverse_dynamics(phi, v, a)
 
+    @property
+    def has_analytic_derivatives(self) -> bool:
+        return self.tree.has_analytic_derivatives
+
+    def inverse_dynamics_derivatives(self, q, qd, qdd):
+        """(ID, dID/dq, dID/dqd, M) in the independent coordinates: the tree's analytic
+        derivatives (:meth:`RigidBodyTree.inverse_dynamics_derivatives`) through the
+        couplings by the chain rule, J^T (D_q J + D_v dv/dq + M da/dq) + dJ^T/dq tau, the
+        couplings' own small parts (v = J qd, a = J qdd + J' qd) by AD."""
+        phi, J, v, a = self._full(q, qd, qdd)
+        tau, Dq, Dv, M = self.tree.inverse_dynamics_derivatives(phi, v, a)
+        t = ca.SX.sym("tau", tau.shape[0])
+        dJt = ca.substitute(ca.jacobian(J.T @ t, q), t, tau)
+        dq = J.T @ (Dq @ J + Dv @ ca.jacobian(v, q) + M @ ca.jacobian(a, q)) + dJt
+        dqd = J.T @ (Dv @ J + M @ ca.jacobian(a, qd))
+        return J.T @ tau, dq, dqd, J.T @ M @ J
+
     def mass_matrix(self, q):
         qdd = ca.SX.sym("qdd", self.n_dof)
         tau = self.inverse_dynamics(q, ca.SX.zeros(self.n_dof), qdd)

@@ -16,8 +16,11 @@ colour of the Jacobian. Here each part is differentiated where it is small:
 - the chain rule written out: dF/dq = F_L g + F_V H qd, dF/dqd = F_V g; the torque rows
   d(a F)/dq = Da F + a dF/dq^T, d(a F)/dqd = a F_V g^T, d(a F)/ds = a dF/ds^T; the muscle
   rows dr/dq = r_L g^T + r_V (H qd)^T, dr/dqd = r_V g^T;
-- the skeleton's ID(q, qd, qdd) and the passive torques by AD of those expressions alone
-  (no muscle inside them).
+- the skeleton by the analytic derivatives of the recursive Newton-Euler algorithm
+  (:meth:`~formulations.skeleton3d.RigidBodyTree.inverse_dynamics_derivatives`, through
+  the couplings of a :class:`~formulations.coupled.CoupledTree` by the chain rule), ID
+  itself from the same pass; a skeleton without them (planar chains, ball or free joints)
+  by AD of its dynamics alone; the passive torques by AD of those alone.
 
 The entries are summed into the patterns generic AD finds (``casadi.jacobian_sparsity``
 of the same f: the kernels' sparsity, and so the iteration matrix and its block
@@ -92,16 +95,20 @@ def structured_implicit(problem: Problem, x, xdot, u):
     slices = problem.muscle_state_slices()
     Jx, Jxd, Ju = _Entries(nx, nx), _Entries(nx, nx), _Entries(nx, m)
 
-    # skeleton and passive torques: AD of those expressions alone
-    ID = getattr(problem.skeleton, "inverse_dynamics", None)
-    dyn = ID(q, qd, qdd) if ID is not None else (problem.skeleton.mass_matrix(q) @ qdd
-                                                 + problem.skeleton.bias(q, qd))
+    # the skeleton: analytic RNEA derivatives where the tree has them, else AD of its
+    # dynamics alone; the passive torques by AD of those alone
     tau_p = (ca.vertcat(*problem.passive_torque(q, qd)) if problem.passive_torque is not None
              else ca.SX.zeros(n))
-    skeleton = dyn - tau_p
-    Jx.add_matrix(n, 0, ca.jacobian(skeleton, q))
-    Jx.add_matrix(n, n, ca.jacobian(skeleton, qd))
-    Jxd.add_matrix(n, n, ca.jacobian(skeleton, qdd))
+    skel = problem.skeleton
+    if getattr(skel, "has_analytic_derivatives", False):
+        dyn, Dq, Dqd, M = skel.inverse_dynamics_derivatives(q, qd, qdd)
+    else:
+        ID = getattr(skel, "inverse_dynamics", None)
+        dyn = ID(q, qd, qdd) if ID is not None else skel.mass_matrix(q) @ qdd + skel.bias(q, qd)
+        Dq, Dqd, M = ca.jacobian(dyn, q), ca.jacobian(dyn, qd), ca.jacobian(dyn, qdd)
+    Jx.add_matrix(n, 0, Dq - ca.jacobian(tau_p, q))
+    Jx.add_matrix(n, n, Dqd - ca.jacobian(tau_p, qd))
+    Jxd.add_matrix(n, n, M)
     for i in range(n):  # qdot - qd
         Jx.add(i, n + i, -1.0)
         Jxd.add(i, i, 1.0)

@@ -136,6 +136,23 @@ def _cross_motion(v, m):
     return ca.vertcat(ca.cross(w, m[:3]), ca.cross(w, m[3:]) + ca.cross(vo, m[:3]))
 
 
+def _cross(v, m):
+    """Motion cross product v x m (as :func:`_cross_motion`)."""
+    return _cross_motion(v, m)
+
+
+def _crm(v):
+    """The 6x6 matrix of v x (motion cross product) for an SX 6-vector v."""
+    wx, vx = ca.skew(v[:3]), ca.skew(v[3:])
+    return ca.blockcat([[wx, ca.SX(3, 3)], [vx, wx]])
+
+
+def _crf(v):
+    """The 6x6 matrix of v x* (force cross product): -crm(v)^T."""
+    wx, vx = ca.skew(v[:3]), ca.skew(v[3:])
+    return ca.blockcat([[wx, vx], [ca.SX(3, 3), wx]])
+
+
 def _cross_force(v, f):
     """[w; v] x_f [n; f] = [w x n + v x f; w x f]."""
     w, vo = v[:3], v[3:]
@@ -195,12 +212,14 @@ class RigidBodyTree:
     def joint_names(self) -> tuple:
         return tuple(j.name for j in self.joints)
 
-    def _forward(self, q, qd, qdd):
-        """Frames, motion axes and their rates; velocities and accelerations of every body."""
+    def _forward(self, q, qd, qdd, after=None):
+        """Frames, motion axes and their rates; velocities and accelerations of every body.
+        ``after`` (a list of nv): filled with (V, A) just after each dof's motion."""
         nb = len(self.bodies)
         R, p = [None] * nb, [None] * nb
         V, A = [None] * nb, [None] * nb
         axes = [None] * self.nv  # (body, motion axis) per dof
+        after = [None] * self.nv if after is None else after
         g = ca.DM(self.gravity)
         k = 0  # joint counter
         for i, b in enumerate(self.bodies):
@@ -238,6 +257,7 @@ class RigidBodyTree:
                     Ab = Ab + s * qdd[va] + _cross_motion(Vb, s) * qd[va]
                     Vb = Vb + s * qd[va]
                     axes[va] = s
+                    after[va] = (Vb, Ab)
                 elif j.kind == "hinge":
                     a = Rb @ ca.DM(j.axis)
                     Rb = Rb @ axis_angle_matrix(j.axis, q[qa] - j.ref)
@@ -246,6 +266,7 @@ class RigidBodyTree:
                     Ab = Ab + s * qdd[va] + _cross_motion(Vb, s) * qd[va]
                     Vb = Vb + s * qd[va]
                     axes[va] = s
+                    after[va] = (Vb, Ab)
                 else:  # ball: rotation axes are the body axes after the rotation
                     Rb = Rb @ quat_to_matrix(q[qa:qa + 4])
                     pb = anchor - Rb @ ca.DM(j.pos)
@@ -296,6 +317,90 @@ class RigidBodyTree:
                 for d in range(j.nv):
                     tau.append(ca.dot(axes[va + d], F[i]) + j.armature * qdd[va + d])
         return ca.vertcat(*tau) if tau else ca.SX.zeros(0)
+
+    @property
+    def has_analytic_derivatives(self) -> bool:
+        """:meth:`inverse_dynamics_derivatives` applies (hinge and slide joints only)."""
+        return all(j.kind in ("hinge", "slide") for j in self.joints)
+
+    def inverse_dynamics_derivatives(self, q, qd, qdd):
+        """(ID, dID/dq, dID/dqd, M) as SX, by the analytic derivatives of the recursive
+        Newton-Euler algorithm (Carpentier and Mansard, "Analytical derivatives of rigid body
+        dynamics algorithms", RSS 2018), written here in this module's world-frame spatial
+        vectors for trees of hinge and slide joints.
+
+        Moving dof k by dq moves everything after it by the screw S_k dq, so a motion m, force
+        f or inertia I attached there changes by S_k x m, S_k x* f, S_k x* I - I S_k x; what
+        does not move rigidly is the velocity and acceleration the joints before k give
+        (V^k, A^k: the body's just after dof k). With the composites over the bodies from a
+        dof on -- inertia Ic = sum I_i, K = sum (I_i (V_i x) - (V_i x*) I_i), momentum hc =
+        sum I_i V_i, force Fc = sum F_i -- and per dof w_k = S_k x V^k, e_k = w_k x V^k -
+        S_k x A^k, s_k = 2 V^k x S_k, for dof d after k (or d = k), composites of d's body:
+
+            dtau_d/dq_k  = S_d . (Ic e_k + K w_k - w_k x* hc)
+            dtau_d/dqd_k = S_d . (Ic s_k - K S_k + S_k x* hc)
+
+        and for d before k the same with k's composites and S_k x* Fc added to the first;
+        M_dk = S_d . Ic S_k (+ armature on the diagonal). Pairs not on one branch are 0.
+        ID itself is S_d . Fc (+ armature qdd), from the same forward pass.
+        """
+        bad = [j.name for j in self.joints if j.kind not in ("hinge", "slide")]
+        if bad:
+            raise ValueError(f"analytic RNEA derivatives are written for hinge and slide joints; "
+                             f"{bad} are not (use CasADi's AD of inverse_dynamics)")
+        after = [None] * self.nv
+        R, p, V, A, axes = self._forward(q, qd, qdd, after)
+        nb, nv = len(self.bodies), self.nv
+        I6, F, K, h = [None] * nb, [None] * nb, [None] * nb, [None] * nb
+        for i, b in enumerate(self.bodies):
+            Ri = R[i] @ quat_to_matrix(b.iquat)
+            c = p[i] + R[i] @ ca.DM(b.ipos)
+            cx = ca.skew(c)
+            top = Ri @ ca.diag(ca.DM(b.inertia)) @ Ri.T + b.mass * (cx @ cx.T)
+            I6[i] = ca.blockcat([[top, b.mass * cx], [b.mass * cx.T, b.mass * ca.DM.eye(3)]])
+            h[i] = I6[i] @ V[i]
+            F[i] = I6[i] @ A[i] + _crf(V[i]) @ h[i]
+            K[i] = I6[i] @ _crm(V[i]) - _crf(V[i]) @ I6[i]
+        Ic, Kc, hc, Fc = list(I6), list(K), list(h), list(F)
+        for i in range(nb - 1, -1, -1):
+            par = self.bodies[i].parent
+            if par >= 0:
+                Ic[par], Kc[par] = Ic[par] + Ic[i], Kc[par] + Kc[i]
+                hc[par], Fc[par] = hc[par] + hc[i], Fc[par] + Fc[i]
+        body_of, arm = [], []
+        for i, b in enumerate(self.bodies):
+            for j in b.joints:
+                body_of.append(i)
+                arm.append(j.armature)
+        # per dof: with its own body's composites (pairs where it is the later one)
+        P, QT, Y, Z, w, e, sd2 = ([None] * nv for _ in range(7))
+        for k in range(nv):
+            S, (Vk, Ak), c = axes[k], after[k], body_of[k]
+            w[k] = _cross(S, Vk)
+            e[k] = _cross(w[k], Vk) - _cross(S, Ak)
+            sd2[k] = 2 * _cross(Vk, S)
+            P[k] = Ic[c] @ S
+            QT[k] = Kc[c].T @ S + _crf(S) @ hc[c]
+            Y[k] = Ic[c] @ e[k] + Kc[c] @ w[k] - _crf(w[k]) @ hc[c] + _crf(S) @ Fc[c]
+            Z[k] = Ic[c] @ sd2[k] - Kc[c] @ S + _crf(S) @ hc[c]
+        ancestors = [set() for _ in range(nb)]
+        for i, b in enumerate(self.bodies):
+            if b.parent >= 0:
+                ancestors[i] = ancestors[b.parent] | {b.parent}
+        tau = ca.vertcat(*[ca.dot(axes[d], Fc[body_of[d]]) + arm[d] * qdd[d] for d in range(nv)])
+        dq, dqd, M = ca.SX(nv, nv), ca.SX(nv, nv), ca.SX(nv, nv)
+        for d in range(nv):
+            for k in range(nv):
+                bd, bk = body_of[d], body_of[k]
+                if (bk in ancestors[bd]) or (bk == bd and k <= d):  # k before d, or d itself
+                    dq[d, k] = ca.dot(P[d], e[k]) + ca.dot(QT[d], w[k])
+                    dqd[d, k] = ca.dot(P[d], sd2[k]) - ca.dot(QT[d], axes[k])
+                    M[d, k] = ca.dot(P[d], axes[k]) + (arm[d] if d == k else 0)
+                elif (bd in ancestors[bk]) or bk == bd:  # d before k
+                    dq[d, k] = ca.dot(axes[d], Y[k])
+                    dqd[d, k] = ca.dot(axes[d], Z[k])
+                    M[d, k] = ca.dot(axes[d], P[k])
+        return tau, dq, dqd, M
 
     def mass_matrix(self, q):
         """M(q) (nv x nv): the exact Jacobian of :meth:`inverse_dynamics` in qdd."""
