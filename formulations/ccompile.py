@@ -61,8 +61,11 @@ LARGE_CODE_BYTES = 1_500_000
 #: one process, medians of 7: -O1 84.1 us, -O2 86.1, -O3 -march=native 70.0, -O1
 #: -march=native 85.5; each compiled in 26-46 s; every result bit for bit the same as -O1's
 #: (-ffp-contract=off: no fused multiply-add; no fast-math). The CPU is in the cache key.
+#: The bound is the whole library's C (Jacobians, residual and sparse QR together): myoarm's
+#: is about 10-11 MB, its Jacobians alone 6.2 MB took 69 s at -O3; the AD Jacobians of
+#: myohand (17.1 MB) stay at -O1.
 NATIVE_CODE_FLAGS = ("-O3", "-march=native", "-ffp-contract=off", "-fPIC", "-shared")
-NATIVE_CODE_BYTES = 10_000_000
+NATIVE_CODE_BYTES = 16_000_000
 
 
 def flags_for(code_bytes: int) -> tuple:
