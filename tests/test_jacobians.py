@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from conftest import DATA, data_marks
+from test_skeleton3d import SYNTHETIC
 from formulations.catalog import get_problem
 from formulations.forms import build_implicit
 from formulations.paths import PolynomialPath, pairwise_sum
@@ -121,25 +122,14 @@ def test_pairwise_sum_is_the_sum():
         build_implicit(get_problem("kick"), "finite_differences")
 
 
-#: A tree of hinges and slides off the axes: several joints on one body (with a ref and
+#: test_skeleton3d's synthetic tree with its free and ball joints made hinges and a slide
+#: added: hinges and slides off the axes, several joints on one body (with a ref and
 #: armature), branches, offsets and rotated inertias everywhere, tilted gravity.
-BRANCHED = """<mujoco><option gravity="0.3 -0.2 -9.81"/><worldbody>
-<body name="base" pos="0.1 0.2 1.0" quat="0.9 0.1 0.3 0.2"><joint name="h0" type="hinge" axis="0 1 0"/>
-  <inertial pos="0.01 0.02 -0.03" quat="0.8 0.2 0.1 0.4" mass="3" diaginertia="0.05 0.04 0.03"/>
-  <body name="b1" pos="0.3 0 0.1" quat="0.7 0.3 0.5 0.1">
-    <joint name="h1" type="hinge" axis="0.2 1 0.3" pos="0.05 0.01 0" ref="0.3"/>
-    <joint name="s1" type="slide" axis="1 0.2 0" pos="0 0 0.02" armature="0.1"/>
-    <joint name="h2" type="hinge" axis="0 0 1" pos="0.01 0.02 0.03"/>
-    <inertial pos="0.1 0 0.01" quat="1 0 0.2 0" mass="1.2" diaginertia="0.01 0.02 0.015"/>
-    <body name="b2" pos="0.2 0.1 0"><joint name="h4" type="hinge" axis="0.3 0.1 1" pos="0.03 -0.01 0.02"/>
-      <inertial pos="0.05 0.05 0" mass="0.7" diaginertia="0.003 0.004 0.005"/>
-      <body name="b3" pos="0.1 0 0"><joint name="h3" type="hinge" axis="1 1 0" pos="0 0.01 0" armature="0.02"/>
-        <inertial pos="0.02 0 0" mass="0.3" diaginertia="0.001 0.001 0.002"/></body>
-    </body>
-  </body>
-  <body name="b4" pos="0 0 -0.2"><joint name="s4" type="slide" axis="0 0 1"/>
-    <inertial pos="0 0 -0.1" mass="0.5" diaginertia="0.01 0.01 0.01"/></body>
-</body></worldbody></mujoco>"""
+BRANCHED = (SYNTHETIC.replace('<freejoint name="root"/>', '<joint name="h0" type="hinge" axis="0 1 0"/>')
+            .replace('type="ball"', 'type="hinge" axis="0.3 0.1 1"')
+            .replace('<body name="b4" pos="0 0 -0.2">',
+                     '<body name="b4" pos="0 0 -0.2"><joint name="s4" type="slide" axis="0 0 1"/>'))
+assert BRANCHED.count("<joint") == 7
 
 
 def test_analytic_rnea_derivatives_equal_ad_of_the_recursion():
@@ -148,7 +138,7 @@ def test_analytic_rnea_derivatives_equal_ad_of_the_recursion():
     from formulations.skeleton3d import tree_from_mujoco
 
     tree = tree_from_mujoco(mujoco.MjModel.from_xml_string(BRANCHED))
-    assert tree.has_analytic_derivatives
+    assert tree.has_analytic_derivatives and tree.nv == 7
     q, qd, qdd = (ca.SX.sym(n, tree.nv) for n in ("q", "qd", "qdd"))
     ID = tree.inverse_dynamics(q, qd, qdd)
     ad = ca.Function("ad", [q, qd, qdd], [ID, ca.jacobian(ID, q), ca.jacobian(ID, qd), ca.jacobian(ID, qdd)])
