@@ -91,7 +91,7 @@ def structured_implicit(problem: Problem, x, xdot, u):
     n, m = problem.n_dof, problem.n_muscles
     nx = problem.n_states
     q, qd, ms = problem.split(x)
-    _, qdd, msd = problem.split(xdot)
+    qdot, qdd, msd = problem.split(xdot)
     slices = problem.muscle_state_slices()
     Jx, Jxd, Ju = _Entries(nx, nx), _Entries(nx, nx), _Entries(nx, m)
 
@@ -120,8 +120,8 @@ def structured_implicit(problem: Problem, x, xdot, u):
         d = path_derivatives(a.path, q, n)
         cols = d.coordinates
         kc = len(cols)
-        V = pairwise_sum([g * qd[c] for c, g in zip(cols, d.gradient)])
-        Hqd = [pairwise_sum([d.hessian[i][j] * qd[c] for j, c in enumerate(cols)]) for i in range(kc)]
+        V = d.velocity(qd)
+        Hqd = d.hessian_times(qd)
         F, F_s, F_L, F_V, r, r_s, r_sd, r_e, r_L, r_V = _muscle_local(a.muscle, s.shape[0])(
             s, sd, u[k], d.length, V)
         n_s = s.shape[0]
@@ -147,15 +147,10 @@ def structured_implicit(problem: Problem, x, xdot, u):
 
     # the torque as Problem.joint_torque sums it: muscles in order, then the passive part
     tau = ca.vertcat(*[sum(parts[1:], parts[0]) if parts else ca.SX(0) for parts in torque]) + tau_p
-    f = ca.vertcat(qdot_minus_qd(problem, x, xdot), dyn - tau, *muscle_rows)
+    f = ca.vertcat(qdot - qd, dyn - tau, *muscle_rows)
     patterns = {"df_dx": ca.jacobian_sparsity(f, x), "df_dxdot": ca.jacobian_sparsity(f, xdot),
                 "df_du": ca.jacobian_sparsity(f, u)}
     J = {"df_dx": Jx.matrix(patterns["df_dx"]), "df_dxdot": Jxd.matrix(patterns["df_dxdot"]),
          "df_du": Ju.matrix(patterns["df_du"])}
     return f, J
 
-
-def qdot_minus_qd(problem: Problem, x, xdot):
-    q, qd, _ = problem.split(x)
-    qdot, _, _ = problem.split(xdot)
-    return qdot - qd

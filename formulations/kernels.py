@@ -80,6 +80,11 @@ class Kernel:
     def nnz_out(self, i: int) -> int:
         return int(self.sparsity_out[i][2][-1])
 
+    @property
+    def work_doubles(self) -> int:
+        """Size of its work vector ``w``, doubles."""
+        return int(self._keep[3].size)
+
 
 @dataclass(eq=False)
 class KernelLibrary:

@@ -25,6 +25,7 @@ length in its own few coordinates).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import casadi as ca
 
@@ -86,10 +87,8 @@ class PolynomialPath:
             raise ValueError(f"PolynomialPath: centre and half_width need {k} entries, half widths non-zero")
 
     # -- coefficient vectors of L, g_c, H_cd on the monomials (constants, computed once) ----
+    @cached_property
     def _tables(self):
-        cached = getattr(self, "_cached_tables", None)
-        if cached is not None:
-            return cached
         k = len(self.coordinates)
         w = self.half_width
         unit = [tuple(int(i == c) for i in range(k)) for c in range(k)]
@@ -111,9 +110,7 @@ class PolynomialPath:
                         continue
                     eij = sub(ei, unit[j])
                     hess[i][j][eij] = hess[i][j].get(eij, 0.0) + float(c) * e[i] * ei[j] / (w[i] * w[j])
-        tables = (value, grad, hess)
-        object.__setattr__(self, "_cached_tables", tables)
-        return tables
+        return value, grad, hess
 
     def _monomials(self, q):
         """z^e -> expression, each built from z^(e - u_c) by one multiplication (memoised)."""
@@ -130,19 +127,21 @@ class PolynomialPath:
 
     def length(self, q):
         """L(q), m (CasADi expressions or numbers)."""
-        return _linear(self._tables()[0], self._monomials(q))
+        return _linear(self._tables[0], self._monomials(q))
 
-    def derivatives(self, q):
+    def derivatives(self, q, hessian: bool = True):
         """(L, g, H): the length, its gradient over ``coordinates`` (list) and its Hessian
-        (list of lists, symmetric), from one set of monomials."""
-        value, grad, hess = self._tables()
+        (list of lists, symmetric; None without ``hessian``), from one set of monomials."""
+        value, grad, hess = self._tables
         monomial = self._monomials(q)
         k = len(self.coordinates)
         g = [_linear(grad[i], monomial) for i in range(k)]
-        H = [[None] * k for _ in range(k)]
-        for i in range(k):
-            for j in range(i, k):
-                H[i][j] = H[j][i] = _linear(hess[i][j], monomial)
+        H = None
+        if hessian:
+            H = [[None] * k for _ in range(k)]
+            for i in range(k):
+                for j in range(i, k):
+                    H[i][j] = H[j][i] = _linear(hess[i][j], monomial)
         return _linear(value, monomial), g, H
 
 
@@ -156,28 +155,37 @@ class PathDerivatives:
         The coordinates L depends on; every other entry of g, H, arms is zero.
     length : expression
     gradient : list of expressions, dL/dq_c
-    hessian : list of lists, d2L/dq_c dq_d
+    hessian : list of lists, d2L/dq_c dq_d (None when not asked for)
     arms : list of expressions
         Moment arms about ``coordinates`` (-gradient unless the path gives its own).
-    arm_jacobian : list of lists, d arms_c / dq_d
+    arm_jacobian : list of lists, d arms_c / dq_d (None with ``hessian``)
     """
 
     coordinates: tuple
     length: object
     gradient: list
-    hessian: list
+    hessian: list | None
     arms: list
-    arm_jacobian: list
+    arm_jacobian: list | None
+
+    def velocity(self, qd):
+        """V = g . qd, the path's lengthening rate at rates ``qd`` (all coordinates)."""
+        return pairwise_sum([g * qd[c] for c, g in zip(self.coordinates, self.gradient)])
+
+    def hessian_times(self, qd) -> list:
+        """H qd over ``coordinates``: how the velocity moves with each coordinate."""
+        return [pairwise_sum([h * qd[c] for h, c in zip(row, self.coordinates)]) for row in self.hessian]
 
 
-def path_derivatives(path, q, n_dof: int) -> PathDerivatives:
-    """:class:`PathDerivatives` of a :class:`~formulations.problem.MusclePath` at SX q."""
+def path_derivatives(path, q, n_dof: int, hessian: bool = True) -> PathDerivatives:
+    """:class:`PathDerivatives` of a :class:`~formulations.problem.MusclePath` at SX q
+    (``hessian``: also the second derivatives, which only the Jacobians need)."""
     poly = getattr(path, "polynomial", None)
     if poly is not None and path.moment_arms is None:
-        L, g, H = poly.derivatives(q)
+        L, g, H = poly.derivatives(q, hessian)
         k = len(g)
         return PathDerivatives(tuple(poly.coordinates), L, g, H, [-gi for gi in g],
-                               [[-H[i][j] for j in range(k)] for i in range(k)])
+                               [[-H[i][j] for j in range(k)] for i in range(k)] if hessian else None)
     # Any other path: AD of this muscle's length alone, in the coordinates it depends on.
     qs = ca.SX.sym("q", n_dof)
     L = path.length(qs)
@@ -186,11 +194,10 @@ def path_derivatives(path, q, n_dof: int) -> PathDerivatives:
     cols = tuple(i for i in range(n_dof) if ca.depends_on(used, qs[i]))
     qc = ca.vertcat(*[qs[i] for i in cols]) if cols else ca.SX(0, 1)
     g = ca.jacobian(L, qc)
-    H = ca.jacobian(g.T, qc)
     arms = ca.vertcat(*[arms_full[i] for i in cols]) if cols else ca.SX(0, 1)
-    Da = ca.jacobian(arms, qc)
-    local = ca.Function("path", [qs], [L, g.T, H, arms, Da])
-    L, g, H, arms, Da = local(q)
+    outs = [L, g.T, arms] + ([ca.jacobian(g.T, qc), ca.jacobian(arms, qc)] if hessian else [])
+    vals = ca.Function("path", [qs], outs)(q)
     k = len(cols)
-    return PathDerivatives(cols, L, [g[i] for i in range(k)], [[H[i, j] for j in range(k)] for i in range(k)],
-                           [arms[i] for i in range(k)], [[Da[i, j] for j in range(k)] for i in range(k)])
+    square = [[[M[i, j] for j in range(k)] for i in range(k)] for M in vals[3:]] or [None, None]
+    return PathDerivatives(cols, vals[0], [vals[1][i] for i in range(k)], square[0],
+                           [vals[2][i] for i in range(k)], square[1])

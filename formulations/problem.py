@@ -21,7 +21,7 @@ import casadi as ca
 import numpy as np
 
 from .muscles.base import MuscleModel
-from .paths import PolynomialPath, pairwise_sum, path_derivatives
+from .paths import PolynomialPath, path_derivatives
 from .scenario import ExcitationSchedule, Scenario, constant_variant, split_constant
 from .skeleton import PlanarChain
 
@@ -167,9 +167,9 @@ class Problem:
         q, qd = ca.SX.sym("q", self.n_dof), ca.SX.sym("qd", self.n_dof)
         lengths, velocities, arms = [], [], []
         for a in self.actuators:
-            d = path_derivatives(a.path, q, self.n_dof)
+            d = path_derivatives(a.path, q, self.n_dof, hessian=False)
             lengths.append(d.length)
-            velocities.append(pairwise_sum([g * qd[c] for c, g in zip(d.coordinates, d.gradient)]))
+            velocities.append(d.velocity(qd))
             col = ca.SX(self.n_dof, 1)
             for c, r in zip(d.coordinates, d.arms):
                 col[c] = r

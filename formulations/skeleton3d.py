@@ -136,11 +136,6 @@ def _cross_motion(v, m):
     return ca.vertcat(ca.cross(w, m[:3]), ca.cross(w, m[3:]) + ca.cross(vo, m[:3]))
 
 
-def _cross(v, m):
-    """Motion cross product v x m (as :func:`_cross_motion`)."""
-    return _cross_motion(v, m)
-
-
 def _crm(v):
     """The 6x6 matrix of v x (motion cross product) for an SX 6-vector v."""
     wx, vx = ca.skew(v[:3]), ca.skew(v[3:])
@@ -376,9 +371,9 @@ class RigidBodyTree:
         P, QT, Y, Z, w, e, sd2 = ([None] * nv for _ in range(7))
         for k in range(nv):
             S, (Vk, Ak), c = axes[k], after[k], body_of[k]
-            w[k] = _cross(S, Vk)
-            e[k] = _cross(w[k], Vk) - _cross(S, Ak)
-            sd2[k] = 2 * _cross(Vk, S)
+            w[k] = _cross_motion(S, Vk)
+            e[k] = _cross_motion(w[k], Vk) - _cross_motion(S, Ak)
+            sd2[k] = 2 * _cross_motion(Vk, S)
             P[k] = Ic[c] @ S
             QT[k] = Kc[c].T @ S + _crf(S) @ hc[c]
             Y[k] = Ic[c] @ e[k] + Kc[c] @ w[k] - _crf(w[k]) @ hc[c] + _crf(S) @ Fc[c]

@@ -142,7 +142,8 @@ def cost_table(sizes: pd.DataFrame, ms: pd.DataFrame) -> str:
         harness = step - kernels if step == step else math.nan
         mj = d.get("mj_s_untimed", math.nan)
         ratio = kernels / float(mj) if mj == mj and mj else math.nan
-        bound = str(d.get("gflops_jacobians_message") or "")
+        bound = d.get("gflops_jacobians_message")
+        bound = bound if isinstance(bound, str) else ""  # NaN for a case without it
         rows.append([f"<td class='l'>{esc(d['problem'])}</td>", f"<td>{fmt(d.get('n_states'))}</td>",
                      f"<td>{_us(d, 'kernel_s_jacobians')}</td>", f"<td>{_us(d, 'kernel_s_jacobians_ad')}</td>",
                      f"<td>{_us(d, 'kernel_s_residual')}</td>", f"<td>{_us(d, 'schur_s')}</td>",

@@ -166,7 +166,9 @@ def _vm_timers(form, scenario, h, linear_solver="dense"):
     }
 
 
-def _mujoco_step_timer(form, scenario, backend, method):
+def _mujoco_start(form, scenario, backend, method):
+    """A function that puts the MuJoCo form at the scenario's start, on ``backend``, with
+    ``method``'s integrator (if given)."""
     x0, _, u = _point(form, scenario)
     integrator = getattr(mujoco.mjtIntegrator, method.mj_integrator) if method is not None else None
 
@@ -176,6 +178,11 @@ def _mujoco_step_timer(form, scenario, backend, method):
             form.model.opt.integrator = integrator
         form.set_state(x0)
         form.set_excitation(u)
+    return prepare
+
+
+def _mujoco_step_timer(form, scenario, backend, method):
+    prepare = _mujoco_start(form, scenario, backend, method)
 
     if backend == "compiled":
         lib, _ = compiled.mujoco_loop_library()
@@ -230,21 +237,16 @@ def mujoco_step_split(form, scenario, method=None, reps: int = 2000, repeats: in
     integrator's update); ``untimed``: CPU s per step with no timer set
     (``msk_mj_time_step``), sampled between, so the timers' own cost can be read off."""
     lib, _ = compiled.mujoco_loop_library()
-    x0, _, u = _point(form, scenario)
-    integrator = getattr(mujoco.mjtIntegrator, method.mj_integrator) if method is not None else None
+    prepare = _mujoco_start(form, scenario, "compiled", method)
     out = (ctypes.c_double * len(MJ_SPLIT))()
     samples = []
     saved = form.model.opt.timestep
     try:
         for _ in range(repeats):
-            form.install("compiled")
-            if integrator is not None:
-                form.model.opt.integrator = integrator
-            form.set_state(x0)
-            form.set_excitation(u)
+            prepare()
             lib.msk_mj_time_split(form.model._address, form.data._address, MJ_TIMING_STEP, reps, out)
             sample = dict(zip(MJ_SPLIT, map(float, out)))
-            form.set_state(x0)
+            prepare()
             sample["untimed"] = lib.msk_mj_time_step(form.model._address, form.data._address, MJ_TIMING_STEP, reps)
             samples.append(sample)
     finally:

@@ -134,7 +134,7 @@ def _roofline_rows(implicit, kl, costs: dict, suffix: str) -> list:
     out = []
     for k, fn in fns.items():
         r = roofline.roofline(fn, costs[k], text * ops[k] / max(sum(ops.values()), 1),
-                              kl[k]._keep[3].size)
+                              kl[k].work_doubles)
         why = (f"{r['bound']}: {r['gflops']:.2f} GFLOP/s, {100 * r['peak_share']:.0f} % of the scalar peak; "
                f"{r['code_bytes'] / 1e6:.2f} MB of machine code per call at {r['code_gbs']:.1f} GB/s; "
                f"work vector {r['work_bytes'] / 1e3:.0f} kB")
