@@ -68,11 +68,21 @@ NATIVE_CODE_FLAGS = ("-O3", "-march=native", "-ffp-contract=off", "-fPIC", "-sha
 NATIVE_CODE_BYTES = 16_000_000
 
 
-def flags_for(code_bytes: int) -> tuple:
-    """Compiler flags for generated code of this size (see LARGE_CODE_FLAGS, NATIVE_CODE_FLAGS)."""
+def flags_for(code_bytes: int, vector: bool = False) -> tuple:
+    """Compiler flags for generated code of this size (see LARGE_CODE_FLAGS, NATIVE_CODE_FLAGS).
+
+    ``vector``: the code has loops written for vector registers (the path tables of
+    :mod:`formulations.path_kernel`): ``-march=native`` whatever the size. Without it
+    gcc emulates their four-double vectors in SSE2 halves: myolegs' path kernel, measured
+    alone (medians of 7), 9.2 us at -O2, 9.4 at -O3, 3.0 at -O2 -march=native, 3.1 at -O3
+    -march=native (and 15.3 / 15.1 / 4.9 / 4.8 with the Hessians)."""
     if code_bytes <= LARGE_CODE_BYTES:
-        return DEFAULT_FLAGS
-    return NATIVE_CODE_FLAGS if code_bytes <= NATIVE_CODE_BYTES else LARGE_CODE_FLAGS
+        flags = DEFAULT_FLAGS
+    else:
+        flags = NATIVE_CODE_FLAGS if code_bytes <= NATIVE_CODE_BYTES else LARGE_CODE_FLAGS
+    if vector and "-march=native" not in flags:
+        flags = (flags[0], "-march=native", *flags[1:])
+    return flags
 
 
 class CompilerUnavailable(RuntimeError):

@@ -31,7 +31,9 @@ import casadi as ca
 import numpy as np
 
 from .jacobians import structured_implicit
+from .kernels import CKernel
 from .numeric import NumericFunction
+from .path_kernel import PathTable, tabled_polynomial
 from .problem import Problem, as_list
 
 
@@ -149,6 +151,8 @@ class ImplicitForm:
     newton: ca.Function
     sparsity: dict
     problem: Problem | None = None
+    #: Compile the polynomial paths as tables (:meth:`tabled_kernels`).
+    path_table: bool = False
     kind = "implicit"
 
     def __post_init__(self):
@@ -167,6 +171,35 @@ class ImplicitForm:
     def residual_jacobians(self, x, xdot, u):
         """(f, df/dx, df/dxdot, df/du) as dense arrays (fast numeric path)."""
         return tuple(self._jac_numeric(x, xdot, u))
+
+    @property
+    def tables_paths(self) -> bool:
+        """Whether the compiled kernels take polynomial paths from tables."""
+        return bool(self.path_table and self.problem is not None
+                    and any(tabled_polynomial(a.path) for a in self.problem.actuators))
+
+    def tabled_kernels(self) -> dict:
+        """The compiled ``jacobians`` and ``residual`` kernels with the polynomial paths in
+        tables (:mod:`formulations.path_kernel`): kind -> :class:`CKernel`, the same
+        inputs, outputs and sparsity as :attr:`jacobians` and :attr:`residual`, values
+        equal to rounding. {} without :attr:`path_table` or polynomial paths."""
+        if not self.tables_paths:
+            return {}
+        problem = self.problem
+        paths = [a.path for a in problem.actuators]
+        x, xdot, u = _symbols(problem)
+        out = {}
+        for kind, ref in (("jacobians", self.jacobians), ("residual", self.residual)):
+            wanted = kind == "jacobians"
+            table = PathTable(paths, hessian=wanted)
+            P = ca.SX.sym("P", table.size)
+            f, J = structured_implicit(problem, x, xdot, u, paths=table.symbols(P),
+                                       patterns=self.sparsity, jacobians=wanted)
+            outs = [f, J["df_dx"], J["df_dxdot"], J["df_du"]] if wanted else [f]
+            core = ca.Function(f"{ref.name()}_core", [x, xdot, u, P], outs,
+                               ref.name_in() + ["P"], ref.name_out())
+            out[kind] = CKernel(ref, (core,), table.wrapper_source(ref.name(), core.name(), 3))
+        return out
 
 
 def _symbols(problem: Problem, sym=ca.SX):
@@ -187,7 +220,7 @@ def _explicit(name, x, u, xdot, guard, angle_indices, problem=None, unconverged=
                         jacobian=jac, guard=guard_f, problem=problem)
 
 
-def _implicit(name, x, xdot, u, f, angle_indices, problem=None, J=None) -> ImplicitForm:
+def _implicit(name, x, xdot, u, f, angle_indices, problem=None, J=None, path_table=False) -> ImplicitForm:
     if J is None:
         J = {"df_dx": ca.jacobian(f, x), "df_dxdot": ca.jacobian(f, xdot), "df_du": ca.jacobian(f, u)}
     residual = ca.Function(f"{name}_implicit", [x, xdot, u], [f], ["x", "xdot", "u"], ["f"])
@@ -201,7 +234,7 @@ def _implicit(name, x, xdot, u, f, angle_indices, problem=None, J=None) -> Impli
     return ImplicitForm(name=name, n_states=x.numel(), n_controls=u.numel(),
                         angle_indices=tuple(angle_indices), residual=residual, jacobians=jacobians,
                         newton=newton, sparsity={k: v.sparsity() for k, v in J.items()},
-                        problem=problem)
+                        problem=problem, path_table=path_table)
 
 
 def _check_symbols(arg, sym, n=None):
@@ -271,7 +304,7 @@ def build_explicit(problem: Problem) -> ExplicitForm:
 JACOBIANS = ("structured", "ad")
 
 
-def build_implicit(problem: Problem, jacobians: str = "structured") -> ImplicitForm:
+def build_implicit(problem: Problem, jacobians: str = "structured", path_table: bool = True) -> ImplicitForm:
     """The implicit form of ``problem``.
 
     ``jacobians``: ``"structured"`` (the default) assembles df/dx, df/dxdot, df/du from
@@ -279,13 +312,18 @@ def build_implicit(problem: Problem, jacobians: str = "structured") -> ImplicitF
     monomials, each muscle differentiated alone, the chain rule written out); ``"ad"``
     differentiates the whole residual by CasADi's AD. Both give the same patterns and
     values equal to rounding; the structured kernels are smaller and faster (measured in
-    the scaling study)."""
+    the scaling study).
+
+    ``path_table``: with structured Jacobians, the compiled kernels take the polynomial
+    paths from tables (:meth:`ImplicitForm.tabled_kernels`) instead of straight-line
+    code; the form's CasADi Functions are the same either way."""
     if jacobians not in JACOBIANS:
         raise ValueError(f"jacobians must be one of {', '.join(map(repr, JACOBIANS))}, got {jacobians!r}")
     x, xdot, u = _symbols(problem)
     if jacobians == "structured":
         f, J = structured_implicit(problem, x, xdot, u)
-        return _implicit(problem.name, x, xdot, u, f, range(problem.n_dof), problem, J)
+        return _implicit(problem.name, x, xdot, u, f, range(problem.n_dof), problem, J,
+                         path_table=path_table)
     q, qd, ms = problem.split(x)
     qdot, qdd, msdot = problem.split(xdot)
     lengths, velocities, _ = problem.path_kinematics(q, qd)

@@ -85,9 +85,20 @@ class _Entries:
         return ca.project(M, pattern)
 
 
-def structured_implicit(problem: Problem, x, xdot, u):
+def structured_implicit(problem: Problem, x, xdot, u, paths=None, patterns=None, jacobians=True):
     """(f, {"df_dx", "df_dxdot", "df_du"}) of ``problem``'s implicit form at SX symbols
-    x, xdot, u (see module docstring)."""
+    x, xdot, u (see module docstring); (f, None) without ``jacobians`` (then ``paths``
+    need no Hessians).
+
+    ``paths``: muscle index -> :class:`~formulations.paths.PathDerivatives` to use instead
+    of the muscle's own (symbols filled by a compiled table,
+    :meth:`formulations.path_kernel.PathTable.symbols`); f then no longer shows its
+    dependence on q through those paths, so ``patterns`` (the form's own
+    ``{"df_dx", "df_dxdot", "df_du"}`` sparsity) must be given with them."""
+    if paths and patterns is None:
+        raise ValueError("structured_implicit: paths= needs patterns= (the sparsity of the "
+                         "form built without them)")
+    paths = paths or {}
     n, m = problem.n_dof, problem.n_muscles
     nx = problem.n_states
     q, qd, ms = problem.split(x)
@@ -100,33 +111,38 @@ def structured_implicit(problem: Problem, x, xdot, u):
     tau_p = (ca.vertcat(*problem.passive_torque(q, qd)) if problem.passive_torque is not None
              else ca.SX.zeros(n))
     skel = problem.skeleton
-    if getattr(skel, "has_analytic_derivatives", False):
+    if jacobians and getattr(skel, "has_analytic_derivatives", False):
         dyn, Dq, Dqd, M = skel.inverse_dynamics_derivatives(q, qd, qdd)
     else:
         ID = getattr(skel, "inverse_dynamics", None)
         dyn = ID(q, qd, qdd) if ID is not None else skel.mass_matrix(q) @ qdd + skel.bias(q, qd)
-        Dq, Dqd, M = ca.jacobian(dyn, q), ca.jacobian(dyn, qd), ca.jacobian(dyn, qdd)
-    Jx.add_matrix(n, 0, Dq - ca.jacobian(tau_p, q))
-    Jx.add_matrix(n, n, Dqd - ca.jacobian(tau_p, qd))
-    Jxd.add_matrix(n, n, M)
-    for i in range(n):  # qdot - qd
-        Jx.add(i, n + i, -1.0)
-        Jxd.add(i, i, 1.0)
+        if jacobians:
+            Dq, Dqd, M = ca.jacobian(dyn, q), ca.jacobian(dyn, qd), ca.jacobian(dyn, qdd)
+    if jacobians:
+        Jx.add_matrix(n, 0, Dq - ca.jacobian(tau_p, q))
+        Jx.add_matrix(n, n, Dqd - ca.jacobian(tau_p, qd))
+        Jxd.add_matrix(n, n, M)
+        for i in range(n):  # qdot - qd
+            Jx.add(i, n + i, -1.0)
+            Jxd.add(i, i, 1.0)
 
     torque = [[] for _ in range(n)]  # -sum a F per coordinate, muscles in order
     muscle_rows = []
     row = 2 * n
     for k, (a, s, sd, sl) in enumerate(zip(problem.actuators, ms, msd, slices)):
-        d = path_derivatives(a.path, q, n)
+        d = paths[k] if k in paths else path_derivatives(a.path, q, n, hessian=jacobians)
         cols = d.coordinates
         kc = len(cols)
         V = d.velocity(qd)
-        Hqd = d.hessian_times(qd)
         F, F_s, F_L, F_V, r, r_s, r_sd, r_e, r_L, r_V = _muscle_local(a.muscle, s.shape[0])(
             s, sd, u[k], d.length, V)
         n_s = s.shape[0]
         for i, c in enumerate(cols):
             torque[c].append(d.arms[i] * F)
+        muscle_rows.append(r)
+        if not jacobians:
+            continue
+        Hqd = d.hessian_times(qd)
         # dF/dq_c over the spanned coordinates
         dF_dq = [F_L * d.gradient[i] + F_V * Hqd[i] for i in range(kc)]
         for i, c in enumerate(cols):  # rows of the torque: -(Da F + a dF/dq^T), -a F_V g^T, -a dF/ds
@@ -142,14 +158,16 @@ def structured_implicit(problem: Problem, x, xdot, u):
         Jx.add_matrix(row, sl.start, r_s)
         Jxd.add_matrix(row, sl.start, r_sd)
         Ju.add_matrix(row, k, r_e)
-        muscle_rows.append(r)
         row += n_s
 
     # the torque as Problem.joint_torque sums it: muscles in order, then the passive part
     tau = ca.vertcat(*[sum(parts[1:], parts[0]) if parts else ca.SX(0) for parts in torque]) + tau_p
     f = ca.vertcat(qdot - qd, dyn - tau, *muscle_rows)
-    patterns = {"df_dx": ca.jacobian_sparsity(f, x), "df_dxdot": ca.jacobian_sparsity(f, xdot),
-                "df_du": ca.jacobian_sparsity(f, u)}
+    if not jacobians:
+        return f, None
+    if patterns is None:
+        patterns = {"df_dx": ca.jacobian_sparsity(f, x), "df_dxdot": ca.jacobian_sparsity(f, xdot),
+                    "df_du": ca.jacobian_sparsity(f, u)}
     J = {"df_dx": Jx.matrix(patterns["df_dx"]), "df_dxdot": Jxd.matrix(patterns["df_dxdot"]),
          "df_du": Ju.matrix(patterns["df_du"])}
     return f, J

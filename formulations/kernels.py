@@ -20,6 +20,10 @@ implicit    ``jacobians``: (x, xdot, u) -> (f, df/dx, df/dxdot, df/du) (the step
 mujoco      ``forces`` (built by :mod:`formulations.mujoco_form`)
 ==========  ==========================================================================
 
+A kernel may also be a :class:`CKernel`: C written around generated code (the implicit
+forms' Jacobians and residual with the polynomial paths in tables,
+:mod:`formulations.path_kernel`); it is called and loaded like any other.
+
 Each :class:`Kernel` carries the C entry point (for the step loops and MuJoCo callbacks,
 which call it through :c:type:`msk_kernel` in ``msk_kernel.h``), its work arrays, the
 sparsity of its matrix outputs, and the same code as a ``casadi.external`` Function for
@@ -120,6 +124,27 @@ class KernelLibrary:
         return self.kernels[kind]
 
 
+@dataclass(frozen=True)
+class CKernel:
+    """A kernel whose C entry point is written around generated code.
+
+    Attributes
+    ----------
+    signature : casadi.Function
+        What the entry point computes: its name is the entry point's, its inputs and
+        outputs (and their sparsity) the entry point's; it is not itself compiled.
+    generated : tuple of casadi.Function
+        Functions CasADi generates C for, which ``source`` calls.
+    source : str
+        C placed after the generated code (it may use CasADi's ``casadi_real``,
+        ``casadi_int`` and ``CASADI_SYMBOL_EXPORT``).
+    """
+
+    signature: ca.Function
+    generated: tuple
+    source: str
+
+
 def _c_name(fn: ca.Function) -> str:
     return fn.name()
 
@@ -169,8 +194,9 @@ def compile_functions(label: str, functions: dict, *, directory=None, flags=None
     cg = ca.CodeGenerator(f"{unit}.c", {"with_header": False})
     try:
         for fn in functions.values():
-            cg.add(fn)
-        code = cg.dump()
+            for part in (fn.generated if isinstance(fn, CKernel) else (fn,)):
+                cg.add(part)
+        code = cg.dump() + "".join(fn.source for fn in functions.values() if isinstance(fn, CKernel))
     except RuntimeError as exc:
         raise KernelUnavailable(f"CasADi cannot generate C for {label}'s functions: "
                                 f"{str(exc).splitlines()[-1][:300]}") from None
@@ -181,7 +207,8 @@ def compile_functions(label: str, functions: dict, *, directory=None, flags=None
     if errors:
         raise KernelUnavailable(f"CasADi cannot generate C for {label}'s functions: {errors[0]}")
     generate_s = time.perf_counter() - start
-    flags = tuple(flags) if flags is not None else ccompile.flags_for(len(code))
+    vector = any(isinstance(fn, CKernel) for fn in functions.values())
+    flags = tuple(flags) if flags is not None else ccompile.flags_for(len(code), vector)
     try:
         built = ccompile.build_library(f"{label}-kernels", {f"{unit}.c": code},
                                        directory=directory, flags=flags)
@@ -194,7 +221,8 @@ def compile_functions(label: str, functions: dict, *, directory=None, flags=None
                 lib = _LOADED[built.path] = ccompile.open_library(built.path)
             except ccompile.CompilerUnavailable as exc:
                 raise KernelUnavailable(str(exc)) from None
-    kernels = {kind: _load_kernel(lib, built.path, kind, fn) for kind, fn in functions.items()}
+    kernels = {kind: _load_kernel(lib, built.path, kind, fn.signature if isinstance(fn, CKernel) else fn)
+               for kind, fn in functions.items()}
     return KernelLibrary(label=label, library=built, kernels=kernels, generate_s=generate_s,
                          unit=unit, handle=lib, flags=flags, code_bytes=len(code))
 
@@ -212,7 +240,10 @@ def form_functions(form) -> dict:
         sp = form.newton.sparsity_out(1)
         G, b = ca.MX.sym("G", sp), ca.MX.sym("b", sp.size1())
         linsol = ca.Function(f"{form.newton.name()}_linsol", [G, b], [ca.solve(G, b, "qr")])
-        return {"jacobians": form.jacobians, "residual": form.residual, "linsol": linsol}
+        functions = {"jacobians": form.jacobians, "residual": form.residual, "linsol": linsol}
+        tabled = getattr(form, "tabled_kernels", None)
+        functions.update(tabled() if tabled is not None else {})
+        return functions
     raise ValueError(f"form kind {form.kind!r} has no generic kernels; the MuJoCo form builds "
                      f"its own (formulations.mujoco_form)")
 

@@ -145,7 +145,8 @@ def cost_table(sizes: pd.DataFrame, ms: pd.DataFrame) -> str:
         bound = d.get("gflops_jacobians_message")
         bound = bound if isinstance(bound, str) else ""  # NaN for a case without it
         rows.append([f"<td class='l'>{esc(d['problem'])}</td>", f"<td>{fmt(d.get('n_states'))}</td>",
-                     f"<td>{_us(d, 'kernel_s_jacobians')}</td>", f"<td>{_us(d, 'kernel_s_jacobians_ad')}</td>",
+                     f"<td>{_us(d, 'kernel_s_jacobians')}</td>", f"<td>{_us(d, 'kernel_s_jacobians_code')}</td>",
+                     f"<td>{_us(d, 'kernel_s_jacobians_ad')}</td>",
                      f"<td>{_us(d, 'kernel_s_residual')}</td>", f"<td>{_us(d, 'schur_s')}</td>",
                      f"<td>{fmt(1e6 * kernels)}</td>", f"<td>{fmt(1e6 * step)}</td>", f"<td>{fmt(1e6 * harness)}</td>",
                      f"<td>{_us(d, 'mj_s_untimed')}</td>",
@@ -159,12 +160,15 @@ def cost_table(sizes: pd.DataFrame, ms: pd.DataFrame) -> str:
             "<em>harness</em> the rest of it. MuJoCo's native step is timed alone (no timers set) and "
             "split by its own timers (<code>mjcb_time</code> on the monotonic clock: "
             f"{' / '.join(MJ_PARTS)}; acceleration is mj_fwdAcceleration, forward less its timed parts). "
-            "<em>AD</em>: the same kernel from CasADi's AD of the whole residual, compiled and timed in "
-            "the same run (nightly). This machine measured "
+            "<em>Paths as code</em>: the same kernel with the polynomial paths written as straight-line "
+            "code instead of tables (<code>formulations/path_kernel.py</code>); <em>AD</em>: from "
+            "CasADi's AD of the whole residual; both compiled and timed in the same run (nightly). "
+            "This machine measured "
             f"{fmt(peak.get('peak_scalar_gflops'))} GFLOP/s scalar without FMA (the most straight-line "
             f"scalar code can reach), {fmt(peak.get('peak_vector_gflops'))} vectorised, "
             f"{fmt(peak.get('memory_read_gbs'))} GB/s from memory (<code>bench/methods/roofline.py</code>).</p>"
-            + html_table(["problem", "states", "Jacobians (us)", "Jacobians, AD (us)", "residual (us)",
+            + html_table(["problem", "states", "Jacobians (us)", "Jacobians, paths as code (us)",
+                          "Jacobians, AD (us)", "residual (us)",
                           "factor+solve (us)", "kernels per step (us)", "sweep step (us)", "harness (us)",
                           "MuJoCo mj_step (us)", f"its parts (us): {' / '.join(MJ_PARTS)}",
                           "kernels / mj_step", "Jacobian kernel: bound, rate, code"], rows, left=1))

@@ -10,7 +10,8 @@ models), one case ``scaling/<problem>`` records
 - the implicit kernels' operations counted, GFLOP/s achieved beside this machine's measured
   peaks, their machine code and what bounds them (:mod:`bench.methods.roofline`); with
   ``compare_ad`` the same for the kernels of CasADi's AD of the whole residual, side by
-  side; for an MJCF model, MuJoCo's own ``mj_step`` split by its timers
+  side, and the structured kernels' costs with the polynomial paths as straight-line code
+  instead of tables (``*_code``, :mod:`formulations.path_kernel`); for an MJCF model, MuJoCo's own ``mj_step`` split by its timers
   (:func:`bench.methods.overhead.mujoco_step_split`), in the same run;
 - kernel costs, each alone on the compiled backend at the scenario's initial state
   (:func:`bench.methods.overhead.kernel_costs`, medians of ``repeats`` samples): the
@@ -118,6 +119,12 @@ def measure(name: str, scenario_name: str, repeats: int, base: dict, compare_ad:
         c = overhead.kernel_costs(ad, scenario, "compiled", linear_solver="dense", repeats=repeats)
         values += [("kernel_s_residual_ad", c["residual"], "s", ""), ("kernel_s_jacobians_ad", c["jacobians"], "s", "")]
         values += _roofline_rows(ad, kl_ad, c, "_ad")
+        if implicit.tables_paths:
+            code = build_implicit(problem, path_table=False)
+            form_kernels(code)
+            c = overhead.kernel_costs(code, scenario, "compiled", linear_solver="dense", repeats=repeats)
+            values += [("kernel_s_residual_code", c["residual"], "s", ""),
+                       ("kernel_s_jacobians_code", c["jacobians"], "s", "")]
     if getattr(problem, "tendon_ids", None):  # an MJCF model: MuJoCo's own step, split by its timers
         split = overhead.mujoco_step_split(cached_form(name, "mujoco", "native"), scenario, repeats=repeats)
         values += [(f"mj_s_{k}", v, "s", "") for k, v in split.items()]
