@@ -78,17 +78,26 @@ class PathTable:
     paths : sequence of MusclePath
     hessian : bool
         Also the second derivatives (the Jacobians need them; the residual does not).
+    min_shared : int
+        Table only the paths whose shape (set of monomials) at least this many paths
+        share; the others stay straight-line code. A batch of one path leaves three lanes
+        idle: DAS3's 138 sparse fits come in 102 shapes, and tabling them all made its
+        Jacobian kernel dearer (22.7 against 18.8 us, one process, medians of 7), while
+        MyoSuite's fits (complete polynomials, 5-13 shapes) gain.
     """
 
-    def __init__(self, paths, hessian: bool = True):
+    def __init__(self, paths, hessian: bool = True, min_shared: int = 2):
         self.hessian = hessian
         self.muscles = []
+        candidates = [self._muscle(index, poly) for index, poly in
+                      ((i, tabled_polynomial(path)) for i, path in enumerate(paths)) if poly is not None]
+        shared = {}
+        for m in candidates:
+            shared[tuple(m.monomials)] = shared.get(tuple(m.monomials), 0) + 1
         offset = 0
-        for index, path in enumerate(paths):
-            poly = tabled_polynomial(path)
-            if poly is None:
+        for m in candidates:
+            if shared[tuple(m.monomials)] < min_shared:
                 continue
-            m = self._muscle(index, poly)
             m.offset = offset
             m.slots = {name: offset + r for r, (name, _) in enumerate(m.rows)}
             offset += len(m.rows)

@@ -57,8 +57,10 @@ def _table_kernel(table, n_dof, label):
 def test_table_equals_the_polynomials_evaluated_in_floating_point():
     rng = np.random.default_rng(7)
     paths = _paths(rng)
+    # by default only shapes two paths share: the five cubics
+    assert PathTable(paths).tabled == (0, 1, 3, 4, 5)
     for hessian in (True, False):
-        table = PathTable(paths, hessian=hessian)
+        table = PathTable(paths, hessian=hessian, min_shared=1)
         assert table.tabled == (0, 1, 3, 4, 5, 6, 7, 8)  # the one with its own arms left out
         fn = _table_kernel(table, 7, f"pathtable_test_{int(hessian)}")
         for _ in range(3):
