@@ -185,6 +185,9 @@ class ImplicitForm:
         equal to rounding. {} without :attr:`path_table` or polynomial paths."""
         if not self.tables_paths:
             return {}
+        cached = self.__dict__.get("_tabled")
+        if cached is not None:
+            return dict(cached)
         problem = self.problem
         paths = [a.path for a in problem.actuators]
         x, xdot, u = _symbols(problem)
@@ -198,8 +201,10 @@ class ImplicitForm:
             outs = [f, J["df_dx"], J["df_dxdot"], J["df_du"]] if wanted else [f]
             core = ca.Function(f"{ref.name()}_core", [x, xdot, u, P], outs,
                                ref.name_in() + ["P"], ref.name_out())
-            out[kind] = CKernel(ref, (core,), table.wrapper_source(ref.name(), core.name(), 3))
-        return out
+            out[kind] = CKernel(ref, (core,), table.wrapper_source(ref.name(), core.name(), 3),
+                                table.operations())
+        object.__setattr__(self, "_tabled", out)
+        return dict(out)
 
 
 def _symbols(problem: Problem, sym=ca.SX):

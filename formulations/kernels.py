@@ -138,11 +138,15 @@ class CKernel:
     source : str
         C placed after the generated code (it may use CasADi's ``casadi_real``,
         ``casadi_int`` and ``CASADI_SYMBOL_EXPORT``).
+    operations : dict
+        What the hand-written part executes per call (``flops``, ``table_bytes``), for
+        :mod:`bench.methods.roofline`; the generated part is counted from ``generated``.
     """
 
     signature: ca.Function
     generated: tuple
     source: str
+    operations: dict = field(default_factory=dict)
 
 
 def _c_name(fn: ca.Function) -> str:

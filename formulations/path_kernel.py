@@ -208,6 +208,18 @@ class PathTable:
                     t["coef"].extend(block.ravel())
         return t
 
+    def operations(self) -> dict:
+        """What one call of the C function executes, every lane counted (idle ones too):
+        ``flops`` (z: a subtraction and a division per lane; a multiplication per monomial
+        and lane; a multiply and an add per coefficient; three adds to join a row's four
+        partial sums), and ``table_bytes``, the tables it reads."""
+        t = self._layout()
+        z = 2 * len(t["z_q"])
+        mono = LANES * sum(t["s_n"][s] - 1 for s in t["b_shape"])
+        rows = 2 * len(t["coef"]) + 3 * LANES * len(t["r_len"])
+        table = 8 * (len(t["coef"]) + 2 * len(t["z_q"])) + 4 * sum(len(t[k]) for k in ("z_q", "r_len", "r_out", "parent", "var"))
+        return {"flops": z + mono + rows, "table_bytes": table}
+
     def c_source(self, name: str) -> str:
         """C for ``static void <name>(const double* q, double* P)``: P (:attr:`size` + 1
         doubles, the last a spare) from q."""

@@ -17,7 +17,9 @@ achieved beside the measured peak, and what bounds it.
   instruction once per call, so every call streams it from L3 or memory); else
   ``latency`` (dependency chains of scalar operations). The kernels' data (work vectors of
   a few thousand doubles) fit in L1/L2, so data memory is not what bounds them; the work
-  vector size is recorded beside.
+  vector size is recorded beside. A kernel with a hand-written part (the path tables of
+  :mod:`formulations.path_kernel`) adds that part's executed flops and the tables it reads
+  (``extra``); its tables are vectorised, so its rate may pass the scalar peak.
 """
 
 from __future__ import annotations
@@ -113,7 +115,7 @@ def machine_peak() -> dict:
 
 
 def roofline(fn: ca.Function, seconds_per_call: float, code_bytes: float, work_doubles: int,
-             peak: dict | None = None) -> dict:
+             peak: dict | None = None, extra: dict | None = None) -> dict:
     """A kernel's operations, achieved rate and bound (see module docstring).
 
     Parameters
@@ -125,9 +127,14 @@ def roofline(fn: ca.Function, seconds_per_call: float, code_bytes: float, work_d
         Machine code one call runs through, bytes.
     work_doubles : int
         Its work vector, doubles.
+    extra : dict, optional
+        A hand-written part called beside ``fn`` (:class:`formulations.kernels.CKernel`'s
+        ``operations``: ``flops`` added to the count, ``table_bytes`` to the data read).
     """
     peak = peak or machine_peak()
     ops = count_operations(fn)
+    extra = extra or {}
+    ops["flops"] += int(extra.get("flops", 0))
     gflops = ops["flops"] / seconds_per_call * 1e-9 if seconds_per_call > 0 else float("nan")
     share = gflops / peak["scalar_gflops"]
     l2 = peak.get("l2_bytes")
@@ -139,4 +146,5 @@ def roofline(fn: ca.Function, seconds_per_call: float, code_bytes: float, work_d
         bound = "latency"
     return {**ops, "gflops": gflops, "peak_share": share, "code_bytes": float(code_bytes),
             "code_gbs": code_bytes / seconds_per_call * 1e-9 if seconds_per_call > 0 else float("nan"),
-            "work_bytes": 8.0 * work_doubles, "bound": bound}
+            "work_bytes": 8.0 * work_doubles, "table_bytes": float(extra.get("table_bytes", 0)),
+            "bound": bound}
