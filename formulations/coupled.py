@@ -118,13 +118,19 @@ class CoupledTree:
     def has_analytic_derivatives(self) -> bool:
         return self.tree.has_analytic_derivatives
 
-    def inverse_dynamics_derivatives(self, q, qd, qdd):
+    def full_motion(self, q, qd, qdd):
+        """(phi, J qd, J qdd + J' qd): the full tree's positions, velocities, accelerations."""
+        phi, _, v, a = self._full(q, qd, qdd)
+        return phi, v, a
+
+    def inverse_dynamics_derivatives(self, q, qd, qdd, tree=None):
         """(ID, dID/dq, dID/dqd, M) in the independent coordinates: the tree's analytic
-        derivatives (:meth:`RigidBodyTree.inverse_dynamics_derivatives`) through the
-        couplings by the chain rule, J^T (D_q J + D_v dv/dq + M da/dq) + dJ^T/dq tau, the
-        couplings' own small parts (v = J qd, a = J qdd + J' qd) by AD."""
+        derivatives (:meth:`RigidBodyTree.inverse_dynamics_derivatives`, or ``tree``:
+        a callable of the same signature) through the couplings by the chain rule,
+        J^T (D_q J + D_v dv/dq + M da/dq) + dJ^T/dq tau, the couplings' own small parts
+        (v = J qd, a = J qdd + J' qd) by AD."""
         phi, J, v, a = self._full(q, qd, qdd)
-        tau, Dq, Dv, M = self.tree.inverse_dynamics_derivatives(phi, v, a)
+        tau, Dq, Dv, M = (tree or self.tree.inverse_dynamics_derivatives)(phi, v, a)
         t = ca.SX.sym("tau", tau.shape[0])
         dJt = ca.substitute(ca.jacobian(J.T @ t, q), t, tau)
         dq = J.T @ (Dq @ J + Dv @ ca.jacobian(v, q) + M @ ca.jacobian(a, q)) + dJt

@@ -33,7 +33,9 @@ import numpy as np
 from .jacobians import structured_implicit
 from .kernels import CKernel
 from .numeric import NumericFunction
+from . import rnea_kernel
 from .path_kernel import PathTable, tabled_polynomial
+from .rnea_kernel import PairTable
 from .problem import Problem, as_list
 
 
@@ -151,8 +153,9 @@ class ImplicitForm:
     newton: ca.Function
     sparsity: dict
     problem: Problem | None = None
-    #: Compile the polynomial paths as tables (:meth:`tabled_kernels`).
-    path_table: bool = False
+    #: Compile the polynomial paths as tables and the RNEA pair products as a loop
+    #: (:meth:`tabled_kernels`).
+    tables: bool = False
     kind = "implicit"
 
     def __post_init__(self):
@@ -173,38 +176,95 @@ class ImplicitForm:
         return tuple(self._jac_numeric(x, xdot, u))
 
     @property
-    def tables_paths(self) -> bool:
-        """Whether the compiled kernels take polynomial paths from tables."""
-        return bool(self.path_table and self.problem is not None
-                    and any(tabled_polynomial(a.path) for a in self.problem.actuators))
+    def uses_tables(self) -> bool:
+        """Whether the compiled kernels take polynomial paths from tables or the RNEA
+        derivatives' pair products from a loop (:meth:`tabled_kernels`)."""
+        return bool(self.tables and self.problem is not None
+                    and (any(tabled_polynomial(a.path) for a in self.problem.actuators)
+                         or _pair_tree(self.problem.skeleton) is not None))
 
     def tabled_kernels(self) -> dict:
         """The compiled ``jacobians`` and ``residual`` kernels with the polynomial paths in
-        tables (:mod:`formulations.path_kernel`): kind -> :class:`CKernel`, the same
+        tables (:mod:`formulations.path_kernel`) and the Jacobians' RNEA pair products in
+        a loop (:mod:`formulations.rnea_kernel`): kind -> :class:`CKernel`, the same
         inputs, outputs and sparsity as :attr:`jacobians` and :attr:`residual`, values
-        equal to rounding. {} without :attr:`path_table` or polynomial paths."""
-        if not self.tables_paths:
+        equal to rounding. {} without :attr:`tables`, or with nothing to table."""
+        if not self.uses_tables:
             return {}
         cached = self.__dict__.get("_tabled")
         if cached is not None:
             return dict(cached)
         problem = self.problem
         paths = [a.path for a in problem.actuators]
+        tree = _pair_tree(problem.skeleton)
         x, xdot, u = _symbols(problem)
         out = {}
         for kind, ref in (("jacobians", self.jacobians), ("residual", self.residual)):
             wanted = kind == "jacobians"
             table = PathTable(paths, hessian=wanted)
+            pairs = PairTable(tree) if wanted and tree is not None else None
+            if not table and pairs is None:
+                continue
             P = ca.SX.sym("P", table.size)
-            f, J = structured_implicit(problem, x, xdot, u, paths=table.symbols(P),
-                                       patterns=self.sparsity, jacobians=wanted)
+            inputs = [x, xdot, u] + ([P] if table else [])
+            skeleton, stages, ops = None, (), table.operations() if table else {}
+            if pairs is not None:
+                stage1, skeleton = _pair_stages(problem, tree, pairs, x, xdot, u, f"{ref.name()}_stage1")
+                T = skeleton.T
+                inputs.append(T)
+                stages = (stage1,)
+                ops = {k: ops.get(k, 0) + v for k, v in pairs.operations().items()}
+            f, J = structured_implicit(problem, x, xdot, u, paths=table.symbols(P) if table else None,
+                                       patterns=self.sparsity, jacobians=wanted, skeleton=skeleton)
             outs = [f, J["df_dx"], J["df_dxdot"], J["df_du"]] if wanted else [f]
-            core = ca.Function(f"{ref.name()}_core", [x, xdot, u, P], outs,
-                               ref.name_in() + ["P"], ref.name_out())
-            out[kind] = CKernel(ref, (core,), table.wrapper_source(ref.name(), core.name(), 3),
-                                table.operations())
+            core = ca.Function(f"{ref.name()}_core", inputs, outs,
+                               ref.name_in() + ["P"] * bool(table) + ["T"] * (pairs is not None), ref.name_out())
+            if pairs is not None:
+                source = rnea_kernel.wrapper_source(ref.name(), stages[0].name(), core.name(), pairs,
+                                                    table if table else None)
+            else:
+                source = table.wrapper_source(ref.name(), core.name(), 3)
+            out[kind] = CKernel(ref, (*stages, core), source, ops)
         object.__setattr__(self, "_tabled", out)
         return dict(out)
+
+
+def _pair_tree(skeleton):
+    """The hinge-and-slide RigidBodyTree whose pair products a loop can form (a tree, or a
+    coupled tree's), else None."""
+    tree = getattr(skeleton, "tree", skeleton)
+    if getattr(skeleton, "has_analytic_derivatives", False) and hasattr(tree, "derivative_vectors"):
+        return tree
+    return None
+
+
+class _TreeValues:
+    """The skeleton's (ID, dID/dq, dID/dqd, M) on T = [ID of the tree, D] (stage 2 of
+    :mod:`formulations.rnea_kernel`), as ``structured_implicit(skeleton=)`` calls it."""
+
+    def __init__(self, skeleton, tree, pairs, reference):
+        self.skeleton, self.tree, self.pairs, self.reference = skeleton, tree, pairs, reference
+        self.T = ca.SX.sym("T", tree.nv + pairs.size)
+
+    def _tree(self, *_):
+        return (self.T[:self.tree.nv], *self.pairs.products(self.T[self.tree.nv:], self.reference))
+
+    def __call__(self, q, qd, qdd):
+        if self.skeleton is self.tree:
+            return self._tree()
+        return self.skeleton.inverse_dynamics_derivatives(q, qd, qdd, tree=self._tree)
+
+
+def _pair_stages(problem, tree, pairs, x, xdot, u, name):
+    """Stage 1 of :mod:`formulations.rnea_kernel` ((x, xdot, u) -> the per-dof records and
+    the tree's ID) and the stage-2 skeleton callable."""
+    q, qd, _ = problem.split(x)
+    _, qdd, _ = problem.split(xdot)
+    skel = problem.skeleton
+    motion = skel.full_motion(q, qd, qdd) if skel is not tree else (q, qd, qdd)
+    tau, vec = tree.derivative_vectors(*motion)
+    stage1 = ca.Function(name, [x, xdot, u], [pairs.stage1_output(tau, vec)], ["x", "xdot", "u"], ["V"])
+    return stage1, _TreeValues(skel, tree, pairs, tree.pair_products(vec))
 
 
 def _symbols(problem: Problem, sym=ca.SX):
@@ -225,7 +285,7 @@ def _explicit(name, x, u, xdot, guard, angle_indices, problem=None, unconverged=
                         jacobian=jac, guard=guard_f, problem=problem)
 
 
-def _implicit(name, x, xdot, u, f, angle_indices, problem=None, J=None, path_table=False) -> ImplicitForm:
+def _implicit(name, x, xdot, u, f, angle_indices, problem=None, J=None, tables=False) -> ImplicitForm:
     if J is None:
         J = {"df_dx": ca.jacobian(f, x), "df_dxdot": ca.jacobian(f, xdot), "df_du": ca.jacobian(f, u)}
     residual = ca.Function(f"{name}_implicit", [x, xdot, u], [f], ["x", "xdot", "u"], ["f"])
@@ -239,7 +299,7 @@ def _implicit(name, x, xdot, u, f, angle_indices, problem=None, J=None, path_tab
     return ImplicitForm(name=name, n_states=x.numel(), n_controls=u.numel(),
                         angle_indices=tuple(angle_indices), residual=residual, jacobians=jacobians,
                         newton=newton, sparsity={k: v.sparsity() for k, v in J.items()},
-                        problem=problem, path_table=path_table)
+                        problem=problem, tables=tables)
 
 
 def _check_symbols(arg, sym, n=None):
@@ -309,7 +369,7 @@ def build_explicit(problem: Problem) -> ExplicitForm:
 JACOBIANS = ("structured", "ad")
 
 
-def build_implicit(problem: Problem, jacobians: str = "structured", path_table: bool = True) -> ImplicitForm:
+def build_implicit(problem: Problem, jacobians: str = "structured", tables: bool = True) -> ImplicitForm:
     """The implicit form of ``problem``.
 
     ``jacobians``: ``"structured"`` (the default) assembles df/dx, df/dxdot, df/du from
@@ -319,16 +379,17 @@ def build_implicit(problem: Problem, jacobians: str = "structured", path_table: 
     values equal to rounding; the structured kernels are smaller and faster (measured in
     the scaling study).
 
-    ``path_table``: with structured Jacobians, the compiled kernels take the polynomial
-    paths from tables (:meth:`ImplicitForm.tabled_kernels`) instead of straight-line
-    code; the form's CasADi Functions are the same either way."""
+    ``tables``: with structured Jacobians, the compiled kernels take the polynomial
+    paths from tables and the RNEA derivatives' pair products from a loop
+    (:meth:`ImplicitForm.tabled_kernels`) instead of straight-line code; the form's
+    CasADi Functions are the same either way."""
     if jacobians not in JACOBIANS:
         raise ValueError(f"jacobians must be one of {', '.join(map(repr, JACOBIANS))}, got {jacobians!r}")
     x, xdot, u = _symbols(problem)
     if jacobians == "structured":
         f, J = structured_implicit(problem, x, xdot, u)
         return _implicit(problem.name, x, xdot, u, f, range(problem.n_dof), problem, J,
-                         path_table=path_table)
+                         tables=tables)
     q, qd, ms = problem.split(x)
     qdot, qdd, msdot = problem.split(xdot)
     lengths, velocities, _ = problem.path_kinematics(q, qd)

@@ -85,7 +85,8 @@ class _Entries:
         return ca.project(M, pattern)
 
 
-def structured_implicit(problem: Problem, x, xdot, u, paths=None, patterns=None, jacobians=True):
+def structured_implicit(problem: Problem, x, xdot, u, paths=None, patterns=None, jacobians=True,
+                        skeleton=None):
     """(f, {"df_dx", "df_dxdot", "df_du"}) of ``problem``'s implicit form at SX symbols
     x, xdot, u (see module docstring); (f, None) without ``jacobians`` (then ``paths``
     need no Hessians).
@@ -94,10 +95,13 @@ def structured_implicit(problem: Problem, x, xdot, u, paths=None, patterns=None,
     of the muscle's own (symbols filled by a compiled table,
     :meth:`formulations.path_kernel.PathTable.symbols`); f then no longer shows its
     dependence on q through those paths, so ``patterns`` (the form's own
-    ``{"df_dx", "df_dxdot", "df_du"}`` sparsity) must be given with them."""
-    if paths and patterns is None:
-        raise ValueError("structured_implicit: paths= needs patterns= (the sparsity of the "
-                         "form built without them)")
+    ``{"df_dx", "df_dxdot", "df_du"}`` sparsity) must be given with them. ``skeleton``:
+    a callable (q, qd, qdd) -> (ID, dID/dq, dID/dqd, M) to use instead of the skeleton's
+    own analytic derivatives (values filled by a compiled loop,
+    :mod:`formulations.rnea_kernel`; also needs ``patterns``)."""
+    if (paths or skeleton is not None) and patterns is None:
+        raise ValueError("structured_implicit: paths= and skeleton= need patterns= (the "
+                         "sparsity of the form built without them)")
     paths = paths or {}
     n, m = problem.n_dof, problem.n_muscles
     nx = problem.n_states
@@ -111,7 +115,9 @@ def structured_implicit(problem: Problem, x, xdot, u, paths=None, patterns=None,
     tau_p = (ca.vertcat(*problem.passive_torque(q, qd)) if problem.passive_torque is not None
              else ca.SX.zeros(n))
     skel = problem.skeleton
-    if jacobians and getattr(skel, "has_analytic_derivatives", False):
+    if jacobians and skeleton is not None:
+        dyn, Dq, Dqd, M = skeleton(q, qd, qdd)
+    elif jacobians and getattr(skel, "has_analytic_derivatives", False):
         dyn, Dq, Dqd, M = skel.inverse_dynamics_derivatives(q, qd, qdd)
     else:
         ID = getattr(skel, "inverse_dynamics", None)

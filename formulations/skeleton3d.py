@@ -339,6 +339,16 @@ class RigidBodyTree:
         M_dk = S_d . Ic S_k (+ armature on the diagonal). Pairs not on one branch are 0.
         ID itself is S_d . Fc (+ armature qdd), from the same forward pass.
         """
+        tau, vec = self.derivative_vectors(q, qd, qdd)
+        dq, dqd, M = self.pair_products(vec)
+        return tau, dq, dqd, M
+
+    def derivative_vectors(self, q, qd, qdd):
+        """(ID, per-dof vectors) of :meth:`inverse_dynamics_derivatives`: the dict holds,
+        for every dof k, lists over k of the 6-vectors ``S`` (motion axis), ``e``, ``w``,
+        ``sd2`` (the dof's own terms) and ``P`` = Ic S, ``QT`` = Kc^T S + S x* hc, ``Y``,
+        ``Z`` (with its body's composites), from which every entry is one or two dots
+        (:meth:`pair_products`)."""
         bad = [j.name for j in self.joints if j.kind not in ("hinge", "slide")]
         if bad:
             raise ValueError(f"analytic RNEA derivatives are written for hinge and slide joints; "
@@ -362,11 +372,7 @@ class RigidBodyTree:
             if par >= 0:
                 Ic[par], Kc[par] = Ic[par] + Ic[i], Kc[par] + Kc[i]
                 hc[par], Fc[par] = hc[par] + hc[i], Fc[par] + Fc[i]
-        body_of, arm = [], []
-        for i, b in enumerate(self.bodies):
-            for j in b.joints:
-                body_of.append(i)
-                arm.append(j.armature)
+        body_of, arm = self._dof_bodies()
         # per dof: with its own body's composites (pairs where it is the later one)
         P, QT, Y, Z, w, e, sd2 = ([None] * nv for _ in range(7))
         for k in range(nv):
@@ -378,24 +384,59 @@ class RigidBodyTree:
             QT[k] = Kc[c].T @ S + _crf(S) @ hc[c]
             Y[k] = Ic[c] @ e[k] + Kc[c] @ w[k] - _crf(w[k]) @ hc[c] + _crf(S) @ Fc[c]
             Z[k] = Ic[c] @ sd2[k] - Kc[c] @ S + _crf(S) @ hc[c]
-        ancestors = [set() for _ in range(nb)]
+        tau = ca.vertcat(*[ca.dot(axes[d], Fc[body_of[d]]) + arm[d] * qdd[d] for d in range(nv)])
+        return tau, {"S": axes, "e": e, "w": w, "sd2": sd2, "P": P, "QT": QT, "Y": Y, "Z": Z}
+
+    def _dof_bodies(self):
+        body_of, arm = [], []
+        for i, b in enumerate(self.bodies):
+            for j in b.joints:
+                body_of.append(i)
+                arm.append(j.armature)
+        return body_of, arm
+
+    @property
+    def armatures(self) -> tuple:
+        """Each dof's armature (added to M's diagonal)."""
+        return tuple(self._dof_bodies()[1])
+
+    def derivative_pairs(self) -> tuple:
+        """(later, earlier): the dof pairs (d, k) with a derivative entry. ``later``: k
+        before d on its branch, or d itself (dq, dqd, M from d's P, QT and k's e, w, sd2,
+        S; M[k, d] is the same dot); ``earlier``: d before k (dq, dqd from d's S and k's
+        Y, Z). Pairs not on one branch are 0."""
+        body_of, _ = self._dof_bodies()
+        ancestors = [set() for _ in self.bodies]
         for i, b in enumerate(self.bodies):
             if b.parent >= 0:
                 ancestors[i] = ancestors[b.parent] | {b.parent}
-        tau = ca.vertcat(*[ca.dot(axes[d], Fc[body_of[d]]) + arm[d] * qdd[d] for d in range(nv)])
-        dq, dqd, M = ca.SX(nv, nv), ca.SX(nv, nv), ca.SX(nv, nv)
-        for d in range(nv):
-            for k in range(nv):
+        later, earlier = [], []
+        for d in range(self.nv):
+            for k in range(self.nv):
                 bd, bk = body_of[d], body_of[k]
-                if (bk in ancestors[bd]) or (bk == bd and k <= d):  # k before d, or d itself
-                    dq[d, k] = ca.dot(P[d], e[k]) + ca.dot(QT[d], w[k])
-                    dqd[d, k] = ca.dot(P[d], sd2[k]) - ca.dot(QT[d], axes[k])
-                    M[d, k] = ca.dot(P[d], axes[k]) + (arm[d] if d == k else 0)
-                elif (bd in ancestors[bk]) or bk == bd:  # d before k
-                    dq[d, k] = ca.dot(axes[d], Y[k])
-                    dqd[d, k] = ca.dot(axes[d], Z[k])
-                    M[d, k] = ca.dot(axes[d], P[k])
-        return tau, dq, dqd, M
+                if (bk in ancestors[bd]) or (bk == bd and k <= d):
+                    later.append((d, k))
+                elif (bd in ancestors[bk]) or bk == bd:
+                    earlier.append((d, k))
+        return later, earlier
+
+    def pair_products(self, vec):
+        """(dID/dq, dID/dqd, M) from :meth:`derivative_vectors`' vectors, as SX."""
+        nv = self.nv
+        S, e, w, sd2, P, QT, Y, Z = (vec[k] for k in ("S", "e", "w", "sd2", "P", "QT", "Y", "Z"))
+        arm = self.armatures
+        later, earlier = self.derivative_pairs()
+        dq, dqd, M = ca.SX(nv, nv), ca.SX(nv, nv), ca.SX(nv, nv)
+        for d, k in later:
+            dq[d, k] = ca.dot(P[d], e[k]) + ca.dot(QT[d], w[k])
+            dqd[d, k] = ca.dot(P[d], sd2[k]) - ca.dot(QT[d], S[k])
+            M[d, k] = ca.dot(P[d], S[k]) + (arm[d] if d == k else 0)
+            if k != d:  # M is symmetric: S_k . Ic S_d is the same dot
+                M[k, d] = M[d, k]
+        for d, k in earlier:
+            dq[d, k] = ca.dot(S[d], Y[k])
+            dqd[d, k] = ca.dot(S[d], Z[k])
+        return dq, dqd, M
 
     def mass_matrix(self, q):
         """M(q) (nv x nv): the exact Jacobian of :meth:`inverse_dynamics` in qdd."""

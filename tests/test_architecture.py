@@ -32,7 +32,7 @@ LAYERS = (
      "formulations.consistent", "formulations.equilibrium", "formulations.muscles",
      "formulations.collocation"),
     ("formulations.skeleton", "formulations.skeleton3d", "formulations.coupled", "formulations.kernels",
-     "formulations.paths", "formulations.path_kernel",
+     "formulations.paths", "formulations.path_kernel", "formulations.rnea_kernel",
      "formulations.mjcf", "formulations.import_registry", "formulations.opensim_skeleton",
      "formulations.opensim_model_worker"),
     ("formulations.problem",),

@@ -1,13 +1,16 @@
-"""The polynomial paths' C tables (formulations.path_kernel) against the symbolic paths.
+"""The compiled kernels' tables against the symbolic code they stand in for: the
+polynomial paths' C tables (formulations.path_kernel) and the RNEA derivatives' pair
+loop (formulations.rnea_kernel).
 
-The table's output is checked against PolynomialPath.derivatives evaluated in plain
+The path table's output is checked against PolynomialPath.derivatives evaluated in plain
 floating point (an evaluation that shares only the coefficient tables with it), and the
-compiled kernels built on it against the form's own CasADi Functions: norm-wise
+compiled kernels built on both against the form's own CasADi Functions: norm-wise
 max |compiled - form| <= 1e-12 max |form| per output.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 
 import casadi as ca
@@ -85,8 +88,12 @@ def _compiled_agree(problem) -> float:
     """Worst norm-wise relative difference between the tabled compiled kernels and the
     form's Functions (f, df/dx, df/dxdot, df/du; the residual) at random points."""
     form = build_implicit(problem)
-    assert set(form.tabled_kernels()) == {"jacobians", "residual"}
-    assert build_implicit(problem, path_table=False).tabled_kernels() == {}
+    tabled = form.tabled_kernels()
+    assert set(tabled) == {"jacobians", "residual"}
+    # the Jacobians in two generated stages around the pair loop
+    assert [g.name() for g in tabled["jacobians"].generated] == [
+        f"{problem.name}_implicit_jac_stage1", f"{problem.name}_implicit_jac_core"]
+    assert build_implicit(problem, tables=False).tabled_kernels() == {}
     lib = form_kernels(form)
     assert "-march=native" in lib.flags
     rng = np.random.default_rng(1)
@@ -109,6 +116,17 @@ def _compiled_agree(problem) -> float:
 def test_tabled_kernels_equal_the_form_on_a_chain():
     worst = _compiled_agree(get_problem("chain_n4_m2"))
     print(f"chain_n4_m2: worst relative difference {worst:.2e}")
+    assert worst <= RTOL
+
+
+def test_tabled_kernels_equal_the_form_on_a_plain_tree():
+    """The same chain on its rigid-body tree itself (no coupling layer between the pair
+    loop and the Jacobians)."""
+    chain = get_problem("chain_n4_m2")
+    assert chain.skeleton.couplings == ()
+    problem = dataclasses.replace(chain, name="chain_tree", skeleton=chain.skeleton.tree)
+    worst = _compiled_agree(problem)
+    print(f"chain as a plain tree: worst relative difference {worst:.2e}")
     assert worst <= RTOL
 
 

@@ -119,8 +119,8 @@ def measure(name: str, scenario_name: str, repeats: int, base: dict, compare_ad:
         c = overhead.kernel_costs(ad, scenario, "compiled", linear_solver="dense", repeats=repeats)
         values += [("kernel_s_residual_ad", c["residual"], "s", ""), ("kernel_s_jacobians_ad", c["jacobians"], "s", "")]
         values += _roofline_rows(ad, kl_ad, c, "_ad")
-        if implicit.tables_paths:
-            code = build_implicit(problem, path_table=False)
+        if implicit.uses_tables:
+            code = build_implicit(problem, tables=False)
             form_kernels(code)
             c = overhead.kernel_costs(code, scenario, "compiled", linear_solver="dense", repeats=repeats)
             values += [("kernel_s_residual_code", c["residual"], "s", ""),
