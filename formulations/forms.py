@@ -156,6 +156,8 @@ class ImplicitForm:
     #: Compile the polynomial paths as tables and the RNEA pair products as a loop
     #: (:meth:`tabled_kernels`).
     tables: bool = False
+    #: Form the pair products in a loop only for trees with at least this many pairs.
+    min_pairs: int = rnea_kernel.MIN_PAIRS
     kind = "implicit"
 
     def __post_init__(self):
@@ -181,7 +183,14 @@ class ImplicitForm:
         derivatives' pair products from a loop (:meth:`tabled_kernels`)."""
         return bool(self.tables and self.problem is not None
                     and (any(tabled_polynomial(a.path) for a in self.problem.actuators)
-                         or _pair_tree(self.problem.skeleton) is not None))
+                         or self._pairs() is not None))
+
+    def _pairs(self):
+        tree = _pair_tree(self.problem.skeleton)
+        if tree is None:
+            return None
+        pairs = PairTable(tree)
+        return pairs if len(pairs.later) + len(pairs.earlier) >= self.min_pairs else None
 
     def tabled_kernels(self) -> dict:
         """The compiled ``jacobians`` and ``residual`` kernels with the polynomial paths in
@@ -196,20 +205,20 @@ class ImplicitForm:
             return dict(cached)
         problem = self.problem
         paths = [a.path for a in problem.actuators]
-        tree = _pair_tree(problem.skeleton)
+        pair_table = self._pairs()
         x, xdot, u = _symbols(problem)
         out = {}
         for kind, ref in (("jacobians", self.jacobians), ("residual", self.residual)):
             wanted = kind == "jacobians"
             table = PathTable(paths, hessian=wanted)
-            pairs = PairTable(tree) if wanted and tree is not None else None
+            pairs = pair_table if wanted else None
             if not table and pairs is None:
                 continue
             P = ca.SX.sym("P", table.size)
             inputs = [x, xdot, u] + ([P] if table else [])
             skeleton, stages, ops = None, (), table.operations() if table else {}
             if pairs is not None:
-                stage1, skeleton = _pair_stages(problem, tree, pairs, x, xdot, u, f"{ref.name()}_stage1")
+                stage1, skeleton = _pair_stages(problem, pairs.tree, pairs, x, xdot, u, f"{ref.name()}_stage1")
                 T = skeleton.T
                 inputs.append(T)
                 stages = (stage1,)

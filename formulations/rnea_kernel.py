@@ -29,6 +29,12 @@ import casadi as ca
 
 #: Doubles per dof in stage 1's output: the k-side record, then the d-side one.
 K_SIDE, D_SIDE = 36, 18
+#: Trees with fewer pairs keep their pair products as generated code: splitting the kernel
+#: in two stages costs about what the loop saves on small trees. Measured (Jacobian
+#: kernels alone, one process, medians of three rounds of 7; paths tabled in both):
+#: myohand (23 dofs, 209 pairs) 31.9 us as code, 34.1 with the loop; myolegs (28, 296)
+#: 21.7 / 22.0; myoarm (38, 1124) 63.9 / 54.3.
+MIN_PAIRS = 500
 
 
 class PairTable:

@@ -84,15 +84,19 @@ def test_table_equals_the_polynomials_evaluated_in_floating_point():
         assert ("H", 0, 0) not in table.muscles[-2].slots and ("H", 0, 1) not in table.muscles[-2].slots
 
 
-def _compiled_agree(problem) -> float:
+def _compiled_agree(problem, pair_loop: bool = True) -> float:
     """Worst norm-wise relative difference between the tabled compiled kernels and the
-    form's Functions (f, df/dx, df/dxdot, df/du; the residual) at random points."""
+    form's Functions (f, df/dx, df/dxdot, df/du; the residual) at random points; with
+    ``pair_loop`` the RNEA pair products in their loop however few they are."""
     form = build_implicit(problem)
+    if pair_loop:
+        form = dataclasses.replace(form, min_pairs=0)
     tabled = form.tabled_kernels()
     assert set(tabled) == {"jacobians", "residual"}
-    # the Jacobians in two generated stages around the pair loop
+    # with the loop, the Jacobians in two generated stages around it
+    stages = ["stage1", "core"] if pair_loop else ["core"]
     assert [g.name() for g in tabled["jacobians"].generated] == [
-        f"{problem.name}_implicit_jac_stage1", f"{problem.name}_implicit_jac_core"]
+        f"{problem.name}_implicit_jac_{s}" for s in stages]
     assert build_implicit(problem, tables=False).tabled_kernels() == {}
     lib = form_kernels(form)
     assert "-march=native" in lib.flags
@@ -113,8 +117,9 @@ def _compiled_agree(problem) -> float:
     return worst
 
 
-def test_tabled_kernels_equal_the_form_on_a_chain():
-    worst = _compiled_agree(get_problem("chain_n4_m2"))
+@pytest.mark.parametrize("pair_loop", [True, False], ids=["pair-loop", "paths-only"])
+def test_tabled_kernels_equal_the_form_on_a_chain(pair_loop):
+    worst = _compiled_agree(get_problem("chain_n4_m2"), pair_loop)
     print(f"chain_n4_m2: worst relative difference {worst:.2e}")
     assert worst <= RTOL
 

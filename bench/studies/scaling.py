@@ -135,18 +135,25 @@ def measure(name: str, scenario_name: str, repeats: int, base: dict, compare_ad:
 def _roofline_rows(implicit, kl, costs: dict, suffix: str) -> list:
     """Operations, GFLOP/s, share of the scalar peak, code bytes and bound of the residual
     and Jacobian kernels (:func:`bench.methods.roofline.roofline`); a kernel with path
-    tables is counted as its generated core plus the tables' executed operations."""
+    tables is counted as its generated stages plus the tables' and loops' executed operations."""
     tabled = implicit.tabled_kernels() if hasattr(implicit, "tabled_kernels") else {}
-    fns = {k: tabled[k].generated[0] if k in tabled else getattr(implicit, k) for k in ("jacobians", "residual")}
-    extra = {k: tabled[k].operations if k in tabled else {} for k in fns}
-    ops = {k: roofline.count_operations(fn)["instructions"] for k, fn in fns.items()}
+    fns = {k: tabled[k].generated[-1] if k in tabled else getattr(implicit, k) for k in ("jacobians", "residual")}
+    extra, ops = {}, {}
+    for k, fn in fns.items():
+        ops[k] = roofline.count_operations(fn)["instructions"]
+        extra[k] = dict(tabled[k].operations) if k in tabled else {}
+        for stage in (tabled[k].generated[:-1] if k in tabled else ()):  # earlier generated stages
+            counted = roofline.count_operations(stage)
+            extra[k]["flops"] = extra[k].get("flops", 0) + counted["flops"]
+            ops[k] += counted["instructions"]
     text = roofline.text_bytes(kl.library.path)
     out = []
     for k, fn in fns.items():
         r = roofline.roofline(fn, costs[k], text * ops[k] / max(sum(ops.values()), 1),
                               kl[k].work_doubles, extra=extra[k])
-        tables = (f"; path tables {r['table_bytes'] / 1e3:.0f} kB, {extra[k]['flops'] / max(r['flops'], 1) * 100:.0f} % "
-                  f"of the flops" if extra[k] else "")
+        own = tabled[k].operations.get("flops", 0) if k in tabled else 0
+        tables = (f"; tables {r['table_bytes'] / 1e3:.0f} kB, {own / max(r['flops'], 1) * 100:.0f} % "
+                  f"of the flops in their loops" if k in tabled else "")
         why = (f"{r['bound']}: {r['gflops']:.2f} GFLOP/s, {100 * r['peak_share']:.0f} % of the scalar peak; "
                f"{r['code_bytes'] / 1e6:.2f} MB of machine code per call at {r['code_gbs']:.1f} GB/s; "
                f"work vector {r['work_bytes'] / 1e3:.0f} kB{tables}")
