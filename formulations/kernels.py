@@ -149,6 +149,29 @@ class CKernel:
     operations: dict = field(default_factory=dict)
 
 
+def delegated_metadata(entry: str, core: str, n_in: int, also=()) -> str:
+    """C for the CasADi metadata functions of a hand-written ``entry`` (a
+    :class:`CKernel`'s) that computes what generated ``core`` does with ``core``'s first
+    ``n_in`` inputs: memory and reference counting, input and output counts, names and
+    sparsity, all ``core``'s (reference counts also of the generated functions ``also``).
+    ``entry`` and ``entry_work`` are the caller's to write."""
+    refs = [core, *also]
+    incref = " ".join(f"{c}_incref();" for c in refs)
+    decref = " ".join(f"{c}_decref();" for c in refs)
+    return f"""CASADI_SYMBOL_EXPORT int {entry}_checkout(void) {{ return {core}_checkout(); }}
+CASADI_SYMBOL_EXPORT void {entry}_release(int mem) {{ {core}_release(mem); }}
+CASADI_SYMBOL_EXPORT void {entry}_incref(void) {{ {incref} }}
+CASADI_SYMBOL_EXPORT void {entry}_decref(void) {{ {decref} }}
+CASADI_SYMBOL_EXPORT casadi_int {entry}_n_in(void) {{ return {n_in}; }}
+CASADI_SYMBOL_EXPORT casadi_int {entry}_n_out(void) {{ return {core}_n_out(); }}
+CASADI_SYMBOL_EXPORT casadi_real {entry}_default_in(casadi_int i) {{ return {core}_default_in(i); }}
+CASADI_SYMBOL_EXPORT const char* {entry}_name_in(casadi_int i) {{ return i < {n_in} ? {core}_name_in(i) : 0; }}
+CASADI_SYMBOL_EXPORT const char* {entry}_name_out(casadi_int i) {{ return {core}_name_out(i); }}
+CASADI_SYMBOL_EXPORT const casadi_int* {entry}_sparsity_in(casadi_int i) {{ return i < {n_in} ? {core}_sparsity_in(i) : 0; }}
+CASADI_SYMBOL_EXPORT const casadi_int* {entry}_sparsity_out(casadi_int i) {{ return {core}_sparsity_out(i); }}
+"""
+
+
 def _c_name(fn: ca.Function) -> str:
     return fn.name()
 

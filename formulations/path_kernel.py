@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from .kernels import delegated_metadata
 from .paths import PathDerivatives
 
 #: Rows computed together (one vector of four doubles: AVX; SSE2 does it in two halves).
@@ -290,18 +291,7 @@ CASADI_SYMBOL_EXPORT int {entry}(const casadi_real** arg, casadi_real** res, cas
   arg[{n_in}] = P;
   return {core}(arg, res, iw, w, mem);
 }}
-CASADI_SYMBOL_EXPORT int {entry}_checkout(void) {{ return {core}_checkout(); }}
-CASADI_SYMBOL_EXPORT void {entry}_release(int mem) {{ {core}_release(mem); }}
-CASADI_SYMBOL_EXPORT void {entry}_incref(void) {{ {core}_incref(); }}
-CASADI_SYMBOL_EXPORT void {entry}_decref(void) {{ {core}_decref(); }}
-CASADI_SYMBOL_EXPORT casadi_int {entry}_n_in(void) {{ return {n_in}; }}
-CASADI_SYMBOL_EXPORT casadi_int {entry}_n_out(void) {{ return {core}_n_out(); }}
-CASADI_SYMBOL_EXPORT casadi_real {entry}_default_in(casadi_int i) {{ return {core}_default_in(i); }}
-CASADI_SYMBOL_EXPORT const char* {entry}_name_in(casadi_int i) {{ return i < {n_in} ? {core}_name_in(i) : 0; }}
-CASADI_SYMBOL_EXPORT const char* {entry}_name_out(casadi_int i) {{ return {core}_name_out(i); }}
-CASADI_SYMBOL_EXPORT const casadi_int* {entry}_sparsity_in(casadi_int i) {{ return i < {n_in} ? {core}_sparsity_in(i) : 0; }}
-CASADI_SYMBOL_EXPORT const casadi_int* {entry}_sparsity_out(casadi_int i) {{ return {core}_sparsity_out(i); }}
-CASADI_SYMBOL_EXPORT int {entry}_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {{
+{delegated_metadata(entry, core, n_in)}CASADI_SYMBOL_EXPORT int {entry}_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {{
   {core}_work(sz_arg, sz_res, sz_iw, sz_w);
   *sz_w += {extra};
   return 0;

@@ -27,6 +27,8 @@ from __future__ import annotations
 
 import casadi as ca
 
+from .kernels import delegated_metadata
+
 #: Doubles per dof in stage 1's output: the k-side record, then the d-side one.
 K_SIDE, D_SIDE = 36, 18
 #: Trees with fewer pairs keep their pair products as generated code: splitting the kernel
@@ -162,18 +164,7 @@ CASADI_SYMBOL_EXPORT int {entry}(const casadi_real** arg, casadi_real** res, cas
 {call_paths}  arg[{last}] = V + {tail};
   return {stage2}(arg, res, iw, w, mem);
 }}
-CASADI_SYMBOL_EXPORT int {entry}_checkout(void) {{ return {stage2}_checkout(); }}
-CASADI_SYMBOL_EXPORT void {entry}_release(int mem) {{ {stage2}_release(mem); }}
-CASADI_SYMBOL_EXPORT void {entry}_incref(void) {{ {stage1}_incref(); {stage2}_incref(); }}
-CASADI_SYMBOL_EXPORT void {entry}_decref(void) {{ {stage1}_decref(); {stage2}_decref(); }}
-CASADI_SYMBOL_EXPORT casadi_int {entry}_n_in(void) {{ return 3; }}
-CASADI_SYMBOL_EXPORT casadi_int {entry}_n_out(void) {{ return {stage2}_n_out(); }}
-CASADI_SYMBOL_EXPORT casadi_real {entry}_default_in(casadi_int i) {{ return {stage2}_default_in(i); }}
-CASADI_SYMBOL_EXPORT const char* {entry}_name_in(casadi_int i) {{ return i < 3 ? {stage2}_name_in(i) : 0; }}
-CASADI_SYMBOL_EXPORT const char* {entry}_name_out(casadi_int i) {{ return {stage2}_name_out(i); }}
-CASADI_SYMBOL_EXPORT const casadi_int* {entry}_sparsity_in(casadi_int i) {{ return i < 3 ? {stage2}_sparsity_in(i) : 0; }}
-CASADI_SYMBOL_EXPORT const casadi_int* {entry}_sparsity_out(casadi_int i) {{ return {stage2}_sparsity_out(i); }}
-CASADI_SYMBOL_EXPORT int {entry}_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {{
+{delegated_metadata(entry, stage2, 3, also=(stage1,))}CASADI_SYMBOL_EXPORT int {entry}_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {{
   {entry}_sizes(sz_arg, sz_res, sz_iw, sz_w);
   *sz_w += {extra};
   return 0;
