@@ -283,10 +283,14 @@ class PathTable:
         paths = f"{entry}_paths"
         extra = self.size + 1
         return self.c_source(paths) + f"""
+static casadi_int {entry}_offset = -1;  /* the core's work vector: P follows it */
 CASADI_SYMBOL_EXPORT int {entry}(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {{
-  casadi_int sz_arg, sz_res, sz_iw, sz_w;
-  {core}_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
-  casadi_real* P = w + sz_w;
+  if ({entry}_offset < 0) {{
+    casadi_int sz_arg, sz_res, sz_iw, sz_w;
+    {core}_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+    {entry}_offset = sz_w;
+  }}
+  casadi_real* P = w + {entry}_offset;
   {paths}(arg[0], P);
   arg[{n_in}] = P;
   return {core}(arg, res, iw, w, mem);

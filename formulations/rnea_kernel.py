@@ -150,10 +150,14 @@ static void {entry}_sizes(casadi_int* sz_arg, casadi_int* sz_res, casadi_int* sz
   if (i > *sz_iw) *sz_iw = i;
   if (w > *sz_w) *sz_w = w;
 }}
+static casadi_int {entry}_offset = -1;  /* the stages' work vector: P and V follow it */
 CASADI_SYMBOL_EXPORT int {entry}(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {{
-  casadi_int sz_arg, sz_res, sz_iw, sz_w;
-  {entry}_sizes(&sz_arg, &sz_res, &sz_iw, &sz_w);
-  casadi_real* P = w + sz_w;
+  if ({entry}_offset < 0) {{
+    casadi_int sz_arg, sz_res, sz_iw, sz_w;
+    {entry}_sizes(&sz_arg, &sz_res, &sz_iw, &sz_w);
+    {entry}_offset = sz_w;
+  }}
+  casadi_real* P = w + {entry}_offset;
   casadi_real* V = P + {n_p};
   casadi_real* saved = res[0];
   res[0] = V;
