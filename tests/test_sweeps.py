@@ -30,6 +30,22 @@ def test_step_for_target_is_interpolated_log_log():
     assert _metric(rows, "step_for_0p1deg_s").value == pytest.approx(10 ** -2.5)
 
 
+def test_step_for_target_follows_the_error_up_from_the_smallest_step():
+    # errors cancelling at one large step (a first-order method across a hard switch:
+    # 0.23 deg at 1 ms, 0.70 at 5 ms, 0.09 at 20 ms) do not make 20 ms the 0.1 deg step
+    sw = Sweep("kick", "implicit", "rosenbrock1", (1e-4, 1e-3, 5e-3, 2e-2))
+    rows = sweep_summary(sw, [_o(1e-4, True, 0.02), _o(1e-3, True, 0.23), _o(5e-3, True, 0.7),
+                              _o(2e-2, True, 0.09)])
+    step = _metric(rows, "step_for_0p1deg_s")
+    assert 1e-4 < step.value < 1e-3
+    assert "again at 0.02 s" in step.message
+    assert _metric(rows, "cpu_per_sim_s_at_0p1deg").value == pytest.approx(1e-5 / step.value)
+    rows = sweep_summary(sw, [_o(1e-4, True, 0.2), _o(1e-3, True, 0.05), _o(5e-3, True, 0.7),
+                              _o(2e-2, True, 0.09)])
+    step = _metric(rows, "step_for_0p1deg_s")
+    assert step.value is None and "smallest stable step" in step.message
+
+
 def test_nothing_stable():
     sw = Sweep("kick", "explicit", "rk4", (1e-2,))
     rows = sweep_summary(sw, [_o(1e-2, False, None)])

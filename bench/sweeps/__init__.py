@@ -28,7 +28,9 @@ Definitions (also in the README)
 - ``max_stable_step_s`` = the largest swept step such that it and every smaller swept
   step are stable.
 - ``step_for_0p1deg_s`` (``step_for_1deg_s``) = the step at which RMS error reaches
-  0.1 deg (1 deg), interpolated log-log between the two bracketing stable steps;
+  0.1 deg (1 deg), interpolated log-log between the last stable step below it and the
+  first above it, counting up from the smallest step (every step up to it is as
+  accurate; a larger step back below the target is named in the message, not counted);
   ``cpu_per_sim_s_at_0p1deg`` (``..._1deg``) = CPU seconds per simulated second there
   (cpu_s_per_step interpolated log-log alike, over the step): below 0.1 is ten times
   faster than real time. For the native MuJoCo variant these use its *integration* error

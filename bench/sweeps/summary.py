@@ -30,28 +30,35 @@ def _interp(h, h0, v0, h1, v1):
 
 
 def _target_rows(stable_prefix, target, metric, base) -> list[ResultRow]:
-    """The step at RMS error ``target`` (deg) and the CPU per simulated second there."""
+    """The step at RMS error ``target`` (deg) and the CPU per simulated second there.
+
+    The error is followed up from the smallest step: the step reaching ``target`` lies
+    between the last step below it and the first above it. A larger step that comes back
+    below ``target`` (errors cancelling at one step size) does not count: every step up
+    to the one reported must be as accurate (the message names such steps)."""
     pts = [(o["step"], o["rms"], o.get("per_step")) for o in stable_prefix
            if o["rms"] is not None and o["rms"] > 0]
     value = cost = None
-    below = [p for p in pts if p[1] <= target]
-    above = [p for p in pts if p[1] > target]
+    first_above = next((k for k, p in enumerate(pts) if p[1] > target), None)
+    again = [p[0] for p in pts[first_above + 1:] if p[1] <= target] if first_above is not None else []
+    note = (f"; below {target:g} deg again at {', '.join(f'{h:g}' for h in again)} s (error not "
+            f"monotonic in the step; not counted)" if again else "")
     if not pts:
         msg = "no stable step with an error"
-    elif not below:
-        msg = f"RMS error above {target:g} deg at every stable step (smallest {pts[0][0]:g} s)"
-    elif not above:
-        value, cost = below[-1][0], below[-1][2]
+    elif first_above == 0:
+        msg = f"RMS error above {target:g} deg at the smallest stable step ({pts[0][0]:g} s){note}"
+    elif first_above is None:
+        value, cost = pts[-1][0], pts[-1][2]
         msg = f"RMS error below {target:g} deg at every stable step: at least this step"
     else:
-        (h0, e0, c0), (h1, e1, c1) = below[-1], min(above, key=lambda p: p[0])
-        if h1 > h0:
+        (h0, e0, c0), (h1, e1, c1) = pts[first_above - 1], pts[first_above]
+        if h1 > h0:  # e1 > target >= e0: the slope is positive
             slope = (math.log(e1) - math.log(e0)) / (math.log(h1) - math.log(h0))
-            value = math.exp(math.log(h0) + (math.log(target) - math.log(e0)) / slope) if slope > 0 else h0
-            cost = _interp(value, h0, c0, h1, c1)
-            msg = f"interpolated between {h0:g} s and {h1:g} s"
-        else:
-            value, cost, msg = h0, c0, "error not monotonic in step; largest step below target"
+            value = math.exp(math.log(h0) + (math.log(target) - math.log(e0)) / slope)
+        else:  # the same step swept twice
+            value = h0
+        cost = _interp(value, h0, c0, h1, c1)
+        msg = f"interpolated between {h0:g} s and {h1:g} s{note}"
     rows = [ResultRow(metric=f"step_for_{metric}_s", value=value, unit="s",
                       status="ok" if value is not None else "not_converged", message=msg, **base)]
     if value is not None and cost is not None and math.isfinite(cost):
