@@ -114,6 +114,7 @@ typedef struct {
     int interpolate_controls;  /* DIRK: u_i = (1 - c_i) u(t) + c_i u(t + h) */
     int max_newton;
     double newton_tol;
+    int exact_u_increment;  /* Rosenbrock: h F_t = f(x, z, u(t + h)) - f(x, z, u(t)) */
 } msk_method;
 
 /* Doubles of workspace msk_run and msk_time_kernel need, with nnz = nnz(G) + nnz(A) +
@@ -437,8 +438,22 @@ static int rosenbrock_step(const msk_problem* P, const msk_method* M, double t, 
     double hg = h * M->gamma;
     iteration_matrix(P, hg, Anz, Bnz, Gnz);
     if (!linsol_factor(P, Gnz, counters)) return ST_SINGULAR;
-    for (int q = 0; q < m; q++) du[q] = u1[q] - u0[q];
-    sparse_matvec(&P->C, Cnz, du, ht);
+    int changed = 0;
+    for (int q = 0; q < m; q++) {
+        du[q] = u1[q] - u0[q];
+        changed |= du[q] != 0.0;
+    }
+    if (!M->exact_u_increment) {
+        sparse_matvec(&P->C, Cnz, du, ht);
+    } else if (changed) {  /* the residual's own increment over the excitation's change */
+        const double* in[3] = {x, z, u1};
+        double* out[1] = {ht};
+        msk_call(&P->kernels[KERNEL_RESIDUAL], in, 3, out, 1);
+        counters[COUNTER_RESIDUAL]++;
+        for (int e = 0; e < n; e++) ht[e] -= f0[e];
+    } else {
+        memset(ht, 0, sizeof(double) * n);
+    }
     for (int i = 0; i < s; i++) {
         if (i == 0) {
             memcpy(Rx, z, sizeof(double) * n);

@@ -12,7 +12,15 @@ with J = dF/dY = [[0, I], [df/dx, df/dxdot]] at the step's start. Eliminating th
 x-rows leaves one linear system per stage with the matrix h gamma df/dx + df/dxdot
 (factored once per step): the same solvability condition as backward Euler and the
 midpoint rule (paper 000 section 3.1). ``h F_t`` uses the excitation's increment over
-the step, df/du (u(t + h) - u(t)), as paper 000 eq. 16.
+the step, df/du (u(t + h) - u(t)), as paper 000 eq. 16; or (``exact_u_increment``,
+``rosenbrock1_secant``) the residual's own increment f(x, z, u(t + h)) - f(x, z, u(t)),
+one more residual per step where the excitation changes. The tangent extrapolates
+df/du at the step's start over the whole step: across a switch where df/du jumps
+(MuJoCo's muscles switch their activation time constant where u = act, tausmooth = 0),
+a step that starts at u = act and switches the excitation off deactivates the muscle
+with the activation time constant, tau_deact' / tau_act' = 4 / (0.5 + 1.5 act)^2 times
+too fast (12 at act = 0.05: myolegs' ramp_short, RMS error 0.29 deg at 1 ms with the
+tangent, 0.062 with the secant).
 
 Solver state: z = xdot, carried from step to step; :meth:`RosenbrockDAE.init` makes it
 consistent (f(x0, z0, u0) = 0, :func:`formulations.consistent.consistent_state_derivative`).
@@ -43,6 +51,8 @@ class RosenbrockDAE(FixedStepMethod):
     m: tuple = (1.0,)
     alpha: tuple = (0.0,)
     gamma_t: tuple = (1.0,)
+    #: ``h F_t`` as f(x, z, u(t + h)) - f(x, z, u(t)) instead of df/du (u(t + h) - u(t))
+    exact_u_increment: bool = False
 
     @property
     def n_stages(self) -> int:
@@ -68,7 +78,13 @@ class RosenbrockDAE(FixedStepMethod):
             factors = factorize(G, self.linear_solver, self.form)
         except (SingularMatrix, ValueError):
             return x, z, "singular"
-        ht = Fu @ (u1 - u0)  # h * F_t (z-rows only)
+        if not self.exact_u_increment:
+            ht = Fu @ (u1 - u0)  # h * F_t (z-rows only)
+        elif np.any(u1 != u0):
+            ht = np.asarray(self.form.residual_value(x, z, u1), float).ravel() - f0
+            counters.residual += 1
+        else:
+            ht = np.zeros_like(f0)
         Ux, Uz = [], []
         for i in range(self.n_stages):
             if i == 0:
@@ -97,6 +113,18 @@ class Rosenbrock1(RosenbrockDAE):
     description = ("first-order Rosenbrock of paper 000 eq. 16 / Appendix A: one linear solve "
                    "per step, exact Jacobians; L-stable")
     l_stable = a_stable = True
+
+
+class Rosenbrock1Secant(Rosenbrock1):
+    """Rosenbrock-1 with the excitation's increment taken exactly: paper 000's appendix A
+    expanded to first order in the state and its derivative only, (A3) with
+    f(x, xdot, u + du) - f(x, xdot, u) for df/du du. First order still; exact in u."""
+
+    name = "rosenbrock1_secant"
+    description = ("rosenbrock1 with the residual's exact increment over the step's excitation "
+                   "change, f(x, xdot, u_n+1) - f(x, xdot, u_n), for df/du du: one more residual "
+                   "per step where u changes; L-stable")
+    exact_u_increment = True
 
 
 _G2 = 1.0 + 1.0 / math.sqrt(2.0)
