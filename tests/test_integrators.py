@@ -16,7 +16,7 @@ from reference import stiff_reference
 # Steps per method for the order test on kick_compliant: in the asymptotic range and stable.
 ORDER_STEPS = {"explicit_euler": (4e-4, 2e-4, 1e-4), "backward_euler": (4e-3, 2e-3, 1e-3),
                "rk4": (1e-3, 5e-4, 2.5e-4), "implicit_midpoint": (4e-3, 2e-3, 1e-3),
-               "rosenbrock1": (4e-3, 2e-3, 1e-3), "rosenbrock1_secant": (4e-3, 2e-3, 1e-3),
+               "rosenbrock1": (4e-3, 2e-3, 1e-3), "rosenbrock1_exact_u": (4e-3, 2e-3, 1e-3),
                "ros2": (5e-4, 2.5e-4, 1.25e-4),
                # The 3rd/4th-order stiff methods reach their orders only at small steps on
                # this stiff problem (measured slopes, halving from 10 ms: rodas3 2.4, 2.4,
@@ -64,7 +64,7 @@ def test_every_integrator_declares_order_form_and_stability():
         assert cls.family in ("erk", "dirk", "rosenbrock", "mujoco") and cls.description
         assert not (cls.l_stable and not cls.a_stable)  # L-stability implies A-stability
     assert {n for n, c in METHODS.items() if c.l_stable} == {"backward_euler", "sdirk3", "rosenbrock1",
-                                                             "rosenbrock1_secant", "ros2", "rodas3", "rodas4"}
+                                                             "rosenbrock1_exact_u", "ros2", "rodas3", "rodas4"}
 
 
 def test_wrong_form_refused_with_what_would_work():
@@ -84,7 +84,7 @@ def test_bad_step_rejected(step):
 
 def test_unknown_method_rejected():
     with pytest.raises(ValueError, match="valid methods: explicit_euler, rk4, backward_euler, "
-                                         "implicit_midpoint, sdirk3, rosenbrock1, rosenbrock1_secant, ros2, rodas3, rodas4"):
+                                         "implicit_midpoint, sdirk3, rosenbrock1, rosenbrock1_exact_u, ros2, rodas3, rodas4"):
         get_integrator("rk45", cached_form("kick", "explicit"))
 
 

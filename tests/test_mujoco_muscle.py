@@ -143,27 +143,27 @@ def test_matched_equals_native_and_forms_follow_it(arm):
 
 
 @pytest.mark.parametrize("backend", ["compiled", "vm"])
-def test_rosenbrock_secant_steps_across_the_hard_activation_switch(arm, backend):
+def test_rosenbrock_exact_u_steps_across_the_hard_activation_switch(arm, backend):
     """The flexor switches its activation time constant where u = act (tausmooth = 0): a
     Rosenbrock-1 step starting there with the excitation switched off extrapolates df/du of
     the activation branch (paper 000 eq. 16's tangent) and deactivates it up to 12 times
-    too fast; the secant f(x, xdot, u_n+1) - f(x, xdot, u_n) steps as backward Euler does
+    too fast; linearised at the step's end excitation it steps as backward Euler does
     (Newton on the true function). Against explicit RK4 at 0.1 ms on the explicit form."""
     from bench.methods import simulate
 
     sc = arm.scenario("ramp_short")
     ref = simulate(build_form(arm, "explicit"), "rk4", sc, 1e-4, output_step=1e-3)
     implicit = build_form(arm, "implicit")
-    for h in (1e-3, 2e-3):
+    for h in (1e-3, 1e-2):
         rms = {}
-        for method in ("rosenbrock1", "rosenbrock1_secant", "backward_euler"):
-            r = simulate(implicit, method, sc, h, output_step=1e-3, backend=backend)
+        for method in ("rosenbrock1", "rosenbrock1_exact_u", "backward_euler"):
+            r = simulate(implicit, method, sc, h, output_step=1e-3 if h <= 1e-3 else h, backend=backend)
             assert r.status == "ok", r.message
             k = np.searchsorted(ref.t, r.t - 1e-9)
             rms[method] = float(np.sqrt(np.mean(np.degrees(r.x[:, 0] - ref.x[k, 0]) ** 2)))
-        # measured: 1 ms 0.42 / 0.042 / 0.040 deg, 2 ms 0.77 / 0.11 / 0.092
-        assert rms["rosenbrock1_secant"] < rms["rosenbrock1"] / 5, rms
-        assert rms["rosenbrock1_secant"] < 1.5 * rms["backward_euler"], rms
+        # measured: 1 ms 0.42 / 0.043 / 0.040 deg, 10 ms 2.5 / 0.70 / 0.50
+        assert rms["rosenbrock1_exact_u"] < rms["rosenbrock1"] / 3, rms
+        assert rms["rosenbrock1_exact_u"] < 1.5 * rms["backward_euler"], rms
 
 
 FLOAT = """<mujoco model="float2d">

@@ -83,7 +83,7 @@ class MskMethod(ctypes.Structure):
                 ("b", ctypes.c_void_p), ("c", ctypes.c_void_p), ("cr", ctypes.c_void_p),
                 ("gamma_i", ctypes.c_void_p), ("gamma", ctypes.c_double),
                 ("interpolate_controls", ctypes.c_int), ("max_newton", ctypes.c_int),
-                ("newton_tol", ctypes.c_double), ("exact_u_increment", ctypes.c_int)]
+                ("newton_tol", ctypes.c_double), ("linearize_at_end", ctypes.c_int)]
 
 
 class MskMjProblem(ctypes.Structure):
@@ -205,7 +205,7 @@ def method_struct(method, keep: list) -> MskMethod:
     return MskMethod(FAMILY_CODES[fam], s, *[a.ctypes.data for a in arrays], float(gamma),
                      int(getattr(method, "interpolate_controls", False)),
                      settings.max_iterations if settings else 0, settings.tol if settings else 0.0,
-                     int(getattr(method, "exact_u_increment", False)))
+                     int(getattr(method, "linearize_at_end", False)))
 
 
 @dataclass(eq=False)

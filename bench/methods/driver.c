@@ -114,7 +114,7 @@ typedef struct {
     int interpolate_controls;  /* DIRK: u_i = (1 - c_i) u(t) + c_i u(t + h) */
     int max_newton;
     double newton_tol;
-    int exact_u_increment;  /* Rosenbrock: h F_t = f(x, z, u(t + h)) - f(x, z, u(t)) */
+    int linearize_at_end;   /* Rosenbrock-1: f and Jacobians at u(t + h), no F_t term */
 } msk_method;
 
 /* Doubles of workspace msk_run and msk_time_kernel need, with nnz = nnz(G) + nnz(A) +
@@ -430,7 +430,7 @@ static int rosenbrock_step(const msk_problem* P, const msk_method* M, double t, 
     msk_excitation(&P->schedule, t, u0);
     msk_excitation(&P->schedule, t + h, u1);
     {
-        const double* in[3] = {x, z, u0};
+        const double* in[3] = {x, z, M->linearize_at_end ? u1 : u0};
         double* out[4] = {f0, Anz, Bnz, Cnz};
         msk_call(&P->kernels[KERNEL_JACOBIANS], in, 3, out, 4);
         counters[COUNTER_JACOBIANS]++;
@@ -438,21 +438,11 @@ static int rosenbrock_step(const msk_problem* P, const msk_method* M, double t, 
     double hg = h * M->gamma;
     iteration_matrix(P, hg, Anz, Bnz, Gnz);
     if (!linsol_factor(P, Gnz, counters)) return ST_SINGULAR;
-    int changed = 0;
-    for (int q = 0; q < m; q++) {
-        du[q] = u1[q] - u0[q];
-        changed |= du[q] != 0.0;
-    }
-    if (!M->exact_u_increment) {
-        sparse_matvec(&P->C, Cnz, du, ht);
-    } else if (changed) {  /* the residual's own increment over the excitation's change */
-        const double* in[3] = {x, z, u1};
-        double* out[1] = {ht};
-        msk_call(&P->kernels[KERNEL_RESIDUAL], in, 3, out, 1);
-        counters[COUNTER_RESIDUAL]++;
-        for (int e = 0; e < n; e++) ht[e] -= f0[e];
-    } else {
+    if (M->linearize_at_end) {
         memset(ht, 0, sizeof(double) * n);
+    } else {
+        for (int q = 0; q < m; q++) du[q] = u1[q] - u0[q];
+        sparse_matvec(&P->C, Cnz, du, ht);
     }
     for (int i = 0; i < s; i++) {
         if (i == 0) {

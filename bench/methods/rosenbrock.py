@@ -12,15 +12,18 @@ with J = dF/dY = [[0, I], [df/dx, df/dxdot]] at the step's start. Eliminating th
 x-rows leaves one linear system per stage with the matrix h gamma df/dx + df/dxdot
 (factored once per step): the same solvability condition as backward Euler and the
 midpoint rule (paper 000 section 3.1). ``h F_t`` uses the excitation's increment over
-the step, df/du (u(t + h) - u(t)), as paper 000 eq. 16; or (``exact_u_increment``,
-``rosenbrock1_secant``) the residual's own increment f(x, z, u(t + h)) - f(x, z, u(t)),
-one more residual per step where the excitation changes. The tangent extrapolates
+the step, df/du (u(t + h) - u(t)), as paper 000 eq. 16. That tangent extrapolates
 df/du at the step's start over the whole step: across a switch where df/du jumps
 (MuJoCo's muscles switch their activation time constant where u = act, tausmooth = 0),
 a step that starts at u = act and switches the excitation off deactivates the muscle
 with the activation time constant, tau_deact' / tau_act' = 4 / (0.5 + 1.5 act)^2 times
-too fast (12 at act = 0.05: myolegs' ramp_short, RMS error 0.29 deg at 1 ms with the
-tangent, 0.062 with the secant).
+too fast (12 at act = 0.05). ``rosenbrock1_exact_u`` (``linearize_at_end``) takes f and
+its Jacobians at (x, z, u(t + h)) instead, with no F_t term: the same cost, on the
+switch's side the step goes to. (Measured on MuJoCo's arm of ``tests/test_mujoco_muscle``,
+RMS error at 1 / 10 ms: eq. 16 0.42 / 2.5 deg, linearised at the end 0.043 / 0.70,
+backward Euler 0.040 / 0.50; the residual's secant f(x, z, u(t + h)) - f(x, z, u(t))
+for the tangent, one more residual per step, 0.042 / 1.4: its Jacobian keeps the start's
+side.)
 
 Solver state: z = xdot, carried from step to step; :meth:`RosenbrockDAE.init` makes it
 consistent (f(x0, z0, u0) = 0, :func:`formulations.consistent.consistent_state_derivative`).
@@ -51,8 +54,13 @@ class RosenbrockDAE(FixedStepMethod):
     m: tuple = (1.0,)
     alpha: tuple = (0.0,)
     gamma_t: tuple = (1.0,)
-    #: ``h F_t`` as f(x, z, u(t + h)) - f(x, z, u(t)) instead of df/du (u(t + h) - u(t))
-    exact_u_increment: bool = False
+    #: one stage linearised at (x, z, u(t + h)): f and its Jacobians there, no F_t term
+    linearize_at_end: bool = False
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        if cls.linearize_at_end and len(cls.m) != 1:  # the later stages' F_t terms assume u(t)
+            raise TypeError(f"{cls.__name__}: linearize_at_end is for one-stage methods, not {len(cls.m)} stages")
 
     @property
     def n_stages(self) -> int:
@@ -69,7 +77,7 @@ class RosenbrockDAE(FixedStepMethod):
 
     def _step_impl(self, t, x, h, excitation, z, counters):
         u0, u1 = excitation(t), excitation(t + h)
-        f0, A, B, Fu = self.form.residual_jacobians(x, z, u0)
+        f0, A, B, Fu = self.form.residual_jacobians(x, z, u1 if self.linearize_at_end else u0)
         counters.jacobians += 1
         hg = h * self.gamma
         G = hg * A + B
@@ -78,13 +86,8 @@ class RosenbrockDAE(FixedStepMethod):
             factors = factorize(G, self.linear_solver, self.form)
         except (SingularMatrix, ValueError):
             return x, z, "singular"
-        if not self.exact_u_increment:
-            ht = Fu @ (u1 - u0)  # h * F_t (z-rows only)
-        elif np.any(u1 != u0):
-            ht = np.asarray(self.form.residual_value(x, z, u1), float).ravel() - f0
-            counters.residual += 1
-        else:
-            ht = np.zeros_like(f0)
+        # h * F_t (z-rows only); none when linearised at the step's end excitation
+        ht = np.zeros_like(f0) if self.linearize_at_end else Fu @ (u1 - u0)
         Ux, Uz = [], []
         for i in range(self.n_stages):
             if i == 0:
@@ -115,16 +118,17 @@ class Rosenbrock1(RosenbrockDAE):
     l_stable = a_stable = True
 
 
-class Rosenbrock1Secant(Rosenbrock1):
-    """Rosenbrock-1 with the excitation's increment taken exactly: paper 000's appendix A
-    expanded to first order in the state and its derivative only, (A3) with
-    f(x, xdot, u + du) - f(x, xdot, u) for df/du du. First order still; exact in u."""
+class Rosenbrock1ExactU(Rosenbrock1):
+    """Rosenbrock-1 exact in the excitation: paper 000's appendix A with (A2) expanded to
+    first order about (x, xdot, u + du) instead of (x, xdot, u), so f and its Jacobians
+    are taken at the step's end excitation and there is no df/du du term. First order,
+    L-stable, the same one Jacobian evaluation and one solve per step as eq. 16; across
+    a switch in df/du it linearises on the side the step goes to (module docstring)."""
 
-    name = "rosenbrock1_secant"
-    description = ("rosenbrock1 with the residual's exact increment over the step's excitation "
-                   "change, f(x, xdot, u_n+1) - f(x, xdot, u_n), for df/du du: one more residual "
-                   "per step where u changes; L-stable")
-    exact_u_increment = True
+    name = "rosenbrock1_exact_u"
+    description = ("rosenbrock1 linearised at (x_n, xdot_n, u_n+1): exact in the excitation, "
+                   "first order in x and xdot; one Jacobian evaluation and one solve per step; L-stable")
+    linearize_at_end = True
 
 
 _G2 = 1.0 + 1.0 / math.sqrt(2.0)
