@@ -17,6 +17,7 @@ from reference import stiff_reference
 ORDER_STEPS = {"explicit_euler": (4e-4, 2e-4, 1e-4), "backward_euler": (4e-3, 2e-3, 1e-3),
                "rk4": (1e-3, 5e-4, 2.5e-4), "implicit_midpoint": (4e-3, 2e-3, 1e-3),
                "rosenbrock1": (4e-3, 2e-3, 1e-3), "rosenbrock1_exact_u": (4e-3, 2e-3, 1e-3),
+               "linearized_midpoint": (4e-3, 2e-3, 1e-3),
                "ros2": (5e-4, 2.5e-4, 1.25e-4),
                # The 3rd/4th-order stiff methods reach their orders only at small steps on
                # this stiff problem (measured slopes, halving from 10 ms: rodas3 2.4, 2.4,
@@ -84,7 +85,8 @@ def test_bad_step_rejected(step):
 
 def test_unknown_method_rejected():
     with pytest.raises(ValueError, match="valid methods: explicit_euler, rk4, backward_euler, "
-                                         "implicit_midpoint, sdirk3, rosenbrock1, rosenbrock1_exact_u, ros2, rodas3, rodas4"):
+                                         "implicit_midpoint, linearized_midpoint, sdirk3, rosenbrock1, "
+                                         "rosenbrock1_exact_u, ros2, rodas3, rodas4"):
         get_integrator("rk45", cached_form("kick", "explicit"))
 
 

@@ -39,6 +39,8 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from formulations.consistent import consistent_state_derivative
+
 #: States beyond this magnitude count as diverged (no state of these problems comes close).
 DIVERGENCE_LIMIT = 1e6
 
@@ -121,6 +123,17 @@ class StepResult:
     @property
     def success(self) -> bool:
         return self.status == "ok"
+
+
+def consistent_start(form, x0, u0) -> tuple[np.ndarray, StepResult]:
+    """A state derivative consistent with f(x0, xdot0, u0) = 0 and the start's StepResult:
+    the Rosenbrock methods' solver state, the one-iteration methods' first predictor."""
+    guess = getattr(form, "explicit_guess", None)
+    z, info = consistent_state_derivative(form, np.asarray(x0, float), u0, guess)
+    msg = "" if info["converged"] else (f"consistent initialisation failed: max |f(x0, xdot0, u0)| "
+                                        f"= {info['residual']:.3g}")
+    return z, StepResult(status="ok" if info["converged"] else "newton_not_converged", message=msg,
+                         info={"consistent_init_" + k: v for k, v in info.items()})
 
 
 def diverged(x: np.ndarray) -> bool:

@@ -83,7 +83,7 @@ class MskMethod(ctypes.Structure):
                 ("b", ctypes.c_void_p), ("c", ctypes.c_void_p), ("cr", ctypes.c_void_p),
                 ("gamma_i", ctypes.c_void_p), ("gamma", ctypes.c_double),
                 ("interpolate_controls", ctypes.c_int), ("max_newton", ctypes.c_int),
-                ("newton_tol", ctypes.c_double), ("linearize_at_end", ctypes.c_int)]
+                ("newton_tol", ctypes.c_double), ("linearize_at", ctypes.c_double)]
 
 
 class MskMjProblem(ctypes.Structure):
@@ -205,7 +205,8 @@ def method_struct(method, keep: list) -> MskMethod:
     return MskMethod(FAMILY_CODES[fam], s, *[a.ctypes.data for a in arrays], float(gamma),
                      int(getattr(method, "interpolate_controls", False)),
                      settings.max_iterations if settings else 0, settings.tol if settings else 0.0,
-                     int(getattr(method, "linearize_at_end", False)))
+                     (-1.0 if getattr(method, "linearize_at", None) is None
+                      else float(method.linearize_at)))
 
 
 @dataclass(eq=False)

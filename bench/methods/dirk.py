@@ -16,9 +16,11 @@ stage (zero before the first step). Stage i > 1 starts from K_{i-1}.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from .base import FixedStepMethod, StepResult
+from .base import FixedStepMethod, StepResult, consistent_start
 from .newton import NewtonSettings, newton_stage
 
 
@@ -92,6 +94,29 @@ class ImplicitMidpoint(DIRK):
     B = (1.0,)
     C = (0.5,)
     a_stable = True
+
+
+class LinearizedMidpoint(ImplicitMidpoint):
+    """The implicit midpoint rule with one Newton iteration per step, accepted: a linearly
+    implicit method of order 2 (the Newton iterate's error is the square of the predictor's,
+    O(h^2), so the local error stays O(h^3)) at the cost of a Rosenbrock-1 step (one
+    Jacobian evaluation, one factorisation, one solve). The predictor is the previous
+    step's stage derivative, and at the start a consistent xdot (f(x0, xdot0, u0) = 0, as
+    the Rosenbrock methods start). On a linear problem the one iteration is exact, so it
+    is as stable as the implicit midpoint rule; the stage derivative is solved from f, not
+    carried as the Rosenbrock methods carry z, so stiff components are not left ringing
+    by a propagated xdot (the one-stage Rosenbrock method with gamma = 1/2, the same step
+    in the DAE embedding, stopped on a singular iteration matrix on kick_compliant at
+    every step from 0.5 to 2 ms)."""
+
+    name = "linearized_midpoint"
+    description = ("implicit midpoint rule (paper 000 eqs. 14-15) with one Newton iteration per step "
+                   "from the previous stage derivative: a Rosenbrock-1 step's cost, order 2; A- not L-stable")
+    newton_settings = NewtonSettings(tol=math.inf, max_iterations=1)
+    interpolate_controls = False
+
+    def init(self, t0, x0, excitation):
+        return consistent_start(self.form, x0, excitation(t0))
 
 
 def _alexander_gamma() -> float:

@@ -114,7 +114,8 @@ typedef struct {
     int interpolate_controls;  /* DIRK: u_i = (1 - c_i) u(t) + c_i u(t + h) */
     int max_newton;
     double newton_tol;
-    int linearize_at_end;   /* Rosenbrock-1: f and Jacobians at u(t + h), no F_t term */
+    double linearize_at;    /* one-stage Rosenbrock: f and Jacobians at u(t + c h), no F_t
+                             * term, c this fraction; < 0: at u(t) with the F_t term */
 } msk_method;
 
 /* Doubles of workspace msk_run and msk_time_kernel need, with nnz = nnz(G) + nnz(A) +
@@ -427,10 +428,11 @@ static int rosenbrock_step(const msk_problem* P, const msk_method* M, double t, 
     double* u1 = u0 + m;
     double* ui = u1 + m;
     double* du = ui + m;
+    int tangent = M->linearize_at < 0.0;
     msk_excitation(&P->schedule, t, u0);
-    msk_excitation(&P->schedule, t + h, u1);
+    msk_excitation(&P->schedule, tangent ? t + h : t + M->linearize_at * h, u1);
     {
-        const double* in[3] = {x, z, M->linearize_at_end ? u1 : u0};
+        const double* in[3] = {x, z, tangent ? u0 : u1};
         double* out[4] = {f0, Anz, Bnz, Cnz};
         msk_call(&P->kernels[KERNEL_JACOBIANS], in, 3, out, 4);
         counters[COUNTER_JACOBIANS]++;
@@ -438,11 +440,11 @@ static int rosenbrock_step(const msk_problem* P, const msk_method* M, double t, 
     double hg = h * M->gamma;
     iteration_matrix(P, hg, Anz, Bnz, Gnz);
     if (!linsol_factor(P, Gnz, counters)) return ST_SINGULAR;
-    if (M->linearize_at_end) {
-        memset(ht, 0, sizeof(double) * n);
-    } else {
+    if (tangent) {
         for (int q = 0; q < m; q++) du[q] = u1[q] - u0[q];
         sparse_matvec(&P->C, Cnz, du, ht);
+    } else {
+        memset(ht, 0, sizeof(double) * n);
     }
     for (int i = 0; i < s; i++) {
         if (i == 0) {

@@ -17,7 +17,7 @@ df/du at the step's start over the whole step: across a switch where df/du jumps
 (MuJoCo's muscles switch their activation time constant where u = act, tausmooth = 0),
 a step that starts at u = act and switches the excitation off deactivates the muscle
 with the activation time constant, tau_deact' / tau_act' = 4 / (0.5 + 1.5 act)^2 times
-too fast (12 at act = 0.05). ``rosenbrock1_exact_u`` (``linearize_at_end``) takes f and
+too fast (12 at act = 0.05). ``rosenbrock1_exact_u`` (``linearize_at = 1``) takes f and
 its Jacobians at (x, z, u(t + h)) instead, with no F_t term: the same cost, on the
 switch's side the step goes to. (Measured on MuJoCo's arm of ``tests/test_mujoco_muscle``,
 RMS error at 1 / 10 ms: eq. 16 0.42 / 2.5 deg, linearised at the end 0.043 / 0.70,
@@ -36,9 +36,7 @@ import math
 
 import numpy as np
 
-from formulations.consistent import consistent_state_derivative
-
-from .base import FixedStepMethod, StepResult
+from .base import FixedStepMethod, consistent_start
 from .lu import SingularMatrix, lu_solve
 from .newton import factorize
 
@@ -54,30 +52,26 @@ class RosenbrockDAE(FixedStepMethod):
     m: tuple = (1.0,)
     alpha: tuple = (0.0,)
     gamma_t: tuple = (1.0,)
-    #: one stage linearised at (x, z, u(t + h)): f and its Jacobians there, no F_t term
-    linearize_at_end: bool = False
+    #: one stage linearised at (x, z, u(t + c h)), c this fraction of the step: f and its
+    #: Jacobians there, no F_t term (None: at u(t), with the F_t term)
+    linearize_at: float | None = None
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
-        if cls.linearize_at_end and len(cls.m) != 1:  # the later stages' F_t terms assume u(t)
-            raise TypeError(f"{cls.__name__}: linearize_at_end is for one-stage methods, not {len(cls.m)} stages")
+        if cls.linearize_at is not None and len(cls.m) != 1:  # later stages' F_t terms assume u(t)
+            raise TypeError(f"{cls.__name__}: linearize_at is for one-stage methods, not {len(cls.m)} stages")
 
     @property
     def n_stages(self) -> int:
         return len(self.m)
 
     def init(self, t0, x0, excitation):
-        guess = getattr(self.form, "explicit_guess", None)
-        z, info = consistent_state_derivative(self.form, np.asarray(x0, float), excitation(t0), guess)
-        status = "ok" if info["converged"] else "newton_not_converged"
-        msg = "" if info["converged"] else (f"consistent initialisation failed: max |f(x0, xdot0, u0)| "
-                                            f"= {info['residual']:.3g}")
-        return z, StepResult(status=status, message=msg,
-                             info={"consistent_init_" + k: v for k, v in info.items()})
+        return consistent_start(self.form, x0, excitation(t0))
 
     def _step_impl(self, t, x, h, excitation, z, counters):
         u0, u1 = excitation(t), excitation(t + h)
-        f0, A, B, Fu = self.form.residual_jacobians(x, z, u1 if self.linearize_at_end else u0)
+        at = self.linearize_at
+        f0, A, B, Fu = self.form.residual_jacobians(x, z, u0 if at is None else excitation(t + at * h))
         counters.jacobians += 1
         hg = h * self.gamma
         G = hg * A + B
@@ -86,8 +80,8 @@ class RosenbrockDAE(FixedStepMethod):
             factors = factorize(G, self.linear_solver, self.form)
         except (SingularMatrix, ValueError):
             return x, z, "singular"
-        # h * F_t (z-rows only); none when linearised at the step's end excitation
-        ht = np.zeros_like(f0) if self.linearize_at_end else Fu @ (u1 - u0)
+        # h * F_t (z-rows only); none when linearised at a later excitation
+        ht = Fu @ (u1 - u0) if at is None else np.zeros_like(f0)
         Ux, Uz = [], []
         for i in range(self.n_stages):
             if i == 0:
@@ -128,7 +122,7 @@ class Rosenbrock1ExactU(Rosenbrock1):
     name = "rosenbrock1_exact_u"
     description = ("rosenbrock1 linearised at (x_n, xdot_n, u_n+1): exact in the excitation, "
                    "first order in x and xdot; one Jacobian evaluation and one solve per step; L-stable")
-    linearize_at_end = True
+    linearize_at = 1.0
 
 
 _G2 = 1.0 + 1.0 / math.sqrt(2.0)
