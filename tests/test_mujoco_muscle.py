@@ -148,7 +148,8 @@ def test_rosenbrock_exact_u_steps_across_the_hard_activation_switch(arm, backend
     Rosenbrock-1 step starting there with the excitation switched off extrapolates df/du of
     the activation branch (paper 000 eq. 16's tangent) and deactivates it up to 12 times
     too fast; linearised at the step's end excitation it steps as backward Euler does
-    (Newton on the true function). Against explicit RK4 at 0.1 ms on the explicit form."""
+    (Newton on the true function), and the linearized midpoint rule is second order across
+    it. Against explicit RK4 at 0.1 ms on the explicit form."""
     from bench.methods import simulate
 
     sc = arm.scenario("ramp_short")
@@ -156,14 +157,16 @@ def test_rosenbrock_exact_u_steps_across_the_hard_activation_switch(arm, backend
     implicit = build_form(arm, "implicit")
     for h in (1e-3, 1e-2):
         rms = {}
-        for method in ("rosenbrock1", "rosenbrock1_exact_u", "backward_euler"):
+        for method in ("rosenbrock1", "rosenbrock1_exact_u", "backward_euler", "linearized_midpoint"):
             r = simulate(implicit, method, sc, h, output_step=1e-3 if h <= 1e-3 else h, backend=backend)
             assert r.status == "ok", r.message
             k = np.searchsorted(ref.t, r.t - 1e-9)
             rms[method] = float(np.sqrt(np.mean(np.degrees(r.x[:, 0] - ref.x[k, 0]) ** 2)))
-        # measured: 1 ms 0.42 / 0.043 / 0.040 deg, 10 ms 2.5 / 0.70 / 0.50
+        # measured: 1 ms 0.42 / 0.043 / 0.040 / 0.00035 deg, 10 ms 2.5 / 0.70 / 0.50 / 0.031
         assert rms["rosenbrock1_exact_u"] < rms["rosenbrock1"] / 3, rms
         assert rms["rosenbrock1_exact_u"] < 1.5 * rms["backward_euler"], rms
+        # second order at the same cost (one Jacobian, one solve), u at the step's middle
+        assert rms["linearized_midpoint"] < rms["backward_euler"] / 5, rms
 
 
 FLOAT = """<mujoco model="float2d">
