@@ -428,11 +428,10 @@ static int rosenbrock_step(const msk_problem* P, const msk_method* M, double t, 
     double* u1 = u0 + m;
     double* ui = u1 + m;
     double* du = ui + m;
-    int tangent = M->linearize_at < 0.0;
-    msk_excitation(&P->schedule, t, u0);
-    msk_excitation(&P->schedule, tangent ? t + h : t + M->linearize_at * h, u1);
+    int tangent = M->linearize_at < 0.0;  /* u0: where f and its Jacobians are taken */
+    msk_excitation(&P->schedule, tangent ? t : t + M->linearize_at * h, u0);
     {
-        const double* in[3] = {x, z, tangent ? u0 : u1};
+        const double* in[3] = {x, z, u0};
         double* out[4] = {f0, Anz, Bnz, Cnz};
         msk_call(&P->kernels[KERNEL_JACOBIANS], in, 3, out, 4);
         counters[COUNTER_JACOBIANS]++;
@@ -441,6 +440,7 @@ static int rosenbrock_step(const msk_problem* P, const msk_method* M, double t, 
     iteration_matrix(P, hg, Anz, Bnz, Gnz);
     if (!linsol_factor(P, Gnz, counters)) return ST_SINGULAR;
     if (tangent) {
+        msk_excitation(&P->schedule, t + h, u1);
         for (int q = 0; q < m; q++) du[q] = u1[q] - u0[q];
         sparse_matvec(&P->C, Cnz, du, ht);
     } else {

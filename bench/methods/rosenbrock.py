@@ -69,9 +69,9 @@ class RosenbrockDAE(FixedStepMethod):
         return consistent_start(self.form, x0, excitation(t0))
 
     def _step_impl(self, t, x, h, excitation, z, counters):
-        u0, u1 = excitation(t), excitation(t + h)
         at = self.linearize_at
-        f0, A, B, Fu = self.form.residual_jacobians(x, z, u0 if at is None else excitation(t + at * h))
+        u0 = excitation(t if at is None else t + at * h)  # where f and its Jacobians are taken
+        f0, A, B, Fu = self.form.residual_jacobians(x, z, u0)
         counters.jacobians += 1
         hg = h * self.gamma
         G = hg * A + B
@@ -81,7 +81,7 @@ class RosenbrockDAE(FixedStepMethod):
         except (SingularMatrix, ValueError):
             return x, z, "singular"
         # h * F_t (z-rows only); none when linearised at a later excitation
-        ht = Fu @ (u1 - u0) if at is None else np.zeros_like(f0)
+        ht = Fu @ (excitation(t + h) - u0) if at is None else np.zeros_like(f0)
         Ux, Uz = [], []
         for i in range(self.n_stages):
             if i == 0:
