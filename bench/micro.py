@@ -38,15 +38,15 @@ import pytest
 import scipy.sparse.linalg as spla
 from scipy import sparse
 
-from bench.methods import METHODS, compiled, get_integrator, overhead
-from formulations import PROBLEMS, cached_form, get_problem
-from formulations.collocation import CollocationSolver
-from formulations.collocation.transcribe import _initial_vector
-from formulations.kick_time_optimal import build as build_time_optimal_kick
-from formulations.kick_time_optimal import linear_guess
-from formulations.mjcf import skeleton_mjcf
-from formulations.mujoco_form import MuJoCoForm
-from formulations.redundancy import arbitrary_guess, load_redundancy_data, redundancy_problem
+from mskbench.bench.methods import METHODS, compiled, get_integrator, overhead
+from mskbench.formulations import PROBLEMS, cached_form, get_problem
+from mskbench.formulations.collocation import CollocationSolver
+from mskbench.formulations.collocation.transcribe import _initial_vector
+from mskbench.formulations.kick_time_optimal import build as build_time_optimal_kick
+from mskbench.formulations.kick_time_optimal import linear_guess
+from mskbench.formulations.mjcf import skeleton_mjcf
+from mskbench.formulations.mujoco_form import MuJoCoForm
+from mskbench.formulations.redundancy import arbitrary_guess, load_redundancy_data, redundancy_problem
 
 #: Kernel calls per round of the compiled kernel benchmarks.
 CALLS = 200

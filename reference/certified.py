@@ -47,9 +47,9 @@ is uncertified although its Radau primary lies within 6e-11 of the explicit path
 Users bring their own models as plain CasADi expressions::
 
     import casadi as ca
-    from formulations.forms import explicit_from_expressions, implicit_from_expressions
-    from formulations.scenario import ExcitationSchedule, Scenario
-    from reference import certified_reference
+    from mskbench.formulations.forms import explicit_from_expressions, implicit_from_expressions
+    from mskbench.formulations.scenario import ExcitationSchedule, Scenario
+    from mskbench.reference import certified_reference
 
     x, xd, u = ca.SX.sym("x", 2), ca.SX.sym("xd", 2), ca.SX.sym("u", 1)
     ode = explicit_from_expressions(x, u, ca.vertcat(x[1], -4 * x[0] + u), angle_indices=[0])
@@ -69,9 +69,9 @@ from dataclasses import asdict, dataclass, field
 import casadi as ca
 import numpy as np
 
-from formulations.consistent import consistent_state_derivative
-from formulations.problem import COORDINATE_UNITS
-from formulations.scenario import Scenario
+from mskbench.formulations.consistent import consistent_state_derivative
+from mskbench.formulations.problem import COORDINATE_UNITS
+from mskbench.formulations.scenario import Scenario
 
 from .stiff import stiff_reference
 

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from formulations.scenario import Scenario
+from mskbench.formulations.scenario import Scenario
 
 
 @dataclass

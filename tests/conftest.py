@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from formulations.muscles.degroote2016 import DeGrooteMuscle
-from formulations.muscles.spagele import SpageleMuscle
+from mskbench.formulations.muscles.degroote2016 import DeGrooteMuscle
+from mskbench.formulations.muscles.spagele import SpageleMuscle
 
 #: ../shared next to the repository (tests may read it; the product never does), or
 #: ``$MSKBENCH_SHARED``. ``tests/test_data_skips.py`` points it at an empty folder once more
@@ -50,6 +50,23 @@ def pytest_runtest_call(item):
     if item.config.getoption("--data-must-skip"):
         pytest.fail(f"{item.nodeid} ran without its data: a test that needs ../shared/data must be marked "
                     f"with conftest.needs_data or data_marks and skip without it")
+
+
+#: The checkout this test session runs.
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def source_copy(parent: Path) -> Path:
+    """A copy of this checkout's code as ``parent/mskbench`` (a folder of that name: the code
+    imports itself as ``mskbench.*``); run its CLI with
+    :func:`mskbench.bench.commands.bisect.source_tree_cli`."""
+    import shutil
+
+    copy = parent / "mskbench"
+    for part in ("bench", "formulations", "reference", "reports"):
+        shutil.copytree(ROOT / part, copy / part, ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copy(ROOT / "pyproject.toml", copy / "pyproject.toml")
+    return copy
 
 
 def returns_within(fn, timeout: float):

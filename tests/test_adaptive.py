@@ -5,9 +5,9 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from bench.methods.adaptive import ADAPTIVE_METHODS, solve_adaptive
-from formulations.forms import explicit_from_expressions, implicit_from_expressions
-from formulations.scenario import ExcitationSchedule, Scenario
+from mskbench.bench.methods.adaptive import ADAPTIVE_METHODS, solve_adaptive
+from mskbench.formulations.forms import explicit_from_expressions, implicit_from_expressions
+from mskbench.formulations.scenario import ExcitationSchedule, Scenario
 from test_known_solutions import SCENARIO, exact, oscillator_forms
 
 
@@ -54,7 +54,7 @@ def test_bad_input_is_refused_naming_the_choices():
 def test_jacobian_spectrum_of_the_oscillator_is_its_closed_form():
     """x'' + 2 zeta omega x' + omega^2 x = ...: lambda = -zeta omega +- i omega sqrt(1 - zeta^2),
     |lambda| = omega, explicit Euler stable for h <= 2 zeta / omega."""
-    from bench.studies.stiffness import jacobian_spectrum
+    from mskbench.bench.studies.stiffness import jacobian_spectrum
     from test_known_solutions import OMEGA, ZETA
 
     ex, _ = oscillator_forms()
@@ -71,7 +71,7 @@ def test_a_sundials_call_past_its_limit_is_killed_and_recorded():
     limit it is killed (timeout), an exception in it is a failure, a result comes back whole."""
     import time
 
-    from bench.methods.bounded import run_bounded
+    from mskbench.bench.methods.bounded import run_bounded
 
     start = time.monotonic()
     assert run_bounded(lambda: time.sleep(60), 1.0)[:2] == (None, "timeout")
@@ -106,7 +106,7 @@ def test_idas_compares_as_a_method_with_cvodes_on_the_stiff_test_set(name):
 def test_explicit_runge_kutta_pairs_report_their_mean_step():
     """RK23 (MATLAB's ode23 pair) at MATLAB's default tolerances: the mean step is the span
     over the steps, and the right-hand side ran compiled where a compiler runs."""
-    from bench.methods.adaptive import MATLAB_DEFAULTS
+    from mskbench.bench.methods.adaptive import MATLAB_DEFAULTS
 
     ex, _ = oscillator_forms()
     res = solve_adaptive(ex, SCENARIO, "scipy_rk23", MATLAB_DEFAULTS["rtol"], atol=MATLAB_DEFAULTS["atol"])

@@ -116,16 +116,27 @@ def _imports(module: str):
     return found
 
 
+#: The one name the packages install under (``mskbench.bench``, ...; pyproject.toml).
+NAME = "mskbench."
+
+
+def _unprefixed(name: str) -> str:
+    """``mskbench.bench.cli`` -> ``bench.cli``, the name :data:`MODULES` and :data:`LAYERS`
+    use; a bare ``bench.cli`` is returned as it is (and refused by
+    :func:`test_our_modules_are_imported_under_the_installed_name`)."""
+    return name[len(NAME):] if name.startswith(NAME) else name
+
+
 def _names(module: str, node) -> list[str]:
     if isinstance(node, ast.Import):
-        return [a.name for a in node.names]
+        return [_unprefixed(a.name) for a in node.names]
     base = _package(module)
     if node.level:
         parts = base.split(".")
         base = ".".join(parts[: len(parts) - (node.level - 1)])
         base = f"{base}.{node.module}" if node.module else base
     else:
-        base = node.module
+        base = _unprefixed(node.module)
     # ``from pkg import name``: the submodule ``pkg.name`` if there is one, else pkg itself
     return [f"{base}.{a.name}" if _target(f"{base}.{a.name}") not in (None, _target(base)) else base
             for a in node.names]
@@ -213,3 +224,16 @@ def test_function_local_imports_of_our_modules_say_why():
 def test_the_checker_sees_imports(module):
     """The checks above read real imports (a checker that saw none would pass anything)."""
     assert GRAPH[module]
+
+
+def test_our_modules_are_imported_under_the_installed_name():
+    """An absolute import names ``mskbench.<package>``: a bare ``import bench`` works only from
+    the checkout's root (it is on ``sys.path`` there) and fails in an installed copy."""
+    bad = []
+    for m, path in MODULES.items():
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                     [node.module] if isinstance(node, ast.ImportFrom) and not node.level and node.module else [])
+            bad += [f"{m}:{node.lineno} imports {n}; write mskbench.{n}" for n in names
+                    if n.split(".")[0] in PACKAGES]
+    assert not bad, "\n".join(bad)

@@ -10,12 +10,12 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from bench.methods import DIRK, METHODS, ExplicitRungeKutta, check_backend, default_backend, simulate
-from formulations import PROBLEMS, cached_form, get_problem
-from formulations.forms import build_explicit, explicit_from_expressions
-from formulations.kernels import compile_functions
-from formulations.mujoco_form import VARIANTS
-from formulations.scenario import ExcitationSchedule, Scenario
+from mskbench.bench.methods import DIRK, METHODS, ExplicitRungeKutta, check_backend, default_backend, simulate
+from mskbench.formulations import PROBLEMS, cached_form, get_problem
+from mskbench.formulations.forms import build_explicit, explicit_from_expressions
+from mskbench.formulations.kernels import compile_functions
+from mskbench.formulations.mujoco_form import VARIANTS
+from mskbench.formulations.scenario import ExcitationSchedule, Scenario
 
 MAX_STEPS = 1000
 AGREEMENT = 1e-10
@@ -77,7 +77,7 @@ def test_auto_linear_solver_is_measured_once_and_kept(monkeypatch):
     import json
     import os
 
-    from bench.methods import linear_solver as newton
+    from mskbench.bench.methods import linear_solver as newton
 
     p = get_problem("chain_n4_m2")
     form, sc = cached_form(p.name, "implicit"), p.scenario()
@@ -111,9 +111,9 @@ def test_schur_solver_refuses_a_form_without_its_structure():
     so (naming the form), and ``auto`` measures the other two."""
     import casadi as ca
 
-    from bench.methods import newton
-    from bench.methods.schur import SchurUnavailable
-    from formulations.forms import implicit_from_expressions
+    from mskbench.bench.methods import newton
+    from mskbench.bench.methods.schur import SchurUnavailable
+    from mskbench.formulations.forms import implicit_from_expressions
 
     x, xd, u = ca.SX.sym("x", 2), ca.SX.sym("xd", 2), ca.SX.sym("u", 1)
     form = implicit_from_expressions(x, xd, u, xd - ca.vertcat(x[1], -x[0] + u), name="oscillator")
@@ -136,7 +136,7 @@ def test_divergence_is_recorded_alike():
 
 
 def test_newton_failure_is_recorded_alike(monkeypatch):
-    from bench.methods.newton import NewtonSettings
+    from mskbench.bench.methods.newton import NewtonSettings
 
     monkeypatch.setattr(DIRK, "newton_settings", NewtonSettings(max_iterations=1))
     p = get_problem("kick")
@@ -150,8 +150,8 @@ def test_inner_solve_failure_is_not_converged(monkeypatch):
     """Without Newton iterations the explicit form's inner solve (its start only) does not
     converge once a muscle is active: every backend, and MuJoCo's matched callbacks, say so
     instead of using the value."""
-    from formulations.muscles.degroote2016 import DeGrooteMuscle
-    from formulations.mujoco_form import build_mujoco
+    from mskbench.formulations.muscles.degroote2016 import DeGrooteMuscle
+    from mskbench.formulations.mujoco_form import build_mujoco
 
     monkeypatch.setattr(DeGrooteMuscle, "damped_newton_iterations", 0)
     p = get_problem("stiff_arm")
@@ -228,7 +228,7 @@ class SDIRK2(DIRK):
 
 @pytest.mark.parametrize("cls", [Heun, SDIRK2])
 def test_a_new_method_is_a_tableau_on_both_backends(cls, monkeypatch):
-    from bench import methods
+    from mskbench.bench import methods
 
     monkeypatch.setitem(methods.METHODS, cls.name, cls)
     p = get_problem("kick_compliant")
@@ -254,7 +254,7 @@ def test_backend_choice(monkeypatch):
     with pytest.raises(ValueError, match="valid backends: compiled, vm"):
         check_backend("jit")
     monkeypatch.setenv("CC", "/nonexistent/cc")
-    from formulations import ccompile
+    from mskbench.formulations import ccompile
 
     ccompile.compiler_identity.cache_clear()
     assert default_backend() == "vm"

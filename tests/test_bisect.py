@@ -7,11 +7,10 @@ import os
 import shutil
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
+from conftest import source_copy
 
-ROOT = Path(__file__).resolve().parents[1]
 CASE = "kick_compliant/kick_ramp/explicit/rk4/h=0.001"
 RHS_CALL = "        msk_call(&P->kernels[KERNEL_RHS], in, 2, out, 2);\n"
 
@@ -31,9 +30,7 @@ def repo(tmp_path_factory):
     """A, a comment (B), RK4's stage loop calling the rhs kernel twice (C), a comment (D)."""
     if shutil.which("git") is None:
         pytest.skip("needs git")
-    repo = tmp_path_factory.mktemp("repo")
-    for part in ("bench", "formulations", "reference", "reports"):
-        shutil.copytree(ROOT / part, repo / part, ignore=shutil.ignore_patterns("__pycache__"))
+    repo = source_copy(tmp_path_factory.mktemp("repo"))
     _git(repo, "init", "-q")
     commits = {"A": _commit(repo, "A: as it should be")}
     engine = repo / "bench" / "harness" / "engine.py"
@@ -50,7 +47,7 @@ def repo(tmp_path_factory):
 
 
 def _bisect(*args, tmp_path=None):
-    return subprocess.run([sys.executable, "-m", "bench.cli", "bisect", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "mskbench.bench.cli", "bisect", *args], capture_output=True, text=True,
                           timeout=1800, cwd=tmp_path)
 
 

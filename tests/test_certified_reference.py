@@ -10,12 +10,12 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from formulations import PROBLEMS, build_form, cached_form, get_problem
-from formulations.forms import explicit_from_expressions, implicit_from_expressions
-from formulations.problems import single_mtu
-from formulations.problem import Actuator, Problem
-from formulations.scenario import ExcitationSchedule, Scenario
-from reference import ReferenceCache, ReferenceSettings, certified_reference
+from mskbench.formulations import PROBLEMS, build_form, cached_form, get_problem
+from mskbench.formulations.forms import explicit_from_expressions, implicit_from_expressions
+from mskbench.formulations.problems import single_mtu
+from mskbench.formulations.problem import Actuator, Problem
+from mskbench.formulations.scenario import ExcitationSchedule, Scenario
+from mskbench.reference import ReferenceCache, ReferenceSettings, certified_reference
 
 # stiff_arm's 4 s test takes ~30 s to certify; its short version covers the same model.
 SCENARIOS = [(p, s) for p in PROBLEMS for s in get_problem(p).scenarios
@@ -162,7 +162,7 @@ def test_stiff_test_set_through_the_user_model_api(name):
 
 
 def test_uncertified_reference_is_flagged_on_every_error(tmp_path):
-    from bench.sweeps import Case, RunContext, execute_case
+    from mskbench.bench.sweeps import Case, RunContext, execute_case
 
     ctx = RunContext(settings=ReferenceSettings(rtol=1e-4, atol=1e-4))
     rows, _ = execute_case(Case("kick_compliant", "explicit", "rk4", 1e-3), ctx)
@@ -195,7 +195,7 @@ def test_cache_reuses_and_keys_on_model_scenario_settings(tmp_path):
 
 
 def test_cache_key_is_stable_across_processes(tmp_path):
-    code = ("from formulations import get_problem, cached_form; from reference import "
+    code = ("from mskbench.formulations import get_problem, cached_form; from mskbench.reference import "
             "ReferenceCache, ReferenceSettings; p = get_problem('kick'); "
             "print(ReferenceCache('.').key(p.scenario(), ReferenceSettings(), "
             "explicit=cached_form('kick', 'explicit'), implicit=cached_form('kick', 'implicit')))")
@@ -256,8 +256,8 @@ def test_certification_scales_with_states_of_order_1e3():
     purely absolute 1e-8 would not."""
     import casadi as ca
 
-    from formulations.forms import explicit_from_expressions, implicit_from_expressions
-    from formulations.scenario import ExcitationSchedule, Scenario
+    from mskbench.formulations.forms import explicit_from_expressions, implicit_from_expressions
+    from mskbench.formulations.scenario import ExcitationSchedule, Scenario
 
     x, xd, u = ca.SX.sym("x", 2), ca.SX.sym("xd", 2), ca.SX.sym("u", 1)
     rhs = ca.vertcat(x[1], -4 * x[0] - 0.4 * x[1] + 4000 * u)

@@ -10,11 +10,11 @@ import time
 
 import pytest
 
-from bench.cli import main
+from mskbench.bench.cli import main
 
 
 def mskbench(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "bench.cli", *args], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "mskbench.bench.cli", *args], capture_output=True,
                           text=True, cwd=cwd, timeout=900)
 
 
@@ -48,7 +48,7 @@ def test_quick_suite_writes_store_and_report(quick_run):
     # stiff_arm is too stiff for the quick sweep's explicit steps: recorded as unstable.
     explicit_arm = [r for r in rows if r[0] == "stiff_arm" and r[1] == "explicit" and r[3] == "stable"]
     assert explicit_arm and all(r[4] == 0.0 and r[5] == "unstable" for r in explicit_arm)
-    from bench.harness.suites import get_suite
+    from mskbench.bench.harness.suites import get_suite
     sweeps = [s for s in get_suite("quick") if hasattr(s, "steps")]
     assert len(summary_ids) == len(sweeps)  # one summary per sweep
     assert {r[1] for r in rows} >= {"explicit", "implicit", "mujoco"}
@@ -57,7 +57,7 @@ def test_quick_suite_writes_store_and_report(quick_run):
     assert statuses <= {"ok", "unstable", "failed", "timeout", "not_converged", "skipped"}, statuses
     # The only skips a built-in quick run may record: an NLP solver the CasADi build lacks,
     # or a generic-mode solver on an NLP over its size limit.
-    from formulations.collocation.solvers import available_solvers
+    from mskbench.formulations.collocation.solvers import available_solvers
     con = sqlite3.connect(out / "results.sqlite")
     skipped = con.execute("SELECT method, message FROM results WHERE status = 'skipped'").fetchall()
     con.close()
@@ -70,7 +70,7 @@ def test_quick_suite_writes_store_and_report(quick_run):
     adaptive = con.execute("SELECT method, status FROM results WHERE kind = 'study:adaptive' "
                            "AND metric = 'rms_error_deg'").fetchall()
     con.close()
-    from bench.methods.adaptive import ADAPTIVE_METHODS
+    from mskbench.bench.methods.adaptive import ADAPTIVE_METHODS
     assert {m for m, st in adaptive if st == "ok"} == set(ADAPTIVE_METHODS), adaptive
     assert "id='work-precision-adaptive'" in html and "cheapest in evaluations" in html
     assert "id='stiffness'" in html and "explicit Euler linear bound" in html
@@ -160,7 +160,7 @@ def test_quick_suite_imports_and_scales_the_chain_family(quick_run):
 
 def test_run_problem_without_its_data_is_refused(tmp_path):
     env = {k: v for k, v in os.environ.items() if k != "MSKBENCH_DATA"}
-    proc = subprocess.run([sys.executable, "-m", "bench.cli", "run", "--suite", "quick", "--problem", "myoelbow",
+    proc = subprocess.run([sys.executable, "-m", "mskbench.bench.cli", "run", "--suite", "quick", "--problem", "myoelbow",
                            "--out", str(tmp_path / "o")], capture_output=True, text=True, env=env, timeout=120)
     assert proc.returncode == 2 and "--problem myoelbow" in proc.stderr and "--data" in proc.stderr
     assert not (tmp_path / "o" / "results.sqlite").exists()
@@ -169,9 +169,9 @@ def test_run_problem_without_its_data_is_refused(tmp_path):
 def test_unavailable_models_in_a_suite_are_skipped_not_run(tmp_path, monkeypatch):
     """A suite holding MyoSuite's models, run without --data: their sweeps are stored as
     skipped, with the reason and the fix; the others run."""
-    from bench.harness.engine import available_sweeps
-    from bench.harness.suites import _imported_sweeps
-    from bench.results.store import ResultsStore
+    from mskbench.bench.harness.engine import available_sweeps
+    from mskbench.bench.harness.suites import _imported_sweeps
+    from mskbench.bench.results.store import ResultsStore
 
     monkeypatch.delenv("MSKBENCH_DATA", raising=False)
     sweeps = _imported_sweeps("myoelbow")[:2] + _imported_sweeps("chain_n4_m2")[:1]
@@ -307,7 +307,7 @@ def _on_a_terminal(args, cols=120):
 
     master, slave = pty.openpty()
     fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 40, cols, 0, 0))
-    proc = subprocess.Popen([sys.executable, "-m", "bench.cli", *args], stdout=slave, stderr=slave,
+    proc = subprocess.Popen([sys.executable, "-m", "mskbench.bench.cli", *args], stdout=slave, stderr=slave,
                             stdin=subprocess.DEVNULL)
     os.close(slave)
     chunks = []
@@ -346,7 +346,7 @@ def test_console_is_quiet_on_a_terminal_and_off_one(tmp_path):
 
 def test_run_exits_nonzero_when_a_case_fails_by_an_error(tmp_path, monkeypatch):
     """An exception inside a case is an error (exit 1, named); unstable steps are results."""
-    from bench.sweeps import execute
+    from mskbench.bench.sweeps import execute
 
     def broken(*a, **k):
         raise RuntimeError("injected bug")

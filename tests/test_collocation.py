@@ -6,7 +6,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from formulations.collocation import SCHEMES, InitialGuess, OptimalControlProblem, solve, transcribe
+from mskbench.formulations.collocation import SCHEMES, InitialGuess, OptimalControlProblem, solve, transcribe
 
 
 def _double_integrator(form: str) -> OptimalControlProblem:
@@ -23,7 +23,7 @@ def _double_integrator(form: str) -> OptimalControlProblem:
 
 def _lq(form: str, T: float = 1.0) -> OptimalControlProblem:
     """min int_0^T x^2 + u^2, x' = u, x(0) = 1 (the same problem the costate study runs)."""
-    from bench.studies.optimality import lq_problem
+    from mskbench.bench.studies.optimality import lq_problem
 
     return lq_problem(form, T)
 

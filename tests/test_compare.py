@@ -7,13 +7,15 @@ import subprocess
 import sys
 
 import pytest
+from conftest import source_copy
 
-from bench.results.compare import compare_runs
-from bench.results.store import ResultRow, ResultsStore
+from mskbench.bench.commands.bisect import source_tree_cli
+from mskbench.bench.results.compare import compare_runs
+from mskbench.bench.results.store import ResultRow, ResultsStore
 
 
 def mskbench(*args):
-    return subprocess.run([sys.executable, "-m", "bench.cli", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "mskbench.bench.cli", *args], capture_output=True, text=True,
                           timeout=600)
 
 
@@ -90,10 +92,10 @@ def _sweep_run(out, slow=False, repeats=1):
     """One real run of a small sweep (in this process, on the vm backend); ``slow``: with
     every RK4 step done twice (the same results at twice the cost, the same code version);
     ``repeats``: timing samples per case (at least 3)."""
-    from bench.harness.engine import run
-    from bench.harness.options import RunOptions
-    from bench.methods.explicit import RK4
-    from bench.sweeps import Sweep
+    from mskbench.bench.harness.engine import run
+    from mskbench.bench.harness.options import RunOptions
+    from mskbench.bench.methods.explicit import RK4
+    from mskbench.bench.sweeps import Sweep
 
     original = RK4._step_impl
 
@@ -174,7 +176,7 @@ def test_changed_objective_and_edited_case(tmp_path):
         cmp = compare_runs(store, runs[1], runs[2])  # redefined case: listed, never judged
         assert not cmp.has_regression and cmp.table["verdict"].tolist() == ["redefined"]
         assert cmp.settings["judged"] == 0 and cmp.settings["cases"] == 1
-        from bench.results.compare import format_comparison
+        from mskbench.bench.results.compare import format_comparison
 
         text = format_comparison(cmp)
         assert "judged 0 of 1 cases" in text and "nothing judged" in text and "no regression" not in text
@@ -262,19 +264,14 @@ def test_code_edits_are_judged_and_named(tmp_path):
     regression naming driver.c; an edit of RK4's weights is an accuracy regression naming
     explicit.py; a changed step grid is redefined, listed and not judged."""
     import re
-    import shutil
-    from pathlib import Path
 
-    root = Path(__file__).resolve().parents[1]
-    copy = tmp_path / "checkout"
-    for part in ("bench", "formulations", "reference", "reports"):
-        shutil.copytree(root / part, copy / part, ignore=shutil.ignore_patterns("__pycache__"))
+    copy = source_copy(tmp_path)
+    command, path = source_tree_cli(copy)
     out = tmp_path / "out"
-    env = dict(os.environ, PYTHONPATH=str(copy))
+    env = dict(os.environ, PYTHONPATH=path)
 
     def cli(*args):
-        return subprocess.run([sys.executable, "-m", "bench.cli", *args], capture_output=True, text=True,
-                              env=env, cwd=copy, timeout=600)
+        return subprocess.run([*command, *args], capture_output=True, text=True, env=env, cwd=copy, timeout=600)
 
     def simulate(steps="0.0005,0.001"):
         proc = cli("simulate", "--problem", "kick_compliant", "--method", "rk4", "--step", steps,

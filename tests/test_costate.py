@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from formulations.collocation import SCHEMES, solve
-from formulations.collocation.costate import COSTATE_RULES, costate_estimate
+from mskbench.formulations.collocation import SCHEMES, solve
+from mskbench.formulations.collocation.costate import COSTATE_RULES, costate_estimate
 from test_collocation import _lq
 
 #: min int_0^1 x^2 + u^2, x' = u, x(0) = 1: with H = x^2 + u^2 + lambda u the Riccati

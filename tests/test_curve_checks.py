@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from formulations.muscles.curve_checks import check_curve
+from mskbench.formulations.muscles.curve_checks import check_curve
 
 
 def orders(res):
@@ -60,7 +60,7 @@ def test_non_finite_values_fail_and_bad_domain_is_refused():
 
 def test_solver_curves_pass():
     """The De Groote 2016 curves the redundancy problem uses are C2 and monotone where needed."""
-    from bench.validate.osim import _solver_curve_checks
+    from mskbench.bench.validate.osim import _solver_curve_checks
 
     res = _solver_curve_checks(None)
     assert [c["name"] for c in res["curves"]] == ["active_force_length", "passive_force_length",

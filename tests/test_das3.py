@@ -24,7 +24,7 @@ TEMPLATE = DATA / "das3" / "build" / "das3_mex_template.c"
 
 @pytest.fixture(scope="module")
 def das3():
-    from formulations.problems import das3 as module
+    from mskbench.formulations.problems import das3 as module
 
     return module, module.build(str(DATA))
 
@@ -264,7 +264,7 @@ def test_passive_forces_follow_das3_al(das3, reply):
 def test_equilibrium_and_forms(das3):
     """The passive equilibrium solves f(x, 0, 0) = 0; the explicit form's xdot solves the
     implicit form at random states and excitations."""
-    from formulations.forms import build_explicit, build_implicit
+    from mskbench.formulations.forms import build_explicit, build_implicit
 
     _, problem = das3
     sc = problem.scenario("paper000_short")
@@ -283,9 +283,9 @@ def test_short_experiment_rosenbrock1_at_3_and_6_ms(das3):
     CVODES-BDF at rtol 1e-9 on the explicit form, Rosenbrock-1 at 3 ms is within 1.5x of the
     paper's 0.11 deg RMS (measured 0.124 deg against the certified reference) and at 6 ms
     leaves the 10 deg ceiling (the paper: unstable at 6 ms)."""
-    from bench.methods.adaptive import solve_adaptive
-    from bench.methods.simulate import simulate
-    from formulations.forms import build_explicit, build_implicit
+    from mskbench.bench.methods.adaptive import solve_adaptive
+    from mskbench.bench.methods.simulate import simulate
+    from mskbench.formulations.forms import build_explicit, build_implicit
 
     _, problem = das3
     sc = problem.scenario("paper000_short")
@@ -311,7 +311,7 @@ def test_mujoco_form_as_far_as_it_can_be_built(das3):
     The native variant is refused at once, naming the muscle MuJoCo has no mapping for."""
     import mujoco
 
-    from formulations.mujoco_form import build_mujoco
+    from mskbench.formulations.mujoco_form import build_mujoco
 
     _, problem = das3
     form = build_mujoco(problem, "matched")

@@ -10,8 +10,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from formulations.muscles import DEGROOTE2016_CURVES as C
-from formulations.muscles import DeGrooteMuscle
+from mskbench.formulations.muscles import DEGROOTE2016_CURVES as C
+from mskbench.formulations.muscles import DeGrooteMuscle
 
 
 def np_active(l):
@@ -178,8 +178,8 @@ def test_damped_explicit_form_equals_implicit_and_flags_failure():
     Jacobian is the implicit-function-theorem one, and an iteration cut short is flagged."""
     from dataclasses import replace
 
-    from formulations import get_problem
-    from formulations.forms import build_explicit, build_implicit
+    from mskbench.formulations import get_problem
+    from mskbench.formulations.forms import build_explicit, build_implicit
 
     p = get_problem("stiff_arm")
     ex, im = build_explicit(p), build_implicit(p)

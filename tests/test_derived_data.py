@@ -13,13 +13,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bench.cli import main
-from bench.methods import linear_solver
-from formulations import ccompile, import_registry
-from formulations.catalog import build_form, get_problem
-from formulations.kernels import form_kernels
-from formulations.notices import drain
-from reference.cache import ReferenceCache
+from mskbench.bench.cli import main
+from mskbench.bench.methods import linear_solver
+from mskbench.formulations import ccompile, import_registry
+from mskbench.formulations.catalog import build_form, get_problem
+from mskbench.formulations.kernels import form_kernels
+from mskbench.formulations.notices import drain
+from mskbench.reference.cache import ReferenceCache
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -92,7 +92,7 @@ def test_an_unloadable_library_is_removed_and_said_so(tmp_path):
 def test_simulate_on_a_truncated_kernel_library_rebuilds_it(tmp_path):
     """The audit's SIGBUS: a library truncated to half was mapped and called."""
     env = dict(os.environ, MSKBENCH_CACHE=str(tmp_path / "cache"))
-    args = [sys.executable, "-m", "bench.cli", "simulate", "--problem", "kick", "--method", "rk4",
+    args = [sys.executable, "-m", "mskbench.bench.cli", "simulate", "--problem", "kick", "--method", "rk4",
             "--step", "0.01", "--out", str(tmp_path / "out")]
     first = subprocess.run(args, env=env, cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert first.returncode == 0, first.stderr
@@ -207,7 +207,7 @@ def _kick_run(out):
 
 
 def _rows(out):
-    from bench.results.store import ResultsStore
+    from mskbench.bench.results.store import ResultsStore
 
     with ResultsStore(out / "results.sqlite", readonly=True) as st:
         runs = list(st.runs()["run_id"])
@@ -274,7 +274,7 @@ def test_reference_arrays_of_the_wrong_shape_are_refused(kick_out, tmp_path):
 @pytest.mark.parametrize("content", ["[]", "null", '{"key": "x", "fits": []}', "{oops", "CORRECT_KEY_NO_FITS",
                                      "CORRECT_KEY_NAN"])
 def test_a_bad_path_fit_cache_is_fitted_again(content, tmp_path, monkeypatch):
-    from formulations.mjcf_import import import_mjcf
+    from mskbench.formulations.mjcf_import import import_mjcf
     from test_mjcf_import import _arm
 
     monkeypatch.setenv("MSKBENCH_CACHE", str(tmp_path / "cache"))

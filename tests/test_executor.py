@@ -10,12 +10,12 @@ from dataclasses import dataclass
 
 import pytest
 
-from bench.harness.executor import Unit, run_units
-from bench.sweeps import Case
+from mskbench.bench.harness.executor import Unit, run_units
+from mskbench.bench.sweeps import Case
 
 
 def mskbench(*args, **kw):
-    return subprocess.run([sys.executable, "-m", "bench.cli", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "mskbench.bench.cli", *args], capture_output=True, text=True,
                           timeout=900, **kw)
 
 
@@ -67,7 +67,7 @@ def test_killed_run_resumes(tmp_path):
     # The VM backend: slow enough (about 30 s) to be killed midway.
     args = ["run", "--suite", "quick", "--problem", "kick_compliant", "--out", str(out), "--workers", "1",
             "--backend", "vm"]
-    p = subprocess.Popen([sys.executable, "-m", "bench.cli", *args], stdout=subprocess.PIPE,
+    p = subprocess.Popen([sys.executable, "-m", "mskbench.bench.cli", *args], stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True, start_new_session=True)
     deadline = time.time() + 300
     db = out / "results.sqlite"
@@ -95,7 +95,7 @@ def test_killed_run_resumes(tmp_path):
     finished = con.execute("SELECT finished_at FROM runs WHERE run_id = ?", (run,)).fetchone()[0]
     dup = con.execute("SELECT case_id, metric, COUNT(*) FROM results GROUP BY case_id, metric "
                       "HAVING COUNT(*) > 1").fetchall()
-    from bench.harness.suites import get_suite
+    from mskbench.bench.harness.suites import get_suite
     sweeps = [s for s in get_suite("quick") if getattr(s, "problem", None) == "kick_compliant" and hasattr(s, "steps")]
     summaries = con.execute("SELECT COUNT(DISTINCT case_id) FROM results WHERE case_id LIKE '%/summary'").fetchone()[0]
     con.close()

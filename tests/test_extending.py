@@ -13,8 +13,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from bench.cli import main
-from formulations.scenario import ExcitationSchedule
+from mskbench.bench.cli import main
+from mskbench.formulations.scenario import ExcitationSchedule
 
 
 def _module(tmp_path, monkeypatch, name: str, source: str):
@@ -29,7 +29,7 @@ PROBLEM = '''
     """A user's problem: one De Groote muscle-tendon unit on a hinge, as its own module."""
     from dataclasses import replace
 
-    from formulations.problems import single_mtu
+    from mskbench.formulations.problems import single_mtu
 
 
     def build():
@@ -38,9 +38,9 @@ PROBLEM = '''
 
 
 def test_a_problem_in_its_module_and_one_registry_line_runs_in_the_quick_suite(tmp_path, monkeypatch, capsys):
-    from bench.harness.suites import quick
-    from bench.methods import METHODS
-    from formulations import catalog
+    from mskbench.bench.harness.suites import quick
+    from mskbench.bench.methods import METHODS
+    from mskbench.formulations import catalog
 
     mod = _module(tmp_path, monkeypatch, "tmp_user_problem", PROBLEM)
     monkeypatch.setitem(catalog.PROBLEMS, "tmp_mtu", mod.build)  # the one registry line
@@ -62,7 +62,7 @@ def test_a_problem_in_its_module_and_one_registry_line_runs_in_the_quick_suite(t
 
 TABLEAU = '''
     """A user's method: Heun's method, its tableau as class data, nothing else."""
-    from bench.methods.explicit import ExplicitRungeKutta
+    from mskbench.bench.methods.explicit import ExplicitRungeKutta
 
 
     class Heun(ExplicitRungeKutta):
@@ -75,7 +75,7 @@ TABLEAU = '''
 
 NEW_FAMILY = '''
     """A family without a C step loop: the explicit midpoint rule written as its own step."""
-    from bench.methods.base import FixedStepMethod
+    from mskbench.bench.methods.base import FixedStepMethod
 
 
     class ExplicitMidpoint(FixedStepMethod):
@@ -91,7 +91,7 @@ NEW_FAMILY = '''
 
 
 def _short_kick():
-    from formulations import cached_form, get_problem
+    from mskbench.formulations import cached_form, get_problem
 
     p = get_problem("kick_compliant")
     sc = replace(p.scenario(), duration=0.1, excitation=ExcitationSchedule((0.0,), ((0.3,) * p.n_muscles,)))
@@ -99,7 +99,7 @@ def _short_kick():
 
 
 def test_a_tableau_in_one_file_runs_on_both_backends(tmp_path, monkeypatch):
-    from bench.methods import METHODS, registry, simulate
+    from mskbench.bench.methods import METHODS, registry, simulate
 
     mod = _module(tmp_path, monkeypatch, "tmp_user_tableau", TABLEAU)
     found = registry.collect([mod])  # what the registry does with every family module
@@ -112,7 +112,7 @@ def test_a_tableau_in_one_file_runs_on_both_backends(tmp_path, monkeypatch):
 
 
 def test_a_family_without_a_c_loop_runs_on_the_vm_saying_so(tmp_path, monkeypatch):
-    from bench.methods import METHODS, registry, simulate
+    from mskbench.bench.methods import METHODS, registry, simulate
 
     mod = _module(tmp_path, monkeypatch, "tmp_user_family", NEW_FAMILY)
     monkeypatch.setitem(METHODS, "midpoint_tmp", registry.collect([mod])["midpoint_tmp"])
@@ -128,9 +128,9 @@ STUDY = '''
     """A user's study and its report section, in one module."""
     from dataclasses import dataclass
 
-    from bench.studies.base import Study, row
-    from reports.format import table, text, value
-    from reports.sections import Section
+    from mskbench.bench.studies.base import Study, row
+    from mskbench.reports.format import table, text, value
+    from mskbench.reports.sections import Section
 
 
     @dataclass(frozen=True)
@@ -164,9 +164,9 @@ STUDY = '''
 
 
 def test_a_study_with_a_section_appears_in_the_report_and_its_navigation(tmp_path, monkeypatch):
-    from bench.harness.engine import run
-    from bench.harness.options import RunOptions
-    from reports import sections
+    from mskbench.bench.harness.engine import run
+    from mskbench.bench.harness.options import RunOptions
+    from mskbench.reports import sections
 
     mod = _module(tmp_path, monkeypatch, "tmp_user_study", STUDY)
     monkeypatch.setattr(sections, "SECTIONS", sections.SECTIONS + (mod.SECTION,))  # the one registry line
@@ -201,7 +201,7 @@ COMMAND = '''
 
 
 def test_a_command_in_its_module_appears_in_help_and_runs(tmp_path, monkeypatch, capsys):
-    from bench import commands
+    from mskbench.bench import commands
 
     mod = _module(tmp_path, monkeypatch, "tmp_user_command", COMMAND)
     monkeypatch.setattr(commands, "COMMANDS", commands.COMMANDS + (mod,))  # the one registry line

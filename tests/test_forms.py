@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from conftest import random_state
-from formulations import PROBLEMS, build_form, cached_form, get_problem
+from mskbench.formulations import PROBLEMS, build_form, cached_form, get_problem
 
 N_POINTS = 25
 

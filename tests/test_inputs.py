@@ -9,9 +9,9 @@ import time
 
 import pytest
 
-from bench.cli import main
-from bench.harness.executor import check_scheduler
-from bench.results.store import ResultsStore
+from mskbench.bench.cli import main
+from mskbench.bench.harness.executor import check_scheduler
+from mskbench.bench.results.store import ResultsStore
 from conftest import returns_within
 from test_mjcf_import import _arm
 from test_validate_mjcf import TWO_JOINTS
@@ -153,7 +153,7 @@ def test_bad_scenario_files_are_named(kind, tmp_path, capsys):
 
 
 def test_a_csv_with_a_byte_order_mark_is_read(tmp_path):
-    from bench.validate.mjcf import load_scenario_file, load_user_mjcf
+    from mskbench.bench.validate.mjcf import load_scenario_file, load_user_mjcf
 
     model = tmp_path / "two.xml"
     model.write_text(TWO_JOINTS.format(keys=""))

@@ -6,12 +6,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from bench.methods import (METHODS, BackwardEuler, FormMismatchError, get_integrator,
+from mskbench.bench.methods import (METHODS, BackwardEuler, FormMismatchError, get_integrator,
                                simulate)
-from bench.sweeps import angle_errors_deg
-from formulations import cached_form, get_problem
-from formulations.scenario import ExcitationSchedule
-from reference import stiff_reference
+from mskbench.bench.sweeps import angle_errors_deg
+from mskbench.formulations import cached_form, get_problem
+from mskbench.formulations.scenario import ExcitationSchedule
+from mskbench.reference import stiff_reference
 
 # Steps per method for the order test on kick_compliant: in the asymptotic range and stable.
 ORDER_STEPS = {"explicit_euler": (4e-4, 2e-4, 1e-4), "backward_euler": (4e-3, 2e-3, 1e-3),
@@ -100,7 +100,7 @@ def test_divergence_is_a_status_not_a_crash():
 
 
 def test_newton_failure_is_not_converged(monkeypatch):
-    from bench.methods.newton import NewtonSettings
+    from mskbench.bench.methods.newton import NewtonSettings
 
     monkeypatch.setattr(BackwardEuler, "newton_settings", NewtonSettings(max_iterations=1))
     p = get_problem("kick")

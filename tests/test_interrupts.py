@@ -12,9 +12,9 @@ from pathlib import Path
 
 import pytest
 
-from bench.cli import main
-from bench.results import environment
-from bench.results.store import ResultsStore
+from mskbench.bench.cli import main
+from mskbench.bench.results import environment
+from mskbench.bench.results.store import ResultsStore
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -39,7 +39,7 @@ def test_a_stopped_run_names_its_resume_and_leaves_no_process(sig, phase, tmp_pa
     out = tmp_path / "out"
     problems = ["--problem", "stiff_arm", "--problem", "kick_compliant"] if phase == "references" else \
         ["--problem", "kick_compliant"]  # some 60 cases: many still to run when the first is stored
-    proc = subprocess.Popen([sys.executable, "-m", "bench.cli", "run", *problems, "--workers", "2",
+    proc = subprocess.Popen([sys.executable, "-m", "mskbench.bench.cli", "run", *problems, "--workers", "2",
                              "--out", str(out)], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, start_new_session=True)
     pgid = proc.pid

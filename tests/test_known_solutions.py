@@ -9,9 +9,9 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from bench.methods import METHODS, simulate
-from formulations.forms import explicit_from_expressions, implicit_from_expressions
-from formulations.scenario import ExcitationSchedule, Scenario
+from mskbench.bench.methods import METHODS, simulate
+from mskbench.formulations.forms import explicit_from_expressions, implicit_from_expressions
+from mskbench.formulations.scenario import ExcitationSchedule, Scenario
 
 OMEGA, ZETA, T = 2 * math.pi, 0.1, 2.0  # rad/s, damping ratio, s
 C = 1.0 / T                             # forcing u(t) = C t, in [0, 1] over the scenario
@@ -111,7 +111,7 @@ def test_explicit_methods_diverge_on_the_stiff_equation(method):
 def mujoco_oscillator(tmp_path):
     """The same oscillator in MuJoCo: unit inertia, joint spring omega^2, damper
     2 zeta omega, a motor with gear omega^2, no gravity, no actuator state."""
-    from bench.validate.mjcf import load_user_mjcf
+    from mskbench.bench.validate.mjcf import load_user_mjcf
 
     f = tmp_path / "oscillator.xml"
     f.write_text(f"<mujoco><option gravity='0 0 0'/><worldbody><body><joint name='j' type='hinge' "

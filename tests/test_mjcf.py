@@ -7,9 +7,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from formulations import PROBLEMS, get_problem
-from formulations.mjcf import skeleton_mjcf
-from formulations.catalog import is_imported
+from mskbench.formulations import PROBLEMS, get_problem
+from mskbench.formulations.mjcf import skeleton_mjcf
+from mskbench.formulations.catalog import is_imported
 
 
 @pytest.mark.parametrize("name", list(PROBLEMS))

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from conftest import DATA, needs_data
-from formulations.mjcf_import import JUMP_MM, ImportOptions, MJCFImportError, import_mjcf, path_jumps
-from formulations.problems.chain import chain_mjcf
+from mskbench.formulations.mjcf_import import JUMP_MM, ImportOptions, MJCFImportError, import_mjcf, path_jumps
+from mskbench.formulations.problems.chain import chain_mjcf
 
 MUSCLE = ("<tendon><spatial name='t'><site site='o'/><site site='i'/></spatial></tendon>"
           "<actuator><muscle name='m' tendon='t' force='100'/></actuator>")
@@ -88,7 +88,7 @@ def _surrogate_errors(p, n=200, seed=12345):
 
 
 def test_chain_surrogates_match_mujoco_tendons():
-    from formulations import get_problem
+    from mskbench.formulations import get_problem
 
     p = get_problem("chain_n4_m2")
     worst_len, worst_ma = _surrogate_errors(p)
@@ -131,7 +131,7 @@ def test_path_jumps_finds_a_step_and_passes_a_smooth_path():
 
 
 def _cli(*args, env):
-    return subprocess.run([sys.executable, "-m", "bench.cli", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "mskbench.bench.cli", *args], capture_output=True, text=True,
                           env=env, timeout=600)
 
 
@@ -164,8 +164,8 @@ def test_compiling_a_model_runs_no_callback_left_installed():
     """MuJoCo simulates a model with muscles while compiling it (their length ranges); a
     callback a form left installed must not run there: with our C callbacks and a form
     whose data were gone it crashed the test process."""
-    from formulations.mjcf_import import compile_spec
-    from formulations.problems.chain import chain_mjcf
+    from mskbench.formulations.mjcf_import import compile_spec
+    from mskbench.formulations.problems.chain import chain_mjcf
 
     calls = []
     mujoco.set_mjcb_passive(lambda m, d: calls.append(1))
@@ -188,8 +188,8 @@ def test_compiling_a_model_runs_no_callback_left_installed():
 def test_matched_variant_starts_in_fiber_equilibrium_on_mujocos_lengths():
     """The matched variant's start: x0's posture and activations, each fiber in balance with
     its tendon on MuJoCo's exact length (not the surrogate's, x0's)."""
-    from formulations.catalog import build_form
-    from formulations.catalog import get_problem
+    from mskbench.formulations.catalog import build_form
+    from mskbench.formulations.catalog import get_problem
 
     p = get_problem("chain_n2_m1")
     form = build_form(p, "mujoco", "matched")

@@ -6,11 +6,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from bench.methods import METHODS, simulate
-from bench.sweeps import angle_errors_deg
-from formulations import cached_form, get_problem
-from formulations.mujoco_form import muscle_mapping
-from reference import certified_reference
+from mskbench.bench.methods import METHODS, simulate
+from mskbench.bench.sweeps import angle_errors_deg
+from mskbench.formulations import cached_form, get_problem
+from mskbench.formulations.mujoco_form import muscle_mapping
+from mskbench.reference import certified_reference
 
 MUJOCO_METHODS = [n for n, c in METHODS.items() if c.form_kind == "mujoco"]
 
@@ -87,7 +87,7 @@ def test_every_problem_builds_in_both_variants(name, variant):
 
 
 def test_unknown_variant_rejected():
-    from formulations.mujoco_form import build_mujoco
+    from mskbench.formulations.mujoco_form import build_mujoco
     with pytest.raises(ValueError, match="valid variants: matched, native"):
         build_mujoco(get_problem("kick"), "exact")
 
@@ -97,8 +97,8 @@ def test_matched_form_mirrors_the_explicit_form_it_is_given():
     problem's (the MuJoCo form is built from the explicit form it is handed)."""
     from dataclasses import replace
 
-    from formulations.forms import build_explicit
-    from formulations.mujoco_form import build_mujoco
+    from mskbench.formulations.forms import build_explicit
+    from mskbench.formulations.mujoco_form import build_mujoco
 
     p = get_problem("single_mtu")
     m = p.actuators[0].muscle

@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 from conftest import DATA, needs_data
-from formulations.catalog import build_form
-from formulations.mjcf_import import ImportOptions, MJCFImportError, floating_roots, import_mjcf
-from formulations.muscles.mujoco_muscle import MuJoCoMuscle
-from formulations.scenarios import ScenarioError, with_default_scenarios
+from mskbench.formulations.catalog import build_form
+from mskbench.formulations.mjcf_import import ImportOptions, MJCFImportError, floating_roots, import_mjcf
+from mskbench.formulations.muscles.mujoco_muscle import MuJoCoMuscle
+from mskbench.formulations.scenarios import ScenarioError, with_default_scenarios
 
 
 def _random_muscle(rng):
@@ -116,7 +116,7 @@ def arm(tmp_path_factory):
 
 
 def _run(form, scenario, step):
-    from bench.methods import simulate
+    from mskbench.bench.methods import simulate
 
     r = simulate(form, "mujoco_rk4", scenario, step, output_step=1e-3)
     assert r.status == "ok", r.message
@@ -128,7 +128,7 @@ def test_matched_equals_native_and_forms_follow_it(arm):
     native model to round-off; the forms (explicit RK4 at a small step) follow it to the
     path surrogates' error plus the integrators' (MuJoCo's RK4 advances activations by
     explicit Euler: 0.013 deg here at 1e-4 s)."""
-    from bench.methods import simulate
+    from mskbench.bench.methods import simulate
 
     sc = arm.scenario("ramp_short")
     native = _run(build_form(arm, "mujoco", "native"), sc, 1e-4)
@@ -150,7 +150,7 @@ def test_rosenbrock_exact_u_steps_across_the_hard_activation_switch(arm, backend
     too fast; linearised at the step's end excitation it steps as backward Euler does
     (Newton on the true function), and the linearized midpoint rule is second order across
     it. Against explicit RK4 at 0.1 ms on the explicit form."""
-    from bench.methods import simulate
+    from mskbench.bench.methods import simulate
 
     sc = arm.scenario("ramp_short")
     ref = simulate(build_form(arm, "explicit"), "rk4", sc, 1e-4, output_step=1e-3)
@@ -236,7 +236,7 @@ def test_arm26_forms_follow_mujocos_own_model():
     forms' certified reference near the native model (measured with native RK4 at 1e-4 s:
     0.55 deg RMS over ramp_short, 0.47 over the 4 s ramp, issue 28's target being 0.5
     there): the difference is the path surrogates'."""
-    from reference.certified import certified_reference
+    from mskbench.reference.certified import certified_reference
 
     p = with_default_scenarios(import_mjcf(str(DATA / "myoconverter" / "Arm26" / "arm26_cvt3_mj4.xml")))
     sc = p.scenario("ramp_short")
@@ -280,7 +280,7 @@ def test_a_slide_is_measured_in_mm_and_a_file_reuses_its_import(tmp_path):
     env = dict(__import__("os").environ, MSKBENCH_CACHE=str(tmp_path / "cache"))
 
     def cli(*args):
-        return subprocess.run([sys.executable, "-m", "bench.cli", *args], capture_output=True, text=True,
+        return subprocess.run([sys.executable, "-m", "mskbench.bench.cli", *args], capture_output=True, text=True,
                               env=env, timeout=600)
 
     bad = cli("import", str(path), "--tendon", "compliant")
@@ -339,7 +339,7 @@ def _myo_sim_installed() -> bool:
 def test_myosuite_models_by_name_from_an_installed_myo_sim(monkeypatch, tmp_path):
     """Without --data, MyoSuite's models come from the myo-sim package: the elbow as its
     static XML, the hand composed with MjSpec and written once into the cache."""
-    from formulations.problems.myosuite import myo_sim_path, myosuite_path
+    from mskbench.formulations.problems.myosuite import myo_sim_path, myosuite_path
 
     monkeypatch.delenv("MSKBENCH_DATA", raising=False)
     monkeypatch.setenv("MSKBENCH_CACHE", str(tmp_path / "cache"))
@@ -356,7 +356,7 @@ def test_myosuite_models_by_name_from_an_installed_myo_sim(monkeypatch, tmp_path
 def test_a_long_compile_says_so_while_it_runs(tmp_path, monkeypatch, capsys):
     """A compile running past PROGRESS_S prints where it is (large models' kernels take
     20-30 s and printed nothing until done); the library is built all the same."""
-    from formulations import ccompile
+    from mskbench.formulations import ccompile
 
     monkeypatch.setattr(ccompile, "PROGRESS_S", 0.001)  # cc takes longer than that to start
     built = ccompile.build_library("progress-check", {"a.c": "int f(void) { return 1; }\n"}, directory=tmp_path)

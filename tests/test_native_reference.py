@@ -7,8 +7,8 @@ import math
 import mujoco
 import numpy as np
 
-from bench.sweeps import native_reference as nr
-from formulations import cached_form, get_problem
+from mskbench.bench.sweeps import native_reference as nr
+from mskbench.formulations import cached_form, get_problem
 
 
 def test_certified_by_halving_and_independent_of_the_last_integrator_set():

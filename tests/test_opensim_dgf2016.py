@@ -6,9 +6,9 @@ OpenSim runs in a subprocess (it cannot share a process with casadi).
 import numpy as np
 import pytest
 
-from formulations.muscles import OPENSIM_DGF2016_CURVES as C
-from formulations.muscles import opensim_muscle
-from formulations.muscles.opensim_dgf2016 import opensim_curve_values
+from mskbench.formulations.muscles import OPENSIM_DGF2016_CURVES as C
+from mskbench.formulations.muscles import opensim_muscle
+from mskbench.formulations.muscles.opensim_dgf2016 import opensim_curve_values
 
 
 
@@ -43,7 +43,7 @@ def test_curves_match_opensim(strain):
 
 
 def test_opensim_constants_differ_from_published():
-    from formulations.muscles import DEGROOTE2016_CURVES as P
+    from mskbench.formulations.muscles import DEGROOTE2016_CURVES as P
     # The point of having both: they are different curves (shared/README.md).
     assert float(C.active_force_length(1.0)) == pytest.approx(1.0, abs=1e-12)
     assert float(C.force_velocity(-1.0)) == pytest.approx(0.0, abs=1e-12)

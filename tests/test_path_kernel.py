@@ -19,12 +19,12 @@ import pytest
 
 from conftest import data_marks
 from test_jacobians import _arm26, _myoelbow
-from formulations.catalog import get_problem
-from formulations.forms import build_implicit
-from formulations.kernels import CKernel, compile_functions, form_kernels
-from formulations.path_kernel import PathTable
-from formulations.paths import PolynomialPath
-from formulations.problem import MusclePath
+from mskbench.formulations.catalog import get_problem
+from mskbench.formulations.forms import build_implicit
+from mskbench.formulations.kernels import CKernel, compile_functions, form_kernels
+from mskbench.formulations.path_kernel import PathTable
+from mskbench.formulations.paths import PolynomialPath
+from mskbench.formulations.problem import MusclePath
 
 RTOL = 1e-12
 

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from scipy.optimize import fsolve
 
-from formulations import cached_form, get_problem
-from formulations.problems import kick, kick_compliant
-from reference import stiff_reference
+from mskbench.formulations import cached_form, get_problem
+from mskbench.formulations.problems import kick, kick_compliant
+from mskbench.reference import stiff_reference
 
 
 def _grid(bounds, n=13):
@@ -78,7 +78,7 @@ def test_kick_passive_leg_settles_there():
     q_eq, _, ex = _passive_equilibrium(p)
     sc = p.scenario()
     from dataclasses import replace
-    from formulations.scenario import ExcitationSchedule
+    from mskbench.formulations.scenario import ExcitationSchedule
     rest = replace(sc, name="rest", duration=15.0,
                    excitation=ExcitationSchedule((0.0,), ((0.0,) * 5,)))
     ref = stiff_reference(ex, rest, rtol=1e-8, atol=1e-8)

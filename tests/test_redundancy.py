@@ -5,12 +5,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-from formulations.collocation import CollocationSolver
-from formulations.catalog import get_problem
-from formulations.redundancy import (FORMULATIONS, RedundancyData, arbitrary_guess,
+from mskbench.formulations.collocation import CollocationSolver
+from mskbench.formulations.catalog import get_problem
+from mskbench.formulations.redundancy import (FORMULATIONS, RedundancyData, arbitrary_guess,
                                      hot_start_guess, redundancy_problem)
-from formulations.redundancy.kick import build, simulate_motion
-from formulations.redundancy.problem import (RESERVE_TORQUE, static_optimization,
+from mskbench.formulations.redundancy.kick import build, simulate_motion
+from mskbench.formulations.redundancy.problem import (RESERVE_TORQUE, static_optimization,
                                              tendon_forces)
 
 
@@ -110,9 +110,9 @@ def test_data_file_round_trip(kick_data, tmp_path):
 
 
 def test_study_without_data_records_skipped_cases(monkeypatch, tmp_path):
-    from bench.studies.redundancy import RedundancyConfig, RedundancyStudy, run_study
-    from bench.results.store import ResultsStore
-    from reports.html import render_report
+    from mskbench.bench.studies.redundancy import RedundancyConfig, RedundancyStudy, run_study
+    from mskbench.bench.results.store import ResultsStore
+    from mskbench.reports.html import render_report
 
     monkeypatch.delenv("MSKBENCH_DATA", raising=False)
     study = RedundancyStudy("gait10dof18musc_redundancy", (RedundancyConfig(3), RedundancyConfig(4)))

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from formulations import PROBLEMS, cached_form, get_problem
-from reference import stiff_reference
+from mskbench.formulations import PROBLEMS, cached_form, get_problem
+from mskbench.reference import stiff_reference
 
 
 @pytest.mark.parametrize("name", list(PROBLEMS))

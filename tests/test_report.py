@@ -1,7 +1,7 @@
 """The HTML report: escapes what comes from users, shows failures, renders without data."""
 
-from bench.results.store import ResultRow, ResultsStore
-from reports import render_report
+from mskbench.bench.results.store import ResultRow, ResultsStore
+from mskbench.reports import render_report
 
 
 def test_user_strings_are_escaped_and_failures_listed(tmp_path):
@@ -56,7 +56,7 @@ def test_paper000_section_reads_its_own_scenario_by_row_kind():
     row kind and scenario, not by case-id suffixes; the quick suite's short scenario is not it."""
     import pandas as pd
 
-    from reports.paper000 import paper000_rows
+    from mskbench.reports.paper000 import paper000_rows
 
     def rec(kind, scenario, step=None, **metrics):
         params = {"scenario": scenario, **({"step_s": step} if step else {})}
@@ -76,8 +76,8 @@ def test_paper000_section_reads_its_own_scenario_by_row_kind():
 def test_solver_section_sets_the_solvers_side_by_side(tmp_path):
     """Real rows of a small SolverStudy: one table per NLP, each solver and mode a row, the
     fastest converged one in bold; the time-optimal kick's own table does not take them."""
-    from bench.harness.executor import study_kind
-    from bench.studies.solvers import SolverStudy
+    from mskbench.bench.harness.executor import study_kind
+    from mskbench.bench.studies.solvers import SolverStudy
 
     study = SolverStudy(forms=("explicit",), sizes=(10,), solvers=("ipopt", "fatrop"), compiles=("expand",),
                         repeats=1)
@@ -116,8 +116,8 @@ def test_moco_table_gives_a_speed_ratio_only_where_both_sides_converged(tmp_path
 def test_every_method_and_transcription_has_its_own_colour():
     """The legend mskbench writes every report with gives each method, transcription and
     adaptive solver its own colour, however many there are (the palette is generated)."""
-    from bench.harness.report import legend
-    from reports.style import Legend, palette
+    from mskbench.bench.harness.report import legend
+    from mskbench.reports.style import Legend, palette
 
     names = legend()
     assert len({Legend(names).colour(n) for n in names}) == len(names)

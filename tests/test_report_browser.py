@@ -17,11 +17,11 @@ def test_report_renders_without_errors(tmp_path):
 
     out = tmp_path / "out"
     for _ in range(2):  # two runs: the report then has history and a comparison
-        proc = subprocess.run([sys.executable, "-m", "bench.cli", "simulate", "--problem", "kick",
+        proc = subprocess.run([sys.executable, "-m", "mskbench.bench.cli", "simulate", "--problem", "kick",
                                "--method", "backward_euler", "--step", "0.002,0.005", "--out", str(out)],
                               capture_output=True, text=True, timeout=600)
         assert proc.returncode == 0, proc.stderr
-    proc = subprocess.run([sys.executable, "-m", "bench.cli", "compare", "--out", str(out)],
+    proc = subprocess.run([sys.executable, "-m", "mskbench.bench.cli", "compare", "--out", str(out)],
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode in (0, 1), proc.stderr
     report = out / "report.html"

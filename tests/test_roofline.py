@@ -6,9 +6,9 @@ from __future__ import annotations
 import casadi as ca
 import pytest
 
-from bench.methods import roofline
-from formulations import ccompile
-from formulations.kernels import compile_functions
+from mskbench.bench.methods import roofline
+from mskbench.formulations import ccompile
+from mskbench.formulations.kernels import compile_functions
 
 
 def test_operations_are_counted_from_the_function_by_class():

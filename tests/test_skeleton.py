@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from bench.methods import RK4
-from formulations.problems.kick import SKELETON, SHANK, THIGH
-from formulations.skeleton import PlanarChain, Segment
+from mskbench.bench.methods import RK4
+from mskbench.formulations.problems.kick import SKELETON, SHANK, THIGH
+from mskbench.formulations.skeleton import PlanarChain, Segment
 
 
 def closed_form_mass_matrix(q):
@@ -58,8 +58,8 @@ def test_energy_is_conserved_without_forces():
     form = _FreeChainForm(chain)
     x = np.array([1.0, 0.5, -0.3, 0.0, 2.0, -1.0])
     E0 = sum(float(e) for e in chain.energy(x[:3], x[3:]))
-    from bench.methods import simulate
-    from formulations.scenario import ExcitationSchedule, Scenario
+    from mskbench.bench.methods import simulate
+    from mskbench.formulations.scenario import ExcitationSchedule, Scenario
 
     # A form of our own without CasADi functions: the compiled backend falls back to the VM.
     sc = Scenario("free", "", 0.01, tuple(x), ExcitationSchedule((0.0,), ((0.0,),)))

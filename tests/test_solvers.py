@@ -6,12 +6,12 @@ solver missing from the CasADi build is a recorded skip."""
 import casadi as ca
 import pytest
 
-from formulations.collocation import CollocationSolver, solvers
-from formulations.collocation.solvers import NLP_SOLVERS, NlpSolver, SolverUnavailable, available_solvers
+from mskbench.formulations.collocation import CollocationSolver, solvers
+from mskbench.formulations.collocation.solvers import NLP_SOLVERS, NlpSolver, SolverUnavailable, available_solvers
 
 
 def _kick(form="explicit"):
-    from formulations.kick_time_optimal import build, linear_guess
+    from mskbench.formulations.kick_time_optimal import build, linear_guess
 
     ocp = build(form)
     return ocp, linear_guess(ocp)
@@ -29,7 +29,7 @@ def test_unknown_solver_is_refused_naming_the_valid_ones():
 
 def test_a_solver_missing_from_the_build_is_unavailable_and_a_skipped_row(monkeypatch):
     """A registry entry whose plugin CasADi lacks (a real has_nlpsol check, not a mock of it)."""
-    from bench.studies.solvers import SolverStudy
+    from mskbench.bench.studies.solvers import SolverStudy
 
     assert not ca.has_nlpsol("nosuchsolver")
     monkeypatch.setitem(NLP_SOLVERS, "nosuch", NlpSolver("nosuch", "nosuchsolver", "a solver this build lacks"))
@@ -62,7 +62,7 @@ def test_every_available_solver_and_compiled_functions_reach_the_same_optimum():
         assert res.status == "ok", (name, res.message)
         assert res.solver == name
         assert abs(res.tf - ref.tf) < 1e-6 * ref.tf, (name, res.tf, ref.tf)
-    from formulations.ccompile import compiler_available
+    from mskbench.formulations.ccompile import compiler_available
 
     if not compiler_available():
         pytest.skip("no C compiler: compile='jit' cannot run")

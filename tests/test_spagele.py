@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from formulations.problems.kick import MUSCLES
+from mskbench.formulations.problems.kick import MUSCLES
 
 
 @pytest.fixture

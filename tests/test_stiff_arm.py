@@ -2,8 +2,8 @@
 
 import numpy as np
 
-from formulations import cached_form, get_problem
-from formulations.problems import stiff_arm
+from mskbench.formulations import cached_form, get_problem
+from mskbench.formulations.problems import stiff_arm
 
 
 def test_passive_equilibrium_solves_f_x_0_0():

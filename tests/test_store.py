@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-from bench.results.store import SCHEMA_VERSION, ResultRow, ResultsStore
+from mskbench.bench.results.store import SCHEMA_VERSION, ResultRow, ResultsStore
 
 RUNS = ["run_id", "suite", "started_at", "finished_at", "git_commit", "machine", "versions",
         "schema_version"]
@@ -66,7 +66,7 @@ def test_newer_schema_refused(tmp_path):
 def test_killed_run_keeps_finished_cases(tmp_path):
     out = tmp_path / "out"
     # two problems' sweeps (no studies): cases finish from the start
-    proc = subprocess.Popen([sys.executable, "-m", "bench.cli", "run", "--suite", "quick", "--problem", "kick",
+    proc = subprocess.Popen([sys.executable, "-m", "mskbench.bench.cli", "run", "--suite", "quick", "--problem", "kick",
                              "--problem", "kick_compliant", "--out", str(out)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     db = out / "results.sqlite"

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import pytest
 
-from bench.cli import main
-from bench.results.store import SCHEMA_VERSION, ResultRow, ResultsStore, StoreError
+from mskbench.bench.cli import main
+from mskbench.bench.results.store import SCHEMA_VERSION, ResultRow, ResultsStore, StoreError
 from conftest import returns_within
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -171,7 +171,7 @@ def test_migration_records_the_new_version(version, tmp_path):
 KILLED_WRITER = textwrap.dedent("""
     import os, sys
     sys.path.insert(0, {root!r})
-    from bench.results.store import ResultRow, ResultsStore
+    from mskbench.bench.results.store import ResultRow, ResultsStore
     st = ResultsStore({path!r})
     run = st.begin_run("quick", git_commit=None, machine={{}}, versions={{}})
     for k in range(3):
@@ -499,7 +499,7 @@ def test_a_full_filesystem_is_one_line_and_exit_1(command, tmpfs, tmp_path, caps
         out.mkdir()
         _good_store(out / "results.sqlite")
     if command == "kernels":
-        from formulations.catalog import cached_form
+        from mskbench.formulations.catalog import cached_form
 
         monkeypatch.setenv("MSKBENCH_CACHE", str(tmpfs.path / "cache"))
         cached_form.cache_clear()  # this process's forms hold their kernels: build them anew
@@ -547,7 +547,7 @@ def test_a_reader_waits_out_an_exclusive_lock(tmp_path, capsys):
 
 
 def test_resume_of_a_run_still_running_is_refused(tmp_path, capsys):
-    from bench.harness.engine import owned
+    from mskbench.bench.harness.engine import owned
 
     out = tmp_path / "out"
     args = ["run", "--problem", "kick", "--method", "rk4", "--workers", "0", "--out", str(out)]

@@ -2,8 +2,8 @@
 
 import pytest
 
-from bench.sweeps import ERROR_CEILING_DEG, Sweep, sweep_summary
-from bench.harness.suites import SUITES, get_suite, steps_125
+from mskbench.bench.sweeps import ERROR_CEILING_DEG, Sweep, sweep_summary
+from mskbench.bench.harness.suites import SUITES, get_suite, steps_125
 
 
 def _o(step, stable, rms):
@@ -57,8 +57,8 @@ def test_steps_125():
 
 
 def test_suites_cover_every_problem_form_and_method():
-    from bench.methods import METHODS
-    from formulations import PROBLEMS
+    from mskbench.bench.methods import METHODS
+    from mskbench.formulations import PROBLEMS
     for name in SUITES:
         sweeps = get_suite(name)
         for p in PROBLEMS:
@@ -84,8 +84,8 @@ def test_nightly_runs_paper000_on_das3():
     """The nightly suite holds paper 000's experiment on DAS3: Rosenbrock-1 at the paper's 3 and
     6 ms and between them, explicit steps from 1 us, ode23's pair at MATLAB's defaults, and
     the DAS3 study (recorded as skipped without --data, not failed: tested in test_das3)."""
-    from bench.harness.suites import nightly
-    from bench.studies import AdaptiveStudy, Das3Study
+    from mskbench.bench.harness.suites import nightly
+    from mskbench.bench.studies import AdaptiveStudy, Das3Study
 
     items = nightly()
     ros = [i for i in items if getattr(i, "problem", None) == "das3" and getattr(i, "method", None) == "rosenbrock1"]
@@ -100,8 +100,8 @@ def test_nightly_runs_paper000_on_das3():
 def test_das3_without_its_data_is_skipped_with_the_reason(tmp_path, monkeypatch):
     """A user's clone without the DAS3 files: the study's rows and the adaptive study's are
     'skipped' with what to pass, never failures; the sweeps' durations need no data."""
-    from bench.studies import AdaptiveStudy, Das3Study
-    from formulations.catalog import _data_problem, scenario_duration
+    from mskbench.bench.studies import AdaptiveStudy, Das3Study
+    from mskbench.formulations.catalog import _data_problem, scenario_duration
 
     monkeypatch.setenv("MSKBENCH_DATA", str(tmp_path))
     _data_problem.cache_clear()

@@ -7,8 +7,8 @@ import sqlite3
 import numpy as np
 import pytest
 
-from bench.cli import main
-from bench.validate.mjcf import MJCFError, load_scenario_file, load_user_mjcf, validate_mjcf
+from mskbench.bench.cli import main
+from mskbench.bench.validate.mjcf import MJCFError, load_scenario_file, load_user_mjcf, validate_mjcf
 from conftest import DATA, needs_data
 
 MYO = DATA / "myo_sim"
@@ -227,7 +227,7 @@ def test_diverging_model_is_a_finished_validation(tmp_path):
 
 
 def test_a_check_group_that_raises_is_a_failed_check():
-    from bench.validate.checks import GroupClock, guarded
+    from mskbench.bench.validate.checks import GroupClock, guarded
 
     checks, clock = [], GroupClock()
     assert guarded(checks, clock, "span", lambda: [][1]) is None
@@ -275,7 +275,7 @@ def test_couplings_sampled_on_their_manifold_and_checked_over_the_runs(tmp_path)
     """Postures and sweeps on the coupled manifold (no coupled joint sampled alone, moment
     arms about the knee only); the soft couplings violated under muscle force are named
     with their size and time (issue 28: the defect showed only as a joint past its limit)."""
-    from bench.validate.mjcf import coupling_violation, sample_configurations
+    from mskbench.bench.validate.mjcf import coupling_violation, sample_configurations
 
     path = tmp_path / "knee.xml"
     path.write_text(COUPLED_KNEE)
@@ -296,7 +296,7 @@ def test_couplings_sampled_on_their_manifold_and_checked_over_the_runs(tmp_path)
 def test_an_inconclusive_check_is_no_verdict_on_the_model():
     """A check our own reference could not judge makes the battery INCONCLUSIVE (exit 3),
     not FAIL."""
-    from bench.validate.checks import Check, headline
+    from mskbench.bench.validate.checks import Check, headline
 
     ok = Check("span", "spans", "a", 1.0, "> 0", "m", True)
     open_ = Check("timestep", "reference converged", "ramp", 0.5, "<= 0.01", "deg", True, "RK4 differs",
@@ -336,7 +336,7 @@ def test_a_release_against_the_last_one(tmp_path):
     moves no path; against a copy edited as releases change models (a range, a via point,
     the timestep) the biceps' path change is listed, the range change's verdicts named and
     the shipped timestep reported."""
-    from bench.validate.against import compare_mjcf
+    from mskbench.bench.validate.against import compare_mjcf
 
     groups = ("span", "moment_arms", "continuity", "length_range", "operating_range", "joint_limits")
     old_path = str(MYO / ELBOW)

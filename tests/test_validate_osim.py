@@ -14,7 +14,7 @@ import xml.etree.ElementTree as ET
 
 import pytest
 
-from bench.cli import main
+from mskbench.bench.cli import main
 from conftest import DATA, data_marks
 
 SHARED = str(DATA / "opensim-models")

@@ -6,7 +6,7 @@ import importlib
 import sys
 import textwrap
 
-from bench.results.versioning import code_hash, study_version, sweep_components, sweep_version
+from mskbench.bench.results.versioning import code_hash, study_version, sweep_components, sweep_version
 
 STUDIES = '''
 from dataclasses import dataclass
@@ -59,9 +59,9 @@ class StudyB:
 
 
 def test_adding_a_method_leaves_every_other_sweep_version_alone(monkeypatch):
-    from bench import methods
-    from bench.methods.explicit import RK4
-    from bench.harness.suites import quick
+    from mskbench.bench import methods
+    from mskbench.bench.methods.explicit import RK4
+    from mskbench.bench.harness.suites import quick
 
     sweeps = [s for s in quick() if not hasattr(s, "run")]
     before = {s: sweep_version(s) for s in sweeps}
@@ -74,7 +74,7 @@ def test_adding_a_method_leaves_every_other_sweep_version_alone(monkeypatch):
 
 
 def test_study_versions_depend_on_their_definition():
-    from bench.studies.optimality import CostateStudy, KickStudy
+    from mskbench.bench.studies.optimality import CostateStudy, KickStudy
 
     assert study_version(CostateStudy(meshes=(5, 10))) != study_version(CostateStudy(meshes=(5, 20)))
     assert study_version(KickStudy(grid_points=(10,))) != study_version(CostateStudy())
@@ -84,7 +84,7 @@ def test_a_sweep_version_is_its_definition_and_its_components_the_code():
     """Issue 29: the version holds the definition only (a changed step grid or scenario
     redefines; no source file is in it), and the components name, file by file, the code
     the cases ran."""
-    from bench.sweeps import Sweep
+    from mskbench.bench.sweeps import Sweep
 
     s = Sweep("kick", "explicit", "rk4", (1e-3, 2e-3))
     assert sweep_version(Sweep("kick", "explicit", "rk4", (1e-3,))) != sweep_version(s)

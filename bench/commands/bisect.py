@@ -75,16 +75,29 @@ def resolve(root: Path, arg: str, rev: str) -> str:
     return proc.stdout.strip()
 
 
+def source_tree_cli(tree: Path) -> tuple[list[str], str]:
+    """(the command that runs the ``mskbench`` CLI of the source tree ``tree``, the
+    ``PYTHONPATH`` it needs), for a tree of either layout: its code imported as
+    ``mskbench.bench`` (``tree`` must then be a folder named ``mskbench``, whose parent goes
+    on the path) or, in commits before the packages were installed under that name, as
+    top-level ``bench``."""
+    if "mskbench." in (tree / "bench" / "cli.py").read_text():
+        if tree.name != "mskbench":
+            raise ValueError(f"{tree}: a source tree of mskbench.* must be a folder named mskbench")
+        return [sys.executable, "-m", "mskbench.bench.cli"], str(tree.parent)
+    return [sys.executable, "-m", "bench.cli"], str(tree)
+
+
 def _measure(root: Path, work: Path, commit: str, case: dict, backend: str | None) -> str:
     """Run the case's sweep at its step at ``commit`` (a worktree with its own kernel
     cache) into ``work/results.sqlite``; the run id."""
-    tree = work / f"tree-{commit[:12]}"
+    tree = work / f"tree-{commit[:12]}" / "mskbench"
     if not tree.exists():
         _git(root, "worktree", "add", "--detach", str(tree), commit)
-    env = dict(os.environ, PYTHONPATH=str(tree), MSKBENCH_CACHE=str(work / f"cache-{commit[:12]}"))
-    cmd = [sys.executable, "-m", "bench.cli", "simulate", "--problem", case["problem"], "--scenario",
-           case["scenario"], "--form", case["form"], "--method", case["method"], "--step", case["step"],
-           "--out", str(work / "store")]
+    cli, path = source_tree_cli(tree)
+    env = dict(os.environ, PYTHONPATH=path, MSKBENCH_CACHE=str(work / f"cache-{commit[:12]}"))
+    cmd = [*cli, "simulate", "--problem", case["problem"], "--scenario", case["scenario"], "--form", case["form"],
+           "--method", case["method"], "--step", case["step"], "--out", str(work / "store")]
     if case["variant"]:
         cmd += ["--variant", case["variant"]]
     if backend:

@@ -10,11 +10,11 @@ import tempfile
 import time
 from pathlib import Path
 
-from formulations.ccompile import CacheUnavailable, check_cache_root
-from formulations.catalog import get_problem, is_problem, problem_names, register_mjcf, registry
-from formulations.external import DATA_ENV
-from formulations.mjcf_import import MUSCLE_MODELS, ImportOptions, MJCFImportError, identifier
-from formulations.scenarios import ScenarioError
+from mskbench.formulations.ccompile import CacheUnavailable, check_cache_root
+from mskbench.formulations.catalog import get_problem, is_problem, problem_names, register_mjcf, registry
+from mskbench.formulations.external import DATA_ENV
+from mskbench.formulations.mjcf_import import MUSCLE_MODELS, ImportOptions, MJCFImportError, identifier
+from mskbench.formulations.scenarios import ScenarioError
 
 from ..harness.options import UsageError
 from ..methods import BACKENDS, check_backend, default_backend

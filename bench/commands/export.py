@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import os
 
-from reports.export import FORMATS, export_run
+from mskbench.reports.export import FORMATS, export_run
 
 from ..harness.report import legend
 from .common import DEFAULT_OUT, choice, open_run, prepare_out

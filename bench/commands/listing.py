@@ -7,13 +7,13 @@ from __future__ import annotations
 import os
 import sys
 
-from formulations.catalog import DATA_PROBLEMS, FORMS, PROBLEMS, describe, registry
-from formulations.collocation import SCHEMES
-from formulations.external import DATA_ENV
-from formulations.muscles import MUSCLE_MODELS
-from formulations.problems.myosuite import MYOSUITE
-from formulations.redundancy import REDUNDANCY_PROBLEMS
-from reports.format import significant
+from mskbench.formulations.catalog import DATA_PROBLEMS, FORMS, PROBLEMS, describe, registry
+from mskbench.formulations.collocation import SCHEMES
+from mskbench.formulations.external import DATA_ENV
+from mskbench.formulations.muscles import MUSCLE_MODELS
+from mskbench.formulations.problems.myosuite import MYOSUITE
+from mskbench.formulations.redundancy import REDUNDANCY_PROBLEMS
+from mskbench.reports.format import significant
 
 from ..harness.options import UsageError
 from ..harness.suites import SUITES

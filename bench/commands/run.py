@@ -7,9 +7,9 @@ from __future__ import annotations
 import os
 import sys
 
-from formulations.catalog import PROBLEMS
-from formulations.redundancy import REDUNDANCY_PROBLEMS
-from reports import failed_by_error
+from mskbench.formulations.catalog import PROBLEMS
+from mskbench.formulations.redundancy import REDUNDANCY_PROBLEMS
+from mskbench.reports import failed_by_error
 
 from ..harness import engine
 from ..harness.executor import check_scheduler

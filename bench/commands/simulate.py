@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import os
 
-from formulations.catalog import get_problem
-from formulations.mujoco_base import VARIANTS
-from formulations.scenario import constant_name
+from mskbench.formulations.catalog import get_problem
+from mskbench.formulations.mujoco_base import VARIANTS
+from mskbench.formulations.scenario import constant_name
 
 from ..harness import engine
 from ..harness.options import RunOptions, UsageError

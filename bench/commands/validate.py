@@ -7,8 +7,8 @@ from __future__ import annotations
 import json
 import os
 
-from formulations.redundancy.opensim_inputs import check_request
-from reports.validation import mjcf_page, osim_page
+from mskbench.formulations.redundancy.opensim_inputs import check_request
+from mskbench.reports.validation import mjcf_page, osim_page
 
 from ..harness.options import UsageError
 from ..harness.report import legend

@@ -30,10 +30,10 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 
-from formulations.catalog import cached_form, default_scenario, get_problem, is_imported
-from formulations.external import DATA_ENV, DataUnavailable
-from formulations.notices import drain
-from reference import ReferenceCache
+from mskbench.formulations.catalog import cached_form, default_scenario, get_problem, is_imported
+from mskbench.formulations.external import DATA_ENV, DataUnavailable
+from mskbench.formulations.notices import drain
+from mskbench.reference import ReferenceCache
 
 from ..methods import default_backend
 from ..results.environment import git_commit, machine_info, run_versions

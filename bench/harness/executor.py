@@ -30,7 +30,7 @@ from multiprocessing.connection import wait
 
 import mujoco
 
-from reference import ReferenceCache
+from mskbench.reference import ReferenceCache
 
 from ..methods.bounded import run_bounded
 from ..results.environment import machine_info

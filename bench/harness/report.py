@@ -3,8 +3,8 @@ solver in registry order, so each has the same colour in every report."""
 
 from __future__ import annotations
 
-from formulations.collocation import SCHEMES
-from reports import write_report
+from mskbench.formulations.collocation import SCHEMES
+from mskbench.reports import write_report
 
 from ..methods import METHODS
 from ..methods.adaptive import ADAPTIVE_METHODS

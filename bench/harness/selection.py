@@ -15,8 +15,8 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from formulations.catalog import get_problem
-from formulations.redundancy import REDUNDANCY_PROBLEMS
+from mskbench.formulations.catalog import get_problem
+from mskbench.formulations.redundancy import REDUNDANCY_PROBLEMS
 
 from ..studies import MultiProblemStudy, Study
 from .options import UsageError

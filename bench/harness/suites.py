@@ -30,9 +30,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-from formulations.catalog import PROBLEMS, is_imported
-from formulations.collocation import SCHEMES
-from formulations.mujoco_base import VARIANTS
+from mskbench.formulations.catalog import PROBLEMS, is_imported
+from mskbench.formulations.collocation import SCHEMES
+from mskbench.formulations.mujoco_base import VARIANTS
 
 from ..methods import METHODS
 from ..studies import (ActivationCheckStudy, AdaptiveStudy, CostateStudy, Das3Study, KickStudy, LimitStudy,

@@ -62,11 +62,11 @@ import casadi as ca
 import numpy as np
 import scipy.integrate as si
 
-from formulations.consistent import consistent_state_derivative
-from formulations.kernels import KernelUnavailable, form_kernels
-from formulations.numeric import NumericFunction
-from formulations.scenario import Scenario
-from reference.certified import (grid_in, reference_grid, segment_outputs, segment_params, segments,
+from mskbench.formulations.consistent import consistent_state_derivative
+from mskbench.formulations.kernels import KernelUnavailable, form_kernels
+from mskbench.formulations.numeric import NumericFunction
+from mskbench.formulations.scenario import Scenario
+from mskbench.reference.certified import (grid_in, reference_grid, segment_outputs, segment_params, segments,
                                 sundials_dae, sundials_solve)
 
 from .bounded import run_bounded

@@ -39,7 +39,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from formulations.consistent import consistent_state_derivative
+from mskbench.formulations.consistent import consistent_state_derivative
 
 #: States beyond this magnitude count as diverged (no state of these problems comes close).
 DIVERGENCE_LIMIT = 1e6

@@ -19,9 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from formulations import ccompile
-from formulations.kernels import C_SOURCES as FORMULATION_SOURCES
-from formulations.kernels import MskKernel, form_kernels
+from mskbench.formulations import ccompile
+from mskbench.formulations.kernels import C_SOURCES as FORMULATION_SOURCES
+from mskbench.formulations.kernels import MskKernel, form_kernels
 
 from .base import DIVERGENCE_LIMIT, StepCounters
 from .schur import form_schur_structure

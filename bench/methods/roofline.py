@@ -31,7 +31,7 @@ from pathlib import Path
 
 import casadi as ca
 
-from formulations import ccompile
+from mskbench.formulations import ccompile
 
 HERE = Path(__file__).resolve().parent
 #: Flags of the peak measurement: the vector peak needs the machine's own instructions.

@@ -100,7 +100,7 @@ def ingest_benchmarks(path: str, store: ResultsStore, suite: str = "micro", doc:
     doc = read_benchmark_json(path) if doc is None else doc
     info = doc.get("machine_info") if isinstance(doc.get("machine_info"), dict) else {}
     versions = dict(package_versions(), pytest_benchmark_machine=info.get("node"))
-    source = module_source_hash("bench.micro")
+    source = module_source_hash("mskbench.bench.micro")
     cases = []
     for b in doc["benchmarks"]:
         stats = b["stats"]

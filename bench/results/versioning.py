@@ -33,8 +33,8 @@ import sys
 from functools import lru_cache
 from pathlib import Path
 
-from formulations.catalog import DATA_PROBLEMS, PROBLEMS, get_problem, is_imported
-from reference.certified import ReferenceSettings
+from mskbench.formulations.catalog import DATA_PROBLEMS, PROBLEMS, get_problem, is_imported
+from mskbench.reference.certified import ReferenceSettings
 
 from ..methods import METHODS
 
@@ -57,13 +57,13 @@ def module_source_hash(module_name: str) -> str:
 
 
 #: Modules every case depends on (the store is not one: it records, it computes nothing).
-COMMON = ("bench.sweeps.case", "bench.sweeps.execute", "bench.sweeps.references", "bench.sweeps.summary",
-          "formulations.forms", "formulations.skeleton", "formulations.muscles.degroote2016",
-          "formulations.muscles.spagele", "formulations.problem", "formulations.scenario", "reference.certified")
-IMPORT = ("formulations.mjcf_import", "formulations.muscles.mujoco_muscle", "formulations.skeleton3d",
-          "formulations.coupled",
-          "formulations.scenarios", "formulations.equilibrium", "formulations.problems.chain",
-          "formulations.catalog")
+COMMON = ("mskbench.bench.sweeps.case", "mskbench.bench.sweeps.execute", "mskbench.bench.sweeps.references", "mskbench.bench.sweeps.summary",
+          "mskbench.formulations.forms", "mskbench.formulations.skeleton", "mskbench.formulations.muscles.degroote2016",
+          "mskbench.formulations.muscles.spagele", "mskbench.formulations.problem", "mskbench.formulations.scenario", "mskbench.reference.certified")
+IMPORT = ("mskbench.formulations.mjcf_import", "mskbench.formulations.muscles.mujoco_muscle", "mskbench.formulations.skeleton3d",
+          "mskbench.formulations.coupled",
+          "mskbench.formulations.scenarios", "mskbench.formulations.equilibrium", "mskbench.formulations.problems.chain",
+          "mskbench.formulations.catalog")
 
 
 def code_hash(obj) -> str:
@@ -147,8 +147,8 @@ def _file_hash(path: str) -> str:
 
 
 #: The harness every case runs through (code under test: its cost is in every timing).
-HARNESS = ("bench.harness.engine", "bench.harness.executor", "bench.sweeps.execute", "bench.sweeps.references",
-           "bench.sweeps.summary", "bench.sweeps.case")
+HARNESS = ("mskbench.bench.harness.engine", "mskbench.bench.harness.executor", "mskbench.bench.sweeps.execute", "mskbench.bench.sweeps.references",
+           "mskbench.bench.sweeps.summary", "mskbench.bench.sweeps.case")
 #: C sources of the compiled backend.
 C_SOURCES = ("bench/methods/driver.c", "bench/methods/mujoco_loop.c", "formulations/msk_kernel.h",
              "formulations/mujoco_callbacks.c", "formulations/mujoco_tendon_callbacks.c")
@@ -158,12 +158,12 @@ def sweep_components(sweep) -> dict:
     """{file (relative to the checkout) or ``model:<name>``: short SHA-256} of the code a
     sweep's cases ran (module docstring); the compare names the entries that differ."""
     cls = METHODS[sweep.method]
-    modules = {k.__module__ for k in cls.__mro__ if k.__module__.startswith("bench.methods")}
-    modules |= {"bench.methods.base", "bench.methods.simulate", "bench.methods.lu", "bench.methods.newton",
-                "bench.methods.linear_solver", *COMMON, *HARNESS}
+    modules = {k.__module__ for k in cls.__mro__ if k.__module__.startswith("mskbench.bench.methods")}
+    modules |= {"mskbench.bench.methods.base", "mskbench.bench.methods.simulate", "mskbench.bench.methods.lu", "mskbench.bench.methods.newton",
+                "mskbench.bench.methods.linear_solver", *COMMON, *HARNESS}
     files = []
     if sweep.backend != "vm":
-        modules |= {"bench.methods.compiled", "formulations.kernels", "formulations.ccompile"}
+        modules |= {"mskbench.bench.methods.compiled", "mskbench.formulations.kernels", "mskbench.formulations.ccompile"}
         files += [BENCH.parent / f for f in C_SOURCES]
     out = {}
     if is_imported(sweep.problem):
@@ -172,7 +172,7 @@ def sweep_components(sweep) -> dict:
         out[f"model:{sweep.problem}"] = problem.model_key[:12]
         files.append(Path(problem.source))
         if sweep.form == "mujoco":
-            modules.add("formulations.mujoco_mjcf")
+            modules.add("mskbench.formulations.mujoco_mjcf")
     else:
         modules.add(_problem_module(sweep.problem))
         if sweep.problem in DATA_PROBLEMS:  # its own readers and its data files are under test
@@ -180,7 +180,7 @@ def sweep_components(sweep) -> dict:
             modules |= set(mod.COMPONENTS)
             files += [Path(f) for f in mod.data_files()]
         if sweep.form == "mujoco":
-            modules |= {"formulations.mujoco_form", "formulations.mjcf"}
+            modules |= {"mskbench.formulations.mujoco_form", "mskbench.formulations.mjcf"}
     files += [f for f in (_file_of(m) for m in sorted(modules)) if f is not None]
     for f in files:
         out[_relative(f)] = _file_hash(str(f))

@@ -10,8 +10,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from formulations.catalog import cached_form, default_scenario, get_problem
-from formulations.external import DataUnavailable
+from mskbench.formulations.catalog import cached_form, default_scenario, get_problem
+from mskbench.formulations.external import DataUnavailable
 
 from ..methods.adaptive import ADAPTIVE_METHODS, TOLERANCES, solve_adaptive
 from ..results.store import ResultRow

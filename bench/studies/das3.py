@@ -27,9 +27,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from formulations.catalog import cached_form, get_problem
-from formulations.external import DataUnavailable
-from formulations.problems import das3
+from mskbench.formulations.catalog import cached_form, get_problem
+from mskbench.formulations.external import DataUnavailable
+from mskbench.formulations.problems import das3
 
 from ..methods.adaptive import MATLAB_DEFAULTS, solve_adaptive
 from ..methods.simulate import simulate

@@ -29,14 +29,14 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from formulations.collocation import SCHEMES, CollocationSolver, OptimalControlProblem
-from formulations.muscles.degroote2016 import DEGROOTE2016_CURVES
-from formulations.redundancy import DataUnavailable, arbitrary_guess, load_redundancy_data, redundancy_problem
-from formulations.redundancy.data import rms
-from formulations.redundancy.problem import static_optimization
+from mskbench.formulations.collocation import SCHEMES, CollocationSolver, OptimalControlProblem
+from mskbench.formulations.muscles.degroote2016 import DEGROOTE2016_CURVES
+from mskbench.formulations.redundancy import DataUnavailable, arbitrary_guess, load_redundancy_data, redundancy_problem
+from mskbench.formulations.redundancy.data import rms
+from mskbench.formulations.redundancy.problem import static_optimization
 
-from formulations.kick_time_optimal import build as build_time_optimal_kick
-from formulations.kick_time_optimal import linear_guess
+from mskbench.formulations.kick_time_optimal import build as build_time_optimal_kick
+from mskbench.formulations.kick_time_optimal import linear_guess
 
 from .base import Study, row
 

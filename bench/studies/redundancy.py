@@ -34,11 +34,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from formulations.collocation import CollocationSolver
-from formulations.redundancy import (DataUnavailable, arbitrary_guess, hot_start_guess,
+from mskbench.formulations.collocation import CollocationSolver
+from mskbench.formulations.redundancy import (DataUnavailable, arbitrary_guess, hot_start_guess,
                                      load_redundancy_data, redundancy_problem)
-from formulations.redundancy.data import rms
-from formulations.redundancy.problem import reserve_torques
+from mskbench.formulations.redundancy.data import rms
+from mskbench.formulations.redundancy.problem import reserve_torques
 
 from ..results.store import ResultRow
 from .base import Study

@@ -31,10 +31,10 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-from formulations.catalog import cached_form, get_problem
-from formulations.external import DataUnavailable
-from formulations.forms import build_implicit
-from formulations.kernels import form_kernels
+from mskbench.formulations.catalog import cached_form, get_problem
+from mskbench.formulations.external import DataUnavailable
+from mskbench.formulations.forms import build_implicit
+from mskbench.formulations.kernels import form_kernels
 
 from ..methods import overhead, roofline
 from ..results.store import ResultRow

@@ -30,13 +30,13 @@ import statistics
 import traceback
 from dataclasses import dataclass
 
-from formulations.ccompile import CompilerUnavailable
-from formulations.collocation import CollocationSolver, transcribe
-from formulations.collocation.solvers import NLP_SOLVERS, SolverUnavailable, get_solver
-from formulations.external import DataUnavailable
-from formulations.kick_time_optimal import build as build_time_optimal_kick
-from formulations.kick_time_optimal import linear_guess
-from formulations.redundancy import arbitrary_guess, load_redundancy_data, redundancy_problem
+from mskbench.formulations.ccompile import CompilerUnavailable
+from mskbench.formulations.collocation import CollocationSolver, transcribe
+from mskbench.formulations.collocation.solvers import NLP_SOLVERS, SolverUnavailable, get_solver
+from mskbench.formulations.external import DataUnavailable
+from mskbench.formulations.kick_time_optimal import build as build_time_optimal_kick
+from mskbench.formulations.kick_time_optimal import linear_guess
+from mskbench.formulations.redundancy import arbitrary_guess, load_redundancy_data, redundancy_problem
 
 from .base import Study, row
 

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from formulations.catalog import cached_form, default_scenario, get_problem
+from mskbench.formulations.catalog import cached_form, default_scenario, get_problem
 
 from ..results.store import ResultRow
 from ..sweeps.references import reference_for, study_context

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from formulations.catalog import default_scenario, scenario_duration
-from formulations.mujoco_base import VARIANTS
+from mskbench.formulations.catalog import default_scenario, scenario_duration
+from mskbench.formulations.mujoco_base import VARIANTS
 
 from ..methods import check_backend, check_step, require_form
 

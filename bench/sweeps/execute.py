@@ -15,8 +15,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from formulations.catalog import cached_form, get_problem
-from formulations.problem import COORDINATE_UNITS
+from mskbench.formulations.catalog import cached_form, get_problem
+from mskbench.formulations.problem import COORDINATE_UNITS
 
 from ..methods import get_integrator, method_class, overhead, simulate
 from ..results.store import ResultRow

@@ -25,8 +25,8 @@ import time
 import mujoco
 import numpy as np
 
-from formulations.catalog import cached_form, get_problem
-from reference.certified import CertifiedReference, ReferenceSettings
+from mskbench.formulations.catalog import cached_form, get_problem
+from mskbench.reference.certified import CertifiedReference, ReferenceSettings
 
 from ..methods import simulate
 

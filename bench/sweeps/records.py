@@ -6,9 +6,9 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from formulations.catalog import cached_form, default_scenario, get_problem
-from formulations.kernels import KernelUnavailable, form_kernels
-from formulations.mjcf_import import muscle_mapping
+from mskbench.formulations.catalog import cached_form, default_scenario, get_problem
+from mskbench.formulations.kernels import KernelUnavailable, form_kernels
+from mskbench.formulations.mjcf_import import muscle_mapping
 
 from ..methods import overhead
 from ..methods.linear_solver import MEASURED_SOLVERS, measured_linear_solver

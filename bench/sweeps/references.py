@@ -13,9 +13,9 @@ import math
 import os
 from dataclasses import dataclass, field
 
-from formulations.catalog import cached_form, get_problem
-from formulations.problem import COORDINATE_UNITS
-from reference import ReferenceCache, ReferenceSettings, certified_reference
+from mskbench.formulations.catalog import cached_form, get_problem
+from mskbench.formulations.problem import COORDINATE_UNITS
+from mskbench.reference import ReferenceCache, ReferenceSettings, certified_reference
 
 from ..results.store import ResultRow
 from .native_reference import NATIVE_REFERENCE_METHOD, native_reference

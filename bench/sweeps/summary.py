@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 import math
 
-from formulations.catalog import default_scenario
+from mskbench.formulations.catalog import default_scenario
 
 from ..results.store import ResultRow
 from .case import ERROR_CEILING_DEG, TARGET_RMS_DEG, TARGETS, Sweep

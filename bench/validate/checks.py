@@ -17,7 +17,7 @@ import traceback
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 
-from reports.format import significant as fmt
+from mskbench.reports.format import significant as fmt
 
 from ..results.store import ResultRow
 

@@ -43,12 +43,12 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from formulations.kernels import NO_KERNELS
-from formulations.mjcf_import import (JUMP_MM, clear_callbacks, model_file_problem, mujoco_message,
+from mskbench.formulations.kernels import NO_KERNELS
+from mskbench.formulations.mjcf_import import (JUMP_MM, clear_callbacks, model_file_problem, mujoco_message,
                                       non_finite_numbers, path_jumps, read_spec)
-from formulations.mujoco_base import MuJoCoModelForm
-from formulations.scenario import ExcitationSchedule, Scenario
-from reports.format import at_least as _edge
+from mskbench.formulations.mujoco_base import MuJoCoModelForm
+from mskbench.formulations.scenario import ExcitationSchedule, Scenario
+from mskbench.reports.format import at_least as _edge
 
 from ..methods import METHODS, simulate
 from ..results.store import ResultRow

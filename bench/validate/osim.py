@@ -54,13 +54,13 @@ import os
 import casadi as ca
 import numpy as np
 
-from formulations.collocation import CollocationSolver
-from formulations.muscles.curve_checks import check_curve
-from formulations.muscles.degroote2016 import DEGROOTE2016_CURVES
-from formulations.redundancy import arbitrary_guess, redundancy_problem
-from formulations.redundancy.data import read_opensim_table, rms
-from formulations.redundancy.opensim_inputs import check_request, opensim_validation_inputs
-from formulations.redundancy.problem import (MuscleSet, excitations, hot_start_guess,
+from mskbench.formulations.collocation import CollocationSolver
+from mskbench.formulations.muscles.curve_checks import check_curve
+from mskbench.formulations.muscles.degroote2016 import DEGROOTE2016_CURVES
+from mskbench.formulations.redundancy import arbitrary_guess, redundancy_problem
+from mskbench.formulations.redundancy.data import read_opensim_table, rms
+from mskbench.formulations.redundancy.opensim_inputs import check_request, opensim_validation_inputs
+from mskbench.formulations.redundancy.problem import (MuscleSet, excitations, hot_start_guess,
                                              reserve_torques)
 
 from ..studies.optimality import PostOptimalityStudy

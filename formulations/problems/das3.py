@@ -74,8 +74,8 @@ SCENARIOS = {"paper000": EXPERIMENT["duration"], "paper000_short": EXPERIMENT["s
 
 FILES = {"model": "das3.osim", "paths": "build/tmp/musclepoly.txt"}
 #: The modules this problem is built by (a run's components, beside this one).
-COMPONENTS = ("formulations.muscles.das3_muscle", "formulations.opensim_skeleton",
-              "formulations.opensim_model_worker", "formulations.skeleton3d")
+COMPONENTS = ("mskbench.formulations.muscles.das3_muscle", "mskbench.formulations.opensim_skeleton",
+              "mskbench.formulations.opensim_model_worker", "mskbench.formulations.skeleton3d")
 
 
 def data_files(data_dir: str | None = None) -> list[Path]:

@@ -1,0 +1,1 @@
+"""The results store, comparisons, versions and environment records."""
