@@ -35,7 +35,7 @@ from . import commands  # noqa: E402
 from .harness.engine import RunInterrupted  # noqa: E402
 from .harness.executor import route_mujoco_warnings  # noqa: E402
 from .harness.options import UsageError  # noqa: E402
-from mskbench.formulations.ccompile import cache_root  # noqa: E402
+from mskbench.formulations.support.cache import cache_root  # noqa: E402
 
 from .results.store import SHM_ROOM, DiskFull, StoreError  # noqa: E402
 

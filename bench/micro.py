@@ -38,15 +38,15 @@ import pytest
 import scipy.sparse.linalg as spla
 from scipy import sparse
 
-from mskbench.bench.methods import METHODS, compiled, get_integrator, overhead
+from .methods import METHODS, compiled, get_integrator, overhead
 from mskbench.formulations import PROBLEMS, cached_form, get_problem
 from mskbench.formulations.collocation import CollocationSolver
 from mskbench.formulations.collocation.transcribe import _initial_vector
-from mskbench.formulations.kick_time_optimal import build as build_time_optimal_kick
-from mskbench.formulations.kick_time_optimal import linear_guess
-from mskbench.formulations.mjcf import skeleton_mjcf
-from mskbench.formulations.mujoco_form import MuJoCoForm
-from mskbench.formulations.redundancy import arbitrary_guess, load_redundancy_data, redundancy_problem
+from mskbench.formulations.ocp.kick_time_optimal import build as build_time_optimal_kick
+from mskbench.formulations.ocp.kick_time_optimal import linear_guess
+from mskbench.formulations.mujoco.mjcf import skeleton_mjcf
+from mskbench.formulations.mujoco.builtin import MuJoCoForm
+from mskbench.formulations.ocp.redundancy import arbitrary_guess, load_redundancy_data, redundancy_problem
 
 #: Kernel calls per round of the compiled kernel benchmarks.
 CALLS = 200

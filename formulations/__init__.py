@@ -1,27 +1,44 @@
 """Musculoskeletal problems and the forms built from them.
 
-Layout (lower layers never import higher ones)
------------------------------------------------
-- ``muscles/`` — muscle models (curves, activation and contraction dynamics), one module
-  per model; ``skeleton.py`` (planar chains), ``skeleton3d.py`` and ``coupled.py`` (MuJoCo
-  trees and their joint couplings) — the skeletons; ``scenario.py`` — initial states and
-  excitation schedules.
-- ``problem.py`` — the types a problem is made of: :class:`Problem`, ``Actuator``,
-  ``MusclePath`` (one source of truth per model; the state layout is written there).
-- ``forms.py`` — the builders of the explicit ODE and the implicit DAE forms;
-  ``mujoco_form.py`` and ``mujoco_mjcf.py`` (on ``mujoco_base.py``'s contract) — the
-  MuJoCo forms; ``mjcf_import.py`` — an MJCF file as a problem; ``scenarios.py`` — the
-  default scenarios of imported models.
+Subpackages, lowest layer first (a module imports only from its own layer or lower ones;
+``tests/test_architecture.py`` holds it):
+
+- ``support/`` — cache and data locations, notices, the external data directory, parameter
+  validation.
+- ``muscles/`` — muscle models, one module per model family (the contract in ``base.py``).
+- ``skeletons/`` — planar chains, 3D rigid-body trees, trees with joint couplings
+  eliminated.
+- ``model/`` — what a problem is made of: ``Problem``, ``Actuator``, ``MusclePath``, the
+  polynomial paths, scenarios.
+- ``kernels/`` — a form's functions as compiled C, and the C compiler with its cache.
+- ``forms/`` — where a form is built: the explicit ODE and the implicit DAE, their
+  Jacobians, consistent derivatives, equilibria, default scenarios.
+  ``collocation/`` — direct collocation of any optimal control problem written as data.
+  ``opensim/`` — every OpenSim worker (each in its own process) and its driver.
+- ``mjcf_import/`` — any MJCF model as a problem, split by concern.
+- ``mujoco/`` — the MuJoCo forms (matched and native) of built-in and imported problems.
 - ``problems/`` — the built-in problem definitions, one module each.
-- ``catalog.py`` — every problem by name and its forms built once per process
-  (:func:`get_problem`, :func:`cached_form`); the import registry is read through it.
-- ``collocation/`` — direct collocation of any optimal control problem written as data;
-  ``redundancy/`` (paper 001) and ``kick_time_optimal.py`` (paper 002) — the optimal
-  control problems built on the catalog's problems.
+- ``catalog.py`` — every problem by name and its forms built once per process.
+- ``ocp/`` — the optimal control problems built on the catalog's problems: paper 001's
+  muscle redundancy problem, paper 002's time-optimal kick.
+
+The names below are the package's façade, imported on first use, so that importing one
+module of the package (a command's parser, the compiler) does not build the catalog.
 """
 
-from .catalog import FORMS, PROBLEMS, build_form, cached_form, get_problem
-from .scenario import ExcitationSchedule, Scenario
+_CATALOG = ("FORMS", "PROBLEMS", "build_form", "cached_form", "get_problem")
+_SCENARIO = ("ExcitationSchedule", "Scenario")
 
-__all__ = ["FORMS", "build_form", "cached_form", "PROBLEMS", "get_problem",
-           "ExcitationSchedule", "Scenario"]
+__all__ = [*_CATALOG, *_SCENARIO]
+
+
+def __getattr__(name: str):
+    if name in _CATALOG:
+        from . import catalog  # deferred: the catalog imports every problem, casadi and mujoco
+
+        return getattr(catalog, name)
+    if name in _SCENARIO:
+        from .model import scenario  # deferred: the façade imports nothing until a name is used
+
+        return getattr(scenario, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

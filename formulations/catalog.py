@@ -1,17 +1,17 @@
 """The catalog: every problem by name, and its forms built once per process.
 
 It sits above the definitions (:mod:`formulations.problems`) and the builders
-(:mod:`formulations.forms`, :mod:`formulations.mujoco_form`,
-:mod:`formulations.mujoco_mjcf`, :mod:`formulations.mjcf_import`), which never import it.
+(:mod:`formulations.forms.builders`, :mod:`formulations.mujoco.builtin`,
+:mod:`formulations.mujoco.imported`, :mod:`formulations.mjcf_import.importer`), which never import it.
 Names it resolves (:func:`get_problem`), in this order:
 
 - the built-in problems, :data:`PROBLEMS` (name -> ``build()``; the quick and nightly
   suites run every one of them);
 - the chain family, ``chain_n<N>_m<M>[_rigid]`` of any size (:mod:`~formulations.problems.chain`);
 - MyoSuite's models (:data:`~formulations.problems.myosuite.MYOSUITE`; they need ``--data``
-  and raise :class:`~formulations.external.DataUnavailable` without it);
+  and raise :class:`~formulations.support.external.DataUnavailable` without it);
 - the user's imported MJCF models, registered by ``mskbench import PATH``
-  (:func:`register_mjcf`, kept in :mod:`formulations.import_registry`).
+  (:func:`register_mjcf`, kept in :mod:`formulations.mjcf_import.registry`).
 
 Forms by name (:data:`FORMS`): ``explicit``, ``implicit`` and ``mujoco`` (variants
 ``matched`` and ``native``); :func:`cached_form` builds each (problem, form, variant)
@@ -27,18 +27,20 @@ from dataclasses import asdict
 from functools import lru_cache
 from pathlib import Path
 
-from .external import DATA_ENV, DataUnavailable
-from .forms import build_explicit, build_implicit
-from .import_registry import problem_summary, read_registry, registry_path, write_registry
-from .mjcf_import import ImportOptions, MJCFImportError, identifier, import_mjcf, name_problem
-from .mujoco_base import VARIANTS
-from .mujoco_form import build_mujoco
-from .mujoco_mjcf import build_mjcf_mujoco
-from .problem import Problem
+from .support.external import DATA_ENV, DataUnavailable
+from .forms.builders import build_explicit, build_implicit
+from .mjcf_import.registry import problem_summary, read_registry, registry_path, write_registry
+from .mjcf_import.options import ImportOptions, MJCFImportError
+from .mjcf_import.naming import identifier, name_problem
+from .mjcf_import.importer import import_mjcf
+from .mujoco.base import VARIANTS
+from .mujoco.builtin import build_mujoco
+from .mujoco.imported import build_mjcf_mujoco
+from .model.problem import Problem
 from .problems import chain, das3, kick, kick_compliant, single_mtu, stiff_arm
 from .problems.myosuite import MYOSUITE, myosuite_model
-from .scenario import split_constant
-from .scenarios import DURATIONS, with_default_scenarios
+from .model.scenario import split_constant
+from .forms.default_scenarios import DURATIONS, with_default_scenarios
 
 #: Built-in problems by name (a new problem: its module in formulations/problems/ and one
 #: line here).
@@ -65,7 +67,7 @@ def is_problem(name: str) -> bool:
 
 def is_imported(name: str) -> bool:
     """A problem imported from MJCF (chain family, MyoSuite, registry): its scenarios are the
-    defaults of :mod:`formulations.scenarios`, known without loading it."""
+    defaults of :mod:`formulations.forms.default_scenarios`, known without loading it."""
     return bool(_CHAIN.match(name)) or name in MYOSUITE or (name not in PROBLEMS and name in registry())
 
 
@@ -193,7 +195,7 @@ def _mujoco(problem: Problem, variant: str = "matched", explicit=None):
     return build_mujoco(problem, variant, explicit=explicit)
 
 
-#: Forms by name. ``mujoco`` has the variants of :data:`~formulations.mujoco_base.VARIANTS`.
+#: Forms by name. ``mujoco`` has the variants of :data:`~formulations.mujoco.base.VARIANTS`.
 FORMS = {
     "explicit": build_explicit,
     "implicit": build_implicit,

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mskbench.formulations.notices import notice
+from mskbench.formulations.support.notices import notice
 
 from .certified import CertifiedReference, ReferenceSettings
 

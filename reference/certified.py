@@ -47,8 +47,8 @@ is uncertified although its Radau primary lies within 6e-11 of the explicit path
 Users bring their own models as plain CasADi expressions::
 
     import casadi as ca
-    from mskbench.formulations.forms import explicit_from_expressions, implicit_from_expressions
-    from mskbench.formulations.scenario import ExcitationSchedule, Scenario
+    from mskbench.formulations.forms.builders import explicit_from_expressions, implicit_from_expressions
+    from mskbench.formulations.model.scenario import ExcitationSchedule, Scenario
     from mskbench.reference import certified_reference
 
     x, xd, u = ca.SX.sym("x", 2), ca.SX.sym("xd", 2), ca.SX.sym("u", 1)
@@ -69,9 +69,9 @@ from dataclasses import asdict, dataclass, field
 import casadi as ca
 import numpy as np
 
-from mskbench.formulations.consistent import consistent_state_derivative
-from mskbench.formulations.problem import COORDINATE_UNITS
-from mskbench.formulations.scenario import Scenario
+from mskbench.formulations.forms.consistent import consistent_state_derivative
+from mskbench.formulations.model.problem import COORDINATE_UNITS
+from mskbench.formulations.model.scenario import Scenario
 
 from .stiff import stiff_reference
 

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from mskbench.formulations.scenario import Scenario
+from mskbench.formulations.model.scenario import Scenario
 
 
 @dataclass
@@ -86,7 +86,7 @@ SPARSE_MIN_STATES, SPARSE_MAX_DENSITY = 100, 0.2
 
 def stiff_reference(form, scenario: Scenario, *, rtol: float = 1e-10, atol: float = 1e-10,
                     method: str = "Radau") -> ReferenceSolution:
-    """Integrate ``form`` (an :class:`~formulations.forms.ExplicitForm`) over ``scenario``.
+    """Integrate ``form`` (an :class:`~formulations.forms.builders.ExplicitForm`) over ``scenario``.
 
     Parameters
     ----------

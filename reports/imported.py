@@ -16,7 +16,7 @@ def imported_section(ctx) -> str:
     if not len(imports):
         return ""
     parts = ["<p>Each model was imported from MJCF "
-             "(<code>formulations.mjcf_import</code>): the skeleton from MuJoCo's kinematic "
+             "(<code>formulations.mjcf_import.importer</code>): the skeleton from MuJoCo's kinematic "
              "tree, joint couplings eliminated, MuJoCo's own muscle model (or, where the "
              "options say <code>degroote2016</code>, MuJoCo's muscles mapped onto De Groote "
              "muscles), and smooth polynomial surrogates of MuJoCo's tendon paths fitted to "

@@ -161,7 +161,7 @@ def cost_table(sizes: pd.DataFrame, ms: pd.DataFrame) -> str:
             "split by its own timers (<code>mjcb_time</code> on the monotonic clock: "
             f"{' / '.join(MJ_PARTS)}; acceleration is mj_fwdAcceleration, forward less its timed parts). "
             "<em>Paths as code</em>: the same kernel with the polynomial paths written as straight-line "
-            "code instead of tables (<code>formulations/path_kernel.py</code>); <em>AD</em>: from "
+            "code instead of tables (<code>formulations/kernels/path_tables.py</code>); <em>AD</em>: from "
             "CasADi's AD of the whole residual; both compiled and timed in the same run (nightly). "
             "This machine measured "
             f"{fmt(peak.get('peak_scalar_gflops'))} GFLOP/s scalar without FMA (the most straight-line "

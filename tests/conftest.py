@@ -1,19 +1,59 @@
-"""Shared test helpers: random consistent states of a problem, and the one way to the
-external data (:func:`needs_data`, :func:`data_marks`: tests that need ``../shared/data``
-are marked ``data`` and skip with the reason without it)."""
+"""Shared test helpers: the test session's own caches (nothing is read from or written to
+the user's ``~/.cache`` or data directory), random consistent states of a problem, and the
+one way to the external data (:func:`needs_data`, :func:`data_marks`: tests that need
+``../shared/data`` are marked ``data`` and skip with the reason without it)."""
 
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
+import tempfile
 import threading
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from mskbench.formulations.muscles.degroote2016 import DeGrooteMuscle
-from mskbench.formulations.muscles.spagele import SpageleMuscle
+#: Set it to a folder to keep the test sessions' caches there (compiled kernels, path fits,
+#: written models), so that a second session compiles nothing; unset, each session has its
+#: own, removed at its end.
+SHARED_CACHE = "MSKBENCH_TEST_CACHE"
+#: What the session points at its own folders, before anything is collected or imported:
+#: mskbench's cache, the caches and configuration of the libraries under it (matplotlib's font
+#: cache, Dask's configuration), and the data directory (the import registry; each test gets
+#: its own, :func:`own_data_directory`).
+ISOLATED = ("MSKBENCH_CACHE", "XDG_CACHE_HOME", "XDG_CONFIG_HOME", "XDG_DATA_HOME", "MPLCONFIGDIR", "DASK_CONFIG")
+_SESSION: dict = {}
+
+
+def pytest_configure(config):
+    root = Path(tempfile.mkdtemp(prefix="mskbench-tests-"))
+    _SESSION.update(root=root, saved={k: os.environ.get(k) for k in ISOLATED})
+    for name in ISOLATED:
+        os.environ[name] = str(root / name.lower())
+    if os.environ.get(SHARED_CACHE):
+        os.environ["MSKBENCH_CACHE"] = os.path.abspath(os.environ[SHARED_CACHE])
+
+
+def pytest_unconfigure(config):
+    for name, value in _SESSION.get("saved", {}).items():
+        if value is None:
+            os.environ.pop(name, None)
+        else:
+            os.environ[name] = value
+    if "root" in _SESSION:
+        shutil.rmtree(_SESSION["root"], ignore_errors=True)
+
+
+@pytest.fixture(autouse=True)
+def own_data_directory(tmp_path_factory, monkeypatch):
+    """Every test its own data directory: an import one test registers is not seen by another."""
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path_factory.mktemp("data")))
+
+
+from mskbench.formulations.muscles.degroote2016 import DeGrooteMuscle  # noqa: E402
+from mskbench.formulations.muscles.spagele import SpageleMuscle  # noqa: E402
 
 #: ../shared next to the repository (tests may read it; the product never does), or
 #: ``$MSKBENCH_SHARED``. ``tests/test_data_skips.py`` points it at an empty folder once more
@@ -60,8 +100,6 @@ def source_copy(parent: Path) -> Path:
     """A copy of this checkout's code as ``parent/mskbench`` (a folder of that name: the code
     imports itself as ``mskbench.*``); run its CLI with
     :func:`mskbench.bench.commands.bisect.source_tree_cli`."""
-    import shutil
-
     copy = parent / "mskbench"
     for part in ("bench", "formulations", "reference", "reports"):
         shutil.copytree(ROOT / part, copy / part, ignore=shutil.ignore_patterns("__pycache__"))

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from mskbench.bench.methods.adaptive import ADAPTIVE_METHODS, solve_adaptive
-from mskbench.formulations.forms import explicit_from_expressions, implicit_from_expressions
-from mskbench.formulations.scenario import ExcitationSchedule, Scenario
+from mskbench.formulations.forms.builders import explicit_from_expressions, implicit_from_expressions
+from mskbench.formulations.model.scenario import ExcitationSchedule, Scenario
 from test_known_solutions import SCENARIO, exact, oscillator_forms
 
 

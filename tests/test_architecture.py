@@ -26,22 +26,19 @@ PACKAGES = ("formulations", "reference", "reports", "bench")
 #: starts with (a prefix is a module or a package, dotted). Imports may go to the same layer
 #: or a lower one.
 LAYERS = (
-    # formulations: models, then problems, then the catalog, then what is built on problems
-    ("formulations.notices", "formulations.ccompile", "formulations.numeric", "formulations.scenario",
-     "formulations.external", "formulations.opensim_process",
-     "formulations.consistent", "formulations.equilibrium", "formulations.muscles",
-     "formulations.collocation"),
-    ("formulations.skeleton", "formulations.skeleton3d", "formulations.coupled", "formulations.kernels",
-     "formulations.paths", "formulations.path_kernel", "formulations.rnea_kernel",
-     "formulations.mjcf", "formulations.import_registry", "formulations.opensim_skeleton",
-     "formulations.opensim_model_worker"),
-    ("formulations.problem",),
-    ("formulations.jacobians",),
-    ("formulations.forms", "formulations.mujoco_base"),
-    ("formulations.mujoco_form", "formulations.mjcf_import", "formulations.mujoco_mjcf", "formulations.scenarios"),
+    # formulations: what every layer uses, the parts of a problem, the forms built from them,
+    # the imports, the built-in problems, the catalog over them, the optimal control problems
+    ("formulations.support",),
+    ("formulations.muscles",),
+    ("formulations.skeletons",),
+    ("formulations.model",),
+    ("formulations.kernels",),
+    ("formulations.forms", "formulations.collocation", "formulations.opensim"),
+    ("formulations.mjcf_import",),
+    ("formulations.mujoco",),
     ("formulations.problems",),
     ("formulations.catalog",),
-    ("formulations.redundancy", "formulations.kick_time_optimal"),
+    ("formulations.ocp",),
     ("formulations.__init__",),
     ("reference",),
     # reports: formatters, then what sections read, then the sections, then the pages

@@ -12,10 +12,10 @@ import pytest
 
 from mskbench.bench.methods import DIRK, METHODS, ExplicitRungeKutta, check_backend, default_backend, simulate
 from mskbench.formulations import PROBLEMS, cached_form, get_problem
-from mskbench.formulations.forms import build_explicit, explicit_from_expressions
-from mskbench.formulations.kernels import compile_functions
-from mskbench.formulations.mujoco_form import VARIANTS
-from mskbench.formulations.scenario import ExcitationSchedule, Scenario
+from mskbench.formulations.forms.builders import build_explicit, explicit_from_expressions
+from mskbench.formulations.kernels.library import compile_functions
+from mskbench.formulations.mujoco.builtin import VARIANTS
+from mskbench.formulations.model.scenario import ExcitationSchedule, Scenario
 
 MAX_STEPS = 1000
 AGREEMENT = 1e-10
@@ -113,7 +113,7 @@ def test_schur_solver_refuses_a_form_without_its_structure():
 
     from mskbench.bench.methods import newton
     from mskbench.bench.methods.schur import SchurUnavailable
-    from mskbench.formulations.forms import implicit_from_expressions
+    from mskbench.formulations.forms.builders import implicit_from_expressions
 
     x, xd, u = ca.SX.sym("x", 2), ca.SX.sym("xd", 2), ca.SX.sym("u", 1)
     form = implicit_from_expressions(x, xd, u, xd - ca.vertcat(x[1], -x[0] + u), name="oscillator")
@@ -151,7 +151,7 @@ def test_inner_solve_failure_is_not_converged(monkeypatch):
     converge once a muscle is active: every backend, and MuJoCo's matched callbacks, say so
     instead of using the value."""
     from mskbench.formulations.muscles.degroote2016 import DeGrooteMuscle
-    from mskbench.formulations.mujoco_form import build_mujoco
+    from mskbench.formulations.mujoco.builtin import build_mujoco
 
     monkeypatch.setattr(DeGrooteMuscle, "damped_newton_iterations", 0)
     p = get_problem("stiff_arm")
@@ -254,9 +254,9 @@ def test_backend_choice(monkeypatch):
     with pytest.raises(ValueError, match="valid backends: compiled, vm"):
         check_backend("jit")
     monkeypatch.setenv("CC", "/nonexistent/cc")
-    from mskbench.formulations import ccompile
+    from mskbench.formulations.kernels import compiler
 
-    ccompile.compiler_identity.cache_clear()
+    compiler.compiler_identity.cache_clear()
     assert default_backend() == "vm"
     with pytest.raises(ValueError, match="needs a C compiler.*backend 'vm'"):
         check_backend("compiled")

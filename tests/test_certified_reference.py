@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 from mskbench.formulations import PROBLEMS, build_form, cached_form, get_problem
-from mskbench.formulations.forms import explicit_from_expressions, implicit_from_expressions
+from mskbench.formulations.forms.builders import explicit_from_expressions, implicit_from_expressions
 from mskbench.formulations.problems import single_mtu
-from mskbench.formulations.problem import Actuator, Problem
-from mskbench.formulations.scenario import ExcitationSchedule, Scenario
+from mskbench.formulations.model.problem import Actuator, Problem
+from mskbench.formulations.model.scenario import ExcitationSchedule, Scenario
 from mskbench.reference import ReferenceCache, ReferenceSettings, certified_reference
 
 # stiff_arm's 4 s test takes ~30 s to certify; its short version covers the same model.
@@ -256,8 +256,8 @@ def test_certification_scales_with_states_of_order_1e3():
     purely absolute 1e-8 would not."""
     import casadi as ca
 
-    from mskbench.formulations.forms import explicit_from_expressions, implicit_from_expressions
-    from mskbench.formulations.scenario import ExcitationSchedule, Scenario
+    from mskbench.formulations.forms.builders import explicit_from_expressions, implicit_from_expressions
+    from mskbench.formulations.model.scenario import ExcitationSchedule, Scenario
 
     x, xd, u = ca.SX.sym("x", 2), ca.SX.sym("xd", 2), ca.SX.sym("u", 1)
     rhs = ca.vertcat(x[1], -4 * x[0] - 0.4 * x[1] + 4000 * u)

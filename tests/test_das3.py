@@ -264,7 +264,7 @@ def test_passive_forces_follow_das3_al(das3, reply):
 def test_equilibrium_and_forms(das3):
     """The passive equilibrium solves f(x, 0, 0) = 0; the explicit form's xdot solves the
     implicit form at random states and excitations."""
-    from mskbench.formulations.forms import build_explicit, build_implicit
+    from mskbench.formulations.forms.builders import build_explicit, build_implicit
 
     _, problem = das3
     sc = problem.scenario("paper000_short")
@@ -285,7 +285,7 @@ def test_short_experiment_rosenbrock1_at_3_and_6_ms(das3):
     leaves the 10 deg ceiling (the paper: unstable at 6 ms)."""
     from mskbench.bench.methods.adaptive import solve_adaptive
     from mskbench.bench.methods.simulate import simulate
-    from mskbench.formulations.forms import build_explicit, build_implicit
+    from mskbench.formulations.forms.builders import build_explicit, build_implicit
 
     _, problem = das3
     sc = problem.scenario("paper000_short")
@@ -311,7 +311,7 @@ def test_mujoco_form_as_far_as_it_can_be_built(das3):
     The native variant is refused at once, naming the muscle MuJoCo has no mapping for."""
     import mujoco
 
-    from mskbench.formulations.mujoco_form import build_mujoco
+    from mskbench.formulations.mujoco.builtin import build_mujoco
 
     _, problem = das3
     form = build_mujoco(problem, "matched")

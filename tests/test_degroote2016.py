@@ -179,7 +179,7 @@ def test_damped_explicit_form_equals_implicit_and_flags_failure():
     from dataclasses import replace
 
     from mskbench.formulations import get_problem
-    from mskbench.formulations.forms import build_explicit, build_implicit
+    from mskbench.formulations.forms.builders import build_explicit, build_implicit
 
     p = get_problem("stiff_arm")
     ex, im = build_explicit(p), build_implicit(p)

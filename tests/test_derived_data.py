@@ -15,10 +15,11 @@ import pytest
 
 from mskbench.bench.cli import main
 from mskbench.bench.methods import linear_solver
-from mskbench.formulations import ccompile, import_registry
+from mskbench.formulations.kernels import compiler
+from mskbench.formulations.mjcf_import import registry as import_registry
 from mskbench.formulations.catalog import build_form, get_problem
-from mskbench.formulations.kernels import form_kernels
-from mskbench.formulations.notices import drain
+from mskbench.formulations.kernels.library import form_kernels
+from mskbench.formulations.support.notices import drain
 from mskbench.reference.cache import ReferenceCache
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -28,13 +29,13 @@ OTHER_C = {"other.c": "double msk_other(double x) { return x * x; }\n"}
 
 
 def _tiny(directory, sources=TINY_C):
-    return ccompile.build_library("tiny", sources, directory=directory)
+    return compiler.build_library("tiny", sources, directory=directory)
 
 
 def _call(built):
     import ctypes
 
-    fn = ccompile.open_library(built.path).msk_tiny
+    fn = compiler.open_library(built.path).msk_tiny
     fn.restype, fn.argtypes = ctypes.c_double, [ctypes.c_double]
     return fn(3.0)
 
@@ -52,11 +53,11 @@ def _foreign_library(p: Path):
 
 
 def _no_record(p: Path):
-    ccompile._record_path(p).unlink()
+    compiler._record_path(p).unlink()
 
 
 def _record_garbage(p: Path):
-    ccompile._record_path(p).write_text("[1, 2]")
+    compiler._record_path(p).write_text("[1, 2]")
 
 
 DAMAGE = {"truncated": (_truncate_half, "truncated"), "garbage": (_garbage_same_size, "not what was written"),
@@ -84,8 +85,8 @@ def test_a_damaged_kernel_library_is_rebuilt_with_one_line(kind, tmp_path, capsy
 def test_an_unloadable_library_is_removed_and_said_so(tmp_path):
     bad = tmp_path / "bad.so"
     bad.write_bytes(b"\x7fELF not really")
-    with pytest.raises(ccompile.CompilerUnavailable, match="cannot be loaded.*removed"):
-        ccompile.open_library(bad)
+    with pytest.raises(compiler.CompilerUnavailable, match="cannot be loaded.*removed"):
+        compiler.open_library(bad)
     assert not bad.exists()
 
 
@@ -189,6 +190,30 @@ def test_a_bad_import_registry_is_named_with_the_fix(kind, command, tmp_path, mo
     assert not (tmp_path / "out").exists()
 
 
+def test_a_registry_in_the_old_place_moves_to_the_data_directory(tmp_path, monkeypatch, capsys):
+    """The import registry used to live under the cache root, where clearing caches lost it:
+    the first command that reads it moves it to the data directory, saying so once."""
+    from test_mjcf_import import _arm
+
+    cache, data = tmp_path / "cache", tmp_path / "data"
+    monkeypatch.setenv("MSKBENCH_CACHE", str(cache))
+    monkeypatch.setenv("XDG_DATA_HOME", str(data))
+    (tmp_path / "foo.xml").write_text(_arm())
+    old = import_registry.legacy_registry_path()
+    old.parent.mkdir(parents=True)
+    record = {"source": str(tmp_path / "foo.xml"), "options": {}, "summary": {}}
+    old.write_text(json.dumps({"format": 1, "models": {"foo": record}}))
+    assert import_registry.registry_path() == data / "mskbench" / "registry.json"
+    assert main(["list"]) == 0
+    out = capsys.readouterr()
+    assert "foo" in out.out
+    moved = [line for line in out.err.splitlines() if "moved" in line]
+    assert len(moved) == 1 and str(old) in moved[0] and str(import_registry.registry_path()) in moved[0]
+    assert not old.exists() and json.loads(import_registry.registry_path().read_text())["models"]["foo"] == record
+    shutil.rmtree(cache)  # clearing the caches keeps the record
+    assert main(["list"]) == 0 and "foo" in capsys.readouterr().out
+
+
 def test_options_a_registry_entry_cannot_take_are_named(tmp_path, monkeypatch, capsys):
     from test_mjcf_import import _arm
 
@@ -274,7 +299,7 @@ def test_reference_arrays_of_the_wrong_shape_are_refused(kick_out, tmp_path):
 @pytest.mark.parametrize("content", ["[]", "null", '{"key": "x", "fits": []}', "{oops", "CORRECT_KEY_NO_FITS",
                                      "CORRECT_KEY_NAN"])
 def test_a_bad_path_fit_cache_is_fitted_again(content, tmp_path, monkeypatch):
-    from mskbench.formulations.mjcf_import import import_mjcf
+    from mskbench.formulations.mjcf_import.importer import import_mjcf
     from test_mjcf_import import _arm
 
     monkeypatch.setenv("MSKBENCH_CACHE", str(tmp_path / "cache"))

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from mskbench.bench.cli import main
-from mskbench.formulations.scenario import ExcitationSchedule
+from mskbench.formulations.model.scenario import ExcitationSchedule
 
 
 def _module(tmp_path, monkeypatch, name: str, source: str):

@@ -12,6 +12,7 @@ import pytest
 from mskbench.bench.cli import main
 from mskbench.bench.harness.executor import check_scheduler
 from mskbench.bench.results.store import ResultsStore
+from mskbench.formulations.mjcf_import.registry import registry_path
 from conftest import returns_within
 from test_mjcf_import import _arm
 from test_validate_mjcf import TWO_JOINTS
@@ -52,7 +53,7 @@ def test_import_names_that_would_break_later_are_refused(name, said, tmp_path, m
     assert main(["import", str(model), "--name", name]) == 2
     line = _one_line(capsys)
     assert said in line and "--name" in line
-    assert not (tmp_path / "cache" / "imports" / "registry.json").exists()
+    assert not registry_path().exists()
 
 
 def test_awkward_file_names_become_working_problem_names(tmp_path, monkeypatch, capsys):

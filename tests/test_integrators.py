@@ -6,11 +6,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from mskbench.bench.methods import (METHODS, BackwardEuler, FormMismatchError, get_integrator,
-                               simulate)
+from mskbench.bench.methods import METHODS, BackwardEuler, FormMismatchError, get_integrator, simulate
 from mskbench.bench.sweeps import angle_errors_deg
 from mskbench.formulations import cached_form, get_problem
-from mskbench.formulations.scenario import ExcitationSchedule
+from mskbench.formulations.model.scenario import ExcitationSchedule
 from mskbench.reference import stiff_reference
 
 # Steps per method for the order test on kick_compliant: in the asymptotic range and stable.

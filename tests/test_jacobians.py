@@ -1,4 +1,4 @@
-"""The structured Jacobians (formulations.jacobians) against CasADi's AD of the whole
+"""The structured Jacobians (formulations.forms.jacobians) against CasADi's AD of the whole
 residual, and polynomial paths' derivatives against AD of their length.
 
 Agreement is norm-wise per output: max |structured - AD| <= 1e-12 max |AD|, with the same
@@ -16,9 +16,9 @@ import pytest
 from conftest import DATA, data_marks
 from test_skeleton3d import SYNTHETIC
 from mskbench.formulations.catalog import get_problem
-from mskbench.formulations.forms import build_implicit
-from mskbench.formulations.paths import PolynomialPath, pairwise_sum
-from mskbench.formulations.problem import MusclePath
+from mskbench.formulations.forms.builders import build_implicit
+from mskbench.formulations.model.paths import PolynomialPath, pairwise_sum
+from mskbench.formulations.model.problem import MusclePath
 
 RTOL = 1e-12
 
@@ -54,16 +54,17 @@ def test_structured_jacobians_equal_ad_on_builtin_problems(name):
 
 
 def _myoelbow():
-    from mskbench.formulations.mjcf_import import import_mjcf
-    from mskbench.formulations.scenarios import with_default_scenarios
+    from mskbench.formulations.mjcf_import.importer import import_mjcf
+    from mskbench.formulations.forms.default_scenarios import with_default_scenarios
 
     return with_default_scenarios(import_mjcf(str(DATA / "myo_sim" / "elbow" / "myoelbow_2dof6muscles.xml"),
                                               name="myoelbow"))
 
 
 def _arm26(muscle):
-    from mskbench.formulations.mjcf_import import ImportOptions, import_mjcf
-    from mskbench.formulations.scenarios import with_default_scenarios
+    from mskbench.formulations.mjcf_import.options import ImportOptions
+    from mskbench.formulations.mjcf_import.importer import import_mjcf
+    from mskbench.formulations.forms.default_scenarios import with_default_scenarios
 
     path = DATA / "myoconverter" / "Arm26" / "arm26_cvt3_mj4.xml"
     return with_default_scenarios(import_mjcf(str(path), ImportOptions(muscle=muscle), name=f"arm26_{muscle}"))
@@ -135,7 +136,7 @@ assert BRANCHED.count("<joint") == 7
 def test_analytic_rnea_derivatives_equal_ad_of_the_recursion():
     import mujoco
 
-    from mskbench.formulations.skeleton3d import tree_from_mujoco
+    from mskbench.formulations.skeletons.tree import tree_from_mujoco
 
     tree = tree_from_mujoco(mujoco.MjModel.from_xml_string(BRANCHED))
     assert tree.has_analytic_derivatives and tree.nv == 7

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from mskbench.bench.methods import METHODS, simulate
-from mskbench.formulations.forms import explicit_from_expressions, implicit_from_expressions
-from mskbench.formulations.scenario import ExcitationSchedule, Scenario
+from mskbench.formulations.forms.builders import explicit_from_expressions, implicit_from_expressions
+from mskbench.formulations.model.scenario import ExcitationSchedule, Scenario
 
 OMEGA, ZETA, T = 2 * math.pi, 0.1, 2.0  # rad/s, damping ratio, s
 C = 1.0 / T                             # forcing u(t) = C t, in [0, 1] over the scenario

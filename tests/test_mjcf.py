@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from mskbench.formulations import PROBLEMS, get_problem
-from mskbench.formulations.mjcf import skeleton_mjcf
+from mskbench.formulations.mujoco.mjcf import skeleton_mjcf
 from mskbench.formulations.catalog import is_imported
 
 

@@ -12,7 +12,9 @@ import numpy as np
 import pytest
 
 from conftest import DATA, needs_data
-from mskbench.formulations.mjcf_import import JUMP_MM, ImportOptions, MJCFImportError, import_mjcf, path_jumps
+from mskbench.formulations.mjcf_import import ImportOptions, MJCFImportError, import_mjcf
+from mskbench.formulations.mjcf_import.fitting import JUMP_MM, path_jumps
+from mskbench.formulations.mjcf_import.registry import registry_path
 from mskbench.formulations.problems.chain import chain_mjcf
 
 MUSCLE = ("<tendon><spatial name='t'><site site='o'/><site site='i'/></spatial></tendon>"
@@ -146,7 +148,7 @@ def test_import_cli_registers_lists_and_refuses(tmp_path):
     ok = _cli("import", str(model), "--name", "twolink", env=env)
     assert ok.returncode == 0, ok.stderr
     assert "registered as 'twolink'" in ok.stdout and "moment-arm RMS" in ok.stdout
-    entry = json.loads((tmp_path / "cache" / "imports" / "registry.json").read_text())["models"]["twolink"]
+    entry = json.loads(registry_path().read_text())["models"]["twolink"]
     assert entry["source"] == str(model) and entry["summary"]["n_muscles"] == 1
     listed = _cli("list", env=env)
     assert listed.returncode == 0 and "twolink" in listed.stdout
@@ -164,7 +166,7 @@ def test_compiling_a_model_runs_no_callback_left_installed():
     """MuJoCo simulates a model with muscles while compiling it (their length ranges); a
     callback a form left installed must not run there: with our C callbacks and a form
     whose data were gone it crashed the test process."""
-    from mskbench.formulations.mjcf_import import compile_spec
+    from mskbench.formulations.mjcf_import.spec import compile_spec
     from mskbench.formulations.problems.chain import chain_mjcf
 
     calls = []

@@ -9,7 +9,7 @@ import pytest
 from mskbench.bench.methods import METHODS, simulate
 from mskbench.bench.sweeps import angle_errors_deg
 from mskbench.formulations import cached_form, get_problem
-from mskbench.formulations.mujoco_form import muscle_mapping
+from mskbench.formulations.mujoco.builtin import muscle_mapping
 from mskbench.reference import certified_reference
 
 MUJOCO_METHODS = [n for n, c in METHODS.items() if c.form_kind == "mujoco"]
@@ -87,7 +87,7 @@ def test_every_problem_builds_in_both_variants(name, variant):
 
 
 def test_unknown_variant_rejected():
-    from mskbench.formulations.mujoco_form import build_mujoco
+    from mskbench.formulations.mujoco.builtin import build_mujoco
     with pytest.raises(ValueError, match="valid variants: matched, native"):
         build_mujoco(get_problem("kick"), "exact")
 
@@ -97,8 +97,8 @@ def test_matched_form_mirrors_the_explicit_form_it_is_given():
     problem's (the MuJoCo form is built from the explicit form it is handed)."""
     from dataclasses import replace
 
-    from mskbench.formulations.forms import build_explicit
-    from mskbench.formulations.mujoco_form import build_mujoco
+    from mskbench.formulations.forms.builders import build_explicit
+    from mskbench.formulations.mujoco.builtin import build_mujoco
 
     p = get_problem("single_mtu")
     m = p.actuators[0].muscle

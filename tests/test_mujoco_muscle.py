@@ -13,9 +13,11 @@ import pytest
 
 from conftest import DATA, needs_data
 from mskbench.formulations.catalog import build_form
-from mskbench.formulations.mjcf_import import ImportOptions, MJCFImportError, floating_roots, import_mjcf
+from mskbench.formulations.mjcf_import.options import ImportOptions, MJCFImportError
+from mskbench.formulations.mjcf_import.spec import floating_roots
+from mskbench.formulations.mjcf_import.importer import import_mjcf
 from mskbench.formulations.muscles.mujoco_muscle import MuJoCoMuscle
-from mskbench.formulations.scenarios import ScenarioError, with_default_scenarios
+from mskbench.formulations.forms.default_scenarios import ScenarioError, with_default_scenarios
 
 
 def _random_muscle(rng):
@@ -356,9 +358,9 @@ def test_myosuite_models_by_name_from_an_installed_myo_sim(monkeypatch, tmp_path
 def test_a_long_compile_says_so_while_it_runs(tmp_path, monkeypatch, capsys):
     """A compile running past PROGRESS_S prints where it is (large models' kernels take
     20-30 s and printed nothing until done); the library is built all the same."""
-    from mskbench.formulations import ccompile
+    from mskbench.formulations.kernels import compiler
 
-    monkeypatch.setattr(ccompile, "PROGRESS_S", 0.001)  # cc takes longer than that to start
-    built = ccompile.build_library("progress-check", {"a.c": "int f(void) { return 1; }\n"}, directory=tmp_path)
+    monkeypatch.setattr(compiler, "PROGRESS_S", 0.001)  # cc takes longer than that to start
+    built = compiler.build_library("progress-check", {"a.c": "int f(void) { return 1; }\n"}, directory=tmp_path)
     assert built.path.exists() and not built.from_cache
     assert "mskbench: compiling progress-check (0 kB of C): " in capsys.readouterr().err

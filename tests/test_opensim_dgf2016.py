@@ -8,7 +8,7 @@ import pytest
 
 from mskbench.formulations.muscles import OPENSIM_DGF2016_CURVES as C
 from mskbench.formulations.muscles import opensim_muscle
-from mskbench.formulations.muscles.opensim_dgf2016 import opensim_curve_values
+from mskbench.formulations.opensim.curves import opensim_curve_values
 
 
 

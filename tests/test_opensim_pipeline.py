@@ -7,12 +7,12 @@ import pytest
 
 from conftest import DATA, data_marks
 from mskbench.formulations.collocation import CollocationSolver
-from mskbench.formulations.redundancy import (DataUnavailable, arbitrary_guess, load_redundancy_data,
-                                     redundancy_problem)
-from mskbench.formulations.redundancy.data import read_opensim_table
-from mskbench.formulations.redundancy.opensim_inputs import opensim_redundancy_data
-from mskbench.formulations.redundancy.problem import reserve_torques
-from mskbench.formulations.redundancy.problems import GAIT10DOF18MUSC
+from mskbench.formulations.ocp.redundancy import (DataUnavailable, arbitrary_guess, load_redundancy_data,
+    redundancy_problem)
+from mskbench.formulations.ocp.redundancy.data import read_opensim_table
+from mskbench.formulations.ocp.redundancy.opensim_inputs import opensim_redundancy_data
+from mskbench.formulations.ocp.redundancy.problem import reserve_torques
+from mskbench.formulations.ocp.redundancy.problems import GAIT10DOF18MUSC
 
 G10 = DATA / "opensim-models" / "gait10dof18musc"
 pytestmark = data_marks("opensim-models", "gait10dof18musc")

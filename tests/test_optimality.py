@@ -63,7 +63,7 @@ needs_opensim_data = needs_data("opensim-core-moco-tests")
 
 
 def test_opensim_activation_defect_is_detected():
-    from mskbench.formulations.redundancy.moco import activation_cross_check
+    from mskbench.formulations.ocp.redundancy.moco import activation_cross_check
 
     out = activation_cross_check(((0.015, 0.06), (0.1, 0.06)))
     assert out["defect_detected"]
@@ -94,7 +94,7 @@ def test_moco_reproduces_its_own_test_and_ours_is_close(tmp_path):
 def test_missing_opensim_is_a_clear_error(tmp_path):
     import shutil
 
-    from mskbench.formulations.redundancy.moco import OpenSimUnavailable, activation_cross_check
+    from mskbench.formulations.ocp.redundancy.moco import OpenSimUnavailable, activation_cross_check
 
     # An interpreter without the opensim package (the system Python, or a bare venv).
     bare = shutil.which("python3", path="/usr/bin:/bin")

@@ -1,6 +1,6 @@
 """The compiled kernels' tables against the symbolic code they stand in for: the
-polynomial paths' C tables (formulations.path_kernel) and the RNEA derivatives' pair
-loop (formulations.rnea_kernel).
+polynomial paths' C tables (formulations.kernels.path_tables) and the RNEA derivatives' pair
+loop (formulations.kernels.rnea_pairs).
 
 The path table's output is checked against PolynomialPath.derivatives evaluated in plain
 floating point (an evaluation that shares only the coefficient tables with it), and the
@@ -20,11 +20,11 @@ import pytest
 from conftest import data_marks
 from test_jacobians import _arm26, _myoelbow
 from mskbench.formulations.catalog import get_problem
-from mskbench.formulations.forms import build_implicit
-from mskbench.formulations.kernels import CKernel, compile_functions, form_kernels
-from mskbench.formulations.path_kernel import PathTable
-from mskbench.formulations.paths import PolynomialPath
-from mskbench.formulations.problem import MusclePath
+from mskbench.formulations.forms.builders import build_implicit
+from mskbench.formulations.kernels.library import CKernel, compile_functions, form_kernels
+from mskbench.formulations.kernels.path_tables import PathTable
+from mskbench.formulations.model.paths import PolynomialPath
+from mskbench.formulations.model.problem import MusclePath
 
 RTOL = 1e-12
 

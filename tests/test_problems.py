@@ -78,7 +78,7 @@ def test_kick_passive_leg_settles_there():
     q_eq, _, ex = _passive_equilibrium(p)
     sc = p.scenario()
     from dataclasses import replace
-    from mskbench.formulations.scenario import ExcitationSchedule
+    from mskbench.formulations.model.scenario import ExcitationSchedule
     rest = replace(sc, name="rest", duration=15.0,
                    excitation=ExcitationSchedule((0.0,), ((0.0,) * 5,)))
     ref = stiff_reference(ex, rest, rtol=1e-8, atol=1e-8)

@@ -7,11 +7,10 @@ import pytest
 
 from mskbench.formulations.collocation import CollocationSolver
 from mskbench.formulations.catalog import get_problem
-from mskbench.formulations.redundancy import (FORMULATIONS, RedundancyData, arbitrary_guess,
-                                     hot_start_guess, redundancy_problem)
-from mskbench.formulations.redundancy.kick import build, simulate_motion
-from mskbench.formulations.redundancy.problem import (RESERVE_TORQUE, static_optimization,
-                                             tendon_forces)
+from mskbench.formulations.ocp.redundancy import (FORMULATIONS, RedundancyData, arbitrary_guess, hot_start_guess,
+    redundancy_problem)
+from mskbench.formulations.ocp.redundancy.kick import build, simulate_motion
+from mskbench.formulations.ocp.redundancy.problem import RESERVE_TORQUE, static_optimization, tendon_forces
 
 
 @pytest.fixture(scope="module")

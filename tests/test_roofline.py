@@ -1,5 +1,5 @@
 """Operation counts and the machine's peaks (bench.methods.roofline); the cache key of code
-built for this CPU (formulations.ccompile)."""
+built for this CPU (formulations.kernels.compiler)."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import casadi as ca
 import pytest
 
 from mskbench.bench.methods import roofline
-from mskbench.formulations import ccompile
-from mskbench.formulations.kernels import compile_functions
+from mskbench.formulations.kernels import compiler
+from mskbench.formulations.kernels.library import compile_functions
 
 
 def test_operations_are_counted_from_the_function_by_class():
@@ -47,12 +47,12 @@ def test_bound_follows_rate_and_code_size():
 def test_native_code_is_keyed_by_the_cpu(tmp_path, monkeypatch):
     src = {"k.c": "double k(double x) { return 2 * x; }\n"}
     native = ("-O2", "-march=native", "-fPIC", "-shared")
-    a = ccompile.build_library("k", src, flags=native, directory=tmp_path)
-    assert ccompile.build_library("k", src, flags=native, directory=tmp_path).key == a.key
-    monkeypatch.setattr(ccompile, "cpu_identity", lambda: "cpu another one flags 0")
-    assert ccompile.build_library("k", src, flags=native, directory=tmp_path).key != a.key
+    a = compiler.build_library("k", src, flags=native, directory=tmp_path)
+    assert compiler.build_library("k", src, flags=native, directory=tmp_path).key == a.key
+    monkeypatch.setattr(compiler, "cpu_identity", lambda: "cpu another one flags 0")
+    assert compiler.build_library("k", src, flags=native, directory=tmp_path).key != a.key
     plain = ("-O2", "-fPIC", "-shared")  # portable code does not depend on the CPU
-    b = ccompile.build_library("k", src, flags=plain, directory=tmp_path)
+    b = compiler.build_library("k", src, flags=plain, directory=tmp_path)
     monkeypatch.undo()
-    assert ccompile.build_library("k", src, flags=plain, directory=tmp_path).key == b.key
-    assert ccompile.cpu_identity().startswith("cpu ")
+    assert compiler.build_library("k", src, flags=plain, directory=tmp_path).key == b.key
+    assert compiler.cpu_identity().startswith("cpu ")

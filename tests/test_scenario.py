@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from mskbench.formulations.scenario import ExcitationSchedule, Scenario
+from mskbench.formulations.model.scenario import ExcitationSchedule, Scenario
 
 
 def test_piecewise_linear_and_held():

@@ -7,7 +7,7 @@ import pytest
 
 from mskbench.bench.methods import RK4
 from mskbench.formulations.problems.kick import SKELETON, SHANK, THIGH
-from mskbench.formulations.skeleton import PlanarChain, Segment
+from mskbench.formulations.skeletons.planar import PlanarChain, Segment
 
 
 def closed_form_mass_matrix(q):
@@ -59,7 +59,7 @@ def test_energy_is_conserved_without_forces():
     x = np.array([1.0, 0.5, -0.3, 0.0, 2.0, -1.0])
     E0 = sum(float(e) for e in chain.energy(x[:3], x[3:]))
     from mskbench.bench.methods import simulate
-    from mskbench.formulations.scenario import ExcitationSchedule, Scenario
+    from mskbench.formulations.model.scenario import ExcitationSchedule, Scenario
 
     # A form of our own without CasADi functions: the compiled backend falls back to the VM.
     sc = Scenario("free", "", 0.01, tuple(x), ExcitationSchedule((0.0,), ((0.0,),)))

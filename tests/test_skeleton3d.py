@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from conftest import DATA, data_marks
-from mskbench.formulations.skeleton3d import RigidBodyTree, tree_from_mujoco
+from mskbench.formulations.skeletons.tree import RigidBodyTree, tree_from_mujoco
 
 #: Free base, a body with three joints (hinge with a ref, slide, hinge), a ball joint,
 #: armature, an offset and rotated inertia everywhere, and tilted gravity.
@@ -88,7 +88,7 @@ def test_myosuite_skeletons_match_mujoco(model):
 
 
 def test_bad_trees_are_refused():
-    from mskbench.formulations.skeleton3d import Body, Joint
+    from mskbench.formulations.skeletons.tree import Body, Joint
 
     with pytest.raises(ValueError, match="kind 'screw'"):
         Joint("j", "screw")

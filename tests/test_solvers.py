@@ -11,7 +11,7 @@ from mskbench.formulations.collocation.solvers import NLP_SOLVERS, NlpSolver, So
 
 
 def _kick(form="explicit"):
-    from mskbench.formulations.kick_time_optimal import build, linear_guess
+    from mskbench.formulations.ocp.kick_time_optimal import build, linear_guess
 
     ocp = build(form)
     return ocp, linear_guess(ocp)
@@ -62,7 +62,7 @@ def test_every_available_solver_and_compiled_functions_reach_the_same_optimum():
         assert res.status == "ok", (name, res.message)
         assert res.solver == name
         assert abs(res.tf - ref.tf) < 1e-6 * ref.tf, (name, res.tf, ref.tf)
-    from mskbench.formulations.ccompile import compiler_available
+    from mskbench.formulations.kernels.compiler import compiler_available
 
     if not compiler_available():
         pytest.skip("no C compiler: compile='jit' cannot run")

@@ -288,11 +288,11 @@ def test_worker_curve_checks_for_other_muscle_classes():
     import subprocess
     import sys
 
-    here = os.path.join(os.path.dirname(__file__), os.pardir, "formulations", "redundancy")
+    here = os.path.join(os.path.dirname(__file__), os.pardir, "formulations", "opensim")
     code = (
         "import json, sys, opensim as osim\n"
         f"sys.path.insert(0, {os.path.abspath(here)!r})\n"
-        "import opensim_id_worker as w\n"
+        "import id_worker as w\n"
         "m = osim.DeGrooteFregly2016Muscle(); m.setName('p'); m.set_optimal_fiber_length(0.1)\n"
         "m.set_tendon_slack_length(0.2); m.set_max_isometric_force(1000); m.finalizeFromProperties()\n"
         "t = osim.Thelen2003Muscle(); t.setName('t')\n"

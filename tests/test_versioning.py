@@ -92,6 +92,6 @@ def test_a_sweep_version_is_its_definition_and_its_components_the_code():
     assert sweep_version(Sweep("kick", "explicit", "rk4", (1e-3, 2e-3))) == sweep_version(s)
     comp = sweep_components(s)
     for f in ("bench/methods/driver.c", "bench/methods/explicit.py", "bench/harness/engine.py",
-              "formulations/problems/kick.py", "formulations/forms.py"):
+              "formulations/problems/kick.py", "formulations/forms/builders.py"):
         assert f in comp and len(comp[f]) == 12, (f, comp.get(f))
     assert "bench/methods/driver.c" not in sweep_components(Sweep("kick", "explicit", "rk4", (1e-3,), backend="vm"))

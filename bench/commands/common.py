@@ -10,11 +10,12 @@ import tempfile
 import time
 from pathlib import Path
 
-from mskbench.formulations.ccompile import CacheUnavailable, check_cache_root
+from mskbench.formulations.support.cache import CacheUnavailable, check_cache_root, check_data_home
 from mskbench.formulations.catalog import get_problem, is_problem, problem_names, register_mjcf, registry
-from mskbench.formulations.external import DATA_ENV
-from mskbench.formulations.mjcf_import import MUSCLE_MODELS, ImportOptions, MJCFImportError, identifier
-from mskbench.formulations.scenarios import ScenarioError
+from mskbench.formulations.support.external import DATA_ENV
+from mskbench.formulations.mjcf_import.options import ImportOptions, MJCFImportError, MUSCLE_MODELS
+from mskbench.formulations.mjcf_import.naming import identifier
+from mskbench.formulations.forms.default_scenarios import ScenarioError
 
 from ..harness.options import UsageError
 from ..methods import BACKENDS, check_backend, default_backend
@@ -165,6 +166,10 @@ def import_model(path: str, name: str | None, tendon: str | None, weld: bool, lo
     """Import ``path`` as a registered problem; bad files and options are a UsageError."""
     options = import_options(muscle, tendon, weld)
     check_cache()
+    try:
+        check_data_home()  # the registry is written there
+    except CacheUnavailable as exc:
+        raise UsageError(str(exc)) from None
     start = time.perf_counter()
     log(f"importing {path} (path surrogates fitted once, then cached) ...")
     try:

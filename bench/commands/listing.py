@@ -9,10 +9,10 @@ import sys
 
 from mskbench.formulations.catalog import DATA_PROBLEMS, FORMS, PROBLEMS, describe, registry
 from mskbench.formulations.collocation import SCHEMES
-from mskbench.formulations.external import DATA_ENV
+from mskbench.formulations.support.external import DATA_ENV
 from mskbench.formulations.muscles import MUSCLE_MODELS
 from mskbench.formulations.problems.myosuite import MYOSUITE
-from mskbench.formulations.redundancy import REDUNDANCY_PROBLEMS
+from mskbench.formulations.ocp.redundancy import REDUNDANCY_PROBLEMS
 from mskbench.reports.format import significant
 
 from ..harness.options import UsageError

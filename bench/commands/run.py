@@ -8,7 +8,7 @@ import os
 import sys
 
 from mskbench.formulations.catalog import PROBLEMS
-from mskbench.formulations.redundancy import REDUNDANCY_PROBLEMS
+from mskbench.formulations.ocp.redundancy import REDUNDANCY_PROBLEMS
 from mskbench.reports import failed_by_error
 
 from ..harness import engine

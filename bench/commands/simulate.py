@@ -6,8 +6,8 @@ from __future__ import annotations
 import os
 
 from mskbench.formulations.catalog import get_problem
-from mskbench.formulations.mujoco_base import VARIANTS
-from mskbench.formulations.scenario import constant_name
+from mskbench.formulations.mujoco.base import VARIANTS
+from mskbench.formulations.model.scenario import constant_name
 
 from ..harness import engine
 from ..harness.options import RunOptions, UsageError

@@ -7,7 +7,7 @@ from __future__ import annotations
 import json
 import os
 
-from mskbench.formulations.redundancy.opensim_inputs import check_request
+from mskbench.formulations.ocp.redundancy.opensim_inputs import check_request
 from mskbench.reports.validation import mjcf_page, osim_page
 
 from ..harness.options import UsageError

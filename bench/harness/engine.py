@@ -31,8 +31,8 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 
 from mskbench.formulations.catalog import cached_form, default_scenario, get_problem, is_imported
-from mskbench.formulations.external import DATA_ENV, DataUnavailable
-from mskbench.formulations.notices import drain
+from mskbench.formulations.support.external import DATA_ENV, DataUnavailable
+from mskbench.formulations.support.notices import drain
 from mskbench.reference import ReferenceCache
 
 from ..methods import default_backend
@@ -41,7 +41,7 @@ from ..results.store import ResultsStore
 from ..results.versioning import definition_version, study_version, sweep_components, sweep_version
 from ..studies import Study
 from ..sweeps import (RunContext, Sweep, import_rows, kernel_rows, kernels_case_id, native_reference_for,
-                      outcome_from_rows, reference_for, sweep_summary, unavailable_rows, warm_reference)
+    outcome_from_rows, reference_for, sweep_summary, unavailable_rows, warm_reference)
 from ..sweeps.native_reference import native_reference_key
 from ..sweeps.references import REFERENCE_METHOD
 from .console import Console, capture_fds

@@ -16,7 +16,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 from mskbench.formulations.catalog import get_problem
-from mskbench.formulations.redundancy import REDUNDANCY_PROBLEMS
+from mskbench.formulations.ocp.redundancy import REDUNDANCY_PROBLEMS
 
 from ..studies import MultiProblemStudy, Study
 from .options import UsageError

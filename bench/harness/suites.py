@@ -32,12 +32,12 @@ from dataclasses import dataclass, replace
 
 from mskbench.formulations.catalog import PROBLEMS, is_imported
 from mskbench.formulations.collocation import SCHEMES
-from mskbench.formulations.mujoco_base import VARIANTS
+from mskbench.formulations.mujoco.base import VARIANTS
 
 from ..methods import METHODS
 from ..studies import (ActivationCheckStudy, AdaptiveStudy, CostateStudy, Das3Study, KickStudy, LimitStudy,
-                       MocoComparisonStudy, MocoPeerTestStudy, PostOptimalityStudy, RedundancyStudy,
-                       ScalingStudy, SolverStudy, StiffnessStudy, Study, paper_configs)
+    MocoComparisonStudy, MocoPeerTestStudy, PostOptimalityStudy, RedundancyStudy, ScalingStudy, SolverStudy,
+    StiffnessStudy, Study, paper_configs)
 from ..sweeps import Sweep
 
 #: What a suite holds: step-size sweeps and studies.

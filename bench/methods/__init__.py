@@ -26,8 +26,7 @@ measure its order on both backends.
 
 from __future__ import annotations
 
-from .base import (DIVERGENCE_LIMIT, FixedStepMethod, FormMismatchError, StepCounters, StepResult,
-                   check_step)
+from .base import DIVERGENCE_LIMIT, FixedStepMethod, FormMismatchError, StepCounters, StepResult, check_step
 from .dirk import DIRK, SDIRK3, BackwardEuler, ImplicitMidpoint
 from .explicit import RK4, ExplicitEuler, ExplicitRungeKutta
 from .mujoco import MuJoCoIntegrator

@@ -25,7 +25,7 @@ name              form      solver and Jacobian
 
 The explicit Runge-Kutta pairs take steps bounded by stability, not accuracy, on a stiff
 model (paper 000: ode23 averaged ~2 us on DAS3), so they call the right-hand side millions
-of times: they call it compiled (the explicit form's ``rhs`` kernel, :mod:`formulations.kernels`)
+of times: they call it compiled (the explicit form's ``rhs`` kernel, :mod:`formulations.kernels.library`)
 where a C compiler runs, else on CasADi's VM (the same function; ``rhs`` in the params says
 which). ``mean_step_s`` is the span over the steps taken.
 
@@ -62,12 +62,12 @@ import casadi as ca
 import numpy as np
 import scipy.integrate as si
 
-from mskbench.formulations.consistent import consistent_state_derivative
-from mskbench.formulations.kernels import KernelUnavailable, form_kernels
-from mskbench.formulations.numeric import NumericFunction
-from mskbench.formulations.scenario import Scenario
+from mskbench.formulations.forms.consistent import consistent_state_derivative
+from mskbench.formulations.kernels.library import KernelUnavailable, form_kernels
+from mskbench.formulations.kernels.numeric import NumericFunction
+from mskbench.formulations.model.scenario import Scenario
 from mskbench.reference.certified import (grid_in, reference_grid, segment_outputs, segment_params, segments,
-                                sundials_dae, sundials_solve)
+    sundials_dae, sundials_solve)
 
 from .bounded import run_bounded
 

@@ -20,7 +20,7 @@ one method of its own, ``_step_impl``. What a method must provide (the contract;
    exception.
 3. ``_step_impl(t, x, h, excitation, solver_state, counters) -> (x_next, solver_state,
    status)``: advance from t to t + h with a fixed step h; ``excitation`` is the
-   scenario's :class:`~formulations.scenario.ExcitationSchedule`; ``counters`` is a
+   scenario's :class:`~formulations.model.scenario.ExcitationSchedule`; ``counters`` is a
    :class:`StepCounters` the method increments for every kernel call it makes. Status is
    one of :data:`STEP_STATUSES`; the method does not raise on numerical failure.
 4. The public ``step(...)`` (do not override) does the bookkeeping: it calls
@@ -39,7 +39,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from mskbench.formulations.consistent import consistent_state_derivative
+from mskbench.formulations.forms.consistent import consistent_state_derivative
 
 #: States beyond this magnitude count as diverged (no state of these problems comes close).
 DIVERGENCE_LIMIT = 1e6

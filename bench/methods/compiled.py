@@ -1,5 +1,5 @@
 """The compiled backend: the step loops in C (``driver.c``, ``mujoco_loop.c``) over a form's
-compiled kernels (:mod:`formulations.kernels`).
+compiled kernels (:mod:`formulations.kernels.library`).
 
 A run is prepared once (kernels generated and compiled or found in the cache, driver
 library loaded, the method's tableau and the excitation schedule handed to C) and then
@@ -19,9 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from mskbench.formulations import ccompile
-from mskbench.formulations.kernels import C_SOURCES as FORMULATION_SOURCES
-from mskbench.formulations.kernels import MskKernel, form_kernels
+from mskbench.formulations.kernels import compiler
+from mskbench.formulations.kernels.library import C_SOURCES as FORMULATION_SOURCES
+from mskbench.formulations.kernels.library import MskKernel, form_kernels
 
 from .base import DIVERGENCE_LIMIT, StepCounters
 from .schur import form_schur_structure
@@ -137,17 +137,17 @@ MUJOCO_LOOP_SIGNATURES = {
 @functools.lru_cache(maxsize=None)
 def driver_library():
     """(ctypes library, BuiltLibrary) of driver.c, compiled once per machine and cache."""
-    built = ccompile.build_library("msk-driver", _sources("driver.c"),
+    built = compiler.build_library("msk-driver", _sources("driver.c"),
                                    include_dirs=[str(FORMULATION_SOURCES)])
-    return ccompile.load_library(built, DRIVER_SIGNATURES), built
+    return compiler.load_library(built, DRIVER_SIGNATURES), built
 
 
 @functools.lru_cache(maxsize=None)
 def mujoco_loop_library():
     """(ctypes library, BuiltLibrary) of mujoco_loop.c (linked against MuJoCo)."""
-    built = ccompile.build_library("msk-mujoco-loop", _sources("mujoco_loop.c"),
-                                   **ccompile.mujoco_build_args(FORMULATION_SOURCES))
-    return ccompile.load_library(built, MUJOCO_LOOP_SIGNATURES), built
+    built = compiler.build_library("msk-mujoco-loop", _sources("mujoco_loop.c"),
+                                   **compiler.mujoco_build_args(FORMULATION_SOURCES))
+    return compiler.load_library(built, MUJOCO_LOOP_SIGNATURES), built
 
 
 def schedule_struct(excitation, keep: list) -> MskSchedule:

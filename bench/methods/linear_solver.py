@@ -33,8 +33,8 @@ import os
 
 import numpy as np
 
-from mskbench.formulations.kernels import KernelUnavailable, form_kernels
-from mskbench.formulations.notices import notice
+from mskbench.formulations.kernels.library import KernelUnavailable, form_kernels
+from mskbench.formulations.support.notices import notice
 
 from . import overhead
 

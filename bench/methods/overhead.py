@@ -30,7 +30,7 @@ import time
 import mujoco
 import numpy as np
 
-from mskbench.formulations.consistent import consistent_state_derivative
+from mskbench.formulations.forms.consistent import consistent_state_derivative
 
 from . import compiled
 from .base import StepCounters

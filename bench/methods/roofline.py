@@ -18,7 +18,7 @@ achieved beside the measured peak, and what bounds it.
   ``latency`` (dependency chains of scalar operations). The kernels' data (work vectors of
   a few thousand doubles) fit in L1/L2, so data memory is not what bounds them; the work
   vector size is recorded beside. A kernel with a hand-written part (the path tables of
-  :mod:`formulations.path_kernel`) adds that part's executed flops and the tables it reads
+  :mod:`formulations.kernels.path_tables`) adds that part's executed flops and the tables it reads
   (``extra``); its tables are vectorised, so its rate may pass the scalar peak.
 """
 
@@ -31,7 +31,7 @@ from pathlib import Path
 
 import casadi as ca
 
-from mskbench.formulations import ccompile
+from mskbench.formulations.kernels import compiler
 
 HERE = Path(__file__).resolve().parent
 #: Flags of the peak measurement: the vector peak needs the machine's own instructions.
@@ -104,8 +104,8 @@ def l2_bytes() -> int | None:
 def machine_peak() -> dict:
     """This machine's measured peaks (see module docstring), once per process."""
     sources = {"peak.c": (HERE / "peak.c").read_text()}
-    built = ccompile.build_library("msk-peak", sources, flags=PEAK_FLAGS)
-    lib = ccompile.load_library(built, {n: (ctypes.c_double, [ctypes.c_double, ctypes.c_void_p])
+    built = compiler.build_library("msk-peak", sources, flags=PEAK_FLAGS)
+    lib = compiler.load_library(built, {n: (ctypes.c_double, [ctypes.c_double, ctypes.c_void_p])
                                         for n in ("msk_peak_scalar", "msk_peak_vector", "msk_read_bandwidth")})
     sink = ctypes.c_double()
     return {"scalar_gflops": lib.msk_peak_scalar(PEAK_SECONDS, ctypes.byref(sink)),
@@ -128,7 +128,7 @@ def roofline(fn: ca.Function, seconds_per_call: float, code_bytes: float, work_d
     work_doubles : int
         Its work vector, doubles.
     extra : dict, optional
-        A hand-written part called beside ``fn`` (:class:`formulations.kernels.CKernel`'s
+        A hand-written part called beside ``fn`` (:class:`formulations.kernels.library.CKernel`'s
         ``operations``: ``flops`` added to the count, ``table_bytes`` to the data read).
     """
     peak = peak or machine_peak()

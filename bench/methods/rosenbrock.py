@@ -26,7 +26,7 @@ for the tangent, one more residual per step, 0.042 / 1.4: its Jacobian keeps the
 side.)
 
 Solver state: z = xdot, carried from step to step; :meth:`RosenbrockDAE.init` makes it
-consistent (f(x0, z0, u0) = 0, :func:`formulations.consistent.consistent_state_derivative`).
+consistent (f(x0, z0, u0) = 0, :func:`formulations.forms.consistent.consistent_state_derivative`).
 A method is its coefficients (``gamma``, ``a``, ``c``, ``m``, ``alpha``, ``gamma_t``).
 """
 

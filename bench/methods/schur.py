@@ -2,7 +2,7 @@
 
 The iteration matrix G = c_x df/dx + c_xdot df/dxdot of a problem's implicit form
 (states x = [q, v, s]: coordinates, their velocities, the muscles' states) has three
-structures a general sparse solver does not see (``formulations.forms.build_implicit``):
+structures a general sparse solver does not see (``formulations.forms.builders.build_implicit``):
 
 - the q rows are q' - v = 0: G_qq is diagonal and G_qs = 0;
 - each muscle's residual involves only its own states: G_ss is block diagonal, one block

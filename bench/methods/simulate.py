@@ -20,8 +20,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mskbench.formulations.ccompile import compiler_available
-from mskbench.formulations.kernels import KernelUnavailable, form_kernels
+from mskbench.formulations.kernels.compiler import compiler_available
+from mskbench.formulations.kernels.library import KernelUnavailable, form_kernels
 
 from . import compiled
 from .base import StepCounters, check_step

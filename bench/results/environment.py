@@ -10,7 +10,7 @@ import subprocess
 from importlib import metadata
 from pathlib import Path
 
-from mskbench.formulations.ccompile import CompilerUnavailable, compiler_command, compiler_identity
+from mskbench.formulations.kernels.compiler import CompilerUnavailable, compiler_command, compiler_identity
 
 PACKAGES = ("mskbench", "casadi", "mujoco", "numpy", "scipy", "pandas", "matplotlib",
             "pytest-benchmark", "opensim")

@@ -58,11 +58,11 @@ def module_source_hash(module_name: str) -> str:
 
 #: Modules every case depends on (the store is not one: it records, it computes nothing).
 COMMON = ("mskbench.bench.sweeps.case", "mskbench.bench.sweeps.execute", "mskbench.bench.sweeps.references", "mskbench.bench.sweeps.summary",
-          "mskbench.formulations.forms", "mskbench.formulations.skeleton", "mskbench.formulations.muscles.degroote2016",
-          "mskbench.formulations.muscles.spagele", "mskbench.formulations.problem", "mskbench.formulations.scenario", "mskbench.reference.certified")
-IMPORT = ("mskbench.formulations.mjcf_import", "mskbench.formulations.muscles.mujoco_muscle", "mskbench.formulations.skeleton3d",
-          "mskbench.formulations.coupled",
-          "mskbench.formulations.scenarios", "mskbench.formulations.equilibrium", "mskbench.formulations.problems.chain",
+          "mskbench.formulations.forms.builders", "mskbench.formulations.skeletons.planar", "mskbench.formulations.muscles.degroote2016",
+          "mskbench.formulations.muscles.spagele", "mskbench.formulations.model.problem", "mskbench.formulations.model.scenario", "mskbench.reference.certified")
+IMPORT = ("mskbench.formulations.mjcf_import.importer", "mskbench.formulations.muscles.mujoco_muscle", "mskbench.formulations.skeletons.tree",
+          "mskbench.formulations.skeletons.coupled",
+          "mskbench.formulations.forms.default_scenarios", "mskbench.formulations.forms.equilibrium", "mskbench.formulations.problems.chain",
           "mskbench.formulations.catalog")
 
 
@@ -150,8 +150,8 @@ def _file_hash(path: str) -> str:
 HARNESS = ("mskbench.bench.harness.engine", "mskbench.bench.harness.executor", "mskbench.bench.sweeps.execute", "mskbench.bench.sweeps.references",
            "mskbench.bench.sweeps.summary", "mskbench.bench.sweeps.case")
 #: C sources of the compiled backend.
-C_SOURCES = ("bench/methods/driver.c", "bench/methods/mujoco_loop.c", "formulations/msk_kernel.h",
-             "formulations/mujoco_callbacks.c", "formulations/mujoco_tendon_callbacks.c")
+C_SOURCES = ("bench/methods/driver.c", "bench/methods/mujoco_loop.c", "formulations/kernels/msk_kernel.h",
+             "formulations/mujoco/mujoco_callbacks.c", "formulations/mujoco/mujoco_tendon_callbacks.c")
 
 
 def sweep_components(sweep) -> dict:
@@ -163,7 +163,7 @@ def sweep_components(sweep) -> dict:
                 "mskbench.bench.methods.linear_solver", *COMMON, *HARNESS}
     files = []
     if sweep.backend != "vm":
-        modules |= {"mskbench.bench.methods.compiled", "mskbench.formulations.kernels", "mskbench.formulations.ccompile"}
+        modules |= {"mskbench.bench.methods.compiled", "mskbench.formulations.kernels.library", "mskbench.formulations.kernels.compiler"}
         files += [BENCH.parent / f for f in C_SOURCES]
     out = {}
     if is_imported(sweep.problem):
@@ -172,7 +172,7 @@ def sweep_components(sweep) -> dict:
         out[f"model:{sweep.problem}"] = problem.model_key[:12]
         files.append(Path(problem.source))
         if sweep.form == "mujoco":
-            modules.add("mskbench.formulations.mujoco_mjcf")
+            modules.add("mskbench.formulations.mujoco.imported")
     else:
         modules.add(_problem_module(sweep.problem))
         if sweep.problem in DATA_PROBLEMS:  # its own readers and its data files are under test
@@ -180,7 +180,7 @@ def sweep_components(sweep) -> dict:
             modules |= set(mod.COMPONENTS)
             files += [Path(f) for f in mod.data_files()]
         if sweep.form == "mujoco":
-            modules |= {"mskbench.formulations.mujoco_form", "mskbench.formulations.mjcf"}
+            modules |= {"mskbench.formulations.mujoco.builtin", "mskbench.formulations.mujoco.mjcf"}
     files += [f for f in (_file_of(m) for m in sorted(modules)) if f is not None]
     for f in files:
         out[_relative(f)] = _file_hash(str(f))

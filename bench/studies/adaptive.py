@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass
 
 from mskbench.formulations.catalog import cached_form, default_scenario, get_problem
-from mskbench.formulations.external import DataUnavailable
+from mskbench.formulations.support.external import DataUnavailable
 
 from ..methods.adaptive import ADAPTIVE_METHODS, TOLERANCES, solve_adaptive
 from ..results.store import ResultRow

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mskbench.formulations.catalog import cached_form, get_problem
-from mskbench.formulations.external import DataUnavailable
+from mskbench.formulations.support.external import DataUnavailable
 from mskbench.formulations.problems import das3
 
 from ..methods.adaptive import MATLAB_DEFAULTS, solve_adaptive

@@ -33,12 +33,13 @@ import numpy as np
 
 from mskbench.formulations.collocation import CollocationSolver
 from mskbench.formulations.muscles.opensim_dgf2016 import OPENSIM_DGF2016_CURVES
-from mskbench.formulations.redundancy import DataUnavailable, arbitrary_guess, load_redundancy_data, redundancy_problem
-from mskbench.formulations.redundancy.data import rms
-from mskbench.formulations.redundancy.moco import (OpenSimUnavailable, activation_cross_check, run_moco_inverse,
-                                          solution_controls)
-from mskbench.formulations.redundancy.opensim_inputs import opensim_redundancy_data
-from mskbench.formulations.redundancy.problems import GAIT10DOF18MUSC, data_directory
+from mskbench.formulations.ocp.redundancy import (DataUnavailable, arbitrary_guess, load_redundancy_data,
+    redundancy_problem)
+from mskbench.formulations.ocp.redundancy.data import rms
+from mskbench.formulations.ocp.redundancy.moco import (OpenSimUnavailable, activation_cross_check, run_moco_inverse,
+    solution_controls)
+from mskbench.formulations.ocp.redundancy.opensim_inputs import opensim_redundancy_data
+from mskbench.formulations.ocp.redundancy.problems import GAIT10DOF18MUSC, data_directory
 
 from .base import Study, row
 

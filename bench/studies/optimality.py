@@ -31,12 +31,13 @@ import numpy as np
 
 from mskbench.formulations.collocation import SCHEMES, CollocationSolver, OptimalControlProblem
 from mskbench.formulations.muscles.degroote2016 import DEGROOTE2016_CURVES
-from mskbench.formulations.redundancy import DataUnavailable, arbitrary_guess, load_redundancy_data, redundancy_problem
-from mskbench.formulations.redundancy.data import rms
-from mskbench.formulations.redundancy.problem import static_optimization
+from mskbench.formulations.ocp.redundancy import (DataUnavailable, arbitrary_guess, load_redundancy_data,
+    redundancy_problem)
+from mskbench.formulations.ocp.redundancy.data import rms
+from mskbench.formulations.ocp.redundancy.problem import static_optimization
 
-from mskbench.formulations.kick_time_optimal import build as build_time_optimal_kick
-from mskbench.formulations.kick_time_optimal import linear_guess
+from mskbench.formulations.ocp.kick_time_optimal import build as build_time_optimal_kick
+from mskbench.formulations.ocp.kick_time_optimal import linear_guess
 
 from .base import Study, row
 

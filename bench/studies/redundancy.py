@@ -35,10 +35,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from mskbench.formulations.collocation import CollocationSolver
-from mskbench.formulations.redundancy import (DataUnavailable, arbitrary_guess, hot_start_guess,
-                                     load_redundancy_data, redundancy_problem)
-from mskbench.formulations.redundancy.data import rms
-from mskbench.formulations.redundancy.problem import reserve_torques
+from mskbench.formulations.ocp.redundancy import (DataUnavailable, arbitrary_guess, hot_start_guess,
+    load_redundancy_data, redundancy_problem)
+from mskbench.formulations.ocp.redundancy.data import rms
+from mskbench.formulations.ocp.redundancy.problem import reserve_torques
 
 from ..results.store import ResultRow
 from .base import Study

@@ -11,7 +11,7 @@ models), one case ``scaling/<problem>`` records
   peaks, their machine code and what bounds them (:mod:`bench.methods.roofline`); with
   ``compare_ad`` the same for the kernels of CasADi's AD of the whole residual, side by
   side, and the structured kernels' costs with the polynomial paths as straight-line code
-  instead of tables (``*_code``, :mod:`formulations.path_kernel`); for an MJCF model, MuJoCo's own ``mj_step`` split by its timers
+  instead of tables (``*_code``, :mod:`formulations.kernels.path_tables`); for an MJCF model, MuJoCo's own ``mj_step`` split by its timers
   (:func:`bench.methods.overhead.mujoco_step_split`), in the same run;
 - kernel costs, each alone on the compiled backend at the scenario's initial state
   (:func:`bench.methods.overhead.kernel_costs`, medians of ``repeats`` samples): the
@@ -32,9 +32,9 @@ import time
 from dataclasses import dataclass
 
 from mskbench.formulations.catalog import cached_form, get_problem
-from mskbench.formulations.external import DataUnavailable
-from mskbench.formulations.forms import build_implicit
-from mskbench.formulations.kernels import form_kernels
+from mskbench.formulations.support.external import DataUnavailable
+from mskbench.formulations.forms.builders import build_implicit
+from mskbench.formulations.kernels.library import form_kernels
 
 from ..methods import overhead, roofline
 from ..results.store import ResultRow

@@ -30,13 +30,13 @@ import statistics
 import traceback
 from dataclasses import dataclass
 
-from mskbench.formulations.ccompile import CompilerUnavailable
+from mskbench.formulations.kernels.compiler import CompilerUnavailable
 from mskbench.formulations.collocation import CollocationSolver, transcribe
 from mskbench.formulations.collocation.solvers import NLP_SOLVERS, SolverUnavailable, get_solver
-from mskbench.formulations.external import DataUnavailable
-from mskbench.formulations.kick_time_optimal import build as build_time_optimal_kick
-from mskbench.formulations.kick_time_optimal import linear_guess
-from mskbench.formulations.redundancy import arbitrary_guess, load_redundancy_data, redundancy_problem
+from mskbench.formulations.support.external import DataUnavailable
+from mskbench.formulations.ocp.kick_time_optimal import build as build_time_optimal_kick
+from mskbench.formulations.ocp.kick_time_optimal import linear_guess
+from mskbench.formulations.ocp.redundancy import arbitrary_guess, load_redundancy_data, redundancy_problem
 
 from .base import Study, row
 
@@ -48,7 +48,7 @@ REFERENCE_SOLVER = "ipopt"
 @dataclass(frozen=True)
 class SolverStudy(Study):
     kind = "solvers"  # its rows are of kind study:solvers
-    #: ``kick_time_optimal`` or a redundancy problem of :mod:`formulations.redundancy.problems`.
+    #: ``kick_time_optimal`` or a redundancy problem of :mod:`formulations.ocp.redundancy.problems`.
     problem: str = "kick_time_optimal"
     forms: tuple = ("explicit", "implicit")
     schemes: tuple = ("trapezoidal",)

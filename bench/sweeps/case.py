@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from mskbench.formulations.catalog import default_scenario, scenario_duration
-from mskbench.formulations.mujoco_base import VARIANTS
+from mskbench.formulations.mujoco.base import VARIANTS
 
 from ..methods import check_backend, check_step, require_form
 

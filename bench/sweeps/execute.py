@@ -16,7 +16,7 @@ from dataclasses import replace
 import numpy as np
 
 from mskbench.formulations.catalog import cached_form, get_problem
-from mskbench.formulations.problem import COORDINATE_UNITS
+from mskbench.formulations.model.problem import COORDINATE_UNITS
 
 from ..methods import get_integrator, method_class, overhead, simulate
 from ..results.store import ResultRow
@@ -52,7 +52,7 @@ def angle_errors_deg(result, ref) -> tuple[float, float]:
 def coordinate_errors(result, ref, kinds) -> dict:
     """{kind: (RMS, max |error|)} of ``result`` against ``ref`` over the coordinates of each
     kind present: rotations in deg, translations (slide joints) in mm
-    (:data:`~formulations.problem.COORDINATE_UNITS`).
+    (:data:`~formulations.model.problem.COORDINATE_UNITS`).
     ``kinds`` is the problem's ``coordinate_kinds``, in the order of ``ref.angle_indices``."""
     t, x = _on_grid(result, ref)
     idx = list(ref.angle_indices)

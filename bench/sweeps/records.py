@@ -7,8 +7,8 @@ import mujoco
 import numpy as np
 
 from mskbench.formulations.catalog import cached_form, default_scenario, get_problem
-from mskbench.formulations.kernels import KernelUnavailable, form_kernels
-from mskbench.formulations.mjcf_import import muscle_mapping
+from mskbench.formulations.kernels.library import KernelUnavailable, form_kernels
+from mskbench.formulations.mjcf_import.muscles import muscle_mapping
 
 from ..methods import overhead
 from ..methods.linear_solver import MEASURED_SOLVERS, measured_linear_solver

@@ -14,7 +14,7 @@ import os
 from dataclasses import dataclass, field
 
 from mskbench.formulations.catalog import cached_form, get_problem
-from mskbench.formulations.problem import COORDINATE_UNITS
+from mskbench.formulations.model.problem import COORDINATE_UNITS
 from mskbench.reference import ReferenceCache, ReferenceSettings, certified_reference
 
 from ..results.store import ResultRow

@@ -43,11 +43,12 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from mskbench.formulations.kernels import NO_KERNELS
-from mskbench.formulations.mjcf_import import (JUMP_MM, clear_callbacks, model_file_problem, mujoco_message,
-                                      non_finite_numbers, path_jumps, read_spec)
-from mskbench.formulations.mujoco_base import MuJoCoModelForm
-from mskbench.formulations.scenario import ExcitationSchedule, Scenario
+from mskbench.formulations.kernels.library import NO_KERNELS
+from mskbench.formulations.mjcf_import.fitting import JUMP_MM, path_jumps
+from mskbench.formulations.mjcf_import.spec import clear_callbacks, model_file_problem, non_finite_numbers, read_spec
+from mskbench.formulations.mjcf_import.errors import mujoco_message
+from mskbench.formulations.mujoco.base import MuJoCoModelForm
+from mskbench.formulations.model.scenario import ExcitationSchedule, Scenario
 from mskbench.reports.format import at_least as _edge
 
 from ..methods import METHODS, simulate
@@ -71,7 +72,7 @@ class MJCFError(ValueError):
 
 @dataclass(eq=False)
 class UserMJCFForm(MuJoCoModelForm):
-    """A user's compiled MJCF model as a MuJoCo form (:mod:`formulations.mujoco_base`): its
+    """A user's compiled MJCF model as a MuJoCo form (:mod:`formulations.mujoco.base`): its
     state is MuJoCo's own (qpos, qvel, act), its muscles MuJoCo's, and it has no callbacks."""
 
     name: str
@@ -237,7 +238,7 @@ THRESHOLDS = {
     "moment_arm_m": (1e-4, "m", "virtual work: MuJoCo's actuator_moment is d(actuator_length)/dq; "
                      "central differences with h = 1e-6 rad err by ~1e-12 m on a smooth path, so 0.1 mm "
                      "means a wrong moment arm or a path discontinuity (wrapping side switch)"),
-    "jump_mm": (JUMP_MM, "mm", "as the import's (formulations.mjcf_import.JUMP_MM): a length change "
+    "jump_mm": (JUMP_MM, "mm", "as the import's (formulations.mjcf_import.fitting.JUMP_MM): a length change "
                 "between two nearby postures this much beyond what the moment arms predict (trapezoidal "
                 "rule, good to ~1e-3 mm on smooth paths) is a jump in the path (a wrapping switch)"),
     "range_tolerance": (0.05, "of the range", "MuJoCo's own lengthrange computation converges to "
@@ -281,13 +282,10 @@ def _muscles(model) -> list[int]:
 
 def _couplings(model) -> list[tuple[int, int, np.ndarray]]:
     """(dependent joint, independent joint or -1, polynomial coefficients) of every active
-    joint coupling (``mjEQ_JOINT``): q1 - q1_0 = c0 + c1 d + ... + c4 d^4, d = q2 - q2_0,
-    q_0 MuJoCo's qpos0 (engine_core_constraint.c)."""
-    out = []
-    for e in range(model.neq):
-        if model.eq_active0[e] and int(model.eq_type[e]) == int(mujoco.mjtEq.mjEQ_JOINT):
-            out.append((int(model.eq_obj1id[e]), int(model.eq_obj2id[e]), np.array(model.eq_data[e, :5], float)))
-    return out
+    joint coupling (``mjEQ_JOINT``, read by :func:`couplings_from_mujoco`): q1 - q1_0 = c0 +
+    c1 d + ... + c4 d^4, d = q2 - q2_0, q_0 MuJoCo's qpos0 (engine_core_constraint.c)."""
+    return [(c.dependent_id, c.independent_id, np.array(c.coefficients, float))
+            for c in couplings_from_mujoco(model, refuse_others=False)]
 
 
 def on_couplings(model, q) -> np.ndarray:
@@ -412,7 +410,7 @@ def path_checks(form, samples) -> tuple[list, list]:
 
 def continuity_checks(form, seed: int = 0) -> list:
     """Every muscle's path continuous over the independent joints' ranges (on the coupled
-    manifold): :func:`formulations.mjcf_import.path_jumps` on MuJoCo's own actuator lengths
+    manifold): :func:`formulations.mjcf_import.fitting.path_jumps` on MuJoCo's own actuator lengths
     and moment arms, the jump named with its size and the posture midway across it."""
     m = form.model
     d = mujoco.MjData(m)

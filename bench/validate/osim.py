@@ -4,7 +4,7 @@ OpenSim model and trial before a release.
 The battery (every threshold and its source is in :data:`THRESHOLDS` and in the report):
 
 ``inputs``
-    OpenSim's inverse dynamics on the trial (``opensim_id_worker.py``, in its own process:
+    OpenSim's inverse dynamics on the trial (``formulations/opensim/id_worker.py``, in its own process:
     opensim and casadi cannot share one) with the muscles' lengths, speeds and moment arms.
 ``span``
     Every muscle spans a chosen coordinate (moment arm above ``span_m`` somewhere in the
@@ -57,11 +57,10 @@ import numpy as np
 from mskbench.formulations.collocation import CollocationSolver
 from mskbench.formulations.muscles.curve_checks import check_curve
 from mskbench.formulations.muscles.degroote2016 import DEGROOTE2016_CURVES
-from mskbench.formulations.redundancy import arbitrary_guess, redundancy_problem
-from mskbench.formulations.redundancy.data import read_opensim_table, rms
-from mskbench.formulations.redundancy.opensim_inputs import check_request, opensim_validation_inputs
-from mskbench.formulations.redundancy.problem import (MuscleSet, excitations, hot_start_guess,
-                                             reserve_torques)
+from mskbench.formulations.ocp.redundancy import arbitrary_guess, redundancy_problem
+from mskbench.formulations.ocp.redundancy.data import read_opensim_table, rms
+from mskbench.formulations.ocp.redundancy.opensim_inputs import check_request, opensim_validation_inputs
+from mskbench.formulations.ocp.redundancy.problem import MuscleSet, excitations, hot_start_guess, reserve_torques
 
 from ..studies.optimality import PostOptimalityStudy
 from .checks import Check, GroupClock, check_rows, checks_json, headline, skipped

@@ -27,7 +27,7 @@
     The NLP's functions (objective, constraints, their gradient, Jacobian and the Hessian
     of the Lagrangian) generated as C by CasADi, compiled with the system compiler at -O1
     and loaded back (``nlpsol`` from the shared library). Libraries are cached by a hash of
-    their source (:mod:`formulations.ccompile`), so a second build of the same NLP compiles
+    their source (:mod:`formulations.kernels.compiler`), so a second build of the same NLP compiles
     nothing; the compile time is recorded apart from the solve.
 ``auto``
     ``jit`` from :data:`JIT_FROM_VARIABLES` free variables where a compiler exists, else
@@ -48,7 +48,7 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 
-from .. import ccompile
+from ..kernels import compiler
 
 
 class SolverUnavailable(RuntimeError):
@@ -135,7 +135,7 @@ def resolve_compile(mode: str, n_variables: int) -> str:
         raise ValueError(f"unknown compile mode {mode!r}; valid modes: {', '.join(COMPILE_MODES)}")
     if mode != "auto":
         return mode
-    return "jit" if n_variables >= JIT_FROM_VARIABLES and ccompile.compiler_available() else "none"
+    return "jit" if n_variables >= JIT_FROM_VARIABLES and compiler.compiler_available() else "none"
 
 
 def plugin_options(s: NlpSolver, options: dict, time_limit: float | None) -> dict:
@@ -173,7 +173,7 @@ class CompiledNlp:
 def compiled_nlpsol(label: str, plugin: str, nlp: dict, options: dict) -> CompiledNlp:
     """``nlpsol`` with the NLP's functions generated as C, compiled once (cached) and loaded.
 
-    Raises :class:`~formulations.ccompile.CompilerUnavailable` without a working compiler.
+    Raises :class:`~formulations.kernels.compiler.CompilerUnavailable` without a working compiler.
     """
     t0 = time.perf_counter()
     proto = ca.nlpsol(label, plugin, nlp, dict(options, print_time=False))
@@ -188,7 +188,7 @@ def compiled_nlpsol(label: str, plugin: str, nlp: dict, options: dict) -> Compil
     generate_s = time.perf_counter() - t0
     # -O1: gcc's -O2 took 1.7x as long on these sources for no faster solve (kick, 60
     # points: 4.9 vs 8.4 s to compile, 0.178 vs 0.179 s to solve).
-    built = ccompile.build_library(f"{label}-nlp", {f"{label}.c": code},
+    built = compiler.build_library(f"{label}-nlp", {f"{label}.c": code},
                                    flags=("-O1", "-ffp-contract=off", "-fPIC", "-shared"))
     solver = ca.nlpsol(label, plugin, str(built.path), dict(options, print_time=False))
     return CompiledNlp(solver, generate_s, built.compile_s, built.from_cache)

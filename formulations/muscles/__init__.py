@@ -6,7 +6,7 @@ CasADi-differentiable functions (see :mod:`formulations.muscles.base` for the co
 - :mod:`~formulations.muscles.spagele` — Spägele's model as in Stelzer & von Stryk (paper 002).
 """
 
-from .base import MuscleModel, check_finite_fields
+from .base import MuscleModel
 from .degroote2016 import DEGROOTE2016_CURVES, DeGrooteCurves, DeGrooteMuscle
 from .opensim_dgf2016 import OPENSIM_DGF2016_CURVES, opensim_muscle, opensim_tendon_stiffness
 from .spagele import SpageleMuscle
@@ -21,7 +21,7 @@ MUSCLE_MODELS = {
 }
 
 __all__ = [
-    "MuscleModel", "check_finite_fields", "DeGrooteCurves", "DeGrooteMuscle",
+    "MuscleModel", "DeGrooteCurves", "DeGrooteMuscle",
     "DEGROOTE2016_CURVES", "OPENSIM_DGF2016_CURVES", "opensim_muscle",
     "opensim_tendon_stiffness", "SpageleMuscle", "MUSCLE_MODELS",
 ]

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from .base import check_finite_fields
+from ..support.validation import check_finite_fields
 
 WIDTH = 0.56        # width of the CE force-length curve, Lceopt
 GMAX = 1.5          # maximum eccentric force, Fmax

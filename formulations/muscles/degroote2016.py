@@ -32,7 +32,7 @@ from functools import cached_property
 
 import casadi as ca
 
-from .base import check_finite_fields
+from ..support.validation import check_finite_fields
 
 
 @dataclass(frozen=True)

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from .base import check_finite_fields
+from ..support.validation import check_finite_fields
 
 
 @dataclass(frozen=True)

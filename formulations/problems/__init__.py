@@ -9,7 +9,7 @@
 - :mod:`~formulations.problems.myosuite` — MyoSuite's models by name (``myoelbow``,
   ``myohand``, ``myoarm``, ``myolegs``; they need ``--data``).
 
-A module defines its problem (a ``build() -> Problem`` from :mod:`formulations.problem`'s
+A module defines its problem (a ``build() -> Problem`` from :mod:`formulations.model.problem`'s
 types) and nothing else: the names are given in :mod:`formulations.catalog`, which also
 builds and caches the forms. Add a problem by writing its module and one line in
 :data:`formulations.catalog.PROBLEMS`.

@@ -30,9 +30,10 @@ import os
 from functools import lru_cache
 from pathlib import Path
 
-from ..ccompile import cache_directory
-from ..mjcf_import import ImportOptions, import_mjcf
-from ..scenarios import with_default_scenarios
+from ..support.cache import cache_directory
+from ..mjcf_import.options import ImportOptions
+from ..mjcf_import.importer import import_mjcf
+from ..forms.default_scenarios import with_default_scenarios
 
 
 def chain_mjcf(n_segments: int, muscles_per_joint: int) -> str:
@@ -82,7 +83,7 @@ def chain_mjcf(n_segments: int, muscles_per_joint: int) -> str:
 def chain_path(n_segments: int, muscles_per_joint: int) -> Path:
     """Where the chain's MJCF is written (the kernel cache's sibling ``models``)."""
     text = chain_mjcf(n_segments, muscles_per_joint)
-    path = cache_directory().parent / "models" / f"chain_n{n_segments}_m{muscles_per_joint}.xml"
+    path = cache_directory("models") / f"chain_n{n_segments}_m{muscles_per_joint}.xml"
     if not path.exists() or path.read_text() != text:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(".tmp")

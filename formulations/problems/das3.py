@@ -3,7 +3,7 @@ states), built from the DAS3 project's files (dasproject/DAS3, Apache-2.0, commi
 d6f2ff0; needs ``--data``: ``<data>/das3/``).
 
 - Skeleton: ``das3.osim`` read once by OpenSim in its own process
-  (:mod:`formulations.opensim_skeleton`): thorax fixed, the clavicle, scapula, humerus,
+  (:mod:`formulations.opensim.skeleton`): thorax fixed, the clavicle, scapula, humerus,
   ulna, radius and hand on eleven CustomJoint rotations (SC_y/z/x, AC_y/z/x, GH_y/z/yy,
   EL_x, PS_y), each a hinge; the equations are the tree's recursive Newton-Euler in
   CasADi (checked against OpenSim's mass matrix and inverse dynamics by the tests).
@@ -47,15 +47,15 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from ..ccompile import cache_root, check_cache_root
-from ..equilibrium import static_equilibrium
-from ..external import DATA_ENV, DataUnavailable
-from ..forms import build_implicit
+from ..support.cache import cache_directory, check_cache_root
+from ..forms.equilibrium import static_equilibrium
+from ..support.external import DATA_ENV, DataUnavailable
+from ..forms.builders import build_implicit
 from ..muscles.das3_muscle import DAS3Muscle
-from ..opensim_skeleton import read_opensim_model, station, tree_from_opensim
-from ..paths import PolynomialPath
-from ..problem import Actuator, MusclePath, Problem, as_list
-from ..scenario import ExcitationSchedule, Scenario
+from ..opensim.skeleton import read_opensim_model, station, tree_from_opensim
+from ..model.paths import PolynomialPath
+from ..model.problem import Actuator, MusclePath, Problem, as_list
+from ..model.scenario import ExcitationSchedule, Scenario
 
 #: das3_mex_template.c, Initialize: joint moment parameters (the template's values).
 K1, K2, B_JOINT = 1.0, 5000.0, 1.0
@@ -74,8 +74,8 @@ SCENARIOS = {"paper000": EXPERIMENT["duration"], "paper000_short": EXPERIMENT["s
 
 FILES = {"model": "das3.osim", "paths": "build/tmp/musclepoly.txt"}
 #: The modules this problem is built by (a run's components, beside this one).
-COMPONENTS = ("mskbench.formulations.muscles.das3_muscle", "mskbench.formulations.opensim_skeleton",
-              "mskbench.formulations.opensim_model_worker", "mskbench.formulations.skeleton3d")
+COMPONENTS = ("mskbench.formulations.muscles.das3_muscle", "mskbench.formulations.opensim.skeleton",
+              "mskbench.formulations.opensim.model_worker", "mskbench.formulations.skeletons.tree")
 
 
 def data_files(data_dir: str | None = None) -> list[Path]:
@@ -285,7 +285,7 @@ def _rest(problem: Problem, guess: tuple) -> tuple:
     implicit = build_implicit(problem)
     key = hashlib.sha256(implicit.residual.serialize().encode()
                          + np.asarray(guess, float).tobytes()).hexdigest()[:20]
-    path = cache_root() / "das3" / f"equilibrium-{key}.json"
+    path = cache_directory("das3") / f"equilibrium-{key}.json"
     try:
         kept = json.loads(path.read_text())
         if len(kept["x"]) == len(guess) and all(math.isfinite(v) for v in kept["x"]):

@@ -33,8 +33,8 @@ from __future__ import annotations
 import casadi as ca
 
 from ..muscles.spagele import SpageleMuscle
-from ..problem import Actuator, MusclePath, Problem
-from ..skeleton import PlanarChain, Segment
+from ..model.problem import Actuator, MusclePath, Problem
+from ..skeletons.planar import PlanarChain, Segment
 
 # Segment data, paper 002 eq. 17 (mass kg, inertia about the joint kg m^2, com m, length m).
 THIGH = Segment("thigh", mass=8.692, inertia=0.480, com_distance=0.189, length=0.447)

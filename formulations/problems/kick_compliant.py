@@ -41,7 +41,7 @@ import math
 import numpy as np
 
 from ..muscles.degroote2016 import DeGrooteMuscle
-from ..problem import Problem
+from ..model.problem import Problem
 from . import kick
 
 #: (ratio l_s / l_opt, alpha_opt in rad) from gait2392, per kick muscle.

@@ -2,13 +2,13 @@
 or the ``myo-sim`` package).
 
 The four models of the scaling study, read from ``<data>/myo_sim/`` where ``<data>`` is
-``--data`` or ``MSKBENCH_DATA`` (:mod:`formulations.external`), or else from an installed
+``--data`` or ``MSKBENCH_DATA`` (:mod:`formulations.support.external`), or else from an installed
 ``myo-sim`` package (MyoSuite's models as shipped since 2026, 0.2.x: the elbow as its
 static XML, the hand, arm and legs composed with MjSpec by ``myo_sim.load_spec`` and
 written once into the cache as MJCF, keyed by myo-sim's version). myo-sim pins
 ``mujoco<4``; with mujoco 4 install it with ``pip install --no-deps myo-sim`` (its
 models compile with mujoco 4.2). Without either, :func:`myosuite_model` raises
-:class:`~formulations.external.DataUnavailable` and the suites record the model's cases
+:class:`~formulations.support.external.DataUnavailable` and the suites record the model's cases
 as skipped. ``myolegs`` has its pelvis welded (the free base), as the scaling study asks.
 """
 
@@ -18,10 +18,10 @@ import os
 import warnings
 from functools import lru_cache
 
-from ..ccompile import cache_root, check_cache_root
-from ..external import DATA_ENV, DataUnavailable
-from ..mjcf_import import import_mjcf
-from ..scenarios import with_default_scenarios
+from ..support.cache import cache_directory, check_cache_root
+from ..support.external import DATA_ENV, DataUnavailable
+from ..mjcf_import.importer import import_mjcf
+from ..forms.default_scenarios import with_default_scenarios
 
 #: MyoSuite models by name: file under ``myo_sim/``.
 MYOSUITE = {
@@ -52,7 +52,7 @@ def myo_sim_path(name: str) -> str | None:
     kind, key = MYO_SIM[name]
     if kind == "static":
         return str(myo_sim.get_xml_path(key))
-    out = cache_root() / "myo_sim" / str(myo_sim.__version__) / f"{key}.xml"
+    out = cache_directory("myo_sim") / str(myo_sim.__version__) / f"{key}.xml"
     if not out.is_file():
         check_cache_root()
         with warnings.catch_warnings():  # myo-sim's own "empty prefix" notes while composing

@@ -19,8 +19,8 @@ from __future__ import annotations
 import casadi as ca
 
 from ..muscles.degroote2016 import DeGrooteMuscle
-from ..problem import Actuator, MusclePath, Problem
-from ..skeleton import PlanarChain, Segment
+from ..model.problem import Actuator, MusclePath, Problem
+from ..skeletons.planar import PlanarChain, Segment
 
 FOREARM = Segment("forearm", mass=1.5, inertia=1.5 * 0.17 ** 2 + 0.0120, com_distance=0.17,
                   length=0.35)

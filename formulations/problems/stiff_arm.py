@@ -46,7 +46,7 @@ tests; the step sizes in the benchmark.
 
 Scenarios (paper 000's test)
   - ``ramp``: from the passive equilibrium (f(x, 0, 0) = 0, found by
-    :func:`formulations.equilibrium.static_equilibrium`), all excitations ramp to 1 at
+    :func:`formulations.forms.equilibrium.static_equilibrium`), all excitations ramp to 1 at
     0.2 s, hold to 2.0 s, switch off, run to 4.0 s;
   - ``ramp_short``: the same shape compressed to 0.2 s (ramp 0.05 s, hold to 0.1 s) for
     the quick suite.
@@ -60,10 +60,10 @@ from functools import lru_cache
 import casadi as ca
 
 from ..muscles.degroote2016 import DeGrooteMuscle
-from ..problem import Actuator, MusclePath, Problem
-from ..scenario import ExcitationSchedule, Scenario
-from ..scenarios import rest_state
-from ..skeleton import PlanarChain, Segment
+from ..model.problem import Actuator, MusclePath, Problem
+from ..model.scenario import ExcitationSchedule, Scenario
+from ..forms.default_scenarios import rest_state
+from ..skeletons.planar import PlanarChain, Segment
 
 GLENOID = (0.10, 0.04)  # humeral joint on the scapula (along, across), m: lateral of the pivot
 LEVER = Segment("clavicle_lever", mass=0.01, inertia=2e-8, com_distance=0.0, length=0.015)
@@ -182,7 +182,7 @@ MUSCLES = _muscles()
 
 @lru_cache(maxsize=None)
 def passive_equilibrium() -> tuple[tuple, str]:
-    """x_eq with f(x_eq, 0, 0) = 0 and how it was found (see formulations.equilibrium)."""
+    """x_eq with f(x_eq, 0, 0) = 0 and how it was found (see formulations.forms.equilibrium)."""
     x, info = rest_state(_problem_without_scenarios(), [0.0, 0.0, 0.0, 0.0])
     if not info["converged"]:
         raise RuntimeError(f"stiff_arm: passive equilibrium not found ({info})")

@@ -1,0 +1,188 @@
+"""Read an OpenSim model's skeleton and muscles, and evaluate its dynamics; run as a process.
+
+opensim and casadi cannot share a Python process, so this file imports only opensim,
+numpy and the standard library and is run by path:
+``python model_worker.py < request.json > reply.json``.
+
+Request (JSON on stdin)::
+
+    {"model": "path.osim", "samples": N, "seed": S, "spread": 0.25,
+     "stations": [["body", [x, y, z]], ...], "postures": [[q ...], ...]}
+
+Reply (JSON on stdout):
+
+- ``gravity``; ``bodies`` (name, mass, mass_center, inertia [Ixx Iyy Izz Ixy Ixz Iyz]);
+  ``joints`` (name, class, parent and child body, the parent and child offset frames as
+  4x4 transforms in their bodies, and for a CustomJoint its six transform axes: axis,
+  function class and parameters, coordinate names); ``coordinates`` (name, range,
+  default value); ``muscles`` (class, parameters, the bodies of the first and last path
+  points, the passive force-length curve's points); ``wrap_objects`` (body, class,
+  translation, rotation, dimensions).
+- ``samples``: N random states (q = default + spread * range * U(-1, 1), clipped to the
+  range; qd, qdd ~ N(0, 1)) drawn with ``seed`` (or q the given ``postures``), and at each: OpenSim's mass matrix
+  (``SimbodyMatterSubsystem.calcM``), inverse dynamics (``InverseDynamicsSolver`` with every
+  muscle's ``appliesForce`` off, so gravity only), every muscle's path length
+  (``Muscle.getLength``, wrapping included), each body's transform in ground and each
+  requested station's location in ground.
+"""
+
+import json
+import sys
+
+
+def _transform(t):
+    R, p = t.R(), t.p()
+    return [[R.get(i, j) for j in range(3)] + [p.get(i)] for i in range(3)] + [[0.0, 0.0, 0.0, 1.0]]
+
+
+def _vec(v, n=3):
+    return [float(v.get(i)) for i in range(n)]
+
+
+def _function(f, osim):
+    cls = f.getConcreteClassName()
+    if cls == "LinearFunction":
+        lf = osim.LinearFunction.safeDownCast(f)
+        return {"class": cls, "slope": lf.getSlope(), "intercept": lf.getIntercept()}
+    if cls == "Constant":
+        return {"class": cls, "value": osim.Constant.safeDownCast(f).getValue()}
+    return {"class": cls}
+
+
+def _structure(model, osim):
+    bodies = []
+    for b in model.getBodySet():
+        bodies.append({"name": b.getName(), "mass": b.getMass(), "mass_center": _vec(b.getMassCenter()),
+                       "inertia": _vec(b.get_inertia(), 6)})
+    joints = []
+    for j in model.getJointSet():
+        pf, cf = j.getParentFrame(), j.getChildFrame()
+        entry = {"name": j.getName(), "class": j.getConcreteClassName(),
+                 "parent": pf.findBaseFrame().getName(), "child": cf.findBaseFrame().getName(),
+                 "parent_offset": _transform(pf.findTransformInBaseFrame()),
+                 "child_offset": _transform(cf.findTransformInBaseFrame()),
+                 "coordinates": [j.get_coordinates(i).getName() for i in range(j.numCoordinates())]}
+        cj = osim.CustomJoint.safeDownCast(j)
+        if cj is not None:
+            st = cj.getSpatialTransform()
+            axes = []
+            for k in range(6):
+                ta = st.getTransformAxis(k)
+                names = ta.getCoordinateNamesInArray()
+                axes.append({"axis": _vec(ta.getAxis()), "function": _function(ta.getFunction(), osim),
+                             "coordinates": [names.getitem(i) for i in range(names.getSize())]})
+            entry["transform_axes"] = axes
+        joints.append(entry)
+    coords = [{"name": c.getName(), "range": [c.getRangeMin(), c.getRangeMax()],
+               "default": c.getDefaultValue(), "locked": bool(c.get_locked()),
+               "motion": str(c.getMotionType())} for c in model.getCoordinateSet()]
+    muscles = []
+    for m in model.getMuscles():
+        pts = m.getGeometryPath().getPathPointSet()
+        entry = {"name": m.getName(), "class": m.getConcreteClassName(),
+                 "max_isometric_force": m.getMaxIsometricForce(),
+                 "optimal_fiber_length": m.getOptimalFiberLength(),
+                 "tendon_slack_length": m.getTendonSlackLength(),
+                 "pennation_angle": m.getPennationAngleAtOptimalFiberLength(),
+                 "max_contraction_velocity": m.getMaxContractionVelocity(),
+                 "origin_body": pts.get(0).getParentFrame().findBaseFrame().getName(),
+                 "insertion_body": pts.get(pts.getSize() - 1).getParentFrame().findBaseFrame().getName()}
+        for prop in ("activation1", "activation2"):
+            if m.hasProperty(prop):
+                entry[prop] = float(m.getPropertyByName(prop).toString())
+        if m.hasProperty("passive_force_length_curve"):
+            spline = osim.SimmSpline.safeDownCast(m.getPropertyByName("passive_force_length_curve").getValueAsObject())
+            if spline is not None:
+                entry["passive_force_length_x"] = [spline.getX(i) for i in range(spline.getSize())]
+        muscles.append(entry)
+    wraps = []
+    for b in model.getBodySet():
+        for w in b.getWrapObjectSet():
+            def triple(name):
+                return [float(v) for v in w.getPropertyByName(name).toString().strip("()").split()]
+            wraps.append({"body": b.getName(), "name": w.getName(), "class": w.getConcreteClassName(),
+                          "translation": triple("translation"), "rotation": triple("xyz_body_rotation"),
+                          "dimensions": triple("dimensions") if w.hasProperty("dimensions") else []})
+    return {"gravity": _vec(model.getGravity()), "bodies": bodies, "joints": joints,
+            "coordinates": coords, "muscles": muscles, "wrap_objects": wraps}
+
+
+def _samples(model, osim, req, structure):
+    import numpy as np
+
+    postures = req.get("postures") or []
+    n = len(postures) or int(req.get("samples", 0))
+    if n <= 0:
+        return []
+    for m in model.getMuscles():
+        m.set_appliesForce(False)  # inverse dynamics of the skeleton under gravity alone
+    state = model.initSystem()
+    coords = list(model.getCoordinateSet())
+    nq = len(coords)
+    rng = np.random.default_rng(int(req.get("seed", 0)))
+    spread = float(req.get("spread", 0.25))
+    lo = np.array([c["range"][0] for c in structure["coordinates"]])
+    hi = np.array([c["range"][1] for c in structure["coordinates"]])
+    q0 = np.array([c["default"] for c in structure["coordinates"]])
+    matter = model.getMatterSubsystem()
+    solver = osim.InverseDynamicsSolver(model)
+    stations = req.get("stations", [])
+    out = []
+    for k in range(n):
+        q = np.clip(q0 + spread * (hi - lo) * rng.uniform(-1, 1, nq), lo, hi)
+        if postures:
+            q = np.asarray(postures[k], float)
+        qd, qdd = rng.normal(size=nq), rng.normal(size=nq)
+        for c, v, w in zip(coords, q, qd):
+            c.setValue(state, float(v), False)
+            c.setSpeedValue(state, float(w))
+        if model.getConstraintSet().getSize():
+            model.assemble(state)
+        model.realizeDynamics(state)
+        M = osim.Matrix()
+        matter.calcM(state, M)
+        udot = osim.Vector(nq, 0.0)
+        for i, v in enumerate(qdd):
+            udot.set(i, float(v))
+        tau = solver.solve(state, udot)
+        bodies = {b.getName(): _transform(b.getTransformInGround(state)) for b in model.getBodySet()}
+        where = []
+        for body, point in stations:
+            frame = model.getBodySet().get(body)
+            loc = frame.findStationLocationInGround(state, osim.Vec3(*point))
+            where.append(_vec(loc))
+        out.append({"q": q.tolist(), "qd": qd.tolist(), "qdd": qdd.tolist(),
+                    "mass_matrix": [[M.get(i, j) for j in range(nq)] for i in range(nq)],
+                    "inverse_dynamics": [tau.get(i) for i in range(nq)],
+                    "muscle_lengths": [m.getLength(state) for m in model.getMuscles()],
+                    "body_transforms": bodies, "stations": where})
+    return out
+
+
+def main() -> int:
+    import os
+
+    import opensim as osim
+
+    osim.Logger.removeFileSink()  # no opensim.log beside the caller
+    osim.Logger.setLevelString("warn")
+    req = json.load(sys.stdin)
+    path = req["model"]
+    if not os.path.isfile(path):
+        print(f"MSKBENCH-ERROR: model file {path!r} does not exist", file=sys.stderr)
+        return 2
+    try:
+        model = osim.Model(path)
+        model.initSystem()
+    except Exception as exc:  # OpenSim's own message names what it could not read
+        print(f"MSKBENCH-ERROR: OpenSim could not load {path!r}: {exc}", file=sys.stderr)
+        return 2
+    structure = _structure(model, osim)
+    structure["samples"] = _samples(model, osim, req, structure)
+    structure["opensim_version"] = osim.GetVersion() if hasattr(osim, "GetVersion") else osim.__version__
+    json.dump(structure, sys.stdout)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
