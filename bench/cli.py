@@ -15,13 +15,14 @@
 
 Bad input (unknown names, a non-positive step, an excitation outside [0, 1], an
 unwritable --out) is rejected before any work starts, with exit code 2. Each command is a
-module of :mod:`bench.commands`.
+module of :mod:`bench.commands`; only the module of the command given is imported.
 """
 
 from __future__ import annotations
 
 import argparse
 import errno
+import importlib
 import os
 import signal
 import sys
@@ -32,26 +33,41 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from . import commands  # noqa: E402
-from .harness.engine import RunInterrupted  # noqa: E402
-from .harness.executor import route_mujoco_warnings  # noqa: E402
 from .harness.options import UsageError  # noqa: E402
 from mskbench.formulations.support.cache import cache_root  # noqa: E402
 
-from .results.store import SHM_ROOM, DiskFull, StoreError  # noqa: E402
+
+DESCRIPTION = ("mskbench: a benchmark and verification suite for musculoskeletal simulation and optimal "
+               "control.\nOne problem in three forms (explicit ODE, implicit DAE, MuJoCo), every integrator and "
+               "transcription measured side by side.")
+EPILOG = ("exit codes: 0 pass, 1 fail (a regression, an error, a failed check), 2 bad input, 3 inconclusive,\n"
+          "130 interrupted. `mskbench COMMAND --help` for a command's options.")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The parser of every command of :data:`bench.commands.COMMANDS`."""
-    ap = argparse.ArgumentParser(prog="mskbench", description=__doc__.split("\n\n")[0])
+def _command_given(argv) -> str | None:
+    """The command named on the command line (its first word that is not an option)."""
+    return next((a for a in argv if not a.startswith("-")), None)
+
+
+def build_parser(argv=()) -> argparse.ArgumentParser:
+    """The parser of every command of :data:`bench.commands.COMMANDS`; the options of the one
+    named in ``argv`` (its module imported now: ``mskbench --help`` imports none)."""
+    ap = argparse.ArgumentParser(prog="mskbench", description=DESCRIPTION, epilog=EPILOG,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="command", required=True)
+    given = _command_given(argv)
     for command in commands.COMMANDS:
-        command.add_parser(sub)
-        sub.choices[command.NAME].set_defaults(func=command.run)
+        parser = sub.add_parser(command.name, help=command.help, description=command.help)
+        if command.name == given:
+            module = importlib.import_module(command.module)
+            module.add_arguments(parser)
+            parser.set_defaults(func=module.run)
     return ap
 
 
-def _full(folder) -> bool:
-    """Whether the filesystem holding ``folder`` (or its nearest existing parent) is full."""
+def _full(folder, room: int) -> bool:
+    """Whether the filesystem holding ``folder`` (or its nearest existing parent) has less
+    than ``room`` bytes free."""
     folder = os.path.abspath(folder)
     while not os.path.exists(folder) and os.path.dirname(folder) != folder:
         folder = os.path.dirname(folder)
@@ -59,19 +75,21 @@ def _full(folder) -> bool:
         st = os.statvfs(folder)
     except OSError:
         return False
-    return st.f_bavail * st.f_frsize < SHM_ROOM
+    return st.f_bavail * st.f_frsize < room
 
 
 def _os_error(exc: OSError, args) -> str:
     """One line for an OSError that ends a command: the file (or, where the error names
     none, the command's directories on a full device), what happened, the fix."""
+    from .results.store import SHM_ROOM, DiskFull  # deferred: the store loads pandas; --help does not
+
     if isinstance(exc, DiskFull):
         return str(exc)
     where = f"{exc.filename}: " if exc.filename else ""
     if exc.errno in (errno.ENOSPC, errno.EDQUOT):
         if not where:
             places = [p for p in (getattr(args, "out", None), getattr(args, "dest", None), str(cache_root()))
-                      if p and _full(p)]
+                      if p and _full(p, SHM_ROOM)]
             where = f"{', '.join(dict.fromkeys(places))}: " if places else ""
         return f"{where}no space left on the device; free space there or choose another --out directory"
     return f"{where}{exc.strerror or exc}"
@@ -92,9 +110,14 @@ def _empty_values(args) -> list[str]:
 
 
 def main(argv=None) -> int:
-    """Run one command; the exit code: 0, 1 (a failed run or check), 2 (bad input), 130
-    (interrupted)."""
-    args = build_parser().parse_args(argv)
+    """Run one command; the exit code: 0, 1 (a failed run or check), 2 (bad input), 3 (an
+    inconclusive run or check), 130 (interrupted)."""
+    args = build_parser(sys.argv[1:] if argv is None else argv).parse_args(argv)
+    # deferred: after parsing, so that --help and a bad command line load nothing heavy
+    from .harness.engine import RunInterrupted
+    from .harness.executor import route_mujoco_warnings  # deferred: as above
+    from .results.store import StoreError  # deferred: as above
+
     route_mujoco_warnings()  # not into MUJOCO_LOG.TXT in the working directory
     previous = signal.signal(signal.SIGTERM, _terminate) if argv is None else None
     try:
@@ -112,6 +135,9 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print(f"mskbench {args.command}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader went away (`mskbench list | head`): nothing to say
+        sys.stderr.close()
+        return 0
     except OSError as exc:  # a full disk, a file that cannot be written: one line, a failed run
         print(f"mskbench {args.command}: error: {_os_error(exc, args)}", file=sys.stderr)
         return 1

@@ -6,10 +6,11 @@ formatters and the figures' encoding); ``context.py`` (what a section reads: the
 (``core.py`` and one per kind of study); ``sections.py`` (:data:`SECTIONS`, the order);
 ``html.py`` (the page); ``validation.py`` (the release batteries' pages); ``export.py``
 (tables, figures and versions for a paper). Reports read data only: they import nothing of
-``bench``.
+``bench``, and the run's verdict is handed to them (``bench.results.verdict``), never
+decided here.
 """
 
-from .context import ReportSource, failed_by_error
+from .context import ReportSource
 from .html import render_report, write_report
 
-__all__ = ["render_report", "write_report", "ReportSource", "failed_by_error"]
+__all__ = ["render_report", "write_report", "ReportSource"]

@@ -92,18 +92,6 @@ def of_kind(table: pd.DataFrame, *kinds) -> pd.DataFrame:
     return table[table["kind"].isin(kinds)].copy()
 
 
-def failed_by_error(results: pd.DataFrame) -> pd.DataFrame:
-    """One row per case of a run that failed by an error (an exception, a crashed worker,
-    a model that could not be imported), not by a numerical outcome: unstable, not
-    converged and timed-out cases are results, and so is a reference that did not solve
-    (it is reported as uncertified)."""
-    if not len(results):
-        return results
-    kind = results["kind"] if "kind" in results else pd.Series("", index=results.index)
-    bad = results[(results["status"] == "failed") & ~kind.isin(["reference", "native_reference"])]
-    return bad.groupby("case_id", sort=False).first().reset_index()
-
-
 @dataclass
 class ReportContext:
     """One run as every section of its report sees it.
@@ -123,6 +111,9 @@ class ReportContext:
         Encodes a matplotlib figure for an ``<img src=...>`` (default: an inline PNG).
     legend : Legend
         The colour of each method, transcription and solver.
+    verdict : object or None
+        The run's verdict (``bench.results.verdict.Verdict``: ``outcome``, ``findings``),
+        decided by whoever writes the report; the report shows it and decides nothing.
     """
 
     source: ReportSource
@@ -132,12 +123,13 @@ class ReportContext:
     comparison: object = None
     png: Callable = png_data_uri
     legend: Legend = field(default_factory=Legend)
+    verdict: object = None
 
     @classmethod
     def of_run(cls, source: ReportSource, run_id: str, comparison=None, *, png: Callable = png_data_uri,
-               legend: Legend | None = None) -> ReportContext:
+               legend: Legend | None = None, verdict=None) -> ReportContext:
         return cls(source, run_id, source.run_info(run_id), case_table(source.results(run_id)), comparison,
-                   png, legend or Legend())
+                   png, legend or Legend(), verdict)
 
     @cached_property
     def sims(self) -> pd.DataFrame:

@@ -14,7 +14,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from .context import TABLE_METRICS, failed_by_error, of_kind  # noqa: E402
+from .context import TABLE_METRICS, of_kind  # noqa: E402
 from .format import table as html_table  # noqa: E402
 from .format import text, value  # noqa: E402
 from .optimality import VERDICT_NAMES  # noqa: E402
@@ -225,68 +225,55 @@ def comparison_section(ctx) -> str:
                    if rows else "")
 
 
-def _verdict(ctx) -> tuple[bool, list]:
-    """(passed, the verdict's items): regressions against the baseline, cases failed by an
-    error, uncertified references; passed when there are none."""
-    table, comparison = ctx.table, ctx.comparison
-    parts, bad = [], False
-    if comparison is not None:
-        reg = comparison.regressions
-        if len(reg):
-            bad = True
-            worst = reg.head(5)
-            parts.append(f"<li><a href='#comparison'><strong class='failed'>{len(reg)} regression(s)</strong></a> "
-                         f"against run {text(comparison.baseline)}: " + "; ".join(
-                             f"{text(r.case_id)} {text(r.metric)} ({text(r.note)})" for r in worst.itertuples())
-                         + (" ..." if len(reg) > 5 else "") + "</li>")
-        else:
-            parts.append(f"<li class='ok'>no regression against run {text(comparison.baseline)} "
-                         f"(<a href='#comparison'>comparison</a>)</li>")
-    else:
-        parts.append("<li>not compared with a baseline (<code>mskbench run --compare-to latest</code>)</li>")
-    failed = failed_by_error(table)
-    if len(failed):
-        bad = True
-        parts.append(f"<li><strong class='failed'>{len(failed)} case(s) failed by an error</strong>: " + "; ".join(
-            f"{text(r.case_id)}: {text(str(r.message).splitlines()[0] if r.message else '')}"
-            for r in failed.head(10).itertuples()) + (" ..." if len(failed) > 10 else "") + "</li>")
-    else:
-        parts.append("<li class='ok'>no case failed by an error</li>")
-    refs = ctx.of_kind("reference", "native_reference")
-    if len(refs):
-        unc = refs[refs.get("certified", pd.Series(np.nan, index=refs.index)) != 1]
-        if len(unc):
-            bad = True
-            parts.append(f"<li><a href='#references'><strong class='failed'>{len(unc)} reference(s) not "
-                         f"certified</strong></a>: " + "; ".join(
-                             f"{text(r.case_id)} ({text(str(r.message).splitlines()[0] if r.message else '')})"
-                             for r in unc.itertuples()) + " — errors against them are not certified</li>")
-        else:
-            parts.append(f"<li class='ok'>all {len(refs)} references certified "
-                         f"(<a href='#references'>references</a>)</li>")
-    sims = ctx.sims
-    if len(sims):
-        st = sims["status"].value_counts().to_dict()
-        expected = {k: v for k, v in st.items() if k in ("unstable", "not_converged")}
-        if expected:
-            parts.append("<li>" + ", ".join(f"{v} {k}" for k, v in expected.items())
-                         + " fixed-step cases: expected results of the stability sweeps, shown in the "
-                         "<a href='#stability'>figures</a> and <a href='#max-stable'>tables</a></li>")
-        if st.get("timeout"):
-            parts.append(f"<li>{st['timeout']} fixed-step case(s) timed out (see the "
-                         f"<a href='#results'>results</a>)</li>")
-    return not bad, parts
+def _finding_html(f) -> str:
+    """One finding of the run's verdict (``bench.results.verdict.Finding``) as a list item."""
+    def listed(limit, link=None):
+        return "; ".join(f"{text(case)}: {text(note)}" if not link else f"{text(case)} ({text(note)})"
+                         for case, note in f.cases[:limit]) + (" ..." if f.count > limit else "")
+
+    if f.kind == "regressions":
+        return (f"<li><a href='#comparison'><strong class='failed'>{f.count} regression(s)</strong></a> against "
+                f"run {text(f.detail)}: " + "; ".join(f"{text(c)} {text(n)}" for c, n in f.cases[:5])
+                + (" ..." if f.count > 5 else "") + "</li>")
+    if f.kind == "no_regression":
+        return (f"<li class='ok'>no regression against run {text(f.detail)} "
+                f"(<a href='#comparison'>comparison</a>)</li>")
+    if f.kind == "not_compared":
+        return "<li>not compared with a baseline (<code>mskbench run --compare-to latest</code>)</li>"
+    if f.kind == "failed":
+        return (f"<li><strong class='failed'>{f.count} case(s) failed by an error</strong>: {listed(10)}</li>")
+    if f.kind == "no_failure":
+        return "<li class='ok'>no case failed by an error</li>"
+    if f.kind == "uncertified":
+        return (f"<li><a href='#references'><strong class='inconclusive'>{f.count} reference(s) not "
+                f"certified</strong></a>: {listed(f.count, link=True)} — errors against them are not "
+                f"certified</li>")
+    if f.kind == "certified":
+        return f"<li class='ok'>all {f.count} references certified (<a href='#references'>references</a>)</li>"
+    if f.kind == "expected":
+        return (f"<li>{text(f.detail)} fixed-step cases: expected results of the stability sweeps, shown in the "
+                f"<a href='#stability'>figures</a> and <a href='#max-stable'>tables</a></li>")
+    if f.kind == "timeouts":
+        return f"<li>{f.count} fixed-step case(s) timed out (see the <a href='#results'>results</a>)</li>"
+    return f"<li>{text(f.kind)}: {f.count}</li>"
+
+
+#: The headline's word and style for each outcome of the verdict.
+_OUTCOME = {"PASS": "ok", "FAIL": "failed", "INCONCLUSIVE": "inconclusive"}
 
 
 def verdict_heading(ctx) -> str:
-    passed, _ = _verdict(ctx)
-    return "Verdict: " + ("<strong class='ok'>PASS</strong>" if passed else "<strong class='failed'>FAIL</strong>")
+    """``Verdict: PASS``, ``FAIL`` or ``INCONCLUSIVE``, as the run's verdict says."""
+    outcome = str(ctx.verdict.outcome)
+    return f"Verdict: <strong class='{_OUTCOME[outcome]}'>{text(outcome)}</strong>"
 
 
 def verdict_section(ctx) -> str:
-    """The run's verdict (see :func:`_verdict`): it is always shown."""
-    _, parts = _verdict(ctx)
-    return "<ul>" + "".join(parts) + "</ul>"
+    """The run's verdict (``bench.results.verdict``): what it found, each with its cases;
+    shown whenever the report was given one."""
+    if ctx.verdict is None:
+        return ""
+    return "<ul>" + "".join(_finding_html(f) for f in ctx.verdict.findings) + "</ul>"
 
 
 def headline_section(ctx) -> str:

@@ -24,7 +24,8 @@ body{font-family:system-ui,sans-serif;margin:2em;max-width:90em;color:#222}
 table{border-collapse:collapse;font-size:0.85em;margin:1em 0}
 th,td{border:1px solid #ccc;padding:0.25em 0.5em;text-align:right}
 tr.paper td,tr.paper th{background:#eee;color:#555}
-.skipped{color:#8a5a00}
+.skipped,.inconclusive{color:#8a5a00}
+.inconclusive{font-weight:bold}
 th{background:#f0f0f0} td.l,th.l{text-align:left}
 .ok{color:#176b1b}.unstable,.failed,.timeout,.not_converged{color:#a40000;font-weight:bold}
 figure{margin:1em 0} figcaption{font-size:0.85em;color:#555}
@@ -32,13 +33,15 @@ figure{margin:1em 0} figcaption{font-size:0.85em;color:#555}
 """
 
 
-def render_report(source: ReportSource, run_id: str, comparison=None, *, legend=(), png=png_data_uri) -> str:
+def render_report(source: ReportSource, run_id: str, comparison=None, *, legend=(), png=png_data_uri,
+                  verdict=None) -> str:
     """The report of ``run_id`` as an HTML string: every section of
     :data:`~reports.sections.SECTIONS` the run has results for, under its heading, and the
     navigation to them. ``legend``: series names in the order colours are handed out (the
     same order gives a method the same colour in every report); ``png``: how a figure is
-    encoded (default: an inline PNG)."""
-    ctx = ReportContext.of_run(source, run_id, comparison, png=png, legend=Legend(legend))
+    encoded (default: an inline PNG); ``verdict``: the run's verdict
+    (``bench.results.verdict.run_verdict``), shown first (without one, no verdict is shown)."""
+    ctx = ReportContext.of_run(source, run_id, comparison, png=png, legend=Legend(legend), verdict=verdict)
     body, nav = [], []
     for section in sections.SECTIONS:
         html = section.render(ctx)
@@ -55,11 +58,11 @@ def render_report(source: ReportSource, run_id: str, comparison=None, *, legend=
 
 
 def write_report(source: ReportSource, run_id: str, path: str | os.PathLike, comparison=None, *,
-                 legend=()) -> str:
+                 legend=(), verdict=None) -> str:
     """Write the report of ``run_id`` to ``path`` (atomically); returns the path. With a
     comparison (``bench.results.compare.Comparison``) the report includes it after the
-    headline."""
-    text_ = render_report(source, run_id, comparison, legend=legend)
+    headline; ``verdict`` as :func:`render_report`."""
+    text_ = render_report(source, run_id, comparison, legend=legend, verdict=verdict)
     tmp = os.fspath(path) + ".tmp"
     with open(tmp, "w", encoding="utf-8") as fh:
         fh.write(text_)

@@ -3,7 +3,6 @@ temporary repository holding a copy of this checkout, and bad revisions refused.
 
 from __future__ import annotations
 
-import os
 import shutil
 import subprocess
 import sys

@@ -185,13 +185,10 @@ def test_a_study_with_a_section_appears_in_the_report_and_its_navigation(tmp_pat
 
 COMMAND = '''
     """A user's command: ``mskbench hello``."""
-    NAME = "hello"
-    HELP = "say hello to the named problem"
 
 
-    def add_parser(sub):
-        p = sub.add_parser(NAME, help=HELP)
-        p.add_argument("--to", default="kick")
+    def add_arguments(parser):
+        parser.add_argument("--to", default="kick")
 
 
     def run(args):
@@ -204,10 +201,25 @@ def test_a_command_in_its_module_appears_in_help_and_runs(tmp_path, monkeypatch,
     from mskbench.bench import commands
 
     mod = _module(tmp_path, monkeypatch, "tmp_user_command", COMMAND)
-    monkeypatch.setattr(commands, "COMMANDS", commands.COMMANDS + (mod,))  # the one registry line
+    line = commands.Command("hello", mod.__name__, "say hello to the named problem")
+    monkeypatch.setattr(commands, "COMMANDS", commands.COMMANDS + (line,))  # the one registry line
     with pytest.raises(SystemExit) as exc:
         main(["--help"])
     assert exc.value.code == 0
     assert "say hello to the named problem" in capsys.readouterr().out
     assert main(["hello", "--to", "stiff_arm"]) == 0
     assert "hello, stiff_arm" in capsys.readouterr().out
+
+
+def test_help_imports_no_command():
+    """``mskbench --help`` loads no command module (and so none of the catalog, casadi or
+    pandas): the parser of a command is built only for the command given."""
+    import subprocess
+    import sys
+
+    code = ("import sys\nfrom mskbench.bench.cli import main\ntry:\n    main(['--help'])\nexcept SystemExit:\n"
+            "    pass\nheavy = sorted(m for m in sys.modules if m.split('.')[0] in ('casadi', 'pandas', 'mujoco', "
+            "'matplotlib', 'scipy') or m.startswith('mskbench.bench.commands.'))\nprint('loaded:', heavy)")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    assert "loaded: []" in proc.stdout, proc.stdout[-2000:]

@@ -1,6 +1,7 @@
 """The HTML report: escapes what comes from users, shows failures, renders without data."""
 
 from mskbench.bench.results.store import ResultRow, ResultsStore
+from mskbench.bench.results.verdict import run_verdict
 from mskbench.reports import render_report
 
 
@@ -15,7 +16,7 @@ def test_user_strings_are_escaped_and_failures_listed(tmp_path):
                                    "rms_error_deg", 0.01, "deg", "ok")])
         s.add_case(run, [ResultRow("bug-case", "kick", "explicit", "rk4", {"step_s": 0.002},
                                    "cpu_s", 0.0, "s", "failed", "RuntimeError: <broken>")])
-        html = render_report(s, run)
+        html = render_report(s, run, verdict=run_verdict(s.results(run)))
     assert "<script>" not in html and "&lt;script&gt;" in html
     assert "diverged &amp; &lt;gone&gt;" in html
     verdict = html[html.index("id='verdict'"):html.index("</ul>", html.index("id='verdict'"))]

@@ -24,16 +24,13 @@ from ..results.compare import compare_runs
 from ..results.environment import CHECKOUT
 from ..results.store import ResultsStore
 
-NAME = "bisect"
-HELP = "find the commit that made one case worse (as asv find)"
 
 #: A case id of a fixed-step sweep: problem/scenario/form[-variant]/method/h=step.
 _CASE = re.compile(r"(?P<problem>[^/]+)/(?P<scenario>[^/]+)/(?P<form>explicit|implicit|mujoco-matched|"
                    r"mujoco-native)/(?P<method>[^/]+)/h=(?P<step>[0-9.eE+-]+)")
 
 
-def add_parser(sub) -> None:
-    b = sub.add_parser(NAME, help=HELP)
+def add_arguments(b) -> None:
     b.add_argument("--case", required=True, help="a fixed-step case id, e.g. kick/ramp/explicit/rk4/h=0.001")
     b.add_argument("--good", required=True, help="a commit where the case is as it should be")
     b.add_argument("--bad", required=True, help="a later commit where it is worse")

@@ -12,12 +12,8 @@ from ..results.compare import compare_runs, format_comparison
 from ..results.store import ResultsStore
 from .common import DEFAULT_OUT, positive
 
-NAME = "compare"
-HELP = "compare two runs; exit 1 on a regression"
 
-
-def add_parser(sub) -> None:
-    c = sub.add_parser(NAME, help=HELP)
+def add_arguments(c) -> None:
     c.add_argument("--out", default=DEFAULT_OUT)
     c.add_argument("--baseline", help="run id (default: the previous run of the candidate's suite "
                                       "on this machine)")
@@ -47,5 +43,5 @@ def run(args) -> int:
         except ValueError as exc:
             raise UsageError(str(exc)) from None
         print(format_comparison(cmp))
-        write_run_report(store, cmp.candidate, os.path.join(args.out, "report.html"), comparison=cmp)
+        _ = write_run_report(store, cmp.candidate, os.path.join(args.out, "report.html"), comparison=cmp)
     return 1 if cmp.has_regression else 0

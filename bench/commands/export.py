@@ -10,12 +10,8 @@ from mskbench.reports.export import FORMATS, export_run
 from ..harness.report import legend
 from .common import DEFAULT_OUT, choice, open_run, prepare_out
 
-NAME = "export"
-HELP = "a run's tables (csv, latex, json), figures (pdf, svg) and versions"
 
-
-def add_parser(sub) -> None:
-    ex = sub.add_parser(NAME, help=HELP)
+def add_arguments(ex) -> None:
     ex.add_argument("--out", default=DEFAULT_OUT, help="results directory")
     ex.add_argument("--run", help="run id (default: the latest)")
     ex.add_argument("--format", default="csv", help="csv, latex or json")

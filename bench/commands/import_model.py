@@ -7,12 +7,8 @@ import numpy as np
 
 from .common import import_model
 
-NAME = "import"
-HELP = "import an MJCF model as a problem (fits its path surrogates, finds its scenarios, registers it by name)"
 
-
-def add_parser(sub) -> None:
-    im = sub.add_parser(NAME, help=HELP)
+def add_arguments(im) -> None:
     im.add_argument("path", help="the MJCF (.xml) file")
     im.add_argument("--name", help="problem name (default: the file's stem)")
     im.add_argument("--muscle", default="mujoco",

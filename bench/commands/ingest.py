@@ -10,12 +10,8 @@ from ..results.ingest import ingest_benchmarks, read_benchmark_json
 from ..results.store import ResultsStore
 from .common import DEFAULT_OUT, check_out_store, prepare_out
 
-NAME = "ingest"
-HELP = "store pytest-benchmark JSON as a run of suite 'micro'"
 
-
-def add_parser(sub) -> None:
-    ing = sub.add_parser(NAME, help=HELP)
+def add_arguments(ing) -> None:
     ing.add_argument("--benchmark-json", dest="benchmark_json", required=True)
     ing.add_argument("--out", default=DEFAULT_OUT)
 
@@ -33,5 +29,5 @@ def run(args) -> int:
         except (ValueError, FileNotFoundError) as exc:
             raise UsageError(str(exc)) from None
         print(f"ingested {args.benchmark_json} as run {run_id} (suite 'micro')")
-        write_run_report(store, run_id, os.path.join(out, "report.html"))
+        _ = write_run_report(store, run_id, os.path.join(out, "report.html"))
     return 0

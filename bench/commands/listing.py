@@ -21,12 +21,9 @@ from ..methods import BACKENDS, METHODS, default_backend
 from ..methods.adaptive import ADAPTIVE_METHODS
 from ..studies import Study
 
-NAME = "list"
-HELP = "print problems, forms, methods, muscle models and suites"
 
-
-def add_parser(sub) -> None:
-    sub.add_parser(NAME, help=HELP)
+def add_arguments(parser) -> None:
+    pass  # no options
 
 
 def _problems() -> None:

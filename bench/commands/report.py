@@ -7,12 +7,8 @@ import os
 from ..harness.report import write_run_report
 from .common import DEFAULT_OUT, open_run
 
-NAME = "report"
-HELP = "(re)write DIR/report.html for a run"
 
-
-def add_parser(sub) -> None:
-    rep = sub.add_parser(NAME, help=HELP)
+def add_arguments(rep) -> None:
     rep.add_argument("--out", default=DEFAULT_OUT)
     rep.add_argument("--run", help="run id (default: the latest)")
 
@@ -20,5 +16,6 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     store, run_id = open_run(args)
     with store:
-        print(write_run_report(store, run_id, os.path.join(args.out, "report.html")))
+        path, _ = write_run_report(store, run_id, os.path.join(args.out, "report.html"))
+        print(path)
     return 0

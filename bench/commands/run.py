@@ -1,6 +1,6 @@
 """``mskbench run``: a suite (narrowed by ``--problem``, ``--method``, ``--scenario``) into
-``--out``; with ``--compare-to``, the comparison with a baseline. Exit 1 when a case failed
-by an error or, compared, on a regression."""
+``--out``; with ``--compare-to``, the comparison with a baseline. The exit code is the run's
+verdict (:mod:`bench.results.verdict`): 0 PASS, 1 FAIL, 3 INCONCLUSIVE."""
 
 from __future__ import annotations
 
@@ -9,7 +9,6 @@ import sys
 
 from mskbench.formulations.catalog import PROBLEMS
 from mskbench.formulations.ocp.redundancy import REDUNDANCY_PROBLEMS
-from mskbench.reports import failed_by_error
 
 from ..harness import engine
 from ..harness.executor import check_scheduler
@@ -20,14 +19,11 @@ from ..harness.suites import SUITES, get_suite
 from ..methods import METHODS
 from ..results.compare import NoBaseline, compare_runs, format_comparison
 from ..results.store import ResultsStore
+from ..results.verdict import Outcome, run_verdict
 from .common import DEFAULT_OUT, backend, check_cache, check_out_store, choice, positive, prepare_out, problem_arg
 
-NAME = "run"
-HELP = "run a suite, append to DIR/results.sqlite, write DIR/report.html"
 
-
-def add_parser(sub) -> None:
-    r = sub.add_parser(NAME, help=HELP)
+def add_arguments(r) -> None:
     r.add_argument("--suite", default="quick")
     r.add_argument("--out", default=DEFAULT_OUT)
     r.add_argument("--problem", action="append",
@@ -151,25 +147,24 @@ def run(args) -> int:
 
 
 def _verdict(args, out: str, run_id: str, baseline: str | None) -> int:
-    """Exit 1 when a case failed by an error or (with --compare-to) on a regression."""
-    code = 0
+    """The run's exit code: its verdict's (:mod:`bench.results.verdict`, the rule the report's
+    headline applies): 0 PASS, 1 FAIL (a case failed by an error; compared, a regression), 3
+    INCONCLUSIVE (a reference not certified); 2 when the comparison asked for cannot be made."""
     with ResultsStore(os.path.join(out, "results.sqlite"), readonly=True) as store:
-        failed = failed_by_error(store.results(run_id))
-        if len(failed):  # an error is not a result: the run fails
-            print(f"{len(failed)} case(s) failed by an error (exit 1; messages in the report):", file=sys.stderr)
-            for r in list(failed.itertuples())[:5]:
-                print(f"  {r.case_id}: {str(r.message).splitlines()[0] if r.message else ''}", file=sys.stderr)
-            code = 1
+        cmp = None
         if args.compare_to:
             try:
                 cmp = compare_runs(store, baseline, run_id)
             except NoBaseline as exc:  # the first run of a nightly job: nothing to compare with yet
                 print(f"mskbench run: nothing compared: {exc}")
-                return code
             except ValueError as exc:
                 print(f"mskbench run: comparison not possible: {exc}", file=sys.stderr)
                 return 2
+        if cmp is not None:
             print(format_comparison(cmp))
-            write_run_report(store, run_id, os.path.join(out, "report.html"), comparison=cmp)
-            code = code or (1 if cmp.has_regression else 0)
-    return code
+            _, verdict = write_run_report(store, run_id, os.path.join(out, "report.html"), comparison=cmp)
+        else:  # the report the run wrote has this verdict
+            verdict = run_verdict(store.results(run_id))
+    if verdict.outcome is not Outcome.PASS:
+        print("\n".join(verdict.lines()), file=sys.stderr)
+    return verdict.exit_code

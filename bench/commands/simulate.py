@@ -16,12 +16,8 @@ from ..results.store import ResultsStore
 from ..sweeps import MAX_STEPS, Sweep
 from .common import DEFAULT_OUT, backend, choice, positive, prepare_out, problem_arg, unit_interval
 
-NAME = "simulate"
-HELP = "one fixed-step simulation against the reference"
 
-
-def add_parser(sub) -> None:
-    s = sub.add_parser(NAME, help=HELP)
+def add_arguments(s) -> None:
     s.add_argument("--problem", required=True, help="a problem's name (mskbench list) or an MJCF file")
     s.add_argument("--data", help="directory with myo_sim/ for the MyoSuite models (default: $MSKBENCH_DATA)")
     s.add_argument("--method", required=True)

@@ -18,8 +18,6 @@ from ..validate import mjcf, osim
 from ..validate.against import compare_mjcf, compare_osim
 from .common import DEFAULT_OUT, check_cache, check_out_store, positive, positive_int, prepare_out
 
-NAME = "validate"
-HELP = "validate a user's MuJoCo (--mjcf) or OpenSim (--osim) model"
 
 #: The options of --osim alone (refused with --mjcf rather than ignored).
 OSIM_ONLY = ("ik", "grf", "coordinates", "muscles", "window", "intervals", "checks", "costate_muscles",
@@ -29,8 +27,7 @@ OSIM_OPTIONS = {"model": "--osim", "ik": "--ik", "grf_xml": "--grf", "window": "
                 "coordinates": "--coordinates", "checks": "--checks"}
 
 
-def add_parser(sub) -> None:
-    v = sub.add_parser(NAME, help=HELP)
+def add_arguments(v) -> None:
     v.add_argument("--mjcf", help="path of an MJCF model")
     v.add_argument("--budget", help="--mjcf: error budget, deg RMS (default 1)")
     v.add_argument("--osim", help="path of an OpenSim .osim model (exit 1 if a check fails)")

@@ -368,7 +368,7 @@ class _Run:
                           f"cases (" + ", ".join(f"{k} {v}" for k, v in sorted(cases.value_counts().to_dict().items()))
                           + (f"), {len(self.studies)} studies" if self.studies else ")"))
         if self.options.report:
-            path = write_run_report(self.store, self.run_id, os.path.join(self.out, "report.html"))
+            path, _ = write_run_report(self.store, self.run_id, os.path.join(self.out, "report.html"))
             self.console.line(f"report: {path}")
 
 

@@ -1,5 +1,6 @@
-"""The report of a run as mskbench writes it: every method, transcription and adaptive
-solver in registry order, so each has the same colour in every report."""
+"""The report of a run as mskbench writes it: its verdict (:mod:`bench.results.verdict`, the
+rule ``mskbench run``'s exit code applies too), and every method, transcription and
+adaptive solver in registry order, so each has the same colour in every report."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ from mskbench.reports import write_report
 
 from ..methods import METHODS
 from ..methods.adaptive import ADAPTIVE_METHODS
+from ..results.verdict import Verdict, run_verdict
 
 
 def legend() -> tuple:
@@ -16,6 +18,8 @@ def legend() -> tuple:
     return tuple(dict.fromkeys([*METHODS, *SCHEMES, *ADAPTIVE_METHODS]))
 
 
-def write_run_report(store, run_id: str, path, comparison=None) -> str:
-    """:func:`reports.write_report` with mskbench's :func:`legend`."""
-    return write_report(store, run_id, path, comparison, legend=legend())
+def write_run_report(store, run_id: str, path, comparison=None) -> tuple[str, Verdict]:
+    """The run's verdict (with its comparison, if any) and :func:`reports.write_report` with
+    it and mskbench's :func:`legend`: (the report's path, the verdict)."""
+    verdict = run_verdict(store.results(run_id), comparison)
+    return write_report(store, run_id, path, comparison, legend=legend(), verdict=verdict), verdict

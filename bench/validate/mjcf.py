@@ -44,11 +44,12 @@ import mujoco
 import numpy as np
 
 from mskbench.formulations.kernels.library import NO_KERNELS
+from mskbench.formulations.mjcf_import.errors import mujoco_message
 from mskbench.formulations.mjcf_import.fitting import JUMP_MM, path_jumps
 from mskbench.formulations.mjcf_import.spec import clear_callbacks, model_file_problem, non_finite_numbers, read_spec
-from mskbench.formulations.mjcf_import.errors import mujoco_message
-from mskbench.formulations.mujoco.base import MuJoCoModelForm
 from mskbench.formulations.model.scenario import ExcitationSchedule, Scenario
+from mskbench.formulations.mujoco.base import MuJoCoModelForm
+from mskbench.formulations.skeletons.coupled import couplings_from_mujoco
 from mskbench.reports.format import at_least as _edge
 
 from ..methods import METHODS, simulate
