@@ -11,7 +11,10 @@ import pytest
 from conftest import source_copy
 
 CASE = "kick_compliant/kick_ramp/explicit/rk4/h=0.001"
-RHS_CALL = "        msk_call(&P->kernels[KERNEL_RHS], in, 2, out, 2);\n"
+#: RK4's weights, and the edit that makes it less accurate (an error judged on any machine:
+#: a slowdown would make the test depend on the machine's speed).
+WEIGHTS = "    B = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0)\n"
+WORSE = "    B = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0 + 1e-4)\n"
 
 
 def _git(repo, *args):
@@ -26,7 +29,7 @@ def _commit(repo, message):
 
 @pytest.fixture(scope="module")
 def repo(tmp_path_factory):
-    """A, a comment (B), RK4's stage loop calling the rhs kernel twice (C), a comment (D)."""
+    """A, a comment (B), RK4's weights edited (C), notes (D)."""
     if shutil.which("git") is None:
         pytest.skip("needs git")
     repo = source_copy(tmp_path_factory.mktemp("repo"))
@@ -35,11 +38,11 @@ def repo(tmp_path_factory):
     engine = repo / "bench" / "harness" / "engine.py"
     engine.write_text(engine.read_text() + "\n# B: a comment\n")
     commits["B"] = _commit(repo, "B: a comment")
-    driver = repo / "bench" / "methods" / "driver.c"
-    text = driver.read_text()
-    assert RHS_CALL in text
-    driver.write_text(text.replace(RHS_CALL, RHS_CALL + RHS_CALL, 1))
-    commits["C"] = _commit(repo, "C: the rhs kernel twice per stage")
+    explicit = repo / "bench" / "methods" / "explicit.py"
+    text = explicit.read_text()
+    assert WEIGHTS in text
+    explicit.write_text(text.replace(WEIGHTS, WORSE, 1))
+    commits["C"] = _commit(repo, "C: RK4's last weight off by 1e-4")
     (repo / "NOTES").write_text("D\n")
     commits["D"] = _commit(repo, "D: notes")
     return repo, commits
@@ -50,14 +53,14 @@ def _bisect(*args, tmp_path=None):
                           timeout=1800, cwd=tmp_path)
 
 
-@pytest.mark.nightly  # about 25 s (four commits built and run): the nightly test job's
-def test_bisect_finds_the_commit_that_made_a_case_slower(repo, tmp_path):
+@pytest.mark.nightly  # about 25 s (four commits built and run)
+def test_bisect_finds_the_commit_that_made_a_case_worse(repo, tmp_path):
     root, c = repo
     proc = _bisect("--repo", str(root), "--case", CASE, "--good", c["A"], "--bad", c["D"], "--out", str(tmp_path))
     assert proc.returncode == 0, proc.stdout + proc.stderr
     last = proc.stdout.strip().splitlines()[-1]
-    assert last.startswith(f"first bad commit: {c['C'][:12]} C: the rhs kernel twice per stage"), proc.stdout
-    assert "cpu_s_per_step" in last and "bench/methods/driver.c changed" in last, last
+    assert last.startswith(f"first bad commit: {c['C'][:12]} C: RK4's last weight off by 1e-4"), proc.stdout
+    assert "rms_error_deg" in last and "bench/methods/explicit.py changed" in last, last
 
 
 @pytest.mark.parametrize("args, message", [

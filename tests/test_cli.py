@@ -265,14 +265,20 @@ def test_simulate_records_one_case(tmp_path):
                                  "max_stable_step_s"} <= metrics
 
 
-@pytest.mark.parametrize("fmt,ext", [  # about 26 s each: CI runs one, the nightly job all three
-    pytest.param("csv", "csv", marks=pytest.mark.nightly), pytest.param("latex", "tex", marks=pytest.mark.nightly),
-    ("json", "json")])
-def test_export_writes_tables_and_figures(quick_run, tmp_path, fmt, ext):
+@pytest.mark.parametrize("fmt,ext", [("csv", "csv"), ("latex", "tex"), ("json", "json")])
+def test_export_writes_tables_and_figures(quick_run, tmp_path, fmt, ext, monkeypatch):
+    """Every format's tables; the figures (the same for every format, and what an export's time
+    goes to) drawn and checked once, through the command line, with json."""
     out, _ = quick_run
     dest = tmp_path / fmt
-    proc = mskbench("export", "--out", str(out), "--format", fmt, "--dest", str(dest))
-    assert proc.returncode == 0, proc.stderr
+    if fmt == "json":
+        proc = mskbench("export", "--out", str(out), "--format", fmt, "--dest", str(dest))
+        assert proc.returncode == 0, proc.stderr
+    else:
+        from matplotlib.figure import Figure
+
+        monkeypatch.setattr(Figure, "savefig", lambda self, path, **kw: open(path, "wb").write(b"not drawn"))
+        assert main(["export", "--out", str(out), "--format", fmt, "--dest", str(dest)]) == 0
     for table in ("step_size_stability", "max_stable_step", "collocation", "table5", "kick_nlp"):
         path = dest / f"{table}.{ext}"
         assert path.exists() and path.stat().st_size > 100, table
@@ -286,8 +292,9 @@ def test_export_writes_tables_and_figures(quick_run, tmp_path, fmt, ext):
         assert rows and {"tf_s", "n_constraints"} <= set(rows[0])
     pdfs, svgs = sorted(dest.glob("figure*.pdf")), sorted(dest.glob("figure*.svg"))
     assert len(pdfs) >= 4 and len(pdfs) == len(svgs)
-    assert all(p.read_bytes().startswith(b"%PDF") for p in pdfs)
-    assert all(b"<svg" in s.read_bytes()[:2000] for s in svgs)
+    if fmt == "json":
+        assert all(p.read_bytes().startswith(b"%PDF") for p in pdfs)
+        assert all(b"<svg" in s.read_bytes()[:2000] for s in svgs)
     versions = (dest / "versions.txt").read_text()
     assert "git commit" in versions and "version.casadi" in versions and "machine.cpu" in versions
 

@@ -5,12 +5,13 @@ import os
 import sqlite3
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 from conftest import source_copy
 
 from mskbench.bench.commands.bisect import source_tree_cli
-from mskbench.bench.results.compare import compare_runs
+from mskbench.bench.results.compare import compare_runs, is_timing
 from mskbench.bench.results.store import ResultRow, ResultsStore
 
 
@@ -19,20 +20,46 @@ def mskbench(*args):
                           timeout=600)
 
 
-@pytest.fixture(scope="module")
-def two_runs(tmp_path_factory):
-    out = tmp_path_factory.mktemp("cmp")
-    for _ in range(2):
-        proc = mskbench("simulate", "--problem", "kick_compliant", "--method", "backward_euler",
-                        "--step", "0.001,0.002,0.005", "--out", str(out))
-        assert proc.returncode == 0, proc.stderr
+#: Timing runs recorded on a quiet 2-core machine by ``tests/recorded/record_timings.py``
+#: (its docstring says which): the comparison is judged on recorded samples, so that no test
+#: depends on the speed of the machine it runs on.
+RECORDED = json.loads((Path(__file__).parent / "recorded" / "timings.json").read_text())
+
+
+def replay(path, runs) -> list[str]:
+    """Recorded runs stored anew at ``path``, rows as they were measured; their run ids."""
+    def rows(rec):
+        return [ResultRow(r["case_id"], r["problem"], r["form"], r["method"],
+                          json.loads(r["params"]) if r["params"] else {}, r["metric"], r["value"], r["unit"],
+                          r["status"], r["message"] or "", r["version"] or "",
+                          json.loads(r["samples"]) if r["samples"] else None, r["kind"] or "")
+                for r in rec["rows"]]
+
+    ids = []
+    with ResultsStore(path) as store:
+        for rec in runs:
+            run = store.begin_run(rec["suite"], git_commit=None, machine=rec["machine"], versions=rec["versions"])
+            case_rows = rows(rec)
+            for case in dict.fromkeys(r.case_id for r in case_rows):
+                store.add_case(run, [r for r in case_rows if r.case_id == case])
+            store.finish_run(run)
+            ids.append(run)
+    return ids
+
+
+@pytest.fixture
+def two_runs(tmp_path):
+    """An unchanged rerun of a small sweep, as recorded."""
+    out = tmp_path / "cmp"
+    out.mkdir()
+    replay(out / "results.sqlite", RECORDED["rerun"])
     return out
 
 
 def test_unchanged_rerun_passes(two_runs):
     proc = mskbench("compare", "--out", str(two_runs))  # the default settings
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert "no regression" in proc.stdout
+    assert "no regression" in proc.stdout and "judged 6 of 6 cases" in proc.stdout, proc.stdout
 
 
 def _inject(out, edit):
@@ -88,31 +115,10 @@ def test_injected_regression_is_caught(two_runs, tmp_path, what):
     assert "Comparison with run" in html and "REGRESSION" in html
 
 
-def _sweep_run(out, slow=False, repeats=1):
-    """One real run of a small sweep (in this process, on the vm backend); ``slow``: with
-    every RK4 step done twice (the same results at twice the cost, the same code version);
-    ``repeats``: timing samples per case (at least 3)."""
-    from mskbench.bench.harness.engine import run
-    from mskbench.bench.harness.options import RunOptions
-    from mskbench.bench.methods.explicit import RK4
-    from mskbench.bench.sweeps import Sweep
-
-    original = RK4._step_impl
-
-    def twice(self, *args):
-        original(self, *args)
-        return original(self, *args)
-
-    RK4._step_impl = twice if slow else original
-    try:
-        return run([Sweep("kick", "explicit", "rk4", (1e-3, 2e-3), repeats=repeats)], str(out),
-                   RunOptions(suite="slowdown", report=False, console="quiet", workers=0, backend="vm"))
-    finally:
-        RK4._step_impl = original
-
-
 def test_real_slowdown_of_one_method_is_caught_and_a_rerun_is_not(tmp_path):
-    runs = [_sweep_run(tmp_path), _sweep_run(tmp_path), _sweep_run(tmp_path, slow=True)]
+    """Recorded: RK4 twice as it is, then with every step done twice (the same results at
+    twice the cost, the same code version)."""
+    runs = replay(tmp_path / "results.sqlite", RECORDED["slowdown"])
     with ResultsStore(tmp_path / "results.sqlite", readonly=True) as store:
         same = compare_runs(store, runs[0], runs[1])
         slow = compare_runs(store, runs[1], runs[2])
@@ -258,11 +264,30 @@ EDITS = {
 }
 
 
+def timings_as(store_path, run: str, like: str, factor: float = 1.0) -> None:
+    """Give ``run``'s timings those recorded in ``like`` times ``factor`` (its calibration
+    samples unscaled): what a code edit costs is measured by the benchmarks, while this test
+    judges what the comparison makes of a cost, naming the edit, on any machine."""
+    con = sqlite3.connect(store_path)
+    rows = con.execute("SELECT case_id, metric, value, samples FROM results WHERE run_id = ?", (like,)).fetchall()
+    for case, metric, value, samples in rows:
+        if not is_timing(metric) and metric != "calibration_s":
+            continue
+        f = 1.0 if metric == "calibration_s" else factor
+        scaled = json.dumps([f * v for v in json.loads(samples)]) if samples else None
+        con.execute("UPDATE results SET value = ?, samples = ? WHERE run_id = ? AND case_id = ? AND metric = ?",
+                    (None if value is None else f * value, scaled, run, case, metric))
+    con.commit()
+    con.close()
+
+
 def test_code_edits_are_judged_and_named(tmp_path):
     """Issue 29's rows, in a copy of the checkout: a comment appended to the harness
     compares clean; RK4's stage loop in driver.c calling the rhs kernel twice is a timing
     regression naming driver.c; an edit of RK4's weights is an accuracy regression naming
-    explicit.py; a changed step grid is redefined, listed and not judged."""
+    explicit.py; a changed step grid is redefined, listed and not judged. The edits and the
+    runs are real; the timings are set from the first run's (:func:`timings_as`): the same
+    for the comment, twice for the doubled kernel calls."""
     import re
 
     copy = source_copy(tmp_path)
@@ -293,11 +318,13 @@ def test_code_edits_are_judged_and_named(tmp_path):
     first = simulate()
     edit("comment")
     commented = simulate()
+    timings_as(out / "results.sqlite", commented, like=first)
     proc = compare(first, commented)
     assert proc.returncode == 0 and "no regression" in proc.stdout, proc.stdout
     assert re.search(r"judged (\d+) of \1 cases", proc.stdout), proc.stdout
     edit("slowdown")
     slow = simulate()
+    timings_as(out / "results.sqlite", slow, like=commented, factor=2.0)
     proc = compare(commented, slow)
     assert proc.returncode == 1, proc.stdout
     lines = [line for line in proc.stdout.splitlines() if line.startswith("regression")]
@@ -305,6 +332,7 @@ def test_code_edits_are_judged_and_named(tmp_path):
     assert all("bench/methods/driver.c changed" in line for line in lines), lines
     edit("accuracy")
     inaccurate = simulate()
+    timings_as(out / "results.sqlite", inaccurate, like=slow)
     with ResultsStore(out / "results.sqlite", readonly=True) as store:
         cmp = compare_runs(store, slow, inaccurate)
     reg = cmp.regressions
@@ -316,23 +344,12 @@ def test_code_edits_are_judged_and_named(tmp_path):
 
 
 def test_a_loaded_machine_compares_clean_and_a_real_slowdown_is_still_caught(tmp_path):
-    """Issue 29: an unchanged rerun with two memory-bound hogs beside it on this 2-core
-    machine compares clean (its timings are judged relative to the calibration workload
-    timed beside each sample), while RK4 at twice the cost in the same loaded conditions is
-    still a regression."""
-    # 6 samples a side: beside two hogs single samples scatter more than on a quiet machine
-    quiet = _sweep_run(tmp_path, repeats=6)
-    # memory-bound hogs: spinning ones leave this VM's process times alone, these doubled
-    # RK4's CPU per step (and the calibration workload's, 1.8-1.9x) when measured here
-    hogs = [subprocess.Popen([sys.executable, "-c", "import numpy as np\na = np.ones(20_000_000)\n"
-                              "while True: b = a * 1.0001"]) for _ in range(2)]
-    try:
-        loaded = _sweep_run(tmp_path, repeats=6)
-        slow = _sweep_run(tmp_path, slow=True, repeats=6)
-    finally:
-        for h in hogs:
-            h.kill()
-            h.wait()
+    """Recorded (issue 29): an unchanged rerun beside two memory-bound processes on a 2-core
+    machine compares clean (its timings are judged relative to the calibration workload timed
+    beside each sample), while RK4 at twice the cost in the same loaded conditions is still a
+    regression. 6 samples a side: beside two hogs single samples scatter more than on a quiet
+    machine."""
+    quiet, loaded, slow = replay(tmp_path / "results.sqlite", RECORDED["loaded"])
     with ResultsStore(tmp_path / "results.sqlite", readonly=True) as store:
         same = compare_runs(store, quiet, loaded, history=False)
         worse = compare_runs(store, quiet, slow, history=False)

@@ -64,15 +64,17 @@ def test_timeout_holds_with_any_number_of_workers(workers, tmp_path):
 
 def test_killed_run_resumes(tmp_path):
     out = tmp_path / "out"
-    # The VM backend: slow enough (about 30 s) to be killed midway.
-    args = ["run", "--suite", "quick", "--problem", "kick_compliant", "--out", str(out), "--workers", "1",
+    # The VM backend and seven methods: 21 cases, slow enough (about 9 s) to be killed midway.
+    methods = [a for m in ("rk4", "explicit_euler", "backward_euler", "implicit_midpoint", "rosenbrock1", "ros2",
+                           "sdirk3") for a in ("--method", m)]
+    args = ["run", "--suite", "quick", "--problem", "kick_compliant", *methods, "--out", str(out), "--workers", "1",
             "--backend", "vm"]
     p = subprocess.Popen([sys.executable, "-m", "mskbench.bench.cli", *args], stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True, start_new_session=True)
     deadline = time.time() + 300
     db = out / "results.sqlite"
     while time.time() < deadline:  # wait until some cases are committed
-        time.sleep(1)
+        time.sleep(0.2)
         if db.exists():
             try:
                 n = sqlite3.connect(db).execute(
@@ -96,7 +98,8 @@ def test_killed_run_resumes(tmp_path):
     dup = con.execute("SELECT case_id, metric, COUNT(*) FROM results GROUP BY case_id, metric "
                       "HAVING COUNT(*) > 1").fetchall()
     from mskbench.bench.harness.suites import get_suite
-    sweeps = [s for s in get_suite("quick") if getattr(s, "problem", None) == "kick_compliant" and hasattr(s, "steps")]
+    sweeps = [s for s in get_suite("quick") if getattr(s, "problem", None) == "kick_compliant" and hasattr(s, "steps")
+              and s.method in methods]
     summaries = con.execute("SELECT COUNT(DISTINCT case_id) FROM results WHERE case_id LIKE '%/summary'").fetchone()[0]
     con.close()
     assert finished is not None and not dup
@@ -115,8 +118,8 @@ def test_quick_suite_on_a_local_dask_cluster(tmp_path):
 
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                       dashboard_address=None) as cluster:
-        # two problems of the quick suite, one with a study (the whole suite runs in test_cli)
-        proc = mskbench("run", "--suite", "quick", "--problem", "kick", "--problem", "chain_n4_m2",
+        # one problem of the quick suite with its studies (the whole suite runs in test_cli)
+        proc = mskbench("run", "--suite", "quick", "--problem", "kick",
                         "--scheduler", cluster.scheduler_address, "--out", str(tmp_path), "--quiet")
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert proc.stdout.strip() == ""  # --quiet
@@ -125,8 +128,8 @@ def test_quick_suite_on_a_local_dask_cluster(tmp_path):
     workers = {p for (p,) in con.execute("SELECT DISTINCT json_extract(params, '$.worker') FROM results "
                                          "WHERE case_id LIKE '%h=%'")}
     finished = con.execute("SELECT finished_at FROM runs").fetchone()[0]
-    studies = {m for (m,) in con.execute("SELECT DISTINCT method FROM results WHERE method = 'scaling'")}
+    studies = {m for (m,) in con.execute("SELECT DISTINCT method FROM results WHERE kind LIKE 'study:%'")}
     con.close()
     assert finished is not None and statuses.get("ok", 0) > 500 and "failed" not in statuses, statuses
-    assert studies == {"scaling"}  # a study ran on the cluster too
+    assert {"stiffness", "cvodes_bdf"} <= studies  # the studies ran on the cluster too
     assert workers and None not in workers

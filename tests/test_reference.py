@@ -10,7 +10,7 @@ from mskbench.reference import stiff_reference
 @pytest.mark.parametrize("name", list(PROBLEMS))
 def test_radau_and_bdf_agree(name):
     p = get_problem(name)
-    sc = p.scenario()
+    sc = p.scenario("ramp_short" if "ramp_short" in p.scenarios else None)  # stiff_arm's 4 s test: nightly's
     a = stiff_reference(cached_form(name, "explicit"), sc, method="Radau")
     b = stiff_reference(cached_form(name, "explicit"), sc, method="BDF", rtol=1e-11, atol=1e-11)
     assert a.success and b.success

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import pytest
 
+from mskbench.bench.results import store as store_module
 from mskbench.bench.cli import main
 from mskbench.bench.results.store import SCHEMA_VERSION, ResultRow, ResultsStore, StoreError
 from conftest import returns_within
@@ -201,25 +202,34 @@ LOCK_HOLDER = textwrap.dedent("""
     con.execute("BEGIN IMMEDIATE")  # another process's write lock
     con.execute("INSERT INTO meta VALUES ('foreign_lock', 'held')")
     print("locked", flush=True)
+    sys.stdin.readline()  # held until told, then for {hold} s more
     time.sleep({hold})
     con.execute("ROLLBACK")
 """)
-HOLD_S = 30
+#: How long the lock holders hold a store, s: several of the busy timeouts the tests set.
+HOLD_S = 6
 
 
-def test_run_finishes_under_a_30s_foreign_write_lock_and_a_reader_still_reads(tmp_path, capsys):
+def test_run_finishes_under_a_foreign_write_lock_and_a_reader_still_reads(tmp_path, capsys, monkeypatch):
+    """A write lock held longer than SQLite's busy timeout (here 1 s, so that the hold can be
+    short) is waited out by the retries: the run stores everything, and a reader is not
+    blocked meanwhile."""
+    monkeypatch.setattr(store_module, "BUSY_TIMEOUT_S", 1.0)
     out = tmp_path / "out"
     args = ["run", "--problem", "kick", "--method", "rk4", "--workers", "0", "--out", str(out)]
     assert main(args) == 0
     capsys.readouterr()
     store = out / "results.sqlite"
     holder = subprocess.Popen([sys.executable, "-c", LOCK_HOLDER.format(path=str(store), hold=HOLD_S)],
-                              stdout=subprocess.PIPE, text=True)
+                              stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     try:
         assert holder.stdout.readline().strip() == "locked"
+        # the reader is not blocked: it finishes while the lock is held (until told otherwise)
+        assert returns_within(lambda: main(["report", "--out", str(out)]), 300) == 0
+        assert holder.poll() is None
+        holder.stdin.write("release\n")
+        holder.stdin.flush()
         start = time.monotonic()
-        assert main(["report", "--out", str(out)]) == 0  # the reader is not blocked
-        assert time.monotonic() - start < HOLD_S / 2
         assert main(args) == 0  # the writer waits for the lock, then stores everything
         assert time.monotonic() - start >= HOLD_S - 1  # it did meet the lock
     finally:
@@ -529,11 +539,13 @@ EXCLUSIVE_HOLDER = textwrap.dedent("""
 """)
 
 
-def test_a_reader_waits_out_an_exclusive_lock(tmp_path, capsys):
-    """The audit's run gave up after ~12 s (SQLite's busy timeout) where it may wait LOCK_WAIT_S."""
+def test_a_reader_waits_out_an_exclusive_lock(tmp_path, capsys, monkeypatch):
+    """The audit's run gave up after SQLite's busy timeout where it may wait LOCK_WAIT_S (the
+    busy timeout is 1 s here, the lock held for several)."""
+    monkeypatch.setattr(store_module, "BUSY_TIMEOUT_S", 1.0)
     store = tmp_path / "results.sqlite"
     _good_store(store)
-    hold = 14
+    hold = HOLD_S
     holder = subprocess.Popen([sys.executable, "-c", EXCLUSIVE_HOLDER.format(path=str(store), hold=hold)],
                               stdout=subprocess.PIPE, text=True)
     try:

@@ -206,14 +206,15 @@ def test_halved_slack_fails_fast_naming_the_fibres_and_the_skipped_solves(tmp_pa
     assert "Wall time per check group" in html and "skipped" in html
 
 
-@pytest.mark.nightly  # about 75 s
+@pytest.mark.nightly  # about 2.5 min
 @needs_opensim
 def test_halved_slack_with_full_stops_at_ipopts_infeasibility(tmp_path):
     """--full runs the solves anyway, each stage under --time-limit: IPOPT reports both
-    formulations infeasible from the hot start (measured: 3 s and 7 s), and the other starts
-    and meshes of each are skipped with that reason."""
+    formulations infeasible from the hot start, and the other starts and meshes of each are
+    skipped with that reason. The limit is several times what IPOPT takes on a quiet machine,
+    so that a slower or loaded one gives the same verdict."""
     out = str(tmp_path / "v")
-    rc = main(g10_args(halved_slack_copy(tmp_path), "--full", "--time-limit", "10", "--out", out))
+    rc = main(g10_args(halved_slack_copy(tmp_path), "--full", "--time-limit", "30", "--out", out))
     rep = report(out, "halved_slack")
     assert rc == 1
     conv = [c for c in rep["checks"] if c["group"] == "redundancy" and "converges" in c["check"]]
