@@ -37,8 +37,9 @@ def _wait_for(predicate, timeout, step=0.2):
 @pytest.mark.parametrize("sig,phase", [(signal.SIGTERM, "references"), (signal.SIGINT, "cases")])
 def test_a_stopped_run_names_its_resume_and_leaves_no_process(sig, phase, tmp_path):
     out = tmp_path / "out"
+    # cases: some 60 on the VM backend, about 20 s: many still to run when the first is stored
     problems = ["--problem", "stiff_arm", "--problem", "kick_compliant"] if phase == "references" else \
-        ["--problem", "kick_compliant"]  # some 60 cases: many still to run when the first is stored
+        ["--problem", "kick_compliant", "--backend", "vm"]
     proc = subprocess.Popen([sys.executable, "-m", "mskbench.bench.cli", "run", *problems, "--workers", "2",
                              "--out", str(out)], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, start_new_session=True)

@@ -3,9 +3,8 @@
 - ``quick``: every built-in problem of the catalog (:data:`formulations.catalog.PROBLEMS`)
   in every form, every method, a small sweep (:data:`QUICK_GRIDS` where a problem needs its
   own), and the scaling study on two chain sizes (``chain_n4_m2``, ``chain_n8_m4``). Needs no external
-  data; about 2 minutes on 2 cores (75 s of cases after about 45 s of certified and
-  native references and kernel compilation in the main process). Runs ``stiff_arm`` and
-  the chains on their short scenarios.
+  data; about 2 minutes on 2 cores. Runs ``stiff_arm`` and the chains on their short
+  scenarios.
 - ``nightly``: the full log-spaced grid (1-2-5 steps, 10 us to 20 ms) with timings
   repeated 3 times; ``stiff_arm`` on paper 000's 4 s test, explicit methods from 1 us
   (RK4 from 2 us: 1 us would take over 25 min) to 1 ms, implicit methods from 10 us to

@@ -49,20 +49,15 @@ CACHE_FORMAT = 2
 #: Flags for every library. ``-ffp-contract=off`` keeps the compiled arithmetic the same
 #: as the interpreted one (no fused multiply-add), so backends agree to rounding.
 DEFAULT_FLAGS = ("-O2", "-ffp-contract=off", "-fPIC", "-shared")
-#: For generated code above LARGE_CODE_BYTES: gcc's -O2 grows much faster than linearly with
-#: the size of one straight-line function (myohand's implicit Jacobians by AD of the whole
-#: residual, 17 MB of C: -O1 206 s, -O2 several minutes, measured here), while -O1 code ran
-#: 2.3x faster than -O0 there.
+#: For generated code above LARGE_CODE_BYTES: -O1, because gcc's -O2 time grows much faster
+#: than linearly with the size of one straight-line function.
 LARGE_CODE_FLAGS = ("-O1", "-ffp-contract=off", "-fPIC", "-shared")
 LARGE_CODE_BYTES = 1_500_000
 #: Between LARGE_CODE_BYTES and NATIVE_CODE_BYTES (the structured Jacobians of full-size
-#: models, formulations.forms.jacobians): -O3 for this CPU. Measured on myohand's (4.9 MB of C),
-#: one process, medians of 7: -O1 84.1 us, -O2 86.1, -O3 -march=native 70.0, -O1
-#: -march=native 85.5; each compiled in 26-46 s; every result bit for bit the same as -O1's
-#: (-ffp-contract=off: no fused multiply-add; no fast-math). The CPU is in the cache key.
-#: The bound is the whole library's C (Jacobians, residual and sparse QR together): myoarm's
-#: is about 10-11 MB, its Jacobians alone 6.2 MB took 69 s at -O3; the AD Jacobians of
-#: myohand (17.1 MB) stay at -O1.
+#: models): -O3 for this CPU, faster than -O1 and -O2 with every result bit for bit the same
+#: (no fused multiply-add, no fast-math); the CPU is in the cache key. The bound is the whole
+#: library's C; larger code (CasADi's AD Jacobians of a full model) stays at -O1. Measured in
+#: docs/results/2026-12-21-step-cost-structured-jacobians.md.
 NATIVE_CODE_FLAGS = ("-O3", "-march=native", "-ffp-contract=off", "-fPIC", "-shared")
 NATIVE_CODE_BYTES = 16_000_000
 
@@ -71,10 +66,9 @@ def flags_for(code_bytes: int, vector: bool = False) -> tuple:
     """Compiler flags for generated code of this size (see LARGE_CODE_FLAGS, NATIVE_CODE_FLAGS).
 
     ``vector``: the code has loops written for vector registers (the path tables of
-    :mod:`formulations.kernels.path_tables`): ``-march=native`` whatever the size. Without it
-    gcc emulates their four-double vectors in SSE2 halves: myolegs' path kernel, measured
-    alone (medians of 7), 9.2 us at -O2, 9.4 at -O3, 3.0 at -O2 -march=native, 3.1 at -O3
-    -march=native (and 15.3 / 15.1 / 4.9 / 4.8 with the Hessians)."""
+    :mod:`formulations.kernels.path_tables`): ``-march=native`` whatever the size, because
+    without it gcc emulates their four-double vectors in SSE2 halves, three times slower
+    (docs/results/2026-12-22-step-cost-tables.md)."""
     if code_bytes <= LARGE_CODE_BYTES:
         flags = DEFAULT_FLAGS
     else:

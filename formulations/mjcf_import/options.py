@@ -44,11 +44,10 @@ class ImportOptions:
     seed : int
     edge_share : float
         Share of the fitting postures drawn on the edges and corners of the ranges
-        (:func:`edge_postures`) rather than inside them. Measured side by side over the
-        ramp (matched variant against the forms' reference, the same scenario each time):
-        myohand, which holds its fingers on their limits, 1.13 / 0.68 / 0.43 deg RMS at
-        0 / 0.1 / 0.25; myoelbow 0.305 / 0.315 / 0.324; MyoConverter's Arm26 0.476 / 0.467 /
-        0.554 (and at 0.25 myohand's passive equilibrium was no longer found): 0.1.
+        (:func:`~formulations.mjcf_import.fitting.edge_postures`) rather than inside them:
+        0.1, because none left a hand that rests on its limits twice as far off, and more
+        raised Arm26's error and lost the hand's passive equilibrium
+        (docs/results/2026-12-21-model-form-errors.md).
     """
 
     muscle: str = "mujoco"
