@@ -32,6 +32,19 @@ def test_relative_links_lead_to_files(page):
     assert not missing, f"{page.relative_to(ROOT)} links to missing files: {missing}"
 
 
+#: A path the docs name: one of the packages' or the tests' files.
+PATH = re.compile(r"\b(?:formulations|bench|reports|reference|tests)/[A-Za-z0-9_/]+\.(?:py|c|h|json)\b")
+
+
+@pytest.mark.parametrize("page", PAGES, ids=[str(p.relative_to(ROOT)) for p in PAGES])
+def test_files_named_exist(page):
+    """A file a page names exists (placeholders for the reader's own, ``NAME.py`` or
+    ``my_problem.py``, aside): moving code does not leave the docs pointing at nothing."""
+    named = set(PATH.findall(page.read_text()))
+    missing = sorted(p for p in named if not (ROOT / p).exists() and not re.search(r"NAME|/my_", p))
+    assert not missing, f"{page.relative_to(ROOT)} names files that do not exist: {missing}"
+
+
 @pytest.mark.parametrize("code", list(_examples()))
 def test_python_examples_run(code, tmp_path):
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, timeout=300)

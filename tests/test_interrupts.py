@@ -40,9 +40,12 @@ def test_a_stopped_run_names_its_resume_and_leaves_no_process(sig, phase, tmp_pa
     # cases: some 60 on the VM backend, about 20 s: many still to run when the first is stored
     problems = ["--problem", "stiff_arm", "--problem", "kick_compliant"] if phase == "references" else \
         ["--problem", "kick_compliant", "--backend", "vm"]
+    # Ctrl-C's default disposition for the run: a test session started in the background by a
+    # non-interactive shell (as CI may start it) ignores SIGINT, and its children inherit that.
     proc = subprocess.Popen([sys.executable, "-m", "mskbench.bench.cli", "run", *problems, "--workers", "2",
                              "--out", str(out)], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, start_new_session=True)
+                            text=True, start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     pgid = proc.pid
     try:
         if phase == "references":  # the two reference processes and the resource tracker are up

@@ -103,7 +103,7 @@ def _measure(root: Path, work: Path, commit: str, case: dict, backend: str | Non
         proc = subprocess.run(cmd, capture_output=True, text=True, cwd=tree, env=env, timeout=3600)
     finally:
         _git(root, "worktree", "remove", "--force", str(tree), check=False)
-    if proc.returncode != 0:
+    if proc.returncode not in (0, 1, 3):  # 1 and 3: a run whose verdict is FAIL or INCONCLUSIVE, judged below
         raise UsageError(f"the case does not run at {commit[:12]}: {(proc.stderr or proc.stdout).strip()[-600:]}")
     with ResultsStore(work / "store" / "results.sqlite", readonly=True) as store:
         return store.latest_run()

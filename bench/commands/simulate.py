@@ -1,9 +1,10 @@
 """``mskbench simulate``: one fixed-step sweep of one problem, form and method, against the
-reference, stored as an ``adhoc`` run."""
+reference, stored as an ``adhoc`` run; the exit code is the run's verdict, as ``run``'s."""
 
 from __future__ import annotations
 
 import os
+import sys
 
 from mskbench.formulations.catalog import get_problem
 from mskbench.formulations.mujoco.base import VARIANTS
@@ -13,6 +14,7 @@ from ..harness import engine
 from ..harness.options import RunOptions, UsageError
 from ..methods import METHODS, FormMismatchError, method_class, require_form
 from ..results.store import ResultsStore
+from ..results.verdict import Outcome, run_verdict
 from ..sweeps import MAX_STEPS, Sweep
 from .common import DEFAULT_OUT, backend, choice, positive, prepare_out, problem_arg, unit_interval
 
@@ -87,7 +89,10 @@ def run(args) -> int:
     for cid, g in df[df["kind"] == "case"].groupby("case_id", sort=False):
         print(case_line(cid, dict(zip(g["metric"], g["value"])), g["status"].iloc[0],
                         str(g["message"].iloc[0] or "")))
-    return 0
+    verdict = run_verdict(df)  # the report's headline: the exit code says the same
+    if verdict.outcome is not Outcome.PASS:
+        print("\n".join(verdict.lines()), file=sys.stderr)
+    return verdict.exit_code
 
 
 def _shown(v) -> bool:
