@@ -1,6 +1,6 @@
 """Micro-benchmarks (pytest-benchmark): the cost of the pieces every method is built from.
 
-Run: ``python -m pytest bench/micro.py --benchmark-only [--benchmark-json out.json]``
+Run: ``python -m pytest bench/micro.py --benchmark-only -n 0 [--benchmark-json out.json]``
 (not part of the test suite: timings belong in benchmarks, not in tests).
 
 Per built-in problem, on both backends:

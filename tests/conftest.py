@@ -28,6 +28,8 @@ _SESSION: dict = {}
 
 
 def pytest_configure(config):
+    if hasattr(config, "workerinput"):
+        return  # a worker of a parallel session (pytest-xdist): the folders its controller made
     root = Path(tempfile.mkdtemp(prefix="mskbench-tests-"))
     _SESSION.update(root=root, saved={k: os.environ.get(k) for k in ISOLATED})
     for name in ISOLATED:
@@ -105,6 +107,13 @@ def source_copy(parent: Path) -> Path:
         shutil.copytree(ROOT / part, copy / part, ignore=shutil.ignore_patterns("__pycache__"))
     shutil.copy(ROOT / "pyproject.toml", copy / "pyproject.toml")
     return copy
+
+
+def own_session_env(env=None) -> dict:
+    """``env`` (default: this process's) for a test session of its own run by a test: without
+    the variables pytest-xdist gives its workers, which would make the inner session's plugins
+    think they run in a worker (pytest-benchmark then disables itself)."""
+    return {k: v for k, v in (os.environ if env is None else env).items() if not k.startswith("PYTEST_XDIST")}
 
 
 def returns_within(fn, timeout: float):

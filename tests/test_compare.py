@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from conftest import source_copy
+from conftest import own_session_env, source_copy
 
 from mskbench.bench.commands.bisect import source_tree_cli
 from mskbench.bench.results.compare import compare_runs, is_timing
@@ -231,10 +231,10 @@ def test_version_one_store_is_migrated(tmp_path):
 
 def test_pytest_benchmark_json_is_ingested_and_compared(tmp_path):
     js = tmp_path / "micro.json"
-    proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "bench/micro.py", "--benchmark-only",
+    proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-n", "0", "bench/micro.py", "--benchmark-only",
                            "-k", "explicit_rhs and not compiled and (kick or single)",
                            f"--benchmark-json={js}", "-p", "no:cacheprovider"],
-                          capture_output=True, text=True, timeout=600,
+                          capture_output=True, text=True, timeout=600, env=own_session_env(),
                           cwd=os.path.dirname(os.path.dirname(__file__)))
     assert proc.returncode == 0, proc.stdout[-2000:]
     out = tmp_path / "store"

@@ -6,10 +6,11 @@ with figures (matplotlib's font cache), the command line, and OpenSim in a subpr
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 from pathlib import Path
+
+from conftest import own_session_env
 
 ROOT = Path(__file__).resolve().parents[1]
 TOUCHING = ["tests/test_cli.py::test_simulate_records_one_case", "tests/test_cli.py::test_list_names_every_registry",
@@ -25,9 +26,9 @@ VARIABLES = ("MSKBENCH_CACHE", "MSKBENCH_TEST_CACHE", "XDG_CACHE_HOME", "XDG_CON
 def test_a_session_with_an_empty_home_leaves_it_empty(tmp_path):
     home = tmp_path / "home"
     home.mkdir()
-    env = {k: v for k, v in os.environ.items() if k not in VARIABLES}
+    env = {k: v for k, v in own_session_env().items() if k not in VARIABLES}
     env["HOME"] = str(home)
-    proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *TOUCHING],
+    proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-n", "0", "-p", "no:cacheprovider", *TOUCHING],
                           capture_output=True, text=True, cwd=ROOT, env=env, timeout=900)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-2000:]
     assert " passed" in proc.stdout and "failed" not in proc.stdout, proc.stdout[-2000:]

@@ -39,7 +39,7 @@ def _shown(v) -> str:
 def read_benchmark_json(path: str) -> dict:
     """The pytest-benchmark document at ``path``, checked entry by entry (ValueError or
     FileNotFoundError naming the file, the benchmark and the field)."""
-    how = f"write it with `pytest bench/micro.py --benchmark-only --benchmark-json {path}`"
+    how = f"write it with `pytest bench/micro.py --benchmark-only -n 0 --benchmark-json {path}`"
     if os.path.isdir(path):
         raise ValueError(f"--benchmark-json: {path!r} is a directory; give the JSON file pytest-benchmark "
                          f"wrote ({how})")
