@@ -78,3 +78,25 @@ def test_bad_revisions_are_refused_before_any_run(repo, tmp_path, args, message)
 def test_a_case_id_that_is_not_a_fixed_step_case_is_refused(tmp_path):
     proc = _bisect("--case", "kick/ramp/rk4", "--good", "HEAD~1", "--bad", "HEAD")
     assert proc.returncode == 2 and "PROBLEM/SCENARIO/FORM/METHOD/h=STEP" in proc.stderr, proc.stderr
+
+
+def test_a_timing_verdict_is_the_majority_of_trials_and_an_accuracy_one_needs_one(monkeypatch):
+    """Issue 43: a verdict resting on timings is the majority of two trials, three when two
+    disagree (each a fresh measurement of the good commit beside the commit's); a
+    regression of accuracy or a status is deterministic: one trial."""
+    from mskbench.bench.commands.bisect import _Judge
+
+    def judge_with(outcomes, timed=True):
+        j = _Judge(None, None, "good", {}, None, "case")
+        j.timed = timed
+        seq = iter(outcomes)
+        monkeypatch.setattr(j, "trial", lambda commit: next(seq))
+        return j("c")
+
+    slow, same, wrong = (True, "cpu_s_per_step 1.8x", True), (False, "x1.05", False), (True, "rms_error_deg", False)
+    assert judge_with([slow, slow]) == (True, "cpu_s_per_step 1.8x", 2)
+    assert judge_with([slow, same, same]) == (False, "x1.05", 3)
+    assert judge_with([same, slow, slow]) == (True, "cpu_s_per_step 1.8x", 3)
+    assert judge_with([same, same]) == (False, "x1.05", 2)
+    assert judge_with([wrong]) == (True, "rms_error_deg", 1)
+    assert judge_with([same], timed=False) == (False, "x1.05", 1)

@@ -11,7 +11,7 @@ import pytest
 from conftest import own_session_env, source_copy
 
 from mskbench.bench.commands.bisect import source_tree_cli
-from mskbench.bench.results.compare import compare_runs, is_timing
+from mskbench.bench.results.compare import CALIBRATIONS, compare_runs, is_timing
 from mskbench.bench.results.store import ResultRow, ResultsStore
 
 
@@ -199,10 +199,104 @@ def test_bad_baselines_are_clear_errors(tmp_path):
             compare_runs(store, "nope", a)
         with pytest.raises(ValueError, match="ran different suites"):
             compare_runs(store, a, b)
-        with pytest.raises(ValueError, match="different machines"):
-            compare_runs(store, a, c)
-        with pytest.raises(ValueError, match="no earlier run of suite 'quick' on this machine"):
-            compare_runs(store, None, c)
+        assert compare_runs(store, a, c).settings["same_machine"]  # a hostname is not a machine
+        with pytest.raises(ValueError, match="no earlier run of suite 'quick'"):
+            compare_runs(store, None, a)
+
+
+HW = {"cpu": "AMD EPYC", "cores": 2, "memory_bytes": 24 << 30}
+
+
+def _timed_case(store, machine, per_step, rms, worker=None):
+    """A run of one fixed-step case: sampled cpu_s_per_step around ``per_step``, an error."""
+    run = store.begin_run("s", git_commit=None, machine=machine, versions={})
+    params = {"worker": worker or f"{machine.get('name') or ''}|{machine['cpu']}|{machine['cores']}"}
+    common = dict(case_id="p/e/rk4/h=0.001", problem="p", form="explicit", method="rk4", params=params,
+                  status="ok", version="v", kind="case")
+    store.add_case(run, [ResultRow(metric="cpu_s_per_step", value=per_step, unit="s",
+                                   samples=[per_step * f for f in (0.99, 1.0, 1.01)], **common),
+                         ResultRow(metric="rms_error_deg", value=rms, unit="deg", **common)])
+    store.finish_run(run)
+    return run
+
+
+def test_machines_match_by_name_or_hardware_and_only_timings_need_one(tmp_path):
+    """Issue 43: a CI runner's new hostname is the same machine (its hardware); a name
+    (--machine, MSKBENCH_MACHINE) decides where given. Across machines the accuracy and
+    statuses are judged and the timings are not; the default baseline is then the
+    previous run on any machine."""
+    with ResultsStore(tmp_path / "r.sqlite") as store:
+        a = _timed_case(store, dict(HW, hostname="runner-1"), 1e-5, 0.1, worker="runner-1|AMD EPYC|2")
+        b = _timed_case(store, dict(HW, hostname="runner-2"), 2e-5, 0.1)  # an old and a new worker string
+        slow = compare_runs(store, a, b, history=False)
+        assert set(slow.regressions["metric"]) == {"cpu_s_per_step"}, slow.table
+        c = _timed_case(store, dict(HW, hostname="x", name="laptop"), 4e-5, 0.2)
+        other = compare_runs(store, None, c, history=False)  # no earlier run of 'laptop': any machine
+        assert other.baseline == b and not other.settings["same_machine"]
+        verdicts = dict(zip(other.table["metric"], other.table["verdict"]))
+        assert verdicts == {"cpu_s_per_step": "incomparable", "rms_error_deg": "regression"}, other.table
+        from mskbench.bench.results.compare import format_comparison
+
+        assert "timings are not" in format_comparison(other)
+        d = _timed_case(store, dict(HW, hostname="y", name="laptop"), 4e-5, 0.2)
+        assert compare_runs(store, None, d, history=False).baseline == c  # the same name: the same machine
+
+
+def test_noise_floors_are_learnt_from_clean_values_only():
+    """Issue 43: regressed, fixed and regressed again: the regressed values teach no floor,
+    so the same regression coming back is flagged; an accepted speed-up keeps its history."""
+    from mskbench.bench.results.compare import clean_floor
+
+    assert clean_floor([1.0, 1.05, 2.0, 1.0], 1.5) == pytest.approx(1.05)
+    assert clean_floor([1.0, 2.0, 1.0, 2.0, 1.02], 1.5) == pytest.approx(1.02)
+    assert clean_floor([1.0, 1.1], 1.5) is None
+    assert clean_floor([1.0, 0.5, 0.5, 0.52], 1.5) == pytest.approx(2.0)  # faster values are clean
+
+
+def test_a_regression_back_after_a_fix_is_flagged(tmp_path):
+    """Single measurements of a study: 1 s four times, then 2 s, 1 s, 2 s: the last run is
+    still a regression (before issue 43 the first 2 s raised the floor to 2x)."""
+    with ResultsStore(tmp_path / "r.sqlite") as store:
+        runs = []
+        for wall in (1.0, 1.05, 0.98, 1.02, 2.0, 1.0, 2.0):
+            run = store.begin_run("s", git_commit=None, machine={"hostname": "h"}, versions={})
+            store.add_case(run, [ResultRow("p/f3", "p", "collocation", "lgr3", {}, "wall_s", wall, "s", "ok",
+                                           version="v1", kind="study:redundancy")])
+            runs.append(run)
+        assert compare_runs(store, runs[3], runs[4]).has_regression
+        assert compare_runs(store, runs[5], runs[6]).has_regression
+
+
+def test_nothing_judged_and_disturbed_are_inconclusive(tmp_path):
+    """Issue 43: a comparison that judged no case exits 3, not 0; so does one that left a
+    timing that moved unjudged because the calibration says the machine was disturbed."""
+    from mskbench.bench.results.verdict import comparison_verdict
+
+    with ResultsStore(tmp_path / "r.sqlite") as store:
+        runs = []
+        for version in ("v1", "v2"):
+            run = store.begin_run("s", git_commit=None, machine={"hostname": "h"}, versions={})
+            store.add_case(run, [ResultRow("p/f3", "p", "collocation", "lgr3", {}, "objective", 1.0, "1", "ok",
+                                           version=version)])
+            runs.append(run)
+        assert comparison_verdict(compare_runs(store, *runs)).exit_code == 3
+        cal = {}
+        for per_step, calib in ((1e-5, 3e-3), (2.5e-5, 5e-3), (5e-5, 5e-3)):
+            run = store.begin_run("t", git_commit=None, machine={"hostname": "h"}, versions={})
+            common = dict(case_id="p/e/rk4/h=0.001", problem="p", form="explicit", method="rk4", params={},
+                          status="ok", version="v", kind="case")
+            store.add_case(run, [
+                ResultRow(metric="cpu_s_per_step", value=per_step, unit="s",
+                          samples=[per_step * f for f in (0.99, 1.0, 1.01)], **common),
+                ResultRow(metric="calibration_compiled_s", value=calib, unit="s",
+                          samples=[calib * f for f in (1.01, 1.0, 0.99)], **common)])
+            cal[per_step] = run
+        base, loaded, slower = cal[1e-5], cal[2.5e-5], cal[5e-5]
+        cmp = compare_runs(store, base, loaded, history=False)  # 2.5x beside a 1.67x slower calibration
+        assert not cmp.has_regression and cmp.table["verdict"].tolist() == ["disturbed", "info"], cmp.table
+        assert comparison_verdict(cmp).exit_code == 3 and "not judged" in cmp.table["note"].iloc[0]
+        cmp = compare_runs(store, base, slower, history=False)  # 5x: more than the disturbance explains
+        assert cmp.has_regression and comparison_verdict(cmp).exit_code == 1
 
 
 def test_version_one_store_is_migrated(tmp_path):
@@ -256,6 +350,8 @@ def test_pytest_benchmark_json_is_ingested_and_compared(tmp_path):
 #: The code-edit scenarios of issue 29, run in a copy of the checkout: (what, file, old, new).
 EDITS = {
     "comment": ("bench/harness/engine.py", None, "\n# a comment appended: changes nothing measured\n"),
+    # a comment and a docstring in the problem's module: its definition is unchanged (issue 43)
+    "problem_comment": ("formulations/problems/kick_compliant.py", '"""', '# a comment\n"""An edited docstring. '),
     "slowdown": ("bench/methods/driver.c", "        msk_call(&P->kernels[KERNEL_RHS], in, 2, out, 2);\n",
                  "        msk_call(&P->kernels[KERNEL_RHS], in, 2, out, 2);\n"
                  "        msk_call(&P->kernels[KERNEL_RHS], in, 2, out, 2);\n"),
@@ -271,9 +367,9 @@ def timings_as(store_path, run: str, like: str, factor: float = 1.0) -> None:
     con = sqlite3.connect(store_path)
     rows = con.execute("SELECT case_id, metric, value, samples FROM results WHERE run_id = ?", (like,)).fetchall()
     for case, metric, value, samples in rows:
-        if not is_timing(metric) and metric != "calibration_s":
+        if not is_timing(metric) and metric not in CALIBRATIONS:
             continue
-        f = 1.0 if metric == "calibration_s" else factor
+        f = 1.0 if metric in CALIBRATIONS else factor
         scaled = json.dumps([f * v for v in json.loads(samples)]) if samples else None
         con.execute("UPDATE results SET value = ?, samples = ? WHERE run_id = ? AND case_id = ? AND metric = ?",
                     (None if value is None else f * value, scaled, run, case, metric))
@@ -317,6 +413,7 @@ def test_code_edits_are_judged_and_named(tmp_path):
 
     first = simulate()
     edit("comment")
+    edit("problem_comment")
     commented = simulate()
     timings_as(out / "results.sqlite", commented, like=first)
     proc = compare(first, commented)

@@ -64,6 +64,48 @@ def test_free_base_welded_or_refused(tmp_path):
     assert p.n_dof == 1 and any("weld" in n for n in p.preparation), p.preparation
 
 
+#: A floating pelvis (two slides and a hinge, as MyoConverter writes OpenSim's) whose joints
+#: other elements name: a coupling of a patella slide to the pelvis tilt, a lock on a pelvis
+#: slide, a motor and a sensor on pelvis joints (MyoConverter's Leg6Dof9Musc failed on the
+#: first kind, issue 43).
+PELVIS = """<mujoco><worldbody><body name='pelvis' pos='0 0 1'>
+  <joint name='tx' type='slide' axis='1 0 0'/><joint name='ty' type='slide' axis='0 1 0'/>
+  <joint name='tilt' type='hinge' axis='0 0 1'/>
+  <inertial pos='0 0 0' mass='10' diaginertia='0.1 0.1 0.1'/><site name='o' pos='0.05 0 0'/>
+  <body name='thigh' pos='0 -0.1 0'><joint name='hip' type='hinge' axis='0 0 1' range='-60 60'/>
+    <inertial pos='0 -0.2 0' mass='5' diaginertia='0.05 0.05 0.005'/><site name='i' pos='0.05 -0.1 0'/>
+    <body name='patella' pos='0 -0.4 0'><joint name='pat' type='slide' axis='1 0 0'/>
+      <inertial pos='0 0 0' mass='0.1' diaginertia='1e-4 1e-4 1e-4'/></body></body></body></worldbody>
+  <equality><joint name='couple' joint1='pat' joint2='tilt' polycoef='0.01 0.02 0 0 0'/>
+    <joint name='lock' joint1='ty' polycoef='0 0 0 0 0'/></equality>
+  <tendon><spatial name='t'><site site='o'/><site site='i'/></spatial></tendon>
+  <actuator><muscle name='m' tendon='t' force='100'/><motor name='push' joint='tx'/></actuator>
+  <sensor><jointpos name='tilt_angle' joint='tilt'/></sensor></mujoco>"""
+
+
+def test_welding_a_base_rewrites_what_names_its_joints(tmp_path):
+    """Issue 43: every element naming a welded joint is removed or rewritten, with a note:
+    the patella held where its coupling puts it at the welded pose (10 mm), the lock, the
+    motor and the sensor removed; the import then builds the forms."""
+    path = tmp_path / "pelvis.xml"
+    path.write_text(PELVIS)
+    p = import_mjcf(str(path), ImportOptions(test_postures=50), cache=False)
+    notes = " | ".join(p.preparation)
+    for text in ("'couple': joint 'pat' coupled to 'tilt'", "'lock' removed", "'push' removed",
+                 "'tilt_angle' removed"):
+        assert text in notes, notes
+    assert p.n_dof == 1  # the hip; the patella is held by its coupling
+    model = p.mujoco_model()
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    assert model.neq == 1 and model.eq_obj2id[0] == -1 and model.eq_data[0, 0] == pytest.approx(0.01)
+    tendon = PELVIS.replace("<spatial name='t'>", "<fixed name='ft'><joint joint='tilt' coef='1'/></fixed>"
+                            "<spatial name='t'>")
+    path.write_text(tendon)
+    with pytest.raises(MJCFImportError, match="fixed tendon 'ft' runs through joint.*'tilt'.*--no-weld"):
+        import_mjcf(str(path), cache=False)
+
+
 def _surrogate_errors(p, n=200, seed=12345):
     """Max |length| and |moment arm| errors (mm) of p's surrogates against MuJoCo's tendons
     at n random postures drawn here (a seed the fit never used)."""

@@ -8,6 +8,12 @@ store; each run is judged against the good commit's by the compare's rules
 (:mod:`bench.results.compare`: a timing beyond the factor with separated samples, an
 error that rose, a status that turned bad). Binary search over the commits between the
 two (``git rev-list --ancestry-path``) finds the first one judged worse.
+
+Under load a single measurement misleads (issue 43: a real 1.7-1.9x slowdown went unfound
+2 times in 3 at load 2), so the ends are measured again first and the search starts only
+when they differ beyond the noise; each commit is judged against the good commit measured
+right beside it, by the majority of two or three trials where the verdict rests on
+timings (:class:`_Judge`).
 """
 
 from __future__ import annotations
@@ -20,7 +26,7 @@ import tempfile
 from pathlib import Path
 
 from ..harness.options import UsageError
-from ..results.compare import compare_runs
+from ..results.compare import compare_runs, is_timing
 from ..results.environment import CHECKOUT
 from ..results.store import ResultsStore
 
@@ -109,17 +115,61 @@ def _measure(root: Path, work: Path, commit: str, case: dict, backend: str | Non
         return store.latest_run()
 
 
-def _worse(work: Path, good_run: str, run: str, case_id: str) -> tuple[bool, str]:
-    """(worse, why) of ``run`` against ``good_run`` for the case."""
+def _worse(work: Path, good_run: str, run: str, case_id: str) -> tuple[bool, str, bool]:
+    """(worse, why, by timing alone) of ``run`` against ``good_run`` for the case."""
     with ResultsStore(work / "store" / "results.sqlite", readonly=True) as store:
         cmp = compare_runs(store, good_run, run, history=False)
     t = cmp.table[cmp.table["case_id"] == case_id]
     reg = t[t["verdict"] == "regression"]
     if len(reg):
-        return True, "; ".join(f"{r.metric} {r.note}" for r in reg.itertuples())
+        return True, "; ".join(f"{r.metric} {r.note}" for r in reg.itertuples()), bool(reg["metric"].map(is_timing).all())
     per_step = t[t["metric"] == "cpu_s_per_step"]
     return False, (f"cpu_s_per_step x{per_step['ratio'].iloc[0]:.2f}" if len(per_step) and
-                   per_step["ratio"].iloc[0] == per_step["ratio"].iloc[0] else "no regression")
+                   per_step["ratio"].iloc[0] == per_step["ratio"].iloc[0] else "no regression"), False
+
+
+#: Trials of a commit against the good one when the verdict rests on timings: two, and a
+#: third to break a tie.
+TRIALS = 3
+
+
+class _Judge:
+    """Judges commits against the good one. Timings are judged against a measurement of
+    the good commit taken right beside the commit's (the order alternating), so that load
+    that comes and goes on the machine falls on both alike; a verdict that rests on
+    timings is the majority of two trials, or of three when two disagree. A verdict that
+    rests on accuracy or a status (deterministic) needs one trial."""
+
+    def __init__(self, root, work, good, case, backend, case_id):
+        self.root, self.work, self.good, self.case, self.backend, self.case_id = \
+            root, work, good, case, backend, case_id
+        self.timed = True  # until the ends show a difference that is not a timing's
+        self.trials = 0
+        self.good_run = None
+
+    def trial(self, commit: str) -> tuple[bool, str, bool]:
+        self.trials += 1
+        if not self.timed and self.good_run:  # a deterministic difference: one good run serves
+            return _worse(self.work, self.good_run, _measure(self.root, self.work, commit, self.case, self.backend),
+                          self.case_id)
+        pair = (self.good, commit) if self.trials % 2 else (commit, self.good)
+        runs = {c: _measure(self.root, self.work, c, self.case, self.backend) for c in pair}
+        self.good_run = runs[self.good]
+        return _worse(self.work, runs[self.good], runs[commit], self.case_id)
+
+    def __call__(self, commit: str) -> tuple[bool, str, int]:
+        """(worse, why, trials) of ``commit``."""
+        results = [self.trial(commit)]
+        if results[0][0] and not results[0][2]:
+            return True, results[0][1], 1  # an accuracy or status regression: deterministic
+        if not self.timed:
+            return results[0][0], results[0][1], 1
+        results.append(self.trial(commit))
+        if results[0][0] != results[1][0]:
+            results.append(self.trial(commit))
+        worse = sum(r[0] for r in results) * 2 > len(results)
+        why = next(r[1] for r in results if r[0] == worse)
+        return worse, why, len(results)
 
 
 def run(args) -> int:
@@ -137,20 +187,27 @@ def run(args) -> int:
     work.mkdir(parents=True, exist_ok=True)
     print(f"bisect {args.case}: {len(commits)} commits after {good[:12]} up to {bad[:12]}; work in {work}",
           flush=True)
-    good_run = _measure(root, work, good, case, args.backend)
+    judge_commit = _Judge(root, work, good, case, args.backend, args.case)
     seen = {}
 
     def judge(i: int) -> bool:
         if i not in seen:
-            run_id = _measure(root, work, commits[i], case, args.backend)
-            seen[i] = _worse(work, good_run, run_id, args.case)
+            seen[i] = judge_commit(commits[i])
             print(f"  {commits[i][:12]} {_git(root, 'log', '-1', '--format=%s', commits[i])[:60]}: "
-                  f"{'worse' if seen[i][0] else 'as good'} ({seen[i][1]})", flush=True)
+                  f"{'worse' if seen[i][0] else 'as good'} ({seen[i][1]}"
+                  f"{f'; {seen[i][2]} trials' if seen[i][2] > 1 else ''})", flush=True)
         return seen[i][0]
 
-    if not judge(len(commits) - 1):
-        print(f"the case is not worse at {bad[:12]} than at {good[:12]}: nothing to find")
+    # The ends first, each trial measuring both: a search starts only from ends that differ
+    # beyond the noise (the majority of the trials says so).
+    worse, why, trials = judge_commit(commits[-1])
+    seen[len(commits) - 1] = (worse, why, trials)
+    print(f"  ends: {bad[:12]} is {'worse' if worse else 'not worse'} than {good[:12]} ({why}; {trials} "
+          f"trial(s) of both)", flush=True)
+    if not worse:
+        print(f"the case is not worse at {bad[:12]} than at {good[:12]} beyond the noise: nothing to find")
         return 1
+    judge_commit.timed = trials > 1
     lo, hi = -1, len(commits) - 1  # commits[lo] judged as good (-1: the good commit), commits[hi] worse
     while hi - lo > 1:
         mid = (lo + hi) // 2

@@ -24,13 +24,30 @@ from ..results.store import ResultsStore, check_store
 #: Where results go unless ``--out`` says otherwise.
 DEFAULT_OUT = "mskbench-results"
 
-__all__ = ["DEFAULT_OUT", "UsageError", "choice", "positive", "positive_int", "unit_interval", "backend",
+__all__ = ["DEFAULT_OUT", "UsageError", "machine_option", "apply_machine", "choice", "positive", "positive_int", "unit_interval", "backend",
            "prepare_out", "check_cache", "check_out_store", "open_run", "problem_arg", "import_model", "import_options",
            "reuse_or_import", "log"]
 
 
 def log(*args) -> None:
     print(*args, flush=True)  # progress must reach a redirected log as it happens
+
+
+def machine_option(parser) -> None:
+    """``--machine NAME``: the name this machine's runs are stored under (asv's
+    ``--machine``)."""
+    parser.add_argument("--machine", help="the name of this machine in the store (default: $MSKBENCH_MACHINE; "
+                                          "without one, machines are matched by CPU, cores and memory)")
+
+
+def apply_machine(args) -> None:
+    """Give ``--machine`` to this process and its workers (as ``$MSKBENCH_MACHINE``)."""
+    name = getattr(args, "machine", None)
+    if name is None:
+        return
+    if not name.isprintable() or "|" in name or len(name) > 100:
+        raise UsageError(f"--machine {name!r}: a machine name is up to 100 printable characters without '|'")
+    os.environ["MSKBENCH_MACHINE"] = name
 
 
 def choice(arg: str, value: str, valid) -> str:

@@ -1,5 +1,6 @@
 """``mskbench compare``: two stored runs judged case by case (:mod:`bench.results.compare`);
-exit 1 on a regression."""
+the exit code is the comparison's verdict (:func:`bench.results.verdict.comparison_verdict`):
+0 no regression, 1 a regression, 3 nothing judged or timings disturbed."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ from ..harness.options import UsageError
 from ..harness.report import write_run_report
 from ..results.compare import compare_runs, format_comparison
 from ..results.store import ResultsStore
+from ..results.verdict import comparison_verdict
 from .common import DEFAULT_OUT, positive
 
 
@@ -44,4 +46,4 @@ def run(args) -> int:
             raise UsageError(str(exc)) from None
         print(format_comparison(cmp))
         _ = write_run_report(store, cmp.candidate, os.path.join(args.out, "report.html"), comparison=cmp)
-    return 1 if cmp.has_regression else 0
+    return comparison_verdict(cmp).exit_code

@@ -8,15 +8,17 @@ from ..harness.options import UsageError
 from ..harness.report import write_run_report
 from ..results.ingest import ingest_benchmarks, read_benchmark_json
 from ..results.store import ResultsStore
-from .common import DEFAULT_OUT, check_out_store, prepare_out
+from .common import DEFAULT_OUT, apply_machine, machine_option, check_out_store, prepare_out
 
 
 def add_arguments(ing) -> None:
+    machine_option(ing)
     ing.add_argument("--benchmark-json", dest="benchmark_json", required=True)
     ing.add_argument("--out", default=DEFAULT_OUT)
 
 
 def run(args) -> int:
+    apply_machine(args)
     try:  # the file first: a bad one creates and writes nothing
         doc = read_benchmark_json(args.benchmark_json)
     except (ValueError, FileNotFoundError) as exc:

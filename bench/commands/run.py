@@ -20,10 +20,11 @@ from ..methods import METHODS
 from ..results.compare import NoBaseline, compare_runs, format_comparison
 from ..results.store import ResultsStore
 from ..results.verdict import Outcome, run_verdict
-from .common import DEFAULT_OUT, backend, check_cache, check_out_store, choice, positive, prepare_out, problem_arg
+from .common import DEFAULT_OUT, apply_machine, machine_option, backend, check_cache, check_out_store, choice, positive, prepare_out, problem_arg
 
 
 def add_arguments(r) -> None:
+    machine_option(r)
     r.add_argument("--suite", default="quick")
     r.add_argument("--out", default=DEFAULT_OUT)
     r.add_argument("--problem", action="append",
@@ -113,6 +114,7 @@ MAX_TIMEOUT_S = 7 * 86400.0
 
 
 def run(args) -> int:
+    apply_machine(args)
     if args.quiet and args.verbose:
         raise UsageError("--quiet and --verbose contradict each other; give one of them")
     choice("--suite", args.suite, SUITES)

@@ -16,10 +16,11 @@ from ..methods import METHODS, FormMismatchError, method_class, require_form
 from ..results.store import ResultsStore
 from ..results.verdict import Outcome, run_verdict
 from ..sweeps import MAX_STEPS, Sweep
-from .common import DEFAULT_OUT, backend, choice, positive, prepare_out, problem_arg, unit_interval
+from .common import DEFAULT_OUT, apply_machine, machine_option, backend, choice, positive, prepare_out, problem_arg, unit_interval
 
 
 def add_arguments(s) -> None:
+    machine_option(s)
     s.add_argument("--problem", required=True, help="a problem's name (mskbench list) or an MJCF file")
     s.add_argument("--data", help="directory with myo_sim/ for the MyoSuite models (default: $MSKBENCH_DATA)")
     s.add_argument("--method", required=True)
@@ -70,6 +71,7 @@ def _steps(text: str, duration: float, scenario: str) -> list[float]:
 
 
 def run(args) -> int:
+    apply_machine(args)
     args.problem = problem_arg(args.problem, args.data)
     form, variant = _form_and_variant(args)
     chosen = backend(args)

@@ -16,7 +16,7 @@ from ..results.environment import git_commit, machine_info, package_versions
 from ..results.store import ResultsStore
 from ..validate import mjcf, osim
 from ..validate.against import compare_mjcf, compare_osim
-from .common import DEFAULT_OUT, check_cache, check_out_store, positive, positive_int, prepare_out
+from .common import DEFAULT_OUT, apply_machine, machine_option, check_cache, check_out_store, positive, positive_int, prepare_out
 
 
 #: The options of --osim alone (refused with --mjcf rather than ignored).
@@ -28,6 +28,7 @@ OSIM_OPTIONS = {"model": "--osim", "ik": "--ik", "grf_xml": "--grf", "window": "
 
 
 def add_arguments(v) -> None:
+    machine_option(v)
     v.add_argument("--mjcf", help="path of an MJCF model")
     v.add_argument("--budget", help="--mjcf: error budget, deg RMS (default 1)")
     v.add_argument("--osim", help="path of an OpenSim .osim model (exit 1 if a check fails)")
@@ -56,6 +57,7 @@ def add_arguments(v) -> None:
 
 
 def run(args) -> int:
+    apply_machine(args)
     if bool(args.mjcf) == bool(args.osim):
         raise UsageError("validate needs exactly one of --mjcf PATH (a MuJoCo model) or --osim PATH "
                          "(an OpenSim model, with --ik, --grf and --coordinates)")

@@ -65,8 +65,10 @@ class UnitResult:
 
 
 def _worker_name() -> str:
+    """``name|cpu|cores`` of this worker's machine (the name empty where none is given:
+    rows compare by hardware then, :func:`bench.results.compare.same_worker`)."""
     m = machine_info()
-    return f"{m.get('hostname')}|{m.get('cpu')}|{m.get('cores')}"
+    return f"{m.get('name') or ''}|{m.get('cpu')}|{m.get('cores')}"
 
 
 def execute_unit(unit: Unit, refs_dir: str | None, data_dir: str | None, cache_dir: str | None) -> UnitResult:

@@ -86,7 +86,10 @@ ACCURACY = {"rms_error_deg", "max_abs_error_deg", "ref_agreement_deg", "mesh_acc
             "rms_model_form_translation_error_mm", "max_model_form_translation_error_mm"}
 VERDICT_METRICS = {"verdict"}
 BAD_STATUSES = {"unstable", "not_converged", "failed", "timeout"}
-VERDICTS = ("regression", "improved", "changed", "redefined", "incomparable", "new", "missing", "same", "info")
+VERDICTS = ("regression", "improved", "changed", "redefined", "incomparable", "disturbed", "new", "missing", "same",
+            "info")
+#: Verdicts of rows that were not judged (a case with only these was not judged).
+UNJUDGED = ("redefined", "incomparable", "disturbed", "new", "missing")
 #: Earlier runs the noise floor looks back over, and how many values it needs.
 HISTORY_RUNS = 10
 HISTORY_MIN = 3
@@ -119,9 +122,27 @@ class Comparison:
         return {v: int((self.table["verdict"] == v).sum()) for v in VERDICTS if (self.table["verdict"] == v).any()}
 
 
-def _same_machine(a: dict, b: dict) -> bool:
-    keys = ("cpu", "cores", "memory_bytes", "hostname")
-    return all(a.get(k) == b.get(k) for k in keys)
+#: What identifies a machine when no name is given: its hardware (a CI runner gets a new
+#: hostname per job, so the hostname is not part of it).
+FINGERPRINT = ("cpu", "cores", "memory_bytes")
+
+
+def same_machine(a: dict, b: dict) -> bool:
+    """Whether two runs' ``machine`` records are one machine: by the name given to them
+    (``--machine NAME`` or ``MSKBENCH_MACHINE``, as asv's ``--machine``) where either has
+    one, else by the hardware fingerprint (:data:`FINGERPRINT`)."""
+    if a.get("name") or b.get("name"):
+        return a.get("name") == b.get("name")
+    return all(a.get(k) == b.get(k) for k in FINGERPRINT)
+
+
+def same_worker(a: str | None, b: str | None) -> bool:
+    """Whether two rows' workers (``name|cpu|cores``; rows stored before issue 43 have the
+    hostname first) are one machine: the name where both have one, and the hardware."""
+    if not a or not b:
+        return True
+    pa, pb = a.split("|"), b.split("|")
+    return pa[1:] == pb[1:] and (not pa[0] or not pb[0] or pa[0] == pb[0])
 
 
 class NoBaseline(ValueError):
@@ -129,24 +150,30 @@ class NoBaseline(ValueError):
 
 
 def pick_baseline(store, candidate: str) -> str:
-    """The previous run of the candidate's suite on the same machine (:class:`NoBaseline`
-    when there is none)."""
+    """The previous run of the candidate's suite on the same machine; where there is none,
+    its previous run on any machine (whose accuracy and statuses are judged, its timings
+    not); :class:`NoBaseline` when the suite never ran before."""
     earlier = _earlier_runs(store, candidate)
     if earlier:
         return earlier[-1]
+    anywhere = _earlier_runs(store, candidate, any_machine=True)
+    if anywhere:
+        return anywhere[-1]
     info = store.run_info(candidate)
-    raise NoBaseline(f"{store.path}: no earlier run of suite {info['suite']!r} on this machine to "
-                     f"compare run {candidate} with; run the suite again, or pass --baseline RUN")
+    raise NoBaseline(f"{store.path}: no earlier run of suite {info['suite']!r} to compare run {candidate} "
+                     f"with; run the suite again, or pass --baseline RUN")
 
 
-def _earlier_runs(store, candidate: str) -> list:
-    """Runs of the candidate's suite on its machine that started before it, oldest first."""
+def _earlier_runs(store, candidate: str, any_machine: bool = False) -> list:
+    """Runs of the candidate's suite on its machine (on any, with ``any_machine``) that
+    started before it, oldest first."""
     info = store.run_info(candidate)
     runs = store.runs()  # in the order they started
     ids = list(runs["run_id"])
     runs = runs.iloc[:ids.index(candidate)]
     runs = runs[runs["suite"] == info["suite"]]
-    return [r for r in runs["run_id"] if _same_machine(store.run_info(r)["machine"], info["machine"])]
+    return [r for r in runs["run_id"]
+            if any_machine or same_machine(store.run_info(r)["machine"], info["machine"])]
 
 
 def mann_whitney_p(candidate, baseline, slower: bool) -> float:
@@ -254,10 +281,23 @@ def _values(df) -> tuple[dict, dict]:
     return vals, samples
 
 
-def noise_floors(store, runs: list, versions: dict) -> dict:
-    """{(case, metric): the largest ratio between two of its values} over ``runs``, for the
-    timings that have at least :data:`HISTORY_MIN` values with the case's current version
-    (``versions``: {case: version})."""
+def clean_floor(values: list, threshold: float) -> float | None:
+    """The noise floor of one timing from its earlier values, oldest first: the largest
+    ratio between two of the values judged clean, where a value is clean when it is no
+    more than ``threshold`` times the median of the clean values before it (a run that
+    regressed teaches no floor, so the same regression coming back is still flagged);
+    None with fewer than :data:`HISTORY_MIN` clean values."""
+    clean = []
+    for v in values:
+        if not clean or v <= threshold * statistics.median(clean):
+            clean.append(v)
+    return max(clean) / min(clean) if len(clean) >= HISTORY_MIN else None
+
+
+def noise_floors(store, runs: list, versions: dict, threshold: float = 1.5) -> dict:
+    """{(case, metric): :func:`clean_floor`} over ``runs`` (oldest first, one machine's),
+    for the timings that have at least :data:`HISTORY_MIN` clean values with the case's
+    current version (``versions``: {case: version})."""
     seen: dict = {}
     for run in runs[-HISTORY_RUNS:]:
         df = store.results(run)
@@ -266,7 +306,8 @@ def noise_floors(store, runs: list, versions: dict) -> dict:
             df = df[df["case_id"].map(versions.get) == df["version"]]
         for r in df.itertuples():
             seen.setdefault((r.case_id, r.metric), []).append(float(r.value))
-    return {k: max(v) / min(v) for k, v in seen.items() if len(v) >= HISTORY_MIN}
+    floors = {k: clean_floor(v, threshold) for k, v in seen.items()}
+    return {k: f for k, f in floors.items() if f is not None}
 
 
 def _pair(store, baseline: str | None, candidate: str | None) -> tuple[str, str]:
@@ -284,10 +325,6 @@ def _pair(store, baseline: str | None, candidate: str | None) -> tuple[str, str]
     if binfo["suite"] != cinfo["suite"]:
         raise ValueError(f"runs {baseline} (suite {binfo['suite']!r}) and {candidate} (suite "
                          f"{cinfo['suite']!r}) ran different suites; compare runs of one suite")
-    if not _same_machine(binfo["machine"], cinfo["machine"]):
-        raise ValueError(f"runs {baseline} and {candidate} ran on different machines "
-                         f"({binfo['machine'].get('hostname')}, {cinfo['machine'].get('hostname')}); "
-                         f"timings never compare across machines")
     return baseline, candidate
 
 
@@ -364,6 +401,8 @@ class _Runs:
     components: tuple = ({}, {})
     commits: tuple = (None, None)
     run_versions: tuple = ({}, {})
+    same_machine: bool = True
+    machine_ratio: float | None = None
 
     @classmethod
     def read(cls, B, C, floors, infos=({}, {})) -> _Runs:
@@ -371,38 +410,62 @@ class _Runs:
             return df.groupby("case_id")[col].first().to_dict() if col in df else {}
 
         (bval, bsam), (cval, csam) = _values(B), _values(C)
-        return cls((first(B, "status"), first(C, "status")), (first(B, "version"), first(C, "version")),
+        runs = cls((first(B, "status"), first(C, "status")), (first(B, "version"), first(C, "version")),
                    (_workers(B), _workers(C)), (bval, cval), (bsam, csam),
                    set(C.loc[C["form"] == "micro", "case_id"]), floors,
                    (_components(B), _components(C)),
-                   tuple(i.get("git_commit") for i in infos), tuple(i.get("versions") or {} for i in infos))
+                   tuple(i.get("git_commit") for i in infos), tuple(i.get("versions") or {} for i in infos),
+                   same_machine(infos[0].get("machine") or {}, infos[1].get("machine") or {}))
+        runs.machine_ratio = _machine_ratio(runs)
+        return runs
 
 
-#: The calibration's candidate/baseline ratio beyond which a case's note says the machine
-#: was disturbed (its timings are still judged, relative to the calibration).
-DISTURBED = 1.2
+#: The calibration's candidate/baseline ratio (or its inverse) beyond which the machine
+#: was disturbed: a timing is then not judged (``disturbed``) unless it moved beyond what
+#: the disturbance itself can explain (:func:`_disturbed_verdict`).
+DISTURBED = 1.25
+#: The calibration workloads a case may store (the compiled one first), :mod:`bench.sweeps.calibration`.
+CALIBRATIONS = ("calibration_compiled_s", "calibration_s")
 
 
 def calibrated(case, metric, b, c, bsam, csam):
-    """(b, c, baseline samples, candidate samples, note) of a sampled timing divided, sample
-    by sample, by the fixed calibration workload timed beside it (``calibration_s``,
-    :mod:`bench.sweeps.calibration`) and scaled back by the baseline's calibration
-    median: a machine slower for everything is not a slower method. Unchanged (note '')
-    where either run has no calibration samples for the case."""
+    """(b, c, baseline samples, candidate samples, note, machine ratio) of a sampled
+    timing divided, sample by sample, by the fixed calibration workload timed beside it
+    (:mod:`bench.sweeps.calibration`; the same workload in both runs) and scaled back by
+    the baseline's calibration median: a machine slower for everything is not a slower
+    method. Unchanged (note '', ratio None) where the runs have no common calibration."""
     bs, cs = bsam.get((case, metric)), csam.get((case, metric))
-    bcal, ccal = bsam.get((case, "calibration_s")), csam.get((case, "calibration_s"))
-    if not (bs and cs and bcal and ccal and len(bs) == len(bcal) and len(cs) == len(ccal)
-            and min(bcal) > 0 and min(ccal) > 0):
-        return b, c, bs, cs, ""
+    for cal in CALIBRATIONS:
+        bcal, ccal = bsam.get((case, cal)), csam.get((case, cal))
+        if (bs and cs and bcal and ccal and len(bs) == len(bcal) and len(cs) == len(ccal)
+                and min(bcal) > 0 and min(ccal) > 0):
+            break
+    else:
+        return b, c, bs, cs, "", None
     scale = statistics.median(bcal)
     bn = [v / k * scale for v, k in zip(bs, bcal)]
     cn = [v / k * scale for v, k in zip(cs, ccal)]
     machine = statistics.median(ccal) / scale
     note = (f"timed relative to the calibration workload (the machine ran it {machine:.2f}x "
             f"{'slower' if machine > 1 else 'faster'} than in the baseline)")
-    if machine > DISTURBED:
-        note += ": the machine was disturbed during this case"
-    return statistics.median(bn), statistics.median(cn), bn, cn, note
+    return statistics.median(bn), statistics.median(cn), bn, cn, note, machine
+
+
+def is_disturbed(machine: float | None) -> bool:
+    return machine is not None and (machine > DISTURBED or machine < 1 / DISTURBED)
+
+
+def _disturbed_verdict(verdict, raw_ratio, machine, threshold):
+    """A timing's verdict on a disturbed machine (calibration ratio ``machine``): a
+    correction by the calibration cannot be trusted that far (two spinning processes slowed
+    compiled step loops 2.5x and an interpreted workload 1.8x), so the timing is
+    ``disturbed`` (not judged), unless even its uncorrected change is beyond the threshold
+    times the disturbance (a slowdown no load explains)."""
+    if verdict == "regression" and raw_ratio > threshold * max(machine, 1.0):
+        return verdict
+    if verdict == "improved" and raw_ratio < 1.0 / (threshold * max(1.0 / machine, 1.0)):
+        return verdict
+    return "disturbed"
 
 
 def _case_rows(case: str, r: _Runs, threshold: float, rtol: float, min_time_s: float, alpha: float) -> list:
@@ -416,10 +479,8 @@ def _case_rows(case: str, r: _Runs, threshold: float, rtol: float, min_time_s: f
         return [(case, "*", None, None, None, "redefined",
                  f"its definition changed (version {bver.get(case)} -> {cver.get(case)}): listed, not judged",
                  None, None)]
-    if bwork.get(case) and cwork.get(case) and bwork[case].split("|")[1:] != cwork[case].split("|")[1:] \
-            or (bwork.get(case) or "").split("|")[0] != (cwork.get(case) or "").split("|")[0]:
-        return [(case, "*", None, None, None, "incomparable",
-                 f"worker {bwork.get(case)} -> {cwork.get(case)}: timings never mix machines", None, None)]
+    # Timings compare on one machine only; accuracy, statuses and flags on any.
+    timed_here = r.same_machine and same_worker(bwork.get(case), cwork.get(case))
     rows = []
     bs, cs = bstat[case], cstat[case]
     if bs == "ok" and cs in BAD_STATUSES:
@@ -431,17 +492,32 @@ def _case_rows(case: str, r: _Runs, threshold: float, rtol: float, min_time_s: f
     for m in dict.fromkeys([m for (c, m) in cval if c == case] + [m for (c, m) in bval if c == case]):
         b, c = bval.get((case, m)), cval.get((case, m))
         p = floor = None
-        if is_timing(m) and b is not None and c is not None:
+        if is_timing(m) and b is not None and c is not None and not timed_here:
+            verdict, ratio, note = "incomparable", c / b if b else None, (
+                f"run on another machine ({bwork.get(case) or '?'} -> {cwork.get(case) or '?'}): "
+                f"timings are judged on one machine only")
+        elif is_timing(m) and b is not None and c is not None:
             if m == "cpu_s" and (case, "cpu_s_per_step") in cval:  # a fixed-step case's total
                 verdict, ratio, note = "info", c / b if b else None, "the case's total; cpu_s_per_step is judged"
             else:
                 floor = r.floors.get((case, m))
-                b_, c_, bs_, cs_, machine = calibrated(case, m, b, c, bsam, csam)
+                b_, c_, bs_, cs_, note_cal, machine = calibrated(case, m, b, c, bsam, csam)
+                if machine is None and not micro:
+                    machine = r.machine_ratio  # an uncalibrated timing: the run's disturbance
                 # Micro-benchmarks are per-call medians over many rounds: no floor applies.
                 verdict, ratio, note, p = _timing_verdict(
                     m, b_, c_, bs_, cs_, floor, threshold, alpha, 0.0 if micro else min_time_s, micro)
-                if machine:
-                    note = f"{note}; {machine}" if note else machine
+                if verdict in ("regression", "improved", "same") and is_disturbed(machine) and ratio is not None:
+                    raw = (b / c if m in TIME_HIGHER_BETTER else c / b) if b > 0 and c > 0 else ratio
+                    verdict = _disturbed_verdict(verdict, raw, machine, threshold) if verdict != "same" else (
+                        "disturbed" if abs(math.log(raw)) > math.log(threshold) else "same")
+                    if verdict == "disturbed":
+                        note = (f"{raw:.2f}x the baseline's time while the machine ran the calibration "
+                                f"workload {machine:.2f}x {'slower' if machine > 1 else 'faster'}: disturbed, "
+                                f"not judged")
+                        note_cal = ""
+                if note_cal:
+                    note = f"{note}; {note_cal}" if note else note_cal
         else:
             verdict, ratio, note = _verdict(m, b, c, rtol)
         rows.append((case, m, b, c, ratio, verdict, note, p, floor))
@@ -456,7 +532,7 @@ def _case_rows(case: str, r: _Runs, threshold: float, rtol: float, min_time_s: f
 def _machine_ratio(runs: _Runs) -> float | None:
     """Median over the cases of the candidate's calibration median over the baseline's."""
     (bval, cval) = runs.values
-    ratios = [cval[k] / v for k, v in bval.items() if k[1] == "calibration_s" and v and cval.get(k)]
+    ratios = [cval[k] / v for k, v in bval.items() if k[1] in CALIBRATIONS and v and cval.get(k)]
     return statistics.median(ratios) if ratios else None
 
 
@@ -474,18 +550,20 @@ def compare_runs(store, baseline: str | None = None, candidate: str | None = Non
     B, C = store.results(baseline), store.results(candidate)
     cver = C.groupby("case_id")["version"].first().to_dict() if "version" in C else {}
     earlier = [r for r in _earlier_runs(store, candidate) if r != baseline] + [baseline] if history else []
-    floors = noise_floors(store, earlier, cver) if earlier else {}
+    same = same_machine(store.run_info(baseline)["machine"], store.run_info(candidate)["machine"])
+    floors = noise_floors(store, earlier, cver, threshold) if earlier and same else {}
     runs = _Runs.read(B, C, floors, (store.run_info(baseline), store.run_info(candidate)))
     cases = list(dict.fromkeys(list(runs.status[1]) + list(runs.status[0])))
     rows = [row for case in cases for row in _case_rows(case, runs, threshold, rtol, min_time_s, alpha)]
     table = pd.DataFrame(rows, columns=["case_id", "metric", "baseline", "candidate", "ratio", "verdict", "note",
                                         "p_value", "floor"])
-    unjudged = set(table.loc[table["verdict"].isin(("redefined", "incomparable", "new", "missing")), "case_id"])
+    judged = set(table.loc[~table["verdict"].isin(UNJUDGED), "case_id"])
     return Comparison(baseline, candidate, table,
                       {"threshold": threshold, "alpha": alpha, "rtol": rtol,
                        "history_runs": len(earlier[-HISTORY_RUNS:]), "noise_floors": len(floors),
-                       "cases": len(cases), "judged": len(set(cases) - unjudged),
-                       "machine_ratio": _machine_ratio(runs)})
+                       "cases": len(cases), "judged": len(judged),
+                       "machine_ratio": runs.machine_ratio, "same_machine": runs.same_machine,
+                       "disturbed": int((table["verdict"] == "disturbed").sum())})
 
 
 def format_comparison(cmp: Comparison, show=("regression", "changed"), limit: int = 30) -> str:
@@ -511,10 +589,19 @@ def format_comparison(cmp: Comparison, show=("regression", "changed"), limit: in
         lines.insert(2, f"judged {st['judged']} of {st['cases']} cases"
                         + (f" ({st['cases'] - st['judged']} redefined, incomparable, new or missing: listed, "
                            f"not judged)" if st['judged'] < st['cases'] else ""))
+    at = 3
+    if st.get("same_machine") is False:
+        lines.insert(at, "machine: the baseline ran on another machine: accuracy, statuses and flags are judged, "
+                         "timings are not (name a machine with --machine NAME or MSKBENCH_MACHINE)")
+        at += 1
     machine = st.get("machine_ratio")
-    if machine and machine > DISTURBED:
-        lines.insert(3, f"machine: the calibration workload ran {machine:.2f}x slower than in the baseline "
-                        f"(median over the cases): the machine was disturbed; timings are judged relative to it")
+    if machine and is_disturbed(machine):
+        lines.insert(at, f"machine: the calibration workload ran {machine:.2f}x "
+                         f"{'slower' if machine > 1 else 'faster'} than in the baseline (median over the cases): "
+                         f"the machine was disturbed")
+    if st.get("disturbed"):
+        lines.append(f"disturbed: {st['disturbed']} timing(s) moved while the machine was disturbed and are not "
+                     f"judged; measure again on a quiet machine")
     redefined = cmp.table.loc[cmp.table["verdict"] == "redefined", "case_id"].tolist()
     if redefined:
         lines.append(f"redefined (listed, not judged): {', '.join(redefined[:8])}"
@@ -522,7 +609,10 @@ def format_comparison(cmp: Comparison, show=("regression", "changed"), limit: in
     if cmp.has_regression:
         lines.append("REGRESSION")
     elif st.get("judged") == 0:
-        lines.append("nothing judged: no case of the candidate has the same definition as in the baseline")
+        lines.append("nothing judged: no case of the candidate has the same definition as in the baseline "
+                     "(exit 3)")
+    elif st.get("disturbed"):
+        lines.append("no regression among the timings judged; disturbed timings not judged (exit 3)")
     else:
         lines.append("no regression")
     return "\n".join(lines)

@@ -16,8 +16,19 @@ PACKAGES = ("mskbench", "casadi", "mujoco", "numpy", "scipy", "pandas", "matplot
             "pytest-benchmark", "opensim")
 
 
+#: The variable that names this machine for the comparisons (``--machine NAME`` sets it).
+MACHINE_ENV = "MSKBENCH_MACHINE"
+
+
+def machine_name() -> str | None:
+    """The name given to this machine (``$MSKBENCH_MACHINE``), or None."""
+    return os.environ.get(MACHINE_ENV, "").strip() or None
+
+
 def machine_info() -> dict:
-    """CPU model, core count, memory and OS of this machine."""
+    """CPU model, core count, memory and OS of this machine, and the name given to it
+    (``name``, None when none was: the comparisons then match machines by their hardware,
+    :func:`bench.results.compare.same_machine`)."""
     cpu = platform.processor() or ""
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
@@ -33,7 +44,7 @@ def machine_info() -> dict:
         pass
     return {"cpu": cpu, "cores": os.cpu_count(), "memory_bytes": memory,
             "os": platform.platform(), "machine": platform.machine(),
-            "hostname": platform.node()}
+            "hostname": platform.node(), "name": machine_name()}
 
 
 def run_versions() -> dict:

@@ -9,7 +9,10 @@ comparison (:func:`run_verdict`):
    :func:`failed_by_error`).
 2. **INCONCLUSIVE** (exit 3) — nothing failed, but a reference is not certified (its two
    solvers did not agree, or one did not solve): the errors measured against it are not
-   certified, so the run says nothing sure about accuracy there.
+   certified, so the run says nothing sure about accuracy there; or the comparison with
+   the baseline judged nothing (every case redefined, new or missing), or left timings
+   that moved unjudged because the machine was disturbed while they were measured
+   (:func:`comparison_findings`).
 3. **PASS** (exit 0) — otherwise.
 
 Unstable and non-converged fixed-step cases are the expected results of the stability
@@ -48,8 +51,9 @@ class Finding:
     Attributes
     ----------
     kind : str
-        ``regressions``, ``no_regression``, ``not_compared``, ``failed``, ``no_failure``,
-        ``uncertified``, ``certified``, ``expected`` or ``timeouts``.
+        ``regressions``, ``no_regression``, ``nothing_judged``, ``disturbed``,
+        ``not_compared``, ``failed``, ``no_failure``, ``uncertified``, ``certified``,
+        ``expected`` or ``timeouts``.
     outcome : Outcome
         What it makes the run: FAIL, INCONCLUSIVE, or PASS (it fails nothing).
     count : int
@@ -88,7 +92,12 @@ class Verdict:
                 head = {"regressions": f"{f.count} regression(s) against run {f.detail}",
                         "failed": f"{f.count} case(s) failed by an error",
                         "uncertified": f"{f.count} reference(s) not certified: the errors measured against "
-                                       f"them are not certified"}[f.kind]
+                                       f"them are not certified",
+                        "nothing_judged": f"nothing judged against run {f.detail}: none of the {f.count} "
+                                          f"case(s) has the same definition in both runs",
+                        "disturbed": f"{f.count} timing(s) not judged against run {f.detail}: the machine "
+                                     f"was disturbed while they were measured; measure again on a quiet "
+                                     f"machine"}[f.kind]
                 out.append(f"  {head}:")
                 out += [f"    {case}: {message}" for case, message in f.cases[:5]]
                 if f.count > 5:
@@ -130,18 +139,49 @@ def uncertified_references(results: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["case_id", "message"])
 
 
+def comparison_findings(comparison) -> list:
+    """What a comparison with a baseline adds to a verdict: its regressions (FAIL);
+    nothing judged, or timings left unjudged on a disturbed machine (INCONCLUSIVE: say so,
+    measure again); else no regression. ``mskbench compare``'s exit code is the outcome of
+    these alone (:func:`comparison_verdict`)."""
+    reg = comparison.regressions
+    st = comparison.settings or {}
+    out = []
+    if len(reg):
+        out.append(Finding("regressions", Outcome.FAIL, len(reg), tuple(
+            (str(r.case_id), f"{r.metric} ({r.note})") for r in reg.itertuples()), str(comparison.baseline)))
+    if st.get("cases") and st.get("judged") == 0:
+        out.append(Finding("nothing_judged", Outcome.INCONCLUSIVE, int(st["cases"]),
+                           detail=str(comparison.baseline)))
+    disturbed = comparison.table[comparison.table["verdict"] == "disturbed"]
+    if len(disturbed):
+        out.append(Finding("disturbed", Outcome.INCONCLUSIVE, len(disturbed), tuple(
+            (str(r.case_id), f"{r.metric} ({r.note})") for r in disturbed.itertuples()), str(comparison.baseline)))
+    if not out:
+        out.append(Finding("no_regression", Outcome.PASS, detail=str(comparison.baseline)))
+    return out
+
+
+def _outcome(findings) -> Outcome:
+    outcomes = {f.outcome for f in findings}
+    return (Outcome.FAIL if Outcome.FAIL in outcomes else
+            Outcome.INCONCLUSIVE if Outcome.INCONCLUSIVE in outcomes else Outcome.PASS)
+
+
+def comparison_verdict(comparison) -> Verdict:
+    """The verdict of a comparison alone (``mskbench compare``'s exit code: 0 no
+    regression, 1 a regression, 3 nothing judged or timings disturbed)."""
+    findings = tuple(comparison_findings(comparison))
+    return Verdict(_outcome(findings), findings)
+
+
 def run_verdict(results: pd.DataFrame, comparison=None) -> Verdict:
     """The verdict of one run (module docstring). ``results``: the store's rows of the run
     (:meth:`~bench.results.store.ResultsStore.results`); ``comparison``: its
     :class:`~bench.results.compare.Comparison` with a baseline, if it was compared."""
     findings = []
     if comparison is not None:
-        reg = comparison.regressions
-        if len(reg):
-            findings.append(Finding("regressions", Outcome.FAIL, len(reg), tuple(
-                (str(r.case_id), f"{r.metric} ({r.note})") for r in reg.itertuples()), str(comparison.baseline)))
-        else:
-            findings.append(Finding("no_regression", Outcome.PASS, detail=str(comparison.baseline)))
+        findings += comparison_findings(comparison)
     else:
         findings.append(Finding("not_compared", Outcome.PASS))
     failed = failed_by_error(results)
@@ -164,7 +204,4 @@ def run_verdict(results: pd.DataFrame, comparison=None) -> Verdict:
                                     detail=", ".join(f"{v} {k}" for k, v in expected.items())))
         if "timeout" in status:
             findings.append(Finding("timeouts", Outcome.PASS, int(status["timeout"])))
-    outcomes = {f.outcome for f in findings}
-    outcome = (Outcome.FAIL if Outcome.FAIL in outcomes else
-               Outcome.INCONCLUSIVE if Outcome.INCONCLUSIVE in outcomes else Outcome.PASS)
-    return Verdict(outcome, tuple(findings))
+    return Verdict(_outcome(findings), tuple(findings))

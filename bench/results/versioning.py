@@ -25,11 +25,13 @@ as asv's ``version`` does.
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import inspect
 import json
 import re
 import sys
+import textwrap
 from functools import lru_cache
 from pathlib import Path
 
@@ -42,9 +44,28 @@ from ..methods import METHODS
 BENCH = Path(__file__).resolve().parents[1]
 
 
+def definition_text(source: str) -> str:
+    """What a piece of Python source *defines*: its syntax tree with docstrings dropped, so
+    that comments, docstrings, blank lines and line breaks are not part of a definition
+    (a comment in a problem module redefines none of its cases). Source that does not
+    parse (a fragment) is returned as it is."""
+    try:
+        tree = ast.parse(textwrap.dedent(source))
+    except SyntaxError:
+        return source
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if (isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef))
+                and body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant)
+                and isinstance(body[0].value.value, str)):
+            node.body = body[1:] or [ast.Pass()]
+    return ast.dump(tree, annotate_fields=False, include_attributes=False)
+
+
 @lru_cache(maxsize=None)
 def module_source_hash(module_name: str) -> str:
-    """SHA-256 of a module's source (empty for modules without source)."""
+    """SHA-256 of what a module defines (:func:`definition_text` of its source; empty for
+    modules without source)."""
     mod = sys.modules.get(module_name)
     if mod is None:
         __import__(module_name)
@@ -53,7 +74,7 @@ def module_source_hash(module_name: str) -> str:
         src = inspect.getsource(mod)
     except (OSError, TypeError):
         src = ""
-    return hashlib.sha256(src.encode()).hexdigest()
+    return hashlib.sha256(definition_text(src).encode()).hexdigest()
 
 
 #: Modules every case depends on (the store is not one: it records, it computes nothing).
@@ -67,9 +88,9 @@ IMPORT = ("mskbench.formulations.mjcf_import.importer", "mskbench.formulations.m
 
 
 def code_hash(obj) -> str:
-    """SHA-256 of ``obj``'s source (a class or function) and, transitively, of the
-    module-level functions and classes of its module that it names; ``obj.version``
-    instead, where set (asv's override)."""
+    """SHA-256 of what ``obj``'s source defines (a class or function; :func:`definition_text`)
+    and, transitively, of the module-level functions and classes of its module that it
+    names; ``obj.version`` instead, where set (asv's override)."""
     override = getattr(obj, "version", None)
     if isinstance(override, str):
         return hashlib.sha256(f"version={override}".encode()).hexdigest()
@@ -85,7 +106,7 @@ def code_hash(obj) -> str:
             src = inspect.getsource(item)
         except (OSError, TypeError):
             continue
-        h.update(src.encode())
+        h.update(definition_text(src).encode())
         for name in sorted(set(re.findall(r"[A-Za-z_][A-Za-z0-9_]*", src))):
             ref = getattr(mod, name, None)
             if (inspect.isfunction(ref) or inspect.isclass(ref)) and getattr(ref, "__module__", None) == obj.__module__:
@@ -105,8 +126,9 @@ def _problem_module(name: str) -> str:
 
 def sweep_version(sweep) -> str:
     """Version of every case of a step-size sweep: its definition only (module docstring).
-    A built-in problem's identity is its name and its module's source (its parameters are
-    written there); an imported model's is its name (its file, when edited, is code under
+    A built-in problem's identity is its name and what its module defines (its parameters
+    and equations are written there; comments and docstrings are not part of it:
+    :func:`definition_text`); an imported model's is its name (its file, when edited, is code under
     test: :func:`sweep_components` names it)."""
     identity = (sweep.problem,) if is_imported(sweep.problem) else (
         sweep.problem, module_source_hash(_problem_module(sweep.problem)))
@@ -148,9 +170,10 @@ def _file_hash(path: str) -> str:
 
 #: The harness every case runs through (code under test: its cost is in every timing).
 HARNESS = ("mskbench.bench.harness.engine", "mskbench.bench.harness.executor", "mskbench.bench.sweeps.execute", "mskbench.bench.sweeps.references",
-           "mskbench.bench.sweeps.summary", "mskbench.bench.sweeps.case")
+           "mskbench.bench.sweeps.summary", "mskbench.bench.sweeps.case", "mskbench.bench.sweeps.calibration")
 #: C sources of the compiled backend.
-C_SOURCES = ("bench/methods/driver.c", "bench/methods/mujoco_loop.c", "formulations/kernels/msk_kernel.h",
+C_SOURCES = ("bench/methods/driver.c", "bench/methods/mujoco_loop.c", "bench/sweeps/calibration.c",
+             "formulations/kernels/msk_kernel.h",
              "formulations/mujoco/mujoco_callbacks.c", "formulations/mujoco/mujoco_tendon_callbacks.c")
 
 

@@ -1,24 +1,39 @@
 """How fast the machine is while a case is timed: a fixed calibration workload.
 
 A nightly machine is shared: another job on a 2-core machine makes every timing of a run
-slower together (an unchanged rerun of the quick suite beside two other jobs came out
-1.57-1.81x slower per step). Each timing sample of a fixed-step case is taken beside one
-sample of a **fixed** workload (:func:`calibration_sample`: the same interpreted loop and
-small-array NumPy operations every time, about 3 ms of CPU on an idle machine here); the
-compare divides each timing sample by its calibration sample, so a machine that is slower
-for everything is not a method that got slower, while a method that got slower alone is
-still one (:mod:`bench.results.compare`). The calibration samples are stored with each case
-(metric ``calibration_s``, with its samples).
+slower together, and not by one factor: two processes spinning beside a run slowed short
+compiled step loops 2.5x while an interpreted workload slowed 1.8x (issue 43). So each
+timing sample of a fixed-step case is taken beside one sample of a **fixed** workload of
+the same kind as the work timed (:func:`calibration_sample`):
+
+- a compiled case: :file:`calibration.c`, a small implicit-ODE step loop (exp, tanh,
+  divisions, a dense 16x16 LU per step) and one sweep through a 16 MB buffer (the cache
+  and memory traffic another process competes for), about 3 ms of CPU here;
+- a case on CasADi's VM (or with no C compiler): an interpreted loop and small-array NumPy
+  operations, about 3 ms.
+
+The compare divides each timing sample by its calibration sample, and does not judge a
+timing at all where the calibration says the machine was disturbed beyond what such a
+correction can be trusted for (:mod:`bench.results.compare`). The calibration samples are
+stored with each case (metric ``calibration_s``, with its samples; ``params`` name the
+workload).
 """
 
 from __future__ import annotations
 
+import ctypes
 import time
+from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
 
-#: Iterations of the fixed workload (its size, not a target time: the time is what is measured).
+#: Iterations of the interpreted workload (its size, not a target time).
 WORK = 2000
+#: Steps of the compiled workload, and the doubles of its buffer (16 MB).
+C_STEPS = 700
+C_STREAM = 1 << 21
+SOURCE = Path(__file__).with_name("calibration.c")
 
 
 def _workload(n: int = WORK) -> float:
@@ -30,8 +45,34 @@ def _workload(n: int = WORK) -> float:
     return acc + float(a.sum())
 
 
-def calibration_sample() -> float:
-    """Process time of one run of the fixed workload, s."""
+@lru_cache(maxsize=1)
+def _compiled():
+    """(the C function, its buffer), or None where no C compiler can build it."""
+    from mskbench.formulations.kernels.compiler import CompilerUnavailable, build_library, load_library
+    from mskbench.formulations.support.cache import CacheUnavailable
+
+    try:
+        built = build_library("calibration", {"calibration.c": SOURCE.read_text()})
+        lib = load_library(built, {"msk_calibration": (
+            ctypes.c_double, [ctypes.c_int, ctypes.c_void_p, ctypes.c_size_t])})
+    except (CompilerUnavailable, CacheUnavailable, OSError):
+        return None
+    return lib.msk_calibration, np.ones(C_STREAM)
+
+
+def workload_name(backend: str | None) -> str:
+    """The workload :func:`calibration_sample` times for a case on ``backend``."""
+    return "compiled" if backend not in (None, "vm") and _compiled() is not None else "interpreted"
+
+
+def calibration_sample(backend: str | None = None) -> float:
+    """Process time of one run of the fixed workload of the kind ``backend`` runs
+    (:func:`workload_name`), s."""
+    if workload_name(backend) == "compiled":
+        fn, buf = _compiled()
+        start = time.process_time()
+        fn(C_STEPS, buf.ctypes.data, buf.size)
+        return time.process_time() - start
     start = time.process_time()
     _workload()
     return time.process_time() - start

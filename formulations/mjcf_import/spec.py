@@ -65,6 +65,7 @@ def prepare_model(path: str, options: ImportOptions):
             notes.append(f"floating base of body {root.body!r} kept (--no-weld): {root.describe()}; "
                          f"contact is off, so only the model's own springs and limits hold it up")
             continue
+        drop_joint_references(spec, set(root.joints), notes, path)
         for j in root.joints:
             spec.delete(spec.joint(j))
         notes.append(f"floating base of body {root.body!r} welded at the pose the file gives it: "
@@ -79,6 +80,51 @@ def prepare_model(path: str, options: ImportOptions):
         raise MJCFImportError(f"MJCF file {path!r}: MuJoCo could not compile it: "
                               f"{length_range_hint(spec, mujoco_message(exc))}") from None
     return spec, model, notes
+
+
+def drop_joint_references(spec, removed: set, notes: list, path: str) -> None:
+    """Remove or rewrite every element of ``spec`` that refers to a joint in ``removed``
+    (joints about to be welded at the file's pose, where they sit at their reference
+    position), each with a note: a joint coupling whose dependent joint goes is removed;
+    one whose independent joint goes keeps its dependent joint where the coupling puts it
+    at that pose (MuJoCo's y - y0 = c0 + c1 (x - x0) + ... with x = x0: the coupling
+    without a second joint, y - y0 = c0); actuators and sensors on such a joint are
+    removed. A fixed tendon through such a joint is refused (its length would change by a
+    constant the file's actuators are set for), naming the tendon and the fix."""
+    import mujoco
+
+    for eq in list(spec.equalities):
+        if eq.type != mujoco.mjtEq.mjEQ_JOINT:
+            continue
+        if eq.name1 in removed:
+            notes.append(f"equality {eq.name or '(unnamed)'!r} removed: it couples joint {eq.name1!r}, welded")
+            spec.delete(eq)
+        elif eq.name2 in removed:
+            c0 = float(eq.data[0])
+            notes.append(f"equality {eq.name or '(unnamed)'!r}: joint {eq.name1!r} coupled to {eq.name2!r}, "
+                         f"which is welded, is held where the coupling puts it at the welded pose "
+                         f"(offset {c0:g} from its reference)")
+            eq.name2 = ""
+            data = eq.data.copy()
+            data[1:5] = 0.0
+            eq.data = data
+    for act in list(spec.actuators):
+        if act.trntype in (mujoco.mjtTrn.mjTRN_JOINT, mujoco.mjtTrn.mjTRN_JOINTINPARENT) and act.target in removed:
+            notes.append(f"actuator {act.name or '(unnamed)'!r} removed: it drives joint {act.target!r}, welded")
+            spec.delete(act)
+    for sensor in list(spec.sensors):
+        if sensor.objtype == mujoco.mjtObj.mjOBJ_JOINT and sensor.objname in removed:
+            notes.append(f"sensor {sensor.name or '(unnamed)'!r} removed: it reads joint {sensor.objname!r}, "
+                         f"welded")
+            spec.delete(sensor)
+    for tendon in spec.tendons:
+        through = [w.target.name for w in tendon.path
+                   if w.type == mujoco.mjtWrap.mjWRAP_JOINT and w.target is not None and w.target.name in removed]
+        if through:
+            raise MJCFImportError(
+                f"MJCF file {path!r}: fixed tendon {tendon.name or '(unnamed)'!r} runs through joint(s) "
+                f"{', '.join(map(repr, through))} of a floating base that the import welds; keep the base "
+                f"with --no-weld, or take those joints out of the tendon")
 
 
 @dataclass(frozen=True)
