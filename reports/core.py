@@ -377,6 +377,14 @@ def summary_section(ctx) -> str:
             "style per MuJoCo variant (solid matched, dashed native).</p>")
 
 
+def agreement(d: dict) -> str:
+    """A reference's agreement of its two solutions: rotations in deg, translations (slide
+    joints) in mm, each with its unit."""
+    parts = [f"{value(d.get(m))} {unit}" for m, unit in (("ref_agreement_deg", "deg"), ("ref_agreement_mm", "mm"))
+             if d.get(m) is not None and d.get(m) == d.get(m)]
+    return "; ".join(parts) or value(None)
+
+
 def references_section(ctx) -> str:
     """Every reference of the run: solvers, certified, agreement, cached."""
     refs = ctx.of_kind("reference", "native_reference")
@@ -392,14 +400,14 @@ def references_section(ctx) -> str:
                      f"<td class='l'>{text(p.get('primary'))} / {text(p.get('secondary'))}</td>",
                      f"<td class='{'ok' if d.get('certified') == 1 else 'failed'}'>"
                      f"{'yes' if d.get('certified') == 1 else 'NO'}</td>",
-                     f"<td>{value(d.get('ref_agreement_deg'))}</td>",
+                     f"<td>{agreement(d)}</td>",
                      f"<td>{value(p.get('tolerance_deg'))}</td>",
                      f"<td>{'cached' if p.get('from_cache') else 'computed'}</td>"])
     return ("<p>Our forms' certified references "
             "(two stiff solvers agreeing), and for the native MuJoCo variant its own "
             "converged solution (RK4 at a small step agreeing with twice that step), "
             "against which its integration error is measured.</p>" + html_table(
-                ["problem", "scenario", "solvers", "certified", "agreement (deg)", "tolerance (deg)",
+                ["problem", "scenario", "solvers", "certified", "agreement", "tolerance (deg; mm on slides)",
                  "source"], rows, left=3))
 
 

@@ -28,6 +28,8 @@ FORMATS = ("csv", "latex", "json")
 #: Column -> (header, unit) for the LaTeX headers.
 UNITS = {"step_s": ("step", "s"), "rms_error_deg": ("RMS error", "deg"),
          "max_abs_error_deg": ("max error", "deg"), "cpu_s_per_step": ("CPU per step", "s"),
+         "rms_translation_error_mm": ("RMS error (slides)", "mm"),
+         "max_translation_error_mm": ("max error (slides)", "mm"),
          "realtime_factor": ("real-time factor", "1"), "max_stable_step_s": ("max stable step", "s"),
          "step_for_0p1deg_s": ("step for 0.1 deg", "s"), "step_for_1deg_s": ("step for 1 deg", "s"),
          "cpu_per_sim_s_at_1deg": ("CPU per simulated s at 1 deg", "s/s"),
@@ -48,9 +50,13 @@ def run_tables(store, run_id: str) -> dict[str, pd.DataFrame]:
         return out
     sims = t[t["step_s"].notna() & (t["kind"] == "case")]
     if len(sims):
-        out["step_size_stability"] = sims[[c for c in ("problem", "scenario", "form", "method", "step_s",
-                                                       "status", "stable", "rms_error_deg", "max_abs_error_deg",
-                                                       "cpu_s_per_step", "realtime_factor") if c in sims]]
+        table = sims[[c for c in ("problem", "scenario", "form", "method", "step_s", "status", "stable",
+                                  "rms_error_deg", "max_abs_error_deg", "rms_translation_error_mm",
+                                  "max_translation_error_mm", "cpu_s_per_step", "realtime_factor") if c in sims]]
+        # rotations in deg, translations (slide joints) in mm: a column a run has no value of
+        # (a model without slides, or without hinges) is left out rather than shown empty
+        errors = [c for c in table if c.endswith(("_deg", "_mm"))]
+        out["step_size_stability"] = table.drop(columns=[c for c in errors if table[c].isna().all()])
     summ = t[(t["kind"] == "summary") & ("max_stable_step_s" in t)]
     if len(summ) and "max_stable_step_s" in summ:
         summ = summ[summ["max_stable_step_s"].notna() | summ["status"].eq("unstable")]

@@ -72,11 +72,14 @@ def _figures(result, legend: Legend) -> str:
     colour = legend.colour
     out = []
     budget = result["budget_deg"]
+    units = result.get("units", "deg")  # deg on hinges, mm on slides (the same number)
     shipped = result["shipped"]
     for sc, outcomes in result["sweeps"].items():
         fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4))
         for method, outs in outcomes.items():
-            pts = [(o["step_s"], o["rms_deg"], o["cpu_s_per_sim_s"]) for o in outs if o["rms_deg"]]
+            # the larger of the rotations' (deg) and translations' (mm) RMS errors, as the budget judges
+            pts = [(o["step_s"], max(v for v in (o.get("rms_deg"), o.get("rms_mm")) if v is not None),
+                    o["cpu_s_per_sim_s"]) for o in outs if o.get("rms_deg") or o.get("rms_mm")]
             if not pts:
                 continue
             h, e, c = (np.array(v, float) for v in zip(*pts))
@@ -88,10 +91,10 @@ def _figures(result, legend: Legend) -> str:
                     ax1.plot(h[k], e[k], "*", color="k", ms=12, label="shipped", zorder=5)
         for ax in (ax1, ax2):
             ax.grid(True, which="both", alpha=0.3)
-        ax1.axhline(budget, color="#a40000", ls="--", lw=1, label=f"budget {budget:g} deg")
+        ax1.axhline(budget, color="#a40000", ls="--", lw=1, label=f"budget {budget:g} {units}")
         ax2.axvline(budget, color="#a40000", ls="--", lw=1)
-        ax1.set(xlabel="timestep (s)", ylabel="RMS error (deg)", title=f"{sc}: error vs step")
-        ax2.set(xlabel="RMS error (deg)", ylabel="CPU s per simulated s", title=f"{sc}: cost vs error")
+        ax1.set(xlabel="timestep (s)", ylabel=f"RMS error ({units})", title=f"{sc}: error vs step")
+        ax2.set(xlabel=f"RMS error ({units})", ylabel="CPU s per simulated s", title=f"{sc}: cost vs error")
         ax1.legend(fontsize=7)
         fig.tight_layout()
         src = png_data_uri(fig)

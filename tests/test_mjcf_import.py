@@ -174,6 +174,23 @@ def test_path_jumps_finds_a_step_and_passes_a_smooth_path():
     assert abs(j1 - 0.004) < 2e-4 and abs(at[0] - 0.3) < 0.02 * 2
 
 
+def test_a_sharply_curving_path_is_not_a_jump():
+    """Issue 43: a moment arm that turns from -20 to +20 mm within a milliradian (a wrap
+    changing side, as Arm26's BIClong) leaves a trapezoid residual of about 0.4 mm between
+    postures 2 % of a range apart; the length is continuous, and refined the residual
+    vanishes, while a 0.2 mm step stays 0.2 mm however close the postures get."""
+    def sample(q):
+        kink = 0.03 + 0.02 * np.sqrt(1e-6 + (q[0] - 0.3) ** 2)
+        step = 0.03 + 0.0002 * (q[0] > -0.4)
+        R = np.array([[0.02 * (q[0] - 0.3) / np.sqrt(1e-6 + (q[0] - 0.3) ** 2), 0.0], [0.0, 0.0]])
+        return np.array([kink, step]), R
+
+    bounds = [(-1.0, 1.0), (-0.5, 0.5)]
+    (j0, at0), (j1, at1) = path_jumps(sample, bounds, [0, 1], np.random.default_rng(0))
+    assert j0 < 1e-3 * JUMP_MM * 1e-3, j0
+    assert abs(j1 - 0.0002) < 1e-9 and abs(at1[0] + 0.4) < 1e-6
+
+
 def _cli(*args, env):
     return subprocess.run([sys.executable, "-m", "mskbench.bench.cli", *args], capture_output=True, text=True,
                           env=env, timeout=600)

@@ -345,10 +345,15 @@ def test_a_release_against_the_last_one(tmp_path):
     same = compare_mjcf(old, validate_mjcf(same_path, groups=groups, log=lambda *a: None),
                         load_user_mjcf(old_path), load_user_mjcf(same_path))
     assert not same["worse"] and not same["paths"] and not same["shipped"], same["lines"]
+    assert not same["structure"], same["structure"]
     new_path = _elbow_release(tmp_path, "edited", RELEASE_EDITS)
     new = validate_mjcf(new_path, groups=groups, log=lambda *a: None)
     side = compare_mjcf(old, new, load_user_mjcf(old_path), load_user_mjcf(new_path))
     assert any(p.startswith("BICshort: length moved") for p in side["paths"]), side["lines"]
+    # what was edited is listed by name and size, beside its effects (issue 43)
+    assert any(s.startswith("site BICshort-P3: moved by 10 mm in body") for s in side["structure"]), side["structure"]
+    assert any(s.startswith("joint r_elbow_flex: range 0 to 2.26893 -> 0 to 1.6")
+               for s in side["structure"]), side["structure"]
     assert not any(p.startswith(("TRIlong", "TRIlat", "TRImed")) for p in side["paths"]), side["paths"]
     assert side["shipped"] == ["shipped timestep 0.002 -> 0.005"], side["shipped"]
     # the narrowed range: the elbow is now driven past its upper limit (worse), and BICshort's
@@ -356,3 +361,34 @@ def test_a_release_against_the_last_one(tmp_path):
     assert any(w.startswith("joint_limits: r_elbow_flex:") for w in side["worse"]), side["lines"]
     assert side["lines"][0].split(": ")[1].startswith("WORSE"), side["lines"]
     assert side["lines"][0].startswith("release myoelbow_2dof6muscles against myoelbow_2dof6muscles: ")
+
+
+def test_an_identical_model_is_not_worse_and_a_grown_one_is_listed(tmp_path):
+    """Issue 43: the cost of a release is judged on repeated, interleaved timings at the same
+    step (an identical model is not worse however noisy one run of under 2 ms is), and what
+    a release adds is listed: bodies, geoms and a moved site, by name."""
+    from mskbench.bench.validate.against import compare_mjcf, cost_changes, structure_changes
+    from mskbench.formulations.problems.chain import chain_mjcf
+
+    old, same = tmp_path / "old.xml", tmp_path / "same.xml"
+    old.write_text(chain_mjcf(2, 1))
+    same.write_text(chain_mjcf(2, 1))
+    fo, fs = load_user_mjcf(str(old)), load_user_mjcf(str(same))
+    summary = {"summary": [{"scenario": "ramp", "method": "mujoco_euler", "recommended_timestep_s": 0.005},
+                           {"scenario": "constant_0.5", "method": "mujoco_rk4", "recommended_timestep_s": 0.01}]}
+    worse, lines = cost_changes(fo, fs, summary, summary)
+    assert not worse and len(lines) == 2 and all("7 samples a side" in line for line in lines), lines
+    side = compare_mjcf({"checks": [], **summary}, {"checks": [], **summary}, fo, fs)
+    assert side["lines"][0].split(": ")[1].startswith("not worse"), side["lines"]
+    text = chain_mjcf(2, 1)
+    grown = text.replace("</worldbody>", "".join(
+        f"<body name='extra{i}' pos='{i} 5 0'><geom type='sphere' size='0.01' mass='0.01'/></body>"
+        for i in range(3)) + "</worldbody>")
+    assert "<site name='m1_0_o' pos='0.02 0 -0.21'" in grown
+    grown = grown.replace("<site name='m1_0_o' pos='0.02 0 -0.21'", "<site name='m1_0_o' pos='0.025 0 -0.21'")
+    new = tmp_path / "grown.xml"
+    new.write_text(grown)
+    listed = structure_changes(fo.model, load_user_mjcf(str(new)).model)
+    assert any(s.startswith("bodies added: extra0, extra1, extra2") for s in listed), listed
+    assert any(s.startswith("geoms: 2 -> 5") for s in listed), listed
+    assert "site m1_0_o: moved by 5 mm in body seg0" in listed, listed

@@ -122,7 +122,8 @@ def _worse(work: Path, good_run: str, run: str, case_id: str) -> tuple[bool, str
     t = cmp.table[cmp.table["case_id"] == case_id]
     reg = t[t["verdict"] == "regression"]
     if len(reg):
-        return True, "; ".join(f"{r.metric} {r.note}" for r in reg.itertuples()), bool(reg["metric"].map(is_timing).all())
+        why = "; ".join(f"{r.metric} {r.note}" for r in reg.itertuples())
+        return True, why, bool(reg["metric"].map(is_timing).all())
     per_step = t[t["metric"] == "cpu_s_per_step"]
     return False, (f"cpu_s_per_step x{per_step['ratio'].iloc[0]:.2f}" if len(per_step) and
                    per_step["ratio"].iloc[0] == per_step["ratio"].iloc[0] else "no regression"), False

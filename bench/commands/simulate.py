@@ -111,11 +111,17 @@ def case_line(case_id: str, values: dict, status: str, message: str) -> str:
     word = status if status != "ok" else ("ok" if stable == 1 else "not stable")
     native = _shown(values.get("rms_integration_error_deg")) or _shown(values.get("rms_integration_translation_error_mm"))
     parts = []
-    for metric, unit, what in (("rms_error_deg", "deg", "model-form error" if native else "error"),
-                               ("rms_translation_error_mm", "mm", "model-form translation error" if native
-                                else "translation error"),
-                               ("rms_integration_error_deg", "deg", "integration error"),
-                               ("rms_integration_translation_error_mm", "mm", "integration translation error")):
+    # the native variant: its model-form error (its converged solution against our
+    # reference) apart from its integration error; the error of the run against our
+    # reference is both together
+    shown = ((("rms_model_form_error_deg", "deg", "model-form error"),
+              ("rms_model_form_translation_error_mm", "mm", "model-form translation error"),
+              ("rms_integration_error_deg", "deg", "integration error"),
+              ("rms_integration_translation_error_mm", "mm", "integration translation error"),
+              ("rms_error_deg", "deg", "error against our reference (both)"),
+              ("rms_translation_error_mm", "mm", "translation error against our reference (both)"))
+             if native else (("rms_error_deg", "deg", "error"), ("rms_translation_error_mm", "mm", "translation error")))
+    for metric, unit, what in shown:
         if _shown(values.get(metric)):
             parts.append(f"{what} {values[metric]:.3g} {unit} RMS")
     if _shown(values.get("cpu_s_per_step")):

@@ -26,7 +26,8 @@ import mujoco
 import numpy as np
 
 from mskbench.formulations.catalog import cached_form, get_problem
-from mskbench.reference.certified import CertifiedReference, ReferenceSettings
+from mskbench.formulations.model.problem import COORDINATE_UNITS
+from mskbench.reference.certified import CertifiedReference, ReferenceSettings, _kinds, _shown
 
 from ..methods import simulate
 
@@ -135,15 +136,25 @@ def native_reference(problem: str, scenario_name: str, settings: ReferenceSettin
         agree = float(np.max(np.abs(fine.x[:, idx] - coarse.x[:, idx]))) if ok else math.inf
         certified = ok and agree <= TOLERANCE_RAD
         xdot = np.gradient(fine.x, fine.t, axis=0)
+        # rotations in deg, translations (slide joints) in mm, each of its kind
+        diff = np.abs(fine.x[:, idx] - coarse.x[:, idx]) if ok else None
+        by_kind = {}
+        if ok:
+            kinds = _kinds(form, idx)
+            for kind in COORDINATE_UNITS:
+                cols = [i for i, k in enumerate(kinds) if k == kind]
+                if cols:
+                    by_kind[kind] = float(np.max(diff[:, cols]))
+        shown = _shown(diff, form, idx) if ok else ""
         ref = CertifiedReference(
             problem, scenario_name, fine.t, fine.x, xdot, tuple(idx), certified, agree,
             f"mujoco_rk4 h={h:g}", f"mujoco_rk4 h={2 * h:g}", cpu,
             ReferenceSettings(grid_step=settings.grid_step, tolerance_rad=TOLERANCE_RAD),
-            (f"certified: native RK4 at {h:g} s and {2 * h:g} s agree to {math.degrees(agree):.3g} deg"
+            (f"certified: native RK4 at {h:g} s and {2 * h:g} s agree to {shown}"
              if certified else f"NOT certified: native RK4 at {h:g} s and {2 * h:g} s "
-             + (f"differ by {math.degrees(agree):.3g} deg" if ok else f"(coarse run {coarse.status})")
+             + (f"differ by {shown}" if ok else f"(coarse run {coarse.status})")
              + over_budget),
-            key)
+            key, agreement_by_kind=by_kind)
     if cache is not None:
         cache.store(ref)
     return ref

@@ -624,22 +624,27 @@ def _sweep(form, sc, base, steps, budget_deg, convergence_tol_deg, rows, log):
     ref_run = simulate(form, "mujoco_rk4", sc, REFERENCE_STEP)
     converged, diff = False, math.inf
     ref = _GridReference(ref_run.t, ref_run.x, form.angle_indices, REFERENCE_STEP, form.translation_indices)
+    by_unit = {}
     if fine.status == ref_run.status == "ok":
         # a translation's agreement in mm is judged as an angle's in deg (:data:`THRESHOLDS`)
-        both = [np.abs(ref.angles_deg_error(fine.t[::2], fine.x[::2])),
-                np.abs(ref.translations_mm_error(fine.t[::2], fine.x[::2]))]
-        diff = float(max((float(e.max()) for e in both if e.size), default=0.0))
+        for unit, err in (("deg", ref.angles_deg_error(fine.t[::2], fine.x[::2])),
+                          ("mm", ref.translations_mm_error(fine.t[::2], fine.x[::2]))):
+            if err.size:
+                by_unit[unit] = float(np.max(np.abs(err)))
+        diff = max(by_unit.values(), default=0.0)
         converged = diff <= convergence_tol_deg
-    msg = (f"RK4 at {REFERENCE_STEP:g} s vs {REFERENCE_STEP / 2:g} s: {diff:.3g} "
-           f"{'deg' if form.angle_indices else 'mm'} (tolerance {convergence_tol_deg} "
-           f"{'deg' if form.angle_indices else 'mm'}{' or mm on slides' if form.angle_indices and form.translation_indices else ''})")
-    rows.append(ResultRow(case_id=f"{form.name}/{sc.name}/reference", method="mujoco_rk4_reference",
-                          metric="ref_agreement_deg", value=diff if math.isfinite(diff) else None,
-                          unit="deg", status="ok" if converged else "not_converged", message=msg, **base))
+    shown = " and ".join(f"{v:.3g} {u}" for u, v in by_unit.items()) or f"{diff:.3g}"
+    msg = (f"RK4 at {REFERENCE_STEP:g} s vs {REFERENCE_STEP / 2:g} s: {shown} (tolerance {convergence_tol_deg} "
+           f"{units_of(form)})")
+    for unit in (by_unit or {"deg" if form.angle_indices else "mm": None}):
+        v = by_unit.get(unit)
+        rows.append(ResultRow(case_id=f"{form.name}/{sc.name}/reference", method="mujoco_rk4_reference",
+                              metric=f"ref_agreement_{unit}", value=v if v is not None and math.isfinite(v) else None,
+                              unit=unit, status="ok" if converged else "not_converged", message=msg, **base))
     # our own reference missing its tolerance says nothing of the model: inconclusive
     check = Check("timestep", "reference converged", sc.name, diff if math.isfinite(diff) else None,
-                  f"<= {convergence_tol_deg:g}", "deg", converged, msg, inconclusive=not converged)
-    log(f"  {sc.name}: reference {'converged' if converged else 'NOT converged'} ({diff:.3g} deg)")
+                  f"<= {convergence_tol_deg:g}", units_of(form), converged, msg, inconclusive=not converged)
+    log(f"  {sc.name}: reference {'converged' if converged else 'NOT converged'} ({shown})")
     shipped = shipped_method(form)
     outcomes = {}
     for method in mujoco_methods():
@@ -673,6 +678,13 @@ def _sweep(form, sc, base, steps, budget_deg, convergence_tol_deg, rows, log):
                                      "cpu_s_per_sim_s": cost,
                                      "status": res.status, "message": res.message})
     return check, outcomes, converged
+
+
+def units_of(form) -> str:
+    """The units a budget or a tolerance of ``form``'s coordinates is in: deg on hinges, mm
+    on slides (the same number), each named where the model has it."""
+    kinds = [u for u, idx in (("deg", form.angle_indices), ("mm", form.translation_indices)) if idx]
+    return " or ".join(kinds) if kinds else "deg"
 
 
 def _within(o, budget) -> bool:
@@ -779,18 +791,19 @@ def validate_mjcf(path: str, *, budget_deg: float = 1.0, convergence_tol_deg: fl
                                           **bb))
                     rows.append(ResultRow(metric="recommended_timestep_s", value=s["recommended_timestep_s"],
                                           unit="s", status="ok" if s["recommended_timestep_s"] else "not_converged",
-                                          message=f"largest stable step within {budget_deg} deg RMS", **bb))
+                                          message=f"largest stable step within {budget_deg} {units_of(form)} RMS", **bb))
                     log(f"    {method}: max stable step {_edge(s['max_stable_step_s'], s['max_stable_at_edge'])} s, "
                         f"recommended {_edge(s['recommended_timestep_s'], s['recommended_at_edge'])} s")
                 checks.append(_shipped_check(form, sc.name, outcomes.get(shipped), budget_deg, converged))
     passed = not any(c.failed for c in checks)
     head = headline(f"mskbench validate: {os.path.basename(path)}, {form.model.nq} coordinates, "
                     f"{form.model.nu} actuators, shipped {form.shipped_integrator.removeprefix('mjINT_').lower()} "
-                    f"at {form.shipped_timestep:g} s, budget {budget_deg:g} deg RMS", checks, GROUPS, clock.wall_s)
+                    f"at {form.shipped_timestep:g} s, budget {budget_deg:g} {units_of(form)} RMS", checks, GROUPS,
+                    clock.wall_s)
     rows += check_rows(form.name, "mujoco", checks)
     return {"model": form.name, "path": path, "rows": rows, "summary": summary, "sweeps": sweeps,
             "checks": checks, "passed": passed, "headline": head, "wall_s": dict(clock.wall_s),
-            "budget_deg": budget_deg, "nq": form.model.nq, "nu": form.model.nu,
+            "budget_deg": budget_deg, "units": units_of(form), "nq": form.model.nq, "nu": form.model.nu,
             "thresholds": dict(THRESHOLDS, budget_deg=(budget_deg,) + THRESHOLDS["budget_deg"][1:]),
             "shipped": {"method": shipped_method(form), "timestep_s": form.shipped_timestep},
             "groups": GROUPS, "reference_step_s": REFERENCE_STEP,

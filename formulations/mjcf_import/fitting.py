@@ -141,16 +141,46 @@ JUMP_PAIRS, JUMP_STEP = 2000, 0.02
 JUMP_MM = 0.1
 
 
+#: Halvings of a pair's spacing :func:`path_jumps` makes to tell a jump from a path that
+#: curves sharply: 30 take the spacing from 2 % of a range to about 2e-11 of it.
+REFINE_LEVELS = 30
+
+
+def _residual(sample, qa, qb, t) -> float:
+    (La, Ra), (Lb, Rb) = sample(qa), sample(qb)
+    return abs(float(Lb[t] - La[t] - 0.5 * (Ra[t] + Rb[t]) @ (qb - qa)))
+
+
+def refine_jump(sample, qa, qb, t, levels: int = REFINE_LEVELS) -> tuple[float, np.ndarray]:
+    """(residual, posture) of tendon ``t`` after halving the segment ``qa``-``qb``
+    ``levels`` times, keeping the half with the larger residual each time. A jump in
+    length stays in one half at its full size however short the segment gets; a path that
+    is continuous there (however sharply its moment arm curves) leaves a residual that
+    shrinks with the cube of the spacing, and a kink in it (a moment arm that jumps) with
+    its square."""
+    qa, qb = np.asarray(qa, float), np.asarray(qb, float)
+    for _ in range(levels):
+        qm = 0.5 * (qa + qb)
+        if _residual(sample, qa, qm, t) >= _residual(sample, qm, qb, t):
+            qb = qm
+        else:
+            qa = qm
+    return _residual(sample, qa, qb, t), 0.5 * (qa + qb)
+
+
 def path_jumps(sample, bounds, tendons, rng, pairs: int = JUMP_PAIRS, step: float = JUMP_STEP):
-    """(largest jump (m), posture midway across it) of each tendon in ``tendons``.
+    """(largest jump (m), posture at it) of each tendon in ``tendons``.
 
     ``sample(q)`` returns (lengths of every tendon, moment arms dL/dq [tendon, coordinate]).
     For each of ``pairs`` random postures q and a neighbour q' (each coordinate moved by
-    up to ``step`` of its range), the jump is |L(q') - L(q) - (R(q) + R(q')) (q' - q) / 2|:
+    up to ``step`` of its range), the residual is |L(q') - L(q) - (R(q) + R(q')) (q' - q) / 2|:
     the trapezoidal rule on the moment arms predicts a continuous path's change to third
-    order in the step, so what remains is the path's jump between the two. A jump is found
-    where some pair straddles it (on MyoSuite's jumping tendons 1-19 of 2000 pairs did);
-    one no pair crosses is not.
+    order in the step, so what remains is the path's jump between the two, or the error of
+    that prediction where the path curves sharply. A jump is a discontinuity that persists
+    as the spacing shrinks, so the pair with the largest residual, where that is above a
+    tenth of :data:`JUMP_MM`, is refined (:func:`refine_jump`) and its refined residual is
+    the jump. A jump is found where some pair straddles it (on MyoSuite's jumping tendons
+    1-19 of 2000 pairs did); one no pair crosses is not.
     """
     bounds = np.asarray(bounds, float)
     width = bounds[:, 1] - bounds[:, 0]
@@ -161,7 +191,13 @@ def path_jumps(sample, bounds, tendons, rng, pairs: int = JUMP_PAIRS, step: floa
     R = np.array([v[1] for v in a]) + np.array([v[1] for v in b])
     jump = np.abs(L2 - L1 - 0.5 * np.einsum("ntc,nc->nt", R, Q2 - Q))[:, list(tendons)]
     worst = np.argmax(jump, axis=0)
-    return [(float(jump[k, i]), 0.5 * (Q[k] + Q2[k])) for i, k in enumerate(worst)]
+    out = []
+    for i, (t, k) in enumerate(zip(tendons, worst)):
+        if jump[k, i] > 0.1 * JUMP_MM * 1e-3:
+            out.append(refine_jump(sample, Q[k], Q2[k], t))
+        else:
+            out.append((float(jump[k, i]), 0.5 * (Q[k] + Q2[k])))
+    return out
 
 
 #: A fit whose length is off by more than this (mm) at the edges and corners of the ranges,
