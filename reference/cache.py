@@ -134,4 +134,5 @@ def _read(path: Path, key: str) -> CertifiedReference | None:
         agreement_rad=meta["agreement_rad"], primary=meta["primary"], secondary=meta["secondary"],
         cpu_s=meta["cpu_s"], settings=ReferenceSettings(**meta["settings"]), message=meta["message"],
         key=key, from_cache=True, success=meta.get("success", True),
-        agreement_by_kind=meta.get("agreement_by_kind") if isinstance(meta.get("agreement_by_kind"), dict) else {})
+        agreement_by_kind=meta.get("agreement_by_kind") if isinstance(meta.get("agreement_by_kind"), dict) else {},
+        coupling_give=meta.get("coupling_give") if isinstance(meta.get("coupling_give"), dict) else {})

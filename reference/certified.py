@@ -159,6 +159,9 @@ class CertifiedReference:
     from_cache: bool = False
     success: bool = True
     agreement_by_kind: dict = field(default_factory=dict)
+    #: A native MuJoCo reference of a model with joint couplings: how far MuJoCo's soft
+    #: couplings let the coupled joints give way in its run ({kind: (rad or m, joint, t)}).
+    coupling_give: dict = field(default_factory=dict)
 
     @property
     def agreement_deg(self) -> float:
@@ -191,7 +194,7 @@ class CertifiedReference:
         return {"name": self.name, "scenario": self.scenario, "angle_indices": list(self.angle_indices),
                 "certified": self.certified, "agreement_rad": self.agreement_rad,
                 "primary": self.primary, "secondary": self.secondary, "cpu_s": self.cpu_s,
-                "agreement_by_kind": self.agreement_by_kind,
+                "agreement_by_kind": self.agreement_by_kind, "coupling_give": self.coupling_give,
                 "settings": asdict(self.settings), "message": self.message, "key": self.key,
                 "success": self.success}
 

@@ -271,3 +271,29 @@ def test_matched_variant_starts_in_fiber_equilibrium_on_mujocos_lengths():
         assert abs(r) < 1e-9
     # the surrogate is exact to ~1e-6 mm on the chain: the start is x0's fiber state
     assert np.allclose(form.start_state(x0), x0, rtol=0, atol=1e-6)
+
+
+def test_import_and_simulate_say_how_far_soft_couplings_give(tmp_path):
+    """Issue 43: a coupled model's native run differs from the forms also by MuJoCo's soft
+    couplings; the import and the native reference measure how far the coupled joint gives
+    way (the patella slide locked by its coupling: about a millimetre under the ramp), and
+    say it, with the metric stored."""
+    path = tmp_path / "pelvis.xml"
+    path.write_text(PELVIS)
+    env = dict(os.environ, MSKBENCH_CACHE=str(tmp_path / "cache"))
+    proc = _cli("import", str(path), "--name", "pelvis_give", env=env)
+    assert proc.returncode == 0, proc.stderr
+    line = next(x for x in proc.stdout.splitlines() if x.strip().startswith("couplings:"))
+    give = float(line.split("give way by up to ")[1].split(" mm")[0])
+    assert 0.1 < give < 10 and "(pat at t =" in line, line
+    out = tmp_path / "out"
+    proc = _cli("simulate", "--problem", "pelvis_give", "--form", "mujoco", "--variant", "native", "--method",
+                "mujoco_rk4", "--step", "0.001", "--out", str(out), env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert "native_reference: coupled joints give way by up to" in proc.stdout, proc.stdout
+    from mskbench.bench.results.store import ResultsStore
+
+    with ResultsStore(out / "results.sqlite", readonly=True) as store:
+        df = store.results(store.latest_run())
+    rows = df[df["metric"] == "max_coupling_violation_mm"]
+    assert len(rows) == 1 and 0.1 < rows["value"].iloc[0] < 10, df[df["kind"] == "native_reference"]

@@ -392,3 +392,21 @@ def test_an_identical_model_is_not_worse_and_a_grown_one_is_listed(tmp_path):
     assert any(s.startswith("bodies added: extra0, extra1, extra2") for s in listed), listed
     assert any(s.startswith("geoms: 2 -> 5") for s in listed), listed
     assert "site m1_0_o: moved by 5 mm in body seg0" in listed, listed
+
+
+def test_validate_welds_a_floating_base_as_import_does(tmp_path):
+    """Issue 43: `validate --mjcf` welds a floating pelvis as `mskbench import` does (so the
+    two judge one model), rewrites what names its joints and its keyframe, and says so in
+    the headline; --no-weld keeps it."""
+    from test_mjcf_import import PELVIS
+
+    path = tmp_path / "pelvis.xml"
+    path.write_text(PELVIS.replace("</mujoco>", "<keyframe><key name='k' qpos='0.1 0.2 0.3 0.4 0.005'/>"
+                                                "</keyframe></mujoco>"))
+    form = load_user_mjcf(str(path))
+    assert form.model.nq == 2 and form.start_qpos == (0.4, 0.005), form.start_qpos  # hip and patella
+    assert any("floating base of body 'pelvis' welded" in n for n in form.preparation), form.preparation
+    assert load_user_mjcf(str(path), weld=False).model.nq == 5
+    res = validate_mjcf(str(path), groups=("span",), log=lambda *a: None)
+    assert "floating base of body 'pelvis' welded at the pose the file gives it" in res["headline"][0], \
+        res["headline"][0]

@@ -24,6 +24,10 @@ def add_arguments(im) -> None:
                          "be held up by something (its forms run without contact)")
 
 
+#: The step of the native run in which the import measures how far couplings give way, s.
+GIVE_STEP = 1e-3
+
+
 def run(args) -> int:
     problem = import_model(args.path, args.name, args.tendon, not args.no_weld, muscle=args.muscle)
     fits = problem.path_fits
@@ -38,6 +42,13 @@ def run(args) -> int:
     for note in problem.muscle_notes:
         print(f"  muscle mapping: {note}")
     sc = problem.scenario("ramp")
+    if problem.coupled.couplings:  # what MuJoCo's soft couplings add to the model-form error
+        from mskbench.formulations.catalog import cached_form
+        from mskbench.formulations.mujoco.imported import coupling_give, describe_give
+
+        give = coupling_give(cached_form(problem.name, "mujoco", "native"), sc, GIVE_STEP)
+        print(f"  couplings: {describe_give(give) or 'the native run diverged before a step'} in the native "
+              f"model's {sc.name} scenario (MuJoCo RK4 at {GIVE_STEP:g} s)")
     print(f"  scenarios: {', '.join(problem.scenarios)}; {sc.description}")
     print(f"registered as {problem.name!r}: e.g. mskbench simulate --problem {problem.name} "
           f"--method rosenbrock1 --step 0.001 --scenario ramp_short")

@@ -91,6 +91,10 @@ def run(args) -> int:
     for cid, g in df[df["kind"] == "case"].groupby("case_id", sort=False):
         print(case_line(cid, dict(zip(g["metric"], g["value"])), g["status"].iloc[0],
                         str(g["message"].iloc[0] or "")))
+    give = df[(df["kind"] == "native_reference") & df["metric"].str.startswith("max_coupling_violation_")]
+    for r in give.itertuples():  # what MuJoCo's soft couplings add to the model-form error
+        print(f"{r.case_id}: coupled joints give way by up to {r.value:.3g} {r.unit} in MuJoCo's model "
+              f"({r.message})")
     verdict = run_verdict(df)  # the report's headline: the exit code says the same
     if verdict.outcome is not Outcome.PASS:
         print("\n".join(verdict.lines()), file=sys.stderr)

@@ -53,6 +53,9 @@ def add_arguments(v) -> None:
     v.add_argument("--against", help="the last release of the model (an MJCF file with --mjcf, an .osim "
                    "with --osim and the same trial): the same battery on both, side by side; exit 1 when "
                    "this one is worse")
+    v.add_argument("--no-weld", dest="no_weld", action="store_true",
+                   help="--mjcf: keep a floating base instead of welding it where the file puts it (as "
+                        "`mskbench import` does by default)")
     v.add_argument("--out", default=DEFAULT_OUT)
 
 
@@ -67,11 +70,13 @@ def run(args) -> int:
     if args.osim and args.scenario:
         raise UsageError("--scenario (excitations for --mjcf's simulations) does not apply to --osim, "
                          "whose motion is the trial's (--ik); drop it")
+    if args.osim and args.no_weld:
+        raise UsageError("--no-weld (keep an MJCF model's floating base) does not apply to --osim; drop it")
     if args.mjcf:
         given = [f"--{k.replace('_', '-')}" for k in OSIM_ONLY if getattr(args, k) is not None]
         if given:
             raise UsageError(f"{', '.join(given)} apply to --osim only (an OpenSim model and its trial); "
-                             f"--mjcf takes --budget, --scenario, --full and --out: drop them")
+                             f"--mjcf takes --budget, --scenario, --full, --no-weld and --out: drop them")
     return _osim(args) if args.osim else _mjcf(args)
 
 
@@ -105,7 +110,7 @@ def _mjcf(args) -> int:
     check_cache()
     try:
         budget = positive("--budget", args.budget if args.budget is not None else "1.0")
-        form = mjcf.load_user_mjcf(args.mjcf)  # bad files fail here, before any work or any directory
+        form = mjcf.load_user_mjcf(args.mjcf, weld=not args.no_weld)  # bad files fail here, before any work
         if args.scenario:
             mjcf.load_scenario_file(args.scenario, form)
     except (mjcf.MJCFError, ValueError) as exc:
@@ -113,17 +118,18 @@ def _mjcf(args) -> int:
     old_form = None
     if args.against:
         try:
-            old_form = mjcf.load_user_mjcf(args.against)
+            old_form = mjcf.load_user_mjcf(args.against, weld=not args.no_weld)
         except (mjcf.MJCFError, ValueError) as exc:
             raise UsageError(f"--against: {exc}") from None
     check_out_store(args.out)
     out = prepare_out(args.out)
-    result = mjcf.validate_mjcf(args.mjcf, budget_deg=budget, scenario_file=args.scenario, full=args.full)
+    result = mjcf.validate_mjcf(args.mjcf, budget_deg=budget, scenario_file=args.scenario, full=args.full,
+                                weld=not args.no_weld)
     _write(out, result["model"], mjcf_page(result, legend()), result, mjcf.as_json)
     if old_form is not None:  # the release question: is this release worse than the last one?
         print(f"validate {args.against} (the release --against compares with) ...", flush=True)
         old = mjcf.validate_mjcf(args.against, budget_deg=budget, scenario_file=args.scenario, full=args.full,
-                                 log=lambda *a: None)
+                                 log=lambda *a: None, weld=not args.no_weld)
         side = compare_mjcf(old, result, old_form, form)
         print("\n".join(side["lines"]))
         with open(os.path.join(out, f"against-{result['model']}.json"), "w", encoding="utf-8") as fh:

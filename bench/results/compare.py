@@ -2,14 +2,18 @@
 
 Rules (each case x metric of the candidate against the baseline):
 
-- a case's version is its definition (:mod:`bench.results.versioning`): cases whose
-  version differs are ``redefined`` (listed, not judged); every other case present in
-  both runs is judged, whatever code changed between them (the method, the kernels, the
-  drivers, the harness, the dependencies: the code under test). The note of each verdict
-  names what differs between the two runs (the files of the code the case ran, the
-  commit, dependency and compiler versions); the summary says how many cases were
-  judged, and when none could be it says so instead of "no regression";
-- cases run on different workers are ``incomparable`` (timings never mix machines);
+- a case's version is its definition (:mod:`bench.results.versioning`: what its code
+  defines, not its comments): cases whose version differs are ``redefined`` (listed, not
+  judged); every other case present in both runs is judged, whatever code changed between
+  them (the method, the kernels, the drivers, the harness, the dependencies: the code
+  under test). The note of each verdict names what differs between the two runs (the
+  files of the code the case ran, the commit, dependency and compiler versions); the
+  summary says how many cases were judged, and when none could be it says so (the
+  comparison's verdict is then INCONCLUSIVE, exit 3: :mod:`bench.results.verdict`);
+- machines (:func:`same_machine`) match by the name given them (``--machine``,
+  ``MSKBENCH_MACHINE``) or else by their hardware (not the hostname: a CI runner gets a
+  new one per job). Accuracy, statuses and flags are judged across machines; timings
+  only on one (``incomparable`` otherwise);
 - status: ok in the baseline and unstable / not_converged / failed / timeout in the
   candidate is a ``regression`` (metric ``status``); the reverse is ``improved``;
 - pass/fail flags (``stable``, ``converged``, ``certified``): 1 -> 0 is a regression;
@@ -32,15 +36,20 @@ exceeds the factor **and** the two sets of samples differ by a rank test:
   the change; different when p <= ``alpha`` (default 0.05: with 3 samples a side, the
   samples must not overlap at all). The p-value is reported as the change's confidence;
 - *factor*: ``threshold`` (default 1.5), raised to the **noise floor** learned from
-  history: the largest ratio between any two of the timing's earlier values (same case
-  version, same machine, up to :data:`HISTORY_RUNS` earlier runs of the suite, at least
-  :data:`HISTORY_MIN` of them). A timing that has moved that much with its code unchanged
-  is not flagged for moving that much again;
+  history: the largest ratio between two of the timing's earlier values judged clean
+  (same case version, same machine, up to :data:`HISTORY_RUNS` earlier runs of the suite,
+  at least :data:`HISTORY_MIN` clean values; a value more than the threshold above the
+  clean ones before it is a regression and teaches no floor, :func:`clean_floor`). A
+  timing that has moved that much with its code unchanged is not flagged for moving that
+  much again;
 - *calibration*: each sample of a fixed-step case's ``cpu_s_per_step`` is taken beside
-  one sample of a fixed workload (``calibration_s``, :mod:`bench.sweeps.calibration`);
-  both runs' samples are divided by theirs before the test, so a machine slower for
-  everything (another job on it) is not a slower method; the note says how much slower
-  the machine was, and the summary says when the whole run was disturbed;
+  one sample of fixed workloads (:mod:`bench.sweeps.calibration`); both runs' samples are
+  divided by the interpreted workload's before the test, so a machine slower for
+  everything is not a slower method. Where any calibration moved by more than
+  :data:`DISTURBED` (or the run's, for timings without one), the correction is not
+  trusted: a timing that moved is ``disturbed``, not judged, unless even its uncorrected
+  change exceeds the threshold times the disturbance (:func:`_disturbed_verdict`); the
+  summary says so and the comparison's verdict is INCONCLUSIVE;
 - a timing measured once per run (no samples) cannot be tested: it is judged against the
   noise floor alone once history gives it one, and is informational until then;
 - totals under ``min_time_s`` (0.05 s) are too short to judge; timings derived from
@@ -49,8 +58,8 @@ exceeds the factor **and** the two sets of samples differ by a rank test:
   Higher-is-better rates (speed-up) invert. Micro-benchmarks (pytest-benchmark medians
   over many rounds) are judged by the factor unless they carry samples.
 
-The thresholds were set from two unchanged reruns of the quick suite on the 2-core CI
-machine (README, "Nightly regression benchmarks").
+The thresholds were set from unchanged reruns of the quick suite on the 2-core CI machine
+(docs/regressions.md and its results pages).
 """
 
 from __future__ import annotations
@@ -424,30 +433,47 @@ class _Runs:
 #: was disturbed: a timing is then not judged (``disturbed``) unless it moved beyond what
 #: the disturbance itself can explain (:func:`_disturbed_verdict`).
 DISTURBED = 1.25
-#: The calibration workloads a case may store (the compiled one first), :mod:`bench.sweeps.calibration`.
-CALIBRATIONS = ("calibration_compiled_s", "calibration_s")
+#: The calibration workloads a case may store (:mod:`bench.sweeps.calibration`): the
+#: first one both runs have corrects the timings; every one both have says how disturbed
+#: the machine was.
+CALIBRATIONS = ("calibration_s", "calibration_compiled_s")
+
+
+def _machine(case, bsam, csam, n_b, n_c) -> tuple:
+    """(the correcting calibration's (baseline, candidate) samples, or None; the machine
+    ratio most disturbed among the calibrations both runs have, or None)."""
+    correcting, worst = None, None
+    for cal in CALIBRATIONS:
+        bcal, ccal = bsam.get((case, cal)), csam.get((case, cal))
+        if not (bcal and ccal and min(bcal) > 0 and min(ccal) > 0):
+            continue
+        ratio = statistics.median(ccal) / statistics.median(bcal)
+        if worst is None or abs(math.log(ratio)) > abs(math.log(worst)):
+            worst = ratio
+        if correcting is None and len(bcal) == n_b and len(ccal) == n_c:
+            correcting = (bcal, ccal)
+    return correcting, worst
 
 
 def calibrated(case, metric, b, c, bsam, csam):
     """(b, c, baseline samples, candidate samples, note, machine ratio) of a sampled
-    timing divided, sample by sample, by the fixed calibration workload timed beside it
-    (:mod:`bench.sweeps.calibration`; the same workload in both runs) and scaled back by
-    the baseline's calibration median: a machine slower for everything is not a slower
-    method. Unchanged (note '', ratio None) where the runs have no common calibration."""
+    timing divided, sample by sample, by the calibration workload timed beside it
+    (:data:`CALIBRATIONS`) and scaled back by the baseline's calibration median: a
+    machine slower for everything is not a slower method. The machine ratio is the most
+    disturbed of the calibrations (:func:`is_disturbed` judges it). Unchanged (note '',
+    ratio None) where the runs have no common calibration."""
     bs, cs = bsam.get((case, metric)), csam.get((case, metric))
-    for cal in CALIBRATIONS:
-        bcal, ccal = bsam.get((case, cal)), csam.get((case, cal))
-        if (bs and cs and bcal and ccal and len(bs) == len(bcal) and len(cs) == len(ccal)
-                and min(bcal) > 0 and min(ccal) > 0):
-            break
-    else:
+    if not (bs and cs):
         return b, c, bs, cs, "", None
+    correcting, machine = _machine(case, bsam, csam, len(bs), len(cs))
+    if correcting is None:
+        return b, c, bs, cs, "", machine
+    bcal, ccal = correcting
     scale = statistics.median(bcal)
     bn = [v / k * scale for v, k in zip(bs, bcal)]
     cn = [v / k * scale for v, k in zip(cs, ccal)]
-    machine = statistics.median(ccal) / scale
-    note = (f"timed relative to the calibration workload (the machine ran it {machine:.2f}x "
-            f"{'slower' if machine > 1 else 'faster'} than in the baseline)")
+    note = (f"timed relative to the calibration workload (the machine ran the calibrations up to "
+            f"{machine:.2f}x {'slower' if machine > 1 else 'faster'} than in the baseline)")
     return statistics.median(bn), statistics.median(cn), bn, cn, note, machine
 
 
@@ -530,10 +556,15 @@ def _case_rows(case: str, r: _Runs, threshold: float, rtol: float, min_time_s: f
 
 
 def _machine_ratio(runs: _Runs) -> float | None:
-    """Median over the cases of the candidate's calibration median over the baseline's."""
+    """Median over the cases of the candidate's calibration median over the baseline's (the
+    most disturbed of the calibrations)."""
     (bval, cval) = runs.values
-    ratios = [cval[k] / v for k, v in bval.items() if k[1] in CALIBRATIONS and v and cval.get(k)]
-    return statistics.median(ratios) if ratios else None
+    medians = []
+    for cal in CALIBRATIONS:
+        ratios = [cval[k] / v for k, v in bval.items() if k[1] == cal and v and cval.get(k)]
+        if ratios:
+            medians.append(statistics.median(ratios))
+    return max(medians, key=lambda r: abs(math.log(r))) if medians else None
 
 
 def compare_runs(store, baseline: str | None = None, candidate: str | None = None,

@@ -3,20 +3,23 @@
 A nightly machine is shared: another job on a 2-core machine makes every timing of a run
 slower together, and not by one factor: two processes spinning beside a run slowed short
 compiled step loops 2.5x while an interpreted workload slowed 1.8x (issue 43). So each
-timing sample of a fixed-step case is taken beside one sample of a **fixed** workload of
-the same kind as the work timed (:func:`calibration_sample`):
+timing sample of a fixed-step case is taken beside one sample of **fixed** workloads
+(:func:`calibration_samples`):
 
-- a compiled case: :file:`calibration.c`, a small implicit-ODE step loop (exp, tanh,
+- every case: an interpreted loop and small-array NumPy operations, about 3-6 ms;
+- a compiled case also :file:`calibration.c`, a small implicit-ODE step loop (exp, tanh,
   divisions, a dense 16x16 LU per step) and one sweep through a 16 MB buffer (the cache
-  and memory traffic another process competes for), about 3 ms of CPU here;
-- a case on CasADi's VM (or with no C compiler): an interpreted loop and small-array NumPy
-  operations, about 3 ms.
+  and memory traffic another process competes for), about 3-4 ms.
 
-The compare divides each timing sample by its calibration sample, and does not judge a
-timing at all where the calibration says the machine was disturbed beyond what such a
+Measured on this 2-core VM (docs/results/2026-12-24-calibration-under-load.md), the
+machine's own speed swings by up to 1.6x between minutes with nothing else running; the
+interpreted workload followed the step loops through those swings to within about 10 %,
+the compiled one less closely (it moved 1.2-1.3x where they moved 1.4-1.6x). So the
+compare divides each timing sample by the interpreted sample beside it, and does not judge
+a timing at all where **either** workload says the machine was disturbed beyond what such a
 correction can be trusted for (:mod:`bench.results.compare`). The calibration samples are
-stored with each case (metric ``calibration_s``, with its samples; ``params`` name the
-workload).
+stored with each case (metrics ``calibration_s`` and ``calibration_compiled_s``, with
+their samples).
 """
 
 from __future__ import annotations
@@ -60,15 +63,9 @@ def _compiled():
     return lib.msk_calibration, np.ones(C_STREAM)
 
 
-def workload_name(backend: str | None) -> str:
-    """The workload :func:`calibration_sample` times for a case on ``backend``."""
-    return "compiled" if backend not in (None, "vm") and _compiled() is not None else "interpreted"
-
-
-def calibration_sample(backend: str | None = None) -> float:
-    """Process time of one run of the fixed workload of the kind ``backend`` runs
-    (:func:`workload_name`), s."""
-    if workload_name(backend) == "compiled":
+def calibration_sample(kind: str = "interpreted") -> float:
+    """Process time of one run of the ``interpreted`` or ``compiled`` workload, s."""
+    if kind == "compiled":
         fn, buf = _compiled()
         start = time.process_time()
         fn(C_STEPS, buf.ctypes.data, buf.size)
@@ -76,3 +73,13 @@ def calibration_sample(backend: str | None = None) -> float:
     start = time.process_time()
     _workload()
     return time.process_time() - start
+
+
+def calibration_samples(backend: str | None = None) -> dict:
+    """{metric: s} of one sample of each workload a case on ``backend`` is timed beside:
+    ``calibration_s`` (interpreted) always, and ``calibration_compiled_s`` for a compiled
+    case where a C compiler builds it."""
+    out = {"calibration_s": calibration_sample("interpreted")}
+    if backend not in (None, "vm") and _compiled() is not None:
+        out["calibration_compiled_s"] = calibration_sample("compiled")
+    return out

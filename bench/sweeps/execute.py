@@ -20,7 +20,7 @@ from mskbench.formulations.model.problem import COORDINATE_UNITS
 
 from ..methods import get_integrator, method_class, overhead, simulate
 from ..results.store import ResultRow
-from .calibration import calibration_sample, workload_name
+from .calibration import calibration_samples
 from .case import ERROR_CEILING_DEG, ERROR_CEILING_MM, MIN_SAMPLES, SAMPLE_CPU_S, Case
 from .references import RunContext, native_reference_for, reference_for
 
@@ -109,12 +109,13 @@ def _timing_repeats(case: Case, form, scenario, first) -> tuple[list, dict, list
     (as many as last that long, at most ``timing_steps``). Beside each sample, one sample
     of the fixed calibration workload (:mod:`bench.sweeps.calibration`), returned third."""
     method = get_integrator(case.method, form)
-    samples, kernels, calibration = [], [], []
+    samples, kernels, calibration = [], [], {}
     if first.status != "ok":  # a run that stopped early times little but its start-up
-        return ([first.cpu_s / first.n_steps] if first.n_steps else []), {}, []
+        return ([first.cpu_s / first.n_steps] if first.n_steps else []), {}, {}
     if first.n_steps and first.cpu_s >= SAMPLE_CPU_S:
         samples.append(first.cpu_s / first.n_steps)
-        calibration.append(calibration_sample(first.backend))
+        for k, v in calibration_samples(first.backend).items():
+            calibration.setdefault(k, []).append(v)
         kernels.append(overhead.sample_kernel_costs(form, scenario, first.backend, method,
                                                     first.linear_solver or None))
     # A sample runs the scenario's first steps, as many as last SAMPLE_CPU_S at the full
@@ -135,7 +136,8 @@ def _timing_repeats(case: Case, form, scenario, first) -> tuple[list, dict, list
         if not steps:
             break
         samples.append(cpu / steps)
-        calibration.append(calibration_sample(first.backend))  # beside each sample: how fast the machine is now
+        for k, v in calibration_samples(first.backend).items():  # beside each sample: the machine's speed now
+            calibration.setdefault(k, []).append(v)
         kernels.append(overhead.sample_kernel_costs(form, scenario, first.backend, method,
                                                     first.linear_solver or None))
     return samples, overhead.median_costs(kernels), calibration
@@ -202,10 +204,9 @@ def execute_case(case: Case, ctx: RunContext) -> tuple[list[ResultRow], dict]:
         rows.append(ResultRow(metric="n_steps", value=res.n_steps, unit="1", **common))
         samples, costs, calibration = _timing_repeats(case, form, scenario, res)
         per_step = statistics.median(samples) if samples else math.nan
-        if calibration:
-            metric = "calibration_compiled_s" if workload_name(res.backend) == "compiled" else "calibration_s"
-            rows.append(ResultRow(metric=metric, value=statistics.median(calibration), unit="s",
-                                  samples=calibration, **common))
+        for metric, values in calibration.items():
+            rows.append(ResultRow(metric=metric, value=statistics.median(values), unit="s",
+                                  samples=values, **common))
         if math.isfinite(per_step):
             rows.append(ResultRow(metric="cpu_s_per_step", value=per_step, unit="s", samples=samples,
                                   **common))

@@ -21,12 +21,14 @@ import hashlib
 import json
 import math
 import time
+from dataclasses import replace
 
 import mujoco
 import numpy as np
 
 from mskbench.formulations.catalog import cached_form, get_problem
 from mskbench.formulations.model.problem import COORDINATE_UNITS
+from mskbench.formulations.mujoco.imported import coupling_give, describe_give
 from mskbench.reference.certified import CertifiedReference, ReferenceSettings, _kinds, _shown
 
 from ..methods import simulate
@@ -60,6 +62,8 @@ def _key(form, scenario, grid_step) -> str:
     finally:
         opt.integrator, opt.timestep = saved
     h = hashlib.sha256(buf.tobytes())
+    if form.model.neq:  # a reference of a coupled model records how its couplings give way (issue 43)
+        h.update(b"coupling give 1")
     h.update(json.dumps({"duration": scenario.duration, "x0": [float(v) for v in scenario.initial_state],
                          "times": list(scenario.excitation.times),
                          "values": [list(v) for v in scenario.excitation.values],
@@ -155,6 +159,12 @@ def native_reference(problem: str, scenario_name: str, settings: ReferenceSettin
              + (f"differ by {shown}" if ok else f"(coarse run {coarse.status})")
              + over_budget),
             key, agreement_by_kind=by_kind)
+        # MuJoCo's soft couplings: how far the coupled joints give way in this run (the forms
+        # hold them exactly), measured at the same step in this process
+        give = coupling_give(form, scenario, h)
+        if give:
+            ref = replace(ref, coupling_give={k: list(v) for k, v in give.items()},
+                          message=f"{ref.message}; {describe_give(give)}")
     if cache is not None:
         cache.store(ref)
     return ref

@@ -105,4 +105,14 @@ def native_reference_for(problem: str, scenario: str, ctx: RunContext, backend=N
         r.params = dict(r.params, tolerance_deg=math.degrees(ref.settings.tolerance_rad))
         r.params.pop("rtol", None)
         r.params.pop("atol", None)
+    give = getattr(ref, "coupling_give", None) or {}
+    for kind, (unit, scale) in COORDINATE_UNITS.items():
+        if kind in give:
+            v, joint, t = give[kind]
+            rows.append(ResultRow(metric=f"max_coupling_violation_{unit}", value=scale * float(v), unit=unit,
+                                  case_id=f"{problem}/{scenario}/native_reference", problem=problem,
+                                  form="mujoco-native", method=NATIVE_REFERENCE_METHOD, params=rows[0].params,
+                                  status=rows[0].status, kind="native_reference",
+                                  message=f"MuJoCo's soft coupling of {joint} gives way most at t = {float(t):.3f} s "
+                                          f"(the forms hold it exactly): part of the model-form error"))
     return ref, rows

@@ -46,7 +46,11 @@ import numpy as np
 from mskbench.formulations.kernels.library import NO_KERNELS
 from mskbench.formulations.mjcf_import.errors import mujoco_message
 from mskbench.formulations.mjcf_import.fitting import JUMP_MM, path_jumps
-from mskbench.formulations.mjcf_import.spec import clear_callbacks, model_file_problem, non_finite_numbers, read_spec
+from mskbench.formulations.mjcf_import.errors import length_range_hint
+from mskbench.formulations.mjcf_import.options import MJCFImportError
+from mskbench.formulations.mjcf_import.spec import (clear_callbacks, compile_spec, drop_joint_references,
+                                                     floating_roots, model_file_problem, non_finite_numbers,
+                                                     read_spec)
 from mskbench.formulations.model.scenario import ExcitationSchedule, Scenario
 from mskbench.formulations.mujoco.base import MuJoCoModelForm
 from mskbench.formulations.skeletons.coupled import couplings_from_mujoco
@@ -86,6 +90,8 @@ class UserMJCFForm(MuJoCoModelForm):
     shipped_integrator: str = "mjINT_EULER"
     start_qpos: tuple = ()
     start_act: tuple = ()
+    #: What was done to the file before validating it (a floating base welded), in words.
+    preparation: tuple = ()
     variant = "user"
     _cache: dict = field(default_factory=dict)
 
@@ -125,15 +131,23 @@ class UserMJCFForm(MuJoCoModelForm):
         self.data.act[:] = x[m.nq + m.nv:]
 
 
-def load_user_mjcf(path: str) -> UserMJCFForm:
-    """Load and check ``path``; :class:`MJCFError` names the file and element on failure."""
+def load_user_mjcf(path: str, weld: bool = True) -> UserMJCFForm:
+    """Load and check ``path``; :class:`MJCFError` names the file and element on failure.
+
+    A floating base (a free joint, or joints giving the root body translation, as
+    MyoConverter writes an OpenSim pelvis: :func:`formulations.mjcf_import.spec.floating_roots`)
+    is welded at the pose the file gives it, as ``mskbench import`` does (with what names
+    its joints rewritten, and the keyframes without them), so that ``validate`` and
+    ``import`` judge one model; ``weld=False`` (``--no-weld``) keeps it. The form's
+    ``preparation`` says what was done."""
     problem = model_file_problem(path)
     if problem:
         raise MJCFError(f"--mjcf {path!r} {problem}")
 
     clear_callbacks()  # compiling muscles simulates: no form's callback may run there
     try:
-        bad = non_finite_numbers(read_spec(path))
+        spec = read_spec(path)
+        bad = non_finite_numbers(spec)
     except ValueError as exc:
         raise MJCFError(f"--mjcf {path!r}: MuJoCo could not read it: {mujoco_message(exc)}") from None
     if bad:  # compiled, a muscle's length-range search on them would never end
@@ -142,7 +156,37 @@ def load_user_mjcf(path: str) -> UserMJCFForm:
     try:
         model = mujoco.MjModel.from_xml_path(path)
     except ValueError as exc:
-        raise MJCFError(f"--mjcf {path!r}: MuJoCo could not load it: {mujoco_message(exc)}") from None
+        raise MJCFError(f"--mjcf {path!r}: MuJoCo could not load it: {length_range_hint(spec, mujoco_message(exc))}") from None
+    preparation = []
+    roots = floating_roots(spec) if weld else []
+    if roots:
+        removed = {j for r in roots for j in r.joints}
+        qs, vs = [], []
+        for j in removed:
+            jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j)
+            width = {int(mujoco.mjtJoint.mjJNT_FREE): (7, 6), int(mujoco.mjtJoint.mjJNT_BALL): (4, 3)}.get(
+                int(model.jnt_type[jid]), (1, 1))
+            qs += range(int(model.jnt_qposadr[jid]), int(model.jnt_qposadr[jid]) + width[0])
+            vs += range(int(model.jnt_dofadr[jid]), int(model.jnt_dofadr[jid]) + width[1])
+        try:
+            drop_joint_references(spec, removed, preparation, path)
+        except MJCFImportError as exc:
+            raise MJCFError(str(exc).replace("MJCF file", "--mjcf", 1)) from None
+        for key in spec.keys:  # the keyframes without the welded joints' entries
+            if len(key.qpos) == model.nq:
+                key.qpos = np.delete(np.asarray(key.qpos), qs)
+            if len(key.qvel) == model.nv:
+                key.qvel = np.delete(np.asarray(key.qvel), vs)
+        for root in roots:
+            for j in root.joints:
+                spec.delete(spec.joint(j))
+            preparation.append(f"floating base of body {root.body!r} welded at the pose the file gives it, as "
+                               f"`mskbench import` does: {root.describe()} (--no-weld keeps it)")
+        try:
+            model = compile_spec(spec)
+        except ValueError as exc:
+            raise MJCFError(f"--mjcf {path!r}: MuJoCo could not compile it with its floating base welded: "
+                            f"{length_range_hint(spec, mujoco_message(exc))} (--no-weld keeps the base)") from None
     if model.nu == 0:
         raise MJCFError(f"--mjcf {path!r}: the model has no <actuator> elements; the validator "
                         f"excites actuators, so add at least one.")
@@ -170,7 +214,8 @@ def load_user_mjcf(path: str) -> UserMJCFForm:
                         angle_indices=tuple(hinges), translation_indices=tuple(slides),
                         shipped_timestep=float(model.opt.timestep),
                         shipped_integrator=mujoco.mjtIntegrator(int(model.opt.integrator)).name,
-                        start_qpos=tuple(float(v) for v in d.qpos), start_act=tuple(float(v) for v in d.act))
+                        start_qpos=tuple(float(v) for v in d.qpos), start_act=tuple(float(v) for v in d.act),
+                        preparation=tuple(preparation))
 
 
 def default_scenarios(form: UserMJCFForm) -> list[Scenario]:
@@ -726,16 +771,20 @@ def summarise(method, outcomes, budget_deg, sweep_max) -> dict:
 
 def validate_mjcf(path: str, *, budget_deg: float = 1.0, convergence_tol_deg: float = 0.01,
                   steps=STEPS, scenario_file: str | None = None, full: bool = False,
-                  groups=GROUPS, log=print) -> dict:
+                  groups=GROUPS, log=print, weld: bool = True) -> dict:
     """Run the release battery; returns {"model", "checks", "passed", "headline", "summary",
     "sweeps", "rows", ...}. Bad input (the file, ``scenario_file``, budget) raises
-    :class:`MJCFError` or ValueError naming it, before any simulation."""
+    :class:`MJCFError` or ValueError naming it, before any simulation. ``weld``: a floating
+    base welded as ``mskbench import`` welds it (:func:`load_user_mjcf`), said in the
+    headline."""
     if not (isinstance(budget_deg, (int, float)) and math.isfinite(budget_deg) and budget_deg > 0):
         raise ValueError(f"--budget must be a finite number of degrees > 0, got {budget_deg!r}")
     unknown = [g for g in groups if g not in GROUPS]
     if unknown:
         raise ValueError(f"checks {unknown} are not known; choose from {', '.join(GROUPS)}")
-    form = load_user_mjcf(path)
+    form = load_user_mjcf(path, weld=weld)
+    for note in form.preparation:
+        log(f"  preparation: {note}")
     scenarios = default_scenarios(form)
     if scenario_file:
         scenarios.append(load_scenario_file(scenario_file, form))
@@ -798,12 +847,14 @@ def validate_mjcf(path: str, *, budget_deg: float = 1.0, convergence_tol_deg: fl
     passed = not any(c.failed for c in checks)
     head = headline(f"mskbench validate: {os.path.basename(path)}, {form.model.nq} coordinates, "
                     f"{form.model.nu} actuators, shipped {form.shipped_integrator.removeprefix('mjINT_').lower()} "
-                    f"at {form.shipped_timestep:g} s, budget {budget_deg:g} {units_of(form)} RMS", checks, GROUPS,
-                    clock.wall_s)
+                    f"at {form.shipped_timestep:g} s, budget {budget_deg:g} {units_of(form)} RMS"
+                    + "".join(f"; {n.split(' (')[0].split(', as ')[0]}" for n in form.preparation
+                              if n.startswith("floating base")),
+                    checks, GROUPS, clock.wall_s)
     rows += check_rows(form.name, "mujoco", checks)
     return {"model": form.name, "path": path, "rows": rows, "summary": summary, "sweeps": sweeps,
             "checks": checks, "passed": passed, "headline": head, "wall_s": dict(clock.wall_s),
-            "budget_deg": budget_deg, "units": units_of(form), "nq": form.model.nq, "nu": form.model.nu,
+            "budget_deg": budget_deg, "units": units_of(form), "preparation": list(form.preparation), "nq": form.model.nq, "nu": form.model.nu,
             "thresholds": dict(THRESHOLDS, budget_deg=(budget_deg,) + THRESHOLDS["budget_deg"][1:]),
             "shipped": {"method": shipped_method(form), "timestep_s": form.shipped_timestep},
             "groups": GROUPS, "reference_step_s": REFERENCE_STEP,

@@ -19,7 +19,10 @@ MUJOCO_MUSCLE_NOTES = (
     "MuJoCo's own muscle model, as MuJoCo evaluates it (mju_muscleGain, mju_muscleBias, "
     "mju_muscleDynamics: piecewise-quadratic force-length with lmin/lmax, force-velocity with "
     "vmax/fvmax, passive fpmax, range, force or scale/acc0, timeconst and tausmooth): rigid "
-    "tendons, no pennation; the forms differ from MuJoCo's model by the path surrogates only",
+    "tendons, no pennation; the forms differ from MuJoCo's model by the path surrogates and, in a "
+    "model with joint couplings, by MuJoCo holding those couplings softly (its coupled joints give "
+    "way under load where the forms hold them exactly: `mskbench import` and the native reference "
+    "measure by how much)",
 )
 
 

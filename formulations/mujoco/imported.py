@@ -37,6 +37,47 @@ from .base import VARIANTS, MuJoCoModelForm
 from ..kernels.numeric import NumericFunction
 
 
+def coupling_give(form, scenario, step: float) -> dict:
+    """How far MuJoCo's soft joint couplings let the coupled joints of ``form`` (a MuJoCo
+    form) give way over ``scenario``, run with MuJoCo's RK4 at ``step`` in this process:
+    {'rotation' / 'translation': (largest |q_d - coupling(q_i)| in rad or m, the joint, the
+    time)}; {} for a model without couplings. Our forms hold the couplings exactly, so this
+    is part of the native variant's model-form error."""
+    from ..skeletons.coupled import couplings_from_mujoco, coupling_violations
+
+    m, d = form.model, form.data
+    couplings = couplings_from_mujoco(m, refuse_others=False)
+    if not couplings:
+        return {}
+    form.install("vm")
+    saved = (m.opt.integrator, m.opt.timestep)
+    m.opt.integrator, m.opt.timestep = mujoco.mjtIntegrator.mjINT_RK4, step
+    try:
+        mujoco.mj_resetData(m, d)
+        form.set_state(form.start_state(scenario.initial_state))
+        worst = {}
+        for k in range(int(round(scenario.duration / step))):
+            form.set_excitation(scenario.excitation(k * step))
+            mujoco.mj_step(m, d)
+            if not np.all(np.isfinite(d.qpos)):
+                break
+            for joint, kind, v in coupling_violations(m, d.qpos, couplings):
+                if v > worst.get(kind, (-1.0,))[0]:
+                    worst[kind] = (v, joint, (k + 1) * step)
+    finally:
+        m.opt.integrator, m.opt.timestep = saved
+        form.uninstall()
+    return worst
+
+
+def describe_give(give: dict) -> str:
+    """:func:`coupling_give` in words: deg for rotations, mm for translations."""
+    parts = [f"{np.degrees(v) if kind == 'rotation' else 1e3 * v:.3g} {'deg' if kind == 'rotation' else 'mm'} "
+             f"({joint} at t = {t:.3f} s)" for kind, (v, joint, t) in sorted(give.items())]
+    return ("MuJoCo's soft joint couplings give way by up to " + " and ".join(parts)
+            + "; the forms hold them exactly") if parts else ""
+
+
 class MskTendonCallbackContext(ctypes.Structure):
     """``msk_tcb_context`` of mujoco_tendon_callbacks.c."""
 

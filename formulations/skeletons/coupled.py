@@ -69,6 +69,26 @@ def couplings_from_mujoco(model, *, refuse_others: bool = True) -> tuple:
     return tuple(out)
 
 
+def coupling_violations(model, qpos, couplings) -> list:
+    """[(dependent joint, 'rotation' or 'translation', |q_d - where its coupling puts it|
+    (rad or m))] of each of ``couplings`` (:func:`couplings_from_mujoco`) at MuJoCo's
+    ``qpos``: how far MuJoCo's soft constraint lets the coupled joint give way (our forms
+    hold it exactly)."""
+    import mujoco
+
+    out = []
+    for c in couplings:
+        a = int(model.jnt_qposadr[c.dependent_id])
+        d = 0.0
+        if c.independent_id >= 0:
+            b = int(model.jnt_qposadr[c.independent_id])
+            d = float(qpos[b] - model.qpos0[b])
+        target = model.qpos0[a] + sum(k * d ** n for n, k in enumerate(c.coefficients))
+        kind = "translation" if int(model.jnt_type[c.dependent_id]) == int(mujoco.mjtJoint.mjJNT_SLIDE) else "rotation"
+        out.append((c.dependent, kind, abs(float(qpos[a] - target))))
+    return out
+
+
 @dataclass(frozen=True)
 class CoupledTree:
     """A :class:`RigidBodyTree` in independent coordinates (see module docstring).
