@@ -477,8 +477,26 @@ def calibrated(case, metric, b, c, bsam, csam):
     return statistics.median(bn), statistics.median(cn), bn, cn, note, machine
 
 
+#: The share of a CPU (process over wall time) below which a case's timing samples were
+#: taken on a shared core (another process, or the VM's host, had part of it): its timings
+#: are then ``disturbed``, not judged (:data:`bench.sweeps.execute.CPU_SHARE`).
+SHARE_MIN = 0.85
+CPU_SHARE = "timing_cpu_share"
+
+
+def cpu_share(case, bsam, csam) -> float | None:
+    """The lower of the two runs' median CPU shares of ``case``'s timing samples (None
+    where a run did not record them)."""
+    shares = [statistics.median(s[(case, CPU_SHARE)]) for s in (bsam, csam) if s.get((case, CPU_SHARE))]
+    return min(shares) if len(shares) == 2 else None
+
+
 def is_disturbed(machine: float | None) -> bool:
     return machine is not None and (machine > DISTURBED or machine < 1 / DISTURBED)
+
+
+def word_of(ratio: float) -> str:
+    return f"{ratio:.2f}x slower" if ratio > 1 else f"{1 / ratio:.2f}x faster"
 
 
 def _disturbed_verdict(verdict, raw_ratio, machine, threshold):
@@ -533,7 +551,13 @@ def _case_rows(case: str, r: _Runs, threshold: float, rtol: float, min_time_s: f
                 # Micro-benchmarks are per-call medians over many rounds: no floor applies.
                 verdict, ratio, note, p = _timing_verdict(
                     m, b_, c_, bs_, cs_, floor, threshold, alpha, 0.0 if micro else min_time_s, micro)
-                if verdict in ("regression", "improved", "same") and is_disturbed(machine) and ratio is not None:
+                share = cpu_share(case, bsam, csam)
+                if share is not None and share < SHARE_MIN and verdict in ("regression", "improved"):
+                    verdict = "disturbed"
+                    note = (f"{word_of(ratio)} while the case had {share:.0%} of a CPU in one of the runs "
+                            f"(another process shared its core): disturbed, not judged")
+                    note_cal = ""
+                elif verdict in ("regression", "improved", "same") and is_disturbed(machine) and ratio is not None:
                     raw = (b / c if m in TIME_HIGHER_BETTER else c / b) if b > 0 and c > 0 else ratio
                     verdict = _disturbed_verdict(verdict, raw, machine, threshold) if verdict != "same" else (
                         "disturbed" if abs(math.log(raw)) > math.log(threshold) else "same")

@@ -1,12 +1,14 @@
 /* The compiled calibration workload (bench/sweeps/calibration.py): the kind of work a
  * compiled step loop does, fixed. Per call: `steps` steps of a small stiff-ish nonlinear
  * ODE (16 states: exp, tanh and divisions as in the muscle models), each with one dense
- * 16x16 LU factorisation and solve (as an implicit method's Newton step), and one sweep
- * through a buffer of `stream_doubles` doubles (the cache and memory traffic that another
- * process on the machine competes for). Returns a value that depends on every step, so
- * that nothing is optimised away. */
+ * 16x16 LU factorisation and solve (as an implicit method's Newton step), and `hops` hops
+ * of a pointer chase through `chase` (a random cycle over a 2 MB buffer, held in the
+ * caches: its speed falls when another process evicts them, as a memory-bound job beside
+ * a run does). Returns a value that depends on every
+ * step, so that nothing is optimised away. */
 #include <math.h>
 #include <stddef.h>
+#include <stdint.h>
 
 #define N 16
 
@@ -42,7 +44,7 @@ static void lu_solve(double *A, double *b) {
     (void)piv;
 }
 
-double msk_calibration(int steps, double *stream, size_t stream_doubles) {
+double msk_calibration(int steps, const int64_t *chase, int hops) {
     double x[N], f[N], A[N * N], acc = 0.0;
     const double h = 0.01;
     for (int i = 0; i < N; i++) x[i] = 0.1 * (i + 1);
@@ -55,10 +57,7 @@ double msk_calibration(int steps, double *stream, size_t stream_doubles) {
         for (int i = 0; i < N; i++) x[i] += h * f[i];
         acc += x[s % N];
     }
-    double sum = 0.0;
-    for (size_t i = 0; i < stream_doubles; i += 8) {  /* one cache line at a time */
-        stream[i] = stream[i] * 0.999999 + 1e-9;
-        sum += stream[i];
-    }
-    return acc + sum;
+    int64_t at = 0;
+    for (int k = 0; k < hops; k++) at = chase[at];
+    return acc + (double)at;
 }

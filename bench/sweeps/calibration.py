@@ -8,8 +8,9 @@ timing sample of a fixed-step case is taken beside one sample of **fixed** workl
 
 - every case: an interpreted loop and small-array NumPy operations, about 3-6 ms;
 - a compiled case also :file:`calibration.c`, a small implicit-ODE step loop (exp, tanh,
-  divisions, a dense 16x16 LU per step) and one sweep through a 16 MB buffer (the cache
-  and memory traffic another process competes for), about 3-4 ms.
+  divisions, a dense 16x16 LU per step) and a pointer chase through a 2 MB buffer (held
+  in the caches unless another process evicts it: what memory-bound jobs beside a run do
+  to step loops), about 3 ms.
 
 Measured on this 2-core VM (docs/results/2026-12-24-calibration-under-load.md), the
 machine's own speed swings by up to 1.6x between minutes with nothing else running; the
@@ -33,9 +34,10 @@ import numpy as np
 
 #: Iterations of the interpreted workload (its size, not a target time).
 WORK = 2000
-#: Steps of the compiled workload, and the doubles of its buffer (16 MB).
-C_STEPS = 700
-C_STREAM = 1 << 21
+#: Steps of the compiled workload; its pointer chase: hops, and the cache lines of its
+#: buffer (64 B each: 2 MB. Measured here: 17-20 ns a hop on a quiet machine, 8-10x that
+#: beside two memory-bound processes; 512 KB and 8 MB buffers moved by 1.2x at most).
+C_STEPS, C_HOPS, C_LINES = 600, 25000, 1 << 15
 SOURCE = Path(__file__).with_name("calibration.c")
 
 
@@ -57,10 +59,14 @@ def _compiled():
     try:
         built = build_library("calibration", {"calibration.c": SOURCE.read_text()})
         lib = load_library(built, {"msk_calibration": (
-            ctypes.c_double, [ctypes.c_int, ctypes.c_void_p, ctypes.c_size_t])})
+            ctypes.c_double, [ctypes.c_int, ctypes.c_void_p, ctypes.c_int])})
     except (CompilerUnavailable, CacheUnavailable, OSError):
         return None
-    return lib.msk_calibration, np.ones(C_STREAM)
+    # one random cycle through every cache line of the buffer (a fixed seed: a fixed workload)
+    order = np.random.default_rng(0).permutation(C_LINES)
+    chase = np.zeros(8 * C_LINES, dtype=np.int64)
+    chase[8 * order] = 8 * np.roll(order, -1)
+    return lib.msk_calibration, chase
 
 
 def calibration_sample(kind: str = "interpreted") -> float:
@@ -68,7 +74,7 @@ def calibration_sample(kind: str = "interpreted") -> float:
     if kind == "compiled":
         fn, buf = _compiled()
         start = time.process_time()
-        fn(C_STEPS, buf.ctypes.data, buf.size)
+        fn(C_STEPS, buf.ctypes.data, C_HOPS)
         return time.process_time() - start
     start = time.process_time()
     _workload()

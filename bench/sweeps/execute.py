@@ -96,7 +96,19 @@ def _beyond_ceiling(errors) -> str:
     return "; ".join(out)
 
 
-def _timing_repeats(case: Case, form, scenario, first) -> tuple[list, dict, list]:
+#: The metric of the share of a CPU a case's timing samples had (process time over wall
+#: time, each sample with its calibration): about 1 for a CPU-bound loop with a core to
+#: itself; lower when another process (or the VM's host) took the core from it. The
+#: compare does not judge timings taken with less than ``compare.SHARE_MIN`` of one.
+CPU_SHARE = "timing_cpu_share"
+
+
+def _share(wall0: float, cpu0: float) -> float:
+    wall = time.perf_counter() - wall0
+    return (time.process_time() - cpu0) / wall if wall > 0 else 1.0
+
+
+def _timing_repeats(case: Case, form, scenario, first) -> tuple[list, dict, dict]:
     """CPU per step, as raw samples (:func:`bench.results.compare` tests them), and (for a run that
     completed) the per-kind median of the kernel costs sampled alone after each sample, so
     both sides of ``harness_overhead`` come from the same stretch of time.
@@ -107,15 +119,18 @@ def _timing_repeats(case: Case, form, scenario, first) -> tuple[list, dict, list
     first sample when it lasts that long; otherwise it is a warm-up (its caches and first
     calls into a library would be its timing). The others run the scenario's first steps
     (as many as last that long, at most ``timing_steps``). Beside each sample, one sample
-    of the fixed calibration workload (:mod:`bench.sweeps.calibration`), returned third."""
+    of the fixed calibration workloads (:mod:`bench.sweeps.calibration`) and the share of a
+    CPU the sample had (:data:`CPU_SHARE`), returned third: {metric: samples}."""
     method = get_integrator(case.method, form)
     samples, kernels, calibration = [], [], {}
     if first.status != "ok":  # a run that stopped early times little but its start-up
         return ([first.cpu_s / first.n_steps] if first.n_steps else []), {}, {}
     if first.n_steps and first.cpu_s >= SAMPLE_CPU_S:
         samples.append(first.cpu_s / first.n_steps)
+        wall, cpu = time.perf_counter(), time.process_time()
         for k, v in calibration_samples(first.backend).items():
             calibration.setdefault(k, []).append(v)
+        calibration.setdefault(CPU_SHARE, []).append(_share(wall, cpu))
         kernels.append(overhead.sample_kernel_costs(form, scenario, first.backend, method,
                                                     first.linear_solver or None))
     # A sample runs the scenario's first steps, as many as last SAMPLE_CPU_S at the full
@@ -128,6 +143,7 @@ def _timing_repeats(case: Case, form, scenario, first) -> tuple[list, dict, list
     output_step = first.t[1] - first.t[0] if first.t.size > 1 else None
     while len(samples) < max(case.repeats, MIN_SAMPLES):
         cpu = steps = 0
+        wall0, cpu0 = time.perf_counter(), time.process_time()
         for _ in range(number):
             r = simulate(form, case.method, short, case.step, backend=first.backend, output_step=output_step)
             cpu, steps = cpu + r.cpu_s, steps + r.n_steps
@@ -138,6 +154,7 @@ def _timing_repeats(case: Case, form, scenario, first) -> tuple[list, dict, list
         samples.append(cpu / steps)
         for k, v in calibration_samples(first.backend).items():  # beside each sample: the machine's speed now
             calibration.setdefault(k, []).append(v)
+        calibration.setdefault(CPU_SHARE, []).append(_share(wall0, cpu0))
         kernels.append(overhead.sample_kernel_costs(form, scenario, first.backend, method,
                                                     first.linear_solver or None))
     return samples, overhead.median_costs(kernels), calibration
@@ -205,8 +222,8 @@ def execute_case(case: Case, ctx: RunContext) -> tuple[list[ResultRow], dict]:
         samples, costs, calibration = _timing_repeats(case, form, scenario, res)
         per_step = statistics.median(samples) if samples else math.nan
         for metric, values in calibration.items():
-            rows.append(ResultRow(metric=metric, value=statistics.median(values), unit="s",
-                                  samples=values, **common))
+            rows.append(ResultRow(metric=metric, value=statistics.median(values),
+                                  unit="1" if metric == CPU_SHARE else "s", samples=values, **common))
         if math.isfinite(per_step):
             rows.append(ResultRow(metric="cpu_s_per_step", value=per_step, unit="s", samples=samples,
                                   **common))
