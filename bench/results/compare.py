@@ -485,10 +485,14 @@ CPU_SHARE = "timing_cpu_share"
 
 
 def cpu_share(case, bsam, csam) -> float | None:
-    """The lower of the two runs' median CPU shares of ``case``'s timing samples (None
-    where a run did not record them)."""
+    """The lower of the two runs' median CPU shares of ``case``'s timing samples where the
+    two differ (a core shared in one run and not, or less, in the other: by more than
+    :data:`DISTURBED`); None where they are alike (both runs equally loaded, as when a
+    bisect measures two commits side by side) or a run did not record them."""
     shares = [statistics.median(s[(case, CPU_SHARE)]) for s in (bsam, csam) if s.get((case, CPU_SHARE))]
-    return min(shares) if len(shares) == 2 else None
+    if len(shares) != 2 or min(shares) <= 0 or max(shares) / min(shares) <= DISTURBED:
+        return None
+    return min(shares)
 
 
 def is_disturbed(machine: float | None) -> bool:
