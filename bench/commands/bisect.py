@@ -120,7 +120,12 @@ def _worse(work: Path, good_run: str, run: str, case_id: str) -> tuple[bool, str
     with ResultsStore(work / "store" / "results.sqlite", readonly=True) as store:
         cmp = compare_runs(store, good_run, run, history=False)
     t = cmp.table[cmp.table["case_id"] == case_id]
-    reg = t[t["verdict"] == "regression"]
+    # Two commits measured side by side, the order alternating and the verdict a majority of
+    # trials: a timing the compare leaves unjudged as disturbed (one of the two had less of
+    # a CPU than the other) is judged here by its calibrated ratio and rank test alone.
+    slow = (t["verdict"] == "disturbed") & (t["ratio"] > cmp.settings["threshold"]) & \
+        (t["p_value"] <= cmp.settings["alpha"])
+    reg = t[(t["verdict"] == "regression") | slow]
     if len(reg):
         why = "; ".join(f"{r.metric} {r.note}" for r in reg.itertuples())
         return True, why, bool(reg["metric"].map(is_timing).all())
