@@ -440,19 +440,52 @@ def test_code_edits_are_judged_and_named(tmp_path):
     assert "redefined (listed, not judged)" in proc.stdout and "kick_compliant" in proc.stdout, proc.stdout
 
 
-def test_a_loaded_machine_compares_clean_and_a_real_slowdown_is_still_caught(tmp_path):
+def test_a_loaded_machine_compares_clean_and_a_slowdown_there_is_not_judged(tmp_path):
     """Recorded (issue 29): an unchanged rerun beside two memory-bound processes on a 2-core
-    machine compares clean (its timings are judged relative to the calibration workload timed
-    beside each sample), while RK4 at twice the cost in the same loaded conditions is still a
-    regression. 6 samples a side: beside two hogs single samples scatter more than on a quiet
-    machine."""
+    machine compares clean; RK4 at twice the cost in the same loaded conditions against the
+    quiet run is disturbed, not judged (issue 43: beside such processes unchanged loops ran
+    up to 1.9x slower, so a 2x there cannot be told from the load), and the same slowdown
+    between two runs loaded alike is a regression (as on a quiet machine, ``slowdown``)."""
     quiet, loaded, slow = replay(tmp_path / "results.sqlite", RECORDED["loaded"])
     with ResultsStore(tmp_path / "results.sqlite", readonly=True) as store:
         same = compare_runs(store, quiet, loaded, history=False)
         worse = compare_runs(store, quiet, slow, history=False)
+        alike = compare_runs(store, loaded, slow, history=False)
     assert not same.has_regression, same.table[same.table["verdict"] == "regression"]
-    timed = same.table[same.table["metric"] == "cpu_s_per_step"]
-    assert len(timed) == 2 and timed["note"].str.contains("calibration workload").all(), timed
-    reg = worse.regressions
+    timed = worse.table[worse.table["metric"] == "cpu_s_per_step"]
+    assert not worse.has_regression and (timed["verdict"] == "disturbed").all(), timed
+    reg = alike.regressions
     assert set(reg["metric"]) == {"cpu_s_per_step"} and len(reg) == 2, \
-        worse.table[worse.table["metric"] == "cpu_s_per_step"][["case_id", "ratio", "p_value", "note"]].to_string()
+        alike.table[alike.table["metric"] == "cpu_s_per_step"][["case_id", "ratio", "p_value", "note"]].to_string()
+
+
+def test_timings_taken_on_a_shared_core_are_disturbed_not_judged(tmp_path):
+    """Issue 43: beside two memory-bound processes short compiled loops ran 1.6-1.9x slower
+    while no calibration moved; what did move is the share of a CPU the case had (recorded
+    here: about 1 quiet, 0.5 beside two spinning or memory-bound processes). A timing that
+    moved while the two runs' shares differ is disturbed, not judged; two runs loaded alike
+    compare like for like (a bisect measures two commits side by side)."""
+    quiet, spin, mem = replay(tmp_path / "results.sqlite", RECORDED["hogs"])
+    with ResultsStore(tmp_path / "results.sqlite") as store:
+        for loaded in (spin, mem):
+            shares = store.results(loaded)
+            shares = shares[shares["metric"] == "timing_cpu_share"]["value"]
+            assert len(shares) == 4 and shares.max() < 0.7, shares  # the hogs took half the core
+            cmp = compare_runs(store, quiet, loaded, history=False)
+            assert not cmp.has_regression, cmp.regressions
+        # the same shares with a 1.8x slowdown of one case (as measured beside memory hogs)
+        con = sqlite3.connect(tmp_path / "results.sqlite")
+        case = "kick/kick_ramp/implicit/linearized_midpoint/h=0.01"
+        (samples,) = con.execute("SELECT samples FROM results WHERE run_id = ? AND case_id = ? AND "
+                                 "metric = 'cpu_s_per_step'", (mem, case)).fetchone()
+        slow = [1.8 * v for v in json.loads(samples)]
+        con.execute("UPDATE results SET samples = ?, value = ? WHERE run_id = ? AND case_id = ? AND "
+                    "metric = 'cpu_s_per_step'", (json.dumps(slow), sorted(slow)[len(slow) // 2], mem, case))
+        con.commit()
+        con.close()
+        cmp = compare_runs(store, quiet, mem, history=False)
+        row = cmp.table[(cmp.table["case_id"] == case) & (cmp.table["metric"] == "cpu_s_per_step")].iloc[0]
+        assert row["verdict"] == "disturbed" and "of a CPU" in row["note"], row.to_dict()
+        alike = compare_runs(store, spin, mem, history=False)  # both loaded: judged
+        row = alike.table[(alike.table["case_id"] == case) & (alike.table["metric"] == "cpu_s_per_step")].iloc[0]
+        assert row["verdict"] == "regression", row.to_dict()

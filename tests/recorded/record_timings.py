@@ -10,7 +10,11 @@ on the speed of the machine it runs on; this script records them, on a quiet mac
 - ``slowdown``: RK4 on ``kick`` at 1 and 2 ms on the VM backend, twice as it is and once
   with every step done twice (the same results at twice the cost);
 - ``loaded``: the same RK4 sweep with 6 timing samples a case on the quiet machine, beside two
-  memory-bound processes (NumPy sweeping 160 MB arrays), and slowed twice beside them.
+  memory-bound processes (NumPy sweeping 160 MB arrays), and slowed twice beside them;
+- ``hogs`` (issue 43): compiled cases of ``kick`` (RK4 at 1 and 10 ms, the linearized
+  midpoint and Rosenbrock-1 at 10 ms: the last two short loops that memory-bound
+  processes slowed 1.6-1.9x) on the quiet machine, beside two spinning processes, and
+  beside two memory-bound ones.
 
 Each run is stored with its rows exactly as the store holds them, so a test replays it into
 a store of its own (``tests/test_compare.py``).
@@ -66,6 +70,23 @@ def sweep_run(out, slow=False, repeats=1) -> str:
         RK4._step_impl = original
 
 
+SPIN = "while True: pass"
+
+
+def hogs_run(out, code=None) -> str:
+    """The ``hogs`` sweeps on the compiled backend, beside two processes running ``code``."""
+    hogs = [subprocess.Popen([sys.executable, "-c", code]) for _ in range(2)] if code else []
+    try:
+        return run([Sweep("kick", "explicit", "rk4", (1e-3, 1e-2)),
+                    Sweep("kick", "implicit", "linearized_midpoint", (1e-2,)),
+                    Sweep("kick", "implicit", "rosenbrock1", (1e-2,))], str(out),
+                   RunOptions(suite="hogs", report=False, console="quiet", workers=0))
+    finally:
+        for h in hogs:
+            h.kill()
+            h.wait()
+
+
 def main() -> None:
     recorded = {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -92,6 +113,11 @@ def main() -> None:
                 h.kill()
                 h.wait()
         recorded["loaded"] = dump(out / "results.sqlite", [quiet, loaded, slow])
+        out = tmp / "hogs"
+        out.mkdir()
+        hogs_run(out)  # a warm-up: the kernels compiled
+        runs = [hogs_run(out), hogs_run(out, SPIN), hogs_run(out, HOG)]
+        recorded["hogs"] = dump(out / "results.sqlite", runs)
     (HERE / "timings.json").write_text(json.dumps(recorded, indent=0, sort_keys=True))
     print(f"recorded {sum(len(v) for v in recorded.values())} runs into {HERE / 'timings.json'}")
 
