@@ -132,8 +132,9 @@ def test_real_slowdown_of_one_method_is_caught_and_a_rerun_is_not(tmp_path):
 
 
 def test_single_timings_wait_for_a_noise_floor(tmp_path):
-    """A timing measured once per run is informational until history gives it a noise
-    floor; then a change beyond it is flagged, one within it is not."""
+    """A timing measured once per run is judged against twice its time until history gives
+    it a noise floor (issue 43: doubled NLP solves went unflagged for three runs); then a
+    change beyond the floor is flagged, one within it is not."""
     path = tmp_path / "r.sqlite"
     with ResultsStore(path) as store:
         runs = []
@@ -142,12 +143,14 @@ def test_single_timings_wait_for_a_noise_floor(tmp_path):
             store.add_case(run, [ResultRow("p/f3", "p", "collocation", "lgr3", {}, "wall_s", wall, "s", "ok",
                                            version="v1", kind="study:redundancy")])
             runs.append(run)
-        first = compare_runs(store, runs[0], runs[1])
-        assert first.table["verdict"].tolist() == ["info"] and "noise floor" in first.table["note"].iloc[0]
+        first = compare_runs(store, runs[0], runs[1])  # no history: within twice the time
+        assert first.table["verdict"].tolist() == ["same"], first.table
         within = compare_runs(store, runs[3], runs[4])  # 1.3 / 1.1 within the floor 1.2 / 0.9
         assert within.table["verdict"].tolist() == ["same"]
         beyond = compare_runs(store, runs[4], runs[5])  # 2.5 / 1.3 = 1.9 > floor 1.44
         assert beyond.has_regression and "noise floor" in beyond.regressions["note"].iloc[0]
+        doubled = compare_runs(store, runs[0], runs[5], history=False)  # 2.5x with no history
+        assert doubled.has_regression and "single measurement" in doubled.regressions["note"].iloc[0]
 
 
 def test_rank_test_needs_separated_samples(tmp_path):

@@ -95,3 +95,29 @@ def test_a_sweep_version_is_its_definition_and_its_components_the_code():
               "formulations/problems/kick.py", "formulations/forms/builders.py"):
         assert f in comp and len(comp[f]) == 12, (f, comp.get(f))
     assert "bench/methods/driver.c" not in sweep_components(Sweep("kick", "explicit", "rk4", (1e-3,), backend="vm"))
+
+
+def test_a_study_records_the_code_it_runs_and_its_regression_names_the_change(tmp_path):
+    """Issue 43: a study's components are the files of the code it runs (its module and the
+    project's modules it uses, transitively), recorded on its first row; a regression of one
+    of its timings names the file that changed between the runs."""
+    from mskbench.bench.results.compare import compare_runs
+    from mskbench.bench.results.store import ResultRow, ResultsStore
+    from mskbench.bench.results.versioning import study_components
+    from mskbench.bench.studies.optimality import KickStudy
+
+    comps = study_components(KickStudy(grid_points=(10,)))
+    assert "bench/studies/optimality.py" in comps and "formulations/ocp/kick_time_optimal.py" in comps, comps
+    assert any(f.startswith("formulations/collocation/") for f in comps), comps
+    assert not any(f.startswith(("bench/harness/", "bench/commands/")) for f in comps), comps
+    with ResultsStore(tmp_path / "r.sqlite") as store:
+        runs = []
+        for cpu, edit in ((1.0, ""), (2.5, "edited")):
+            files = dict(comps, **({"formulations/ocp/kick_time_optimal.py": "0123456789ab"} if edit else {}))
+            run = store.begin_run("s", git_commit=None, machine={"hostname": "h"}, versions={})
+            store.add_case(run, [ResultRow("kick_time_optimal/trapezoidal/N=10", "kick_time_optimal", "study",
+                                           "KickStudy", {"study": "kick_time_optimal/KickStudy", "components": files},
+                                           "cpu_s", cpu, "s", "ok", version="v", kind="study:kick")])
+            runs.append(run)
+        cmp = compare_runs(store, *runs, history=False)
+    assert cmp.has_regression and "formulations/ocp/kick_time_optimal.py changed" in cmp.regressions["note"].iloc[0]

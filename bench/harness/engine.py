@@ -38,7 +38,8 @@ from mskbench.reference import ReferenceCache
 from ..methods import default_backend
 from ..results.environment import git_commit, machine_info, run_versions
 from ..results.store import ResultsStore
-from ..results.versioning import definition_version, study_version, sweep_components, sweep_version
+from ..results.versioning import (definition_version, study_components, study_version, sweep_components,
+                                  sweep_version)
 from ..studies import Study
 from ..sweeps import (RunContext, Sweep, import_rows, kernel_rows, kernels_case_id, native_reference_for,
     outcome_from_rows, reference_for, sweep_summary, unavailable_rows, warm_reference)
@@ -349,6 +350,14 @@ class _Run:
     def study_done(self, res, done: int, total: int) -> None:
         u = res.unit
         batches = [(unit_failure_rows(res), {})] if res.status != "ok" else res.batches
+        key = u.payload.failure_case_id  # every row names its study; its first row records its code
+        first = True
+        for rows, _ in batches:
+            for r in rows:
+                r.params = dict(r.params, study=key)
+                if first:
+                    r.params["components"] = study_components(u.payload)
+                    first = False
         self._store_unit(res, batches, study_version(u.payload), study_kind(u.payload))
         n = sum(len(rows) for rows, _ in batches)
         line = (f"[{done}/{total}] {u.label}: {res.status}, {n} rows"

@@ -51,7 +51,8 @@ exceeds the factor **and** the two sets of samples differ by a rank test:
   change exceeds the threshold times the disturbance (:func:`_disturbed_verdict`); the
   summary says so and the comparison's verdict is INCONCLUSIVE;
 - a timing measured once per run (no samples) cannot be tested: it is judged against the
-  noise floor alone once history gives it one, and is informational until then;
+  noise floor alone once history gives it one, and against :data:`SINGLE_FACTOR` until
+  then;
 - totals under ``min_time_s`` (0.05 s) are too short to judge; timings derived from
   another stored one (real-time factors, CPU per simulated second, a fixed-step case's
   total ``cpu_s``, kernel time per step) are informational: their source is judged.
@@ -104,6 +105,10 @@ HISTORY_RUNS = 10
 HISTORY_MIN = 3
 #: Fewest samples a side for the rank test.
 MIN_SAMPLES = 3
+#: The factor a timing measured once per run is judged by until history gives it a noise
+#: floor: unchanged code moved by up to 1.6x between runs on the 2-core CI machine
+#: (docs/results/2026-12-24-verdicts-under-load.md), so twice the time is a regression.
+SINGLE_FACTOR = 2.0
 
 
 def is_timing(metric: str) -> bool:
@@ -229,9 +234,9 @@ def _timing_verdict(metric, b, c, bs, cs, floor, threshold, alpha, min_time_s, m
         if ratio < 1 / threshold:
             return "improved", ratio, f"{word}", None
         return "same", ratio, "", None
-    if not floor:
-        return "info", ratio, (f"single measurement: judged once {HISTORY_MIN} earlier runs give it "
-                               f"a noise floor"), None
+    if not floor:  # no history yet: judged against a wider factor than a sampled timing
+        factor = max(threshold, SINGLE_FACTOR)
+        why = f"factor {factor:.2f} (a single measurement without a noise floor from history yet)"
     if ratio > factor:
         return "regression", ratio, f"{word} (single measurements; {why})", None
     if ratio < 1 / factor:
@@ -337,22 +342,29 @@ def _pair(store, baseline: str | None, candidate: str | None) -> tuple[str, str]
     return baseline, candidate
 
 
-def _components(df) -> dict:
-    """{sweep (a case id without its last part): {file: hash}} from the summary rows that
-    record what a sweep's cases ran (:func:`~bench.results.versioning.sweep_components`)."""
-    out = {}
+def _components(df) -> tuple[dict, dict]:
+    """({sweep (a case id without its last part) or study: {file: hash}}, {case: its study})
+    from the rows that record what a sweep's cases or a study ran
+    (:func:`~bench.results.versioning.sweep_components`, ``study_components``; a study's
+    rows name it in ``params["study"]``)."""
+    out, study_of = {}, {}
     if "params" not in df:
-        return out
+        return out, study_of
     for cid, params in zip(df["case_id"], df["params"]):
-        if not isinstance(params, str) or '"components"' not in params:
+        if not isinstance(params, str) or ('"components"' not in params and '"study"' not in params):
             continue
         try:
-            comp = json.loads(params).get("components")
+            p = json.loads(params)
         except ValueError:
             continue
+        if not isinstance(p, dict):
+            continue
+        if isinstance(p.get("study"), str):
+            study_of[cid] = p["study"]
+        comp = p.get("components")
         if isinstance(comp, dict):
-            out[cid.rsplit("/", 1)[0]] = comp
-    return out
+            out[p["study"] if isinstance(p.get("study"), str) else cid.rsplit("/", 1)[0]] = comp
+    return out, study_of
 
 
 #: Run-level facts (``versions``) a verdict's note names where they differ.
@@ -364,7 +376,7 @@ def what_changed(case: str, runs: _Runs) -> str:
     of the code it ran, then the commit and the run-level versions ('' when nothing
     recorded differs)."""
     parts = []
-    sweep = case.rsplit("/", 1)[0]
+    sweep = runs.study_of.get(case) or case.rsplit("/", 1)[0]
     b, c = (comp.get(sweep) for comp in runs.components)
     if b is not None and c is not None:
         changed = sorted(k for k in set(b) | set(c) if b.get(k) != c.get(k))
@@ -412,6 +424,7 @@ class _Runs:
     run_versions: tuple = ({}, {})
     same_machine: bool = True
     machine_ratio: float | None = None
+    study_of: dict = field(default_factory=dict)
 
     @classmethod
     def read(cls, B, C, floors, infos=({}, {})) -> _Runs:
@@ -419,13 +432,15 @@ class _Runs:
             return df.groupby("case_id")[col].first().to_dict() if col in df else {}
 
         (bval, bsam), (cval, csam) = _values(B), _values(C)
+        (bcomp, _), (ccomp, study_of) = _components(B), _components(C)
         runs = cls((first(B, "status"), first(C, "status")), (first(B, "version"), first(C, "version")),
                    (_workers(B), _workers(C)), (bval, cval), (bsam, csam),
                    set(C.loc[C["form"] == "micro", "case_id"]), floors,
-                   (_components(B), _components(C)),
+                   (bcomp, ccomp),
                    tuple(i.get("git_commit") for i in infos), tuple(i.get("versions") or {} for i in infos),
                    same_machine(infos[0].get("machine") or {}, infos[1].get("machine") or {}))
         runs.machine_ratio = _machine_ratio(runs)
+        runs.study_of = study_of
         return runs
 
 

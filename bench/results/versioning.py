@@ -216,3 +216,35 @@ def study_version(study) -> str:
     study's definition is its code. The solvers it calls (collocation, IPOPT, the
     forms) are code under test: their changes are judged, not redefinitions."""
     return definition_version(repr(study), code_hash(type(study)))
+
+
+#: The packages whose modules a study's components follow (the code under test a study
+#: runs: collocation, the OCPs, forms, muscles, kernels, references, the methods).
+STUDY_CODE = ("mskbench.formulations", "mskbench.reference", "mskbench.bench.methods", "mskbench.bench.studies",
+              "mskbench.bench.sweeps")
+
+
+def _imported_modules(module_name: str) -> set:
+    """``module_name`` and, transitively, the modules of :data:`STUDY_CODE` its globals
+    come from (modules imported, or functions and classes imported from them)."""
+    seen, todo = set(), [module_name]
+    while todo:
+        name = todo.pop()
+        if name in seen or name not in sys.modules:
+            continue
+        seen.add(name)
+        for value in vars(sys.modules[name]).values():
+            ref = value.__name__ if inspect.ismodule(value) else getattr(value, "__module__", None)
+            if isinstance(ref, str) and ref.startswith(STUDY_CODE) and ref not in seen:
+                todo.append(ref)
+    return seen
+
+
+def study_components(study) -> dict:
+    """{file (relative to the checkout): short SHA-256} of the code a study runs (its module
+    and the project's modules it uses, transitively, and the C sources of the compiled
+    backend), so that a study's regression names the file that changed, as a sweep's
+    does (:func:`sweep_components`)."""
+    files = [f for f in (_file_of(m) for m in sorted(_imported_modules(type(study).__module__))) if f is not None]
+    files += [BENCH.parent / f for f in C_SOURCES]
+    return dict(sorted((_relative(f), _file_hash(str(f))) for f in files))
