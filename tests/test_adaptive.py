@@ -103,6 +103,29 @@ def test_idas_compares_as_a_method_with_cvodes_on_the_stiff_test_set(name):
     assert got["idas"].stats["n_steps"] <= 1.5 * got["cvodes_bdf"].stats["n_steps"]
 
 
+@pytest.mark.parametrize("name", ["hires", "vdpol", "orego", "rober"])
+def test_idas_solves_the_stiff_test_set_at_a_tight_absolute_tolerance(name):
+    """Issue 43: at rtol 1e-8 and atol = rtol x 1e-6 (ROBER's and HIRES' components span 10
+    and more decades), the ``idas`` method finishes where CVODES-BDF does, its end values
+    within 1e-5 mixed error of the published ones. Left to IDAS's own first step it failed
+    its error test at t = 0 on all four (h down to 6e-10 on VDPOL); the first step is now
+    set from the state and its consistent derivative (``idas_first_step``)."""
+    from test_certified_reference import TEST_SET, test_set_forms
+
+    from mskbench.bench.methods.adaptive import idas_first_step
+
+    ode, dae, sc = test_set_forms(name)
+    grid = np.linspace(0.0, sc.duration, 201)
+    pub = np.array(TEST_SET[name][5])
+    for method, form in (("cvodes_bdf", ode), ("idas", dae)):
+        r = solve_adaptive(form, sc, method, 1e-8, atol=1e-14, grid=grid, time_limit=120.0)
+        assert r.status == "ok", (method, r.message)
+        assert np.max(np.abs(r.x[-1] - pub) / (1 + np.abs(pub))) < 1e-5, (method, r.x[-1])
+    x0 = np.array(sc.initial_state, float)
+    h = idas_first_step(x0, x0 * 0 + 1e3, 1e-8, 1e-14, 0.0, sc.duration)
+    assert 1e-14 <= h <= 1e-3 * sc.duration
+
+
 def test_explicit_runge_kutta_pairs_report_their_mean_step():
     """RK23 (MATLAB's ode23 pair) at MATLAB's default tolerances: the mean step is the span
     over the steps, and the right-hand side ran compiled where a compiler runs."""

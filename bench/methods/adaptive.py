@@ -180,6 +180,26 @@ def _counts(solver) -> dict:
     return {"n_rhs": solver.nfev, "n_jac": getattr(solver, "njev", 0), "n_factorizations": getattr(solver, "nlu", 0)}
 
 
+#: IDAS's first step: never below this many times max(1, |t0|) (a first step of 5e-19 s
+#: left van der Pol's Newton iteration unable to converge at rtol 1e-10, atol 1e-16).
+FIRST_STEP_FLOOR = 1e-14
+
+
+def idas_first_step(x, xdot, rtol: float, atol: float, t0: float, t1: float) -> float:
+    """The first step IDAS takes on a segment from state ``x`` with derivative ``xdot``:
+    a hundredth of the time the fastest component takes to move by its own tolerance
+    (rtol |x_i| + atol), at most a thousandth of the segment and at least
+    :data:`FIRST_STEP_FLOOR` max(1, |t0|). Left to IDAS's own estimate, at atol = rtol x 1e-6
+    IDAS failed its error test at t = 0 on VDPOL, HIRES, OREGO and ROBER of the Bari test
+    set (down to h = 6e-10 on VDPOL), where CVODES-BDF and scipy's BDF and Radau solved
+    them (measured, docs/results/2026-12-24-verdicts-under-load.md)."""
+    x, xdot = np.asarray(x, float), np.asarray(xdot, float)
+    rate = np.abs(xdot)
+    moving = rate > 0
+    h = 0.01 * float(np.min((rtol * np.abs(x[moving]) + atol) / rate[moving])) if moving.any() else math.inf
+    return float(max(FIRST_STEP_FLOOR * max(1.0, abs(t0)), min(h, 1e-3 * (t1 - t0))))
+
+
 def _sundials(form, scenario, method, rtol, atol, grid, time_limit):
     n = form.n_states
     plugin = "idas" if method == "idas" else "cvodes"
@@ -204,24 +224,32 @@ def _sundials(form, scenario, method, rtol, atol, grid, time_limit):
     out[0] = xa
     stats = {"n_steps": 0, "n_rhs": 0, "n_jac": 0, "n_factorizations": 0, "n_linear_solves": 0,
              "n_rejected": 0}
-    # The integrators are built before the clock starts: CPU is the solves'.
+    # The integrators are built before the clock starts: CPU is the solves'. IDAS's are
+    # built per segment once its first step is known (idas_first_step, from the segment's
+    # start), their construction timed apart and left out.
     pieces = []
     for t0, t1 in segments(scenario):
         pts = grid_in(grid, t0, t1)
         tout = segment_outputs(pts, t1)
-        F = ca.integrator(method, plugin, dae, t0, tout, opts)
-        G = ca.integrator(method, plugin, dae, t0, tout, dict(opts, calc_ic=False)) if method == "idas" else None
-        pieces.append((t0, t1, sched(t0), segment_params(scenario, t0, t1), pts, F,
-                       (lambda G=G: G) if G is not None else None))
+        F = ca.integrator(method, plugin, dae, t0, tout, opts) if method != "idas" else None
+        pieces.append((t0, t1, sched(t0), segment_params(scenario, t0, t1), pts, F, tout))
     start = time.process_time()
+    building = 0.0
     row = 1
-    for t0, t1, ua, params, pts, F, fallback in pieces:
+    for t0, t1, ua, params, pts, F, tout in pieces:
         args = {"x0": xa, "p": params}
+        fallback = None
         if method == "idas":
             args["z0"], info = consistent_state_derivative(form, xa, ua)
             if not info["converged"]:
                 return AdaptiveResult(grid, out, "failed", f"no consistent xdot at t = {t0:g} s (residual "
-                                      f"{info['residual']:.3g})", time.process_time() - start, stats)
+                                      f"{info['residual']:.3g})", time.process_time() - start - building, stats)
+            b0 = time.process_time()
+            seg = dict(opts, step0=idas_first_step(xa, args["z0"], rtol, atol, t0, t1))
+            F = ca.integrator(method, plugin, dae, t0, tout, seg)
+            G = ca.integrator(method, plugin, dae, t0, tout, dict(seg, calc_ic=False))
+            fallback = lambda G=G: G  # noqa: E731
+            building += time.process_time() - b0
         res, message, F, fell_back = sundials_solve(F, args, fallback)
         if fell_back:
             stats["calc_ic_fallbacks"] = stats.get("calc_ic_fallbacks", 0) + 1
@@ -234,21 +262,21 @@ def _sundials(form, scenario, method, rtol, atol, grid, time_limit):
         if res is None:
             return AdaptiveResult(grid, out, "not_converged",
                                   f"{method} stopped on [{t0:g}, {t1:g}] s: {message}",
-                                  time.process_time() - start, stats)
+                                  time.process_time() - start - building, stats)
         xf = np.asarray(res["xf"]).T
         out[row:row + pts.size] = xf[:pts.size]
         row += pts.size
         xa = xf[-1]
         # Checked before the next segment: a run that reached the end is a result, however
         # long its last segment took (CVODES-Adams on stiff_arm: ~80 s, measured).
-        if time_limit is not None and t1 < scenario.duration and time.process_time() - start > time_limit:
+        if time_limit is not None and t1 < scenario.duration and time.process_time() - start - building > time_limit:
             return AdaptiveResult(grid, out, "timeout", f"over the {time_limit:g} s time limit at t = {t1:g} s",
-                                  time.process_time() - start, stats)
+                                  time.process_time() - start - building, stats)
     if method == "cvodes_adams":
         stats["n_jac"] = stats["n_factorizations"] = stats["n_linear_solves"] = 0
     stats["min_step_s"] = None  # not reported by SUNDIALS through CasADi
     stats["mean_step_s"] = scenario.duration / max(stats["n_steps"], 1)
-    return AdaptiveResult(grid, out, "ok", "", time.process_time() - start, stats)
+    return AdaptiveResult(grid, out, "ok", "", time.process_time() - start - building, stats)
 
 
 def solve_adaptive(form, scenario: Scenario, method: str, rtol: float, atol: float | None = None,
