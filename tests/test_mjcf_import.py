@@ -30,6 +30,18 @@ def _arm(joint="type='hinge' axis='0 1 0' range='-60 60'", actuator=MUSCLE, free
             f"<site name='i' pos='0.02 0 -0.1'/></body></body></worldbody>{actuator}</mujoco>")
 
 
+#: Three muscles whose length-range search fails (a damped joint, a short search): MuJoCo
+#: stops at the first; the message names all three (issue 43).
+LENGTHRANGE = """<mujoco><compiler><lengthrange inttotal='0.5' tolrange='0.001'/></compiler><worldbody>
+<body name='a'><inertial pos='0 0 -0.1' mass='1' diaginertia='0.01 0.01 0.001'/>
+<site name='o' pos='0.02 0 -0.05'/><site name='o2' pos='-0.02 0 -0.05'/><body name='b' pos='0 0 -0.3'>
+<joint name='j' type='hinge' axis='0 1 0' range='-60 60' damping='50'/>
+<inertial pos='0 0 -0.1' mass='1' diaginertia='0.01 0.01 0.001'/><site name='i' pos='0.02 0 -0.1'/>
+<site name='i2' pos='-0.02 0 -0.1'/></body></body></worldbody><tendon><spatial name='t1'><site site='o'/>
+<site site='i'/></spatial><spatial name='t2'><site site='o2'/><site site='i2'/></spatial><spatial name='t3'>
+<site site='o'/><site site='i2'/></spatial></tendon><actuator><muscle name='SE' tendon='t1' force='100'/>
+<muscle name='EE' tendon='t2' force='100'/><muscle name='BE' tendon='t3' force='100'/></actuator></mujoco>"""
+
 BAD = {
     "missing": (None, "does not exist"),
     "directory": ("<dir>", "is a directory"),
@@ -39,6 +51,7 @@ BAD = {
     "no_muscles": (_arm(actuator="<actuator><motor joint='j'/></actuator>"), "no <muscle> actuators"),
     "muscle_on_joint": (_arm(actuator="<actuator><muscle name='mj' joint='j'/></actuator>"),
                         "needs muscles on tendons"),
+    "lengthrange": (LENGTHRANGE, "length range of actuators 'SE', 'EE', 'BE' did not converge"),
 }
 
 

@@ -410,3 +410,14 @@ def test_validate_welds_a_floating_base_as_import_does(tmp_path):
     res = validate_mjcf(str(path), groups=("span",), log=lambda *a: None)
     assert "floating base of body 'pelvis' welded at the pose the file gives it" in res["headline"][0], \
         res["headline"][0]
+
+
+def test_validate_names_every_muscle_whose_length_range_fails(tmp_path):
+    """Issue 43: validate printed MuJoCo's raw error naming one actuator by number; it names
+    all three muscles whose search fails, and the fix, as the import does."""
+    from test_mjcf_import import LENGTHRANGE
+
+    path = tmp_path / "lr.xml"
+    path.write_text(LENGTHRANGE)
+    with pytest.raises(MJCFError, match="actuators 'SE', 'EE', 'BE' did not converge.*explicit lengthrange"):
+        load_user_mjcf(str(path))
