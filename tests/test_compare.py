@@ -284,7 +284,7 @@ def test_nothing_judged_and_disturbed_are_inconclusive(tmp_path):
             runs.append(run)
         assert comparison_verdict(compare_runs(store, *runs)).exit_code == 3
         cal = {}
-        for per_step, calib in ((1e-5, 3e-3), (2.5e-5, 5e-3), (5e-5, 5e-3)):
+        for per_step, calib in ((1e-5, 5e-3), (1.4e-5, 3e-3), (5e-5, 3e-3)):
             run = store.begin_run("t", git_commit=None, machine={"hostname": "h"}, versions={})
             common = dict(case_id="p/e/rk4/h=0.001", problem="p", form="explicit", method="rk4", params={},
                           status="ok", version="v", kind="case")
@@ -294,11 +294,13 @@ def test_nothing_judged_and_disturbed_are_inconclusive(tmp_path):
                 ResultRow(metric="calibration_compiled_s", value=calib, unit="s",
                           samples=[calib * f for f in (1.01, 1.0, 0.99)], **common)])
             cal[per_step] = run
-        base, loaded, slower = cal[1e-5], cal[2.5e-5], cal[5e-5]
-        cmp = compare_runs(store, base, loaded, history=False)  # 2.5x beside a 1.67x slower calibration
+        base, loaded, slower = cal[1e-5], cal[1.4e-5], cal[5e-5]
+        # 1.4x the time where the calibration ran 0.6x (the baseline's machine was the slow
+        # one): 2.3x relative to it, but only 1.4x as measured: the disturbance explains it
+        cmp = compare_runs(store, base, loaded, history=False)
         assert not cmp.has_regression and cmp.table["verdict"].tolist() == ["disturbed", "info"], cmp.table
         assert comparison_verdict(cmp).exit_code == 3 and "not judged" in cmp.table["note"].iloc[0]
-        cmp = compare_runs(store, base, slower, history=False)  # 5x: more than the disturbance explains
+        cmp = compare_runs(store, base, slower, history=False)  # 5x: more than any disturbance explains
         assert cmp.has_regression and comparison_verdict(cmp).exit_code == 1
 
 

@@ -234,7 +234,10 @@ def _timing_verdict(metric, b, c, bs, cs, floor, threshold, alpha, min_time_s, m
         if ratio < 1 / threshold:
             return "improved", ratio, f"{word}", None
         return "same", ratio, "", None
-    if not floor:  # no history yet: judged against a wider factor than a sampled timing
+    if not floor and (bs or cs):  # too few samples (a run that stopped early): wait for history
+        return "info", ratio, (f"{min(len(bs or []), len(cs or []))} sample(s): judged once {HISTORY_MIN} earlier "
+                               f"runs give it a noise floor"), None
+    if not floor:  # measured once (no samples), no history yet: a wider factor than a sampled timing's
         factor = max(threshold, SINGLE_FACTOR)
         why = f"factor {factor:.2f} (a single measurement without a noise floor from history yet)"
     if ratio > factor:
@@ -311,10 +314,19 @@ def clean_floor(values: list, threshold: float) -> float | None:
 def noise_floors(store, runs: list, versions: dict, threshold: float = 1.5) -> dict:
     """{(case, metric): :func:`clean_floor`} over ``runs`` (oldest first, one machine's),
     for the timings that have at least :data:`HISTORY_MIN` clean values with the case's
-    current version (``versions``: {case: version})."""
+    current version (``versions``: {case: version}); values measured on a shared core
+    (:data:`SHARE_MIN`; for a timing without shares of its own, its run's median) are
+    left out."""
     seen: dict = {}
     for run in runs[-HISTORY_RUNS:]:
         df = store.results(run)
+        # timings taken on a shared core teach no floor: a loaded run's spread is the load's
+        shares = df.loc[df["metric"] == CPU_SHARE].set_index("case_id")["value"]
+        if len(shares):
+            shared = set(shares[shares < SHARE_MIN].index)
+            if statistics.median(shares) < SHARE_MIN:
+                shared |= set(df["case_id"]) - set(shares.index)
+            df = df[~df["case_id"].isin(shared)]
         df = df[df["metric"].map(is_timing) & df["value"].notna() & (df["value"] > 0)]
         if "version" in df:
             df = df[df["case_id"].map(versions.get) == df["version"]]
@@ -425,6 +437,14 @@ class _Runs:
     same_machine: bool = True
     machine_ratio: float | None = None
     study_of: dict = field(default_factory=dict)
+    shares: tuple | None = None
+
+    @property
+    def shares_differ(self) -> bool:
+        """Whether one run's cases had a core to themselves and the other's shared it (the
+        runs' median shares of a CPU, :func:`_median_shares`)."""
+        s = self.shares
+        return bool(s) and min(s) < SHARE_MIN and max(s) / max(min(s), 1e-9) > DISTURBED
 
     @classmethod
     def read(cls, B, C, floors, infos=({}, {})) -> _Runs:
@@ -441,6 +461,7 @@ class _Runs:
                    same_machine(infos[0].get("machine") or {}, infos[1].get("machine") or {}))
         runs.machine_ratio = _machine_ratio(runs)
         runs.study_of = study_of
+        runs.shares = _median_shares(runs)
         return runs
 
 
@@ -571,15 +592,18 @@ def _case_rows(case: str, r: _Runs, threshold: float, rtol: float, min_time_s: f
                 verdict, ratio, note, p = _timing_verdict(
                     m, b_, c_, bs_, cs_, floor, threshold, alpha, 0.0 if micro else min_time_s, micro)
                 share = cpu_share(case, bsam, csam)
+                if share is None and (case, CPU_SHARE) not in csam and not micro and r.shares_differ:
+                    share = min(r.shares)  # a timing without shares of its own: the run's
                 if share is not None and share < SHARE_MIN and verdict in ("regression", "improved"):
                     verdict = "disturbed"
                     note = (f"{word_of(ratio)} while the case had {share:.0%} of a CPU in one of the runs "
                             f"(another process shared its core): disturbed, not judged")
                     note_cal = ""
-                elif verdict in ("regression", "improved", "same") and is_disturbed(machine) and ratio is not None:
+                elif verdict in ("regression", "improved") and is_disturbed(machine) and ratio is not None:
+                    # a change the calibration cannot vouch for: withheld (a timing the
+                    # calibration explains is the same, and judged so)
                     raw = (b / c if m in TIME_HIGHER_BETTER else c / b) if b > 0 and c > 0 else ratio
-                    verdict = _disturbed_verdict(verdict, raw, machine, threshold) if verdict != "same" else (
-                        "disturbed" if abs(math.log(raw)) > math.log(threshold) else "same")
+                    verdict = _disturbed_verdict(verdict, raw, machine, threshold)
                     if verdict == "disturbed":
                         note = (f"{raw:.2f}x the baseline's time while the machine ran the calibration "
                                 f"workload {machine:.2f}x {'slower' if machine > 1 else 'faster'}: disturbed, "
@@ -596,6 +620,18 @@ def _case_rows(case: str, r: _Runs, threshold: float, rtol: float, min_time_s: f
             rows = [row if row[5] not in ("regression", "improved", "changed") else
                     (*row[:6], f"{row[6]}; {changed}" if row[6] else changed, *row[7:]) for row in rows]
     return rows
+
+
+def _median_shares(runs: _Runs) -> tuple | None:
+    """(baseline, candidate) median over the cases of the share of a CPU their timing
+    samples had (None where a run recorded none)."""
+    out = []
+    for vals in runs.values:
+        shares = [v for (case, m), v in vals.items() if m == CPU_SHARE and v is not None]
+        if not shares:
+            return None
+        out.append(statistics.median(shares))
+    return tuple(out)
 
 
 def _machine_ratio(runs: _Runs) -> float | None:
@@ -637,7 +673,8 @@ def compare_runs(store, baseline: str | None = None, candidate: str | None = Non
                        "history_runs": len(earlier[-HISTORY_RUNS:]), "noise_floors": len(floors),
                        "cases": len(cases), "judged": len(judged),
                        "machine_ratio": runs.machine_ratio, "same_machine": runs.same_machine,
-                       "disturbed": int((table["verdict"] == "disturbed").sum())})
+                       "disturbed": int((table["verdict"] == "disturbed").sum()),
+                       "cpu_shares": runs.shares})
 
 
 def format_comparison(cmp: Comparison, show=("regression", "changed"), limit: int = 30) -> str:
@@ -673,6 +710,11 @@ def format_comparison(cmp: Comparison, show=("regression", "changed"), limit: in
         lines.insert(at, f"machine: the calibration workload ran {machine:.2f}x "
                          f"{'slower' if machine > 1 else 'faster'} than in the baseline (median over the cases): "
                          f"the machine was disturbed")
+    shares = st.get("cpu_shares")
+    if shares and min(shares) < SHARE_MIN:
+        lines.insert(at, f"machine: the timed cases had {shares[1]:.0%} of a CPU (median; {shares[0]:.0%} in the "
+                         f"baseline): another process shared the cores, the machine was disturbed; timings that "
+                         f"moved beyond what that explains are not judged")
     if st.get("disturbed"):
         lines.append(f"disturbed: {st['disturbed']} timing(s) moved while the machine was disturbed and are not "
                      f"judged; measure again on a quiet machine")
