@@ -12,7 +12,7 @@ timing sample of a fixed-step case is taken beside one sample of **fixed** workl
   in the caches unless another process evicts it: what memory-bound jobs beside a run do
   to step loops), about 3 ms.
 
-Measured on this 2-core VM (docs/results/2026-12-24-calibration-under-load.md), the
+Measured on this 2-core VM (docs/results/2026-12-24-verdicts-under-load.md), the
 machine's own speed swings by up to 1.6x between minutes with nothing else running; the
 interpreted workload followed the step loops through those swings to within about 10 %,
 the compiled one less closely (it moved 1.2-1.3x where they moved 1.4-1.6x). So the
