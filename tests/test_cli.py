@@ -100,6 +100,24 @@ def test_quick_suite_solves_kick_redundancy(quick_run):
     assert "Muscle redundancy problem (paper 001)" in html and "optimal excitations" in html
 
 
+def test_quick_suite_repeats_every_timed_solve(quick_run):
+    """Every study's timed solve that succeeded in under REPEAT_BELOW_S carries three
+    samples, so compare can tell a doubled solve from noise on the first comparison
+    (issue 43: measured once, 24 of 30 doubled NLP solves went unflagged)."""
+    import json
+
+    from mskbench.bench.studies.base import REPEAT_BELOW_S
+
+    out, _ = quick_run
+    con = sqlite3.connect(out / "results.sqlite")
+    rows = con.execute("SELECT case_id, value, samples FROM results WHERE metric = 'cpu_s' AND status = 'ok' "
+                       "AND kind LIKE 'study:%' AND value IS NOT NULL").fetchall()
+    con.close()
+    assert len(rows) >= 60, rows  # the kick's 20 NLPs, the redundancy study's 36, Table 5, the limit, ...
+    once = [(c, v) for c, v, s in rows if v < REPEAT_BELOW_S and len(json.loads(s or "[]")) < 3]
+    assert not once, once
+
+
 def test_quick_suite_computes_its_references_side_by_side(quick_run):
     """A fresh --out has no references: those the sweeps need are computed a worker each,
     then read from the disk cache like any other (each recorded once)."""

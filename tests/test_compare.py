@@ -153,6 +153,42 @@ def test_single_timings_wait_for_a_noise_floor(tmp_path):
         assert doubled.has_regression and "single measurement" in doubled.regressions["note"].iloc[0]
 
 
+def test_a_doubled_study_solve_is_flagged_on_the_first_comparison(tmp_path, monkeypatch):
+    """Issue 43: a study's timed solves measured once went unjudged (24 of 30 doubled NLP
+    solves). The static-dynamic limit study, run for real twice: as it is, then with every
+    IPOPT solve done twice (the same result at twice the cost). Its timed solves carry
+    repeated samples, and the doubled run is a regression on the first comparison, with
+    no history; the unchanged objective is the same."""
+    from mskbench.bench.harness.engine import run
+    from mskbench.bench.harness.options import RunOptions
+    from mskbench.bench.studies import LimitStudy
+    from mskbench.formulations.collocation import CollocationSolver
+
+    study = LimitStudy("kick_redundancy", n_intervals=50)
+    options = RunOptions(workers=0, console="quiet")
+    out = str(tmp_path)
+    first = run([study], out, options)
+    solve = CollocationSolver.solve
+
+    def twice(self, *args, **kwargs):
+        spent = solve(self, *args, **kwargs).cpu_s
+        res = solve(self, *args, **kwargs)
+        res.cpu_s += spent
+        return res
+
+    monkeypatch.setattr(CollocationSolver, "solve", twice)
+    doubled = run([study], out, options)
+    with ResultsStore(tmp_path / "results.sqlite", readonly=True) as store:
+        rows = store.results(first)
+        cpu = rows[rows["metric"] == "cpu_s"]
+        assert len(cpu) == 2 and all(len(json.loads(s)) == 3 for s in cpu["samples"]), cpu
+        cmp = compare_runs(store, first, doubled, history=False)
+    t = cmp.table
+    timed = t[t["metric"] == "cpu_s"]
+    assert (timed["verdict"] == "regression").all() and (timed["ratio"] > 1.5).all(), timed
+    assert (t[t["metric"] == "objective"]["verdict"] == "same").all(), t
+
+
 def test_rank_test_needs_separated_samples(tmp_path):
     """Ratio beyond the factor but overlapping samples: not a regression (the p-value says
     why); separated samples: a regression with its p-value."""

@@ -132,15 +132,16 @@ def quick() -> list[Item]:
     sweeps.append(AdaptiveStudy(problems=("kick", "kick_compliant", "single_mtu"), tolerances=(1e-2, 1e-4, 1e-6)))
     sweeps.append(StiffnessStudy(problems=("kick", "kick_compliant", "single_mtu")))
     sweeps.append(StiffnessStudy(problems=("stiff_arm",) + QUICK_CHAINS, scenario="ramp_short"))
-    sweeps.append(RedundancyStudy("kick_redundancy", paper_configs(), n_intervals=50, repeats=1,
-                                  time_limit=120.0))
+    # Every timed NLP solve of the quick suite is repeated (three samples a side): a solve
+    # measured once cannot be told from noise, so a doubled solve went unjudged.
+    sweeps.append(RedundancyStudy("kick_redundancy", paper_configs(), n_intervals=50, time_limit=120.0))
     sweeps.append(CostateStudy(meshes=(5, 10, 20)))
     # Table 5's check where it means something: at 50 intervals every muscle's verdict is
     # inconclusive (a mesh too coarse or finite differences not converged in delta); at
     # 100, three of five pass (measured), so the quick suite's verdict can catch a change.
     sweeps.append(PostOptimalityStudy("kick_redundancy", formulations=(3,), n_intervals=100))
     sweeps.append(LimitStudy("kick_redundancy", n_intervals=50))
-    sweeps.append(KickStudy(grid_points=(10, 60), repeats=1))
+    sweeps.append(KickStudy(grid_points=(10, 60)))
     # The solver axis on small NLPs (FATROP's generic mode only on the explicit one, 281
     # variables: 1.7 s there, 32 s on the implicit one's 461).
     sweeps.append(SolverStudy("kick_time_optimal", sizes=(20,)))

@@ -102,6 +102,24 @@ class MultiProblemStudy(Study):
         return ""
 
 
+#: Timed solves faster than this (s) are repeated (:func:`timed_samples`); longer ones are
+#: timed once and judged by :data:`bench.results.compare.SINGLE_FACTOR` until history gives
+#: them a noise floor.
+REPEAT_BELOW_S = 10.0
+
+
+def timed_samples(first, again, repeats: int, below_s: float = REPEAT_BELOW_S) -> list:
+    """The process times of a timed solve: ``first``'s (a solve's result with ``success``
+    and ``cpu_s``) and, when it succeeded in under ``below_s`` s, those of ``repeats - 1``
+    more solves by ``again()`` (the same NLP from the same guess). A timing measured once
+    cannot be told from noise by a rank test (:mod:`bench.results.compare`): with three
+    samples a side, a solve twice as slow is a regression on the first comparison."""
+    cpu = [first.cpu_s]
+    if first.success and first.cpu_s < below_s:
+        cpu += [again().cpu_s for _ in range(repeats - 1)]
+    return cpu
+
+
 def row(case_id, problem, form, method, params, metric, value, unit="1", status="ok", message="",
         **extra) -> ResultRow:
     """One result row of a study; a value that is None or not finite is stored as NULL."""

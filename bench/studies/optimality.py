@@ -39,7 +39,7 @@ from mskbench.formulations.ocp.redundancy.problem import static_optimization
 from mskbench.formulations.ocp.kick_time_optimal import build as build_time_optimal_kick
 from mskbench.formulations.ocp.kick_time_optimal import linear_guess
 
-from .base import Study, row
+from .base import Study, row, timed_samples
 
 #: What a collocation study's rows record as their form.
 FORM = "collocation"
@@ -74,6 +74,7 @@ class CostateStudy(Study):
     forms: tuple = ("explicit", "implicit")
     meshes: tuple = (5, 10, 20, 40)
     problem: str = "lq_costate"
+    repeats: int = 3  # timed solves (:func:`~bench.studies.base.timed_samples`)
 
     @property
     def n_cases(self) -> int:
@@ -91,7 +92,9 @@ class CostateStudy(Study):
                     cid = f"{self.problem}/{form}/{scheme}/N={n}"
                     params = {"scheme": scheme, "form_of_dynamics": form, "n_intervals": n}
                     try:
-                        res = CollocationSolver(lq_problem(form), scheme, n, ipopt={"tol": 1e-12}).solve()
+                        solver = CollocationSolver(lq_problem(form), scheme, n, ipopt={"tol": 1e-12})
+                        res = solver.solve()
+                        cpu = timed_samples(res, solver.solve, self.repeats)
                         t, lam = res.costate()
                         e = float(np.max(np.abs(lam[0] - lq_costate(t))))
                         errs.append(e)
@@ -101,7 +104,8 @@ class CostateStudy(Study):
                                    abs(res.initial_state_sensitivity()[0] - 2 * math.tanh(1.0)), status=st),
                                row(cid, self.problem, FORM, scheme, params, "objective_error",
                                    abs(res.objective - math.tanh(1.0)), status=st),
-                               row(cid, self.problem, FORM, scheme, params, "cpu_s", res.cpu_s, "s", status=st)], {}
+                               row(cid, self.problem, FORM, scheme, params, "cpu_s", statistics.median(cpu), "s",
+                                   status=st, samples=cpu)], {}
                     except Exception as exc:
                         yield _failed(cid, self.problem, scheme, params, exc), {}
                 cid = f"{self.problem}/{form}/{scheme}/summary"
@@ -188,6 +192,7 @@ class PostOptimalityStudy(Study):
     tol: float = 1e-10
     #: Wall-time limit of every IPOPT solve, s (None: none); the release battery sets it.
     time_limit: float | None = None
+    repeats: int = 3  # the cycle's timed solve (:func:`~bench.studies.base.timed_samples`)
 
     def __post_init__(self):
         if not (isinstance(self.delta, (int, float)) and self.delta > 0 and math.isfinite(self.delta)):
@@ -229,7 +234,8 @@ class PostOptimalityStudy(Study):
                 yield self._muscle_rows(cycle, data, name, f"{base_id}/{name}", dict(params, muscle=name,
                                                                                        t0=cycle.t0), f, log), {}
             yield [row(base_id, self.problem, FORM, self.scheme, params, "objective", cycle.ref.objective),
-                   row(base_id, self.problem, FORM, self.scheme, params, "cpu_s", cycle.ref.cpu_s, "s")], {}
+                   row(base_id, self.problem, FORM, self.scheme, params, "cpu_s", statistics.median(cycle.cpu), "s",
+                       samples=cycle.cpu)], {}
         except Exception as exc:
             yield _failed(base_id, self.problem, self.scheme, params, exc), {}
 
@@ -252,6 +258,7 @@ class PostOptimalityStudy(Study):
         if not ref.success:
             return [row(base_id, self.problem, FORM, self.scheme, params, "converged", 0.0,
                         status="not_converged", message=f"cycle re-solve: {ref.return_status}")]
+        cpu = timed_samples(ref, lambda: solver.solve(first.as_guess()), self.repeats)
         _, lam = ref.costate()
         early = ref.tx <= ref.tx[0] + BOUND_WINDOW_S
         # the same re-solve on a mesh twice as fine: is the costate converged in the mesh?
@@ -260,7 +267,7 @@ class PostOptimalityStudy(Study):
         fine.fix_initial_state(x0)
         fine_res = fine.solve(ref.as_guess())
         M = data.n_muscles
-        return _Cycle(solver=solver, ref=ref, warm=ref.as_guess(), x0=x0, t0=t0, lower=cyc.state_lower[:M],
+        return _Cycle(solver=solver, ref=ref, cpu=cpu, warm=ref.as_guess(), x0=x0, t0=t0, lower=cyc.state_lower[:M],
                       lam_a0=lam[:M, 0],  # lgr3's first collocation point is t0 itself
                       a_min_early=ref.X[:M][:, early].min(axis=1),
                       discrete=ref.initial_state_sensitivity()[:M],
@@ -308,6 +315,7 @@ class _Cycle:
 
     solver: object
     ref: object
+    cpu: list  # the cycle solve's process times (:func:`~bench.studies.base.timed_samples`)
     warm: object
     x0: np.ndarray
     t0: float
@@ -349,6 +357,7 @@ class LimitStudy(Study):
     activation_lower: float = 0.0
     scheme: str = "lgr3"
     n_intervals: int = 100
+    repeats: int = 3  # timed solves (:func:`~bench.studies.base.timed_samples`)
 
     @property
     def n_cases(self) -> int:
@@ -378,7 +387,9 @@ class LimitStudy(Study):
             try:
                 ocp = redundancy_problem(data, self.formulation, self.activation_lower, curves=curves,
                                          tendon_stiffness=kT)
-                res = CollocationSolver(ocp, self.scheme, self.n_intervals).solve(arbitrary_guess(ocp))
+                solver = CollocationSolver(ocp, self.scheme, self.n_intervals)
+                res = solver.solve(arbitrary_guess(ocp))
+                cpu = timed_samples(res, lambda: solver.solve(arbitrary_guess(ocp)), self.repeats)
                 # The static problem matches the dynamic one as closely as possible (paper
                 # 001), including its tendon-force bound F~_T >= 0: without it the published
                 # passive curve lets short fibers push in the static solution only
@@ -392,7 +403,8 @@ class LimitStudy(Study):
                 yield [row(cid, self.problem, FORM, self.scheme, params, "rms_static_dynamic", d, status=status,
                            message=res.return_status),
                        row(cid, self.problem, FORM, self.scheme, params, "objective", res.objective, status=status),
-                       row(cid, self.problem, FORM, self.scheme, params, "cpu_s", res.cpu_s, "s", status=status)], \
+                       row(cid, self.problem, FORM, self.scheme, params, "cpu_s", statistics.median(cpu), "s",
+                           status=status, samples=cpu)], \
                     {(cid, "time"): tc, (cid, "activation_static"): a_static, (cid, "activation_dynamic"): a_dyn,
                      (cid, "muscles"): list(data.muscles)}
             except Exception as exc:
@@ -435,8 +447,7 @@ class KickStudy(Study):
                         solver = CollocationSolver(ocp, scheme, g - 1, compile=self.compile)
                         guess = linear_guess(ocp)
                         res = solver.solve(guess)
-                        cpu = [res.cpu_s] + [solver.solve(guess).cpu_s for _ in range(self.repeats - 1)
-                                             if res.success]
+                        cpu = timed_samples(res, lambda: solver.solve(guess), self.repeats)
                         st = res.status
                         rows = [row(cid, self.problem, form, scheme, params, m, v, u, status=st,
                                     message=res.return_status)

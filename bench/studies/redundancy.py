@@ -9,7 +9,8 @@ scheme):
 
 - ``converged`` (1/0, IPOPT's return status in the message), ``objective`` (eq. 8 over
   the solve window), ``iterations``, ``cpu_s`` (process time of the IPOPT solve; the
-  median of ``repeats`` solves when one takes under :data:`REPEAT_BELOW_S`), ``wall_s``,
+  median of ``repeats`` solves when one takes under
+  :data:`~bench.studies.base.REPEAT_BELOW_S`), ``wall_s``,
   ``build_s`` (transcription and derivative generation), ``cpu_s_function_evals``
   (IPOPT's time in CasADi function and derivative evaluations; the rest is IPOPT's own
   linear algebra), ``max_reserve_Nm``, ``rms_reserve_Nm``, NLP size (``n_variables``,
@@ -41,10 +42,8 @@ from mskbench.formulations.ocp.redundancy.data import rms
 from mskbench.formulations.ocp.redundancy.problem import reserve_torques
 
 from ..results.store import ResultRow
-from .base import Study
+from .base import Study, timed_samples
 
-#: Solves faster than this (s) are repeated to take a median CPU time.
-REPEAT_BELOW_S = 10.0
 FORM = "collocation"
 
 
@@ -190,10 +189,7 @@ def run_study(study: RedundancyStudy, data_dir: str | None = None, cache_dir: st
                         guesses[key] = (hot_start_guess(data, ocp) if start == "hot"
                                         else arbitrary_guess(ocp))
                     res = solver.solve(guesses[key])
-                    cpu = [res.cpu_s]
-                    if res.success and res.cpu_s < REPEAT_BELOW_S:
-                        for _ in range(study.repeats - 1):
-                            cpu.append(solver.solve(guesses[key]).cpu_s)
+                    cpu = timed_samples(res, lambda: solver.solve(guesses[key]), study.repeats)
                     rows, series = _solve_rows(study, cfg, n, start, res, data, cpu, cycle_t)
                     if res.success:
                         excit[(n, start)] = res.controls_at(cycle_t)[:data.n_muscles]

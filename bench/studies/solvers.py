@@ -38,7 +38,7 @@ from mskbench.formulations.ocp.kick_time_optimal import build as build_time_opti
 from mskbench.formulations.ocp.kick_time_optimal import linear_guess
 from mskbench.formulations.ocp.redundancy import arbitrary_guess, load_redundancy_data, redundancy_problem
 
-from .base import Study, row
+from .base import Study, row, timed_samples
 
 FORM = "collocation"
 #: The solver the others are compared with (objective_rel_diff).
@@ -140,8 +140,7 @@ class SolverStudy(Study):
             return [row(cid, self.problem, FORM, name, params, "converged", None, status="skipped",
                         message=f"skipped: {exc}")], None
         res = solver.solve(guess)
-        again = res.success and res.cpu_s < self.repeat_below_s
-        cpu = [res.cpu_s] + [solver.solve(guess).cpu_s for _ in range(self.repeats - 1) if again]
+        cpu = timed_samples(res, lambda: solver.solve(guess), self.repeats, self.repeat_below_s)
         evals = sum(v for k, v in res.timing.items() if k.startswith("t_proc_nlp_"))
         median = statistics.median(cpu)
         st, msg = res.status, res.return_status
