@@ -139,6 +139,30 @@ type='hinge'/><geom size='0.1' mass='1'/></body></body></worldbody><actuator><mo
 joint='a' gear='50'/><motor name='mb' joint='b' gear='1'/></actuator>{keys}</mujoco>"""
 
 
+STIFF = """<mujoco><option timestep='0.002'/><worldbody><body><joint name='a' type='hinge' stiffness='20000'
+range='-1 1' limited='true'/><geom size='0.1' mass='0.1'/><body pos='0 0 -0.3'><joint name='b' type='hinge'
+stiffness='5000'/><geom size='0.05' mass='0.05'/></body></body></worldbody><actuator><motor name='ma' joint='a'
+gear='50'/><motor name='mb' joint='b' gear='1'/></actuator></mujoco>"""
+
+
+def test_mujoco_warnings_go_to_the_log_not_the_console(tmp_path, capsys):
+    """Issue 43: a model whose shipped Euler diverges made MuJoCo's warnings (one per
+    diverging step size, 24 here) reach validate's console. They go to
+    OUT/logs/validate-<model>.log, the console says how many and where, and the divergence
+    is the timestep check's result."""
+    model = tmp_path / "stiff.xml"
+    model.write_text(STIFF)
+    out = tmp_path / "v"
+    assert main(["validate", "--mjcf", str(model), "--out", str(out)]) == 1
+    captured = capsys.readouterr()
+    assert "Nan, Inf or huge value" not in captured.out + captured.err, captured.err
+    log = out / "logs" / "validate-stiff.log"
+    warned = log.read_text().splitlines()
+    assert warned and all(w.startswith("MuJoCo warning: Nan, Inf or huge value") for w in warned)
+    assert f"MuJoCo warned {len(warned)} time(s)" in captured.out and str(log) in captured.out
+    assert "euler at 0.002 s is not stable: unstable (diverged" in captured.out
+
+
 @pytest.mark.parametrize("kind", ["csv", "keyframes"])
 def test_user_scenario_file(tmp_path, kind):
     model = tmp_path / "two.xml"

@@ -10,6 +10,7 @@ import os
 from mskbench.formulations.ocp.redundancy.opensim_inputs import check_request
 from mskbench.reports.validation import mjcf_page, osim_page
 
+from ..harness.executor import mujoco_warnings_kept
 from ..harness.options import UsageError
 from ..harness.report import legend
 from ..results.environment import git_commit, machine_info, package_versions
@@ -101,6 +102,18 @@ def _write(out: str, name: str, page: str, result: dict, as_json) -> str:
     return base
 
 
+def _mujoco_log(out: str, name: str, warned: list) -> None:
+    """MuJoCo's warnings of a battery (steps that diverged: the timestep sweep records them
+    as unstable) into OUT/logs/validate-<name>.log, and one console line saying so."""
+    if not warned:
+        return
+    path = os.path.join(out, "logs", f"validate-{name}.log")
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    with open(path, "w", encoding="utf-8") as fh:
+        fh.writelines(f"MuJoCo warning: {w}\n" for w in warned)
+    print(f"  MuJoCo warned {len(warned)} time(s) (steps that diverge, recorded as unstable): {path}")
+
+
 #: Exit code of a battery with no failed check but some it could not judge (our own
 #: reference missed its tolerance): not a verdict on the model either way.
 INCONCLUSIVE = 3
@@ -123,13 +136,17 @@ def _mjcf(args) -> int:
             raise UsageError(f"--against: {exc}") from None
     check_out_store(args.out)
     out = prepare_out(args.out)
-    result = mjcf.validate_mjcf(args.mjcf, budget_deg=budget, scenario_file=args.scenario, full=args.full,
-                                weld=not args.no_weld)
+    with mujoco_warnings_kept() as warned:
+        result = mjcf.validate_mjcf(args.mjcf, budget_deg=budget, scenario_file=args.scenario, full=args.full,
+                                    weld=not args.no_weld)
+    _mujoco_log(out, result["model"], warned)
     _write(out, result["model"], mjcf_page(result, legend()), result, mjcf.as_json)
     if old_form is not None:  # the release question: is this release worse than the last one?
         print(f"validate {args.against} (the release --against compares with) ...", flush=True)
-        old = mjcf.validate_mjcf(args.against, budget_deg=budget, scenario_file=args.scenario, full=args.full,
-                                 log=lambda *a: None, weld=not args.no_weld)
+        with mujoco_warnings_kept() as warned:
+            old = mjcf.validate_mjcf(args.against, budget_deg=budget, scenario_file=args.scenario,
+                                     full=args.full, log=lambda *a: None, weld=not args.no_weld)
+        _mujoco_log(out, f"{old['model']}-against", warned)
         side = compare_mjcf(old, result, old_form, form)
         print("\n".join(side["lines"]))
         with open(os.path.join(out, f"against-{result['model']}.json"), "w", encoding="utf-8") as fh:
