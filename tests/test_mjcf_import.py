@@ -3,6 +3,7 @@ match MuJoCo's tendons on postures of our own choosing, the registry and its CLI
 
 import json
 import os
+import re
 import subprocess
 import sys
 
@@ -286,6 +287,30 @@ def test_matched_variant_starts_in_fiber_equilibrium_on_mujocos_lengths():
     assert np.allclose(form.start_state(x0), x0, rtol=0, atol=1e-6)
 
 
+def test_coupling_give_is_measured_in_a_run_that_does_not_diverge(tmp_path):
+    """Issue 43: Gait10dof18musc's native run diverges at the import's 1 ms, and the give was
+    then read off the diverging run (3.7e6 mm). A run that diverges measures nothing and
+    says where it diverged; the import takes the first step that does not diverge (the
+    patella slide: at 0.1 s RK4 diverges, at 1 ms the coupling gives about a millimetre)."""
+    from mskbench.bench.harness.executor import mujoco_warnings_kept
+    from mskbench.formulations.catalog import build_form
+    from mskbench.formulations.forms.default_scenarios import with_default_scenarios
+    from mskbench.formulations.mujoco.imported import coupling_give, describe_give, first_stable_give
+
+    path = tmp_path / "pelvis.xml"
+    path.write_text(PELVIS)
+    p = with_default_scenarios(import_mjcf(str(path), ImportOptions(test_postures=50), cache=False))
+    form, sc = build_form(p, "mujoco", "native"), p.scenario("ramp")
+    with mujoco_warnings_kept() as warned:
+        wild = coupling_give(form, sc, 0.1)
+        give, step, diverged = first_stable_give(form, sc, (0.1, 1e-3))
+    assert warned and set(wild) == {"diverged"} and 0 < wild["diverged"] < sc.duration, wild
+    assert describe_give(wild).startswith("not measured: the native run diverged at t = ")
+    assert step == 1e-3 and diverged == [(0.1, wild["diverged"])]
+    v, joint, t = give["translation"]
+    assert joint == "pat" and 0.1e-3 < v < 10e-3 and "give way by up to" in describe_give(give)
+
+
 def test_import_and_simulate_say_how_far_soft_couplings_give(tmp_path):
     """Issue 43: a coupled model's native run differs from the forms also by MuJoCo's soft
     couplings; the import and the native reference measure how far the coupled joint gives
@@ -304,6 +329,9 @@ def test_import_and_simulate_say_how_far_soft_couplings_give(tmp_path):
                 "mujoco_rk4", "--step", "0.001", "--out", str(out), env=env)
     assert proc.returncode == 0, proc.stderr
     assert "native_reference: coupled joints give way by up to" in proc.stdout, proc.stdout
+    # and what the model-form error is made of: the coordinate, the time, both models' values
+    assert re.search(r"model-form error largest at hip at t = [\d.]+ s: MuJoCo's model -?[\d.]+ deg, "
+                     r"the forms -?[\d.]+ deg", proc.stdout), proc.stdout
     from mskbench.bench.results.store import ResultsStore
 
     with ResultsStore(out / "results.sqlite", readonly=True) as store:

@@ -24,8 +24,9 @@ def add_arguments(im) -> None:
                          "be held up by something (its forms run without contact)")
 
 
-#: The step of the native run in which the import measures how far couplings give way, s.
-GIVE_STEP = 1e-3
+#: The steps of the native run in which the import measures how far couplings give way, s:
+#: the first at which MuJoCo's RK4 does not diverge (Gait10dof18musc diverges at 1 ms).
+GIVE_STEPS = (1e-3, 2.5e-4, 5e-5)
 
 
 def run(args) -> int:
@@ -44,11 +45,19 @@ def run(args) -> int:
     sc = problem.scenario("ramp")
     if problem.coupled.couplings:  # what MuJoCo's soft couplings add to the model-form error
         from mskbench.formulations.catalog import cached_form
-        from mskbench.formulations.mujoco.imported import coupling_give, describe_give
+        from mskbench.formulations.mujoco.imported import describe_give, first_stable_give
 
-        give = coupling_give(cached_form(problem.name, "mujoco", "native"), sc, GIVE_STEP)
-        print(f"  couplings: {describe_give(give) or 'the native run diverged before a step'} in the native "
-              f"model's {sc.name} scenario (MuJoCo RK4 at {GIVE_STEP:g} s)")
+        from ..harness.executor import mujoco_warnings_kept
+
+        with mujoco_warnings_kept():  # a diverging step is retried smaller, and said so below
+            give, step, diverged = first_stable_give(cached_form(problem.name, "mujoco", "native"), sc, GIVE_STEPS)
+        tried = "; ".join(f"at {h:g} s it diverged at t = {t:.3f} s" for h, t in diverged)
+        if "diverged" in give:
+            print(f"  couplings: how far they give way is not measured: the native model's {sc.name} scenario "
+                  f"diverges with MuJoCo RK4 at every step tried ({tried})")
+        else:
+            print(f"  couplings: {describe_give(give)} in the native model's {sc.name} scenario (MuJoCo RK4 at "
+                  f"{step:g} s{'; ' if tried else ''}{tried})")
     print(f"  scenarios: {', '.join(problem.scenarios)}; {sc.description}")
     print(f"registered as {problem.name!r}: e.g. mskbench simulate --problem {problem.name} "
           f"--method rosenbrock1 --step 0.001 --scenario ramp_short")

@@ -91,6 +91,9 @@ def run(args) -> int:
     for cid, g in df[df["kind"] == "case"].groupby("case_id", sort=False):
         print(case_line(cid, dict(zip(g["metric"], g["value"])), g["status"].iloc[0],
                         str(g["message"].iloc[0] or "")))
+    where = df[df["metric"].str.startswith("rms_model_form_") & df["message"].fillna("").str.startswith("largest")]
+    for cid, g in where.groupby("case_id", sort=False):  # what the model-form error is made of
+        print(f"{cid}: model-form error {g['message'].iloc[0]}")
     give = df[(df["kind"] == "native_reference") & df["metric"].str.startswith("max_coupling_violation_")]
     for r in give.itertuples():  # what MuJoCo's soft couplings add to the model-form error
         print(f"{r.case_id}: coupled joints give way by up to {r.value:.3g} {r.unit} in MuJoCo's model "

@@ -68,6 +68,27 @@ def coordinate_errors(result, ref, kinds) -> dict:
     return out
 
 
+def largest_difference(result, ref, kinds, names, what=("MuJoCo's model", "the forms")) -> str:
+    """Where ``result`` is farthest from ``ref``, per kind of coordinate, in words: the
+    coordinate, the time and both values (deg or mm), e.g. what the native model's
+    model-form error is made of."""
+    t, x = _on_grid(result, ref)
+    idx = list(ref.angle_indices)
+    if len(kinds) != len(idx) or len(names) != len(idx):
+        return ""
+    a, b = np.asarray(x)[:, idx], ref(t)[:, idx]
+    parts = []
+    for kind, (unit, scale) in COORDINATE_UNITS.items():
+        cols = [i for i, k in enumerate(kinds) if k == kind]
+        if cols:
+            e = np.abs(a[:, cols] - b[:, cols])
+            k, j = np.unravel_index(int(np.argmax(e)), e.shape)
+            c = cols[j]
+            parts.append(f"{names[c]} at t = {t[k]:.3f} s: {what[0]} {scale * a[k, c]:.4g} {unit}, "
+                         f"{what[1]} {scale * b[k, c]:.4g} {unit}")
+    return "largest at " + "; ".join(parts) if parts else ""
+
+
 def error_rows(errors, prefix, common) -> list[ResultRow]:
     """Rows of :func:`coordinate_errors`' result: ``rms_{prefix}error_deg`` and
     ``max_...`` for rotations (``max_abs_error_deg`` for the plain error, as stored since
@@ -204,7 +225,9 @@ def execute_case(case: Case, ctx: RunContext) -> tuple[list[ResultRow], dict]:
             if judged:
                 rows += error_rows(judged, "integration_", common)
             if native.success and ref.success:  # MuJoCo's model against ours, no integrator in it
-                rows += error_rows(coordinate_errors(native, ref, kinds), "model_form_", common)
+                model_form = error_rows(coordinate_errors(native, ref, kinds), "model_form_", common)
+                where = largest_difference(native, ref, kinds, problem.coordinate_names)
+                rows += model_form
         if status == "ok" and judged is None:  # no native solution to judge it on
             stable = True
             common["message"] = f"{common['message']}; bounded (no native reference to judge its error on)"
@@ -216,6 +239,9 @@ def execute_case(case: Case, ctx: RunContext) -> tuple[list[ResultRow], dict]:
         for r in rows:
             if r.case_id == case.case_id and r.kind == "case":
                 r.message = common["message"]
+        if case.variant == "native" and native.success and ref.success and where:
+            for r in model_form:  # what the model-form error is made of
+                r.message = where
         rows.append(ResultRow(metric="stable", value=float(stable), unit="1", **common))
         rows.append(ResultRow(metric="cpu_s", value=res.cpu_s, unit="s", **common))
         rows.append(ResultRow(metric="n_steps", value=res.n_steps, unit="1", **common))

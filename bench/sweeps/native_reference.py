@@ -163,7 +163,7 @@ def native_reference(problem: str, scenario_name: str, settings: ReferenceSettin
         # hold them exactly), measured at the same step in this process
         give = coupling_give(form, scenario, h)
         if give:
-            ref = replace(ref, coupling_give={k: list(v) for k, v in give.items()},
+            ref = replace(ref, coupling_give={k: list(v) if isinstance(v, tuple) else v for k, v in give.items()},
                           message=f"{ref.message}; {describe_give(give)}")
     if cache is not None:
         cache.store(ref)

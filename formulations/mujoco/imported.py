@@ -37,12 +37,20 @@ from .base import VARIANTS, MuJoCoModelForm
 from ..kernels.numeric import NumericFunction
 
 
+#: MuJoCo's warnings of a diverged run (it resets the state when one is raised).
+DIVERGED_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
+                     mujoco.mjtWarning.mjWARN_BADQVEL)
+
+
 def coupling_give(form, scenario, step: float) -> dict:
     """How far MuJoCo's soft joint couplings let the coupled joints of ``form`` (a MuJoCo
     form) give way over ``scenario``, run with MuJoCo's RK4 at ``step`` in this process:
     {'rotation' / 'translation': (largest |q_d - coupling(q_i)| in rad or m, the joint, the
     time)}; {} for a model without couplings. Our forms hold the couplings exactly, so this
-    is part of the native variant's model-form error."""
+    is part of the native variant's model-form error. A run that diverges (non-finite
+    positions, or MuJoCo's bad-state warnings, after which MuJoCo resets the state) gives
+    ``{'diverged': t}`` alone: its coupled joints grew without bound before MuJoCo noticed,
+    so nothing measured in it is the couplings' give."""
     from ..skeletons.coupled import couplings_from_mujoco, coupling_violations
 
     m, d = form.model, form.data
@@ -52,6 +60,7 @@ def coupling_give(form, scenario, step: float) -> dict:
     form.install("vm")
     saved = (m.opt.integrator, m.opt.timestep)
     m.opt.integrator, m.opt.timestep = mujoco.mjtIntegrator.mjINT_RK4, step
+    warned = lambda: sum(d.warning[int(w)].number for w in DIVERGED_WARNINGS)  # noqa: E731
     try:
         mujoco.mj_resetData(m, d)
         form.set_state(form.start_state(scenario.initial_state))
@@ -59,8 +68,8 @@ def coupling_give(form, scenario, step: float) -> dict:
         for k in range(int(round(scenario.duration / step))):
             form.set_excitation(scenario.excitation(k * step))
             mujoco.mj_step(m, d)
-            if not np.all(np.isfinite(d.qpos)):
-                break
+            if warned() or not np.all(np.isfinite(d.qpos)):
+                return {"diverged": (k + 1) * step}
             for joint, kind, v in coupling_violations(m, d.qpos, couplings):
                 if v > worst.get(kind, (-1.0,))[0]:
                     worst[kind] = (v, joint, (k + 1) * step)
@@ -70,8 +79,23 @@ def coupling_give(form, scenario, step: float) -> dict:
     return worst
 
 
+def first_stable_give(form, scenario, steps) -> tuple[dict, float, list]:
+    """:func:`coupling_give` at the first of ``steps`` (s, largest first) whose run does not
+    diverge: (give, that step, [(step, t) of each run that diverged before it]); where every
+    one diverges, the last one's ``{'diverged': t}``."""
+    diverged = []
+    for step in steps:
+        give = coupling_give(form, scenario, step)
+        if "diverged" not in give:
+            break
+        diverged.append((step, give["diverged"]))
+    return give, step, diverged
+
+
 def describe_give(give: dict) -> str:
     """:func:`coupling_give` in words: deg for rotations, mm for translations."""
+    if "diverged" in give:
+        return f"not measured: the native run diverged at t = {give['diverged']:.3f} s"
     parts = [f"{np.degrees(v) if kind == 'rotation' else 1e3 * v:.3g} {'deg' if kind == 'rotation' else 'mm'} "
              f"({joint} at t = {t:.3f} s)" for kind, (v, joint, t) in sorted(give.items())]
     return ("MuJoCo's soft joint couplings give way by up to " + " and ".join(parts)
