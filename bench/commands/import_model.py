@@ -5,6 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from mskbench.formulations.catalog import cached_form
+from mskbench.formulations.mujoco.imported import describe_give, first_stable_give
+
+from ..harness.executor import mujoco_warnings_kept
 from .common import import_model
 
 
@@ -44,11 +48,6 @@ def run(args) -> int:
         print(f"  muscle mapping: {note}")
     sc = problem.scenario("ramp")
     if problem.coupled.couplings:  # what MuJoCo's soft couplings add to the model-form error
-        from mskbench.formulations.catalog import cached_form
-        from mskbench.formulations.mujoco.imported import describe_give, first_stable_give
-
-        from ..harness.executor import mujoco_warnings_kept
-
         with mujoco_warnings_kept():  # a diverging step is retried smaller, and said so below
             give, step, diverged = first_stable_give(cached_form(problem.name, "mujoco", "native"), sc, GIVE_STEPS)
         tried = "; ".join(f"at {h:g} s it diverged at t = {t:.3f} s" for h, t in diverged)

@@ -32,6 +32,9 @@ from pathlib import Path
 
 import numpy as np
 
+from mskbench.formulations.kernels.compiler import CompilerUnavailable, build_library, load_library
+from mskbench.formulations.support.cache import CacheUnavailable
+
 #: Iterations of the interpreted workload (its size, not a target time).
 WORK = 2000
 #: Steps of the compiled workload; its pointer chase: hops, and the cache lines of its
@@ -53,9 +56,6 @@ def _workload(n: int = WORK) -> float:
 @lru_cache(maxsize=1)
 def _compiled():
     """(the C function, its buffer), or None where no C compiler can build it."""
-    from mskbench.formulations.kernels.compiler import CompilerUnavailable, build_library, load_library
-    from mskbench.formulations.support.cache import CacheUnavailable
-
     try:
         built = build_library("calibration", {"calibration.c": SOURCE.read_text()})
         lib = load_library(built, {"msk_calibration": (

@@ -37,7 +37,9 @@ import math
 import mujoco
 import numpy as np
 
-from .mjcf import _lengths_and_moments, _muscles, _name, _scalar_joints, sample_configurations, simulate
+from ..results.compare import mann_whitney_p
+from .mjcf import (_lengths_and_moments, _muscles, _name, _scalar_joints, default_scenarios, sample_configurations,
+                   simulate)
 
 #: A muscle length or moment arm moved by more than this (mm) between releases is listed.
 PATH_MM = 1.0
@@ -138,10 +140,6 @@ def cost_changes(old_form, new_form, old: dict, new: dict) -> tuple[list, list]:
     """(worse, lines): per scenario and integrator with the same recommended step in both
     releases, the CPU per simulated second of both models timed again there, interleaved
     (module docstring); a scenario of a file (not rebuilt here) is shown, not judged."""
-    from mskbench.bench.results.compare import mann_whitney_p
-
-    from .mjcf import default_scenarios
-
     scenarios = {sc.name: sc for sc in default_scenarios(old_form)}
     new_scenarios = {sc.name: sc for sc in default_scenarios(new_form)}
 

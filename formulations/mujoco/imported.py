@@ -33,6 +33,7 @@ from ..kernels import compiler
 from ..kernels.library import C_SOURCES, NO_KERNELS, MskKernel, compile_functions
 from ..mjcf_import.spec import compile_spec, prepare_model
 from ..mjcf_import.limits import limit_torques
+from ..skeletons.coupled import coupling_violations, couplings_from_mujoco
 from .base import VARIANTS, MuJoCoModelForm
 from ..kernels.numeric import NumericFunction
 
@@ -51,8 +52,6 @@ def coupling_give(form, scenario, step: float) -> dict:
     positions, or MuJoCo's bad-state warnings, after which MuJoCo resets the state) gives
     ``{'diverged': t}`` alone: its coupled joints grew without bound before MuJoCo noticed,
     so nothing measured in it is the couplings' give."""
-    from ..skeletons.coupled import couplings_from_mujoco, coupling_violations
-
     m, d = form.model, form.data
     couplings = couplings_from_mujoco(m, refuse_others=False)
     if not couplings:
