@@ -189,6 +189,33 @@ def test_a_doubled_study_solve_is_flagged_on_the_first_comparison(tmp_path, monk
     assert (t[t["metric"] == "objective"]["verdict"] == "same").all(), t
 
 
+def test_a_run_that_stopped_early_is_too_short_to_judge(tmp_path):
+    """Measured: an unstable case that diverges after 13 steps is timed once over 60-140 us,
+    and unchanged code moved its step time by 1.68x (single_mtu, explicit Euler at 10 ms),
+    a false regression. Its step time is too short to judge; the same step times over a
+    total long enough are judged."""
+    path = tmp_path / "r.sqlite"
+
+    def case(per_step, total):
+        common = dict(case_id="p/s/explicit/explicit_euler/h=0.01", problem="p", form="explicit",
+                      method="explicit_euler", params={}, status="unstable", version="v", kind="case")
+        return [ResultRow(metric="cpu_s_per_step", value=per_step, unit="s", **common),
+                ResultRow(metric="cpu_s", value=total, unit="s", **common)]
+
+    with ResultsStore(path) as store:
+        runs = []
+        for per_step, total in ((4.4e-6, 5.7e-5), (1.1e-5, 1.4e-4), (4.4e-6, 0.1), (1.1e-5, 0.25)):
+            run = store.begin_run("s", git_commit=None, machine={"hostname": "h"}, versions={})
+            store.add_case(run, case(per_step, total))
+            runs.append(run)
+        brief = compare_runs(store, runs[0], runs[1], history=False).table
+        long = compare_runs(store, runs[2], runs[3], history=False).table
+    step = brief[brief["metric"] == "cpu_s_per_step"]
+    assert step["verdict"].tolist() == ["same"] and "too short to judge" in step["note"].iloc[0], brief
+    step = long[long["metric"] == "cpu_s_per_step"]
+    assert step["verdict"].tolist() == ["regression"], long  # 2.5x, measured once over 0.1-0.25 s
+
+
 def test_rank_test_needs_separated_samples(tmp_path):
     """Ratio beyond the factor but overlapping samples: not a regression (the p-value says
     why); separated samples: a regression with its p-value."""

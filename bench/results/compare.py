@@ -53,9 +53,14 @@ exceeds the factor **and** the two sets of samples differ by a rank test:
 - a timing measured once per run (no samples) cannot be tested: it is judged against the
   noise floor alone once history gives it one, and against :data:`SINGLE_FACTOR` until
   then;
-- totals under ``min_time_s`` (0.05 s) are too short to judge; timings derived from
+- totals under ``min_time_s`` (0.05 s) are too short to judge, and so is the step time
+  of a fixed-step case timed once in a total that short (a run that diverged after a few
+  steps: 13 steps in 60-140 us moved by 1.7x with nothing changed); timings derived from
   another stored one (real-time factors, CPU per simulated second, a fixed-step case's
-  total ``cpu_s``, kernel time per step) are informational: their source is judged.
+  total ``cpu_s``, kernel time per step) are informational: their source is judged. So
+  are a solve's ``wall_s`` and function-evaluation time beside its repeated ``cpu_s``,
+  and the per-call kernel costs of a ``.../kernels`` case (measured once a run while
+  other workers compile; the step times that call them are judged).
   Higher-is-better rates (speed-up) invert. Micro-benchmarks (pytest-benchmark medians
   over many rounds) are judged by the factor unless they carry samples.
 
@@ -80,6 +85,8 @@ TIME_TOTALS = {"cpu_s", "wall_s", "cpu_s_function_evals", "solver_duration_s"}
 #: Timings computed from another stored timing: informational (the source is judged).
 DERIVED_TIMINGS = {"realtime_factor", "realtime_factor_at_max_stable", "cpu_per_sim_s_at_0p1deg",
                    "cpu_per_sim_s_at_1deg", "kernel_s_per_step", "cpu_s_per_iteration"}
+#: Timings of one solve beside its repeated ``cpu_s`` (samples): the ``cpu_s`` is judged.
+SOLVE_PARTS = {"wall_s", "cpu_s_function_evals"}
 #: Build and compile times depend on caches (a kernel or compiled NLP found on disk
 #: compiles nothing; an NLP's build_s holds its compile).
 BUILD_TIMES = {"compile_s", "generate_s", "build_s"}
@@ -199,6 +206,16 @@ def mann_whitney_p(candidate, baseline, slower: bool) -> float:
 
     alt = "greater" if slower else "less"
     return float(mannwhitneyu(candidate, baseline, alternative=alt, method="auto").pvalue)
+
+
+def _timed_too_briefly(case, bval, cval, bsam, csam, min_time_s) -> bool:
+    """Whether a fixed-step case's step time was measured once (no repeated samples, as
+    for a run that diverged and stopped) and in a total of under ``min_time_s`` in both
+    runs."""
+    key, total = (case, "cpu_s_per_step"), (case, "cpu_s")
+    once = len(bsam.get(key) or []) < MIN_SAMPLES or len(csam.get(key) or []) < MIN_SAMPLES
+    tb, tc = bval.get(total), cval.get(total)
+    return once and tb is not None and tc is not None and max(tb, tc) < min_time_s
 
 
 def _timing_verdict(metric, b, c, bs, cs, floor, threshold, alpha, min_time_s, micro):
@@ -583,6 +600,19 @@ def _case_rows(case: str, r: _Runs, threshold: float, rtol: float, min_time_s: f
         elif is_timing(m) and b is not None and c is not None:
             if m == "cpu_s" and (case, "cpu_s_per_step") in cval:  # a fixed-step case's total
                 verdict, ratio, note = "info", c / b if b else None, "the case's total; cpu_s_per_step is judged"
+            elif case.endswith("/kernels") and (m.startswith("kernel_s_") or m.startswith("linear_solver_")):
+                # per-call costs measured once a run, while the other workers compile: the
+                # cases' step times, which call these kernels, are judged (unchanged code
+                # moved kernel_s_rhs by 1.68x between two quiet runs)
+                verdict, ratio, note = "info", c / b if b else None, (
+                    "measured once a run while kernels compile; the cases' step times are judged")
+            elif m in SOLVE_PARTS and len(csam.get((case, "cpu_s")) or []) >= MIN_SAMPLES:
+                verdict, ratio, note = "info", c / b if b else None, "the solve's repeated cpu_s is judged"
+            elif m == "cpu_s_per_step" and _timed_too_briefly(case, bval, cval, bsam, csam, min_time_s):
+                # a run that stopped early (diverged after a few steps) is timed once, over
+                # microseconds: the timer and a cold cache, not the method
+                verdict, ratio, note = "same", c / b if b else None, (
+                    f"timed once over under {min_time_s:g} s (a run that stopped early): too short to judge")
             else:
                 floor = r.floors.get((case, m))
                 b_, c_, bs_, cs_, note_cal, machine = calibrated(case, m, b, c, bsam, csam)

@@ -8,6 +8,7 @@ steps, rejected steps and evaluation counts (case ``<problem>/<scenario>/<method
 from __future__ import annotations
 
 import math
+import statistics
 from dataclasses import dataclass
 
 from mskbench.formulations.catalog import cached_form, default_scenario, get_problem
@@ -17,7 +18,7 @@ from ..methods.adaptive import ADAPTIVE_METHODS, TOLERANCES, solve_adaptive
 from ..results.store import ResultRow
 from ..sweeps.execute import coordinate_errors, error_rows
 from ..sweeps.references import reference_for, study_context
-from .base import MultiProblemStudy
+from .base import MultiProblemStudy, calibration_rows, timed_samples
 
 
 @dataclass(frozen=True)
@@ -35,6 +36,11 @@ class AdaptiveStudy(MultiProblemStudy):
     #: Further runs (method, rtol, atol) with their own atol, e.g. MATLAB's defaults for
     #: ode23 (``scipy_rk23``, 1e-3, 1e-6; case ``.../rtol=0.001,atol=1e-06``).
     runs: tuple = ()
+    #: Solves under ``repeat_below_s`` s of CPU are timed ``repeats`` times, each beside a
+    #: calibration sample (:func:`~bench.studies.base.timed_samples`): one 4 ms solve timed
+    #: once moved by 1.77x between two unchanged runs (kick, scipy_dop853 at rtol 1e-2).
+    repeats: int = 3
+    repeat_below_s: float = 2.0
 
     @property
     def n_cases(self) -> int:
@@ -69,23 +75,31 @@ class AdaptiveStudy(MultiProblemStudy):
                           "adaptive": True, "duration_s": scenario.duration,
                           "library": spec.library, "jacobian": spec.jacobian,
                           "reference_certified": bool(ref.certified)}
-                res = solve_adaptive(form, scenario, method, float(rtol), atol=atol, grid=ref.t,
-                                     time_limit=self.time_limit)
+                def solve():
+                    return solve_adaptive(form, scenario, method, float(rtol), atol=atol, grid=ref.t,
+                                          time_limit=self.time_limit)
+
+                res = solve()
+                calibration = {}
+                cpu = timed_samples(res, solve, self.repeats, self.repeat_below_s, calibration,
+                                    ok=res.status == "ok")
                 if "rhs" in res.stats:
                     params["rhs"] = res.stats["rhs"]
                 yield _rows(cid, name, spec, params, res, ref, scenario.duration,
-                            get_problem(name).coordinate_kinds), {}
+                            get_problem(name).coordinate_kinds, cpu, calibration), {}
                 if res.status != "ok":
                     log(f"  {cid}: {res.status}: {res.message}")
 
 
-def _rows(cid, problem, spec, params, res, ref, duration, kinds):
+def _rows(cid, problem, spec, params, res, ref, duration, kinds, cpu, calibration):
     base = dict(case_id=cid, problem=problem, form=spec.form_kind, method=spec.name, params=params,
                 status=res.status, message=res.message)
     rows = []
     if res.status == "ok":  # rotations in deg, translations in mm (bench.sweeps.execute)
         rows += error_rows(coordinate_errors(res, ref, kinds), "", base)
-    rows.append(ResultRow(metric="cpu_s_per_sim_s", value=res.cpu_s / duration, unit="s/s", **base))
+    rows.append(ResultRow(metric="cpu_s_per_sim_s", value=statistics.median(cpu) / duration, unit="s/s",
+                          samples=[v / duration for v in cpu], **base))
+    rows += calibration_rows(calibration, **base)
     for k, unit in (("n_steps", "1"), ("n_rejected", "1"), ("n_rhs", "1"), ("n_jac", "1"),
                     ("n_factorizations", "1"), ("n_linear_solves", "1"), ("min_step_s", "s"),
                     ("first_step_s", "s"), ("mean_step_s", "s")):

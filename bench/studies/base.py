@@ -30,9 +30,11 @@ A study is a frozen dataclass of its parameters (the parameters are its definiti
 from __future__ import annotations
 
 import math
+import statistics
 from dataclasses import replace
 
 from ..results.store import ResultRow
+from ..sweeps.calibration import calibration_samples
 
 
 class Study:
@@ -108,16 +110,39 @@ class MultiProblemStudy(Study):
 REPEAT_BELOW_S = 10.0
 
 
-def timed_samples(first, again, repeats: int, below_s: float = REPEAT_BELOW_S) -> list:
-    """The process times of a timed solve: ``first``'s (a solve's result with ``success``
-    and ``cpu_s``) and, when it succeeded in under ``below_s`` s, those of ``repeats - 1``
-    more solves by ``again()`` (the same NLP from the same guess). A timing measured once
-    cannot be told from noise by a rank test (:mod:`bench.results.compare`): with three
-    samples a side, a solve twice as slow is a regression on the first comparison."""
+def timed_samples(first, again, repeats: int, below_s: float = REPEAT_BELOW_S, calibration: dict | None = None,
+                  ok: bool | None = None) -> list:
+    """The process times of a timed solve: ``first``'s (a solve's result with ``cpu_s``)
+    and, when it succeeded (``ok``; default ``first.success``) in under ``below_s`` s,
+    those of ``repeats - 1`` more solves by ``again()`` (the same problem from the same
+    start). A timing measured once cannot be told from noise by a rank test
+    (:mod:`bench.results.compare`): with three samples a side, a solve twice as slow is a
+    regression on the first comparison. ``calibration`` (a dict) receives, per metric,
+    one sample of the calibration workload taken beside each solve
+    (:func:`bench.sweeps.calibration.calibration_samples`; its rows:
+    :func:`calibration_rows`), so the compare divides each solve by the speed of the
+    process and the moment it ran in."""
     cpu = [first.cpu_s]
-    if first.success and first.cpu_s < below_s:
-        cpu += [again().cpu_s for _ in range(repeats - 1)]
+
+    def beside():
+        if calibration is not None:
+            for metric, v in calibration_samples().items():
+                calibration.setdefault(metric, []).append(v)
+
+    beside()
+    if (first.success if ok is None else ok) and first.cpu_s < below_s:
+        for _ in range(repeats - 1):
+            cpu.append(again().cpu_s)
+            beside()
     return cpu
+
+
+def calibration_rows(calibration: dict, **common) -> list:
+    """The rows of :func:`timed_samples`' calibration samples (median as the value, the
+    samples stored), for the case whose timing they were taken beside."""
+    common = {"status": "ok", "message": "", **common}
+    return [ResultRow(metric=metric, value=statistics.median(values), unit="s", samples=list(values), **common)
+            for metric, values in calibration.items()]
 
 
 def row(case_id, problem, form, method, params, metric, value, unit="1", status="ok", message="",

@@ -39,7 +39,7 @@ from mskbench.formulations.ocp.redundancy.problem import static_optimization
 from mskbench.formulations.ocp.kick_time_optimal import build as build_time_optimal_kick
 from mskbench.formulations.ocp.kick_time_optimal import linear_guess
 
-from .base import Study, row, timed_samples
+from .base import Study, calibration_rows, row, timed_samples
 
 #: What a collocation study's rows record as their form.
 FORM = "collocation"
@@ -94,7 +94,8 @@ class CostateStudy(Study):
                     try:
                         solver = CollocationSolver(lq_problem(form), scheme, n, ipopt={"tol": 1e-12})
                         res = solver.solve()
-                        cpu = timed_samples(res, solver.solve, self.repeats)
+                        cal = {}
+                        cpu = timed_samples(res, solver.solve, self.repeats, calibration=cal)
                         t, lam = res.costate()
                         e = float(np.max(np.abs(lam[0] - lq_costate(t))))
                         errs.append(e)
@@ -105,7 +106,9 @@ class CostateStudy(Study):
                                row(cid, self.problem, FORM, scheme, params, "objective_error",
                                    abs(res.objective - math.tanh(1.0)), status=st),
                                row(cid, self.problem, FORM, scheme, params, "cpu_s", statistics.median(cpu), "s",
-                                   status=st, samples=cpu)], {}
+                                   status=st, samples=cpu),
+                               *calibration_rows(cal, case_id=cid, problem=self.problem, form=FORM, method=scheme,
+                                                 params=params, status=st)], {}
                     except Exception as exc:
                         yield _failed(cid, self.problem, scheme, params, exc), {}
                 cid = f"{self.problem}/{form}/{scheme}/summary"
@@ -235,7 +238,9 @@ class PostOptimalityStudy(Study):
                                                                                        t0=cycle.t0), f, log), {}
             yield [row(base_id, self.problem, FORM, self.scheme, params, "objective", cycle.ref.objective),
                    row(base_id, self.problem, FORM, self.scheme, params, "cpu_s", statistics.median(cycle.cpu), "s",
-                       samples=cycle.cpu)], {}
+                       samples=cycle.cpu),
+                   *calibration_rows(cycle.calibration, case_id=base_id, problem=self.problem, form=FORM,
+                                     method=self.scheme, params=params)], {}
         except Exception as exc:
             yield _failed(base_id, self.problem, self.scheme, params, exc), {}
 
@@ -258,7 +263,9 @@ class PostOptimalityStudy(Study):
         if not ref.success:
             return [row(base_id, self.problem, FORM, self.scheme, params, "converged", 0.0,
                         status="not_converged", message=f"cycle re-solve: {ref.return_status}")]
-        cpu = timed_samples(ref, lambda: solver.solve(first.as_guess()), self.repeats)
+        cal = {}
+        cpu = timed_samples(ref, lambda: solver.solve(first.as_guess()), self.repeats,
+                            calibration=cal)
         _, lam = ref.costate()
         early = ref.tx <= ref.tx[0] + BOUND_WINDOW_S
         # the same re-solve on a mesh twice as fine: is the costate converged in the mesh?
@@ -267,7 +274,8 @@ class PostOptimalityStudy(Study):
         fine.fix_initial_state(x0)
         fine_res = fine.solve(ref.as_guess())
         M = data.n_muscles
-        return _Cycle(solver=solver, ref=ref, cpu=cpu, warm=ref.as_guess(), x0=x0, t0=t0, lower=cyc.state_lower[:M],
+        return _Cycle(solver=solver, ref=ref, cpu=cpu, calibration=cal, warm=ref.as_guess(), x0=x0, t0=t0,
+                      lower=cyc.state_lower[:M],
                       lam_a0=lam[:M, 0],  # lgr3's first collocation point is t0 itself
                       a_min_early=ref.X[:M][:, early].min(axis=1),
                       discrete=ref.initial_state_sensitivity()[:M],
@@ -316,6 +324,7 @@ class _Cycle:
     solver: object
     ref: object
     cpu: list  # the cycle solve's process times (:func:`~bench.studies.base.timed_samples`)
+    calibration: dict  # the calibration samples beside them
     warm: object
     x0: np.ndarray
     t0: float
@@ -389,7 +398,9 @@ class LimitStudy(Study):
                                          tendon_stiffness=kT)
                 solver = CollocationSolver(ocp, self.scheme, self.n_intervals)
                 res = solver.solve(arbitrary_guess(ocp))
-                cpu = timed_samples(res, lambda: solver.solve(arbitrary_guess(ocp)), self.repeats)
+                cal = {}
+                cpu = timed_samples(res, lambda: solver.solve(arbitrary_guess(ocp)), self.repeats,
+                                    calibration=cal)
                 # The static problem matches the dynamic one as closely as possible (paper
                 # 001), including its tendon-force bound F~_T >= 0: without it the published
                 # passive curve lets short fibers push in the static solution only
@@ -404,7 +415,9 @@ class LimitStudy(Study):
                            message=res.return_status),
                        row(cid, self.problem, FORM, self.scheme, params, "objective", res.objective, status=status),
                        row(cid, self.problem, FORM, self.scheme, params, "cpu_s", statistics.median(cpu), "s",
-                           status=status, samples=cpu)], \
+                           status=status, samples=cpu),
+                       *calibration_rows(cal, case_id=cid, problem=self.problem, form=FORM, method=self.scheme,
+                                         params=params, status=status)], \
                     {(cid, "time"): tc, (cid, "activation_static"): a_static, (cid, "activation_dynamic"): a_dyn,
                      (cid, "muscles"): list(data.muscles)}
             except Exception as exc:
@@ -447,7 +460,8 @@ class KickStudy(Study):
                         solver = CollocationSolver(ocp, scheme, g - 1, compile=self.compile)
                         guess = linear_guess(ocp)
                         res = solver.solve(guess)
-                        cpu = timed_samples(res, lambda: solver.solve(guess), self.repeats)
+                        cal = {}
+                        cpu = timed_samples(res, lambda: solver.solve(guess), self.repeats, calibration=cal)
                         st = res.status
                         rows = [row(cid, self.problem, form, scheme, params, m, v, u, status=st,
                                     message=res.return_status)
@@ -464,6 +478,8 @@ class KickStudy(Study):
                         for r in rows:  # the solves' own times: what bench.results.compare tests
                             if r.metric == "cpu_s":
                                 r.samples = cpu
+                        rows += calibration_rows(cal, case_id=cid, problem=self.problem, form=form, method=scheme,
+                                                 params=params, status=st, message=res.return_status)
                         log(f"  {cid}: {st}, t_f {res.tf:.4f} s, {res.iterations} iterations, "
                             f"cpu {statistics.median(cpu):.3f} s")
                         yield rows, {(cid, "time"): res.tx, (cid, "states"): res.X[:4],

@@ -42,7 +42,7 @@ from mskbench.formulations.ocp.redundancy.data import rms
 from mskbench.formulations.ocp.redundancy.problem import reserve_torques
 
 from ..results.store import ResultRow
-from .base import Study, timed_samples
+from .base import Study, calibration_rows, timed_samples
 
 FORM = "collocation"
 
@@ -104,7 +104,7 @@ def _params(study, cfg, n, start, **extra) -> dict:
                  "tendon_force_lower": cfg.tendon_force_lower}, **extra)
 
 
-def _solve_rows(study, cfg, n, start, res, data, cpu_samples, cycle_t) -> tuple[list, dict]:
+def _solve_rows(study, cfg, n, start, res, data, cpu_samples, cycle_t, calibration) -> tuple[list, dict]:
     cid = study.case_id(cfg, n, start)
     params = _params(study, cfg, n, start, return_status=res.return_status,
                      linear_solver=res.linear_solver, repeats=len(cpu_samples), compile=res.compile)
@@ -123,7 +123,7 @@ def _solve_rows(study, cfg, n, start, res, data, cpu_samples, cycle_t) -> tuple[
               ("nnz_jacobian", res.nnz_jacobian, "1"), ("nnz_hessian", res.nnz_hessian, "1")]
     rows = [ResultRow(metric=m, value=v if v is None or math.isfinite(v) else None, unit=u,
                       samples=list(cpu_samples) if m == "cpu_s" else None, **base)
-            for m, v, u in values]
+            for m, v, u in values] + calibration_rows(calibration, **base)
     M = data.n_muscles
     series = {(cid, "time"): cycle_t,
               (cid, "excitation"): res.controls_at(cycle_t)[:M],
@@ -189,8 +189,10 @@ def run_study(study: RedundancyStudy, data_dir: str | None = None, cache_dir: st
                         guesses[key] = (hot_start_guess(data, ocp) if start == "hot"
                                         else arbitrary_guess(ocp))
                     res = solver.solve(guesses[key])
-                    cpu = timed_samples(res, lambda: solver.solve(guesses[key]), study.repeats)
-                    rows, series = _solve_rows(study, cfg, n, start, res, data, cpu, cycle_t)
+                    calibration = {}
+                    cpu = timed_samples(res, lambda: solver.solve(guesses[key]), study.repeats,
+                                        calibration=calibration)
+                    rows, series = _solve_rows(study, cfg, n, start, res, data, cpu, cycle_t, calibration)
                     if res.success:
                         excit[(n, start)] = res.controls_at(cycle_t)[:data.n_muscles]
                     log(f"  {study.case_id(cfg, n, start)}: {res.status} ({res.return_status}), "

@@ -38,7 +38,7 @@ from mskbench.formulations.ocp.kick_time_optimal import build as build_time_opti
 from mskbench.formulations.ocp.kick_time_optimal import linear_guess
 from mskbench.formulations.ocp.redundancy import arbitrary_guess, load_redundancy_data, redundancy_problem
 
-from .base import Study, row, timed_samples
+from .base import Study, calibration_rows, row, timed_samples
 
 FORM = "collocation"
 #: The solver the others are compared with (objective_rel_diff).
@@ -140,7 +140,8 @@ class SolverStudy(Study):
             return [row(cid, self.problem, FORM, name, params, "converged", None, status="skipped",
                         message=f"skipped: {exc}")], None
         res = solver.solve(guess)
-        cpu = timed_samples(res, lambda: solver.solve(guess), self.repeats, self.repeat_below_s)
+        calibration = {}
+        cpu = timed_samples(res, lambda: solver.solve(guess), self.repeats, self.repeat_below_s, calibration)
         evals = sum(v for k, v in res.timing.items() if k.startswith("t_proc_nlp_"))
         median = statistics.median(cpu)
         st, msg = res.status, res.return_status
@@ -151,5 +152,7 @@ class SolverStudy(Study):
                                 ("cpu_s_function_evals", evals if res.timing else math.nan, "s"),
                                 ("build_s", solver.build_s, "s"), ("compile_s", solver.compile_s, "s"))]
         rows[3].samples = cpu
+        rows += calibration_rows(calibration, case_id=cid, problem=self.problem, form=FORM, method=name,
+                                 params=params, status=st, message=msg)
         log(f"  {cid}: {st}, {res.iterations} iterations, cpu {median:.3f} s, build {solver.build_s:.1f} s")
         return rows, (res.objective if res.success else None)
