@@ -110,12 +110,20 @@ def test_quick_suite_repeats_every_timed_solve(quick_run):
 
     out, _ = quick_run
     con = sqlite3.connect(out / "results.sqlite")
-    rows = con.execute("SELECT case_id, value, samples FROM results WHERE metric = 'cpu_s' AND status = 'ok' "
-                       "AND kind LIKE 'study:%' AND value IS NOT NULL").fetchall()
+    rows = con.execute("SELECT case_id, metric, value, samples FROM results WHERE status = 'ok' AND kind LIKE "
+                       "'study:%' AND value IS NOT NULL AND metric IN ('cpu_s', 'cpu_s_per_sim_s')").fetchall()
+    beside = dict(con.execute("SELECT case_id, samples FROM results WHERE metric = 'calibration_s' AND kind LIKE "
+                              "'study:%'").fetchall())
     con.close()
-    assert len(rows) >= 60, rows  # the kick's 20 NLPs, the redundancy study's 36, Table 5, the limit, ...
-    once = [(c, v) for c, v, s in rows if v < REPEAT_BELOW_S and len(json.loads(s or "[]")) < 3]
+    # the kick's 20 NLPs, the redundancy study's 36, Table 5, the limit, the adaptive solvers' 81 ...
+    assert len(rows) >= 120, len(rows)
+    # solves under REPEAT_BELOW_S s (the adaptive study's under 2 s: at most 0.4 s a simulated s)
+    quick = {"cpu_s": REPEAT_BELOW_S, "cpu_s_per_sim_s": 0.4}
+    once = [(c, v) for c, m, v, s in rows if v < quick[m] and len(json.loads(s or "[]")) < 3]
     assert not once, once
+    # each timed solve beside a calibration sample, for the compare to divide it by
+    apart = [c for c, m, v, s in rows if len(json.loads(beside.get(c) or "[]")) != len(json.loads(s or "[]"))]
+    assert not apart, apart
 
 
 def test_quick_suite_computes_its_references_side_by_side(quick_run):

@@ -216,6 +216,30 @@ def test_a_run_that_stopped_early_is_too_short_to_judge(tmp_path):
     assert step["verdict"].tolist() == ["regression"], long  # 2.5x, measured once over 0.1-0.25 s
 
 
+def test_timings_beside_a_judged_one_are_informational(tmp_path):
+    """Measured between two quiet runs of unchanged code: a kernels case's per-call cost
+    moved by 1.68x (measured once a run, while the other workers compile), and a solve's
+    wall time moves with its cpu_s. Neither is judged on its own: the step times that call
+    the kernels are, and the solve's repeated cpu_s is."""
+    path = tmp_path / "r.sqlite"
+    kernels = dict(case_id="p/explicit/kernels", problem="p", form="explicit", method="compiled_kernels",
+                   params={}, status="ok", version="v", kind="kernels")
+    solve = dict(case_id="p/f3/N=50/hot", problem="p", form="collocation", method="lgr3", params={},
+                 status="ok", version="v", kind="study:redundancy")
+    with ResultsStore(path) as store:
+        runs = []
+        for k, cpu, wall in ((1.0e-6, [0.30, 0.31, 0.29], 0.3), (1.7e-6, [0.31, 0.30, 0.32], 0.9)):
+            run = store.begin_run("s", git_commit=None, machine={"hostname": "h"}, versions={})
+            store.add_case(run, [ResultRow(metric="kernel_s_rhs", value=k, unit="s", **kernels)])
+            store.add_case(run, [ResultRow(metric="cpu_s", value=sorted(cpu)[1], unit="s", samples=cpu, **solve),
+                                 ResultRow(metric="wall_s", value=wall, unit="s", **solve)])
+            runs.append(run)
+        t = compare_runs(store, runs[0], runs[1], history=False).table
+    v = dict(zip(t["metric"], t["verdict"]))
+    assert v == {"kernel_s_rhs": "info", "cpu_s": "same", "wall_s": "info"}, t
+    assert not (t["verdict"] == "regression").any()
+
+
 def test_rank_test_needs_separated_samples(tmp_path):
     """Ratio beyond the factor but overlapping samples: not a regression (the p-value says
     why); separated samples: a regression with its p-value."""

@@ -606,6 +606,8 @@ def _case_rows(case: str, r: _Runs, threshold: float, rtol: float, min_time_s: f
                 # moved kernel_s_rhs by 1.68x between two quiet runs)
                 verdict, ratio, note = "info", c / b if b else None, (
                     "measured once a run while kernels compile; the cases' step times are judged")
+            elif m == "cpu_s_per_sim_s" and (case, "cpu_s") in cval:  # an adaptive solve's rate
+                verdict, ratio, note = "info", c / b if b else None, "derived from the solve's cpu_s, which is judged"
             elif m in SOLVE_PARTS and len(csam.get((case, "cpu_s")) or []) >= MIN_SAMPLES:
                 verdict, ratio, note = "info", c / b if b else None, "the solve's repeated cpu_s is judged"
             elif m == "cpu_s_per_step" and _timed_too_briefly(case, bval, cval, bsam, csam, min_time_s):

@@ -1,8 +1,9 @@
 """The adaptive solvers over a tolerance sweep, beside the fixed-step methods (work-precision).
 
 Every adaptive method of :mod:`bench.methods.adaptive` at every tolerance on each problem,
-read at the certified reference's grid: RMS and max angle error, CPU per simulated second,
-steps, rejected steps and evaluation counts (case ``<problem>/<scenario>/<method>/rtol=<rtol>``).
+read at the certified reference's grid: RMS and max angle error, the solve's CPU time
+(``cpu_s``: the median of ``repeats`` solves, each beside a calibration sample) and per
+simulated second, steps, rejected steps and evaluation counts (case ``<problem>/<scenario>/<method>/rtol=<rtol>``).
 """
 
 from __future__ import annotations
@@ -97,6 +98,10 @@ def _rows(cid, problem, spec, params, res, ref, duration, kinds, cpu, calibratio
     rows = []
     if res.status == "ok":  # rotations in deg, translations in mm (bench.sweeps.execute)
         rows += error_rows(coordinate_errors(res, ref, kinds), "", base)
+    # the solve's time is what the compare judges (a solve under its min_time_s, 0.05 s, is
+    # too short: 2.5 ms solves moved by 1.5x between unchanged runs); per simulated second
+    # is what the report reads
+    rows.append(ResultRow(metric="cpu_s", value=statistics.median(cpu), unit="s", samples=list(cpu), **base))
     rows.append(ResultRow(metric="cpu_s_per_sim_s", value=statistics.median(cpu) / duration, unit="s/s",
                           samples=[v / duration for v in cpu], **base))
     rows += calibration_rows(calibration, **base)
