@@ -292,9 +292,9 @@ def test_coupling_give_is_measured_in_a_run_that_does_not_diverge(tmp_path):
     then read off the diverging run (3.7e6 mm). A run that diverges measures nothing and
     says where it diverged; the import takes the first step that does not diverge (the
     patella slide: at 0.1 s RK4 diverges, at 1 ms the coupling gives about a millimetre)."""
-    from mskbench.bench.harness.executor import mujoco_warnings_kept
     from mskbench.formulations.catalog import build_form
     from mskbench.formulations.forms.default_scenarios import with_default_scenarios
+    from mskbench.formulations.mjcf_import.spec import mujoco_warnings_kept
     from mskbench.formulations.mujoco.imported import coupling_give, describe_give, first_stable_give
 
     path = tmp_path / "pelvis.xml"

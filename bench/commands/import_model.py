@@ -8,7 +8,6 @@ import numpy as np
 from mskbench.formulations.catalog import cached_form
 from mskbench.formulations.mujoco.imported import describe_give, first_stable_give
 
-from ..harness.executor import mujoco_warnings_kept
 from .common import import_model
 
 
@@ -48,8 +47,7 @@ def run(args) -> int:
         print(f"  muscle mapping: {note}")
     sc = problem.scenario("ramp")
     if problem.coupled.couplings:  # what MuJoCo's soft couplings add to the model-form error
-        with mujoco_warnings_kept():  # a diverging step is retried smaller, and said so below
-            give, step, diverged = first_stable_give(cached_form(problem.name, "mujoco", "native"), sc, GIVE_STEPS)
+        give, step, diverged = first_stable_give(cached_form(problem.name, "mujoco", "native"), sc, GIVE_STEPS)
         tried = "; ".join(f"at {h:g} s it diverged at t = {t:.3f} s" for h, t in diverged)
         if "diverged" in give:
             print(f"  couplings: how far they give way is not measured: the native model's {sc.name} scenario "

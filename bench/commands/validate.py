@@ -7,10 +7,10 @@ from __future__ import annotations
 import json
 import os
 
+from mskbench.formulations.mjcf_import.spec import mujoco_warnings_kept
 from mskbench.formulations.ocp.redundancy.opensim_inputs import check_request
 from mskbench.reports.validation import mjcf_page, osim_page
 
-from ..harness.executor import mujoco_warnings_kept
 from ..harness.options import UsageError
 from ..harness.report import legend
 from ..results.environment import git_commit, machine_info, package_versions

@@ -19,7 +19,6 @@ in the rows' params (``worker``) so comparisons never mix machines.
 
 from __future__ import annotations
 
-import contextlib
 import multiprocessing as mp
 import os
 import sys
@@ -121,20 +120,6 @@ def route_mujoco_warnings() -> None:
     ``MUJOCO_LOG.TXT`` in the working directory: a run writes nothing outside ``--out``.
     (The methods read divergence from MuJoCo's warning counters, which this leaves alone.)"""
     mujoco.set_mju_user_warning(_mujoco_warning)
-
-
-@contextlib.contextmanager
-def mujoco_warnings_kept():
-    """MuJoCo's warnings of the block kept in the yielded list instead of printed: a
-    battery that steps a model until it diverges (``validate``'s timestep sweep) records
-    the divergence as a result, and the warnings belong in its log, not on the console."""
-    kept: list = []
-    previous = mujoco.get_mju_user_warning()
-    mujoco.set_mju_user_warning(kept.append)
-    try:
-        yield kept
-    finally:
-        mujoco.set_mju_user_warning(previous)
 
 
 def init_process(output: str | None = None) -> None:

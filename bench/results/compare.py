@@ -85,8 +85,6 @@ TIME_TOTALS = {"cpu_s", "wall_s", "cpu_s_function_evals", "solver_duration_s"}
 #: Timings computed from another stored timing: informational (the source is judged).
 DERIVED_TIMINGS = {"realtime_factor", "realtime_factor_at_max_stable", "cpu_per_sim_s_at_0p1deg",
                    "cpu_per_sim_s_at_1deg", "kernel_s_per_step", "cpu_s_per_iteration"}
-#: Timings of one solve beside its repeated ``cpu_s`` (samples): the ``cpu_s`` is judged.
-SOLVE_PARTS = {"wall_s", "cpu_s_function_evals"}
 #: Build and compile times depend on caches (a kernel or compiled NLP found on disk
 #: compiles nothing; an NLP's build_s holds its compile).
 BUILD_TIMES = {"compile_s", "generate_s", "build_s"}
@@ -116,6 +114,14 @@ MIN_SAMPLES = 3
 #: floor: unchanged code moved by up to 1.6x between runs on the 2-core CI machine
 #: (docs/results/2026-12-24-verdicts-under-load.md), so twice the time is a regression.
 SINGLE_FACTOR = 2.0
+#: Timings informational where their case has the one that judges the same work, with
+#: at least that many samples: {timing: (the judged one, samples, why)}. A fixed-step
+#: case's total is its step time times its steps; an adaptive solve's rate is its time
+#: per simulated second; a solve's wall and function-evaluation times are parts of it.
+JUDGED_BY = {"cpu_s": ("cpu_s_per_step", 0, "the case's total; cpu_s_per_step is judged"),
+             "cpu_s_per_sim_s": ("cpu_s", 0, "derived from the solve's cpu_s, which is judged"),
+             "wall_s": ("cpu_s", MIN_SAMPLES, "the solve's repeated cpu_s is judged"),
+             "cpu_s_function_evals": ("cpu_s", MIN_SAMPLES, "the solve's repeated cpu_s is judged")}
 
 
 def is_timing(metric: str) -> bool:
@@ -598,18 +604,15 @@ def _case_rows(case: str, r: _Runs, threshold: float, rtol: float, min_time_s: f
                 f"run on another machine ({bwork.get(case) or '?'} -> {cwork.get(case) or '?'}): "
                 f"timings are judged on one machine only")
         elif is_timing(m) and b is not None and c is not None:
-            if m == "cpu_s" and (case, "cpu_s_per_step") in cval:  # a fixed-step case's total
-                verdict, ratio, note = "info", c / b if b else None, "the case's total; cpu_s_per_step is judged"
+            judged_by, need, why = JUDGED_BY.get(m, (None, 0, ""))
+            if judged_by and (case, judged_by) in cval and len(csam.get((case, judged_by)) or []) >= need:
+                verdict, ratio, note = "info", c / b if b else None, why
             elif case.endswith("/kernels") and (m.startswith("kernel_s_") or m.startswith("linear_solver_")):
                 # per-call costs measured once a run, while the other workers compile: the
                 # cases' step times, which call these kernels, are judged (unchanged code
                 # moved kernel_s_rhs by 1.68x between two quiet runs)
                 verdict, ratio, note = "info", c / b if b else None, (
                     "measured once a run while kernels compile; the cases' step times are judged")
-            elif m == "cpu_s_per_sim_s" and (case, "cpu_s") in cval:  # an adaptive solve's rate
-                verdict, ratio, note = "info", c / b if b else None, "derived from the solve's cpu_s, which is judged"
-            elif m in SOLVE_PARTS and len(csam.get((case, "cpu_s")) or []) >= MIN_SAMPLES:
-                verdict, ratio, note = "info", c / b if b else None, "the solve's repeated cpu_s is judged"
             elif m == "cpu_s_per_step" and _timed_too_briefly(case, bval, cval, bsam, csam, min_time_s):
                 # a run that stopped early (diverged after a few steps) is timed once, over
                 # microseconds: the timer and a cold cache, not the method

@@ -54,38 +54,51 @@ def coordinate_errors(result, ref, kinds) -> dict:
     kind present: rotations in deg, translations (slide joints) in mm
     (:data:`~formulations.model.problem.COORDINATE_UNITS`).
     ``kinds`` is the problem's ``coordinate_kinds``, in the order of ``ref.angle_indices``."""
+    return errors_of(compared(result, ref, kinds))
+
+
+def compared(result, ref, kinds) -> tuple:
+    """(t, ``result``'s coordinates, ``ref``'s, kinds) at the reference's grid times, each
+    kind's columns by :data:`~formulations.model.problem.COORDINATE_UNITS` (every
+    coordinate a rotation where ``kinds`` does not match ``ref.angle_indices``)."""
     t, x = _on_grid(result, ref)
     idx = list(ref.angle_indices)
     if len(kinds) != len(idx):
         kinds = ("rotation",) * len(idx)
-    err = np.asarray(x)[:, idx] - ref(t)[:, idx]
-    out = {}
-    for kind, (_, scale) in COORDINATE_UNITS.items():
-        cols = [i for i, k in enumerate(kinds) if k == kind]
-        if cols:
-            e = scale * err[:, cols]
-            out[kind] = (float(np.sqrt(np.mean(e ** 2))), float(np.max(np.abs(e))))
-    return out
+    return t, np.asarray(x)[:, idx], ref(t)[:, idx], tuple(kinds)
 
 
-def largest_difference(result, ref, kinds, names, what=("MuJoCo's model", "the forms")) -> str:
-    """Where ``result`` is farthest from ``ref``, per kind of coordinate, in words: the
-    coordinate, the time and both values (deg or mm), e.g. what the native model's
-    model-form error is made of."""
-    t, x = _on_grid(result, ref)
-    idx = list(ref.angle_indices)
-    if len(kinds) != len(idx) or len(names) != len(idx):
-        return ""
-    a, b = np.asarray(x)[:, idx], ref(t)[:, idx]
-    parts = []
+def _by_kind(kinds):
     for kind, (unit, scale) in COORDINATE_UNITS.items():
         cols = [i for i, k in enumerate(kinds) if k == kind]
         if cols:
-            e = np.abs(a[:, cols] - b[:, cols])
-            k, j = np.unravel_index(int(np.argmax(e)), e.shape)
-            c = cols[j]
-            parts.append(f"{names[c]} at t = {t[k]:.3f} s: {what[0]} {scale * a[k, c]:.4g} {unit}, "
-                         f"{what[1]} {scale * b[k, c]:.4g} {unit}")
+            yield kind, unit, scale, cols
+
+
+def errors_of(c) -> dict:
+    """:func:`coordinate_errors` of a :func:`compared` pair."""
+    _, a, b, kinds = c
+    out = {}
+    for kind, _, scale, cols in _by_kind(kinds):
+        e = scale * (a[:, cols] - b[:, cols])
+        out[kind] = (float(np.sqrt(np.mean(e ** 2))), float(np.max(np.abs(e))))
+    return out
+
+
+def largest_difference(c, names, what=("MuJoCo's model", "the forms")) -> str:
+    """Where the first of a :func:`compared` pair is farthest from the second, per kind
+    of coordinate, in words: the coordinate (``names``), the time and both values (deg or
+    mm), e.g. what the native model's model-form error is made of."""
+    t, a, b, kinds = c
+    if len(names) != a.shape[1]:
+        return ""
+    parts = []
+    for _, unit, scale, cols in _by_kind(kinds):
+        e = np.abs(a[:, cols] - b[:, cols])
+        k, j = np.unravel_index(int(np.argmax(e)), e.shape)
+        i = cols[j]
+        parts.append(f"{names[i]} at t = {t[k]:.3f} s: {what[0]} {scale * a[k, i]:.4g} {unit}, "
+                     f"{what[1]} {scale * b[k, i]:.4g} {unit}")
     return "largest at " + "; ".join(parts) if parts else ""
 
 
@@ -214,6 +227,7 @@ def execute_case(case: Case, ctx: RunContext) -> tuple[list[ResultRow], dict]:
         rows += error_rows(errors, "", common)
         summary_rms = errors.get("rotation", (None,))[0]
         judged = errors
+        model_form, where = [], ""  # the native variant's model-form rows, and where it is largest
         if case.variant == "native":
             # The native variant is MuJoCo's model: its distance to our forms' reference is
             # model-form error (the path surrogates', rows above); it is judged, as every
@@ -225,8 +239,9 @@ def execute_case(case: Case, ctx: RunContext) -> tuple[list[ResultRow], dict]:
             if judged:
                 rows += error_rows(judged, "integration_", common)
             if native.success and ref.success:  # MuJoCo's model against ours, no integrator in it
-                model_form = error_rows(coordinate_errors(native, ref, kinds), "model_form_", common)
-                where = largest_difference(native, ref, kinds, problem.coordinate_names)
+                pair = compared(native, ref, kinds)
+                model_form = error_rows(errors_of(pair), "model_form_", common)
+                where = largest_difference(pair, problem.coordinate_names)
                 rows += model_form
         if status == "ok" and judged is None:  # no native solution to judge it on
             stable = True
@@ -236,12 +251,10 @@ def execute_case(case: Case, ctx: RunContext) -> tuple[list[ResultRow], dict]:
             stable = status == "ok" and bool(judged) and not why
             if why:  # bounded, off the solution
                 common["message"] = f"bounded but {why}"
+        told = {id(r) for r in model_form} if where else set()
         for r in rows:
             if r.case_id == case.case_id and r.kind == "case":
-                r.message = common["message"]
-        if case.variant == "native" and native.success and ref.success and where:
-            for r in model_form:  # what the model-form error is made of
-                r.message = where
+                r.message = where if id(r) in told else common["message"]
         rows.append(ResultRow(metric="stable", value=float(stable), unit="1", **common))
         rows.append(ResultRow(metric="cpu_s", value=res.cpu_s, unit="s", **common))
         rows.append(ResultRow(metric="n_steps", value=res.n_steps, unit="1", **common))

@@ -4,6 +4,7 @@ MuJoCo's global callbacks cleared."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import stat
 from dataclasses import dataclass
@@ -224,17 +225,29 @@ def non_finite_numbers(spec) -> list[str]:
     return out
 
 
+@contextlib.contextmanager
+def mujoco_warnings_kept():
+    """MuJoCo's warnings of the block kept in the yielded list instead of printed: where
+    the code reports what they say itself (a parse's non-finite numbers, a run that
+    diverges and is recorded so, or retried at a smaller step)."""
+    import mujoco
+
+    kept: list = []
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(kept.append)
+    try:
+        yield kept
+    finally:
+        mujoco.set_mju_user_warning(previous)
+
+
 def read_spec(path: str):
     """``MjSpec.from_file(path)`` with MuJoCo's warnings held back while it parses (its
     "XML contains a 'NaN'" is :func:`non_finite_numbers`' to report, in one line)."""
     import mujoco
 
-    previous = mujoco.get_mju_user_warning()
-    mujoco.set_mju_user_warning(lambda message: None)
-    try:
+    with mujoco_warnings_kept():
         return mujoco.MjSpec.from_file(path)
-    finally:
-        mujoco.set_mju_user_warning(previous)
 
 
 def compile_spec(spec):

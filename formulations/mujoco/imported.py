@@ -31,7 +31,7 @@ import numpy as np
 
 from ..kernels import compiler
 from ..kernels.library import C_SOURCES, NO_KERNELS, MskKernel, compile_functions
-from ..mjcf_import.spec import compile_spec, prepare_model
+from ..mjcf_import.spec import compile_spec, mujoco_warnings_kept, prepare_model
 from ..mjcf_import.limits import limit_torques
 from ..skeletons.coupled import coupling_violations, couplings_from_mujoco
 from .base import VARIANTS, MuJoCoModelForm
@@ -81,13 +81,15 @@ def coupling_give(form, scenario, step: float) -> dict:
 def first_stable_give(form, scenario, steps) -> tuple[dict, float, list]:
     """:func:`coupling_give` at the first of ``steps`` (s, largest first) whose run does not
     diverge: (give, that step, [(step, t) of each run that diverged before it]); where every
-    one diverges, the last one's ``{'diverged': t}``."""
+    one diverges, the last one's ``{'diverged': t}``. MuJoCo's warnings of the runs that
+    diverge are kept back: the divergence is in the result."""
     diverged = []
-    for step in steps:
-        give = coupling_give(form, scenario, step)
-        if "diverged" not in give:
-            break
-        diverged.append((step, give["diverged"]))
+    with mujoco_warnings_kept():
+        for step in steps:
+            give = coupling_give(form, scenario, step)
+            if "diverged" not in give:
+                break
+            diverged.append((step, give["diverged"]))
     return give, step, diverged
 
 
