@@ -11,7 +11,7 @@ import pytest
 from conftest import own_session_env, source_copy
 
 from mskbench.bench.commands.bisect import source_tree_cli
-from mskbench.bench.results.compare import CALIBRATIONS, compare_runs, is_timing
+from mskbench.bench.results.compare import CALIBRATIONS, CPU_SHARE, compare_runs, is_timing
 from mskbench.bench.results.store import ResultRow, ResultsStore
 
 
@@ -23,6 +23,8 @@ def mskbench(*args):
 #: Timing runs recorded on a quiet 2-core machine by ``tests/recorded/record_timings.py``
 #: (its docstring says which): the comparison is judged on recorded samples, so that no test
 #: depends on the speed of the machine it runs on.
+#: What a sample records of the machine beside a timing (not scaled by :func:`timings_as`).
+MACHINE = (*CALIBRATIONS, CPU_SHARE)
 RECORDED = json.loads((Path(__file__).parent / "recorded" / "timings.json").read_text())
 
 
@@ -178,6 +180,9 @@ def test_a_doubled_study_solve_is_flagged_on_the_first_comparison(tmp_path, monk
 
     monkeypatch.setattr(CollocationSolver, "solve", twice)
     doubled = run([study], out, options)
+    # the solves are timed for real; the machine's speed beside them is set to the first
+    # run's, so that another process loading the machine between the runs is not judged
+    timings_as(tmp_path / "results.sqlite", doubled, like=first, only=CALIBRATIONS)
     with ResultsStore(tmp_path / "results.sqlite", readonly=True) as store:
         rows = store.results(first)
         cpu = rows[rows["metric"] == "cpu_s"]
@@ -452,16 +457,17 @@ EDITS = {
 }
 
 
-def timings_as(store_path, run: str, like: str, factor: float = 1.0) -> None:
+def timings_as(store_path, run: str, like: str, factor: float = 1.0, only=None) -> None:
     """Give ``run``'s timings those recorded in ``like`` times ``factor`` (its calibration
-    samples unscaled): what a code edit costs is measured by the benchmarks, while this test
-    judges what the comparison makes of a cost, naming the edit, on any machine."""
+    samples and CPU shares unscaled; ``only``: just these metrics): what a code edit costs
+    is measured by the benchmarks, while this test judges what the comparison makes of a
+    cost, naming the edit, on any machine, loaded or not."""
     con = sqlite3.connect(store_path)
     rows = con.execute("SELECT case_id, metric, value, samples FROM results WHERE run_id = ?", (like,)).fetchall()
     for case, metric, value, samples in rows:
-        if not is_timing(metric) and metric not in CALIBRATIONS:
+        if (not is_timing(metric) and metric not in MACHINE) or (only is not None and metric not in only):
             continue
-        f = 1.0 if metric in CALIBRATIONS else factor
+        f = 1.0 if metric in MACHINE else factor
         scaled = json.dumps([f * v for v in json.loads(samples)]) if samples else None
         con.execute("UPDATE results SET value = ?, samples = ? WHERE run_id = ? AND case_id = ? AND metric = ?",
                     (None if value is None else f * value, scaled, run, case, metric))
