@@ -117,8 +117,9 @@ def test_quick_suite_repeats_every_timed_solve(quick_run):
     con.close()
     # the kick's 20 NLPs, the redundancy study's 36, Table 5, the limit, the adaptive solvers' 81 ...
     assert len(rows) >= 120, len(rows)
-    # solves under REPEAT_BELOW_S s (the adaptive study's under 2 s: at most 0.4 s a simulated s)
-    quick = {"cpu_s": REPEAT_BELOW_S, "cpu_s_per_sim_s": 0.4}
+    # solves under 2 s (the solver and adaptive studies' limit; the others' REPEAT_BELOW_S is
+    # larger): for the adaptive ones at most 0.4 s a simulated s
+    quick = {"cpu_s": min(2.0, REPEAT_BELOW_S), "cpu_s_per_sim_s": 0.4}
     once = [(c, v) for c, m, v, s in rows if v < quick[m] and len(json.loads(s or "[]")) < 3]
     assert not once, once
     # each timed solve beside a calibration sample, for the compare to divide it by

@@ -158,27 +158,28 @@ def test_single_timings_wait_for_a_noise_floor(tmp_path):
 def test_a_doubled_study_solve_is_flagged_on_the_first_comparison(tmp_path, monkeypatch):
     """Issue 43: a study's timed solves measured once went unjudged (24 of 30 doubled NLP
     solves). The static-dynamic limit study, run for real twice: as it is, then with every
-    IPOPT solve done twice (the same result at twice the cost). Its timed solves carry
-    repeated samples, and the doubled run is a regression on the first comparison, with
+    IPOPT solve done three times (the same result at about three times the cost;
+    measured, the solve done twice was 1.4-2x). Its timed solves carry
+    repeated samples, and the slower run is a regression on the first comparison, with
     no history; the unchanged objective is the same."""
     from mskbench.bench.harness.engine import run
     from mskbench.bench.harness.options import RunOptions
     from mskbench.bench.studies import LimitStudy
     from mskbench.formulations.collocation import CollocationSolver
 
-    study = LimitStudy("kick_redundancy", n_intervals=50)
+    study = LimitStudy("kick_redundancy", n_intervals=50, repeats=5)  # 5 a side: 0.1-0.2 s solves on a loaded CI
     options = RunOptions(workers=0, console="quiet")
     out = str(tmp_path)
     first = run([study], out, options)
     solve = CollocationSolver.solve
 
-    def twice(self, *args, **kwargs):
-        spent = solve(self, *args, **kwargs).cpu_s
+    def thrice(self, *args, **kwargs):  # a repeated solve costs less than the first: 3x, not 2x
+        spent = solve(self, *args, **kwargs).cpu_s + solve(self, *args, **kwargs).cpu_s
         res = solve(self, *args, **kwargs)
         res.cpu_s += spent
         return res
 
-    monkeypatch.setattr(CollocationSolver, "solve", twice)
+    monkeypatch.setattr(CollocationSolver, "solve", thrice)
     doubled = run([study], out, options)
     # the solves are timed for real; the machine's speed beside them is set to the first
     # run's, so that another process loading the machine between the runs is not judged
@@ -186,7 +187,7 @@ def test_a_doubled_study_solve_is_flagged_on_the_first_comparison(tmp_path, monk
     with ResultsStore(tmp_path / "results.sqlite", readonly=True) as store:
         rows = store.results(first)
         cpu = rows[rows["metric"] == "cpu_s"]
-        assert len(cpu) == 2 and all(len(json.loads(s)) == 3 for s in cpu["samples"]), cpu
+        assert len(cpu) == 2 and all(len(json.loads(s)) == study.repeats for s in cpu["samples"]), cpu
         cmp = compare_runs(store, first, doubled, history=False)
     t = cmp.table
     timed = t[t["metric"] == "cpu_s"]
