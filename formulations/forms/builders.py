@@ -395,7 +395,9 @@ def build_implicit(problem: Problem, jacobians: str = "structured", tables: bool
     if jacobians not in JACOBIANS:
         raise ValueError(f"jacobians must be one of {', '.join(map(repr, JACOBIANS))}, got {jacobians!r}")
     x, xdot, u = _symbols(problem)
-    if jacobians == "structured":
+    if jacobians == "structured" and problem.contact is None:
+        # (contact rows are not in the structured assembly: a problem with contact states is
+        # differentiated by AD, exact and sparse as well)
         f, J = structured_implicit(problem, x, xdot, u)
         return _implicit(problem.name, x, xdot, u, f, range(problem.n_dof), problem, J,
                          tables=tables)
@@ -411,4 +413,7 @@ def build_implicit(problem: Problem, jacobians: str = "structured", tables: bool
     parts = [qdot - qd, dyn - tau]
     for i, (a, s, sd, L, v) in enumerate(zip(problem.actuators, ms, msdot, lengths, velocities)):
         parts.append(ca.vertcat(*a.muscle.residual(as_list(s), as_list(sd), u[i], L, v)))
+    if problem.contact is not None:
+        c = problem.contact_slice
+        parts.append(ca.vertcat(*problem.contact.residual(problem.skeleton, q, qd, x[c], xdot[c])))
     return _implicit(problem.name, x, xdot, u, ca.vertcat(*parts), range(problem.n_dof), problem)

@@ -3,9 +3,10 @@
 A :class:`Problem` is the single source of truth from which every form is built
 (:mod:`formulations.forms.builders`). Its state vector is laid out as
 
-    x = [q (n_dof), qd (n_dof), muscle 1 states, muscle 2 states, ...]
+    x = [q (n_dof), qd (n_dof), muscle 1 states, muscle 2 states, ..., contact states]
 
-and its control vector is the muscle excitations u (one per muscle, in [0, 1]).
+(contact states only with a :class:`~formulations.model.contact.GroundContact`: four per
+point) and its control vector is the muscle excitations u (one per muscle, in [0, 1]).
 Units: rad, rad/s, and each muscle's own state units (normalised or calcium level).
 """
 
@@ -21,9 +22,11 @@ import casadi as ca
 import numpy as np
 
 from ..muscles.base import MuscleModel
+from .contact import GroundContact
 from .paths import PolynomialPath, path_derivatives
 from .scenario import ExcitationSchedule, Scenario, constant_variant, split_constant
 from ..skeletons.planar import PlanarChain
+from ..skeletons.tree import RigidBodyTree
 
 
 @dataclass(frozen=True)
@@ -96,6 +99,9 @@ class Problem:
         The range the problem's definition is meant for (used by tests and scenarios).
     scenarios : dict of name -> callable(problem) -> Scenario
         Built-in scenarios; the first is the default.
+    contact : GroundContact, optional
+        Ground contact with its own states (after the muscles'); its forces add to the
+        generalised forces of :meth:`joint_torque`.
     """
 
     name: str
@@ -105,6 +111,7 @@ class Problem:
     passive_torque: Callable | None = None
     coordinate_bounds: tuple[tuple[float, float], ...] = ()
     scenarios: dict = field(default_factory=dict, compare=False, hash=False)
+    contact: GroundContact | None = None
 
     # -- layout ---------------------------------------------------------------------
     @property
@@ -124,6 +131,8 @@ class Problem:
         """``"rotation"`` (rad; reported in deg) or ``"translation"`` (m; reported in mm) of
         each coordinate: a slide joint's is a translation."""
         joints = getattr(self.skeleton, "independent_joints", None)
+        if joints is None and isinstance(self.skeleton, RigidBodyTree):
+            joints = self.skeleton.joints
         if joints is None:
             return ("rotation",) * self.n_dof
         return tuple("translation" if getattr(j, "kind", "hinge") == "slide" else "rotation" for j in joints)
@@ -137,6 +146,8 @@ class Problem:
         names = [f"q_{c}" for c in self.coordinate_names] + [f"qd_{c}" for c in self.coordinate_names]
         for a in self.actuators:
             names += [f"{a.muscle.name}.{s}" for s in a.muscle.state_names]
+        if self.contact is not None:
+            names += list(self.contact.state_names)
         return tuple(names)
 
     @property
@@ -154,6 +165,12 @@ class Problem:
             out.append(slice(i, i + k))
             i += k
         return out
+
+    @property
+    def contact_slice(self) -> slice:
+        """Where the contact states are in x (empty without contact)."""
+        n = 0 if self.contact is None else self.contact.n_states
+        return slice(self.n_states - n, self.n_states)
 
     # -- shared symbolic pieces -----------------------------------------------------
     def split(self, x):
@@ -195,7 +212,10 @@ class Problem:
         lengths, velocities, R = self.path_kinematics(q, qd)
         forces = ca.vertcat(*[a.muscle.force(as_list(s), L, v)
                               for a, s, L, v in zip(self.actuators, ms, lengths, velocities)])
-        return R @ forces + self._kinematics(q, qd)[3]
+        tau = R @ forces + self._kinematics(q, qd)[3]
+        if self.contact is not None:
+            tau = tau + self.contact.generalized_force(self.skeleton, q, x[self.contact_slice])
+        return tau
 
     # -- states ---------------------------------------------------------------------
     def initial_state(self, coordinates: Sequence[float], velocities: Sequence[float] | None = None,
@@ -223,6 +243,8 @@ class Problem:
         states = [q, qd]
         for a, act, Li in zip(self.actuators, acts, L):
             states.append(np.asarray(a.muscle.equilibrium_states(float(act), float(Li)), float))
+        if self.contact is not None:
+            states.append(np.asarray(self.contact.rest_states(self.skeleton, q), float))
         return np.concatenate(states)
 
     @property

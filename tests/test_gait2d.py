@@ -1,0 +1,407 @@
+"""``gait2d`` checked off our ground: its implicit residual and exact sparse Jacobians against
+``gait2dc.c`` itself (BioMAC-Sim-Toolbox's C source, compiled here with a stand-in for the
+MEX interface), its skeleton and contact forces against MuJoCo, and the forms' own
+consistency.
+
+``gait2dc.c`` calls functions that Autolev generated from ``gait2dc_dyn.al`` and
+``contact.al`` (the multibody equations and the contact point's equations), which the
+toolbox ships only as those ``.al`` sources. The stand-ins for them here are a second
+transcription of the ``.al`` files, written in this test and not in the package: the
+multibody equations by Lagrange's equations on the segments' centres of mass (the package
+uses recursive Newton-Euler on a rigid-body tree), the contact point's equations in
+Autolev's own variable names. They are compiled from CasADi expressions into C and linked
+with ``gait2dc.c``, which then does what it does in the toolbox: reads the parameter
+matrix, computes the muscles, the joint moments, the ground reaction forces from the
+contact states, and assembles f and the sparse df/dx, df/dxdot, df/du by its own chain
+rules.
+"""
+
+from __future__ import annotations
+
+import csv
+import ctypes
+import math
+import shutil
+import subprocess
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from conftest import DATA, data_marks
+
+GAIT2DC = DATA / "gait2d" / "gait2dc.c"
+
+MEX_H = r"""
+#include <stddef.h>
+typedef size_t mwSize;
+typedef size_t mwIndex;
+typedef enum { mxREAL = 0 } mxComplexity;
+typedef struct mxArray_s { mwSize m, n; double *pr; mwIndex *ir, *jc; int sparse; char *str; } mxArray;
+mxArray *mxCreateDoubleMatrix(mwSize m, mwSize n, mxComplexity c);
+mxArray *mxCreateSparse(mwSize m, mwSize n, mwSize nzmax, mxComplexity c);
+double *mxGetPr(const mxArray *a);
+mwIndex *mxGetIr(const mxArray *a);
+mwIndex *mxGetJc(const mxArray *a);
+mwSize mxGetM(const mxArray *a);
+mwSize mxGetN(const mxArray *a);
+int mxIsDouble(const mxArray *a);
+int mxIsComplex(const mxArray *a);
+int mxIsChar(const mxArray *a);
+char *mxArrayToString(const mxArray *a);
+void mexErrMsgTxt(const char *msg);
+"""
+
+# The MEX functions over plain structs, and a call that returns gait2dc's error message
+# instead of ending the process.
+HARNESS_C = r"""
+#include <setjmp.h>
+#include <stdlib.h>
+#include <string.h>
+#include "mex.h"
+void mexFunction(int nlhs, mxArray *plhs[], int nrhs, const mxArray *prhs[]);
+static jmp_buf failed;
+static char message[512];
+mxArray *mxCreateDoubleMatrix(mwSize m, mwSize n, mxComplexity c) {
+    mxArray *a = calloc(1, sizeof(mxArray)); a->m = m; a->n = n; a->pr = calloc(m * n + 1, sizeof(double));
+    return a; }
+mxArray *mxCreateSparse(mwSize m, mwSize n, mwSize nzmax, mxComplexity c) {
+    mwSize cap = nzmax > m * n ? nzmax : m * n;   /* gait2dc checks its estimates after writing */
+    mxArray *a = calloc(1, sizeof(mxArray)); a->m = m; a->n = n; a->sparse = 1;
+    a->pr = calloc(cap + 1, sizeof(double)); a->ir = calloc(cap + 1, sizeof(mwIndex));
+    a->jc = calloc(n + 1, sizeof(mwIndex)); return a; }
+double *mxGetPr(const mxArray *a) { return a->pr; }
+mwIndex *mxGetIr(const mxArray *a) { return a->ir; }
+mwIndex *mxGetJc(const mxArray *a) { return a->jc; }
+mwSize mxGetM(const mxArray *a) { return a->m; }
+mwSize mxGetN(const mxArray *a) { return a->n; }
+int mxIsDouble(const mxArray *a) { return a->str == NULL; }
+int mxIsComplex(const mxArray *a) { return 0; }
+int mxIsChar(const mxArray *a) { return a->str != NULL; }
+char *mxArrayToString(const mxArray *a) { return a->str; }
+void mexErrMsgTxt(const char *msg) { strncpy(message, msg, sizeof message - 1); longjmp(failed, 1); }
+mxArray *h_double(mwSize m, mwSize n, const double *data) {
+    mxArray *a = mxCreateDoubleMatrix(m, n, mxREAL); memcpy(a->pr, data, m * n * sizeof(double)); return a; }
+mxArray *h_string(const char *s) {
+    mxArray *a = calloc(1, sizeof(mxArray)); a->m = 1; a->n = strlen(s); a->str = strdup(s); return a; }
+int h_call(int nlhs, mxArray **plhs, int nrhs, const mxArray **prhs, char *err, int len) {
+    if (setjmp(failed)) { strncpy(err, message, len - 1); return 1; }
+    mexFunction(nlhs, plhs, nrhs, prhs); return 0; }
+int h_sparse(const mxArray *a) { return a->sparse; }
+"""
+
+# Glue from gait2dc's Autolev prototypes (gait2dc.h) to the CasADi-generated stand-ins.
+GLUE_C = r"""
+#include <math.h>
+#include <stdlib.h>
+#include "mex.h"
+#include "gait2dc.h"
+#include "standins.h"
+#define NP 21
+static void params(param_struct *p, double *v) {
+    double w[NP] = {p->TrunkMass, p->TrunkInertia, p->TrunkCMy, p->ThighMass, p->ThighInertia, p->ThighCMy,
+        p->ThighLen, p->ShankMass, p->ShankInertia, p->ShankCMy, p->ShankLen, p->FootMass, p->FootInertia,
+        p->FootCMx, p->FootCMy, p->bodyweight, p->airdrag, p->wind, p->slope, p->gravity, 0.0};
+    for (int i = 0; i < NP; i++) v[i] = w[i]; }
+static void rows(const double *cm, int m, int n, double *out) {   /* column-major -> row-major */
+    for (int i = 0; i < m; i++) for (int j = 0; j < n; j++) out[i * n + j] = cm[i + j * m]; }
+static void multibody(param_struct *par, double *q, double *qd, double *qdd, double *mom, double *grf,
+                      double *Zero, double *dz_dq, double *dz_dqd, double *dz_dqdd, double *dz_dmom,
+                      double *dz_dgrf, double *fk, double *dfk_dq, double *fkdot, double *dfkdot_dq) {
+    static double p[NP], r[6][81], rf[3][42 * 9];
+    static casadi_int iw[mb_SZ_IW]; static double w[mb_SZ_W];
+    const double *arg[mb_SZ_ARG] = {p, q, qd, qdd, mom, grf};
+    double *res[mb_SZ_RES] = {Zero, r[0], r[1], r[2], r[3], r[4], fk, rf[0], fkdot, rf[1]};
+    params(par, p);
+    multibody_standin(arg, res, iw, w, 0);
+    rows(r[0], 9, 9, dz_dq); rows(r[1], 9, 9, dz_dqd); rows(r[2], 9, 9, dz_dqdd);
+    rows(r[3], 9, 6, dz_dmom); rows(r[4], 9, 6, dz_dgrf); rows(rf[0], 42, 9, dfk_dq); rows(rf[1], 42, 9, dfkdot_dq); }
+void gait2dc_dynamics_al(param_struct* par, double q[NDOF], double qd[NDOF], double qdd[NDOF], double mom[NMOM],
+    double grf[NGRF], double Zero[NDOF], double dz_dq[NDOF][NDOF], double dz_dqd[NDOF][NDOF],
+    double dz_dqdd[NDOF][NDOF], double dz_dmom[NDOF][NMOM], double dz_dgrf[NDOF][NGRF], double fk[NFK],
+    double dfk_dq[NFK][NDOF], double fkdot[NFK], double dfkdot_dq[NFK][NDOF]) {
+    multibody(par, q, qd, qdd, mom, grf, Zero, &dz_dq[0][0], &dz_dqd[0][0], &dz_dqdd[0][0], &dz_dmom[0][0],
+              &dz_dgrf[0][0], fk, &dfk_dq[0][0], fkdot, &dfkdot_dq[0][0]); }
+void gait2dc_FK_al(param_struct* par, double q[NDOF], double qd[NDOF], double qdd[NDOF], double fk[NFK],
+    double dfk_dq[NFK][NDOF], double fkdot[NFK], double dfkdot_dq[NFK][NDOF]) {
+    double mom[NMOM] = {0}, grf[NGRF] = {0}, z[NDOF], a[NDOF][NDOF], b[NDOF][NDOF], c[NDOF][NDOF], d[NDOF][NMOM], e[NDOF][NGRF];
+    multibody(par, q, qd, qdd, mom, grf, z, &a[0][0], &b[0][0], &c[0][0], &d[0][0], &e[0][0], fk, &dfk_dq[0][0],
+              fkdot, &dfkdot_dq[0][0]); }
+void gait2dc_stick_al(param_struct* par, double q[NDOF], double qd[NDOF], double qdd[NDOF], double fk[NFK],
+    double dfk_dq[NFK][NDOF], double fkdot[NFK], double dfkdot_dq[NFK][NDOF], double Stick[NSTICK][2]) {
+    mexErrMsgTxt("stand-in: Stick is not used by this test"); }
+void acc_al(param_struct* par, double q[NDOF], double qd[NDOF], double qdd[NDOF], double acc[42],
+    double dacc_dq[42][NDOF], double dacc_dqd[42][NDOF], double dacc_dqdd[42][NDOF]) {
+    mexErrMsgTxt("stand-in: Accelerometer is not used by this test"); }
+void contact_al(contactprop* c, double fk[6], double fkdot[6], double xc[4], double xcdot[2], double f[4],
+    double df_dfk[4][6], double df_dfkdot[4][6], double df_dxc[4][4], double df_dxcdot[4][2]) {
+    static double r[4][24]; static casadi_int iw[ct_SZ_IW]; static double w[ct_SZ_W];
+    double p[9] = {c->kxx, c->kxy, c->kyy, c->b, c->c, c->x, c->y, c->LambdaX, c->LambdaY};
+    const double *arg[ct_SZ_ARG] = {p, fk, fkdot, xc, xcdot};
+    double *res[ct_SZ_RES] = {f, r[0], r[1], r[2], r[3]};
+    contact_standin(arg, res, iw, w, 0);
+    rows(r[0], 4, 6, &df_dfk[0][0]); rows(r[1], 4, 6, &df_dfkdot[0][0]); rows(r[2], 4, 4, &df_dxc[0][0]);
+    rows(r[3], 4, 2, &df_dxcdot[0][0]); }
+"""
+
+
+def multibody_standin() -> ca.Function:
+    """gait2dc_dyn.al by Lagrange's equations: (par, q, qd, qdd, mom, grf) -> Zero = (Fr + Fr*)/100
+    and its Jacobians, with fk (per segment: its origin, then its rotation row by row), fkdot and
+    their derivatives in q."""
+    p = ca.SX.sym("p", 21)
+    (mT, IT, cT, mTh, ITh, cTh, lTh, mS, IS, cS, lS, mF, IF, cFx, cFy, bw, drag, wind, slope,
+     g) = (p[i] for i in range(20))
+    q, qd, qdd = ca.SX.sym("q", 9), ca.SX.sym("qd", 9), ca.SX.sym("qdd", 9)
+    mom, grf = ca.SX.sym("mom", 6), ca.SX.sym("grf", 6)
+
+    def axes(th):
+        return ca.vertcat(ca.cos(th), ca.sin(th)), ca.vertcat(-ca.sin(th), ca.cos(th))
+
+    hip = q[0:2]
+    th = {"T": q[2]}
+    seg = []  # (mass, inertia, com, angle, origin)
+    e1, e2 = axes(th["T"])
+    seg.append((mT, IT, hip + cT * e2, th["T"], hip))
+    feet = []
+    for k in (3, 6):
+        a_th, a_sh, a_ft = q[2] + q[k], q[2] + q[k] + q[k + 1], q[2] + q[k] + q[k + 1] + q[k + 2]
+        _, t2 = axes(a_th)
+        knee = hip - lTh * t2
+        _, s2 = axes(a_sh)
+        ankle = knee - lS * s2
+        f1, f2 = axes(a_ft)
+        seg += [(mTh, ITh, hip + cTh * t2, a_th, hip), (mS, IS, knee + cS * s2, a_sh, knee),
+                (mF, IF, ankle + cFx * f1 + cFy * f2, a_ft, ankle)]
+        feet.append((ankle, a_ft, f1, f2))
+    gvec = g * ca.vertcat(-ca.sin(slope), -ca.cos(slope))
+    T, V = 0, 0
+    for m, inertia, c, a, _ in seg:
+        v = ca.jtimes(c, q, qd)
+        T += 0.5 * m * ca.dot(v, v) + 0.5 * inertia * ca.jtimes(a, q, qd) ** 2
+        V -= m * ca.dot(gvec, c)
+    M = ca.hessian(T, qd)[0]
+    lhs = M @ qdd + ca.jtimes(ca.gradient(T, qd), q, qd) - ca.gradient(T, q) + ca.gradient(V, q)
+    Q = ca.vertcat(0, 0, 0, mom)
+    cvec = ca.SX.sym("c", 2)
+    for (ankle, a_ft, f1, f2), k in zip(feet, (0, 3)):
+        R = ca.horzcat(f1, f2)
+        # the foot's material point at the world origin carries (Fx, Fy) and Mz, in body weights
+        point = ankle + R @ cvec
+        J = ca.substitute(ca.jacobian(point, q), cvec, R.T @ (0 - ankle))
+        Q += bw * (J.T @ grf[k:k + 2] + ca.jacobian(a_ft, q).T * grf[k + 2])
+    com = seg[0][2]
+    air = ca.jtimes(com, q, qd) - ca.vertcat(wind, 0)
+    Q += ca.jacobian(com, q).T @ (-drag * ca.norm_2(air) * air)
+    zero = (Q - lhs) / 100
+    fk = []
+    for _, _, _, a, origin in seg:
+        e1, e2 = axes(a)
+        fk += [origin[0], origin[1], e1[0], e2[0], e1[1], e2[1]]
+    fk = ca.vertcat(*fk)
+    fkdot = ca.jtimes(fk, q, qd)
+    outs = [zero, ca.jacobian(zero, q), ca.jacobian(zero, qd), ca.jacobian(zero, qdd), ca.jacobian(zero, mom),
+            ca.jacobian(zero, grf), fk, ca.jacobian(fk, q), fkdot, ca.jacobian(fkdot, q)]
+    return ca.Function("multibody_standin", [p, q, qd, qdd, mom, grf], [ca.densify(o) for o in outs])
+
+
+def contact_standin() -> ca.Function:
+    """contact.al, in its own names: (kxx, kxy, kyy, b, c, x, y, LambdaX, LambdaY), fk{6},
+    fkdot{6}, xc{4}, xcdot{2} -> f and d(f)/d(fk, fkdot, xc, xcdot)."""
+    par = ca.SX.sym("par", 9)
+    kxx, kxy, kyy, B, c, x0, y0, lx, ly = (par[i] for i in range(9))
+    fk, fkdot, xc, xcdot = ca.SX.sym("fk", 6), ca.SX.sym("fkdot", 6), ca.SX.sym("xc", 4), ca.SX.sym("xcdot", 2)
+    xc1, xc2, xc3, xc4 = (xc[i] for i in range(4))
+    scale1 = 10
+    d1 = c * xc4 * (scale1 * xcdot[0] - 1) - xc3
+    d2 = c * xc4 * (scale1 * xcdot[0] + 1) - xc3
+    Ffriction = ca.sqrt(d1 * d1 + lx) - ca.sqrt(d2 * d2 + lx) - 2 * xc3
+    scale2 = 200
+    d = ca.sqrt(xc4 * xc4 + scale2 * scale2 * xc2 * xc2 + ly)
+    Fnormal = xc4 + scale2 * xc2 - d
+    R = ca.vertcat(ca.horzcat(fk[2], fk[3]), ca.horzcat(fk[4], fk[5]))
+    Rdot = ca.vertcat(ca.horzcat(fkdot[2], fkdot[3]), ca.horzcat(fkdot[4], fkdot[5]))
+    pvec, pdot = fk[0:2], fkdot[0:2]
+    pg, pgdot, Fg = xc[0:2], xcdot, xc[2:4]
+    K = ca.vertcat(ca.horzcat(kxx, kxy), ca.horzcat(kxy, kyy))
+    Fl = R.T @ Fg
+    ploc = R.T @ (pg - pvec)
+    v = R.T @ (pgdot - pdot) + Rdot.T @ (pg - pvec)
+    xdef = ploc - ca.vertcat(x0, y0)
+    F = K @ xdef + B * v
+    f = ca.vertcat(Ffriction, Fnormal, Fl - F)
+    outs = [f, ca.jacobian(f, fk), ca.jacobian(f, fkdot), ca.jacobian(f, xc), ca.jacobian(f, xcdot)]
+    return ca.Function("contact_standin", [par, fk, fkdot, xc, xcdot], [ca.densify(o) for o in outs])
+
+
+def parameter_matrix(path) -> np.ndarray:
+    """The sheet as MATLAB's ``xlsread`` gives it: the numeric cells from the first row and
+    column holding a number to the last, text cells NaN; returned in column order (gait2dc.c
+    indexes it column-major)."""
+    rows = list(csv.reader(open(path, newline="")))
+
+    def num(cell):
+        try:
+            return float(cell)
+        except ValueError:
+            return math.nan
+
+    table = np.array([[num(c) for c in r] for r in rows])
+    has = ~np.isnan(table)
+    r0, r1 = np.where(has.any(1))[0][[0, -1]]
+    c0, c1 = np.where(has.any(0))[0][[0, -1]]
+    return np.asfortranarray(table[r0:r1 + 1, c0:c1 + 1])
+
+
+class Gait2dc:
+    """gait2dc.c compiled with the stand-ins, called as MATLAB would call the MEX function."""
+
+    def __init__(self, build_dir):
+        cc = shutil.which("cc")
+        if cc is None:
+            pytest.skip("no C compiler (cc)")
+        src = build_dir
+        (src / "mex.h").write_text(MEX_H)
+        shutil.copy(GAIT2DC, src / "gait2dc.c")
+        shutil.copy(GAIT2DC.with_name("gait2dc.h"), src / "gait2dc.h")
+        gen = ca.CodeGenerator("standins.c", {"with_header": True})
+        mb, ct = multibody_standin(), contact_standin()
+        gen.add(mb)
+        gen.add(ct)
+        gen.generate(str(src) + "/")
+        sizes = "".join(f"#define {tag}_SZ_{k.upper()} {getattr(fn, 'sz_' + k)()}\n"
+                        for tag, fn in (("mb", mb), ("ct", ct)) for k in ("arg", "res", "iw", "w"))
+        (src / "glue.c").write_text(sizes + GLUE_C)
+        (src / "harness.c").write_text(HARNESS_C)
+        lib = src / "gait2dc.so"
+        subprocess.run([cc, "-O1", "-shared", "-fPIC", "-w", "-o", str(lib), "gait2dc.c", "glue.c",
+                        "standins.c", "harness.c", "-lm"], cwd=src, check=True, capture_output=True)
+        self.lib = ctypes.CDLL(str(lib))
+        for name in ("h_double", "h_string"):
+            getattr(self.lib, name).restype = ctypes.c_void_p
+        self.lib.h_double.argtypes = [ctypes.c_size_t, ctypes.c_size_t, ctypes.POINTER(ctypes.c_double)]
+        self.lib.h_string.argtypes = [ctypes.c_char_p]
+        self.lib.h_call.argtypes = [ctypes.c_int, ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p,
+                                    ctypes.c_char_p, ctypes.c_int]
+        for name in ("mxGetPr", "mxGetIr", "mxGetJc"):
+            getattr(self.lib, name).restype = ctypes.c_void_p
+            getattr(self.lib, name).argtypes = [ctypes.c_void_p]
+        for name in ("mxGetM", "mxGetN"):
+            getattr(self.lib, name).restype = ctypes.c_size_t
+            getattr(self.lib, name).argtypes = [ctypes.c_void_p]
+        self.lib.h_sparse.argtypes = [ctypes.c_void_p]
+
+    def _double(self, a):
+        a = np.asfortranarray(np.atleast_2d(np.asarray(a, float).T).T if np.ndim(a) == 1 else a, float)
+        return self.lib.h_double(a.shape[0], a.shape[1], a.ctypes.data_as(ctypes.POINTER(ctypes.c_double)))
+
+    def _read(self, ptr):
+        m, n = self.lib.mxGetM(ptr), self.lib.mxGetN(ptr)
+        pr = self.lib.mxGetPr(ptr)
+        if not self.lib.h_sparse(ptr):
+            return np.ctypeslib.as_array(ctypes.cast(pr, ctypes.POINTER(ctypes.c_double)), (m * n,)).reshape(
+                (m, n), order="F").copy()
+        jc = np.ctypeslib.as_array(ctypes.cast(self.lib.mxGetJc(ptr), ctypes.POINTER(ctypes.c_size_t)), (n + 1,))
+        nnz = int(jc[-1])
+        out = np.zeros((m, n))
+        if nnz:
+            ir = np.ctypeslib.as_array(ctypes.cast(self.lib.mxGetIr(ptr), ctypes.POINTER(ctypes.c_size_t)), (nnz,))
+            val = np.ctypeslib.as_array(ctypes.cast(pr, ctypes.POINTER(ctypes.c_double)), (nnz,))
+            for j in range(n):
+                for k in range(int(jc[j]), int(jc[j + 1])):
+                    out[ir[k], j] += val[k]
+        return out
+
+    def __call__(self, command: str, *args, nlhs: int = 1):
+        prhs = [self.lib.h_string(command.encode())] + [self._double(a) for a in args]
+        pin = (ctypes.c_void_p * len(prhs))(*prhs)
+        pout = (ctypes.c_void_p * max(nlhs, 1))()
+        err = ctypes.create_string_buffer(512)
+        if self.lib.h_call(nlhs, pout, len(prhs), pin, err, 512):
+            raise RuntimeError(f"gait2dc: {err.value.decode()}")
+        return [self._read(pout[i]) for i in range(nlhs)]
+
+
+# -- the comparison ---------------------------------------------------------------------------
+def _layout(problem):
+    """gait2dc's state index -> ours: q, qd, then the 16 Lce, the 16 activations, the contact
+    states (the same order in both)."""
+    n, m = problem.n_dof, problem.n_muscles
+    ours = list(range(2 * n))
+    ours += [2 * n + 2 * i for i in range(m)] + [2 * n + 2 * i + 1 for i in range(m)]
+    ours += list(range(2 * n + 2 * m, problem.n_states))
+    return np.array(ours)
+
+
+def _row_scale(problem):
+    """gait2dc's rows are ours times this: its kinematic rows are qd - qdot, its equations of
+    motion (Fr + Fr*)/100, the rest as ours."""
+    s = np.ones(problem.n_states)
+    s[:problem.n_dof] = -1.0
+    s[problem.n_dof:2 * problem.n_dof] = -0.01
+    return s
+
+
+def random_point(problem, rng):
+    """A state, its derivative and excitations anywhere in the model's range: both branches of
+    the force-velocity curve, feet in and out of contact, forces of either sign."""
+    n, m = problem.n_dof, problem.n_muscles
+    lo, hi = np.array(problem.coordinate_bounds).T
+    q = rng.uniform(lo, hi)
+    x = np.concatenate([q, rng.uniform(-3, 3, n), np.column_stack([rng.uniform(0.5, 1.6, m),
+                                                                  rng.uniform(0, 1, m)]).ravel(),
+                        np.column_stack([rng.uniform(-0.5, 0.5, 4), rng.uniform(-0.02, 0.05, 4),
+                                         rng.uniform(-0.5, 0.5, 4), rng.uniform(-0.1, 1.5, 4)]).ravel()])
+    return x, rng.uniform(-5, 5, problem.n_states), rng.uniform(0, 1, m)
+
+
+def _relative(a, b):
+    return float(np.max(np.abs(a - b) / (1.0 + np.abs(b))))
+
+
+@pytest.fixture(scope="module")
+def gait2dc(tmp_path_factory):
+    model = Gait2dc(tmp_path_factory.mktemp("gait2dc"))
+    return model
+
+
+@pytest.mark.parametrize("air_drag", [False, True], ids=["no_drag", "air_drag"])
+def test_residual_and_jacobians_equal_gait2dc_c(gait2dc, air_drag):
+    """f(x, xdot, u), df/dx, df/dxdot and df/du of our implicit form equal gait2dc.c's own at
+    40 random points to 1e-10 (relative, or absolute below 1), with the sheet read as
+    gait2dc.c reads it (the parameter matrix from the CSV, air drag zeroed there when ours is
+    off); the sparsity patterns hold gait2dc's nonzeros."""
+    from mskbench.formulations.forms.builders import build_implicit
+    from mskbench.formulations.problems import gait2d
+
+    problem = gait2d.build(air_drag=air_drag)
+    form = build_implicit(problem)
+    par = parameter_matrix(DATA / "gait2d" / "gait2dc_par.csv")
+    if not air_drag:
+        par[np.where(par[:, 0] == 1)[0][0] + 2, 1] = 0.0  # the sheet's "Air drag" cell
+    x0, = gait2dc("Initialize", par)
+    assert x0.shape == (problem.n_states, 1)
+    perm, scale = _layout(problem), _row_scale(problem)
+    rng = np.random.default_rng(2011)
+    worst = {"f": 0.0, "df_dx": 0.0, "df_dxdot": 0.0, "df_du": 0.0}
+    for _ in range(40):
+        x, xdot, u = random_point(problem, rng)
+        f_c, dfdx_c, dfdxdot_c, dfdu_c = gait2dc("Dynamics", x[perm], xdot[perm], u, nlhs=4)
+        f, dfdx, dfdxdot, dfdu = (np.asarray(v, float) for v in form.residual_jacobians(x, xdot, u))
+        ours = {"f": scale * f[perm],
+                # gait2dc returns the transposes: (df/dx)' with its states and rows permuted
+                "df_dx": (scale[:, None] * dfdx[perm][:, perm]).T,
+                "df_dxdot": (scale[:, None] * dfdxdot[perm][:, perm]).T,
+                "df_du": (scale[:, None] * dfdu[perm]).T}
+        theirs = {"f": f_c.ravel(), "df_dx": dfdx_c, "df_dxdot": dfdxdot_c, "df_du": dfdu_c}
+        for k in worst:
+            worst[k] = max(worst[k], _relative(ours[k], theirs[k]))
+    print(worst)
+    assert all(v <= 1e-10 for v in worst.values()), worst
+    # every nonzero gait2dc returns is in our structural pattern
+    for key, theirs in (("df_dx", dfdx_c), ("df_dxdot", dfdxdot_c)):
+        pattern = np.zeros((problem.n_states, problem.n_states), bool)
+        sp = form.sparsity[key]
+        rows, cols = sp.get_triplet()
+        pattern[rows, cols] = True
+        assert not np.any((theirs != 0) & ~pattern[perm][:, perm].T), key
