@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
-from . import adaptive, core, imported, optimality, paper000, redundancy, scaling, solvers, stiffness
+from . import adaptive, core, gait, imported, optimality, paper000, redundancy, scaling, solvers, stiffness
 
 
 @dataclass(frozen=True)
@@ -58,6 +58,7 @@ SECTIONS = (
     Section("redundancy", "Muscle redundancy problem (paper 001)", redundancy.redundancy_section),
     Section("optimality", "Optimality verification", optimality.optimality_section),
     Section("kick", "Time-optimal kick (paper 002)", optimality.kick_section),
+    Section("gait", "Gait optimal control (paper 000, Fig. 6)", gait.gait_section),
     Section("solvers", "Collocation solvers", solvers.solver_section),
     Section("moco", "OpenSim and Moco cross-checks", optimality.moco_section),
     Section("results", "All results", core.results_section),

@@ -102,3 +102,27 @@ def test_bad_input():
 def test_time_limit_is_a_timeout_result():
     res = solve(_lq("implicit"), "lgr3", 400, time_limit=1e-6)
     assert res.status == "timeout" and "WallTime" in res.return_status, res.return_status
+
+
+@pytest.mark.parametrize("scheme", ["midpoint", "trapezoidal", "lgr3"])
+def test_boundary_constraint_links_the_ends(scheme):
+    """A boundary function ties the last state to the first: a double integrator that must
+    travel 1 m with the same velocity at both ends, from x(0) = 0, spends no effort (u = 0,
+    v = 1 throughout); without the boundary the start (v = 0) would already be optimal."""
+    x, u, p = ca.MX.sym("x", 2), ca.MX.sym("u"), ca.MX.sym("p", 0)
+    dyn = ca.Function("f", [x, u, p], [ca.vertcat(x[1], u)])
+    x0, x1 = ca.MX.sym("x0", 2), ca.MX.sym("x1", 2)
+    ocp = OptimalControlProblem(
+        "periodic", "explicit", ("position", "velocity"), ("force",), dyn,
+        ca.Function("L", [x, u, p], [u ** 2]), 0.0, 1.0, initial_lower=[0, -5], initial_upper=[0, 5],
+        boundary=ca.Function("b", [x0, x1], [x1 - x0 - ca.DM([1.0, 0.0])]))
+    assert ocp.n_boundary == 2
+    res = solve(ocp, scheme, 10)
+    assert res.status == "ok", res.message
+    assert res.X[0, -1] == pytest.approx(1.0, abs=1e-7)
+    assert np.allclose(res.X[1], 1.0, atol=1e-6) and abs(res.objective) < 1e-8
+    assert res.multipliers["boundary"].shape == (2,)
+    with pytest.raises(ValueError, match="boundary must take"):
+        OptimalControlProblem("bad", "explicit", ("position", "velocity"), ("force",), dyn,
+                              ca.Function("L", [x, u, p], [u ** 2]), 0.0, 1.0,
+                              boundary=ca.Function("b", [x0], [x0]))

@@ -27,8 +27,7 @@ import subprocess
 import casadi as ca
 import numpy as np
 import pytest
-
-from conftest import DATA, data_marks
+from conftest import DATA, needs_data
 
 GAIT2DC = DATA / "gait2d" / "gait2dc.c"
 
@@ -211,7 +210,7 @@ def contact_standin() -> ca.Function:
     par = ca.SX.sym("par", 9)
     kxx, kxy, kyy, B, c, x0, y0, lx, ly = (par[i] for i in range(9))
     fk, fkdot, xc, xcdot = ca.SX.sym("fk", 6), ca.SX.sym("fkdot", 6), ca.SX.sym("xc", 4), ca.SX.sym("xcdot", 2)
-    xc1, xc2, xc3, xc4 = (xc[i] for i in range(4))
+    _, xc2, xc3, xc4 = (xc[i] for i in range(4))
     scale1 = 10
     d1 = c * xc4 * (scale1 * xcdot[0] - 1) - xc3
     d2 = c * xc4 * (scale1 * xcdot[0] + 1) - xc3
@@ -238,7 +237,8 @@ def parameter_matrix(path) -> np.ndarray:
     """The sheet as MATLAB's ``xlsread`` gives it: the numeric cells from the first row and
     column holding a number to the last, text cells NaN; returned in column order (gait2dc.c
     indexes it column-major)."""
-    rows = list(csv.reader(open(path, newline="")))
+    with open(path, newline="") as fh:
+        rows = list(csv.reader(fh))
 
     def num(cell):
         try:
@@ -365,6 +365,7 @@ def gait2dc(tmp_path_factory):
     return model
 
 
+@needs_data("gait2d", "gait2dc.c")
 @pytest.mark.parametrize("air_drag", [False, True], ids=["no_drag", "air_drag"])
 def test_residual_and_jacobians_equal_gait2dc_c(gait2dc, air_drag):
     """f(x, xdot, u), df/dx, df/dxdot and df/du of our implicit form equal gait2dc.c's own at
@@ -405,3 +406,144 @@ def test_residual_and_jacobians_equal_gait2dc_c(gait2dc, air_drag):
         rows, cols = sp.get_triplet()
         pattern[rows, cols] = True
         assert not np.any((theirs != 0) & ~pattern[perm][:, perm].T), key
+
+
+# -- the forms among themselves ---------------------------------------------------------------
+def _solved_forces(problem):
+    x = ca.SX.sym("x", problem.n_states)
+    q, qd, _ = problem.split(x)
+    c = problem.contact_slice
+    _, forces, _ = problem.contact.explicit(problem.skeleton, q, qd, x[c])
+    return ca.Function("forces", [x], [ca.vertcat(*forces)])
+
+
+def test_explicit_form_satisfies_the_implicit_residual():
+    """At states whose force states are the ones the contact's conditions give (points from
+    1 nm to 10 cm above the ground, sticking and sliding), the explicit form's xdot makes
+    every implicit residual vanish: the skeleton's rows to 1e-12 of the body weight's
+    moment, the muscles' and contact's to 1e-10; the friction solve converges everywhere."""
+    from mskbench.formulations.forms.builders import build_explicit, build_implicit
+    from mskbench.formulations.problems import gait2d
+
+    problem = gait2d.build()
+    fe, fi = build_explicit(problem), build_implicit(problem)
+    forces = _solved_forces(problem)
+    c = problem.contact_slice
+    rng = np.random.default_rng(7)
+    worst = np.zeros(3)
+    for _ in range(25):
+        x, _, u = random_point(problem, rng)
+        xc = x[c].reshape(4, 4)
+        xc[:, 1] = 10 ** rng.uniform(-9, -1, 4)
+        x[c] = xc.ravel()
+        xc[:, 2:] = np.asarray(forces(x)).reshape(4, 2)
+        x[c] = xc.ravel()
+        xdot, unconverged = fe.state_derivative_checked(x, u)
+        assert unconverged == 0
+        r = np.abs(fi.residual_value(x, xdot, u))
+        worst = np.maximum(worst, [r[:18].max(), r[18:50].max(), r[50:].max()])
+    print(worst)
+    assert worst[0] <= 1e-12 * 735.75 * 10 and worst[1] <= 1e-10 and worst[2] <= 1e-10, worst
+
+
+def test_prosthesis_removes_the_right_ankle_muscles_and_adds_the_spring():
+    """The prosthesis model: 13 muscles (no right gastrocnemius, soleus, tibialis anterior),
+    60 states, and the right ankle's passive moment -5000 q inside its range (plus the range
+    moments' smoothing, under 2 N m there: gait2dc's soft limits leak into the range)."""
+    from mskbench.formulations.problems import gait2d
+
+    p = gait2d.build(prosthesis=True)
+    assert p.n_muscles == 13 and p.n_states == 60
+    assert not {"R.Gastroc", "R.Soleus", "R.TibialisAnt"} & set(p.muscle_names)
+    q, qd = ca.SX.sym("q", 9), ca.SX.sym("qd", 9)
+    tau = ca.Function("tau", [q, qd], [ca.vertcat(*p.passive_torque(q, qd))])
+    for angle in (-0.2, 0.1, 0.3):
+        t = np.asarray(tau([0, 1, 0, 0, 0, angle, 0, 0, angle], np.zeros(9))).ravel()
+        assert abs(t[5] + 5000 * angle) < 2.0   # right: the spring
+        assert abs(t[8]) < 2.0                  # left: inside its range, only the smoothing
+
+
+# -- paper 000's tracking problem: its data and set-up ----------------------------------------
+def test_winter_data_and_the_symmetry_map():
+    """Winter's table as the problem reads it (50 samples, SDs floored at 2 deg and 2 % BW,
+    1.325 m/s, 1.1396 s), the left-right map an involution that swaps every side-specific
+    state, and a mirrored, shifted state meeting the half-cycle boundary exactly."""
+    from mskbench.formulations.ocp import gait_tracking as G
+
+    w = G.winter()
+    assert w.percent.shape == (50,) and (w.speed, w.duration) == (1.325, 1.1396)
+    assert min(w.sd["knee_angle_r"]) >= math.radians(2) - 1e-15 and min(w.sd["GRF_x_r"]) >= 0.02 - 1e-15
+    # the left leg's data is the right's half a cycle later (Winter's table, within 0.15 rad and 0.15 BW)
+    m0, _ = w.at(np.linspace(0, 0.48, 25))
+    m1, _ = w.at(np.linspace(0.5, 0.98, 25))
+    assert np.max(np.abs(m0[5:8] - m1[0:3])) < 0.15 and np.max(np.abs(m0[8:10] - m1[3:5])) < 0.15
+    ocp = G.tracking_problem()
+    model = ocp.metadata["model"]
+    S = ocp.metadata["symmetry"]
+    assert np.allclose(S @ S, np.eye(model.n_states))
+    names = model.state_names
+    for i, n in enumerate(names):
+        j = int(np.argmax(S[i]))
+        assert (names[j] == n) == (not any(k in n for k in ("_r", "_l", "R.", "L.", "Rheel", "Lheel", "Rtoe", "Ltoe")))
+    x0 = np.random.default_rng(3).normal(size=model.n_states)
+    x1 = S @ x0 + ocp.metadata["speed"] * ocp.tf * ocp.metadata["forward"]
+    assert np.allclose(np.asarray(ocp.boundary(x0, x1)).ravel(), 0.0)
+    with pytest.raises(ValueError, match="no mirror"):
+        G.symmetry_matrix(G.gait2d.build(prosthesis=True))
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda rows: [r[:-1] for r in rows], "missing column 'GRF_y_l_sd'"),
+    (lambda rows: rows[:1] + [[rows[1][0], "abc"] + rows[1][2:]] + rows[2:], "row 2, column 'hip_flexion_r_mean': 'abc'"),
+    (lambda rows: rows[:1] + [["nan"] + rows[1][1:]] + rows[2:], "row 2, column 'percent_cycle': nan is not finite"),
+    (lambda rows: rows[:1] + rows[2:3] + rows[1:2], "'percent_cycle' must increase"),
+    (lambda rows: rows[:2], "at least 2 sample rows"),
+    (lambda rows: rows[:1] + [rows[1][:2] + ["-0.1"] + rows[1][3:]] + rows[2:], "negative standard deviation"),
+])
+def test_a_malformed_tracking_file_is_refused_naming_file_and_column(tmp_path, edit, message):
+    """A tracking file (the documented CSV) is read; one broken in any of six ways is refused
+    in one line naming the file and the column or row."""
+    from mskbench.formulations.ocp import gait_tracking as G
+
+    w = G.winter()
+    header = ["percent_cycle"] + [f"{s}_{k}" for s in G.SIGNALS for k in ("mean", "sd")]
+    rows = [header] + [[str(p)] + [str(v) for s in G.SIGNALS for v in (w.mean[s][i], w.sd[s][i])]
+                       for i, p in enumerate(w.percent)]
+    good = tmp_path / "good.csv"
+    good.write_text("\n".join(",".join(r) for r in rows))
+    read = G.read_tracking(good)
+    assert np.allclose(read.mean["knee_angle_l"], w.mean["knee_angle_l"])
+    bad = tmp_path / "bad.csv"
+    bad.write_text("\n".join(",".join(r) for r in edit(rows)))
+    with pytest.raises(G.TrackingFileError) as err:
+        G.read_tracking(bad)
+    text = str(err.value)
+    assert str(bad) in text and message in text and "\n" not in text
+
+
+@pytest.mark.nightly
+def test_paper000_gait_experiment_shows_the_papers_pattern():
+    """Paper 000's experiment at a coarse mesh (25 intervals per half cycle, backward Euler):
+    the able-bodied model tracking Winter from the data, the prosthesis from its solution.
+    Both converge; with the prosthesis the tracking cost rises and the effort falls (three
+    muscles fewer, the denominator still 16), the right ankle nearly stops and the right hip
+    moves more, as in the paper's Fig. 6; the rows carry the paper's numbers beside ours."""
+    from mskbench.bench.studies import GaitTrackingStudy
+
+    study = GaitTrackingStudy(meshes=(25,), starts=("data",))
+    assert study.n_cases == 2
+    batches = list(study.run(log=print))
+    assert len(batches) == 2
+    cases = {}
+    for rows, series in batches:
+        values = {r.metric: r.value for r in rows}
+        cases[rows[0].params["scenario"]] = (rows[0].status, values, series)
+    (sa, able, able_series), (sp, pro, _) = cases["able_bodied"], cases["prosthesis"]
+    assert sa == "ok" and sp == "ok", (sa, sp)
+    assert pro["tracking"] > able["tracking"] and pro["effort"] < able["effort"]
+    assert pro["ankle_rom_r_deg"] < 0.5 * able["ankle_rom_r_deg"]
+    assert pro["hip_rom_r_deg"] > able["hip_rom_r_deg"]
+    assert (able["paper_objective"], pro["paper_objective"]) == (2.04, 2.78)
+    assert able["objective"] == pytest.approx(able["tracking"] + able["effort"], rel=1e-6)
+    signals = next(v for k, v in able_series.items() if k[1] == "signals")
+    assert np.asarray(signals).shape[0] == 10

@@ -34,7 +34,8 @@ from mskbench.formulations.collocation import SCHEMES
 from mskbench.formulations.mujoco.base import VARIANTS
 
 from ..methods import METHODS
-from ..studies import (ActivationCheckStudy, AdaptiveStudy, CostateStudy, Das3Study, KickStudy, LimitStudy,
+from ..studies import (ActivationCheckStudy, AdaptiveStudy, CostateStudy, Das3Study, GaitTrackingStudy, KickStudy,
+    LimitStudy,
     MocoComparisonStudy, MocoPeerTestStudy, PostOptimalityStudy, RedundancyStudy, ScalingStudy, SolverStudy,
     StiffnessStudy, Study, paper_configs)
 from ..sweeps import Sweep
@@ -219,6 +220,11 @@ def nightly() -> list[Item]:
     sweeps.append(PostOptimalityStudy("gait10dof18musc_redundancy", n_intervals=400))
     sweeps.append(LimitStudy("gait10dof18musc_redundancy", n_intervals=100))
     sweeps.append(KickStudy(grid_points=(10, 20, 40, 60, 100), repeats=3, compile="jit"))
+    # Paper 000's gait experiment: the able-bodied model from the data, standing, zeros and
+    # five random starts, the prosthesis from the able-bodied solution; BioMAC's backward
+    # Euler and the paper's midpoint rule, 50 intervals (minutes per solve).
+    sweeps.append(GaitTrackingStudy(schemes=("backward_euler", "midpoint"), meshes=(50,),
+                                    starts=("data", "standing", "zeros") + tuple(f"random{k}" for k in range(1, 6))))
     # The solver axis (issue 16): every solver and evaluation mode on the kick's NLPs at 60
     # points, and on the redundancy NLPs of the gait models (SPRAL took 600 s for 54
     # iterations on gait2392, so only MUMPS there).

@@ -10,7 +10,9 @@ The protocol is :mod:`bench.studies.base` (:class:`Study`). The studies:
   the static-vs-dynamic limit, and paper 002's time-optimal kick;
 - ``solvers.py`` — the NLP solvers and evaluation modes on the same NLPs;
 - ``moco.py`` — OpenSim Moco side by side, and OpenSim's activation dynamics checked;
-- ``das3.py`` — paper 000's own model against OpenSim, and its experiment the paper's way.
+- ``das3.py`` — paper 000's own model against OpenSim, and its experiment the paper's way;
+- ``gait.py`` — paper 000's gait optimal control: gait2d tracking Winter's gait, able-bodied
+  and with the prosthesis, per transcription, form, mesh and start.
 
 A study's rows have the store kind ``study:<kind>``; its report section
 (:data:`reports.sections.SECTIONS`) reads them.
@@ -18,6 +20,7 @@ A study's rows have the store kind ``study:<kind>``; its report section
 
 from .adaptive import AdaptiveStudy
 from .das3 import Das3Study
+from .gait import GaitTrackingStudy
 from .base import MultiProblemStudy, Study
 from .moco import ActivationCheckStudy, MocoComparisonStudy, MocoPeerTestStudy
 from .optimality import CostateStudy, KickStudy, LimitStudy, PostOptimalityStudy
@@ -26,7 +29,7 @@ from .scaling import ScalingStudy
 from .solvers import SolverStudy
 from .stiffness import StiffnessStudy
 
-__all__ = ["Study", "MultiProblemStudy", "AdaptiveStudy", "Das3Study", "ActivationCheckStudy", "MocoComparisonStudy",
+__all__ = ["Study", "MultiProblemStudy", "AdaptiveStudy", "Das3Study", "GaitTrackingStudy", "ActivationCheckStudy", "MocoComparisonStudy",
            "MocoPeerTestStudy", "CostateStudy", "KickStudy", "LimitStudy", "PostOptimalityStudy",
            "RedundancyConfig", "RedundancyStudy", "paper_configs", "ScalingStudy", "SolverStudy",
            "StiffnessStudy"]

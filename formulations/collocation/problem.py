@@ -12,6 +12,8 @@ point, e.g. inverse-dynamics torques and muscle-tendon lengths, ``n_data`` rows)
 - ``integrand(x, u, p) -> L`` (scalar); the cost is the integral of L over the time
   window plus ``terminal_cost(x_final, t_final)`` if given
 - ``path(x, u, p) -> g`` with ``path_lower <= g <= path_upper`` at every collocation point
+- ``boundary(x_first, x_last) -> b`` with ``boundary_lower <= b <= boundary_upper``, once
+  (periodicity, symmetry, a distance travelled)
 """
 
 from __future__ import annotations
@@ -65,6 +67,9 @@ class OptimalControlProblem:
     free_final_time : tuple (lower, upper) or None
     terminal_cost : casadi.Function or None
         ``terminal_cost(x_final, t_final) -> scalar``.
+    boundary : casadi.Function or None
+        ``boundary(x_first, x_last) -> b``, one constraint vector linking the ends.
+    boundary_lower, boundary_upper : arrays (n_boundary,), default 0 (equalities)
     ipopt_options : dict
         IPOPT settings this problem is known to need, measured (each with its reason in the
         problem's module); they override the transcription's defaults and are overridden
@@ -94,6 +99,9 @@ class OptimalControlProblem:
     n_data: int = 0
     free_final_time: tuple | None = None
     terminal_cost: ca.Function | None = None
+    boundary: ca.Function | None = None
+    boundary_lower: np.ndarray | None = None
+    boundary_upper: np.ndarray | None = None
     metadata: dict = field(default_factory=dict)
     ipopt_options: dict = field(default_factory=dict)
 
@@ -119,6 +127,13 @@ class OptimalControlProblem:
             ng = self.path.size1_out(0)
             set_("path_lower", _bounds("path_lower", self.path_lower, ng, 0.0))
             set_("path_upper", _bounds("path_upper", self.path_upper, ng, 0.0))
+        if self.boundary is not None:
+            if self.boundary.n_in() != 2 or any(self.boundary.size_in(i) != (nx, 1) for i in range(2)):
+                raise ValueError(f"OptimalControlProblem {self.name!r}: boundary must take (x_first, "
+                                 f"x_last), each of {nx} states")
+            nb = self.boundary.size1_out(0)
+            set_("boundary_lower", _bounds("boundary_lower", self.boundary_lower, nb, 0.0))
+            set_("boundary_upper", _bounds("boundary_upper", self.boundary_upper, nb, 0.0))
         if not self.tf > self.t0:
             raise ValueError(f"OptimalControlProblem {self.name!r}: tf ({self.tf}) must be after "
                              f"t0 ({self.t0})")
@@ -142,6 +157,10 @@ class OptimalControlProblem:
     @property
     def n_controls(self) -> int:
         return len(self.control_names)
+
+    @property
+    def n_boundary(self) -> int:
+        return 0 if self.boundary is None else self.boundary.size1_out(0)
 
     @property
     def n_path(self) -> int:

@@ -13,7 +13,8 @@ and of the constraint vector ``g``::
     g = [ vec(defects)   n_states x n_def    X @ A - h XD @ B = 0 (explicit form: XD is
                                              the dynamics evaluated at the points)
           vec(residual)  n_states x n_eval   implicit form only: f(x, xd, u, p) = 0
-          vec(path)      n_path   x n_eval   path_lower <= g <= path_upper ]
+          vec(path)      n_path   x n_eval   path_lower <= g <= path_upper
+          boundary       n_boundary          boundary_lower <= b(x_first, x_last) <= upper ]
 
 (:mod:`.schemes` defines the node sets and A, B, Ex, Eu for each scheme). The returned
 :class:`CollocationResult` keeps IPOPT's multipliers split the same way
@@ -243,6 +244,10 @@ def transcribe(problem: OptimalControlProblem, scheme: str = "lgr3",
         g_parts.append(ca.vec(path))
         lbg.append(np.tile(problem.path_lower, m.n_eval))
         ubg.append(np.tile(problem.path_upper, m.n_eval))
+    if problem.boundary is not None:
+        g_parts.append(problem.boundary(X[:, 0], X[:, -1]))
+        lbg.append(problem.boundary_lower)
+        ubg.append(problem.boundary_upper)
     L = _expanded(problem.integrand).map(m.n_eval)(XE, UE, P)
     J = h * ca.mtimes(L, ca.DM(m.w))
     if problem.terminal_cost is not None:
@@ -271,7 +276,8 @@ def transcribe(problem: OptimalControlProblem, scheme: str = "lgr3",
         slices_w[name], shapes_w[name], k = slice(k, k + size), shape, k + size
     slices_g, shapes_g, k = {}, {}, 0
     for name, shape in (("defects", (nx, m.n_def)), ("residual", (nx, m.n_eval) if implicit else None),
-                        ("path", (npth, m.n_eval) if npth else None)):
+                        ("path", (npth, m.n_eval) if npth else None),
+                        ("boundary", (problem.n_boundary,) if problem.n_boundary else None)):
         if shape is None:
             continue
         size = int(np.prod(shape))

@@ -354,12 +354,29 @@ def implicit_from_expressions(x, xdot, u, residual, *, name: str = "user",
 
 
 def build_explicit(problem: Problem) -> ExplicitForm:
+    """The explicit form of ``problem``.
+
+    With ground contact (:class:`~formulations.model.contact.GroundContact`), the contact
+    forces are solved from the contact's algebraic conditions at each state
+    (:meth:`~formulations.model.contact.GroundContact.explicit`) and drive the skeleton; the
+    force states then follow them, d/dt F(q, qd, pg), so that they equal the solved forces
+    along every exact solution (an index-reduced DAE: they never feed back)."""
     x, _, u = _symbols(problem)
     q, qd, ms = problem.split(x)
     lengths, velocities, _ = problem.path_kinematics(q, qd)
-    tau = problem.joint_torque(x)
+    contact_parts, unconverged = None, []
+    if problem.contact is not None:
+        c = problem.contact_slice
+        pgdots, forces, bad = problem.contact.explicit(problem.skeleton, q, qd, x[c])
+        solved = ca.vertcat(*[ca.vertcat(x[c][4 * i:4 * i + 2], f) for i, f in enumerate(forces)])
+        x_solved = ca.vertcat(x[:c.start], solved)
+        tau = problem.joint_torque(x_solved)
+        contact_parts = (c, pgdots, ca.vertcat(*forces))
+        unconverged.append(bad)
+    else:
+        tau = problem.joint_torque(x)
     qdd = ca.solve(problem.skeleton.mass_matrix(q), tau - problem.skeleton.bias(q, qd))
-    parts, guards, unconverged = [qd, qdd], [], []
+    parts, guards = [qd, qdd], []
     for i, (a, s, L, v) in enumerate(zip(problem.actuators, ms, lengths, velocities)):
         checked = getattr(a.muscle, "state_derivative_checked", None)
         if checked is not None:
@@ -370,6 +387,11 @@ def build_explicit(problem: Problem) -> ExplicitForm:
         parts.append(ca.vertcat(*d))
         guard = getattr(a.muscle, "explicit_guard_active", None)
         guards.append(guard(as_list(s), L) if guard is not None else 0)
+    if contact_parts is not None:
+        c, pgdots, forces = contact_parts
+        rates = ca.vertcat(*parts, *[ca.vertcat(v, 0, 0) for v in pgdots])
+        force_rates = ca.jtimes(forces, x, rates)
+        parts += [ca.vertcat(v, force_rates[2 * i:2 * i + 2]) for i, v in enumerate(pgdots)]
     return _explicit(problem.name, x, u, ca.vertcat(*parts), sum(guards), range(problem.n_dof),
                      problem, unconverged=sum(unconverged))
 

@@ -144,6 +144,54 @@ class GroundContact:
             out += [friction, normal, spring[0], spring[1]]
         return out
 
+    def explicit(self, skeleton, q, qd, xc):
+        """The contact as an explicit ODE: per point, the forces that solve the two algebraic
+        conditions at (q, qd, pg) and the contact point's velocity.
+
+        Returns (pgdot, forces, unconverged): pgdot and forces as lists of 2-vectors (m/s, BW),
+        ``unconverged`` the number of friction solves whose residual exceeds 1e-9 BW.
+
+        The normal condition gives Fy = lambda_y / (400 y) (defined for y > 0 only: the
+        contact point never enters the ground, and the explicit form has no value below it).
+        The spring-damper is linear in pgdot: pgdot = pdot + (F - R K e) / b - R Rdot^T (pg - p)
+        (e the deformation). With that, the friction condition is one equation in Fx,
+        h(Fx) = Fx - G(A + C Fx) / 2 = 0 with G(m) = sqrt((m - s)^2 + lambda_x) -
+        sqrt((m + s)^2 + lambda_x), s = c Fy, which is monotone (G' in [-2, 0], C >= -1) with
+        its root in [-s, s]: 50 bisections, then one Newton step, which also gives the exact
+        derivative of the root by the implicit function theorem.
+        """
+        pgdots, forces, bad = [], [], 0
+        for i, (pt, (p, R, pdot, Rdot)) in enumerate(zip(self.points, self._frames(skeleton, q, qd))):
+            pg = xc[4 * i:4 * i + 2]
+            kxx, kxy, kyy = pt.stiffness(self.bodyweight)
+            K = ca.vertcat(ca.horzcat(kxx, kxy), ca.horzcat(kxy, kyy))
+            b = pt.damping / self.bodyweight
+            e = R.T @ (pg - p) - ca.DM([pt.x, pt.y])
+            base = pdot - (R @ (K @ e)) / b - R @ (Rdot.T @ (pg - p))   # pgdot = base + F / b
+            fy = pt.lambda_y / (2.0 * NORMAL_SCALE * pg[1])
+            sl = pt.friction * fy
+            vy = base[1] + fy / b
+            A = sl * FRICTION_SCALE * base[0]
+            C = sl * FRICTION_SCALE / b - 1.0
+
+            def h(fx, sl=sl, A=A, C=C, lam=pt.lambda_x):
+                m = A + C * fx
+                return fx - 0.5 * (ca.sqrt((m - sl) ** 2 + lam) - ca.sqrt((m + sl) ** 2 + lam))
+
+            lo, hi = -sl, sl
+            for _ in range(50):
+                mid = 0.5 * (lo + hi)
+                positive = h(mid) > 0
+                lo, hi = ca.if_else(positive, lo, mid), ca.if_else(positive, mid, hi)
+            fx0 = 0.5 * (lo + hi)
+            fsym = ca.SX.sym("fx")
+            slope = ca.substitute(ca.jacobian(h(fsym), fsym), fsym, fx0)
+            fx = fx0 - h(fx0) / slope
+            bad = bad + (ca.fabs(h(fx)) > 1e-9)
+            forces.append(ca.vertcat(fx, fy))
+            pgdots.append(ca.vertcat(base[0] + fx / b, vy))
+        return pgdots, forces, bad
+
     def generalized_force(self, skeleton, q, xc):
         """BW sum_i J_i(q)^T F_i, with J_i the Jacobian of the foot's material point at pg_i
         (N or N m per coordinate)."""

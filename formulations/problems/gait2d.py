@@ -174,17 +174,24 @@ def passive_torque(par: dict | None = None, prosthesis: bool = False, air_drag: 
     return torque
 
 
-def contact(par: dict | None = None) -> GroundContact:
-    """Heel and toe points of each foot (sheet section 3)."""
+#: gait2dc's default smoothing of the normal and friction conditions (its ``Set Lambda``).
+SMOOTHING = 1e-6
+
+
+def contact(par: dict | None = None, smoothing: float = SMOOTHING) -> GroundContact:
+    """Heel and toe points of each foot (sheet section 3), the conditions smoothed by
+    ``smoothing`` (lambda_x = lambda_y, BW^2)."""
     par = par or parameters()
     points = tuple(ContactPoint(name=c["name"], body=FEET[int(c["segment"])], x=c["X"], y=c["Y"],
                                 k1=c["K1"], k2=c["K2"], angle=math.radians(c["A"]), damping=c["B"],
-                                friction=c["C"]) for c in par["contact_points"])
+                                friction=c["C"], lambda_x=smoothing, lambda_y=smoothing)
+                   for c in par["contact_points"])
     return GroundContact(points=points, bodyweight=body_mass(par) * par["general"]["Gravity"])
 
 
-def build(prosthesis: bool = False, air_drag: bool = False) -> Problem:
-    """gait2d (module docstring); ``prosthesis``: paper 000's below-knee prosthesis."""
+def build(prosthesis: bool = False, air_drag: bool = False, smoothing: float = SMOOTHING) -> Problem:
+    """gait2d (module docstring); ``prosthesis``: paper 000's below-knee prosthesis;
+    ``smoothing``: the contact conditions' lambda (gait2dc's default 1e-6)."""
     par = parameters()
     tree = skeleton(par)
     name = "gait2d_prosthesis" if prosthesis else "gait2d"
@@ -199,5 +206,5 @@ def build(prosthesis: bool = False, air_drag: bool = False) -> Problem:
         actuators=muscles(par, PROSTHESIS_REMOVED if prosthesis else ()),
         passive_torque=passive_torque(par, prosthesis, air_drag, tree),
         coordinate_bounds=COORDINATE_BOUNDS,
-        contact=contact(par),
+        contact=contact(par, smoothing),
     )

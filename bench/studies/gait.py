@@ -1,0 +1,167 @@
+"""Paper 000's gait optimal control as a study: gait2d tracking Winter's gait, able-bodied and
+with the below-knee prosthesis (:mod:`formulations.ocp.gait_tracking`), measured per
+transcription, form, mesh and start.
+
+Every solve is a case with rows ``converged``, ``iterations``, ``cpu_s`` (process time of
+the solve), ``build_s``, ``objective``, its ``tracking`` and ``effort`` terms beside paper
+000's (``paper_objective``, ``paper_tracking``, ``paper_effort``: 2.04 = 0.49 + 1.55
+able-bodied, 2.78 = 1.52 + 1.26 with the prosthesis), the mean |z| of the ten signals, the
+share of samples within half an SD of Winter's mean, and the right hip's and ankle's ranges
+of motion (deg); its series are the signals against Winter's mean and SD (the report's
+Fig. 6 analogue).
+
+Starts (``starts``):
+
+- ``data``: the tracked data itself (:func:`~formulations.ocp.gait_tracking.data_guess`);
+- ``standing``: standing still, every node the same posture, the periodicity unmet;
+- ``zeros``: every variable 0 (clipped into its bounds);
+- ``random<k>``: uniform within the states' bounds but the coordinates, which are the
+  standing posture plus up to 0.2 rad / 0.05 m of seeded noise (seed k);
+- and, always, the prosthesis hot-started from the able-bodied solution of the first start
+  at the same transcription, form and mesh (over the full cycle: the half-cycle solution and
+  its mirror image, on twice the intervals; its right ankle muscles' states and excitations
+  dropped), when both scenarios are asked for.
+
+A failed or unconverged solve is a case with its IPOPT status; a bug raises.
+"""
+
+from __future__ import annotations
+
+import traceback
+from dataclasses import dataclass
+
+import numpy as np
+
+from mskbench.formulations.collocation import CollocationSolver, InitialGuess
+from mskbench.formulations.ocp import gait_tracking as G
+
+from .base import Study, row
+
+PROBLEM = "gait2d_tracking"
+SCENARIOS = ("able_bodied", "prosthesis")
+
+
+def _start_guess(ocp, start: str) -> InitialGuess:
+    model = ocp.metadata["model"]
+    if start == "data":
+        t, X, U = G.data_guess(ocp)
+        return InitialGuess(t, X, U)
+    stand = G.standing_state(model)
+    if start == "standing":
+        return InitialGuess.constant(stand, np.full(model.n_muscles, 0.01))
+    if start == "zeros":
+        return InitialGuess.constant(np.zeros(model.n_states), np.zeros(model.n_muscles))
+    if start.startswith("random"):
+        rng = np.random.default_rng(int(start[len("random"):]))
+        k = 11
+        t = np.linspace(ocp.t0, ocp.tf, k)
+        X = rng.uniform(ocp.state_lower, ocp.state_upper, (k, ocp.n_states)).T
+        n = model.n_dof
+        X[:n] = stand[:n, None] + rng.uniform(-1, 1, (n, k)) * np.where(np.arange(n) < 2, 0.05, 0.2)[:, None]
+        X[0] = ocp.metadata["speed"] * t
+        return InitialGuess(t, X, rng.uniform(0, 1, (model.n_muscles, k)))
+    raise ValueError(f"unknown start {start!r}: data, standing, zeros or random<seed>")
+
+
+def _without_ankle_muscles(able_ocp, prosthesis_ocp, result) -> InitialGuess:
+    """The able-bodied solution as a guess for the prosthesis: over the full cycle (a
+    half-cycle solution and its mirror image), the states and excitations of the muscles the
+    prosthesis keeps."""
+    t, X, U = result.tx, result.X, np.vstack([np.interp(result.tx, result.tu, r) for r in result.U])
+    if able_ocp.metadata["cycle"] == "half" and prosthesis_ocp.metadata["cycle"] == "full":
+        t, X, U = G.full_cycle(able_ocp, result.tx, result.X, result.tu, result.U)
+    names = list(able_ocp.state_names)
+    keep = [names.index(n) for n in prosthesis_ocp.state_names]
+    controls = list(able_ocp.control_names)
+    ukeep = [controls.index(n) for n in prosthesis_ocp.control_names]
+    return InitialGuess(t, X[keep], U[ukeep])
+
+
+@dataclass(frozen=True)
+class GaitTrackingStudy(Study):
+    """Paper 000's gait experiment over transcriptions, forms, meshes and starts (module
+    docstring)."""
+
+    kind = "gait_tracking"  # its rows are of kind study:gait_tracking
+    scenarios: tuple = SCENARIOS
+    schemes: tuple = ("backward_euler",)
+    forms: tuple = ("implicit",)
+    meshes: tuple = (50,)
+    starts: tuple = ("data",)
+    time_limit: float = 1800.0
+    problem: str = PROBLEM
+
+    @property
+    def n_cases(self) -> int:
+        able = "able_bodied" in self.scenarios
+        per = len(self.starts) * able + ("prosthesis" in self.scenarios) * (1 if able else len(self.starts))
+        return len(self.schemes) * len(self.forms) * len(self.meshes) * per
+
+    @property
+    def title(self) -> str:
+        return (f"gait tracking (paper 000, Fig. 6): {'/'.join(self.scenarios)} x {len(self.schemes)} "
+                f"transcriptions x {len(self.forms)} forms x meshes {self.meshes} x starts {self.starts}")
+
+    def _solve(self, cid, scenario, ocp, scheme, form, n, start, guess, log):
+        params = {"scenario": scenario, "scheme": scheme, "form_of_dynamics": form, "n_intervals": n,
+                  "start": start, "cycle": ocp.metadata["cycle"], "speed_m_s": ocp.metadata["speed"],
+                  "duration_s": ocp.metadata["duration"], "ipopt_options": G.IPOPT}
+        try:
+            solver = CollocationSolver(ocp, scheme, n, ipopt=G.IPOPT, time_limit=self.time_limit)
+            res = solver.solve(guess)
+            ev = G.evaluate(ocp, res)
+        except Exception as exc:
+            return None, [row(cid, self.problem, form, scheme, params, "converged", None, status="failed",
+                              message=f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}")], {}
+        st, msg = res.status, res.return_status
+        paper = G.PAPER[scenario]
+        values = (("converged", float(res.success), "1"), ("iterations", res.iterations, "1"),
+                  ("cpu_s", res.cpu_s, "s"), ("build_s", solver.build_s, "s"), ("objective", res.objective, "1"),
+                  ("tracking", ev["tracking"], "1"), ("effort", ev["effort"], "1"),
+                  ("paper_objective", paper[0], "1"), ("paper_tracking", paper[1], "1"),
+                  ("paper_effort", paper[2], "1"), ("mean_abs_z", ev["mean_abs_z"], "SD"),
+                  ("within_half_sd", ev["within_half_sd"], "1"), ("hip_rom_r_deg", ev["hip_rom_r_deg"], "deg"),
+                  ("ankle_rom_r_deg", ev["ankle_rom_r_deg"], "deg"), ("n_variables", res.n_variables, "1"))
+        rows = [row(cid, self.problem, form, scheme, params, m, v, u, status=st, message=msg) for m, v, u in values]
+        log(f"  {cid}: {st} ({msg}), objective {res.objective:.3f} = {ev['tracking']:.3f} tracking + "
+            f"{ev['effort']:.3f} effort (paper {paper[0]} = {paper[1]} + {paper[2]}), {res.iterations} iterations, "
+            f"cpu {res.cpu_s:.1f} s")
+        series = {(cid, "time"): ev["time"], (cid, "signals"): ev["signals"], (cid, "winter_mean"): ev["mean"],
+                  (cid, "winter_sd"): ev["sd"]}
+        return res, rows, series
+
+    def run(self, data_dir=None, cache_dir=None, log=print):
+        for scheme in self.schemes:
+            for form in self.forms:
+                able = G.tracking_problem(form=form) if "able_bodied" in self.scenarios else None
+                prost = G.tracking_problem(prosthesis=True, form=form) if "prosthesis" in self.scenarios else None
+                for n in self.meshes:
+                    for start in self.starts:
+                        base = f"{self.problem}/{form}/{scheme}/N={n}"
+                        solved = None
+                        if able is not None:
+                            cid = f"{base}/able_bodied/{start}"
+                            solved, rows, series = self._solve(cid, "able_bodied", able, scheme, form, n, start,
+                                                               _start_guess(able, start), log)
+                            yield rows, series
+                        if prost is None:
+                            continue
+                        if able is not None:
+                            if start != self.starts[0]:
+                                continue  # one hot start per mesh: from the first start's solution
+                            how = "able_bodied_solution"
+                            if solved is None:
+                                cid = f"{base}/prosthesis/{how}"
+                                yield [row(cid, self.problem, form, scheme, {"scenario": "prosthesis", "start": how},
+                                           "converged", None, status="failed",
+                                           message="the able-bodied solve it starts from failed")], {}
+                                continue
+                            guess = _without_ankle_muscles(able, prost, solved)
+                        else:
+                            guess, how = _start_guess(prost, start), start
+                        # the full cycle at the half cycle's resolution: twice the intervals
+                        n_full = 2 * n if prost.metadata["cycle"] == "full" and able is not None and \
+                            able.metadata["cycle"] == "half" else n
+                        cid = f"{base}/prosthesis/{how}"
+                        _, rows, series = self._solve(cid, "prosthesis", prost, scheme, form, n_full, how, guess, log)
+                        yield rows, series

@@ -1,0 +1,91 @@
+"""Report section: paper 000's gait optimal control (rows of kind ``study:gait_tracking``): every
+solve beside the paper's costs, and a Fig. 6 analogue (the ten tracked signals against
+Winter's mean and SD) for the best able-bodied and prosthesis solutions."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .format import number as _num  # noqa: E402
+from .format import table as html_table  # noqa: E402
+from .format import text as _e  # noqa: E402
+
+SIGNALS = ("hip_flexion_r", "knee_angle_r", "ankle_angle_r", "GRF_x_r", "GRF_y_r",
+           "hip_flexion_l", "knee_angle_l", "ankle_angle_l", "GRF_x_l", "GRF_y_l")
+
+
+def _best(t, scenario):
+    """The converged solve of ``scenario`` with the lowest objective (None if there is none)."""
+    ok = t[(t["status"] == "ok") & t["params"].map(lambda p: p.get("scenario") == scenario)]
+    if "objective" not in ok or ok["objective"].isna().all():
+        return None
+    return ok.loc[ok["objective"].idxmin()]
+
+
+def _figure(series, picks, png) -> str:
+    fig, axes = plt.subplots(2, 5, figsize=(15, 5.2), layout="constrained", sharex=True)
+    colours = {"able_bodied": "k", "prosthesis": "tab:blue"}
+    shaded = False
+    for scenario, r in picks:
+        cid = r["case_id"]
+        if (cid, "signals") not in series:
+            continue
+        t = np.asarray(series[(cid, "time")])
+        frac = 100 * t / float(r["params"].get("duration_s", 1.0))
+        s, m, sd = (np.asarray(series[(cid, k)]) for k in ("signals", "winter_mean", "winter_sd"))
+        for i, ax in enumerate(axes.ravel()):
+            scale = np.degrees(1.0) if "GRF" not in SIGNALS[i] else 1.0
+            if not shaded:
+                ax.fill_between(frac, scale * (m[i] - sd[i]), scale * (m[i] + sd[i]), color="0.85", lw=0)
+            ax.plot(frac, scale * s[i], color=colours[scenario], label=scenario.replace("_", "-"))
+            ax.set_title(SIGNALS[i].replace("_", " "), fontsize=9)
+        shaded = True
+    for i, ax in enumerate(axes.ravel()):
+        ax.set_ylabel("BW" if "GRF" in SIGNALS[i] else "deg", fontsize=8)
+        ax.grid(alpha=0.3)
+    for ax in axes[1]:
+        ax.set_xlabel("% of the gait cycle")
+    axes[0, 0].legend(fontsize=7)
+    return (f"<figure><img alt='gait tracking: signals against Winter' src='{png(fig)}'><figcaption>"
+            "Paper 000 Fig. 6 analogue: the tracked angles (deg) and ground reaction forces (body "
+            "weights) of the best converged solves, Winter's mean &plusmn; SD shaded.</figcaption></figure>")
+
+
+def gait_section(ctx) -> str:
+    """Every gait tracking solve beside paper 000's costs; the Fig. 6 analogue."""
+    t = ctx.of_kind("study:gait_tracking")
+    if t.empty:
+        return ""
+    rows = []
+    for r in t.itertuples(index=False):
+        d = r._asdict()
+        p = d["params"]
+        paper = (f"{d.get('paper_objective'):.2f} = {d.get('paper_tracking'):.2f} + {d.get('paper_effort'):.2f}"
+                 if d.get("paper_objective") is not None and d.get("paper_objective") == d.get("paper_objective")
+                 else "—")
+        rows.append([_e(p.get("scenario")), _e(p.get("scheme")), _e(p.get("form_of_dynamics")),
+                     _e(p.get("n_intervals")), _e(p.get("start")), _e(d["status"]),
+                     _num(d.get("iterations"), "{:.0f}"), _num(d.get("cpu_s"), "{:.1f}"),
+                     _num(d.get("objective"), "{:.3f}"), _num(d.get("tracking"), "{:.3f}"),
+                     _num(d.get("effort"), "{:.3f}"), _e(paper), _num(d.get("mean_abs_z"), "{:.2f}"),
+                     _num(d.get("within_half_sd"), "{:.2f}"), _num(d.get("hip_rom_r_deg"), "{:.1f}"),
+                     _num(d.get("ankle_rom_r_deg"), "{:.1f}"), _e(d["message"] if d["status"] != "ok" else "")])
+    parts = ["<p>gait2d (paper 000's model as gait2dc: 9 DOF, 16 muscles, heel and toe contact with "
+             "four states per point) tracking Winter's normal gait at 1.325 m/s over 1.1396 s: the "
+             "able-bodied model over a half cycle with left-right symmetry, the prosthesis (right ankle "
+             "muscles removed, a 5 kN m/rad ankle spring) over the full cycle. Cost: paper 000 eq. 20 "
+             "(tracking in SDs, effort W/16 &Sigma; u<sup>2</sup>, W = 100). The paper ran 1.1 m/s and "
+             "1.28 s on gait2d with a different contact model, so its costs are a pattern to compare "
+             "with (tracking up and effort down with the prosthesis, the ankle locked, the hip moving "
+             "more), not a number to equal.</p>",
+             html_table(["scenario", "transcription", "form", "N", "start", "status", "iterations", "CPU (s)",
+                         "objective", "tracking", "effort", "paper", "mean |z|", "within SD/2", "R hip ROM (deg)",
+                         "R ankle ROM (deg)", "message"], rows, left=(0, 1, 2, 4, 5, -1))]
+    picks = [(s, r) for s in ("able_bodied", "prosthesis") if (r := _best(t, s)) is not None]
+    if picks and ctx.png is not None:
+        parts.append(_figure(ctx.series(), picks, ctx.png))
+    return "".join(parts)
