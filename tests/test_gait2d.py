@@ -522,28 +522,37 @@ def test_a_malformed_tracking_file_is_refused_naming_file_and_column(tmp_path, e
 
 
 @pytest.mark.nightly
-def test_paper000_gait_experiment_shows_the_papers_pattern():
-    """Paper 000's experiment at a coarse mesh (25 intervals per half cycle, backward Euler):
-    the able-bodied model tracking Winter from the data, the prosthesis from its solution.
-    Both converge; with the prosthesis the tracking cost rises and the effort falls (three
-    muscles fewer, the denominator still 16), the right ankle nearly stops and the right hip
-    moves more, as in the paper's Fig. 6; the rows carry the paper's numbers beside ours."""
+def test_paper000_gait_experiment_able_bodied_tracks_winter(tmp_path):
+    """Paper 000's experiment on the able-bodied model at a coarse mesh (25 intervals per half
+    cycle, backward Euler, from the data): it converges, to a cost of the paper's size (2.04
+    there; 1.83 = 0.56 tracking + 1.28 effort measured here), split into its terms, with the
+    signals on average within one SD of Winter's mean; its rows carry the paper's numbers
+    and the report's gait section shows the solve and the Fig. 6 analogue. (The prosthesis
+    solve, 1191 iterations and 16 CPU minutes at 100 intervals, runs in the nightly suite;
+    docs/results/2026-12-24-gait2d.md.)"""
+    from mskbench.bench.harness.executor import study_kind
+    from mskbench.bench.results.store import ResultsStore
     from mskbench.bench.studies import GaitTrackingStudy
+    from mskbench.reports import render_report
 
-    study = GaitTrackingStudy(meshes=(25,), starts=("data",))
-    assert study.n_cases == 2
+    study = GaitTrackingStudy(scenarios=("able_bodied",), meshes=(25,), starts=("data",), time_limit=900.0)
+    assert study.n_cases == 1
     batches = list(study.run(log=print))
-    assert len(batches) == 2
-    cases = {}
-    for rows, series in batches:
-        values = {r.metric: r.value for r in rows}
-        cases[rows[0].params["scenario"]] = (rows[0].status, values, series)
-    (sa, able, able_series), (sp, pro, _) = cases["able_bodied"], cases["prosthesis"]
-    assert sa == "ok" and sp == "ok", (sa, sp)
-    assert pro["tracking"] > able["tracking"] and pro["effort"] < able["effort"]
-    assert pro["ankle_rom_r_deg"] < 0.5 * able["ankle_rom_r_deg"]
-    assert pro["hip_rom_r_deg"] > able["hip_rom_r_deg"]
-    assert (able["paper_objective"], pro["paper_objective"]) == (2.04, 2.78)
-    assert able["objective"] == pytest.approx(able["tracking"] + able["effort"], rel=1e-6)
-    signals = next(v for k, v in able_series.items() if k[1] == "signals")
-    assert np.asarray(signals).shape[0] == 10
+    assert len(batches) == 1
+    rows, series = batches[0]
+    values = {r.metric: r.value for r in rows}
+    assert rows[0].status == "ok", rows[0].message
+    assert values["objective"] == pytest.approx(values["tracking"] + values["effort"], rel=1e-6)
+    assert 0.5 < values["objective"] < 4.0 and values["paper_objective"] == 2.04
+    assert values["mean_abs_z"] < 1.0 and values["within_half_sd"] > 0.3
+    assert values["ankle_rom_r_deg"] > 10 and values["hip_rom_r_deg"] > 25
+    signals = next(v for k, v in series.items() if k[1] == "signals")
+    assert np.asarray(signals).shape == (10, 25)
+    with ResultsStore(tmp_path / "r.sqlite") as store:
+        run = store.begin_run("nightly", git_commit=None, machine={}, versions={})
+        for r in rows:
+            r.kind = study_kind(study)
+        store.add_case(run, rows, series)
+        html = render_report(store, run)
+    sec = html[html.index("id='gait'"):]
+    assert sec.count("2.04 = 0.49 + 1.55") == 1 and "Fig. 6 analogue" in sec and "<img" in sec

@@ -64,8 +64,16 @@ def _problems() -> None:
         print(f"  {name:28s} {trial.description if trial else 'synthesised from kick_compliant; no data needed'}")
 
 
+def _gait() -> None:
+    print("gait optimal control (paper 000, section 4.3; GaitTrackingStudy, nightly suite):")
+    print(f"  {'gait2d_tracking':28s} gait2d (9 dof, 16 muscles, heel and toe contact, 66 states) tracking "
+          f"Winter's normal gait; scenarios: able_bodied (half cycle, left-right symmetry), prosthesis "
+          f"(right ankle muscles removed, 5 kN m/rad ankle spring: 13 muscles, 60 states, full cycle)")
+
+
 def run(args) -> int:
     _problems()
+    _gait()
     print("transcriptions:", ", ".join(SCHEMES))
     print("forms:")
     for name in FORMS:

@@ -15,6 +15,12 @@
   about 40 minutes on 2 cores; the MyoSuite models add hours (each MuJoCo sweep from
   10 us steps 755 000 times per repeat): run them by ``--problem`` where time is short.
 
+The nightly suite also runs paper 000's gait optimal control (gait2d tracking Winter's
+gait, able-bodied from eight starts and the prosthesis from the able-bodied solution, on
+backward Euler and the midpoint rule at 50 intervals; minutes per solve). The quick suite
+does not: its coarsest mesh that converges (25 intervals) takes about 1300 iterations, two
+minutes, against its 20 s budget for the study.
+
 Both suites end with muscle redundancy studies (paper 001): ``quick`` on
 ``kick_redundancy`` (50 and 100 intervals), ``nightly`` on ``kick_redundancy`` and the
 OpenSim gait models (100 and 200 intervals; these need ``--data``/``MSKBENCH_DATA`` and

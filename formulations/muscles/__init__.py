@@ -4,6 +4,8 @@ CasADi-differentiable functions (see :mod:`formulations.muscles.base` for the co
 - :mod:`~formulations.muscles.degroote2016` — De Groote et al. 2016, published curves.
 - :mod:`~formulations.muscles.opensim_dgf2016` — the same family with OpenSim 4.6's constants.
 - :mod:`~formulations.muscles.spagele` — Spägele's model as in Stelzer & von Stryk (paper 002).
+- :mod:`~formulations.muscles.das3_muscle` — DAS3's muscle (paper 000's shoulder model).
+- :mod:`~formulations.muscles.gait2dc_muscle` — gait2dc's muscle (paper 000's gait model).
 """
 
 from .base import MuscleModel
@@ -18,6 +20,8 @@ MUSCLE_MODELS = {
     "spagele": "Spägele 1998 muscle of Stelzer & von Stryk (rigid tendon, calcium dynamics)",
     "das3": "DAS3's muscle as paper 000 ran it (das3_mex_template.c): projected CE state, Hill/Katz "
             "force-velocity, first-order activation",
+    "gait2dc": "gait2dc's muscle as paper 000's gait model runs it (gait2dc.c): CE length state, per-muscle "
+               "force-length width, Hill/eccentric force-velocity, first-order activation",
 }
 
 __all__ = [
