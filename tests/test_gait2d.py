@@ -556,3 +556,38 @@ def test_paper000_gait_experiment_able_bodied_tracks_winter(tmp_path):
         html = render_report(store, run)
     sec = html[html.index("id='gait'"):]
     assert sec.count("2.04 = 0.49 + 1.55") == 1 and "Fig. 6 analogue" in sec and "<img" in sec
+
+
+def test_every_start_of_the_gait_study_is_a_guess_of_the_problems_size():
+    """The study's starts (the data, standing, zeros, seeded random) and the prosthesis's hot
+    start from an able-bodied trajectory: each the problem's size, finite, the standing one
+    with its contact equations met, the random ones reproducible and distinct."""
+    from mskbench.bench.studies.gait import _start_guess, _without_ankle_muscles
+    from mskbench.formulations.forms.builders import build_implicit
+    from mskbench.formulations.ocp import gait_tracking as G
+
+    able, pro = G.tracking_problem(), G.tracking_problem(prosthesis=True)
+    for start in ("data", "standing", "zeros", "random1", "random2"):
+        g = _start_guess(able, start)
+        x, u = g.states_at(np.linspace(0, able.tf, 7)), g.controls_at(np.linspace(0, able.tf, 7))
+        assert x.shape == (66, 7) and u.shape == (16, 7) and np.all(np.isfinite(x)), start
+    assert np.allclose(_start_guess(able, "random1").x, _start_guess(able, "random1").x)
+    assert not np.allclose(_start_guess(able, "random1").x, _start_guess(able, "random2").x)
+    model = able.metadata["model"]
+    stand = G.standing_state(model)
+    r = build_implicit(model).residual_value(stand, np.zeros(66), np.full(16, 0.01))
+    assert np.max(np.abs(r[model.contact_slice])) < 1e-6   # each point carries BW/4, consistently
+    with pytest.raises(ValueError, match="unknown start"):
+        _start_guess(able, "sideways")
+
+    class Half:  # an able-bodied "solution": the data guess on the nodes
+        tx, X, U = G.data_guess(able, np.linspace(0, able.tf, 11))
+        tu = tx
+
+    guess = _without_ankle_muscles(able, pro, Half)
+    assert guess.x.shape == (60, 21) and guess.u.shape == (13, 21)
+    assert guess.t[-1] == pytest.approx(2 * able.tf)
+    # the second half is the first one mirrored and moved forward by v T/2
+    names = list(pro.state_names)
+    k_r, k_l = names.index("q_hip_flexion_r"), names.index("q_hip_flexion_l")
+    assert guess.x[k_r, 10:].tolist() == pytest.approx(guess.x[k_l, 0:11].tolist())

@@ -239,12 +239,15 @@ def standing_state(model) -> np.ndarray:
     fy = 1.0 / n
     kyy = model.contact.points[0].stiffness(model.contact.bodyweight)[2]
     seg = gait2d.parameters()["segments"]
-    hip = seg["Thigh"]["length"] + seg["Shank"]["length"] + seg["Foot"]["ankle_height"] - fy / kyy
+    lam = np.array([p.lambda_y for p in model.contact.points])
+    height = lam / (2 * 200.0 * fy)   # the contact point's height under that force
+    # the foot's points sit fy / k below the contact points: the spring carries fy
+    hip = (seg["Thigh"]["length"] + seg["Shank"]["length"] + seg["Foot"]["ankle_height"] + height[0]
+           - fy / kyy)
     x = model.initial_state([0.0, hip] + [0.0] * (model.n_dof - 2), activation=0.01)
     c = model.contact_slice
     xc = x[c].reshape(n, 4)
-    lam = np.array([p.lambda_y for p in model.contact.points])
-    xc[:, 1] = lam / (2 * 200.0 * fy)
+    xc[:, 1] = height
     xc[:, 2], xc[:, 3] = 0.0, fy
     x[c] = xc.ravel()
     return x
