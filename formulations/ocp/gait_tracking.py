@@ -148,8 +148,6 @@ def mirror_name(name: str) -> str:
     for a, b in (("_r", "_l"), ("_l", "_r")):
         if name.endswith(a):
             return name[:-len(a)] + b
-        if f"{a}." in name:
-            return name.replace(f"{a}.", f"{b}.")
     for a, b in (("R.", "L."), ("L.", "R."), ("Rheel", "Lheel"), ("Lheel", "Rheel"), ("Rtoe", "Ltoe"),
                  ("Ltoe", "Rtoe")):
         if name.startswith(a):
@@ -336,14 +334,11 @@ def data_guess(ocp: OptimalControlProblem, times=None) -> tuple[np.ndarray, np.n
     model, tracking = meta["model"], meta["tracking"]
     times = np.linspace(ocp.t0, ocp.tf, 51) if times is None else np.asarray(times, float)
     mean, _ = tracking.at(times / meta["duration"])
-    names = model.state_names
-    idx = {n: i for i, n in enumerate(names)}
     n = model.n_dof
     Q = np.zeros((n, times.size))
     Q[0] = meta["speed"] * times
-    for k, s in enumerate(("hip_flexion_r", "knee_angle_r", "ankle_angle_r")):
-        Q[3 + k] = mean[k]
-        Q[6 + k] = mean[5 + k]
+    Q[3:6] = mean[0:3]   # right hip, knee, ankle (SIGNALS order)
+    Q[6:9] = mean[5:8]   # left
     points = model.contact.points
     qs = ca.SX.sym("q", n)
     Rs, ps = model.skeleton.poses(qs)
@@ -358,9 +353,8 @@ def data_guess(ocp: OptimalControlProblem, times=None) -> tuple[np.ndarray, np.n
         c = model.contact_slice
         xc = x[c].reshape(len(points), 4)
         down = xc[:, 1] <= 0.01
-        for side, cols in ((0, [3, 4]), (1, [8, 9])):
-            mine = np.array([p.body == points[0].body for p in points]) if side == 0 else \
-                np.array([p.body != points[0].body for p in points])
+        for foot, cols in ((points[0].body, [3, 4]), (None, [8, 9])):
+            mine = np.array([(p.body == points[0].body) == (foot is not None) for p in points])
             share = down & mine
             if share.any():
                 xc[share, 3] = max(mean[cols[1], j], 0.01) / share.sum()
