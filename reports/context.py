@@ -75,6 +75,9 @@ def case_table(df: pd.DataFrame) -> pd.DataFrame:
         rec[r.metric] = r.value
         if r.message and r.status == "ok" and r.metric.startswith("gflops_"):  # a kernel's bound
             rec[f"{r.metric}_message"] = r.message
+        if r.metric.startswith("replay_") and r.metric.endswith("_certified"):  # a solve's replay
+            rec[r.metric.replace("_certified", "_status")] = r.status
+            rec[r.metric.replace("_certified", "_message")] = r.message
         if r.metric == "verdict":  # a check's verdict: its reason is the row's message
             rec["verdict_reason"] = r.message
     table = pd.DataFrame(list(records.values()))

@@ -55,6 +55,42 @@ def _figure(series, picks, png) -> str:
             "weights) of the best converged solves, Winter's mean &plusmn; SD shaded.</figcaption></figure>")
 
 
+REPLAY_COLUMNS = ("replay_local_max_deg", "replay_local_median_deg", "replay_local_max_mm",
+                  "replay_local_certified", "replay_open_loop_departure_s", "replay_open_loop_max_deg",
+                  "replay_open_loop_certified")
+
+
+def _consistency_table(t) -> str:
+    """The solves' dynamic consistency: their excitations replayed by a certified simulation."""
+    if not any(c in t for c in REPLAY_COLUMNS):
+        return ""
+    rows = []
+    for r in t.itertuples(index=False):
+        d = r._asdict()
+        if all(d.get(c) is None or d.get(c) != d.get(c) for c in REPLAY_COLUMNS):
+            continue
+        p = d["params"]
+        cert = [{1.0: "yes", 0.0: "no"}.get(d.get(c), "—") for c in ("replay_local_certified",
+                                                                        "replay_open_loop_certified")]
+        rows.append([_e(p.get("scenario")), _e(p.get("scheme")), _e(p.get("form_of_dynamics")),
+                     _e(p.get("n_intervals")), _e(p.get("start")), _num(d.get("replay_local_median_deg"), "{:.2f}"),
+                     _num(d.get("replay_local_max_deg"), "{:.2f}"), _num(d.get("replay_local_max_mm"), "{:.2f}"),
+                     _e(cert[0]), _num(d.get("replay_open_loop_departure_s"), "{:.3f}"),
+                     _num(d.get("replay_open_loop_max_deg"), "{:.1f}"), _e(cert[1]),
+                     _e("; ".join(d.get(f"replay_{m}_message") or "" for m in ("local", "open_loop")
+                                  if d.get(f"replay_{m}_status") not in (None, "ok")))])
+    if not rows:
+        return ""
+    return ("<p>Dynamic consistency: each converged solve's excitations replayed through the model by "
+            "a certified simulation (two stiff solvers agreeing). Local: every mesh interval from the "
+            "solution's state, the error at its end (the transcription's local error). Open loop: the "
+            "whole window from the first state; gait is unstable without feedback, so it departs "
+            "(the time the coordinates first differ by 5 deg) whatever the mesh.</p>"
+            + html_table(["scenario", "transcription", "form", "N", "start", "local median (deg)",
+                          "local max (deg)", "local max (mm)", "certified", "open loop departs (s)",
+                          "open loop max (deg)", "certified", "message"], rows, left=(0, 1, 2, 4, -1)))
+
+
 def gait_section(ctx) -> str:
     """Every gait tracking solve beside paper 000's costs; the Fig. 6 analogue."""
     t = ctx.of_kind("study:gait_tracking")
@@ -85,6 +121,7 @@ def gait_section(ctx) -> str:
              html_table(["scenario", "transcription", "form", "N", "start", "status", "iterations", "CPU (s)",
                          "objective", "tracking", "effort", "paper", "mean |z|", "within SD/2", "R hip ROM (deg)",
                          "R ankle ROM (deg)", "message"], rows, left=(0, 1, 2, 4, 5, -1))]
+    parts.append(_consistency_table(t))
     picks = [(s, r) for s in ("able_bodied", "prosthesis") if (r := _best(t, s)) is not None]
     if picks and ctx.png is not None:
         parts.append(_figure(ctx.series(), picks, ctx.png))

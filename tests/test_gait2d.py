@@ -546,6 +546,9 @@ def test_paper000_gait_experiment_able_bodied_tracks_winter(tmp_path):
     assert 0.5 < values["objective"] < 4.0 and values["paper_objective"] == 2.04
     assert values["mean_abs_z"] < 1.0 and values["within_half_sd"] > 0.3
     assert values["ankle_rom_r_deg"] > 10 and values["hip_rom_r_deg"] > 25
+    assert values["replay_local_certified"] == 1.0
+    assert 0.05 < values["replay_local_median_deg"] < 3.0 and values["replay_local_max_deg"] < 6.0
+    assert np.asarray(series[(rows[0].case_id, "replay_local_deg")]).shape == (25,)
     signals = next(v for k, v in series.items() if k[1] == "signals")
     assert np.asarray(signals).shape == (10, 25)
     with ResultsStore(tmp_path / "r.sqlite") as store:
@@ -556,6 +559,7 @@ def test_paper000_gait_experiment_able_bodied_tracks_winter(tmp_path):
         html = render_report(store, run)
     sec = html[html.index("id='gait'"):]
     assert sec.count("2.04 = 0.49 + 1.55") == 1 and "Fig. 6 analogue" in sec and "<img" in sec
+    assert "Dynamic consistency" in sec
 
 
 def test_every_start_of_the_gait_study_is_a_guess_of_the_problems_size():

@@ -22,6 +22,14 @@ Starts (``starts``):
   its mirror image, on twice the intervals; its right ankle muscles' states and excitations
   dropped), when both scenarios are asked for.
 
+Dynamic consistency (``replays``): every converged solve's excitations replayed through the
+model by a certified forward simulation (:mod:`reference.consistency`):
+``local`` (each interval from the solution's state; rows ``replay_local_max_deg``,
+``replay_local_median_deg``, ``replay_local_max_mm``) and ``open_loop`` (the whole window
+from its first state; ``replay_open_loop_departure_s``, the time the coordinates first
+leave the solution by 5 deg, and ``replay_open_loop_max_deg``), each with ``_certified`` and
+``_cpu_s`` rows and its per-interval errors as a series.
+
 A failed or unconverged solve is a case with its IPOPT status; a bug raises.
 """
 
@@ -31,9 +39,11 @@ import traceback
 from dataclasses import dataclass
 
 import numpy as np
-
 from mskbench.formulations.collocation import CollocationSolver, InitialGuess
+from mskbench.formulations.forms.builders import build_explicit, build_implicit
 from mskbench.formulations.ocp import gait_tracking as G
+from mskbench.reference.consistency import MODES as REPLAY_MODES
+from mskbench.reference.consistency import replay
 
 from .base import Study, row
 
@@ -89,7 +99,13 @@ class GaitTrackingStudy(Study):
     meshes: tuple = (50,)
     starts: tuple = ("data",)
     time_limit: float = 1800.0
+    replays: tuple = ("local",)
     problem: str = PROBLEM
+
+    def __post_init__(self):
+        bad = [m for m in self.replays if m not in REPLAY_MODES]
+        if bad:
+            raise ValueError(f"GaitTrackingStudy replays must be among {REPLAY_MODES}, got {bad}")
 
     @property
     def n_cases(self) -> int:
@@ -102,7 +118,7 @@ class GaitTrackingStudy(Study):
         return (f"gait tracking (paper 000, Fig. 6): {'/'.join(self.scenarios)} x {len(self.schemes)} "
                 f"transcriptions x {len(self.forms)} forms x meshes {self.meshes} x starts {self.starts}")
 
-    def _solve(self, cid, scenario, ocp, scheme, form, n, start, guess, log):
+    def _solve(self, cid, scenario, ocp, scheme, form, n, start, guess, log, built):
         params = {"scenario": scenario, "scheme": scheme, "form_of_dynamics": form, "n_intervals": n,
                   "start": start, "cycle": ocp.metadata["cycle"], "speed_m_s": ocp.metadata["speed"],
                   "duration_s": ocp.metadata["duration"], "ipopt_options": G.IPOPT}
@@ -128,9 +144,31 @@ class GaitTrackingStudy(Study):
             f"cpu {res.cpu_s:.1f} s")
         series = {(cid, "time"): ev["time"], (cid, "signals"): ev["signals"], (cid, "winter_mean"): ev["mean"],
                   (cid, "winter_sd"): ev["sd"]}
+        if res.success:
+            for mode in self.replays:
+                more, ser = self._replay(cid, ocp, res, form, scheme, params, mode, log, built)
+                rows += more
+                series.update(ser)
         return res, rows, series
 
+    def _replay(self, cid, ocp, res, form, scheme, params, mode, log, built):
+        """One replay of a converged solve; ``built`` caches each problem's two model forms."""
+        if ocp.name not in built:
+            model = ocp.metadata["model"]
+            built[ocp.name] = (build_explicit(model), build_implicit(model))
+        rp = replay(res, *built[ocp.name], mode=mode)
+        m = f"replay_{mode}"
+        values = ([(f"{m}_max_deg", rp.max_deg, "deg"), (f"{m}_median_deg", rp.median_deg, "deg"),
+                   (f"{m}_max_mm", rp.max_mm, "mm")] if mode == "local" else
+                  [(f"{m}_departure_s", rp.departure_s, "s"), (f"{m}_max_deg", rp.max_deg, "deg")])
+        values += [(f"{m}_certified", float(rp.certified), "1"), (f"{m}_cpu_s", rp.cpu_s, "s")]
+        log(f"  {cid}: {mode} replay {rp.status}, max {rp.max_deg:.3g} deg, {rp.message}, cpu {rp.cpu_s:.0f} s")
+        rows = [row(cid, self.problem, form, scheme, params, k, v, u, status=rp.status, message=rp.message)
+                for k, v, u in values]
+        return rows, {(cid, f"{m}_t"): rp.t[1:], (cid, f"{m}_deg"): rp.rotation_deg}
+
     def run(self, data_dir=None, cache_dir=None, log=print):
+        built = {}  # the models' explicit and implicit forms, for the replays
         for scheme in self.schemes:
             for form in self.forms:
                 able = G.tracking_problem(form=form) if "able_bodied" in self.scenarios else None
@@ -142,7 +180,7 @@ class GaitTrackingStudy(Study):
                         if able is not None:
                             cid = f"{base}/able_bodied/{start}"
                             solved, rows, series = self._solve(cid, "able_bodied", able, scheme, form, n, start,
-                                                               _start_guess(able, start), log)
+                                                               _start_guess(able, start), log, built)
                             yield rows, series
                         if prost is None:
                             continue
@@ -163,5 +201,5 @@ class GaitTrackingStudy(Study):
                         n_full = 2 * n if prost.metadata["cycle"] == "full" and able is not None and \
                             able.metadata["cycle"] == "half" else n
                         cid = f"{base}/prosthesis/{how}"
-                        _, rows, series = self._solve(cid, "prosthesis", prost, scheme, form, n_full, how, guess, log)
+                        _, rows, series = self._solve(cid, "prosthesis", prost, scheme, form, n_full, how, guess, log, built)
                         yield rows, series
