@@ -91,11 +91,35 @@ def _consistency_table(t) -> str:
                           "open loop max (deg)", "certified", "message"], rows, left=(0, 1, 2, 4, -1)))
 
 
+def _mesh_table(t) -> str:
+    """Each coarser mesh's converged solve against the finest's."""
+    if t.empty:
+        return ""
+    rows = []
+    for r in t.itertuples(index=False):
+        d = r._asdict()
+        p = d["params"]
+        rows.append([_e(p.get("scenario")), _e(p.get("scheme")), _e(p.get("form_of_dynamics")), _e(p.get("start")),
+                     _e(p.get("n_intervals")), _e(p.get("finest_n_intervals")), _num(d.get("objective"), "{:.4f}"),
+                     _num(d.get("finest_objective"), "{:.4f}"), _num(100 * d.get("objective_difference"), "{:+.1f}")
+                     if d.get("objective_difference") is not None else "—",
+                     _num(d.get("trajectory_difference_deg"), "{:.2f}"), _num(d.get("trajectory_rms_deg"), "{:.2f}"),
+                     _num(d.get("trajectory_difference_mm"), "{:.1f}")])
+    return ("<p>Mesh convergence: each coarser mesh's converged solve against the finest's (same "
+            "transcription, form, scenario and start); the coordinates compared at the coarse nodes, the "
+            "finest interpolated onto them.</p>"
+            + html_table(["scenario", "transcription", "form", "start", "N", "finest N", "objective",
+                          "finest objective", "difference (%)", "max coordinate difference (deg)",
+                          "RMS (deg)", "max translation difference (mm)"], rows, left=(0, 1, 2, 3)))
+
+
 def gait_section(ctx) -> str:
     """Every gait tracking solve beside paper 000's costs; the Fig. 6 analogue."""
     t = ctx.of_kind("study:gait_tracking")
     if t.empty:
         return ""
+    mesh = t["params"].map(lambda p: p.get("measurement") == "mesh_convergence")
+    t, meshes = t[~mesh], t[mesh]
     rows = []
     for r in t.itertuples(index=False):
         d = r._asdict()
@@ -122,6 +146,7 @@ def gait_section(ctx) -> str:
                          "objective", "tracking", "effort", "paper", "mean |z|", "within SD/2", "R hip ROM (deg)",
                          "R ankle ROM (deg)", "message"], rows, left=(0, 1, 2, 4, 5, -1))]
     parts.append(_consistency_table(t))
+    parts.append(_mesh_table(meshes))
     picks = [(s, r) for s in ("able_bodied", "prosthesis") if (r := _best(t, s)) is not None]
     if picks and ctx.png is not None:
         parts.append(_figure(ctx.series(), picks, ctx.png))

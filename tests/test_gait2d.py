@@ -595,3 +595,54 @@ def test_every_start_of_the_gait_study_is_a_guess_of_the_problems_size():
     names = list(pro.state_names)
     k_r, k_l = names.index("q_hip_flexion_r"), names.index("q_hip_flexion_l")
     assert guess.x[k_r, 10:].tolist() == pytest.approx(guess.x[k_l, 0:11].tolist())
+
+
+def test_mesh_convergence_compares_each_coarser_solve_with_the_finest(tmp_path):
+    """The mesh-convergence cases: a coarse trajectory against a fine one carrying a known
+    offset (1 deg on the right knee, 2 mm on the pelvis height) gives exactly that offset,
+    RMS the offset's share; the study's cases carry the objectives and render as the report's
+    mesh table."""
+    from types import SimpleNamespace
+
+    from mskbench.bench.harness.executor import study_kind
+    from mskbench.bench.results.store import ResultsStore
+    from mskbench.bench.studies import GaitTrackingStudy
+    from mskbench.bench.studies.gait import mesh_difference
+    from mskbench.formulations.ocp import gait_tracking as G
+    from mskbench.reports import render_report
+
+    ocp = G.tracking_problem()
+    model = ocp.metadata["model"]
+
+    def traj(n, knee=0.0, height=0.0):
+        t = np.linspace(0, ocp.tf, n + 1)
+        X = np.vstack([np.sin((i + 1) * t / ocp.tf) for i in range(model.n_states)])
+        X[model.state_names.index("q_knee_angle_r")] += knee
+        X[model.state_names.index("q_pelvis_ty")] += height
+        return SimpleNamespace(tx=t, X=X, objective=2.0 + 1.0 / n, success=True)
+
+    coarse, fine = traj(10), traj(400, knee=np.radians(1.0), height=0.002)
+    d = mesh_difference(model, coarse, fine)
+    assert d["trajectory_difference_deg"] == pytest.approx(1.0, abs=1e-3)
+    assert d["trajectory_rms_deg"] == pytest.approx(1.0 / np.sqrt(7), abs=1e-3)   # one of 7 rotations
+    assert d["trajectory_difference_mm"] == pytest.approx(2.0, abs=1e-3)
+    assert mesh_difference(model, fine, fine)["trajectory_difference_deg"] == 0.0
+
+    study = GaitTrackingStudy(scenarios=("able_bodied",), meshes=(10, 400), starts=("data",))
+    assert study.n_cases == 3
+    batches = list(study._mesh_convergence("backward_euler", "implicit",
+                                           {("able_bodied", "data"): (ocp, {10: coarse, 400: fine})}, print))
+    assert len(batches) == 1
+    rows, _ = batches[0]
+    values = {r.metric: r.value for r in rows}
+    assert rows[0].case_id.endswith("mesh_convergence/able_bodied/data/N=10")
+    assert values["objective_difference"] == pytest.approx((2.1 - 2.0025) / 2.0025)
+    assert values["trajectory_difference_deg"] == pytest.approx(1.0, abs=1e-3)
+    with ResultsStore(tmp_path / "r.sqlite") as store:
+        run = store.begin_run("nightly", git_commit=None, machine={}, versions={})
+        for r in rows:
+            r.kind = study_kind(study)
+        store.add_case(run, rows, {})
+        html = render_report(store, run)
+    sec = html[html.index("id='gait'"):]
+    assert "Mesh convergence" in sec and "+4.9" in sec

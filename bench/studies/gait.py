@@ -30,6 +30,14 @@ from its first state; ``replay_open_loop_departure_s``, the time the coordinates
 leave the solution by 5 deg, and ``replay_open_loop_max_deg``), each with ``_certified`` and
 ``_cpu_s`` rows and its per-interval errors as a series.
 
+Mesh convergence: with two or more meshes, every converged solve on a coarser mesh is
+compared with the converged one on the finest, per transcription, form, scenario and start
+(a case ``.../mesh_convergence/<scenario>/<start>/N=<n>``): ``objective_difference`` (the
+relative change, (J_n - J_finest) / J_finest), and the coordinates' largest and RMS
+difference over the coarse mesh's nodes, the finest interpolated linearly onto them
+(``trajectory_difference_deg`` and ``trajectory_rms_deg`` for rotations,
+``trajectory_difference_mm`` for translations).
+
 A failed or unconverged solve is a case with its IPOPT status; a bug raises.
 """
 
@@ -49,6 +57,20 @@ from .base import Study, row
 
 PROBLEM = "gait2d_tracking"
 SCENARIOS = ("able_bodied", "prosthesis")
+
+
+def mesh_difference(model, coarse, fine) -> dict:
+    """The coordinates of solution ``coarse`` against ``fine`` (interpolated linearly onto
+    ``coarse``'s state nodes): largest and RMS rotation difference (deg), largest translation
+    difference (mm)."""
+    kinds = np.array(model.coordinate_kinds)
+    n = kinds.size
+    f = np.vstack([np.interp(coarse.tx, fine.tx, fine.X[i]) for i in range(n)])
+    d = coarse.X[:n] - f
+    rot, tra = d[kinds == "rotation"], d[kinds == "translation"]
+    return {"trajectory_difference_deg": float(np.degrees(np.max(np.abs(rot)))),
+            "trajectory_rms_deg": float(np.degrees(np.sqrt(np.mean(rot ** 2)))),
+            "trajectory_difference_mm": float(1e3 * np.max(np.abs(tra))) if tra.size else 0.0}
 
 
 def _start_guess(ocp, start: str) -> InitialGuess:
@@ -111,7 +133,8 @@ class GaitTrackingStudy(Study):
     def n_cases(self) -> int:
         able = "able_bodied" in self.scenarios
         per = len(self.starts) * able + ("prosthesis" in self.scenarios) * (1 if able else len(self.starts))
-        return len(self.schemes) * len(self.forms) * len(self.meshes) * per
+        # the solves, and at most one mesh-convergence case per solve on a coarser mesh
+        return len(self.schemes) * len(self.forms) * (2 * len(self.meshes) - 1) * per
 
     @property
     def title(self) -> str:
@@ -167,20 +190,48 @@ class GaitTrackingStudy(Study):
                 for k, v, u in values]
         return rows, {(cid, f"{m}_t"): rp.t[1:], (cid, f"{m}_deg"): rp.rotation_deg}
 
+    def _mesh_convergence(self, scheme, form, solved, log):
+        """Cases comparing every coarser converged solve with the finest (module docstring);
+        ``solved`` maps (scenario, start) to the problem and {n: result} of its converged solves."""
+        for (scenario, start), (ocp, by_n) in solved.items():
+            finest = max(by_n)
+            ref = by_n[finest]
+            for n in sorted(by_n):
+                if n == finest:
+                    continue
+                res = by_n[n]
+                cid = f"{self.problem}/{form}/{scheme}/mesh_convergence/{scenario}/{start}/N={n}"
+                params = {"measurement": "mesh_convergence", "scenario": scenario, "scheme": scheme,
+                          "form_of_dynamics": form, "n_intervals": n, "finest_n_intervals": finest,
+                          "start": start}
+                d = mesh_difference(ocp.metadata["model"], res, ref)
+                values = [("objective", res.objective, "1"), ("finest_objective", ref.objective, "1"),
+                          ("objective_difference", (res.objective - ref.objective) / abs(ref.objective), "1"),
+                          ("trajectory_difference_deg", d["trajectory_difference_deg"], "deg"),
+                          ("trajectory_rms_deg", d["trajectory_rms_deg"], "deg"),
+                          ("trajectory_difference_mm", d["trajectory_difference_mm"], "mm")]
+                log(f"  {cid}: objective {res.objective:.4f} vs {ref.objective:.4f} at N={finest}, coordinates "
+                    f"within {d['trajectory_difference_deg']:.2f} deg (RMS {d['trajectory_rms_deg']:.2f}), "
+                    f"{d['trajectory_difference_mm']:.1f} mm")
+                yield [row(cid, self.problem, form, scheme, params, m, v, u) for m, v, u in values], {}
+
     def run(self, data_dir=None, cache_dir=None, log=print):
         built = {}  # the models' explicit and implicit forms, for the replays
         for scheme in self.schemes:
             for form in self.forms:
                 able = G.tracking_problem(form=form) if "able_bodied" in self.scenarios else None
                 prost = G.tracking_problem(prosthesis=True, form=form) if "prosthesis" in self.scenarios else None
+                solved = {}  # (scenario, start) -> (problem, {n: converged result}), for mesh convergence
                 for n in self.meshes:
                     for start in self.starts:
                         base = f"{self.problem}/{form}/{scheme}/N={n}"
-                        solved = None
+                        solved_able = None
                         if able is not None:
                             cid = f"{base}/able_bodied/{start}"
-                            solved, rows, series = self._solve(cid, "able_bodied", able, scheme, form, n, start,
-                                                               _start_guess(able, start), log, built)
+                            solved_able, rows, series = self._solve(cid, "able_bodied", able, scheme, form, n,
+                                                                    start, _start_guess(able, start), log, built)
+                            if solved_able is not None and solved_able.success:
+                                solved.setdefault(("able_bodied", start), (able, {}))[1][n] = solved_able
                             yield rows, series
                         if prost is None:
                             continue
@@ -188,18 +239,22 @@ class GaitTrackingStudy(Study):
                             if start != self.starts[0]:
                                 continue  # one hot start per mesh: from the first start's solution
                             how = "able_bodied_solution"
-                            if solved is None:
+                            if solved_able is None:
                                 cid = f"{base}/prosthesis/{how}"
                                 yield [row(cid, self.problem, form, scheme, {"scenario": "prosthesis", "start": how},
                                            "converged", None, status="failed",
                                            message="the able-bodied solve it starts from failed")], {}
                                 continue
-                            guess = _without_ankle_muscles(able, prost, solved)
+                            guess = _without_ankle_muscles(able, prost, solved_able)
                         else:
                             guess, how = _start_guess(prost, start), start
                         # the full cycle at the half cycle's resolution: twice the intervals
                         n_full = 2 * n if prost.metadata["cycle"] == "full" and able is not None and \
                             able.metadata["cycle"] == "half" else n
                         cid = f"{base}/prosthesis/{how}"
-                        _, rows, series = self._solve(cid, "prosthesis", prost, scheme, form, n_full, how, guess, log, built)
+                        res, rows, series = self._solve(cid, "prosthesis", prost, scheme, form, n_full, how, guess,
+                                                        log, built)
+                        if res is not None and res.success:
+                            solved.setdefault(("prosthesis", how), (prost, {}))[1][n_full] = res
                         yield rows, series
+                yield from self._mesh_convergence(scheme, form, solved, log)
