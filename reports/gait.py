@@ -113,13 +113,36 @@ def _mesh_table(t) -> str:
                           "RMS (deg)", "max translation difference (mm)"], rows, left=(0, 1, 2, 3)))
 
 
+def _sensitivity_table(t) -> str:
+    """Each solve's dJ*/dv from its multipliers against central differences of re-solves."""
+    if t.empty:
+        return ""
+    rows = []
+    for r in t.itertuples(index=False):
+        d = r._asdict()
+        p = d["params"]
+        diff = d.get("dJdv_relative_difference")
+        rows.append([_e(p.get("scenario")), _e(p.get("scheme")), _e(p.get("form_of_dynamics")),
+                     _e(p.get("n_intervals")), _num(p.get("speed_delta"), "{:g}"), _e(d["status"]),
+                     _num(d.get("dJdv_multiplier"), "{:.4f}"), _num(d.get("dJdv_fd"), "{:.4f}"),
+                     _num(100 * diff, "{:+.1f}") if diff is not None and diff == diff else "—",
+                     _num(d.get("iterations_plus"), "{:.0f}"), _num(d.get("iterations_minus"), "{:.0f}"),
+                     _num(d.get("cpu_s"), "{:.0f}"), _e(d["message"] if d["status"] != "ok" else "")])
+    return ("<p>Sensitivity of the optimal cost to the walking speed (the costate check of paper 001's "
+            "Table 5 on a constraint): dJ*/dv from the multipliers of the periodicity against central "
+            "differences of the cost re-solved at v &plusmn; &delta; from the solution.</p>"
+            + html_table(["scenario", "transcription", "form", "N", "δ (m/s)", "status",
+                          "dJ/dv multipliers", "dJ/dv differences", "difference (%)", "iterations +",
+                          "iterations −", "CPU (s)", "message"], rows, left=(0, 1, 2, 5, -1)))
+
+
 def gait_section(ctx) -> str:
     """Every gait tracking solve beside paper 000's costs; the Fig. 6 analogue."""
     t = ctx.of_kind("study:gait_tracking")
     if t.empty:
         return ""
-    mesh = t["params"].map(lambda p: p.get("measurement") == "mesh_convergence")
-    t, meshes = t[~mesh], t[mesh]
+    measurement = t["params"].map(lambda p: p.get("measurement", "solve"))
+    t, meshes, speed = (t[measurement == m] for m in ("solve", "mesh_convergence", "speed_sensitivity"))
     rows = []
     for r in t.itertuples(index=False):
         d = r._asdict()
@@ -147,6 +170,7 @@ def gait_section(ctx) -> str:
                          "R ankle ROM (deg)", "message"], rows, left=(0, 1, 2, 4, 5, -1))]
     parts.append(_consistency_table(t))
     parts.append(_mesh_table(meshes))
+    parts.append(_sensitivity_table(speed))
     picks = [(s, r) for s in ("able_bodied", "prosthesis") if (r := _best(t, s)) is not None]
     if picks and ctx.png is not None:
         parts.append(_figure(ctx.series(), picks, ctx.png))

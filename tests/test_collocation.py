@@ -126,3 +126,24 @@ def test_boundary_constraint_links_the_ends(scheme):
         OptimalControlProblem("bad", "explicit", ("position", "velocity"), ("force",), dyn,
                               ca.Function("L", [x, u, p], [u ** 2]), 0.0, 1.0,
                               boundary=ca.Function("b", [x0], [x0]))
+
+
+def test_a_warm_start_resumes_from_a_solution_and_its_multipliers():
+    """warm_from: a solve resumed from its own solution and multipliers is done in a few
+    iterations at the same objective; one from a problem of another size, or with a solver
+    not built for warm starts, is refused naming the fix."""
+    from mskbench.formulations.collocation import CollocationSolver
+    from mskbench.formulations.collocation.transcribe import WARM_START
+    from mskbench.formulations.ocp import kick_time_optimal as K
+
+    ocp = K.build("explicit")
+    cold = CollocationSolver(ocp, "backward_euler", 20)
+    first = cold.solve(K.linear_guess(ocp))
+    assert first.success and first.iterations > 20
+    again = CollocationSolver(ocp, "backward_euler", 20, ipopt=WARM_START).solve(warm_from=first)
+    assert again.success and again.iterations <= 5, again.iterations
+    assert again.objective == pytest.approx(first.objective, rel=1e-6)
+    with pytest.raises(ValueError, match="warm_start_init_point"):
+        cold.solve(warm_from=first)
+    with pytest.raises(ValueError, match="same scheme and mesh"):
+        CollocationSolver(ocp, "backward_euler", 21, ipopt=WARM_START).solve(warm_from=first)

@@ -535,11 +535,18 @@ def test_paper000_gait_experiment_able_bodied_tracks_winter(tmp_path):
     from mskbench.bench.studies import GaitTrackingStudy
     from mskbench.reports import render_report
 
-    study = GaitTrackingStudy(scenarios=("able_bodied",), meshes=(25,), starts=("data",), time_limit=900.0)
-    assert study.n_cases == 1
+    study = GaitTrackingStudy(scenarios=("able_bodied",), meshes=(25,), starts=("data",), time_limit=900.0,
+                              speed_delta=0.01)
+    assert study.n_cases == 2
     batches = list(study.run(log=print))
-    assert len(batches) == 1
-    rows, series = batches[0]
+    assert len(batches) == 2
+    (rows, series), (sens, _) = batches
+    # dJ*/dv from the periodicity's multipliers against central differences of the cost
+    # re-solved at v +- 0.01 m/s (measured here: 3.476 and 3.432, 1.3 % apart)
+    s = {r.metric: r.value for r in sens}
+    assert sens[0].status == "ok", sens[0].message
+    assert s["dJdv_fd"] == pytest.approx((s["objective_plus"] - s["objective_minus"]) / 0.02)
+    assert 0.5 < s["dJdv_fd"] < 20 and abs(s["dJdv_relative_difference"]) < 0.05
     values = {r.metric: r.value for r in rows}
     assert rows[0].status == "ok", rows[0].message
     assert values["objective"] == pytest.approx(values["tracking"] + values["effort"], rel=1e-6)
@@ -556,8 +563,12 @@ def test_paper000_gait_experiment_able_bodied_tracks_winter(tmp_path):
         for r in rows:
             r.kind = study_kind(study)
         store.add_case(run, rows, series)
+        for r in sens:
+            r.kind = study_kind(study)
+        store.add_case(run, sens, {})
         html = render_report(store, run)
     sec = html[html.index("id='gait'"):]
+    assert "Sensitivity of the optimal cost to the walking speed" in sec
     assert sec.count("2.04 = 0.49 + 1.55") == 1 and "Fig. 6 analogue" in sec and "<img" in sec
     assert "Dynamic consistency" in sec
 

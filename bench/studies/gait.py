@@ -38,16 +38,24 @@ difference over the coarse mesh's nodes, the finest interpolated linearly onto t
 (``trajectory_difference_deg`` and ``trajectory_rms_deg`` for rotations,
 ``trajectory_difference_mm`` for translations).
 
+Sensitivity to speed (``speed_delta``, off by default): every converged solve's dJ*/dv from
+the multipliers of its periodicity (:func:`~formulations.ocp.gait_tracking.speed_sensitivity`)
+against central finite differences of the optimal cost, re-solved at v +- ``speed_delta``
+warm from the solution (its point and multipliers) (a case ``.../speed_sensitivity``: ``dJdv_multiplier``, ``dJdv_fd``, their
+``dJdv_relative_difference``, and the re-solves' objectives, iterations and CPU time).
+
 A failed or unconverged solve is a case with its IPOPT status; a bug raises.
 """
 
 from __future__ import annotations
 
+import math
 import traceback
 from dataclasses import dataclass
 
 import numpy as np
 from mskbench.formulations.collocation import CollocationSolver, InitialGuess
+from mskbench.formulations.collocation.transcribe import WARM_START
 from mskbench.formulations.forms.builders import build_explicit, build_implicit
 from mskbench.formulations.ocp import gait_tracking as G
 from mskbench.reference.consistency import MODES as REPLAY_MODES
@@ -122,9 +130,13 @@ class GaitTrackingStudy(Study):
     starts: tuple = ("data",)
     time_limit: float = 1800.0
     replays: tuple = ("local",)
+    speed_delta: float | None = None
     problem: str = PROBLEM
 
     def __post_init__(self):
+        d = self.speed_delta
+        if d is not None and not (isinstance(d, (int, float)) and math.isfinite(d) and 0 < d < 0.5):
+            raise ValueError(f"GaitTrackingStudy speed_delta must be None or a speed step in (0, 0.5) m/s, got {d!r}")
         bad = [m for m in self.replays if m not in REPLAY_MODES]
         if bad:
             raise ValueError(f"GaitTrackingStudy replays must be among {REPLAY_MODES}, got {bad}")
@@ -133,8 +145,10 @@ class GaitTrackingStudy(Study):
     def n_cases(self) -> int:
         able = "able_bodied" in self.scenarios
         per = len(self.starts) * able + ("prosthesis" in self.scenarios) * (1 if able else len(self.starts))
-        # the solves, and at most one mesh-convergence case per solve on a coarser mesh
-        return len(self.schemes) * len(self.forms) * (2 * len(self.meshes) - 1) * per
+        # the solves, at most one mesh-convergence case per solve on a coarser mesh, and a
+        # sensitivity case per converged solve
+        per_mesh = 2 if self.speed_delta else 1
+        return len(self.schemes) * len(self.forms) * (per_mesh * len(self.meshes) + len(self.meshes) - 1) * per
 
     @property
     def title(self) -> str:
@@ -190,6 +204,41 @@ class GaitTrackingStudy(Study):
                 for k, v, u in values]
         return rows, {(cid, f"{m}_t"): rp.t[1:], (cid, f"{m}_deg"): rp.rotation_deg}
 
+    def _speed_sensitivity(self, cid, scenario, ocp, res, form, log):
+        """The case comparing a converged solve's dJ*/dv from its multipliers with central
+        differences of re-solves at v +- speed_delta (module docstring)."""
+        v, d = ocp.metadata["speed"], float(self.speed_delta)
+        cid = f"{cid}/speed_sensitivity"
+        params = {"measurement": "speed_sensitivity", "scenario": scenario, "scheme": res.scheme,
+                  "form_of_dynamics": form, "n_intervals": res.n_intervals, "speed_m_s": v, "speed_delta": d,
+                  "ipopt_options": G.IPOPT}
+        solves = {}
+        for sign in (1, -1):
+            try:
+                o = G.tracking_problem(prosthesis=scenario == "prosthesis", form=form, cycle=ocp.metadata["cycle"],
+                                       speed=v + sign * d)
+                solves[sign] = CollocationSolver(o, res.scheme, res.n_intervals, ipopt=dict(G.IPOPT, **WARM_START),
+                                                 time_limit=self.time_limit).solve(warm_from=res)
+            except Exception as exc:  # a bug in a re-solve is this case's failure, not the run's
+                return [row(cid, self.problem, form, res.scheme, params, "dJdv_multiplier", None, status="failed",
+                            message=f"re-solve at v {'+-'[sign < 0]} {d:g}: {type(exc).__name__}: {exc}")], {}
+        mult = G.speed_sensitivity(ocp, res)
+        fd = (solves[1].objective - solves[-1].objective) / (2 * d)
+        ok = all(r.success for r in solves.values())
+        status = "ok" if ok else "not_converged"
+        message = "" if ok else "; ".join(f"re-solve at v {'+-'[k < 0]} {d:g}: {r.return_status}"
+                                          for k, r in solves.items() if not r.success)
+        values = [("dJdv_multiplier", mult, "1/(m/s)"), ("dJdv_fd", fd, "1/(m/s)"),
+                  ("dJdv_relative_difference", (mult - fd) / abs(fd) if fd else math.nan, "1"),
+                  ("objective", res.objective, "1"), ("objective_plus", solves[1].objective, "1"),
+                  ("objective_minus", solves[-1].objective, "1"),
+                  ("iterations_plus", solves[1].iterations, "1"), ("iterations_minus", solves[-1].iterations, "1"),
+                  ("cpu_s", solves[1].cpu_s + solves[-1].cpu_s, "s")]
+        log(f"  {cid}: dJ/dv {mult:.4f} from the multipliers, {fd:.4f} by central differences "
+            f"(v +- {d:g} m/s), {status}")
+        return [row(cid, self.problem, form, res.scheme, params, m, val, u, status=status, message=message)
+                for m, val, u in values], {}
+
     def _mesh_convergence(self, scheme, form, solved, log):
         """Cases comparing every coarser converged solve with the finest (module docstring);
         ``solved`` maps (scenario, start) to the problem and {n: result} of its converged solves."""
@@ -230,9 +279,11 @@ class GaitTrackingStudy(Study):
                             cid = f"{base}/able_bodied/{start}"
                             solved_able, rows, series = self._solve(cid, "able_bodied", able, scheme, form, n,
                                                                     start, _start_guess(able, start), log, built)
+                            yield rows, series
                             if solved_able is not None and solved_able.success:
                                 solved.setdefault(("able_bodied", start), (able, {}))[1][n] = solved_able
-                            yield rows, series
+                                if self.speed_delta:
+                                    yield self._speed_sensitivity(cid, "able_bodied", able, solved_able, form, log)
                         if prost is None:
                             continue
                         if able is not None:
@@ -254,7 +305,9 @@ class GaitTrackingStudy(Study):
                         cid = f"{base}/prosthesis/{how}"
                         res, rows, series = self._solve(cid, "prosthesis", prost, scheme, form, n_full, how, guess,
                                                         log, built)
+                        yield rows, series
                         if res is not None and res.success:
                             solved.setdefault(("prosthesis", how), (prost, {}))[1][n_full] = res
-                        yield rows, series
+                            if self.speed_delta:
+                                yield self._speed_sensitivity(cid, "prosthesis", prost, res, form, log)
                 yield from self._mesh_convergence(scheme, form, solved, log)

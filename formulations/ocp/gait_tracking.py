@@ -408,6 +408,18 @@ def evaluate(ocp: OptimalControlProblem, result) -> dict:
             "sd": P[len(SIGNALS):], "time": result.teval}
 
 
+def speed_sensitivity(ocp: OptimalControlProblem, result) -> float:
+    """dJ*/dv, the optimal cost's sensitivity to the walking speed, from the solve's
+    multipliers of the periodicity.
+
+    The speed enters only the periodicity b = x(T) - S x(0) - v T x_hat = 0, so a speed
+    v + dv is the constraint b = dv T x_hat at speed v; with IPOPT's Lagrangian J + lam' g,
+    dJ*/dc = -lam for a constraint g = c, hence dJ*/dv = -T lam_b' x_hat (the costate check
+    of De Groote et al. 2016's Table 5, on a constraint instead of an initial state)."""
+    meta = ocp.metadata
+    return -float(meta["window"]) * float(np.asarray(result.multipliers["boundary"]) @ meta["forward"])
+
+
 def full_cycle(half_ocp: OptimalControlProblem, tx, X, tu, U):
     """A half-cycle solution of the symmetric problem extended to the full cycle (its mirror
     image, shifted forward, for the second half): (t, X, U) on the state nodes, the controls
