@@ -229,12 +229,14 @@ def nightly() -> list[Item]:
     # Paper 000's gait experiment: the able-bodied model from the data, standing, zeros and
     # five random starts, the prosthesis from the able-bodied solution; BioMAC's backward
     # Euler and the paper's midpoint rule, 50 intervals (minutes per solve).
+    # Every converged solve's sensitivity to speed from its multipliers against differences.
     sweeps.append(GaitTrackingStudy(schemes=("backward_euler", "midpoint"), meshes=(50,),
-                                    starts=("data", "standing", "zeros") + tuple(f"random{k}" for k in range(1, 6))))
+                                    starts=("data", "standing", "zeros") + tuple(f"random{k}" for k in range(1, 6)),
+                                    speed_delta=0.01))
     # Its mesh convergence (issue 40's study 2) and open-loop replays: the able-bodied model from
     # the data at 25, 50, 100 and 200 intervals, each against the finest.
     sweeps.append(GaitTrackingStudy(scenarios=("able_bodied",), meshes=(25, 50, 100, 200), starts=("data",),
-                                    replays=("local", "open_loop")))
+                                    replays=("local", "open_loop"), speed_delta=0.01))
     # The solver axis (issue 16): every solver and evaluation mode on the kick's NLPs at 60
     # points, and on the redundancy NLPs of the gait models (SPRAL took 600 s for 54
     # iterations on gait2392, so only MUMPS there).
