@@ -492,6 +492,17 @@ def test_winter_data_and_the_symmetry_map():
         G.symmetry_matrix(G.gait2d.build(prosthesis=True))
 
 
+def _tracking_file(path, edit=lambda rows: rows):
+    from mskbench.formulations.ocp import gait_tracking as G
+
+    w = G.winter()
+    header = ["percent_cycle"] + [f"{s}_{k}" for s in G.SIGNALS for k in ("mean", "sd")]
+    rows = [header] + [[str(p)] + [str(v) for s in G.SIGNALS for v in (w.mean[s][i], w.sd[s][i])]
+                       for i, p in enumerate(w.percent)]
+    path.write_text("\n".join(",".join(r) for r in edit(rows)))
+    return path
+
+
 @pytest.mark.parametrize("edit, message", [
     (lambda rows: [r[:-1] for r in rows], "missing column 'GRF_y_l_sd'"),
     (lambda rows: rows[:1] + [[rows[1][0], "abc"] + rows[1][2:]] + rows[2:], "row 2, column 'hip_flexion_r_mean': 'abc'"),
@@ -505,20 +516,74 @@ def test_a_malformed_tracking_file_is_refused_naming_file_and_column(tmp_path, e
     in one line naming the file and the column or row."""
     from mskbench.formulations.ocp import gait_tracking as G
 
-    w = G.winter()
-    header = ["percent_cycle"] + [f"{s}_{k}" for s in G.SIGNALS for k in ("mean", "sd")]
-    rows = [header] + [[str(p)] + [str(v) for s in G.SIGNALS for v in (w.mean[s][i], w.sd[s][i])]
-                       for i, p in enumerate(w.percent)]
-    good = tmp_path / "good.csv"
-    good.write_text("\n".join(",".join(r) for r in rows))
-    read = G.read_tracking(good)
-    assert np.allclose(read.mean["knee_angle_l"], w.mean["knee_angle_l"])
-    bad = tmp_path / "bad.csv"
-    bad.write_text("\n".join(",".join(r) for r in edit(rows)))
+    read = G.read_tracking(_tracking_file(tmp_path / "good.csv"))
+    assert np.allclose(read.mean["knee_angle_l"], G.winter().mean["knee_angle_l"])
+    bad = _tracking_file(tmp_path / "bad.csv", edit)
     with pytest.raises(G.TrackingFileError) as err:
         G.read_tracking(bad)
     text = str(err.value)
     assert str(bad) in text and message in text and "\n" not in text
+
+
+def test_the_gait_study_tracks_a_file_given_on_the_command_line(tmp_path, capsys):
+    """``mskbench run --tracking FILE`` gives the gait studies that file (checked first: a
+    malformed one is refused in one line naming it and its column, nothing run or written);
+    the study's problem tracks it, and its settings are checked when it is made."""
+    from mskbench.bench.cli import main
+    from mskbench.bench.commands.run import _on_tracking
+    from mskbench.bench.harness.options import UsageError
+    from mskbench.bench.harness.suites import get_suite
+    from mskbench.bench.studies.gait import GaitTrackingStudy
+    from mskbench.formulations.ocp import gait_tracking as G
+
+    # twice Winter's knee angles: a file of our own, not the built-in table
+    good = _tracking_file(tmp_path / "good.csv", lambda rows: rows[:1] + [
+        [v if j != 1 + 2 * G.SIGNALS.index("knee_angle_r") else str(2 * float(v)) for j, v in enumerate(r)]
+        for r in rows[1:]])
+    bad = _tracking_file(tmp_path / "bad.csv", lambda rows: [r[:-1] for r in rows])
+    out = tmp_path / "out"
+    code = main(["run", "--suite", "nightly", "--problem", "gait2d_tracking", "--tracking", str(bad),
+                 "--out", str(out)])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and str(bad) in err and "'GRF_y_l_sd'" in err and "\n" not in err, err
+    assert not out.exists()
+    code = main(["run", "--suite", "quick", "--tracking", str(good), "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and "--tracking applies to the gait tracking studies" in err and not out.exists()
+
+    items = _on_tracking(get_suite("nightly"), str(good))
+    gait = [s for s in items if isinstance(s, GaitTrackingStudy)]
+    assert gait and all(s.tracking == str(good) for s in gait)
+    ocp = gait[0]._problem(False, "implicit")
+    k = G.SIGNALS.index("knee_angle_r")
+    theirs, winter = ocp.data_at(np.array([0.1, 0.3]))[k], G.tracking_problem().data_at(np.array([0.1, 0.3]))[k]
+    assert ocp.metadata["tracking"].source == str(good) and np.allclose(theirs, 2 * winter)
+    with pytest.raises(UsageError, match="--tracking: tracking file"):
+        _on_tracking(get_suite("nightly"), str(bad))
+    with pytest.raises(ValueError, match="duration must be a positive number"):
+        GaitTrackingStudy(duration=-1.0)
+    with pytest.raises(ValueError, match="speed must be None or a finite number"):
+        GaitTrackingStudy(speed=float("nan"))
+    with pytest.raises(G.TrackingFileError, match="GRF_y_l_sd"):
+        GaitTrackingStudy(tracking=str(bad))
+
+
+@pytest.mark.nightly
+def test_a_speed_the_model_cannot_reach_is_a_recorded_result_not_a_crash():
+    """Walking at 6 m/s (Winter's is 1.325) within the same bounds: the solve does not
+    converge in its time limit and the study records the case with IPOPT's status."""
+    from mskbench.bench.studies.gait import GaitTrackingStudy
+
+    study = GaitTrackingStudy(scenarios=("able_bodied",), meshes=(10,), speed=6.0, time_limit=10.0,
+                              replays=("local",), speed_delta=0.01)
+    rows = [r for rs, _ in study.run(log=lambda *a: None) for r in rs]
+    assert {r.case_id for r in rows} == {"gait2d_tracking/implicit/backward_euler/N=10/able_bodied/data"}
+    by = {r.metric: r for r in rows}
+    assert by["converged"].value == 0.0 and by["converged"].status in ("timeout", "not_converged")
+    assert by["converged"].message in ("Maximum_WallTime_Exceeded", "Maximum_CpuTime_Exceeded",
+                                       "Infeasible_Problem_Detected", "Restoration_Failed"), by["converged"].message
+    assert by["converged"].params["speed_m_s"] == 6.0 and math.isfinite(by["objective"].value)
+    assert not any(m.startswith("replay_") for m in by)  # nothing replayed or re-solved from it
 
 
 @pytest.mark.nightly

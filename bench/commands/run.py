@@ -6,21 +6,40 @@ from __future__ import annotations
 
 import os
 import sys
+from dataclasses import replace
 
 from mskbench.formulations.catalog import PROBLEMS
+from mskbench.formulations.ocp.gait_tracking import TrackingFileError, read_tracking
 from mskbench.formulations.ocp.redundancy import REDUNDANCY_PROBLEMS
 
 from ..harness import engine
 from ..harness.executor import check_scheduler
 from ..harness.options import RunOptions, UsageError
 from ..harness.report import write_run_report
-from ..harness.selection import on_scenario, select_methods, select_problems, study_problems
+from ..harness.selection import (
+    on_scenario,
+    select_methods,
+    select_problems,
+    study_problems,
+)
 from ..harness.suites import SUITES, get_suite
 from ..methods import METHODS
 from ..results.compare import NoBaseline, compare_runs, format_comparison
 from ..results.store import ResultsStore
 from ..results.verdict import Outcome, run_verdict
-from .common import DEFAULT_OUT, apply_machine, machine_option, backend, check_cache, check_out_store, choice, positive, prepare_out, problem_arg
+from ..studies.gait import GaitTrackingStudy
+from .common import (
+    DEFAULT_OUT,
+    apply_machine,
+    backend,
+    check_cache,
+    check_out_store,
+    choice,
+    machine_option,
+    positive,
+    prepare_out,
+    problem_arg,
+)
 
 
 def add_arguments(r) -> None:
@@ -45,6 +64,9 @@ def add_arguments(r) -> None:
     r.add_argument("--compare-to", dest="compare_to",
                    help="after the run, compare with RUN or 'latest' (the previous run of the suite "
                         "on this machine); exit 1 on a regression")
+    r.add_argument("--tracking", help="the gait tracking studies track this file instead of Winter's data "
+                                      "(CSV: percent_cycle, then <signal>_mean and <signal>_sd per signal; "
+                                      "docs/problems.md)")
     r.add_argument("--data", help="directory with opensim-models/ (OpenSim redundancy problems) and "
                                   "myo_sim/ (MyoSuite models) (default: $MSKBENCH_DATA; without it "
                                   "they are skipped)")
@@ -60,6 +82,8 @@ def _items(args) -> list:
     items = select_methods(select_problems(items, args.suite, problems), args.method)
     if args.scenario:
         items = on_scenario(items, args.scenario)
+    if args.tracking:
+        items = _on_tracking(items, args.tracking)
     if not items:
         raise UsageError(f"the selection holds nothing to run: suite {args.suite!r}"
                          + (f" with --problem {', '.join(args.problem)}" if args.problem else "")
@@ -67,6 +91,19 @@ def _items(args) -> list:
                          + f". Problems: {', '.join(list(PROBLEMS) + list(REDUNDANCY_PROBLEMS))} (and "
                          f"imported ones, `mskbench list`); methods: {', '.join(METHODS)}")
     return items
+
+
+def _on_tracking(items, path: str) -> list:
+    """The gait tracking studies of ``items`` tracking the file ``path`` (checked: a malformed
+    file is refused in one line naming it and its column)."""
+    try:
+        read_tracking(path)
+    except TrackingFileError as exc:
+        raise UsageError(f"--tracking: {exc}") from None
+    if not any(isinstance(s, GaitTrackingStudy) for s in items):
+        raise UsageError(f"--tracking applies to the gait tracking studies and the selection holds none; "
+                         f"select them, e.g. --suite nightly --problem {GaitTrackingStudy.problem}")
+    return [replace(s, tracking=os.path.abspath(path)) if isinstance(s, GaitTrackingStudy) else s for s in items]
 
 
 def _check_run_refs(args, out: str, selection: dict) -> str | None:
@@ -89,7 +126,7 @@ def _check_run_refs(args, out: str, selection: dict) -> str | None:
         stored = info.get("selection")
         if stored is not None and stored != selection:
             names = {"suite": "--suite", "problems": "--problem", "methods": "--method",
-                     "scenario": "--scenario", "backend": "--backend"}
+                     "scenario": "--scenario", "backend": "--backend", "tracking": "--tracking"}
             diff = "; ".join(f"{names.get(k, k)} was {stored.get(k)!r}, now {selection.get(k)!r}"
                              for k in sorted(set(stored) | set(selection)) if stored.get(k) != selection.get(k))
             raise UsageError(f"--resume {args.resume}: that run selected other cases ({diff}); repeat "
@@ -129,6 +166,8 @@ def run(args) -> int:
     check_out_store(out)
     selection = {"suite": args.suite, "problems": sorted(set(args.problem or [])),
                  "methods": sorted(set(args.method or [])), "scenario": args.scenario, "backend": chosen}
+    if args.tracking:
+        selection["tracking"] = os.path.abspath(args.tracking)
     baseline = _check_run_refs(args, out, selection)
     if args.scheduler:
         try:

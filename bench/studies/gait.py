@@ -44,7 +44,12 @@ against central finite differences of the optimal cost, re-solved at v +- ``spee
 warm from the solution (its point and multipliers) (a case ``.../speed_sensitivity``: ``dJdv_multiplier``, ``dJdv_fd``, their
 ``dJdv_relative_difference``, and the re-solves' objectives, iterations and CPU time).
 
-A failed or unconverged solve is a case with its IPOPT status; a bug raises.
+The tracked data (``tracking``: a tracking file, :func:`~formulations.ocp.gait_tracking.read_tracking`;
+default Winter's), the speed and the duration (default the data's) are the study's
+settings; a malformed file or a duration that is not positive is refused when the study is
+made. A setting the model cannot meet (a speed it cannot reach within its bounds) is solved
+like any other and recorded with IPOPT's status. A failed or unconverged solve is a case
+with its IPOPT status; a bug raises.
 """
 
 from __future__ import annotations
@@ -131,9 +136,21 @@ class GaitTrackingStudy(Study):
     time_limit: float = 1800.0
     replays: tuple = ("local",)
     speed_delta: float | None = None
+    tracking: str | None = None
+    speed: float | None = None
+    duration: float | None = None
     problem: str = PROBLEM
 
     def __post_init__(self):
+        for name in ("speed", "duration"):
+            v = getattr(self, name)
+            if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v)):
+                raise ValueError(f"GaitTrackingStudy {name} must be None or a finite number, got {v!r}")
+        if self.duration is not None and self.duration <= 0:
+            raise ValueError(f"GaitTrackingStudy duration must be a positive number of s (the gait cycle's), "
+                             f"got {self.duration!r}")
+        if self.tracking is not None:
+            G.read_tracking(self.tracking)  # a malformed file is refused here, naming it and its column
         d = self.speed_delta
         if d is not None and not (isinstance(d, (int, float)) and math.isfinite(d) and 0 < d < 0.5):
             raise ValueError(f"GaitTrackingStudy speed_delta must be None or a speed step in (0, 0.5) m/s, got {d!r}")
@@ -155,10 +172,17 @@ class GaitTrackingStudy(Study):
         return (f"gait tracking (paper 000, Fig. 6): {'/'.join(self.scenarios)} x {len(self.schemes)} "
                 f"transcriptions x {len(self.forms)} forms x meshes {self.meshes} x starts {self.starts}")
 
+    def _problem(self, prosthesis: bool, form: str, speed: float | None = None):
+        """The tracking problem of a scenario with this study's tracking file, speed and duration."""
+        tracking = None if self.tracking is None else G.read_tracking(self.tracking)
+        return G.tracking_problem(prosthesis=prosthesis, form=form, tracking=tracking,
+                                  speed=self.speed if speed is None else speed, duration=self.duration)
+
     def _solve(self, cid, scenario, ocp, scheme, form, n, start, guess, log, built):
         params = {"scenario": scenario, "scheme": scheme, "form_of_dynamics": form, "n_intervals": n,
                   "start": start, "cycle": ocp.metadata["cycle"], "speed_m_s": ocp.metadata["speed"],
-                  "duration_s": ocp.metadata["duration"], "ipopt_options": G.IPOPT}
+                  "duration_s": ocp.metadata["duration"], "tracking": ocp.metadata["tracking"].source,
+                  "ipopt_options": G.IPOPT}
         try:
             solver = CollocationSolver(ocp, scheme, n, ipopt=G.IPOPT, time_limit=self.time_limit)
             res = solver.solve(guess)
@@ -215,8 +239,9 @@ class GaitTrackingStudy(Study):
         solves = {}
         for sign in (1, -1):
             try:
-                o = G.tracking_problem(prosthesis=scenario == "prosthesis", form=form, cycle=ocp.metadata["cycle"],
-                                       speed=v + sign * d)
+                meta = ocp.metadata  # the same problem (tracking, duration, cycle) at another speed
+                o = G.tracking_problem(prosthesis=scenario == "prosthesis", form=form, cycle=meta["cycle"],
+                                       tracking=meta["tracking"], duration=meta["duration"], speed=v + sign * d)
                 solves[sign] = CollocationSolver(o, res.scheme, res.n_intervals, ipopt=dict(G.IPOPT, **WARM_START),
                                                  time_limit=self.time_limit).solve(warm_from=res)
             except Exception as exc:  # a bug in a re-solve is this case's failure, not the run's
@@ -268,8 +293,8 @@ class GaitTrackingStudy(Study):
         built = {}  # the models' explicit and implicit forms, for the replays
         for scheme in self.schemes:
             for form in self.forms:
-                able = G.tracking_problem(form=form) if "able_bodied" in self.scenarios else None
-                prost = G.tracking_problem(prosthesis=True, form=form) if "prosthesis" in self.scenarios else None
+                able = self._problem(False, form) if "able_bodied" in self.scenarios else None
+                prost = self._problem(True, form) if "prosthesis" in self.scenarios else None
                 solved = {}  # (scenario, start) -> (problem, {n: converged result}), for mesh convergence
                 for n in self.meshes:
                     for start in self.starts:
