@@ -571,19 +571,32 @@ def test_the_gait_study_tracks_a_file_given_on_the_command_line(tmp_path, capsys
 @pytest.mark.nightly
 def test_a_speed_the_model_cannot_reach_is_a_recorded_result_not_a_crash():
     """Walking at 6 m/s (Winter's is 1.325) within the same bounds: the solve does not
-    converge in its time limit and the study records the case with IPOPT's status."""
+    converge in its time limit and the study records the case with IPOPT's status; the
+    midpoint rule's hot start from that backward Euler solve is a failed case saying why."""
     from mskbench.bench.studies.gait import GaitTrackingStudy
 
-    study = GaitTrackingStudy(scenarios=("able_bodied",), meshes=(10,), speed=6.0, time_limit=10.0,
+    with pytest.raises(ValueError, match="give schemes with 'backward_euler' and another start first"):
+        GaitTrackingStudy(schemes=("midpoint",), starts=("data", "backward_euler"))
+    study = GaitTrackingStudy(scenarios=("able_bodied",), schemes=("midpoint", "backward_euler"), meshes=(10,),
+                              starts=("data", "backward_euler"), speed=6.0, time_limit=5.0,
                               replays=("local",), speed_delta=0.01)
-    rows = [r for rs, _ in study.run(log=lambda *a: None) for r in rs]
-    assert {r.case_id for r in rows} == {"gait2d_tracking/implicit/backward_euler/N=10/able_bodied/data"}
-    by = {r.metric: r for r in rows}
-    assert by["converged"].value == 0.0 and by["converged"].status in ("timeout", "not_converged")
-    assert by["converged"].message in ("Maximum_WallTime_Exceeded", "Maximum_CpuTime_Exceeded",
-                                       "Infeasible_Problem_Detected", "Restoration_Failed"), by["converged"].message
-    assert by["converged"].params["speed_m_s"] == 6.0 and math.isfinite(by["objective"].value)
-    assert not any(m.startswith("replay_") for m in by)  # nothing replayed or re-solved from it
+    assert study.n_cases == 6  # 3 solves (backward Euler's solution is no start of its own), each a sensitivity
+    cases = {}
+    for rs, _ in study.run(log=lambda *a: None):
+        for r in rs:
+            cases.setdefault(r.case_id, {})[r.metric] = r
+    base = "gait2d_tracking/implicit/{}/N=10/able_bodied/{}"
+    assert list(cases) == [base.format("backward_euler", "data"), base.format("midpoint", "data"),
+                           base.format("midpoint", "backward_euler")]  # backward Euler solved first
+    for cid in list(cases)[:2]:
+        by = cases[cid]
+        assert by["converged"].value == 0.0 and by["converged"].status in ("timeout", "not_converged")
+        assert by["converged"].message in ("Maximum_WallTime_Exceeded", "Maximum_CpuTime_Exceeded",
+                                           "Infeasible_Problem_Detected", "Restoration_Failed"), by["converged"]
+        assert by["converged"].params["speed_m_s"] == 6.0 and math.isfinite(by["objective"].value)
+        assert not any(m.startswith("replay_") for m in by)  # nothing replayed or re-solved from it
+    hot = cases[base.format("midpoint", "backward_euler")]["converged"]
+    assert hot.status == "failed" and "the backward_euler solve it starts from" in hot.message
 
 
 @pytest.mark.nightly

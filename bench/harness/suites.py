@@ -17,7 +17,9 @@
 
 The nightly suite also runs paper 000's gait optimal control (gait2d tracking Winter's
 gait, able-bodied from eight starts and the prosthesis from the able-bodied solution, on
-backward Euler and the midpoint rule at 50 intervals; minutes per solve). The quick suite
+backward Euler and the midpoint rule at 50 intervals; minutes per solve), its mesh
+convergence (25-200 intervals) and every transcription on both forms at 25 intervals,
+from the data and from backward Euler's solution. The quick suite
 does not: its coarsest mesh that converges (25 intervals) takes about 1300 iterations, two
 minutes, against its 20 s budget for the study.
 
@@ -237,6 +239,13 @@ def nightly() -> list[Item]:
     # the data at 25, 50, 100 and 200 intervals, each against the finest.
     sweeps.append(GaitTrackingStudy(scenarios=("able_bodied",), meshes=(25, 50, 100, 200), starts=("data",),
                                     replays=("local", "open_loop"), speed_delta=0.01))
+    # Transcriptions and forms side by side (issue 40's study 3): every scheme on both forms,
+    # 25 intervals, from the data and from backward Euler's solution (from the data only
+    # backward Euler on the implicit form converged here; docs/results/2026-12-24-gait2d.md),
+    # 10 minutes each at most.
+    sweeps.append(GaitTrackingStudy(scenarios=("able_bodied",), schemes=tuple(SCHEMES),
+                                    forms=("implicit", "explicit"), meshes=(25,), starts=("data", "backward_euler"),
+                                    time_limit=600.0))
     # The solver axis (issue 16): every solver and evaluation mode on the kick's NLPs at 60
     # points, and on the redundancy NLPs of the gait models (SPRAL took 600 s for 54
     # iterations on gait2392, so only MUMPS there).

@@ -17,6 +17,10 @@ Starts (``starts``):
 - ``zeros``: every variable 0 (clipped into its bounds);
 - ``random<k>``: uniform within the states' bounds but the coordinates, which are the
   standing posture plus up to 0.2 rad / 0.05 m of seeded noise (seed k);
+- ``backward_euler`` (a hot start across transcriptions): the converged backward Euler
+  solve of the same scenario, form and mesh from the first start (run first; the start is
+  not one of backward Euler's own cases). From the data only backward Euler converges on
+  this problem, the other schemes from its solution (docs/results/2026-12-24-gait2d.md);
 - and, always, the prosthesis hot-started from the able-bodied solution of the first start
   at the same transcription, form and mesh (over the full cycle: the half-cycle solution and
   its mirror image, on twice the intervals; its right ankle muscles' states and excitations
@@ -69,6 +73,7 @@ from mskbench.reference.consistency import replay
 from .base import Study, row
 
 PROBLEM = "gait2d_tracking"
+HOT_SCHEME = "backward_euler"  # the start from another transcription's solution
 SCENARIOS = ("able_bodied", "prosthesis")
 
 
@@ -154,18 +159,30 @@ class GaitTrackingStudy(Study):
         d = self.speed_delta
         if d is not None and not (isinstance(d, (int, float)) and math.isfinite(d) and 0 < d < 0.5):
             raise ValueError(f"GaitTrackingStudy speed_delta must be None or a speed step in (0, 0.5) m/s, got {d!r}")
+        if HOT_SCHEME in self.starts and (HOT_SCHEME not in self.schemes or self.starts[0] == HOT_SCHEME):
+            raise ValueError(f"GaitTrackingStudy start {HOT_SCHEME!r} starts from the {HOT_SCHEME} solve of the "
+                             f"first start: give schemes with {HOT_SCHEME!r} and another start first, got "
+                             f"schemes {self.schemes}, starts {self.starts}")
         bad = [m for m in self.replays if m not in REPLAY_MODES]
         if bad:
             raise ValueError(f"GaitTrackingStudy replays must be among {REPLAY_MODES}, got {bad}")
 
+    def _starts(self, scheme: str) -> tuple:
+        """The starts solved with ``scheme`` (backward Euler's solution is no start of its own)."""
+        return tuple(s for s in self.starts if not (s == HOT_SCHEME and scheme == HOT_SCHEME))
+
     @property
     def n_cases(self) -> int:
         able = "able_bodied" in self.scenarios
-        per = len(self.starts) * able + ("prosthesis" in self.scenarios) * (1 if able else len(self.starts))
         # the solves, at most one mesh-convergence case per solve on a coarser mesh, and a
         # sensitivity case per converged solve
         per_mesh = 2 if self.speed_delta else 1
-        return len(self.schemes) * len(self.forms) * (per_mesh * len(self.meshes) + len(self.meshes) - 1) * per
+        total = 0
+        for scheme in self.schemes:
+            k = len(self._starts(scheme))
+            per = k * able + ("prosthesis" in self.scenarios) * (1 if able else k)
+            total += len(self.forms) * (per_mesh * len(self.meshes) + len(self.meshes) - 1) * per
+        return total
 
     @property
     def title(self) -> str:
@@ -177,6 +194,21 @@ class GaitTrackingStudy(Study):
         tracking = None if self.tracking is None else G.read_tracking(self.tracking)
         return G.tracking_problem(prosthesis=prosthesis, form=form, tracking=tracking,
                                   speed=self.speed if speed is None else speed, duration=self.duration)
+
+    @staticmethod
+    def _guess(ocp, scenario, form, n, start, hot):
+        """The start's guess; for the hot start, None when backward Euler's solve did not converge."""
+        if start != HOT_SCHEME:
+            return _start_guess(ocp, start)
+        res = hot.get((scenario, form, n))
+        return res.as_guess() if res is not None and res.success else None
+
+    def _no_hot_start(self, cid, scenario, form, scheme, n):
+        return [row(cid, self.problem, form, scheme, {"scenario": scenario, "scheme": scheme, "form_of_dynamics": form,
+                                                      "n_intervals": n, "start": HOT_SCHEME},
+                    "converged", None, status="failed",
+                    message=f"the {HOT_SCHEME} solve it starts from ({self.starts[0]!r} start, same form and "
+                            f"mesh) did not converge")]
 
     def _solve(self, cid, scenario, ocp, scheme, form, n, start, guess, log, built):
         params = {"scenario": scenario, "scheme": scheme, "form_of_dynamics": form, "n_intervals": n,
@@ -291,20 +323,28 @@ class GaitTrackingStudy(Study):
 
     def run(self, data_dir=None, cache_dir=None, log=print):
         built = {}  # the models' explicit and implicit forms, for the replays
-        for scheme in self.schemes:
+        hot = {}  # (scenario, form, n) -> backward Euler's solve from the first start
+        # backward Euler first: the other schemes may start from its solutions
+        for scheme in sorted(self.schemes, key=lambda sc: sc != HOT_SCHEME):
             for form in self.forms:
                 able = self._problem(False, form) if "able_bodied" in self.scenarios else None
                 prost = self._problem(True, form) if "prosthesis" in self.scenarios else None
                 solved = {}  # (scenario, start) -> (problem, {n: converged result}), for mesh convergence
                 for n in self.meshes:
-                    for start in self.starts:
+                    for start in self._starts(scheme):
                         base = f"{self.problem}/{form}/{scheme}/N={n}"
                         solved_able = None
                         if able is not None:
                             cid = f"{base}/able_bodied/{start}"
+                            guess = self._guess(able, "able_bodied", form, n, start, hot)
+                            if guess is None:
+                                yield self._no_hot_start(cid, "able_bodied", form, scheme, n), {}
+                                continue
                             solved_able, rows, series = self._solve(cid, "able_bodied", able, scheme, form, n,
-                                                                    start, _start_guess(able, start), log, built)
+                                                                    start, guess, log, built)
                             yield rows, series
+                            if scheme == HOT_SCHEME and start == self.starts[0]:
+                                hot[("able_bodied", form, n)] = solved_able
                             if solved_able is not None and solved_able.success:
                                 solved.setdefault(("able_bodied", start), (able, {}))[1][n] = solved_able
                                 if self.speed_delta:
@@ -323,7 +363,11 @@ class GaitTrackingStudy(Study):
                                 continue
                             guess = _without_ankle_muscles(able, prost, solved_able)
                         else:
-                            guess, how = _start_guess(prost, start), start
+                            guess, how = self._guess(prost, "prosthesis", form, n, start, hot), start
+                            if guess is None:
+                                yield self._no_hot_start(f"{base}/prosthesis/{how}", "prosthesis", form, scheme,
+                                                         n), {}
+                                continue
                         # the full cycle at the half cycle's resolution: twice the intervals
                         n_full = 2 * n if prost.metadata["cycle"] == "full" and able is not None and \
                             able.metadata["cycle"] == "half" else n
@@ -331,6 +375,8 @@ class GaitTrackingStudy(Study):
                         res, rows, series = self._solve(cid, "prosthesis", prost, scheme, form, n_full, how, guess,
                                                         log, built)
                         yield rows, series
+                        if scheme == HOT_SCHEME and start == self.starts[0] and able is None:
+                            hot[("prosthesis", form, n)] = res
                         if res is not None and res.success:
                             solved.setdefault(("prosthesis", how), (prost, {}))[1][n_full] = res
                             if self.speed_delta:
