@@ -6,7 +6,7 @@ It sits above the definitions (:mod:`formulations.problems`) and the builders
 Names it resolves (:func:`get_problem`), in this order:
 
 - the built-in problems, :data:`PROBLEMS` (name -> ``build()``; the quick and nightly
-  suites run every one of them);
+  suites run every one of them) and :data:`NIGHTLY_PROBLEMS` (the nightly suite's only);
 - the chain family, ``chain_n<N>_m<M>[_rigid]`` of any size (:mod:`~formulations.problems.chain`);
 - MyoSuite's models (:data:`~formulations.problems.myosuite.MYOSUITE`; they need ``--data``
   and raise :class:`~formulations.support.external.DataUnavailable` without it);
@@ -37,7 +37,7 @@ from .mujoco.base import VARIANTS
 from .mujoco.builtin import build_mujoco
 from .mujoco.imported import build_mjcf_mujoco
 from .model.problem import Problem
-from .problems import chain, das3, kick, kick_compliant, single_mtu, stiff_arm
+from .problems import chain, das3, gait2d, kick, kick_compliant, single_mtu, stiff_arm
 from .problems.myosuite import MYOSUITE, myosuite_model
 from .model.scenario import split_constant
 from .forms.default_scenarios import DURATIONS, with_default_scenarios
@@ -52,6 +52,13 @@ PROBLEMS = {
     "chain_n4_m2": lambda: chain.chain_model(4, 2),
 }
 
+#: Built-in problems the quick suite leaves to the nightly one: their certified references
+#: take minutes (gait2d's landing: scipy's Radau 172 s, CVODES 3.3 s, measured). Resolved
+#: like :data:`PROBLEMS`.
+NIGHTLY_PROBLEMS = {
+    "gait2d": gait2d.build,
+}
+
 #: Built-in problems read from ``--data`` (``$MSKBENCH_DATA``): name -> build(data_dir);
 #: without the data they raise :class:`DataUnavailable` (recorded as skipped).
 DATA_PROBLEMS = {"das3": das3.build}
@@ -61,14 +68,15 @@ _CHAIN = re.compile(r"chain_n(\d+)_m(\d+)(_rigid)?$")
 
 def is_problem(name: str) -> bool:
     """A built-in problem, a member of the ``chain`` family, a MyoSuite model or a registered import."""
-    return (name in PROBLEMS or name in DATA_PROBLEMS or bool(_CHAIN.match(name)) or name in MYOSUITE
-            or name in registry())
+    return (name in PROBLEMS or name in NIGHTLY_PROBLEMS or name in DATA_PROBLEMS or bool(_CHAIN.match(name))
+            or name in MYOSUITE or name in registry())
 
 
 def is_imported(name: str) -> bool:
     """A problem imported from MJCF (chain family, MyoSuite, registry): its scenarios are the
     defaults of :mod:`formulations.forms.default_scenarios`, known without loading it."""
-    return bool(_CHAIN.match(name)) or name in MYOSUITE or (name not in PROBLEMS and name in registry())
+    return bool(_CHAIN.match(name)) or name in MYOSUITE or (
+        name not in PROBLEMS and name not in NIGHTLY_PROBLEMS and name in registry())
 
 
 def default_scenario(name: str) -> str:
@@ -114,12 +122,12 @@ def describe(name: str) -> dict:
 
 def problem_names() -> list:
     """Every name :func:`get_problem` accepts, but the chain family's (listed as a pattern)."""
-    return [*PROBLEMS, *DATA_PROBLEMS, *MYOSUITE, *registry()]
+    return [*PROBLEMS, *NIGHTLY_PROBLEMS, *DATA_PROBLEMS, *MYOSUITE, *registry()]
 
 
 def get_problem(name: str) -> Problem:
     """A problem by name; unknown names are rejected with the valid ones (see module docstring)."""
-    if name in PROBLEMS:
+    if name in PROBLEMS or name in NIGHTLY_PROBLEMS:
         return _builtin(name)
     m = _CHAIN.match(name)
     if m:
@@ -136,7 +144,7 @@ def get_problem(name: str) -> Problem:
 
 @lru_cache(maxsize=None)
 def _builtin(name: str) -> Problem:
-    return PROBLEMS[name]()
+    return {**PROBLEMS, **NIGHTLY_PROBLEMS}[name]()
 
 
 @lru_cache(maxsize=None)
@@ -161,7 +169,7 @@ def register_mjcf(path: str, name: str | None = None, options: ImportOptions | N
     why = name_problem(name)
     if why:
         raise MJCFImportError(f"name {name!r} {why} (--name)")
-    if name in PROBLEMS or name in DATA_PROBLEMS or _CHAIN.match(name) or name in MYOSUITE:
+    if name in PROBLEMS or name in NIGHTLY_PROBLEMS or name in DATA_PROBLEMS or _CHAIN.match(name) or name in MYOSUITE:
         raise MJCFImportError(f"name {name!r} is taken by a built-in problem; choose another (--name)")
     problem = with_default_scenarios(import_mjcf(path, options, name=name))
     models = registry()

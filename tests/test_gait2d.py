@@ -735,3 +735,118 @@ def test_mesh_convergence_compares_each_coarser_solve_with_the_finest(tmp_path):
         html = render_report(store, run)
     sec = html[html.index("id='gait'"):]
     assert "Mesh convergence" in sec and "+4.9" in sec
+
+
+# -- the MuJoCo form -------------------------------------------------------------------------
+def _grounded_point(problem, rng):
+    """A random state (:func:`random_point`) with every contact point above the ground (the
+    explicit form's contact has no value below it) and excitations."""
+    x, _, u = random_point(problem, rng)
+    c = problem.contact_slice
+    xc = x[c].reshape(4, 4)
+    xc[:, 1] = 10 ** rng.uniform(-8, -1, 4)
+    x[c] = xc.ravel()
+    return x, u
+
+
+def test_matched_mujoco_form_moves_as_the_explicit_form(backend="vm"):
+    """MuJoCo's own multibody dynamics (its CRBA and RNE on the generated MJCF) with our
+    muscles and contact through the callbacks: at random states its joint accelerations and
+    actuator-state derivatives (muscles and contact states) equal the explicit form's
+    (recursive Newton-Euler on our tree) to 1e-9 relative. (The compiled callbacks are the
+    same C for every problem, checked on the kick in test_mujoco_form.py.)"""
+    import mujoco
+    from mskbench.formulations import cached_form, get_problem
+
+    problem = get_problem("gait2d")
+    fe, fm = cached_form("gait2d", "explicit"), cached_form("gait2d", "mujoco", "matched")
+    assert fm.model.na == problem.n_states - 2 * problem.n_dof and fm.model.ngeom == 0
+    fm.install(backend)
+    try:
+        rng = np.random.default_rng(11)
+        worst = 0.0
+        for _ in range(6):
+            x, u = _grounded_point(problem, rng)
+            fm.set_state(x)
+            fm.set_excitation(u)
+            mujoco.mj_forward(fm.model, fm.data)
+            xdot = np.asarray(fe.state_derivative(x, u)).ravel()
+            mine = np.concatenate([fm.data.qacc, fm.data.act_dot])
+            worst = max(worst, _relative(mine, xdot[problem.n_dof:]))
+    finally:
+        fm.uninstall()
+    print(f"matched ({backend}): largest relative difference {worst:.2e}")
+    assert worst <= 1e-9
+
+
+def test_native_mujoco_form_has_floor_contact_at_the_contact_points():
+    """The native variant: a floor plane and one sphere per contact point, its centre the
+    radius above the point in the foot frame (the lowest point at the contact point when the
+    foot is flat), at every posture; MuJoCo's muscles on exact fixed tendons of the sheet's
+    moment arms. The landing from 5 mm runs through touchdown in MuJoCo's own contact, the
+    toes first as in the reference's contact (t = 8 ms there)."""
+    import mujoco
+    from mskbench.formulations import cached_form, get_problem
+    from mskbench.formulations.mujoco.builtin import CONTACT_RADIUS
+
+    problem = get_problem("gait2d")
+    f = cached_form("gait2d", "mujoco", "native")
+    assert all(fit["kind"].startswith("fixed (exact") for fit in f.path_fit.values())
+    assert any("MuJoCo's own" in n for n in f.model_notes)
+    q = ca.SX.sym("q", problem.n_dof)
+    Rs, ps = problem.skeleton.poses(q)
+    centre = ca.Function("c", [q], [ca.horzcat(*[ps[p.body][:2] + Rs[p.body][:2, :2] @ ca.DM([p.x, p.y + CONTACT_RADIUS])
+                                                 for p in problem.contact.points])])
+    rng = np.random.default_rng(5)
+    lo, hi = np.array(problem.coordinate_bounds).T
+    for _ in range(5):
+        qq = rng.uniform(lo, hi)
+        f.data.qpos[:] = qq
+        mujoco.mj_kinematics(f.model, f.data)
+        ids = [mujoco.mj_name2id(f.model, mujoco.mjtObj.mjOBJ_GEOM, p.name) for p in problem.contact.points]
+        np.testing.assert_allclose(f.data.geom_xpos[ids][:, :2], np.asarray(centre(qq)).T, atol=1e-12)
+    sc = problem.scenario("landing")
+    f.install("vm")
+    try:
+        f.set_state(np.array(sc.initial_state))
+        f.set_excitation(sc.excitation(0.0))
+        f.model.opt.timestep = 1e-4
+        first = None
+        for k in range(300):
+            mujoco.mj_step(f.model, f.data)
+            if f.data.ncon and first is None:
+                first = (k + 1) * 1e-4, {mujoco.mj_id2name(f.model, mujoco.mjtObj.mjOBJ_GEOM, f.data.contact[i].geom2)
+                                         for i in range(f.data.ncon)}
+    finally:
+        f.uninstall()
+    print("native touchdown", first)
+    assert first is not None and 0.004 < first[0] < 0.012 and first[1] <= {"Rtoe", "Ltoe"}
+    assert np.all(np.isfinite(f.data.qpos)) and not f.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number
+
+
+def test_matched_mujoco_form_reproduces_the_reference_until_touchdown():
+    """The landing's flight (its first 7 ms; the toes touch down at 8 ms): MuJoCo's RK4 at
+    10 us on the certified reference to 1e-6 deg, its Euler first-order (every MuJoCo
+    integrator advances actuator states, here the contact states too, by explicit Euler).
+    Past touchdown the contact is stiff far beyond any explicit step (the normal force
+    lambda / (400 y) holds the toe nanometres above the ground): a recorded
+    ``not_converged`` at t = 8 ms, not a crash."""
+    from dataclasses import replace
+
+    from mskbench.bench.methods import simulate
+    from mskbench.bench.sweeps import angle_errors_deg
+    from mskbench.formulations import cached_form, get_problem
+    from mskbench.reference import certified_reference
+
+    problem = get_problem("gait2d")
+    flight = replace(problem.scenario("landing"), duration=0.007)
+    ref = certified_reference(flight, explicit=cached_form("gait2d", "explicit"),
+                              implicit=cached_form("gait2d", "implicit"))
+    assert ref.certified, ref.message
+    fm = cached_form("gait2d", "mujoco", "matched")
+    rk4 = simulate(fm, "mujoco_rk4", flight, 1e-5, backend="vm")  # (compiling the callbacks: 8 s)
+    assert rk4.status == "ok" and angle_errors_deg(rk4, ref)[0] < 1e-6
+    errs = [angle_errors_deg(simulate(fm, "mujoco_euler", flight, h, backend="vm"), ref)[0] for h in (1e-4, 1e-5)]
+    assert 8 < errs[0] / errs[1] < 12, errs
+    landed = simulate(fm, "mujoco_euler", replace(flight, duration=0.02), 1e-5, backend="vm")
+    assert landed.status == "not_converged" and 0.0075 < landed.t[-1] < 0.0095, (landed.status, landed.message)

@@ -7,7 +7,7 @@ from __future__ import annotations
 import os
 import sys
 
-from mskbench.formulations.catalog import DATA_PROBLEMS, FORMS, PROBLEMS, describe, registry
+from mskbench.formulations.catalog import DATA_PROBLEMS, FORMS, NIGHTLY_PROBLEMS, PROBLEMS, describe, registry
 from mskbench.formulations.collocation import SCHEMES
 from mskbench.formulations.support.external import DATA_ENV
 from mskbench.formulations.muscles import MUSCLE_MODELS
@@ -33,6 +33,11 @@ def _problems() -> None:
         print(f"  {name:16s} {p['n_dof']} dof, {p['n_muscles']} muscles, {p['n_states']} states; "
               f"scenarios: {', '.join(p['scenarios'])}\n  {'':16s} {p['description']}")
     print("  chain_n<N>_m<M>[_rigid] the chain family of any size (N segments, M muscles per joint)")
+    print("built-in problems of the nightly suite only (their references take minutes):")
+    for name in NIGHTLY_PROBLEMS:
+        p = describe(name)
+        print(f"  {name:16s} {p['n_dof']} dof, {p['n_muscles']} muscles, {p['n_states']} states; "
+              f"scenarios: {', '.join(p['scenarios'])}\n  {'':16s} {p['description']}")
     data = os.environ.get(DATA_ENV)
     print(f"MyoSuite models (need --data or {DATA_ENV} with myo_sim/; {'set: ' + data if data else 'not set'}):")
     for name, rel in MYOSUITE.items():

@@ -8,7 +8,7 @@ import os
 import sys
 from dataclasses import replace
 
-from mskbench.formulations.catalog import PROBLEMS
+from mskbench.formulations.catalog import NIGHTLY_PROBLEMS, PROBLEMS
 from mskbench.formulations.ocp.gait_tracking import TrackingFileError, read_tracking
 from mskbench.formulations.ocp.redundancy import REDUNDANCY_PROBLEMS
 
@@ -88,7 +88,7 @@ def _items(args) -> list:
         raise UsageError(f"the selection holds nothing to run: suite {args.suite!r}"
                          + (f" with --problem {', '.join(args.problem)}" if args.problem else "")
                          + (f" and --method {', '.join(args.method)}" if args.method else "")
-                         + f". Problems: {', '.join(list(PROBLEMS) + list(REDUNDANCY_PROBLEMS))} (and "
+                         + f". Problems: {', '.join(list(PROBLEMS) + list(NIGHTLY_PROBLEMS) + list(REDUNDANCY_PROBLEMS))} (and "
                          f"imported ones, `mskbench list`); methods: {', '.join(METHODS)}")
     return items
 

@@ -37,7 +37,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-from mskbench.formulations.catalog import PROBLEMS, is_imported
+from mskbench.formulations.catalog import NIGHTLY_PROBLEMS, PROBLEMS, is_imported
 from mskbench.formulations.collocation import SCHEMES
 from mskbench.formulations.mujoco.base import VARIANTS
 
@@ -211,6 +211,11 @@ def nightly() -> list[Item]:
             sw = Sweep(sw.problem, sw.form, sw.method, STIFF_ARM_EXPLICIT_STEPS[sw.method],
                        sw.scenario, sw.repeats, sw.time_limit)
         sweeps.append(sw)
+    # gait2d with gait2d's stiff contact (issue 40): every method in all three forms on its
+    # landing (the contact made for collocation: the toes touch down at 8 ms, where every
+    # explicit method and MuJoCo's matched variant stop at any step tried, down to 0.1 us).
+    for problem in NIGHTLY_PROBLEMS:
+        sweeps += _all_methods(problem, steps_125(1e-6, 1e-2), time_limit=600.0)
     # Paper 000 on its own model, DAS3 (needs --data; skipped without it).
     sweeps += das3_items()
     # Paper 001 (Tables 1-4, Fig. 4): 100 and 200 LGR intervals, both starts, both bounds,

@@ -35,7 +35,7 @@ import textwrap
 from functools import lru_cache
 from pathlib import Path
 
-from mskbench.formulations.catalog import DATA_PROBLEMS, PROBLEMS, get_problem, is_imported
+from mskbench.formulations.catalog import DATA_PROBLEMS, NIGHTLY_PROBLEMS, PROBLEMS, get_problem, is_imported
 from mskbench.reference.certified import ReferenceSettings
 
 from ..methods import METHODS
@@ -121,7 +121,7 @@ DEFINITIONS = 2
 
 
 def _problem_module(name: str) -> str:
-    return (PROBLEMS.get(name) or DATA_PROBLEMS[name]).__module__
+    return (PROBLEMS.get(name) or NIGHTLY_PROBLEMS.get(name) or DATA_PROBLEMS[name]).__module__
 
 
 def sweep_version(sweep) -> str:

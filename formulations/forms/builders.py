@@ -353,6 +353,19 @@ def implicit_from_expressions(x, xdot, u, residual, *, name: str = "user",
     return _implicit(name, x, xdot, u, residual, idx)
 
 
+def solved_contact(problem: Problem, x):
+    """The explicit form's ground contact at state ``x`` (symbolic): ``x`` with its contact
+    force states replaced by the forces that solve the contact's algebraic conditions
+    (:meth:`~formulations.model.contact.GroundContact.explicit`), the contact points'
+    velocities, those forces, and the count of unconverged friction solves. The MuJoCo form's
+    matched variant applies the same forces."""
+    q, qd, _ = problem.split(x)
+    c = problem.contact_slice
+    pgdots, forces, bad = problem.contact.explicit(problem.skeleton, q, qd, x[c])
+    solved = ca.vertcat(*[ca.vertcat(x[c][4 * i:4 * i + 2], f) for i, f in enumerate(forces)])
+    return ca.vertcat(x[:c.start], solved), pgdots, forces, bad
+
+
 def build_explicit(problem: Problem) -> ExplicitForm:
     """The explicit form of ``problem``.
 
@@ -366,12 +379,9 @@ def build_explicit(problem: Problem) -> ExplicitForm:
     lengths, velocities, _ = problem.path_kinematics(q, qd)
     contact_parts, unconverged = None, []
     if problem.contact is not None:
-        c = problem.contact_slice
-        pgdots, forces, bad = problem.contact.explicit(problem.skeleton, q, qd, x[c])
-        solved = ca.vertcat(*[ca.vertcat(x[c][4 * i:4 * i + 2], f) for i, f in enumerate(forces)])
-        x_solved = ca.vertcat(x[:c.start], solved)
+        x_solved, pgdots, forces, bad = solved_contact(problem, x)
         tau = problem.joint_torque(x_solved)
-        contact_parts = (c, pgdots, ca.vertcat(*forces))
+        contact_parts = (pgdots, ca.vertcat(*forces))
         unconverged.append(bad)
     else:
         tau = problem.joint_torque(x)
@@ -388,7 +398,7 @@ def build_explicit(problem: Problem) -> ExplicitForm:
         guard = getattr(a.muscle, "explicit_guard_active", None)
         guards.append(guard(as_list(s), L) if guard is not None else 0)
     if contact_parts is not None:
-        c, pgdots, forces = contact_parts
+        pgdots, forces = contact_parts
         rates = ca.vertcat(*parts, *[ca.vertcat(v, 0, 0) for v in pgdots])
         force_rates = ca.jtimes(forces, x, rates)
         parts += [ca.vertcat(v, force_rates[2 * i:2 * i + 2]) for i, v in enumerate(pgdots)]

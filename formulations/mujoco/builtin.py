@@ -24,6 +24,12 @@ problem's coordinate box (its RMS length and moment-arm errors are in
 ``MuJoCoForm.path_fit``). The problem's passive joint torques still come from the
 problem through ``mjcb_passive`` (MuJoCo has no element for them).
 
+With ground contact (:class:`~formulations.model.contact.GroundContact`), ``matched``
+carries the contact states as actuator states too and applies the explicit form's solved
+contact forces (the MJCF has no geoms: MuJoCo finds no contacts of its own); ``native``
+uses MuJoCo's own contact on the same points (:func:`_contact_geoms`; an approximation
+stated in the form's ``model_notes``).
+
 The state vector is [qpos, qvel, act]: for ``matched`` that is the problem's own layout;
 for ``native`` the acts are the MuJoCo activations and the problem's other muscle states
 (fiber lengths) are reported at their initial values.
@@ -55,12 +61,13 @@ import mujoco
 import numpy as np
 
 from ..kernels import compiler
-from ..forms.builders import build_explicit
+from ..forms.builders import build_explicit, solved_contact
 from ..kernels.library import C_SOURCES, MskKernel, compile_functions
 from .mjcf import _f, skeleton_mjcf, tree_mjcf, unphysical_inertia
 from ..skeletons.tree import RigidBodyTree
 from .base import VARIANTS, MuJoCoModelForm
 from ..muscles.degroote2016 import DeGrooteMuscle
+from ..muscles.gait2dc_muscle import LINEAR, Gait2dcMuscle
 from ..muscles.spagele import SpageleMuscle
 from ..kernels.numeric import NumericFunction
 from ..model.problem import Problem
@@ -229,7 +236,12 @@ def muscle_mapping(muscle) -> dict:
       (eq. 5: 1 -+ (c ln 2)^(1/3)), vmax = |v_max| / L0, fvmax = 1.33 (eq. 4's eccentric
       plateau), fpmax = 1e-3 (MuJoCo needs > 0; its parallel elements are not modelled),
       timeconst 1/b2 for both activation and deactivation; f_AD's cubic has no MuJoCo
-      counterpart.
+      counterpart;
+    - gait2dc (Lceopt, SEEslack, Fmax, Width, Vmax, Gmax, Tact, Tdeact): L0 = Lceopt,
+      lr = SEEslack + range Lceopt, lmin/lmax where MuJoCo's curve halves where
+      exp(-((l - 1)/W)^2) does (1 -+ 2 W sqrt(ln 2)), vmax = Vmax (Lceopt/s), fvmax = Gmax,
+      fpmax = Fpee at (1 + lmax)/2 (at least 1e-3), timeconst (Tact, Tdeact); the tendon's
+      compliance and the 0.001 damping have no MuJoCo counterpart.
     """
     r0, r1 = 0.5, 1.5
     if isinstance(muscle, DeGrooteMuscle):
@@ -246,6 +258,14 @@ def muscle_mapping(muscle) -> dict:
                     lmax=2 * (1 + (muscle.c2 * np.log(2)) ** (1 / 3)) - 1,
                     vmax=abs(muscle.max_velocity) / L0, fpmax=1e-3, fvmax=1.33,
                     timeconst=(1 / muscle.b2, 1 / muscle.b2))
+    if isinstance(muscle, Gait2dcMuscle):
+        half = 2 * muscle.width * np.sqrt(np.log(2))
+        lmax = 1 + half
+        x = (1 + lmax) / 2 - muscle.peeslack   # MuJoCo reaches fpmax at (1 + lmax)/2
+        fpee = LINEAR * muscle.lceopt * x + (muscle.kpee * x * x if x > 0 else 0.0)
+        return dict(force=muscle.fmax, L0=muscle.lceopt, slack=muscle.seeslack, range=(r0, r1),
+                    lmin=1 - half, lmax=lmax, vmax=muscle.vmax, fpmax=max(float(fpee), 1e-3),
+                    fvmax=muscle.gmax, timeconst=(muscle.tact, muscle.tdeact))
     raise ValueError(f"no MuJoCo muscle mapping for {type(muscle).__name__}")
 
 
@@ -314,6 +334,37 @@ def _is_linear(J, problem):
     return True
 
 
+#: The native variant's contact spheres' radius, m (their lowest point is the contact point).
+CONTACT_RADIUS = 0.005
+CONTACT_NOTE = (
+    "ground contact: MuJoCo's own (soft constraints, a sphere of 5 mm at each contact point on a floor "
+    "plane, the sheet's friction), not gait2dc's deformable contact; its solref is set from the sheet's "
+    "stiffness and damping per point and the body mass per point (an approximation: MuJoCo's contact "
+    "is stiff in acceleration units, its force depends on the effective mass of each contact); the "
+    "contact states are reported at their initial values")
+
+
+def _contact_geoms(problem: Problem):
+    """The native variant's ground contact: a floor plane (normal +y) and, on each foot, a
+    sphere whose lowest point is the contact point at rest; ``solref`` (-stiffness,
+    -damping) in acceleration units, from the point's stiffness and damping (N/m, N s/m)
+    per the body mass shared by the points, and the point's friction. Spheres collide with
+    the floor only (contype 1 / conaffinity 0 against the floor's 0 / 1)."""
+    gc = problem.contact
+    share = sum(b.mass for b in problem.skeleton.bodies) / len(gc.points)
+    geoms = {}
+    for pt in gc.points:
+        body = problem.skeleton.bodies[pt.body].name
+        k, b = max(pt.k1, pt.k2) / share, pt.damping / share
+        geoms.setdefault(body, []).append(
+            f"<geom name='{pt.name}' type='sphere' size='{_f(CONTACT_RADIUS)}' "
+            f"pos='{_f(pt.x)} {_f(pt.y + CONTACT_RADIUS)} 0' contype='1' conaffinity='0' condim='3' "
+            f"friction='{_f(pt.friction)} 0.005 0.0001' solref='{_f(-k)} {_f(-b)}' mass='0'/>")
+    world = ("<geom name='floor' type='plane' size='0 0 1' zaxis='0 1 0' contype='0' conaffinity='1' "
+             "condim='3'/>")
+    return {name: "".join(v) for name, v in geoms.items()}, world
+
+
 def build_mujoco(problem: Problem, variant: str = "matched", *, explicit=None) -> MuJoCoForm:
     """The MuJoCo form of ``problem`` (variant ``matched`` or ``native``).
 
@@ -343,6 +394,12 @@ def build_mujoco(problem: Problem, variant: str = "matched", *, explicit=None) -
                     excite.append(k)
                 slots.append(sl.start + j)
                 k += 1
+        if problem.contact is not None:  # the contact states too: their derivatives are the explicit form's
+            c = problem.contact_slice
+            for j, st in enumerate(problem.contact.state_names):
+                acts.append(f"    <general name='contact.{st}' joint='{joint0}' dyntype='user' "
+                            f"gaintype='fixed' gainprm='0' biastype='none' actdim='1'/>")
+                slots.append(c.start + j)
     else:
         for i, (a, sl) in enumerate(zip(problem.actuators, slices)):
             mp = muscle_mapping(a.muscle)  # first: a muscle MuJoCo cannot stand in for is refused at once
@@ -363,7 +420,8 @@ def build_mujoco(problem: Problem, variant: str = "matched", *, explicit=None) -
                         f"timeconst='{_f(mp['timeconst'][0])} {_f(mp['timeconst'][1])}' "
                         f"ctrllimited='true' ctrlrange='0 1'/>")
             excite.append(i)
-            slots.append(sl.start)
+            names = a.muscle.state_names
+            slots.append(sl.start + (names.index("activation") if "activation" in names else 0))
     extra = ""
     if tendons:
         extra += "  <tendon>\n" + "\n".join(tendons) + "\n  </tendon>\n"
@@ -374,7 +432,10 @@ def build_mujoco(problem: Problem, variant: str = "matched", *, explicit=None) -
                       f"breaks the triangle inequality (not a rigid body; MuJoCo refuses it), so MuJoCo's "
                       f"balanceinertia sets all three to their mean {sum(b.inertia) / 3:.3g}: this form "
                       f"integrates a different {b.name}" for b in unphysical_inertia(problem.skeleton))
-        xml = tree_mjcf(problem.skeleton, problem.name, extra=extra, balance=bool(notes))
+        geoms, world = ({}, "") if variant == "matched" or problem.contact is None else _contact_geoms(problem)
+        xml = tree_mjcf(problem.skeleton, problem.name, extra=extra, balance=bool(notes), geoms=geoms, world=world)
+        if world:
+            notes += (CONTACT_NOTE,)
     else:
         xml = skeleton_mjcf(problem.skeleton, problem.name, extra=extra,
                             sites={b: "".join(v) for b, v in sites_by_body.items()})
@@ -385,8 +446,11 @@ def build_mujoco(problem: Problem, variant: str = "matched", *, explicit=None) -
     if variant == "matched":
         x, u = ca.SX.sym("x", problem.n_states), ca.SX.sym("u", problem.n_muscles)
         xdot, bad = explicit.checked_rhs(x, u)
+        # With ground contact, the forces the explicit form solves from the contact's
+        # conditions (its force states only follow them).
+        x_tau = x if problem.contact is None else solved_contact(problem, x)[0]
         forces = ca.Function(f"{problem.name}_mujoco_matched_forces", [x, u],
-                             [problem.joint_torque(x), xdot[2 * n:], bad],
+                             [problem.joint_torque(x_tau), xdot[2 * n:], bad],
                              ["x", "u"], ["tau", "muscle_state_derivatives", "n_unconverged"])
     else:
         qq = ca.SX.sym("qq", 2 * n)

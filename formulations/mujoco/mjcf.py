@@ -105,13 +105,17 @@ def unphysical_inertia(tree) -> list:
 
 
 def tree_mjcf(tree, name: str = "model", timestep: float = 1e-3, integrator: str = "Euler",
-              extra: str = "", balance: bool = False) -> str:
+              extra: str = "", balance: bool = False, geoms: dict | None = None, world: str = "") -> str:
     """MJCF text of a :class:`~formulations.skeletons.tree.RigidBodyTree`: each body at its
     offset (pos, quat), its hinges and slides in order (MuJoCo composes a body's joints in
     order, each axis in the frame reached so far, as the tree does), its inertia in its
     principal frame; massless links merged (:func:`_merged`). No damping, armature or
     limits: passive forces stay the problem's own. ``balance`` turns on MuJoCo's
-    ``balanceinertia`` (needed where :func:`unphysical_inertia` finds a body)."""
+    ``balanceinertia`` (needed where :func:`unphysical_inertia` finds a body). ``geoms`` maps
+    a body's name to MJCF geoms placed in it, ``world`` is placed in the worldbody (the
+    native MuJoCo form's ground contact); without them the model has no geoms and so no
+    contacts."""
+    geoms = geoms or {}
     def v3(v):
         return " ".join(_f(x) for x in v)
 
@@ -126,11 +130,15 @@ def tree_mjcf(tree, name: str = "model", timestep: float = 1e-3, integrator: str
         if last.mass > 0:
             lines.append(f"{indent}  <inertial pos='{v3(last.ipos)}' quat='{v3(last.iquat)}' "
                          f"mass='{_f(last.mass)}' diaginertia='{v3(max(v, 1e-12) for v in last.inertia)}'/>")
+        if last.name in geoms:
+            lines.append(f"{indent}  {geoms[last.name]}")
         lines += [body(c, indent + "  ") for c in children]
         lines.append(f"{indent}</body>")
         return "\n".join(lines)
 
     bodies = "\n".join(body(e, "    ") for e in _merged(tree))
+    if world:
+        bodies = f"    {world}\n" + bodies
     balanced = " balanceinertia='true'" if balance else ""
     return (f"<mujoco model={quoteattr(name)}>\n"
             f"  <compiler angle='radian' inertiafromgeom='false' autolimits='true'{balanced}/>\n"

@@ -43,6 +43,7 @@ import casadi as ca
 
 from ..model.contact import ContactPoint, GroundContact
 from ..model.problem import Actuator, MusclePath, Problem
+from ..model.scenario import ExcitationSchedule, Scenario
 from ..muscles.gait2dc_muscle import Gait2dcMuscle
 from ..skeletons.tree import Body, Joint, RigidBodyTree
 
@@ -189,6 +190,26 @@ def contact(par: dict | None = None, smoothing: float = SMOOTHING) -> GroundCont
     return GroundContact(points=points, bodyweight=body_mass(par) * par["general"]["Gravity"])
 
 
+#: The landing scenario: the contact points' height at the start (m), the co-contraction held,
+#: the duration (s).
+LANDING_HEIGHT, LANDING_EXCITATION, LANDING_DURATION = 0.005, 0.1, 0.5
+
+
+def _landing(problem: Problem) -> Scenario:
+    """Standing posture (every joint at 0, feet flat), the contact points ``LANDING_HEIGHT``
+    above the ground, every muscle excited at ``LANDING_EXCITATION`` from the start: the model
+    drops, lands on heels and toes and settles (stiff contact at impact, then stance)."""
+    seg = parameters()["segments"]
+    height = seg["Thigh"]["length"] + seg["Shank"]["length"] + seg["Foot"]["ankle_height"] + LANDING_HEIGHT
+    q = [0.0, height] + [0.0] * 7
+    e = LANDING_EXCITATION
+    x0 = problem.initial_state(q, activation=e)
+    return Scenario(name="landing", duration=LANDING_DURATION, initial_state=tuple(float(v) for v in x0),
+                    excitation=ExcitationSchedule(times=(0.0,), values=((e,) * problem.n_muscles,)),
+                    description=f"standing, feet flat {LANDING_HEIGHT * 1e3:g} mm above the ground, every "
+                                f"muscle at {e:g}: drops, lands and settles; {LANDING_DURATION:g} s")
+
+
 def build(prosthesis: bool = False, air_drag: bool = False, smoothing: float = SMOOTHING) -> Problem:
     """gait2d (module docstring); ``prosthesis``: paper 000's below-knee prosthesis;
     ``smoothing``: the contact conditions' lambda (gait2dc's default 1e-6)."""
@@ -207,4 +228,5 @@ def build(prosthesis: bool = False, air_drag: bool = False, smoothing: float = S
         passive_torque=passive_torque(par, prosthesis, air_drag, tree),
         coordinate_bounds=COORDINATE_BOUNDS,
         contact=contact(par, smoothing),
+        scenarios={"landing": _landing},
     )
