@@ -50,6 +50,34 @@ def test_a_solver_missing_from_the_build_is_unavailable_and_a_skipped_row(monkey
     assert "nosuch" not in available_solvers()
 
 
+def test_the_solver_axis_takes_the_gait_problem_and_the_hessian():
+    """The solver study on paper 000's gait tracking NLP: one case per Hessian (L-BFGS cases
+    end in /lbfgs and carry IPOPT's limited-memory option); FATROP's generic mode over the
+    size limit is a skipped row naming it; the L-BFGS solve on the kick converges to the
+    exact one's objective. A Hessian or problem the study does not know is refused by name."""
+    from mskbench.bench.studies.solvers import SolverStudy
+
+    with pytest.raises(ValueError, match="hessians=.*exact, limited-memory"):
+        SolverStudy(hessians=("bfgs",))
+    with pytest.raises(ValueError, match="problem='gait2d'.*gait2d_tracking"):
+        SolverStudy("gait2d")
+    gait = SolverStudy("gait2d_tracking", forms=("implicit",), schemes=("backward_euler",), sizes=(5,),
+                       solvers=("fatrop",), compiles=("expand",), hessians=("exact", "limited-memory"),
+                       generic_max_variables=100)
+    rows = [r for batch, _ in gait.run(log=lambda *a: None) for r in batch]
+    assert gait.n_cases == 2 and sorted(r.case_id for r in rows) == [
+        "gait2d_tracking/implicit/backward_euler/N=5/data/fatrop/expand",
+        "gait2d_tracking/implicit/backward_euler/N=5/data/fatrop/expand/lbfgs"]
+    assert all(r.status == "skipped" and "generic mode" in r.message for r in rows)
+    assert {r.params["ipopt_options"]["hessian_approximation"] for r in rows} == {"exact", "limited-memory"}
+    kick = SolverStudy(forms=("explicit",), sizes=(10,), solvers=("ipopt",), compiles=("expand",), repeats=1,
+                       hessians=("exact", "limited-memory"))
+    rows = [r for batch, _ in kick.run(log=lambda *a: None) for r in batch]
+    by = {(r.case_id.endswith("/lbfgs"), r.metric): r for r in rows}
+    assert by[(False, "converged")].value == by[(True, "converged")].value == 1.0
+    assert by[(True, "objective_rel_diff")].value < 1e-3  # against the exact Hessian's (the first)
+
+
 def test_every_available_solver_and_compiled_functions_reach_the_same_optimum():
     """The explicit time-optimal kick on 10 grid points (107 variables): IPOPT-MUMPS,
     IPOPT-SPRAL and FATROP (generic mode) agree on t_f; the compiled NLP agrees with the

@@ -247,17 +247,27 @@ def nightly() -> list[Item]:
     # Transcriptions and forms side by side (issue 40's study 3): every scheme on both forms,
     # 25 intervals, from the data and from backward Euler's solution (from the data only
     # backward Euler on the implicit form converged here; docs/results/2026-12-24-gait2d.md),
-    # 10 minutes each at most.
+    # 10 minutes each at most; the costate check (dJ*/dv) per transcription that converges.
     sweeps.append(GaitTrackingStudy(scenarios=("able_bodied",), schemes=tuple(SCHEMES),
                                     forms=("implicit", "explicit"), meshes=(25,), starts=("data", "backward_euler"),
-                                    time_limit=600.0))
+                                    time_limit=600.0, speed_delta=0.01))
     # The solver axis (issue 16): every solver and evaluation mode on the kick's NLPs at 60
     # points, and on the redundancy NLPs of the gait models (SPRAL took 600 s for 54
     # iterations on gait2392, so only MUMPS there).
+    # Both with IPOPT's exact Hessian and L-BFGS (issue 40's solver axis).
     sweeps.append(SolverStudy("kick_time_optimal", schemes=tuple(SCHEMES), sizes=(60,),
-                              compiles=("none", "expand", "jit"), generic_max_variables=900))
+                              compiles=("none", "expand", "jit"), generic_max_variables=900,
+                              hessians=("exact", "limited-memory")))
     sweeps.append(SolverStudy("gait10dof18musc_redundancy", schemes=("lgr3",), sizes=(100,),
-                              solvers=("ipopt", "ipopt-spral"), compiles=("expand", "jit")))
+                              solvers=("ipopt", "ipopt-spral"), compiles=("expand", "jit"),
+                              hessians=("exact", "limited-memory")))
+    # The solver axis on paper 000's gait tracking (25 intervals, backward Euler, from the
+    # data): L-BFGS (the gait study's) and the exact Hessian, MUMPS and SPRAL, expanded and
+    # compiled; FATROP's generic mode is over its size limit (a skipped row).
+    sweeps.append(SolverStudy("gait2d_tracking", forms=("implicit",), schemes=("backward_euler",), sizes=(25,),
+                              solvers=("ipopt", "ipopt-spral", "fatrop"), compiles=("expand", "jit"),
+                              hessians=("limited-memory", "exact"), repeats=1, time_limit=900.0,
+                              generic_max_variables=900))
     sweeps.append(SolverStudy("gait2392_redundancy", schemes=("lgr3",), sizes=(100,), solvers=("ipopt",),
                               compiles=("none", "jit"), repeats=1, time_limit=900.0))
     sweeps.append(ActivationCheckStudy())

@@ -9,12 +9,18 @@ and every mode in ``compiles``. Per solve (case id ``<nlp>/<solver>/<compile>``,
 
 - ``converged`` (1/0; the solver's return status in the message), ``objective``,
   ``objective_rel_diff`` (against IPOPT-MUMPS on the same NLP and mode, the suite's
-  reference solver), ``iterations``;
+  reference solver, with the first of ``hessians`` that converged), ``iterations``;
 - ``cpu_s`` (process time of a solve; median of ``repeats``, samples stored),
   ``cpu_s_per_iteration``, ``cpu_s_function_evals`` (IPOPT's time in CasADi's function
   and derivative evaluations), ``build_s`` (transcription, derivatives and, for ``jit``,
   code generation and compilation) and ``compile_s`` (the ``jit`` part of it; 0 when the
   library came from the cache).
+
+``hessians`` adds IPOPT's Hessian as an axis: the exact one (IPOPT's default) and L-BFGS
+(``limited-memory``; case ids end in ``/lbfgs``). ``problem="gait2d_tracking"`` is paper
+000's gait tracking (:mod:`formulations.ocp.gait_tracking`, able-bodied half cycle, from the
+data; its own settings are L-BFGS with :data:`~formulations.ocp.gait_tracking.IPOPT`'s
+tolerances, which both Hessians keep).
 
 A solver missing from the CasADi build is a ``skipped`` row with the reason, and so is a
 generic-mode solver (FATROP on our kind-ordered transcriptions) on an NLP larger than
@@ -36,10 +42,17 @@ from mskbench.formulations.collocation.solvers import NLP_SOLVERS, SolverUnavail
 from mskbench.formulations.support.external import DataUnavailable
 from mskbench.formulations.ocp.kick_time_optimal import build as build_time_optimal_kick
 from mskbench.formulations.ocp.kick_time_optimal import linear_guess
-from mskbench.formulations.ocp.redundancy import arbitrary_guess, load_redundancy_data, redundancy_problem
+from mskbench.formulations.ocp import gait_tracking as G
+from mskbench.formulations.ocp.redundancy import (REDUNDANCY_PROBLEMS, arbitrary_guess, load_redundancy_data,
+                                                 redundancy_problem)
 
 from .base import Study, calibration_rows, row, timed_samples
+from .gait import _start_guess
 
+#: The problems besides the redundancy ones: paper 002's time-optimal kick and paper 000's
+#: gait tracking (gait2d, able-bodied half cycle, from the data).
+SOLVER_PROBLEMS = ("kick_time_optimal", "gait2d_tracking")
+HESSIANS = ("exact", "limited-memory")
 FORM = "collocation"
 #: The solver the others are compared with (objective_rel_diff).
 REFERENCE_SOLVER = "ipopt"
@@ -62,14 +75,29 @@ class SolverStudy(Study):
     #: Solves taking longer than this (s) are not repeated.
     repeat_below_s: float = 2.0
 
+    #: IPOPT's Hessian: ``exact`` (IPOPT's default; case ids as before) and/or
+    #: ``limited-memory`` (L-BFGS; case ids end in ``/lbfgs``). The gait problem's own
+    #: settings (:data:`~formulations.ocp.gait_tracking.IPOPT`) are L-BFGS.
+    hessians: tuple = ("exact",)
+
+    def __post_init__(self):
+        if self.problem not in (*SOLVER_PROBLEMS, *REDUNDANCY_PROBLEMS):
+            raise ValueError(f"SolverStudy(problem={self.problem!r}): expected one of "
+                             f"{', '.join((*SOLVER_PROBLEMS, *REDUNDANCY_PROBLEMS))}")
+        bad = [h for h in self.hessians if h not in HESSIANS]
+        if bad or not self.hessians:
+            raise ValueError(f"SolverStudy(hessians={self.hessians!r}): expected a non-empty tuple of "
+                             f"{', '.join(HESSIANS)}")
+
     @property
     def redundancy(self) -> bool:
-        return self.problem != "kick_time_optimal"
+        return self.problem not in SOLVER_PROBLEMS
 
     @property
     def n_cases(self) -> int:
         forms = 1 if self.redundancy else len(self.forms)
-        return forms * len(self.schemes) * len(self.sizes) * len(self.solvers) * len(self.compiles)
+        return (forms * len(self.schemes) * len(self.sizes) * len(self.solvers) * len(self.compiles)
+                * len(self.hessians))
 
     @property
     def title(self) -> str:
@@ -85,6 +113,15 @@ class SolverStudy(Study):
                 for n in self.sizes:
                     yield (f"{self.problem}/f3/{scheme}/N={n}/arbitrary", ocp, arbitrary_guess(ocp), scheme, n,
                            {"formulation": 3, "start": "arbitrary", "n_intervals": n})
+            return
+        if self.problem == "gait2d_tracking":
+            for form in self.forms:
+                ocp = G.tracking_problem(form=form)
+                for scheme in self.schemes:
+                    for n in self.sizes:
+                        yield (f"{self.problem}/{form}/{scheme}/N={n}/data", ocp, _start_guess(ocp, "data"), scheme, n,
+                               {"form_of_dynamics": form, "n_intervals": n, "start": "data",
+                                "scenario": "able_bodied"})
             return
         for form in self.forms:
             ocp = build_time_optimal_kick(form)
@@ -105,19 +142,21 @@ class SolverStudy(Study):
             return
         for nlp_id, ocp, guess, scheme, n, base in nlps:
             reference = {}
-            for compile_mode in self.compiles:
+            for compile_mode, hessian in ((c, h) for c in self.compiles for h in self.hessians):
                 for name in self.solvers:
-                    cid = f"{nlp_id}/{name}/{compile_mode}"
+                    cid = f"{nlp_id}/{name}/{compile_mode}" + ("/lbfgs" if hessian == "limited-memory" else "")
+                    ipopt = self._ipopt(hessian)
                     params = dict(base, nlp=nlp_id, scheme=scheme, solver=name, compile=compile_mode,
-                                  ipopt_options=ocp.ipopt_options)
+                                  hessian=hessian, ipopt_options={**ocp.ipopt_options, **ipopt})
                     try:
-                        rows, obj = self._solve(cid, ocp, guess, scheme, n, name, compile_mode, params, log)
+                        rows, obj = self._solve(cid, ocp, guess, scheme, n, name, compile_mode, params, log,
+                                                ipopt)
                     except Exception as exc:
                         rows, obj = [row(cid, self.problem, FORM, name, params, "converged", None, status="failed",
                                          message=f"{type(exc).__name__}: {exc}\n"
                                                   f"{traceback.format_exc(limit=3)}")], None
                     if name == REFERENCE_SOLVER and obj is not None:
-                        reference[compile_mode] = obj
+                        reference.setdefault(compile_mode, obj)
                     ref = reference.get(compile_mode)
                     if obj is not None and ref is not None:
                         st = rows[0].status
@@ -125,7 +164,15 @@ class SolverStudy(Study):
                                         abs(obj - ref) / abs(ref), status=st, message=rows[0].message))
                     yield rows, {}
 
-    def _solve(self, cid, ocp, guess, scheme, n, name, compile_mode, params, log):
+    def _ipopt(self, hessian: str) -> dict:
+        """IPOPT's options for ``hessian``: the gait problem's own settings (L-BFGS) or them
+        with the exact Hessian; IPOPT's defaults or L-BFGS on the other problems."""
+        if self.problem == "gait2d_tracking":
+            base = {k: v for k, v in G.IPOPT.items() if not k.startswith("limited_memory")}
+            return dict(base, hessian_approximation="limited-memory" if hessian == "limited-memory" else "exact")
+        return {"hessian_approximation": "limited-memory"} if hessian == "limited-memory" else {}
+
+    def _solve(self, cid, ocp, guess, scheme, n, name, compile_mode, params, log, ipopt=None):
         size = int(transcribe(ocp, scheme, n).lbw.size)
         params = dict(params, n_variables=size)
         if not get_solver(name).is_ipopt and size > self.generic_max_variables:
@@ -135,7 +182,8 @@ class SolverStudy(Study):
                                   f"generic_max_variables = {self.generic_max_variables}"))], None
         try:
             solver = CollocationSolver(ocp, scheme, n, solver=name, compile=compile_mode,
-                                       time_limit=self.time_limit)
+                                       time_limit=self.time_limit,
+                                       ipopt=(ipopt or None) if get_solver(name).is_ipopt else None)
         except (SolverUnavailable, CompilerUnavailable) as exc:
             return [row(cid, self.problem, FORM, name, params, "converged", None, status="skipped",
                         message=f"skipped: {exc}")], None
