@@ -47,8 +47,10 @@ def solver_section(ctx) -> str:
              "(IPOPT with MUMPS or SPRAL, FATROP, MadNLP where CasADi has it) with the NLP's functions "
              "evaluated in CasADi's virtual machine (<code>none</code>), expanded to scalar form "
              "(<code>expand</code>) or compiled to C (<code>jit</code>; compile time apart, 0 from the "
-             "cache). CPU is the median over repeats of one solve's process time. FATROP runs in its "
-             "generic mode (our transcriptions are not stage-ordered) and only on small NLPs.</p>"]
+             "cache). CPU is the median over repeats of one solve's process time. <code>fatrop</code> is "
+             "FATROP in its generic mode on the by-kind transcription (one dense stage: small NLPs only); "
+             "<code>fatrop-stages</code> is FATROP on the stage-ordered transcription of the one-step "
+             "schemes, its Riccati recursion exploiting the stages.</p>"]
     for _, idx in groups.items():
         parts.append(_nlp_table(t.loc[idx]))
     return "".join(parts)

@@ -124,8 +124,8 @@ def mjcf_page(result: dict, legend=()) -> str:
     sh = result["shipped"]
     intro = (f"<p>File: {e(result['path'])}; {result['nq']} position coordinates, {result['nu']} actuators; "
              f"shipped integrator {e(str(sh['method']))} at {sh['timestep_s']:g} s. Errors are RMS over the "
-             f"hinge/slide coordinates against MuJoCo RK4 at {result['reference_step_s']:g} s (checked by halving the "
-             f"step). Scenarios:</p><ul>{scen}</ul>")
+             f"hinge/slide coordinates against MuJoCo RK4 at {result['reference_step_s']:g} s (checked against twice "
+             f"that step). Scenarios:</p><ul>{scen}</ul>")
     sections = ""
     if result["summary"]:
         sections = ("<h2>Recommendation per integrator</h2><p>&ge; marks the largest swept step: the true "

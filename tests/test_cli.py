@@ -89,9 +89,9 @@ def test_quick_suite_solves_kick_redundancy(quick_run):
     for f in ("f3", "f4"):
         for amin in ("0.01", "0"):
             for start in ("hot", "arbitrary"):
-                for n in (50, 100):
+                for n in (25, 50):
                     assert conv[f"kick_redundancy/{f}/amin={amin}/lgr3/N={n}/{start}"] == 1.0
-    objectives = [v for c, m, v, s in rows if m == "objective" and "amin=0.01/lgr3/N=50/hot" in c
+    objectives = [v for c, m, v, s in rows if m == "objective" and "amin=0.01/lgr3/N=25/hot" in c
                   and conv.get(c) == 1.0]
     assert len(objectives) == 4 and max(objectives) - min(objectives) < 1e-3 * max(objectives)
     assert any(m == "mesh_accuracy" and v is not None for c, m, v, s in rows)

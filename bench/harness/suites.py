@@ -24,7 +24,7 @@ does not: its coarsest mesh that converges (25 intervals) takes about 1300 itera
 minutes, against its 20 s budget for the study.
 
 Both suites end with muscle redundancy studies (paper 001): ``quick`` on
-``kick_redundancy`` (50 and 100 intervals), ``nightly`` on ``kick_redundancy`` and the
+``kick_redundancy`` (25 and 50 intervals), ``nightly`` on ``kick_redundancy`` and the
 OpenSim gait models (100 and 200 intervals; these need ``--data``/``MSKBENCH_DATA`` and
 are recorded as skipped without it).
 
@@ -143,7 +143,10 @@ def quick() -> list[Item]:
     sweeps.append(StiffnessStudy(problems=("stiff_arm",) + QUICK_CHAINS, scenario="ramp_short"))
     # Every timed NLP solve of the quick suite is repeated (three samples a side): a solve
     # measured once cannot be told from noise, so a doubled solve went unjudged.
-    sweeps.append(RedundancyStudy("kick_redundancy", paper_configs(), n_intervals=50, time_limit=120.0))
+    # At 25 and 50 intervals (the nightly suite's 100 and 200): the same verdicts (formulations
+    # 1, 3, 4 converge from both starts, 2 from the hot one; mesh accuracy 1e-3) in 68 s of
+    # CPU, against 128 s at 50 and 100 (measured 2026-12-25; the test command's budget).
+    sweeps.append(RedundancyStudy("kick_redundancy", paper_configs(), n_intervals=25, time_limit=120.0))
     sweeps.append(CostateStudy(meshes=(5, 10, 20)))
     # Table 5's check where it means something: at 50 intervals every muscle's verdict is
     # inconclusive (a mesh too coarse or finite differences not converged in delta); at
@@ -151,9 +154,11 @@ def quick() -> list[Item]:
     sweeps.append(PostOptimalityStudy("kick_redundancy", formulations=(3,), n_intervals=100))
     sweeps.append(LimitStudy("kick_redundancy", n_intervals=50))
     sweeps.append(KickStudy(grid_points=(10, 60)))
-    # The solver axis on small NLPs (FATROP's generic mode only on the explicit one, 281
-    # variables: 1.7 s there, 32 s on the implicit one's 461).
-    sweeps.append(SolverStudy("kick_time_optimal", sizes=(20,)))
+    # The solver axis on small NLPs, midpoint (a scheme FATROP's stage-ordered transcription
+    # takes): FATROP's generic mode only on the explicit one (its implicit one is over the
+    # limit: 32 s at 461 variables), compiled (jit) NLPs in the nightly suite (their
+    # compiles took 16 s of this study's 41).
+    sweeps.append(SolverStudy("kick_time_optimal", schemes=("midpoint",), sizes=(20,), compiles=("expand",)))
     sweeps.append(ActivationCheckStudy())  # needs opensim; recorded as skipped without it
     return sweeps
 
@@ -263,7 +268,10 @@ def nightly() -> list[Item]:
                               hessians=("exact", "limited-memory")))
     # The solver axis on paper 000's gait tracking (25 intervals, backward Euler, from the
     # data): L-BFGS (the gait study's) and the exact Hessian, MUMPS and SPRAL, expanded and
-    # compiled; FATROP's generic mode is over its size limit (a skipped row).
+    # compiled; FATROP's generic mode is over its size limit (a skipped row). FATROP on the
+    # stage-ordered transcription is not in it: on this NLP (even at 5 intervals) it did not
+    # finish its first iteration in 120 s (measured 2026-12-25), and FATROP has no time limit
+    # to make that a timeout row.
     sweeps.append(SolverStudy("gait2d_tracking", forms=("implicit",), schemes=("backward_euler",), sizes=(25,),
                               solvers=("ipopt", "ipopt-spral", "fatrop"), compiles=("expand", "jit"),
                               hessians=("limited-memory", "exact"), repeats=1, time_limit=900.0,

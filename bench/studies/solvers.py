@@ -23,10 +23,12 @@ data; its own settings are L-BFGS with :data:`~formulations.ocp.gait_tracking.IP
 tolerances, which both Hessians keep).
 
 A solver missing from the CasADi build is a ``skipped`` row with the reason, and so is a
-generic-mode solver (FATROP on our kind-ordered transcriptions) on an NLP larger than
+generic-mode solver (``fatrop`` on the kind-ordered transcription) on an NLP larger than
 ``generic_max_variables``: it factorises one dense stage (measured here, trapezoidal:
 1.7 s on the explicit kick at 20 points (281 variables), 61 s at 60 points (841); 32 s
 on the implicit form at 20 points (461), against 0.07-0.26 s for IPOPT).
+``fatrop-stages`` (FATROP on the stage-ordered transcription, :mod:`formulations.collocation.stages`)
+has no size limit; on a scheme that transcription does not take it is a ``skipped`` row.
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ from dataclasses import dataclass
 from mskbench.formulations.kernels.compiler import CompilerUnavailable
 from mskbench.formulations.collocation import CollocationSolver, transcribe
 from mskbench.formulations.collocation.solvers import NLP_SOLVERS, SolverUnavailable, get_solver
+from mskbench.formulations.collocation.stages import stage_schemes
 from mskbench.formulations.support.external import DataUnavailable
 from mskbench.formulations.ocp.kick_time_optimal import build as build_time_optimal_kick
 from mskbench.formulations.ocp.kick_time_optimal import linear_guess
@@ -173,9 +176,24 @@ class SolverStudy(Study):
         return {"hessian_approximation": "limited-memory"} if hessian == "limited-memory" else {}
 
     def _solve(self, cid, ocp, guess, scheme, n, name, compile_mode, params, log, ipopt=None):
+        choice = get_solver(name)
+        if not choice.is_ipopt and params.get("hessian") == "limited-memory":
+            return [row(cid, self.problem, FORM, name, params, "converged", None, status="skipped",
+                        message=(f"skipped: {name} has no limited-memory Hessian here (CasADi's FATROP "
+                                 f"interface uses the exact one: its solve is the case without /lbfgs)"))], None
+        if choice.layout == "stages" and scheme not in stage_schemes():
+            return [row(cid, self.problem, FORM, name, params, "converged", None, status="skipped",
+                        message=(f"skipped: {name} needs the stage-ordered transcription, which takes the "
+                                 f"one-step schemes ({', '.join(stage_schemes())}), not {scheme}"))], None
+        if choice.layout == "stages" and self.problem == "gait2d_tracking":
+            # FATROP has no time limit, so what it cannot finish would hang the run
+            return [row(cid, self.problem, FORM, name, params, "converged", None, status="skipped",
+                        message=(f"skipped: {name} on paper 000's gait NLP did not finish its first iteration "
+                                 f"in 120 s even at 5 intervals (measured 2026-12-25), and FATROP has no "
+                                 f"time limit to stop it"))], None
         size = int(transcribe(ocp, scheme, n).lbw.size)
-        params = dict(params, n_variables=size)
-        if not get_solver(name).is_ipopt and size > self.generic_max_variables:
+        params = dict(params, n_variables=size, layout=choice.layout)
+        if not choice.is_ipopt and choice.layout != "stages" and size > self.generic_max_variables:
             return [row(cid, self.problem, FORM, name, params, "converged", None, status="skipped",
                         message=(f"skipped: {name} runs in its generic mode on this transcription (one dense "
                                   f"stage) and the NLP has {size} variables, over "

@@ -17,8 +17,8 @@ threshold and its source in :data:`THRESHOLDS` and in the report):
     its ``range`` (slack or over-stretched fibres named with time and value), and no
     joint is driven past its range.
 ``timestep``
-    Per scenario, a reference (MuJoCo RK4 at 10 us, converged when halving its step
-    changes no coordinate by more than ``convergence_tol_deg``); every MuJoCo integrator
+    Per scenario, a reference (MuJoCo RK4 at 10 us, converged when RK4 at twice its step
+    is within ``convergence_tol_deg`` of it on every coordinate; see :func:`_sweep`); every MuJoCo integrator
     over 1-2-5 steps from 20 us to 20 ms (and the shipped timestep), divergence from
     MuJoCo's warnings; the shipped integrator and timestep judged against the budget;
     per integrator the max stable step ("≥" where it is the sweep's edge), the
@@ -665,21 +665,28 @@ def shipped_method(form) -> str | None:
 
 def _sweep(form, sc, base, steps, budget_deg, convergence_tol_deg, rows, log):
     """References and the step sweep of one scenario: (reference check, outcomes by method)."""
-    fine = simulate(form, "mujoco_rk4", sc, REFERENCE_STEP / 2)
+    # The reference's error is estimated by RK4 at twice its step, a run the sweep makes
+    # anyway (20 us). MuJoCo's RK4 converges at first order here (activation and limits:
+    # halving 20 -> 10 -> 5 us on myoelbow's ramp moved it 0.00125 then 0.000625 deg, on
+    # myofinger's 0.0029 then 0.0014), where |x(2h) - x(h)| is the error of x(h) itself;
+    # it over-estimates a higher order's. Against a run at h/2 (until 2026-12-25) the same
+    # difference is half the error at first order, at twice the cost of the run at 2h.
+    coarse_step = 2 * REFERENCE_STEP
     ref_run = simulate(form, "mujoco_rk4", sc, REFERENCE_STEP)
+    coarse = simulate(form, "mujoco_rk4", sc, coarse_step, time_limit=120.0)
     converged, diff = False, math.inf
     ref = _GridReference(ref_run.t, ref_run.x, form.angle_indices, REFERENCE_STEP, form.translation_indices)
     by_unit = {}
-    if fine.status == ref_run.status == "ok":
+    if coarse.status == ref_run.status == "ok":
         # a translation's agreement in mm is judged as an angle's in deg (:data:`THRESHOLDS`)
-        for unit, err in (("deg", ref.angles_deg_error(fine.t[::2], fine.x[::2])),
-                          ("mm", ref.translations_mm_error(fine.t[::2], fine.x[::2]))):
+        for unit, err in (("deg", ref.angles_deg_error(coarse.t, coarse.x)),
+                          ("mm", ref.translations_mm_error(coarse.t, coarse.x))):
             if err.size:
                 by_unit[unit] = float(np.max(np.abs(err)))
         diff = max(by_unit.values(), default=0.0)
         converged = diff <= convergence_tol_deg
     shown = " and ".join(f"{v:.3g} {u}" for u, v in by_unit.items()) or f"{diff:.3g}"
-    msg = (f"RK4 at {REFERENCE_STEP:g} s vs {REFERENCE_STEP / 2:g} s: {shown} (tolerance {convergence_tol_deg} "
+    msg = (f"RK4 at {REFERENCE_STEP:g} s vs {coarse_step:g} s: {shown} (tolerance {convergence_tol_deg} "
            f"{units_of(form)})")
     for unit in (by_unit or {"deg" if form.angle_indices else "mm": None}):
         v = by_unit.get(unit)
@@ -696,7 +703,8 @@ def _sweep(form, sc, base, steps, budget_deg, convergence_tol_deg, rows, log):
         hs = sorted(set(steps) | ({form.shipped_timestep} if method == shipped else set()))
         outcomes[method] = []
         for h in hs:
-            res = simulate(form, method, sc, h, time_limit=120.0)
+            res = (coarse if method == "mujoco_rk4" and math.isclose(h, coarse_step, rel_tol=1e-12)
+                   else simulate(form, method, sc, h, time_limit=120.0))
             stable, rms, mx, rms_mm, mx_mm = res.status == "ok", None, None, None, None
             if stable and ref_run.status == "ok":
                 err = ref.angles_deg_error(res.t, res.x)

@@ -56,6 +56,10 @@ def costate_estimate(result) -> tuple[np.ndarray, np.ndarray]:
     Raises ValueError when the result's scheme has no costate rule, or when the solve
     produced no multipliers.
     """
+    if getattr(result, "layout", "by_kind") != "by_kind":
+        raise ValueError(f"result of {result.problem!r} is of the stage-ordered transcription (layout {result.layout!r}), whose "
+                         f"gap multipliers no costate rule here is derived for; solve the by-kind one "
+                         f"(an IPOPT solver or 'fatrop') for costates")
     rule = COSTATE_RULES.get(result.scheme)
     if rule is None:
         raise ValueError(f"transcription {result.scheme!r} has no costate estimate; schemes with "

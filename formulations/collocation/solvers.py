@@ -8,12 +8,15 @@
     IPOPT with SPRAL (built into CasADi 3.8's wheel). Measured here: 3-6x MUMPS's time per
     iteration on the time-optimal kick, 16-27x on gait2392 (``../shared/README.md``).
 ``fatrop``
-    FATROP, CasADi's bundled interior-point solver for optimal control. It exploits stage
-    structure only when the variables are ordered stage by stage with explicit gap
-    constraints x_{k+1} = F(x_k, u_k); our transcriptions order ``w`` by kind (all states,
-    then all controls) and couple neighbouring nodes implicitly, so FATROP runs in its
-    generic mode (one dense stage): a correct solve, and a measured lower bound on what
-    the structure would buy.
+    FATROP, CasADi's bundled interior-point solver for optimal control, on the by-kind
+    transcription (:func:`~.transcribe.transcribe`: all states, then all controls,
+    neighbouring nodes coupled implicitly): it runs in its generic mode (one dense stage),
+    a correct solve without the structure.
+``fatrop-stages``
+    FATROP on the stage-ordered transcription (:mod:`.stages`: explicit gaps
+    x_{k+1} = x_k + h v_k, the ends' coupling carried as copied states) with CasADi's
+    structure detection, so its Riccati recursion exploits the stages. One-step schemes
+    only (backward Euler, midpoint).
 ``madnlp``
     MadNLP, where CasADi was built with it (not in the 3.8.2 wheel: recorded as skipped).
 
@@ -64,6 +67,8 @@ class NlpSolver:
     description: str
     #: Plugin options fixed by this choice (e.g. IPOPT's linear solver).
     options: dict = field(default_factory=dict)
+    #: The transcription's order: ``by_kind`` or ``stages`` (:mod:`.stages`).
+    layout: str = "by_kind"
 
     @property
     def is_ipopt(self) -> bool:
@@ -75,6 +80,8 @@ NLP_SOLVERS: dict[str, NlpSolver] = {s.name: s for s in (
     NlpSolver("ipopt", "ipopt", "IPOPT with MUMPS", {"linear_solver": "mumps"}),
     NlpSolver("ipopt-spral", "ipopt", "IPOPT with SPRAL", {"linear_solver": "spral"}),
     NlpSolver("fatrop", "fatrop", "FATROP (generic mode: the transcription is not stage-ordered)"),
+    NlpSolver("fatrop-stages", "fatrop", "FATROP on the stage-ordered transcription (its structure exploited)",
+              layout="stages"),
     NlpSolver("madnlp", "madnlp", "MadNLP"),
 )}
 DEFAULT_SOLVER = "ipopt"
@@ -153,7 +160,7 @@ def plugin_options(s: NlpSolver, options: dict, time_limit: float | None) -> dic
     if s.plugin == "fatrop":
         return {"fatrop": {"tol": float(options.get("tol", 1e-6)),
                            "max_iter": int(options.get("max_iter", 2000)), "print_level": 0},
-                "structure_detection": "none"}
+                "structure_detection": "auto" if s.layout == "stages" else "none"}
     if s.plugin == "madnlp":  # pragma: no cover - not in the CasADi wheels used here
         return {"madnlp": {"tol": float(options.get("tol", 1e-6)), "max_iter": int(options.get("max_iter", 2000)),
                            "print_level": 5}}

@@ -43,6 +43,7 @@ import numpy as np
 from .costate import costate_estimate
 from .problem import OptimalControlProblem
 from .schemes import SchemeMatrices, get_scheme
+from .stages import transcribe_stages
 from .solvers import (
     DEFAULT_SOLVER,
     compiled_nlpsol,
@@ -141,6 +142,8 @@ class CollocationResult:
     #: functions were evaluated (``none``, ``expand`` or ``jit``).
     solver: str = DEFAULT_SOLVER
     compile: str = "none"
+    #: The NLP's order: ``by_kind`` (:func:`transcribe`) or ``stages`` (:mod:`.stages`).
+    layout: str = "by_kind"
     #: Of ``build_s``: C generation and compilation of a ``jit`` NLP, s (0 from the cache).
     compile_s: float = 0.0
 
@@ -185,6 +188,10 @@ class Transcription:
     slices: dict
     shapes: dict
 
+    #: How ``w`` and ``g`` are ordered: by kind (this layout) or stage by stage
+    #: (:class:`~.stages.StageTranscription`).
+    layout = "by_kind"
+
     def unpack(self, vec: np.ndarray, which: str = "w") -> dict:
         """Split a vector laid out like ``w`` (or ``g`` with ``which="g"``) into named blocks."""
         out = {}
@@ -192,6 +199,15 @@ class Transcription:
             shape = self.shapes[which][name]
             out[name] = np.asarray(vec[sl]).reshape(shape, order="F")
         return out
+
+    def index(self, name: str, which: str = "w") -> np.ndarray:
+        """The positions of block ``name`` in ``w`` (or ``g``), in the block's shape."""
+        sl = self.slices[which][name]
+        return np.arange(sl.start, sl.stop).reshape(self.shapes[which][name], order="F")
+
+    def pack(self, blocks: dict) -> np.ndarray:
+        """``w`` from its blocks (``X``, ``U``, ``XD`` on the implicit form, ``tf`` when free)."""
+        return np.concatenate([np.asarray(blocks[name], float).ravel(order="F") for name in self.slices["w"]])
 
 
 def _data_matrix(problem: OptimalControlProblem, h, m: SchemeMatrices) -> ca.DM:
@@ -310,19 +326,15 @@ def _initial_vector(tr: Transcription, guess: InitialGuess) -> np.ndarray:
     if x.shape[0] != p.n_states or u.shape[0] != p.n_controls:
         raise ValueError(f"initial guess for {p.name!r}: {x.shape[0]} states and {u.shape[0]} "
                          f"controls, expected {p.n_states} and {p.n_controls}")
-    parts = [x.ravel(order="F"), u.ravel(order="F")]
-    if p.form == "implicit":
+    blocks = {"X": x, "U": u, "tf": [tf]}
+    if p.form == "implicit" or tr.layout == "stages":  # the state derivatives are variables
         te = p.t0 + h * m.teval
         if m.n_xnodes > 1:
             dx = np.vstack([np.gradient(row, p.t0 + h * m.tx) for row in x])
-            xd = np.vstack([np.interp(te, p.t0 + h * m.tx, row) for row in dx])
+            blocks["XD"] = np.vstack([np.interp(te, p.t0 + h * m.tx, row) for row in dx])
         else:
-            xd = np.zeros((p.n_states, m.n_eval))
-        parts.append(xd.ravel(order="F"))
-    if p.free_final_time is not None:
-        parts.append([tf])
-    w0 = np.concatenate(parts)
-    return np.clip(w0, tr.lbw, tr.ubw)
+            blocks["XD"] = np.zeros((p.n_states, m.n_eval))
+    return np.clip(tr.pack(blocks), tr.lbw, tr.ubw)
 
 
 def _middle(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -360,14 +372,19 @@ class CollocationSolver:
         t_build = time.perf_counter()
         self.solver_choice = choice = require_solver(solver)
         self.problem = problem
-        self.transcription = tr = transcribe(problem, scheme, n_intervals)
+        if choice.layout == "stages":
+            self.transcription = tr = transcribe_stages(problem, scheme, n_intervals)
+        else:
+            self.transcription = tr = transcribe(problem, scheme, n_intervals)
         self.options = dict(DEFAULT_IPOPT, **problem.ipopt_options, **(ipopt or {}))
         if time_limit is not None:
             self.options["max_wall_time"] = float(time_limit)
         # ``expand=True`` is the older spelling of compile="expand".
         self.compile = resolve_compile("expand" if expand and compile == "auto" else compile, tr.lbw.size)
-        label = "nlp_" + "_".join(filter(None, re.split(r"[^A-Za-z0-9]+", f"{problem.name}_{scheme}")))
+        label = "nlp_" + "_".join(filter(None, re.split(r"[^A-Za-z0-9]+", f"{problem.name}_{scheme}_{tr.layout}")))
         opts = dict(plugin_options(choice, self.options, None), show_eval_warnings=False)
+        if choice.layout == "stages":
+            opts["equality"] = tr.equality
         self.compile_s = 0.0
         if self.compile == "jit":
             built = compiled_nlpsol(label, choice.plugin, tr.nlp, opts)
@@ -380,8 +397,7 @@ class CollocationSolver:
 
     def fix_initial_state(self, x0) -> None:
         """Fix the first state node to ``x0`` (n_states,) for the next solves."""
-        sl = self.transcription.slices["w"]["X"]
-        idx = np.arange(sl.start, sl.start + self.problem.n_states)
+        idx = self.transcription.index("X")[:, 0]
         x0 = np.asarray(x0, float).reshape(-1)
         if x0.size != idx.size:
             raise ValueError(f"fix_initial_state: x0 has {x0.size} entries, expected {idx.size}")
@@ -495,6 +511,7 @@ def _result(cs: CollocationSolver, sol, error, w0, cpu_s, wall_s) -> Collocation
         objective=f, cpu_s=cpu_s, wall_s=wall_s, build_s=build_s,
         linear_solver=str(opts.get("linear_solver")) if cs.solver_choice.is_ipopt else "",
         n_variables=int(tr.lbw.size), solver=cs.solver_choice.name, compile=cs.compile, compile_s=cs.compile_s,
+        layout=tr.layout,
         n_free_variables=int(np.sum(cs.lbw < cs.ubw)),
         n_constraints=int(tr.lbg.size), nnz_jacobian=_nnz(solver, "nlp_jac_g", 1),
         nnz_hessian=_nnz(solver, "nlp_hess_l", 0), h=h, tf=tf,
