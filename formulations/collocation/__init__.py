@@ -9,7 +9,13 @@
 
 from .problem import OptimalControlProblem
 from .schemes import SCHEMES, get_scheme
-from .transcribe import CollocationResult, CollocationSolver, InitialGuess, solve, transcribe
+from .transcribe import (
+           CollocationResult,
+           CollocationSolver,
+           InitialGuess,
+           solve,
+           transcribe,
+)
 
 __all__ = ["OptimalControlProblem", "SCHEMES", "get_scheme", "CollocationResult", "CollocationSolver",
            "InitialGuess", "solve", "transcribe"]

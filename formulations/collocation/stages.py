@@ -41,8 +41,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .problem import OptimalControlProblem
-from .schemes import SchemeMatrices, get_scheme
+from .problem import OptimalControlProblem, expanded, point_data
+from .schemes import SCHEMES, SchemeMatrices, get_scheme
 
 
 def one_step_fraction(m: SchemeMatrices, n_intervals: int) -> float | None:
@@ -65,8 +65,6 @@ def one_step_fraction(m: SchemeMatrices, n_intervals: int) -> float | None:
 
 def stage_schemes() -> tuple[str, ...]:
     """The schemes :func:`transcribe_stages` takes (one-step ones, see the module docstring)."""
-    from .schemes import SCHEMES
-
     return tuple(n for n in SCHEMES if one_step_fraction(get_scheme(n).matrices(2), 2) is not None)
 
 
@@ -115,8 +113,6 @@ def transcribe_stages(problem: OptimalControlProblem, scheme: str = "midpoint",
                       n_intervals: int = 50) -> StageTranscription:
     """The NLP of ``problem`` in stage order (module docstring); a ValueError naming the
     schemes it takes for any other ``scheme``."""
-    from .transcribe import _data_matrix, _expanded
-
     if not isinstance(n_intervals, (int, np.integer)) or n_intervals < 1:
         raise ValueError(f"n_intervals must be a positive integer, got {n_intervals!r}")
     N = int(n_intervals)
@@ -131,10 +127,10 @@ def transcribe_stages(problem: OptimalControlProblem, scheme: str = "midpoint",
     free_time = problem.free_final_time is not None
     has_b = problem.boundary is not None
     nc = (nx if has_b else 0) + (1 if free_time else 0)
-    dyn = _expanded(problem.dynamics)
-    L = _expanded(problem.integrand)
-    path = _expanded(problem.path) if npth else None
-    P = np.asarray(_data_matrix(problem, (problem.tf - problem.t0) / N, m))
+    dyn = expanded(problem.dynamics)
+    L = expanded(problem.integrand)
+    path = expanded(problem.path) if npth else None
+    P = np.asarray(point_data(problem, (problem.tf - problem.t0) / N, m))
 
     X = [ca.MX.sym(f"x{k}", nx) for k in range(N + 1)]
     C = [ca.MX.sym(f"c{k}", nc) for k in range(N + 1)]

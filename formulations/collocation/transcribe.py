@@ -41,9 +41,8 @@ import casadi as ca
 import numpy as np
 
 from .costate import costate_estimate
-from .problem import OptimalControlProblem
+from .problem import OptimalControlProblem, expanded, point_data
 from .schemes import SchemeMatrices, get_scheme
-from .stages import transcribe_stages
 from .solvers import (
     DEFAULT_SOLVER,
     compiled_nlpsol,
@@ -51,6 +50,7 @@ from .solvers import (
     require_solver,
     resolve_compile,
 )
+from .stages import transcribe_stages
 
 #: IPOPT options used unless overridden (paper 001: tolerance 1e-6, at most 2000 iterations).
 DEFAULT_IPOPT = {"tol": 1e-6, "max_iter": 2000, "linear_solver": "mumps",
@@ -210,19 +210,6 @@ class Transcription:
         return np.concatenate([np.asarray(blocks[name], float).ravel(order="F") for name in self.slices["w"]])
 
 
-def _data_matrix(problem: OptimalControlProblem, h, m: SchemeMatrices) -> ca.DM:
-    """The known data at the collocation points (n_data x n_eval)."""
-    if problem.n_data == 0:
-        n_p = problem.dynamics.size1_in(problem.dynamics.n_in() - 1)
-        return ca.DM.zeros(n_p, m.n_eval)
-    return ca.DM(problem.data_at(problem.t0 + h * m.teval))
-
-
-def _expanded(f: ca.Function) -> ca.Function:
-    """``f`` as an SX Function (CasADi's ``expand``) so it can be called on SX arguments."""
-    return f if f.is_a("SXFunction") else f.expand()
-
-
 def transcribe(problem: OptimalControlProblem, scheme: str = "lgr3",
                n_intervals: int = 100) -> Transcription:
     """Build the NLP of ``problem`` on ``n_intervals`` equal intervals with ``scheme``."""
@@ -255,21 +242,21 @@ def transcribe(problem: OptimalControlProblem, scheme: str = "lgr3",
 
     XE = ca.mtimes(X, m.Ex)
     UE = ca.mtimes(U, m.Eu)
-    P = _data_matrix(problem, h, m)
+    P = point_data(problem, h, m)
 
     g_parts, lbg, ubg = [], [], []
     if implicit:
-        residual = _expanded(problem.dynamics).map(m.n_eval)(XE, XD, UE, P)
+        residual = expanded(problem.dynamics).map(m.n_eval)(XE, XD, UE, P)
         xd_eval = XD
     else:
-        xd_eval = _expanded(problem.dynamics).map(m.n_eval)(XE, UE, P)
+        xd_eval = expanded(problem.dynamics).map(m.n_eval)(XE, UE, P)
         residual = None
     defects = ca.mtimes(X, m.A) - h * ca.mtimes(xd_eval, m.B)
     g_parts.append(ca.vec(defects)); lbg.append(np.zeros(nx * m.n_def)); ubg.append(np.zeros(nx * m.n_def))
     if implicit:
         g_parts.append(ca.vec(residual)); lbg.append(np.zeros(nx * m.n_eval)); ubg.append(np.zeros(nx * m.n_eval))
     if npth:
-        path = _expanded(problem.path).map(m.n_eval)(XE, UE, P)
+        path = expanded(problem.path).map(m.n_eval)(XE, UE, P)
         g_parts.append(ca.vec(path))
         lbg.append(np.tile(problem.path_lower, m.n_eval))
         ubg.append(np.tile(problem.path_upper, m.n_eval))
@@ -277,7 +264,7 @@ def transcribe(problem: OptimalControlProblem, scheme: str = "lgr3",
         g_parts.append(problem.boundary(X[:, 0], X[:, -1]))
         lbg.append(problem.boundary_lower)
         ubg.append(problem.boundary_upper)
-    L = _expanded(problem.integrand).map(m.n_eval)(XE, UE, P)
+    L = expanded(problem.integrand).map(m.n_eval)(XE, UE, P)
     J = h * ca.mtimes(L, ca.DM(m.w))
     if problem.terminal_cost is not None:
         J = J + problem.terminal_cost(X[:, -1], TF if free_time else problem.tf)
@@ -501,7 +488,7 @@ def _result(cs: CollocationSolver, sol, error, w0, cpu_s, wall_s) -> Collocation
     else:
         XE = parts["X"] @ np.asarray(ca.densify(m.Ex))
         UE = parts["U"] @ np.asarray(ca.densify(m.Eu))
-        P = _data_matrix(problem, h, m)
+        P = point_data(problem, h, m)
         XD = np.asarray(problem.dynamics.map(m.n_eval)(XE, UE, P))
     mult = tr.unpack(lam_g, "g")
     mult["states"] = tr.unpack(lam_x)["X"]
