@@ -175,33 +175,37 @@ class SolverStudy(Study):
             return dict(base, hessian_approximation="limited-memory" if hessian == "limited-memory" else "exact")
         return {"hessian_approximation": "limited-memory"} if hessian == "limited-memory" else {}
 
-    def _solve(self, cid, ocp, guess, scheme, n, name, compile_mode, params, log, ipopt=None):
-        choice = get_solver(name)
+    def _skip_reason(self, choice, scheme, params) -> str | None:
+        """Why solver ``choice`` is not run on this case (before building its NLP), or None."""
+        name = choice.name
         if not choice.is_ipopt and params.get("hessian") == "limited-memory":
-            return [row(cid, self.problem, FORM, name, params, "converged", None, status="skipped",
-                        message=(f"skipped: {name} has no limited-memory Hessian here (CasADi's FATROP "
-                                 f"interface uses the exact one: its solve is the case without /lbfgs)"))], None
+            return (f"{name} has no limited-memory Hessian here (CasADi's FATROP interface uses the "
+                    f"exact one: its solve is the case without /lbfgs)")
         if choice.layout == "stages" and scheme not in stage_schemes():
-            return [row(cid, self.problem, FORM, name, params, "converged", None, status="skipped",
-                        message=(f"skipped: {name} needs the stage-ordered transcription, which takes the "
-                                 f"one-step schemes ({', '.join(stage_schemes())}), not {scheme}"))], None
+            return (f"{name} needs the stage-ordered transcription, which takes the one-step schemes "
+                    f"({', '.join(stage_schemes())}), not {scheme}")
         if choice.layout == "stages" and self.problem == "gait2d_tracking":
             # FATROP has no time limit, so what it cannot finish would hang the run
+            return (f"{name} on paper 000's gait NLP did not finish its first iteration in 120 s even at "
+                    f"5 intervals (measured 2026-12-25), and FATROP has no time limit to stop it")
+        return None
+
+    def _solve(self, cid, ocp, guess, scheme, n, name, compile_mode, params, log, ipopt=None):
+        choice = get_solver(name)
+        reason = self._skip_reason(choice, scheme, params)
+        if reason is None:
+            size = int(transcribe(ocp, scheme, n).lbw.size)
+            params = dict(params, n_variables=size, layout=choice.layout)
+            if not choice.is_ipopt and choice.layout != "stages" and size > self.generic_max_variables:
+                reason = (f"{name} runs in its generic mode on this transcription (one dense stage) and the "
+                          f"NLP has {size} variables, over generic_max_variables = {self.generic_max_variables}")
+        if reason is not None:
             return [row(cid, self.problem, FORM, name, params, "converged", None, status="skipped",
-                        message=(f"skipped: {name} on paper 000's gait NLP did not finish its first iteration "
-                                 f"in 120 s even at 5 intervals (measured 2026-12-25), and FATROP has no "
-                                 f"time limit to stop it"))], None
-        size = int(transcribe(ocp, scheme, n).lbw.size)
-        params = dict(params, n_variables=size, layout=choice.layout)
-        if not choice.is_ipopt and choice.layout != "stages" and size > self.generic_max_variables:
-            return [row(cid, self.problem, FORM, name, params, "converged", None, status="skipped",
-                        message=(f"skipped: {name} runs in its generic mode on this transcription (one dense "
-                                  f"stage) and the NLP has {size} variables, over "
-                                  f"generic_max_variables = {self.generic_max_variables}"))], None
+                        message=f"skipped: {reason}")], None
         try:
             solver = CollocationSolver(ocp, scheme, n, solver=name, compile=compile_mode,
                                        time_limit=self.time_limit,
-                                       ipopt=(ipopt or None) if get_solver(name).is_ipopt else None)
+                                       ipopt=(ipopt or None) if choice.is_ipopt else None)
         except (SolverUnavailable, CompilerUnavailable) as exc:
             return [row(cid, self.problem, FORM, name, params, "converged", None, status="skipped",
                         message=f"skipped: {exc}")], None

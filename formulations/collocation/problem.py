@@ -180,18 +180,3 @@ class OptimalControlProblem:
             raise ValueError(f"OptimalControlProblem {self.name!r}: data(t) returned shape "
                              f"{out.shape}, expected {(self.n_data, t.size)}")
         return out
-
-
-def point_data(problem: OptimalControlProblem, h: float, m) -> ca.DM:
-    """The known data at the collocation points of scheme matrices ``m``
-    (:class:`~.schemes.SchemeMatrices`) with interval ``h``: (n_data x n_eval); zeros of the
-    data input's size when the problem has none."""
-    if problem.n_data == 0:
-        n_p = problem.dynamics.size1_in(problem.dynamics.n_in() - 1)
-        return ca.DM.zeros(n_p, m.n_eval)
-    return ca.DM(problem.data_at(problem.t0 + h * m.teval))
-
-
-def expanded(f: ca.Function) -> ca.Function:
-    """``f`` as an SX Function (CasADi's ``expand``) so it can be called on SX arguments."""
-    return f if f.is_a("SXFunction") else f.expand()

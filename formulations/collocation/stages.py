@@ -36,12 +36,14 @@ result reads the same ``X``, ``U``, ``XD`` as from the by-kind layout.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
-from .problem import OptimalControlProblem, expanded, point_data
+from .nlp import TranscribedNlp, expanded, point_data
+from .problem import OptimalControlProblem
 from .schemes import SCHEMES, SchemeMatrices, get_scheme
 
 
@@ -63,39 +65,25 @@ def one_step_fraction(m: SchemeMatrices, n_intervals: int) -> float | None:
     return c if np.allclose(Ex, expect, rtol=0, atol=1e-15) else None
 
 
+@functools.lru_cache(maxsize=None)
 def stage_schemes() -> tuple[str, ...]:
     """The schemes :func:`transcribe_stages` takes (one-step ones, see the module docstring)."""
     return tuple(n for n in SCHEMES if one_step_fraction(get_scheme(n).matrices(2), 2) is not None)
 
 
 @dataclass(frozen=True, eq=False)
-class StageTranscription:
-    """A problem transcribed in stage order on one mesh (the :class:`~.transcribe.Transcription`
-    interface: ``nlp``, bounds, ``index``/``unpack``/``pack``)."""
+class StageTranscription(TranscribedNlp):
+    """A problem transcribed in stage order on one mesh (layout in the module docstring);
+    ``indices`` holds each block's positions."""
 
-    problem: OptimalControlProblem
-    scheme: str
-    n_intervals: int
-    mats: SchemeMatrices
-    nlp: dict
-    lbw: np.ndarray
-    ubw: np.ndarray
-    lbg: np.ndarray
-    ubg: np.ndarray
     indices: dict
     layout = "stages"
 
-    @property
-    def equality(self) -> list:
-        """Per constraint row: an equality (FATROP's ``equality`` option)."""
-        return [bool(v) for v in self.lbg == self.ubg]
+    def blocks(self, which: str = "w") -> tuple:
+        return tuple(self.indices[which])
 
     def index(self, name: str, which: str = "w") -> np.ndarray:
         return self.indices[which][name]
-
-    def unpack(self, vec: np.ndarray, which: str = "w") -> dict:
-        vec = np.asarray(vec)
-        return {name: vec[idx] for name, idx in self.indices[which].items()}
 
     def pack(self, blocks: dict) -> np.ndarray:
         """``w`` from the by-kind blocks (``X``, ``U``, ``XD``, ``tf``); the copies from them."""

@@ -41,8 +41,9 @@ import casadi as ca
 import numpy as np
 
 from .costate import costate_estimate
-from .problem import OptimalControlProblem, expanded, point_data
-from .schemes import SchemeMatrices, get_scheme
+from .nlp import TranscribedNlp, expanded, point_data
+from .problem import OptimalControlProblem
+from .schemes import get_scheme
 from .solvers import (
     DEFAULT_SOLVER,
     compiled_nlpsol,
@@ -173,35 +174,18 @@ class CollocationResult:
 
 
 @dataclass(frozen=True, eq=False)
-class Transcription:
-    """A problem transcribed on one mesh: the NLP and everything needed to read it."""
+class Transcription(TranscribedNlp):
+    """A problem transcribed on one mesh, ``w`` and ``g`` ordered by kind (module docstring):
+    each block a contiguous slice, column-major in its shape."""
 
-    problem: OptimalControlProblem
-    scheme: str
-    n_intervals: int
-    mats: SchemeMatrices
-    nlp: dict
-    lbw: np.ndarray
-    ubw: np.ndarray
-    lbg: np.ndarray
-    ubg: np.ndarray
     slices: dict
     shapes: dict
-
-    #: How ``w`` and ``g`` are ordered: by kind (this layout) or stage by stage
-    #: (:class:`~.stages.StageTranscription`).
     layout = "by_kind"
 
-    def unpack(self, vec: np.ndarray, which: str = "w") -> dict:
-        """Split a vector laid out like ``w`` (or ``g`` with ``which="g"``) into named blocks."""
-        out = {}
-        for name, sl in self.slices[which].items():
-            shape = self.shapes[which][name]
-            out[name] = np.asarray(vec[sl]).reshape(shape, order="F")
-        return out
+    def blocks(self, which: str = "w") -> tuple:
+        return tuple(self.slices[which])
 
     def index(self, name: str, which: str = "w") -> np.ndarray:
-        """The positions of block ``name`` in ``w`` (or ``g``), in the block's shape."""
         sl = self.slices[which][name]
         return np.arange(sl.start, sl.stop).reshape(self.shapes[which][name], order="F")
 
@@ -314,7 +298,7 @@ def _initial_vector(tr: Transcription, guess: InitialGuess) -> np.ndarray:
         raise ValueError(f"initial guess for {p.name!r}: {x.shape[0]} states and {u.shape[0]} "
                          f"controls, expected {p.n_states} and {p.n_controls}")
     blocks = {"X": x, "U": u, "tf": [tf]}
-    if p.form == "implicit" or tr.layout == "stages":  # the state derivatives are variables
+    if "XD" in tr.blocks():  # the state derivatives are variables (implicit form or stage order)
         te = p.t0 + h * m.teval
         if m.n_xnodes > 1:
             dx = np.vstack([np.gradient(row, p.t0 + h * m.tx) for row in x])
@@ -368,7 +352,7 @@ class CollocationSolver:
             self.options["max_wall_time"] = float(time_limit)
         # ``expand=True`` is the older spelling of compile="expand".
         self.compile = resolve_compile("expand" if expand and compile == "auto" else compile, tr.lbw.size)
-        label = "nlp_" + "_".join(filter(None, re.split(r"[^A-Za-z0-9]+", f"{problem.name}_{scheme}_{tr.layout}")))
+        label = "nlp_" + "_".join(filter(None, re.split(r"[^A-Za-z0-9]+", f"{problem.name}_{scheme}")))
         opts = dict(plugin_options(choice, self.options, None), show_eval_warnings=False)
         if choice.layout == "stages":
             opts["equality"] = tr.equality
