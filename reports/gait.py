@@ -19,8 +19,11 @@ SIGNALS = ("hip_flexion_r", "knee_angle_r", "ankle_angle_r", "GRF_x_r", "GRF_y_r
 
 
 def _best(t, scenario):
-    """The converged solve of ``scenario`` with the lowest objective (None if there is none)."""
+    """The converged solve of ``scenario`` with the lowest objective (None if there is none), at
+    the data's duration where there is one (a free duration's cost is a relaxation's)."""
     ok = t[(t["status"] == "ok") & t["params"].map(lambda p: p.get("scenario") == scenario)]
+    fixed = ok[ok["params"].map(lambda p: "free_duration_s" not in p)]
+    ok = fixed if not fixed.empty else ok
     if "objective" not in ok or ok["objective"].isna().all():
         return None
     return ok.loc[ok["objective"].idxmin()]
@@ -151,7 +154,9 @@ def gait_section(ctx) -> str:
                  if d.get("paper_objective") is not None and d.get("paper_objective") == d.get("paper_objective")
                  else "—")
         rows.append([_e(p.get("scenario")), _e(p.get("scheme")), _e(p.get("form_of_dynamics")),
-                     _e(p.get("n_intervals")), _e(p.get("start")), _e(d["status"]),
+                     _e(p.get("n_intervals")), _e(p.get("start")),
+                     (_num(d.get("cycle_duration_s"), "{:.3f}") + " (free)") if "free_duration_s" in p
+                     else _num(p.get("duration_s"), "{:.4f}"), _e(d["status"]),
                      _num(d.get("iterations"), "{:.0f}"), _num(d.get("cpu_s"), "{:.1f}"),
                      _num(d.get("objective"), "{:.3f}"), _num(d.get("tracking"), "{:.3f}"),
                      _num(d.get("effort"), "{:.3f}"), _e(paper), _num(d.get("mean_abs_z"), "{:.2f}"),
@@ -164,10 +169,13 @@ def gait_section(ctx) -> str:
              "(tracking in SDs, effort W/16 &Sigma; u<sup>2</sup>, W = 100). The paper ran 1.1 m/s and "
              "1.28 s on gait2d with a different contact model, so its costs are a pattern to compare "
              "with (tracking up and effort down with the prosthesis, the ankle locked, the hip moving "
-             "more), not a number to equal.</p>",
-             html_table(["scenario", "transcription", "form", "N", "start", "status", "iterations", "CPU (s)",
+             "more), not a number to equal. A cycle marked free is a solve whose duration was a "
+             "variable at the same speed (the data tracked in phase); the figure shows solves at the "
+             "data's duration.</p>",
+             html_table(["scenario", "transcription", "form", "N", "start", "cycle (s)", "status", "iterations",
+                         "CPU (s)",
                          "objective", "tracking", "effort", "paper", "mean |z|", "within SD/2", "R hip ROM (deg)",
-                         "R ankle ROM (deg)", "message"], rows, left=(0, 1, 2, 4, 5, -1))]
+                         "R ankle ROM (deg)", "message"], rows, left=(0, 1, 2, 4, 6, -1))]
     parts.append(_consistency_table(t))
     parts.append(_mesh_table(meshes))
     parts.append(_sensitivity_table(speed))

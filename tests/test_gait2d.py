@@ -487,7 +487,7 @@ def test_winter_data_and_the_symmetry_map():
         assert (names[j] == n) == (not any(k in n for k in ("_r", "_l", "R.", "L.", "Rheel", "Lheel", "Rtoe", "Ltoe")))
     x0 = np.random.default_rng(3).normal(size=model.n_states)
     x1 = S @ x0 + ocp.metadata["speed"] * ocp.tf * ocp.metadata["forward"]
-    assert np.allclose(np.asarray(ocp.boundary(x0, x1)).ravel(), 0.0)
+    assert np.allclose(np.asarray(ocp.boundary(x0, x1, ocp.tf)).ravel(), 0.0)
     with pytest.raises(ValueError, match="no mirror"):
         G.symmetry_matrix(G.gait2d.build(prosthesis=True))
 
@@ -567,6 +567,44 @@ def test_the_gait_study_tracks_a_file_given_on_the_command_line(tmp_path, capsys
     with pytest.raises(G.TrackingFileError, match="GRF_y_l_sd"):
         GaitTrackingStudy(tracking=str(bad))
 
+
+
+def test_a_free_duration_is_a_setting_of_the_gait_studies(capsys, tmp_path):
+    """``mskbench run --free-duration LO,HI`` frees the gait studies' cycle duration (checked
+    first: a malformed or empty range is refused in one line naming the option, nothing run);
+    the problem's final time is then a variable within half the range (the half cycle) whose
+    data stay in phase: at the fixed duration's guess they equal the fixed problem's."""
+    from mskbench.bench.cli import main
+    from mskbench.bench.commands.run import _on_free_duration, free_duration_arg
+    from mskbench.bench.harness.options import UsageError
+    from mskbench.bench.harness.suites import get_suite
+    from mskbench.bench.studies.gait import GaitTrackingStudy
+    from mskbench.formulations.ocp import gait_tracking as G
+
+    out = tmp_path / "out"
+    for bad in ("1.5,0.9", "abc", "0,1", "1.0"):
+        code = main(["run", "--suite", "nightly", "--problem", "gait2d_tracking", "--free-duration", bad,
+                     "--out", str(out)])
+        err = capsys.readouterr().err.strip()
+        assert code == 2 and "--free-duration: expected LO,HI" in err and "\n" not in err, err
+    assert not out.exists()
+    assert main(["run", "--suite", "quick", "--free-duration", "0.9,1.5", "--out", str(out)]) == 2
+    assert "--free-duration applies to the gait tracking studies" in capsys.readouterr().err
+    with pytest.raises(UsageError, match="applies to the gait tracking studies"):
+        _on_free_duration(get_suite("quick"), (0.9, 1.5))
+    gait = [s for s in _on_free_duration(get_suite("nightly"), free_duration_arg("0.9,1.5"))
+            if isinstance(s, GaitTrackingStudy)]
+    assert gait and all(s.free_duration == (0.9, 1.5) for s in gait)
+    ocp, fixed = gait[0]._problem(False, "implicit"), G.tracking_problem()
+    assert ocp.free_final_time == (0.45, 0.75) and ocp.data_clock == "phase" and ocp.average_cost
+    t = np.linspace(0, fixed.tf, 7)
+    assert np.array_equal(ocp.data_at(t), fixed.data_at(t))
+    # in phase: a window twice as long takes the same data at twice the times
+    assert np.array_equal(ocp.data_at(2 * t, tf=2 * fixed.tf), fixed.data_at(t))
+    with pytest.raises(ValueError, match="free_duration must be None or"):
+        GaitTrackingStudy(free_duration=(1.5, 0.9))
+    with pytest.raises(ValueError, match="free_duration must be"):
+        G.tracking_problem(free_duration=(-1, 2))
 
 @pytest.mark.nightly
 def test_a_speed_the_model_cannot_reach_is_a_recorded_result_not_a_crash():

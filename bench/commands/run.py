@@ -4,6 +4,7 @@ verdict (:mod:`bench.results.verdict`): 0 PASS, 1 FAIL, 3 INCONCLUSIVE."""
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 from dataclasses import replace
@@ -67,6 +68,9 @@ def add_arguments(r) -> None:
     r.add_argument("--tracking", help="the gait tracking studies track this file instead of Winter's data "
                                       "(CSV: percent_cycle, then <signal>_mean and <signal>_sd per signal; "
                                       "docs/problems.md)")
+    r.add_argument("--free-duration", dest="free_duration", metavar="LO,HI",
+                   help="the gait tracking studies solve for the gait cycle's duration within LO..HI s "
+                        "(the data tracked in phase) instead of fixing the data's")
     r.add_argument("--data", help="directory with opensim-models/ (OpenSim redundancy problems) and "
                                   "myo_sim/ (MyoSuite models) (default: $MSKBENCH_DATA; without it "
                                   "they are skipped)")
@@ -84,6 +88,8 @@ def _items(args) -> list:
         items = on_scenario(items, args.scenario)
     if args.tracking:
         items = _on_tracking(items, args.tracking)
+    if args.free_duration:
+        items = _on_free_duration(items, free_duration_arg(args.free_duration))
     if not items:
         raise UsageError(f"the selection holds nothing to run: suite {args.suite!r}"
                          + (f" with --problem {', '.join(args.problem)}" if args.problem else "")
@@ -106,6 +112,26 @@ def _on_tracking(items, path: str) -> list:
     return [replace(s, tracking=os.path.abspath(path)) if isinstance(s, GaitTrackingStudy) else s for s in items]
 
 
+def free_duration_arg(text: str) -> tuple:
+    """--free-duration LO,HI as (lo, hi), checked."""
+    try:
+        lo, hi = (float(v) for v in str(text).split(","))
+    except ValueError:
+        lo = hi = float("nan")
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi):
+        raise UsageError(f"--free-duration: expected LO,HI, the bounds of the gait cycle's duration in s with "
+                         f"0 < LO <= HI (e.g. 0.9,1.5), got {text!r}")
+    return lo, hi
+
+
+def _on_free_duration(items, bounds: tuple) -> list:
+    """The gait tracking studies of ``items`` with the cycle's duration free within ``bounds``."""
+    if not any(isinstance(s, GaitTrackingStudy) for s in items):
+        raise UsageError(f"--free-duration applies to the gait tracking studies and the selection holds none; "
+                         f"select them, e.g. --suite nightly --problem {GaitTrackingStudy.problem}")
+    return [replace(s, free_duration=bounds) if isinstance(s, GaitTrackingStudy) else s for s in items]
+
+
 def _check_run_refs(args, out: str, selection: dict) -> str | None:
     """--compare-to and --resume checked against the store; the baseline (None: latest)."""
     baseline = None
@@ -126,7 +152,8 @@ def _check_run_refs(args, out: str, selection: dict) -> str | None:
         stored = info.get("selection")
         if stored is not None and stored != selection:
             names = {"suite": "--suite", "problems": "--problem", "methods": "--method",
-                     "scenario": "--scenario", "backend": "--backend", "tracking": "--tracking"}
+                     "scenario": "--scenario", "backend": "--backend", "tracking": "--tracking",
+                     "free_duration": "--free-duration"}
             diff = "; ".join(f"{names.get(k, k)} was {stored.get(k)!r}, now {selection.get(k)!r}"
                              for k in sorted(set(stored) | set(selection)) if stored.get(k) != selection.get(k))
             raise UsageError(f"--resume {args.resume}: that run selected other cases ({diff}); repeat "
@@ -168,6 +195,8 @@ def run(args) -> int:
                  "methods": sorted(set(args.method or [])), "scenario": args.scenario, "backend": chosen}
     if args.tracking:
         selection["tracking"] = os.path.abspath(args.tracking)
+    if args.free_duration:
+        selection["free_duration"] = list(free_duration_arg(args.free_duration))
     baseline = _check_run_refs(args, out, selection)
     if args.scheduler:
         try:

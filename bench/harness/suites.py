@@ -245,6 +245,10 @@ def nightly() -> list[Item]:
     sweeps.append(GaitTrackingStudy(schemes=("backward_euler", "midpoint"), meshes=(50,),
                                     starts=("data", "standing", "zeros") + tuple(f"random{k}" for k in range(1, 6)),
                                     speed_delta=0.01))
+    # Winter's duration free (paper 000's option): the able-bodied model from the data at 50
+    # intervals, the gait cycle within 0.8-1.6 s at Winter's speed.
+    sweeps.append(GaitTrackingStudy(scenarios=("able_bodied",), meshes=(50,), starts=("data",),
+                                    free_duration=(0.8, 1.6), speed_delta=0.01))
     # Its mesh convergence (issue 40's study 2) and open-loop replays: the able-bodied model from
     # the data at 25, 50, 100 and 200 intervals, each against the finest.
     sweeps.append(GaitTrackingStudy(scenarios=("able_bodied",), meshes=(25, 50, 100, 200), starts=("data",),

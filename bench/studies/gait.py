@@ -50,7 +50,9 @@ warm from the solution (its point and multipliers) (a case ``.../speed_sensitivi
 
 The tracked data (``tracking``: a tracking file, :func:`~formulations.ocp.gait_tracking.read_tracking`;
 default Winter's), the speed and the duration (default the data's) are the study's
-settings; a malformed file or a duration that is not positive is refused when the study is
+settings; with ``free_duration=(lower, upper)`` (s, the gait cycle's) the duration is a
+variable of each solve (the data tracked in phase; the initial guess the duration), whose
+cases (``gait2d_tracking/free_duration/...``) add ``cycle_duration_s``, ``data_duration_s`` and ``stride_length_m``; a malformed file or a duration that is not positive is refused when the study is
 made. A setting the model cannot meet (a speed it cannot reach within its bounds) is solved
 like any other and recorded with IPOPT's status. A failed or unconverged solve is a case
 with its IPOPT status; a bug raises.
@@ -124,7 +126,7 @@ def _without_ankle_muscles(able_ocp, prosthesis_ocp, result) -> InitialGuess:
     keep = [names.index(n) for n in prosthesis_ocp.state_names]
     controls = list(able_ocp.control_names)
     ukeep = [controls.index(n) for n in prosthesis_ocp.control_names]
-    return InitialGuess(t, X[keep], U[ukeep])
+    return InitialGuess(t, X[keep], U[ukeep], float(t[-1] - t[0]) + prosthesis_ocp.t0)
 
 
 @dataclass(frozen=True)
@@ -144,6 +146,7 @@ class GaitTrackingStudy(Study):
     tracking: str | None = None
     speed: float | None = None
     duration: float | None = None
+    free_duration: tuple | None = None
     problem: str = PROBLEM
 
     def __post_init__(self):
@@ -154,6 +157,13 @@ class GaitTrackingStudy(Study):
         if self.duration is not None and self.duration <= 0:
             raise ValueError(f"GaitTrackingStudy duration must be a positive number of s (the gait cycle's), "
                              f"got {self.duration!r}")
+        if self.free_duration is not None:
+            fd = self.free_duration
+            if not (isinstance(fd, (tuple, list)) and len(fd) == 2
+                    and all(isinstance(v, (int, float)) and math.isfinite(v) for v in fd) and 0 < fd[0] <= fd[1]):
+                raise ValueError(f"GaitTrackingStudy free_duration must be None or (lower, upper) of the gait "
+                                 f"cycle's duration in s with 0 < lower <= upper, got {fd!r}")
+            object.__setattr__(self, "free_duration", (float(fd[0]), float(fd[1])))
         if self.tracking is not None:
             G.read_tracking(self.tracking)  # a malformed file is refused here, naming it and its column
         d = self.speed_delta
@@ -166,6 +176,12 @@ class GaitTrackingStudy(Study):
         bad = [m for m in self.replays if m not in REPLAY_MODES]
         if bad:
             raise ValueError(f"GaitTrackingStudy replays must be among {REPLAY_MODES}, got {bad}")
+
+    @property
+    def _prefix(self) -> str:
+        """Its case ids' first part: the problem, and ``free_duration`` when the duration is free
+        (so that a suite may hold both)."""
+        return self.problem + ("/free_duration" if self.free_duration is not None else "")
 
     def _starts(self, scheme: str) -> tuple:
         """The starts solved with ``scheme`` (backward Euler's solution is no start of its own)."""
@@ -193,7 +209,8 @@ class GaitTrackingStudy(Study):
         """The tracking problem of a scenario with this study's tracking file, speed and duration."""
         tracking = None if self.tracking is None else G.read_tracking(self.tracking)
         return G.tracking_problem(prosthesis=prosthesis, form=form, tracking=tracking,
-                                  speed=self.speed if speed is None else speed, duration=self.duration)
+                                  speed=self.speed if speed is None else speed, duration=self.duration,
+                                  free_duration=self.free_duration)
 
     @staticmethod
     def _guess(ocp, scenario, form, n, start, hot):
@@ -215,6 +232,8 @@ class GaitTrackingStudy(Study):
                   "start": start, "cycle": ocp.metadata["cycle"], "speed_m_s": ocp.metadata["speed"],
                   "duration_s": ocp.metadata["duration"], "tracking": ocp.metadata["tracking"].source,
                   "ipopt_options": G.IPOPT}
+        if ocp.metadata["free_duration"] is not None:
+            params["free_duration_s"] = list(ocp.metadata["free_duration"])
         try:
             solver = CollocationSolver(ocp, scheme, n, ipopt=G.IPOPT, time_limit=self.time_limit)
             res = solver.solve(guess)
@@ -231,6 +250,11 @@ class GaitTrackingStudy(Study):
                   ("paper_effort", paper[2], "1"), ("mean_abs_z", ev["mean_abs_z"], "SD"),
                   ("within_half_sd", ev["within_half_sd"], "1"), ("hip_rom_r_deg", ev["hip_rom_r_deg"], "deg"),
                   ("ankle_rom_r_deg", ev["ankle_rom_r_deg"], "deg"), ("n_variables", res.n_variables, "1"))
+        if ocp.metadata["free_duration"] is not None:
+            # the cycle's duration and stride the solve chose, beside the tracked data's
+            cycle_s = (res.tf - ocp.t0) / ocp.metadata["cycle_share"]
+            values += (("cycle_duration_s", cycle_s, "s"), ("data_duration_s", ocp.metadata["tracking"].duration, "s"),
+                       ("stride_length_m", cycle_s * ocp.metadata["speed"], "m"))
         rows = [row(cid, self.problem, form, scheme, params, m, v, u, status=st, message=msg) for m, v, u in values]
         log(f"  {cid}: {st} ({msg}), objective {res.objective:.3f} = {ev['tracking']:.3f} tracking + "
             f"{ev['effort']:.3f} effort (paper {paper[0]} = {paper[1]} + {paper[2]}), {res.iterations} iterations, "
@@ -273,7 +297,8 @@ class GaitTrackingStudy(Study):
             try:
                 meta = ocp.metadata  # the same problem (tracking, duration, cycle) at another speed
                 o = G.tracking_problem(prosthesis=scenario == "prosthesis", form=form, cycle=meta["cycle"],
-                                       tracking=meta["tracking"], duration=meta["duration"], speed=v + sign * d)
+                                       tracking=meta["tracking"], duration=meta["duration"], speed=v + sign * d,
+                                       free_duration=meta["free_duration"])
                 solves[sign] = CollocationSolver(o, res.scheme, res.n_intervals, ipopt=dict(G.IPOPT, **WARM_START),
                                                  time_limit=self.time_limit).solve(warm_from=res)
             except Exception as exc:  # a bug in a re-solve is this case's failure, not the run's
@@ -306,7 +331,7 @@ class GaitTrackingStudy(Study):
                 if n == finest:
                     continue
                 res = by_n[n]
-                cid = f"{self.problem}/{form}/{scheme}/mesh_convergence/{scenario}/{start}/N={n}"
+                cid = f"{self._prefix}/{form}/{scheme}/mesh_convergence/{scenario}/{start}/N={n}"
                 params = {"measurement": "mesh_convergence", "scenario": scenario, "scheme": scheme,
                           "form_of_dynamics": form, "n_intervals": n, "finest_n_intervals": finest,
                           "start": start}
@@ -332,7 +357,7 @@ class GaitTrackingStudy(Study):
                 solved = {}  # (scenario, start) -> (problem, {n: converged result}), for mesh convergence
                 for n in self.meshes:
                     for start in self._starts(scheme):
-                        base = f"{self.problem}/{form}/{scheme}/N={n}"
+                        base = f"{self._prefix}/{form}/{scheme}/N={n}"
                         solved_able = None
                         if able is not None:
                             cid = f"{base}/able_bodied/{start}"

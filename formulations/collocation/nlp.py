@@ -57,13 +57,14 @@ class TranscribedNlp:
         return [bool(v) for v in self.lbg == self.ubg]
 
 
-def point_data(problem: OptimalControlProblem, h: float, m: SchemeMatrices) -> ca.DM:
-    """The known data at the collocation points (n_data x n_eval) of a mesh of interval ``h``;
-    zeros of the data input's size when the problem has none."""
+def point_data(problem: OptimalControlProblem, n_intervals: int, m: SchemeMatrices) -> ca.DM:
+    """The known data at the collocation points (n_data x n_eval) of a mesh of ``n_intervals``
+    equal intervals (at their fractions of the window, so a free final time's mesh takes the
+    same data when they are in phase); zeros of the data input's size when the problem has none."""
     if problem.n_data == 0:
         n_p = problem.dynamics.size1_in(problem.dynamics.n_in() - 1)
         return ca.DM.zeros(n_p, m.n_eval)
-    return ca.DM(problem.data_at(problem.t0 + h * m.teval))
+    return ca.DM(problem.data_at_fraction(np.asarray(m.teval, float) / n_intervals))
 
 
 def expanded(f: ca.Function) -> ca.Function:

@@ -118,7 +118,7 @@ def transcribe_stages(problem: OptimalControlProblem, scheme: str = "midpoint",
     dyn = expanded(problem.dynamics)
     L = expanded(problem.integrand)
     path = expanded(problem.path) if npth else None
-    P = np.asarray(point_data(problem, (problem.tf - problem.t0) / N, m))
+    P = np.asarray(point_data(problem, N, m))
 
     X = [ca.MX.sym(f"x{k}", nx) for k in range(N + 1)]
     C = [ca.MX.sym(f"c{k}", nc) for k in range(N + 1)]
@@ -184,9 +184,10 @@ def transcribe_stages(problem: OptimalControlProblem, scheme: str = "midpoint",
             ig["dynamics"][:, k] = add_g(V[k] - dyn(xe, U[k], p), 0.0, 0.0)
         if npth:
             ig["path"][:, k] = add_g(path(xe, U[k], p), problem.path_lower, problem.path_upper)
-        J = J + h * float(m.w[k]) * L(xe, U[k], p)
+        J = J + (float(m.w[k]) / N if problem.average_cost else h * float(m.w[k])) * L(xe, U[k], p)
     if has_b:
-        ig["boundary"] = add_g(problem.boundary(C[N][:nx], X[N]), problem.boundary_lower, problem.boundary_upper)
+        ends = (C[N][:nx], X[N]) + ((C[N][-1] if free_time else problem.tf,) if problem.boundary_takes_time else ())
+        ig["boundary"] = add_g(problem.boundary(*ends), problem.boundary_lower, problem.boundary_upper)
     if problem.terminal_cost is not None:
         J = J + problem.terminal_cost(X[N], C[N][-1] if free_time else problem.tf)
     nlp = {"x": ca.vertcat(*w), "f": J, "g": ca.vertcat(*g)}

@@ -226,7 +226,7 @@ def transcribe(problem: OptimalControlProblem, scheme: str = "lgr3",
 
     XE = ca.mtimes(X, m.Ex)
     UE = ca.mtimes(U, m.Eu)
-    P = point_data(problem, h, m)
+    P = point_data(problem, N, m)
 
     g_parts, lbg, ubg = [], [], []
     if implicit:
@@ -245,11 +245,13 @@ def transcribe(problem: OptimalControlProblem, scheme: str = "lgr3",
         lbg.append(np.tile(problem.path_lower, m.n_eval))
         ubg.append(np.tile(problem.path_upper, m.n_eval))
     if problem.boundary is not None:
-        g_parts.append(problem.boundary(X[:, 0], X[:, -1]))
+        ends = (X[:, 0], X[:, -1]) + (((TF if free_time else problem.tf),) if problem.boundary_takes_time else ())
+        g_parts.append(problem.boundary(*ends))
         lbg.append(problem.boundary_lower)
         ubg.append(problem.boundary_upper)
     L = expanded(problem.integrand).map(m.n_eval)(XE, UE, P)
-    J = h * ca.mtimes(L, ca.DM(m.w))
+    # the mean over the window: h / (tf - t0) = 1 / N, also with a free final time
+    J = ca.mtimes(L, ca.DM(m.w)) * (1.0 / N if problem.average_cost else h)
     if problem.terminal_cost is not None:
         J = J + problem.terminal_cost(X[:, -1], TF if free_time else problem.tf)
 
@@ -472,7 +474,7 @@ def _result(cs: CollocationSolver, sol, error, w0, cpu_s, wall_s) -> Collocation
     else:
         XE = parts["X"] @ np.asarray(ca.densify(m.Ex))
         UE = parts["U"] @ np.asarray(ca.densify(m.Eu))
-        P = point_data(problem, h, m)
+        P = point_data(problem, tr.n_intervals, m)
         XD = np.asarray(problem.dynamics.map(m.n_eval)(XE, UE, P))
     mult = tr.unpack(lam_g, "g")
     mult["states"] = tr.unpack(lam_x)["X"]

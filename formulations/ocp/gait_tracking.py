@@ -9,7 +9,10 @@ The problem (:func:`tracking_problem`):
   (S swaps the sides; x_hat moves the trunk and the contact points forward), for the
   able-bodied model; a full cycle with x(T) = x(0) + v T x_hat (eq. 19) for the prosthesis,
   whose sides differ. Winter's speed 1.325 m/s and duration 1.1396 s by default (the paper
-  ran 1.1 m/s and 1.28 s);
+  ran 1.1 m/s and 1.28 s); with ``free_duration=(lower, upper)`` (s, the whole cycle's) the
+  duration is a variable of the NLP at that speed: the data are tracked in phase (percent
+  of the cycle, as Winter's are sampled), the translation is v times the window, and the
+  cost stays a mean over the window;
 - the cost of eq. 20, (1/T) int [ (1/10) sum_i ((s_i - m_i) / sigma_i)^2 + (W/16) sum_j u_j^2 ] dt
   with W = 100: the ten signals are the hip, knee and ankle angles and the horizontal and
   vertical ground reaction forces of each leg (the GRFs the sums of the contact points'
@@ -254,7 +257,8 @@ def standing_state(model) -> np.ndarray:
 def tracking_problem(prosthesis: bool = False, form: str = "implicit", cycle: str | None = None,
                      tracking: Tracking | None = None, speed: float | None = None,
                      duration: float | None = None, effort_weight: float = EFFORT_WEIGHT,
-                     smoothing: float = gait2d.SMOOTHING) -> OptimalControlProblem:
+                     smoothing: float = gait2d.SMOOTHING,
+                     free_duration: tuple | None = None) -> OptimalControlProblem:
     """Paper 000's tracking problem (module docstring).
 
     Parameters
@@ -265,6 +269,9 @@ def tracking_problem(prosthesis: bool = False, form: str = "implicit", cycle: st
     cycle : {"half", "full"}, default "half" able-bodied, "full" with the prosthesis
     tracking : Tracking, default Winter's
     speed, duration : float, default the tracking's (Winter: 1.325 m/s, 1.1396 s)
+        With ``free_duration``, ``duration`` is the initial guess.
+    free_duration : (lower, upper) or None
+        Bounds of the cycle's duration, s, when it is free (0 < lower <= upper).
     smoothing : float
         The contact conditions' lambda (:func:`~formulations.problems.gait2d.build`).
     """
@@ -280,6 +287,14 @@ def tracking_problem(prosthesis: bool = False, form: str = "implicit", cycle: st
         raise ValueError(f"duration must be a positive number of s, got {duration!r}")
     if not math.isfinite(speed):
         raise ValueError(f"speed must be a finite number of m/s, got {speed!r}")
+    if free_duration is not None:
+        try:
+            lo_d, hi_d = (float(v) for v in free_duration)
+        except (TypeError, ValueError):
+            lo_d = hi_d = math.nan
+        if not (math.isfinite(lo_d) and math.isfinite(hi_d) and 0 < lo_d <= hi_d):
+            raise ValueError(f"free_duration must be (lower, upper) in s with 0 < lower <= upper, "
+                             f"got {free_duration!r}")
     model = gait2d.build(prosthesis=prosthesis, smoothing=smoothing)
     T = duration / 2 if cycle == "half" else duration
     nx, nu = model.n_states, model.n_muscles
@@ -300,28 +315,34 @@ def tracking_problem(prosthesis: bool = False, form: str = "implicit", cycle: st
     mean, sd = p[:len(SIGNALS)], p[len(SIGNALS):]
     track = ca.sumsqr((s - mean) / sd) / len(SIGNALS)
     effort = effort_weight / EFFORT_DENOMINATOR * ca.sumsqr(u)
-    integrand = ca.Function("gait_integrand", [x, u, p], [(track + effort) / T])
-    terms = ca.Function("gait_terms", [x, u, p], [track / T, effort / T], ["x", "u", "p"], ["tracking", "effort"])
-    x0, x1 = ca.SX.sym("x0", nx), ca.SX.sym("x1", nx)
-    # the forward translation over the window (T v, or the free duration's T v)
-    boundary = ca.Function("gait_periodicity", [x0, x1], [x1 - ca.DM(S) @ x0 - speed * T * ca.DM(fwd)])
+    # eq. 20's 1/T: the problem's average_cost (the window's length, also when it is free)
+    integrand = ca.Function("gait_integrand", [x, u, p], [track + effort])
+    terms = ca.Function("gait_terms", [x, u, p], [track, effort], ["x", "u", "p"], ["tracking", "effort"])
+    x0, x1, tf = ca.SX.sym("x0", nx), ca.SX.sym("x1", nx), ca.SX.sym("t_final")
+    # the forward translation over the window, v t_final (T v at the fixed duration)
+    boundary = ca.Function("gait_periodicity", [x0, x1, tf], [x1 - ca.DM(S) @ x0 - speed * tf * ca.DM(fwd)])
     lo, hi = state_bounds(model, form)
     ilo, ihi = lo.copy(), hi.copy()
     k = model.state_names.index("q_pelvis_tx")
     ilo[k] = ihi[k] = 0.0
 
-    def data(t):
-        m, sdev = tracking.at(np.asarray(t) / duration)
+    share = 0.5 if cycle == "half" else 1.0   # of the gait cycle in the window
+
+    def data(phi):
+        m, sdev = tracking.at(share * np.asarray(phi))
         return np.vstack([m, sdev])
 
     name = f"gait2d{'_prosthesis' if prosthesis else ''}_tracking_{form}"
     meta = {"model": model, "signals": signals(model), "terms": terms, "cycle": cycle, "speed": speed, "duration": duration,
-            "window": T, "tracking": tracking, "symmetry": S, "forward": fwd}
+            "window": T, "tracking": tracking, "symmetry": S, "forward": fwd, "cycle_share": share,
+            "free_duration": None if free_duration is None else (lo_d, hi_d)}
+    free = None if free_duration is None else (share * lo_d, share * hi_d)
     return OptimalControlProblem(
         name=name, form=form, state_names=model.state_names, control_names=model.control_names,
         dynamics=dynamics, integrand=integrand, t0=0.0, tf=T, state_lower=lo, state_upper=hi,
         control_lower=np.zeros(nu), control_upper=np.ones(nu), initial_lower=ilo, initial_upper=ihi,
-        boundary=boundary, data=data, n_data=2 * len(SIGNALS), metadata=meta)
+        boundary=boundary, data=data, n_data=2 * len(SIGNALS), data_clock="phase", average_cost=True,
+        free_final_time=free, metadata=meta)
 
 
 def data_guess(ocp: OptimalControlProblem, times=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -395,9 +416,9 @@ def evaluate(ocp: OptimalControlProblem, result) -> dict:
     m = get_scheme(result.scheme).matrices(result.n_intervals)
     XE = result.X @ np.asarray(ca.densify(m.Ex))
     UE = result.U @ np.asarray(ca.densify(m.Eu))
-    P = ocp.data_at(result.teval)
+    P = ocp.data_at(result.teval, result.tf)
     track, eff = (np.asarray(v).ravel() for v in terms.map(XE.shape[1])(XE, UE, P))
-    w = result.h * np.asarray(m.w)
+    w = np.asarray(m.w) / result.n_intervals   # h / T: eq. 20's mean over the window
     s = np.asarray(sig.map(XE.shape[1])(XE))
     z = (s - P[:len(SIGNALS)]) / P[len(SIGNALS):]
     names = meta["model"].state_names
@@ -414,10 +435,12 @@ def speed_sensitivity(ocp: OptimalControlProblem, result) -> float:
 
     The speed enters only the periodicity b = x(T) - S x(0) - v T x_hat = 0, so a speed
     v + dv is the constraint b = dv T x_hat at speed v; with IPOPT's Lagrangian J + lam' g,
-    dJ*/dc = -lam for a constraint g = c, hence dJ*/dv = -T lam_b' x_hat (the costate check
+    dJ*/dc = -lam for a constraint g = c, hence dJ*/dv = -T lam_b' x_hat, T the solution's
+    window (with a free duration the same: v enters only through v T) (the costate check
     of De Groote et al. 2016's Table 5, on a constraint instead of an initial state)."""
     meta = ocp.metadata
-    return -float(meta["window"]) * float(np.asarray(result.multipliers["boundary"]) @ meta["forward"])
+    window = float(result.tf) - ocp.t0   # the solution's (a free duration's variable)
+    return -window * float(np.asarray(result.multipliers["boundary"]) @ meta["forward"])
 
 
 def full_cycle(half_ocp: OptimalControlProblem, tx, X, tu, U):
@@ -425,7 +448,7 @@ def full_cycle(half_ocp: OptimalControlProblem, tx, X, tu, U):
     image, shifted forward, for the second half): (t, X, U) on the state nodes, the controls
     interpolated there."""
     meta = half_ocp.metadata
-    S, fwd, T = meta["symmetry"], meta["forward"], half_ocp.tf
+    S, fwd, T = meta["symmetry"], meta["forward"], float(tx[-1] - tx[0])   # the solution's window
     names = list(half_ocp.control_names)
     swap = [names.index(mirror_name(n)) for n in names]
     Uc = np.vstack([np.interp(tx, tu, row) for row in U])
