@@ -196,7 +196,7 @@ def _free_duration_optimum() -> tuple[float, float]:
 @pytest.mark.parametrize("form", ["explicit", "implicit"])
 def test_a_free_duration_with_data_in_phase_reaches_the_closed_form_optimum(form):
     """A free final time with time-varying data (in phase), a mean cost and a boundary of the
-    final time: the duration and cost the closed form gives (T* 2.318, J* 0.3633, within
+    final time: the duration and cost the closed form gives (T* 2.120, J* 0.3646, within
     the scheme's error at 40 LGR intervals), and a fixed-duration solve at T* written by hand
     in time reaches the same cost and trajectory."""
     T_star, J_star = _free_duration_optimum()

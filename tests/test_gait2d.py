@@ -606,6 +606,30 @@ def test_a_free_duration_is_a_setting_of_the_gait_studies(capsys, tmp_path):
     with pytest.raises(ValueError, match="free_duration must be"):
         G.tracking_problem(free_duration=(-1, 2))
 
+
+@pytest.mark.nightly
+def test_the_gait_study_with_a_free_duration_chooses_one_within_its_bounds():
+    """Paper 000's option: the cycle's duration free within 0.8-1.6 s at Winter's speed, 10
+    intervals per half cycle from the data (measured: 976 iterations, 35 s alone; the cycle 1.036
+    s, J 1.785): the solve converges, its case (under its own id) records the duration and
+    stride it chose beside the data's, and the cost is still its two terms. (At 25 intervals
+    it chose 0.974 s, J 1.6634; fixed-duration solves at 0.93, 0.974 and 1.02 s reached
+    1.6753, 1.6635 and 1.6769: the free optimum is the fixed ones' minimum;
+    docs/results/2026-12-24-gait2d.md.)"""
+    from mskbench.bench.studies.gait import GaitTrackingStudy
+
+    study = GaitTrackingStudy(scenarios=("able_bodied",), meshes=(10,), starts=("data",), replays=(),
+                              free_duration=(0.8, 1.6), time_limit=600.0)
+    (rows, _), = list(study.run(log=print))
+    values = {r.metric: r.value for r in rows}
+    assert rows[0].status == "ok", rows[0].message
+    assert rows[0].case_id == "gait2d_tracking/free_duration/implicit/backward_euler/N=10/able_bodied/data"
+    assert rows[0].params["free_duration_s"] == [0.8, 1.6]
+    assert 0.8 < values["cycle_duration_s"] < 1.6 and values["data_duration_s"] == pytest.approx(1.1396)
+    assert values["stride_length_m"] == pytest.approx(1.325 * values["cycle_duration_s"])
+    assert values["objective"] == pytest.approx(values["tracking"] + values["effort"], rel=1e-6)
+    assert 0.5 < values["objective"] < 4.0
+
 @pytest.mark.nightly
 def test_a_speed_the_model_cannot_reach_is_a_recorded_result_not_a_crash():
     """Walking at 6 m/s (Winter's is 1.325) within the same bounds: the solve does not
