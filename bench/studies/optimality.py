@@ -30,6 +30,7 @@ import casadi as ca
 import numpy as np
 
 from mskbench.formulations.collocation import SCHEMES, CollocationSolver, OptimalControlProblem
+from mskbench.formulations.collocation.transcribe import WARM_START
 from mskbench.formulations.muscles.degroote2016 import DEGROOTE2016_CURVES
 from mskbench.formulations.ocp.redundancy import (DataUnavailable, arbitrary_guess, load_redundancy_data,
     redundancy_problem)
@@ -40,6 +41,10 @@ from mskbench.formulations.ocp.kick_time_optimal import build as build_time_opti
 from mskbench.formulations.ocp.kick_time_optimal import linear_guess
 
 from .base import Study, calibration_rows, row, timed_samples
+
+#: Table 5's perturbed re-solves: warm from the solution and its multipliers, the barrier
+#: parameter started near its end (from 0.1 the warm start saves no iterations: 37-43 either way).
+PERTURBED_WARM = dict(WARM_START, mu_init=1e-8)
 
 #: What a collocation study's rows record as their form.
 FORM = "collocation"
@@ -274,7 +279,14 @@ class PostOptimalityStudy(Study):
         fine.fix_initial_state(x0)
         fine_res = fine.solve(ref.as_guess())
         M = data.n_muscles
+        # the perturbed re-solves start from the solution and its multipliers with a small
+        # barrier: 15 iterations instead of 37-43 on kick_redundancy (f3, 100 intervals: 12 s
+        # instead of 26 s for its 20 re-solves, the differences the same to 1e-10; measured
+        # 2026-12-25)
+        warm = CollocationSolver(cyc, self.scheme, self.n_intervals, ipopt={"tol": self.tol, **PERTURBED_WARM},
+                                 time_limit=self.time_limit)
         return _Cycle(solver=solver, ref=ref, cpu=cpu, calibration=cal, warm=ref.as_guess(), x0=x0, t0=t0,
+                      warm_solver=warm,
                       lower=cyc.state_lower[:M],
                       lam_a0=lam[:M, 0],  # lgr3's first collocation point is t0 itself
                       a_min_early=ref.X[:M][:, early].min(axis=1),
@@ -334,18 +346,25 @@ class _Cycle:
     discrete: np.ndarray
     lam_fine: np.ndarray | None
     disc_fine: np.ndarray | None
+    warm_solver: object = None  # built with PERTURBED_WARM: re-solves from ref and its multipliers
 
     def perturbed(self, m: int, delta: float) -> dict:
         """The objective re-solved from x0 with state m moved by +-delta (within its bounds):
-        {+1: J+, -1: J-} for the solves that converged."""
+        {+1: J+, -1: J-} for the solves that converged (warm from the solution; from its
+        point alone, as a cold solve, where the warm one does not converge)."""
         J = {}
         for sign in (+1, -1):
             xp = self.x0.copy()
             xp[m] += sign * delta
             if xp[m] < self.lower[m] or xp[m] > 1.0:
                 continue
-            self.solver.fix_initial_state(xp)
-            r = self.solver.solve(self.warm)
+            r = None
+            if self.warm_solver is not None:
+                self.warm_solver.fix_initial_state(xp)
+                r = self.warm_solver.solve(warm_from=self.ref)
+            if r is None or not r.success:
+                self.solver.fix_initial_state(xp)
+                r = self.solver.solve(self.warm)
             if r.success:
                 J[sign] = r.objective
         self.solver.fix_initial_state(self.x0)
