@@ -46,7 +46,25 @@ def _function(f, osim):
         return {"class": cls, "slope": lf.getSlope(), "intercept": lf.getIntercept()}
     if cls == "Constant":
         return {"class": cls, "value": osim.Constant.safeDownCast(f).getValue()}
+    if cls == "SimmSpline":
+        sp = osim.SimmSpline.safeDownCast(f)
+        return {"class": cls, "x": [sp.getX(i) for i in range(sp.getSize())],
+                "y": [sp.getY(i) for i in range(sp.getSize())]}
+    if cls == "MultiplierFunction":
+        mf = osim.MultiplierFunction.safeDownCast(f)
+        return {"class": cls, "scale": mf.getScale(), "function": _function(mf.getFunction(), osim)}
+    if cls == "PolynomialFunction":
+        c = osim.PolynomialFunction.safeDownCast(f).getCoefficients()
+        return {"class": cls, "coefficients": [c.get(i) for i in range(c.size())]}
     return {"class": cls}
+
+
+def _function_samples(f, osim, lo, hi):
+    """OpenSim's own values of ``f`` at 41 points over [lo, hi] widened by a fifth on each side
+    (the range and beyond it), for the reader's check of its translation."""
+    pad = 0.2 * (hi - lo) if hi > lo else 1.0
+    xs = [lo - pad + (hi - lo + 2 * pad) * k / 40 for k in range(41)]
+    return {"x": xs, "value": [f.calcValue(osim.Vector(1, x)) for x in xs]}
 
 
 def _structure(model, osim):
@@ -69,13 +87,29 @@ def _structure(model, osim):
             for k in range(6):
                 ta = st.getTransformAxis(k)
                 names = ta.getCoordinateNamesInArray()
+                coords = [names.getitem(i) for i in range(names.getSize())]
                 axes.append({"axis": _vec(ta.getAxis()), "function": _function(ta.getFunction(), osim),
-                             "coordinates": [names.getitem(i) for i in range(names.getSize())]})
+                             "coordinates": coords})
+                if len(coords) == 1:
+                    c = model.getCoordinateSet().get(coords[0])
+                    axes[-1]["samples"] = _function_samples(ta.getFunction(), osim, c.getRangeMin(),
+                                                            c.getRangeMax())
             entry["transform_axes"] = axes
         joints.append(entry)
     coords = [{"name": c.getName(), "range": [c.getRangeMin(), c.getRangeMax()],
                "default": c.getDefaultValue(), "locked": bool(c.get_locked()),
                "motion": str(c.getMotionType())} for c in model.getCoordinateSet()]
+    couplers = []
+    for con in model.getConstraintSet():
+        entry = {"name": con.getName(), "class": con.getConcreteClassName(),
+                 "enforced": bool(con.get_isEnforced()) if hasattr(con, "get_isEnforced") else True}
+        ccc = osim.CoordinateCouplerConstraint.safeDownCast(con)
+        if ccc is not None:
+            names = ccc.getIndependentCoordinateNames()
+            entry.update({"independent": [names.getitem(i) for i in range(names.getSize())],
+                          "dependent": ccc.getDependentCoordinateName(),
+                          "function": _function(ccc.getFunction(), osim)})
+        couplers.append(entry)
     muscles = []
     for m in model.getMuscles():
         pts = m.getGeometryPath().getPathPointSet()
@@ -104,7 +138,7 @@ def _structure(model, osim):
                           "translation": triple("translation"), "rotation": triple("xyz_body_rotation"),
                           "dimensions": triple("dimensions") if w.hasProperty("dimensions") else []})
     return {"gravity": _vec(model.getGravity()), "bodies": bodies, "joints": joints,
-            "coordinates": coords, "muscles": muscles, "wrap_objects": wraps}
+            "coordinates": coords, "muscles": muscles, "wrap_objects": wraps, "constraints": couplers}
 
 
 def _samples(model, osim, req, structure):
@@ -124,27 +158,64 @@ def _samples(model, osim, req, structure):
     lo = np.array([c["range"][0] for c in structure["coordinates"]])
     hi = np.array([c["range"][1] for c in structure["coordinates"]])
     q0 = np.array([c["default"] for c in structure["coordinates"]])
+    locked = np.array([c["locked"] for c in structure["coordinates"]], bool)
     matter = model.getMatterSubsystem()
     solver = osim.InverseDynamicsSolver(model)
     stations = req.get("stations", [])
+    # Simbody orders the mobilities by its own tree: each coordinate's speed found by setting
+    # it alone
+    ui, qi = [], []
+    for c in coords:
+        locked = c.getLocked(state)
+        c.setLocked(state, False)  # a locked coordinate's value and speed cannot be set
+        for i in range(state.getNU()):
+            state.updU().set(i, 0.0)
+        c.setSpeedValue(state, 1.0)
+        ui.append(int(np.argmax(np.abs([state.getU().get(i) for i in range(state.getNU())]))))
+        before = [state.getQ().get(i) for i in range(state.getNQ())]
+        c.setValue(state, c.getValue(state) + 0.5, False)
+        qi.append(int(np.argmax(np.abs(np.subtract([state.getQ().get(i) for i in range(state.getNQ())], before)))))
+        c.setValue(state, c.getValue(state) - 0.5, False)
+        c.setLocked(state, locked)
+
+    def qdot_per_u():
+        """N with qdot = N u in the coordinates' order (the identity where the speeds are the
+        coordinates' rates; not for a FreeJoint's rotations, whose speeds are angular velocities)."""
+        keep = [state.getU().get(i) for i in range(state.getNU())]
+        N = np.zeros((nq, nq))
+        for a in range(nq):
+            for i in range(state.getNU()):
+                state.updU().set(i, 0.0)
+            state.updU().set(ui[a], 1.0)
+            model.realizeVelocity(state)
+            qdot = state.getQDot()
+            N[:, a] = [qdot.get(qi[b]) for b in range(nq)]
+        for i, v in enumerate(keep):
+            state.updU().set(i, v)
+        return N
     out = []
     for k in range(n):
         q = np.clip(q0 + spread * (hi - lo) * rng.uniform(-1, 1, nq), lo, hi)
         if postures:
             q = np.asarray(postures[k], float)
+        q = np.where(locked, q0, q)  # a locked coordinate stays where the file locks it
         qd, qdd = rng.normal(size=nq), rng.normal(size=nq)
         for c, v, w in zip(coords, q, qd):
             c.setValue(state, float(v), False)
             c.setSpeedValue(state, float(w))
         if model.getConstraintSet().getSize():
-            model.assemble(state)
+            model.assemble(state)  # the coupled coordinates where their constraints put them
+            q = np.array([c.getValue(state) for c in coords])
+        N = qdot_per_u()
         model.realizeDynamics(state)
-        M = osim.Matrix()
-        matter.calcM(state, M)
+        Mu = osim.Matrix()
+        matter.calcM(state, Mu)
+        M = [[Mu.get(a, b) for b in ui] for a in ui]
         udot = osim.Vector(nq, 0.0)
-        for i, v in enumerate(qdd):
+        for i, v in zip(ui, qdd):
             udot.set(i, float(v))
-        tau = solver.solve(state, udot)
+        tau_u = solver.solve(state, udot)
+        tau = [tau_u.get(i) for i in ui]
         bodies = {b.getName(): _transform(b.getTransformInGround(state)) for b in model.getBodySet()}
         where = []
         for body, point in stations:
@@ -152,8 +223,7 @@ def _samples(model, osim, req, structure):
             loc = frame.findStationLocationInGround(state, osim.Vec3(*point))
             where.append(_vec(loc))
         out.append({"q": q.tolist(), "qd": qd.tolist(), "qdd": qdd.tolist(),
-                    "mass_matrix": [[M.get(i, j) for j in range(nq)] for i in range(nq)],
-                    "inverse_dynamics": [tau.get(i) for i in range(nq)],
+                    "mass_matrix": M, "inverse_dynamics": tau, "qdot_per_u": N.tolist(),
                     "muscle_lengths": [m.getLength(state) for m in model.getMuscles()],
                     "body_transforms": bodies, "stations": where})
     return out
@@ -162,6 +232,10 @@ def _samples(model, osim, req, structure):
 def main() -> int:
     import os
 
+    # the reply on the real stdout; OpenSim's own messages (a missing geometry file is a
+    # warning: the dynamics do not need it) on stderr
+    reply = os.fdopen(os.dup(1), "w")
+    os.dup2(2, 1)
     import opensim as osim
 
     osim.Logger.removeFileSink()  # no opensim.log beside the caller
@@ -180,7 +254,8 @@ def main() -> int:
     structure = _structure(model, osim)
     structure["samples"] = _samples(model, osim, req, structure)
     structure["opensim_version"] = osim.GetVersion() if hasattr(osim, "GetVersion") else osim.__version__
-    json.dump(structure, sys.stdout)
+    json.dump(structure, reply)
+    reply.flush()
     return 0
 
 

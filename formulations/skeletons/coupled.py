@@ -29,16 +29,20 @@ from .tree import RigidBodyTree
 
 @dataclass(frozen=True)
 class Coupling:
-    """Joint ``dependent`` = ref_d + c0 + c1 (q_i - ref_i) + ... (``independent`` None: c0).
+    """Joint ``dependent`` = ref_d + c0 + c1 (q_i - ref_i) + ... (``independent`` None: c0),
+    MuJoCo's polynomial; or, with ``function``, joint ``dependent`` = function(q_i) (its
+    position itself, not relative to a reference; ``function(0.0)`` when there is no
+    independent joint), OpenSim's transform-axis functions and coupler constraints.
 
     ``dependent_id`` and ``independent_id`` are the joints' ids in the MuJoCo model the
     coupling was read from (-1: none; not part of the coupling's value)."""
 
     dependent: str
     independent: str | None
-    coefficients: tuple
+    coefficients: tuple = ()
     dependent_id: int = field(default=-1, compare=False, repr=False)
     independent_id: int = field(default=-1, compare=False, repr=False)
+    function: object = field(default=None, compare=False, repr=False)
 
 
 def couplings_from_mujoco(model, *, refuse_others: bool = True) -> tuple:
@@ -146,6 +150,9 @@ class CoupledTree:
                 out.append(q[idx[j.name]])
                 continue
             c = by_dep[j.name]
+            if c.function is not None:
+                out.append(c.function(q[idx[c.independent]] if c.independent is not None else 0.0))
+                continue
             val = j.ref + c.coefficients[0]
             if c.independent is not None:
                 x = q[idx[c.independent]] - joints[c.independent].ref
