@@ -34,7 +34,7 @@ LAYERS = (
     ("formulations.model",),
     ("formulations.kernels",),
     ("formulations.forms", "formulations.collocation", "formulations.opensim"),
-    ("formulations.mjcf_import",),
+    ("formulations.mjcf_import", "formulations.osim_import"),
     ("formulations.mujoco",),
     ("formulations.problems",),
     ("formulations.catalog",),

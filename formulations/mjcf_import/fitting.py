@@ -146,6 +146,13 @@ JUMP_MM = 0.1
 REFINE_LEVELS = 30
 
 
+def sample_many(sample, Q) -> list:
+    """``sample`` at every posture of ``Q``: in one call where the sampler has ``many`` (an
+    OpenSim worker answers a batch at once), else one by one."""
+    many = getattr(sample, "many", None)
+    return many(Q) if many is not None else [sample(q) for q in Q]
+
+
 def _residual(sample, qa, qb, t) -> float:
     (La, Ra), (Lb, Rb) = sample(qa), sample(qb)
     return abs(float(Lb[t] - La[t] - 0.5 * (Ra[t] + Rb[t]) @ (qb - qa)))
@@ -186,7 +193,7 @@ def path_jumps(sample, bounds, tendons, rng, pairs: int = JUMP_PAIRS, step: floa
     width = bounds[:, 1] - bounds[:, 0]
     Q = bounds[:, 0] + rng.uniform(0, 1, (pairs, len(bounds))) * width
     Q2 = np.clip(Q + step * width * rng.uniform(-1, 1, Q.shape), bounds[:, 0], bounds[:, 1])
-    a, b = [sample(q) for q in Q], [sample(q) for q in Q2]
+    a, b = sample_many(sample, Q), sample_many(sample, Q2)
     L1, L2 = np.array([v[0] for v in a]), np.array([v[0] for v in b])
     R = np.array([v[1] for v in a]) + np.array([v[1] for v in b])
     jump = np.abs(L2 - L1 - 0.5 * np.einsum("ntc,nc->nt", R, Q2 - Q))[:, list(tendons)]
@@ -249,8 +256,13 @@ def _design(data, t, span, exps, centre, half):
     return AL, L[:, t], AR, (np.concatenate(yR) if yR else np.zeros(0))
 
 
-def fit_paths(model, coupled: CoupledTree, tendons, names, options: ImportOptions) -> tuple:
+def fit_paths(model, coupled: CoupledTree, tendons, names, options: ImportOptions, sampler=None) -> tuple:
     """A :class:`PathFit` per muscle (``tendons``: MuJoCo tendon ids, ``names``: muscles).
+
+    ``sampler(q) -> (lengths of every tendon, dL/dq [tendon, coordinate])`` at independent
+    coordinates q is the ground truth (default: MuJoCo's ``model``; an OpenSim model's own
+    paths through :class:`~formulations.osim_import.paths.OpenSimPathSampler`, whose ``many``
+    answers a batch).
 
     The degree is, per muscle, the lowest of 1 .. ``path_degree`` (at most :data:`MAX_TERMS`
     terms) whose moment-arm error on a validation set, drawn apart from the fitting
@@ -260,25 +272,25 @@ def fit_paths(model, coupled: CoupledTree, tendons, names, options: ImportOption
     rng = np.random.default_rng(options.seed)
     bounds = np.array([j.range if j.range is not None else (-math.pi, math.pi)
                        for j in coupled.independent_joints], float)
-    sample = _Sampler(model, coupled)
+    sample = sampler if sampler is not None else _Sampler(model, coupled)
 
     def postures(n):
         return bounds[:, 0] + rng.uniform(0, 1, (n, len(bounds))) * (bounds[:, 1] - bounds[:, 0])
 
-    probe = [sample(q) for q in postures(200)]
+    probe = sample_many(sample, postures(200))
     spans = [np.where(np.max(np.abs(np.array([p[1][t] for p in probe])), axis=0) > 1e-4)[0]
              for t in tendons]
     widest = max((min(len(_monomials(len(s), options.path_degree)), MAX_TERMS) for s in spans), default=1)
     n_fit = options.fit_postures or max(600, 40 * widest)
     def data(n, edges=0):
         Q = postures(n) if not edges else np.vstack([postures(n - edges), edge_postures(bounds, rng, edges)])
-        out = [sample(q) for q in Q]
+        out = sample_many(sample, Q)
         return Q, np.array([o[0] for o in out]), np.array([o[1] for o in out])
 
     train = data(n_fit, int(round(options.edge_share * n_fit)))
     valid, test = data(max(100, options.test_postures // 2)), data(options.test_postures)
     EQ = edge_postures(bounds, rng)
-    edge_out = [sample(q) for q in EQ]
+    edge_out = sample_many(sample, EQ)
     edge = (EQ, np.array([o[0] for o in edge_out]), np.array([o[1] for o in edge_out]))
     centre = bounds.mean(axis=1)
     half = np.maximum((bounds[:, 1] - bounds[:, 0]) / 2, 1e-6)
