@@ -188,3 +188,59 @@ def test_unread_joints_and_functions_are_refused_naming_them(tmp_path):
     bad = dict(reply, joints=[dict(j, transform_axes=axes) if j is custom else j for j in reply["joints"]])
     with pytest.raises(OpenSimModelError, match="joint 'custom' translation1: a GCVSpline .only Constant"):
         skeleton_from_opensim(bad)
+
+
+@pytest.mark.parametrize("doctype", [
+    ('<!DOCTYPE lolz [<!ENTITY lol "lol"><!ENTITY lol2 "&lol;&lol;&lol;&lol;&lol;&lol;&lol;&lol;&lol;&lol;">'
+     '<!ENTITY lol3 "&lol2;&lol2;&lol2;&lol2;&lol2;&lol2;&lol2;&lol2;&lol2;&lol2;">]>'),
+    '<!DOCTYPE r [<!ENTITY xxe SYSTEM "file:///etc/passwd">]>',
+    '<!-- <Model> in a comment is no root --><!DOCTYPE OpenSimDocument SYSTEM "http://example.invalid/osim.dtd">',
+], ids=["billion-laughs", "external-entity", "external-dtd"])
+def test_an_entity_declaring_file_is_refused_unexpanded(tmp_path, doctype):
+    """A DOCTYPE that declares entities or names an external document is refused naming the
+    file, before OpenSim (or any parser) reads it."""
+    from mskbench.formulations.opensim.files import OpenSimFileError
+    from mskbench.formulations.opensim.skeleton import read_opensim_model
+
+    good = joints_model(tmp_path / "good.osim").read_text()
+    head, rest = good.split("\n", 1)
+    bad = tmp_path / "bad.osim"
+    bad.write_text(f"{head}\n{doctype}\n{rest}")
+    with pytest.raises(OpenSimFileError, match=r"bad\.osim.*DOCTYPE declares entities or an external document"):
+        read_opensim_model(bad)
+
+
+def test_a_file_opensim_cannot_load_is_one_line_naming_it(tmp_path):
+    """A truncated model: OpenSim's own message, in one line, with the file named; a
+    directory or a missing file is refused before OpenSim is started."""
+    from mskbench.formulations.opensim.files import OpenSimFileError
+    from mskbench.formulations.opensim.skeleton import read_opensim_model
+
+    text = joints_model(tmp_path / "good.osim").read_text()
+    broken = tmp_path / "broken.osim"
+    broken.write_text(text[: len(text) // 2])
+    with pytest.raises(ValueError) as err:
+        read_opensim_model(broken)
+    msg = str(err.value)
+    assert "OpenSim could not load" in msg and str(broken) in msg and "\n" not in msg, msg
+    with pytest.raises(OpenSimFileError, match="is not a file"):
+        read_opensim_model(tmp_path)
+    with pytest.raises(FileNotFoundError, match="nosuch.osim.*does not exist"):
+        read_opensim_model(tmp_path / "nosuch.osim")
+
+
+def test_a_missing_geometry_file_is_a_warning():
+    """Tug_of_War names meshes that are not beside it: the skeleton is read, and OpenSim's
+    complaint is among the reply's warnings (once each), not an error."""
+    path = DATA / "opensim-models" / "tug_of_war" / "Tug_of_War_Millard.osim"
+    if not path.exists():
+        pytest.skip(f"needs {path}")
+    from mskbench.formulations.opensim.skeleton import (
+        read_opensim_model,
+        skeleton_from_opensim,
+    )
+
+    reply = read_opensim_model(path)
+    assert any("Couldn't find file" in w and ".vtp" in w for w in reply["warnings"]), reply["warnings"]
+    assert len(reply["warnings"]) == len(set(reply["warnings"]))
+    assert skeleton_from_opensim(reply).tree.n_dof == 1

@@ -37,7 +37,6 @@ import math
 import os
 import sys
 
-
 ERROR_PREFIX = "MSKBENCH-ERROR: "
 
 

@@ -249,7 +249,7 @@ def main() -> int:
         model = osim.Model(path)
         model.initSystem()
     except Exception as exc:  # OpenSim's own message names what it could not read
-        print(f"MSKBENCH-ERROR: OpenSim could not load {path!r}: {exc}", file=sys.stderr)
+        print(f"MSKBENCH-ERROR: OpenSim could not load {path!r}: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
     structure = _structure(model, osim)
     structure["samples"] = _samples(model, osim, req, structure)

@@ -35,6 +35,7 @@ from ..skeletons.coupled import CoupledTree, Coupling
 from ..skeletons.tree import Body, Joint, RigidBodyTree
 from ..support.cache import cache_directory, check_cache_root
 from . import functions as F
+from .files import check_osim_file
 from .process import run_worker
 
 WORKER = Path(__file__).with_name("model_worker.py")
@@ -52,11 +53,12 @@ def read_opensim_model(path, *, samples: int = 0, seed: int = 0, spread: float =
                        stations=(), postures=(), python: str | None = None, timeout: float = 600.0) -> dict:
     """The worker's reply for model ``path`` (see ``formulations/opensim/model_worker.py``), cached.
 
-    Raises ``FileNotFoundError`` naming the file, ``RuntimeError`` with the worker's
-    message (and the install hint when opensim is missing)."""
-    path = os.path.abspath(os.fspath(path))
-    if not os.path.isfile(path):
-        raise FileNotFoundError(f"OpenSim model {path!r} does not exist")
+    Its ``warnings`` are OpenSim's own (each once). Raises ``FileNotFoundError`` naming the
+    file, :class:`~formulations.opensim.files.OpenSimFileError` for a file refused before
+    OpenSim reads it (:func:`~formulations.opensim.files.check_osim_file`), ``ValueError``
+    with OpenSim's message in one line when it cannot load the file, ``RuntimeError`` with
+    the worker's message (and the install hint when opensim is missing)."""
+    path = check_osim_file(path)
     request = {"model": path, "samples": int(samples), "seed": int(seed), "spread": float(spread),
                "stations": [[b, [float(v) for v in p]] for b, p in stations],
                "postures": [[float(v) for v in q] for q in postures]}
@@ -71,6 +73,9 @@ def read_opensim_model(path, *, samples: int = 0, seed: int = 0, spread: float =
             pass
     proc = run_worker(WORKER, request, f"OpenSim model worker on {path!r}", python, timeout)
     reply = json.loads(proc.stdout)
+    # OpenSim's own warnings (a missing geometry file: the dynamics do not need it), once each
+    reply["warnings"] = list(dict.fromkeys(line.split("]", 1)[1].strip() for line in proc.stderr.splitlines()
+                                           if line.startswith("[warning]")))
     check_cache_root()
     cached.parent.mkdir(parents=True, exist_ok=True)
     tmp = cached.with_suffix(f".tmp{os.getpid()}")

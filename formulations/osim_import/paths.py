@@ -13,7 +13,6 @@ errors recorded.
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -22,6 +21,7 @@ import numpy as np
 
 from ..mjcf_import.fitting import fit_paths
 from ..mjcf_import.options import ImportOptions
+from ..opensim.files import check_osim_file
 
 WORKER = Path(__file__).parent.parent / "opensim" / "path_worker.py"
 
@@ -34,7 +34,7 @@ class OpenSimPathSampler:
     file when OpenSim cannot load it, ``RuntimeError`` when the worker dies (with its stderr)."""
 
     def __init__(self, path, skeleton, *, python: str | None = None, step: float = 1e-6, batch: int = 500):
-        path = os.path.abspath(os.fspath(path))
+        path = check_osim_file(path)
         self.names = list(skeleton.tree.joint_names)
         self.batch = int(batch)
         self.proc = subprocess.Popen([python or sys.executable, str(WORKER)], stdin=subprocess.PIPE,
