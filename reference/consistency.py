@@ -37,6 +37,8 @@ from mskbench.formulations.model.scenario import ExcitationSchedule, Scenario
 from .certified import ReferenceSettings, certified_reference
 
 MODES = ("local", "open_loop")
+#: The tightest tolerance a disagreeing interval is solved again at.
+TIGHTEST_RTOL = 1e-9
 #: Schemes whose control is constant on each interval, and which node it is.
 CONSTANT_CONTROL = {"backward_euler": "end", "midpoint": "middle"}
 
@@ -134,7 +136,8 @@ def replay(result, explicit, implicit, mode: str = "local", settings=None, depar
     mode : {"local", "open_loop"}
     settings : reference.ReferenceSettings, optional
         Default: tolerances 1e-7, the solvers to agree within 1e-5 rad (and m). Its grid
-        step is the mesh's.
+        step is the mesh's. An interval whose solvers disagree is solved again at tolerances
+        100x tighter (down to :data:`TIGHTEST_RTOL`) before it counts as uncertified.
     departure_deg, stop_deg : float
         Open loop: the error that counts as departed, and the error at which to stop.
     """
@@ -151,7 +154,7 @@ def replay(result, explicit, implicit, mode: str = "local", settings=None, depar
     rot = [i for i, kd in zip(idx, kinds) if kd == "rotation"]
     tra = [i for i, kd in zip(idx, kinds) if kd == "translation"]
     deg, mm = COORDINATE_UNITS["rotation"][1], COORDINATE_UNITS["translation"][1]
-    errs_r, errs_t, agree, uncertified = [], [], 0.0, []
+    errs_r, errs_t, agree, uncertified, tightened = [], [], 0.0, [], 0
     status, message, departure = "ok", "", math.nan
     x = result.X[:, nodes[0]].copy()
     cpu0 = time.process_time()
@@ -165,6 +168,19 @@ def replay(result, explicit, implicit, mode: str = "local", settings=None, depar
         except Exception as exc:  # a solver raising on this interval is the replay's result
             status, message = "failed", f"interval {k}: {type(exc).__name__}: {exc}"
             break
+        if ref.success and not ref.certified and settings.rtol > TIGHTEST_RTOL:
+            # two solvers that disagree at 1e-7 are asked again 100x tighter before the interval
+            # is called uncertified: on gait2d's contact, one took another path through a
+            # stiff touch-down (radau and CVODES 1.92 deg apart at 1e-7, 1.4e-8 deg at 1e-9)
+            tight = replace(settings, rtol=max(TIGHTEST_RTOL, settings.rtol / 100),
+                            atol=max(TIGHTEST_RTOL, settings.atol / 100))
+            try:
+                again = certified_reference(sc, explicit=explicit, implicit=implicit, settings=tight)
+            except Exception:  # noqa: BLE001 - the first, uncertified answer stands
+                again = None
+            if again is not None and again.success and again.certified and np.all(np.isfinite(again.x[-1])):
+                ref = again
+                tightened += 1
         if not ref.success or not np.all(np.isfinite(ref.x[-1])):
             status, message = "failed", f"interval {k}: {ref.message}"
             break
@@ -188,6 +204,8 @@ def replay(result, explicit, implicit, mode: str = "local", settings=None, depar
     if status == "ok" and not message:
         message = (f"uncertified on {len(uncertified)} of {n} intervals (first, {uncertified[0]})" if uncertified
                    else f"certified: the solvers agree to {deg * agree:.2g} deg")
+        if tightened:
+            message += f" ({tightened} interval(s) certified at 100x tighter tolerances)"
     certified = not uncertified
     return Replay(mode=mode, t=result.tx[nodes[:n + 1]], rotation_deg=np.array(errs_r),
                   translation_mm=np.array(errs_t), certified=bool(certified and status == "ok"),

@@ -79,7 +79,7 @@ def test_a_fit_to_opensims_paths_records_its_errors():
 
 @pytest.mark.nightly
 def test_gait10dof18musc_paths_fit_within_millimetres():
-    """gait10dof18musc's 18 paths fitted to OpenSim's (measured 13 s): every surrogate's
+    """gait10dof18musc's 18 paths fitted to OpenSim's (measured 5.3 s, two workers): every surrogate's
     held-out moment arm within 2 mm RMS and length within 5 mm RMS (iliopsoas, which wraps,
     the worst: 4.9 mm; soleus 0.01 mm), no path jumping by 0.1 mm."""
     from mskbench.formulations.osim_import.paths import fit_opensim_paths

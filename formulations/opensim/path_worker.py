@@ -14,7 +14,8 @@ sets, which is set by the constraint's function of its independent coordinate. T
 "moment_arms": [[[dL/dq per coordinate] per muscle] per posture]}``: each muscle's path length
 (``Muscle.getLength``: wrapping, conditional and moving points included) and its derivatives by
 central differences of OpenSim's lengths with ``step`` (rad or m; dL/dq, the negative of
-OpenSim's moment arm convention); with ``"opensim_moment_arms": true`` also OpenSim's own
+OpenSim's moment arm convention; with ``"differentiate": [k ...]`` only about those
+coordinates, 0 about the others); with ``"opensim_moment_arms": true`` also OpenSim's own
 (``-Muscle.computeMomentArm``), for checking the differences. End of input ends the process.
 """
 
@@ -65,11 +66,14 @@ class _Paths:
         self._lengths([float(v) for v in q])
         return [[-m.computeMomentArm(self.state, c) for c in self.coords] for m in self.muscles]
 
-    def __call__(self, q):
+    def __call__(self, q, differentiate=None):
         q = [float(v) for v in q]
         L = self._lengths(q)
         R = []
         for k in range(len(q)):
+            if differentiate is not None and k not in differentiate:
+                R.append([0.0] * len(L))
+                continue
             up, down = list(q), list(q)
             up[k] += self.step
             down[k] -= self.step
@@ -112,7 +116,8 @@ def main() -> int:
         if not line.strip():
             continue
         req = json.loads(line)
-        replies = [paths(q) for q in req["postures"]]
+        diff = set(req["differentiate"]) if req.get("differentiate") is not None else None
+        replies = [paths(q, diff) for q in req["postures"]]
         reply = {"lengths": [r[0] for r in replies], "moment_arms": [r[1] for r in replies]}
         if req.get("opensim_moment_arms"):
             reply["opensim_moment_arms"] = [paths.opensim_moment_arms(q) for q in req["postures"]]
