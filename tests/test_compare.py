@@ -285,6 +285,23 @@ def test_changed_objective_and_edited_case(tmp_path):
         assert "redefined (listed, not judged): p/f3" in text
 
 
+def test_objective_of_an_unconverged_solve_is_not_judged(tmp_path):
+    """Where a solve stopped at its iteration or time limit moves with the machine: its
+    objective is informational, its status judged (the quick suite's gait start from standing)."""
+    with ResultsStore(tmp_path / "r.sqlite") as store:
+        runs = []
+        for objective, status in ((13.65, "not_converged"), (13.71, "not_converged"), (1.79, "ok"), (13.7, "timeout")):
+            run = store.begin_run("s", git_commit=None, machine={"hostname": "h"}, versions={})
+            store.add_case(run, [ResultRow("g/standing", "g", "implicit", "backward_euler", {}, "objective",
+                                           objective, "1", status, version="v1")])
+            runs.append(run)
+        both = compare_runs(store, runs[0], runs[1]).table
+        assert not compare_runs(store, runs[0], runs[1]).has_regression
+        assert both.loc[both["metric"] == "objective", "verdict"].tolist() == ["info"]
+        worse = compare_runs(store, runs[2], runs[3])
+        assert worse.has_regression and worse.regressions["metric"].tolist() == ["status"]
+
+
 def test_bad_baselines_are_clear_errors(tmp_path):
     path = tmp_path / "r.sqlite"
     with ResultsStore(path) as store:

@@ -547,7 +547,7 @@ def test_the_gait_study_tracks_a_file_given_on_the_command_line(tmp_path, capsys
     err = capsys.readouterr().err.strip()
     assert code == 2 and str(bad) in err and "'GRF_y_l_sd'" in err and "\n" not in err, err
     assert not out.exists()
-    code = main(["run", "--suite", "quick", "--tracking", str(good), "--out", str(out)])
+    code = main(["run", "--suite", "quick", "--problem", "kick", "--tracking", str(good), "--out", str(out)])
     err = capsys.readouterr().err
     assert code == 2 and "--tracking applies to the gait tracking studies" in err and not out.exists()
 
@@ -588,7 +588,7 @@ def test_a_free_duration_is_a_setting_of_the_gait_studies(capsys, tmp_path):
         err = capsys.readouterr().err.strip()
         assert code == 2 and "--free-duration: expected LO,HI" in err and "\n" not in err, err
     assert not out.exists()
-    assert main(["run", "--suite", "quick", "--free-duration", "0.9,1.5", "--out", str(out)]) == 2
+    assert main(["run", "--suite", "quick", "--problem", "kick", "--free-duration", "0.9,1.5", "--out", str(out)]) == 2
     assert "--free-duration applies to the gait tracking studies" in capsys.readouterr().err
     with pytest.raises(UsageError, match="applies to the gait tracking studies"):
         _on_free_duration(get_suite("quick"), (0.9, 1.5))
@@ -722,7 +722,7 @@ def test_every_start_of_the_gait_study_is_a_guess_of_the_problems_size():
     from mskbench.formulations.ocp import gait_tracking as G
 
     able, pro = G.tracking_problem(), G.tracking_problem(prosthesis=True)
-    for start in ("data", "standing", "zeros", "random1", "random2"):
+    for start in ("data", "stored", "standing", "zeros", "random1", "random2"):
         g = _start_guess(able, start)
         x, u = g.states_at(np.linspace(0, able.tf, 7)), g.controls_at(np.linspace(0, able.tf, 7))
         assert x.shape == (66, 7) and u.shape == (16, 7) and np.all(np.isfinite(x)), start
@@ -746,6 +746,69 @@ def test_every_start_of_the_gait_study_is_a_guess_of_the_problems_size():
     names = list(pro.state_names)
     k_r, k_l = names.index("q_hip_flexion_r"), names.index("q_hip_flexion_l")
     assert guess.x[k_r, 10:].tolist() == pytest.approx(guess.x[k_l, 0:11].tolist())
+
+
+def test_the_stored_solution_still_solves_its_problem():
+    """The shipped hot start (gait_tracking.STORED_SOLUTION) is a solution of today's problem:
+    on its own mesh (backward Euler, 25 intervals) it meets the constraints to IPOPT's
+    acceptable level and its objective is the one stored, so a change to the model or the
+    problem that leaves it stale fails here (write it again with write_stored_solution())."""
+    from mskbench.formulations.collocation import transcribe
+    from mskbench.formulations.ocp import gait_tracking as G
+
+    ocp, d = G.tracking_problem(), G.stored_solution()
+    assert d["state_names"] == list(ocp.state_names) and d["control_names"] == list(ocp.control_names)
+    tr = transcribe(ocp, d["scheme"], d["n_intervals"])
+    h = ocp.tf / d["n_intervals"]
+    assert np.allclose(d["tx"], h * np.arange(d["n_intervals"] + 1)) and np.allclose(d["tu"], d["tx"][1:])
+    w = tr.pack({"X": d["X"], "U": d["U"], "XD": np.diff(d["X"], axis=1) / h})   # backward Euler's slopes
+    f, g = (np.asarray(v).ravel() for v in ca.Function("fg", [tr.nlp["x"]], [tr.nlp["f"], tr.nlp["g"]])(w))
+    violation = np.maximum(np.maximum(tr.lbg - g, g - tr.ubg), 0)
+    assert np.max(violation) < 1e-6 and np.all(w >= tr.lbw - 1e-9) and np.all(w <= tr.ubw + 1e-9)
+    assert f[0] == pytest.approx(d["objective"], rel=1e-8)
+
+
+def test_the_stored_start_stretches_onto_another_window_and_the_full_cycle(tmp_path):
+    """The stored half cycle as a guess: on another duration and speed its times and forward
+    translation scale; for the prosthesis's full cycle the second half is its mirror image; a
+    broken file is refused naming it."""
+    from mskbench.formulations.ocp import gait_tracking as G
+
+    d = G.stored_solution()
+    able = G.tracking_problem(duration=2.0, speed=1.0)
+    g = G.stored_guess(able)
+    k = list(able.state_names).index("q_pelvis_tx")
+    assert g.t[-1] == pytest.approx(1.0) and g.tf == pytest.approx(1.0)
+    assert g.x[k, -1] == pytest.approx(d["X"][k, -1] * (1.0 * 1.0) / (d["speed_m_s"] * d["tx"][-1]))
+    pro = G.tracking_problem(prosthesis=True)
+    gp = G.stored_guess(pro)
+    assert gp.x.shape[0] == pro.n_states and gp.u.shape[0] == pro.n_controls
+    assert gp.t[-1] == pytest.approx(pro.tf)
+    names = list(pro.state_names)
+    r, left = names.index("q_knee_angle_r"), names.index("q_knee_angle_l")
+    half = gp.t.size // 2
+    assert gp.x[r, half:].tolist() == pytest.approx(gp.x[left, :half + 1].tolist())
+    bad = tmp_path / "stored.json"
+    bad.write_text('{"tx": [0, 1]}')
+    with pytest.raises(ValueError, match="stored.json: not a stored gait2d solution"):
+        G.stored_guess(able, bad)
+
+
+def test_the_quick_suite_solves_gait_from_a_hot_and_a_standing_start():
+    """The quick suite's small gait version (issue 40): paper 000's able-bodied problem at 10
+    intervals, backward Euler, from the stored 25-interval solution and from standing, exact
+    Hessian, at most 150 iterations; no replay (79 s at this mesh, measured)."""
+    from mskbench.bench.harness.suites import quick
+    from mskbench.bench.studies import GaitTrackingStudy
+
+    (st,) = [s for s in quick() if isinstance(s, GaitTrackingStudy)]
+    assert st.meshes == (10,) and st.starts == ("stored", "standing") and st.scenarios == ("able_bodied",)
+    assert st.ipopt_options["hessian_approximation"] == "exact" and st.ipopt_options["max_iter"] == 150
+    assert st.replays == () and st.n_cases == 2 and st.repeats == 3
+    with pytest.raises(ValueError, match="starts \\['sideways'\\] unknown"):
+        GaitTrackingStudy(starts=("sideways",))
+    with pytest.raises(ValueError, match="ipopt must be IPOPT options"):
+        GaitTrackingStudy(ipopt=[1, 2])
 
 
 def test_mesh_convergence_compares_each_coarser_solve_with_the_finest(tmp_path):

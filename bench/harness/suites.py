@@ -19,9 +19,10 @@ The nightly suite also runs paper 000's gait optimal control (gait2d tracking Wi
 gait, able-bodied from eight starts and the prosthesis from the able-bodied solution, on
 backward Euler and the midpoint rule at 50 intervals; minutes per solve), its mesh
 convergence (25-200 intervals) and every transcription on both forms at 25 intervals,
-from the data and from backward Euler's solution. The quick suite
-does not: its coarsest mesh that converges (25 intervals) takes about 1300 iterations, two
-minutes, against its 20 s budget for the study.
+from the data and from backward Euler's solution. The quick suite runs a small version
+(about 10 s): the able-bodied problem at 10 intervals from a stored solution at 25 (hot)
+and from standing (stopped at 150 iterations), the exact Hessian; solving at 25 intervals
+from the data takes about 1300 iterations, two minutes, against its 20 s budget.
 
 Both suites end with muscle redundancy studies (paper 001): ``quick`` on
 ``kick_redundancy`` (25 and 50 intervals), ``nightly`` on ``kick_redundancy`` and the
@@ -159,6 +160,15 @@ def quick() -> list[Item]:
     # limit: 32 s at 461 variables), compiled (jit) NLPs in the nightly suite (their
     # compiles took 16 s of this study's 41).
     sweeps.append(SolverStudy("kick_time_optimal", schemes=("midpoint",), sizes=(20,), compiles=("expand",)))
+    # Paper 000's gait optimal control, small (issue 40): the able-bodied problem at 10
+    # intervals, backward Euler, from our own 25-interval solution (a hot start from another
+    # mesh: 57 iterations, 2.7 s) and from standing (2798 iterations to a local minimum at
+    # J = 14.8 when let run: stopped at 150, about 6 s). The exact Hessian: from the stored
+    # solution L-BFGS took 1308 iterations, 48 s (measured 2026-12-25). No replay: a
+    # certified replay of 10 coarse intervals with contact takes 79 s.
+    sweeps.append(GaitTrackingStudy(scenarios=("able_bodied",), meshes=(10,), starts=("stored", "standing"),
+                                    ipopt={"hessian_approximation": "exact", "mu_init": 1e-4, "max_iter": 150},
+                                    time_limit=120.0, replays=(), repeats=3))
     sweeps.append(ActivationCheckStudy())  # needs opensim; recorded as skipped without it
     return sweeps
 

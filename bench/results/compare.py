@@ -22,7 +22,8 @@ Rules (each case x metric of the candidate against the baseline):
 - stability steps (``max_stable_step_s``, ``step_for_0p1deg_s``, ``step_for_1deg_s``): a
   fall is a regression;
 - results that must not move (``objective``, ``tf_s``): a change beyond 1e-6 relative is a
-  regression (``changed``);
+  regression (``changed``), unless the solve did not converge in either run (its status is
+  judged; where a solve stopped at an iteration or time limit is not a result);
 - verdicts of checks (``verdict``: 1 pass, 0 inconclusive, -1 fail): a fall is a regression;
 - everything else (sizes, iteration counts) is informational.
 
@@ -646,6 +647,11 @@ def _case_rows(case: str, r: _Runs, threshold: float, rtol: float, min_time_s: f
                         note_cal = ""
                 if note_cal:
                     note = f"{note}; {note_cal}" if note else note_cal
+        elif m in MUST_NOT_MOVE and (bs in BAD_STATUSES or cs in BAD_STATUSES):
+            # where a solve that did not converge stopped (an iteration or time limit) is no
+            # result; its status is judged above
+            verdict, ratio, note = ("same" if b == c else "info"), None, (
+                f"the solve did not converge ({bs} -> {cs}): where it stopped is not judged")
         else:
             verdict, ratio, note = _verdict(m, b, c, rtol)
         rows.append((case, m, b, c, ratio, verdict, note, p, floor))

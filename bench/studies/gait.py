@@ -3,7 +3,9 @@ with the below-knee prosthesis (:mod:`formulations.ocp.gait_tracking`), measured
 transcription, form, mesh and start.
 
 Every solve is a case with rows ``converged``, ``iterations``, ``cpu_s`` (process time of
-the solve), ``build_s``, ``objective``, its ``tracking`` and ``effort`` terms beside paper
+the solve; with ``repeats`` > 1 a converged solve under
+:data:`~bench.studies.base.REPEAT_BELOW_S` is solved again from the same start and the row
+holds the median and the samples, each beside a calibration sample), ``build_s``, ``objective``, its ``tracking`` and ``effort`` terms beside paper
 000's (``paper_objective``, ``paper_tracking``, ``paper_effort``: 2.04 = 0.49 + 1.55
 able-bodied, 2.78 = 1.52 + 1.26 with the prosthesis), the mean |z| of the ten signals, the
 share of samples within half an SD of Winter's mean, and the right hip's and ankle's ranges
@@ -13,6 +15,10 @@ Fig. 6 analogue).
 Starts (``starts``):
 
 - ``data``: the tracked data itself (:func:`~formulations.ocp.gait_tracking.data_guess`);
+- ``stored`` (a hot start from another mesh without solving it first): our own converged
+  able-bodied solution at 25 intervals, shipped with the package
+  (:func:`~formulations.ocp.gait_tracking.stored_guess`; over the full cycle with its
+  mirror image);
 - ``standing``: standing still, every node the same posture, the periodicity unmet;
 - ``zeros``: every variable 0 (clipped into its bounds);
 - ``random<k>``: uniform within the states' bounds but the coordinates, which are the
@@ -53,7 +59,9 @@ default Winter's), the speed and the duration (default the data's) are the study
 settings; with ``free_duration=(lower, upper)`` (s, the gait cycle's) the duration is a
 variable of each solve (the data tracked in phase; the initial guess the duration), whose
 cases (``gait2d_tracking/free_duration/...``) add ``cycle_duration_s``, ``data_duration_s`` and ``stride_length_m``; a malformed file or a duration that is not positive is refused when the study is
-made. A setting the model cannot meet (a speed it cannot reach within its bounds) is solved
+made. ``ipopt`` (a dict) holds IPOPT options over the problem's own
+(:data:`~formulations.ocp.gait_tracking.IPOPT`: L-BFGS; the quick suite's small version
+takes the exact Hessian). A setting the model cannot meet (a speed it cannot reach within its bounds) is solved
 like any other and recorded with IPOPT's status. A failed or unconverged solve is a case
 with its IPOPT status; a bug raises.
 """
@@ -61,6 +69,7 @@ with its IPOPT status; a bug raises.
 from __future__ import annotations
 
 import math
+import statistics
 import traceback
 from dataclasses import dataclass
 
@@ -72,11 +81,13 @@ from mskbench.formulations.ocp import gait_tracking as G
 from mskbench.reference.consistency import MODES as REPLAY_MODES
 from mskbench.reference.consistency import replay
 
-from .base import Study, row
+from .base import Study, calibration_rows, row, timed_samples
 
 PROBLEM = "gait2d_tracking"
 HOT_SCHEME = "backward_euler"  # the start from another transcription's solution
 SCENARIOS = ("able_bodied", "prosthesis")
+#: The starts of their own (besides random<seed> and the hot start from backward Euler).
+STARTS = ("data", "stored", "standing", "zeros")
 
 
 def mesh_difference(model, coarse, fine) -> dict:
@@ -99,6 +110,8 @@ def _start_guess(ocp, start: str) -> InitialGuess:
         t, X, U = G.data_guess(ocp)
         return InitialGuess(t, X, U)
     stand = G.standing_state(model)
+    if start == "stored":
+        return G.stored_guess(ocp)
     if start == "standing":
         return InitialGuess.constant(stand, np.full(model.n_muscles, 0.01))
     if start == "zeros":
@@ -112,7 +125,7 @@ def _start_guess(ocp, start: str) -> InitialGuess:
         X[:n] = stand[:n, None] + rng.uniform(-1, 1, (n, k)) * np.where(np.arange(n) < 2, 0.05, 0.2)[:, None]
         X[0] = ocp.metadata["speed"] * t
         return InitialGuess(t, X, rng.uniform(0, 1, (model.n_muscles, k)))
-    raise ValueError(f"unknown start {start!r}: data, standing, zeros or random<seed>")
+    raise ValueError(f"unknown start {start!r}: {', '.join(STARTS)}, random<seed> or {HOT_SCHEME}")
 
 
 def _without_ankle_muscles(able_ocp, prosthesis_ocp, result) -> InitialGuess:
@@ -147,9 +160,26 @@ class GaitTrackingStudy(Study):
     speed: float | None = None
     duration: float | None = None
     free_duration: tuple | None = None
+    ipopt: tuple = ()
+    repeats: int = 1
     problem: str = PROBLEM
 
     def __post_init__(self):
+        try:
+            opts = dict(self.ipopt)
+        except (TypeError, ValueError):
+            opts = None
+        if opts is None or not all(isinstance(k, str) for k in opts):
+            raise ValueError(f"GaitTrackingStudy ipopt must be IPOPT options (a dict of option names to values) "
+                             f"over the problem's own (formulations.ocp.gait_tracking.IPOPT), got {self.ipopt!r}")
+        object.__setattr__(self, "ipopt", tuple(sorted(opts.items())))
+        if not (isinstance(self.repeats, int) and self.repeats >= 1):
+            raise ValueError(f"GaitTrackingStudy repeats must be a whole number >= 1, got {self.repeats!r}")
+        bad = [s for s in self.starts if not (s in STARTS or s == HOT_SCHEME
+                                              or (s.startswith("random") and s[len("random"):].isdigit()))]
+        if bad:
+            raise ValueError(f"GaitTrackingStudy starts {bad} unknown: give {', '.join(STARTS)}, random<seed> or "
+                             f"{HOT_SCHEME}")
         for name in ("speed", "duration"):
             v = getattr(self, name)
             if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v)):
@@ -182,6 +212,11 @@ class GaitTrackingStudy(Study):
         """Its case ids' first part: the problem, and ``free_duration`` when the duration is free
         (so that a suite may hold both)."""
         return self.problem + ("/free_duration" if self.free_duration is not None else "")
+
+    @property
+    def ipopt_options(self) -> dict:
+        """IPOPT's options for every solve: the problem's own with this study's over them."""
+        return dict(G.IPOPT, **dict(self.ipopt))
 
     def _starts(self, scheme: str) -> tuple:
         """The starts solved with ``scheme`` (backward Euler's solution is no start of its own)."""
@@ -231,12 +266,14 @@ class GaitTrackingStudy(Study):
         params = {"scenario": scenario, "scheme": scheme, "form_of_dynamics": form, "n_intervals": n,
                   "start": start, "cycle": ocp.metadata["cycle"], "speed_m_s": ocp.metadata["speed"],
                   "duration_s": ocp.metadata["duration"], "tracking": ocp.metadata["tracking"].source,
-                  "ipopt_options": G.IPOPT}
+                  "ipopt_options": self.ipopt_options}
         if ocp.metadata["free_duration"] is not None:
             params["free_duration_s"] = list(ocp.metadata["free_duration"])
         try:
-            solver = CollocationSolver(ocp, scheme, n, ipopt=G.IPOPT, time_limit=self.time_limit)
+            solver = CollocationSolver(ocp, scheme, n, ipopt=self.ipopt_options, time_limit=self.time_limit)
             res = solver.solve(guess)
+            cal = {}
+            cpu = timed_samples(res, lambda: solver.solve(guess), self.repeats, calibration=cal)
             ev = G.evaluate(ocp, res)
         except Exception as exc:
             return None, [row(cid, self.problem, form, scheme, params, "converged", None, status="failed",
@@ -244,7 +281,7 @@ class GaitTrackingStudy(Study):
         st, msg = res.status, res.return_status
         paper = G.PAPER[scenario]
         values = (("converged", float(res.success), "1"), ("iterations", res.iterations, "1"),
-                  ("cpu_s", res.cpu_s, "s"), ("build_s", solver.build_s, "s"), ("objective", res.objective, "1"),
+                  ("build_s", solver.build_s, "s"), ("objective", res.objective, "1"),
                   ("tracking", ev["tracking"], "1"), ("effort", ev["effort"], "1"),
                   ("paper_objective", paper[0], "1"), ("paper_tracking", paper[1], "1"),
                   ("paper_effort", paper[2], "1"), ("mean_abs_z", ev["mean_abs_z"], "SD"),
@@ -256,9 +293,13 @@ class GaitTrackingStudy(Study):
             values += (("cycle_duration_s", cycle_s, "s"), ("data_duration_s", ocp.metadata["tracking"].duration, "s"),
                        ("stride_length_m", cycle_s * ocp.metadata["speed"], "m"))
         rows = [row(cid, self.problem, form, scheme, params, m, v, u, status=st, message=msg) for m, v, u in values]
+        rows += [row(cid, self.problem, form, scheme, params, "cpu_s", statistics.median(cpu), "s", status=st,
+                     message=msg, samples=cpu),
+                 *calibration_rows(cal, case_id=cid, problem=self.problem, form=form, method=scheme, params=params,
+                                   status=st)]
         log(f"  {cid}: {st} ({msg}), objective {res.objective:.3f} = {ev['tracking']:.3f} tracking + "
             f"{ev['effort']:.3f} effort (paper {paper[0]} = {paper[1]} + {paper[2]}), {res.iterations} iterations, "
-            f"cpu {res.cpu_s:.1f} s")
+            f"cpu {statistics.median(cpu):.1f} s" + (f" (median of {len(cpu)})" if len(cpu) > 1 else ""))
         series = {(cid, "time"): ev["time"], (cid, "signals"): ev["signals"], (cid, "winter_mean"): ev["mean"],
                   (cid, "winter_sd"): ev["sd"]}
         if res.success:
@@ -291,7 +332,7 @@ class GaitTrackingStudy(Study):
         cid = f"{cid}/speed_sensitivity"
         params = {"measurement": "speed_sensitivity", "scenario": scenario, "scheme": res.scheme,
                   "form_of_dynamics": form, "n_intervals": res.n_intervals, "speed_m_s": v, "speed_delta": d,
-                  "ipopt_options": G.IPOPT}
+                  "ipopt_options": self.ipopt_options}
         solves = {}
         for sign in (1, -1):
             try:
@@ -299,7 +340,7 @@ class GaitTrackingStudy(Study):
                 o = G.tracking_problem(prosthesis=scenario == "prosthesis", form=form, cycle=meta["cycle"],
                                        tracking=meta["tracking"], duration=meta["duration"], speed=v + sign * d,
                                        free_duration=meta["free_duration"])
-                solves[sign] = CollocationSolver(o, res.scheme, res.n_intervals, ipopt=dict(G.IPOPT, **WARM_START),
+                solves[sign] = CollocationSolver(o, res.scheme, res.n_intervals, ipopt=dict(self.ipopt_options, **WARM_START),
                                                  time_limit=self.time_limit).solve(warm_from=res)
             except Exception as exc:  # a bug in a re-solve is this case's failure, not the run's
                 return [row(cid, self.problem, form, res.scheme, params, "dJdv_multiplier", None, status="failed",

@@ -41,6 +41,7 @@ import numpy as np
 
 from ..collocation.problem import OptimalControlProblem
 from ..collocation.schemes import get_scheme
+from ..collocation.transcribe import CollocationSolver, InitialGuess
 from ..forms.builders import build_explicit, build_implicit
 from ..problems import gait2d
 
@@ -455,3 +456,96 @@ def full_cycle(half_ocp: OptimalControlProblem, tx, X, tu, U):
     X2 = S @ X + meta["speed"] * T * fwd[:, None]
     t = np.concatenate([tx, tx[1:] + T])
     return t, np.hstack([X, X2[:, 1:]]), np.hstack([Uc, Uc[swap][:, 1:]])
+
+
+#: Our own converged solution of the able-bodied problem (implicit form, backward Euler, 25
+#: intervals, from :func:`data_guess` with :data:`IPOPT`: 1574 iterations, about two minutes),
+#: shipped as a hot start so that a coarse solve can start from a solution at another mesh
+#: without first solving one (the quick suite's). Written by :func:`write_stored_solution`;
+#: tests/test_gait2d.py checks that it still meets that problem's constraints.
+STORED_SOLUTION = Path(__file__).with_name("data") / "gait2d_able_bodied_N25.json"
+
+
+def solve_stored_solution(time_limit: float = 1800.0):
+    """The solve :data:`STORED_SOLUTION` holds, run again: (problem, result)."""
+    ocp = tracking_problem()
+    t, X, U = data_guess(ocp)
+    return ocp, CollocationSolver(ocp, "backward_euler", 25, ipopt=IPOPT, time_limit=time_limit).solve(
+        InitialGuess(t, X, U))
+
+
+def write_stored_solution(path=STORED_SOLUTION, time_limit: float = 1800.0) -> dict:
+    """Solve the able-bodied problem again (:func:`solve_stored_solution`) and write it to
+    ``path`` as JSON (times, states and controls to 12 significant digits, with the settings
+    and the outcome); raises if the solve does not converge. Returns what it wrote.
+
+    ``python -c "from mskbench.formulations.ocp.gait_tracking import write_stored_solution as w; w()"``
+    """
+    ocp, res = solve_stored_solution(time_limit)
+    if not res.success:
+        raise RuntimeError(f"the stored solution's solve did not converge: {res.status} ({res.return_status})")
+
+    def r(a):
+        return [float(f"{v:.12g}") for v in np.asarray(a, float).ravel()]
+
+    out = {"source": "mskbench: gait2d_tracking able-bodied, Winter's data, implicit form, backward Euler, "
+                     "25 intervals, from data_guess (formulations/ocp/gait_tracking.py write_stored_solution)",
+           "problem": ocp.name, "scheme": res.scheme, "n_intervals": res.n_intervals, "ipopt": IPOPT,
+           "speed_m_s": ocp.metadata["speed"], "duration_s": ocp.metadata["duration"],
+           "objective": res.objective, "iterations": res.iterations, "return_status": res.return_status,
+           "state_names": list(ocp.state_names), "control_names": list(ocp.control_names),
+           "tx": r(res.tx), "X": [r(row) for row in res.X], "tu": r(res.tu), "U": [r(row) for row in res.U]}
+    Path(path).write_text(json.dumps(out, indent=0) + "\n")
+    return out
+
+
+def stored_solution(path=STORED_SOLUTION) -> dict:
+    """The stored solution (:data:`STORED_SOLUTION`) as written: ``tx``, ``X``, ``tu``, ``U`` as
+    arrays, the rest as :func:`write_stored_solution` wrote it."""
+    try:
+        d = json.loads(Path(path).read_text())
+        for k in ("tx", "tu"):
+            d[k] = np.asarray(d[k], float)
+        for k in ("X", "U"):
+            d[k] = np.asarray(d[k], float)
+        if d["X"].shape != (len(d["state_names"]), d["tx"].size) or \
+                d["U"].shape != (len(d["control_names"]), d["tu"].size):
+            raise ValueError("X or U does not match its names and times")
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ValueError(f"{path}: not a stored gait2d solution ({exc}); write it again with "
+                         f"write_stored_solution()") from exc
+    return d
+
+
+def stored_guess(ocp: OptimalControlProblem, path=STORED_SOLUTION):
+    """The stored solution as an initial guess for ``ocp`` (a hot start from another mesh): its
+    times stretched onto ``ocp``'s window and its forward translation to ``ocp``'s speed times
+    that window (so another duration or speed starts from the same gait, scaled); over a full
+    cycle (the prosthesis's), the half cycle and its mirror image; for a problem with fewer
+    states or controls (the prosthesis), those it has. A state or control of ``ocp`` the
+    stored solution lacks is refused."""
+    d = stored_solution(path)
+    names, controls = list(d["state_names"]), list(d["control_names"])
+    missing = [n for n in [*ocp.state_names, *ocp.control_names] if n not in names + controls]
+    if missing:
+        raise ValueError(f"{path}: the stored solution has no {missing} of problem {ocp.name!r}")
+    meta = ocp.metadata
+    t_s = np.union1d(d["tx"], d["tu"])
+    X = np.vstack([np.interp(t_s, d["tx"], row) for row in d["X"]])
+    U = np.vstack([np.interp(t_s, d["tu"], row) for row in d["U"]])
+    window_s = float(d["tx"][-1] - d["tx"][0])
+    half = meta["duration"] / 2   # the stored half cycle stretched onto this problem's
+    fwd = np.array([n == "q_pelvis_tx" or n.endswith(".x") for n in names])   # forward_states's
+    X[fwd] *= (meta["speed"] * half) / (d["speed_m_s"] * window_s)
+    t = ocp.t0 + (t_s - t_s[0]) * half / window_s
+    if meta["cycle"] == "full":
+        # its mirror image for the second half (the able-bodied half-cycle problem's symmetry)
+        able = tracking_problem(form=ocp.form, tracking=meta["tracking"], speed=meta["speed"],
+                                duration=meta["duration"])
+        X = X[[names.index(n) for n in able.state_names]]
+        U = U[[controls.index(n) for n in able.control_names]]
+        names, controls = list(able.state_names), list(able.control_names)
+        t, X, U = full_cycle(able, t, X, t, U)
+    keep = [names.index(n) for n in ocp.state_names]
+    ukeep = [controls.index(n) for n in ocp.control_names]
+    return InitialGuess(t, X[keep], U[ukeep], float(t[-1]))
