@@ -33,6 +33,7 @@ from .mjcf_import.registry import problem_summary, read_registry, registry_path,
 from .mjcf_import.options import ImportOptions, MJCFImportError
 from .mjcf_import.naming import identifier, name_problem
 from .mjcf_import.importer import import_mjcf
+from .osim_import.importer import OsimImportedProblem, OsimImportError, OsimImportOptions, import_osim
 from .mujoco.base import VARIANTS
 from .mujoco.builtin import build_mujoco
 from .mujoco.imported import build_mjcf_mujoco
@@ -41,6 +42,10 @@ from .problems import chain, das3, gait2d, kick, kick_compliant, single_mtu, sti
 from .problems.myosuite import MYOSUITE, myosuite_model
 from .model.scenario import split_constant
 from .forms.default_scenarios import DURATIONS, with_default_scenarios
+
+class FormUnavailable(ValueError):
+    """A form that is not built for a problem (named, with why): a recorded result, not a crash."""
+
 
 #: Built-in problems by name (a new problem: its module in formulations/problems/ and one
 #: line here).
@@ -180,12 +185,41 @@ def register_mjcf(path: str, name: str | None = None, options: ImportOptions | N
     return problem
 
 
+def register_osim(path: str, name: str | None = None, options: OsimImportOptions | None = None,
+                  workers: int | None = None):
+    """Import the OpenSim model ``path`` (:func:`~formulations.osim_import.importer.import_osim`;
+    fits cached), give it the default scenarios and register it as ``name``, as
+    :func:`register_mjcf` does an MJCF model."""
+    options = options or OsimImportOptions()
+    name = name or identifier(Path(path).stem)
+    why = name_problem(name)
+    if why:
+        raise OsimImportError(f"name {name!r} {why} (--name)")
+    if name in PROBLEMS or name in NIGHTLY_PROBLEMS or name in DATA_PROBLEMS or _CHAIN.match(name) or name in MYOSUITE:
+        raise OsimImportError(f"name {name!r} is taken by a built-in problem; choose another (--name)")
+    problem = with_default_scenarios(import_osim(path, options, name=name, workers=workers))
+    models = registry()
+    models[name] = {"source": problem.source, "format": "osim", "options": asdict(options),
+                    "summary": problem_summary(problem), "imported": time.strftime("%Y-%m-%d %H:%M:%S")}
+    write_registry(models)
+    _registered.cache_clear()
+    return problem
+
+
 @lru_cache(maxsize=None)
 def _registered(name: str):
     entry = registry()[name]
     if not os.path.isfile(entry["source"]):
         raise DataUnavailable(f"imported model {name!r}: its file {entry['source']} is gone; import "
                               f"it again from where it is now (`mskbench import PATH --name {name}`)")
+    if entry.get("format") == "osim":
+        try:
+            options = OsimImportOptions(**entry["options"])
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"import registry {registry_path()}: entry {name!r} has import options this "
+                             f"mskbench does not take ({exc}); import the model again (`mskbench import "
+                             f"{entry['source']} --name {name}`)") from None
+        return with_default_scenarios(import_osim(entry["source"], options, name=name))
     try:
         options = ImportOptions(**entry["options"])
     except (TypeError, ValueError) as exc:
@@ -196,8 +230,21 @@ def _registered(name: str):
 
 
 # -- forms -----------------------------------------------------------------------------------
+def form_unavailable(problem: Problem, form: str) -> str | None:
+    """Why ``form`` of ``problem`` is not built (None: it is): the MuJoCo form of an OpenSim
+    import (its couplings are OpenSim's functions, splines among them, which MuJoCo's joint
+    equalities, quartic polynomials, do not hold)."""
+    if form == "mujoco" and isinstance(problem, OsimImportedProblem):
+        return (f"problem {problem.name!r} is an OpenSim model ({Path(problem.source).name}): its MuJoCo form is "
+                f"not built yet; its explicit and implicit forms are")
+    return None
+
+
 def _mujoco(problem: Problem, variant: str = "matched", explicit=None):
     """The MuJoCo form: an imported MJCF problem's own model, or a built-in problem's MJCF."""
+    why = form_unavailable(problem, "mujoco")
+    if why:
+        raise FormUnavailable(why)
     if getattr(problem, "tendon_ids", None):
         return build_mjcf_mujoco(problem, variant)
     return build_mujoco(problem, variant, explicit=explicit)

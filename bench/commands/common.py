@@ -11,10 +11,11 @@ import time
 from pathlib import Path
 
 from mskbench.formulations.support.cache import CacheUnavailable, check_cache_root, check_data_home
-from mskbench.formulations.catalog import get_problem, is_problem, problem_names, register_mjcf, registry
+from mskbench.formulations.catalog import get_problem, is_problem, problem_names, register_mjcf, register_osim, registry
 from mskbench.formulations.support.external import DATA_ENV
 from mskbench.formulations.mjcf_import.options import ImportOptions, MJCFImportError, MUSCLE_MODELS
 from mskbench.formulations.mjcf_import.naming import identifier
+from mskbench.formulations.osim_import.importer import OsimImportError, OsimImportOptions
 from mskbench.formulations.forms.default_scenarios import ScenarioError
 
 from ..harness.options import UsageError
@@ -178,10 +179,22 @@ def import_options(muscle: str | None, tendon: str | None, weld: bool) -> Import
     return ImportOptions(muscle=muscle, tendon=tendon, weld_free_joints=weld)
 
 
+def is_osim(path: str) -> bool:
+    """An OpenSim model file (by its suffix), imported by the OpenSim import."""
+    return str(path).lower().endswith(".osim")
+
+
 def import_model(path: str, name: str | None, tendon: str | None, weld: bool, log=log,
                  muscle: str | None = None):
-    """Import ``path`` as a registered problem; bad files and options are a UsageError."""
-    options = import_options(muscle, tendon, weld)
+    """Import ``path`` (MJCF, or an OpenSim .osim) as a registered problem; bad files and
+    options are a UsageError."""
+    if is_osim(path):
+        if muscle is not None or tendon is not None:
+            raise UsageError(f"--muscle and --tendon apply to MJCF models; an OpenSim model's muscles are imported "
+                             f"as {path} declares them")
+        options = OsimImportOptions(weld_floating_base=weld)
+    else:
+        options = import_options(muscle, tendon, weld)
     check_cache()
     try:
         check_data_home()  # the registry is written there
@@ -190,8 +203,15 @@ def import_model(path: str, name: str | None, tendon: str | None, weld: bool, lo
     start = time.perf_counter()
     log(f"importing {path} (path surrogates fitted once, then cached) ...")
     try:
-        problem = register_mjcf(path, name, options)
-    except (MJCFImportError, ScenarioError) as exc:
+        problem = register_osim(path, name, options) if is_osim(path) else register_mjcf(path, name, options)
+    except (MJCFImportError, OsimImportError, ScenarioError) as exc:
+        raise UsageError(str(exc)) from None
+    except FileNotFoundError as exc:
+        raise UsageError(f"{path}: no such file ({exc.strerror or exc})") from None
+    except (ValueError, RuntimeError) as exc:
+        if not is_osim(path):
+            raise
+        # OpenSim's load error in one line, a file refused unread, opensim missing (its install hint)
         raise UsageError(str(exc)) from None
     log(f"imported {problem.name!r} in {time.perf_counter() - start:.1f} s: {problem.description}")
     for note in problem.warnings:

@@ -8,23 +8,24 @@ import numpy as np
 from mskbench.formulations.catalog import cached_form
 from mskbench.formulations.mujoco.imported import describe_give, first_stable_give
 
-from .common import import_model
+from .common import import_model, is_osim
 
 
 def add_arguments(im) -> None:
-    im.add_argument("path", help="the MJCF (.xml) file")
+    im.add_argument("path", help="the MJCF (.xml) or OpenSim (.osim) file")
     im.add_argument("--name", help="problem name (default: the file's stem)")
-    im.add_argument("--muscle", default="mujoco",
-                    help="mujoco (default: MuJoCo's own muscle model, as the file has it) or degroote2016 "
-                         "(De Groote 2016 muscles mapped from MuJoCo's parameters, for the papers' "
-                         "reformulations)")
+    im.add_argument("--muscle", default=None,
+                    help="MJCF only: mujoco (default: MuJoCo's own muscle model, as the file has it) or "
+                         "degroote2016 (De Groote 2016 muscles mapped from MuJoCo's parameters, for the papers' "
+                         "reformulations); an OpenSim model's muscles are imported as it declares them")
     im.add_argument("--tendon", default=None,
                     help="rigid or compliant tendons (compliant needs --muscle degroote2016, and is its "
                          "default; MuJoCo's muscles are rigid)")
     im.add_argument("--no-weld", dest="no_weld", action="store_true",
                     help="keep a floating base (a free joint, or slide/hinge joints giving the root body "
-                         "translation) instead of welding it where the file puts it; the model must then "
-                         "be held up by something (its forms run without contact)")
+                         "translation; in an OpenSim model a joint to ground with two or more translations) "
+                         "instead of welding it where the file puts it; the model must then be held up by "
+                         "something (its forms run without contact)")
 
 
 #: The steps of the native run in which the import measures how far couplings give way, s:
@@ -40,13 +41,16 @@ def run(args) -> int:
     print(f"  {problem.n_dof} coordinates, {problem.n_muscles} muscles, {problem.n_states} states")
     for note in problem.preparation:
         print(f"  preparation: {note}")
-    print(f"  path surrogates vs MuJoCo's tendons on {problem.options.test_postures} held-out postures: "
+    truth = "OpenSim's paths" if is_osim(args.path) else "MuJoCo's tendons"
+    print(f"  path surrogates vs {truth} on {problem.options.test_postures} held-out postures: "
           f"moment-arm RMS median {np.median(ma):.3g} mm, worst {ma.max():.3g} mm "
           f"({fits[int(ma.argmax())].muscle}); length RMS median {np.median(ln):.3g} mm, worst {ln.max():.3g} mm")
     for note in problem.muscle_notes:
         print(f"  muscle mapping: {note}")
+    for force in getattr(problem, "not_built", ()):
+        print(f"  not built: {force}")
     sc = problem.scenario("ramp")
-    if problem.coupled.couplings:  # what MuJoCo's soft couplings add to the model-form error
+    if problem.coupled.couplings and not is_osim(args.path):  # what MuJoCo's soft couplings add to the model-form error
         give, step, diverged = first_stable_give(cached_form(problem.name, "mujoco", "native"), sc, GIVE_STEPS)
         tried = "; ".join(f"at {h:g} s it diverged at t = {t:.3f} s" for h, t in diverged)
         if "diverged" in give:

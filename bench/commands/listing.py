@@ -54,13 +54,16 @@ def _problems() -> None:
     print("imported models (mskbench import PATH):" + ("" if models else " none yet"))
     for name, entry in models.items():
         sm = entry.get("summary", {})
+        kind = ("OpenSim's muscles as written" if entry.get("format") == "osim" else
+                "MuJoCo muscles" if sm.get("muscle") == "mujoco" else f"De Groote muscles, {sm.get('tendon')} tendons")
         print(f"  {name:16s} {sm.get('n_dof')} dof, {sm.get('n_muscles')} muscles, {sm.get('n_states')} states, "
-              f"{'MuJoCo muscles' if sm.get('muscle') == 'mujoco' else 'De Groote muscles, ' + str(sm.get('tendon')) + ' tendons'}; "
+              f"{kind}; "
               f"paths: moment-arm RMS median "
               f"{significant(sm.get('moment_arm_rms_mm_median'))} mm, worst "
               f"{significant(sm.get('moment_arm_rms_mm_worst'))} mm\n  {'':16s} {entry.get('source')} "
               f"(imported {entry.get('imported')})")
-        for what, key in (("paths MuJoCo makes jump", "discontinuous_paths"),
+        truth = "OpenSim" if entry.get("format") == "osim" else "MuJoCo"
+        for what, key in ((f"paths {truth} makes jump", "discontinuous_paths"),
                           ("path fits over the thresholds at the range edges", "fits_over_thresholds")):
             if sm.get(key):
                 print(f"  {'':16s} {what}: {', '.join(sm[key])}")

@@ -30,7 +30,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 
-from mskbench.formulations.catalog import cached_form, default_scenario, get_problem, is_imported
+from mskbench.formulations.catalog import cached_form, default_scenario, form_unavailable, get_problem, is_imported
 from mskbench.formulations.support.external import DATA_ENV, DataUnavailable
 from mskbench.formulations.support.notices import drain
 from mskbench.reference import ReferenceCache
@@ -406,10 +406,14 @@ def available_sweeps(sweeps, store, run_id, existing, log, detail=None) -> list:
             detail(f"problem {name}: loaded [{elapsed:.1f} s]")
     keep = []
     for sweep in sweeps:
-        if status[sweep.problem] is None:
-            keep.append(sweep)
-            continue
-        rows = [r for r in unavailable_rows(sweep, *status[sweep.problem]) if r.case_id not in existing]
+        why = status[sweep.problem]
+        if why is None:
+            unbuilt = form_unavailable(get_problem(sweep.problem), sweep.form)
+            if unbuilt is None:
+                keep.append(sweep)
+                continue
+            why = ("skipped", f"skipped: {unbuilt}")
+        rows = [r for r in unavailable_rows(sweep, *why) if r.case_id not in existing]
         for r in rows:  # nothing to compare: the definition alone (the model is not loaded)
             r.version = definition_version(sweep_version(sweep), "unavailable")
         if rows:

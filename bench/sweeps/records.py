@@ -3,12 +3,15 @@ imported model's import, and the cases of a problem that could not be loaded."""
 
 from __future__ import annotations
 
+from dataclasses import asdict
+
 import mujoco
 import numpy as np
 
 from mskbench.formulations.catalog import cached_form, default_scenario, get_problem
 from mskbench.formulations.kernels.library import KernelUnavailable, form_kernels
 from mskbench.formulations.mjcf_import.muscles import muscle_mapping
+from mskbench.formulations.osim_import.importer import OsimImportedProblem
 
 from ..methods import overhead
 from ..methods.linear_solver import MEASURED_SOLVERS, measured_linear_solver
@@ -71,9 +74,9 @@ def import_rows(name: str) -> list[ResultRow]:
     mapping, the path surrogates' held-out errors per muscle and the default scenarios
     (case ``<problem>/import``; the report's imported-models section reads it)."""
     p = get_problem(name)
-    model = p.mujoco_model()
-    mapping = ([muscle_mapping(model, a, (f.min_length_m, f.max_length_m))
-                for a, f in zip(p.actuator_ids, p.path_fits)] if p.options.muscle != "mujoco" else [])
+    osim = isinstance(p, OsimImportedProblem)  # an OpenSim model: its muscles as written, nothing mapped
+    mapping = ([muscle_mapping(p.mujoco_model(), a, (f.min_length_m, f.max_length_m))
+                for a, f in zip(p.actuator_ids, p.path_fits)] if not osim and p.options.muscle != "mujoco" else [])
     fits = [{"muscle": f.muscle, "coordinates": len(f.coordinates), "terms": len(f.exponents),
              "rms_length_mm": f.rms_length_mm, "max_length_mm": f.max_length_mm,
              "rms_moment_arm_mm": f.rms_moment_arm_mm, "max_moment_arm_mm": f.max_moment_arm_mm,
@@ -84,15 +87,17 @@ def import_rows(name: str) -> list[ResultRow]:
               "tendon_slack_mm": 1e3 * a.muscle.tendon_slack_length,
               "at": {p.coupled.independent_joints[c].name: v for c, v in zip(f.coordinates, f.jump_at)}}
              for f, a in zip(p.path_fits, p.actuators) if f.discontinuous]
-    params = {"source": p.source, "options": {k: getattr(p.options, k) for k in
-                                               ("muscle", "tendon", "weld_free_joints", "path_degree",
-                                                "test_postures")},
+    options = (asdict(p.options) if osim else
+               {k: getattr(p.options, k) for k in ("muscle", "tendon", "weld_free_joints", "path_degree",
+                                                   "test_postures")})
+    params = {"source": p.source, "options": options, "not_built": list(getattr(p, "not_built", ())),
               "warnings": list(p.warnings),
               "preparation": list(p.preparation), "muscle_notes": list(p.muscle_notes),
               "remapped": [m["muscle"] for m in mapping if m["remapped"]],
               "scenarios": {k: p.scenario(k).description for k in p.scenarios},
               "fits": fits, "discontinuous": jumps, "mujoco": mujoco.__version__}
-    base = dict(case_id=f"{name}/import", problem=name, form="mjcf", method=IMPORT_METHOD, params=params,
+    base = dict(case_id=f"{name}/import", problem=name, form="osim" if osim else "mjcf", method=IMPORT_METHOD,
+                params=params,
                 status="ok", message=p.description, kind="import")
     ma = np.array([f.rms_moment_arm_mm for f in p.path_fits])
     ln = np.array([f.rms_length_mm for f in p.path_fits])

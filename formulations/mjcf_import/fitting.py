@@ -337,9 +337,9 @@ def fit_paths(model, coupled: CoupledTree, tendons, names, options: ImportOption
     return tuple(fits)
 
 
-def fit_warnings(fits, coupled: CoupledTree, options: ImportOptions) -> list[str]:
+def fit_warnings(fits, coupled: CoupledTree, options: ImportOptions, source: str = "MuJoCo") -> list[str]:
     """One line per path fit over the thresholds at the edges and corners of the ranges, and
-    per path MuJoCo itself makes jump, each with what to do."""
+    per path the ground truth (``source``: MuJoCo, OpenSim) itself makes jump, each with what to do."""
     out = []
     names = [j.name for j in coupled.independent_joints]
     for f in fits:
@@ -352,7 +352,8 @@ def fit_warnings(fits, coupled: CoupledTree, options: ImportOptions) -> list[str
                        f"{', '.join(names[c] for c in f.coordinates)} to what the motions need")
         if f.discontinuous:
             at = ", ".join(f"{names[c]} {v:.3g}" for c, v in zip(f.coordinates, f.jump_at))
-            out.append(f"MuJoCo's own path of {f.muscle} jumps by {f.max_jump_mm:.3g} mm near ({at}): its "
-                       f"wrapping switches there; no smooth surrogate follows a jump, so the forms differ "
-                       f"from MuJoCo's model near it (check the wrapping objects and side sites)")
+            out.append(f"{source}'s own path of {f.muscle} jumps by {f.max_jump_mm:.3g} mm near ({at}): its "
+                       f"wrapping or a conditional point switches there; no smooth surrogate follows a jump, so "
+                       f"the forms differ from {source}'s model near it (check the wrapping objects and path "
+                       f"points)")
     return out

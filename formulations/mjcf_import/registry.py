@@ -107,7 +107,7 @@ def problem_summary(problem) -> dict:
     fits = problem.path_fits
     worst = max(fits, key=lambda f: f.rms_moment_arm_mm)
     return {"n_dof": problem.n_dof, "n_muscles": problem.n_muscles, "n_states": problem.n_states,
-            "tendon": problem.options.tendon, "muscle": problem.options.muscle,
+            "tendon": getattr(problem.options, "tendon", None), "muscle": getattr(problem.options, "muscle", None),
             "preparation": list(problem.preparation), "warnings": list(getattr(problem, "warnings", ())),
             "scenarios": list(problem.scenarios),
             "moment_arm_rms_mm_median": float(sorted(f.rms_moment_arm_mm for f in fits)[len(fits) // 2]),

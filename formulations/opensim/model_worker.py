@@ -124,11 +124,14 @@ def _structure(model, osim):
         for prop in ("activation1", "activation2"):
             if m.hasProperty(prop):
                 entry[prop] = float(m.getPropertyByName(prop).toString())
+        entry["properties"], entry["curves"] = _muscle_properties(m, osim)
         if m.hasProperty("passive_force_length_curve"):
             spline = osim.SimmSpline.safeDownCast(m.getPropertyByName("passive_force_length_curve").getValueAsObject())
             if spline is not None:
                 entry["passive_force_length_x"] = [spline.getX(i) for i in range(spline.getSize())]
         muscles.append(entry)
+    forces = [{"name": f.getName(), "class": f.getConcreteClassName(), "applies": bool(f.get_appliesForce())}
+              for f in model.getForceSet() if osim.Muscle.safeDownCast(f) is None]
     wraps = []
     for b in model.getBodySet():
         for w in b.getWrapObjectSet():
@@ -138,7 +141,38 @@ def _structure(model, osim):
                           "translation": triple("translation"), "rotation": triple("xyz_body_rotation"),
                           "dimensions": triple("dimensions") if w.hasProperty("dimensions") else []})
     return {"gravity": _vec(model.getGravity()), "bodies": bodies, "joints": joints,
-            "coordinates": coords, "muscles": muscles, "wrap_objects": wraps, "constraints": couplers}
+            "coordinates": coords, "muscles": muscles, "wrap_objects": wraps, "constraints": couplers,
+            "forces": forces}
+
+
+def _property_values(obj, osim) -> dict:
+    """An object's double and boolean properties as the file (or the class's defaults) gives
+    them, at full precision; an optional property left empty is absent."""
+    out = {}
+    for i in range(obj.getNumProperties()):
+        prop = obj.getPropertyByIndex(i)
+        if prop.size() != 1:
+            continue
+        if prop.getTypeName() == "double":
+            out[prop.getName()] = osim.PropertyHelper.getValueDouble(prop)
+        elif prop.getTypeName() == "bool":
+            out[prop.getName()] = bool(osim.PropertyHelper.getValueBool(prop))
+    return out
+
+
+#: The curve properties each muscle class has (their property names in the file).
+_CURVES = ("ActiveForceLengthCurve", "ForceVelocityCurve", "FiberForceLengthCurve", "TendonForceLengthCurve")
+
+
+def _muscle_properties(m, osim):
+    """(the muscle's numeric and boolean properties, {curve: its properties}) as OpenSim reads
+    them (defaults included; optional curve properties left out are absent)."""
+    props = _property_values(m, osim)
+    curves = {}
+    for name in _CURVES:
+        if m.hasProperty(name):
+            curves[name] = _property_values(m.getPropertyByName(name).getValueAsObject(), osim)
+    return props, curves
 
 
 def _samples(model, osim, req, structure):

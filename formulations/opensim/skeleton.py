@@ -228,7 +228,7 @@ JOINT_AXES = {
 IDENTITY = {"class": "LinearFunction", "slope": 1.0, "intercept": 0.0}
 
 
-def _axes(joint) -> list:
+def joint_axes(joint) -> list:
     """A joint's transform axes: (kind, axis, function, coordinates, label) in OpenSim's
     order (three rotations, then three translations for a CustomJoint)."""
     if joint["class"] == "CustomJoint":
@@ -315,7 +315,7 @@ def skeleton_from_opensim(reply: dict, *, ranges: bool = True, hold=()) -> OpenS
         frames[name] = into
         X = frames[j["parent"]] @ np.asarray(j["parent_offset"], float)
         slides, hinges, shift = [], [], np.zeros(3)
-        for kind, axis, f, cs, label in _axes(j):
+        for kind, axis, f, cs, label in joint_axes(j):
             where = f"joint {j['name']!r} {label}"
             axis = np.asarray(axis, float)
             norm = float(np.linalg.norm(axis))
