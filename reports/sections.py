@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
-from . import adaptive, core, gait, imported, optimality, paper000, redundancy, scaling, solvers, stiffness
+from . import adaptive, core, gait, imported, opensim_native, optimality, paper000, redundancy, scaling, solvers, stiffness
 
 
 @dataclass(frozen=True)
@@ -54,6 +54,7 @@ SECTIONS = (
     Section("scaling", "Scaling with model size", scaling.scaling_section),
     Section("paper000", "Paper 000's test at its own scale", paper000.paper000_section),
     Section("imported", "Imported models", imported.imported_section),
+    Section("opensim-native", "OpenSim models against OpenSim's own simulation", opensim_native.opensim_native_section),
     Section("micro", "Micro-benchmarks (pytest-benchmark)", core.micro_section),
     Section("redundancy", "Muscle redundancy problem (paper 001)", redundancy.redundancy_section),
     Section("optimality", "Optimality verification", optimality.optimality_section),

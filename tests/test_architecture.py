@@ -44,7 +44,7 @@ LAYERS = (
     # reports: formatters, then what sections read, then the sections, then the pages
     ("reports.format", "reports.style"),
     ("reports.context",),
-    ("reports.core", "reports.adaptive", "reports.gait", "reports.imported", "reports.optimality", "reports.paper000",
+    ("reports.core", "reports.adaptive", "reports.gait", "reports.imported", "reports.opensim_native", "reports.optimality", "reports.paper000",
      "reports.redundancy", "reports.scaling", "reports.solvers", "reports.stiffness"),
     ("reports.sections",),
     ("reports.html", "reports.validation"),

@@ -591,7 +591,7 @@ def test_a_free_duration_is_a_setting_of_the_gait_studies(capsys, tmp_path):
     assert main(["run", "--suite", "quick", "--problem", "kick", "--free-duration", "0.9,1.5", "--out", str(out)]) == 2
     assert "--free-duration applies to the gait tracking studies" in capsys.readouterr().err
     with pytest.raises(UsageError, match="applies to the gait tracking studies"):
-        _on_free_duration(get_suite("quick"), (0.9, 1.5))
+        _on_free_duration([s for s in get_suite("quick") if not isinstance(s, GaitTrackingStudy)], (0.9, 1.5))
     gait = [s for s in _on_free_duration(get_suite("nightly"), free_duration_arg("0.9,1.5"))
             if isinstance(s, GaitTrackingStudy)]
     assert gait and all(s.free_duration == (0.9, 1.5) for s in gait)

@@ -167,3 +167,42 @@ def test_a_millard_muscle_model_written_here_imports_and_simulates(tmp_path):
     assert bad.returncode == 2 and "--muscle and --tendon apply to MJCF models" in bad.stderr
     missing = run("import", str(tmp_path / "nope.osim"))
     assert missing.returncode == 2 and "nope.osim" in missing.stderr and "Traceback" not in missing.stderr
+
+
+@needs_models
+def test_opensim_native_study_measures_the_model_form_error_and_opensims_integrators(tmp_path):
+    """The native OpenSim variant on Tug_of_War (ramp_short): OpenSim's Manager certified by two
+    accuracies agreeing, our forms' reference within 0.5 mm of it (the target; the slider's path
+    surrogate is the model-form error's source), every integrator asked for a row with its
+    error and time, a model without its file skipped with the reason; the report's section
+    shows them."""
+    from mskbench.bench.results.store import ResultsStore
+    from mskbench.bench.studies import OpenSimNativeStudy
+    from mskbench.reports import render_report
+
+    st = OpenSimNativeStudy(models=(("Tug_of_War_Millard", "opensim-models/tug_of_war/Tug_of_War_Millard.osim"),
+                                    ("nowhere", "opensim-models/none.osim")),
+                            scenario="ramp_short", integrators=("RungeKuttaMerson", "SemiExplicitEuler2"),
+                            accuracies=(1e-3,))
+    batches = list(st.run(data_dir=str(DATA), cache_dir=str(tmp_path / "refs"), log=lambda m: None))
+    assert st.n_cases == 6 and len(batches) == 3 + 1  # the missing model: one skipped row, not three
+    rows = {(r.case_id, r.metric): r for b, _ in batches for r in b}
+    form = "Tug_of_War_Millard/ramp_short/opensim_native"
+    assert rows[(form, "native_certified")].value == 1.0
+    assert 0 < rows[(form, "rms_model_form_error_mm")].value < 0.5
+    assert rows[(form, "rms_model_form_error_deg")].value is None  # no rotation in the model
+    assert rows[(form, "muscle_model_max_N")].value < 1e-6   # our muscles equal OpenSim's along its trajectory
+    for integ in ("RungeKuttaMerson", "SemiExplicitEuler2"):  # at their own steps (measured: 0.14, 0.006 mm)
+        r = rows[(f"{form}/{integ}/acc=0.001", "rms_error_mm")]
+        assert r.status == "ok" and 0 < r.value < 1.0
+        assert rows[(f"{form}/{integ}/acc=0.001", "n_steps")].value > 10
+    skipped = rows[("nowhere/ramp_short/opensim_native", "rms_model_form_error_deg")]
+    assert skipped.status == "skipped" and "opensim-models/none.osim" in skipped.message
+    with ResultsStore(tmp_path / "r.sqlite") as s:
+        run = s.begin_run("adhoc", git_commit=None, machine={}, versions={})
+        for b, _ in batches:
+            for r in b:
+                r.kind = "study:opensim_native"
+            s.add_case(run, b)
+        html = render_report(s, run)
+    assert "id='opensim-native'" in html and "SemiExplicitEuler2" in html and "model-form error" in html

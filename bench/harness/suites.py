@@ -45,7 +45,7 @@ from mskbench.formulations.mujoco.base import VARIANTS
 from ..methods import METHODS
 from ..studies import (ActivationCheckStudy, AdaptiveStudy, CostateStudy, Das3Study, GaitTrackingStudy, KickStudy,
     LimitStudy,
-    MocoComparisonStudy, MocoPeerTestStudy, PostOptimalityStudy, RedundancyStudy, ScalingStudy, SolverStudy,
+    MocoComparisonStudy, MocoPeerTestStudy, OpenSimNativeStudy, PostOptimalityStudy, RedundancyStudy, ScalingStudy, SolverStudy,
     StiffnessStudy, Study, paper_configs)
 from ..sweeps import Sweep
 
@@ -270,6 +270,9 @@ def nightly() -> list[Item]:
     sweeps.append(GaitTrackingStudy(scenarios=("able_bodied",), schemes=tuple(SCHEMES),
                                     forms=("implicit", "explicit"), meshes=(25,), starts=("data", "backward_euler"),
                                     time_limit=600.0, speed_delta=0.01))
+    # OpenSim models as written against OpenSim's own simulation of the file (issue 41: the
+    # native variant's model-form error, and OpenSim's integrators); needs --data.
+    sweeps.append(OpenSimNativeStudy())
     # The solver axis (issue 16): every solver and evaluation mode on the kick's NLPs at 60
     # points, and on the redundancy NLPs of the gait models (SPRAL took 600 s for 54
     # iterations on gait2392, so only MUMPS there).

@@ -12,7 +12,9 @@ The protocol is :mod:`bench.studies.base` (:class:`Study`). The studies:
 - ``moco.py`` — OpenSim Moco side by side, and OpenSim's activation dynamics checked;
 - ``das3.py`` — paper 000's own model against OpenSim, and its experiment the paper's way;
 - ``gait.py`` — paper 000's gait optimal control: gait2d tracking Winter's gait, able-bodied
-  and with the prosthesis, per transcription, form, mesh and start.
+  and with the prosthesis, per transcription, form, mesh and start;
+- ``opensim_native.py`` — imported OpenSim models against OpenSim's own forward simulation
+  (model-form error), and OpenSim's integrators.
 
 A study's rows have the store kind ``study:<kind>``; its report section
 (:data:`reports.sections.SECTIONS`) reads them.
@@ -23,6 +25,7 @@ from .das3 import Das3Study
 from .gait import GaitTrackingStudy
 from .base import MultiProblemStudy, Study
 from .moco import ActivationCheckStudy, MocoComparisonStudy, MocoPeerTestStudy
+from .opensim_native import OpenSimNativeStudy
 from .optimality import CostateStudy, KickStudy, LimitStudy, PostOptimalityStudy
 from .redundancy import RedundancyConfig, RedundancyStudy, paper_configs
 from .scaling import ScalingStudy
@@ -30,6 +33,6 @@ from .solvers import SolverStudy
 from .stiffness import StiffnessStudy
 
 __all__ = ["Study", "MultiProblemStudy", "AdaptiveStudy", "Das3Study", "GaitTrackingStudy", "ActivationCheckStudy", "MocoComparisonStudy",
-           "MocoPeerTestStudy", "CostateStudy", "KickStudy", "LimitStudy", "PostOptimalityStudy",
+           "MocoPeerTestStudy", "OpenSimNativeStudy", "CostateStudy", "KickStudy", "LimitStudy", "PostOptimalityStudy",
            "RedundancyConfig", "RedundancyStudy", "paper_configs", "ScalingStudy", "SolverStudy",
            "StiffnessStudy"]

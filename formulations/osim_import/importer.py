@@ -112,6 +112,9 @@ class OsimImportedProblem(Problem):
     coupled : CoupledTree
     opensim_coordinates : tuple of str
         The model's coordinates in OpenSim's order (the native variant sets them by name).
+    held : tuple of str
+        The coordinates held at their defaults (a welded base, ``hold``; the native variant
+        locks them).
     import_s : float
         Wall time of the import, s.
     fits_from_cache : bool
@@ -127,6 +130,7 @@ class OsimImportedProblem(Problem):
     not_built: tuple = ()
     coupled: CoupledTree | None = None
     opensim_coordinates: tuple = ()
+    held: tuple = ()
     import_s: float = math.nan
     fits_from_cache: bool = False
     warnings: tuple = ()
@@ -220,4 +224,5 @@ def import_osim(path, options: OsimImportOptions | None = None, *, name: str | N
         passive_torque=None, coordinate_bounds=bounds, scenarios={},
         source=path, options=options, model_key=key, path_fits=fits, muscle_notes=tuple(muscle_notes),
         preparation=tuple(notes), not_built=not_built, coupled=coupled, opensim_coordinates=tuple(coords),
+        held=tuple(hold),
         import_s=time.perf_counter() - start, fits_from_cache=from_cache, warnings=tuple(warnings))
