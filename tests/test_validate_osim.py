@@ -85,7 +85,7 @@ def test_gait10dof18musc_passes_the_whole_battery(tmp_path, capsys):
     assert rc == 0, failing(rep)
     assert "PASS" in text.splitlines()[-8] or "PASS" in text
     groups = {c["group"] for c in rep["checks"]}
-    assert groups == {"span", "moment_arms", "curves", "fibers", "redundancy", "costate"}
+    assert groups == {"span", "moment_arms", "curves", "fibers", "forward", "redundancy", "costate"}
     assert rep["muscles"] == ["hamstrings_r", "bifemsh_r", "glut_max_r", "iliopsoas_r", "rect_fem_r",
                               "vasti_r", "gastroc_r", "soleus_r", "tib_ant_r"]  # spanning muscles
     by = {(c["group"], c["check"], c["subject"]): c for c in rep["checks"]}
@@ -326,3 +326,20 @@ def test_a_release_against_the_last_one(tmp_path, capsys):
     paths = [line for line in text.splitlines() if line.startswith("  path: ")]
     assert len(paths) == 1 and paths[0].startswith("  path: rect_fem_r: length moved by up to"), text
     assert rc == 0 and "not worse (0 worse" in text, text  # a moved path is listed for the releaser, not a verdict
+
+
+@needs_opensim
+@pytest.mark.skipif(not (DATA / "opensim-models" / "tug_of_war").is_dir(), reason="needs ../shared/data/opensim-models")
+def test_the_forward_group_runs_the_model_through_the_import_against_opensim():
+    """``forward`` (issue 41: validate --osim uses the import): Tug_of_War's short ramp on our
+    forms against OpenSim's own simulation (0.11 mm RMS, under 1 mm), and both muscles equal
+    OpenSim's along its trajectory; on a model the import cannot read the group fails with the
+    reason."""
+    from mskbench.bench.validate.osim import forward_checks
+
+    checks = forward_checks(DATA / "opensim-models" / "tug_of_war" / "Tug_of_War_Millard.osim", log=lambda m: None)
+    form = [c for c in checks if c.unit == "mm"]
+    assert len(form) == 1 and form[0].passed and 0 < form[0].value < 1.0 and not form[0].inconclusive
+    assert not any(c.unit == "deg" for c in checks)  # a slider: no rotation to judge
+    muscles = [c for c in checks if c.unit == "F_max"]
+    assert [c.subject for c in muscles] == ["RightMuscle", "LeftMuscle"] and all(c.passed for c in muscles)

@@ -33,6 +33,15 @@ The battery (every threshold and its source is in :data:`THRESHOLDS` and in the 
     Paper 001's Table 5 check on a sample of muscles: the costate of the initial
     activation from the NLP multipliers against central differences of re-solved
     optimal costs.
+``forward``
+    The model in forward simulation, through the same import as ``mskbench import
+    MODEL.osim`` (:func:`~formulations.osim_import.importer.import_osim`): its default
+    ``ramp_short`` scenario on the forms (a certified reference) against OpenSim's own
+    simulation of the file (:mod:`formulations.osim_import.native`): the model-form error of
+    rotations and translations under ``model_form_deg`` / ``model_form_mm``, and, along
+    OpenSim's trajectory, every imported muscle's tendon force equal to OpenSim's with
+    OpenSim's path length (``muscle_force``: the import reads the muscles right). Where
+    either simulation is not certified the check is inconclusive.
 
 :func:`validate_osim` returns every check with its value, threshold, pass/fail and a
 one-line reason; a check that cannot be computed (a solve that fails, OpenSim missing)
@@ -55,18 +64,23 @@ import casadi as ca
 import numpy as np
 
 from mskbench.formulations.collocation import CollocationSolver
+from mskbench.formulations.forms.builders import build_explicit, build_implicit
+from mskbench.formulations.forms.default_scenarios import with_default_scenarios
 from mskbench.formulations.muscles.curve_checks import check_curve
 from mskbench.formulations.muscles.degroote2016 import DEGROOTE2016_CURVES
 from mskbench.formulations.ocp.redundancy import arbitrary_guess, redundancy_problem
 from mskbench.formulations.ocp.redundancy.data import read_opensim_table, rms
 from mskbench.formulations.ocp.redundancy.opensim_inputs import check_request, opensim_validation_inputs
 from mskbench.formulations.ocp.redundancy.problem import MuscleSet, excitations, hot_start_guess, reserve_torques
+from mskbench.formulations.osim_import.importer import import_osim
+from mskbench.formulations.osim_import.native import model_form_error, muscle_profile, opensim_forward
+from mskbench.reference.certified import certified_reference
 
 from ..studies.optimality import PostOptimalityStudy
 from .checks import Check, GroupClock, check_rows, checks_json, headline, skipped
 from .checks import guarded as run_group
 
-GROUPS = ("span", "moment_arms", "curves", "fibers", "redundancy", "costate")
+GROUPS = ("span", "moment_arms", "curves", "fibers", "forward", "redundancy", "costate")
 #: Groups whose failure skips the solves (unless ``full``).
 PREREQUISITES = ("span", "fibers")
 
@@ -93,6 +107,13 @@ THRESHOLDS = {
     "reserve_fraction": (0.10, "1", "OpenSim documentation, 'Simulation with OpenSim - Best "
                          "Practices', Reserves and Residuals: peak reserve actuator torques "
                          "should typically be less than 10% of the peak joint torque"),
+    "model_form_deg": (1.0, "deg", "issue 41's targets for our forms against OpenSim's own simulation: 0.5 deg RMS "
+                       "for gait10dof18musc and Tug_of_War, 1 deg for gait2392 on paper 000's ramp; the "
+                       "looser one, since the check runs the short ramp of any model"),
+    "model_form_mm": (1.0, "mm", "the same for translations (1 deg at 6 cm of lever arm)"),
+    "muscle_force": (1e-6, "F_max", "ours: OpenSim's Millard muscle and ours agree to 1e-10 F_max at random states "
+                     "(tests/test_millard2012.py); 1e-6 leaves room for OpenSim's fibre-velocity "
+                     "Newton tolerance, 1e-10 F_max, over the equilibrium's slope"),
     "costate_fd": (0.05, "1", "paper 001 Table 5: costate and finite-difference sensitivity "
                    "agree within ~2% for most muscles (up to 15% where the activation bound "
                    "switches); relative difference allowed 5% on muscles away from their bounds"),
@@ -387,6 +408,48 @@ def costate_checks(data, muscles, n_intervals, scheme, log, time_limit=None) -> 
 
 
 # -- the battery ----------------------------------------------------------------------------------
+def forward_checks(model, scenario: str = "ramp_short", log=print) -> list[Check]:
+    """The ``forward`` group (module docstring)."""
+    problem = with_default_scenarios(import_osim(model))
+    sc = problem.scenario(scenario)
+    ref = certified_reference(sc, explicit=build_explicit(problem), implicit=build_implicit(problem))
+    tight = opensim_forward(problem, sc, accuracy=1e-8)
+    if tight.status != "ok":
+        return [Check("forward", "OpenSim simulates the scenario", scenario, None, "ok", "", False,
+                      f"OpenSim's Manager: {tight.status}: {tight.message}")]
+    loose = opensim_forward(problem, sc, accuracy=1e-6)
+    agree = model_form_error(problem, tight.t, tight.q, loose)
+    native_ok = loose.status == "ok" and float(np.nanmax([agree["max_deg"], agree["max_mm"] / 10])) <= 1e-3
+    e = model_form_error(problem, ref.t, ref.x, tight)
+    prof = muscle_profile(problem, tight)
+    unsure = not (ref.certified and native_ok)
+    why = ("" if not unsure else "; not judged: " + ", ".join(
+        w for w, bad in (("our reference is not certified", not ref.certified),
+                         ("OpenSim at 1e-8 and 1e-6 differ by more than 1e-3 deg", not native_ok)) if bad))
+    extra = (f"; forces not built: {', '.join(problem.not_built)}" if problem.not_built else "")
+    checks = []
+    for kind, key, unit in (("rotations", "deg", "deg"), ("translations", "mm", "mm")):
+        v = e[f"rms_{key}"]
+        if not np.isfinite(v):
+            continue
+        lim = _t(f"model_form_{key}")
+        checks.append(Check("forward", f"our forms follow OpenSim's simulation ({kind}, RMS)", scenario, v,
+                            f"<= {lim:g}", unit, v <= lim,
+                            f"worst {e['worst']}; largest {e[f'max_{key}']:.3g} {unit}{extra}{why}",
+                            inconclusive=unsure))
+    lim = _t("muscle_force")
+    for a in problem.actuators:
+        m = a.muscle
+        share = prof[m.name]["muscle_max_N"] / m.max_isometric_force
+        checks.append(Check("forward", "the imported muscle's force equals OpenSim's on its trajectory", m.name,
+                            share, f"<= {lim:g}", "F_max", share <= lim,
+                            f"with the path surrogate's length instead of OpenSim's: "
+                            f"{100 * prof[m.name]['force_max_share']:.2g} % of F_max "
+                            f"(path {prof[m.name]['path_max_mm']:.2g} mm off)"))
+    log(f"  forward: our forms vs OpenSim on {scenario}: {e['rms_deg']:.3g} deg, {e['rms_mm']:.3g} mm RMS")
+    return checks
+
+
 def default_window(ik: str) -> tuple:
     labels, table, _ = read_opensim_table(ik)
     t = table[:, labels.index("time")]
@@ -450,7 +513,8 @@ def validate_osim(model, ik, grf_xml, coordinates, muscles=None, window=None, *,
                             ("moment_arms", moment_arm_checks, (data, osim_checks["moment_arm_check"],
                                                                 _t("moment_arm_m"))),
                             ("curves", curve_check_rows, (data, osim_checks["curve_checks"])),
-                            ("fibers", fiber_checks, (data, _t("fiber_range")))):
+                            ("fibers", fiber_checks, (data, _t("fiber_range"))),
+                            ("forward", forward_checks, (model, "ramp_short", log))):
         got = guarded(group, fn, *args)
         checks.extend(got or [])
         if got is not None:
