@@ -33,7 +33,7 @@ The battery (every threshold and its source is in :data:`THRESHOLDS` and in the 
     Paper 001's Table 5 check on a sample of muscles: the costate of the initial
     activation from the NLP multipliers against central differences of re-solved
     optimal costs.
-``forward``
+``forward`` (after the cheap groups; skipped, as the solves are, when ``span`` or ``fibers`` fails)
     The model in forward simulation, through the same import as ``mskbench import
     MODEL.osim`` (:func:`~formulations.osim_import.importer.import_osim`): its default
     ``ramp_short`` scenario on the forms (a certified reference) against OpenSim's own
@@ -408,16 +408,19 @@ def costate_checks(data, muscles, n_intervals, scheme, log, time_limit=None) -> 
 
 
 # -- the battery ----------------------------------------------------------------------------------
-def forward_checks(model, scenario: str = "ramp_short", log=print) -> list[Check]:
-    """The ``forward`` group (module docstring)."""
+def forward_checks(model, scenario: str = "ramp_short", log=print, time_limit: float = 600.0) -> list[Check]:
+    """The ``forward`` group (module docstring); OpenSim's runs within ``time_limit`` s of CPU."""
     problem = with_default_scenarios(import_osim(model))
     sc = problem.scenario(scenario)
     ref = certified_reference(sc, explicit=build_explicit(problem), implicit=build_implicit(problem))
-    tight = opensim_forward(problem, sc, accuracy=1e-8)
+    if not ref.success:
+        return [Check("forward", "our forms simulate the scenario", scenario, None, "ok", "", False,
+                      f"the certified reference failed: {ref.message}")]
+    tight = opensim_forward(problem, sc, accuracy=1e-8, max_cpu_s=time_limit)
     if tight.status != "ok":
         return [Check("forward", "OpenSim simulates the scenario", scenario, None, "ok", "", False,
                       f"OpenSim's Manager: {tight.status}: {tight.message}")]
-    loose = opensim_forward(problem, sc, accuracy=1e-6)
+    loose = opensim_forward(problem, sc, accuracy=1e-6, max_cpu_s=time_limit)
     agree = model_form_error(problem, tight.t, tight.q, loose)
     native_ok = loose.status == "ok" and float(np.nanmax([agree["max_deg"], agree["max_mm"] / 10])) <= 1e-3
     e = model_form_error(problem, ref.t, ref.x, tight)
@@ -513,8 +516,7 @@ def validate_osim(model, ik, grf_xml, coordinates, muscles=None, window=None, *,
                             ("moment_arms", moment_arm_checks, (data, osim_checks["moment_arm_check"],
                                                                 _t("moment_arm_m"))),
                             ("curves", curve_check_rows, (data, osim_checks["curve_checks"])),
-                            ("fibers", fiber_checks, (data, _t("fiber_range"))),
-                            ("forward", forward_checks, (model, "ramp_short", log))):
+                            ("fibers", fiber_checks, (data, _t("fiber_range")))):
         got = guarded(group, fn, *args)
         checks.extend(got or [])
         if got is not None:
@@ -524,12 +526,15 @@ def validate_osim(model, ik, grf_xml, coordinates, muscles=None, window=None, *,
     # fails either gets its verdict now, not after an hour of solves on a broken model.
     blockers = [c for c in checks if not c.passed and c.group in PREREQUISITES]
     if blockers and not full:
-        for g, what in (("redundancy", "paper 001's formulations 3 and 4 solved"),
+        for g, what in (("forward", "the model in forward simulation against OpenSim's"),
+                        ("redundancy", "paper 001's formulations 3 and 4 solved"),
                         ("costate", "costate vs finite differences")):
             if g in groups:
                 checks.append(skipped(g, what, blockers))
                 log(f"  {g}: skipped ({len(blockers)} prerequisite checks failed; --full runs it)")
     else:
+        got = guarded("forward", forward_checks, model, "ramp_short", log, time_limit)
+        checks.extend(got or [])
         _solves(data, groups, n_intervals, scheme, time_limit, costate_muscles, costate_intervals,
                 checks, guarded, clock, log)
     passed = all(c.passed for c in checks)
