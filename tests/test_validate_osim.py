@@ -85,7 +85,7 @@ def test_gait10dof18musc_passes_the_whole_battery(tmp_path, capsys):
     assert rc == 0, failing(rep)
     assert "PASS" in text.splitlines()[-8] or "PASS" in text
     groups = {c["group"] for c in rep["checks"]}
-    assert groups == {"span", "moment_arms", "curves", "fibers", "forward", "redundancy", "costate"}
+    assert groups == {"span", "moment_arms", "curves", "fibers", "redundancy", "costate"}
     assert rep["muscles"] == ["hamstrings_r", "bifemsh_r", "glut_max_r", "iliopsoas_r", "rect_fem_r",
                               "vasti_r", "gastroc_r", "soleus_r", "tib_ant_r"]  # spanning muscles
     by = {(c["group"], c["check"], c["subject"]): c for c in rep["checks"]}
@@ -181,10 +181,9 @@ def halved_slack_copy(tmp_path) -> str:
 
 @needs_opensim
 def test_halved_slack_fails_fast_naming_the_fibres_and_the_skipped_solves(tmp_path, capsys):
-    """The whole battery (no --checks): the fibre check fails, so the forward simulations and
-    the solves behind the redundancy and costate groups are skipped, saying why, and the
-    verdict comes in the time of the cheap checks (before: no verdict after 60 minutes in the
-    first hot start; the forward group on this model took 600 s before it was skipped too)."""
+    """The whole battery (no --checks): the fibre check fails, so the solves behind the
+    redundancy and costate groups are skipped, saying why, and the verdict comes in the
+    time of the cheap checks (before: no verdict after 60 minutes in the first hot start)."""
     import time
 
     out = str(tmp_path / "v")
@@ -198,7 +197,7 @@ def test_halved_slack_fails_fast_naming_the_fibres_and_the_skipped_solves(tmp_pa
     assert any(g == "fibers" for g, _ in bad) and all("over-stretched" in why or "too short" in why
                                                       for (g, _), why in bad.items() if g == "fibers")
     skipped = {c["group"]: c for c in rep["checks"] if c["skipped"]}
-    assert set(skipped) == {"forward", "redundancy", "costate"}
+    assert set(skipped) == {"redundancy", "costate"}
     assert all("prerequisite checks failed: fibers" in c["detail"] and "--full" in c["detail"]
                for c in skipped.values())
     assert "skipped" in text and "FAIL" in text

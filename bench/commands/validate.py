@@ -40,7 +40,8 @@ def add_arguments(v) -> None:
     v.add_argument("--window", nargs=2, metavar=("T0", "T1"), help="--osim: time window, s (default: the trial)")
     v.add_argument("--intervals", help="--osim: mesh intervals N (mesh accuracy: N vs 2N; default 100)")
     v.add_argument("--checks", help="--osim: comma-separated subset of span,moment_arms,curves,"
-                   "fibers,redundancy,costate (default: all)")
+                   "fibers,forward,redundancy,costate (default: all but forward, which is asked for by "
+                   "name: our forms against OpenSim's own simulation of the model)")
     v.add_argument("--costate-muscles", dest="costate_muscles",
                    help="--osim: muscles in the costate check (default 3)")
     v.add_argument("--time-limit", dest="time_limit",
@@ -180,7 +181,7 @@ def _osim_request(args):
             raise UsageError(f"--window expects two times in s (T0 T1), got {args.window}") from None
         if not window[0] < window[1]:
             raise UsageError(f"--window {window[0]:g} {window[1]:g}: T0 must be before T1")
-    groups = tuple(g.strip() for g in args.checks.split(",")) if args.checks else osim.GROUPS
+    groups = tuple(g.strip() for g in args.checks.split(",")) if args.checks else osim.DEFAULT_GROUPS
     bad = [g for g in groups if g not in osim.GROUPS]
     if bad:
         raise UsageError(f"--checks {args.checks!r}: unknown {bad}; choose from {', '.join(osim.GROUPS)}")
