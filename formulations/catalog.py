@@ -163,47 +163,44 @@ def registry() -> dict:
     return read_registry()
 
 
-def register_mjcf(path: str, name: str | None = None, options: ImportOptions | None = None):
-    """Import ``path`` (fits cached), give it the default scenarios and register it as ``name``.
+#: The importers a registry entry can name (its ``format``; MJCF when it names none):
+#: (options class, import function, error class).
+IMPORTERS = {"mjcf": (ImportOptions, import_mjcf, MJCFImportError),
+             "osim": (OsimImportOptions, import_osim, OsimImportError)}
 
-    Returns the problem. A name that is a built-in problem's is refused; registering a
-    name again replaces its entry.
-    """
-    options = options or ImportOptions()
+
+def _register(fmt: str, path: str, name: str | None, options, **kw):
+    """Import ``path`` with the ``fmt`` importer (fits cached), give it the default scenarios and
+    register it as ``name``. A name that is a built-in problem's is refused; registering a
+    name again replaces its entry."""
+    cls, build, error = IMPORTERS[fmt]
+    options = options or cls()
     name = name or identifier(Path(path).stem)
     why = name_problem(name)
     if why:
-        raise MJCFImportError(f"name {name!r} {why} (--name)")
+        raise error(f"name {name!r} {why} (--name)")
     if name in PROBLEMS or name in NIGHTLY_PROBLEMS or name in DATA_PROBLEMS or _CHAIN.match(name) or name in MYOSUITE:
-        raise MJCFImportError(f"name {name!r} is taken by a built-in problem; choose another (--name)")
-    problem = with_default_scenarios(import_mjcf(path, options, name=name))
+        raise error(f"name {name!r} is taken by a built-in problem; choose another (--name)")
+    problem = with_default_scenarios(build(path, options, name=name, **kw))
     models = registry()
-    models[name] = {"source": problem.source, "options": asdict(options),
-                    "summary": problem_summary(problem), "imported": time.strftime("%Y-%m-%d %H:%M:%S")}
+    models[name] = {"source": problem.source, "options": asdict(options), "summary": problem_summary(problem),
+                    "imported": time.strftime("%Y-%m-%d %H:%M:%S"), **({"format": fmt} if fmt != "mjcf" else {})}
     write_registry(models)
     _registered.cache_clear()
     return problem
+
+
+def register_mjcf(path: str, name: str | None = None, options: ImportOptions | None = None):
+    """Import the MJCF model ``path`` and register it as ``name`` (:func:`_register`). Returns
+    the problem."""
+    return _register("mjcf", path, name, options)
 
 
 def register_osim(path: str, name: str | None = None, options: OsimImportOptions | None = None,
                   workers: int | None = None):
-    """Import the OpenSim model ``path`` (:func:`~formulations.osim_import.importer.import_osim`;
-    fits cached), give it the default scenarios and register it as ``name``, as
-    :func:`register_mjcf` does an MJCF model."""
-    options = options or OsimImportOptions()
-    name = name or identifier(Path(path).stem)
-    why = name_problem(name)
-    if why:
-        raise OsimImportError(f"name {name!r} {why} (--name)")
-    if name in PROBLEMS or name in NIGHTLY_PROBLEMS or name in DATA_PROBLEMS or _CHAIN.match(name) or name in MYOSUITE:
-        raise OsimImportError(f"name {name!r} is taken by a built-in problem; choose another (--name)")
-    problem = with_default_scenarios(import_osim(path, options, name=name, workers=workers))
-    models = registry()
-    models[name] = {"source": problem.source, "format": "osim", "options": asdict(options),
-                    "summary": problem_summary(problem), "imported": time.strftime("%Y-%m-%d %H:%M:%S")}
-    write_registry(models)
-    _registered.cache_clear()
-    return problem
+    """Import the OpenSim model ``path`` (:func:`~formulations.osim_import.importer.import_osim`)
+    and register it as ``name``, as :func:`register_mjcf` does an MJCF model."""
+    return _register("osim", path, name, options, workers=workers)
 
 
 @lru_cache(maxsize=None)
@@ -212,21 +209,14 @@ def _registered(name: str):
     if not os.path.isfile(entry["source"]):
         raise DataUnavailable(f"imported model {name!r}: its file {entry['source']} is gone; import "
                               f"it again from where it is now (`mskbench import PATH --name {name}`)")
-    if entry.get("format") == "osim":
-        try:
-            options = OsimImportOptions(**entry["options"])
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"import registry {registry_path()}: entry {name!r} has import options this "
-                             f"mskbench does not take ({exc}); import the model again (`mskbench import "
-                             f"{entry['source']} --name {name}`)") from None
-        return with_default_scenarios(import_osim(entry["source"], options, name=name))
+    cls, build, _ = IMPORTERS[entry.get("format", "mjcf")]
     try:
-        options = ImportOptions(**entry["options"])
+        options = cls(**entry["options"])
     except (TypeError, ValueError) as exc:
         raise ValueError(f"import registry {registry_path()}: entry {name!r} has import options this "
                          f"mskbench does not take ({exc}); import the model again (`mskbench import "
                          f"{entry['source']} --name {name}`)") from None
-    return with_default_scenarios(import_mjcf(entry["source"], options, name=name))
+    return with_default_scenarios(build(entry["source"], options, name=name))
 
 
 # -- forms -----------------------------------------------------------------------------------

@@ -57,6 +57,40 @@ MODELS = (("Tug_of_War_Millard", "opensim-models/tug_of_war/Tug_of_War_Millard.o
 
 
 @dataclass(frozen=True)
+class NativeComparison:
+    """The forms against OpenSim's own simulation of one scenario (:func:`compare_with_opensim`):
+    the forms' certified ``reference``, OpenSim's ``tight`` and ``loose`` runs, whether OpenSim's
+    solution is ``certified`` (the two agree, ``agreement``), and — when the tight run finished —
+    the model-form ``error`` (:func:`~formulations.osim_import.native.model_form_error`) and the
+    per-muscle ``profile`` (:func:`~formulations.osim_import.native.muscle_profile`)."""
+
+    reference: object
+    tight: object
+    loose: object
+    certified: bool
+    agreement: dict
+    error: dict | None
+    profile: dict | None
+
+
+def compare_with_opensim(problem, scenario, accuracy: float = 1e-8, max_cpu_s: float = 900.0,
+                         cache=None) -> NativeComparison:
+    """The forms' certified reference of ``scenario`` against OpenSim's Manager at ``accuracy``,
+    certified by a run at 100 times looser agreeing to :data:`AGREE_DEG` (the study's model-form
+    case and ``validate --osim``'s ``forward`` group)."""
+    ref = certified_reference(scenario, explicit=build_explicit(problem), implicit=build_implicit(problem),
+                              cache=cache)
+    tight = opensim_forward(problem, scenario, accuracy=accuracy, max_cpu_s=max_cpu_s)
+    if tight.status != "ok":
+        return NativeComparison(ref, tight, None, False, {}, None, None)
+    loose = opensim_forward(problem, scenario, accuracy=100 * accuracy, max_cpu_s=max_cpu_s)
+    agree = model_form_error(problem, tight.t, tight.q, loose)
+    certified = loose.status == "ok" and float(np.nanmax([agree["max_deg"], agree["max_mm"] / 10.0])) <= AGREE_DEG
+    return NativeComparison(ref, tight, loose, certified, agree, model_form_error(problem, ref.t, ref.x, tight),
+                            muscle_profile(problem, tight))
+
+
+@dataclass(frozen=True)
 class OpenSimNativeStudy(Study):
     """Our forms against OpenSim's own simulation of the file, and OpenSim's integrators (module
     docstring)."""
@@ -108,28 +142,23 @@ class OpenSimNativeStudy(Study):
             try:
                 problem = with_default_scenarios(import_osim(path, name=name))
                 scenario = problem.scenario(self.scenario)
-                ref = certified_reference(scenario, explicit=build_explicit(problem), implicit=build_implicit(problem),
-                                          cache=ReferenceCache(cache_dir) if cache_dir else None)
-                tight = opensim_forward(problem, scenario, accuracy=self.accuracy, max_cpu_s=self.time_limit)
-                loose = opensim_forward(problem, scenario, accuracy=100 * self.accuracy, max_cpu_s=self.time_limit)
+                cmp = compare_with_opensim(problem, scenario, self.accuracy, self.time_limit,
+                                           ReferenceCache(cache_dir) if cache_dir else None)
             except Exception as exc:  # noqa: BLE001 - a model that cannot be imported or run is a result
                 yield [ResultRow(case_id=base, metric="rms_model_form_error_deg", value=None, unit="deg",
                                  status="failed", message=f"{type(exc).__name__}: {exc}", **common)], {}
                 continue
-            yield self._model_form(base, common, problem, ref, tight, loose, log)
+            yield self._model_form(base, common, cmp, log)
             for integrator in self.integrators:
                 for acc in self.accuracies:
-                    yield self._integrator(base, common, problem, scenario, tight, integrator, acc, log)
+                    yield self._integrator(base, common, problem, scenario, cmp.tight, integrator, acc, log)
 
-    def _model_form(self, cid, common, problem, ref, tight, loose, log):
-        status = tight.status
-        if status != "ok":
+    def _model_form(self, cid, common, cmp, log):
+        ref, tight, agree, certified = cmp.reference, cmp.tight, cmp.agreement, cmp.certified
+        if cmp.error is None:
             return [ResultRow(case_id=cid, metric="rms_model_form_error_deg", value=None, unit="deg",
-                              status=status, message=f"OpenSim: {tight.message}", **common)], {}
-        agree = model_form_error(problem, tight.t, np.column_stack([tight.q]), loose)
-        certified = loose.status == "ok" and float(np.nanmax([agree["max_deg"], agree["max_mm"] / 10.0])) <= AGREE_DEG
-        e = model_form_error(problem, ref.t, ref.x, tight)
-        prof = muscle_profile(problem, tight)   # where it comes from: the paths or the muscles
+                              status=tight.status, message=f"OpenSim: {tight.message}", **common)], {}
+        e, prof = cmp.error, cmp.profile   # where it comes from: the paths or the muscles
         worst_force = max(prof, key=lambda m: prof[m]["force_max_share"])
         params = dict(common["params"], worst_coordinate=e["worst"], profile=prof, worst_force_muscle=worst_force,
                       per_coordinate={k: v["rms"] for k, v in e["per_coordinate"].items()},

@@ -65,7 +65,6 @@ import casadi as ca
 import numpy as np
 
 from mskbench.formulations.collocation import CollocationSolver
-from mskbench.formulations.forms.builders import build_explicit, build_implicit
 from mskbench.formulations.forms.default_scenarios import with_default_scenarios
 from mskbench.formulations.muscles.curve_checks import check_curve
 from mskbench.formulations.muscles.degroote2016 import DEGROOTE2016_CURVES
@@ -74,9 +73,8 @@ from mskbench.formulations.ocp.redundancy.data import read_opensim_table, rms
 from mskbench.formulations.ocp.redundancy.opensim_inputs import check_request, opensim_validation_inputs
 from mskbench.formulations.ocp.redundancy.problem import MuscleSet, excitations, hot_start_guess, reserve_torques
 from mskbench.formulations.osim_import.importer import import_osim
-from mskbench.formulations.osim_import.native import model_form_error, muscle_profile, opensim_forward
-from mskbench.reference.certified import certified_reference
 
+from ..studies.opensim_native import compare_with_opensim
 from ..studies.optimality import PostOptimalityStudy
 from .checks import Check, GroupClock, check_rows, checks_json, headline, skipped
 from .checks import guarded as run_group
@@ -416,24 +414,18 @@ def costate_checks(data, muscles, n_intervals, scheme, log, time_limit=None) -> 
 def forward_checks(model, scenario: str = "ramp_short", log=print, time_limit: float = 600.0) -> list[Check]:
     """The ``forward`` group (module docstring); OpenSim's runs within ``time_limit`` s of CPU."""
     problem = with_default_scenarios(import_osim(model))
-    sc = problem.scenario(scenario)
-    ref = certified_reference(sc, explicit=build_explicit(problem), implicit=build_implicit(problem))
-    if not ref.success:
+    cmp = compare_with_opensim(problem, problem.scenario(scenario), max_cpu_s=time_limit)
+    if not cmp.reference.success:
         return [Check("forward", "our forms simulate the scenario", scenario, None, "ok", "", False,
-                      f"the certified reference failed: {ref.message}")]
-    tight = opensim_forward(problem, sc, accuracy=1e-8, max_cpu_s=time_limit)
-    if tight.status != "ok":
+                      f"the certified reference failed: {cmp.reference.message}")]
+    if cmp.error is None:
         return [Check("forward", "OpenSim simulates the scenario", scenario, None, "ok", "", False,
-                      f"OpenSim's Manager: {tight.status}: {tight.message}")]
-    loose = opensim_forward(problem, sc, accuracy=1e-6, max_cpu_s=time_limit)
-    agree = model_form_error(problem, tight.t, tight.q, loose)
-    native_ok = loose.status == "ok" and float(np.nanmax([agree["max_deg"], agree["max_mm"] / 10])) <= 1e-3
-    e = model_form_error(problem, ref.t, ref.x, tight)
-    prof = muscle_profile(problem, tight)
-    unsure = not (ref.certified and native_ok)
+                      f"OpenSim's Manager: {cmp.tight.status}: {cmp.tight.message}")]
+    e, prof = cmp.error, cmp.profile
+    unsure = not (cmp.reference.certified and cmp.certified)
     why = ("" if not unsure else "; not judged: " + ", ".join(
-        w for w, bad in (("our reference is not certified", not ref.certified),
-                         ("OpenSim at 1e-8 and 1e-6 differ by more than 1e-3 deg", not native_ok)) if bad))
+        w for w, bad in (("our reference is not certified", not cmp.reference.certified),
+                         ("OpenSim at 1e-8 and 1e-6 differ by more than 1e-3 deg", not cmp.certified)) if bad))
     extra = (f"; forces not built: {', '.join(problem.not_built)}" if problem.not_built else "")
     checks = []
     for kind, key, unit in (("rotations", "deg", "deg"), ("translations", "mm", "mm")):

@@ -88,6 +88,8 @@ def _bad_entry(name, entry) -> str | None:
         return "has a summary that is not a record"
     if not isinstance(name, str) or not name.isidentifier():
         return "is not a problem name"
+    if entry.get("format", "mjcf") not in ("mjcf", "osim"):
+        return f"has format {entry.get('format')!r}, not mjcf or osim"
     return None
 
 

@@ -70,6 +70,22 @@ def corner(x0, y0, dydx0, x1, y1, dydx1, c) -> tuple[np.ndarray, np.ndarray]:
     return (np.array([x0, p0[0], p0[0], p1[0], p1[0], x1]), np.array([y0, p0[1], p0[1], p1[1], p1[1], y1]))
 
 
+@dataclass(frozen=True, eq=False)
+class Segment:
+    """One Bézier segment in the power basis: x(u) = sum cx[k] u^k, y(u) likewise, their
+    derivatives ``dcx``, ``dcy``; its x range ``lo``..``hi`` and y at its end ``y_hi``; ``start``,
+    the Chebyshev coefficients of u(x) over the range (the Newton steps' start)."""
+
+    cx: np.ndarray
+    cy: np.ndarray
+    dcx: np.ndarray
+    dcy: np.ndarray
+    lo: float
+    hi: float
+    y_hi: float
+    start: np.ndarray
+
+
 def _horner(coefficients, u):
     out = coefficients[-1]
     for a in coefficients[-2::-1]:
@@ -97,9 +113,9 @@ class BezierCurve:
         return cls(name, xs, ys, tuple(tuple(float(v) for v in e) for e in ends))
 
     @cached_property
-    def _segments(self) -> list:
-        """Per segment: x(u) and y(u) in the power basis, x(u)'s derivative's, the x range and
-        the coefficients of the start u(t), t = 2 (x - lo) / (hi - lo) - 1 (Chebyshev basis)."""
+    def segments(self) -> tuple:
+        """Per segment a :class:`Segment`: x(u), y(u) and their derivatives in the power basis,
+        its x range and the start of its u(x) solve."""
         out = []
         for X, Y in zip(self.xs, self.ys):
             cx, cy = np.asarray(X) @ _BERNSTEIN, np.asarray(Y) @ _BERNSTEIN
@@ -110,36 +126,40 @@ class BezierCurve:
                                  f"are not a function of x")
             lo, hi = float(X[0]), float(X[5])
             start = np.polynomial.chebyshev.chebfit(2 * (x - lo) / (hi - lo) - 1, u, START_DEGREE)
-            out.append((cx, cy, np.polynomial.polynomial.polyder(cx), lo, hi, start))
-        return out
+            poly = np.polynomial.polynomial
+            out.append(Segment(cx, cy, poly.polyder(cx), poly.polyder(cy), lo, hi, float(Y[5]), start))
+        return tuple(out)
 
-    def _on_segment(self, segment, x):
-        cx, cy, dcx, lo, hi, start = segment
-        t = 2 * (x - lo) / (hi - lo) - 1
+    @staticmethod
+    def _u(seg, x):
+        """The u of segment ``seg`` with x(u) = x: the polynomial start, then the Newton steps."""
+        t = 2 * (x - seg.lo) / (seg.hi - seg.lo) - 1
         # the Chebyshev series by its recurrence (floats, arrays and CasADi alike)
         b1 = b2 = 0 * x
-        for a in start[:0:-1]:
+        for a in seg.start[:0:-1]:
             b1, b2 = 2 * t * b1 - b2 + a, b1
-        u = t * b1 - b2 + start[0]
+        u = t * b1 - b2 + seg.start[0]
         for _ in range(NEWTON_STEPS):
-            u = u - (_horner(cx, u) - x) / _horner(dcx, u)
-        return _horner(cy, u)
+            u = u - (_horner(seg.cx, u) - x) / _horner(seg.dcx, u)
+        return u
+
+    def _on_segment(self, seg, x):
+        return _horner(seg.cy, self._u(seg, x))
 
     def __call__(self, x):
         """y(x) for a float, a NumPy array or a CasADi expression."""
         (x0, y0, s0), (x1, y1, s1) = self.ends
-        segs = self._segments
         if isinstance(x, (ca.SX, ca.MX, ca.DM)):
             out = y1 + s1 * (x - x1)
-            for seg in reversed(segs):  # the segment whose x range holds x; below x0 the line
-                out = ca.if_else(x < seg[4], self._on_segment(seg, x), out)
+            for seg in reversed(self.segments):  # the segment whose x range holds x; below x0 the line
+                out = ca.if_else(x < seg.hi, self._on_segment(seg, x), out)
             return ca.if_else(x < x0, y0 + s0 * (x - x0), out)
         xa = np.asarray(x, float)
         out = np.where(xa < x0, y0 + s0 * (xa - x0), y1 + s1 * (xa - x1))
-        for seg in segs:
-            inside = (xa >= seg[3]) & (xa <= seg[4]) & (xa >= x0) & (xa <= x1)
+        for seg in self.segments:
+            inside = (xa >= seg.lo) & (xa <= seg.hi) & (xa >= x0) & (xa <= x1)
             if np.any(inside):
-                out = np.where(inside, self._on_segment(seg, np.clip(xa, seg[3], seg[4])), out)
+                out = np.where(inside, self._on_segment(seg, np.clip(xa, seg.lo, seg.hi)), out)
         return float(out) if np.ndim(x) == 0 else out
 
     def derivative(self, x):
@@ -156,17 +176,11 @@ class BezierCurve:
         """The largest |x(u) - x| left after the Newton steps at the points ``x`` (on the
         segments): the check that the solve reached rounding."""
         worst = 0.0
-        for seg in self._segments:
-            cx, _, dcx, lo, hi, start = seg
+        for seg in self.segments:
             xa = np.asarray(x, float)
-            xa = xa[(xa >= lo) & (xa <= hi)]
-            if xa.size == 0:
-                continue
-            t = 2 * (xa - lo) / (hi - lo) - 1
-            u = np.polynomial.chebyshev.chebval(t, start)
-            for _ in range(NEWTON_STEPS):
-                u = u - (_horner(cx, u) - xa) / _horner(dcx, u)
-            worst = max(worst, float(np.max(np.abs(_horner(cx, u) - xa))))
+            xa = xa[(xa >= seg.lo) & (xa <= seg.hi)]
+            if xa.size:
+                worst = max(worst, float(np.max(np.abs(_horner(seg.cx, self._u(seg, xa)) - xa))))
         return worst
 
 

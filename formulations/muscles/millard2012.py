@@ -66,7 +66,8 @@ def _defaults(fn) -> dict:
 @dataclass(frozen=True)
 class MillardCurves:
     """The four curves' parameters as OpenSim's properties (each a dict of its curve's
-    property names, OpenSim's defaults for those missing), and the curves built from them."""
+    property names, OpenSim's defaults for those missing), and the passive curves built from
+    them."""
 
     active_force_length: tuple = ()
     force_velocity: tuple = ()
@@ -82,14 +83,8 @@ class MillardCurves:
             raise ValueError(f"MillardCurves: unknown curves {sorted(unknown)}")
         return cls(**{k: tuple(sorted((str(n), float(v)) for n, v in dict(p).items())) for k, p in curves.items()})
 
-    @cached_property
-    def fl(self) -> B.BezierCurve:
-        return B.active_force_length(**dict(self.active_force_length))
-
-    @cached_property
-    def fv(self) -> B.BezierCurve:
-        return B.force_velocity(**dict(self.force_velocity))
-
+    # the active force-length and force-velocity curves in use are the muscle's own
+    # (MillardMuscle.fl, .fv: OpenSim updates their parameters)
     @cached_property
     def fpe(self) -> B.BezierCurve:
         return B.fiber_force_length(**dict(self.fiber_force_length))
@@ -242,40 +237,29 @@ class MillardMuscle:
         return (excitation - a) / tau
 
     # -- the velocity solve -------------------------------------------------------------
-    @cached_property
-    def _fv_segments(self):
-        """(x(u), y(u)) power-basis coefficients of each force-velocity segment, and its ends."""
-        out = []
-        for X, Y in zip(self._fv_solve.xs, self._fv_solve.ys):
-            cx, cy = np.asarray(X) @ B._BERNSTEIN, np.asarray(Y) @ B._BERNSTEIN
-            out.append((cx, cy, X[0], X[5], Y[0], Y[5]))
-        return out
-
     def solve_velocity(self, drive, target):
         """Normalised fibre velocity v with P f_V(v) + beta v = g (P = ``drive`` > 0,
         g = ``target``) and the residual |P f_V(v) + beta v - g| (module docstring)."""
         beta = self.beta
         (v0, f0, s0), (v1, f1, s1) = self._fv_solve.ends
-        segs = self._fv_segments
-        h = lambda v, f: drive * f + beta * v - target
+        h = lambda v, f: drive * f + beta * v - target  # noqa: E731
 
-        def on_segment(cx, cy):
+        def on_segment(seg):
             lo, hi = 0 * drive, 1 + 0 * drive
             for _ in range(BISECTIONS):
                 mid = 0.5 * (lo + hi)
-                below = h(B._horner(cx, mid), B._horner(cy, mid)) < 0
+                below = h(B._horner(seg.cx, mid), B._horner(seg.cy, mid)) < 0
                 lo, hi = ca.if_else(below, mid, lo), ca.if_else(below, hi, mid)
             u = 0.5 * (lo + hi)
-            dcx, dcy = np.polynomial.polynomial.polyder(cx), np.polynomial.polynomial.polyder(cy)
             for _ in range(NEWTON_STEPS):
-                r = h(B._horner(cx, u), B._horner(cy, u))
-                u = ca.fmin(ca.fmax(u - r / (drive * B._horner(dcy, u) + beta * B._horner(dcx, u)), 0.0), 1.0)
-            return B._horner(cx, u)
+                r = h(B._horner(seg.cx, u), B._horner(seg.cy, u))
+                u = ca.fmin(ca.fmax(u - r / (drive * B._horner(seg.dcy, u) + beta * B._horner(seg.dcx, u)), 0.0), 1.0)
+            return B._horner(seg.cx, u)
 
         # beyond the curve's ends, its lines: P (f0 + s0 (v - v0)) + beta v = g
         v = (target - drive * (f1 - s1 * v1)) / (drive * s1 + beta)   # above v1
-        for cx, cy, xa, xb, ya, yb in reversed(segs):
-            v = ca.if_else(h(xb, yb) > 0, on_segment(cx, cy), v)
+        for seg in reversed(self._fv_solve.segments):  # the segment whose end is past the root
+            v = ca.if_else(h(seg.hi, seg.y_hi) > 0, on_segment(seg), v)
         v = ca.if_else(h(v0, f0) > 0, (target - drive * (f0 - s0 * v0)) / (drive * s0 + beta), v)
         residual = ca.fabs(drive * self._fv_solve(v) + beta * v - target)
         return v, residual

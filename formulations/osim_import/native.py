@@ -18,6 +18,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 from scipy.interpolate import CubicSpline
 
@@ -115,8 +116,6 @@ def muscle_profile(problem, native: NativeRun) -> dict:
     tendon force of our muscle at OpenSim's state against OpenSim's, with OpenSim's exact path
     length (``muscle_max_N``: the muscle model alone) and with the surrogate's
     (``force_max_N``, ``force_max_share``: of F_max)."""
-    import casadi as ca  # deferred: the profile alone builds expressions
-
     if native.length is None:
         raise ValueError("muscle_profile needs a run on the grid (own_steps=False)")
     n, out = problem.n_dof, {}
