@@ -121,17 +121,46 @@ def test_gait10dof18musc_imports_with_its_pelvis_welded_and_its_knee_splines():
 
 
 def test_muscles_the_import_does_not_read_are_refused_naming_them(tmp_path):
-    """A Thelen muscle, and a Millard muscle without its activation state: refused, naming
-    the file, the muscle and its class or property; a muscle-free model too."""
+    """A RigidTendonMuscle, a Millard muscle without its activation state and a Thelen muscle
+    asked for a rigid tendon it does not have (OpenSim's own message): refused, naming the
+    file, the muscle and its class or property."""
     from mskbench.formulations.osim_import.importer import OsimImportError, import_osim
 
+    rigid = _write_model(tmp_path / "rigid.osim", "RigidTendonMuscle")
+    with pytest.raises(OsimImportError, match=r"rigid.osim: muscle 'pull' is a RigidTendonMuscle, whose activation is "
+                                              r"its control.*Millard2012EquilibriumMuscle, DeGrooteFregly2016Muscle, "
+                                              r"Thelen2003Muscle"):
+        import_osim(rigid)
+    # not in OpenSim's Python API: a Thelen file with the class renamed (DAS3's 138 muscles are of it)
+    schutte = tmp_path / "schutte.osim"
     thelen = _write_model(tmp_path / "thelen.osim", "Thelen2003Muscle")
-    with pytest.raises(OsimImportError, match=r"thelen.osim: muscle 'pull' is a Thelen2003Muscle.*"
-                                              r"Millard2012EquilibriumMuscle, DeGrooteFregly2016Muscle"):
-        import_osim(thelen)
+    schutte.write_text(thelen.read_text().replace("Thelen2003Muscle", "Schutte1993Muscle_Deprecated"))
+    with pytest.raises(OsimImportError, match=r"schutte.osim: muscle 'pull' is a Schutte1993Muscle_Deprecated, which "
+                                              r"the import does not read"):
+        import_osim(schutte)
     no_act = _write_model(tmp_path / "noact.osim", "Millard2012EquilibriumMuscle", ignore_activation_dynamics=True)
     with pytest.raises(OsimImportError, match="muscle 'pull': ignore_activation_dynamics is true"):
         import_osim(no_act)
+    thelen_rigid = _write_model(tmp_path / "thelen_rigid.osim", "Thelen2003Muscle", ignore_tendon_compliance=True)
+    with pytest.raises(ValueError, match="thelen_rigid.osim.*ignore_tendon_compliance flag is not currently"):
+        import_osim(thelen_rigid)   # OpenSim's own refusal, passed on
+
+
+def test_a_thelen_muscle_model_written_here_imports_with_its_properties(tmp_path):
+    """A block pulled by one Thelen2003Muscle written by OpenSim with changed properties: the
+    import reads every one as written (the muscle equals OpenSim's own, tests/test_thelen2003.py),
+    and the explicit and implicit forms agree."""
+    from mskbench.formulations.muscles.thelen2003 import ThelenMuscle
+    from mskbench.formulations.osim_import.importer import import_osim
+
+    path = _write_model(tmp_path / "thelen.osim", "Thelen2003Muscle", pennation_angle_at_optimal=0.15,
+                        FmaxTendonStrain=0.05, Flen=1.6, KshapeActive=0.4, activation_time_constant=0.02)
+    p = import_osim(path)
+    (m,) = [a.muscle for a in p.actuators]
+    assert isinstance(m, ThelenMuscle)
+    assert (m.pennation_angle_at_optimal, m.fmax_tendon_strain, m.flen, m.kshape_active,
+            m.activation_time_constant, m.min_control) == (0.15, 0.05, 1.6, 0.4, 0.02, 0.01)
+    assert _consistent(p, np.random.default_rng(3)) < 1e-9
 
 
 def test_a_millard_muscle_model_written_here_imports_and_simulates(tmp_path):

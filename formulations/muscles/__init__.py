@@ -6,6 +6,12 @@ CasADi-differentiable functions (see :mod:`formulations.muscles.base` for the co
 - :mod:`~formulations.muscles.spagele` — Spägele's model as in Stelzer & von Stryk (paper 002).
 - :mod:`~formulations.muscles.das3_muscle` — DAS3's muscle (paper 000's shoulder model).
 - :mod:`~formulations.muscles.gait2dc_muscle` — gait2dc's muscle (paper 000's gait model).
+- :mod:`~formulations.muscles.millard2012` — OpenSim's Millard2012EquilibriumMuscle (its Bézier
+  curves in :mod:`~formulations.muscles.bezier`).
+- :mod:`~formulations.muscles.thelen2003` — OpenSim's Thelen2003Muscle.
+- :mod:`~formulations.muscles.opensim_parts` — the activation and pennation models those two share.
+
+The OpenSim classes are read from a model file by :mod:`formulations.osim_import.muscles`.
 """
 
 from .base import MuscleModel

@@ -46,6 +46,7 @@ import numpy as np
 
 from ..support.validation import check_finite_fields
 from . import bezier as B
+from . import opensim_parts as P
 
 #: Bisection halvings and Newton steps of the segment-wise velocity solve (module docstring):
 #: 6 halvings leave an interval of 1/64 of a segment, then 5 Newton steps reach rounding
@@ -208,33 +209,34 @@ class MillardMuscle:
 
     @property
     def pennated(self) -> bool:
-        return self.pennation_angle_at_optimal > np.finfo(float).eps
+        return P.is_pennated(self.pennation_angle_at_optimal)
 
     @property
     def min_fiber_length(self) -> float:
         """l_min, m (module docstring)."""
-        pen = (self.height / math.sin(self.maximum_pennation_angle) if self.pennated
-               else 0.01 * self.optimal_fiber_length)
-        return max(SIGNIFICANT_REAL, self.fl.ends[0][0] * self.optimal_fiber_length, pen)
+        return max(SIGNIFICANT_REAL, self.fl.ends[0][0] * self.optimal_fiber_length, self._pennation_min)
+
+    @property
+    def _pennation_min(self) -> float:
+        """The pennation model's shortest fibre, Millard's 0.01 l_opt when unpennated."""
+        if self.pennated:
+            return P.pennation_min_fiber_length(self.optimal_fiber_length, self.pennation_angle_at_optimal,
+                                                self.maximum_pennation_angle)
+        return 0.01 * self.optimal_fiber_length
 
     def _cos_pennation(self, lM):
         """cos(phi) at fibre length ``lM`` (m, clamped at l_min by the caller)."""
-        if not self.pennated:
-            return 1.0 + 0 * lM
-        s = self.height / lM
-        smax = math.sin(self.maximum_pennation_angle)
-        return ca.if_else(s < smax, ca.sqrt(1 - ca.fmin(s, smax) ** 2), math.cos(self.maximum_pennation_angle))
+        return P.cos_pennation(lM, self.height, self.maximum_pennation_angle, self.pennated)
 
     # -- activation -------------------------------------------------------------------
     def clamped_activation(self, a):
-        return ca.fmin(ca.fmax(a, self.minimum_activation), 1.0)
+        return P.clamped_activation(a, self.minimum_activation)
 
     def activation_derivative(self, excitation, activation):
-        excitation = ca.fmin(ca.fmax(excitation, self.min_control), self.max_control)
-        a = self.clamped_activation(activation)
-        z = 0.5 + 1.5 * a
-        tau = ca.if_else(excitation > a, self.activation_time_constant * z, self.deactivation_time_constant / z)
-        return (excitation - a) / tau
+        return P.activation_derivative(excitation, activation, activation_time_constant=self.activation_time_constant,
+                                       deactivation_time_constant=self.deactivation_time_constant,
+                                       minimum_activation=self.minimum_activation, min_control=self.min_control,
+                                       max_control=self.max_control)
 
     # -- the velocity solve -------------------------------------------------------------
     def solve_velocity(self, drive, target):
@@ -285,8 +287,7 @@ class MillardMuscle:
     def _rigid(self, length, velocity):
         """(l_M m, cos(phi), v normalised) of a rigid tendon: the fibre from the path."""
         along = length - self.tendon_slack_length
-        pen_min = (self.height / math.sin(self.maximum_pennation_angle) if self.pennated
-                   else 0.01 * self.optimal_fiber_length)   # the pennation model's own minimum
+        pen_min = self._pennation_min
         lM = ca.if_else(along >= pen_min * math.cos(self.maximum_pennation_angle),
                         ca.sqrt(self.height ** 2 + along ** 2), pen_min)
         lM = ca.fmax(lM, self.min_fiber_length)

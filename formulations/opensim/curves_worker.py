@@ -24,6 +24,9 @@ A request with ``"millard"`` instead evaluates the Millard 2012 muscle's four cu
 Reply: per curve, ``value`` and ``derivative`` (``calcValue``, ``calcDerivative(x, 1)``) at
 its points and ``in_use``, the parameters OpenSim built it from (the optional ones it
 derives when a file leaves them out).
+
+``"millard_muscle"`` and ``"thelen_muscle"`` requests put one such muscle on a slider and reply
+OpenSim's state derivatives and tendon force at ``samples`` (:func:`_on_slider`).
 """
 
 import json
@@ -45,6 +48,9 @@ def main() -> int:
     req = json.load(sys.stdin)
     if "millard_muscle" in req:
         json.dump(_millard_muscle(req, osim), reply)
+        return 0
+    if "thelen_muscle" in req:
+        json.dump(_thelen_muscle(req, osim), reply)
         return 0
     if "millard" in req:
         json.dump(_millard(req, osim), reply)
@@ -104,12 +110,6 @@ def _millard_muscle(req, osim):
     activation and fibre-length derivatives, fibre velocity and tendon force per sample
     (a, l_M / l_opt, excitation, path length m, lengthening speed m/s)."""
     p = req["millard_muscle"]
-    model = osim.Model()
-    model.setGravity(osim.Vec3(0))
-    body = osim.Body("slide", 1.0, osim.Vec3(0), osim.Inertia(0.01))
-    model.addBody(body)
-    joint = osim.SliderJoint("slider", model.getGround(), body)
-    model.addJoint(joint)
     m = osim.Millard2012EquilibriumMuscle("probe", p["max_isometric_force"], p["optimal_fiber_length"],
                                           p["tendon_slack_length"], p["pennation_angle_at_optimal"])
     for name in ("max_contraction_velocity", "fiber_damping", "activation_time_constant",
@@ -124,20 +124,43 @@ def _millard_muscle(req, osim):
         curve = getattr(m, getter)()
         for name, value in p.get("curves", {}).get(key, {}).items():
             getattr(curve, f"set_{name}")(float(value))
+    return _on_slider(osim, m, req["samples"], compliant=not p.get("ignore_tendon_compliance", False),
+                      optimal_fiber_length=p["optimal_fiber_length"])
+
+
+def _thelen_muscle(req, osim):
+    """A Thelen2003Muscle on a slider, as :func:`_millard_muscle`; ``properties`` are OpenSim's
+    property names (``FmaxTendonStrain`` ...) with their values."""
+    p = req["thelen_muscle"]
+    m = osim.Thelen2003Muscle("probe", p["max_isometric_force"], p["optimal_fiber_length"],
+                              p["tendon_slack_length"], p["pennation_angle_at_optimal"])
+    for name, value in p.get("properties", {}).items():
+        getattr(m, f"set_{name}")(float(value))
+    return _on_slider(osim, m, req["samples"], compliant=True, optimal_fiber_length=p["optimal_fiber_length"])
+
+
+def _on_slider(osim, m, samples, compliant, optimal_fiber_length):
+    """The muscle ``m`` from ground to a slider's body (its path length the coordinate):
+    OpenSim's derivatives and forces at each sample (a, l_M / l_opt, u, L, dL/dt)."""
+    model = osim.Model()
+    model.setGravity(osim.Vec3(0))
+    body = osim.Body("slide", 1.0, osim.Vec3(0), osim.Inertia(0.01))
+    model.addBody(body)
+    joint = osim.SliderJoint("slider", model.getGround(), body)
+    model.addJoint(joint)
     m.addNewPathPoint("origin", model.getGround(), osim.Vec3(0))
     m.addNewPathPoint("insertion", body, osim.Vec3(0))
     model.addForce(m)
     state = model.initSystem()
     coord = joint.getCoordinate()
-    compliant = not p.get("ignore_tendon_compliance", False)
     out = {"activation_derivative": [], "fiber_length_derivative": [], "tendon_force": [], "fiber_velocity": [],
            "length": [], "min_fiber_length": m.getMinimumFiberLength()}
-    for a, lm, e, L, Ld in req["samples"]:
+    for a, lm, e, L, Ld in samples:
         coord.setValue(state, L, False)
         coord.setSpeedValue(state, Ld)
         m.setActivation(state, a)
         if compliant:
-            m.setFiberLength(state, lm * p["optimal_fiber_length"])
+            m.setFiberLength(state, lm * optimal_fiber_length)
         model.realizeVelocity(state)
         controls = model.updControls(state)
         controls.set(0, e)
