@@ -47,6 +47,9 @@ def run(args) -> int:
           f"({fits[int(ma.argmax())].muscle}); length RMS median {np.median(ln):.3g} mm, worst {ln.max():.3g} mm")
     for note in problem.muscle_notes:
         print(f"  muscle mapping: {note}")
+    built = getattr(problem, "forces", ())
+    if built:
+        print(f"  other forces built: {', '.join(built)}")
     for force in getattr(problem, "not_built", ()):
         print(f"  not built: {force}")
     sc = problem.scenario("ramp")

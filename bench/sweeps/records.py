@@ -90,7 +90,8 @@ def import_rows(name: str) -> list[ResultRow]:
     options = (asdict(p.options) if osim else
                {k: getattr(p.options, k) for k in ("muscle", "tendon", "weld_free_joints", "path_degree",
                                                    "test_postures")})
-    params = {"source": p.source, "options": options, "not_built": list(getattr(p, "not_built", ())),
+    params = {"source": p.source, "options": options, "forces": list(getattr(p, "forces", ())),
+              "not_built": list(getattr(p, "not_built", ())),
               "warnings": list(p.warnings),
               "preparation": list(p.preparation), "muscle_notes": list(p.muscle_notes),
               "remapped": [m["muscle"] for m in mapping if m["remapped"]],

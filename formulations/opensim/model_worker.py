@@ -15,13 +15,15 @@ Reply (JSON on stdout):
   ``joints`` (name, class, parent and child body, the parent and child offset frames as
   4x4 transforms in their bodies, and for a CustomJoint its six transform axes: axis,
   function class and parameters, coordinate names); ``coordinates`` (name, range,
-  default value); ``muscles`` (class, parameters, the bodies of the first and last path
+  default value, motion type); ``forces`` that are not muscles (class, numeric properties, the
+  coordinate they act on); ``muscles`` (class, parameters, the bodies of the first and last path
   points, the passive force-length curve's points); ``wrap_objects`` (body, class,
   translation, rotation, dimensions).
 - ``samples``: N random states (q = default + spread * range * U(-1, 1), clipped to the
   range; qd, qdd ~ N(0, 1)) drawn with ``seed`` (or q the given ``postures``), and at each: OpenSim's mass matrix
   (``SimbodyMatterSubsystem.calcM``), inverse dynamics (``InverseDynamicsSolver`` with every
-  muscle's ``appliesForce`` off, so gravity only), every muscle's path length
+  force's ``appliesForce`` off, so gravity only), each force on a coordinate's generalised
+  force (``coordinate_forces``: its first record value), every muscle's path length
   (``Muscle.getLength``, wrapping included), each body's transform in ground and each
   requested station's location in ground.
 """
@@ -130,7 +132,10 @@ def _structure(model, osim):
             if spline is not None:
                 entry["passive_force_length_x"] = [spline.getX(i) for i in range(spline.getSize())]
         muscles.append(entry)
-    forces = [{"name": f.getName(), "class": f.getConcreteClassName(), "applies": bool(f.get_appliesForce())}
+    # the other forces with their numeric properties and the coordinate they act on (if any)
+    forces = [{"name": f.getName(), "class": f.getConcreteClassName(), "applies": bool(f.get_appliesForce()),
+               "properties": _property_values(f, osim),
+               "coordinate": f.getPropertyByName("coordinate").toString() if f.hasProperty("coordinate") else None}
               for f in model.getForceSet() if osim.Muscle.safeDownCast(f) is None]
     wraps = []
     for b in model.getBodySet():
@@ -182,8 +187,10 @@ def _samples(model, osim, req, structure):
     n = len(postures) or int(req.get("samples", 0))
     if n <= 0:
         return []
-    for m in model.getMuscles():
-        m.set_appliesForce(False)  # inverse dynamics of the skeleton under gravity alone
+    for f in model.getForceSet():
+        f.set_appliesForce(False)  # inverse dynamics of the skeleton under gravity alone
+    on_coordinate = [f for f in model.getForceSet()
+                     if osim.Muscle.safeDownCast(f) is None and f.hasProperty("coordinate")]
     state = model.initSystem()
     coords = list(model.getCoordinateSet())
     nq = len(coords)
@@ -259,6 +266,8 @@ def _samples(model, osim, req, structure):
         out.append({"q": q.tolist(), "qd": qd.tolist(), "qdd": qdd.tolist(),
                     "mass_matrix": M, "inverse_dynamics": tau, "qdot_per_u": N.tolist(),
                     "muscle_lengths": [m.getLength(state) for m in model.getMuscles()],
+                    # each force on a coordinate: its generalised force (its first record value)
+                    "coordinate_forces": {f.getName(): f.getRecordValues(state).get(0) for f in on_coordinate},
                     "body_transforms": bodies, "stations": where})
     return out
 

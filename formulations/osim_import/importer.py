@@ -10,18 +10,19 @@ with casadi):
    default pose (``weld_floating_base``; a statement in :attr:`OsimImportedProblem.preparation`),
    since no form has contact: it would fall. A single slider to ground (Tug_of_War's block) is
    a degree of freedom like any other. ``hold`` holds further coordinates at their defaults.
-2. **Muscles** as the file declares them (:mod:`.muscles`): Millard 2012 and De Groote-Fregly
-   2016, every property and curve parameter as written; any other class is refused with
-   its name.
+2. **Muscles** as the file declares them (:mod:`.muscles`): Millard 2012, De Groote-Fregly
+   2016 and Thelen 2003, every property and curve parameter as written; any other class is
+   refused with its name.
 3. **Paths**: polynomial surrogates fitted to OpenSim's own lengths and moment arms (wrapping,
    conditional and moving points included) over the coordinate ranges (:mod:`.paths`), with
    the MJCF import's error records and jump search, cached per file, held coordinates and
    options (a second import fits nothing).
-4. **Other forces**: none is built yet (CoordinateLimitForce, SpringGeneralizedForce,
-   CoordinateActuator, contact ...): each force of the file that is not a muscle is listed in
-   :attr:`OsimImportedProblem.not_built` and in the warnings, so nothing is dropped silently.
-   OpenSim does not enforce coordinate ranges in a forward simulation, and neither do these
-   forms (no limit torques).
+4. **Other forces** (:mod:`.forces`): CoordinateLimitForce and SpringGeneralizedForce as
+   generalised forces on their coordinates (:attr:`OsimImportedProblem.forces`); every other
+   class (actuators, contact, ligaments ...) is listed in :attr:`OsimImportedProblem.not_built`
+   and in the warnings, so nothing is dropped silently. OpenSim does not enforce coordinate
+   ranges in a forward simulation, and neither do these forms (no limit torques beyond the
+   file's own CoordinateLimitForces).
 """
 
 from __future__ import annotations
@@ -47,6 +48,7 @@ from ..opensim.skeleton import (
     skeleton_from_opensim,
 )
 from ..skeletons.coupled import CoupledTree
+from .forces import OpenSimForceError, coordinate_forces
 from .muscles import muscle_from_opensim
 from .paths import fit_opensim_paths
 
@@ -107,8 +109,10 @@ class OsimImportedProblem(Problem):
         OpenSim's own parameter updates of the muscles (as its log says them).
     preparation : tuple of str
         What was held, welded or coupled.
+    forces : tuple of str
+        The file's other forces built into the forms (:mod:`.forces`), by name.
     not_built : tuple of str
-        The file's forces that are not muscles, each "name (class)": not in the forms.
+        The file's other forces not in the forms, each "name (class)".
     coupled : CoupledTree
     opensim_coordinates : tuple of str
         The model's coordinates in OpenSim's order (the native variant sets them by name).
@@ -127,6 +131,7 @@ class OsimImportedProblem(Problem):
     path_fits: tuple = ()
     muscle_notes: tuple = ()
     preparation: tuple = ()
+    forces: tuple = ()
     not_built: tuple = ()
     coupled: CoupledTree | None = None
     opensim_coordinates: tuple = ()
@@ -207,7 +212,11 @@ def import_osim(path, options: OsimImportOptions | None = None, *, name: str | N
         fits = fit_opensim_paths(path, skeleton, options.fitting, workers=workers)
         if cache:
             store_fits(key, fits)
-    not_built = tuple(f"{f['name']} ({f['class']})" for f in reply.get("forces", []) if f.get("applies", True))
+    try:
+        passive, forces, not_built, force_notes = coordinate_forces(reply, skeleton.tree, tuple(hold), path)
+    except OpenSimForceError as exc:
+        raise OsimImportError(str(exc)) from None
+    notes += force_notes
     warnings = fit_warnings(fits, skeleton.tree, options.fitting, source="OpenSim")
     if not_built:
         warnings.append(f"forces of the file not in the forms (not built yet): {', '.join(not_built)}")
@@ -221,8 +230,8 @@ def import_osim(path, options: OsimImportOptions | None = None, *, name: str | N
                      f"({', '.join(classes)}), imported from OpenSim"),
         skeleton=coupled,
         actuators=tuple(Actuator(m, MusclePath.from_polynomial(f.polynomial)) for m, f in zip(muscles, fits)),
-        passive_torque=None, coordinate_bounds=bounds, scenarios={},
+        passive_torque=passive, coordinate_bounds=bounds, scenarios={},
         source=path, options=options, model_key=key, path_fits=fits, muscle_notes=tuple(muscle_notes),
-        preparation=tuple(notes), not_built=not_built, coupled=coupled, opensim_coordinates=tuple(coords),
+        preparation=tuple(notes), forces=forces, not_built=not_built, coupled=coupled, opensim_coordinates=tuple(coords),
         held=tuple(hold),
         import_s=time.perf_counter() - start, fits_from_cache=from_cache, warnings=tuple(warnings))

@@ -1,0 +1,131 @@
+"""The OpenSim import's other forces (formulations/osim_import/forces.py): CoordinateLimitForce
+and SpringGeneralizedForce on rotational and translational coordinates equal OpenSim's own
+generalised forces at random states; a force on a held coordinate moves nothing and says so;
+actuators and other classes are listed as not built; and with the forces in, our forms'
+forward simulation meets OpenSim's own (the native variant)."""
+
+from __future__ import annotations
+
+import importlib.util
+import subprocess
+import sys
+
+import casadi as ca
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.skipif(importlib.util.find_spec("opensim") is None, reason="opensim not installed")
+
+
+def _write(path, extra: str = ""):
+    """A pendulum on a pin ('swing') carrying a slider ('slide'), one Millard muscle across the
+    pin, limit forces and springs on both coordinates (OpenSim writes the file)."""
+    script = f"""
+import opensim as osim
+osim.Logger.removeFileSink()
+m = osim.Model()
+arm = osim.Body("arm", 2.0, osim.Vec3(0, -0.3, 0), osim.Inertia(0.02, 0.005, 0.02))
+block = osim.Body("block", 0.5, osim.Vec3(0), osim.Inertia(0.001))
+m.addBody(arm); m.addBody(block)
+pin = osim.PinJoint("pin", m.getGround(), osim.Vec3(0), osim.Vec3(0), arm, osim.Vec3(0), osim.Vec3(0))
+pin.upd_coordinates(0).setName("swing")
+pin.upd_coordinates(0).setRangeMin(-1.2); pin.upd_coordinates(0).setRangeMax(1.2)
+m.addJoint(pin)
+sl = osim.SliderJoint("sl", arm, osim.Vec3(0, -0.3, 0), osim.Vec3(0), block, osim.Vec3(0), osim.Vec3(0))
+sl.upd_coordinates(0).setName("slide")
+sl.upd_coordinates(0).setRangeMin(-0.1); sl.upd_coordinates(0).setRangeMax(0.1)
+m.addJoint(sl)
+mus = osim.Millard2012EquilibriumMuscle("flexor", 300.0, 0.1, 0.15, 0.0)
+mus.addNewPathPoint("origin", m.getGround(), osim.Vec3(0.05, 0.1, 0))
+mus.addNewPathPoint("insertion", arm, osim.Vec3(0.03, -0.1, 0))
+m.addForce(mus)
+# limits in degrees (a rotational coordinate) and in metres (a translational one)
+m.addForce(osim.CoordinateLimitForce("swing", 3.5, 0.8, -30.0, 1.2, 0.02, 2.0))
+m.addForce(osim.CoordinateLimitForce("slide", 0.05, 400.0, -0.04, 300.0, 2.0, 0.01))
+for coord, k, rest, c in (("swing", 3.0, 0.2, 0.1), ("slide", 50.0, 0.01, 1.5)):
+    s = osim.SpringGeneralizedForce(coord); s.setName(coord + "_spring")
+    s.setStiffness(k); s.setRestLength(rest); s.setViscosity(c)
+    m.addForce(s)
+{extra}
+m.finalizeConnections()
+m.printToXML({str(path)!r})
+"""
+    subprocess.run([sys.executable, "-c", script], check=True, capture_output=True, cwd=path.parent)
+    return path
+
+
+def _passive(p):
+    """The problem's passive generalised forces as a numeric function of (q, qd)."""
+    q, qd = ca.SX.sym("q", p.n_dof), ca.SX.sym("qd", p.n_dof)
+    f = ca.Function("passive", [q, qd], [ca.vertcat(*p.passive_torque(q, qd))])
+    return lambda a, b: np.asarray(f(a, b)).ravel()
+
+
+def test_limit_forces_and_springs_equal_opensims_at_random_states(tmp_path):
+    """Our generalised forces of the four forces equal OpenSim's (each force's own value, summed
+    per coordinate) to 1e-10 at random states, many of them past the limits and in the
+    transitions."""
+    from mskbench.formulations.opensim.skeleton import read_opensim_model
+    from mskbench.formulations.osim_import.importer import import_osim
+
+    path = _write(tmp_path / "limits.osim")
+    p = import_osim(path, workers=1)
+    assert set(p.forces) == {"swing_LimitForce", "slide_LimitForce", "swing_spring", "slide_spring"}
+    assert p.not_built == ()
+    reply = read_opensim_model(path, samples=40, seed=2, spread=0.8)
+    owner = {f["name"]: (f["coordinate"] or "").strip("()") for f in reply["forces"]}
+    names = list(p.skeleton.joint_names)
+    order = [c["name"] for c in reply["coordinates"]]
+    passive = _passive(p)
+    worst = 0.0
+    inside = 0
+    for s in reply["samples"]:
+        q = np.array([s["q"][order.index(n)] for n in names])
+        qd = np.array([s["qd"][order.index(n)] for n in names])
+        ours = passive(q, qd)
+        theirs = np.zeros(len(names))
+        for force, value in s["coordinate_forces"].items():
+            theirs[names.index(owner[force])] += value
+        worst = max(worst, float(np.max(np.abs(ours - theirs))) / max(1.0, float(np.max(np.abs(theirs)))))
+        inside += bool(np.radians(-30) < q[names.index("swing")] < np.radians(3.5))
+    print("worst", worst, "samples inside the swing limits", inside)
+    assert 0 < inside < len(reply["samples"])   # both sides of the limits are sampled
+    assert worst < 1e-10
+
+
+def test_held_coordinates_and_forces_not_built_are_listed(tmp_path):
+    """Forces on a held coordinate move nothing and say so; an actuator is listed as not built,
+    in the import's warnings too."""
+    from mskbench.formulations.osim_import.importer import (
+        OsimImportOptions,
+        import_osim,
+    )
+
+    extra = 'a = osim.CoordinateActuator("swing"); a.setName("swing_motor"); m.addForce(a)'
+    path = _write(tmp_path / "held.osim", extra)
+    p = import_osim(path, OsimImportOptions(hold=("slide",)), workers=1)
+    assert p.not_built == ("swing_motor (CoordinateActuator)",)
+    assert any("swing_motor (CoordinateActuator)" in w for w in p.warnings)
+    assert any("slide_LimitForce (CoordinateLimitForce) acts on slide, which is held" in n for n in p.preparation)
+    assert p.n_dof == 1
+    tau = _passive(p)([np.radians(45)], [0.0])
+    assert tau[0] < 0   # the swing's own limit still pushes back
+
+
+def test_with_the_forces_our_forms_meet_opensims_own_simulation(tmp_path):
+    """The native variant on the written model (ramp_short; the swing driven from its rest
+    into and past its upper limit at 3.5 deg by the flexor, the slider on its springs): our
+    forms' certified reference within 0.01 deg and 0.01 mm RMS of OpenSim's Manager (the
+    forces equal, the path surrogate the rest)."""
+    from mskbench.bench.studies.opensim_native import compare_with_opensim
+    from mskbench.formulations.forms.default_scenarios import with_default_scenarios
+    from mskbench.formulations.osim_import.importer import import_osim
+
+    p = with_default_scenarios(import_osim(_write(tmp_path / "native.osim"), workers=1))
+    c = compare_with_opensim(p, p.scenario("ramp_short"))
+    assert c.certified, c.agree
+    print("model-form error", c.error)
+    assert c.error["rms_deg"] < 0.01 and c.error["rms_mm"] < 0.01, c.error
+    swing = np.degrees(c.tight.q[:, list(p.coordinate_names).index("swing")])
+    print("swing range deg", swing.min(), swing.max())
+    assert swing.min() < 3.5 < swing.max()   # OpenSim's run enters the upper limit's transition and passes it
