@@ -64,7 +64,20 @@ def _overwritten_middle(path):
         fh.write(os.urandom(4096))
 
 
+def _free_space_corrupt(path):
+    """Every b-tree page's first free block pointed past its end: SQLite opens the file and
+    its quick_check reports the damage over several lines (one per page)."""
+    _good_store(path)
+    data = bytearray(Path(path).read_bytes())
+    size = int.from_bytes(data[16:18], "big")
+    for off in range(size, len(data), size):
+        if data[off] in (0x02, 0x05, 0x0A, 0x0D):   # interior or leaf page of a table or index
+            data[off + 1:off + 3] = (size - 2).to_bytes(2, "big")
+    Path(path).write_bytes(bytes(data))
+
+
 BAD_STORES = {
+    "free_space": (_free_space_corrupt, "free space corruption"),
     "random_bytes": (lambda p: Path(p).write_bytes(os.urandom(20000)), "not an SQLite database"),
     "text_file": (lambda p: Path(p).write_text("run_id,score\n1,2\n"), "not an SQLite database"),
     "empty_file": (lambda p: Path(p).write_bytes(b""), "empty (0 bytes)"),

@@ -269,7 +269,8 @@ def _check_database_once(path) -> int | None:
         raise StoreError(f"{path}: SQLite cannot read it ({exc}): it is damaged or truncated; restore "
                          f"it from a copy, or {_fix(path)}") from None
     if check is None or check[0] != "ok":
-        raise StoreError(f"{path} is damaged (SQLite's quick_check: {check[0] if check else 'no answer'}); "
+        said = " ".join(str(check[0]).split()) if check else "no answer"   # its report spans lines
+        raise StoreError(f"{path} is damaged (SQLite's quick_check: {said}); "
                          f"restore it from a copy, or {_fix(path)}")
     if not tables:
         return None  # an empty SQLite database: ours to initialise
