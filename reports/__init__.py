@@ -10,7 +10,18 @@ formatters and the figures' encoding); ``context.py`` (what a section reads: the
 decided here.
 """
 
-from .context import ReportSource
-from .html import render_report, write_report
-
 __all__ = ["render_report", "write_report", "ReportSource"]
+
+
+def __getattr__(name):
+    """The page's entry points, imported when first asked for: a command that needs only the
+    formatters (``reports.format``) does not load matplotlib (0.35 s of every start-up)."""
+    if name == "ReportSource":
+        from .context import ReportSource  # deferred: matplotlib
+
+        return ReportSource
+    if name in ("render_report", "write_report"):
+        from . import html  # deferred: matplotlib
+
+        return getattr(html, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

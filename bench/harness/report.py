@@ -5,7 +5,6 @@ adaptive solver in registry order, so each has the same colour in every report."
 from __future__ import annotations
 
 from mskbench.formulations.collocation import SCHEMES
-from mskbench.reports import write_report
 
 from ..methods import METHODS
 from ..methods.adaptive import ADAPTIVE_METHODS
@@ -21,5 +20,7 @@ def legend() -> tuple:
 def write_run_report(store, run_id: str, path, comparison=None) -> tuple[str, Verdict]:
     """The run's verdict (with its comparison, if any) and :func:`reports.write_report` with
     it and mskbench's :func:`legend`: (the report's path, the verdict)."""
+    from mskbench.reports import write_report  # deferred: matplotlib, only when a report is written
+
     verdict = run_verdict(store.results(run_id), comparison)
     return write_report(store, run_id, path, comparison, legend=legend(), verdict=verdict), verdict

@@ -20,7 +20,6 @@ import os
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 MUSCLE_PARAMETERS = ("max_isometric_force", "optimal_fiber_length", "tendon_slack_length",
                      "pennation_angle_at_optimal", "max_contraction_velocity")
@@ -115,6 +114,8 @@ class RedundancyData:
 
     def interpolant(self):
         """Callable t -> stacked inputs at t (cubic spline through the samples)."""
+        from scipy.interpolate import CubicSpline  # deferred: 0.4 s of every start-up
+
         spline = CubicSpline(np.asarray(self.time, float), self.stacked(), axis=1)
         return lambda t: spline(np.asarray(t, float))
 
