@@ -23,7 +23,7 @@ from __future__ import annotations
 import os
 import re
 import time
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from functools import lru_cache
 from pathlib import Path
 
@@ -66,7 +66,7 @@ NIGHTLY_PROBLEMS = {
 
 #: Built-in problems read from ``--data`` (``$MSKBENCH_DATA``): name -> build(data_dir);
 #: without the data they raise :class:`DataUnavailable` (recorded as skipped).
-DATA_PROBLEMS = {"das3": das3.build}
+DATA_PROBLEMS = {"das3": das3.build, "das3_2019": das3.build_2019, "das3_osim": das3.build_osim}
 
 _CHAIN = re.compile(r"chain_n(\d+)_m(\d+)(_rigid)?$")
 
@@ -222,11 +222,15 @@ def _registered(name: str):
 # -- forms -----------------------------------------------------------------------------------
 def form_unavailable(problem: Problem, form: str) -> str | None:
     """Why ``form`` of ``problem`` is not built (None: it is): the MuJoCo form of an OpenSim
-    import (its couplings are OpenSim's functions, splines among them, which MuJoCo's joint
-    equalities, quartic polynomials, do not hold)."""
-    if form == "mujoco" and isinstance(problem, OsimImportedProblem):
-        return (f"problem {problem.name!r} is an OpenSim model ({Path(problem.source).name}): its MuJoCo form is "
-                f"not built yet; its explicit and implicit forms are")
+    import with couplings or held coordinates (OpenSim's functions, splines among them, and
+    the held coordinates' constants, which MuJoCo would hold only by soft joint equalities of
+    quartic polynomials; not built)."""
+    if form == "mujoco" and isinstance(problem, OsimImportedProblem) and problem.coupled.couplings:
+        which = [c.dependent for c in problem.coupled.couplings]
+        return (f"problem {problem.name!r} is an OpenSim model ({Path(problem.source).name}) with coordinates coupled "
+                f"or held ({', '.join(which[:6])}{' ...' if len(which) > 6 else ''}): its MuJoCo form is not built "
+                f"(MuJoCo would hold them only by soft joint equalities of quartic polynomials); its explicit and "
+                f"implicit forms are")
     return None
 
 
@@ -237,6 +241,8 @@ def _mujoco(problem: Problem, variant: str = "matched", explicit=None):
         raise FormUnavailable(why)
     if getattr(problem, "tendon_ids", None):
         return build_mjcf_mujoco(problem, variant)
+    if isinstance(problem, OsimImportedProblem):  # no couplings (above): its tree as it stands
+        problem = replace(problem, skeleton=problem.coupled.tree)
     return build_mujoco(problem, variant, explicit=explicit)
 
 

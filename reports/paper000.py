@@ -28,9 +28,15 @@ PAPER = {"states": 298, "rosenbrock1_rms_3ms_deg": 0.11, "rosenbrock1_stable": "
          "explicit_step_s": 2e-6, "cost_per_step_s": 2.7e-3, "cost_split": "1.2 ms residual and three Jacobians "
          "+ 1.5 ms linear solve (2011 hardware)"}
 SCENARIO = "ramp"
-PROBLEMS = ("das3", "stiff_arm", "myoarm")
+#: das3 on each of its path sets (formulations.problems.das3.VARIANTS), then the others.
+DAS3 = ("das3", "das3_2019", "das3_osim")
+PROBLEMS = (*DAS3, "stiff_arm", "myoarm")
 #: Each problem's scenario of paper 000's test.
-SCENARIOS = {"das3": "paper000", "stiff_arm": "ramp", "myoarm": "ramp"}
+SCENARIOS = {**{p: "paper000" for p in DAS3}, "stiff_arm": "ramp", "myoarm": "ramp"}
+#: What each das3 path set is (the report's words for formulations.problems.das3.PATH_SETS).
+PATH_SET = {"das3": "musclepoly.txt (2022), the paths paper 000's model ran on",
+            "das3_2019": "musclepoly_2019.txt, fitted to das3.osim itself",
+            "das3_osim": "mskbench's own fit to das3.osim's paths"}
 #: Why our numbers differ from the paper's, per problem.
 WHY = {
     "stiff_arm": "a planar chain built to be as stiff as paper 000's model (its stiffest elements), "
@@ -87,9 +93,9 @@ def paper000_rows(table: pd.DataFrame, problem: str) -> dict | None:
         lin = (calls.get("factorizations", 0) * k.get("kernel_s_factorizations", np.nan)
                + calls.get("linear_solves", 0) * k.get("kernel_s_linear_solves", np.nan))
         out["split"] = (model, lin, at3.get("params", {}).get("linear_solver", ""))
-    if problem == "das3":
+    if problem in DAS3:
         out["states"] = 298 if at3 else None
-        out.update(_das3_study(table))
+        out.update(_das3_study(table, problem))
     if len(scal):
         s = scal.iloc[0].to_dict()
         out["states"] = s.get("n_states")
@@ -103,20 +109,21 @@ def paper000_rows(table: pd.DataFrame, problem: str) -> dict | None:
     return out
 
 
-def _das3_study(table: pd.DataFrame) -> dict:
-    """What :class:`~bench.studies.das3.Das3Study` measured (empty where it did not run)."""
-    study = table[table["kind"] == "study:das3"]
+def _das3_study(table: pd.DataFrame, problem: str = "das3") -> dict:
+    """What :class:`~bench.studies.das3.Das3Study` measured on ``problem`` (empty where it did
+    not run)."""
+    study = table[(table["kind"] == "study:das3") & (table["problem"] == problem)]
     out = {}
     if not len(study):
         return out
     by_case = {r["case_id"]: r for r in study.to_dict("records")}
-    checks = by_case.get("das3/checks", {})
+    checks = by_case.get(f"{problem}/checks", {})
     out["checks"] = {k: checks.get(k) for k in ("mass_matrix_rel", "inverse_dynamics_rel", "body_origin_m",
                                                 "station_m")}
-    paths = [r.get("path_rms_mm") for c, r in by_case.items() if c.startswith("das3/checks/paths/")]
+    paths = [r.get("path_rms_mm") for c, r in by_case.items() if c.startswith(f"{problem}/checks/paths/")]
     paths = np.array([v for v in paths if v is not None and v == v], float)
     if paths.size:
-        worst = max((c for c in by_case if c.startswith("das3/checks/paths/")),
+        worst = max((c for c in by_case if c.startswith(f"{problem}/checks/paths/")),
                     key=lambda c: by_case[c].get("path_rms_mm") or 0)
         out["paths"] = {"median_mm": float(np.median(paths)), "within_5mm": int(np.sum(paths <= 5)),
                         "beyond_20mm": int(np.sum(paths > 20)), "n": int(paths.size),
@@ -136,9 +143,10 @@ def _das3_study(table: pd.DataFrame) -> dict:
     return out
 
 
-def das3_why(d: dict) -> str:
-    """Why das3's figures differ from the paper's, from this run's own measurements."""
-    parts = []
+def das3_why(d: dict, problem: str = "das3") -> str:
+    """Why das3's figures (on ``problem``'s path set) differ from the paper's, from this run's
+    own measurements."""
+    parts = [f"paths: {PATH_SET[problem]}"] if problem != "das3" else []
     if d.get("vs_rk23_3ms") is not None and d.get("rk23", {}).get("rk23_rms_error_deg") is not None:
         parts.append(f"the paper measured Rosenbrock-1 against ode23 at MATLAB's defaults; against our "
                      f"ode23-equivalent (scipy RK23, the same pair and tolerances) its RMS error at 3 ms is "
@@ -153,7 +161,11 @@ def das3_why(d: dict) -> str:
                      "pendulum" + (f"; {widest[0]} moves through {fmt(widest[1])} deg over the test" if widest[0]
                                    else "") + ")")
     p = d.get("paths")
-    if p:
+    if p and problem != "das3":
+        parts.append(f"its paths against das3.osim's own (OpenSim): median RMS difference {fmt(p['median_mm'])} mm, "
+                     f"{p['within_5mm']} of {p['n']} elements within 5 mm, {p['beyond_20mm']} beyond 20 mm "
+                     f"(worst {p['worst'][0]}, {fmt(p['worst'][1])} mm)")
+    elif p:
         parts.append(f"musclepoly.txt (the paths paper 000's model ran on) is not a fit of das3.osim's own paths "
                      f"(this OpenSim 4 port): median RMS difference {fmt(p['median_mm'])} mm, "
                      f"{p['within_5mm']} of {p['n']} elements within 5 mm, {p['beyond_20mm']} beyond 20 mm "
@@ -245,7 +257,7 @@ def paper000_section(ctx) -> str:
               lambda d: f"{fmt(d['cpu_per_sim_1deg'])} (step {fmt(d['step_1deg'])} s)")]
     rows = [[f"<td class='l'>{esc(name)}</td>", f"<td class='l'>{esc(paper)}</td>"]
             + [f"<td class='l'>{esc(get(d))}</td>" for d in ours.values()] for name, paper, get in lines]
-    why = {p: (das3_why(d) if p == "das3" else WHY[p]) for p, d in ours.items()}
+    why = {p: (das3_why(d, p) if p in DAS3 else WHY[p]) for p, d in ours.items()}
     return ("<p>From the passive "
             "equilibrium, excitations ramp to their level by 0.2 s, hold until 2.0 s, switch off and "
             "the run continues to 4.0 s (scenario <code>paper000</code> on das3, every element to full "

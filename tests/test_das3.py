@@ -65,6 +65,33 @@ def test_path_fit_errors_are_reported_per_element(das3, reply):
     assert np.sum(rms < 5e-3) >= 15 and rms.min() < 2e-3 and c["path_rms_m"]["serr_ant_2"] > 0.1
 
 
+def test_the_2019_path_set_fits_das3_osim_better_and_keeps_the_rest(das3, reply):
+    """das3_2019 (musclepoly_2019.txt, fitted to das3.osim itself) against OpenSim's paths at
+    the same states: a smaller median RMS than the 2022 file's (the issue measured 5-7 mm
+    against 10 mm; measured 6.0 against 10.7), a constant term in all elements but three (the
+    2022 file lacks it in all twelve serratus anterior elements, whose tendons then sit
+    slack; the issue said "everywhere", measured: serrant12 and both supinators still lack
+    it), and the same skeleton, muscles and states; a bad path-set name is refused."""
+    module, problem = das3
+    p19 = module.build(str(DATA), "2019")
+    assert p19.name == "das3_2019" and "musclepoly_2019.txt" in p19.description
+    assert (p19.n_states, p19.coordinate_names, p19.muscle_names) == (
+        problem.n_states, problem.coordinate_names, problem.muscle_names)
+    c22, c19 = module.opensim_checks(problem, reply), module.opensim_checks(p19, reply)
+    r22 = np.array(list(c22["path_rms_m"].values()))
+    r19 = np.array(list(c19["path_rms_m"].values()))
+    print(f"path RMS median: 2022 {1e3 * np.median(r22):.1f} mm, 2019 {1e3 * np.median(r19):.1f} mm; "
+          f"serr_ant_2 {1e3 * c22['path_rms_m']['serr_ant_2']:.0f} -> {1e3 * c19['path_rms_m']['serr_ant_2']:.1f} mm")
+    assert np.median(r19) < 0.75 * np.median(r22) and c19["path_rms_m"]["serr_ant_2"] < 0.02
+    def without_constant(paths):
+        polys = module.read_muscle_polynomials(DATA / "das3" / module.PATH_SETS[paths][0])
+        return sorted(k for k, (e, _) in polys.items() if not np.any(np.all(e == 0, axis=1)))
+    assert without_constant("2022") == sorted(f"serrant{i}" for i in range(1, 13))
+    assert without_constant("2019") == ["serrant12", "supinator1", "supinator2"]
+    with pytest.raises(ValueError, match="unknown path set 'x'; path sets: 2022, 2019, osim"):
+        module.build(str(DATA), "x")
+
+
 # -- the DAS3 project's own C, compiled from the template ----------------------------------
 def _cut(source: str, start: str) -> str:
     """The text of a top-level C function or typedef from ``start`` to its closing brace."""

@@ -129,3 +129,35 @@ def test_with_the_forces_our_forms_meet_opensims_own_simulation(tmp_path):
     swing = np.degrees(c.tight.q[:, list(p.coordinate_names).index("swing")])
     print("swing range deg", swing.min(), swing.max())
     assert swing.min() < 3.5 < swing.max()   # OpenSim's run enters the upper limit's transition and passes it
+
+
+def test_the_mujoco_form_of_an_import_without_couplings(tmp_path):
+    """The pendulum's MuJoCo form: matched (our muscles and forces in MuJoCo's integrator) meets
+    our certified reference to 1e-3 deg at 0.1 ms with MuJoCo's RK4; native (MuJoCo's own
+    muscle mapped from the Millard muscle, the path a fixed tendon fitted over the box, with its
+    fit errors) runs and differs by its model-form error; the same model with a coordinate held
+    is refused for MuJoCo with the reason and the coordinate named."""
+    from mskbench.bench.methods.simulate import simulate
+    from mskbench.formulations.catalog import FormUnavailable, build_form
+    from mskbench.formulations.forms.builders import build_explicit, build_implicit
+    from mskbench.formulations.forms.default_scenarios import with_default_scenarios
+    from mskbench.formulations.osim_import.importer import OsimImportOptions, import_osim
+    from mskbench.reference import certified_reference
+
+    path = _write(tmp_path / "mj.osim")
+    p = with_default_scenarios(import_osim(path, workers=1))
+    sc = p.scenario("ramp_short")
+    ref = certified_reference(sc, explicit=build_explicit(p), implicit=build_implicit(p))
+    assert ref.certified
+    err = {}
+    for variant in ("matched", "native"):
+        form = build_form(p, "mujoco", variant)
+        run = simulate(form, "mujoco_rk4", sc, 1e-4)
+        assert run.status == "ok", run.message
+        err[variant] = float(np.sqrt(np.mean(ref.angles_deg_error(run.t, run.x) ** 2)))
+    print("MuJoCo RK4 at 0.1 ms, RMS deg:", err, "native path fit", form.path_fit)
+    assert err["matched"] < 1e-3 < err["native"]
+    assert form.path_fit["flexor"]["kind"].startswith("fixed")
+    held = import_osim(path, OsimImportOptions(hold=("slide",)), workers=1)
+    with pytest.raises(FormUnavailable, match=r"coupled or held \(slide\).*soft joint equalities"):
+        build_form(held, "mujoco", "matched")

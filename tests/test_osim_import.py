@@ -166,8 +166,8 @@ def test_a_thelen_muscle_model_written_here_imports_with_its_properties(tmp_path
 def test_a_millard_muscle_model_written_here_imports_and_simulates(tmp_path):
     """A block pulled by one Millard muscle written by OpenSim (no shared data): imported with
     its muscle's defaults (min_control 0.01 clamping the excitation, so the model has a rest),
-    registered by ``mskbench import``, listed, simulated in the implicit form, and its MuJoCo
-    form's sweep recorded as skipped with the reason (not built for OpenSim models)."""
+    registered by ``mskbench import``, listed, simulated in the implicit form and in its
+    MuJoCo form (a slider: no couplings to hold)."""
     import sqlite3
 
     path = _write_model(tmp_path / "pull.osim", "Millard2012EquilibriumMuscle", pennation_angle_at_optimal=0.2)
@@ -183,14 +183,14 @@ def test_a_millard_muscle_model_written_here_imports_and_simulates(tmp_path):
     sim = run("simulate", "--problem", "pull", "--method", "backward_euler", "--step", "0.001",
               "--scenario", "ramp_short", "--out", str(res))
     assert sim.returncode == 0, sim.stderr
-    skipped = run("simulate", "--problem", "pull", "--method", "mujoco_rk4", "--step", "0.001",
-                  "--scenario", "ramp_short", "--out", str(res))
-    assert "MuJoCo form is not built yet" in skipped.stdout + skipped.stderr
+    mj = run("simulate", "--problem", "pull", "--method", "mujoco_rk4", "--step", "0.001",
+             "--scenario", "ramp_short", "--out", str(res))
+    assert mj.returncode == 0, mj.stderr
     con = sqlite3.connect(res / "results.sqlite")
     statuses = dict(con.execute("SELECT method, status FROM results WHERE metric = 'max_stable_step_s'").fetchall())
     imported = con.execute("SELECT form, message FROM results WHERE case_id = 'pull/import'").fetchone()
     con.close()
-    assert statuses == {"backward_euler": "ok", "mujoco_rk4": "skipped"}, statuses
+    assert statuses == {"backward_euler": "ok", "mujoco_rk4": "ok"}, statuses   # a slider: its MuJoCo form is built
     assert imported[0] == "osim" and "imported from OpenSim" in imported[1]
     bad = run("import", str(path), "--muscle", "degroote2016")
     assert bad.returncode == 2 and "--muscle and --tendon apply to MJCF models" in bad.stderr

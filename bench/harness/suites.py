@@ -185,7 +185,8 @@ DAS3_MUJOCO_STEPS = steps_125(5e-6, 1e-3)
 def das3_items() -> list[Item]:
     """Paper 000's experiment on DAS3: every method's sweep, the adaptive solvers (ode23's
     pair and the others at MATLAB's default tolerances beside the stiff ones' sweep) and the
-    DAS3 study (checks against OpenSim; the paper's own measure)."""
+    DAS3 study (checks against OpenSim; the paper's own measure); on the two other path sets
+    Rosenbrock-1's sweep and the study."""
     out = []
     for sw in _all_methods("das3", DAS3_IMPLICIT_STEPS, "paper000", 1, 3600.0, mujoco_steps=DAS3_MUJOCO_STEPS):
         if sw.form == "explicit":
@@ -196,6 +197,11 @@ def das3_items() -> list[Item]:
                              methods=("cvodes_bdf", "idas", "scipy_radau", "scipy_bdf"),
                              tolerances=(1e-3, 1e-4, 1e-6, 1e-8), runs=matlab, time_limit=1800.0))
     out.append(Das3Study())
+    # the other path sets side by side (issue 41): Rosenbrock-1's stability limit and real-time
+    # factor, and the study (the paths against OpenSim, ode23's mean step, Rosenbrock-1 at 3 ms)
+    for variant in ("das3_2019", "das3_osim"):
+        out.append(Sweep(variant, "implicit", "rosenbrock1", DAS3_IMPLICIT_STEPS, "paper000", 1, 3600.0))
+        out.append(Das3Study(problem=variant))
     return out
 
 

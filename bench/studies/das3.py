@@ -1,6 +1,8 @@
 """Paper 000 on its own model: the DAS3 checks and the experiment measured the paper's way.
 
-:class:`Das3Study` (problem ``das3``, needs ``--data``; skipped with the reason without it):
+:class:`Das3Study` (problem ``das3`` or one of its path sets, ``das3_2019`` and ``das3_osim``
+(:data:`~formulations.problems.das3.VARIANTS`); needs ``--data``; skipped with the reason
+without it; case ids below start with the problem's name):
 
 1. **checks** (case ``das3/checks``): our skeleton against OpenSim's mass matrix, inverse
    dynamics, body origins and the conoid and contact stations at random states
@@ -8,7 +10,8 @@
    per muscle element the polynomial path's RMS and largest difference from OpenSim's path
    (case ``das3/checks/paths/<element>``: ``path_rms_mm``, ``path_max_mm``);
 2. **experiment** (case ``das3/<scenario>/experiment``): the certified reference's eleven
-   joint angles over time (series: Fig. 5a), the passive equilibrium it starts from, and
+   joint angles over time (series: Fig. 5a), the passive equilibrium it starts from (and
+   how far it lies beyond each coordinate's range, ``equilibrium_beyond_range_<c>_deg``), and
    the paper's own measure beside ours: ode23 at MATLAB's defaults (scipy ``RK23``, the
    same Bogacki-Shampine pair; rtol 1e-3, atol 1e-6) is the paper's "correct result"; its
    own error against the certified reference (``rk23_rms_error_deg``), its mean step
@@ -72,7 +75,7 @@ class Das3Study(Study):
 
     @property
     def title(self) -> str:
-        return f"das3: checks against OpenSim, paper 000's experiment ({self.scenario}) the paper's way"
+        return f"{self.problem}: checks against OpenSim, paper 000's experiment ({self.scenario}) the paper's way"
 
     def on_scenario(self, scenario):
         from dataclasses import replace
@@ -84,7 +87,7 @@ class Das3Study(Study):
         yield from self._experiment(cache_dir, log)
 
     def _checks(self, log):
-        base = dict(case_id="das3/checks", problem=self.problem, form="skeleton", method="opensim",
+        base = dict(case_id=f"{self.problem}/checks", problem=self.problem, form="skeleton", method="opensim",
                     params={"samples": self.samples, "seed": 0})
         try:
             problem = get_problem(self.problem)
@@ -96,11 +99,11 @@ class Das3Study(Study):
                for k, u in (("mass_matrix_rel", "1"), ("inverse_dynamics_rel", "1"), ("body_origin_m", "m"),
                             ("station_m", "m"))], {}
         for m in problem.muscle_names:
-            b = dict(base, case_id=f"das3/checks/paths/{m}", form="path", method="musclepoly")
+            b = dict(base, case_id=f"{self.problem}/checks/paths/{m}", form="path", method="musclepoly")
             yield [ResultRow(metric="path_rms_mm", value=1e3 * c["path_rms_m"][m], unit="mm", status="ok", **b),
                    ResultRow(metric="path_max_mm", value=1e3 * c["path_max_m"][m], unit="mm", status="ok", **b)], {}
         rms = np.array(list(c["path_rms_m"].values()))
-        log(f"  das3 vs OpenSim: mass matrix {c['mass_matrix_rel']:.1e}, inverse dynamics "
+        log(f"  {self.problem} vs OpenSim: mass matrix {c['mass_matrix_rel']:.1e}, inverse dynamics "
             f"{c['inverse_dynamics_rel']:.1e} relative; paths median {1e3 * np.median(rms):.1f} mm RMS")
 
     def _experiment(self, cache_dir, log):
@@ -128,6 +131,9 @@ class Das3Study(Study):
         rows = [ResultRow(metric="reference_certified", value=float(ref.certified), unit="1", status="ok", **base)]
         rows += [ResultRow(metric=f"equilibrium_{c}_deg", value=math.degrees(v), unit="deg", status="ok", **base)
                  for c, v in zip(problem.coordinate_names, scenario.initial_state[:n])]
+        beyond = das3.beyond_ranges(problem, scenario.initial_state)
+        rows += [ResultRow(metric=f"equilibrium_beyond_range_{c}_deg", value=beyond.get(c, 0.0), unit="deg",
+                           status="ok", **base) for c in problem.coordinate_names]
         rows += [ResultRow(metric=f"reference_range_{c}_deg", value=float(np.degrees(np.ptp(q_ref[:, i]))),
                            unit="deg", status="ok", **base) for i, c in enumerate(problem.coordinate_names)]
         status, message = rk23.status, rk23.message
@@ -143,7 +149,7 @@ class Das3Study(Study):
         cid = base["case_id"]  # series are keyed (case, name) in the store
         series = {(cid, "t"): grid, **{(cid, f"reference_{c}_deg"): np.degrees(q_ref[:, i])
                                        for i, c in enumerate(problem.coordinate_names)}}
-        log(f"  das3/{self.scenario}: ode23-equivalent {rk23.status}"
+        log(f"  {self.problem}/{self.scenario}: ode23-equivalent {rk23.status}"
             + (f", mean step {1e6 * rk23.stats['mean_step_s']:.2f} us" if rk23.status == "ok" else "")
             + f" [{time.process_time() - start:.0f} s]")
         yield rows, series

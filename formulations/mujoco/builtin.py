@@ -68,7 +68,9 @@ from ..skeletons.tree import RigidBodyTree
 from .base import VARIANTS, MuJoCoModelForm
 from ..muscles.degroote2016 import DeGrooteMuscle
 from ..muscles.gait2dc_muscle import LINEAR, Gait2dcMuscle
+from ..muscles.millard2012 import MillardMuscle
 from ..muscles.spagele import SpageleMuscle
+from ..muscles.thelen2003 import ThelenMuscle
 from ..kernels.numeric import NumericFunction
 from ..model.problem import Problem
 
@@ -237,6 +239,13 @@ def muscle_mapping(muscle) -> dict:
       plateau), fpmax = 1e-3 (MuJoCo needs > 0; its parallel elements are not modelled),
       timeconst 1/b2 for both activation and deactivation; f_AD's cubic has no MuJoCo
       counterpart;
+    - OpenSim's Millard2012EquilibriumMuscle: L0 = l_opt, lr = l_s + range l_opt, lmin/lmax
+      the active force-length curve's support, vmax = v_max, fpmax = f_PE((1 + lmax)/2),
+      fvmax = f_V(1) (its eccentric plateau), timeconst its own; pennation, the compliant
+      tendon and the damping have no MuJoCo counterpart;
+    - OpenSim's Thelen2003Muscle: as Millard's, lmin/lmax where MuJoCo's curve halves where
+      exp(-(l - 1)^2 / KshapeActive) does (1 -+ 2 sqrt(KshapeActive ln 2), lmin at least 0.05),
+      fvmax = Flen;
     - gait2dc (Lceopt, SEEslack, Fmax, Width, Vmax, Gmax, Tact, Tdeact): L0 = Lceopt,
       lr = SEEslack + range Lceopt, lmin/lmax where MuJoCo's curve halves where
       exp(-((l - 1)/W)^2) does (1 -+ 2 W sqrt(ln 2)), vmax = Vmax (Lceopt/s), fvmax = Gmax,
@@ -266,6 +275,20 @@ def muscle_mapping(muscle) -> dict:
         return dict(force=muscle.fmax, L0=muscle.lceopt, slack=muscle.seeslack, range=(r0, r1),
                     lmin=1 - half, lmax=lmax, vmax=muscle.vmax, fpmax=max(float(fpee), 1e-3),
                     fvmax=muscle.gmax, timeconst=(muscle.tact, muscle.tdeact))
+    if isinstance(muscle, MillardMuscle):
+        lo, hi = muscle.fl.ends[0][0], muscle.fl.ends[1][0]   # the active curve's support
+        return dict(force=muscle.max_isometric_force, L0=muscle.optimal_fiber_length,
+                    slack=muscle.tendon_slack_length, range=(r0, r1), lmin=lo, lmax=hi,
+                    vmax=muscle.max_contraction_velocity,
+                    fpmax=max(float(muscle.curves.fpe((1 + hi) / 2)), 1e-3), fvmax=float(muscle.fv(1.0)),
+                    timeconst=(muscle.activation_time_constant, muscle.deactivation_time_constant))
+    if isinstance(muscle, ThelenMuscle):
+        half = float(np.sqrt(muscle.kshape_active * np.log(2)))   # exp(-(l - 1)^2 / kA) halves there
+        lmin, lmax = max(1 - 2 * half, 0.05), 1 + 2 * half
+        return dict(force=muscle.max_isometric_force, L0=muscle.optimal_fiber_length,
+                    slack=muscle.tendon_slack_length, range=(r0, r1), lmin=lmin, lmax=lmax,
+                    vmax=muscle.max_contraction_velocity, fpmax=max(float(muscle.fpe((1 + lmax) / 2)), 1e-3),
+                    fvmax=muscle.flen, timeconst=(muscle.activation_time_constant, muscle.deactivation_time_constant))
     raise ValueError(f"no MuJoCo muscle mapping for {type(muscle).__name__}")
 
 

@@ -7,10 +7,19 @@ d6f2ff0; needs ``--data``: ``<data>/das3/``).
   ulna, radius and hand on eleven CustomJoint rotations (SC_y/z/x, AC_y/z/x, GH_y/z/yy,
   EL_x, PS_y), each a hinge; the equations are the tree's recursive Newton-Euler in
   CasADi (checked against OpenSim's mass matrix and inverse dynamics by the tests).
-- Muscle paths: ``build/tmp/musclepoly.txt``, the polynomials paper 000 used: per element,
-  L = sum_k c_k prod_j q_j^e_kj over the coordinates between its origin and insertion
-  (found as ``das3_readosim.m`` finds them: walking the joints from the insertion's body
-  to the origin's, sorted by coordinate); moment arms -dL/dq.
+- Muscle paths, a choice of path set (:data:`PATH_SETS`, one problem each,
+  :data:`VARIANTS`): ``das3`` on ``build/tmp/musclepoly.txt``, the polynomials paper 000
+  used (DAS3 commit d6f2ff0, 2022): per element, L = sum_k c_k prod_j q_j^e_kj over the
+  coordinates between its origin and insertion (found as ``das3_readosim.m`` finds them:
+  walking the joints from the insertion's body to the origin's, sorted by coordinate);
+  moment arms -dL/dq. An independent check found that file fitted to a 14-coordinate model
+  that is not in the repository (OpenSim on das3.osim differs from it by 10 mm median, and
+  its serratus anterior elements have no constant term, so their tendons sit slack).
+  ``das3_2019`` reads ``build/tmp/musclepoly_2019.txt`` (commit 6a928f3), fitted to das3.osim
+  itself, in the same format; ``das3_osim`` fits the OpenSim import's surrogates to
+  das3.osim's own paths (:func:`osim_path_fits`; das3.osim declares
+  Schutte1993Muscle_Deprecated, while DAS3's dynamics use the template's muscle, so every
+  variant keeps that muscle).
 - Muscles: :class:`~formulations.muscles.das3_muscle.DAS3Muscle` with the parameters
   ``das3_readosim.m`` reads (F_max, L_ceopt, tendon slack, pennation, V_max, Tact =
   1/(activation1 + activation2), Tdeact = 1/activation2, PEEslack = the passive curve's
@@ -73,26 +82,45 @@ SUMMARY = "paper 000's shoulder-arm model DAS3: 11 DOF, 138 muscle elements, 298
 SCENARIOS = {"paper000": EXPERIMENT["duration"], "paper000_short": EXPERIMENT["short_duration"]}
 
 FILES = {"model": "das3.osim", "paths": "build/tmp/musclepoly.txt"}
+#: The problem's path sets (issue 41, item 6): name -> (file in das3/ or None, what it is).
+PATH_SETS = {
+    "2022": ("build/tmp/musclepoly.txt",
+             "musclepoly.txt (DAS3 commit d6f2ff0, 2022), the polynomials paper 000's model runs on: fitted to "
+             "path data of a 14-coordinate model that is not in the DAS3 repository"),
+    "2019": ("build/tmp/musclepoly_2019.txt",
+             "musclepoly_2019.txt (DAS3 commit 6a928f3, 2019), fitted to das3.osim itself"),
+    "osim": (None, "mskbench's own fit to das3.osim's paths (the OpenSim import's fitter: OpenSim's lengths and "
+                   "moment arms, wrapping included, over the coordinate ranges)"),
+}
+#: The das3 problems by name: each its path set (the muscles, skeleton and passive forces the same).
+VARIANTS = {"das3": "2022", "das3_2019": "2019", "das3_osim": "osim"}
 #: The modules this problem is built by (a run's components, beside this one).
 COMPONENTS = ("mskbench.formulations.muscles.das3_muscle", "mskbench.formulations.opensim.skeleton",
               "mskbench.formulations.opensim.model_worker", "mskbench.formulations.skeletons.tree")
 
 
-def data_files(data_dir: str | None = None) -> list[Path]:
+def _files(paths: str) -> list[str]:
+    """The files (in das3/) a path set's problem is read from."""
+    if paths not in PATH_SETS:
+        raise ValueError(f"das3: unknown path set {paths!r}; path sets: {', '.join(PATH_SETS)}")
+    return [FILES["model"]] + ([PATH_SETS[paths][0]] if PATH_SETS[paths][0] else [])
+
+
+def data_files(data_dir: str | None = None, paths: str = "2022") -> list[Path]:
     """The data files the problem is read from (a run's components)."""
-    root = das3_dir(data_dir)
-    return [root / f for f in FILES.values()]
+    root = das3_dir(data_dir, paths)
+    return [root / f for f in _files(paths)]
 
 
-def das3_dir(data_dir: str | None = None) -> Path:
+def das3_dir(data_dir: str | None = None, paths: str = "2022") -> Path:
     """``<data>/das3`` with the files the problem reads; :class:`DataUnavailable` otherwise."""
     data_dir = data_dir or os.environ.get(DATA_ENV)
+    files = _files(paths)
     if not data_dir:
         raise DataUnavailable(f"das3 needs the DAS3 project's files: pass --data DIR (or set {DATA_ENV}) "
-                              f"with das3/das3.osim and das3/build/tmp/musclepoly.txt "
-                              f"(github.com/dasproject/DAS3)")
+                              f"with {' and '.join('das3/' + f for f in files)} (github.com/dasproject/DAS3)")
     root = Path(data_dir) / "das3"
-    missing = [str(root / f) for f in FILES.values() if not (root / f).is_file()]
+    missing = [str(root / f) for f in files if not (root / f).is_file()]
     if missing:
         raise DataUnavailable(f"das3: {', '.join(missing)} missing; --data/{DATA_ENV} must hold the "
                               f"DAS3 project's das3/ folder")
@@ -169,6 +197,15 @@ def _polynomial(exponents, coefficients, dofs) -> PolynomialPath:
                           tuple(float(c) for c in coefficients))
 
 
+def das3_muscle(m: dict) -> DAS3Muscle:
+    """One element's muscle model from the worker's reply (module docstring)."""
+    a1, a2 = m["activation1"], m["activation2"]
+    return DAS3Muscle(name=m["name"], fmax=m["max_isometric_force"], lceopt=m["optimal_fiber_length"],
+                      lslack=m["tendon_slack_length"], pennopt=m["pennation_angle"],
+                      vmax=m["max_contraction_velocity"], tact=1.0 / (a1 + a2), tdeact=1.0 / a2,
+                      peeslack=m["passive_force_length_x"][3])
+
+
 def das3_muscles(reply: dict, polynomials: dict):
     """(muscle models, their path polynomials (exponents, coefficients, dofs))."""
     muscles, paths = [], []
@@ -183,12 +220,7 @@ def das3_muscles(reply: dict, polynomials: dict):
         if e.shape[1] != len(dofs):
             raise ValueError(f"muscle {m['name']!r}: musclepoly.txt has {e.shape[1]} exponents per term but "
                              f"the muscle crosses {len(dofs)} coordinates")
-        a1, a2 = m["activation1"], m["activation2"]
-        muscles.append(DAS3Muscle(
-            name=m["name"], fmax=m["max_isometric_force"], lceopt=m["optimal_fiber_length"],
-            lslack=m["tendon_slack_length"], pennopt=m["pennation_angle"],
-            vmax=m["max_contraction_velocity"], tact=1.0 / (a1 + a2), tdeact=1.0 / a2,
-            peeslack=m["passive_force_length_x"][3]))
+        muscles.append(das3_muscle(m))
         paths.append((e, c, dofs))
     return muscles, paths
 
@@ -250,23 +282,56 @@ def read_das3(data_dir: str | None = None, samples: int = 0, seed: int = 0, post
                               postures=postures, spread=spread)
 
 
-def build(data_dir: str | None = None) -> Problem:
-    """The ``das3`` problem (see module docstring); :class:`DataUnavailable` without the files."""
-    root = das3_dir(data_dir)
+def osim_path_fits(root: Path, tree) -> tuple:
+    """The OpenSim import's path surrogates fitted to das3.osim's own paths over the
+    coordinate ranges (:func:`~formulations.osim_import.paths.fit_opensim_paths`), cached
+    with the import's fits (a second build fits nothing)."""
+    from types import SimpleNamespace
+
+    from ..mjcf_import.fit_cache import load_fits, store_fits  # deferred: only this path set fits
+    from ..osim_import.importer import OsimImportOptions  # deferred: as above
+    from ..osim_import.paths import fit_opensim_paths  # deferred: as above
+    from ..skeletons.coupled import CoupledTree  # deferred: as above
+
+    model = root / FILES["model"]
+    options = OsimImportOptions().fitting
+    key = hashlib.sha256(model.read_bytes() + json.dumps(
+        {"das3_paths": "osim", "joints": list(tree.joint_names), "options": repr(options)}).encode()).hexdigest()
+    fits = load_fits(key)
+    if fits is None:
+        fits = fit_opensim_paths(str(model), SimpleNamespace(tree=CoupledTree(tree)), options)
+        store_fits(key, fits)
+    return fits
+
+
+def build(data_dir: str | None = None, paths: str = "2022") -> Problem:
+    """The das3 problem on path set ``paths`` (:data:`PATH_SETS`; module docstring);
+    :class:`DataUnavailable` without the files."""
+    root = das3_dir(data_dir, paths)
     reply = read_das3(data_dir)
     tree, frames = tree_from_opensim(reply)
-    muscles, paths = das3_muscles(reply, read_muscle_polynomials(root / FILES["paths"]))
-    actuators = tuple(Actuator(muscle=m, path=MusclePath.from_polynomial(_polynomial(*pth)))
-                      for m, pth in zip(muscles, paths))
+    name = next(k for k, v in VARIANTS.items() if v == paths)
+    if PATH_SETS[paths][0] is not None:
+        muscles, polys = das3_muscles(reply, read_muscle_polynomials(root / PATH_SETS[paths][0]))
+        actuators = tuple(Actuator(muscle=m, path=MusclePath.from_polynomial(_polynomial(*pth)))
+                          for m, pth in zip(muscles, polys))
+    else:
+        fits = osim_path_fits(root, tree)
+        names = [m["name"] for m in reply["muscles"]]
+        if [f.muscle for f in fits] != names:
+            raise RuntimeError(f"das3: the path fits name other muscles than das3.osim's ({len(fits)} against "
+                               f"{len(names)}); clear the import cache and build again")
+        actuators = tuple(Actuator(muscle=das3_muscle(m), path=MusclePath.from_polynomial(f.polynomial))
+                          for m, f in zip(reply["muscles"], fits))
     q, qd = ca.SX.sym("q", tree.n_dof), ca.SX.sym("qd", tree.n_dof)
     total, _ = passive_forces(tree, frames, reply, q, qd)
     passive = ca.Function("das3_passive", [q, qd], [total])
     bounds = tuple(tuple(c["range"]) for c in reply["coordinates"])
     problem = Problem(
-        name="das3",
+        name=name,
         description=("DAS3 shoulder and arm (paper 000's model; dasproject/DAS3): 11 rotations on "
                      "the thorax, 138 muscle elements on polynomial paths, conoid ligament and "
-                     "scapulothoracic contact"),
+                     f"scapulothoracic contact; paths: {PATH_SETS[paths][1]}"),
         skeleton=tree, actuators=actuators,
         passive_torque=lambda qq, qqd: as_list(passive(qq, qqd)),  # one call, not one per entry
         coordinate_bounds=bounds)
@@ -275,6 +340,16 @@ def build(data_dir: str | None = None) -> Problem:
         "paper000": lambda p: experiment(p, defaults, EXPERIMENT["duration"]),
         "paper000_short": lambda p: experiment(p, defaults, EXPERIMENT["short_duration"]),
     })
+
+
+def build_2019(data_dir: str | None = None) -> Problem:
+    """``das3_2019``: das3 on musclepoly_2019.txt."""
+    return build(data_dir, "2019")
+
+
+def build_osim(data_dir: str | None = None) -> Problem:
+    """``das3_osim``: das3 on the OpenSim import's fit to das3.osim's paths."""
+    return build(data_dir, "osim")
 
 
 @lru_cache(maxsize=4)
@@ -305,10 +380,26 @@ def _rest(problem: Problem, guess: tuple) -> tuple:
     return tuple(out["x"]), out["method"]
 
 
+def beyond_ranges(problem: Problem, x) -> dict:
+    """{coordinate: how far state ``x`` lies beyond its range, deg} for the coordinates
+    outside their OpenSim ranges."""
+    out = {}
+    for c, (lo, hi), v in zip(problem.coordinate_names, problem.coordinate_bounds, x[:problem.n_dof]):
+        if v < lo or v > hi:
+            out[c] = math.degrees(lo - v if v < lo else v - hi)
+    return out
+
+
 def experiment(problem: Problem, defaults, duration: float) -> Scenario:
-    """Paper 000's test from the passive equilibrium (see module docstring)."""
+    """Paper 000's test from the passive equilibrium (see module docstring). The equilibrium
+    lies outside some coordinates' ranges (SC_z, SC_x, AC_y, AC_z on the 2022 paths, by up
+    to 3.6 deg), held there by the joints' limit moments (K2 beyond a limit) against gravity,
+    the muscles' passive forces and the contact: a start inside the ranges would not be at
+    rest, and paper 000 starts from rest, so the test starts there; the scenario's
+    description names them, and the path polynomials extrapolate that far."""
     guess = problem.initial_state(defaults, activation=0.0)
     x_eq, method = _rest(problem, tuple(float(v) for v in guess))
+    outside = beyond_ranges(problem, x_eq)
     n = problem.n_muscles
     e = EXPERIMENT
     times = (0.0, e["ramp_end"], e["hold_end"], e["hold_end"] + 1e-3, e["duration"])
@@ -317,7 +408,10 @@ def experiment(problem: Problem, defaults, duration: float) -> Scenario:
     return Scenario(name="paper000" if duration == e["duration"] else "paper000_short",
                     description=(f"paper 000: all {n} elements ramp to full excitation by 0.2 s, "
                                  f"hold to 2.0 s, off; {duration:g} s from the passive equilibrium "
-                                 f"({method})"),
+                                 f"({method})"
+                                 + (f"; at rest outside the coordinate ranges, held by the joint-limit "
+                                    f"moments: " + ", ".join(f"{c} by {v:.2f} deg" for c, v in outside.items())
+                                    if outside else "")),
                     duration=duration, initial_state=x_eq, excitation=schedule)
 
 
