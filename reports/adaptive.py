@@ -1,6 +1,8 @@
 """Report section: one work-precision diagram per problem with the fixed-step methods (a
-point per step) and the adaptive solvers (rows of kind ``study:adaptive``, a point per
-tolerance) on the same axes, and the cheapest method for 1 deg and 0.1 deg RMS."""
+point per step), the adaptive solvers (rows of kind ``study:adaptive``, a point per
+tolerance) and, on an OpenSim model, OpenSim's own integrators (rows of kind
+``study:opensim_native``, a point per accuracy) on the same axes, and the cheapest method for
+1 deg and 0.1 deg RMS."""
 
 from __future__ import annotations
 
@@ -58,15 +60,35 @@ def _adaptive_points(ad: pd.DataFrame, problem: str) -> pd.DataFrame:
     return pd.DataFrame(out)
 
 
+def _opensim_points(nat: pd.DataFrame, problem: str) -> pd.DataFrame:
+    """OpenSim's integrators on ``problem`` (rows of ``study:opensim_native``, a point per
+    accuracy): their error is the integration error of OpenSim's own model against its tight
+    run, as the native MuJoCo variant's is; rotations only (the diagram's axis)."""
+    out = []
+    sub = nat[(nat["problem"] == problem) & nat["method"].str.startswith("opensim_")
+              & (nat["method"] != "opensim_manager")] if len(nat) else nat
+    for r in sub.itertuples(index=False):
+        d = r._asdict()
+        rms, cpu, steps, mean = (d.get(k) for k in ("rms_error_deg", "cpu_s", "n_steps", "mean_step_s"))
+        if d["status"] != "ok" or rms is None or not np.isfinite(rms) or rms <= 0 or not (steps and mean and cpu):
+            continue
+        out.append({"method": d["method"], "form": "opensim", "rms": rms, "evals": np.nan,
+                    "cost": cpu / (steps * mean), "setting": f"accuracy = {d['params'].get('accuracy'):g}",
+                    "adaptive": True, "opensim": True})
+    return pd.DataFrame(out)
+
+
 def _figure(points: pd.DataFrame, problem: str, ctx) -> str:
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
     fig.subplots_adjust(left=0.08, right=0.8, bottom=0.13, top=0.9, wspace=0.25)
     for (method, form, adaptive), g in points.groupby(["method", "form", "adaptive"], sort=False):
         g = g.sort_values("rms")
-        style = dict(ctx.legend.series(method, form if not adaptive else "explicit"))
+        opensim = form == "opensim"
+        style = dict(ctx.legend.series(method, form if not adaptive or opensim else "explicit"))
         if adaptive:
-            style.update(marker="*", markersize=8, linestyle=":")
-        label = f"{method} ({'adaptive' if adaptive else form})"
+            style.update(marker="D" if opensim else "*", markersize=6 if opensim else 8, linestyle=":")
+        label = (f"{method} (OpenSim's model, its integration error)" if opensim
+                 else f"{method} ({'adaptive' if adaptive else form})")
         axes[0].loglog(g["rms"], g["cost"], label=label, **style)
         if g["evals"].notna().any():
             axes[1].loglog(g["rms"], g["evals"], label=label, **style)
@@ -77,7 +99,9 @@ def _figure(points: pd.DataFrame, problem: str, ctx) -> str:
         ax.grid(True, which="both", alpha=0.3)
     axes[0].set_title(f"{problem}: work-precision, CPU")
     axes[1].set_title(f"{problem}: work-precision, evaluations")
-    axes[1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
+    # the evaluations' axes hold no series when nothing counts evaluations (OpenSim's integrators alone)
+    (axes[1] if axes[1].get_legend_handles_labels()[0] else axes[0]).legend(
+        fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0) if axes[1].get_legend_handles_labels()[0] else None)
     return ctx.png(fig)
 
 
@@ -92,7 +116,7 @@ def _cheapest_table(points: pd.DataFrame) -> str:
                 cells += ["<td class='l'>— (none reaches it)</td>", "<td>—</td>"]
                 continue
             best = c.loc[c[col].idxmin()]
-            kind = "adaptive" if best["adaptive"] else best["form"]
+            kind = "OpenSim" if best["form"] == "opensim" else ("adaptive" if best["adaptive"] else best["form"])
             cells += [f"<td class='l'>{_e(best['method'])} ({_e(kind)}, {_e(best['setting'])})</td>",
                       f"<td>{_num(best[col], '{:.3g}')}</td>"]
         rows.append(cells)
@@ -119,8 +143,9 @@ def _adaptive_table(ad: pd.DataFrame) -> str:
 def work_precision_section(ctx) -> str:
     """Fixed-step and adaptive methods on one work-precision diagram per problem; empty
     without adaptive rows."""
-    ad, sims = ctx.of_kind("study:adaptive"), ctx.sims
-    if ad.empty:
+    ad, sims, nat = ctx.of_kind("study:adaptive"), ctx.sims, ctx.of_kind("study:opensim_native")
+    integrators = nat[nat["method"].str.startswith("opensim_") & (nat["method"] != "opensim_manager")] if len(nat) else nat
+    if ad.empty and integrators.empty:
         return ""
     parts = ["<p>Every fixed-step method at every stable step (a point per step) and every adaptive solver "
              "over its tolerance sweep (stars, a point per tolerance; atol = rtol) against the same certified "
@@ -128,13 +153,19 @@ def work_precision_section(ctx) -> str:
              "step loop; adaptive: one solve's process time, the scipy solvers stepping in Python). Right: "
              "model evaluations (right-hand sides or residuals, plus Jacobians) per simulated second, which "
              "do not depend "
-             "on how fast an implementation is (MuJoCo's integrators have no such count). Dashed lines: 1 and 0.1 deg.</p>"]
-    for problem in dict.fromkeys(ad["problem"]):
+             "on how fast an implementation is (MuJoCo's integrators have no such count). Dashed lines: 1 and 0.1 deg. "
+             "On an OpenSim model, OpenSim's own integrators (diamonds, a point per accuracy, at their own "
+             "steps) join them: their error is the integration error of OpenSim's model against its own tight "
+             "run, as the native MuJoCo variant's is, and they count no evaluations.</p>"]
+    problems = dict.fromkeys([*(ad["problem"] if len(ad) else []), *(integrators["problem"] if len(integrators) else [])])
+    for problem in problems:
         fixed = _fixed_points(sims, problem) if len(sims) else pd.DataFrame()
-        points = pd.concat([fixed, _adaptive_points(ad, problem)], ignore_index=True)
+        adaptive = _adaptive_points(ad, problem) if len(ad) else pd.DataFrame()
+        points = pd.concat([fixed, adaptive, _opensim_points(integrators, problem)], ignore_index=True)
         parts.append(f"<h3>{_e(problem)}</h3>")
         if len(points):
             parts.append(f"<img alt='work-precision {_e(problem)}' src='{_figure(points, problem, ctx)}'>")
             parts.append(_cheapest_table(points))
-        parts.append(_adaptive_table(ad[ad["problem"] == problem]))
+        if len(ad) and (ad["problem"] == problem).any():
+            parts.append(_adaptive_table(ad[ad["problem"] == problem]))
     return "".join(parts)

@@ -161,3 +161,32 @@ def test_the_mujoco_form_of_an_import_without_couplings(tmp_path):
     held = import_osim(path, OsimImportOptions(hold=("slide",)), workers=1)
     with pytest.raises(FormUnavailable, match=r"coupled or held \(slide\).*soft joint equalities"):
         build_form(held, "mujoco", "matched")
+
+
+def test_opensims_integrators_join_the_work_precision_diagram(tmp_path):
+    """OpenSim's integrators on the written pendulum (the native study with the model under a
+    --data folder of its own): a point per accuracy on the report's work-precision section,
+    with no adaptive study in the run, named in its cheapest-method table as OpenSim's."""
+    from mskbench.bench.results.store import ResultsStore
+    from mskbench.bench.studies import OpenSimNativeStudy
+    from mskbench.reports import render_report
+
+    _write(tmp_path / "pend.osim")
+    st = OpenSimNativeStudy(models=(("pend", "pend.osim"),), scenario="ramp_short",
+                            integrators=("RungeKuttaMerson", "RungeKutta3"), accuracies=(1e-2, 1e-4))
+    batches = list(st.run(data_dir=str(tmp_path), cache_dir=str(tmp_path / "refs"), log=lambda m: None))
+    rows = [r for b, _ in batches for r in b]
+    errs = {(r.method, r.params["accuracy"]): r.value for r in rows if r.metric == "rms_error_deg"
+            and r.method != "opensim_manager"}
+    print(errs)
+    assert len(errs) == 4 and all(v is not None and v > 0 for v in errs.values())
+    assert errs[("opensim_RungeKuttaMerson", 1e-4)] < errs[("opensim_RungeKuttaMerson", 1e-2)]
+    with ResultsStore(tmp_path / "r.sqlite") as s:
+        run = s.begin_run("adhoc", git_commit=None, machine={}, versions={})
+        for b, _ in batches:
+            for r in b:
+                r.kind = "study:opensim_native"
+            s.add_case(run, b)
+        html = render_report(s, run)
+    assert "id='work-precision-adaptive'" in html and "alt='work-precision pend'" in html
+    assert "opensim_RungeKutta" in html and "(OpenSim, accuracy = " in html
