@@ -190,3 +190,20 @@ def test_opensims_integrators_join_the_work_precision_diagram(tmp_path):
         html = render_report(s, run)
     assert "id='work-precision-adaptive'" in html and "alt='work-precision pend'" in html
     assert "opensim_RungeKutta" in html and "(OpenSim, accuracy = " in html
+
+
+def test_import_holds_coordinates_asked_for(tmp_path):
+    """``mskbench import FILE.osim --hold C``: the coordinate held (registered with the option,
+    so a later use builds the same problem); --hold on an MJCF file is refused in one line."""
+    path = _write(tmp_path / "hold.osim")
+
+    def run(*args):
+        return subprocess.run([sys.executable, "-m", "mskbench.bench.cli", *args], capture_output=True, text=True,
+                              cwd=tmp_path)
+    out = run("import", str(path), "--hold", "slide")
+    assert out.returncode == 0, out.stderr
+    assert "slide held at 0" in out.stdout and "1 coordinates" in out.stdout + out.stderr
+    mjcf = tmp_path / "m.xml"
+    mjcf.write_text("<mujoco><worldbody><body><joint type='hinge'/><geom size='0.1'/></body></worldbody></mujoco>")
+    bad = run("import", str(mjcf), "--hold", "x")
+    assert bad.returncode == 2 and "--hold applies to OpenSim models" in bad.stderr and "Traceback" not in bad.stderr

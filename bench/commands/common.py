@@ -185,15 +185,18 @@ def is_osim(path: str) -> bool:
 
 
 def import_model(path: str, name: str | None, tendon: str | None, weld: bool, log=log,
-                 muscle: str | None = None):
+                 muscle: str | None = None, hold: tuple = ()):
     """Import ``path`` (MJCF, or an OpenSim .osim) as a registered problem; bad files and
     options are a UsageError."""
     if is_osim(path):
         if muscle is not None or tendon is not None:
             raise UsageError(f"--muscle and --tendon apply to MJCF models; an OpenSim model's muscles are imported "
                              f"as {path} declares them")
-        options = OsimImportOptions(weld_floating_base=weld)
+        options = OsimImportOptions(weld_floating_base=weld, hold=tuple(hold))
     else:
+        if hold:
+            raise UsageError("--hold applies to OpenSim models; an MJCF model's joints are held by their own "
+                             "equality constraints or locked in the file")
         options = import_options(muscle, tendon, weld)
     check_cache()
     try:

@@ -26,6 +26,9 @@ def add_arguments(im) -> None:
                          "translation; in an OpenSim model a joint to ground with two or more translations) "
                          "instead of welding it where the file puts it; the model must then be held up by "
                          "something (its forms run without contact)")
+    im.add_argument("--hold", nargs="+", default=(), metavar="COORDINATE",
+                    help="OpenSim only: coordinates held at their default values (a trunk that nothing holds "
+                         "up once the pelvis is welded, toes that flop)")
 
 
 #: The steps of the native run in which the import measures how far couplings give way, s:
@@ -34,7 +37,8 @@ GIVE_STEPS = (1e-3, 2.5e-4, 5e-5)
 
 
 def run(args) -> int:
-    problem = import_model(args.path, args.name, args.tendon, not args.no_weld, muscle=args.muscle)
+    problem = import_model(args.path, args.name, args.tendon, not args.no_weld, muscle=args.muscle,
+                           hold=tuple(args.hold))
     fits = problem.path_fits
     ma = np.array([f.rms_moment_arm_mm for f in fits])
     ln = np.array([f.rms_length_mm for f in fits])

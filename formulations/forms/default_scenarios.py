@@ -122,9 +122,14 @@ def passive_equilibrium(problem, implicit):
         row = (f"{problem.coordinate_names[k]}'s velocity (not at rest)" if k < n else
                f"the equation of motion of {problem.coordinate_names[k - n]}" if k < 2 * n else
                f"the equation of {names[k]}")
-        fix = ("; with compliant tendons, import with rigid ones (--tendon rigid) or with MuJoCo's own "
-               "muscles (--muscle mujoco)" if any(len(a.muscle.state_names) > 1 for a in problem.actuators)
-               else "")
+        beyond = [problem.coordinate_names[i] for i, _ in limits]
+        if getattr(problem, "opensim_coordinates", ()):   # an OpenSim import: its muscles are the file's
+            fix = (f"; nothing holds {', '.join(beyond)} up under gravity: hold them (`mskbench import "
+                   f"{getattr(problem, 'source', 'MODEL.osim')} --hold {' '.join(beyond)}`)" if beyond else "")
+        else:
+            fix = ("; with compliant tendons, import with rigid ones (--tendon rigid) or with MuJoCo's own "
+                   "muscles (--muscle mujoco)" if any(len(a.muscle.state_names) > 1 for a in problem.actuators)
+                   else "")
         raise ScenarioError(
             f"{problem.name}: no passive equilibrium: the largest residual, {r[k]:.3g}, is in {row} "
             f"after {info['method']}" + (f"; where it stopped, {'; '.join(t for _, t in limits)}"
