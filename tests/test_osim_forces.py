@@ -207,3 +207,24 @@ def test_import_holds_coordinates_asked_for(tmp_path):
     mjcf.write_text("<mujoco><worldbody><body><joint type='hinge'/><geom size='0.1'/></body></worldbody></mujoco>")
     bad = run("import", str(mjcf), "--hold", "x")
     assert bad.returncode == 2 and "--hold applies to OpenSim models" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_a_held_joint_that_no_force_reaches_builds():
+    """A held slide carrying a massless tip: its inverse dynamics is a structural zero, which
+    the couplings' chain rule took as a sparsity mismatch (gait2392 with its lumbar
+    coordinates held failed to build so); now the derivatives build and equal finite
+    differences of the inverse dynamics."""
+    from mskbench.formulations.skeletons.coupled import CoupledTree, Coupling
+    from mskbench.formulations.skeletons.tree import Body, Joint, RigidBodyTree
+
+    arm = Body(name="arm", parent=-1, pos=(0, 0, 0), quat=(1, 0, 0, 0), mass=2.0, ipos=(0, -0.3, 0),
+               iquat=(1, 0, 0, 0), inertia=(0.02, 0.005, 0.02), joints=(Joint(name="swing", kind="hinge", axis=(0, 0, 1)),))
+    tip = Body(name="tip", parent=0, pos=(0, -0.6, 0), quat=(1, 0, 0, 0), mass=0.0, ipos=(0, 0, 0), iquat=(1, 0, 0, 0),
+               inertia=(0.0, 0.0, 0.0), joints=(Joint(name="slide", kind="slide", axis=(1, 0, 0)),))
+    ct = CoupledTree(RigidBodyTree((arm, tip), gravity=(0, -9.81, 0)), (Coupling("slide", None, (0.0,)),))
+    q, qd, qdd = ca.SX.sym("q", 1), ca.SX.sym("qd", 1), ca.SX.sym("qdd", 1)
+    tau, dq, _, _ = ct.inverse_dynamics_derivatives(q, qd, qdd)
+    f = ca.Function("f", [q, qd, qdd], [tau, dq])
+    x, h = 0.4, 1e-6
+    fd = (float(f(x + h, 0.3, 0.2)[0]) - float(f(x - h, 0.3, 0.2)[0])) / (2 * h)
+    assert abs(float(f(x, 0.3, 0.2)[1]) - fd) < 1e-6

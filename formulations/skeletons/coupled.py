@@ -192,7 +192,9 @@ class CoupledTree:
         phi, J, v, a = self._full(q, qd, qdd)
         tau, Dq, Dv, M = (tree or self.tree.inverse_dynamics_derivatives)(phi, v, a)
         t = ca.SX.sym("tau", tau.shape[0])
-        dJt = ca.substitute(ca.jacobian(J.T @ t, q), t, tau)
+        # tau dense: a joint that no force reaches (held, its subtree carrying no mass) is a
+        # structural zero of the tree's inverse dynamics, and substitute needs t's pattern
+        dJt = ca.substitute(ca.jacobian(J.T @ t, q), t, ca.densify(tau))
         dq = J.T @ (Dq @ J + Dv @ ca.jacobian(v, q) + M @ ca.jacobian(a, q)) + dJt
         dqd = J.T @ (Dv @ J + M @ ca.jacobian(a, qd))
         return J.T @ tau, dq, dqd, J.T @ M @ J
