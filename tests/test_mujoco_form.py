@@ -114,3 +114,32 @@ def test_matched_form_mirrors_the_explicit_form_it_is_given():
     assert not np.allclose(tau, np.asarray(registered).ravel())
     with pytest.raises(ValueError, match="explicit= must be the explicit form of problem 'single_mtu'"):
         build_mujoco(mine, "matched", explicit=cached_form("kick", "explicit"))
+
+
+def test_a_form_collected_with_its_callbacks_installed_leaves_mujoco_safe():
+    """MuJoCo's callbacks are global: a form whose compiled callbacks are installed and which
+    is then collected left MuJoCo calling into freed memory at the next model's steps (a
+    segmentation fault of the whole process: an xdist worker crashed on it). The form now
+    clears them as it goes. Run in a subprocess, since the failure kills the process."""
+    import subprocess
+    import sys
+
+    code = """
+import gc
+import mujoco
+from mskbench.formulations.catalog import build_form, get_problem
+from mskbench.bench.methods.simulate import simulate
+p = get_problem("kick")
+form = build_form(p, "mujoco", "matched")
+assert simulate(form, "mujoco_rk4", p.scenario(), 1e-3, backend="compiled").status == "ok"
+del form
+gc.collect()
+m = mujoco.MjModel.from_xml_string("<mujoco><worldbody><body><joint type='hinge'/><geom size='0.1' mass='1'/>"
+                                   "</body></worldbody></mujoco>")
+d = mujoco.MjData(m)
+for _ in range(10):
+    mujoco.mj_step(m, d)
+print("stepped")
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0 and "stepped" in out.stdout, (out.returncode, out.stderr[-2000:])

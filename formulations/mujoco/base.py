@@ -33,10 +33,29 @@ import numpy as np
 VARIANTS = ("matched", "native")
 
 
+#: The form whose callbacks MuJoCo holds now (its id; None: none). MuJoCo's callbacks are
+#: global: a form that goes while they are set would leave MuJoCo calling into freed memory
+#: at its next model compilation or step (a segmentation fault), so a form clears them when
+#: it is collected while it holds them (:meth:`MuJoCoModelForm.__del__`).
+_HOLDER = {"id": None}
+
+
 class MuJoCoModelForm:
     """Base of the MuJoCo forms (see the module docstring for the contract)."""
 
     kind = "mujoco"
+
+    def _hold_callbacks(self) -> None:
+        """Record that this form's callbacks are the ones installed (each ``install`` calls it)."""
+        _HOLDER["id"] = id(self)
+
+    def __del__(self):
+        if _HOLDER["id"] == id(self):
+            _HOLDER["id"] = None
+            try:
+                MuJoCoModelForm.uninstall()
+            except Exception:  # noqa: BLE001 - at interpreter exit mujoco may be gone already
+                pass
 
     def state(self, template=None) -> np.ndarray:
         raise NotImplementedError
@@ -67,6 +86,7 @@ class MuJoCoModelForm:
     @staticmethod
     def uninstall() -> None:
         """Clear every callback a MuJoCo form may set (they are global to the process)."""
+        _HOLDER["id"] = None
         mujoco.set_mjcb_act_dyn(None)
         mujoco.set_mjcb_act_bias(None)
         mujoco.set_mjcb_passive(None)

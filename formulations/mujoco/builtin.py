@@ -217,6 +217,7 @@ class MuJoCoForm(MuJoCoModelForm):
             mujoco.set_mjcb_act_dyn(self._act_dyn if self.variant == "matched" else None)
             mujoco.set_mjcb_passive(self._passive)
         self._installed = backend
+        self._hold_callbacks()
 
 
 def _site(segment, along, across):

@@ -294,6 +294,7 @@ class MJCFMuJoCoForm(MuJoCoModelForm):
                 mujoco.set_mjcb_act_bias(self._act_bias)
                 mujoco.set_mjcb_passive(self._passive)
         self._installed = backend
+        self._hold_callbacks()
 
 
 def build_mjcf_mujoco(problem, variant: str = "matched") -> MJCFMuJoCoForm:
