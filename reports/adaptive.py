@@ -100,8 +100,10 @@ def _figure(points: pd.DataFrame, problem: str, ctx) -> str:
     axes[0].set_title(f"{problem}: work-precision, CPU")
     axes[1].set_title(f"{problem}: work-precision, evaluations")
     # the evaluations' axes hold no series when nothing counts evaluations (OpenSim's integrators alone)
-    (axes[1] if axes[1].get_legend_handles_labels()[0] else axes[0]).legend(
-        fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0) if axes[1].get_legend_handles_labels()[0] else None)
+    if axes[1].get_legend_handles_labels()[0]:
+        axes[1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
+    else:
+        axes[0].legend(fontsize=7, loc="upper left")
     return ctx.png(fig)
 
 

@@ -193,3 +193,18 @@ def random_state(problem, rng, *, velocity_scale=2.0, stretch=0.004):
 @pytest.fixture
 def rng():
     return np.random.default_rng(20261212)
+
+
+def study_report(batches, kind: str, path) -> str:
+    """The report of a store at ``path`` holding one run of a study's ``batches`` (its
+    ``run`` output), each row of store kind ``kind``."""
+    from mskbench.bench.results.store import ResultsStore
+    from mskbench.reports import render_report
+
+    with ResultsStore(path) as s:
+        run = s.begin_run("adhoc", git_commit=None, machine={}, versions={})
+        for b, _ in batches:
+            for r in b:
+                r.kind = kind
+            s.add_case(run, b)
+        return render_report(s, run)

@@ -13,6 +13,7 @@ import sys
 import casadi as ca
 import numpy as np
 import pytest
+from conftest import study_report
 
 pytestmark = pytest.mark.skipif(importlib.util.find_spec("opensim") is None, reason="opensim not installed")
 
@@ -73,7 +74,7 @@ def test_limit_forces_and_springs_equal_opensims_at_random_states(tmp_path):
     assert set(p.forces) == {"swing_LimitForce", "slide_LimitForce", "swing_spring", "slide_spring"}
     assert p.not_built == ()
     reply = read_opensim_model(path, samples=40, seed=2, spread=0.8)
-    owner = {f["name"]: (f["coordinate"] or "").strip("()") for f in reply["forces"]}
+    owner = {f["name"]: f["coordinate"] for f in reply["forces"]}
     names = list(p.skeleton.joint_names)
     order = [c["name"] for c in reply["coordinates"]]
     passive = _passive(p)
@@ -122,7 +123,10 @@ def test_the_mujoco_form_of_an_import_without_couplings(tmp_path):
     from mskbench.formulations.catalog import FormUnavailable, build_form
     from mskbench.formulations.forms.builders import build_explicit, build_implicit
     from mskbench.formulations.forms.default_scenarios import with_default_scenarios
-    from mskbench.formulations.osim_import.importer import OsimImportOptions, import_osim
+    from mskbench.formulations.osim_import.importer import (
+        OsimImportOptions,
+        import_osim,
+    )
     from mskbench.reference import certified_reference
 
     path = _write(tmp_path / "mj.osim")
@@ -152,9 +156,7 @@ def test_with_the_forces_our_forms_meet_opensims_own_simulation_and_its_integrat
     upper limit force in our forms 0.39 deg). OpenSim's integrators: a point per accuracy on
     the report's work-precision section, with no adaptive study in the run, named in its
     cheapest-method table as OpenSim's."""
-    from mskbench.bench.results.store import ResultsStore
     from mskbench.bench.studies import OpenSimNativeStudy
-    from mskbench.reports import render_report
 
     _write(tmp_path / "pend.osim")
     st = OpenSimNativeStudy(models=(("pend", "pend.osim"),), scenario="ramp_short",
@@ -170,13 +172,7 @@ def test_with_the_forces_our_forms_meet_opensims_own_simulation_and_its_integrat
     print(errs)
     assert len(errs) == 4 and all(v is not None and v > 0 for v in errs.values())
     assert errs[("opensim_RungeKuttaMerson", 1e-4)] < errs[("opensim_RungeKuttaMerson", 1e-2)]
-    with ResultsStore(tmp_path / "r.sqlite") as s:
-        run = s.begin_run("adhoc", git_commit=None, machine={}, versions={})
-        for b, _ in batches:
-            for r in b:
-                r.kind = "study:opensim_native"
-            s.add_case(run, b)
-        html = render_report(s, run)
+    html = study_report(batches, "study:opensim_native", tmp_path / "r.sqlite")
     assert "id='work-precision-adaptive'" in html and "alt='work-precision pend'" in html
     assert "opensim_RungeKutta" in html and "(OpenSim, accuracy = " in html
 

@@ -12,7 +12,7 @@ import sys
 import casadi as ca
 import numpy as np
 import pytest
-from conftest import DATA, needs_data
+from conftest import DATA, needs_data, study_report
 
 pytestmark = pytest.mark.skipif(importlib.util.find_spec("opensim") is None, reason="opensim not installed")
 needs_models = needs_data("opensim-models")
@@ -205,9 +205,7 @@ def test_opensim_native_study_measures_the_model_form_error_and_opensims_integra
     surrogate is the model-form error's source), every integrator asked for a row with its
     error and time, a model without its file skipped with the reason; the report's section
     shows them."""
-    from mskbench.bench.results.store import ResultsStore
     from mskbench.bench.studies import OpenSimNativeStudy
-    from mskbench.reports import render_report
 
     st = OpenSimNativeStudy(models=(("Tug_of_War_Millard", "opensim-models/tug_of_war/Tug_of_War_Millard.osim"),
                                     ("nowhere", "opensim-models/none.osim")),
@@ -227,11 +225,5 @@ def test_opensim_native_study_measures_the_model_form_error_and_opensims_integra
         assert rows[(f"{form}/{integ}/acc=0.001", "n_steps")].value > 10
     skipped = rows[("nowhere/ramp_short/opensim_native", "rms_model_form_error_deg")]
     assert skipped.status == "skipped" and "opensim-models/none.osim" in skipped.message
-    with ResultsStore(tmp_path / "r.sqlite") as s:
-        run = s.begin_run("adhoc", git_commit=None, machine={}, versions={})
-        for b, _ in batches:
-            for r in b:
-                r.kind = "study:opensim_native"
-            s.add_case(run, b)
-        html = render_report(s, run)
+    html = study_report(batches, "study:opensim_native", tmp_path / "r.sqlite")
     assert "id='opensim-native'" in html and "SemiExplicitEuler2" in html and "model-form error" in html

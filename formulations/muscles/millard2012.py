@@ -96,7 +96,7 @@ class MillardCurves:
 
 
 @dataclass(frozen=True)
-class MillardMuscle:
+class MillardMuscle(P.EquilibriumMuscle):
     """One ``Millard2012EquilibriumMuscle`` (a :class:`~formulations.muscles.base.MuscleModel`),
     its fields OpenSim's properties of the same names (module docstring).
 
@@ -228,16 +228,6 @@ class MillardMuscle:
         """cos(phi) at fibre length ``lM`` (m, clamped at l_min by the caller)."""
         return P.cos_pennation(lM, self.height, self.maximum_pennation_angle, self.pennated)
 
-    # -- activation -------------------------------------------------------------------
-    def clamped_activation(self, a):
-        return P.clamped_activation(a, self.minimum_activation)
-
-    def activation_derivative(self, excitation, activation):
-        return P.activation_derivative(excitation, activation, activation_time_constant=self.activation_time_constant,
-                                       deactivation_time_constant=self.deactivation_time_constant,
-                                       minimum_activation=self.minimum_activation, min_control=self.min_control,
-                                       max_control=self.max_control)
-
     # -- the velocity solve -------------------------------------------------------------
     def solve_velocity(self, drive, target):
         """Normalised fibre velocity v with P f_V(v) + beta v = g (P = ``drive`` > 0,
@@ -353,22 +343,3 @@ class MillardMuscle:
         lm, cos_phi, ft, P, _ = self._compliant(a, lM, L)
         ln = lm / self.optimal_fiber_length
         return ca.Function("equilibrium", [a, lM, L], [ft - cos_phi * (P + self.curves.fpe(ln))])
-
-    def equilibrium_states(self, activation: float, length: float) -> list[float]:
-        """States at zero fibre velocity: tendon and fibre forces in balance."""
-        if not 0.0 <= activation <= 1.0:
-            raise ValueError(f"activation must be in [0, 1], got {activation!r}")
-        if self.ignore_tendon_compliance:
-            return [activation]
-        from scipy.optimize import brentq  # deferred: scipy only for initial states
-
-        f = lambda x: float(self._equilibrium_function(activation, x, length))
-        lo = self.min_fiber_length / self.optimal_fiber_length
-        hi = max(length / self.optimal_fiber_length, 2 * lo)
-        if f(lo) < 0:
-            return [activation, lo]   # the tendon slack even with the shortest fibre: clamped
-        if f(hi) > 0:
-            raise ValueError(f"MillardMuscle({self.name!r}): no fibre-tendon equilibrium at path length {length!r} m "
-                             f"(tendon slack {self.tendon_slack_length} m, optimal fibre "
-                             f"{self.optimal_fiber_length} m); check the path length and parameters")
-        return [activation, brentq(f, lo, hi, xtol=1e-14, rtol=1e-14)]

@@ -44,8 +44,9 @@ import casadi as ca
 from ..support.validation import check_finite_fields
 
 
-def _quintic_sigmoid(x):
-    """MuJoCo's ``mju_sigmoid``: 0 for x <= 0, 1 for x >= 1, 6x^5 - 15x^4 + 10x^3 between."""
+def quintic_sigmoid(x):
+    """MuJoCo's ``mju_sigmoid``: 0 for x <= 0, 1 for x >= 1, 6x^5 - 15x^4 + 10x^3 between (the
+    polynomial of Simbody's ``Function::Step`` too)."""
     inner = x * x * x * (x * (6 * x - 15) + 10)
     return ca.if_else(x <= 0, 0, ca.if_else(x >= 1, 1, inner))
 
@@ -170,7 +171,7 @@ class MuJoCoMuscle:
         tau_deact = self.tau_deactivation / (0.5 + 1.5 * a_c)
         d = u - activation
         if self.tausmooth > 0:
-            tau = tau_deact + (tau_act - tau_deact) * _quintic_sigmoid(d / self.tausmooth + 0.5)
+            tau = tau_deact + (tau_act - tau_deact) * quintic_sigmoid(d / self.tausmooth + 0.5)
         else:
             tau = ca.if_else(d > 0, tau_act, tau_deact)
         return d / tau

@@ -41,7 +41,7 @@ from . import opensim_parts as P
 
 
 @dataclass(frozen=True)
-class ThelenMuscle:
+class ThelenMuscle(P.EquilibriumMuscle):
     """One ``Thelen2003Muscle`` (a :class:`~formulations.muscles.base.MuscleModel`), its fields
     OpenSim's properties in snake case (``FmaxTendonStrain`` is ``fmax_tendon_strain``).
 
@@ -156,15 +156,6 @@ class ThelenMuscle:
         return P.pennation_min_fiber_length(self.optimal_fiber_length, self.pennation_angle_at_optimal,
                                             self.maximum_pennation_angle)
 
-    def clamped_activation(self, a):
-        return P.clamped_activation(a, self.minimum_activation)
-
-    def activation_derivative(self, excitation, activation):
-        return P.activation_derivative(excitation, activation, activation_time_constant=self.activation_time_constant,
-                                       deactivation_time_constant=self.deactivation_time_constant,
-                                       minimum_activation=self.minimum_activation, min_control=self.min_control,
-                                       max_control=self.max_control)
-
     # -- the muscle's state ---------------------------------------------------------------
     @property
     def state_names(self) -> tuple[str, ...]:
@@ -211,20 +202,3 @@ class ThelenMuscle:
         a, lM, L = ca.SX.sym("a"), ca.SX.sym("lM"), ca.SX.sym("L")
         ac, _, cos_phi, ft, fal, fpe = self._lengths(a, lM, L)
         return ca.Function("equilibrium", [a, lM, L], [ft - cos_phi * (ac * fal + fpe)])
-
-    def equilibrium_states(self, activation: float, length: float) -> list[float]:
-        """States at zero fibre velocity: tendon and fibre forces in balance."""
-        if not 0.0 <= activation <= 1.0:
-            raise ValueError(f"activation must be in [0, 1], got {activation!r}")
-        from scipy.optimize import brentq  # deferred: scipy only for initial states
-
-        f = lambda x: float(self._equilibrium_function(activation, x, length))
-        lo = self.min_fiber_length / self.optimal_fiber_length
-        hi = max(length / self.optimal_fiber_length, 2 * lo)
-        if f(lo) < 0:
-            return [activation, lo]   # the tendon slack even with the shortest fibre: clamped
-        if f(hi) > 0:
-            raise ValueError(f"ThelenMuscle({self.name!r}): no fibre-tendon equilibrium at path length {length!r} m "
-                             f"(tendon slack {self.tendon_slack_length} m, optimal fibre "
-                             f"{self.optimal_fiber_length} m); check the path length and parameters")
-        return [activation, brentq(f, lo, hi, xtol=1e-14, rtol=1e-14)]

@@ -135,7 +135,8 @@ def _structure(model, osim):
     # the other forces with their numeric properties and the coordinate they act on (if any)
     forces = [{"name": f.getName(), "class": f.getConcreteClassName(), "applies": bool(f.get_appliesForce()),
                "properties": _property_values(f, osim),
-               "coordinate": f.getPropertyByName("coordinate").toString() if f.hasProperty("coordinate") else None}
+               "coordinate": (f.getPropertyByName("coordinate").toString().strip("()").strip()  # "(q)" when optional
+                              if f.hasProperty("coordinate") else None)}
               for f in model.getForceSet() if osim.Muscle.safeDownCast(f) is None]
     wraps = []
     for b in model.getBodySet():

@@ -29,14 +29,16 @@ import math
 
 import casadi as ca
 
+from ..muscles.mujoco_muscle import quintic_sigmoid
+
 #: The classes built (module docstring).
 BUILT = ("CoordinateLimitForce", "SpringGeneralizedForce")
 
 
 def quintic_step(x, x0: float, x1: float):
-    """Simbody's ``Function::Step`` from 0 at ``x0`` to 1 at ``x1`` (x0 < x1)."""
-    t = ca.fmin(ca.fmax((x - x0) / (x1 - x0), 0.0), 1.0)
-    return t ** 3 * (10 - 15 * t + 6 * t ** 2)
+    """Simbody's ``Function::Step`` from 0 at ``x0`` to 1 at ``x1`` (x0 < x1): MuJoCo's quintic
+    sigmoid of (x - x0) / (x1 - x0)."""
+    return quintic_sigmoid((x - x0) / (x1 - x0))
 
 
 def limit_force(q, qd, p: dict, rotational: bool):
@@ -72,7 +74,7 @@ def coordinate_forces(reply: dict, coupled, held: tuple, source: str = ""):
         if cls not in BUILT:
             not_built.append(f"{name} ({cls})")
             continue
-        coord = (f.get("coordinate") or "").strip("()").strip()
+        coord = f.get("coordinate") or ""
         if coord in held:
             built.append(name)
             notes.append(f"{name} ({cls}) acts on {coord}, which is held: it moves nothing (OpenSim locks it)")
