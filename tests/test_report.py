@@ -74,6 +74,35 @@ def test_paper000_section_reads_its_own_scenario_by_row_kind():
     assert paper000_rows(table[table["params"].map(lambda p: p["scenario"] == "ramp_short")], "stiff_arm") is None
 
 
+def test_paper000_section_keeps_each_das3_path_set_apart():
+    """Rows of two das3 path sets in one run (Rosenbrock-1 at 3 ms and the DAS3 study's path
+    checks): each problem's column reads its own rows only, and the reasons name its path set
+    and its own path error."""
+    import pandas as pd
+
+    from mskbench.reports.paper000 import das3_why, paper000_rows
+
+    def ros(problem, step, rms):
+        return dict(case_id=f"{problem}/paper000/implicit/rosenbrock1/{step or 'summary'}", problem=problem,
+                    form="implicit", method="rosenbrock1", kind="summary" if step is None else "case",
+                    params={"scenario": "paper000", **({"step_s": step} if step else {})}, step_s=step, status="ok",
+                    rms_error_deg=rms, stable=1.0, max_stable_step_s=0.005)
+
+    def path(problem, element, mm):
+        return dict(case_id=f"{problem}/checks/paths/{element}", problem=problem, form="path", method="musclepoly",
+                    kind="study:das3", params={}, step_s=None, status="ok", path_rms_mm=mm)
+
+    table = pd.DataFrame([ros("das3", None, None), ros("das3", 0.003, 0.124), path("das3", "a", 10.0),
+                          path("das3", "b", 12.0), ros("das3_2019", None, None), ros("das3_2019", 0.003, 0.083),
+                          path("das3_2019", "a", 5.0), path("das3_2019", "b", 7.0)])
+    d22, d19 = paper000_rows(table, "das3"), paper000_rows(table, "das3_2019")
+    assert (d22["rms_3ms"], d19["rms_3ms"]) == (0.124, 0.083)
+    assert (d22["paths"]["median_mm"], d19["paths"]["median_mm"]) == (11.0, 6.0)
+    why = das3_why(d19, "das3_2019")
+    assert "musclepoly_2019.txt" in why and "median RMS difference 6 mm" in why and "not a fit" not in why
+    assert "not a fit of das3.osim's own paths" in das3_why(d22, "das3")
+
+
 def test_solver_section_sets_the_solvers_side_by_side(tmp_path):
     """Real rows of a small SolverStudy: one table per NLP, each solver and mode a row, the
     fastest converged one in bold; the time-optimal kick's own table does not take them."""

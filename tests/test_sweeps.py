@@ -95,6 +95,9 @@ def test_nightly_runs_paper000_on_das3():
     assert any(isinstance(i, Das3Study) and i.scenario == "paper000" for i in items)
     adaptive = next(i for i in items if isinstance(i, AdaptiveStudy) and i.problems == ("das3",))
     assert ("scipy_rk23", 1e-3, 1e-6) in adaptive.runs
+    for variant in ("das3_2019", "das3_osim"):  # the other path sets: Rosenbrock-1 and the study
+        assert [i.method for i in items if getattr(i, "problem", None) == variant and hasattr(i, "method")] == ["rosenbrock1"]
+        assert any(isinstance(i, Das3Study) and i.problem == variant for i in items)
 
 
 def test_das3_without_its_data_is_skipped_with_the_reason(tmp_path, monkeypatch):
@@ -111,3 +114,7 @@ def test_das3_without_its_data_is_skipped_with_the_reason(tmp_path, monkeypatch)
         cache_dir=str(tmp_path / "refs"), log=lambda *a: None) for r in batch]
     assert rows and {r.status for r in rows} == {"skipped"}
     assert all("das3/das3.osim" in r.message and "--data" in r.message for r in rows)
+    rows = [r for batch, _ in Das3Study(problem="das3_2019").run(cache_dir=str(tmp_path / "refs"), log=lambda *a: None)
+            for r in batch]
+    assert {r.status for r in rows} == {"skipped"} and all("musclepoly_2019.txt" in r.message for r in rows)
+    assert {r.case_id for r in rows} <= {"das3_2019/checks", "das3_2019/paper000/experiment"}
